@@ -149,6 +149,21 @@ pub struct StageBuilder<'a> {
     robust_polys: Vec<HomogeneousPoly>,
     op_successor: PolyaOperator,
     op_input: PolyaOperator,
+    /// Homogeneous degree of the successor polynomials.
+    successor_degree: u32,
+    /// False when every vertex has the same B: then B(θ)u(θ) = B u(θ) has degree d.
+    input_matrix_varies: bool,
+}
+
+/// Pólya operator for polynomials of intrinsic degree `degree`.
+///
+/// For degree ≤ 1 the relaxation is exact at Np = 0: every coefficient of
+/// p·(Σθ)^Np of a linear form p = Σ c_i θ_i is a positive combination of the vertex
+/// values c_i, and c_i itself is the coefficient of θ_i^(Np+1). So the Np rows are
+/// equivalent to the nθ vertex rows, and only those are generated.
+fn polya_operator(ntheta: usize, degree: u32, np: u32) -> Result<PolyaOperator, PolyaError> {
+    let np = if degree <= 1 { 0 } else { np };
+    PolyaOperator::new(ntheta, degree, np)
 }
 
 impl<'a> StageBuilder<'a> {
@@ -158,17 +173,42 @@ impl<'a> StageBuilder<'a> {
         let nvar = layout.n_dec() + problem.nz;
         let d = problem.input_degree as u32;
         let np = problem.polya_degree as u32;
+        let input_matrix_varies = problem.b.iter().any(|bj| *bj != problem.b[0]);
+        // Intrinsic degree: A(θ)z, f(θ), E(θ)v are linear; B(θ)u(θ) is d + 1 (or d
+        // when B is constant). Degree-≤1 rows are exact at Np = 0 (see polya_operator);
+        // otherwise keep the representation degree d + 1 of DESIGN §3.
+        let successor_degree = if d + u32::from(input_matrix_varies) <= 1 {
+            1
+        } else {
+            d + 1
+        };
         Ok(Self {
             problem,
             nvar,
             rows: Vec::new(),
             robust_constraints: 0,
             robust_polys: Vec::new(),
-            op_successor: PolyaOperator::new(problem.ntheta, d + 1, np)?,
-            op_input: PolyaOperator::new(problem.ntheta, d, np)?,
+            op_successor: polya_operator(problem.ntheta, successor_degree, np)?,
+            op_input: polya_operator(problem.ntheta, d, np)?,
+            successor_degree,
+            input_matrix_varies,
             layout,
             next,
         })
+    }
+
+    /// Test-only: generate every Pólya row as DESIGN §3 writes it (degree d + 1 and
+    /// Np for the successor, d and Np for the inputs), without the degree-≤1 reduction,
+    /// so that a test can show the two LPs have the same optimum.
+    #[cfg(test)]
+    fn without_low_degree_reduction(mut self) -> Result<Self, PolyaError> {
+        let pr = self.problem;
+        let (d, np) = (pr.input_degree as u32, pr.polya_degree as u32);
+        self.successor_degree = d + 1;
+        self.input_matrix_varies = true;
+        self.op_successor = PolyaOperator::new(pr.ntheta, d + 1, np)?;
+        self.op_input = PolyaOperator::new(pr.ntheta, d, np)?;
+        Ok(self)
     }
 
     /// The layout of the stage's decision vector.
@@ -205,13 +245,19 @@ impl<'a> StageBuilder<'a> {
                     p.add_constant(&ej, scale * af)?;
                 }
             }
-            // θ_j θ^α a'B_j u_α
-            for (ai, alpha) in self.layout.monomials.iter().enumerate() {
-                let ex = add_exp(&ej, alpha);
-                for i in 0..pr.nu {
-                    let coef: f64 = (0..pr.nz).map(|r| a[r] * pr.b[j][r][i]).sum();
-                    if coef != 0.0 {
-                        p.add_lin(&ex, self.layout.u(ai, i), scale * coef)?;
+            // θ_j θ^α a'B_j u_α, or θ^α a'B u_α once when B is constant
+            if self.input_matrix_varies || j == 0 {
+                for (ai, alpha) in self.layout.monomials.iter().enumerate() {
+                    let ex = if self.input_matrix_varies {
+                        add_exp(&ej, alpha)
+                    } else {
+                        alpha.clone()
+                    };
+                    for i in 0..pr.nu {
+                        let coef: f64 = (0..pr.nz).map(|r| a[r] * pr.b[j][r][i]).sum();
+                        if coef != 0.0 {
+                            p.add_lin(&ex, self.layout.u(ai, i), scale * coef)?;
+                        }
                     }
                 }
             }
@@ -247,8 +293,7 @@ impl<'a> StageBuilder<'a> {
     }
 
     fn push_successor_poly(&mut self, p: AffinePoly) -> Result<(), PolyaError> {
-        let d = self.problem.input_degree as u32;
-        let h = p.homogenize(d + 1)?;
+        let h = p.homogenize(self.successor_degree)?;
         self.robust_constraints += 1;
         self.rows.extend(self.op_successor.apply(&h)?);
         self.robust_polys.push(h);
@@ -280,7 +325,7 @@ impl<'a> StageBuilder<'a> {
         for v in &vertices {
             // Cost: w − Σ t_k(θ) − g'y(θ) − b ≥ 0 for every piece (g, b) of J_{j+1}.
             for (g, b) in &self.next.pieces {
-                let mut p = AffinePoly::new(nth, self.nvar, d + 1)?;
+                let mut p = AffinePoly::new(nth, self.nvar, self.successor_degree)?;
                 p.add_lin(&zero, w_idx, 1.0)?;
                 p.add_constant(&zero, -b)?;
                 self.add_rnorm(&mut p, -1.0)?;
@@ -290,7 +335,7 @@ impl<'a> StageBuilder<'a> {
             // Successor feasibility: h_i − H_i y(θ) ≥ 0.
             let feas = self.next.feasible.clone();
             for (row, &rhs) in feas.a.iter().zip(&feas.b) {
-                let mut p = AffinePoly::new(nth, self.nvar, d + 1)?;
+                let mut p = AffinePoly::new(nth, self.nvar, self.successor_degree)?;
                 p.add_constant(&zero, rhs)?;
                 self.add_successor(&mut p, row, -1.0, v.as_deref())?;
                 self.push_successor_poly(p)?;
@@ -432,5 +477,101 @@ impl<'a> StageBuilder<'a> {
             polya: stats,
             robust_polys: self.robust_polys,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dp::{exploration_box, terminal_cost_to_go};
+    use crate::lp::reference::{solve_lp, LpOutcome};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    const BESSELMANN: &str = include_str!("../../../../tables/specs/besselmann_lpv.toml");
+
+    fn value_at(lp: &Mplp, x: &[f64]) -> Option<f64> {
+        let rhs: Vec<f64> =
+            lp.w.iter()
+                .zip(&lp.s)
+                .map(|(w, s)| w + s.iter().zip(x).map(|(a, b)| a * b).sum::<f64>())
+                .collect();
+        match solve_lp(&lp.c, &lp.g, &rhs, &[], &[]) {
+            LpOutcome::Optimal { value, .. } => Some(value),
+            LpOutcome::Infeasible => None,
+            other => panic!("reference LP did not solve: {other:?}"),
+        }
+    }
+
+    /// The degree-≤1 rows generated at Np = 0 give the same LP optimum as the full
+    /// Pólya expansion, at random parameters of the first stage and the last stage.
+    fn check_equivalent(spec: &str) {
+        let problem = Problem::from_toml_str(spec, "test.toml").expect("spec");
+        let terminal = terminal_cost_to_go(&problem).expect("terminal");
+        let (lo, hi) = exploration_box(&problem).expect("box");
+        let domain = HPolytope::from_box(&lo, &hi);
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for stage in [0, problem.horizon - 1] {
+            let reduced = StageBuilder::new(&problem, stage, &terminal)
+                .unwrap()
+                .build(&domain)
+                .unwrap();
+            let full = StageBuilder::new(&problem, stage, &terminal)
+                .unwrap()
+                .without_low_degree_reduction()
+                .unwrap()
+                .build(&domain)
+                .unwrap();
+            assert!(
+                reduced.mplp.g.len() < full.mplp.g.len(),
+                "no rows were saved"
+            );
+            let (mut both_feasible, mut both_infeasible) = (0, 0);
+            for _ in 0..200 {
+                let x: Vec<f64> = lo
+                    .iter()
+                    .zip(&hi)
+                    .map(|(l, h)| rng.random_range(*l..*h))
+                    .collect();
+                match (value_at(&reduced.mplp, &x), value_at(&full.mplp, &x)) {
+                    (Some(a), Some(b)) => {
+                        both_feasible += 1;
+                        assert!(
+                            (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
+                            "{a} vs {b} at {x:?}"
+                        );
+                    }
+                    (None, None) => both_infeasible += 1,
+                    (a, b) => panic!("feasibility differs at {x:?}: {a:?} vs {b:?}"),
+                }
+            }
+            assert!(
+                both_feasible > 20,
+                "too few feasible samples: {both_feasible}"
+            );
+            let _ = both_infeasible;
+        }
+    }
+
+    #[test]
+    fn low_degree_reduction_is_exact_lpv() {
+        // d = 1, B varies: the input and R-epigraph rows (degree 1) are reduced.
+        check_equivalent(BESSELMANN);
+    }
+
+    #[test]
+    fn low_degree_reduction_is_exact_robust_and_constant_b() {
+        // d = 0: every row has degree ≤ 1.
+        check_equivalent(&BESSELMANN.replace("input_degree = 1", "input_degree = 0"));
+        // d = 1 with one B for both vertices and Np = 3: the successor rows have degree 1.
+        let constant_b = BESSELMANN
+            .replace("[[1.0], [1.0]]", "[[1.0], [-1.0]]")
+            .replace("polya_degree = 1", "polya_degree = 3");
+        let p = Problem::from_toml_str(&constant_b, "t.toml").unwrap();
+        assert!(
+            p.b.iter().all(|b| *b == p.b[0]),
+            "test spec must have a constant B"
+        );
+        check_equivalent(&constant_b);
     }
 }
