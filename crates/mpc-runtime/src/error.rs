@@ -3,6 +3,28 @@
 use core::fmt;
 
 /// Why `Table::parse` rejected a byte slice.
+///
+/// Parsing stops at the first defect; `Display` gives a one-line reason without allocating.
+///
+/// # Examples
+///
+/// ```
+/// use mpc_runtime::{Table, TableError};
+///
+/// static TABLE: &[u8] = include_bytes!("../../../tables/besselmann_lpv.bin");
+///
+/// // Cut after the fixed header: the declared length gives the truncation away.
+/// let cut = &TABLE[..500];
+/// let err = Table::parse(cut).unwrap_err();
+/// assert_eq!(err, TableError::LengthMismatch { declared: TABLE.len() as u64, actual: 500 });
+/// assert_eq!(
+///     err.to_string(),
+///     format!("table declares {} bytes but 500 bytes were given (truncated?)", TABLE.len())
+/// );
+///
+/// // Cut inside the header.
+/// assert_eq!(Table::parse(&TABLE[..100]).unwrap_err(), TableError::TooShort { len: 100 });
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum TableError {
     /// Fewer bytes than the fixed header (or than the magic).
@@ -202,6 +224,40 @@ impl fmt::Display for TableError {
 impl core::error::Error for TableError {}
 
 /// Why an evaluation produced no control input. On every error the output buffer is unchanged.
+///
+/// # Examples
+///
+/// A control loop that keeps the previous input when the law cannot be applied, and tells
+/// input errors (a bug or a sensor fault upstream) from a state outside the partition.
+///
+/// ```
+/// use mpc_runtime::{EvalError, Table};
+///
+/// static TABLE: &[u8] = include_bytes!("../../../tables/besselmann_lpv.bin");
+///
+/// /// Writes the new input into `u`, or leaves the previous one there.
+/// fn control(table: &Table<'_>, z: &[f64], theta: &[f64], u: &mut [f64]) -> &'static str {
+///     match table.evaluate(z, theta, u) {
+///         Ok(_) => "ok",
+///         Err(EvalError::Outside { .. }) => "outside: hold input",
+///         Err(EvalError::ThetaOffSimplex { .. }) => "bad theta: hold input",
+///         Err(EvalError::Length { .. } | EvalError::NonFiniteInput { .. }) => "bad input",
+///         Err(_) => "no law",
+///     }
+/// }
+///
+/// let table = Table::parse(TABLE).unwrap();
+/// let mut u = [0.25];
+/// assert_eq!(control(&table, &[50.0, 0.0], &[0.3, 0.7], &mut u), "outside: hold input");
+/// assert_eq!(u, [0.25]);
+/// assert_eq!(control(&table, &[1.0, -2.0], &[0.7, 0.7], &mut u), "bad theta: hold input");
+/// assert_eq!(control(&table, &[1.0, f64::INFINITY], &[0.3, 0.7], &mut u), "bad input");
+/// assert_eq!(u, [0.25]);
+/// assert_eq!(control(&table, &[1.0, -2.0], &[0.3, 0.7], &mut u), "ok");
+///
+/// let e = EvalError::Length { what: "theta", expected: 2, found: 3 };
+/// assert_eq!(e.to_string(), "theta has length 3, expected 2");
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum EvalError {
     /// An input or output slice has the wrong length.

@@ -134,6 +134,30 @@ impl Table<'_> {
     /// Location through the tree when the table has one, else [`Table::locate_sequential`].
     /// The tree's leaves list, in table order, every region that can contain a point of the
     /// leaf cell, so both return the same region.
+    ///
+    /// # Examples
+    ///
+    /// The two halves of [`Table::evaluate`] done by hand: ẑ = A(θ)z + f(θ), then location.
+    ///
+    /// ```
+    /// use mpc_runtime::{EvalError, Table};
+    ///
+    /// static TABLE: &[u8] = include_bytes!("../../../tables/besselmann_lpv.bin");
+    /// let table = Table::parse(TABLE).expect("valid table");
+    /// assert!(table.tree_stats().is_some()); // this table carries a point-location tree
+    ///
+    /// let mut zhat = [0.0; 2];
+    /// table.compute_zhat(&[1.0, -2.0], &[0.3, 0.7], &mut zhat).unwrap();
+    /// let r = table.locate(&zhat).expect("inside the partition");
+    /// assert_eq!(table.locate_sequential(&zhat), Ok(r)); // tree and linear search agree
+    /// assert!(table.region(r).unwrap().contains(&zhat, table.region_tolerance()));
+    ///
+    /// assert!(matches!(table.locate(&[1e3, 1e3]), Err(EvalError::Outside { .. })));
+    /// assert_eq!(
+    ///     table.locate(&[0.0]),
+    ///     Err(EvalError::Length { what: "zhat", expected: 2, found: 1 })
+    /// );
+    /// ```
     pub fn locate(&self, zhat: &[f64]) -> Result<usize, EvalError> {
         self.check_zhat(zhat)?;
         let Some(candidates) = self.tree_candidates(zhat) else {
@@ -190,6 +214,56 @@ impl Table<'_> {
     ///
     /// `z` has nz entries, `theta` nθ (see [`THETA_TOL`]), `u_out` nu. On `Err`, `u_out` is
     /// unchanged. Uses no heap and a fixed amount of stack.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use mpc_runtime::{EvalError, Table};
+    ///
+    /// static TABLE: &[u8] = include_bytes!("../../../tables/besselmann_lpv.bin");
+    /// let table = Table::parse(TABLE).expect("valid table");
+    ///
+    /// let mut u = [0.0; 1];
+    /// let e = table.evaluate(&[1.0, -2.0], &[0.3, 0.7], &mut u).expect("inside");
+    /// assert!(!e.fallback && e.violation <= table.region_tolerance());
+    /// assert_eq!(e.law, table.region(e.region).unwrap().law());
+    ///
+    /// // Wrong lengths name the argument and both lengths.
+    /// assert_eq!(
+    ///     table.evaluate(&[1.0, -2.0, 0.0], &[0.3, 0.7], &mut u),
+    ///     Err(EvalError::Length { what: "z", expected: 2, found: 3 })
+    /// );
+    /// assert_eq!(
+    ///     table.evaluate(&[1.0, -2.0], &[1.0], &mut u),
+    ///     Err(EvalError::Length { what: "theta", expected: 2, found: 1 })
+    /// );
+    /// assert_eq!(
+    ///     table.evaluate(&[1.0, -2.0], &[0.3, 0.7], &mut [0.0; 2]),
+    ///     Err(EvalError::Length { what: "u", expected: 1, found: 2 })
+    /// );
+    ///
+    /// // NaN input, and θ off the unit simplex (negative component, or sum ≠ 1).
+    /// assert_eq!(
+    ///     table.evaluate(&[f64::NAN, 0.0], &[0.3, 0.7], &mut u),
+    ///     Err(EvalError::NonFiniteInput { what: "z" })
+    /// );
+    /// assert!(matches!(
+    ///     table.evaluate(&[1.0, -2.0], &[-0.1, 1.1], &mut u),
+    ///     Err(EvalError::ThetaOffSimplex { .. })
+    /// ));
+    /// assert!(matches!(
+    ///     table.evaluate(&[1.0, -2.0], &[0.5, 0.6], &mut u),
+    ///     Err(EvalError::ThetaOffSimplex { .. })
+    /// ));
+    ///
+    /// // A state whose successor ẑ lies outside the compiled partition.
+    /// match table.evaluate(&[50.0, 0.0], &[0.3, 0.7], &mut u) {
+    ///     Err(EvalError::Outside { max_violation }) => {
+    ///         assert!(max_violation > table.region_tolerance())
+    ///     }
+    ///     other => panic!("expected Outside, got {other:?}"),
+    /// }
+    /// ```
     pub fn evaluate(
         &self,
         z: &[f64],
@@ -202,6 +276,37 @@ impl Table<'_> {
     /// As [`Table::evaluate`], but when ẑ is outside every region the law of the
     /// least-violated region is applied (`fallback = true`, `violation` reports by how much).
     /// Input errors (lengths, NaN, θ off the simplex) are still errors.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use mpc_runtime::{EvalError, Table};
+    ///
+    /// static TABLE: &[u8] = include_bytes!("../../../tables/besselmann_lpv.bin");
+    /// let table = Table::parse(TABLE).expect("valid table");
+    /// let (z, theta) = ([50.0, 0.0], [0.3, 0.7]);
+    /// let mut u = [0.0; 1];
+    ///
+    /// // Outside the partition `evaluate` refuses; the fallback applies the nearest law.
+    /// assert!(matches!(table.evaluate(&z, &theta, &mut u), Err(EvalError::Outside { .. })));
+    /// let e = table.evaluate_with_fallback(&z, &theta, &mut u).expect("a law is applied");
+    /// assert!(e.fallback && e.violation > table.region_tolerance());
+    /// assert!(u[0].is_finite());
+    ///
+    /// // Inside the partition both agree exactly.
+    /// let mut u1 = [0.0; 1];
+    /// let mut u2 = [0.0; 1];
+    /// let e1 = table.evaluate(&[1.0, -2.0], &theta, &mut u1).unwrap();
+    /// let e2 = table.evaluate_with_fallback(&[1.0, -2.0], &theta, &mut u2).unwrap();
+    /// assert_eq!((e1, u1), (e2, u2));
+    /// assert!(!e2.fallback);
+    ///
+    /// // Input errors are not masked by the fallback.
+    /// assert!(matches!(
+    ///     table.evaluate_with_fallback(&z, &[0.5, 0.6], &mut u),
+    ///     Err(EvalError::ThetaOffSimplex { .. })
+    /// ));
+    /// ```
     pub fn evaluate_with_fallback(
         &self,
         z: &[f64],

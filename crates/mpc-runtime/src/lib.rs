@@ -11,9 +11,39 @@
 //! is checked, and the lints below keep it so. Float arithmetic is allowed (it cannot panic;
 //! non-finite results are detected and reported).
 //!
-//! ```text
-//! let table = Table::parse(TABLE_BYTES)?;          // once, at start-up
-//! let e = table.evaluate(&z, &theta, &mut u)?;     // every sample
+//! # Examples
+//!
+//! Validate a table once at start-up, then evaluate it at every sample. The table here is
+//! the stored Besselmann–Löfberg LPV controller (nz = 2, nu = 1, nθ = 2, d = 1); on a
+//! microcontroller the same `include_bytes!` puts it in flash.
+//!
+//! ```
+//! use mpc_runtime::{EvalError, Table};
+//!
+//! static TABLE: &[u8] = include_bytes!("../../../tables/besselmann_lpv.bin");
+//!
+//! # fn main() -> Result<(), Box<dyn core::error::Error>> {
+//! let table = Table::parse(TABLE)?; // once: checks every byte, copies nothing
+//! let d = table.dims();
+//! assert_eq!((d.nz, d.nu, d.ntheta, d.degree), (2, 1, 2, 1));
+//!
+//! // Every sample: state z, measured scheduling parameter θ (on the unit simplex).
+//! let z = [1.0, -2.0];
+//! let theta = [0.3, 0.7];
+//! let mut u = [0.0; 1]; // caller-owned output buffer: no allocation inside
+//! let e = table.evaluate(&z, &theta, &mut u)?;
+//! assert!(e.region < table.region_count() && !e.fallback);
+//! assert!((-0.5..=1.0).contains(&u[0])); // the input set of the spec is U = [-0.5, 1]
+//!
+//! // Every bad input is an `Err` (never a panic) and leaves `u` unchanged.
+//! let before = u;
+//! assert!(matches!(
+//!     table.evaluate(&z, &[0.5, 0.6], &mut u),
+//!     Err(EvalError::ThetaOffSimplex { .. })
+//! ));
+//! assert_eq!(u, before);
+//! # Ok(())
+//! # }
 //! ```
 #![no_std]
 #![forbid(unsafe_code)]

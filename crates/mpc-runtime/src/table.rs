@@ -148,6 +148,35 @@ impl<'a> Table<'a> {
     /// every float, row offsets (start 0, monotone, end = row count), law indices, and the
     /// tree (preorder layout, children after parents, plane and leaf ranges, depth).
     /// Any failure is an `Err`; no input panics.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use mpc_runtime::{Table, TableError};
+    ///
+    /// static TABLE: &[u8] = include_bytes!("../../../tables/besselmann_lpv.bin");
+    ///
+    /// let table = Table::parse(TABLE).expect("the stored table is valid");
+    /// assert_eq!(table.format_version(), 1);
+    /// assert_eq!(table.as_bytes().len(), TABLE.len()); // a view, not a copy
+    ///
+    /// // Something that is not a table at all.
+    /// assert_eq!(Table::parse(b"not a table").err(), Some(TableError::BadMagic));
+    /// assert_eq!(Table::parse(&[]).err(), Some(TableError::TooShort { len: 0 }));
+    ///
+    /// // A truncated copy (e.g. an interrupted flash write).
+    /// let cut = &TABLE[..TABLE.len() - 8];
+    /// assert_eq!(
+    ///     Table::parse(cut).err(),
+    ///     Some(TableError::LengthMismatch { declared: TABLE.len() as u64, actual: cut.len() })
+    /// );
+    ///
+    /// // One flipped bit anywhere after the checksum field is caught by the CRC-32.
+    /// let mut damaged = TABLE.to_vec();
+    /// let last = damaged.len() - 1;
+    /// damaged[last] ^= 0x01;
+    /// assert!(matches!(Table::parse(&damaged), Err(TableError::ChecksumMismatch { .. })));
+    /// ```
     pub fn parse(bytes: &'a [u8]) -> Result<Table<'a>, TableError> {
         let len = bytes.len();
         let magic = bytes
