@@ -103,7 +103,6 @@ impl Aux02 {
                 "dt must be finite and ≥ 0, got {dt}"
             )));
         }
-        let n = robot.dof();
         let x = self.world_base.mul(&robot.forward_kinematics(q)?);
         let jac = robot.body_jacobian(q)?;
         let vb: Vec<f64> = jac.mul_vec(qd);
@@ -117,22 +116,16 @@ impl Aux02 {
         let eta: Vec6 = std::array::from_fn(|k| {
             cdu[k] - ccu[k] + g.kp * err[k] + g.ki * self.integral[k] + g.kd * (cu[k] - vb[k])
         });
-        let (_, jdot_qd) = robot.tool_twist_and_derivative(q, qd, &vec![0.0; n])?;
-        let b: Vec<f64> = (0..6).map(|k| eta[k] - jdot_qd[k]).collect();
-        let pinv = DampedInverse::new(&jac, self.dls_damping)?;
-        let mut qdd = pinv.apply(&b);
-        // Joint motion the task does not see (near-null space of J_b) follows the reference
-        // posture: (I − J⁺J)(Kp (q_d − q) + Kd (q̇_d − q̇)).
-        let w: Vec<f64> = (0..n)
-            .map(|i| g.kp * (reference.q[i] - q[i]) + g.kd * (reference.qd[i] - qd[i]))
-            .collect();
-        let seen = pinv.apply(&jac.mul_vec(&w));
-        for i in 0..n {
-            qdd[i] += w[i] - seen[i];
-        }
-        let m = robot.mass_matrix(q)?;
-        let h = robot.bias(q, qd)?;
-        let tau = m.mul_vec(&qdd).iter().zip(&h).map(|(a, b)| a + b).collect();
+        let (qdd, tau) = computed_torque(
+            robot,
+            q,
+            qd,
+            &eta,
+            &jac,
+            reference,
+            (g.kp, g.kd),
+            self.dls_damping,
+        )?;
         for (acc, e) in self.integral.iter_mut().zip(&err) {
             *acc += dt * e;
         }
@@ -144,6 +137,41 @@ impl Aux02 {
             tau,
         })
     }
+}
+
+/// Computed torque (1): the joint acceleration realising V̇_b = η,
+/// q̈ = J_b⁺(η − J̇_b q̇) + (I − J_b⁺J_b)(kp (q_d − q) + kd (q̇_d − q̇)), and τ = M q̈ + h.
+/// `posture_gains` = (kp, kd) of the self-motion term. Returns (q̈, τ).
+#[allow(clippy::too_many_arguments)]
+pub fn computed_torque(
+    robot: &Robot,
+    q: &[f64],
+    qd: &[f64],
+    eta: &Vec6,
+    jac: &Matrix,
+    reference: &Reference,
+    posture_gains: (f64, f64),
+    dls_damping: f64,
+) -> Result<(Vec<f64>, Vec<f64>), SimError> {
+    let n = robot.dof();
+    let (_, jdot_qd) = robot.tool_twist_and_derivative(q, qd, &vec![0.0; n])?;
+    let b: Vec<f64> = (0..6).map(|k| eta[k] - jdot_qd[k]).collect();
+    let pinv = DampedInverse::new(jac, dls_damping)?;
+    let mut qdd = pinv.apply(&b);
+    // Joint motion the task does not see (near-null space of J_b) follows the reference
+    // posture.
+    let (kp, kd) = posture_gains;
+    let w: Vec<f64> = (0..n)
+        .map(|i| kp * (reference.q[i] - q[i]) + kd * (reference.qd[i] - qd[i]))
+        .collect();
+    let seen = pinv.apply(&jac.mul_vec(&w));
+    for i in 0..n {
+        qdd[i] += w[i] - seen[i];
+    }
+    let m = robot.mass_matrix(q)?;
+    let h = robot.bias(q, qd)?;
+    let tau = m.mul_vec(&qdd).iter().zip(&h).map(|(a, b)| a + b).collect();
+    Ok((qdd, tau))
 }
 
 /// x = Jᵀ(JJᵀ + λ²I)⁻¹ b for a 6×n Jacobian.

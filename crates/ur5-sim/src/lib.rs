@@ -8,22 +8,30 @@
 //! * [`path`]: the paper's world frame and the quintic joint path with X_d, u, u̇.
 //! * [`plant`]: the arm with joint 1 in spring–damper mode and its L-stable integrator.
 //! * [`aux02`]: the paper's computed-torque + auxiliary-law (2) controller.
+//! * [`lpv`]: θ from the configuration and the LPV vertex models of `aux16`/`aux16N`.
+//! * [`aux16`]: the explicit LPV-MPC controllers through `mpc-runtime`.
+//! * [`run`]: one closed-loop run of the paper's scenario and its metrics.
+//! * [`dcsv`]: DCSV coordinates, membership of (12)–(14), polyhedral inner approximations.
 //! * [`cli`]: the `ur5-sim dynamics` JSON evaluation.
 //!
 //! Frames and parameter sources: docs/ur5.md.
 
 pub mod aux02;
+pub mod aux16;
 pub mod cli;
+pub mod dcsv;
 pub mod dynamics;
 pub mod error;
 pub mod inertia;
 pub mod integrate;
 pub mod kinematics;
 pub mod linalg;
+pub mod lpv;
 pub mod math3;
 pub mod model;
 pub mod path;
 pub mod plant;
+pub mod run;
 pub mod se3;
 
 pub use error::SimError;

@@ -1,0 +1,206 @@
+//! The explicit LPV-MPC controllers `aux16` / `aux16N`: law (16) from stored tables,
+//! evaluated with `mpc-runtime` exactly as firmware would (tables parsed once from bytes,
+//! no allocation in the runtime calls).
+//!
+//! Per control sample (docs/ur5.md §10):
+//! * θ = [`Scheduler::theta`](crate::lpv::Scheduler::theta) of the measured configuration;
+//! * slow law, per task-space axis i: z1 = (X̃_i, (Cu − V_b)_i)/scale_i → table → a_i, and
+//!   η_i = (Cu̇ − ad_{V_b}Cu)_i − scale_i a_i (so that ë_i = a_i under V̇_b = η);
+//! * fast law, every `fast_period`: z2 = (q1 − q1,d, q̇1 − q̇1,d)/δ_s → table → r, and the
+//!   joint-1 spring reference q1,ref = q1,d + δ_s r (held until the next fast sample);
+//! * computed torque (1) realises η with the joints (same as `aux02`).
+//!
+//! Step P5 (η* = η*_1 + η*_2): the fast law acts through joint 1's spring reference, the
+//! actuator of the torsion subsystem, instead of being added to η.
+
+use mpc_runtime::{EvalError, Table};
+
+use crate::aux02::{computed_torque, PAPER_GAINS};
+use crate::error::SimError;
+use crate::lpv::{LpvDesign, Scheduler, N_VERTICES};
+use crate::model::Robot;
+use crate::path::Reference;
+use crate::se3::{ad, log, Se3, Vec6};
+
+/// How the table evaluations of a run went.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct EvalCounts {
+    /// ẑ inside a region.
+    pub ok: usize,
+    /// ẑ outside every region: the least-violated region's law was used.
+    pub fallback: usize,
+    /// Evaluation refused (non-finite input): zero correction used.
+    pub error: usize,
+}
+
+impl EvalCounts {
+    fn record(&mut self, r: &Result<mpc_runtime::Evaluation, EvalError>) {
+        match r {
+            Ok(e) if e.fallback => self.fallback += 1,
+            Ok(_) => self.ok += 1,
+            Err(_) => self.error += 1,
+        }
+    }
+}
+
+/// Output of one evaluation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Aux16Output {
+    /// Commanded joint torques (entry 0 is ignored by the spring joint).
+    pub tau: Vec<f64>,
+    /// Spring reference q1,ref.
+    pub spring_ref: f64,
+    /// Configuration error X̃.
+    pub error: Vec6,
+    /// θ used.
+    pub theta: [f64; N_VERTICES],
+    /// Slow inputs a_i hit their bound (|a_i| ≥ 99.9 % of the bound) on this sample.
+    pub slow_saturated: usize,
+    /// The fast input hit its bound on this sample.
+    pub fast_saturated: bool,
+}
+
+/// The controller: two parsed tables and the held fast input.
+pub struct Aux16<'a> {
+    slow: Table<'a>,
+    fast: Table<'a>,
+    design: LpvDesign,
+    deflection_unit: f64,
+    world_base: Se3,
+    dls_damping: f64,
+    scheduler: Scheduler,
+    fast_every: usize,
+    samples: usize,
+    held_r: f64,
+    fast_bound: f64,
+    slow_bound: f64,
+    /// Evaluation statuses of the slow table.
+    pub slow_counts: EvalCounts,
+    /// Evaluation statuses of the fast table.
+    pub fast_counts: EvalCounts,
+}
+
+fn check_dims(t: &Table<'_>, what: &str) -> Result<(), SimError> {
+    let d = t.dims();
+    if d.nz != 2 || d.nu != 1 || d.ntheta != N_VERTICES {
+        return Err(SimError::Parameter(format!(
+            "{what} table must have nz = 2, nu = 1, nθ = {N_VERTICES}; found nz = {}, nu = {}, nθ = {}",
+            d.nz, d.nu, d.ntheta
+        )));
+    }
+    Ok(())
+}
+
+impl<'a> Aux16<'a> {
+    /// Parses the slow and fast tables (bytes as stored in `tables/`).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        slow: &'a [u8],
+        fast: &'a [u8],
+        design: LpvDesign,
+        deflection_unit: f64,
+        control_period: f64,
+        world_base: Se3,
+        dls_damping: f64,
+    ) -> Result<Self, SimError> {
+        let slow = Table::parse(slow)
+            .map_err(|e| SimError::Parameter(format!("slow table refused: {e}")))?;
+        let fast = Table::parse(fast)
+            .map_err(|e| SimError::Parameter(format!("fast table refused: {e}")))?;
+        check_dims(&slow, "slow")?;
+        check_dims(&fast, "fast")?;
+        let ratio = design.fast_period / control_period;
+        let fast_every = ratio.round() as usize;
+        if fast_every == 0 || (ratio - fast_every as f64).abs() > 1e-9 {
+            return Err(SimError::Parameter(format!(
+                "the fast period {} s must be a multiple of the control period {control_period} s",
+                design.fast_period
+            )));
+        }
+        let slow_bound = design.slow_input_bound;
+        Ok(Self {
+            slow,
+            fast,
+            design,
+            deflection_unit,
+            world_base,
+            dls_damping,
+            scheduler: Scheduler::paper(),
+            fast_every,
+            samples: 0,
+            held_r: 0.0,
+            fast_bound: 1.0,
+            slow_bound,
+            slow_counts: EvalCounts::default(),
+            fast_counts: EvalCounts::default(),
+        })
+    }
+
+    /// One control sample at state (q, q̇) against `reference`.
+    pub fn compute(
+        &mut self,
+        robot: &Robot,
+        q: &[f64],
+        qd: &[f64],
+        reference: &Reference,
+    ) -> Result<Aux16Output, SimError> {
+        let theta = self.scheduler.theta(q);
+        let x = self.world_base.mul(&robot.forward_kinematics(q)?);
+        let jac = robot.body_jacobian(q)?;
+        let vb: Vec<f64> = jac.mul_vec(qd);
+        let vb: Vec6 = std::array::from_fn(|k| vb[k]);
+        let e = x.inverse().mul(&reference.x_d);
+        let err = log(&e);
+        let cu = e.adjoint_twist(&reference.twist);
+        let cdu = e.adjoint_twist(&reference.twist_dot);
+        let ccu = ad(&vb, &cu);
+        let mut eta = [0.0; 6];
+        let mut slow_saturated = 0;
+        for i in 0..6 {
+            let s = self.design.slow_scale[usize::from(i >= 3)];
+            let z = [err[i] / s, (cu[i] - vb[i]) / s];
+            let mut a = [0.0];
+            let r = self.slow.evaluate_with_fallback(&z, &theta, &mut a);
+            self.slow_counts.record(&r);
+            if r.is_err() {
+                a[0] = 0.0;
+            }
+            if a[0].abs() >= 0.999 * self.slow_bound {
+                slow_saturated += 1;
+            }
+            eta[i] = cdu[i] - ccu[i] - s * a[0];
+        }
+        let mut fast_saturated = false;
+        if self.samples % self.fast_every == 0 {
+            let du = self.deflection_unit;
+            let z = [(q[0] - reference.q[0]) / du, (qd[0] - reference.qd[0]) / du];
+            let mut r = [0.0];
+            let res = self.fast.evaluate_with_fallback(&z, &theta, &mut r);
+            self.fast_counts.record(&res);
+            if res.is_err() {
+                r[0] = 0.0;
+            }
+            fast_saturated = r[0].abs() >= 0.999 * self.fast_bound;
+            self.held_r = du * r[0];
+        }
+        self.samples += 1;
+        let (_, tau) = computed_torque(
+            robot,
+            q,
+            qd,
+            &eta,
+            &jac,
+            reference,
+            (PAPER_GAINS.kp, PAPER_GAINS.kd),
+            self.dls_damping,
+        )?;
+        Ok(Aux16Output {
+            tau,
+            spring_ref: reference.q[0] + self.held_r,
+            error: err,
+            theta,
+            slow_saturated,
+            fast_saturated,
+        })
+    }
+}

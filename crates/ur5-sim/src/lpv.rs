@@ -1,0 +1,553 @@
+//! The UR5's LPV model for the explicit controllers `aux16` / `aux16N` (docs/ur5.md §10).
+//!
+//! * Scheduling: θ ∈ Θ (nθ = 6) are the barycentric (hat-function) weights of the path
+//!   phase s(q) over six knots s_j = j/5; s(q) is the projection of q on the straight
+//!   joint segment q_start → q_end, clamped to [0, 1]. θ has at most two non-zero entries
+//!   and always lies on the simplex. Vertex j is the configuration q(s_j).
+//! * Slow subsystem (task-space error, one scalar axis, normalised): z1 = (e, ė)/scale with
+//!   e a component of X̃ = log(X⁻¹X_d); under computed torque ë = a (the MPC input, added to
+//!   the feed-forward of law (2)) plus the joint-1 deflection seen at the tool,
+//!   −J_b[i,1](q) δ̈, modelled as a bounded disturbance |δ̈| ≤ δ̈_max with the lever
+//!   c_j = max_i |J_b(q_j)[i,1]| / scale_i of vertex j (so E(θ) depends on θ).
+//! * Fast subsystem (joint-1 torsion): z2 = (δ, δ̇)/δ_s, δ = q1 − q1,d, input the spring
+//!   reference offset r = q1,ref − q1,d, disturbance the coupling torque τ_c on joint 1:
+//!   m11(q) δ̈ = K (r − δ) − C δ̇ + τ_c, discretised exactly (zero-order hold) at every vertex
+//!   with m11 = M(q_j)[1,1]; A_j and B_j depend on θ through m11.
+
+use std::fmt::Write as _;
+
+use crate::error::SimError;
+use crate::model::Robot;
+use crate::path::{JointPath, PAPER_Q_END, PAPER_Q_START};
+use crate::plant::SpringDamper;
+
+/// Number of vertices of the scheduling simplex (the paper's nθ = 6).
+pub const N_VERTICES: usize = 6;
+
+/// θ from the configuration: hat-function weights of the path phase.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scheduler {
+    q_start: Vec<f64>,
+    q_end: Vec<f64>,
+}
+
+impl Scheduler {
+    /// The paper's segment q = 0 → [0, 0, −π/2, π/6, 0, 0].
+    pub fn paper() -> Self {
+        Self {
+            q_start: PAPER_Q_START.to_vec(),
+            q_end: PAPER_Q_END.to_vec(),
+        }
+    }
+
+    /// Phase s ∈ [0, 1]: projection of q on the segment.
+    pub fn phase(&self, q: &[f64]) -> f64 {
+        let mut num = 0.0;
+        let mut den = 0.0;
+        for ((qi, s), e) in q.iter().zip(&self.q_start).zip(&self.q_end) {
+            let d = e - s;
+            num += (qi - s) * d;
+            den += d * d;
+        }
+        if den <= 0.0 || !num.is_finite() {
+            return 0.0;
+        }
+        (num / den).clamp(0.0, 1.0)
+    }
+
+    /// θ(q) on the simplex (non-negative, sums to 1, at most two non-zero entries).
+    pub fn theta(&self, q: &[f64]) -> [f64; N_VERTICES] {
+        let x = self.phase(q) * (N_VERTICES - 1) as f64;
+        let j = (x.floor() as usize).min(N_VERTICES - 2);
+        let w = (x - j as f64).clamp(0.0, 1.0);
+        let mut th = [0.0; N_VERTICES];
+        th[j] = 1.0 - w;
+        th[j + 1] = w;
+        th
+    }
+
+    /// The configuration of vertex j (phase j/5).
+    pub fn vertex_configuration(&self, j: usize) -> Vec<f64> {
+        let s = j as f64 / (N_VERTICES - 1) as f64;
+        self.q_start
+            .iter()
+            .zip(&self.q_end)
+            .map(|(a, b)| a + s * (b - a))
+            .collect()
+    }
+}
+
+/// A 2-state, 1-input, 1-disturbance vertex system.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Vertex2 {
+    /// State matrix.
+    pub a: [[f64; 2]; 2],
+    /// Input column.
+    pub b: [f64; 2],
+    /// Disturbance column.
+    pub e: [f64; 2],
+}
+
+/// e^{A t} of a 2×2 matrix in closed form (real or complex eigenvalues), written so that
+/// the CASE 1 modes (eigenvalues ≈ −1e3 and −3e7 s⁻¹) neither overflow nor cancel.
+/// Hand-written: a general expm (scaling and squaring) loses accuracy on this stiff,
+/// strongly non-normal matrix, and a 2×2 closed form is exact.
+pub fn expm2(a: [[f64; 2]; 2], t: f64) -> [[f64; 2]; 2] {
+    let tr = a[0][0] + a[1][1];
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    let mu = tr / 2.0;
+    let disc = mu * mu - det;
+    let id = [[1.0, 0.0], [0.0, 1.0]];
+    let comb = |p: f64, q: f64, m: [[f64; 2]; 2]| -> [[f64; 2]; 2] {
+        // p·I + q·m
+        [
+            [p * id[0][0] + q * m[0][0], p * id[0][1] + q * m[0][1]],
+            [p * id[1][0] + q * m[1][0], p * id[1][1] + q * m[1][1]],
+        ]
+    };
+    let am = [[a[0][0] - mu, a[0][1]], [a[1][0], a[1][1] - mu]];
+    if disc > 1e-12 * mu * mu.max(1.0) {
+        // Real distinct eigenvalues l1 (small magnitude) and l2; l1 = det / l2 avoids
+        // cancellation. e^{At} = (e^{l1 t}(A − l2 I) − e^{l2 t}(A − l1 I)) / (l1 − l2).
+        let nu = disc.sqrt();
+        let l2 = if mu < 0.0 { mu - nu } else { mu + nu };
+        let l1 = det / l2;
+        let (e1, e2) = ((l1 * t).exp(), (l2 * t).exp());
+        let a_l2 = comb(-l2, 1.0, a);
+        let a_l1 = comb(-l1, 1.0, a);
+        let s = 1.0 / (l1 - l2);
+        [
+            [
+                s * (e1 * a_l2[0][0] - e2 * a_l1[0][0]),
+                s * (e1 * a_l2[0][1] - e2 * a_l1[0][1]),
+            ],
+            [
+                s * (e1 * a_l2[1][0] - e2 * a_l1[1][0]),
+                s * (e1 * a_l2[1][1] - e2 * a_l1[1][1]),
+            ],
+        ]
+    } else if disc < -1e-12 * mu * mu.max(1.0) {
+        let w = (-disc).sqrt();
+        let g = (mu * t).exp();
+        comb(g * (w * t).cos(), g * (w * t).sin() / w, am)
+    } else {
+        // Repeated eigenvalue: e^{μt}(I + t(A − μI)).
+        let g = (mu * t).exp();
+        comb(g, g * t, am)
+    }
+}
+
+/// Exact zero-order-hold discretisation of ẋ = A x + [b e] w (A invertible).
+fn zoh2(a: [[f64; 2]; 2], cols: [[f64; 2]; 2], t: f64) -> Result<Vertex2, SimError> {
+    let ad = expm2(a, t);
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    if det == 0.0 || !det.is_finite() {
+        return Err(SimError::Parameter(
+            "singular joint-1 model (K = 0?)".into(),
+        ));
+    }
+    let inv = [
+        [a[1][1] / det, -a[0][1] / det],
+        [-a[1][0] / det, a[0][0] / det],
+    ];
+    // Γ = A⁻¹ (e^{AT} − I)
+    let m = [[ad[0][0] - 1.0, ad[0][1]], [ad[1][0], ad[1][1] - 1.0]];
+    let gam = [
+        [
+            inv[0][0] * m[0][0] + inv[0][1] * m[1][0],
+            inv[0][0] * m[0][1] + inv[0][1] * m[1][1],
+        ],
+        [
+            inv[1][0] * m[0][0] + inv[1][1] * m[1][0],
+            inv[1][0] * m[0][1] + inv[1][1] * m[1][1],
+        ],
+    ];
+    let apply = |c: [f64; 2]| -> [f64; 2] {
+        [
+            gam[0][0] * c[0] + gam[0][1] * c[1],
+            gam[1][0] * c[0] + gam[1][1] * c[1],
+        ]
+    };
+    Ok(Vertex2 {
+        a: ad,
+        b: apply(cols[0]),
+        e: apply(cols[1]),
+    })
+}
+
+/// Design choices of the explicit controllers' models (all documented in docs/ur5.md §10).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LpvDesign {
+    /// Sample time of the slow (task-space) table [s].
+    pub slow_period: f64,
+    /// Sample time of the fast (joint-1) table [s].
+    pub fast_period: f64,
+    /// Normalisation of translational / rotational error components [m], [rad].
+    pub slow_scale: [f64; 2],
+    /// Bound of the joint-1 deflection acceleration seen by the slow subsystem [rad/s²].
+    pub deflection_accel_bound: f64,
+    /// Bound of the slow input a (normalised error acceleration) [1/s²].
+    pub slow_input_bound: f64,
+    /// Bound of the spring-reference offset |r| [rad] (capped by `joint1_torque_bound` / K).
+    pub fast_input_bound: f64,
+    /// Largest spring torque the joint-1 actuator may be asked for [N·m].
+    pub joint1_torque_bound: f64,
+    /// Path duration used to bound the coupling torque [s].
+    pub path_duration: f64,
+    /// Safety factor on the coupling-torque bound measured along the path.
+    pub coupling_margin: f64,
+}
+
+impl Default for LpvDesign {
+    fn default() -> Self {
+        Self {
+            slow_period: 0.01,
+            fast_period: 0.1,
+            slow_scale: [0.01, 0.02],
+            deflection_accel_bound: 0.05,
+            slow_input_bound: 400.0,
+            fast_input_bound: 0.2,
+            joint1_torque_bound: 150.0,
+            path_duration: 3.0,
+            coupling_margin: 1.5,
+        }
+    }
+}
+
+/// Vertex data of both subsystems.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LpvModel {
+    /// Slow subsystem vertices (normalised units).
+    pub slow: Vec<Vertex2>,
+    /// Fast subsystem vertices (normalised units δ/δ_s, δ̇/δ_s; input r/δ_s; disturbance
+    /// τ_c / τ_c,max).
+    pub fast: Vec<Vertex2>,
+    /// m11(q_j) of every vertex [kg·m²].
+    pub m11: Vec<f64>,
+    /// Lever c_j of the slow disturbance [1/rad · normalised].
+    pub lever: Vec<f64>,
+    /// δ_s: unit of the fast states and input [rad].
+    pub deflection_unit: f64,
+    /// Coupling-torque bound τ_c,max [N·m].
+    pub coupling_bound: f64,
+}
+
+impl LpvModel {
+    /// Derives the vertex systems from the robot model for one joint-1 spring case.
+    pub fn derive(
+        robot: &Robot,
+        spring: SpringDamper,
+        design: &LpvDesign,
+    ) -> Result<Self, SimError> {
+        let sched = Scheduler::paper();
+        let t = design.slow_period;
+        let mut slow = Vec::new();
+        let mut fast = Vec::new();
+        let mut m11 = Vec::new();
+        let mut lever = Vec::new();
+        let coupling = coupling_torque_bound(robot, design.path_duration)? * design.coupling_margin;
+        let k = spring.stiffness;
+        let c = spring.damping;
+        let unit = design.fast_input_bound.min(design.joint1_torque_bound / k);
+        for j in 0..N_VERTICES {
+            let q = sched.vertex_configuration(j);
+            let m = robot.mass_matrix(&q)?.get(0, 0);
+            let jac = robot.body_jacobian(&q)?;
+            let cj = (0..6)
+                .map(|i| jac.get(i, 0).abs() / design.slow_scale[usize::from(i >= 3)])
+                .fold(0.0, f64::max);
+            // Slow: double integrator, disturbance −c_j δ̈ with |δ̈| ≤ bound (scaled to ±1).
+            let w = cj * design.deflection_accel_bound;
+            slow.push(Vertex2 {
+                a: [[1.0, t], [0.0, 1.0]],
+                b: [t * t / 2.0, t],
+                e: [w * t * t / 2.0, w * t],
+            });
+            // Fast: m δ̈ = K(r − δ) − C δ̇ + τ_c in units δ_s (input r/δ_s, τ_c/τ_c,max).
+            let ac = [[0.0, 1.0], [-k / m, -c / m]];
+            let cols = [[0.0, k / m], [0.0, coupling / (m * unit)]];
+            fast.push(zoh2(ac, cols, design.fast_period)?);
+            m11.push(m);
+            lever.push(cj);
+        }
+        Ok(Self {
+            slow,
+            fast,
+            m11,
+            lever,
+            deflection_unit: unit,
+            coupling_bound: coupling,
+        })
+    }
+}
+
+/// max |τ_1| of the rigid inverse dynamics along the paper path (the torque the arm's motion
+/// exerts on joint 1), sampled at 1 ms.
+pub fn coupling_torque_bound(robot: &Robot, duration: f64) -> Result<f64, SimError> {
+    let path = JointPath::paper(robot, duration)?;
+    let steps = (duration / 1e-3).ceil() as usize;
+    let mut max = 0.0f64;
+    for i in 0..=steps {
+        let r = path.at(robot, i as f64 * duration / steps as f64)?;
+        let tau = robot.inverse_dynamics(&r.q, &r.qd, &r.qdd)?;
+        // Gravity on joint 1 is zero (vertical axis); what remains is inertial coupling.
+        max = max.max(tau[0].abs());
+    }
+    Ok(max)
+}
+
+/// Degree d of the slow law u(θ) (vertex-affine).
+pub const SLOW_INPUT_DEGREE: u32 = 1;
+
+/// Degree d of the fast law: 0 (robust in the future θ; the first stage still depends on
+/// θ_k through ẑ). With d = 1 the CASE 2 fast table did not finish within 15 min (the
+/// stage-1 mpLP alone had > 2000 regions); docs/ur5.md §10 records the measurement.
+pub const FAST_INPUT_DEGREE: u32 = 0;
+
+/// Horizon and Pólya degree of one explicit controller.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Variant {
+    /// Label (`aux16`, `aux16n`).
+    pub label: &'static str,
+    /// Horizon N.
+    pub horizon: usize,
+    /// Pólya degree Np.
+    pub polya_degree: u32,
+}
+
+/// The paper's two explicit controllers.
+pub const VARIANTS: [Variant; 2] = [
+    Variant {
+        label: "aux16",
+        horizon: 2,
+        polya_degree: 2,
+    },
+    Variant {
+        label: "aux16n",
+        horizon: 3,
+        polya_degree: 5,
+    },
+];
+
+fn fmt_matrix_list<F: Fn(&Vertex2) -> String>(v: &[Vertex2], f: F) -> String {
+    let items: Vec<String> = v.iter().map(|x| format!("  {},", f(x))).collect();
+    format!("[\n{}\n]", items.join("\n"))
+}
+
+fn num(x: f64) -> String {
+    // Round-trip exact: the spec is the compiler's input, so no digits are dropped.
+    format!("{x:e}")
+}
+
+/// Common TOML text of both subsystems.
+#[allow(clippy::too_many_arguments)]
+fn spec_text(
+    name: &str,
+    comment: &str,
+    variant: Variant,
+    input_degree: u32,
+    vertices: &[Vertex2],
+    state_bound: [f64; 2],
+    input_bound: f64,
+    q: [f64; 2],
+    r: f64,
+    p: [f64; 2],
+) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "# Generated by `ur5-sim lpv-specs` from the robot model: do not edit."
+    );
+    for line in comment.lines() {
+        let _ = writeln!(s, "# {line}");
+    }
+    let _ = writeln!(
+        s,
+        "[problem]\nname = \"{name}\"\nnorm = \"inf\"\nhorizon = {}\npolya_degree = {}\ninput_degree = {input_degree}\nvertex_penalty = 0.001\ncost_bound = 1e4\n",
+        variant.horizon, variant.polya_degree
+    );
+    let _ = writeln!(
+        s,
+        "[system]\nA = {}\nB = {}\nE = {}\n",
+        fmt_matrix_list(vertices, |v| format!(
+            "[[{}, {}], [{}, {}]]",
+            num(v.a[0][0]),
+            num(v.a[0][1]),
+            num(v.a[1][0]),
+            num(v.a[1][1])
+        )),
+        fmt_matrix_list(vertices, |v| format!(
+            "[[{}], [{}]]",
+            num(v.b[0]),
+            num(v.b[1])
+        )),
+        fmt_matrix_list(vertices, |v| format!(
+            "[[{}], [{}]]",
+            num(v.e[0]),
+            num(v.e[1])
+        )),
+    );
+    let _ = writeln!(
+        s,
+        "[state]\nlower = [{}, {}]\nupper = [{}, {}]\n",
+        num(-state_bound[0]),
+        num(-state_bound[1]),
+        num(state_bound[0]),
+        num(state_bound[1])
+    );
+    let _ = writeln!(
+        s,
+        "[input]\nlower = [{}]\nupper = [{}]\n",
+        num(-input_bound),
+        num(input_bound)
+    );
+    let _ = writeln!(s, "[disturbance]\nlower = [-1.0]\nupper = [1.0]\n");
+    let _ = writeln!(
+        s,
+        "[cost]\nQ = [[{}, 0.0], [0.0, {}]]\nR = [[{}]]\nP = [[{}, 0.0], [0.0, {}]]",
+        num(q[0]),
+        num(q[1]),
+        num(r),
+        num(p[0]),
+        num(p[1])
+    );
+    s
+}
+
+/// The TOML specs of one variant: `(file stem, text)` for the slow table and the fast
+/// tables of CASE 1 and CASE 2.
+pub fn specs(
+    robot: &Robot,
+    design: &LpvDesign,
+    variant: Variant,
+) -> Result<Vec<(String, String)>, SimError> {
+    let mut out = Vec::new();
+    let m1 = LpvModel::derive(robot, crate::plant::CASE_1, design)?;
+    let slow_name = format!("ur5_{}_slow", variant.label);
+    let lever: Vec<String> = m1.lever.iter().map(|c| format!("{c:.4}")).collect();
+    out.push((
+        slow_name.clone(),
+        spec_text(
+            &slow_name,
+            &format!(
+                "UR5 slow subsystem (one task-space error axis, normalised by {} m / {} rad),\n\
+                 T = {} s, disturbance lever c_j = [{}], |δ̈| ≤ {} rad/s². See docs/ur5.md §10.",
+                design.slow_scale[0],
+                design.slow_scale[1],
+                design.slow_period,
+                lever.join(", "),
+                design.deflection_accel_bound
+            ),
+            variant,
+            SLOW_INPUT_DEGREE,
+            &m1.slow,
+            [5.0, 10.0],
+            design.slow_input_bound,
+            [1.0, 0.05],
+            1e-4,
+            [4.0, 0.2],
+        ),
+    ));
+    for (case, spring) in [(1, crate::plant::CASE_1), (2, crate::plant::CASE_2)] {
+        let m = LpvModel::derive(robot, spring, design)?;
+        let name = format!("ur5_{}_fast_case{case}", variant.label);
+        let m11: Vec<String> = m.m11.iter().map(|c| format!("{c:.4}")).collect();
+        out.push((
+            name.clone(),
+            spec_text(
+                &name,
+                &format!(
+                    "UR5 fast subsystem (joint-1 torsion), CASE {case}: K = {}, C = {}, T = {} s,\n\
+                     m11(q_j) = [{}] kg m², unit δ_s = {:e} rad, |τ_c| ≤ {:.4} N m. See docs/ur5.md §10.",
+                    spring.stiffness,
+                    spring.damping,
+                    design.fast_period,
+                    m11.join(", "),
+                    m.deflection_unit,
+                    m.coupling_bound
+                ),
+                variant,
+                FAST_INPUT_DEGREE,
+                &m.fast,
+                [4.0, 40.0],
+                1.0,
+                [1.0, 0.1],
+                0.05,
+                [4.0, 0.4],
+            ),
+        ));
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn theta_is_on_the_simplex_and_interpolates_the_vertices() {
+        let s = Scheduler::paper();
+        for j in 0..N_VERTICES {
+            let th = s.theta(&s.vertex_configuration(j));
+            for (i, t) in th.iter().enumerate() {
+                assert!((t - f64::from(u8::from(i == j))).abs() < 1e-12, "{th:?}");
+            }
+        }
+        for k in 0..=100 {
+            let q = s.vertex_configuration(0);
+            let mut q = q.clone();
+            q[2] = -std::f64::consts::FRAC_PI_2 * k as f64 / 100.0 + 0.01;
+            let th = s.theta(&q);
+            assert!(th.iter().all(|t| *t >= 0.0));
+            assert!((th.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        }
+    }
+
+    /// ZOH against a fine RK4 integration (CASE 2) and the CASE 1 limit.
+    #[test]
+    fn zoh_matches_integration() {
+        let (k, c, m) = (9.025, 6.65, 3.4);
+        let a = [[0.0, 1.0], [-k / m, -c / m]];
+        let v = zoh2(a, [[0.0, k / m], [0.0, 1.0 / m]], 0.1).unwrap();
+        let f = |x: [f64; 2], u: f64| [x[1], -k / m * x[0] - c / m * x[1] + k / m * u];
+        let mut x = [0.3, -0.2];
+        let h = 1e-5;
+        for _ in 0..10_000 {
+            let k1 = f(x, 0.7);
+            let k2 = f([x[0] + h / 2.0 * k1[0], x[1] + h / 2.0 * k1[1]], 0.7);
+            let k3 = f([x[0] + h / 2.0 * k2[0], x[1] + h / 2.0 * k2[1]], 0.7);
+            let k4 = f([x[0] + h * k3[0], x[1] + h * k3[1]], 0.7);
+            for i in 0..2 {
+                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+        }
+        for (i, xi) in x.iter().enumerate() {
+            let pred = v.a[i][0] * 0.3 + v.a[i][1] * -0.2 + v.b[i] * 0.7;
+            assert!((pred - xi).abs() < 1e-10, "{pred} vs {xi}");
+        }
+        // CASE 1: after 0.1 s the joint sits at the spring reference (δ⁺ = r).
+        let (k, c) = (1e11, 1e8);
+        let a = [[0.0, 1.0], [-k / m, -c / m]];
+        let v = zoh2(a, [[0.0, k / m], [0.0, 1.0 / m]], 0.1).unwrap();
+        assert!(v.a.iter().flatten().all(|x| x.abs() < 1e-12), "{v:?}");
+        assert!(
+            (v.b[0] - 1.0).abs() < 1e-12 && v.b[1].abs() < 1e-12,
+            "{v:?}"
+        );
+    }
+
+    #[test]
+    fn derived_model_is_finite_and_depends_on_theta() {
+        let robot = Robot::ur5().unwrap();
+        let m = LpvModel::derive(&robot, crate::plant::CASE_2, &LpvDesign::default()).unwrap();
+        assert_eq!(m.fast.len(), N_VERTICES);
+        assert!(
+            m.m11.windows(2).any(|w| (w[0] - w[1]).abs() > 1e-3),
+            "{:?}",
+            m.m11
+        );
+        assert!(m.coupling_bound > 0.0 && m.coupling_bound.is_finite());
+        let specs = specs(&robot, &LpvDesign::default(), VARIANTS[0]).unwrap();
+        assert_eq!(specs.len(), 3);
+    }
+}

@@ -1,0 +1,366 @@
+//! One closed-loop run of the paper's scenario and its metrics (docs/ur5.md §11).
+//!
+//! The plant is [`FlexiblePlant`] (joint 1 in spring–damper mode, CASE 1 or 2); the
+//! controller runs every `control_period` with the input held in between; the path is the
+//! paper's (3 s) followed by a hold at its end point.
+//!
+//! Metrics:
+//! * position error ‖p_tool − p_d‖ against X_d (world frame): RMS over the run and final;
+//! * kinematic-constraint violation: the flexible joint breaks the rigid model's constraint
+//!   q1 = q1,d; its velocity-level violation |q̇1 − q̇1,d| [rad/s] is recorded every sample
+//!   (the paper's A(q) is identically zero for a non-redundant arm, DESIGN §6);
+//! * saturation counts, table evaluation statuses.
+
+use std::fmt::Write as _;
+
+use crate::aux02::{Aux02, DEFAULT_DLS_DAMPING, PAPER_GAINS};
+use crate::aux16::{Aux16, EvalCounts};
+use crate::error::SimError;
+use crate::lpv::{LpvDesign, LpvModel};
+use crate::model::Robot;
+use crate::path::JointPath;
+use crate::plant::{FlexiblePlant, PlantInput, PlantState, SpringDamper, CASE_1, CASE_2};
+
+/// The three controllers of the comparison.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ControllerKind {
+    /// Computed torque + law (2), joint 1 commanded with the rigid assumption.
+    Aux02,
+    /// Explicit law (16), N = 2, Np = 2.
+    Aux16,
+    /// Explicit law (16), N = 3, Np = 5.
+    Aux16N,
+}
+
+impl ControllerKind {
+    /// All three, in the comparison's order.
+    pub const ALL: [ControllerKind; 3] = [Self::Aux02, Self::Aux16, Self::Aux16N];
+
+    /// Label used in files and tables.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Aux02 => "aux02",
+            Self::Aux16 => "aux16",
+            Self::Aux16N => "aux16n",
+        }
+    }
+
+    /// Parses a label (case-insensitive).
+    pub fn parse(s: &str) -> Result<Self, SimError> {
+        match s.to_ascii_lowercase().as_str() {
+            "aux02" => Ok(Self::Aux02),
+            "aux16" => Ok(Self::Aux16),
+            "aux16n" => Ok(Self::Aux16N),
+            _ => Err(SimError::Parameter(format!(
+                "unknown controller '{s}': use aux02, aux16 or aux16n"
+            ))),
+        }
+    }
+}
+
+/// The joint-1 spring case (1 or 2).
+pub fn spring_case(case: u8) -> Result<SpringDamper, SimError> {
+    match case {
+        1 => Ok(CASE_1),
+        2 => Ok(CASE_2),
+        _ => Err(SimError::Parameter(format!(
+            "unknown case {case}: use 1 or 2"
+        ))),
+    }
+}
+
+/// Settings of a run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunConfig {
+    /// Controller.
+    pub controller: ControllerKind,
+    /// Spring case (1 or 2).
+    pub case: u8,
+    /// Control period [s] (must divide the fast table's period).
+    pub control_period: f64,
+    /// Largest plant integration substep [s].
+    pub plant_step: f64,
+    /// Path duration [s].
+    pub path_duration: f64,
+    /// Hold at the end point after the path [s].
+    pub hold: f64,
+}
+
+impl RunConfig {
+    /// The documented defaults: 10 ms control, 1 ms plant substeps, 3 s path, 2 s hold.
+    pub fn new(controller: ControllerKind, case: u8) -> Self {
+        Self {
+            controller,
+            case,
+            control_period: 0.01,
+            plant_step: 1e-3,
+            path_duration: 3.0,
+            hold: 2.0,
+        }
+    }
+}
+
+/// One recorded sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sample {
+    /// Time [s].
+    pub t: f64,
+    /// Tool position (world) [m].
+    pub p: [f64; 3],
+    /// Desired tool position (world) [m].
+    pub p_d: [f64; 3],
+    /// ‖p − p_d‖ [m].
+    pub position_error: f64,
+    /// |q̇1 − q̇1,d| [rad/s].
+    pub violation: f64,
+    /// q1 − q1,d [rad].
+    pub deflection: f64,
+    /// q1,ref − q1,d [rad].
+    pub spring_offset: f64,
+    /// Path phase of θ (Σ_j θ_j j/5).
+    pub phase: f64,
+    /// θ of the sample (scheduler of `lpv`, computed for every controller).
+    pub theta: [f64; crate::lpv::N_VERTICES],
+    /// DCSV coordinates (ρ1, ρ2, ρ3), `dcsv` module.
+    pub rho: [f64; 3],
+    /// Fast state z2 = (q1 − q1,d, q̇1 − q̇1,d)/δ_s (normalised as the fast table).
+    pub z2: [f64; 2],
+}
+
+/// Summary of a run (the `summary.json` object).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Summary {
+    /// Controller label.
+    pub controller: String,
+    /// Spring case.
+    pub case: u8,
+    /// RMS of ‖p − p_d‖ over all samples [m].
+    pub rms_position_error: f64,
+    /// ‖p − p_d‖ at the end [m].
+    pub final_position_error: f64,
+    /// Largest ‖p − p_d‖ [m].
+    pub max_position_error: f64,
+    /// Largest |q̇1 − q̇1,d| [rad/s].
+    pub max_violation: f64,
+    /// RMS of |q̇1 − q̇1,d| [rad/s].
+    pub rms_violation: f64,
+    /// Largest |q1 − q1,d| [rad].
+    pub max_deflection: f64,
+    /// Samples where a slow-table input was at its bound (counted per axis).
+    pub slow_saturations: usize,
+    /// Fast-table evaluations with the input at its bound.
+    pub fast_saturations: usize,
+    /// Slow-table evaluation statuses (empty for aux02).
+    pub slow_table: EvalCounts,
+    /// Fast-table evaluation statuses (empty for aux02).
+    pub fast_table: EvalCounts,
+    /// Control samples.
+    pub samples: usize,
+    /// Control period [s].
+    pub control_period: f64,
+    /// DCSV membership of the moving samples (set by `compare`, which calibrates the DCSV
+    /// on the aux02 CASE 1 run).
+    pub dcsv: Option<crate::dcsv::Membership>,
+    /// Wall-clock seconds of the run.
+    pub seconds: f64,
+}
+
+/// Stored tables of an explicit controller: (slow, fast) bytes.
+pub struct TableBytes {
+    /// Slow (task-space) table.
+    pub slow: Vec<u8>,
+    /// Fast (joint-1) table of the run's case.
+    pub fast: Vec<u8>,
+}
+
+impl TableBytes {
+    /// Reads `DIR/ur5_<label>_slow.bin` and `DIR/ur5_<label>_fast_case<c>.bin`.
+    pub fn load(dir: &std::path::Path, kind: ControllerKind, case: u8) -> Result<Self, SimError> {
+        let read = |name: String| {
+            let p = dir.join(&name);
+            std::fs::read(&p).map_err(|e| {
+                SimError::Parameter(format!(
+                    "cannot read table {}: {e} (build it with `make tables`)",
+                    p.display()
+                ))
+            })
+        };
+        Ok(Self {
+            slow: read(format!("ur5_{}_slow.bin", kind.label()))?,
+            fast: read(format!("ur5_{}_fast_case{case}.bin", kind.label()))?,
+        })
+    }
+}
+
+enum Controller<'a> {
+    Aux02(Aux02),
+    Aux16(Box<Aux16<'a>>),
+}
+
+/// Runs the scenario; `tables` is required for aux16 / aux16n.
+pub fn run(
+    robot: &Robot,
+    config: &RunConfig,
+    tables: Option<&TableBytes>,
+) -> Result<(Vec<Sample>, Summary), SimError> {
+    let started = std::time::Instant::now();
+    let spring = spring_case(config.case)?;
+    let plant = FlexiblePlant::new(robot.clone(), 0, spring, config.plant_step)?;
+    let path = JointPath::paper(robot, config.path_duration)?;
+    let world = path.world_base();
+    let design = LpvDesign {
+        path_duration: config.path_duration,
+        ..LpvDesign::default()
+    };
+    let mut controller = match config.controller {
+        ControllerKind::Aux02 => {
+            Controller::Aux02(Aux02::new(PAPER_GAINS, DEFAULT_DLS_DAMPING, world)?)
+        }
+        kind => {
+            let t = tables.ok_or_else(|| {
+                SimError::Parameter(format!("{} needs its stored tables", kind.label()))
+            })?;
+            let model = LpvModel::derive(robot, spring, &design)?;
+            Controller::Aux16(Box::new(Aux16::new(
+                &t.slow,
+                &t.fast,
+                design.clone(),
+                model.deflection_unit,
+                config.control_period,
+                world,
+                DEFAULT_DLS_DAMPING,
+            )?))
+        }
+    };
+    let dt = config.control_period;
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(SimError::Parameter(format!(
+            "control period must be positive, got {dt}"
+        )));
+    }
+    let steps = ((config.path_duration + config.hold) / dt).round() as usize;
+    let n = robot.dof();
+    let mut state = PlantState {
+        q: path.at(robot, 0.0)?.q,
+        qd: vec![0.0; n],
+    };
+    let mut samples = Vec::with_capacity(steps + 1);
+    let (mut slow_sat, mut fast_sat) = (0, 0);
+    let scheduler = crate::lpv::Scheduler::paper();
+    let unit = LpvModel::derive(robot, spring, &design)?.deflection_unit;
+    for k in 0..=steps {
+        let t = k as f64 * dt;
+        let reference = path.at(robot, t)?;
+        let x = world.mul(&robot.forward_kinematics(&state.q)?);
+        let err: Vec<f64> = (0..3)
+            .map(|i| x.trans[i] - reference.x_d.trans[i])
+            .collect();
+        let (tau, spring_ref, phase) = match &mut controller {
+            Controller::Aux02(c) => {
+                let out = c.compute(robot, &state.q, &state.qd, &reference, dt)?;
+                (out.tau, reference.q[0], f64::NAN)
+            }
+            Controller::Aux16(c) => {
+                let out = c.compute(robot, &state.q, &state.qd, &reference)?;
+                slow_sat += out.slow_saturated;
+                fast_sat += usize::from(out.fast_saturated);
+                let phase = out
+                    .theta
+                    .iter()
+                    .enumerate()
+                    .map(|(j, th)| th * j as f64 / 5.0)
+                    .sum();
+                (out.tau, out.spring_ref, phase)
+            }
+        };
+        let jac = robot.body_jacobian(&state.q)?;
+        let lever = (0..3).map(|i| jac.get(i, 0).powi(2)).sum::<f64>().sqrt();
+        let twist = jac.mul_vec(&state.qd);
+        let torque_preload = plant.spring_torque(&state, spring_ref);
+        let rho = crate::dcsv::rho(
+            torque_preload / lever,
+            torque_preload,
+            twist.iter().map(|v| v * v).sum::<f64>().sqrt(),
+        );
+        samples.push(Sample {
+            theta: scheduler.theta(&state.q),
+            rho,
+            z2: [
+                (state.q[0] - reference.q[0]) / unit,
+                (state.qd[0] - reference.qd[0]) / unit,
+            ],
+            t,
+            p: x.trans,
+            p_d: reference.x_d.trans,
+            position_error: err.iter().map(|e| e * e).sum::<f64>().sqrt(),
+            violation: (state.qd[0] - reference.qd[0]).abs(),
+            deflection: state.q[0] - reference.q[0],
+            spring_offset: spring_ref - reference.q[0],
+            phase,
+        });
+        if k == steps {
+            break;
+        }
+        plant.advance(&mut state, &PlantInput { tau, spring_ref }, dt)?;
+        if state.q.iter().chain(&state.qd).any(|v| !v.is_finite()) {
+            return Err(SimError::Parameter(format!(
+                "{} CASE {} diverged at t = {t} s",
+                config.controller.label(),
+                config.case
+            )));
+        }
+    }
+    let (slow_table, fast_table) = match &controller {
+        Controller::Aux02(_) => (EvalCounts::default(), EvalCounts::default()),
+        Controller::Aux16(c) => (c.slow_counts, c.fast_counts),
+    };
+    let m = samples.len() as f64;
+    let rms =
+        |f: &dyn Fn(&Sample) -> f64| (samples.iter().map(|s| f(s).powi(2)).sum::<f64>() / m).sqrt();
+    let max = |f: &dyn Fn(&Sample) -> f64| samples.iter().map(f).fold(0.0, f64::max);
+    let summary = Summary {
+        controller: config.controller.label().to_string(),
+        case: config.case,
+        rms_position_error: rms(&|s| s.position_error),
+        final_position_error: samples.last().map_or(f64::NAN, |s| s.position_error),
+        max_position_error: max(&|s| s.position_error),
+        max_violation: max(&|s| s.violation),
+        rms_violation: rms(&|s| s.violation),
+        max_deflection: max(&|s| s.deflection.abs()),
+        slow_saturations: slow_sat,
+        fast_saturations: fast_sat,
+        slow_table,
+        fast_table,
+        samples: samples.len(),
+        control_period: dt,
+        dcsv: None,
+        seconds: started.elapsed().as_secs_f64(),
+    };
+    Ok((samples, summary))
+}
+
+/// The time series as CSV (header + one line per sample).
+pub fn timeseries_csv(samples: &[Sample]) -> String {
+    let mut s = String::from(
+        "t,x,y,z,x_d,y_d,z_d,position_error,violation,deflection,spring_offset,phase\n",
+    );
+    for v in samples {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            v.t,
+            v.p[0],
+            v.p[1],
+            v.p[2],
+            v.p_d[0],
+            v.p_d[1],
+            v.p_d[2],
+            v.position_error,
+            v.violation,
+            v.deflection,
+            v.spring_offset,
+            v.phase
+        );
+    }
+    s
+}
