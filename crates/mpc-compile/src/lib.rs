@@ -5,6 +5,79 @@
 //! from the [`polya`] relaxation) → [`mplp`] (exact multiparametric LP by region
 //! exploration on top of the [`lp`] simplex) → [`table`] (binary table read by
 //! `mpc-runtime`). [`geometry`] holds the polyhedral helpers shared by these stages.
+//!
+//! # Examples
+//!
+//! The whole offline path for a tiny scalar LPV system (nz = nu = 1, nθ = 2, N = 1,
+//! u(θ) affine in θ): spec text → [`spec::Problem`] → [`dp::compile`] → table bytes
+//! ([`table::write_table`]) → evaluation with `mpc_runtime`, then a check of the table
+//! against the first-stage LP solved directly ([`verify::verify`]).
+//!
+//! ```
+//! use mpc_compile::dp::{compile, CompileOptions, Silent};
+//! use mpc_compile::spec::Problem;
+//! use mpc_compile::table::write_table;
+//! use mpc_runtime::Table;
+//!
+//! const SPEC: &str = r#"
+//! [problem]
+//! name = "scalar_lpv"
+//! norm = "inf"
+//! horizon = 1
+//! polya_degree = 1
+//! input_degree = 1
+//! vertex_penalty = 0.001
+//! cost_bound = 1e3
+//!
+//! [system]                     # z+ = θ1 (0.9 z + u) + θ2 (1.2 z + 0.5 u)
+//! A = [[[0.9]], [[1.2]]]
+//! B = [[[1.0]], [[0.5]]]
+//!
+//! [state]
+//! lower = [-5.0]
+//! upper = [5.0]
+//!
+//! [input]
+//! lower = [-1.0]
+//! upper = [1.0]
+//!
+//! [cost]
+//! Q = [[1.0]]
+//! R = [[0.1]]
+//! "#;
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let problem = Problem::from_toml_str(SPEC, "scalar_lpv.toml")?;
+//! assert_eq!((problem.nz, problem.nu, problem.ntheta), (1, 1, 2));
+//!
+//! let compiled = compile(&problem, &CompileOptions::default(), &Silent)?;
+//! assert!(compiled.report.table_regions >= 1);
+//! let bytes: Vec<u8> = write_table(&compiled.controller)?; // what `build -o` writes
+//!
+//! // On line (this part is all a controller embeds).
+//! let table = Table::parse(&bytes)?;
+//! assert_eq!(table.spec_hash(), problem.canonical_hash());
+//! let mut u = [0.0];
+//! let e = table.evaluate(&[2.0], &[0.25, 0.75], &mut u)?;
+//! assert!(!e.fallback && (-1.0..=1.0).contains(&u[0]));
+//!
+//! // The explicit law reproduces the implicit first-stage LP at random (z, θ).
+//! let report = mpc_compile::verify::verify(&problem, &bytes, 50, 7)?;
+//! assert!(report.passed, "{report:?}");
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! A spec error names the file, line:column and the field:
+//!
+//! ```
+//! use mpc_compile::spec::{Problem, SpecErrorKind};
+//!
+//! let err = Problem::from_toml_str("[problem]\nname = 3\n", "bad.toml").unwrap_err();
+//! assert_eq!(err.kind, SpecErrorKind::Schema);
+//! assert_eq!(err.file, "bad.toml");
+//! assert!(err.to_string().starts_with("bad.toml:"), "{err}");
+//! ```
 
 pub mod closed_loop;
 pub mod dp;
@@ -12,6 +85,7 @@ pub mod export;
 pub mod geometry;
 pub mod lp;
 pub mod mplp;
+pub mod plot;
 pub mod polya;
 pub mod spec;
 pub mod table;

@@ -20,6 +20,58 @@
 //!   set, which cuts the infeasible part away; those cuts describe the feasible set;
 //! * under dual degeneracy several optimal bases exist; regions may then overlap,
 //!   always with equal value. Tie rule: the first region in output order wins.
+//!
+//! # Examples
+//!
+//! `min_z z  s.t.  z ≥ x, z ≥ −x` over `x ∈ [−1, 1]`, i.e. `z*(x) = |x|`: two critical
+//! regions, `x ≤ 0` with `z = −x` and `x ≥ 0` with `z = x`. In the form
+//! `G z <= w + S x` the rows are `−z <= −x` and `−z <= x`.
+//!
+//! ```
+//! use mpc_compile::mplp::{solve, Mplp, MplpOptions};
+//!
+//! let problem = Mplp {
+//!     c: vec![1.0],
+//!     d: vec![],
+//!     g: vec![vec![-1.0], vec![-1.0]],
+//!     w: vec![0.0, 0.0],
+//!     s: vec![vec![-1.0], vec![1.0]],
+//!     aeq: vec![],
+//!     beq: vec![],
+//!     seq: vec![],
+//!     a_th: vec![vec![1.0], vec![-1.0]], // x <= 1, −x <= 1
+//!     b_th: vec![1.0, 1.0],
+//! };
+//! let sol = solve(&problem, &MplpOptions::default()).unwrap();
+//! assert_eq!(sol.regions.len(), 2);
+//! for x in [-0.75, -0.2, 0.3, 1.0] {
+//!     let r = &sol.regions[sol.locate(&[x], 1e-9).expect("x is feasible")];
+//!     assert!((r.optimiser(&[x])[0] - x.abs()).abs() < 1e-12);
+//!     assert!((r.value(&[x]) - x.abs()).abs() < 1e-12);
+//! }
+//! // The feasible parameter set is the whole box.
+//! assert!(sol.feasible_set.contains(&[-1.0], 1e-9) && sol.feasible_set.contains(&[1.0], 1e-9));
+//! ```
+//!
+//! The same problem as JSON, the input format of `mpc-compile solve-mplp`:
+//!
+//! ```
+//! use mpc_compile::mplp::{solve, Mplp, MplpError, MplpOptions};
+//!
+//! let json = r#"{"c": [1], "G": [[-1], [-1]], "w": [0, 0], "S": [[-1], [1]],
+//!                "A_th": [[1], [-1]], "b_th": [1, 1]}"#;
+//! let problem: Mplp = serde_json::from_str(json).unwrap();
+//! assert_eq!((problem.nz(), problem.nx()), (1, 1));
+//! assert_eq!(solve(&problem, &MplpOptions::default()).unwrap().regions.len(), 2);
+//!
+//! // Malformed input is an error naming the field.
+//! let mut bad = problem.clone();
+//! bad.w.pop();
+//! match solve(&bad, &MplpOptions::default()) {
+//!     Err(MplpError::Invalid { field, .. }) => assert_eq!(field, "w"),
+//!     other => panic!("expected Invalid, got {:?}", other.map(|s| s.regions.len())),
+//! }
+//! ```
 
 pub mod examples;
 mod explore;

@@ -13,6 +13,49 @@
 //! * [`expand`]: [`PolyaOperator`], the cached sparse integer map of the expansion.
 //! * [`reduce`]: [`reduce_rows`], cheap duplicate / trivial-row removal (no LP).
 //! * [`bound`]: Powers–Reznick bound, grid estimate of the minimum, scalar certification.
+//!
+//! # Examples
+//!
+//! p(θ) = θ1² − θ1θ2 + θ2² is positive on the simplex (its minimum is 1/4 at θ = (½, ½)), but
+//! its coefficient list `[1, −1, 1]` (canonical order θ1², θ1θ2, θ2²) has a negative entry,
+//! so Np = 0 does not certify it. Multiplying once by θ1 + θ2 does:
+//! p·(θ1 + θ2) = θ1³ + 0·θ1²θ2 + 0·θ1θ2² + θ2³.
+//!
+//! ```
+//! use mpc_compile::polya::{certified, monomials, PolyaOperator};
+//!
+//! let p = [1.0, -1.0, 1.0];
+//! assert_eq!(monomials(2, 2), vec![vec![2, 0], vec![1, 1], vec![0, 2]]);
+//!
+//! let op = PolyaOperator::new(2, 2, 1).unwrap(); // nθ = 2, degree D = 2, Np = 1
+//! assert_eq!((op.n_inputs(), op.n_outputs()), (3, 4));
+//! assert_eq!(op.apply_scalar(&p).unwrap(), vec![1.0, 0.0, 0.0, 1.0]);
+//!
+//! assert!(!certified(&p, 2, 2, 0).unwrap());
+//! assert!(certified(&p, 2, 2, 1).unwrap());
+//! ```
+//!
+//! In the compiler the coefficients are affine forms in ξ = (decision variables, parameter)
+//! and every output is one LP row `lin · ξ + constant ≥ 0`. The robust row
+//! "u(θ) ≤ 1 for all θ" with u(θ) = θ1 u1 + θ2 u2 (ξ = (u1, u2)) is, after homogenising the
+//! constant to 1 = θ1 + θ2, the degree-1 polynomial θ1 (1 − u1) + θ2 (1 − u2) ≥ 0:
+//!
+//! ```
+//! use mpc_compile::polya::{AffineForm, HomogeneousPoly, PolyaOperator};
+//!
+//! let forms = [
+//!     AffineForm { lin: vec![-1.0, 0.0], constant: 1.0 }, // coefficient of θ1
+//!     AffineForm { lin: vec![0.0, -1.0], constant: 1.0 }, // coefficient of θ2
+//! ];
+//! let p = HomogeneousPoly::from_forms(2, 1, 2, &forms).unwrap();
+//! let rows = PolyaOperator::new(2, 1, 1).unwrap().apply(&p).unwrap();
+//! // Coefficients of θ1², θ1θ2, θ2² in p·(θ1 + θ2): 1 − u1, 2 − u1 − u2, 1 − u2.
+//! let expect = [(vec![-1.0, 0.0], 1.0), (vec![-1.0, -1.0], 2.0), (vec![0.0, -1.0], 1.0)];
+//! assert_eq!(rows.len(), 3);
+//! for (row, (lin, c)) in rows.iter().zip(expect) {
+//!     assert_eq!((row.lin.clone(), row.constant), (lin, c));
+//! }
+//! ```
 
 pub mod bound;
 pub mod expand;

@@ -98,6 +98,53 @@ pub struct Problem {
 
 impl Problem {
     /// Parses and validates spec text; `file_name` is used in error messages only.
+    ///
+    /// # Examples
+    ///
+    /// An LTI system (nθ = 1) with a box state set, an H-form input set and defaults for the
+    /// optional parts (`P = Q`, `Z_T = Z`, no disturbance, no offset `f`):
+    ///
+    /// ```
+    /// use mpc_compile::spec::{Norm, Problem, SpecErrorKind};
+    ///
+    /// let text = r#"
+    /// [problem]
+    /// name = "integrator"
+    /// norm = "1"
+    /// horizon = 2
+    /// polya_degree = 0
+    /// input_degree = 0
+    /// vertex_penalty = 0.001
+    /// cost_bound = 100
+    ///
+    /// [system]
+    /// A = [[[1.0]]]
+    /// B = [[[1.0]]]
+    ///
+    /// [state]
+    /// lower = [-1.0]
+    /// upper = [1.0]
+    ///
+    /// [input]
+    /// A = [[1.0], [-1.0]]
+    /// b = [0.5, 0.5]
+    ///
+    /// [cost]
+    /// Q = [[1.0]]
+    /// R = [[0.1]]
+    /// "#;
+    /// let p = Problem::from_toml_str(text, "integrator.toml").unwrap();
+    /// assert_eq!((p.nz, p.nu, p.ntheta, p.nv, p.horizon), (1, 1, 1, 0, 2));
+    /// assert_eq!(p.norm, Norm::One);
+    /// assert_eq!(p.p, p.q);
+    /// assert_eq!(p.terminal_set, p.state_set);
+    ///
+    /// // A horizon of 0 is a value error at the line of `horizon`.
+    /// let err = Problem::from_toml_str(&text.replace("horizon = 2", "horizon = 0"), "i.toml")
+    ///     .unwrap_err();
+    /// assert_eq!((err.kind, err.path.as_str(), err.line()), (SpecErrorKind::Value, "problem.horizon", Some(5)));
+    /// assert!(err.to_string().starts_with("i.toml:5:"), "{err}");
+    /// ```
     pub fn from_toml_str(text: &str, file_name: &str) -> Result<Problem, SpecError> {
         let ctx = Ctx {
             file: file_name,

@@ -4,6 +4,52 @@
 //! The layout constants come from [`mpc_runtime::format`], so writer and reader share one
 //! definition. Output is deterministic: the bytes depend only on the [`ExplicitController`]
 //! (and the tree options), never on time, addresses or hash-map order.
+//!
+//! # Examples
+//!
+//! A hand-made controller for a scalar LTI system (nz = nu = nθ = 1, d = 0) with two regions
+//! `ẑ <= 0` (u = −ẑ) and `ẑ >= 0` (u = −0.5 ẑ), written, evaluated by the runtime and read back:
+//!
+//! ```
+//! use mpc_compile::table::{
+//!     read_back, write_table, write_table_with, AffineLaw, ExplicitController, Region,
+//!     TableWriteError, WriteOptions,
+//! };
+//! use mpc_runtime::Table;
+//!
+//! let law = |gain: f64| AffineLaw { f: vec![gain], g: vec![0.0] };
+//! let c = ExplicitController {
+//!     nz: 1,
+//!     nu: 1,
+//!     ntheta: 1,
+//!     degree: 0,
+//!     monomials: vec![vec![0]],
+//!     a_vertices: vec![vec![1.0]], // ẑ = z
+//!     f_vertices: vec![vec![0.0]],
+//!     laws: vec![law(-1.0), law(-0.5)],
+//!     regions: vec![
+//!         Region { h: vec![1.0, -1.0], k: vec![0.0, 2.0], law: 0, value: None }, // −2 <= ẑ <= 0
+//!         Region { h: vec![-1.0, 1.0], k: vec![0.0, 2.0], law: 1, value: None }, // 0 <= ẑ <= 2
+//!     ],
+//!     region_tolerance: 1e-9,
+//!     spec_hash: [0; 32],
+//! };
+//! let bytes = write_table(&c).unwrap();
+//! let table = Table::parse(&bytes).unwrap();
+//! let mut u = [0.0];
+//! table.evaluate(&[1.5], &[1.0], &mut u).unwrap();
+//! assert_eq!(u, [-0.75]);
+//! assert_eq!(read_back(&bytes).unwrap(), c); // the tree is not part of the controller
+//!
+//! // Without the tree the runtime searches sequentially; the answers are the same.
+//! let flat = write_table_with(&c, &WriteOptions { tree: None }).unwrap();
+//! assert!(Table::parse(&flat).unwrap().tree_stats().is_none());
+//!
+//! // An inconsistent controller is rejected before anything is encoded.
+//! let mut bad = c.clone();
+//! bad.regions[1].law = 7;
+//! assert!(matches!(write_table(&bad), Err(TableWriteError::LawIndex { law: 7, .. })));
+//! ```
 
 mod encode;
 pub mod tree;
