@@ -1,0 +1,96 @@
+//! Closed loop with the stored explicit tables (tables/ur5_*.bin) through mpc-runtime.
+
+use std::path::PathBuf;
+
+use ur5_sim::run::{run, ControllerKind, RunConfig, TableBytes};
+use ur5_sim::Robot;
+
+fn tables_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tables")
+}
+
+#[test]
+fn explicit_controllers_track_the_path_with_every_table_evaluation_inside() {
+    let robot = Robot::ur5().unwrap_or_else(|e| panic!("{e}"));
+    for kind in [ControllerKind::Aux16, ControllerKind::Aux16N] {
+        for case in [1, 2] {
+            let tables =
+                TableBytes::load(&tables_dir(), kind, case).unwrap_or_else(|e| panic!("{e}"));
+            let config = RunConfig::new(kind, case);
+            let (samples, s) =
+                run(&robot, &config, Some(&tables)).unwrap_or_else(|e| panic!("{e}"));
+            let label = format!("{} CASE {case}", kind.label());
+            assert_eq!(samples.len(), 501, "{label}");
+            assert_eq!(s.slow_table.error + s.fast_table.error, 0, "{label}: {s:?}");
+            assert_eq!(
+                s.slow_table.fallback + s.fast_table.fallback,
+                0,
+                "{label}: {s:?}"
+            );
+            assert_eq!(s.slow_table.ok, 6 * 501, "{label}");
+            assert!(s.final_position_error < 1e-4, "{label}: {s:?}");
+            assert!(s.max_position_error < 5e-3, "{label}: {s:?}");
+            // θ stays on the simplex along the run.
+            for v in &samples {
+                assert!(v.theta.iter().all(|t| *t >= 0.0), "{label}");
+                assert!((v.theta.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{label}");
+            }
+            // Deterministic: the same run twice gives the same numbers.
+            let (again, _) = run(&robot, &config, Some(&tables)).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(samples, again, "{label}");
+        }
+    }
+}
+
+#[test]
+fn aux02_case2_shows_the_flexibility_and_aux16_reduces_it() {
+    let robot = Robot::ur5().unwrap_or_else(|e| panic!("{e}"));
+    let (_, rigid) = run(&robot, &RunConfig::new(ControllerKind::Aux02, 1), None)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let (_, soft) = run(&robot, &RunConfig::new(ControllerKind::Aux02, 2), None)
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(rigid.max_deflection < 1e-9, "{rigid:?}");
+    assert!(soft.max_deflection > 1e-3, "{soft:?}");
+    let tables =
+        TableBytes::load(&tables_dir(), ControllerKind::Aux16, 2).unwrap_or_else(|e| panic!("{e}"));
+    let (_, mpc) = run(
+        &robot,
+        &RunConfig::new(ControllerKind::Aux16, 2),
+        Some(&tables),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        mpc.max_deflection < soft.max_deflection,
+        "{mpc:?} vs {soft:?}"
+    );
+}
+
+#[test]
+fn missing_or_corrupt_tables_are_errors() {
+    let robot = Robot::ur5().unwrap_or_else(|e| panic!("{e}"));
+    let config = RunConfig::new(ControllerKind::Aux16, 1);
+    assert!(run(&robot, &config, None).is_err());
+    let missing = TableBytes::load(&tables_dir().join("nope"), ControllerKind::Aux16, 1);
+    assert!(missing.is_err());
+    let mut t =
+        TableBytes::load(&tables_dir(), ControllerKind::Aux16, 1).unwrap_or_else(|e| panic!("{e}"));
+    let n = t.slow.len();
+    t.slow[n / 2] ^= 1;
+    let err = run(&robot, &config, Some(&t))
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(err.contains("slow table refused"), "{err}");
+    // A valid table of the wrong shape (Besselmann: nθ = 2) is refused.
+    let besselmann =
+        std::fs::read(tables_dir().join("besselmann_lpv.bin")).unwrap_or_else(|e| panic!("{e}"));
+    let t = TableBytes {
+        slow: besselmann.clone(),
+        fast: besselmann,
+    };
+    let err = run(&robot, &config, Some(&t))
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(err.contains("nθ = 6"), "{err}");
+}
