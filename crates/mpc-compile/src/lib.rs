@@ -85,6 +85,7 @@ pub mod export;
 pub mod geometry;
 pub mod lp;
 pub mod mplp;
+pub mod plot;
 pub mod polya;
 pub mod spec;
 pub mod table;

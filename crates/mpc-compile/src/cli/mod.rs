@@ -7,6 +7,7 @@ mod eval;
 mod export_c;
 mod export_json;
 mod inspect;
+mod plot;
 mod solve_mplp;
 mod verify;
 
@@ -79,6 +80,8 @@ enum Command {
     ExportC(export_c::Args),
     /// Compare two tables for regression checks (exit 0 identical, 1 different, 2 error).
     DiffTables(diff_tables::Args),
+    /// Draw a table's partition in ẑ space as PNG or SVG (by law, value or input).
+    Plot(plot::Args),
 }
 
 /// Run one parsed command line.
@@ -111,5 +114,6 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::ExportJson(args) => export_json::run(args),
         Command::ExportC(args) => export_c::run(args),
         Command::DiffTables(args) => diff_tables::run(args),
+        Command::Plot(args) => plot::run(args),
     }
 }

@@ -1,0 +1,265 @@
+//! Vertices of a 2-D polytope `{p : a·p <= b}` by clipping a box with its half-planes.
+//!
+//! Hand-written (Sutherland–Hodgman against one half-plane at a time) rather than taken from
+//! the n-D [`crate::geometry`] code: in the plane a convex polygon clipped by a half-plane
+//! stays one convex polygon, so each step is a single linear pass, exact up to rounding, with
+//! no LP and no vertex enumeration; regions here have a few tens of rows at most.
+
+/// One half-plane `a[0] x + a[1] y <= b`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HalfPlane {
+    /// Normal.
+    pub a: [f64; 2],
+    /// Offset.
+    pub b: f64,
+}
+
+/// An axis-aligned box `[x0, x1] × [y0, y1]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds {
+    /// Lower x.
+    pub x0: f64,
+    /// Upper x.
+    pub x1: f64,
+    /// Lower y.
+    pub y0: f64,
+    /// Upper y.
+    pub y1: f64,
+}
+
+impl Bounds {
+    /// The box's corners, counter-clockwise from `(x0, y0)`.
+    pub fn corners(&self) -> Vec<[f64; 2]> {
+        vec![
+            [self.x0, self.y0],
+            [self.x1, self.y0],
+            [self.x1, self.y1],
+            [self.x0, self.y1],
+        ]
+    }
+
+    /// Smallest box holding every point, `None` for no point.
+    pub fn of_points<'a>(points: impl IntoIterator<Item = &'a [f64; 2]>) -> Option<Bounds> {
+        let mut it = points.into_iter();
+        let first = it.next()?;
+        let mut b = Bounds {
+            x0: first[0],
+            x1: first[0],
+            y0: first[1],
+            y1: first[1],
+        };
+        for p in it {
+            b.x0 = b.x0.min(p[0]);
+            b.x1 = b.x1.max(p[0]);
+            b.y0 = b.y0.min(p[1]);
+            b.y1 = b.y1.max(p[1]);
+        }
+        Some(b)
+    }
+
+    /// Smallest box holding both.
+    pub fn union(&self, o: &Bounds) -> Bounds {
+        Bounds {
+            x0: self.x0.min(o.x0),
+            x1: self.x1.max(o.x1),
+            y0: self.y0.min(o.y0),
+            y1: self.y1.max(o.y1),
+        }
+    }
+}
+
+/// Clips a convex polygon (vertices in order) with one half-plane.
+fn clip_once(poly: &[[f64; 2]], h: &HalfPlane) -> Vec<[f64; 2]> {
+    let side = |p: &[f64; 2]| h.a[0] * p[0] + h.a[1] * p[1] - h.b;
+    let mut out = Vec::with_capacity(poly.len() + 1);
+    for (i, p) in poly.iter().enumerate() {
+        let q = &poly[(i + 1) % poly.len()];
+        let (sp, sq) = (side(p), side(q));
+        if sp <= 0.0 {
+            out.push(*p);
+        }
+        // The edge crosses the line strictly: add the crossing point.
+        if (sp < 0.0 && sq > 0.0) || (sp > 0.0 && sq < 0.0) {
+            let t = sp / (sp - sq);
+            out.push([p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])]);
+        }
+    }
+    out
+}
+
+/// Twice the signed area of a polygon (positive when counter-clockwise).
+pub fn signed_area2(poly: &[[f64; 2]]) -> f64 {
+    (0..poly.len())
+        .map(|i| {
+            let (p, q) = (poly[i], poly[(i + 1) % poly.len()]);
+            p[0] * q[1] - q[0] * p[1]
+        })
+        .sum()
+}
+
+/// The polygon `bounds ∩ {p : a·p <= b for every half-plane}`, counter-clockwise; `None`
+/// when it is empty or has (relative to the box) no area, so that lower-dimensional slices
+/// of a region are not drawn as slivers.
+pub fn clip_box(bounds: &Bounds, planes: &[HalfPlane]) -> Option<Vec<[f64; 2]>> {
+    let mut poly = bounds.corners();
+    for h in planes {
+        poly = clip_once(&poly, h);
+        if poly.len() < 3 {
+            return None;
+        }
+    }
+    let box_area = (bounds.x1 - bounds.x0) * (bounds.y1 - bounds.y0);
+    let area = signed_area2(&poly).abs() / 2.0;
+    if area.is_finite() && area > 1e-12 * box_area {
+        Some(poly)
+    } else {
+        None
+    }
+}
+
+/// Mean of the vertices (inside the polygon, as it is convex).
+pub fn vertex_mean(poly: &[[f64; 2]]) -> [f64; 2] {
+    let n = poly.len() as f64;
+    let (sx, sy) = poly
+        .iter()
+        .fold((0.0, 0.0), |(x, y), p| (x + p[0], y + p[1]));
+    [sx / n, sy / n]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit_box() -> Bounds {
+        Bounds {
+            x0: -1.0,
+            x1: 1.0,
+            y0: -1.0,
+            y1: 1.0,
+        }
+    }
+
+    /// Same vertex cycle up to the starting vertex, within `tol`.
+    fn same_cycle(got: &[[f64; 2]], want: &[[f64; 2]], tol: f64) -> bool {
+        // Merge vertices closer than tol (the clipper may repeat a vertex on a tangent line).
+        let mut g: Vec<[f64; 2]> = Vec::new();
+        for p in got {
+            let close = |q: &[f64; 2]| (p[0] - q[0]).abs() < tol && (p[1] - q[1]).abs() < tol;
+            if !g.last().is_some_and(close) {
+                g.push(*p);
+            }
+        }
+        let last = g.len() - 1;
+        if last > 0 && (g[0][0] - g[last][0]).abs() < tol && (g[0][1] - g[last][1]).abs() < tol {
+            g.pop();
+        }
+        if g.len() != want.len() {
+            return false;
+        }
+        (0..g.len()).any(|s| {
+            (0..g.len()).all(|i| {
+                let (p, q) = (g[(s + i) % g.len()], want[i]);
+                (p[0] - q[0]).abs() < tol && (p[1] - q[1]).abs() < tol
+            })
+        })
+    }
+
+    #[test]
+    fn square_inside_the_box() {
+        // |x| <= 0.5, |y| <= 0.5 given as four half-planes.
+        let planes = [
+            HalfPlane {
+                a: [1.0, 0.0],
+                b: 0.5,
+            },
+            HalfPlane {
+                a: [-1.0, 0.0],
+                b: 0.5,
+            },
+            HalfPlane {
+                a: [0.0, 1.0],
+                b: 0.5,
+            },
+            HalfPlane {
+                a: [0.0, -1.0],
+                b: 0.5,
+            },
+        ];
+        let p = clip_box(&unit_box(), &planes).unwrap();
+        let want = [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]];
+        assert!(same_cycle(&p, &want, 1e-12), "{p:?}");
+        assert!((signed_area2(&p) / 2.0 - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn triangle_from_slanted_rows() {
+        // x >= 0, y >= 0, x + y <= 1 (the last row normalised, as tables store unit rows).
+        let s = 1.0 / 2f64.sqrt();
+        let planes = [
+            HalfPlane {
+                a: [-1.0, 0.0],
+                b: 0.0,
+            },
+            HalfPlane {
+                a: [0.0, -1.0],
+                b: 0.0,
+            },
+            HalfPlane { a: [s, s], b: s },
+        ];
+        let p = clip_box(&unit_box(), &planes).unwrap();
+        let want = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
+        assert!(same_cycle(&p, &want, 1e-12), "{p:?}");
+        assert!(signed_area2(&p) > 0.0, "counter-clockwise");
+        assert!((signed_area2(&p) / 2.0 - 0.5).abs() < 1e-12);
+        let c = vertex_mean(&p);
+        assert!((c[0] - 1.0 / 3.0).abs() < 1e-12 && (c[1] - 1.0 / 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn box_cuts_an_unbounded_half_plane() {
+        let p = clip_box(
+            &unit_box(),
+            &[HalfPlane {
+                a: [1.0, 0.0],
+                b: 0.0,
+            }],
+        )
+        .unwrap();
+        let want = [[-1.0, -1.0], [0.0, -1.0], [0.0, 1.0], [-1.0, 1.0]];
+        assert!(same_cycle(&p, &want, 1e-12), "{p:?}");
+    }
+
+    #[test]
+    fn empty_and_degenerate_regions_are_none() {
+        // x <= -2 misses the box.
+        assert!(clip_box(
+            &unit_box(),
+            &[HalfPlane {
+                a: [1.0, 0.0],
+                b: -2.0
+            }]
+        )
+        .is_none());
+        // x <= 0 and x >= 0: a segment, no area.
+        let seg = [
+            HalfPlane {
+                a: [1.0, 0.0],
+                b: 0.0,
+            },
+            HalfPlane {
+                a: [-1.0, 0.0],
+                b: 0.0,
+            },
+        ];
+        assert!(clip_box(&unit_box(), &seg).is_none());
+        // 0·p <= -1: empty.
+        assert!(clip_box(
+            &unit_box(),
+            &[HalfPlane {
+                a: [0.0, 0.0],
+                b: -1.0
+            }]
+        )
+        .is_none());
+    }
+}
