@@ -21,6 +21,7 @@ pub mod aux16;
 pub mod cli;
 pub mod dcsv;
 pub mod dynamics;
+pub mod figures;
 pub mod error;
 pub mod inertia;
 pub mod integrate;
