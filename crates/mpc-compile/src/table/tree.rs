@@ -17,7 +17,11 @@ use std::collections::BTreeSet;
 use mpc_runtime::{Table, TableError, MAX_TREE_DEPTH};
 
 use super::{ExplicitController, TableWriteError};
-use crate::lp::reference::{solve_lp, LpOutcome};
+use crate::lp::simplex::{solve_boxed, SimplexOutcome, SimplexSettings};
+
+/// Box |ẑ_i| ≤ TREE_LP_BIG that starts the simplex (regions lie in the bounded exploration
+/// box, far inside it); an optimum on this box means "unbounded" for the bounding boxes.
+const TREE_LP_BIG: f64 = 1e7;
 
 /// Tuning of [`build_tree`].
 #[derive(Clone, Debug, PartialEq)]
@@ -218,10 +222,15 @@ impl<'c> Builder<'c> {
             b.push(s.b + self.delta);
         }
         self.lp_count += 1;
-        !matches!(
-            solve_lp(&vec![0.0; nz], &a, &b, &[], &[]),
-            LpOutcome::Infeasible
-        )
+        // Only a proven infeasibility (Farkas ray) drops the region; failures keep it.
+        let (outcome, _) = solve_boxed(
+            &vec![0.0; nz],
+            &a,
+            &b,
+            TREE_LP_BIG,
+            &SimplexSettings::default(),
+        );
+        !matches!(outcome, SimplexOutcome::Infeasible { .. })
     }
 
     /// Bounding boxes of the enlarged regions; `None` for regions proven empty.
@@ -238,8 +247,9 @@ impl<'c> Builder<'c> {
                     let mut cost = vec![0.0; nz];
                     cost[i] = sign;
                     self.lp_count += 1;
-                    match solve_lp(&cost, h, k, &[], &[]) {
-                        LpOutcome::Optimal { value, .. } => {
+                    match solve_boxed(&cost, h, k, TREE_LP_BIG, &SimplexSettings::default()) {
+                        (SimplexOutcome::Optimal(opt), false) => {
+                            let value = opt.value;
                             // Widen by δ: the box must contain the region despite LP error.
                             if sign > 0.0 {
                                 lo[i] = value - self.delta;
@@ -247,8 +257,9 @@ impl<'c> Builder<'c> {
                                 hi[i] = -value + self.delta;
                             }
                         }
-                        LpOutcome::Infeasible => empty = true,
-                        LpOutcome::Unbounded | LpOutcome::Failed(_) => {}
+                        (SimplexOutcome::Infeasible { .. }, _) => empty = true,
+                        // On the start box (unbounded direction) or failed: no bound.
+                        _ => {}
                     }
                 }
             }
