@@ -61,6 +61,7 @@ fn encode_png(rgb8: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, PlotError> {
     let mut enc = png::Encoder::new(&mut out, w, h);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
+    enc.set_compression(png::Compression::Best);
     let mut writer = enc.write_header().map_err(draw_err)?;
     writer.write_image_data(rgb8).map_err(draw_err)?;
     writer.finish().map_err(draw_err)?;
