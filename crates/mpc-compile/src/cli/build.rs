@@ -7,8 +7,9 @@ use std::process::ExitCode;
 use anyhow::Context;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mpc_compile::dp::{self, BuildObserver, CompileOptions, StageReport};
-use mpc_compile::spec::Problem;
-use mpc_compile::table::{write_bytes_atomically, write_table_with, TreeOptions, WriteOptions};
+use mpc_compile::table::{write_table_with, TreeOptions, WriteOptions};
+
+use super::inspect::{create_output_dir, load_spec, write_output};
 
 /// Progress bars on stderr (only drawn when stderr is a terminal).
 struct Bars {
@@ -68,7 +69,7 @@ pub fn run(
     export_mplp: Option<&Path>,
     with_tree: bool,
 ) -> anyhow::Result<ExitCode> {
-    let problem = Problem::from_file(spec)?;
+    let problem = load_spec(spec)?;
     let options = CompileOptions {
         keep_stage_mplps: export_mplp.is_some(),
         ..CompileOptions::default()
@@ -82,17 +83,18 @@ pub fn run(
         tree: with_tree.then(TreeOptions::default),
     };
     let bytes = write_table_with(&compiled.controller, &write_options)?;
-    write_bytes_atomically(&bytes, output)?;
+    // The table is written last: a failed build (exit != 0) never leaves a new table.
     if let Some(dir) = export_mplp {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        create_output_dir(dir, "--export-mplp")?;
         for (stage, mplp) in &compiled.stage_mplps {
             let path = dir.join(format!("stage_{stage}.json"));
-            write_bytes_atomically(&serde_json::to_vec(mplp)?, &path)?;
+            write_output(&serde_json::to_vec(mplp)?, &path)?;
         }
     }
     if let Some(path) = report {
-        write_bytes_atomically(&serde_json::to_vec_pretty(&compiled.report)?, path)?;
+        write_output(&serde_json::to_vec_pretty(&compiled.report)?, path)?;
     }
+    write_output(&bytes, output)?;
     let r = &compiled.report;
     eprintln!(
         "{}: {} regions, {} distinct laws, {} bytes, {:.2} s -> {}",

@@ -4,13 +4,13 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{bail, Context};
+use anyhow::bail;
 use mpc_compile::closed_loop::{
     run_study, ControllerSummary, GapStats, LabelledTable, StudyOptions, StudyReport,
-    ThetaDistribution,
+    ThetaDistribution, CLAIRVOYANT_MPC_LABEL, MAX_INITIAL_STATES, MAX_STEPS, THETA_AWARE_LABEL,
 };
-use mpc_compile::spec::Problem;
-use mpc_compile::table::write_bytes_atomically;
+
+use super::inspect::{load_spec, parse_table, read_table_bytes, write_output};
 
 /// Distribution of each θ_k.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -59,8 +59,47 @@ fn split_table(arg: &str) -> anyhow::Result<(String, PathBuf)> {
         Some((label, path)) if !label.is_empty() && !path.is_empty() => {
             Ok((label.to_string(), PathBuf::from(path)))
         }
-        _ => bail!("--table expects LABEL=PATH, got {arg:?}"),
+        _ => bail!(
+            "--table expects LABEL=PATH (e.g. --table lpv=tables/besselmann_lpv.bin), got {arg:?}"
+        ),
     }
+}
+
+/// Range checks of the numeric flags, so that the message names the flag (the library
+/// checks the same limits but cannot know the flag names).
+fn check_flags(args: &Args, nz: usize) -> anyhow::Result<()> {
+    if args.grid == 0 {
+        bail!("--grid must be at least 1 (grid points per state coordinate)");
+    }
+    if args.sequences == 0 {
+        bail!("--sequences must be at least 1 (scheduling sequences per initial state)");
+    }
+    if args.steps == 0 || args.steps > MAX_STEPS {
+        bail!("--steps must be in 1..={MAX_STEPS}, got {}", args.steps);
+    }
+    let points = u32::try_from(nz)
+        .ok()
+        .and_then(|nz| args.grid.checked_pow(nz));
+    if points.is_none_or(|p| p > MAX_INITIAL_STATES) {
+        bail!(
+            "--grid {} gives {}^{nz} initial states for nz = {nz}, more than {MAX_INITIAL_STATES}: give a smaller --grid",
+            args.grid,
+            args.grid
+        );
+    }
+    Ok(())
+}
+
+/// Labels must be unique and not name one of the reference controllers.
+fn check_label(label: &str, seen: &mut Vec<String>) -> anyhow::Result<()> {
+    if [CLAIRVOYANT_MPC_LABEL, THETA_AWARE_LABEL].contains(&label) {
+        bail!("--table {label}=...: the label '{label}' is reserved for a reference controller; choose another label");
+    }
+    if seen.iter().any(|l| l == label) {
+        bail!("--table {label}=...: the label '{label}' is given twice; give each table its own label");
+    }
+    seen.push(label.to_string());
+    Ok(())
 }
 
 fn pct(v: Option<f64>) -> String {
@@ -150,12 +189,16 @@ fn print_report(r: &StudyReport) {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let problem = Problem::from_file(&args.spec)?;
+    let problem = load_spec(&args.spec)?;
+    check_flags(&args, problem.nz)?;
     let mut loaded = Vec::with_capacity(args.tables.len());
+    let mut labels = Vec::with_capacity(args.tables.len());
     for t in &args.tables {
         let (label, path) = split_table(t)?;
-        let bytes =
-            std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
+        check_label(&label, &mut labels)?;
+        let bytes = read_table_bytes(&path)?;
+        // Parse here as well so that a damaged table is reported with its path.
+        parse_table(&path, &bytes)?;
         loaded.push((label, bytes));
     }
     let tables: Vec<LabelledTable<'_>> = loaded
@@ -178,7 +221,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if let Some(path) = &args.json {
         let mut text = serde_json::to_string_pretty(&report)?;
         text.push('\n');
-        write_bytes_atomically(text.as_bytes(), path)?;
+        write_output(text.as_bytes(), path)?;
     }
     Ok(if report.passed {
         ExitCode::SUCCESS

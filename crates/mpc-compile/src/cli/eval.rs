@@ -256,9 +256,12 @@ fn batch(t: &Table<'_>, args: &Args, path: &Path) -> anyhow::Result<ExitCode> {
     let mut buf = Vec::new();
     loop {
         buf.clear();
-        let n = input
-            .read_until(b'\n', &mut buf)
-            .with_context(|| format!("reading '{}'", path.display()))?;
+        let n = input.read_until(b'\n', &mut buf).with_context(|| {
+            format!(
+                "cannot read batch file '{}' (give a JSONL file, or - for stdin)",
+                path.display()
+            )
+        })?;
         if n == 0 {
             break;
         }

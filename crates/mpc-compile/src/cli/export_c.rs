@@ -5,9 +5,8 @@ use std::process::ExitCode;
 
 use anyhow::anyhow;
 use mpc_compile::export::{export_c, ExportCError};
-use mpc_compile::table::write_bytes_atomically;
 
-use super::inspect::{parse_table, read_table_bytes};
+use super::inspect::{create_output_dir, parse_table, read_table_bytes, write_output};
 
 /// Arguments of `export-c`.
 #[derive(Debug, clap::Args)]
@@ -37,16 +36,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         ExportCError::BadPrefix(_) => anyhow!("--name: {e}"),
         _ => anyhow!("'{}': {e}", args.table.display()),
     })?;
-    std::fs::create_dir_all(&args.output).map_err(|e| {
-        anyhow!(
-            "cannot create output directory '{}': {e} (check the path and permissions)",
-            args.output.display()
-        )
-    })?;
+    create_output_dir(&args.output, "-o")?;
     let h = args.output.join(format!("{}.h", args.name));
     let c = args.output.join(format!("{}.c", args.name));
-    write_bytes_atomically(src.header.as_bytes(), &h)?;
-    write_bytes_atomically(src.source.as_bytes(), &c)?;
+    write_output(src.header.as_bytes(), &h)?;
+    write_output(src.source.as_bytes(), &c)?;
     eprintln!("wrote {} and {}", h.display(), c.display());
     Ok(ExitCode::SUCCESS)
 }

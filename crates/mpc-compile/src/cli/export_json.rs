@@ -7,9 +7,8 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use mpc_compile::export::TableJson;
-use mpc_compile::table::write_bytes_atomically;
 
-use super::inspect::{parse_table, read_table_bytes};
+use super::inspect::{parse_table, read_table_bytes, write_output};
 
 /// Arguments of `export-json`.
 #[derive(Debug, clap::Args)]
@@ -35,7 +34,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     text.push(b'\n');
     match &args.output {
         Some(path) => {
-            write_bytes_atomically(&text, path)?;
+            write_output(&text, path)?;
             eprintln!(
                 "{} regions, {} laws -> {}",
                 json.regions.len(),

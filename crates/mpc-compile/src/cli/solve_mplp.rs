@@ -5,17 +5,17 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use mpc_compile::mplp::{self, Mplp, MplpOptions};
-use mpc_compile::table::write_bytes_atomically;
+
+use super::inspect::{read_text, write_output};
 
 pub fn run(input: &Path, output: &Path) -> anyhow::Result<ExitCode> {
-    let text = std::fs::read_to_string(input)
-        .with_context(|| format!("cannot read {}", input.display()))?;
+    let text = read_text(input, "mpLP input")?;
     let problem: Mplp = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a valid mpLP JSON object", input.display()))?;
     let solution = mplp::solve(&problem, &MplpOptions::default())
         .with_context(|| format!("{}", input.display()))?;
     let json = serde_json::to_vec_pretty(&solution)?;
-    write_bytes_atomically(&json, output)?;
+    write_output(&json, output)?;
     eprintln!(
         "{} regions, {} value pieces, feasible set with {} rows, {:.3} s",
         solution.regions.len(),

@@ -3,9 +3,11 @@
 use std::path::Path;
 use std::process::ExitCode;
 
-use anyhow::Context;
-use mpc_compile::spec::Problem;
+use anyhow::{bail, Context};
+use mpc_compile::dp::hex;
 use mpc_compile::verify::{verify, VALUE_GAP_TOL, VIOLATION_TOL};
+
+use super::inspect::{load_spec, parse_table, read_table_bytes};
 
 pub fn run(
     spec: &Path,
@@ -14,8 +16,21 @@ pub fn run(
     seed: u64,
     json: bool,
 ) -> anyhow::Result<ExitCode> {
-    let problem = Problem::from_file(spec)?;
-    let bytes = std::fs::read(table).with_context(|| format!("cannot read {}", table.display()))?;
+    if samples == 0 {
+        bail!("--samples must be at least 1 (a check of zero points proves nothing)");
+    }
+    let problem = load_spec(spec)?;
+    let bytes = read_table_bytes(table)?;
+    let stored = parse_table(table, &bytes)?.spec_hash();
+    if stored != problem.canonical_hash() {
+        bail!(
+            "'{}' was built from a different spec than '{}' (spec hash {} in the table, {} for the spec): give the spec the table was built from, or rebuild the table",
+            table.display(),
+            spec.display(),
+            hex(&stored),
+            hex(&problem.canonical_hash())
+        );
+    }
     let report =
         verify(&problem, &bytes, samples, seed).with_context(|| format!("{}", table.display()))?;
     if json {
