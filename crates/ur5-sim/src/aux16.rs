@@ -109,6 +109,12 @@ impl<'a> Aux16<'a> {
             .map_err(|e| SimError::Parameter(format!("fast table refused: {e}")))?;
         check_dims(&slow, "slow")?;
         check_dims(&fast, "fast")?;
+        if (control_period - design.slow_period).abs() > 1e-12 {
+            return Err(SimError::Parameter(format!(
+                "the slow table is discretised at {} s; run aux16/aux16n with that control period, not {control_period} s",
+                design.slow_period
+            )));
+        }
         let ratio = design.fast_period / control_period;
         let fast_every = ratio.round() as usize;
         if fast_every == 0 || (ratio - fast_every as f64).abs() > 1e-9 {

@@ -118,6 +118,8 @@ pub struct Membership {
     pub first_integral: f64,
     /// Fraction inside Ω (14) with σ of the previous fast sample.
     pub omega: f64,
+    /// Fraction inside (12) and (13), the DCSV proper.
+    pub dcsv: f64,
     /// Fraction inside all three.
     pub all: f64,
 }
@@ -126,7 +128,8 @@ impl Dcsv {
     /// Membership of a run: `rho[k]` and `sigma[k]` (σ_{k−1} for sample k) per sample.
     pub fn membership(&self, rho: &[[f64; 3]], sigma: &[f64], min_speed: f64) -> Membership {
         let mut m = Membership::default();
-        let (mut cone, mut fi, mut om, mut all) = (0usize, 0usize, 0usize, 0usize);
+        let (mut cone, mut fi, mut om, mut both, mut all) =
+            (0usize, 0usize, 0usize, 0usize, 0usize);
         for (r, s) in rho.iter().zip(sigma) {
             if r[2] <= min_speed || r.iter().any(|v| !v.is_finite()) {
                 continue;
@@ -140,12 +143,14 @@ impl Dcsv {
             cone += usize::from(c);
             fi += usize::from(f);
             om += usize::from(o);
+            both += usize::from(c && f);
             all += usize::from(c && f && o);
         }
         let n = m.samples.max(1) as f64;
         m.cone = cone as f64 / n;
         m.first_integral = fi as f64 / n;
         m.omega = om as f64 / n;
+        m.dcsv = both as f64 / n;
         m.all = all as f64 / n;
         m
     }

@@ -249,6 +249,25 @@ fn draw_panel<DB: DrawingBackend>(
     }
 }
 
+/// Short tick labels: plain decimals in [1e-3, 1e4), otherwise one-digit scientific
+/// (log-axis ticks such as 9.999999999e-5 read as 1e-4).
+fn tick(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 {
+        "0".into()
+    } else if (1e-3..1e4).contains(&a) {
+        let s = format!("{v:.4}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        if s == "-0" {
+            "0".into()
+        } else {
+            s.to_string()
+        }
+    } else {
+        format!("{v:.0e}")
+    }
+}
+
 fn finish<DB, Y>(
     b: &mut ChartBuilder<'_, '_, DB>,
     xr: Range<f64>,
@@ -269,6 +288,8 @@ where
         .label_style((FAMILY, 13))
         .axis_desc_style((FAMILY, 15))
         .light_line_style(RGBColor(235, 235, 235))
+        .x_label_formatter(&|v| tick(*v))
+        .y_label_formatter(&|v| tick(*v))
         .draw()
         .map_err(draw_err)?;
     let mut labelled = false;

@@ -19,10 +19,11 @@
 pub mod aux02;
 pub mod aux16;
 pub mod cli;
+pub mod compare;
 pub mod dcsv;
 pub mod dynamics;
-pub mod figures;
 pub mod error;
+pub mod figures;
 pub mod inertia;
 pub mod integrate;
 pub mod kinematics;

@@ -281,6 +281,59 @@ impl LpvModel {
     }
 }
 
+/// LPV approximation error along the path, sampled at `points` phases: the largest relative
+/// error of Σ θ_j m11(q_j) against m11(q(s)), and of the interpolated fast model
+/// (A(θ), B(θ)) against the model discretised at q(s) (max-abs entry error over the max-abs
+/// entry). Returns (m11 error, fast model error).
+pub fn interpolation_error(
+    robot: &Robot,
+    spring: SpringDamper,
+    design: &LpvDesign,
+    points: usize,
+) -> Result<(f64, f64), SimError> {
+    let sched = Scheduler::paper();
+    let model = LpvModel::derive(robot, spring, design)?;
+    let (k, c) = (spring.stiffness, spring.damping);
+    let unit = model.deflection_unit;
+    let (mut e_m, mut e_model) = (0.0f64, 0.0f64);
+    for i in 0..=points {
+        let s = i as f64 / points as f64;
+        let q: Vec<f64> = sched
+            .q_start
+            .iter()
+            .zip(&sched.q_end)
+            .map(|(a, b)| a + s * (b - a))
+            .collect();
+        let th = sched.theta(&q);
+        let m = robot.mass_matrix(&q)?.get(0, 0);
+        let m_interp: f64 = th.iter().zip(&model.m11).map(|(t, mj)| t * mj).sum();
+        e_m = e_m.max((m_interp - m).abs() / m);
+        let exact = zoh2(
+            [[0.0, 1.0], [-k / m, -c / m]],
+            [[0.0, k / m], [0.0, model.coupling_bound / (m * unit)]],
+            design.fast_period,
+        )?;
+        let mut num = 0.0f64;
+        let mut den = 0.0f64;
+        for r in 0..2 {
+            let b_i: f64 = th.iter().zip(&model.fast).map(|(t, v)| t * v.b[r]).sum();
+            num = num.max((b_i - exact.b[r]).abs());
+            den = den.max(exact.b[r].abs());
+            for col in 0..2 {
+                let a_i: f64 = th
+                    .iter()
+                    .zip(&model.fast)
+                    .map(|(t, v)| t * v.a[r][col])
+                    .sum();
+                num = num.max((a_i - exact.a[r][col]).abs());
+                den = den.max(exact.a[r][col].abs());
+            }
+        }
+        e_model = e_model.max(num / den);
+    }
+    Ok((e_m, e_model))
+}
+
 /// max |τ_1| of the rigid inverse dynamics along the paper path (the torque the arm's motion
 /// exerts on joint 1), sampled at 1 ms.
 pub fn coupling_torque_bound(robot: &Robot, duration: f64) -> Result<f64, SimError> {
@@ -549,5 +602,19 @@ mod tests {
         assert!(m.coupling_bound > 0.0 && m.coupling_bound.is_finite());
         let specs = specs(&robot, &LpvDesign::default(), VARIANTS[0]).unwrap();
         assert_eq!(specs.len(), 3);
+    }
+
+    /// The LPV interpolation error along the path (recorded in docs/ur5.md §10).
+    #[test]
+    fn interpolation_error_along_the_path_is_small() {
+        let robot = Robot::ur5().unwrap();
+        let d = LpvDesign::default();
+        let (em, ea) = interpolation_error(&robot, crate::plant::CASE_2, &d, 500).unwrap();
+        println!("CASE 2: m11 interpolation error {em:.3e}, fast model error {ea:.3e}");
+        assert!(em > 0.0 && em < 0.02, "{em}");
+        assert!(ea < 0.02, "{ea}");
+        // At the knots the interpolation is exact.
+        let (e0, _) = interpolation_error(&robot, crate::plant::CASE_2, &d, 5).unwrap();
+        assert!(e0 < 1e-12, "{e0}");
     }
 }

@@ -1,11 +1,13 @@
 //! `ur5-sim`: command-line access to the UR5 model.
 
-use std::io::Read;
+use std::io::{Read, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use ur5_sim::{cli, Robot};
+
+use ur5_sim::compare;
 
 #[derive(Parser)]
 #[command(name = "ur5-sim", about = "UR5 rigid-body model read from URDF")]
@@ -26,6 +28,43 @@ enum Command {
         #[arg(long)]
         tool: Option<String>,
     },
+    /// One closed-loop run of the paper's scenario: writes DIR/timeseries.csv and
+    /// DIR/summary.json.
+    Run {
+        /// Controller: aux02, aux16 or aux16n.
+        #[arg(long)]
+        controller: String,
+        /// Joint-1 spring case: 1 (K = 1e11, C = 1e8) or 2 (K = 9.025, C = 6.650).
+        #[arg(long)]
+        case: u8,
+        /// Output directory (created).
+        #[arg(long)]
+        out: PathBuf,
+        /// Directory of the stored tables ur5_<controller>_{slow,fast_case<c>}.bin.
+        #[arg(long, default_value = "tables")]
+        tables: PathBuf,
+        /// Control period [s]; aux16/aux16n need the period their tables were built for
+        /// (0.01).
+        #[arg(long, default_value_t = 0.01)]
+        period: f64,
+    },
+    /// The six runs (3 controllers × 2 cases): DIR/summary.json, fig5 and fig6 (.png,
+    /// .svg), per-run time series, and a summary table on stdout.
+    Compare {
+        /// Output directory (created).
+        #[arg(long)]
+        out: PathBuf,
+        /// Directory of the stored tables.
+        #[arg(long, default_value = "tables")]
+        tables: PathBuf,
+    },
+    /// Derive the LPV vertex models from the robot and write the aux16/aux16N specs
+    /// (tables/specs/ur5_*.toml).
+    LpvSpecs {
+        /// Output directory.
+        #[arg(long, default_value = "tables/specs")]
+        out: PathBuf,
+    },
 }
 
 fn run(args: Args) -> Result<String, String> {
@@ -45,13 +84,43 @@ fn run(args: Args) -> Result<String, String> {
                 .map_err(|e| format!("cannot read stdin: {e}"))?;
             cli::evaluate_json(&robot, &input)
         }
+        Command::Run {
+            controller,
+            case,
+            out,
+            tables,
+            period,
+        } => {
+            let kind =
+                ur5_sim::run::ControllerKind::parse(&controller).map_err(|e| e.to_string())?;
+            let summary = compare::run_one(kind, case, period, &tables, &out)?;
+            Ok(compare::summary_table(std::slice::from_ref(&summary)))
+        }
+        Command::Compare { out, tables } => compare::compare(&tables, &out),
+        Command::LpvSpecs { out } => {
+            let robot = Robot::ur5().map_err(|e| e.to_string())?;
+            let design = ur5_sim::lpv::LpvDesign::default();
+            let mut written = Vec::new();
+            for variant in ur5_sim::lpv::VARIANTS {
+                for (stem, text) in
+                    ur5_sim::lpv::specs(&robot, &design, variant).map_err(|e| e.to_string())?
+                {
+                    let path = out.join(format!("{stem}.toml"));
+                    std::fs::write(&path, text)
+                        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+                    written.push(path.display().to_string());
+                }
+            }
+            Ok(written.join("\n"))
+        }
     }
 }
 
 fn main() -> ExitCode {
     match run(Args::parse()) {
         Ok(out) => {
-            println!("{out}");
+            // A closed pipe (`ur5-sim compare | head`) is not an error worth a panic.
+            let _ = writeln!(std::io::stdout().lock(), "{out}");
             ExitCode::SUCCESS
         }
         Err(e) => {

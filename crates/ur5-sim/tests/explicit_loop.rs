@@ -94,3 +94,93 @@ fn missing_or_corrupt_tables_are_errors() {
         .unwrap_or_default();
     assert!(err.contains("nθ = 6"), "{err}");
 }
+
+#[test]
+fn compare_command_writes_the_summary_and_figures() {
+    let out = std::env::temp_dir().join(format!("ur5-compare-{}", std::process::id()));
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_ur5-sim"))
+        .args(["compare", "--out"])
+        .arg(&out)
+        .arg("--tables")
+        .arg(tables_dir())
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let text = String::from_utf8_lossy(&status.stdout);
+    assert!(text.contains("aux16n"), "{text}");
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("summary.json")).unwrap_or_else(|e| panic!("{e}")),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let runs = summary.as_array().unwrap_or_else(|| panic!("not an array"));
+    assert_eq!(runs.len(), 6);
+    for r in runs {
+        for key in [
+            "controller",
+            "case",
+            "rms_position_error",
+            "final_position_error",
+            "max_violation",
+        ] {
+            assert!(r.get(key).is_some(), "{key} missing in {r}");
+        }
+    }
+    for f in [
+        "fig5.png",
+        "fig5.svg",
+        "fig5_error.png",
+        "fig6.png",
+        "fig6.svg",
+        "aux16_case2/timeseries.csv",
+    ] {
+        let len = std::fs::metadata(out.join(f)).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 100, "{f}: {len} bytes");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+    // Bad arguments: one line on stderr, non-zero exit.
+    for args in [
+        vec![
+            "run",
+            "--controller",
+            "aux99",
+            "--case",
+            "1",
+            "--out",
+            "/tmp/x",
+        ],
+        vec![
+            "run",
+            "--controller",
+            "aux16",
+            "--case",
+            "3",
+            "--out",
+            "/tmp/x",
+        ],
+        vec![
+            "run",
+            "--controller",
+            "aux16",
+            "--case",
+            "1",
+            "--out",
+            "/tmp/x",
+            "--period",
+            "0.001",
+        ],
+    ] {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_ur5-sim"))
+            .args(&args)
+            .arg("--tables")
+            .arg(tables_dir())
+            .output()
+            .unwrap_or_else(|e| panic!("{e}"));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+    }
+}

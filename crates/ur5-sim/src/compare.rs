@@ -1,0 +1,245 @@
+//! `ur5-sim run` / `ur5-sim compare`: runs, output files, figures 5 and 6, summary table.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::dcsv::{norm1, Dcsv};
+use crate::figures::{write_figure, Curve, Panel};
+use crate::lpv::{LpvDesign, LpvModel};
+use crate::model::Robot;
+use crate::run::{
+    run, spring_case, timeseries_csv, ControllerKind, RunConfig, Sample, Summary, TableBytes,
+};
+
+/// Samples slower than this tool speed [m/s, rad/s] are "at rest" for the DCSV.
+const DCSV_MIN_SPEED: f64 = 1e-3;
+/// p of Lemma 1.
+const DCSV_P: f64 = 2.0;
+
+/// The DCSV calibrated on the aux02 CASE 1 run (the practically rigid arm).
+fn reference_dcsv(tables: &Path) -> Result<Dcsv, String> {
+    let (samples, _) = simulate(ControllerKind::Aux02, 1, tables)?;
+    let rho: Vec<[f64; 3]> = samples.iter().map(|s| s.rho).collect();
+    Dcsv::calibrate(&rho, DCSV_MIN_SPEED, DCSV_P)
+        .ok_or_else(|| "DCSV calibration: the reference run never moves".to_string())
+}
+
+/// σ_{k−1} of Lemma 1 for every sample, from the fast model of the run's case at the fast
+/// table's period.
+fn sigmas(samples: &[Sample], case: u8, period: f64) -> Result<Vec<f64>, String> {
+    let robot = Robot::ur5().map_err(|e| e.to_string())?;
+    let design = LpvDesign::default();
+    let spring = spring_case(case).map_err(|e| e.to_string())?;
+    let model = LpvModel::derive(&robot, spring, &design).map_err(|e| e.to_string())?;
+    let stride = (design.fast_period / period).round().max(1.0) as usize;
+    let l1 = |z: &[f64; 2]| z[0].abs() + z[1].abs();
+    Ok((0..samples.len())
+        .map(|k| {
+            if k < stride {
+                return f64::INFINITY;
+            }
+            let prev = &samples[k - stride];
+            let mut a2 = [[0.0; 2]; 2];
+            for (th, v) in prev.theta.iter().zip(&model.fast) {
+                for (row, vrow) in a2.iter_mut().zip(&v.a) {
+                    for (x, vx) in row.iter_mut().zip(vrow) {
+                        *x += th * vx;
+                    }
+                }
+            }
+            crate::dcsv::sigma(norm1(&a2), l1(&samples[k].z2), l1(&prev.z2))
+        })
+        .collect())
+}
+
+fn attach_dcsv(summary: &mut Summary, samples: &[Sample], dcsv: &Dcsv) -> Result<(), String> {
+    let rho: Vec<[f64; 3]> = samples.iter().map(|s| s.rho).collect();
+    let sig = sigmas(samples, summary.case, summary.control_period)?;
+    summary.dcsv = Some(dcsv.membership(&rho, &sig, DCSV_MIN_SPEED));
+    Ok(())
+}
+
+fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes).map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, path).map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+fn simulate(
+    kind: ControllerKind,
+    case: u8,
+    tables: &Path,
+) -> Result<(Vec<Sample>, Summary), String> {
+    simulate_with_period(
+        kind,
+        case,
+        RunConfig::new(kind, case).control_period,
+        tables,
+    )
+}
+
+fn simulate_with_period(
+    kind: ControllerKind,
+    case: u8,
+    period: f64,
+    tables: &Path,
+) -> Result<(Vec<Sample>, Summary), String> {
+    let robot = Robot::ur5().map_err(|e| e.to_string())?;
+    let bytes = match kind {
+        ControllerKind::Aux02 => None,
+        k => Some(TableBytes::load(tables, k, case).map_err(|e| e.to_string())?),
+    };
+    let config = RunConfig {
+        control_period: period,
+        ..RunConfig::new(kind, case)
+    };
+    run(&robot, &config, bytes.as_ref()).map_err(|e| e.to_string())
+}
+
+fn write_run(out: &Path, samples: &[Sample], summary: &Summary) -> Result<(), String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    write_atomically(
+        &out.join("timeseries.csv"),
+        timeseries_csv(samples).as_bytes(),
+    )?;
+    let json = serde_json::to_string_pretty(summary).map_err(|e| e.to_string())?;
+    write_atomically(&out.join("summary.json"), json.as_bytes())
+}
+
+/// One run written to `out` (timeseries.csv, summary.json).
+pub fn run_one(
+    kind: ControllerKind,
+    case: u8,
+    period: f64,
+    tables: &Path,
+    out: &Path,
+) -> Result<Summary, String> {
+    let (samples, mut summary) = simulate_with_period(kind, case, period, tables)?;
+    attach_dcsv(&mut summary, &samples, &reference_dcsv(tables)?)?;
+    write_run(out, &samples, &summary)?;
+    Ok(summary)
+}
+
+/// A fixed-width table of the summaries.
+pub fn summary_table(rows: &[Summary]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<8} {:>4} {:>12} {:>12} {:>12} {:>14} {:>12} {:>6} {:>6} {:>10}",
+        "ctrl",
+        "case",
+        "rms err [m]",
+        "final [m]",
+        "max err [m]",
+        "max |dq1| r/s",
+        "max defl rad",
+        "DCSV",
+        "Omega",
+        "fallbacks"
+    );
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "{:<8} {:>4} {:>12.3e} {:>12.3e} {:>12.3e} {:>14.3e} {:>12.3e} {:>6} {:>6} {:>10}",
+            r.controller,
+            r.case,
+            r.rms_position_error,
+            r.final_position_error,
+            r.max_position_error,
+            r.max_violation,
+            r.max_deflection,
+            r.dcsv.map_or("-".to_string(), |d| format!("{:.3}", d.dcsv)),
+            r.dcsv
+                .map_or("-".to_string(), |d| format!("{:.3}", d.omega)),
+            r.slow_table.fallback + r.fast_table.fallback
+        );
+    }
+    s
+}
+
+/// The six runs, figures and summary in `out`; returns the printed summary.
+pub fn compare(tables: &Path, out: &Path) -> Result<String, String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let mut summaries = Vec::new();
+    let mut runs = Vec::new();
+    let dcsv = reference_dcsv(tables)?;
+    for case in [1u8, 2] {
+        for kind in ControllerKind::ALL {
+            let (samples, mut summary) = simulate(kind, case, tables)?;
+            attach_dcsv(&mut summary, &samples, &dcsv)?;
+            write_run(
+                &out.join(format!("{}_case{case}", kind.label())),
+                &samples,
+                &summary,
+            )?;
+            summaries.push(summary);
+            runs.push((kind, case, samples));
+        }
+    }
+    let json = serde_json::to_string_pretty(&summaries).map_err(|e| e.to_string())?;
+    write_atomically(&out.join("summary.json"), json.as_bytes())?;
+
+    // Fig. 5: tool path in the world y–z plane (x stays at −0.487 m), desired dashed.
+    let mut fig5 = Vec::new();
+    let mut fig5_error = Vec::new();
+    let mut fig6 = Vec::new();
+    for case in [1u8, 2] {
+        let mut path_curves = Vec::new();
+        let mut viol_curves = Vec::new();
+        let mut err_curves = Vec::new();
+        if let Some((_, _, s)) = runs.iter().find(|r| r.1 == case) {
+            path_curves.push(Curve {
+                label: "desired".into(),
+                xy: s.iter().map(|v| (v.p_d[1], v.p_d[2])).collect(),
+                dashed: true,
+            });
+        }
+        for (kind, _, s) in runs.iter().filter(|r| r.1 == case) {
+            path_curves.push(Curve {
+                label: kind.label().into(),
+                xy: s.iter().map(|v| (v.p[1], v.p[2])).collect(),
+                dashed: false,
+            });
+            err_curves.push(Curve {
+                label: kind.label().into(),
+                xy: s.iter().map(|v| (v.t, v.position_error)).collect(),
+                dashed: false,
+            });
+            viol_curves.push(Curve {
+                label: kind.label().into(),
+                xy: s.iter().map(|v| (v.t, v.violation)).collect(),
+                dashed: false,
+            });
+        }
+        fig5.push(Panel {
+            title: format!("CASE {case}: tool path (world y-z)"),
+            x_label: "y [m]".into(),
+            y_label: "z [m]".into(),
+            log_y: false,
+            curves: path_curves,
+        });
+        fig5_error.push(Panel {
+            title: format!("CASE {case}: |p - p_d|"),
+            x_label: "t [s]".into(),
+            y_label: "position error [m]".into(),
+            log_y: true,
+            curves: err_curves,
+        });
+        fig6.push(Panel {
+            title: format!("CASE {case}: |dq1 - dq1,d|"),
+            x_label: "t [s]".into(),
+            y_label: "violation [rad/s]".into(),
+            log_y: true,
+            curves: viol_curves,
+        });
+    }
+    let mut files = write_figure(&out.join("fig5"), &fig5).map_err(|e| e.to_string())?;
+    files.extend(write_figure(&out.join("fig5_error"), &fig5_error).map_err(|e| e.to_string())?);
+    files.extend(write_figure(&out.join("fig6"), &fig6).map_err(|e| e.to_string())?);
+    let mut text = summary_table(&summaries);
+    let _ = writeln!(text, "\nwritten: {}/summary.json", out.display());
+    for f in files {
+        let _ = writeln!(text, "written: {}", f.display());
+    }
+    Ok(text)
+}
