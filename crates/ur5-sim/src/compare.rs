@@ -84,16 +84,23 @@ fn simulate_with_period(
     period: f64,
     tables: &Path,
 ) -> Result<(Vec<Sample>, Summary), String> {
+    simulate_config(
+        &RunConfig {
+            control_period: period,
+            ..RunConfig::new(kind, case)
+        },
+        tables,
+    )
+}
+
+fn simulate_config(config: &RunConfig, tables: &Path) -> Result<(Vec<Sample>, Summary), String> {
+    let (kind, case) = (config.controller, config.case);
     let robot = Robot::ur5().map_err(|e| e.to_string())?;
     let bytes = match kind {
         ControllerKind::Aux02 => None,
         k => Some(TableBytes::load(tables, k, case).map_err(|e| e.to_string())?),
     };
-    let config = RunConfig {
-        control_period: period,
-        ..RunConfig::new(kind, case)
-    };
-    run(&robot, &config, bytes.as_ref()).map_err(|e| e.to_string())
+    run(&robot, config, bytes.as_ref()).map_err(|e| e.to_string())
 }
 
 fn write_run(out: &Path, samples: &[Sample], summary: &Summary) -> Result<(), String> {
@@ -107,14 +114,8 @@ fn write_run(out: &Path, samples: &[Sample], summary: &Summary) -> Result<(), St
 }
 
 /// One run written to `out` (timeseries.csv, summary.json).
-pub fn run_one(
-    kind: ControllerKind,
-    case: u8,
-    period: f64,
-    tables: &Path,
-    out: &Path,
-) -> Result<Summary, String> {
-    let (samples, mut summary) = simulate_with_period(kind, case, period, tables)?;
+pub fn run_one(config: &RunConfig, tables: &Path, out: &Path) -> Result<Summary, String> {
+    let (samples, mut summary) = simulate_config(config, tables)?;
     attach_dcsv(&mut summary, &samples, &reference_dcsv(tables)?)?;
     write_run(out, &samples, &summary)?;
     Ok(summary)

@@ -47,6 +47,9 @@ enum Command {
         /// (0.01).
         #[arg(long, default_value_t = 0.01)]
         period: f64,
+        /// aux16/aux16n: leave joint 1 at q1,ref = q1,d (no fast law), an ablation.
+        #[arg(long)]
+        no_joint1_law: bool,
     },
     /// The six runs (3 controllers × 2 cases): DIR/summary.json, fig5 and fig6 (.png,
     /// .svg), per-run time series, and a summary table on stdout.
@@ -90,10 +93,16 @@ fn run(args: Args) -> Result<String, String> {
             out,
             tables,
             period,
+            no_joint1_law,
         } => {
             let kind =
                 ur5_sim::run::ControllerKind::parse(&controller).map_err(|e| e.to_string())?;
-            let summary = compare::run_one(kind, case, period, &tables, &out)?;
+            let config = ur5_sim::run::RunConfig {
+                control_period: period,
+                joint1_law: !no_joint1_law,
+                ..ur5_sim::run::RunConfig::new(kind, case)
+            };
+            let summary = compare::run_one(&config, &tables, &out)?;
             Ok(compare::summary_table(std::slice::from_ref(&summary)))
         }
         Command::Compare { out, tables } => compare::compare(&tables, &out),

@@ -84,6 +84,9 @@ pub struct RunConfig {
     pub path_duration: f64,
     /// Hold at the end point after the path [s].
     pub hold: f64,
+    /// aux16/aux16n only: apply the fast (joint-1) law. `false` commands q1,ref = q1,d as
+    /// aux02 does (an ablation that isolates what the slow law alone achieves).
+    pub joint1_law: bool,
 }
 
 impl RunConfig {
@@ -96,6 +99,7 @@ impl RunConfig {
             plant_step: 1e-3,
             path_duration: 3.0,
             hold: 2.0,
+            joint1_law: true,
         }
     }
 }
@@ -270,7 +274,12 @@ pub fn run(
                     .enumerate()
                     .map(|(j, th)| th * j as f64 / 5.0)
                     .sum();
-                (out.tau, out.spring_ref, phase)
+                let spring_ref = if config.joint1_law {
+                    out.spring_ref
+                } else {
+                    reference.q[0]
+                };
+                (out.tau, spring_ref, phase)
             }
         };
         let jac = robot.body_jacobian(&state.q)?;
