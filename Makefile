@@ -3,12 +3,13 @@ CARGO ?= cargo
 SPECS := $(wildcard tables/specs/*.toml)
 TABLES := $(patsubst tables/specs/%.toml,tables/%.bin,$(SPECS))
 
-.PHONY: test lint tables check-tables bench demo
+.PHONY: test lint tables specs check-tables check-specs bench demo
 
 ## Everything CI runs.
 test: lint
 	$(CARGO) test --workspace --release
 	$(CARGO) build -p mpc-runtime --target thumbv7em-none-eabihf --release
+	$(MAKE) check-specs
 	$(MAKE) check-tables
 
 lint:
@@ -24,10 +25,29 @@ tables:
 	  ./target/release/mpc-compile build $$spec -o tables/$$name.bin || exit 1; \
 	done
 
+## Regenerate the UR5 specs from the robot model (ur5-sim lpv-specs).
+specs:
+	$(CARGO) build --release -p ur5-sim
+	./target/release/ur5-sim lpv-specs --out tables/specs
+
+## The committed UR5 specs must equal the ones derived from the robot model now.
+check-specs:
+	$(CARGO) build --release -p ur5-sim
+	@tmp=$$(mktemp -d); ./target/release/ur5-sim lpv-specs --out $$tmp >/dev/null; \
+	  status=0; for f in $$tmp/*.toml; do \
+	    if cmp -s $$f tables/specs/$$(basename $$f); then echo "ok       tables/specs/$$(basename $$f)"; \
+	    else echo "CHANGED  tables/specs/$$(basename $$f) (run: make specs tables)"; diff $$f tables/specs/$$(basename $$f) | head -5; status=1; fi; \
+	  done; rm -rf $$tmp; exit $$status
+
 ## Rebuild into a temporary directory and compare byte for byte with the stored tables.
 check-tables:
 	$(CARGO) build --release -p mpc-compile
 	bash scripts/check-tables.sh
 
 bench:
-	$(CARGO) bench -p mpc-compile
+	$(CARGO) bench -p mpc-compile -p mpc-runtime -p ur5-sim
+
+## Build every table, run the UR5 comparison, write results/ (plots, summary).
+demo:
+	$(CARGO) build --release -p mpc-compile -p ur5-sim
+	bash scripts/demo.sh

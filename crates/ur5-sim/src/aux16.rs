@@ -83,7 +83,7 @@ pub struct Aux16<'a> {
 fn check_dims(t: &Table<'_>, what: &str) -> Result<(), SimError> {
     let d = t.dims();
     if d.nz != 2 || d.nu != 1 || d.ntheta != N_VERTICES {
-        return Err(SimError::Parameter(format!(
+        return Err(SimError::Input(format!(
             "{what} table must have nz = 2, nu = 1, nθ = {N_VERTICES}; found nz = {}, nu = {}, nθ = {}",
             d.nz, d.nu, d.ntheta
         )));
@@ -104,9 +104,9 @@ impl<'a> Aux16<'a> {
         dls_damping: f64,
     ) -> Result<Self, SimError> {
         let slow = Table::parse(slow)
-            .map_err(|e| SimError::Parameter(format!("slow table refused: {e}")))?;
+            .map_err(|e| SimError::Input(format!("slow table refused: {e}")))?;
         let fast = Table::parse(fast)
-            .map_err(|e| SimError::Parameter(format!("fast table refused: {e}")))?;
+            .map_err(|e| SimError::Input(format!("fast table refused: {e}")))?;
         check_dims(&slow, "slow")?;
         check_dims(&fast, "fast")?;
         if (control_period - design.slow_period).abs() > 1e-12 {

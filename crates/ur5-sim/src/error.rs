@@ -33,4 +33,7 @@ pub enum SimError {
     /// A parameter is out of its valid range.
     #[error("invalid parameter: {0}")]
     Parameter(String),
+    /// A file (table, URDF) could not be read or was refused; the message names it and the fix.
+    #[error("{0}")]
+    Input(String),
 }

@@ -10,7 +10,10 @@ use ur5_sim::{cli, Robot};
 use ur5_sim::compare;
 
 #[derive(Parser)]
-#[command(name = "ur5-sim", about = "UR5 rigid-body model read from URDF")]
+#[command(
+    name = "ur5-sim",
+    about = "UR5 with a flexible joint 1: model, explicit LPV-MPC closed loop (aux02 / aux16 / aux16N), LPV specs"
+)]
 struct Args {
     #[command(subcommand)]
     command: Command,
@@ -74,7 +77,8 @@ fn run(args: Args) -> Result<String, String> {
     match args.command {
         Command::Dynamics { urdf, tool } => {
             let robot = match urdf {
-                Some(p) => Robot::from_urdf_file(&p, tool.as_deref()),
+                Some(p) => Robot::from_urdf_file(&p, tool.as_deref())
+                    .map_err(|e| ur5_sim::SimError::Input(format!("{}: {e}", p.display()))),
                 None => match tool {
                     Some(t) => Robot::from_urdf_str(ur5_sim::model::UR5_URDF, Some(&t)),
                     None => Robot::ur5(),
@@ -116,7 +120,7 @@ fn run(args: Args) -> Result<String, String> {
                 {
                     let path = out.join(format!("{stem}.toml"));
                     std::fs::write(&path, text)
-                        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+                        .map_err(|e| format!("cannot write {}: {e} (check that the directory is writable)", path.display()))?;
                     written.push(path.display().to_string());
                 }
             }
@@ -135,7 +139,8 @@ fn main() -> ExitCode {
         Err(e) => {
             // One line: serde and URDF messages may carry newlines.
             eprintln!("ur5-sim: error: {}", e.replace('\n', " "));
-            ExitCode::from(2)
+            // 1 for run-time errors; clap exits with 2 for usage errors.
+            ExitCode::from(1)
         }
     }
 }

@@ -175,6 +175,8 @@ pub struct TableBytes {
     pub slow: Vec<u8>,
     /// Fast (joint-1) table of the run's case.
     pub fast: Vec<u8>,
+    /// Where they came from (for error messages).
+    pub paths: [String; 2],
 }
 
 impl TableBytes {
@@ -183,15 +185,21 @@ impl TableBytes {
         let read = |name: String| {
             let p = dir.join(&name);
             std::fs::read(&p).map_err(|e| {
-                SimError::Parameter(format!(
-                    "cannot read table {}: {e} (build it with `make tables`)",
+                SimError::Input(format!(
+                    "cannot read table {}: {e} (build it with `make tables`, or give --tables DIR)",
                     p.display()
                 ))
             })
         };
+        let slow_name = format!("ur5_{}_slow.bin", kind.label());
+        let fast_name = format!("ur5_{}_fast_case{case}.bin", kind.label());
         Ok(Self {
-            slow: read(format!("ur5_{}_slow.bin", kind.label()))?,
-            fast: read(format!("ur5_{}_fast_case{case}.bin", kind.label()))?,
+            slow: read(slow_name.clone())?,
+            fast: read(fast_name.clone())?,
+            paths: [
+                dir.join(slow_name).display().to_string(),
+                dir.join(fast_name).display().to_string(),
+            ],
         })
     }
 }
@@ -225,7 +233,7 @@ pub fn run(
                 SimError::Parameter(format!("{} needs its stored tables", kind.label()))
             })?;
             let model = LpvModel::derive(robot, spring, &design)?;
-            Controller::Aux16(Box::new(Aux16::new(
+            let aux16 = Aux16::new(
                 &t.slow,
                 &t.fast,
                 design.clone(),
@@ -233,7 +241,15 @@ pub fn run(
                 config.control_period,
                 world,
                 DEFAULT_DLS_DAMPING,
-            )?))
+            )
+            .map_err(|e| {
+                let e = e.to_string();
+                let which = if e.starts_with("fast") { &t.paths[1] } else { &t.paths[0] };
+                SimError::Input(format!(
+                    "{which}: {e} (rebuild the UR5 tables with `make tables`)"
+                ))
+            })?;
+            Controller::Aux16(Box::new(aux16))
         }
     };
     let dt = config.control_period;

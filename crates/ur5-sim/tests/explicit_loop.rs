@@ -87,6 +87,7 @@ fn missing_or_corrupt_tables_are_errors() {
     let t = TableBytes {
         slow: besselmann.clone(),
         fast: besselmann,
+        paths: ["besselmann_lpv.bin".into(), "besselmann_lpv.bin".into()],
     };
     let err = run(&robot, &config, Some(&t))
         .err()

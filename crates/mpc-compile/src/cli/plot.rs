@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context};
 use mpc_compile::plot::trajectory::read_trajectory;
 use mpc_compile::plot::{render, scene, Colouring, Format, PlotOptions, Slice};
-use mpc_compile::table::{read_back, write_bytes_atomically};
+use mpc_compile::table::read_back;
 
 use super::inspect::{parse_table, read_table_bytes};
 
@@ -93,7 +93,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let sc = scene(&c, &opts)?;
     let image = render(&sc, format)?;
-    write_bytes_atomically(&image, &args.output)?;
+    super::inspect::write_output(&image, &args.output)?;
     let cut = if sc.unbounded > 0 {
         format!(", {} unbounded (cut at the view box)", sc.unbounded)
     } else {
