@@ -103,10 +103,10 @@ impl<'a> Aux16<'a> {
         world_base: Se3,
         dls_damping: f64,
     ) -> Result<Self, SimError> {
-        let slow = Table::parse(slow)
-            .map_err(|e| SimError::Input(format!("slow table refused: {e}")))?;
-        let fast = Table::parse(fast)
-            .map_err(|e| SimError::Input(format!("fast table refused: {e}")))?;
+        let slow =
+            Table::parse(slow).map_err(|e| SimError::Input(format!("slow table refused: {e}")))?;
+        let fast =
+            Table::parse(fast).map_err(|e| SimError::Input(format!("fast table refused: {e}")))?;
         check_dims(&slow, "slow")?;
         check_dims(&fast, "fast")?;
         if (control_period - design.slow_period).abs() > 1e-12 {

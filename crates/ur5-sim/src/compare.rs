@@ -61,8 +61,18 @@ fn attach_dcsv(summary: &mut Summary, samples: &[Sample], dcsv: &Dcsv) -> Result
 
 fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), String> {
     let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).map_err(|e| format!("cannot write {}: {e} (check that the directory is writable)", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| format!("cannot write {}: {e} (check that the directory is writable)", path.display()))
+    std::fs::write(&tmp, bytes).map_err(|e| {
+        format!(
+            "cannot write {}: {e} (check that the directory is writable)",
+            tmp.display()
+        )
+    })?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        format!(
+            "cannot write {}: {e} (check that the directory is writable)",
+            path.display()
+        )
+    })
 }
 
 fn simulate(
@@ -104,7 +114,12 @@ fn simulate_config(config: &RunConfig, tables: &Path) -> Result<(Vec<Sample>, Su
 }
 
 fn write_run(out: &Path, samples: &[Sample], summary: &Summary) -> Result<(), String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e} (give --out a writable directory path)", out.display()))?;
+    std::fs::create_dir_all(out).map_err(|e| {
+        format!(
+            "cannot create {}: {e} (give --out a writable directory path)",
+            out.display()
+        )
+    })?;
     write_atomically(
         &out.join("timeseries.csv"),
         timeseries_csv(samples).as_bytes(),
@@ -160,7 +175,12 @@ pub fn summary_table(rows: &[Summary]) -> String {
 
 /// The six runs, figures and summary in `out`; returns the printed summary.
 pub fn compare(tables: &Path, out: &Path) -> Result<String, String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e} (give --out a writable directory path)", out.display()))?;
+    std::fs::create_dir_all(out).map_err(|e| {
+        format!(
+            "cannot create {}: {e} (give --out a writable directory path)",
+            out.display()
+        )
+    })?;
     let mut summaries = Vec::new();
     let mut runs = Vec::new();
     let dcsv = reference_dcsv(tables)?;

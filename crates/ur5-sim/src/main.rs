@@ -119,8 +119,12 @@ fn run(args: Args) -> Result<String, String> {
                     ur5_sim::lpv::specs(&robot, &design, variant).map_err(|e| e.to_string())?
                 {
                     let path = out.join(format!("{stem}.toml"));
-                    std::fs::write(&path, text)
-                        .map_err(|e| format!("cannot write {}: {e} (check that the directory is writable)", path.display()))?;
+                    std::fs::write(&path, text).map_err(|e| {
+                        format!(
+                            "cannot write {}: {e} (check that the directory is writable)",
+                            path.display()
+                        )
+                    })?;
                     written.push(path.display().to_string());
                 }
             }

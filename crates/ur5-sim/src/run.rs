@@ -244,7 +244,11 @@ pub fn run(
             )
             .map_err(|e| {
                 let e = e.to_string();
-                let which = if e.starts_with("fast") { &t.paths[1] } else { &t.paths[0] };
+                let which = if e.starts_with("fast") {
+                    &t.paths[1]
+                } else {
+                    &t.paths[0]
+                };
                 SimError::Input(format!(
                     "{which}: {e} (rebuild the UR5 tables with `make tables`)"
                 ))
