@@ -12,7 +12,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, Criterion};
 use mpc_runtime::{EvalError, Table};
 
-const TABLES: [(&str, &[u8]); 6] = [
+const TABLES: [(&str, &[u8]); 8] = [
     ("lpv/tree", include_bytes!("data/besselmann_lpv.bin")),
     (
         "lpv/sequential",
@@ -26,7 +26,102 @@ const TABLES: [(&str, &[u8]); 6] = [
     // 1534 regions (tables/specs/lpv6_np0.toml): the tree against a long scan.
     ("lpv6/tree", include_bytes!("data/lpv6_np0.bin")),
     ("lpv6/sequential", include_bytes!("data/lpv6_np0_seq.bin")),
+    // The UR5 tables as stored (1101 and 1000 regions, nθ = 6).
+    (
+        "ur5_aux16n_slow/tree",
+        include_bytes!("../../../tables/ur5_aux16n_slow.bin"),
+    ),
+    (
+        "ur5_aux16n_fast_case2/tree",
+        include_bytes!("../../../tables/ur5_aux16n_fast_case2.bin"),
+    ),
 ];
+
+/// The arithmetic floor of one evaluation of a table with the given dimensions and tree
+/// depth, on plain arrays without any validation: ẑ = Σ_j θ_j (A_j z + f_j), `depth` plane
+/// tests of nz multiply-adds down a complete tree, the rows of one region (the table's mean
+/// row count), and the law Σ_α θ^α (F_α ẑ + g_α). Any tree-based evaluation of that table
+/// does at least this arithmetic.
+struct Floor {
+    nz: usize,
+    nu: usize,
+    ntheta: usize,
+    depth: usize,
+    rows: usize,
+    a: Vec<f64>,
+    f: Vec<f64>,
+    planes: Vec<f64>,
+    h: Vec<f64>,
+    law: Vec<f64>,
+    monomials: Vec<Vec<u32>>,
+}
+
+impl Floor {
+    fn new(t: &Table<'_>) -> Self {
+        let d = t.dims();
+        let depth = t.tree_stats().map_or(0, |s| s.depth);
+        let mut rng = Rng(7);
+        let mut fill = |n: usize| (0..n).map(|_| rng.next() - 0.5).collect::<Vec<f64>>();
+        let rows = d.rows.div_ceil(d.regions.max(1));
+        let monomials = (0..d.monomials)
+            .map(|m| t.monomial(m).expect("monomial").iter().collect())
+            .collect();
+        Self {
+            nz: d.nz,
+            nu: d.nu,
+            ntheta: d.ntheta,
+            depth,
+            rows,
+            a: fill(d.ntheta * d.nz * d.nz),
+            f: fill(d.ntheta * d.nz),
+            planes: fill(((1usize << depth) - 1).max(1) * (d.nz + 1)),
+            h: fill(rows * (d.nz + 1)),
+            law: fill(d.monomials * d.nu * (d.nz + 1)),
+            monomials,
+        }
+    }
+
+    fn eval(&self, z: &[f64], theta: &[f64], u: &mut [f64]) -> bool {
+        let nz = self.nz;
+        let mut zh = [0.0; 32];
+        for (j, &th) in theta.iter().enumerate().take(self.ntheta) {
+            for (r, zr) in zh.iter_mut().enumerate().take(nz) {
+                let row = &self.a[(j * nz + r) * nz..][..nz];
+                let s: f64 =
+                    row.iter().zip(z).map(|(a, b)| a * b).sum::<f64>() + self.f[j * nz + r];
+                *zr += th * s;
+            }
+        }
+        let zh = &zh[..nz];
+        let mut node = 0usize;
+        for _ in 0..self.depth {
+            let p = &self.planes[node * (nz + 1)..][..nz + 1];
+            let s: f64 = p[..nz].iter().zip(zh).map(|(a, b)| a * b).sum();
+            node = 2 * node + if s <= p[nz] { 1 } else { 2 };
+            node %= self.planes.len() / (nz + 1);
+        }
+        let mut inside = true;
+        for r in 0..self.rows {
+            let row = &self.h[r * (nz + 1)..][..nz + 1];
+            let s: f64 = row[..nz].iter().zip(zh).map(|(a, b)| a * b).sum();
+            inside &= s <= row[nz];
+        }
+        u.iter_mut().for_each(|x| *x = 0.0);
+        for (m, alpha) in self.monomials.iter().enumerate() {
+            let w: f64 = alpha
+                .iter()
+                .zip(theta)
+                .map(|(&e, &t)| t.powi(e as i32))
+                .product();
+            for (i, ui) in u.iter_mut().enumerate().take(self.nu) {
+                let row = &self.law[(m * self.nu + i) * (nz + 1)..][..nz + 1];
+                let s: f64 = row[..nz].iter().zip(zh).map(|(a, b)| a * b).sum::<f64>() + row[nz];
+                *ui += w * s;
+            }
+        }
+        inside
+    }
+}
 
 /// Points per set; evaluation cycles through them.
 const POINTS: usize = 1024;
@@ -85,6 +180,22 @@ fn bench(c: &mut Criterion) {
         }
         group.finish();
     }
+    let mut group = c.benchmark_group("arithmetic_floor");
+    for (name, bytes) in TABLES.iter().filter(|(n, _)| n.ends_with("/tree")) {
+        let t = Table::parse(bytes).expect("checked-in table parses");
+        let floor = Floor::new(&t);
+        let (inside, _) = points(&t);
+        let mut u = vec![0.0; t.dims().nu];
+        let mut i = 0;
+        group.bench_function(*name, |b| {
+            b.iter(|| {
+                let (z, theta) = &inside[i % POINTS];
+                i += 1;
+                black_box(floor.eval(black_box(z), black_box(theta), &mut u))
+            })
+        });
+    }
+    group.finish();
     let mut group = c.benchmark_group("parse");
     for (name, bytes) in TABLES {
         group.bench_function(name, |b| b.iter(|| Table::parse(black_box(bytes)).is_ok()));

@@ -64,6 +64,18 @@ pub struct InequalityLp {
     n: usize,
     rows: Vec<f64>,
     c: Vec<f64>,
+    /// Euclidean norm of every row (≥ 1e-300), computed once: the pricing scales slacks by
+    /// it, and an mpLP solves the same LP thousands of times.
+    row_norms: Vec<f64>,
+}
+
+fn row_norms(rows: &[f64], n: usize) -> Vec<f64> {
+    if n == 0 {
+        return Vec::new();
+    }
+    rows.chunks(n)
+        .map(|r| r.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-300))
+        .collect()
 }
 
 /// Result of one solve.
@@ -105,6 +117,7 @@ impl InequalityLp {
         }
         Self {
             n,
+            row_norms: row_norms(&flat, n),
             rows: flat,
             c: c.to_vec(),
         }
@@ -115,6 +128,7 @@ impl InequalityLp {
         debug_assert_eq!(rows.len() % c.len().max(1), 0);
         Self {
             n: c.len(),
+            row_norms: row_norms(&rows, c.len()),
             rows,
             c: c.to_vec(),
         }
@@ -169,6 +183,7 @@ impl InequalityLp {
         }
         Self {
             n: self.n,
+            row_norms: row_norms(&rows, self.n),
             rows,
             c: self.c.clone(),
         }
@@ -196,7 +211,7 @@ struct Solver<'a> {
     lp: &'a InequalityLp,
     h: &'a [f64],
     settings: &'a SimplexSettings,
-    row_norms: Vec<f64>,
+    row_norms: &'a [f64],
     basis: Vec<usize>,
     in_basis: Vec<bool>,
     /// `W = G_A^{-1}` (n × n, column-major as faer's Mat).
@@ -208,21 +223,11 @@ struct Solver<'a> {
 impl<'a> Solver<'a> {
     fn new(lp: &'a InequalityLp, h: &'a [f64], settings: &'a SimplexSettings) -> Self {
         let m = lp.num_rows();
-        let row_norms = (0..m)
-            .map(|j| {
-                lp.row(j)
-                    .iter()
-                    .map(|v| v * v)
-                    .sum::<f64>()
-                    .sqrt()
-                    .max(1e-300)
-            })
-            .collect();
         Self {
             lp,
             h,
             settings,
-            row_norms,
+            row_norms: &lp.row_norms,
             basis: Vec::new(),
             in_basis: vec![false; m],
             inv: Mat::zeros(lp.n, lp.n),
