@@ -74,7 +74,7 @@ impl Floor {
             rows,
             a: fill(d.ntheta * d.nz * d.nz),
             f: fill(d.ntheta * d.nz),
-            planes: fill(((1usize << depth) - 1).max(1) * (d.nz + 1)),
+            planes: fill(((1usize << (depth + 1)) - 1) * (d.nz + 1)),
             h: fill(rows * (d.nz + 1)),
             law: fill(d.monomials * d.nu * (d.nz + 1)),
             monomials,
@@ -98,7 +98,6 @@ impl Floor {
             let p = &self.planes[node * (nz + 1)..][..nz + 1];
             let s: f64 = p[..nz].iter().zip(zh).map(|(a, b)| a * b).sum();
             node = 2 * node + if s <= p[nz] { 1 } else { 2 };
-            node %= self.planes.len() / (nz + 1);
         }
         let mut inside = true;
         for r in 0..self.rows {
@@ -108,11 +107,12 @@ impl Floor {
         }
         u.iter_mut().for_each(|x| *x = 0.0);
         for (m, alpha) in self.monomials.iter().enumerate() {
-            let w: f64 = alpha
-                .iter()
-                .zip(theta)
-                .map(|(&e, &t)| t.powi(e as i32))
-                .product();
+            let mut w = 1.0;
+            for (&e, &t) in alpha.iter().zip(theta) {
+                for _ in 0..e {
+                    w *= t;
+                }
+            }
             for (i, ui) in u.iter_mut().enumerate().take(self.nu) {
                 let row = &self.law[(m * self.nu + i) * (nz + 1)..][..nz + 1];
                 let s: f64 = row[..nz].iter().zip(zh).map(|(a, b)| a * b).sum::<f64>() + row[nz];
@@ -140,14 +140,59 @@ impl Rng {
 
 type Point = (Vec<f64>, Vec<f64>);
 
+/// The box spanned by the regions' axis-aligned rows (the exploration box rows are among
+/// them), from which the benchmark points are drawn.
+fn region_box(t: &Table<'_>) -> (Vec<f64>, Vec<f64>) {
+    let nz = t.dims().nz;
+    let (mut lo, mut hi) = (vec![f64::INFINITY; nz], vec![f64::NEG_INFINITY; nz]);
+    for r in 0..t.dims().regions {
+        let reg = t.region(r).expect("region");
+        for j in 0..reg.rows() {
+            let row = reg.h_row(j).expect("row");
+            let k = reg.k().get(j).expect("k");
+            let nonzero: Vec<usize> = (0..nz)
+                .filter(|&i| row.get(i).unwrap_or(0.0) != 0.0)
+                .collect();
+            if let [i] = nonzero[..] {
+                let a = row.get(i).unwrap_or(0.0);
+                let x = k / a;
+                if a > 0.0 {
+                    hi[i] = hi[i].max(x);
+                } else {
+                    lo[i] = lo[i].min(x);
+                }
+            }
+        }
+    }
+    for i in 0..nz {
+        if !lo[i].is_finite() || !hi[i].is_finite() || lo[i] >= hi[i] {
+            (lo[i], hi[i]) = (-10.0, 10.0);
+        }
+    }
+    (lo, hi)
+}
+
 /// `POINTS` inside and `POINTS` outside points of `t`, from a fixed seed.
 fn points(t: &Table<'_>) -> (Vec<Point>, Vec<Point>) {
     let d = t.dims();
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
     let (mut inside, mut outside) = (Vec::new(), Vec::new());
     let mut u = vec![0.0; d.nu];
+    // z uniform in 1.5× the bounding box of the regions (so both kinds of points occur).
+    let (lo, hi) = region_box(t);
+    let mut tries = 0usize;
     while inside.len() < POINTS || outside.len() < POINTS {
-        let z: Vec<f64> = (0..d.nz).map(|_| -10.0 + 18.0 * rng.next()).collect();
+        tries += 1;
+        assert!(
+            tries < 10_000_000,
+            "cannot sample {POINTS} inside and outside points"
+        );
+        let z: Vec<f64> = (0..d.nz)
+            .map(|k| {
+                let (c, r) = ((lo[k] + hi[k]) / 2.0, 0.75 * (hi[k] - lo[k]));
+                c - r + 2.0 * r * rng.next()
+            })
+            .collect();
         let e: Vec<f64> = (0..d.ntheta).map(|_| -(1.0 - rng.next()).ln()).collect();
         let s: f64 = e.iter().sum();
         let theta: Vec<f64> = e.iter().map(|v| v / s).collect();

@@ -7,7 +7,9 @@ pub const GEOMETRY_BIG: f64 = 1e7;
 /// Rows whose normalised coefficients are all below this are treated as `0 <= b`.
 const ZERO_ROW: f64 = 1e-12;
 
-/// An H-polytope `{x : a x <= b}` (rows dense, any number of them).
+/// An H-polytope `{x : a x <= b}` (rows dense, any number of them). The one polytope type
+/// of the crate: the validated spec's sets are this type too (`spec::polytope` adds the
+/// LP-based emptiness, extent and vertex enumeration used by validation).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HPolytope {
     /// Row coefficients, each of length [`HPolytope::dim`].
@@ -35,7 +37,8 @@ impl HPolytope {
             b.push(upper[i]);
             r[i] = -1.0;
             a.push(r);
-            b.push(-lower[i]);
+            // No -0.0: the validated spec (and its canonical hash) uses this constructor.
+            b.push(if lower[i] == 0.0 { 0.0 } else { -lower[i] });
         }
         Self { a, b }
     }

@@ -4,19 +4,11 @@
 
 use crate::lp::reference::{solve_lp, LpOutcome};
 
-/// A polytope `{ x : a x <= b }`.
-///
-/// In a validated [`Problem`](super::Problem) every set has at least one row, all rows
-/// have the same length (the dimension), and rows have unit Euclidean norm: box sets
-/// give rows `+e_i` and `-e_i`; H-form input rows `(a_i, b_i)` are divided by `|a_i|₂`.
-/// Rows are kept in input order and are not checked for redundancy.
-#[derive(Debug, Clone, PartialEq)]
-pub struct HPolytope {
-    /// Row normals, one `Vec` of length `dim` per inequality.
-    pub a: Vec<Vec<f64>>,
-    /// Right-hand sides, one per row.
-    pub b: Vec<f64>,
-}
+/// The crate's polytope type. In a validated [`Problem`](super::Problem) every set has at
+/// least one row, all rows have the same length (the dimension), and rows have unit
+/// Euclidean norm: box sets give rows `+e_i` and `-e_i`; H-form input rows `(a_i, b_i)` are
+/// divided by `|a_i|₂`. Rows are kept in input order and are not checked for redundancy.
+pub use crate::geometry::HPolytope;
 
 /// Largest dimension for which vertices are enumerated by brute force.
 pub const MAX_VERTEX_DIM: usize = 6;
@@ -47,39 +39,9 @@ pub struct Extent {
 }
 
 impl HPolytope {
-    /// The box `lower <= x <= upper`: rows `+e_i <= upper_i`, `-e_i <= -lower_i`
-    /// for i = 0, 1, ... in that order.
-    pub fn from_box(lower: &[f64], upper: &[f64]) -> HPolytope {
-        let n = lower.len();
-        let mut a = Vec::with_capacity(2 * n);
-        let mut b = Vec::with_capacity(2 * n);
-        for i in 0..n {
-            let mut e = vec![0.0; n];
-            e[i] = 1.0;
-            a.push(e.clone());
-            b.push(upper[i]);
-            e[i] = -1.0;
-            a.push(e);
-            b.push(if lower[i] == 0.0 { 0.0 } else { -lower[i] });
-        }
-        HPolytope { a, b }
-    }
-
-    /// The dimension (row length; 0 without rows).
-    pub fn dim(&self) -> usize {
-        self.a.first().map_or(0, Vec::len)
-    }
-
-    /// Whether `a x <= b + tol` holds row by row.
-    pub fn contains(&self, x: &[f64], tol: f64) -> bool {
-        self.a
-            .iter()
-            .zip(&self.b)
-            .all(|(row, &b)| dot(row, x) <= b + tol)
-    }
-
-    /// Whether no point satisfies all rows (decided by an LP feasibility problem).
-    pub fn is_empty(&self) -> Result<bool, GeometryError> {
+    /// Whether no point satisfies all rows (decided by an LP feasibility problem with the
+    /// reference solver; `HPolytope::is_empty` only says whether there are no rows).
+    pub fn is_empty_set(&self) -> Result<bool, GeometryError> {
         let c = vec![0.0; self.dim()];
         match solve_lp(&c, &self.a, &self.b, &[], &[]) {
             LpOutcome::Optimal { .. } => Ok(false),
@@ -183,10 +145,6 @@ pub fn box_vertices(lower: &[f64], upper: &[f64]) -> Result<Vec<Vec<f64>>, Geome
         }
     }
     Ok(out)
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 fn max_diff(a: &[f64], b: &[f64]) -> f64 {
@@ -320,7 +278,7 @@ mod tests {
             ],
             b: vec![0.0, 0.0, s, 5.0, s],
         };
-        assert!(!p.is_empty().unwrap());
+        assert!(!p.is_empty_set().unwrap());
         let ext = p.extent().unwrap();
         assert!((ext.upper[0].unwrap() - 1.0).abs() < 1e-8);
         assert!(ext.lower[1].unwrap().abs() < 1e-8);
@@ -337,13 +295,13 @@ mod tests {
             a: vec![vec![1.0], vec![-1.0]],
             b: vec![0.0, -1.0],
         };
-        assert!(empty.is_empty().unwrap());
+        assert!(empty.is_empty_set().unwrap());
         // a half-strip: x >= 0, 0 <= y <= 1
         let strip = HPolytope {
             a: vec![vec![-1.0, 0.0], vec![0.0, 1.0], vec![0.0, -1.0]],
             b: vec![0.0, 1.0, 0.0],
         };
-        assert!(!strip.is_empty().unwrap());
+        assert!(!strip.is_empty_set().unwrap());
         let ext = strip.extent().unwrap();
         assert_eq!(ext.upper[0], None);
         assert!(ext.lower[0].is_some() && ext.upper[1].is_some());

@@ -484,7 +484,11 @@ fn check_geometry(ctx: Ctx<'_>, set: &Shaped) -> Result<(), SpecError> {
     if set.is_box {
         return Ok(());
     }
-    if set.poly.is_empty().map_err(|e| geometry_err(ctx, set, e))? {
+    if set
+        .poly
+        .is_empty_set()
+        .map_err(|e| geometry_err(ctx, set, e))?
+    {
         return Err(ctx.err(
             SpecErrorKind::Geometry,
             &set.span,
