@@ -1,5 +1,7 @@
 # Entry points; see README.md.
 CARGO ?= cargo
+# Where cargo puts release binaries (honours CARGO_TARGET_DIR); exported for scripts/.
+export BIN := $(or $(CARGO_TARGET_DIR),target)/release
 SPECS := $(wildcard tables/specs/*.toml)
 TABLES := $(patsubst tables/specs/%.toml,tables/%.bin,$(SPECS))
 
@@ -22,18 +24,18 @@ tables:
 	@for spec in $(SPECS); do \
 	  name=$$(basename $$spec .toml); \
 	  echo "build $$spec -> tables/$$name.bin"; \
-	  ./target/release/mpc-compile build $$spec -o tables/$$name.bin || exit 1; \
+	  $(BIN)/mpc-compile build $$spec -o tables/$$name.bin || exit 1; \
 	done
 
 ## Regenerate the UR5 specs from the robot model (ur5-sim lpv-specs).
 specs:
 	$(CARGO) build --release -p ur5-sim
-	./target/release/ur5-sim lpv-specs --out tables/specs
+	$(BIN)/ur5-sim lpv-specs --out tables/specs
 
 ## The committed UR5 specs must equal the ones derived from the robot model now.
 check-specs:
 	$(CARGO) build --release -p ur5-sim
-	@tmp=$$(mktemp -d); ./target/release/ur5-sim lpv-specs --out $$tmp >/dev/null; \
+	@tmp=$$(mktemp -d); $(BIN)/ur5-sim lpv-specs --out $$tmp >/dev/null; \
 	  status=0; for f in $$tmp/*.toml; do \
 	    if cmp -s $$f tables/specs/$$(basename $$f); then echo "ok       tables/specs/$$(basename $$f)"; \
 	    else echo "CHANGED  tables/specs/$$(basename $$f) (run: make specs tables)"; diff $$f tables/specs/$$(basename $$f) | head -5; status=1; fi; \

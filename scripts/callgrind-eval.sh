@@ -3,7 +3,7 @@
 # used in docs/benchmarks.md). Needs valgrind.
 set -euo pipefail
 cargo build --release -q -p mpc-runtime --example count_eval
-bin=./target/release/examples/count_eval
+bin=${BIN:-${CARGO_TARGET_DIR:-./target}/release}/examples/count_eval
 tables=("$@")
 [[ ${#tables[@]} -gt 0 ]] || tables=(tables/besselmann_lpv.bin tables/lpv6_np0.bin tables/ur5_aux16n_slow.bin tables/ur5_aux16n_fast_case2.bin)
 count() {

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Rebuild every spec in tables/specs/ and compare with the stored table byte for byte.
 set -euo pipefail
-bin=./target/release/mpc-compile
+bin=${BIN:-./target/release}/mpc-compile
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 status=0

@@ -3,7 +3,7 @@
 # comparison on them, draw partitions, print the summary and where the pictures are.
 set -euo pipefail
 out=results
-bin=./target/release
+bin=${BIN:-./target/release}
 mkdir -p "$out/tables" "$out/partitions"
 echo "== compiling every spec in tables/specs/ (results/tables/, reports next to them)"
 for spec in tables/specs/*.toml; do
