@@ -147,6 +147,9 @@ pub enum RunOutcome {
         max_violation: f64,
         /// Violation of `z_T ∈ Z_T`, >= 0 (the whole-run LP requires it).
         terminal_violation: f64,
+        /// States z_0 … z_T (not in the JSON report; `closed-loop --trajectory-out`).
+        #[serde(skip)]
+        states: Vec<Vec<f64>>,
     },
     /// The table returned `Outside` at this step (no fallback is used).
     Outside {
@@ -419,6 +422,7 @@ fn simulate(
     steps: usize,
 ) -> Result<RunOutcome, ClosedLoopError> {
     let mut z = z0.to_vec();
+    let mut states = vec![z.clone()];
     let mut cost = 0.0;
     let mut max_violation: f64 = 0.0;
     for (k, theta) in thetas.iter().take(steps).enumerate() {
@@ -460,6 +464,7 @@ fn simulate(
         cost += norm_of(problem.norm, &problem.q, &z, &problem.z_ref)
             + norm_of(problem.norm, &problem.r, &u, &problem.u_ref);
         z = affine_successor(problem, &z, &u, theta);
+        states.push(z.clone());
         let state_set = &problem.state_set;
         max_violation = max_violation.max(violation(&state_set.a, &state_set.b, &z));
     }
@@ -468,6 +473,7 @@ fn simulate(
         cost,
         max_violation,
         terminal_violation: violation(&terminal.a, &terminal.b, &z),
+        states,
     })
 }
 
@@ -669,6 +675,7 @@ fn summarise(summary: &mut ControllerSummary, c: usize, mpc: usize, runs: &[RunR
                 cost,
                 max_violation,
                 terminal_violation,
+                ..
             } => {
                 summary.completed_runs += 1;
                 costs.push(*cost);

@@ -615,3 +615,43 @@ fn every_tool_has_complete_help() {
         }
     }
 }
+
+#[test]
+fn closed_loop_trajectory_is_written_and_plotted() {
+    let t = tables();
+    let csv = t.dir.join("run.csv");
+    let png = t.dir.join("run.png");
+    let spec_path = spec("besselmann_lpv.toml");
+    let args = [
+        "closed-loop",
+        "--spec",
+        s(&spec_path),
+        "--table",
+        &format!("lpv={}", s(&t.lpv)),
+        "--grid",
+        "3",
+        "--sequences",
+        "1",
+        "--steps",
+        "12",
+        "--trajectory-out",
+        s(&csv),
+        "--trajectory-run",
+        "4",
+    ];
+    let o = run(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "z1,z2");
+    assert_eq!(lines.len(), 1 + 13, "header and z_0 … z_12");
+    // Run 4 of a 3 × 3 grid over [-10, 8]² starts at the centre (-1, -1).
+    let z0: Vec<f64> = lines[1].split(',').map(|v| v.parse().unwrap()).collect();
+    assert_eq!(z0, vec![-1.0, -1.0]);
+    let o = run(&["plot", s(&t.lpv), "-o", s(&png), "--trajectory", s(&csv)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut bad = args.to_vec();
+    let n = bad.len();
+    bad[n - 1] = "99";
+    assert_user_error(&run(&bad), 1, &["--trajectory-run 99"]);
+}

@@ -92,9 +92,12 @@ fn besselmann_closed_loop_against_clairvoyant_lp() {
                 cost,
                 max_violation,
                 terminal_violation,
+                states,
             } = outcome
             {
                 completed[c] += 1;
+                assert_eq!(states.len(), 21, "z_0 … z_T recorded (T = 20)");
+                assert_eq!(states[0], run.z0);
                 assert!(
                     *max_violation <= 1e-6 && *terminal_violation <= 1e-6,
                     "{}: violation {max_violation} / {terminal_violation} from {:?}",

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::bail;
 use mpc_compile::closed_loop::{
-    run_study, ControllerSummary, GapStats, LabelledTable, StudyOptions, StudyReport,
+    run_study, ControllerSummary, GapStats, LabelledTable, RunOutcome, StudyOptions, StudyReport,
     ThetaDistribution, CLAIRVOYANT_MPC_LABEL, MAX_INITIAL_STATES, MAX_STEPS, THETA_AWARE_LABEL,
 };
 
@@ -52,6 +52,42 @@ pub struct Args {
     /// Write the full report (summaries and every run) as JSON.
     #[arg(long, value_name = "OUT.json")]
     json: Option<PathBuf>,
+    /// Write the states z_0 … z_T of one run of the first --table controller as CSV
+    /// (header z1,…; draw it with `mpc-compile plot TABLE --trajectory FILE`).
+    #[arg(long, value_name = "FILE.csv")]
+    trajectory_out: Option<PathBuf>,
+    /// Which run --trajectory-out writes: index in the report's run order (grid order,
+    /// then sequence).
+    #[arg(long, value_name = "K", default_value_t = 0)]
+    trajectory_run: usize,
+}
+
+/// The CSV of one table controller's run (see `--trajectory-out`).
+fn trajectory_csv(report: &StudyReport, run: usize) -> anyhow::Result<String> {
+    let records = &report.run_records;
+    let record = records.get(run).ok_or_else(|| {
+        anyhow::anyhow!(
+            "--trajectory-run {run}: the study has {} runs (use 0..{})",
+            records.len(),
+            records.len().saturating_sub(1)
+        )
+    })?;
+    match record.outcomes.first() {
+        Some(RunOutcome::Completed { states, .. }) => {
+            let nz = states.first().map_or(0, Vec::len);
+            let header: Vec<String> = (1..=nz).map(|i| format!("z{i}")).collect();
+            let mut text = header.join(",") + "\n";
+            for z in states {
+                let row: Vec<String> = z.iter().map(|v| format!("{v:e}")).collect();
+                text.push_str(&row.join(","));
+                text.push('\n');
+            }
+            Ok(text)
+        }
+        _ => anyhow::bail!(
+            "--trajectory-run {run}: that run of the first table did not complete (see the report); choose another K"
+        ),
+    }
 }
 
 fn split_table(arg: &str) -> anyhow::Result<(String, PathBuf)> {
@@ -222,6 +258,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let mut text = serde_json::to_string_pretty(&report)?;
         text.push('\n');
         write_output(text.as_bytes(), path)?;
+    }
+    if let Some(path) = &args.trajectory_out {
+        write_output(
+            trajectory_csv(&report, args.trajectory_run)?.as_bytes(),
+            path,
+        )?;
     }
     Ok(if report.passed {
         ExitCode::SUCCESS
