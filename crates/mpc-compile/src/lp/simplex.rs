@@ -25,9 +25,6 @@
 //! Anti-cycling: after a run of degenerate pivots the entering/leaving rules
 //! switch to Bland's smallest-index rule until the objective moves again.
 
-use faer::linalg::solvers::DenseSolveCore;
-use faer::Mat;
-
 /// Tolerances of the simplex (absolute, on row-normalised data).
 #[derive(Clone, Copy, Debug)]
 pub struct SimplexSettings {
@@ -206,6 +203,62 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// Inverse of the row-major `n × n` matrix `g` into `inv` (column-major), by
+/// Gauss–Jordan elimination with partial pivoting. False when singular or not finite.
+///
+/// Hand-written rather than faer's LU: bases have a handful of rows, and the
+/// general LU's allocation and dispatch per call took a quarter of the compile time
+/// of the geometric LPs (measured with perf).
+fn invert(g: &[f64], n: usize, inv: &mut [f64]) -> bool {
+    // Augmented [G | I] kept row-major in a small local buffer.
+    let w = 2 * n;
+    let mut aug = vec![0.0; n * w];
+    for i in 0..n {
+        aug[i * w..i * w + n].copy_from_slice(&g[i * n..(i + 1) * n]);
+        aug[i * w + n + i] = 1.0;
+    }
+    for col in 0..n {
+        let pivot_row = (col..n)
+            .max_by(|&a, &b| aug[a * w + col].abs().total_cmp(&aug[b * w + col].abs()))
+            .unwrap_or(col);
+        let pivot = aug[pivot_row * w + col];
+        if pivot == 0.0 || !pivot.is_finite() {
+            return false;
+        }
+        if pivot_row != col {
+            for k in 0..w {
+                aug.swap(col * w + k, pivot_row * w + k);
+            }
+        }
+        let scale = 1.0 / pivot;
+        for k in 0..w {
+            aug[col * w + k] *= scale;
+        }
+        for r in 0..n {
+            if r == col {
+                continue;
+            }
+            let f = aug[r * w + col];
+            if f == 0.0 {
+                continue;
+            }
+            for k in 0..w {
+                aug[r * w + k] -= f * aug[col * w + k];
+            }
+        }
+    }
+    for i in 0..n {
+        for k in 0..n {
+            let v = aug[i * w + n + k];
+            if !v.is_finite() {
+                return false;
+            }
+            inv[i + k * n] = v;
+        }
+    }
+    true
+}
+
 /// Working state of one solve.
 struct Solver<'a> {
     lp: &'a InequalityLp,
@@ -214,8 +267,10 @@ struct Solver<'a> {
     row_norms: &'a [f64],
     basis: Vec<usize>,
     in_basis: Vec<bool>,
-    /// `W = G_A^{-1}` (n × n, column-major as faer's Mat).
-    inv: Mat<f64>,
+    /// `W = G_A^{-1}` (n × n, column-major: entry (i, k) at `i + k n`).
+    inv: Vec<f64>,
+    /// Scratch for the basis matrix `G_A` (row-major) during refactorisation.
+    basis_matrix: Vec<f64>,
     y: Vec<f64>,
     lambda: Vec<f64>,
 }
@@ -230,7 +285,8 @@ impl<'a> Solver<'a> {
             row_norms: &lp.row_norms,
             basis: Vec::new(),
             in_basis: vec![false; m],
-            inv: Mat::zeros(lp.n, lp.n),
+            inv: vec![0.0; lp.n * lp.n],
+            basis_matrix: vec![0.0; lp.n * lp.n],
             y: vec![0.0; lp.n],
             lambda: vec![0.0; lp.n],
         }
@@ -239,18 +295,21 @@ impl<'a> Solver<'a> {
     /// Recompute `W`, `y`, `λ` from the current basis. Returns false if singular.
     fn refactor(&mut self) -> bool {
         let n = self.lp.n;
-        let g = Mat::from_fn(n, n, |i, j| self.lp.row(self.basis[i])[j]);
-        let inv = g.partial_piv_lu().inverse();
-        if !(0..n).all(|i| (0..n).all(|j| inv[(i, j)].is_finite())) {
+        for (i, &row) in self.basis.iter().enumerate() {
+            self.basis_matrix[i * n..(i + 1) * n].copy_from_slice(self.lp.row(row));
+        }
+        let g = &self.basis_matrix;
+        if !invert(g, n, &mut self.inv) {
             return false;
         }
+        let inv = &self.inv;
         // Residual check ‖G W − I‖∞ guards against a numerically singular basis.
         let mut worst = 0.0f64;
         for i in 0..n {
             for j in 0..n {
                 let mut s = 0.0;
                 for k in 0..n {
-                    s += g[(i, k)] * inv[(k, j)];
+                    s += g[i * n + k] * inv[k + j * n];
                 }
                 let target = if i == j { 1.0 } else { 0.0 };
                 worst = worst.max((s - target).abs());
@@ -259,7 +318,6 @@ impl<'a> Solver<'a> {
         if worst > 1e-6 {
             return false;
         }
-        self.inv = inv;
         self.recompute_primal_dual();
         true
     }
@@ -270,14 +328,14 @@ impl<'a> Solver<'a> {
         for i in 0..n {
             let mut s = 0.0;
             for (k, &row) in self.basis.iter().enumerate() {
-                s += self.inv[(i, k)] * self.h[row];
+                s += self.inv[i + k * n] * self.h[row];
             }
             self.y[i] = s;
         }
         for k in 0..n {
             let mut s = 0.0;
             for i in 0..n {
-                s += self.inv[(i, k)] * self.lp.c[i];
+                s += self.inv[i + k * n] * self.lp.c[i];
             }
             self.lambda[k] = -s;
         }
@@ -351,7 +409,7 @@ impl<'a> Solver<'a> {
             for (k, dk) in d.iter_mut().enumerate() {
                 let mut s = 0.0;
                 for (i, &gv) in gj.iter().enumerate() {
-                    s += self.inv[(i, k)] * gv;
+                    s += self.inv[i + k * n] * gv;
                 }
                 *dk = s;
             }
@@ -420,14 +478,14 @@ impl<'a> Solver<'a> {
     fn rank_one_update(&mut self, p: usize, d: &[f64]) {
         let n = self.lp.n;
         let dp = d[p];
-        let col_p: Vec<f64> = (0..n).map(|i| self.inv[(i, p)] / dp).collect();
+        let col_p: Vec<f64> = (0..n).map(|i| self.inv[i + p * n] / dp).collect();
         for (k, &dk) in d.iter().enumerate().take(n) {
             let coef = if k == p { dk - 1.0 } else { dk };
             if coef == 0.0 {
                 continue;
             }
             for (i, &cp) in col_p.iter().enumerate() {
-                self.inv[(i, k)] -= cp * coef;
+                self.inv[i + k * n] -= cp * coef;
             }
         }
         self.recompute_primal_dual();

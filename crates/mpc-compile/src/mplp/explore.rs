@@ -8,7 +8,7 @@ use faer::Mat;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::{CriticalRegion, Mplp, MplpError, MplpSolution, MplpStats};
+use super::{prefilter, CriticalRegion, Mplp, MplpError, MplpSolution, MplpStats};
 use crate::geometry::HPolytope;
 use crate::lp::simplex::{InequalityLp, SimplexOutcome, SimplexSettings};
 
@@ -166,6 +166,7 @@ impl InternalForm {
     fn region(
         &self,
         basis: &[usize],
+        x0: &[f64],
         domain: &HPolytope,
         domain_box: &(Vec<f64>, Vec<f64>),
     ) -> Option<CriticalRegion> {
@@ -176,7 +177,7 @@ impl InternalForm {
         for &r in basis {
             in_basis[r] = true;
         }
-        let mut a = Vec::new();
+        let mut a: Vec<f64> = Vec::new();
         let mut b = Vec::new();
         for (j, &active) in in_basis.iter().enumerate() {
             if active {
@@ -211,12 +212,20 @@ impl InternalForm {
             if box_max < rhs - 1e-7 * norm {
                 continue;
             }
-            a.push(coeff.iter().map(|v| v / norm).collect());
+            a.extend(coeff.iter().map(|v| v / norm));
             b.push(rhs / norm);
         }
-        let poly = HPolytope::new(a, b)
-            .intersect(domain)
-            .remove_redundant(REDUNDANCY_TOL);
+        let nx = self.nx;
+        let shaping = prefilter::shaping_rows(&a, &b, nx, x0, domain);
+        let poly = HPolytope::new(
+            shaping
+                .iter()
+                .map(|&i| a[i * nx..(i + 1) * nx].to_vec())
+                .collect(),
+            shaping.iter().map(|&i| b[i]).collect(),
+        )
+        .intersect(domain)
+        .remove_redundant(REDUNDANCY_TOL);
         let value_a: Vec<f64> = (0..self.nx)
             .map(|col| {
                 self.c
@@ -379,19 +388,18 @@ pub fn solve_with_progress(
                         key.sort_unstable();
                         let candidate = match by_basis.get(&key) {
                             Some(&i) => Some(i),
-                            None => {
-                                form.region(&opt.basis, &domain, &domain_box)
-                                    .and_then(|region| match region.polytope().chebyshev_ball() {
-                                        Some((_, r)) if r >= min_r => {
-                                            by_basis.insert(key, regions.len());
-                                            region_polys.push(region.polytope());
-                                            regions.push(region);
-                                            progress(regions.len(), stack.len());
-                                            Some(regions.len() - 1)
-                                        }
-                                        _ => None,
-                                    })
-                            }
+                            None => form.region(&opt.basis, &x0, &domain, &domain_box).and_then(
+                                |region| match region.polytope().chebyshev_ball() {
+                                    Some((_, r)) if r >= min_r => {
+                                        by_basis.insert(key, regions.len());
+                                        region_polys.push(region.polytope());
+                                        regions.push(region);
+                                        progress(regions.len(), stack.len());
+                                        Some(regions.len() - 1)
+                                    }
+                                    _ => None,
+                                },
+                            ),
                         };
                         let Some(i) = candidate else { continue };
                         if covers_part_of(&region_polys[i], &piece, &x0, min_r) {
