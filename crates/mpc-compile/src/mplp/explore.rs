@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::{prefilter, CriticalRegion, Mplp, MplpError, MplpSolution, MplpStats};
-use crate::geometry::HPolytope;
+use crate::geometry::{EdgeSource, HPolytope, Polygon};
 use crate::lp::simplex::{InequalityLp, SimplexOutcome, SimplexSettings};
 
 /// Options of [`solve`].
@@ -169,6 +169,7 @@ impl InternalForm {
         x0: &[f64],
         domain: &HPolytope,
         domain_box: &(Vec<f64>, Vec<f64>),
+        domain_polygon: Option<&Polygon>,
     ) -> Option<CriticalRegion> {
         let (gain, offset) = self.law(basis)?;
         let (lo, hi) = domain_box;
@@ -216,16 +217,46 @@ impl InternalForm {
             b.push(rhs / norm);
         }
         let nx = self.nx;
-        let shaping = prefilter::shaping_rows(&a, &b, nx, x0, domain);
-        let poly = HPolytope::new(
-            shaping
-                .iter()
-                .map(|&i| a[i * nx..(i + 1) * nx].to_vec())
-                .collect(),
-            shaping.iter().map(|&i| b[i]).collect(),
-        )
-        .intersect(domain)
-        .remove_redundant(REDUNDANCY_TOL);
+        let poly = match domain_polygon {
+            Some(start) => {
+                // Two parameters: clip the domain polygon by every row; its edges are the facets.
+                let mut polygon = start.clone();
+                for (i, &bi) in b.iter().enumerate() {
+                    polygon.clip([a[2 * i], a[2 * i + 1]], bi, EdgeSource::Row(i));
+                }
+                if polygon.is_empty() {
+                    return None;
+                }
+                let mut rows = Vec::new();
+                let mut rhs = Vec::new();
+                for source in polygon.facets() {
+                    match source {
+                        EdgeSource::Row(i) => {
+                            rows.push(a[2 * i..2 * i + 2].to_vec());
+                            rhs.push(b[i]);
+                        }
+                        EdgeSource::Domain(k) => {
+                            rows.push(domain.a[k].clone());
+                            rhs.push(domain.b[k]);
+                        }
+                        EdgeSource::Enclosure => return None, // not reached: the domain is bounded
+                    }
+                }
+                HPolytope::new(rows, rhs)
+            }
+            None => {
+                let shaping = prefilter::shaping_rows(&a, &b, nx, x0, domain);
+                HPolytope::new(
+                    shaping
+                        .iter()
+                        .map(|&i| a[i * nx..(i + 1) * nx].to_vec())
+                        .collect(),
+                    shaping.iter().map(|&i| b[i]).collect(),
+                )
+                .intersect(domain)
+                .remove_redundant(REDUNDANCY_TOL)
+            }
+        };
         let value_a: Vec<f64> = (0..self.nx)
             .map(|col| {
                 self.c
@@ -303,6 +334,10 @@ pub fn solve_with_progress(
     }
     let domain = domain.remove_redundant(REDUNDANCY_TOL);
     let domain_box = (lo.clone(), hi.clone());
+    let domain_polygon = (nx == 2).then(|| {
+        let reach = lo.iter().chain(&hi).fold(1.0f64, |r, v| r.max(v.abs()));
+        Polygon::from_polytope(&domain, 2.0 * reach, REDUNDANCY_TOL)
+    });
     let min_r = options.min_radius * diameter.max(1e-300);
 
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
@@ -388,8 +423,15 @@ pub fn solve_with_progress(
                         key.sort_unstable();
                         let candidate = match by_basis.get(&key) {
                             Some(&i) => Some(i),
-                            None => form.region(&opt.basis, &x0, &domain, &domain_box).and_then(
-                                |region| match region.polytope().chebyshev_ball() {
+                            None => form
+                                .region(
+                                    &opt.basis,
+                                    &x0,
+                                    &domain,
+                                    &domain_box,
+                                    domain_polygon.as_ref(),
+                                )
+                                .and_then(|region| match region.polytope().chebyshev_ball() {
                                     Some((_, r)) if r >= min_r => {
                                         by_basis.insert(key, regions.len());
                                         region_polys.push(region.polytope());
@@ -398,8 +440,7 @@ pub fn solve_with_progress(
                                         Some(regions.len() - 1)
                                     }
                                     _ => None,
-                                },
-                            ),
+                                }),
                         };
                         let Some(i) = candidate else { continue };
                         if covers_part_of(&region_polys[i], &piece, &x0, min_r) {
