@@ -1,6 +1,5 @@
 //! Complement-based exploration of the parameter set (see the module docs).
 
-use std::collections::HashMap;
 use std::time::Instant;
 
 use faer::linalg::solvers::DenseSolveCore;
@@ -8,6 +7,7 @@ use faer::Mat;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use super::found::FoundRegions;
 use super::{prefilter, CriticalRegion, Mplp, MplpError, MplpSolution, MplpStats};
 use crate::geometry::{EdgeSource, HPolytope, Polygon};
 use crate::lp::simplex::{InequalityLp, SimplexOutcome, SimplexSettings};
@@ -342,9 +342,7 @@ pub fn solve_with_progress(
 
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
     let mut stats = MplpStats::default();
-    let mut regions: Vec<CriticalRegion> = Vec::new();
-    let mut region_polys: Vec<HPolytope> = Vec::new();
-    let mut by_basis: HashMap<Vec<usize>, usize> = HashMap::new();
+    let mut found = FoundRegions::new(&lo, &hi, min_r);
     let mut cuts = HPolytope::new(Vec::new(), Vec::new());
     let mut warm = form.lp.box_start_basis(form.m);
     let mut stack = vec![domain.clone()];
@@ -367,7 +365,7 @@ pub fn solve_with_progress(
             eprintln!(
                 "[mplp] pieces {} regions {} stack {} piece rows {} lps {} dropped {}",
                 stats.pieces,
-                regions.len(),
+                found.regions.len(),
                 stack.len(),
                 piece.len(),
                 stats.lps_solved,
@@ -390,10 +388,7 @@ pub fn solve_with_progress(
         // A few generic points; normally the first one succeeds.
         for attempt in 0..8 {
             let x0 = generic_point(&centre, radius, attempt, &mut rng);
-            if let Some(i) = region_polys
-                .iter()
-                .position(|p| p.max_violation(&x0) < -min_r)
-            {
+            if let Some(i) = found.containing(&x0) {
                 rid = Some(i);
                 break;
             }
@@ -421,7 +416,7 @@ pub fn solve_with_progress(
                         warm = opt.basis.clone();
                         let mut key = opt.basis.clone();
                         key.sort_unstable();
-                        let candidate = match by_basis.get(&key) {
+                        let candidate = match found.by_basis.get(&key) {
                             Some(&i) => Some(i),
                             None => form
                                 .region(
@@ -431,19 +426,14 @@ pub fn solve_with_progress(
                                     &domain_box,
                                     domain_polygon.as_ref(),
                                 )
-                                .and_then(|region| match region.polytope().chebyshev_ball() {
-                                    Some((_, r)) if r >= min_r => {
-                                        by_basis.insert(key, regions.len());
-                                        region_polys.push(region.polytope());
-                                        regions.push(region);
-                                        progress(regions.len(), stack.len());
-                                        Some(regions.len() - 1)
-                                    }
-                                    _ => None,
+                                .and_then(|region| {
+                                    let id = found.add(key, region, &domain_box)?;
+                                    progress(found.regions.len(), stack.len());
+                                    Some(id)
                                 }),
                         };
                         let Some(i) = candidate else { continue };
-                        if covers_part_of(&region_polys[i], &piece, &x0, min_r) {
+                        if covers_part_of(&found.polys[i], &piece, &x0, min_r) {
                             rid = Some(i);
                             break;
                         }
@@ -497,7 +487,7 @@ pub fn solve_with_progress(
             continue;
         };
         // Split the rest of the piece along the region's facets.
-        let reg = &region_polys[rid];
+        let reg = &found.polys[rid];
         let mut acc = piece;
         for (a, &b) in reg.a.iter().zip(&reg.b) {
             let mut outside = acc.clone();
@@ -509,6 +499,7 @@ pub fn solve_with_progress(
         }
     }
 
+    let regions = found.regions;
     if regions.is_empty() {
         return Err(MplpError::Infeasible);
     }

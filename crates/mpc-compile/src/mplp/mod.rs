@@ -75,6 +75,7 @@
 
 pub mod examples;
 mod explore;
+mod found;
 mod prefilter;
 mod problem;
 mod solution;

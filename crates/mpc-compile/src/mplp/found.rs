@@ -1,0 +1,185 @@
+//! The critical regions found so far during exploration, with the two lookups it
+//! needs: by optimal basis, and "which region contains this point".
+//!
+//! The point lookup goes through a uniform grid over the parameter domain listing,
+//! per cell, the regions whose bounding box meets the cell, instead of scanning
+//! every region (the scan took 40 % of a 13 600-region UR5 solve). Candidates come
+//! out in insertion order, so the first region that contains a point is the one a
+//! linear scan finds: the grid changes speed, not results.
+
+use std::collections::HashMap;
+
+use super::CriticalRegion;
+use crate::geometry::HPolytope;
+
+/// Regions found so far, in output order.
+pub struct FoundRegions {
+    /// The regions, in the order found (the output order).
+    pub regions: Vec<CriticalRegion>,
+    /// Their polytopes (rows normalised), same order.
+    pub polys: Vec<HPolytope>,
+    /// Sorted optimal basis → region id.
+    pub by_basis: HashMap<Vec<usize>, usize>,
+    index: RegionIndex,
+    min_radius: f64,
+}
+
+impl FoundRegions {
+    /// Nothing found yet, over the parameter box `lo..hi`; regions whose inscribed
+    /// ball is below `min_radius` are refused as lower-dimensional.
+    pub fn new(lo: &[f64], hi: &[f64], min_radius: f64) -> Self {
+        Self {
+            regions: Vec::new(),
+            polys: Vec::new(),
+            by_basis: HashMap::new(),
+            index: RegionIndex::new(lo, hi),
+            min_radius,
+        }
+    }
+
+    /// First region (in output order) containing `x` with margin `min_radius`.
+    pub fn containing(&self, x: &[f64]) -> Option<usize> {
+        self.index
+            .candidates(x)
+            .iter()
+            .map(|&i| i as usize)
+            .find(|&i| self.polys[i].max_violation(x) < -self.min_radius)
+    }
+
+    /// Add the region of the sorted basis `key`; None (nothing added) when it is
+    /// lower-dimensional. `domain_box` bounds every region.
+    pub fn add(
+        &mut self,
+        key: Vec<usize>,
+        region: CriticalRegion,
+        domain_box: &(Vec<f64>, Vec<f64>),
+    ) -> Option<usize> {
+        let poly = region.polytope();
+        match poly.chebyshev_ball() {
+            Some((_, r)) if r >= self.min_radius => {}
+            _ => return None,
+        }
+        let id = self.regions.len();
+        let (lo, hi) = poly.bounding_box().unwrap_or_else(|| domain_box.clone());
+        let pad = |v: &[f64], d: f64| -> Vec<f64> { v.iter().map(|x| x + d).collect() };
+        let r = self.min_radius;
+        self.index.insert(id as u32, &pad(&lo, -r), &pad(&hi, r));
+        self.by_basis.insert(key, id);
+        self.polys.push(poly);
+        self.regions.push(region);
+        Some(id)
+    }
+}
+
+/// Total number of cells aimed at (spread evenly over the dimensions).
+const TARGET_CELLS: f64 = 16_384.0;
+
+/// Grid of region ids over a box.
+struct RegionIndex {
+    lo: Vec<f64>,
+    width: Vec<f64>,
+    resolution: usize,
+    cells: Vec<Vec<u32>>,
+}
+
+impl RegionIndex {
+    /// An empty index over the box `lo..hi`.
+    pub fn new(lo: &[f64], hi: &[f64]) -> Self {
+        let nx = lo.len().max(1);
+        let resolution = (TARGET_CELLS.powf(1.0 / nx as f64).floor() as usize).max(1);
+        let width = lo
+            .iter()
+            .zip(hi)
+            .map(|(l, h)| ((h - l) / resolution as f64).max(1e-300))
+            .collect();
+        Self {
+            lo: lo.to_vec(),
+            width,
+            resolution,
+            cells: vec![Vec::new(); resolution.pow(lo.len() as u32)],
+        }
+    }
+
+    fn coordinate(&self, k: usize, x: f64) -> usize {
+        let c = ((x - self.lo[k]) / self.width[k]).floor();
+        if c.is_nan() || c < 0.0 {
+            0
+        } else {
+            (c as usize).min(self.resolution - 1)
+        }
+    }
+
+    /// Register region `id` (ids must be inserted in increasing order) with its
+    /// bounding box `lo..hi`.
+    pub fn insert(&mut self, id: u32, lo: &[f64], hi: &[f64]) {
+        let nx = self.lo.len();
+        let first: Vec<usize> = (0..nx).map(|k| self.coordinate(k, lo[k])).collect();
+        let last: Vec<usize> = (0..nx).map(|k| self.coordinate(k, hi[k])).collect();
+        // Odometer over the cell range.
+        let mut at = first.clone();
+        loop {
+            let cell = at
+                .iter()
+                .rev()
+                .fold(0usize, |acc, &c| acc * self.resolution + c);
+            self.cells[cell].push(id);
+            let mut k = 0;
+            loop {
+                if k == nx {
+                    return;
+                }
+                if at[k] < last[k] {
+                    at[k] += 1;
+                    break;
+                }
+                at[k] = first[k];
+                k += 1;
+            }
+        }
+    }
+
+    /// Regions whose bounding box may contain `x`, in insertion order.
+    pub fn candidates(&self, x: &[f64]) -> &[u32] {
+        let cell = (0..self.lo.len()).rev().fold(0usize, |acc, k| {
+            acc * self.resolution + self.coordinate(k, x[k])
+        });
+        &self.cells[cell]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Random boxes: the candidates of a point are exactly (in order) a superset of
+    /// the boxes containing it, for 2, 3 and 4 dimensions.
+    #[test]
+    fn candidates_cover_every_box_containing_the_point() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for nx in 2..=4 {
+            let lo = vec![-2.0; nx];
+            let hi = vec![3.0; nx];
+            let mut index = RegionIndex::new(&lo, &hi);
+            let mut boxes = Vec::new();
+            for id in 0..300u32 {
+                let a: Vec<f64> = (0..nx).map(|_| rng.random_range(-2.0..3.0)).collect();
+                let b: Vec<f64> = a.iter().map(|v| v + rng.random_range(0.0..0.8)).collect();
+                index.insert(id, &a, &b);
+                boxes.push((a, b));
+            }
+            for _ in 0..2000 {
+                let x: Vec<f64> = (0..nx).map(|_| rng.random_range(-2.5..3.5)).collect();
+                let c = index.candidates(&x);
+                assert!(c.windows(2).all(|w| w[0] < w[1]));
+                for (id, (a, b)) in boxes.iter().enumerate() {
+                    let inside = (0..nx).all(|k| a[k] <= x[k] && x[k] <= b[k]);
+                    if inside {
+                        assert!(c.contains(&(id as u32)), "box {id} missing at {x:?}");
+                    }
+                }
+            }
+        }
+    }
+}
