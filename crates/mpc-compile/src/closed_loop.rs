@@ -22,6 +22,7 @@ mod horizon_lp;
 mod stats;
 mod theta_aware;
 
+use crate::dense::dot;
 use std::collections::BTreeMap;
 
 use mpc_runtime::{EvalError, Table};
@@ -286,10 +287,6 @@ pub struct StudyReport {
     pub passed: bool,
     /// Every run.
     pub run_records: Vec<RunRecord>,
-}
-
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// `‖M(x − x_ref)‖` in the spec's norm.

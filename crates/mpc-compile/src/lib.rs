@@ -80,6 +80,7 @@
 //! ```
 
 pub mod closed_loop;
+mod dense;
 pub mod dp;
 pub mod export;
 pub mod geometry;

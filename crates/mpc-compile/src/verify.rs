@@ -9,6 +9,7 @@
 //! * the applied input `u(θ)` must satisfy `U` and put every disturbed successor
 //!   in `X_1` at the sampled θ (`max_constraint_violation`).
 
+use crate::dense::dot;
 use mpc_runtime::{EvalError, Table};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -67,10 +68,6 @@ pub enum VerifyError {
 
 struct Quiet;
 impl BuildObserver for Quiet {}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
 
 /// Sample uniformly from a bounded polytope by rejection from its bounding box.
 fn sample_in(p: &HPolytope, lo: &[f64], hi: &[f64], rng: &mut ChaCha8Rng) -> Vec<f64> {

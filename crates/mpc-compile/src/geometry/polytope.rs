@@ -1,3 +1,4 @@
+use crate::dense::dot;
 use crate::lp::simplex::{solve_boxed, solve_boxed_flat, SimplexOutcome, SimplexSettings};
 
 /// Bounding box used to keep the small geometric LPs bounded. Parameter sets of
@@ -69,6 +70,15 @@ impl HPolytope {
     /// Whether `x` satisfies every row within `tol` (rows assumed normalised).
     pub fn contains(&self, x: &[f64], tol: f64) -> bool {
         self.max_violation(x) <= tol
+    }
+
+    /// Whether every row holds with slack above `margin` (`max_violation(x) < -margin`,
+    /// stopping at the first row that fails).
+    pub fn contains_strictly(&self, x: &[f64], margin: f64) -> bool {
+        self.a
+            .iter()
+            .zip(&self.b)
+            .all(|(r, &bi)| dot(r, x) - bi < -margin)
     }
 
     /// `max_i (a_i x − b_i)`, or `-inf` without rows.
@@ -300,10 +310,6 @@ impl HPolytope {
         }
         HPolytope { a, b }
     }
-}
-
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 #[cfg(test)]

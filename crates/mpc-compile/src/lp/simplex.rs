@@ -25,6 +25,8 @@
 //! Anti-cycling: after a run of degenerate pivots the entering/leaving rules
 //! switch to Bland's smallest-index rule until the objective moves again.
 
+use crate::dense::dot;
+
 /// Tolerances of the simplex (absolute, on row-normalised data).
 #[derive(Clone, Copy, Debug)]
 pub struct SimplexSettings {
@@ -197,10 +199,6 @@ impl InequalityLp {
     pub fn solve(&self, h: &[f64], start: &[usize], settings: &SimplexSettings) -> SimplexOutcome {
         Solver::new(self, h, settings).run(start)
     }
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// Inverse of the row-major `n × n` matrix `g` into `inv` (column-major), by
@@ -377,12 +375,15 @@ impl<'a> Solver<'a> {
             // Entering row: most violated scaled slack (or smallest violated index under Bland).
             let mut enter = None;
             let mut best = -self.settings.primal_tol;
-            for j in 0..m {
-                if self.in_basis[j] {
-                    continue;
-                }
-                let slack = (self.h[j] - dot(self.lp.row(j), &self.y)) / self.row_norms[j];
-                if slack < best {
+            let rows = self
+                .lp
+                .rows
+                .chunks_exact(n.max(1))
+                .zip(self.h)
+                .zip(self.row_norms);
+            for (j, ((row, &hj), &norm)) in rows.enumerate() {
+                let slack = (hj - dot(row, &self.y)) / norm;
+                if slack < best && !self.in_basis[j] {
                     enter = Some(j);
                     if bland {
                         break;

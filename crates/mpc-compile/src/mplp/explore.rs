@@ -1,5 +1,6 @@
 //! Complement-based exploration of the parameter set (see the module docs).
 
+use crate::dense::dot;
 use std::time::Instant;
 
 use faer::linalg::solvers::DenseSolveCore;
@@ -65,7 +66,8 @@ struct InternalForm {
     nx: usize,
     lp: InequalityLp,
     w: Vec<f64>,
-    s: Vec<Vec<f64>>,
+    /// `S`, row-major (`nx` values per row).
+    s: Vec<f64>,
     c: Vec<f64>,
     d: Vec<f64>,
     /// Number of rows before the box rows.
@@ -112,6 +114,7 @@ impl InternalForm {
         let lp = InequalityLp::new(&p.c, &rows).with_bounding_box();
         w.resize(m + 2 * nz, big);
         s.resize(m + 2 * nz, vec![0.0; nx]);
+        let s: Vec<f64> = s.concat();
         let d = if p.d.is_empty() {
             vec![0.0; nx]
         } else {
@@ -132,10 +135,14 @@ impl InternalForm {
         )
     }
 
+    fn s_row(&self, row: usize) -> &[f64] {
+        &self.s[row * self.nx..(row + 1) * self.nx]
+    }
+
     fn rhs(&self, x: &[f64]) -> Vec<f64> {
         self.w
             .iter()
-            .zip(&self.s)
+            .zip(self.s.chunks_exact(self.nx.max(1)))
             .map(|(wi, si)| wi + dot(si, x))
             .collect()
     }
@@ -154,7 +161,7 @@ impl InternalForm {
                     return None;
                 }
                 offset[i] += wik * self.w[row];
-                for (gv, sv) in gain[i].iter_mut().zip(&self.s[row]) {
+                for (gv, sv) in gain[i].iter_mut().zip(self.s_row(row)) {
                     *gv += wik * sv;
                 }
             }
@@ -178,6 +185,10 @@ impl InternalForm {
         for &r in basis {
             in_basis[r] = true;
         }
+        // Column `col` of K, contiguous: the row loop below is the hot spot.
+        let gain_columns: Vec<Vec<f64>> = (0..self.nx)
+            .map(|col| gain.iter().map(|krow| krow[col]).collect())
+            .collect();
         let mut a: Vec<f64> = Vec::new();
         let mut b = Vec::new();
         for (j, &active) in in_basis.iter().enumerate() {
@@ -187,13 +198,8 @@ impl InternalForm {
             // slack_j(x) = w_j + S_j x − G_j (K x + k) >= 0
             //   ⇔ (G_j K − S_j) x <= w_j − G_j k
             let gj = self.lp.row(j);
-            for (col, cv) in coeff.iter_mut().enumerate() {
-                *cv = gj
-                    .iter()
-                    .zip(&gain)
-                    .map(|(gv, krow)| gv * krow[col])
-                    .sum::<f64>()
-                    - self.s[j][col];
+            for ((cv, column), sv) in coeff.iter_mut().zip(&gain_columns).zip(self.s_row(j)) {
+                *cv = dot(gj, column) - sv;
             }
             let rhs = self.w[j] - dot(gj, &offset);
             let norm = coeff.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -278,10 +284,6 @@ impl InternalForm {
             basis: basis.to_vec(),
         })
     }
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// Solve an mpLP completely. Deterministic for given `options.seed`.
@@ -443,8 +445,8 @@ pub fn solve_with_progress(
                         let a: Vec<f64> = (0..nx)
                             .map(|col| {
                                 -ray.iter()
-                                    .zip(&form.s)
-                                    .map(|(r, s)| r * s[col])
+                                    .enumerate()
+                                    .map(|(row, r)| r * form.s_row(row)[col])
                                     .sum::<f64>()
                             })
                             .collect();

@@ -43,7 +43,7 @@ impl FoundRegions {
             .candidates(x)
             .iter()
             .map(|&i| i as usize)
-            .find(|&i| self.polys[i].max_violation(x) < -self.min_radius)
+            .find(|&i| self.polys[i].contains_strictly(x, self.min_radius))
     }
 
     /// Add the region of the sorted basis `key`; None (nothing added) when it is
@@ -72,7 +72,7 @@ impl FoundRegions {
 }
 
 /// Total number of cells aimed at (spread evenly over the dimensions).
-const TARGET_CELLS: f64 = 16_384.0;
+const TARGET_CELLS: f64 = 262_144.0;
 
 /// Grid of region ids over a box.
 struct RegionIndex {

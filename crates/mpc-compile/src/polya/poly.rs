@@ -9,6 +9,7 @@
 use super::expand::PolyaOperator;
 use super::monomials::{evaluate_monomial, monomial_count, monomial_index};
 use super::PolyaError;
+use crate::dense::dot;
 
 /// Upper limit on the number of stored f64 values of one polynomial (guards against
 /// accidental huge allocations from bad sizes).
@@ -317,10 +318,6 @@ pub(crate) fn evaluate_scalar(monos: &[Vec<u32>], c: &[f64], theta: &[f64]) -> f
         .zip(c)
         .map(|(a, &ci)| ci * evaluate_monomial(a, theta).unwrap_or(f64::NAN))
         .sum()
-}
-
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// Polynomial in θ of mixed degree ≤ `max_degree` with affine-form coefficients, e.g.
