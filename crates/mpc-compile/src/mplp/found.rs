@@ -71,33 +71,52 @@ impl FoundRegions {
     }
 }
 
-/// Total number of cells aimed at (spread evenly over the dimensions).
-const TARGET_CELLS: f64 = 262_144.0;
+/// Cells of a new index (spread evenly over the dimensions).
+const INITIAL_CELLS: f64 = 256.0;
+/// The grid is refined (twice the resolution per dimension) when there are more
+/// regions than this many per cell on average, up to [`MAX_CELLS`].
+const REGIONS_PER_CELL: usize = 2;
+/// Upper bound on the number of cells.
+const MAX_CELLS: usize = 1 << 20;
 
-/// Grid of region ids over a box.
+/// Grid of region ids over a box, refined as regions accumulate.
 struct RegionIndex {
     lo: Vec<f64>,
+    hi: Vec<f64>,
     width: Vec<f64>,
     resolution: usize,
     cells: Vec<Vec<u32>>,
+    /// Every box inserted, by id (kept to re-insert on refinement).
+    boxes: Vec<(Vec<f64>, Vec<f64>)>,
 }
 
 impl RegionIndex {
     /// An empty index over the box `lo..hi`.
     pub fn new(lo: &[f64], hi: &[f64]) -> Self {
         let nx = lo.len().max(1);
-        let resolution = (TARGET_CELLS.powf(1.0 / nx as f64).floor() as usize).max(1);
-        let width = lo
+        let resolution = (INITIAL_CELLS.powf(1.0 / nx as f64).floor() as usize).max(1);
+        let mut index = Self {
+            lo: lo.to_vec(),
+            hi: hi.to_vec(),
+            width: Vec::new(),
+            resolution: 0,
+            cells: Vec::new(),
+            boxes: Vec::new(),
+        };
+        index.set_resolution(resolution);
+        index
+    }
+
+    /// Empty grid of `resolution` cells per dimension; boxes are re-inserted by the caller.
+    fn set_resolution(&mut self, resolution: usize) {
+        self.resolution = resolution;
+        self.width = self
+            .lo
             .iter()
-            .zip(hi)
+            .zip(&self.hi)
             .map(|(l, h)| ((h - l) / resolution as f64).max(1e-300))
             .collect();
-        Self {
-            lo: lo.to_vec(),
-            width,
-            resolution,
-            cells: vec![Vec::new(); resolution.pow(lo.len() as u32)],
-        }
+        self.cells = vec![Vec::new(); resolution.pow(self.lo.len() as u32)];
     }
 
     fn coordinate(&self, k: usize, x: f64) -> usize {
@@ -112,6 +131,24 @@ impl RegionIndex {
     /// Register region `id` (ids must be inserted in increasing order) with its
     /// bounding box `lo..hi`.
     pub fn insert(&mut self, id: u32, lo: &[f64], hi: &[f64]) {
+        debug_assert_eq!(id as usize, self.boxes.len());
+        self.boxes.push((lo.to_vec(), hi.to_vec()));
+        let finer = self.cells.len() << self.lo.len();
+        if self.boxes.len() > REGIONS_PER_CELL * self.cells.len() && finer <= MAX_CELLS {
+            // Refine and re-insert everything in id order (candidate order is unchanged).
+            self.set_resolution(2 * self.resolution);
+            for id in 0..self.boxes.len() {
+                let (lo, hi) = std::mem::take(&mut self.boxes[id]);
+                self.mark(id as u32, &lo, &hi);
+                self.boxes[id] = (lo, hi);
+            }
+        } else {
+            self.mark(id, lo, hi);
+        }
+    }
+
+    /// Add `id` to every cell the box `lo..hi` meets.
+    fn mark(&mut self, id: u32, lo: &[f64], hi: &[f64]) {
         let nx = self.lo.len();
         let first: Vec<usize> = (0..nx).map(|k| self.coordinate(k, lo[k])).collect();
         let last: Vec<usize> = (0..nx).map(|k| self.coordinate(k, hi[k])).collect();
@@ -153,8 +190,8 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    /// Random boxes: the candidates of a point are exactly (in order) a superset of
-    /// the boxes containing it, for 2, 3 and 4 dimensions.
+    /// Random boxes: the candidates of a point are (in order) a superset of the boxes
+    /// containing it, for 2, 3 and 4 dimensions, across a grid refinement.
     #[test]
     fn candidates_cover_every_box_containing_the_point() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
@@ -163,7 +200,8 @@ mod tests {
             let hi = vec![3.0; nx];
             let mut index = RegionIndex::new(&lo, &hi);
             let mut boxes = Vec::new();
-            for id in 0..300u32 {
+            // Enough boxes to refine the grid once in every dimension tested.
+            for id in 0..1500u32 {
                 let a: Vec<f64> = (0..nx).map(|_| rng.random_range(-2.0..3.0)).collect();
                 let b: Vec<f64> = a.iter().map(|v| v + rng.random_range(0.0..0.8)).collect();
                 index.insert(id, &a, &b);
