@@ -20,7 +20,11 @@ struct Tally {
 }
 
 fn check(p: &Mplp, samples: usize, seed: u64) -> Tally {
-    let sol = solve(p, &MplpOptions::default()).expect("mpLP solve");
+    check_with(p, samples, seed, &MplpOptions::default())
+}
+
+fn check_with(p: &Mplp, samples: usize, seed: u64, options: &MplpOptions) -> Tally {
+    let sol = solve(p, options).expect("mpLP solve");
     let (lo, hi) = p.parameter_set().bounding_box().unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut t = Tally {
@@ -174,4 +178,49 @@ fn random_mplps_including_degenerate_integer_data() {
             &t,
         );
     }
+}
+
+/// Every problem explored in parts (the parallel path large stage mpLPs take),
+/// against the LP at random points.
+#[test]
+fn exploration_in_parts_has_no_holes_and_optimal_values() {
+    let parts = MplpOptions {
+        parallel_min_rows: 0,
+        ..MplpOptions::default()
+    };
+    for horizon in [2, 4] {
+        for one_norm in [true, false] {
+            let p = double_integrator_mpc(horizon, one_norm);
+            let t = check_with(&p, 1000, 10 + horizon as u64, &parts);
+            assert_clean(&format!("in parts: double integrator N={horizon}"), &t);
+        }
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(77);
+    for trial in 0..12 {
+        let (nz, nx, m) = (2 + trial % 4, 1 + trial % 3, 6 + trial % 9);
+        let p = random_mplp(&mut rng, nz, nx, m, trial % 2 == 1);
+        let t = check_with(&p, 1000, trial as u64, &parts);
+        assert_clean(&format!("in parts: random mpLP #{trial}"), &t);
+    }
+}
+
+/// The solution in parts does not depend on the number of threads.
+#[test]
+fn exploration_in_parts_is_independent_of_the_thread_count() {
+    let parts = MplpOptions {
+        parallel_min_rows: 0,
+        ..MplpOptions::default()
+    };
+    let p = double_integrator_mpc(4, false);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("thread pool");
+        let sol = pool.install(|| solve(&p, &parts)).expect("mpLP solve");
+        serde_json::to_string(&sol.regions).expect("serialise")
+    };
+    let one = run(1);
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(3));
 }

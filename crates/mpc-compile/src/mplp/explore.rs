@@ -1,12 +1,15 @@
 //! Complement-based exploration of the parameter set (see the module docs).
 
 use crate::dense::dot;
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use faer::linalg::solvers::DenseSolveCore;
 use faer::Mat;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use super::found::FoundRegions;
 use super::{prefilter, CriticalRegion, Mplp, MplpError, MplpSolution, MplpStats};
@@ -26,8 +29,12 @@ pub struct MplpOptions {
     pub seed: u64,
     /// Exact simplex settings.
     pub simplex: SimplexSettings,
-    /// Hard limit on processed pieces (protects against runaway fragmentation).
+    /// Hard limit on processed pieces per part of the domain (protects against
+    /// runaway fragmentation).
     pub max_pieces: usize,
+    /// mpLPs with at least this many rows are explored in parts, in parallel
+    /// (default [`PARALLEL_MIN_ROWS`]; `0` splits every problem, `usize::MAX` none).
+    pub parallel_min_rows: usize,
 }
 
 impl Default for MplpOptions {
@@ -38,6 +45,7 @@ impl Default for MplpOptions {
             seed: 0x5eed_cafe,
             simplex: SimplexSettings::default(),
             max_pieces: 2_000_000,
+            parallel_min_rows: PARALLEL_MIN_ROWS,
         }
     }
 }
@@ -49,6 +57,7 @@ impl std::fmt::Debug for MplpOptions {
             .field("big", &self.big)
             .field("seed", &self.seed)
             .field("max_pieces", &self.max_pieces)
+            .field("parallel_min_rows", &self.parallel_min_rows)
             .finish()
     }
 }
@@ -291,7 +300,15 @@ pub fn solve(problem: &Mplp, options: &MplpOptions) -> Result<MplpSolution, Mplp
     solve_with_progress(problem, options, &|_, _| {})
 }
 
-/// [`solve`] with a progress callback `(regions found, pieces still to explore)`.
+/// [`solve`] with a progress callback `(regions found, pieces still to explore)`,
+/// called from the calling thread while the parts of the domain are explored in
+/// parallel (rayon).
+///
+/// An mpLP with at least [`MplpOptions::parallel_min_rows`] rows has its domain cut into a fixed
+/// grid of [`PARTS_PER_AXIS`] boxes per axis, each explored on its own (own seed, warm start and region list); the parts are
+/// concatenated in grid order and a basis found in several parts becomes one
+/// region over the whole domain. The grid does not depend on the number of threads,
+/// so the solution does not either.
 pub fn solve_with_progress(
     problem: &Mplp,
     options: &MplpOptions,
@@ -300,7 +317,6 @@ pub fn solve_with_progress(
     problem.validate()?;
     let started = Instant::now();
     let (form, param_rows) = InternalForm::new(problem, options.big);
-    let nx = form.nx;
 
     let mut domain = problem.parameter_set();
     for (a, b) in param_rows {
@@ -335,19 +351,213 @@ pub fn solve_with_progress(
         return Err(MplpError::BadParameterSet("unbounded".into()));
     }
     let domain = domain.remove_redundant(REDUNDANCY_TOL);
-    let domain_box = (lo.clone(), hi.clone());
-    let domain_polygon = (nx == 2).then(|| {
-        let reach = lo.iter().chain(&hi).fold(1.0f64, |r, v| r.max(v.abs()));
-        Polygon::from_polytope(&domain, 2.0 * reach, REDUNDANCY_TOL)
-    });
     let min_r = options.min_radius * diameter.max(1e-300);
 
-    let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
+    let parts = if form.m >= options.parallel_min_rows {
+        split_domain(&domain, &lo, &hi)
+    } else {
+        vec![domain.clone()]
+    };
+    let counters: Vec<Counters> = parts.iter().map(|_| Counters::default()).collect();
+    let explored: Vec<Result<Partial, MplpError>> = std::thread::scope(|scope| {
+        let worker = scope.spawn(|| {
+            parts
+                .par_iter()
+                .zip(&counters)
+                .enumerate()
+                .map(|(k, (part, c))| {
+                    let seed = options.seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+                    let out = explore(&form, part, options, min_r, seed, c);
+                    c.done.store(true, Ordering::Release);
+                    out
+                })
+                .collect()
+        });
+        while !counters.iter().all(|c| c.done.load(Ordering::Acquire)) {
+            std::thread::sleep(std::time::Duration::from_millis(50));
+            let found = counters
+                .iter()
+                .map(|c| c.found.load(Ordering::Relaxed))
+                .sum();
+            let pending = counters
+                .iter()
+                .map(|c| c.pending.load(Ordering::Relaxed))
+                .sum();
+            progress(found, pending);
+        }
+        worker
+            .join()
+            .unwrap_or_else(|p| std::panic::resume_unwind(p))
+    });
+
     let mut stats = MplpStats::default();
+    let mut cuts = HPolytope::new(Vec::new(), Vec::new());
+    let mut partials = Vec::with_capacity(explored.len());
+    for result in explored {
+        let partial = result?;
+        stats.add(&partial.stats);
+        cuts.a.extend(partial.cuts.a.iter().cloned());
+        cuts.b.extend(partial.cuts.b.iter().copied());
+        partials.push(partial);
+    }
+    let regions = merge_parts(&form, partials, &domain, &lo, &hi, min_r);
+    if regions.is_empty() {
+        return Err(MplpError::Infeasible);
+    }
+    let feasible_set = domain.intersect(&cuts).remove_redundant(REDUNDANCY_TOL);
+    let value_pieces = distinct_pieces(&regions);
+    stats.seconds = started.elapsed().as_secs_f64();
+    Ok(MplpSolution {
+        regions,
+        feasible_set,
+        value_pieces,
+        stats,
+    })
+}
+
+/// Default of [`MplpOptions::parallel_min_rows`]: mpLPs with at least this many rows
+/// are explored in parts, in parallel. Below it
+/// one part: splitting adds regions where a critical region crosses a part boundary
+/// under degeneracy (measured: 55 → 75 regions on besselmann_lpv, +0.1 % on the
+/// 13 600-region UR5 table), which small tables should not pay for.
+pub const PARALLEL_MIN_ROWS: usize = 5_000;
+/// Boxes per axis of the fixed domain decomposition (2-D: 4 × 4 parts).
+pub const PARTS_PER_AXIS: usize = 4;
+/// At most this many parts in all (higher dimensions split fewer axes).
+const MAX_PARTS: usize = 16;
+
+/// Progress of one part, read by the calling thread.
+#[derive(Default)]
+struct Counters {
+    found: AtomicUsize,
+    pending: AtomicUsize,
+    done: AtomicBool,
+}
+
+/// The regions one part of the domain contributed, with its cuts and statistics.
+struct Partial {
+    regions: Vec<CriticalRegion>,
+    cuts: HPolytope,
+    stats: MplpStats,
+}
+
+/// The domain cut by a grid over its bounding box: [`PARTS_PER_AXIS`] boxes along
+/// as many leading axes as [`MAX_PARTS`] allows, in row-major grid order.
+fn split_domain(domain: &HPolytope, lo: &[f64], hi: &[f64]) -> Vec<HPolytope> {
+    let nx = lo.len();
+    let mut axes = 0;
+    while axes < nx && PARTS_PER_AXIS.pow(axes as u32 + 1) <= MAX_PARTS {
+        axes += 1;
+    }
+    let count = PARTS_PER_AXIS.pow(axes as u32);
+    (0..count)
+        .map(|mut cell| {
+            let mut part = domain.clone();
+            for k in 0..axes {
+                let i = cell % PARTS_PER_AXIS;
+                cell /= PARTS_PER_AXIS;
+                let step = (hi[k] - lo[k]) / PARTS_PER_AXIS as f64;
+                let mut row = vec![0.0; nx];
+                if i + 1 < PARTS_PER_AXIS {
+                    row[k] = 1.0;
+                    part.a.push(row.clone());
+                    part.b.push(lo[k] + step * (i + 1) as f64);
+                }
+                if i > 0 {
+                    row[k] = -1.0;
+                    part.a.push(row);
+                    part.b.push(-(lo[k] + step * i as f64));
+                }
+            }
+            part
+        })
+        .collect()
+}
+
+/// Concatenate the parts' regions in part order. A basis found in several parts
+/// gives one region, recomputed over the whole domain (its critical region is
+/// convex; each part only saw its share of it).
+fn merge_parts(
+    form: &InternalForm,
+    partials: Vec<Partial>,
+    domain: &HPolytope,
+    lo: &[f64],
+    hi: &[f64],
+    min_r: f64,
+) -> Vec<CriticalRegion> {
+    let mut count: HashMap<Vec<usize>, usize> = HashMap::new();
+    let key = |r: &CriticalRegion| {
+        let mut k = r.basis.clone();
+        k.sort_unstable();
+        k
+    };
+    for p in &partials {
+        for r in &p.regions {
+            *count.entry(key(r)).or_default() += 1;
+        }
+    }
+    let domain_box = (lo.to_vec(), hi.to_vec());
+    let polygon = domain_polygon(domain, lo, hi);
+    let mut seen: HashMap<Vec<usize>, ()> = HashMap::new();
+    let mut out = Vec::new();
+    for p in partials {
+        for r in p.regions {
+            let k = key(&r);
+            if seen.insert(k.clone(), ()).is_some() {
+                continue;
+            }
+            if count[&k] == 1 {
+                out.push(r);
+                continue;
+            }
+            let centre = r.polytope().chebyshev_ball().map(|(c, _)| c);
+            let whole = centre.and_then(|c| {
+                form.region(&r.basis, &c, domain, &domain_box, polygon.as_ref())
+                    .filter(
+                        |w| matches!(w.polytope().chebyshev_ball(), Some((_, rad)) if rad >= min_r),
+                    )
+            });
+            out.push(whole.unwrap_or(r));
+        }
+    }
+    out
+}
+
+/// The starting polygon of the 2-D region construction (None in other dimensions).
+fn domain_polygon(domain: &HPolytope, lo: &[f64], hi: &[f64]) -> Option<Polygon> {
+    (lo.len() == 2).then(|| {
+        let reach = lo.iter().chain(hi).fold(1.0f64, |r, v| r.max(v.abs()));
+        Polygon::from_polytope(domain, 2.0 * reach, REDUNDANCY_TOL)
+    })
+}
+
+/// Complement-based exploration of one part of the domain.
+fn explore(
+    form: &InternalForm,
+    part: &HPolytope,
+    options: &MplpOptions,
+    min_r: f64,
+    seed: u64,
+    counters: &Counters,
+) -> Result<Partial, MplpError> {
+    let nx = form.nx;
+    let mut stats = MplpStats::default();
+    let empty = |stats| Partial {
+        regions: Vec::new(),
+        cuts: HPolytope::new(Vec::new(), Vec::new()),
+        stats,
+    };
+    let part = &part.remove_redundant(REDUNDANCY_TOL);
+    let Some((lo, hi)) = part.bounding_box() else {
+        return Ok(empty(stats));
+    };
+    let polygon = domain_polygon(part, &lo, &hi);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut found = FoundRegions::new(&lo, &hi, min_r);
+    let domain_box = (lo, hi);
     let mut cuts = HPolytope::new(Vec::new(), Vec::new());
     let mut warm = form.lp.box_start_basis(form.m);
-    let mut stack = vec![domain.clone()];
+    let mut stack = vec![part.clone()];
     let prune_at = 2 * (nx + 1) + 10;
     let debug = std::env::var_os("MPC_DEBUG_MPLP").is_some();
     let tight = SimplexSettings {
@@ -421,16 +631,11 @@ pub fn solve_with_progress(
                         let candidate = match found.by_basis.get(&key) {
                             Some(&i) => Some(i),
                             None => form
-                                .region(
-                                    &opt.basis,
-                                    &x0,
-                                    &domain,
-                                    &domain_box,
-                                    domain_polygon.as_ref(),
-                                )
+                                .region(&opt.basis, &x0, part, &domain_box, polygon.as_ref())
                                 .and_then(|region| {
                                     let id = found.add(key, region, &domain_box)?;
-                                    progress(found.regions.len(), stack.len());
+                                    counters.found.fetch_add(1, Ordering::Relaxed);
+                                    counters.pending.store(stack.len(), Ordering::Relaxed);
                                     Some(id)
                                 }),
                         };
@@ -501,17 +706,9 @@ pub fn solve_with_progress(
         }
     }
 
-    let regions = found.regions;
-    if regions.is_empty() {
-        return Err(MplpError::Infeasible);
-    }
-    let feasible_set = domain.intersect(&cuts).remove_redundant(REDUNDANCY_TOL);
-    let value_pieces = distinct_pieces(&regions);
-    stats.seconds = started.elapsed().as_secs_f64();
-    Ok(MplpSolution {
-        regions,
-        feasible_set,
-        value_pieces,
+    Ok(Partial {
+        regions: found.regions,
+        cuts,
         stats,
     })
 }

@@ -79,6 +79,19 @@ pub struct MplpStats {
     pub seconds: f64,
 }
 
+impl MplpStats {
+    /// Accumulate the counts of another run (the wall time is not added).
+    pub fn add(&mut self, other: &MplpStats) {
+        self.lps_solved += other.lps_solved;
+        self.pivots += other.pivots;
+        self.pieces += other.pieces;
+        self.pieces_dropped += other.pieces_dropped;
+        self.pieces_unresolved += other.pieces_unresolved;
+        self.max_unresolved_radius = self.max_unresolved_radius.max(other.max_unresolved_radius);
+        self.feasibility_cuts += other.feasibility_cuts;
+    }
+}
+
 /// Complete explicit solution of an mpLP.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct MplpSolution {
