@@ -339,7 +339,7 @@ fn solve_stage(
     stage: usize,
     problem: &Mplp,
     options: &MplpOptions,
-    progress: &dyn Fn(usize, usize),
+    progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<MplpSolution, CompileError> {
     match mplp::solve_with_progress(problem, options, progress) {
         Ok(s) => Ok(s),

@@ -2,7 +2,7 @@
 
 use crate::dense::dot;
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use faer::linalg::solvers::DenseSolveCore;
@@ -301,8 +301,7 @@ pub fn solve(problem: &Mplp, options: &MplpOptions) -> Result<MplpSolution, Mplp
 }
 
 /// [`solve`] with a progress callback `(regions found, pieces still to explore)`,
-/// called from the calling thread while the parts of the domain are explored in
-/// parallel (rayon).
+/// called from the worker threads whenever a region is found.
 ///
 /// An mpLP with at least [`MplpOptions::parallel_min_rows`] rows has its domain cut into a fixed
 /// grid of [`PARTS_PER_AXIS`] boxes per axis, each explored on its own (own seed, warm start and region list); the parts are
@@ -312,7 +311,7 @@ pub fn solve(problem: &Mplp, options: &MplpOptions) -> Result<MplpSolution, Mplp
 pub fn solve_with_progress(
     problem: &Mplp,
     options: &MplpOptions,
-    progress: &dyn Fn(usize, usize),
+    progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<MplpSolution, MplpError> {
     problem.validate()?;
     let started = Instant::now();
@@ -358,37 +357,20 @@ pub fn solve_with_progress(
     } else {
         vec![domain.clone()]
     };
-    let counters: Vec<Counters> = parts.iter().map(|_| Counters::default()).collect();
-    let explored: Vec<Result<Partial, MplpError>> = std::thread::scope(|scope| {
-        let worker = scope.spawn(|| {
-            parts
-                .par_iter()
-                .zip(&counters)
-                .enumerate()
-                .map(|(k, (part, c))| {
-                    let seed = options.seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-                    let out = explore(&form, part, options, min_r, seed, c);
-                    c.done.store(true, Ordering::Release);
-                    out
-                })
-                .collect()
-        });
-        while !counters.iter().all(|c| c.done.load(Ordering::Acquire)) {
-            std::thread::sleep(std::time::Duration::from_millis(50));
-            let found = counters
-                .iter()
-                .map(|c| c.found.load(Ordering::Relaxed))
-                .sum();
-            let pending = counters
-                .iter()
-                .map(|c| c.pending.load(Ordering::Relaxed))
-                .sum();
-            progress(found, pending);
-        }
-        worker
-            .join()
-            .unwrap_or_else(|p| std::panic::resume_unwind(p))
-    });
+    let progress = Progress {
+        found: AtomicUsize::new(0),
+        pending: parts.iter().map(|_| AtomicUsize::new(0)).collect(),
+        report: progress,
+    };
+    let explore_part = |(k, part): (usize, &HPolytope)| {
+        let seed = options.seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        explore(&form, part, options, min_r, seed, &progress, k)
+    };
+    let explored: Vec<Result<Partial, MplpError>> = if parts.len() == 1 {
+        vec![explore_part((0, &parts[0]))]
+    } else {
+        parts.par_iter().enumerate().map(explore_part).collect()
+    };
 
     let mut stats = MplpStats::default();
     let mut cuts = HPolytope::new(Vec::new(), Vec::new());
@@ -426,12 +408,21 @@ pub const PARTS_PER_AXIS: usize = 4;
 /// At most this many parts in all (higher dimensions split fewer axes).
 const MAX_PARTS: usize = 16;
 
-/// Progress of one part, read by the calling thread.
-#[derive(Default)]
-struct Counters {
+/// Progress shared by the parts: regions found in all, pieces pending per part.
+struct Progress<'a> {
     found: AtomicUsize,
-    pending: AtomicUsize,
-    done: AtomicBool,
+    pending: Vec<AtomicUsize>,
+    report: &'a (dyn Fn(usize, usize) + Sync),
+}
+
+impl Progress<'_> {
+    /// Part `part` found a region and has `pending` pieces left.
+    fn region_found(&self, part: usize, pending: usize) {
+        let found = self.found.fetch_add(1, Ordering::Relaxed) + 1;
+        self.pending[part].store(pending, Ordering::Relaxed);
+        let pending = self.pending.iter().map(|p| p.load(Ordering::Relaxed)).sum();
+        (self.report)(found, pending);
+    }
 }
 
 /// The regions one part of the domain contributed, with its cuts and statistics.
@@ -538,7 +529,8 @@ fn explore(
     options: &MplpOptions,
     min_r: f64,
     seed: u64,
-    counters: &Counters,
+    progress: &Progress,
+    part_id: usize,
 ) -> Result<Partial, MplpError> {
     let nx = form.nx;
     let mut stats = MplpStats::default();
@@ -634,8 +626,7 @@ fn explore(
                                 .region(&opt.basis, &x0, part, &domain_box, polygon.as_ref())
                                 .and_then(|region| {
                                     let id = found.add(key, region, &domain_box)?;
-                                    counters.found.fetch_add(1, Ordering::Relaxed);
-                                    counters.pending.store(stack.len(), Ordering::Relaxed);
+                                    progress.region_found(part_id, stack.len());
                                     Some(id)
                                 }),
                         };
