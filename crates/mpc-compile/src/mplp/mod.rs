@@ -20,6 +20,9 @@
 //!   set, which cuts the infeasible part away; those cuts describe the feasible set;
 //! * under dual degeneracy several optimal bases exist; regions may then overlap,
 //!   always with equal value. Tie rule: the first region in output order wins.
+//! * large problems (at least [`MplpOptions::parallel_min_rows`] rows) are explored in
+//!   a fixed grid of parts in parallel and merged by basis; the grid does not depend
+//!   on the thread count, so neither does the solution.
 //!
 //! # Examples
 //!
@@ -80,7 +83,7 @@ mod prefilter;
 mod problem;
 mod solution;
 
-pub use explore::{solve, solve_with_progress, MplpOptions};
+pub use explore::{solve, solve_with_progress, MplpOptions, PARALLEL_MIN_ROWS, PARTS_PER_AXIS};
 pub use problem::Mplp;
 pub use solution::{CriticalRegion, MplpSolution, MplpStats};
 
