@@ -1,7 +1,7 @@
 //! Complement-based exploration of the parameter set (see the module docs).
 
 use crate::dense::dot;
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
@@ -489,12 +489,12 @@ fn merge_parts(
     }
     let domain_box = (lo.to_vec(), hi.to_vec());
     let polygon = domain_polygon(domain, lo, hi);
-    let mut seen: HashMap<Vec<usize>, ()> = HashMap::new();
+    let mut seen: HashSet<Vec<usize>> = HashSet::new();
     let mut out = Vec::new();
     for p in partials {
         for r in p.regions {
             let k = key(&r);
-            if seen.insert(k.clone(), ()).is_some() {
+            if !seen.insert(k.clone()) {
                 continue;
             }
             if count[&k] == 1 {
