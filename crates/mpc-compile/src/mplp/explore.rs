@@ -1,8 +1,7 @@
 //! Complement-based exploration of the parameter set (see the module docs).
 
 use crate::dense::dot;
-use std::collections::{HashMap, HashSet};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::AtomicUsize;
 use std::time::Instant;
 
 use faer::linalg::solvers::DenseSolveCore;
@@ -12,6 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use super::found::FoundRegions;
+use super::parts::{merge_parts, split_domain, Partial, Progress, PARALLEL_MIN_ROWS};
 use super::{prefilter, CriticalRegion, Mplp, MplpError, MplpSolution, MplpStats};
 use crate::geometry::{EdgeSource, HPolytope, Polygon};
 use crate::lp::simplex::{InequalityLp, SimplexOutcome, SimplexSettings};
@@ -70,7 +70,7 @@ const REDUNDANCY_TOL: f64 = 1e-9;
 /// The mpLP as inequality rows `G_i z <= w_i + S_i x` (equalities split in two,
 /// rows scaled, parameter-only rows moved into the domain), followed by the
 /// `2 nz` bounding-box rows.
-struct InternalForm {
+pub(super) struct InternalForm {
     nz: usize,
     nx: usize,
     lp: InequalityLp,
@@ -179,7 +179,7 @@ impl InternalForm {
     }
 
     /// Critical region of a basis inside `domain`, with its law.
-    fn region(
+    pub(super) fn region(
         &self,
         basis: &[usize],
         x0: &[f64],
@@ -303,11 +303,11 @@ pub fn solve(problem: &Mplp, options: &MplpOptions) -> Result<MplpSolution, Mplp
 /// [`solve`] with a progress callback `(regions found, pieces still to explore)`,
 /// called from the worker threads whenever a region is found.
 ///
-/// An mpLP with at least [`MplpOptions::parallel_min_rows`] rows has its domain cut into a fixed
-/// grid of [`PARTS_PER_AXIS`] boxes per axis, each explored on its own (own seed, warm start and region list); the parts are
-/// concatenated in grid order and a basis found in several parts becomes one
-/// region over the whole domain. The grid does not depend on the number of threads,
-/// so the solution does not either.
+/// An mpLP with at least [`MplpOptions::parallel_min_rows`] rows has its domain cut
+/// into a fixed grid of [`PARTS_PER_AXIS`](super::PARTS_PER_AXIS) boxes per axis, each explored on its own
+/// (own seed, warm start and region list); the parts are concatenated in grid order
+/// and a basis found in several parts becomes one region over the whole domain. The
+/// grid does not depend on the number of threads, so the solution does not either.
 pub fn solve_with_progress(
     problem: &Mplp,
     options: &MplpOptions,
@@ -397,125 +397,8 @@ pub fn solve_with_progress(
     })
 }
 
-/// Default of [`MplpOptions::parallel_min_rows`]: mpLPs with at least this many rows
-/// are explored in parts, in parallel. Below it
-/// one part: splitting adds regions where a critical region crosses a part boundary
-/// under degeneracy (measured: 55 → 75 regions on besselmann_lpv, +0.1 % on the
-/// 13 600-region UR5 table), which small tables should not pay for.
-pub const PARALLEL_MIN_ROWS: usize = 5_000;
-/// Boxes per axis of the fixed domain decomposition (2-D: 4 × 4 parts).
-pub const PARTS_PER_AXIS: usize = 4;
-/// At most this many parts in all (higher dimensions split fewer axes).
-const MAX_PARTS: usize = 16;
-
-/// Progress shared by the parts: regions found in all, pieces pending per part.
-struct Progress<'a> {
-    found: AtomicUsize,
-    pending: Vec<AtomicUsize>,
-    report: &'a (dyn Fn(usize, usize) + Sync),
-}
-
-impl Progress<'_> {
-    /// Part `part` found a region and has `pending` pieces left.
-    fn region_found(&self, part: usize, pending: usize) {
-        let found = self.found.fetch_add(1, Ordering::Relaxed) + 1;
-        self.pending[part].store(pending, Ordering::Relaxed);
-        let pending = self.pending.iter().map(|p| p.load(Ordering::Relaxed)).sum();
-        (self.report)(found, pending);
-    }
-}
-
-/// The regions one part of the domain contributed, with its cuts and statistics.
-struct Partial {
-    regions: Vec<CriticalRegion>,
-    cuts: HPolytope,
-    stats: MplpStats,
-}
-
-/// The domain cut by a grid over its bounding box: [`PARTS_PER_AXIS`] boxes along
-/// as many leading axes as [`MAX_PARTS`] allows, in row-major grid order.
-fn split_domain(domain: &HPolytope, lo: &[f64], hi: &[f64]) -> Vec<HPolytope> {
-    let nx = lo.len();
-    let mut axes = 0;
-    while axes < nx && PARTS_PER_AXIS.pow(axes as u32 + 1) <= MAX_PARTS {
-        axes += 1;
-    }
-    let count = PARTS_PER_AXIS.pow(axes as u32);
-    (0..count)
-        .map(|mut cell| {
-            let mut part = domain.clone();
-            for k in 0..axes {
-                let i = cell % PARTS_PER_AXIS;
-                cell /= PARTS_PER_AXIS;
-                let step = (hi[k] - lo[k]) / PARTS_PER_AXIS as f64;
-                let mut row = vec![0.0; nx];
-                if i + 1 < PARTS_PER_AXIS {
-                    row[k] = 1.0;
-                    part.a.push(row.clone());
-                    part.b.push(lo[k] + step * (i + 1) as f64);
-                }
-                if i > 0 {
-                    row[k] = -1.0;
-                    part.a.push(row);
-                    part.b.push(-(lo[k] + step * i as f64));
-                }
-            }
-            part
-        })
-        .collect()
-}
-
-/// Concatenate the parts' regions in part order. A basis found in several parts
-/// gives one region, recomputed over the whole domain (its critical region is
-/// convex; each part only saw its share of it).
-fn merge_parts(
-    form: &InternalForm,
-    partials: Vec<Partial>,
-    domain: &HPolytope,
-    lo: &[f64],
-    hi: &[f64],
-    min_r: f64,
-) -> Vec<CriticalRegion> {
-    let mut count: HashMap<Vec<usize>, usize> = HashMap::new();
-    let key = |r: &CriticalRegion| {
-        let mut k = r.basis.clone();
-        k.sort_unstable();
-        k
-    };
-    for p in &partials {
-        for r in &p.regions {
-            *count.entry(key(r)).or_default() += 1;
-        }
-    }
-    let domain_box = (lo.to_vec(), hi.to_vec());
-    let polygon = domain_polygon(domain, lo, hi);
-    let mut seen: HashSet<Vec<usize>> = HashSet::new();
-    let mut out = Vec::new();
-    for p in partials {
-        for r in p.regions {
-            let k = key(&r);
-            if !seen.insert(k.clone()) {
-                continue;
-            }
-            if count[&k] == 1 {
-                out.push(r);
-                continue;
-            }
-            let centre = r.polytope().chebyshev_ball().map(|(c, _)| c);
-            let whole = centre.and_then(|c| {
-                form.region(&r.basis, &c, domain, &domain_box, polygon.as_ref())
-                    .filter(
-                        |w| matches!(w.polytope().chebyshev_ball(), Some((_, rad)) if rad >= min_r),
-                    )
-            });
-            out.push(whole.unwrap_or(r));
-        }
-    }
-    out
-}
-
 /// The starting polygon of the 2-D region construction (None in other dimensions).
-fn domain_polygon(domain: &HPolytope, lo: &[f64], hi: &[f64]) -> Option<Polygon> {
+pub(super) fn domain_polygon(domain: &HPolytope, lo: &[f64], hi: &[f64]) -> Option<Polygon> {
     (lo.len() == 2).then(|| {
         let reach = lo.iter().chain(hi).fold(1.0f64, |r, v| r.max(v.abs()));
         Polygon::from_polytope(domain, 2.0 * reach, REDUNDANCY_TOL)

@@ -79,11 +79,13 @@
 pub mod examples;
 mod explore;
 mod found;
+mod parts;
 mod prefilter;
 mod problem;
 mod solution;
 
-pub use explore::{solve, solve_with_progress, MplpOptions, PARALLEL_MIN_ROWS, PARTS_PER_AXIS};
+pub use explore::{solve, solve_with_progress, MplpOptions};
+pub use parts::{PARALLEL_MIN_ROWS, PARTS_PER_AXIS};
 pub use problem::Mplp;
 pub use solution::{CriticalRegion, MplpSolution, MplpStats};
 
