@@ -68,10 +68,12 @@ pub fn run(
     report: Option<&Path>,
     export_mplp: Option<&Path>,
     with_tree: bool,
+    row_screening: bool,
 ) -> anyhow::Result<ExitCode> {
     let problem = load_spec(spec)?;
     let options = CompileOptions {
         keep_stage_mplps: export_mplp.is_some(),
+        no_row_screening: !row_screening,
         ..CompileOptions::default()
     };
     let bars = Bars::new(problem.horizon);

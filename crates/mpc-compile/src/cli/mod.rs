@@ -43,6 +43,10 @@ enum Command {
         /// Do not build the point-location tree (the runtime then searches sequentially).
         #[arg(long)]
         no_tree: bool,
+        /// Read every Pólya row in every LP instead of screening row groups by their
+        /// coefficients (same solution, slower; for cross-checks and benchmarks).
+        #[arg(long)]
+        no_row_screening: bool,
     },
     /// Closed-loop comparison of explicit tables with the clairvoyant optimal controller.
     ClosedLoop(closed_loop::Args),
@@ -93,12 +97,14 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             report,
             export_mplp,
             no_tree,
+            no_row_screening,
         } => build::run(
             &spec,
             &output,
             report.as_deref(),
             export_mplp.as_deref(),
             !no_tree,
+            !no_row_screening,
         ),
         Command::ClosedLoop(args) => closed_loop::run(args),
         Command::SolveMplp { input, output } => solve_mplp::run(&input, &output),

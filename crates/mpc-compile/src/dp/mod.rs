@@ -17,7 +17,7 @@ pub use controller::controller_from_first_stage;
 pub use stage::{CostToGo, PolyaRowStats, StageBuilder, StageLayout, StageLp};
 
 use crate::geometry::HPolytope;
-use crate::mplp::{self, Mplp, MplpError, MplpOptions, MplpSolution};
+use crate::mplp::{self, Mplp, MplpError, MplpOptions, MplpSolution, RowScreening};
 use crate::polya::PolyaError;
 use crate::spec::{Norm, Problem};
 use crate::table::ExplicitController;
@@ -156,6 +156,9 @@ pub struct CompileOptions {
     pub mplp: MplpOptions,
     /// Keep each stage's mpLP in the result (for `--export-mplp`).
     pub keep_stage_mplps: bool,
+    /// Read every Pólya row in every LP (no [`RowScreening`]); the solution is the
+    /// same, found more slowly. For cross-checks and benchmarks.
+    pub no_row_screening: bool,
 }
 
 /// Result of [`compile`].
@@ -261,6 +264,8 @@ pub fn exploration_box(problem: &Problem) -> Result<(Vec<f64>, Vec<f64>), Compil
 pub struct FirstStage {
     /// The first-stage mpLP in the parameter ẑ.
     pub mplp: Mplp,
+    /// Its Pólya row groups (mpLP screening).
+    pub screening: RowScreening,
     /// Its decision-vector layout.
     pub layout: StageLayout,
     /// Its Pólya row statistics.
@@ -298,7 +303,13 @@ pub fn backward_pass(
             .map_err(|source| CompileError::Polya { stage, source })?;
         let mplp_problem = stage_lp.mplp;
         let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
-        let solution = solve_stage(stage, &mplp_problem, &options.mplp, &progress)?;
+        let solution = solve_stage(
+            stage,
+            &mplp_problem,
+            (!options.no_row_screening).then_some(&stage_lp.screening),
+            &options.mplp,
+            &progress,
+        )?;
         let mut report = stage_report(stage, stage_lp.polya, &mplp_problem, &solution, t0);
         report.powers_reznick = powers_reznick_report(problem, &stage_lp.robust_polys, &solution);
         observer.stage_finished(&report);
@@ -319,13 +330,14 @@ pub fn backward_pass(
     let stage_lp = builder
         .build(&domain)
         .map_err(|source| CompileError::Polya { stage: 0, source })?;
-    let (mplp, polya) = (stage_lp.mplp, stage_lp.polya);
+    let (mplp, polya, screening) = (stage_lp.mplp, stage_lp.polya, stage_lp.screening);
     if options.keep_stage_mplps {
         stage_mplps.push((0, mplp.clone()));
     }
     Ok(FirstStage {
         robust_polys: stage_lp.robust_polys,
         mplp,
+        screening,
         layout,
         polya,
         next,
@@ -338,10 +350,11 @@ pub fn backward_pass(
 fn solve_stage(
     stage: usize,
     problem: &Mplp,
+    screening: Option<&RowScreening>,
     options: &MplpOptions,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<MplpSolution, CompileError> {
-    match mplp::solve_with_progress(problem, options, progress) {
+    match mplp::solve_screened(problem, screening, options, progress) {
         Ok(s) => Ok(s),
         Err(MplpError::Infeasible) => Err(CompileError::EmptyFeasibleSet { stage }),
         Err(source) => Err(CompileError::Mplp { stage, source }),
@@ -419,7 +432,8 @@ pub fn compile(
     observer.stage_started(0, problem.horizon);
     let t0 = Instant::now();
     let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
-    let solution = solve_stage(0, &first.mplp, &options.mplp, &progress)?;
+    let screening = (!options.no_row_screening).then_some(&first.screening);
+    let solution = solve_stage(0, &first.mplp, screening, &options.mplp, &progress)?;
     let mut report0 = stage_report(0, first.polya, &first.mplp, &solution, t0);
     report0.powers_reznick = powers_reznick_report(problem, &first.robust_polys, &solution);
     observer.stage_finished(&report0);

@@ -13,9 +13,10 @@
 //! coefficients in (decision, parameter), homogenised and Pólya-expanded.
 
 use crate::geometry::HPolytope;
-use crate::mplp::Mplp;
+use crate::mplp::{GeneratorRows, Mplp, RowScreening};
 use crate::polya::{
-    monomials, reduce_rows, AffineForm, AffinePoly, HomogeneousPoly, PolyaError, PolyaOperator,
+    monomials, reduce_rows_grouped, AffineForm, AffinePoly, HomogeneousPoly, PolyaError,
+    PolyaOperator,
 };
 use crate::spec::{Norm, Problem};
 
@@ -48,6 +49,8 @@ pub struct StageLp {
     pub polya: PolyaRowStats,
     /// The homogenised robust polynomials (coefficients affine in (decision, parameter)).
     pub robust_polys: Vec<HomogeneousPoly>,
+    /// The Pólya rows of every expanded polynomial, grouped under its coefficients.
+    pub screening: RowScreening,
 }
 
 /// Variable layout of a stage LP.
@@ -144,6 +147,10 @@ pub struct StageBuilder<'a> {
     next: &'a CostToGo,
     nvar: usize,
     rows: Vec<AffineForm>,
+    /// Screening group of every row of `rows`.
+    row_group: Vec<Option<usize>>,
+    /// Generators ("coefficient ≥ 0" forms) of every screening group.
+    generators: Vec<Vec<AffineForm>>,
     robust_constraints: usize,
     /// Every robust polynomial after homogenisation (kept for the Powers–Reznick diagnostic).
     robust_polys: Vec<HomogeneousPoly>,
@@ -186,6 +193,8 @@ impl<'a> StageBuilder<'a> {
             problem,
             nvar,
             rows: Vec::new(),
+            row_group: Vec::new(),
+            generators: Vec::new(),
             robust_constraints: 0,
             robust_polys: Vec::new(),
             op_successor: polya_operator(problem.ntheta, successor_degree, np)?,
@@ -294,19 +303,42 @@ impl<'a> StageBuilder<'a> {
 
     fn push_successor_poly(&mut self, p: AffinePoly) -> Result<(), PolyaError> {
         let h = p.homogenize(self.successor_degree)?;
-        self.robust_constraints += 1;
-        self.rows.extend(self.op_successor.apply(&h)?);
-        self.robust_polys.push(h);
+        let rows = self.op_successor.apply(&h)?;
+        self.push_expanded(h, rows, self.op_successor.np() > 0);
         Ok(())
     }
 
     fn push_input_poly(&mut self, p: AffinePoly) -> Result<(), PolyaError> {
         let d = self.problem.input_degree as u32;
         let h = p.homogenize(d)?;
-        self.robust_constraints += 1;
-        self.rows.extend(self.op_input.apply(&h)?);
-        self.robust_polys.push(h);
+        let rows = self.op_input.apply(&h)?;
+        self.push_expanded(h, rows, self.op_input.np() > 0);
         Ok(())
+    }
+
+    /// Records the Pólya rows of `h`. When Np > 0 they are grouped under the
+    /// coefficients of `h`: every row is a positive combination of them (multinomial
+    /// weights), so "every coefficient ≥ 0" implies every row (mpLP screening).
+    fn push_expanded(&mut self, h: HomogeneousPoly, rows: Vec<AffineForm>, screened: bool) {
+        self.robust_constraints += 1;
+        let group = screened.then(|| {
+            let nvar = h.nvar();
+            let coefficients = h
+                .as_flat()
+                .chunks_exact(h.stride())
+                .filter(|c| c.iter().any(|&v| v != 0.0))
+                .map(|c| AffineForm {
+                    lin: c[..nvar].to_vec(),
+                    constant: c[nvar],
+                })
+                .collect();
+            self.generators.push(coefficients);
+            self.generators.len() - 1
+        });
+        self.row_group
+            .extend(std::iter::repeat_n(group, rows.len()));
+        self.rows.extend(rows);
+        self.robust_polys.push(h);
     }
 
     /// Build the stage mpLP and its Pólya statistics.
@@ -378,7 +410,8 @@ impl<'a> StageBuilder<'a> {
         }
 
         let rows_before = self.rows.len();
-        let (rows, _stats) = reduce_rows(std::mem::take(&mut self.rows))?;
+        let reduced = reduce_rows_grouped(std::mem::take(&mut self.rows), &self.row_group)?;
+        let (rows, row_group) = (reduced.rows, reduced.groups);
         let stats = PolyaRowStats {
             robust_constraints: self.robust_constraints,
             rows_before_reduction: rows_before,
@@ -460,6 +493,22 @@ impl<'a> StageBuilder<'a> {
             c[self.layout.q(k)] = q_weight;
         }
 
+        // Generators in the mpLP's form, like the rows above.
+        let groups = self
+            .generators
+            .iter()
+            .map(|forms| GeneratorRows {
+                g: forms
+                    .iter()
+                    .map(|f| f.lin[..n_dec].iter().map(|v| -v).collect())
+                    .collect(),
+                w: forms.iter().map(|f| f.constant).collect(),
+                s: forms.iter().map(|f| f.lin[n_dec..].to_vec()).collect(),
+            })
+            .collect();
+        let mut row_group = row_group;
+        row_group.resize(g.len(), None);
+        let screening = RowScreening { groups, row_group };
         let mplp = Mplp {
             c,
             d: Vec::new(),
@@ -476,6 +525,7 @@ impl<'a> StageBuilder<'a> {
             mplp,
             polya: stats,
             robust_polys: self.robust_polys,
+            screening,
         })
     }
 }

@@ -54,6 +54,94 @@ impl Default for SimplexSettings {
     }
 }
 
+/// The right-hand side `h` of [`InequalityLp`], read one row at a time: the simplex
+/// only reads the rows it prices, so an mpLP passes `w + S x` without forming it.
+pub trait RowRhs {
+    /// `h_row`.
+    fn at(&self, row: usize) -> f64;
+}
+
+impl RowRhs for [f64] {
+    #[inline]
+    fn at(&self, row: usize) -> f64 {
+        self[row]
+    }
+}
+
+/// A parametric right-hand side `h_j = w_j + S_j x` (`S` row-major, `x.len()` columns).
+#[derive(Clone, Copy, Debug)]
+pub struct AffineRhs<'a> {
+    /// Constant part, one entry per row.
+    pub w: &'a [f64],
+    /// Parameter coefficients, row-major.
+    pub s: &'a [f64],
+    /// The parameter.
+    pub x: &'a [f64],
+}
+
+impl RowRhs for AffineRhs<'_> {
+    #[inline]
+    fn at(&self, row: usize) -> f64 {
+        let nx = self.x.len();
+        self.w[row] + dot(&self.s[row * nx..(row + 1) * nx], self.x)
+    }
+}
+
+/// Consecutive rows priced together, optionally under generator rows.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ScreenSegment {
+    /// The rows of the segment.
+    pub rows: std::ops::Range<usize>,
+    /// Generator rows certifying the segment (empty: the rows are always priced).
+    pub generators: std::ops::Range<usize>,
+}
+
+/// Row screening for pricing: every row of a segment with generators is a
+/// nonnegative combination of those generator rows (right-hand sides included), so
+/// when every generator holds at `y`, so does every row of the segment, and pricing
+/// skips it. The choice of entering row is unchanged: a skipped row is never
+/// violated beyond round-off, so neither the most violated row nor Bland's smallest
+/// violated index can be among them.
+///
+/// Why: the Pólya rows of one robust constraint (hundreds) are such combinations of
+/// its few monomial coefficients; far from where the constraint binds the
+/// coefficients hold and its rows need not be read.
+#[derive(Clone, Copy, Debug)]
+pub struct RowScreen<'a> {
+    /// Generator rows, row-major with the LP's `n` columns.
+    pub gen_rows: &'a [f64],
+    /// Right-hand sides of the generator rows.
+    pub gen_h: &'a [f64],
+    /// Segments covering the rows `0..m` in order.
+    pub segments: &'a [ScreenSegment],
+}
+
+impl RowScreen<'_> {
+    /// True if every generator of `gens` holds at `y` (slack >= 0).
+    #[inline]
+    pub fn holds(&self, gens: std::ops::Range<usize>, y: &[f64]) -> bool {
+        let n = y.len();
+        gens.into_iter()
+            .all(|g| self.gen_h[g] - dot(&self.gen_rows[g * n..(g + 1) * n], y) >= 0.0)
+    }
+
+    /// Whether the segments cover `0..m` in order and name existing generators.
+    fn is_valid(&self, m: usize, n: usize) -> bool {
+        let n_gen = self.gen_h.len();
+        let mut next = 0;
+        for seg in self.segments {
+            if seg.rows.start != next || seg.rows.end < seg.rows.start {
+                return false;
+            }
+            if seg.generators.end > n_gen || seg.generators.end < seg.generators.start {
+                return false;
+            }
+            next = seg.rows.end;
+        }
+        next == m && self.gen_rows.len() == n_gen * n
+    }
+}
+
 /// An inequality-form LP `min c'y s.t. G y <= h` with `G` stored row-major.
 ///
 /// `G` and `c` are fixed; `h` is supplied per solve so that one problem serves
@@ -197,7 +285,31 @@ impl InequalityLp {
 
     /// Solve for right-hand side `h`, starting from a dual feasible `start` basis.
     pub fn solve(&self, h: &[f64], start: &[usize], settings: &SimplexSettings) -> SimplexOutcome {
-        Solver::new(self, h, settings).run(start)
+        let all = [ScreenSegment {
+            rows: 0..self.num_rows(),
+            generators: 0..0,
+        }];
+        let screen = RowScreen {
+            gen_rows: &[],
+            gen_h: &[],
+            segments: &all,
+        };
+        Solver::new(self, h, screen, settings).run(start)
+    }
+
+    /// [`Self::solve`] with a right-hand side read row by row and pricing screened by
+    /// `screen` (see [`RowScreen`]); the pivots are the same as without the screen.
+    pub fn solve_screened<H: RowRhs + ?Sized>(
+        &self,
+        h: &H,
+        screen: RowScreen<'_>,
+        start: &[usize],
+        settings: &SimplexSettings,
+    ) -> SimplexOutcome {
+        if !screen.is_valid(self.num_rows(), self.n) {
+            return SimplexOutcome::Failed("row screen does not match the LP".into());
+        }
+        Solver::new(self, h, screen, settings).run(start)
     }
 }
 
@@ -258,13 +370,15 @@ fn invert(g: &[f64], n: usize, inv: &mut [f64]) -> bool {
 }
 
 /// Working state of one solve.
-struct Solver<'a> {
+struct Solver<'a, H: RowRhs + ?Sized> {
     lp: &'a InequalityLp,
-    h: &'a [f64],
+    h: &'a H,
+    screen: RowScreen<'a>,
     settings: &'a SimplexSettings,
     row_norms: &'a [f64],
+    /// Active rows; membership is tested on this short list (n entries) rather than
+    /// an m-entry flag vector, which would cost an allocation per solve.
     basis: Vec<usize>,
-    in_basis: Vec<bool>,
     /// `W = G_A^{-1}` (n × n, column-major: entry (i, k) at `i + k n`).
     inv: Vec<f64>,
     /// Scratch for the basis matrix `G_A` (row-major) during refactorisation.
@@ -273,16 +387,20 @@ struct Solver<'a> {
     lambda: Vec<f64>,
 }
 
-impl<'a> Solver<'a> {
-    fn new(lp: &'a InequalityLp, h: &'a [f64], settings: &'a SimplexSettings) -> Self {
-        let m = lp.num_rows();
+impl<'a, H: RowRhs + ?Sized> Solver<'a, H> {
+    fn new(
+        lp: &'a InequalityLp,
+        h: &'a H,
+        screen: RowScreen<'a>,
+        settings: &'a SimplexSettings,
+    ) -> Self {
         Self {
             lp,
             h,
+            screen,
             settings,
             row_norms: &lp.row_norms,
             basis: Vec::new(),
-            in_basis: vec![false; m],
             inv: vec![0.0; lp.n * lp.n],
             basis_matrix: vec![0.0; lp.n * lp.n],
             y: vec![0.0; lp.n],
@@ -326,7 +444,7 @@ impl<'a> Solver<'a> {
         for i in 0..n {
             let mut s = 0.0;
             for (k, &row) in self.basis.iter().enumerate() {
-                s += self.inv[i + k * n] * self.h[row];
+                s += self.inv[i + k * n] * self.h.at(row);
             }
             self.y[i] = s;
         }
@@ -346,11 +464,10 @@ impl<'a> Solver<'a> {
             return SimplexOutcome::BadStart;
         }
         self.basis = start.to_vec();
-        for &r in &self.basis {
-            if self.in_basis[r] {
+        for (i, r) in self.basis.iter().enumerate() {
+            if self.basis[..i].contains(r) {
                 return SimplexOutcome::BadStart;
             }
-            self.in_basis[r] = true;
         }
         if !self.refactor() {
             return SimplexOutcome::BadStart;
@@ -375,20 +492,23 @@ impl<'a> Solver<'a> {
             // Entering row: most violated scaled slack (or smallest violated index under Bland).
             let mut enter = None;
             let mut best = -self.settings.primal_tol;
-            let rows = self
-                .lp
-                .rows
-                .chunks_exact(n.max(1))
-                .zip(self.h)
-                .zip(self.row_norms);
-            for (j, ((row, &hj), &norm)) in rows.enumerate() {
-                let slack = (hj - dot(row, &self.y)) / norm;
-                if slack < best && !self.in_basis[j] {
-                    enter = Some(j);
-                    if bland {
-                        break;
+            'pricing: for seg in self.screen.segments {
+                if !seg.generators.is_empty() && self.screen.holds(seg.generators.clone(), &self.y)
+                {
+                    continue;
+                }
+                let rows = self.lp.rows[seg.rows.start * n..seg.rows.end * n]
+                    .chunks_exact(n.max(1))
+                    .zip(&self.row_norms[seg.rows.clone()]);
+                for (j, (row, &norm)) in seg.rows.clone().zip(rows) {
+                    let slack = (self.h.at(j) - dot(row, &self.y)) / norm;
+                    if slack < best && !self.basis.contains(&j) {
+                        enter = Some(j);
+                        if bland {
+                            break 'pricing;
+                        }
+                        best = slack;
                     }
-                    best = slack;
                 }
             }
             let Some(j) = enter else {
@@ -458,9 +578,6 @@ impl<'a> Solver<'a> {
                 degenerate_run = 0;
             }
             // Basis change: row basis[p] leaves, j enters.
-            let old = self.basis[p];
-            self.in_basis[old] = false;
-            self.in_basis[j] = true;
             self.basis[p] = j;
             pivots += 1;
             since_refactor += 1;
@@ -701,5 +818,150 @@ mod tests {
         };
         assert!((b.value - cold.value).abs() < 1e-9);
         assert!(b.pivots <= cold.pivots);
+    }
+
+    /// `(c, rows, h, generator rows, generator h, segments)`.
+    type ScreenedLp = (
+        Vec<f64>,
+        Vec<Vec<f64>>,
+        Vec<f64>,
+        Vec<f64>,
+        Vec<f64>,
+        Vec<ScreenSegment>,
+    );
+
+    /// Random LP whose rows come in groups, each row a nonnegative combination of its
+    /// group's generator rows (right-hand side included), plus the bounding box rows.
+    fn screened_lp(rng: &mut ChaCha8Rng, n: usize) -> ScreenedLp {
+        let c: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let y0: Vec<f64> = (0..n).map(|_| rng.random_range(-0.5..0.5)).collect();
+        let (mut rows, mut h, mut gen_rows, mut gen_h, mut segments) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for group in 0..12 {
+            let n_gen = 2 + group % 3;
+            let g0 = gen_h.len();
+            let mut gens = Vec::new();
+            for _ in 0..n_gen {
+                let r: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+                let hv = dot(&r, &y0) + rng.random_range(0.05..1.5);
+                gen_rows.extend_from_slice(&r);
+                gen_h.push(hv);
+                gens.push((r, hv));
+            }
+            let r0 = rows.len();
+            for _ in 0..25 {
+                let mu: Vec<f64> = (0..n_gen).map(|_| rng.random_range(0.0..1.0)).collect();
+                let row: Vec<f64> = (0..n)
+                    .map(|i| gens.iter().zip(&mu).map(|((r, _), m)| m * r[i]).sum())
+                    .collect();
+                h.push(gens.iter().zip(&mu).map(|((_, hv), m)| m * hv).sum());
+                rows.push(row);
+            }
+            segments.push(ScreenSegment {
+                rows: r0..rows.len(),
+                generators: g0..gen_h.len(),
+            });
+        }
+        let r0 = rows.len();
+        for i in 0..n {
+            for s in [1.0, -1.0] {
+                let mut r = vec![0.0; n];
+                r[i] = s;
+                rows.push(r);
+                h.push(2.0);
+            }
+        }
+        // The bounding box rows are loose (always priced).
+        segments.push(ScreenSegment {
+            rows: r0..rows.len() + 2 * n,
+            generators: 0..0,
+        });
+        (c, rows, h, gen_rows, gen_h, segments)
+    }
+
+    #[test]
+    fn screened_pricing_takes_the_same_pivots() {
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let settings = SimplexSettings::default();
+        for trial in 0..100 {
+            let n = 2 + trial % 5;
+            let (c, rows, mut h, gen_rows, gen_h, segments) = screened_lp(&mut rng, n);
+            let lp = InequalityLp::new(&c, &rows).with_bounding_box();
+            let m = rows.len();
+            h.resize(m + 2 * n, 1e6);
+            let start = lp.box_start_basis(m);
+            let screen = RowScreen {
+                gen_rows: &gen_rows,
+                gen_h: &gen_h,
+                segments: &segments,
+            };
+            let plain = lp.solve(&h, &start, &settings);
+            let screened = lp.solve_screened(&h[..], screen, &start, &settings);
+            match (plain, screened) {
+                (SimplexOutcome::Optimal(a), SimplexOutcome::Optimal(b)) => {
+                    assert_eq!(a.basis, b.basis, "trial {trial}");
+                    assert_eq!(a.pivots, b.pivots, "trial {trial}");
+                    assert_eq!(a.y, b.y, "trial {trial}");
+                }
+                (a, b) => panic!("trial {trial}: {a:?} vs {b:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn screen_is_really_used_and_checked() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let n = 3;
+        let (c, rows, mut h, gen_rows, gen_h, segments) = screened_lp(&mut rng, n);
+        let lp = InequalityLp::new(&c, &rows).with_bounding_box();
+        let m = rows.len();
+        h.resize(m + 2 * n, 1e6);
+        let start = lp.box_start_basis(m);
+        let settings = SimplexSettings::default();
+        let SimplexOutcome::Optimal(truth) = lp.solve(&h, &start, &settings) else {
+            panic!()
+        };
+        // Generators that always hold (h = +inf) skip every group: the screened solve then
+        // ignores the rows the optimum depends on and ends at another vertex.
+        let lying = vec![f64::INFINITY; gen_h.len()];
+        let screen = RowScreen {
+            gen_rows: &gen_rows,
+            gen_h: &lying,
+            segments: &segments,
+        };
+        let SimplexOutcome::Optimal(wrong) = lp.solve_screened(&h[..], screen, &start, &settings)
+        else {
+            panic!()
+        };
+        assert!(wrong.value < truth.value - 1e-6);
+        // Segments that do not cover the rows are refused.
+        let short = &segments[..segments.len() - 1];
+        let screen = RowScreen {
+            gen_rows: &gen_rows,
+            gen_h: &gen_h,
+            segments: short,
+        };
+        assert!(matches!(
+            lp.solve_screened(&h[..], screen, &start, &settings),
+            SimplexOutcome::Failed(_)
+        ));
+    }
+
+    #[test]
+    fn affine_rhs_matches_formed_rhs() {
+        let w = [1.0, -2.0, 0.5];
+        let s = [1.0, 2.0, -1.0, 0.0, 0.25, 4.0];
+        let x = [0.5, -1.0];
+        let rhs = AffineRhs {
+            w: &w,
+            s: &s,
+            x: &x,
+        };
+        let formed: Vec<f64> = (0..3)
+            .map(|j| w[j] + s[2 * j] * x[0] + s[2 * j + 1] * x[1])
+            .collect();
+        for (j, f) in formed.iter().enumerate() {
+            assert_eq!(rhs.at(j), *f);
+        }
     }
 }

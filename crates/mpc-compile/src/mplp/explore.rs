@@ -12,9 +12,10 @@ use rayon::prelude::*;
 
 use super::found::FoundRegions;
 use super::parts::{merge_parts, split_domain, Partial, Progress, PARALLEL_MIN_ROWS};
+use super::screening::{forms_hold_at, forms_hold_on_box, RowScreening, Screen};
 use super::{prefilter, CriticalRegion, Mplp, MplpError, MplpSolution, MplpStats};
 use crate::geometry::{EdgeSource, HPolytope, Polygon};
-use crate::lp::simplex::{InequalityLp, SimplexOutcome, SimplexSettings};
+use crate::lp::simplex::{AffineRhs, InequalityLp, SimplexOutcome, SimplexSettings};
 
 /// Options of [`solve`].
 #[derive(Clone)]
@@ -81,17 +82,20 @@ pub(super) struct InternalForm {
     d: Vec<f64>,
     /// Number of rows before the box rows.
     m: usize,
+    /// Row groups certified by generators (one unscreened segment without screening).
+    screen: Screen,
 }
 
 impl InternalForm {
-    fn new(p: &Mplp, big: f64) -> (Self, Vec<(Vec<f64>, f64)>) {
+    fn new(p: &Mplp, screening: Option<&RowScreening>, big: f64) -> (Self, Vec<(Vec<f64>, f64)>) {
         let nz = p.nz();
         let nx = p.nx();
         let mut rows: Vec<Vec<f64>> = Vec::new();
         let mut w = Vec::new();
         let mut s = Vec::new();
+        let mut group_of: Vec<Option<usize>> = Vec::new();
         let mut param_rows = Vec::new();
-        let mut push = |g: Vec<f64>, wi: f64, si: Vec<f64>| {
+        let mut push = |g: Vec<f64>, wi: f64, si: Vec<f64>, group: Option<usize>| {
             let gn = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             let scale = gn
                 .max(si.iter().fold(0.0f64, |a, v| a.max(v.abs())))
@@ -107,19 +111,24 @@ impl InternalForm {
             rows.push(g.iter().map(|v| v / scale).collect());
             w.push(wi / scale);
             s.push(si.iter().map(|v| v / scale).collect());
+            group_of.push(group);
         };
         for i in 0..p.g.len() {
-            push(p.g[i].clone(), p.w[i], p.s[i].clone());
+            let group = screening.and_then(|sc| sc.row_group[i]);
+            push(p.g[i].clone(), p.w[i], p.s[i].clone(), group);
         }
         for i in 0..p.aeq.len() {
-            push(p.aeq[i].clone(), p.beq[i], p.seq[i].clone());
+            push(p.aeq[i].clone(), p.beq[i], p.seq[i].clone(), None);
             push(
                 p.aeq[i].iter().map(|v| -v).collect(),
                 -p.beq[i],
                 p.seq[i].iter().map(|v| -v).collect(),
+                None,
             );
         }
         let m = rows.len();
+        group_of.resize(m + 2 * nz, None);
+        let screen = Screen::new(screening, &group_of, nz, nx);
         let lp = InequalityLp::new(&p.c, &rows).with_bounding_box();
         w.resize(m + 2 * nz, big);
         s.resize(m + 2 * nz, vec![0.0; nx]);
@@ -139,6 +148,7 @@ impl InternalForm {
                 c: p.c.clone(),
                 d,
                 m,
+                screen,
             },
             param_rows,
         )
@@ -148,12 +158,16 @@ impl InternalForm {
         &self.s[row * self.nx..(row + 1) * self.nx]
     }
 
-    fn rhs(&self, x: &[f64]) -> Vec<f64> {
-        self.w
-            .iter()
-            .zip(self.s.chunks_exact(self.nx.max(1)))
-            .map(|(wi, si)| wi + dot(si, x))
-            .collect()
+    /// Solve the LP at parameter `x` (right-hand side read lazily, pricing screened).
+    fn solve_at(&self, x: &[f64], warm: &[usize], settings: &SimplexSettings) -> SimplexOutcome {
+        let gen_h = self.screen.generator_rhs(x);
+        let rhs = AffineRhs {
+            w: &self.w,
+            s: &self.s,
+            x,
+        };
+        self.lp
+            .solve_screened(&rhs, self.screen.for_simplex(&gen_h), warm, settings)
     }
 
     /// Optimiser law `z = K x + k` of a basis, or None if singular.
@@ -188,56 +202,58 @@ impl InternalForm {
         domain_polygon: Option<&Polygon>,
     ) -> Option<CriticalRegion> {
         let (gain, offset) = self.law(basis)?;
-        let (lo, hi) = domain_box;
-        let mut coeff = vec![0.0; self.nx];
-        let mut in_basis = vec![false; self.lp.num_rows()];
-        for &r in basis {
-            in_basis[r] = true;
-        }
-        // Column `col` of K, contiguous: the row loop below is the hot spot.
+        // Column `col` of K, contiguous: the row loop is the hot spot.
         let gain_columns: Vec<Vec<f64>> = (0..self.nx)
             .map(|col| gain.iter().map(|krow| krow[col]).collect())
             .collect();
-        let mut a: Vec<f64> = Vec::new();
-        let mut b = Vec::new();
-        for (j, &active) in in_basis.iter().enumerate() {
-            if active {
-                continue;
-            }
-            // slack_j(x) = w_j + S_j x − G_j (K x + k) >= 0
-            //   ⇔ (G_j K − S_j) x <= w_j − G_j k
-            let gj = self.lp.row(j);
-            for ((cv, column), sv) in coeff.iter_mut().zip(&gain_columns).zip(self.s_row(j)) {
-                *cv = dot(gj, column) - sv;
-            }
-            let rhs = self.w[j] - dot(gj, &offset);
-            let norm = coeff.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if norm <= ZERO_ROW {
-                if rhs < -1e-7 {
-                    return None; // basis infeasible everywhere
+        let mut cut = RegionRows::default();
+        // Screened groups whose generators hold at x0 wait: once the rows of the
+        // others have cut out a smaller set, most are seen to hold on all of it.
+        let mut waiting: Vec<(usize, Vec<f64>, Vec<f64>)> = Vec::new();
+        for (si, seg) in self.screen.segments().iter().enumerate() {
+            if !seg.generators.is_empty() {
+                let (coeff, rhs) =
+                    self.screen
+                        .forms_along_law(seg.generators.clone(), &gain_columns, &offset);
+                if forms_hold_at(&coeff, &rhs, &[x0]) {
+                    waiting.push((si, coeff, rhs));
+                    continue;
                 }
-                continue; // identically satisfied (structural degeneracy)
             }
-            // Rows strictly slack on the whole domain box cannot shape the
-            // region (which lies in the domain); skip them before allocating.
-            let box_max: f64 = coeff
-                .iter()
-                .enumerate()
-                .map(|(k, &v)| if v > 0.0 { v * hi[k] } else { v * lo[k] })
-                .sum();
-            if box_max < rhs - 1e-7 * norm {
-                continue;
-            }
-            a.extend(coeff.iter().map(|v| v / norm));
-            b.push(rhs / norm);
+            self.push_region_rows(
+                seg.rows.clone(),
+                basis,
+                &gain_columns,
+                &offset,
+                domain_box,
+                &mut cut,
+            )?;
         }
         let nx = self.nx;
         let poly = match domain_polygon {
             Some(start) => {
                 // Two parameters: clip the domain polygon by every row; its edges are the facets.
                 let mut polygon = start.clone();
-                for (i, &bi) in b.iter().enumerate() {
-                    polygon.clip([a[2 * i], a[2 * i + 1]], bi, EdgeSource::Row(i));
+                cut.clip(&mut polygon, 0);
+                for (si, coeff, rhs) in &waiting {
+                    if polygon.is_empty() {
+                        break;
+                    }
+                    let vertices: Vec<&[f64]> = polygon.vertices().iter().map(|v| &v[..]).collect();
+                    if forms_hold_at(coeff, rhs, &vertices) {
+                        continue;
+                    }
+                    let first = cut.len();
+                    let rows = self.screen.segments()[*si].rows.clone();
+                    self.push_region_rows(
+                        rows,
+                        basis,
+                        &gain_columns,
+                        &offset,
+                        domain_box,
+                        &mut cut,
+                    )?;
+                    cut.clip(&mut polygon, first);
                 }
                 if polygon.is_empty() {
                     return None;
@@ -247,8 +263,8 @@ impl InternalForm {
                 for source in polygon.facets() {
                     match source {
                         EdgeSource::Row(i) => {
-                            rows.push(a[2 * i..2 * i + 2].to_vec());
-                            rhs.push(b[i]);
+                            rows.push(cut.a[2 * i..2 * i + 2].to_vec());
+                            rhs.push(cut.b[i]);
                         }
                         EdgeSource::Domain(k) => {
                             rows.push(domain.a[k].clone());
@@ -260,16 +276,46 @@ impl InternalForm {
                 HPolytope::new(rows, rhs)
             }
             None => {
-                let shaping = prefilter::shaping_rows(&a, &b, nx, x0, domain);
-                HPolytope::new(
-                    shaping
-                        .iter()
-                        .map(|&i| a[i * nx..(i + 1) * nx].to_vec())
-                        .collect(),
-                    shaping.iter().map(|&i| b[i]).collect(),
-                )
-                .intersect(domain)
-                .remove_redundant(REDUNDANCY_TOL)
+                // Other dimensions: shape with the rows taken, then add the waiting
+                // groups whose generators fail somewhere on the bounding box of the
+                // result, until none does.
+                let mut pending = waiting;
+                loop {
+                    let shaping = prefilter::shaping_rows(&cut.a, &cut.b, nx, x0, domain);
+                    let outer = HPolytope::new(
+                        shaping
+                            .iter()
+                            .map(|&i| cut.a[i * nx..(i + 1) * nx].to_vec())
+                            .collect(),
+                        shaping.iter().map(|&i| cut.b[i]).collect(),
+                    )
+                    .intersect(domain);
+                    if pending.is_empty() {
+                        break outer.remove_redundant(REDUNDANCY_TOL);
+                    }
+                    let (lo, hi) = outer.bounding_box()?;
+                    let before = cut.len();
+                    let mut still = Vec::new();
+                    for (si, coeff, rhs) in pending {
+                        if forms_hold_on_box(&coeff, &rhs, &lo, &hi) {
+                            still.push((si, coeff, rhs));
+                        } else {
+                            let rows = self.screen.segments()[si].rows.clone();
+                            self.push_region_rows(
+                                rows,
+                                basis,
+                                &gain_columns,
+                                &offset,
+                                domain_box,
+                                &mut cut,
+                            )?;
+                        }
+                    }
+                    pending = still;
+                    if cut.len() == before {
+                        break outer.remove_redundant(REDUNDANCY_TOL);
+                    }
+                }
             }
         };
         let value_a: Vec<f64> = (0..self.nx)
@@ -295,6 +341,79 @@ impl InternalForm {
     }
 }
 
+impl InternalForm {
+    /// Appends to `cut` the region rows of LP rows `rows` (basis rows excluded) under
+    /// the law `z = K x + k`: slack_j(x) = w_j + S_j x − G_j (K x + k) >= 0, i.e.
+    /// (G_j K − S_j) x <= w_j − G_j k, normalised. Rows strictly slack on the whole
+    /// domain box are left out. None if a row is violated for every x.
+    fn push_region_rows(
+        &self,
+        rows: std::ops::Range<usize>,
+        basis: &[usize],
+        gain_columns: &[Vec<f64>],
+        offset: &[f64],
+        domain_box: &(Vec<f64>, Vec<f64>),
+        cut: &mut RegionRows,
+    ) -> Option<()> {
+        let (lo, hi) = domain_box;
+        let mut coeff = vec![0.0; self.nx];
+        for j in rows {
+            if basis.contains(&j) {
+                continue;
+            }
+            let gj = self.lp.row(j);
+            for ((cv, column), sv) in coeff.iter_mut().zip(gain_columns).zip(self.s_row(j)) {
+                *cv = dot(gj, column) - sv;
+            }
+            let rhs = self.w[j] - dot(gj, offset);
+            let norm = coeff.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if norm <= ZERO_ROW {
+                if rhs < -1e-7 {
+                    return None; // basis infeasible everywhere
+                }
+                continue; // identically satisfied (structural degeneracy)
+            }
+            // Rows strictly slack on the whole domain box cannot shape the
+            // region (which lies in the domain); skip them before allocating.
+            let box_max: f64 = coeff
+                .iter()
+                .enumerate()
+                .map(|(k, &v)| if v > 0.0 { v * hi[k] } else { v * lo[k] })
+                .sum();
+            if box_max < rhs - 1e-7 * norm {
+                continue;
+            }
+            cut.a.extend(coeff.iter().map(|v| v / norm));
+            cut.b.push(rhs / norm);
+        }
+        Some(())
+    }
+}
+
+/// Normalised rows `a_i x <= b_i` cutting out a critical region (flat `a`).
+#[derive(Default)]
+struct RegionRows {
+    a: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl RegionRows {
+    fn len(&self) -> usize {
+        self.b.len()
+    }
+
+    /// Clip a two-dimensional polygon by rows `first..`.
+    fn clip(&self, polygon: &mut Polygon, first: usize) {
+        for i in first..self.b.len() {
+            polygon.clip(
+                [self.a[2 * i], self.a[2 * i + 1]],
+                self.b[i],
+                EdgeSource::Row(i),
+            );
+        }
+    }
+}
+
 /// Solve an mpLP completely. Deterministic for given `options.seed`.
 pub fn solve(problem: &Mplp, options: &MplpOptions) -> Result<MplpSolution, MplpError> {
     solve_with_progress(problem, options, &|_, _| {})
@@ -313,9 +432,28 @@ pub fn solve_with_progress(
     options: &MplpOptions,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<MplpSolution, MplpError> {
+    solve_screened(problem, None, options, progress)
+}
+
+/// [`solve_with_progress`] with rows grouped under generator rows (see
+/// [`RowScreening`]): the same solution, found without reading the rows of groups
+/// whose generators hold.
+pub fn solve_screened(
+    problem: &Mplp,
+    screening: Option<&RowScreening>,
+    options: &MplpOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<MplpSolution, MplpError> {
     problem.validate()?;
+    if let Some(sc) = screening {
+        sc.validate(problem.g.len(), problem.nz(), problem.nx())
+            .map_err(|msg| MplpError::Invalid {
+                field: "screening".into(),
+                msg,
+            })?;
+    }
     let started = Instant::now();
-    let (form, param_rows) = InternalForm::new(problem, options.big);
+    let (form, param_rows) = InternalForm::new(problem, screening, options.big);
 
     let mut domain = problem.parameter_set();
     for (a, b) in param_rows {
@@ -479,14 +617,13 @@ fn explore(
                 rid = Some(i);
                 break;
             }
-            let h = form.rhs(&x0);
             // First the normal tolerance; if the basis found does not cover a
             // full-dimensional part of the piece (the simplex tolerance in z-space
             // can be a visible distance in x-space when a region row is nearly
             // flat in x), once more with a much tighter primal tolerance.
             for settings in [options.simplex, tight] {
                 stats.lps_solved += 1;
-                match form.lp.solve(&h, &warm, &settings) {
+                match form.solve_at(&x0, &warm, &settings) {
                     SimplexOutcome::Optimal(opt) => {
                         stats.pivots += opt.pivots;
                         let box_binding = opt

@@ -82,11 +82,13 @@ mod found;
 mod parts;
 mod prefilter;
 mod problem;
+mod screening;
 mod solution;
 
-pub use explore::{solve, solve_with_progress, MplpOptions};
+pub use explore::{solve, solve_screened, solve_with_progress, MplpOptions};
 pub use parts::{PARALLEL_MIN_ROWS, PARTS_PER_AXIS};
 pub use problem::Mplp;
+pub use screening::{GeneratorRows, RowScreening};
 pub use solution::{CriticalRegion, MplpSolution, MplpStats};
 
 /// Errors of the mpLP solver.

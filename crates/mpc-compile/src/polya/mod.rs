@@ -73,7 +73,9 @@ pub use bound::{
 pub use expand::PolyaOperator;
 pub use monomials::{evaluate_monomial, monomial_count, monomial_index, monomials};
 pub use poly::{AffineForm, AffinePoly, HomogeneousPoly};
-pub use reduce::{reduce_rows, reduce_rows_with, ReduceOptions, ReductionStats};
+pub use reduce::{
+    reduce_rows, reduce_rows_grouped, reduce_rows_with, ReduceOptions, ReductionStats,
+};
 
 /// Errors of the Pólya module (bad sizes or inputs; nothing here panics).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -80,6 +80,49 @@ pub fn reduce_rows_with(
     rows: Vec<AffineForm>,
     opts: &ReduceOptions,
 ) -> Result<(Vec<AffineForm>, ReductionStats), PolyaError> {
+    let reduced = reduce_tracked(rows, None, opts)?;
+    Ok((reduced.rows, reduced.stats))
+}
+
+/// [`reduce_rows`] for rows tagged with the group they come from (`groups[i]` for
+/// row i, `None` for untagged rows); also returns the group of every output row.
+///
+/// An output row keeps a group only if it *is* one of that group's input rows: every
+/// row merged into it has the same group and a bit-identical normalised `lin` (the
+/// constant kept is then one of theirs). A merge across groups, or of rows equal only
+/// within `merge_tol`, leaves the output row untagged, so that a tagged output row is
+/// a positive multiple of an input row of its group.
+pub fn reduce_rows_grouped(
+    rows: Vec<AffineForm>,
+    groups: &[Option<usize>],
+) -> Result<GroupedRows, PolyaError> {
+    if groups.len() != rows.len() {
+        return Err(PolyaError::LengthMismatch {
+            expected: rows.len(),
+            got: groups.len(),
+        });
+    }
+    reduce_tracked(rows, Some(groups), &ReduceOptions::default())
+}
+
+/// Output of [`reduce_rows_grouped`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct GroupedRows {
+    /// The reduced rows.
+    pub rows: Vec<AffineForm>,
+    /// Counters.
+    pub stats: ReductionStats,
+    /// Group of every reduced row.
+    pub groups: Vec<Option<usize>>,
+}
+
+fn reduce_tracked(
+    rows: Vec<AffineForm>,
+    groups: Option<&[Option<usize>]>,
+    opts: &ReduceOptions,
+) -> Result<GroupedRows, PolyaError> {
+    let group = |i: usize| groups.and_then(|g| g[i]);
+    let mut owner: Vec<Option<usize>> = Vec::new();
     let mut stats = ReductionStats {
         rows_in: rows.len(),
         ..ReductionStats::default()
@@ -113,6 +156,7 @@ pub fn reduce_rows_with(
                     None => {
                         infeasible_pos = Some(out.len());
                         out.push(AffineForm::constant(nvar, row.constant));
+                        owner.push(None);
                     }
                 }
             }
@@ -138,14 +182,22 @@ pub fn reduce_rows_with(
         match twin {
             Some(k) => {
                 stats.merged_duplicates += 1;
+                if owner[k] != group(i) || out[k].lin != row.lin {
+                    owner[k] = None;
+                }
                 out[k].constant = out[k].constant.min(row.constant);
             }
             None => {
                 bucket.push(out.len());
                 out.push(row);
+                owner.push(group(i));
             }
         }
     }
     stats.rows_out = out.len();
-    Ok((out, stats))
+    Ok(GroupedRows {
+        rows: out,
+        stats,
+        groups: owner,
+    })
 }

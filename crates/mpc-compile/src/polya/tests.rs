@@ -451,6 +451,36 @@ fn reduce_rows_merges_drops_and_reports() {
 }
 
 #[test]
+fn grouped_reduction_keeps_a_group_only_for_its_own_rows() {
+    let rows = vec![
+        form(&[1.0, 2.0], 3.0),   // 0 (group 0): kept
+        form(&[2.0, 4.0], 2.0),   // 1 (group 0): exact duplicate of 0, same group
+        form(&[0.0, 1.0], 1.0),   // 2 (group 1): kept
+        form(&[0.0, 3.0], 0.5),   // 3 (group 0): duplicate of 2 from another group
+        form(&[1.0, 0.0], 1.0),   // 4 (group 1): kept
+        form(&[1.0, 1e-14], 0.0), // 5 (group 1): duplicate of 4 within merge_tol only
+        form(&[5.0, 5.0], 1.0),   // 6 (untagged)
+        form(&[0.0, 0.0], 1.0),   // 7 (group 1): trivially true, dropped
+    ];
+    let groups = [
+        Some(0),
+        Some(0),
+        Some(1),
+        Some(0),
+        Some(1),
+        Some(1),
+        None,
+        Some(1),
+    ];
+    let reduced = reduce_rows_grouped(rows.clone(), &groups).unwrap();
+    let (plain, stats) = reduce_rows(rows.clone()).unwrap();
+    assert_eq!(reduced.rows, plain);
+    assert_eq!(reduced.stats, stats);
+    assert_eq!(reduced.groups, vec![Some(0), None, None, None]);
+    assert!(reduce_rows_grouped(rows, &groups[..3]).is_err());
+}
+
+#[test]
 fn reduce_rows_many_scaled_copies() {
     let mut rng = ChaCha8Rng::seed_from_u64(44);
     let nvar = 20;
