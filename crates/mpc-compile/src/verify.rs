@@ -18,6 +18,7 @@ use serde::Serialize;
 use crate::dp::{backward_pass, BuildObserver, CompileError, CompileOptions};
 use crate::geometry::HPolytope;
 use crate::lp::reference::{solve_lp, LpOutcome};
+use crate::lp::simplex::{solve_boxed, SimplexOutcome, SimplexSettings};
 use crate::spec::Problem;
 
 /// Acceptance thresholds.
@@ -92,12 +93,87 @@ pub fn sample_simplex(n: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
     e.iter().map(|v| v / s).collect()
 }
 
-/// Verify `table_bytes` against `problem` at `samples` random points.
+/// Solver of the implicit first-stage LPs in [`verify_with`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Reference {
+    /// clarabel (interior point; independent of the compiler's simplex). Default.
+    #[default]
+    Clarabel,
+    /// The exact dense simplex of `lp::simplex`, cold-started and reading every row
+    /// (no screening). Much faster on LPs with 10⁵–10⁶ rows, where clarabel takes
+    /// minutes per sample; independent of the exploration and of the row screening,
+    /// but not of the simplex itself.
+    Simplex,
+}
+
+/// `min c'y s.t. G y <= h, A_eq y = b_eq` by the chosen reference solver.
+fn solve_reference(
+    reference: Reference,
+    c: &[f64],
+    g: &[Vec<f64>],
+    h: &[f64],
+    a_eq: &[Vec<f64>],
+    b_eq: &[f64],
+) -> LpOutcome {
+    match reference {
+        Reference::Clarabel => solve_lp(c, g, h, a_eq, b_eq),
+        Reference::Simplex => {
+            // Equalities as pairs of inequalities.
+            let mut rows: Vec<Vec<f64>> = g.to_vec();
+            let mut rhs = h.to_vec();
+            for (a, &b) in a_eq.iter().zip(b_eq) {
+                rows.push(a.clone());
+                rhs.push(b);
+                rows.push(a.iter().map(|v| -v).collect());
+                rhs.push(-b);
+            }
+            let settings = SimplexSettings::default();
+            match solve_boxed(c, &rows, &rhs, SIMPLEX_BOX, &settings) {
+                (SimplexOutcome::Optimal(opt), false) => {
+                    // Multipliers of the inequality rows from the optimal basis.
+                    let mut dual_ub = vec![0.0; g.len()];
+                    for (&row, &l) in opt.basis.iter().zip(&opt.lambda) {
+                        if row < g.len() {
+                            dual_ub[row] = l;
+                        }
+                    }
+                    LpOutcome::Optimal {
+                        value: opt.value,
+                        x: opt.y,
+                        dual_ub,
+                    }
+                }
+                (SimplexOutcome::Optimal(_), true) => {
+                    LpOutcome::Failed("simplex reference: the LP is unbounded (box reached)".into())
+                }
+                (SimplexOutcome::Infeasible { .. }, _) => LpOutcome::Infeasible,
+                (SimplexOutcome::BadStart, _) => LpOutcome::Failed("simplex: bad start".into()),
+                (SimplexOutcome::Failed(msg), _) => LpOutcome::Failed(msg),
+            }
+        }
+    }
+}
+
+/// Bounding box of the simplex reference (the compiler's default).
+const SIMPLEX_BOX: f64 = 1e7;
+
+/// Verify `table_bytes` against `problem` at `samples` random points (clarabel).
 pub fn verify(
     problem: &Problem,
     table_bytes: &[u8],
     samples: usize,
     seed: u64,
+) -> Result<VerifyReport, VerifyError> {
+    verify_with(problem, table_bytes, samples, seed, Reference::Clarabel)
+}
+
+/// [`verify`] with the implicit LPs solved by `reference`.
+pub fn verify_with(
+    problem: &Problem,
+    table_bytes: &[u8],
+    samples: usize,
+    seed: u64,
+    reference: Reference,
 ) -> Result<VerifyReport, VerifyError> {
     let table = Table::parse(table_bytes).map_err(|e| VerifyError::Table(format!("{e:?}")))?;
     let spec_hash = problem.canonical_hash();
@@ -143,7 +219,7 @@ pub fn verify(
                 .zip(&lp.s)
                 .map(|(w, s)| w + dot(s, &zhat))
                 .collect();
-        let implicit = solve_lp(&lp.c, &lp.g, &h, &[], &[]);
+        let implicit = solve_reference(reference, &lp.c, &lp.g, &h, &[], &[]);
         let mut u = vec![0.0; nu];
         let explicit = table.evaluate(&z, &theta, &mut u);
         match (&implicit, &explicit) {
@@ -186,7 +262,7 @@ pub fn verify(
                         b_eq.push(fz + g);
                     }
                 }
-                match solve_lp(&lp.c, &lp.g, &h, &a_eq, &b_eq) {
+                match solve_reference(reference, &lp.c, &lp.g, &h, &a_eq, &b_eq) {
                     LpOutcome::Optimal { value: fixed, .. } => {
                         let gap = (fixed - value).abs() / (1.0 + value.abs());
                         rep.max_value_gap = rep.max_value_gap.max(gap);

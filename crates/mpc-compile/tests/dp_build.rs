@@ -207,3 +207,34 @@ fn exported_stage_mplps_resolve_to_the_same_partition() {
     let sol = mpc_compile::mplp::solve(&back, &Default::default()).unwrap();
     assert_eq!(sol.regions.len(), compiled.first_stage.regions.len());
 }
+
+/// The simplex reference of `verify` classifies the same samples as clarabel and
+/// passes the same table; both catch a table compiled for other bounds.
+#[test]
+fn verify_with_the_simplex_reference_agrees_with_clarabel() {
+    use mpc_compile::verify::{verify_with, Reference};
+    let problem = Problem::from_file(&spec_path("besselmann_lpv.toml")).expect("spec");
+    let compiled = compile(&problem, &CompileOptions::default(), &Silent).expect("compile");
+    let bytes = write_table(&compiled.controller).expect("write table");
+    let by_clarabel = verify_with(&problem, &bytes, 300, 11, Reference::Clarabel).unwrap();
+    let by_simplex = verify_with(&problem, &bytes, 300, 11, Reference::Simplex).unwrap();
+    assert!(
+        by_clarabel.passed && by_simplex.passed,
+        "{by_clarabel:?} {by_simplex:?}"
+    );
+    assert_eq!(by_clarabel.feasible, by_simplex.feasible);
+    assert!(by_simplex.feasible > 100);
+    // A table whose input bound is looser than the spec's gives laws that are not
+    // optimal (or not feasible) for the spec: the simplex reference sees it too.
+    let loose_text = std::fs::read_to_string(spec_path("besselmann_lpv.toml"))
+        .unwrap()
+        .replace("upper = [1.0]", "upper = [1.5]");
+    let loose = Problem::from_toml_str(&loose_text, "loose.toml").unwrap();
+    let mut wrong = compile(&loose, &CompileOptions::default(), &Silent)
+        .expect("compile")
+        .controller;
+    wrong.spec_hash = problem.canonical_hash();
+    let wrong_bytes = write_table(&wrong).expect("write table");
+    let report = verify_with(&problem, &wrong_bytes, 300, 11, Reference::Simplex).unwrap();
+    assert!(!report.passed, "{report:?}");
+}

@@ -25,6 +25,22 @@ pub struct Cli {
     command: Command,
 }
 
+/// `verify --reference`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum ReferenceArg {
+    Clarabel,
+    Simplex,
+}
+
+impl From<ReferenceArg> for mpc_compile::verify::Reference {
+    fn from(r: ReferenceArg) -> Self {
+        match r {
+            ReferenceArg::Clarabel => Self::Clarabel,
+            ReferenceArg::Simplex => Self::Simplex,
+        }
+    }
+}
+
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Compile a problem spec (TOML) into a runtime table.
@@ -65,6 +81,10 @@ enum Command {
         /// Print the result as JSON on stdout.
         #[arg(long)]
         json: bool,
+        /// Solver of the implicit LPs: clarabel (independent) or the exact simplex
+        /// (reads every row, no screening; for tables whose LPs have 10⁵–10⁶ rows).
+        #[arg(long, value_enum, default_value_t = ReferenceArg::Clarabel)]
+        reference: ReferenceArg,
     },
     /// Solve an mpLP given as JSON (MPT convention) and write its regions as JSON.
     SolveMplp {
@@ -114,7 +134,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             samples,
             seed,
             json,
-        } => verify::run(&spec, &table, samples, seed, json),
+            reference,
+        } => verify::run(&spec, &table, samples, seed, json, reference.into()),
         Command::Inspect(args) => inspect::run(args),
         Command::Eval(args) => eval::run(args),
         Command::ExportJson(args) => export_json::run(args),

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use mpc_compile::dp::hex;
-use mpc_compile::verify::{verify, VALUE_GAP_TOL, VIOLATION_TOL};
+use mpc_compile::verify::{verify_with, Reference, VALUE_GAP_TOL, VIOLATION_TOL};
 
 use super::inspect::{load_spec, parse_table, read_table_bytes};
 
@@ -15,6 +15,7 @@ pub fn run(
     samples: usize,
     seed: u64,
     json: bool,
+    reference: Reference,
 ) -> anyhow::Result<ExitCode> {
     if samples == 0 {
         bail!("--samples must be at least 1 (a check of zero points proves nothing)");
@@ -31,8 +32,8 @@ pub fn run(
             hex(&problem.canonical_hash())
         );
     }
-    let report =
-        verify(&problem, &bytes, samples, seed).with_context(|| format!("{}", table.display()))?;
+    let report = verify_with(&problem, &bytes, samples, seed, reference)
+        .with_context(|| format!("{}", table.display()))?;
     if json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
