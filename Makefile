@@ -5,7 +5,7 @@ export BIN := $(or $(CARGO_TARGET_DIR),target)/release
 SPECS := $(wildcard tables/specs/*.toml)
 TABLES := $(patsubst tables/specs/%.toml,tables/%.bin,$(SPECS))
 
-.PHONY: test lint tables specs check-tables check-specs bench demo
+.PHONY: test lint tables specs check-tables check-specs bench bench-compile demo
 
 ## Everything CI runs.
 test: lint
@@ -48,6 +48,11 @@ check-tables:
 
 bench:
 	$(CARGO) bench -p mpc-compile -p mpc-runtime -p ur5-sim
+
+## Compile times of the target-shape specs (crates/mpc-compile/benches/specs; long).
+bench-compile:
+	$(CARGO) build --release -p mpc-compile
+	bash scripts/bench-compile.sh
 
 ## Build every table, run the UR5 comparison, write results/ (plots, summary).
 demo:

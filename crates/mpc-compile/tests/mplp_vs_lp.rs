@@ -224,3 +224,86 @@ fn exploration_in_parts_is_independent_of_the_thread_count() {
     assert_eq!(one, run(2));
     assert_eq!(one, run(3));
 }
+
+/// Value function without the partition (`solve_value_function`) against clarabel:
+/// max of the pieces equals the optimum, and the feasible set is right.
+fn check_value_function(name: &str, p: &Mplp, samples: usize, seed: u64) {
+    let vf = mpc_compile::mplp::solve_value_function(p, None, &MplpOptions::default(), &|_, _| {})
+        .expect("value function");
+    let (lo, hi) = p.parameter_set().bounding_box().unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut feasible, mut failures) = (0, Vec::new());
+    for _ in 0..samples {
+        let x: Vec<f64> = lo
+            .iter()
+            .zip(&hi)
+            .map(|(l, h)| rng.random_range(*l..*h))
+            .collect();
+        if p.parameter_set().max_violation(&x) > 0.0 {
+            continue;
+        }
+        let h: Vec<f64> =
+            p.w.iter()
+                .zip(&p.s)
+                .map(|(w, s)| w + s.iter().zip(&x).map(|(a, b)| a * b).sum::<f64>())
+                .collect();
+        let d_x: f64 = p.d.iter().zip(&x).map(|(a, b)| a * b).sum();
+        let inside = vf.feasible_set.max_violation(&x);
+        match solve_lp(&p.c, &p.g, &h, &[], &[]) {
+            LpOutcome::Optimal { value, .. } => {
+                feasible += 1;
+                let value = value + d_x;
+                let max = vf
+                    .pieces
+                    .iter()
+                    .map(|(a, b)| a.iter().zip(&x).map(|(u, v)| u * v).sum::<f64>() + b)
+                    .fold(f64::NEG_INFINITY, f64::max);
+                if (max - value).abs() > 1e-7 * (1.0 + value.abs()) {
+                    failures.push(format!("max of pieces {max} vs LP {value} at {x:?}"));
+                }
+                if inside > 1e-7 {
+                    failures.push(format!("feasible {x:?} outside the feasible set"));
+                }
+            }
+            LpOutcome::Infeasible => {
+                if inside < -1e-7 {
+                    failures.push(format!("infeasible {x:?} inside the feasible set"));
+                }
+            }
+            other => panic!("reference LP failed at {x:?}: {other:?}"),
+        }
+    }
+    eprintln!(
+        "{name}: {} pieces, {} cells, {feasible} feasible samples",
+        vf.pieces.len(),
+        vf.cells
+    );
+    assert!(feasible > 0, "{name}: no feasible sample");
+    assert!(
+        failures.is_empty(),
+        "{name}: {} failures, e.g. {:?}",
+        failures.len(),
+        &failures[..failures.len().min(3)]
+    );
+}
+
+#[test]
+fn value_function_without_partition_equals_the_lp_optimum() {
+    for horizon in [2, 3, 5] {
+        for one_norm in [true, false] {
+            let p = double_integrator_mpc(horizon, one_norm);
+            check_value_function(&format!("double integrator N={horizon}"), &p, 1000, 3);
+        }
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(99);
+    for trial in 0..16 {
+        let (nz, nx, m) = (2 + trial % 4, 1 + trial % 4, 6 + trial % 9);
+        let p = random_mplp(&mut rng, nz, nx, m, trial % 2 == 1);
+        check_value_function(
+            &format!("random mpLP #{trial} (nx {nx})"),
+            &p,
+            1000,
+            trial as u64,
+        );
+    }
+}

@@ -230,3 +230,78 @@ fn screened_rows_are_combinations_of_their_generators() {
     let caught = std::panic::catch_unwind(|| check_contract(&first.screening, &bad, 1));
     assert!(caught.is_err(), "a corrupted row passed the contract check");
 }
+
+/// The last stage's mpLP (parameter z, Pólya rows screened) explored for its value
+/// function only: the max of the pieces equals the LP optimum, and the feasible set
+/// is right (clarabel at random points).
+fn check_value_stage(name: &str, spec: &str, samples: usize) {
+    use mpc_compile::dp::{terminal_cost_to_go, StageBuilder};
+    use mpc_compile::geometry::HPolytope;
+    use mpc_compile::mplp::solve_value_function;
+    let problem = Problem::from_toml_str(spec, "test.toml").expect("spec");
+    let terminal = terminal_cost_to_go(&problem).expect("terminal");
+    let state = HPolytope::new(problem.state_set.a.clone(), problem.state_set.b.clone());
+    let stage = StageBuilder::new(&problem, problem.horizon - 1, &terminal)
+        .unwrap()
+        .build(&state)
+        .unwrap();
+    let p = &stage.mplp;
+    let vf = solve_value_function(
+        p,
+        Some(&stage.screening),
+        &MplpOptions::default(),
+        &|_, _| {},
+    )
+    .expect("value function");
+    let (lo, hi) = p.parameter_set().bounding_box().unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let (mut feasible, mut failures) = (0, Vec::new());
+    for _ in 0..samples {
+        let x: Vec<f64> = lo
+            .iter()
+            .zip(&hi)
+            .map(|(l, h)| rng.random_range(*l..*h))
+            .collect();
+        let inside = vf.feasible_set.max_violation(&x);
+        match solve_lp(&p.c, &p.g, &rhs_at(p, &x), &[], &[]) {
+            LpOutcome::Optimal { value, .. } => {
+                feasible += 1;
+                let max = vf
+                    .pieces
+                    .iter()
+                    .map(|(a, b)| a.iter().zip(&x).map(|(u, v)| u * v).sum::<f64>() + b)
+                    .fold(f64::NEG_INFINITY, f64::max);
+                if (max - value).abs() > 1e-7 * (1.0 + value.abs()) || inside > 1e-7 {
+                    failures.push(format!("{x:?}: pieces {max}, LP {value}, outside {inside}"));
+                }
+            }
+            LpOutcome::Infeasible => {
+                if inside < -1e-7 {
+                    failures.push(format!("infeasible {x:?} inside the feasible set"));
+                }
+            }
+            other => panic!("reference LP failed at {x:?}: {other:?}"),
+        }
+    }
+    eprintln!(
+        "{name}: {} pieces in {} cells, {feasible} feasible samples",
+        vf.pieces.len(),
+        vf.cells
+    );
+    assert!(feasible > samples / 10, "{name}: too few feasible samples");
+    assert!(
+        failures.is_empty(),
+        "{name}: {:?}",
+        &failures[..failures.len().min(5)]
+    );
+}
+
+#[test]
+fn screened_value_function_of_the_last_stage_matches_the_lp() {
+    check_value_stage(
+        "besselmann Np=3",
+        &BESSELMANN.replace("polya_degree = 1", "polya_degree = 3"),
+        1000,
+    );
+    check_value_stage("lpv3", LPV3, 1000);
+}

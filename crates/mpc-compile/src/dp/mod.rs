@@ -159,6 +159,10 @@ pub struct CompileOptions {
     /// Read every Pólya row in every LP (no [`RowScreening`]); the solution is the
     /// same, found more slowly. For cross-checks and benchmarks.
     pub no_row_screening: bool,
+    /// Explore the critical regions of the intermediate stages (N−1 … 1) instead of
+    /// only their value cells ([`mplp::solve_value_function`]); the cost-to-go is
+    /// the same function. For cross-checks.
+    pub intermediate_partitions: bool,
 }
 
 /// Result of [`compile`].
@@ -303,24 +307,60 @@ pub fn backward_pass(
             .map_err(|source| CompileError::Polya { stage, source })?;
         let mplp_problem = stage_lp.mplp;
         let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
-        let solution = solve_stage(
-            stage,
-            &mplp_problem,
-            (!options.no_row_screening).then_some(&stage_lp.screening),
-            &options.mplp,
-            &progress,
-        )?;
-        let mut report = stage_report(stage, stage_lp.polya, &mplp_problem, &solution, t0);
-        report.powers_reznick = powers_reznick_report(problem, &stage_lp.robust_polys, &solution);
+        let screening = (!options.no_row_screening).then_some(&stage_lp.screening);
+        let (report, cost_to_go) = if options.intermediate_partitions {
+            let solution = solve_stage(stage, &mplp_problem, screening, &options.mplp, &progress)?;
+            let mut report = stage_report(stage, stage_lp.polya, &mplp_problem, &solution, t0);
+            report.powers_reznick = powers_reznick_report(
+                problem,
+                &stage_lp.robust_polys,
+                centre_optimiser(&solution).as_ref(),
+            );
+            let next = CostToGo {
+                pieces: solution.value_pieces,
+                feasible: solution.feasible_set,
+            };
+            (report, next)
+        } else {
+            // Only J_j and X_j go to the next stage: explore value cells, not regions.
+            let value = match mplp::solve_value_function(
+                &mplp_problem,
+                screening,
+                &options.mplp,
+                &progress,
+            ) {
+                Ok(v) => v,
+                Err(MplpError::Infeasible) => return Err(CompileError::EmptyFeasibleSet { stage }),
+                Err(source) => return Err(CompileError::Mplp { stage, source }),
+            };
+            let report = StageReport {
+                stage,
+                polya: stage_lp.polya,
+                decision_variables: mplp_problem.nz(),
+                mplp_rows: mplp_problem.g.len(),
+                regions: value.cells,
+                value_pieces: value.pieces.len(),
+                feasible_set_rows: value.feasible_set.len(),
+                mplp: value.stats.clone(),
+                seconds: t0.elapsed().as_secs_f64(),
+                powers_reznick: powers_reznick_report(
+                    problem,
+                    &stage_lp.robust_polys,
+                    value.centre_optimiser.as_ref(),
+                ),
+            };
+            let next = CostToGo {
+                pieces: value.pieces,
+                feasible: value.feasible_set,
+            };
+            (report, next)
+        };
         observer.stage_finished(&report);
         stages.push(report);
         if options.keep_stage_mplps {
             stage_mplps.push((stage, mplp_problem));
         }
-        next = CostToGo {
-            pieces: solution.value_pieces,
-            feasible: solution.feasible_set,
-        };
+        next = cost_to_go;
     }
     let (box_lo, box_hi) = exploration_box(problem)?;
     let domain = HPolytope::from_box(&box_lo, &box_hi);
@@ -382,15 +422,24 @@ fn stage_report(
     }
 }
 
+/// The Chebyshev centre of the feasible set of an explicit solution and the
+/// optimiser of the region containing it.
+fn centre_optimiser(solution: &MplpSolution) -> Option<(Vec<f64>, Vec<f64>)> {
+    let (centre, _) = solution.feasible_set.chebyshev_ball()?;
+    let region = &solution.regions[solution.locate(&centre, 1e-7)?];
+    let z = region.optimiser(&centre);
+    Some((centre, z))
+}
+
 /// Powers–Reznick diagnostic of a stage (Algorithm 1, P3), see [`PowersReznickReport`].
 fn powers_reznick_report(
     problem: &Problem,
     polys: &[crate::polya::HomogeneousPoly],
-    solution: &MplpSolution,
+    centre_optimiser: Option<&(Vec<f64>, Vec<f64>)>,
 ) -> Option<PowersReznickReport> {
-    let (centre, _) = solution.feasible_set.chebyshev_ball()?;
-    let region = &solution.regions[solution.locate(&centre, 1e-7)?];
-    let mut xi = region.optimiser(&centre);
+    let (centre, z) = centre_optimiser?;
+    let centre = centre.clone();
+    let mut xi = z.clone();
     xi.extend_from_slice(&centre);
     // At most 200 polynomials, evenly spaced, to bound the grid work.
     let step = polys.len().div_ceil(200).max(1);
@@ -435,7 +484,11 @@ pub fn compile(
     let screening = (!options.no_row_screening).then_some(&first.screening);
     let solution = solve_stage(0, &first.mplp, screening, &options.mplp, &progress)?;
     let mut report0 = stage_report(0, first.polya, &first.mplp, &solution, t0);
-    report0.powers_reznick = powers_reznick_report(problem, &first.robust_polys, &solution);
+    report0.powers_reznick = powers_reznick_report(
+        problem,
+        &first.robust_polys,
+        centre_optimiser(&solution).as_ref(),
+    );
     observer.stage_finished(&report0);
     let mut stages = first.stages;
     stages.push(report0);

@@ -64,9 +64,9 @@ impl std::fmt::Debug for MplpOptions {
 }
 
 /// Tolerance under which an affine row of a region counts as identically zero.
-const ZERO_ROW: f64 = 1e-10;
+pub(super) const ZERO_ROW: f64 = 1e-10;
 /// Redundancy tolerance for region descriptions.
-const REDUNDANCY_TOL: f64 = 1e-9;
+pub(super) const REDUNDANCY_TOL: f64 = 1e-9;
 
 /// The mpLP as inequality rows `G_i z <= w_i + S_i x` (equalities split in two,
 /// rows scaled, parameter-only rows moved into the domain), followed by the
@@ -159,7 +159,12 @@ impl InternalForm {
     }
 
     /// Solve the LP at parameter `x` (right-hand side read lazily, pricing screened).
-    fn solve_at(&self, x: &[f64], warm: &[usize], settings: &SimplexSettings) -> SimplexOutcome {
+    pub(super) fn solve_at(
+        &self,
+        x: &[f64],
+        warm: &[usize],
+        settings: &SimplexSettings,
+    ) -> SimplexOutcome {
         let gen_h = self.screen.generator_rhs(x);
         let rhs = AffineRhs {
             w: &self.w,
@@ -168,6 +173,58 @@ impl InternalForm {
         };
         self.lp
             .solve_screened(&rhs, self.screen.for_simplex(&gen_h), warm, settings)
+    }
+
+    /// Number of parameters.
+    pub(super) fn nx(&self) -> usize {
+        self.nx
+    }
+
+    /// The dual feasible start basis of the bounding box.
+    pub(super) fn start_basis(&self) -> Vec<usize> {
+        self.lp.box_start_basis(self.m)
+    }
+
+    /// Whether an optimal basis has a box row with a positive multiplier (the LP is
+    /// unbounded at that parameter).
+    pub(super) fn box_binding(&self, basis: &[usize], lambda: &[f64]) -> bool {
+        basis
+            .iter()
+            .zip(lambda)
+            .any(|(&r, &l)| r >= self.m && l > 1e-9)
+    }
+
+    /// The valid inequality `a x <= b` of the feasible set given by a Farkas ray
+    /// (`ray'(w + S x) >= 0` on the feasible set), not normalised.
+    pub(super) fn farkas_cut(&self, ray: &[f64]) -> (Vec<f64>, f64) {
+        let a: Vec<f64> = (0..self.nx)
+            .map(|col| {
+                -ray.iter()
+                    .enumerate()
+                    .map(|(row, r)| r * self.s_row(row)[col])
+                    .sum::<f64>()
+            })
+            .collect();
+        let b: f64 = ray.iter().zip(&self.w).map(|(r, w)| r * w).sum();
+        (a, b)
+    }
+
+    /// The value `a'x + b` of an optimal basis: a lower bound of the optimal value at
+    /// every parameter (its multipliers are dual feasible everywhere), exact on the
+    /// basis's critical region.
+    pub(super) fn value_piece(&self, basis: &[usize]) -> Option<(Vec<f64>, f64)> {
+        let (gain, offset) = self.law(basis)?;
+        let a = (0..self.nx)
+            .map(|col| {
+                self.c
+                    .iter()
+                    .zip(&gain)
+                    .map(|(cv, krow)| cv * krow[col])
+                    .sum::<f64>()
+                    + self.d[col]
+            })
+            .collect();
+        Some((a, dot(&self.c, &offset)))
     }
 
     /// Optimiser law `z = K x + k` of a basis, or None if singular.
@@ -435,15 +492,24 @@ pub fn solve_with_progress(
     solve_screened(problem, None, options, progress)
 }
 
-/// [`solve_with_progress`] with rows grouped under generator rows (see
-/// [`RowScreening`]): the same solution, found without reading the rows of groups
-/// whose generators hold.
-pub fn solve_screened(
+/// An mpLP ready for exploration: internal form, domain (parameter set with the
+/// parameter-only rows), its bounding box, the smallest radius kept, and the parts.
+pub(super) struct Prepared {
+    pub form: InternalForm,
+    pub domain: HPolytope,
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+    pub min_r: f64,
+    pub parts: Vec<HPolytope>,
+}
+
+/// Validate and prepare `problem` (shared by [`solve_screened`] and the value-function
+/// exploration).
+pub(super) fn prepare(
     problem: &Mplp,
     screening: Option<&RowScreening>,
     options: &MplpOptions,
-    progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<MplpSolution, MplpError> {
+) -> Result<Prepared, MplpError> {
     problem.validate()?;
     if let Some(sc) = screening {
         sc.validate(problem.g.len(), problem.nz(), problem.nx())
@@ -452,7 +518,6 @@ pub fn solve_screened(
                 msg,
             })?;
     }
-    let started = Instant::now();
     let (form, param_rows) = InternalForm::new(problem, screening, options.big);
 
     let mut domain = problem.parameter_set();
@@ -495,6 +560,34 @@ pub fn solve_screened(
     } else {
         vec![domain.clone()]
     };
+    Ok(Prepared {
+        form,
+        domain,
+        lo,
+        hi,
+        min_r,
+        parts,
+    })
+}
+
+/// [`solve_with_progress`] with rows grouped under generator rows (see
+/// [`RowScreening`]): the same solution, found without reading the rows of groups
+/// whose generators hold.
+pub fn solve_screened(
+    problem: &Mplp,
+    screening: Option<&RowScreening>,
+    options: &MplpOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<MplpSolution, MplpError> {
+    let started = Instant::now();
+    let Prepared {
+        form,
+        domain,
+        lo,
+        hi,
+        min_r,
+        parts,
+    } = prepare(problem, screening, options)?;
     let progress = Progress {
         found: AtomicUsize::new(0),
         pending: parts.iter().map(|_| AtomicUsize::new(0)).collect(),
@@ -726,7 +819,7 @@ fn explore(
 
 /// Whether region `r` covers a full-dimensional part of `piece` (so that
 /// splitting the piece by it makes progress).
-fn covers_part_of(r: &HPolytope, piece: &HPolytope, x0: &[f64], min_r: f64) -> bool {
+pub(super) fn covers_part_of(r: &HPolytope, piece: &HPolytope, x0: &[f64], min_r: f64) -> bool {
     if r.max_violation(x0) < -min_r {
         return true;
     }
@@ -735,7 +828,12 @@ fn covers_part_of(r: &HPolytope, piece: &HPolytope, x0: &[f64], min_r: f64) -> b
 
 /// The Chebyshev centre moved by a quarter radius in a seeded random direction
 /// (growing with the attempt), so that it lies on no region facet by accident.
-fn generic_point(centre: &[f64], radius: f64, attempt: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
+pub(super) fn generic_point(
+    centre: &[f64],
+    radius: f64,
+    attempt: usize,
+    rng: &mut ChaCha8Rng,
+) -> Vec<f64> {
     let dir: Vec<f64> = (0..centre.len())
         .map(|_| rng.random_range(-1.0..1.0))
         .collect();

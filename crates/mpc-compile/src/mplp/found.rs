@@ -80,7 +80,7 @@ const REGIONS_PER_CELL: usize = 2;
 const MAX_CELLS: usize = 1 << 20;
 
 /// Grid of region ids over a box, refined as regions accumulate.
-struct RegionIndex {
+pub(super) struct RegionIndex {
     lo: Vec<f64>,
     hi: Vec<f64>,
     width: Vec<f64>,

@@ -84,12 +84,14 @@ mod prefilter;
 mod problem;
 mod screening;
 mod solution;
+mod value;
 
 pub use explore::{solve, solve_screened, solve_with_progress, MplpOptions};
 pub use parts::{PARALLEL_MIN_ROWS, PARTS_PER_AXIS};
 pub use problem::Mplp;
 pub use screening::{GeneratorRows, RowScreening};
 pub use solution::{CriticalRegion, MplpSolution, MplpStats};
+pub use value::{solve_value_function, ValueFunction};
 
 /// Errors of the mpLP solver.
 #[derive(Debug, thiserror::Error)]
