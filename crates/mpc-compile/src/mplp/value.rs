@@ -361,8 +361,21 @@ impl<'a> CellExplorer<'a> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut stack = vec![part.clone()];
         let prune_at = 2 * (nx + 1) + 10;
+        let debug = std::env::var_os("MPC_DEBUG_MPLP").is_some();
         while let Some(mut piece) = stack.pop() {
             self.stats.pieces += 1;
+            if debug && self.stats.pieces % 5000 == 0 {
+                eprintln!(
+                    "[value] part {} pieces {} cells {} known pieces {} stack {} lps {} dropped {}",
+                    self.part_id,
+                    self.stats.pieces,
+                    self.cells.len(),
+                    self.known.len(),
+                    stack.len(),
+                    self.stats.lps_solved,
+                    self.stats.pieces_dropped
+                );
+            }
             if self.stats.pieces > self.options.max_pieces {
                 return Err(MplpError::Numerical(format!(
                     "exploration exceeded {} pieces",
