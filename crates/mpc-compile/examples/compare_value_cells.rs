@@ -41,8 +41,8 @@ fn main() {
             };
             continue;
         }
-        let partition = solve_screened(&lp.mplp, Some(&lp.screening), &options, &|_, _| {})
-            .expect("partition");
+        let partition =
+            solve_screened(&lp.mplp, Some(&lp.screening), &options, &|_, _| {}).expect("partition");
         println!(
             "stage {stage}: partition {} regions, {} pieces; value cells {} cells, {} pieces",
             partition.regions.len(),
