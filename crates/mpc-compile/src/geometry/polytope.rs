@@ -184,6 +184,16 @@ impl HPolytope {
     /// merged, rows implied by the others removed). Deterministic: rows keep
     /// their relative order. `tol` is the slack below which a row counts as implied.
     pub fn remove_redundant(&self, tol: f64) -> HPolytope {
+        self.remove_redundant_in_box(tol, None)
+    }
+
+    /// [`Self::remove_redundant`] given a box `(lo, hi)` that contains the set (its
+    /// bounding box when the caller already has it), saving the 2n LPs of computing it.
+    pub fn remove_redundant_in_box(
+        &self,
+        tol: f64,
+        known_box: Option<&(Vec<f64>, Vec<f64>)>,
+    ) -> HPolytope {
         let p = self.normalized().dedup_rows();
         let m = p.len();
         if m == 0 {
@@ -192,7 +202,7 @@ impl HPolytope {
         // Cheap filter first: a row strictly slack on the whole bounding box is
         // strictly inactive on the set, and a strictly inactive row of a convex
         // set is implied by the others.
-        let Some((lo, hi)) = p.bounding_box() else {
+        let Some((lo, hi)) = known_box.cloned().or_else(|| p.bounding_box()) else {
             return p; // empty set: leave the (contradictory) rows in place
         };
         let mut keep: Vec<bool> = (0..m)

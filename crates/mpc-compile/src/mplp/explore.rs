@@ -12,6 +12,7 @@ use rayon::prelude::*;
 
 use super::found::FoundRegions;
 use super::parts::{merge_parts, split_domain, Partial, Progress, PARALLEL_MIN_ROWS};
+use super::prefilter::BoundingBox;
 use super::screening::{forms_hold_at, forms_hold_on_box, RowScreening, Screen};
 use super::{prefilter, CriticalRegion, Mplp, MplpError, MplpSolution, MplpStats};
 use crate::geometry::{EdgeSource, HPolytope, Polygon};
@@ -258,6 +259,20 @@ impl InternalForm {
         domain_box: &(Vec<f64>, Vec<f64>),
         domain_polygon: Option<&Polygon>,
     ) -> Option<CriticalRegion> {
+        self.region_and_box(basis, x0, domain, domain_box, domain_polygon)
+            .map(|(region, _)| region)
+    }
+
+    /// [`Self::region`] with the region's bounding box when its construction
+    /// computed it (in more than two dimensions), so that it is not computed again.
+    pub(super) fn region_and_box(
+        &self,
+        basis: &[usize],
+        x0: &[f64],
+        domain: &HPolytope,
+        domain_box: &(Vec<f64>, Vec<f64>),
+        domain_polygon: Option<&Polygon>,
+    ) -> Option<(CriticalRegion, Option<BoundingBox>)> {
         let (gain, offset) = self.law(basis)?;
         // Column `col` of K, contiguous: the row loop is the hot spot.
         let gain_columns: Vec<Vec<f64>> = (0..self.nx)
@@ -287,6 +302,8 @@ impl InternalForm {
             )?;
         }
         let nx = self.nx;
+        // Bounding box of the region when the n-D construction computed it.
+        let mut region_box: Option<BoundingBox> = None;
         let poly = match domain_polygon {
             Some(start) => {
                 // Two parameters: clip the domain polygon by every row; its edges are the facets.
@@ -338,7 +355,8 @@ impl InternalForm {
                 // result, until none does.
                 let mut pending = waiting;
                 loop {
-                    let shaping = prefilter::shaping_rows(&cut.a, &cut.b, nx, x0, domain);
+                    let (shaping, shaped_box) =
+                        prefilter::shaping_rows_and_box(&cut.a, &cut.b, nx, x0, domain);
                     let outer = HPolytope::new(
                         shaping
                             .iter()
@@ -347,10 +365,14 @@ impl InternalForm {
                         shaping.iter().map(|&i| cut.b[i]).collect(),
                     )
                     .intersect(domain);
+                    let (lo, hi) = match shaped_box {
+                        Some(b) => b,
+                        None => outer.bounding_box()?,
+                    };
                     if pending.is_empty() {
-                        break outer.remove_redundant(REDUNDANCY_TOL);
+                        region_box = Some((lo.clone(), hi.clone()));
+                        break outer.remove_redundant_in_box(REDUNDANCY_TOL, region_box.as_ref());
                     }
-                    let (lo, hi) = outer.bounding_box()?;
                     let before = cut.len();
                     let mut still = Vec::new();
                     for (si, coeff, rhs) in pending {
@@ -370,7 +392,8 @@ impl InternalForm {
                     }
                     pending = still;
                     if cut.len() == before {
-                        break outer.remove_redundant(REDUNDANCY_TOL);
+                        region_box = Some((lo, hi));
+                        break outer.remove_redundant_in_box(REDUNDANCY_TOL, region_box.as_ref());
                     }
                 }
             }
@@ -386,7 +409,7 @@ impl InternalForm {
             })
             .collect();
         let value_b = dot(&self.c, &offset);
-        Some(CriticalRegion {
+        let region = CriticalRegion {
             a: poly.a,
             b: poly.b,
             gain,
@@ -394,7 +417,8 @@ impl InternalForm {
             value_a,
             value_b,
             basis: basis.to_vec(),
-        })
+        };
+        Some((region, region_box))
     }
 }
 
@@ -736,9 +760,15 @@ fn explore(
                         let candidate = match found.by_basis.get(&key) {
                             Some(&i) => Some(i),
                             None => form
-                                .region(&opt.basis, &x0, part, &domain_box, polygon.as_ref())
-                                .and_then(|region| {
-                                    let id = found.add(key, region, &domain_box)?;
+                                .region_and_box(
+                                    &opt.basis,
+                                    &x0,
+                                    part,
+                                    &domain_box,
+                                    polygon.as_ref(),
+                                )
+                                .and_then(|(region, region_box)| {
+                                    let id = found.add(key, region, region_box, &domain_box)?;
                                     progress.region_found(part_id, stack.len());
                                     Some(id)
                                 }),

@@ -52,6 +52,7 @@ impl FoundRegions {
         &mut self,
         key: Vec<usize>,
         region: CriticalRegion,
+        region_box: Option<(Vec<f64>, Vec<f64>)>,
         domain_box: &(Vec<f64>, Vec<f64>),
     ) -> Option<usize> {
         let poly = region.polytope();
@@ -60,7 +61,10 @@ impl FoundRegions {
             _ => return None,
         }
         let id = self.regions.len();
-        let (lo, hi) = poly.bounding_box().unwrap_or_else(|| domain_box.clone());
+        // `region_box`: the region's bounding box if its construction computed it.
+        let (lo, hi) = region_box
+            .or_else(|| poly.bounding_box())
+            .unwrap_or_else(|| domain_box.clone());
         let pad = |v: &[f64], d: f64| -> Vec<f64> { v.iter().map(|x| x + d).collect() };
         let r = self.min_radius;
         self.index.insert(id as u32, &pad(&lo, -r), &pad(&hi, r));

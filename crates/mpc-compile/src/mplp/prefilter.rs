@@ -12,6 +12,9 @@
 
 use crate::geometry::HPolytope;
 
+/// Bounding box `(lo, hi)` of a polytope.
+pub type BoundingBox = (Vec<f64>, Vec<f64>);
+
 /// Slack margin (on normalised rows) below which a row is not treated as
 /// strictly slack on a box; such rows are left to the exact removal.
 const BOX_MARGIN: f64 = 1e-7;
@@ -22,11 +25,21 @@ const BOX_MARGIN: f64 = 1e-7;
 ///
 /// `a` holds normalised rows (`nx` values each), `x0` a point of (or near) the
 /// set, used only to order the rows; every choice of `x0` gives a correct result.
-pub fn shaping_rows(a: &[f64], b: &[f64], nx: usize, x0: &[f64], domain: &HPolytope) -> Vec<usize> {
+///
+/// Also returns the bounding box of the set the returned rows cut out of `domain`
+/// when it was computed on the way (None: too few rows to need one, or the set is
+/// empty), so that callers need not compute it again.
+pub fn shaping_rows_and_box(
+    a: &[f64],
+    b: &[f64],
+    nx: usize,
+    x0: &[f64],
+    domain: &HPolytope,
+) -> (Vec<usize>, Option<BoundingBox>) {
     let m = b.len();
     let batch = 4 * (nx + 1);
     if m <= batch {
-        return (0..m).collect();
+        return ((0..m).collect(), None);
     }
     let row = |i: usize| &a[i * nx..(i + 1) * nx];
     let distance: Vec<f64> = (0..m)
@@ -53,7 +66,7 @@ pub fn shaping_rows(a: &[f64], b: &[f64], nx: usize, x0: &[f64], domain: &HPolyt
         outer = outer.normalized();
         let Some((lo, hi)) = outer.bounding_box() else {
             // The rows taken already cut out the empty set: so do all rows.
-            return chosen;
+            return (chosen, None);
         };
         // Rows not taken that reach into the box, nearest first.
         candidates.retain(|&i| {
@@ -65,7 +78,7 @@ pub fn shaping_rows(a: &[f64], b: &[f64], nx: usize, x0: &[f64], domain: &HPolyt
             box_max >= b[i] - BOX_MARGIN
         });
         if candidates.is_empty() {
-            return chosen;
+            return (chosen, Some((lo, hi)));
         }
         if candidates.len() > take {
             candidates.select_nth_unstable_by(take - 1, nearer);
@@ -104,7 +117,7 @@ mod tests {
                     rng.random_range(1.0..1.5)
                 });
             }
-            let kept = shaping_rows(&a, &b, 2, &[0.1, -0.05], &domain);
+            let kept = shaping_rows_and_box(&a, &b, 2, &[0.1, -0.05], &domain).0;
             assert!(kept.windows(2).all(|w| w[0] < w[1]));
             assert!(kept.iter().all(|&i| b[i] < 2.0), "a far row survived");
             let inside = |x: &[f64], rows: &[usize]| {
@@ -134,7 +147,7 @@ mod tests {
             b.push(5.0 + k as f64);
         }
         let domain = HPolytope::from_box(&[-10.0, -10.0], &[10.0, 10.0]);
-        let kept = shaping_rows(&a, &b, 2, &[0.0, 0.0], &domain);
+        let kept = shaping_rows_and_box(&a, &b, 2, &[0.0, 0.0], &domain).0;
         let p = HPolytope::new(
             kept.iter().map(|&i| a[2 * i..2 * i + 2].to_vec()).collect(),
             kept.iter().map(|&i| b[i]).collect(),
