@@ -274,9 +274,9 @@ fn check_value_function(name: &str, p: &Mplp, samples: usize, seed: u64) {
         }
     }
     eprintln!(
-        "{name}: {} pieces, {} cells, {feasible} feasible samples",
+        "{name}: {} pieces, {} epigraph vertices, {feasible} feasible samples",
         vf.pieces.len(),
-        vf.cells
+        vf.vertices
     );
     assert!(feasible > 0, "{name}: no feasible sample");
     assert!(
@@ -305,5 +305,33 @@ fn value_function_without_partition_equals_the_lp_optimum() {
             1000,
             trial as u64,
         );
+    }
+}
+
+/// The value function does not depend on the number of threads (its vertex LPs
+/// run in parallel batches).
+#[test]
+fn value_function_is_independent_of_the_thread_count() {
+    let parallel = MplpOptions {
+        parallel_min_rows: 0,
+        ..MplpOptions::default()
+    };
+    for one_norm in [true, false] {
+        let p = double_integrator_mpc(4, one_norm);
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("thread pool");
+            let vf = pool
+                .install(|| {
+                    mpc_compile::mplp::solve_value_function(&p, None, &parallel, &|_, _| {})
+                })
+                .expect("value function");
+            format!("{:?} {:?} {}", vf.pieces, vf.feasible_set, vf.vertices)
+        };
+        let one = run(1);
+        assert_eq!(one, run(2));
+        assert_eq!(one, run(3));
     }
 }

@@ -286,7 +286,7 @@ fn check_value_stage(name: &str, spec: &str, samples: usize) {
     eprintln!(
         "{name}: {} pieces in {} cells, {feasible} feasible samples",
         vf.pieces.len(),
-        vf.cells
+        vf.vertices
     );
     assert!(feasible > samples / 10, "{name}: too few feasible samples");
     assert!(

@@ -160,7 +160,7 @@ pub struct CompileOptions {
     /// same, found more slowly. For cross-checks and benchmarks.
     pub no_row_screening: bool,
     /// Explore the critical regions of the intermediate stages (N−1 … 1) instead of
-    /// only their value cells ([`mplp::solve_value_function`]); the cost-to-go is
+    /// their value functions ([`mplp::solve_value_function`]); the cost-to-go is
     /// the same function. For cross-checks.
     pub intermediate_partitions: bool,
 }
@@ -322,7 +322,7 @@ pub fn backward_pass(
             };
             (report, next)
         } else {
-            // Only J_j and X_j go to the next stage: explore value cells, not regions.
+            // Only J_j and X_j go to the next stage: find the epigraph of J_j, not regions.
             let value = match mplp::solve_value_function(
                 &mplp_problem,
                 screening,
@@ -338,7 +338,7 @@ pub fn backward_pass(
                 polya: stage_lp.polya,
                 decision_variables: mplp_problem.nz(),
                 mplp_rows: mplp_problem.g.len(),
-                regions: value.cells,
+                regions: value.pieces.len(),
                 value_pieces: value.pieces.len(),
                 feasible_set_rows: value.feasible_set.len(),
                 mplp: value.stats.clone(),

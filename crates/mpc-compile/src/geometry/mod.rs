@@ -1,8 +1,11 @@
 //! Polyhedral helpers on H-polytopes `{x : A x <= b}`: normalisation, Chebyshev
-//! ball, redundancy removal, membership. All LPs go through the exact simplex.
+//! ball, redundancy removal, membership (all LPs go through the exact simplex), and
+//! the incremental double description used by the value-function exploration.
 
+mod double_description;
 mod polygon;
 mod polytope;
 
+pub use double_description::{Cut, DoubleDescription, Generator};
 pub use polygon::{EdgeSource, Polygon};
 pub use polytope::{HPolytope, GEOMETRY_BIG};

@@ -176,9 +176,9 @@ impl InternalForm {
             .solve_screened(&rhs, self.screen.for_simplex(&gen_h), warm, settings)
     }
 
-    /// Number of parameters.
-    pub(super) fn nx(&self) -> usize {
-        self.nx
+    /// Number of rows before the box rows.
+    pub(super) fn m_rows(&self) -> usize {
+        self.m
     }
 
     /// The dual feasible start basis of the bounding box.

@@ -3,65 +3,77 @@
 //! The intermediate stages of the dynamic program hand the next stage only
 //! `J_j = max of affine pieces` and `X_j`; their critical regions are not needed.
 //! Under dual degeneracy (the ∞-norm stage LPs with d = 1 have plenty) one value
-//! piece owns many critical regions — 10 to 25 per piece on lpv6 — and exploring
-//! them all was most of the compile time. Here the parameter set is explored in
-//! *value cells* instead:
+//! piece owns many critical regions — 10 to 25 per piece on lpv6 — so exploring
+//! regions is wasted work. Here the epigraph `{(x, t) : x in X, t >= J(x)}` is
+//! found by outer approximation (Benson's algorithm for a convex polyhedral
+//! function given by an LP oracle):
 //!
-//! * an LP at a point x0 gives an optimal basis; its value `p(x) = a'x + b` is a lower
-//!   bound of J at every parameter (the basis's multipliers are dual feasible
-//!   everywhere), and exact at x0;
-//! * the cell of p is `C = {x in the part, within the feasibility cuts so far :
-//!   p(x) >= q(x) for every piece q found so far}`; at every vertex v of C (moved by
-//!   the smallest kept radius towards the centre) the LP is solved: an infeasible v
-//!   gives a Farkas cut of X, a value J(v) > p(v) gives a new piece q (dual at v)
-//!   with q(v) > p(v); both shrink C, and C is recomputed;
-//! * when every vertex passes, J = p on C: J >= p everywhere, and J is convex, so
-//!   `J <= p` at the vertices gives `J <= p` on their hull. C is stored and the rest
-//!   of the unexplored piece is split along C's facets (complement splitting, as for
-//!   critical regions), so the cells cover the feasible set without holes.
+//! * the approximation is a polyhedron in (x, t), kept as its vertices and the ray
+//!   `+t` by an incremental double description ([`DoubleDescription`]); it starts as
+//!   the domain box above one value piece;
+//! * the LP is solved at each vertex `(v, t_v)` not yet checked: an infeasible `v`
+//!   gives a Farkas cut `a x <= b` of X; otherwise the optimal basis gives a value
+//!   piece `q` (a lower bound of J everywhere, exact at v), and `q(v) > t_v` makes
+//!   `t >= q(x)` a cut; either cut removes the vertex;
+//! * a vertex whose LP gives no cut is final: every later cut is valid, so it stays.
+//!   When all vertices are final, the approximation is exact: J is convex and equals
+//!   the max of the pieces at every vertex, hence on every facet (the hull of its
+//!   vertices); X is the projection, whose vertices are all feasible.
 //!
-//! The pieces returned are those that own a cell; J is their maximum on X.
+//! An LP costs one vertex check or gives one cut from a basic (finitely many) dual
+//! solution, so the work is bounded by the vertices and facets of the epigraph —
+//! no complement splitting, no pieces left uncovered. The LPs of a batch of vertices
+//! run in parallel; the batches and the cut order are fixed, so the result does
+//! not depend on the thread count.
 
-use std::sync::atomic::AtomicUsize;
+use std::collections::VecDeque;
 use std::time::Instant;
 
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use super::explore::{covers_part_of, generic_point, prepare, InternalForm, Prepared};
+use super::explore::{prepare, InternalForm, Prepared};
 use super::explore::{REDUNDANCY_TOL, ZERO_ROW};
-use super::found::RegionIndex;
-use super::parts::Progress;
 use super::screening::RowScreening;
 use super::{Mplp, MplpError, MplpOptions, MplpStats};
 use crate::dense::dot;
-use crate::geometry::{HPolytope, Polygon};
+use crate::geometry::{Cut, DoubleDescription, HPolytope};
 use crate::lp::simplex::SimplexOutcome;
 
 /// The value function of an mpLP as the max of affine pieces on its feasible set.
 #[derive(Clone, Debug)]
 pub struct ValueFunction {
-    /// Affine pieces `(a, b)`, value `a'x + b`; J is their maximum on the feasible set.
+    /// Affine pieces `(a, b)`, value `a'x + b`; J is their maximum on the feasible
+    /// set. Each is a facet of the epigraph (full-dimensional where it is the max).
     pub pieces: Vec<(Vec<f64>, f64)>,
     /// Feasible parameter set (H-form, no redundant rows).
     pub feasible_set: HPolytope,
-    /// Value cells explored (one or more per piece; the analogue of regions).
-    pub cells: usize,
+    /// Vertices of the epigraph, each checked by an LP (the analogue of regions).
+    pub vertices: usize,
     /// The Chebyshev centre of the feasible set and an optimiser there (for
     /// diagnostics), if the LP solves there.
     pub centre_optimiser: Option<(Vec<f64>, Vec<f64>)>,
-    /// Counters (`lps_solved` includes the vertex checks).
+    /// Counters (`lps_solved` includes the vertex checks; `pieces` counts the cuts
+    /// added; `pieces_unresolved` the vertices on the boundary of X whose LP stayed
+    /// infeasible within round-off, accepted as feasible).
     pub stats: MplpStats,
 }
 
-/// Relative tolerance of "J(v) exceeds p(v)" and of equal pieces.
+/// Relative tolerance of equal pieces and of a Farkas cut missing its vertex.
 const VALUE_TOL: f64 = 1e-9;
-/// Safety net on the refinements of one cell.
-const MAX_CELL_ROUNDS: usize = 10_000;
+/// Relative tolerance of "tight" in the double description, which is also the
+/// threshold of "q(v) above t_v". It must stay far below the accuracy wanted of J:
+/// with 1e-9 on lpv6 (t ≈ 10), vertices within 2e-8 of a new piece were kept as
+/// tight, their neighbours went unchecked, and J was missed by up to 9e-7 at some
+/// points; with 1e-11 the pieces equal those of the full partition.
+const TIGHT_TOL: f64 = 1e-11;
+/// Vertices whose LPs are solved together (fixed: the result must not depend on
+/// the number of threads).
+const BATCH: usize = 32;
+/// Attempts at a feasible starting point before giving up.
+const MAX_START_CUTS: usize = 1000;
 
-/// Explore the value function of `problem` (see the module docs). Deterministic;
-/// parts as in [`super::solve_screened`], independent of the thread count.
+/// Explore the value function of `problem` (see the module docs). Deterministic
+/// and independent of the thread count.
 pub fn solve_value_function(
     problem: &Mplp,
     screening: Option<&RowScreening>,
@@ -72,58 +84,95 @@ pub fn solve_value_function(
     let Prepared {
         form,
         domain,
+        lo,
+        hi,
         min_r,
-        parts,
         ..
     } = prepare(problem, screening, options)?;
-    let progress = Progress {
-        found: AtomicUsize::new(0),
-        pending: parts.iter().map(|_| AtomicUsize::new(0)).collect(),
-        report: progress,
+    let mut oracle = Oracle {
+        form: &form,
+        options,
+        stats: MplpStats::default(),
     };
-    let explore_part = |(k, part): (usize, &HPolytope)| {
-        let seed = options.seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-        let mut explorer = CellExplorer::new(&form, options, min_r, &progress, k);
-        explorer.run(part, seed)?;
-        Ok(explorer)
-    };
-    let explored: Vec<Result<CellExplorer, MplpError>> = if parts.len() == 1 {
-        vec![explore_part((0, &parts[0]))]
-    } else {
-        parts.par_iter().enumerate().map(explore_part).collect()
-    };
-    let mut stats = MplpStats::default();
-    let mut cuts = HPolytope::new(Vec::new(), Vec::new());
-    let mut pieces: Vec<(Vec<f64>, f64)> = Vec::new();
-    let mut cells = 0;
-    for result in explored {
-        let part = result?;
-        stats.add(&part.stats);
-        cells += part.cells.len();
-        cuts.a.extend(part.cuts.a.iter().cloned());
-        cuts.b.extend(part.cuts.b.iter().copied());
-        for &(pi, _) in &part.cells {
-            let (a, b) = &part.known[pi];
-            if find_piece(&pieces, a, *b).is_none() {
-                pieces.push((a.clone(), *b));
-            }
-        }
+    let (x_start, first, start_cuts) = oracle.feasible_start(&domain)?;
+    let mut epi = Epigraph::new(&lo, &hi, &first.piece, first.basis, x_start.clone());
+    for (a, b) in domain
+        .a
+        .iter()
+        .zip(&domain.b)
+        .chain(start_cuts.iter().map(|(a, b)| (a, b)))
+    {
+        epi.add_vertical(a, *b);
     }
-    if cells == 0 {
+    let parallel = form.m_rows() >= options.parallel_min_rows;
+    let debug = std::env::var_os("MPC_DEBUG_MPLP").is_some();
+    let mut batches = 0usize;
+    loop {
+        batches += 1;
+        if debug && batches % 200 == 0 {
+            eprintln!(
+                "[value] {:.1} s: {} generators alive, {} queued, {} rows, {} LPs",
+                started.elapsed().as_secs_f64(),
+                epi.dd.alive().count(),
+                epi.queue.len(),
+                epi.dd.rows(),
+                oracle.stats.lps_solved
+            );
+        }
+        let batch = epi.next_batch();
+        if batch.is_empty() {
+            break;
+        }
+        let points: Vec<(Vec<f64>, Vec<usize>)> = batch
+            .iter()
+            .map(|&g| (epi.x_of(g).to_vec(), epi.warm_of(g).to_vec()))
+            .collect();
+        let answer =
+            |(x, warm): &(Vec<f64>, Vec<usize>)| oracle.evaluate(x, warm, &epi.interior, min_r);
+        let answers: Vec<(Result<Answer, MplpError>, MplpStats)> = if parallel {
+            points.par_iter().map(answer).collect()
+        } else {
+            points.iter().map(answer).collect()
+        };
+        for (&g, (answer, stats)) in batch.iter().zip(answers) {
+            oracle.stats.add(&stats);
+            match answer? {
+                Answer::Piece(piece, basis) => {
+                    epi.add_piece(&piece, basis);
+                }
+                Answer::Cut(a, b, basis) => {
+                    epi.keep_warm(basis);
+                    epi.add_vertical(&a, b);
+                    if epi.dd.is_alive(g) {
+                        // Infeasible only within round-off at the vertex.
+                        oracle.stats.pieces_unresolved += 1;
+                    }
+                }
+            }
+            epi.checked(g);
+        }
+        progress(epi.final_vertices, epi.queue.len());
+    }
+    if std::env::var_os("MPC_DEBUG_MPLP").is_some() {
+        debug_check(&epi, &oracle);
+    }
+    let (pieces, feasible_set) = epi.result();
+    if pieces.is_empty() {
         return Err(MplpError::Infeasible);
     }
-    let feasible_set = domain.intersect(&cuts).remove_redundant(REDUNDANCY_TOL);
     let centre_optimiser = feasible_set.chebyshev_ball().and_then(|(c, _)| {
         match form.solve_at(&c, &form.start_basis(), &options.simplex) {
             SimplexOutcome::Optimal(opt) => Some((c, opt.y)),
             _ => None,
         }
     });
+    let mut stats = oracle.stats;
+    stats.pieces = epi.cuts_added;
     stats.seconds = started.elapsed().as_secs_f64();
     Ok(ValueFunction {
         pieces,
         feasible_set,
-        cells,
+        vertices: epi.final_vertices,
         centre_optimiser,
         stats,
     })
@@ -141,63 +190,50 @@ fn find_piece(pieces: &[(Vec<f64>, f64)], a: &[f64], b: f64) -> Option<usize> {
     })
 }
 
-/// The exploration of one part of the domain.
-struct CellExplorer<'a> {
+/// A value piece `(a, b)` with the basis it came from.
+struct Piece {
+    piece: (Vec<f64>, f64),
+    basis: Vec<usize>,
+}
+
+/// What the LP at a vertex says.
+enum Answer {
+    /// The value piece of an optimal basis at the vertex (or just inside X).
+    Piece((Vec<f64>, f64), Vec<usize>),
+    /// A normalised Farkas cut `a x <= b` of X violated at the vertex, and the last
+    /// basis (warm start for the vertices it creates).
+    Cut(Vec<f64>, f64, Vec<usize>),
+}
+
+/// The LP at a parameter, with counters.
+struct Oracle<'a> {
     form: &'a InternalForm,
     options: &'a MplpOptions,
-    min_r: f64,
-    progress: &'a Progress<'a>,
-    part_id: usize,
-    /// Lower-bound pieces found (dual feasible bases), in discovery order.
-    known: Vec<(Vec<f64>, f64)>,
-    /// Confirmed cells: (piece index, polytope with normalised rows).
-    cells: Vec<(usize, HPolytope)>,
-    index: Option<RegionIndex>,
-    /// Feasibility cuts found (normalised).
-    cuts: HPolytope,
-    warm: Vec<usize>,
     stats: MplpStats,
 }
 
-/// Result of the LP at one point.
+/// Result of one LP.
 enum PointLp {
-    /// Value J(x) and the value piece of the optimal basis.
-    Optimal(f64, (Vec<f64>, f64)),
-    /// A normalised cut `a x <= b` of the feasible set violated at the point, or
-    /// `None` if the LP is infeasible for every parameter.
+    Optimal(Piece),
+    /// A normalised cut `a x <= b` violated at the point, or `None` if the LP is
+    /// infeasible for every parameter.
     Infeasible(Option<(Vec<f64>, f64)>),
 }
 
-impl<'a> CellExplorer<'a> {
-    fn new(
-        form: &'a InternalForm,
-        options: &'a MplpOptions,
-        min_r: f64,
-        progress: &'a Progress<'a>,
-        part_id: usize,
-    ) -> Self {
-        Self {
-            form,
-            options,
-            min_r,
-            progress,
-            part_id,
-            known: Vec::new(),
-            cells: Vec::new(),
-            index: None,
-            cuts: HPolytope::new(Vec::new(), Vec::new()),
-            warm: form.start_basis(),
-            stats: MplpStats::default(),
-        }
-    }
-
-    /// The LP at `x` (warm-started from the previous basis).
-    fn solve_point(&mut self, x: &[f64]) -> Result<PointLp, MplpError> {
+impl Oracle<'_> {
+    /// The LP at `x`, warm-started from `warm`.
+    fn solve(
+        &self,
+        x: &[f64],
+        warm: &[usize],
+        stats: &mut MplpStats,
+    ) -> Result<PointLp, MplpError> {
+        let mut start = warm.to_vec();
         for _ in 0..2 {
-            self.stats.lps_solved += 1;
-            match self.form.solve_at(x, &self.warm, &self.options.simplex) {
+            stats.lps_solved += 1;
+            match self.form.solve_at(x, &start, &self.options.simplex) {
                 SimplexOutcome::Optimal(opt) => {
-                    self.stats.pivots += opt.pivots;
+                    stats.pivots += opt.pivots;
                     if self.form.box_binding(&opt.basis, &opt.lambda) {
                         return Err(MplpError::Unbounded {
                             x: x.to_vec(),
@@ -207,9 +243,10 @@ impl<'a> CellExplorer<'a> {
                     let Some(piece) = self.form.value_piece(&opt.basis) else {
                         return Err(MplpError::Numerical("singular optimal basis".into()));
                     };
-                    self.warm = opt.basis;
-                    let value = dot(&piece.0, x) + piece.1;
-                    return Ok(PointLp::Optimal(value, piece));
+                    return Ok(PointLp::Optimal(Piece {
+                        piece,
+                        basis: opt.basis,
+                    }));
                 }
                 SimplexOutcome::Infeasible { ray } => {
                     let (a, b) = self.form.farkas_cut(&ray);
@@ -217,308 +254,328 @@ impl<'a> CellExplorer<'a> {
                     if norm <= ZERO_ROW {
                         return Ok(PointLp::Infeasible(None));
                     }
-                    self.stats.feasibility_cuts += 1;
+                    stats.feasibility_cuts += 1;
                     return Ok(PointLp::Infeasible(Some((
                         a.iter().map(|v| v / norm).collect(),
                         b / norm,
                     ))));
                 }
-                SimplexOutcome::BadStart => self.warm = self.form.start_basis(),
+                SimplexOutcome::BadStart => start = self.form.start_basis(),
                 SimplexOutcome::Failed(msg) => return Err(MplpError::Numerical(msg)),
             }
         }
         Err(MplpError::Numerical("no dual feasible start basis".into()))
     }
 
-    /// Index of `piece` among the known pieces, adding it if new.
-    fn add_piece(&mut self, piece: (Vec<f64>, f64)) -> usize {
-        match find_piece(&self.known, &piece.0, piece.1) {
-            Some(i) => i,
-            None => {
-                self.known.push(piece);
-                self.known.len() - 1
-            }
-        }
-    }
-
-    /// The confirmed cell of piece `pi` inside `part`, or None if it has no
-    /// full-dimensional part left (or the refinement does not settle).
-    fn confirm_cell(
+    /// A feasible parameter (the Chebyshev centre of the domain within the Farkas
+    /// cuts found on the way), its piece, and those cuts.
+    #[allow(clippy::type_complexity)]
+    fn feasible_start(
         &mut self,
-        pi: usize,
-        part: &HPolytope,
-    ) -> Result<Option<HPolytope>, MplpError> {
-        let nx = self.form.nx();
-        for _ in 0..MAX_CELL_ROUNDS {
-            let cell = self.cell_polytope(pi, part);
-            let Some((centre, radius)) = cell.chebyshev_ball() else {
-                return Ok(None);
+        domain: &HPolytope,
+    ) -> Result<(Vec<f64>, Piece, Vec<(Vec<f64>, f64)>), MplpError> {
+        let mut region = domain.clone();
+        let mut cuts = Vec::new();
+        let mut stats = MplpStats::default();
+        for _ in 0..MAX_START_CUTS {
+            let Some((centre, _)) = region.chebyshev_ball() else {
+                return Err(MplpError::Infeasible);
             };
-            if radius < self.min_r {
-                return Ok(None);
+            match self.solve(&centre, &self.form.start_basis(), &mut stats)? {
+                PointLp::Optimal(piece) => {
+                    self.stats.add(&stats);
+                    return Ok((centre, piece, cuts));
+                }
+                PointLp::Infeasible(None) => return Err(MplpError::Infeasible),
+                PointLp::Infeasible(Some((a, b))) => {
+                    region.a.push(a.clone());
+                    region.b.push(b);
+                    cuts.push((a, b));
+                }
             }
-            let vertices = vertices(&cell, nx);
-            if vertices.is_empty() {
-                return Ok(None);
+        }
+        Err(MplpError::Numerical("no feasible parameter found".into()))
+    }
+
+    /// The LP at vertex `x`; if it is infeasible only by round-off (the cut misses
+    /// `x` by less than the tolerance), the LP just inside, `min_r` towards
+    /// `interior`.
+    fn evaluate(
+        &self,
+        x: &[f64],
+        warm: &[usize],
+        interior: &[f64],
+        min_r: f64,
+    ) -> (Result<Answer, MplpError>, MplpStats) {
+        let mut stats = MplpStats::default();
+        let answer = (|| {
+            let (a, b) = match self.solve(x, warm, &mut stats)? {
+                PointLp::Optimal(p) => return Ok(Answer::Piece(p.piece, p.basis)),
+                PointLp::Infeasible(None) => return Err(MplpError::Infeasible),
+                PointLp::Infeasible(Some(cut)) => cut,
+            };
+            let scale = x.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+            if dot(&a, x) - b > VALUE_TOL * scale {
+                return Ok(Answer::Cut(a, b, warm.to_vec()));
             }
-            let (pa, pb) = self.known[pi].clone();
-            let mut changed = false;
-            for v in vertices {
-                // The vertex moved by min_r towards the centre: strictly inside, so
-                // that round-off on the boundary of X gives no spurious cut.
-                let dist = v
-                    .iter()
-                    .zip(&centre)
-                    .map(|(a, b)| (a - b) * (a - b))
-                    .sum::<f64>()
-                    .sqrt();
-                let t = if dist > 0.0 {
-                    (self.min_r / dist).min(1.0)
-                } else {
-                    0.0
-                };
-                let x: Vec<f64> = v
-                    .iter()
-                    .zip(&centre)
-                    .map(|(a, c)| a + t * (c - a))
+            let dist = x
+                .iter()
+                .zip(interior)
+                .map(|(p, q)| (p - q) * (p - q))
+                .sum::<f64>()
+                .sqrt();
+            let s = if dist > 0.0 {
+                (min_r / dist).min(1.0)
+            } else {
+                0.0
+            };
+            let inside: Vec<f64> = x
+                .iter()
+                .zip(interior)
+                .map(|(p, q)| p + s * (q - p))
+                .collect();
+            match self.solve(&inside, warm, &mut stats)? {
+                PointLp::Optimal(p) => Ok(Answer::Piece(p.piece, p.basis)),
+                PointLp::Infeasible(None) => Err(MplpError::Infeasible),
+                PointLp::Infeasible(Some(_)) => Ok(Answer::Cut(a, b, warm.to_vec())),
+            }
+        })();
+        (answer, stats)
+    }
+}
+
+/// The outer approximation of the epigraph in `(x, t)`, with per-vertex state.
+struct Epigraph {
+    nx: usize,
+    dd: DoubleDescription,
+    /// A feasible parameter (the start point), the target of "just inside".
+    interior: Vec<f64>,
+    /// Warm-start bases; `warm[g]` indexes it for generator g.
+    bases: Vec<Vec<usize>>,
+    warm: Vec<u32>,
+    /// Whether generator g's LP has been solved.
+    done: Vec<bool>,
+    /// Vertices to check, in creation order.
+    queue: VecDeque<u32>,
+    /// Whether row k is a piece row (`t >= q(x)`), with its piece.
+    piece_rows: Vec<Option<(Vec<f64>, f64)>>,
+    /// Basis id given to the generators the next cut creates.
+    current_basis: u32,
+    final_vertices: usize,
+    cuts_added: usize,
+}
+
+impl Epigraph {
+    /// The box `lo <= x <= hi` above the piece `first`.
+    fn new(
+        lo: &[f64],
+        hi: &[f64],
+        first: &(Vec<f64>, f64),
+        basis: Vec<usize>,
+        interior: Vec<f64>,
+    ) -> Self {
+        let nx = lo.len();
+        let mut rows = Vec::new();
+        for (sign, bound) in [(1.0, hi), (-1.0, lo)] {
+            for (i, &v) in bound.iter().enumerate() {
+                let mut a = vec![0.0; nx + 1];
+                a[i] = sign;
+                rows.push((a, sign * v));
+            }
+        }
+        let (row, rhs) = piece_row(first);
+        rows.push((row, rhs));
+        let mut gens: Vec<(Vec<f64>, bool)> = (0..1usize << nx)
+            .map(|mask| {
+                let mut p: Vec<f64> = (0..nx)
+                    .map(|i| if mask >> i & 1 == 1 { hi[i] } else { lo[i] })
                     .collect();
-                match self.solve_point(&x)? {
-                    PointLp::Optimal(value, piece) => {
-                        let mine = dot(&pa, &x) + pb;
-                        if value > mine + VALUE_TOL * (1.0 + value.abs()) {
-                            let before = self.known.len();
-                            self.add_piece(piece);
-                            // A piece already known would already bound the cell.
-                            changed |= self.known.len() > before;
-                        }
-                    }
-                    PointLp::Infeasible(Some((a, b))) => {
-                        self.cuts.a.push(a);
-                        self.cuts.b.push(b);
-                        changed = true;
-                    }
-                    PointLp::Infeasible(None) => return Ok(None),
-                }
-            }
-            if !changed {
-                return Ok(Some(cell));
-            }
-        }
-        Ok(None)
-    }
-
-    /// `{x in part, within the cuts : p_pi(x) >= q(x) for every known q}`, without
-    /// redundant rows.
-    fn cell_polytope(&self, pi: usize, part: &HPolytope) -> HPolytope {
-        let (pa, pb) = &self.known[pi];
-        let mut cell = part.intersect(&self.cuts);
-        for (qi, (qa, qb)) in self.known.iter().enumerate() {
-            if qi == pi {
-                continue;
-            }
-            // q(x) <= p(x)  ⇔  (a_q − a_p) x <= b_p − b_q
-            let a: Vec<f64> = qa.iter().zip(pa).map(|(q, p)| q - p).collect();
-            let norm = a.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if norm <= ZERO_ROW {
-                continue; // parallel pieces: the known one is not above p here
-            }
-            cell.a.push(a.iter().map(|v| v / norm).collect());
-            cell.b.push((pb - qb) / norm);
-        }
-        cell.remove_redundant(REDUNDANCY_TOL)
-    }
-
-    /// First confirmed cell containing `x` with margin `min_r`.
-    fn cell_containing(&self, x: &[f64]) -> Option<usize> {
-        let index = self.index.as_ref()?;
-        index
-            .candidates(x)
-            .iter()
-            .map(|&i| i as usize)
-            .find(|&i| self.cells[i].1.contains_strictly(x, self.min_r))
-    }
-
-    fn store_cell(&mut self, pi: usize, cell: HPolytope, lo: &[f64], hi: &[f64]) -> usize {
-        let index = self.index.get_or_insert_with(|| RegionIndex::new(lo, hi));
-        let (clo, chi) = cell
-            .bounding_box()
-            .unwrap_or_else(|| (lo.to_vec(), hi.to_vec()));
-        let pad = |v: &[f64], d: f64| -> Vec<f64> { v.iter().map(|x| x + d).collect() };
-        let id = self.cells.len();
-        index.insert(id as u32, &pad(&clo, -self.min_r), &pad(&chi, self.min_r));
-        self.cells.push((pi, cell));
-        self.progress.region_found(self.part_id, 0);
-        id
-    }
-
-    /// Complement-based exploration of `part` in value cells.
-    fn run(&mut self, part: &HPolytope, seed: u64) -> Result<(), MplpError> {
-        let nx = self.form.nx();
-        let part = part.remove_redundant(REDUNDANCY_TOL);
-        let Some((lo, hi)) = part.bounding_box() else {
-            return Ok(());
+                p.push(dot(&first.0, &p) + first.1);
+                (p, false)
+            })
+            .collect();
+        let mut up = vec![0.0; nx + 1];
+        up[nx] = 1.0;
+        gens.push((up, true));
+        let dd = DoubleDescription::new(nx + 1, rows, gens, TIGHT_TOL);
+        let mut piece_rows = vec![None; 2 * nx];
+        piece_rows.push(Some(first.clone()));
+        let mut epi = Self {
+            nx,
+            dd,
+            interior,
+            bases: vec![basis],
+            warm: Vec::new(),
+            done: Vec::new(),
+            queue: VecDeque::new(),
+            piece_rows,
+            current_basis: 0,
+            final_vertices: 0,
+            cuts_added: 0,
         };
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut stack = vec![part.clone()];
-        let prune_at = 2 * (nx + 1) + 10;
-        let debug = std::env::var_os("MPC_DEBUG_MPLP").is_some();
-        while let Some(mut piece) = stack.pop() {
-            self.stats.pieces += 1;
-            if debug && self.stats.pieces % 5000 == 0 {
-                eprintln!(
-                    "[value] part {} pieces {} cells {} known pieces {} stack {} lps {} dropped {}",
-                    self.part_id,
-                    self.stats.pieces,
-                    self.cells.len(),
-                    self.known.len(),
-                    stack.len(),
-                    self.stats.lps_solved,
-                    self.stats.pieces_dropped
-                );
-            }
-            if self.stats.pieces > self.options.max_pieces {
-                return Err(MplpError::Numerical(format!(
-                    "exploration exceeded {} pieces",
-                    self.options.max_pieces
-                )));
-            }
-            if piece.len() > prune_at {
-                piece = piece.remove_redundant(REDUNDANCY_TOL);
-            }
-            let Some((centre, radius)) = piece.chebyshev_ball() else {
-                self.stats.pieces_dropped += 1;
-                continue;
-            };
-            if radius < self.min_r {
-                self.stats.pieces_dropped += 1;
-                continue;
-            }
-            let mut found = None;
-            let mut cut = None;
-            for attempt in 0..8 {
-                let x0 = generic_point(&centre, radius, attempt, &mut rng);
-                if let Some(i) = self.cell_containing(&x0) {
-                    found = Some(i);
-                    break;
-                }
-                match self.solve_point(&x0)? {
-                    PointLp::Infeasible(c) => {
-                        cut = Some(c);
-                        break;
-                    }
-                    PointLp::Optimal(_, piece_at_x0) => {
-                        let pi = self.add_piece(piece_at_x0);
-                        let Some(cell) = self.confirm_cell(pi, &part)? else {
-                            continue;
-                        };
-                        if covers_part_of(&cell, &piece, &x0, self.min_r) {
-                            found = Some(self.store_cell(pi, cell, &lo, &hi));
-                            break;
-                        }
-                    }
-                }
-            }
-            if let Some(c) = cut {
-                let Some((a, b)) = c else {
-                    self.stats.pieces_dropped += 1;
-                    continue;
-                };
-                self.cuts.a.push(a.clone());
-                self.cuts.b.push(b);
-                piece.a.push(a);
-                piece.b.push(b);
-                stack.push(piece);
-                continue;
-            }
-            let Some(ci) = found else {
-                self.stats.pieces_unresolved += 1;
-                self.stats.max_unresolved_radius = self.stats.max_unresolved_radius.max(radius);
-                continue;
-            };
-            let cell = &self.cells[ci].1;
-            let mut acc = piece;
-            for (a, &b) in cell.a.iter().zip(&cell.b) {
-                let mut outside = acc.clone();
-                outside.a.push(a.iter().map(|v| -v).collect());
-                outside.b.push(-b);
-                stack.push(outside);
-                acc.a.push(a.clone());
-                acc.b.push(b);
+        epi.register_new(0);
+        epi
+    }
+
+    fn x_of(&self, g: u32) -> &[f64] {
+        &self.dd.generator(g).point[..self.nx]
+    }
+
+    fn warm_of(&self, g: u32) -> &[usize] {
+        &self.bases[self.warm[g as usize] as usize]
+    }
+
+    /// Give the generators from id `from` on their state and queue the vertices.
+    fn register_new(&mut self, from: usize) {
+        for g in from..self.dd.generators_created() {
+            self.warm.push(self.current_basis);
+            let is_vertex = !self.dd.generator(g as u32).is_ray;
+            self.done.push(!is_vertex);
+            if is_vertex {
+                self.queue.push_back(g as u32);
             }
         }
-        Ok(())
+    }
+
+    /// Use `basis` as the warm start of the generators created next.
+    fn keep_warm(&mut self, basis: Vec<usize>) {
+        if self.bases[self.current_basis as usize] != basis {
+            self.bases.push(basis);
+            self.current_basis = (self.bases.len() - 1) as u32;
+        }
+    }
+
+    fn add_row(&mut self, row: Vec<f64>, rhs: f64, piece: Option<(Vec<f64>, f64)>) {
+        let from = self.dd.generators_created();
+        if let Cut::Added { .. } = self.dd.add(row, rhs) {
+            self.piece_rows.push(piece);
+            self.cuts_added += 1;
+            self.register_new(from);
+        }
+    }
+
+    fn add_vertical(&mut self, a: &[f64], b: f64) {
+        let mut row = a.to_vec();
+        row.push(0.0);
+        self.add_row(row, b, None);
+    }
+
+    fn add_piece(&mut self, piece: &(Vec<f64>, f64), basis: Vec<usize>) {
+        self.keep_warm(basis);
+        let (row, rhs) = piece_row(piece);
+        self.add_row(row, rhs, Some(piece.clone()));
+    }
+
+    /// Mark vertex g's LP as solved; it is final if it is still there.
+    fn checked(&mut self, g: u32) {
+        self.done[g as usize] = true;
+    }
+
+    /// Up to [`BATCH`] vertices still to check, oldest first.
+    fn next_batch(&mut self) -> Vec<u32> {
+        let mut batch = Vec::new();
+        while batch.len() < BATCH {
+            let Some(g) = self.queue.pop_front() else {
+                break;
+            };
+            if self.dd.is_alive(g) && !self.done[g as usize] {
+                batch.push(g);
+            }
+        }
+        if batch.is_empty() {
+            self.final_vertices = self
+                .dd
+                .alive()
+                .filter(|&g| !self.dd.generator(g).is_ray)
+                .count();
+        }
+        batch
+    }
+
+    /// The facet pieces and the feasible set.
+    fn result(&self) -> (Vec<(Vec<f64>, f64)>, HPolytope) {
+        let mut pieces: Vec<(Vec<f64>, f64)> = Vec::new();
+        let mut feasible = HPolytope::new(Vec::new(), Vec::new());
+        for (k, piece) in self.piece_rows.iter().enumerate() {
+            let (row, rhs) = self.dd.row(k as u32);
+            match piece {
+                None => {
+                    feasible.a.push(row[..self.nx].to_vec());
+                    feasible.b.push(*rhs);
+                }
+                Some(p) => {
+                    let points: Vec<&[f64]> = self
+                        .dd
+                        .tight_on(k as u32)
+                        .filter(|&g| !self.dd.generator(g).is_ray)
+                        .map(|g| self.x_of(g))
+                        .collect();
+                    if affine_rank(&points) == self.nx && find_piece(&pieces, &p.0, p.1).is_none() {
+                        pieces.push(p.clone());
+                    }
+                }
+            }
+        }
+        (pieces, feasible.remove_redundant(REDUNDANCY_TOL))
     }
 }
 
-/// Vertices of a bounded polytope with normalised, irredundant rows.
-fn vertices(p: &HPolytope, nx: usize) -> Vec<Vec<f64>> {
-    if nx == 2 {
-        let reach = p.bounding_box().map_or(1.0, |(lo, hi)| {
-            lo.iter().chain(&hi).fold(1.0f64, |r, v| r.max(v.abs()))
-        });
-        let polygon = Polygon::from_polytope(p, 2.0 * reach, REDUNDANCY_TOL);
-        return polygon.vertices().iter().map(|v| v.to_vec()).collect();
-    }
-    // Other dimensions: every choice of nx rows whose intersection point satisfies
-    // all rows (the cells have few facets; this is cheaper than a general method).
-    let m = p.len();
-    let mut out: Vec<Vec<f64>> = Vec::new();
-    let mut choice: Vec<usize> = (0..nx).collect();
-    if m < nx {
-        return out;
-    }
-    loop {
-        if let Some(x) = solve_square(p, &choice, nx) {
-            if p.max_violation(&x) <= 1e-9
-                && !out
-                    .iter()
-                    .any(|y| y.iter().zip(&x).all(|(a, b)| (a - b).abs() <= 1e-9))
-            {
-                out.push(x);
-            }
-        }
-        // Next combination in lexicographic order.
-        let mut k = nx;
-        while k > 0 && choice[k - 1] == m - nx + k - 1 {
-            k -= 1;
-        }
-        if k == 0 {
-            return out;
-        }
-        choice[k - 1] += 1;
-        for j in k..nx {
-            choice[j] = choice[j - 1] + 1;
-        }
-    }
+/// `t >= a x + b` as the normalised row `(a, −1) (x, t) <= −b`.
+fn piece_row((a, b): &(Vec<f64>, f64)) -> (Vec<f64>, f64) {
+    let norm = (1.0 + a.iter().map(|v| v * v).sum::<f64>()).sqrt();
+    let mut row: Vec<f64> = a.iter().map(|v| v / norm).collect();
+    row.push(-1.0 / norm);
+    (row, -b / norm)
 }
 
-/// Intersection point of rows `rows` (as equalities), or None if singular.
-fn solve_square(p: &HPolytope, rows: &[usize], n: usize) -> Option<Vec<f64>> {
-    let mut m: Vec<Vec<f64>> = rows
+/// Dimension of the affine hull of `points` (Gram–Schmidt on the differences).
+fn affine_rank(points: &[&[f64]]) -> usize {
+    let Some(first) = points.first() else {
+        return 0;
+    };
+    let scale = points
         .iter()
-        .map(|&r| {
-            let mut row = p.a[r].clone();
-            row.push(p.b[r]);
-            row
-        })
-        .collect();
-    for col in 0..n {
-        let piv = (col..n).max_by(|&a, &b| m[a][col].abs().total_cmp(&m[b][col].abs()))?;
-        if m[piv][col].abs() < 1e-12 {
-            return None;
+        .flat_map(|p| p.iter())
+        .fold(1.0f64, |m, v| m.max(v.abs()));
+    let mut basis: Vec<Vec<f64>> = Vec::new();
+    for p in &points[1..] {
+        let mut v: Vec<f64> = p.iter().zip(first.iter()).map(|(a, b)| a - b).collect();
+        for q in &basis {
+            let c = dot(&v, q);
+            v.iter_mut().zip(q).for_each(|(x, y)| *x -= c * y);
         }
-        m.swap(col, piv);
-        let pivot_row = m[col].clone();
-        for (r, row) in m.iter_mut().enumerate() {
-            if r != col {
-                let f = row[col] / pivot_row[col];
-                if f != 0.0 {
-                    for (x, p) in row[col..].iter_mut().zip(&pivot_row[col..]) {
-                        *x -= f * p;
-                    }
-                }
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm > 1e-7 * scale {
+            basis.push(v.iter().map(|x| x / norm).collect());
+            if basis.len() == first.len() {
+                break;
             }
         }
     }
-    Some((0..n).map(|i| m[i][n] / m[i][i]).collect())
+    basis.len()
+}
+
+/// Diagnostics: re-solve the LP at every final vertex and measure the rows there.
+fn debug_check(epi: &Epigraph, oracle: &Oracle) {
+    let mut stats = MplpStats::default();
+    let (mut bad_value, mut worst_value, mut worst_row) = (0, 0.0f64, 0.0f64);
+    for g in epi.dd.alive().filter(|&g| !epi.dd.generator(g).is_ray) {
+        let y = &epi.dd.generator(g).point;
+        for k in 0..epi.dd.rows() as u32 {
+            let (a, b) = epi.dd.row(k);
+            worst_row = worst_row.max(dot(a, y) - b);
+        }
+        if let Ok(PointLp::Optimal(p)) = oracle.solve(epi.x_of(g), epi.warm_of(g), &mut stats) {
+            let gap = dot(&p.piece.0, epi.x_of(g)) + p.piece.1 - y[epi.nx];
+            if gap > 1e-9 * (1.0 + y[epi.nx].abs()) {
+                bad_value += 1;
+            }
+            worst_value = worst_value.max(gap);
+        }
+    }
+    eprintln!(
+        "[value] {} vertices, {} rows; vertices below J: {bad_value} (worst {worst_value:e}); worst row violation {worst_row:e}",
+        epi.final_vertices,
+        epi.dd.rows()
+    );
 }
