@@ -41,6 +41,11 @@ pub struct DoubleDescription {
     gens: Vec<Generator>,
     /// Ids of the alive generators, ascending.
     alive_ids: Vec<u32>,
+    /// The alive generators packed for the scan of every cut (same order as
+    /// `alive_ids`): `dim` coordinates, then the homogeneous coordinate (1 vertex,
+    /// 0 ray) and the tight tolerance. Contiguous, because scanning the points
+    /// through their own allocations was most of the time of a cut.
+    packed: Vec<f64>,
     /// Scratch: slack of each generator under the inequality being added.
     slack: Vec<f64>,
     /// Generators tight on each inequality (dead ones removed on compaction).
@@ -65,6 +70,7 @@ impl DoubleDescription {
             rows,
             gens: Vec::new(),
             alive_ids: Vec::new(),
+            packed: Vec::new(),
             slack: Vec::new(),
             dead: 0,
             eps,
@@ -169,11 +175,17 @@ impl DoubleDescription {
 
     fn push(&mut self, g: Generator) -> u32 {
         let id = self.gens.len() as u32;
+        let g_point_copy = g.point.clone();
+        let g_is_ray = g.is_ray;
+        let g_tol = self.tol(&g.point, g.is_ray);
         for &k in &g.tight {
             self.incidence[k as usize].push(id);
         }
         self.gens.push(g);
         self.alive_ids.push(id);
+        self.packed.extend_from_slice(&g_point_copy);
+        self.packed.push(if g_is_ray { 0.0 } else { 1.0 });
+        self.packed.push(g_tol);
         self.slack.push(0.0);
         id
     }
@@ -186,11 +198,11 @@ impl DoubleDescription {
         let mut slack = std::mem::take(&mut self.slack);
         let mut out = Vec::new();
         let mut tight = Vec::new();
-        for &g in &self.alive_ids {
-            let gen = &self.gens[g as usize];
-            let ay: f64 = a.iter().zip(&gen.point).map(|(x, y)| x * y).sum();
-            let s = if gen.is_ray { ay } else { ay - b };
-            let tol = self.tol(&gen.point, gen.is_ray);
+        let stride = self.dim + 2;
+        for (&g, packed) in self.alive_ids.iter().zip(self.packed.chunks_exact(stride)) {
+            let ay: f64 = a.iter().zip(packed).map(|(x, y)| x * y).sum();
+            let s = ay - b * packed[self.dim];
+            let tol = packed[self.dim + 1];
             slack[g as usize] = if s > tol {
                 out.push(g);
                 s
@@ -276,7 +288,18 @@ impl DoubleDescription {
         }
         self.dead += removed;
         let gens = &self.gens;
-        self.alive_ids.retain(|&g| gens[g as usize].alive);
+        let mut kept = 0;
+        for i in 0..self.alive_ids.len() {
+            let g = self.alive_ids[i];
+            if gens[g as usize].alive {
+                self.alive_ids[kept] = g;
+                self.packed
+                    .copy_within(i * stride..(i + 1) * stride, kept * stride);
+                kept += 1;
+            }
+        }
+        self.alive_ids.truncate(kept);
+        self.packed.truncate(kept * stride);
         self.slack = slack;
         for &t in &tight {
             self.gens[t as usize].tight.push(id);
