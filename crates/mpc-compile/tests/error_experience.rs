@@ -316,6 +316,15 @@ fn build_errors() {
             ],
             &["not_a_dir.txt"],
         ),
+        // A stage larger than the row limit is refused before it is built.
+        user(
+            &["build", &tiny, "-o", &out, "--max-stage-rows", "10"],
+            &["tiny", "Pólya rows before reduction", "--max-stage-rows"],
+        ),
+        usage(
+            &["build", &tiny, "-o", &out, "--max-stage-rows", "many"],
+            &["--max-stage-rows"],
+        ),
         usage(&["build", &tiny], &["--output"]),
         usage(
             &["build", &tiny, "-o", &out, "--no-such-flag"],

@@ -62,18 +62,33 @@ impl BuildObserver for Bars {
     }
 }
 
+/// Switches of `build` beyond its paths.
+pub struct BuildFlags {
+    /// Build the point-location tree.
+    pub with_tree: bool,
+    /// Screen Pólya row groups by their coefficients.
+    pub row_screening: bool,
+    /// Largest stage LP accepted (Pólya rows before reduction).
+    pub max_stage_rows: usize,
+}
+
 pub fn run(
     spec: &Path,
     output: &Path,
     report: Option<&Path>,
     export_mplp: Option<&Path>,
-    with_tree: bool,
-    row_screening: bool,
+    flags: BuildFlags,
 ) -> anyhow::Result<ExitCode> {
     let problem = load_spec(spec)?;
+    let BuildFlags {
+        with_tree,
+        row_screening,
+        max_stage_rows,
+    } = flags;
     let options = CompileOptions {
         keep_stage_mplps: export_mplp.is_some(),
         no_row_screening: !row_screening,
+        max_stage_rows,
         ..CompileOptions::default()
     };
     let bars = Bars::new(problem.horizon);

@@ -63,6 +63,10 @@ enum Command {
         /// coefficients (same solution, slower; for cross-checks and benchmarks).
         #[arg(long)]
         no_row_screening: bool,
+        /// Refuse a stage whose LP would have more Pólya rows than this (before
+        /// reduction; about 1 GB of memory per million rows).
+        #[arg(long, default_value_t = mpc_compile::dp::DEFAULT_MAX_STAGE_ROWS)]
+        max_stage_rows: usize,
     },
     /// Closed-loop comparison of explicit tables with the clairvoyant optimal controller.
     ClosedLoop(closed_loop::Args),
@@ -118,13 +122,17 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             export_mplp,
             no_tree,
             no_row_screening,
+            max_stage_rows,
         } => build::run(
             &spec,
             &output,
             report.as_deref(),
             export_mplp.as_deref(),
-            !no_tree,
-            !no_row_screening,
+            build::BuildFlags {
+                with_tree: !no_tree,
+                row_screening: !no_row_screening,
+                max_stage_rows,
+            },
         ),
         Command::ClosedLoop(args) => closed_loop::run(args),
         Command::SolveMplp { input, output } => solve_mplp::run(&input, &output),

@@ -53,6 +53,51 @@ pub enum CompileError {
     /// Exploration box could not be computed.
     #[error("could not compute the exploration box of ẑ: the state set is empty or unbounded")]
     ExplorationBox,
+    /// A stage LP would be too large to hold in memory.
+    #[error(
+        "stage {stage}: the stage LP would have {rows} Pólya rows before reduction \
+         ({polys} robust successor constraints: {pieces} cost-to-go pieces and the rows of the next feasible set), \
+         above the limit of {limit} (about 1 GB of memory per million rows); lower \
+         problem.polya_degree or problem.horizon, or raise the limit (build --max-stage-rows)"
+    )]
+    TooManyRows {
+        /// Stage index.
+        stage: usize,
+        /// Rows the stage would generate.
+        rows: usize,
+        /// Robust constraints of the cost-to-go and successor set.
+        polys: usize,
+        /// Affine pieces of the next stage's cost-to-go.
+        pieces: usize,
+        /// The limit in force.
+        limit: usize,
+    },
+}
+
+/// Default of [`CompileOptions::max_stage_rows`]: the nz = 2 target shape needs
+/// 1.2 million rows and 1.1 GB; 10 million stays within a 24 GB machine.
+pub const DEFAULT_MAX_STAGE_ROWS: usize = 10_000_000;
+
+/// Refuse a stage whose Pólya rows would exceed `limit`.
+fn check_stage_size(
+    builder: &StageBuilder,
+    problem: &Problem,
+    next: &CostToGo,
+    stage: usize,
+    limit: usize,
+) -> Result<(), CompileError> {
+    let rows = builder.rows_before_reduction();
+    if rows <= limit {
+        return Ok(());
+    }
+    Err(CompileError::TooManyRows {
+        stage,
+        rows,
+        polys: problem.disturbance_vertices.len().max(1)
+            * (next.pieces.len() + next.feasible.a.len()),
+        pieces: next.pieces.len(),
+        limit,
+    })
 }
 
 /// Per-stage numbers of the build report.
@@ -150,7 +195,7 @@ pub struct Silent;
 impl BuildObserver for Silent {}
 
 /// Options of [`compile`].
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct CompileOptions {
     /// mpLP options used for every stage.
     pub mplp: MplpOptions,
@@ -163,6 +208,22 @@ pub struct CompileOptions {
     /// their value functions ([`mplp::solve_value_function`]); the cost-to-go is
     /// the same function. For cross-checks.
     pub intermediate_partitions: bool,
+    /// Largest number of Pólya rows (before reduction) a stage may generate; a
+    /// larger stage is refused with [`CompileError::TooManyRows`] before any memory
+    /// is committed to it.
+    pub max_stage_rows: usize,
+}
+
+impl Default for CompileOptions {
+    fn default() -> Self {
+        Self {
+            mplp: MplpOptions::default(),
+            keep_stage_mplps: false,
+            no_row_screening: false,
+            intermediate_partitions: false,
+            max_stage_rows: DEFAULT_MAX_STAGE_ROWS,
+        }
+    }
 }
 
 /// Result of [`compile`].
@@ -302,6 +363,7 @@ pub fn backward_pass(
         let t0 = Instant::now();
         let builder = StageBuilder::new(problem, stage, &next)
             .map_err(|source| CompileError::Polya { stage, source })?;
+        check_stage_size(&builder, problem, &next, stage, options.max_stage_rows)?;
         let stage_lp = builder
             .build(&state_set)
             .map_err(|source| CompileError::Polya { stage, source })?;
@@ -366,6 +428,7 @@ pub fn backward_pass(
     let domain = HPolytope::from_box(&box_lo, &box_hi);
     let builder = StageBuilder::new(problem, 0, &next)
         .map_err(|source| CompileError::Polya { stage: 0, source })?;
+    check_stage_size(&builder, problem, &next, 0, options.max_stage_rows)?;
     let layout = builder.layout().clone();
     let stage_lp = builder
         .build(&domain)

@@ -220,6 +220,17 @@ impl<'a> StageBuilder<'a> {
         Ok(self)
     }
 
+    /// Number of Pólya rows [`build`](Self::build) will generate before reduction
+    /// (known before any is generated, so that an oversized stage can be refused).
+    pub fn rows_before_reduction(&self) -> usize {
+        let pr = self.problem;
+        let vertices = pr.disturbance_vertices.len().max(1);
+        let successor_polys = vertices * (self.next.pieces.len() + self.next.feasible.a.len());
+        let input_polys = pr.input_set.a.len() + 2 * nonzero_row_list(&pr.r).len();
+        successor_polys.saturating_mul(self.op_successor.output_len())
+            + input_polys * self.op_input.output_len()
+    }
+
     /// The layout of the stage's decision vector.
     pub fn layout(&self) -> &StageLayout {
         &self.layout
@@ -600,6 +611,36 @@ mod tests {
                 "too few feasible samples: {both_feasible}"
             );
             let _ = both_infeasible;
+        }
+    }
+
+    /// The row count announced before building (used to refuse oversized stages)
+    /// is the count the build generates, for every degree, norm and disturbance.
+    #[test]
+    fn announced_row_count_is_the_generated_count() {
+        let variants = [
+            BESSELMANN.to_string(),
+            BESSELMANN.replace("input_degree = 1", "input_degree = 2"),
+            BESSELMANN.replace("polya_degree = 1", "polya_degree = 4"),
+            BESSELMANN.replace("norm = \"inf\"", "norm = \"1\""),
+            BESSELMANN.replace("input_degree = 1", "input_degree = 0"),
+            BESSELMANN.replace(
+                "\nA = [",
+                "\nE = [ [[0.05], [0.0]], [[0.0], [0.05]] ]\nA = [",
+            ) + "\n[disturbance]\nlower = [-1.0]\nupper = [1.0]\n",
+        ];
+        for spec in &variants {
+            let problem = Problem::from_toml_str(spec, "test.toml").expect("spec");
+            let terminal = terminal_cost_to_go(&problem).expect("terminal");
+            let (lo, hi) = exploration_box(&problem).expect("box");
+            let domain = HPolytope::from_box(&lo, &hi);
+            assert!(spec.contains("[disturbance]") == (problem.disturbance_vertices.len() == 2));
+            for stage in [0, problem.horizon - 1] {
+                let builder = StageBuilder::new(&problem, stage, &terminal).unwrap();
+                let announced = builder.rows_before_reduction();
+                let built = builder.build(&domain).unwrap();
+                assert_eq!(announced, built.polya.rows_before_reduction, "{spec}");
+            }
         }
     }
 

@@ -102,6 +102,12 @@ impl PolyaOperator {
         self.degree
     }
 
+    /// Number of output coefficients (rows per expanded polynomial),
+    /// C(D + Np + nθ − 1, nθ − 1).
+    pub fn output_len(&self) -> usize {
+        self.row_ptr.len() - 1
+    }
+
     /// Pólya exponent Np.
     pub fn np(&self) -> u32 {
         self.np
