@@ -154,6 +154,37 @@ impl DoubleDescription {
             .filter(|&g| self.gens[g as usize].alive)
     }
 
+    /// Whether inequality `id` is a facet: its tight generators (vertices, and rays
+    /// as directions) span `dim − 1` dimensions.
+    pub fn is_facet(&self, id: u32) -> bool {
+        let mut points: Vec<&[f64]> = Vec::new();
+        let mut directions: Vec<&[f64]> = Vec::new();
+        for g in self.tight_on(id) {
+            let gen = &self.gens[g as usize];
+            if gen.is_ray {
+                directions.push(&gen.point);
+            } else {
+                points.push(&gen.point);
+            }
+        }
+        affine_rank(&points, &directions) + 1 >= self.dim
+    }
+
+    /// Bounding box of the vertices, or None if there are none.
+    pub fn vertex_box(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+        let mut vertices = self.alive().filter(|&g| !self.gens[g as usize].is_ray);
+        let first = vertices.next()?;
+        let mut lo = self.gens[first as usize].point.clone();
+        let mut hi = lo.clone();
+        for g in vertices {
+            for ((l, h), &v) in lo.iter_mut().zip(&mut hi).zip(&self.gens[g as usize].point) {
+                *l = l.min(v);
+                *h = h.max(v);
+            }
+        }
+        Some((lo, hi))
+    }
+
     /// `a y − b` (vertex) or `a y` (ray) for inequality `k`.
     fn slack_of(&self, k: u32, point: &[f64], is_ray: bool) -> f64 {
         let (a, b) = &self.rows[k as usize];
@@ -237,6 +268,15 @@ impl DoubleDescription {
             lists.sort_by_key(|&k| self.incidence[k as usize].len());
             lists.truncate(z_o.len() + 2 - self.dim);
             partners.clear();
+            if self.dim == 1 {
+                // Edges need no common inequality on a line: every inside generator.
+                partners.extend(
+                    self.alive_ids
+                        .iter()
+                        .copied()
+                        .filter(|&g| slack[g as usize] < 0.0),
+                );
+            }
             for &k in &lists {
                 partners.extend(self.incidence[k as usize].iter().copied().filter(|&g| {
                     self.gens[g as usize].alive
@@ -319,6 +359,11 @@ impl DoubleDescription {
         if common.len() + 1 < self.dim {
             return false;
         }
+        if common.is_empty() {
+            // Only on a line: every generator is tight on the empty set, so the two
+            // are adjacent iff they are the only ones.
+            return self.alive_ids.len() == 2;
+        }
         // Scan the shortest incidence list among the common inequalities.
         let Some(&k) = common
             .iter()
@@ -341,6 +386,45 @@ impl DoubleDescription {
         }
         self.dead = 0;
     }
+}
+
+/// Dimension of the affine hull of `points` plus the span of `directions`
+/// (Gram–Schmidt, relative tolerance 1e-7).
+pub fn affine_rank(points: &[&[f64]], directions: &[&[f64]]) -> usize {
+    let Some(first) = points.first() else {
+        return 0;
+    };
+    let scale = points
+        .iter()
+        .flat_map(|p| p.iter())
+        .fold(1.0f64, |m, v| m.max(v.abs()));
+    let mut basis: Vec<Vec<f64>> = Vec::new();
+    let candidates = points[1..]
+        .iter()
+        .map(|p| {
+            (
+                p.iter()
+                    .zip(first.iter())
+                    .map(|(a, b)| a - b)
+                    .collect::<Vec<f64>>(),
+                scale,
+            )
+        })
+        .chain(directions.iter().map(|d| (d.to_vec(), 1.0)));
+    for (mut v, size) in candidates {
+        for q in &basis {
+            let c: f64 = v.iter().zip(q).map(|(x, y)| x * y).sum();
+            v.iter_mut().zip(q).for_each(|(x, y)| *x -= c * y);
+        }
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm > 1e-7 * size {
+            basis.push(v.iter().map(|x| x / norm).collect());
+            if basis.len() == first.len() {
+                break;
+            }
+        }
+    }
+    basis.len()
 }
 
 fn intersect_sorted(a: &[u32], b: &[u32]) -> Vec<u32> {
@@ -460,7 +544,7 @@ mod tests {
     #[test]
     fn random_cuts_of_a_box_match_brute_force_vertices() {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
-        for dim in 2..=4 {
+        for dim in 1..=4 {
             for _ in 0..20 {
                 let lo = vec![-1.0; dim];
                 let hi = vec![1.0; dim];

@@ -6,6 +6,6 @@ mod double_description;
 mod polygon;
 mod polytope;
 
-pub use double_description::{Cut, DoubleDescription, Generator};
+pub use double_description::{affine_rank, Cut, DoubleDescription, Generator};
 pub use polygon::{EdgeSource, Polygon};
 pub use polytope::{HPolytope, GEOMETRY_BIG};

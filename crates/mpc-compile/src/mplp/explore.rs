@@ -12,10 +12,9 @@ use rayon::prelude::*;
 
 use super::found::FoundRegions;
 use super::parts::{merge_parts, split_domain, Partial, Progress, PARALLEL_MIN_ROWS};
-use super::prefilter::BoundingBox;
-use super::screening::{forms_hold_at, forms_hold_on_box, RowScreening, Screen};
-use super::{prefilter, CriticalRegion, Mplp, MplpError, MplpSolution, MplpStats};
-use crate::geometry::{EdgeSource, HPolytope, Polygon};
+use super::screening::{forms_hold_at, RowScreening, Screen};
+use super::{CriticalRegion, Mplp, MplpError, MplpSolution, MplpStats};
+use crate::geometry::{DoubleDescription, EdgeSource, HPolytope, Polygon};
 use crate::lp::simplex::{AffineRhs, InequalityLp, SimplexOutcome, SimplexSettings};
 
 /// Options of [`solve`].
@@ -66,8 +65,14 @@ impl std::fmt::Debug for MplpOptions {
 
 /// Tolerance under which an affine row of a region counts as identically zero.
 pub(super) const ZERO_ROW: f64 = 1e-10;
+/// Bounding box `(lo, hi)` of a polytope.
+pub type BoundingBox = (Vec<f64>, Vec<f64>);
+
 /// Redundancy tolerance for region descriptions.
 pub(super) const REDUNDANCY_TOL: f64 = 1e-9;
+/// Relative tolerance of "tight" in the n-D region construction (rows cutting
+/// less than this off the region are redundant).
+const REGION_DD_TOL: f64 = 1e-10;
 
 /// The mpLP as inequality rows `G_i z <= w_i + S_i x` (equalities split in two,
 /// rows scaled, parameter-only rows moved into the domain), followed by the
@@ -350,52 +355,55 @@ impl InternalForm {
                 HPolytope::new(rows, rhs)
             }
             None => {
-                // Other dimensions: shape with the rows taken, then add the waiting
-                // groups whose generators fail somewhere on the bounding box of the
-                // result, until none does.
-                let mut pending = waiting;
-                loop {
-                    let (shaping, shaped_box) =
-                        prefilter::shaping_rows_and_box(&cut.a, &cut.b, nx, x0, domain);
-                    let outer = HPolytope::new(
-                        shaping
-                            .iter()
-                            .map(|&i| cut.a[i * nx..(i + 1) * nx].to_vec())
-                            .collect(),
-                        shaping.iter().map(|&i| cut.b[i]).collect(),
-                    )
-                    .intersect(domain);
-                    let (lo, hi) = match shaped_box {
-                        Some(b) => b,
-                        None => outer.bounding_box()?,
-                    };
-                    if pending.is_empty() {
-                        region_box = Some((lo.clone(), hi.clone()));
-                        break outer.remove_redundant_in_box(REDUNDANCY_TOL, region_box.as_ref());
-                    }
-                    let before = cut.len();
-                    let mut still = Vec::new();
-                    for (si, coeff, rhs) in pending {
-                        if forms_hold_on_box(&coeff, &rhs, &lo, &hi) {
-                            still.push((si, coeff, rhs));
-                        } else {
-                            let rows = self.screen.segments()[si].rows.clone();
-                            self.push_region_rows(
-                                rows,
-                                basis,
-                                &gain_columns,
-                                &offset,
-                                domain_box,
-                                &mut cut,
-                            )?;
-                        }
-                    }
-                    pending = still;
-                    if cut.len() == before {
-                        region_box = Some((lo, hi));
-                        break outer.remove_redundant_in_box(REDUNDANCY_TOL, region_box.as_ref());
-                    }
+                // Other dimensions: cut the domain's box by the domain rows and then
+                // by every row, nearest to x0 first, in an incremental double
+                // description; a row that no vertex violates costs one pass over the
+                // vertices and no LP. A waiting group is read only when its
+                // generators fail at some vertex. Facets: rows whose tight vertices
+                // span nx − 1 dimensions.
+                let (lo, hi) = domain_box;
+                let mut dd = DoubleDescription::from_box(lo, hi, REGION_DD_TOL);
+                for (a, &b) in domain.a.iter().zip(&domain.b) {
+                    dd.add(a.clone(), b);
                 }
+                let add_nearest_first = |dd: &mut DoubleDescription, cut: &RegionRows, from| {
+                    let slack = |i: usize| cut.b[i] - dot(&cut.a[i * nx..(i + 1) * nx], x0);
+                    let mut order: Vec<usize> = (from..cut.len()).collect();
+                    order.sort_by(|&i, &j| slack(i).total_cmp(&slack(j)).then(i.cmp(&j)));
+                    for i in order {
+                        dd.add(cut.a[i * nx..(i + 1) * nx].to_vec(), cut.b[i]);
+                    }
+                };
+                add_nearest_first(&mut dd, &cut, 0);
+                for (si, coeff, rhs) in &waiting {
+                    let vertices: Vec<&[f64]> =
+                        dd.alive().map(|g| &dd.generator(g).point[..]).collect();
+                    if vertices.is_empty() {
+                        return None;
+                    }
+                    if forms_hold_at(coeff, rhs, &vertices) {
+                        continue;
+                    }
+                    let first = cut.len();
+                    let rows = self.screen.segments()[*si].rows.clone();
+                    self.push_region_rows(
+                        rows,
+                        basis,
+                        &gain_columns,
+                        &offset,
+                        domain_box,
+                        &mut cut,
+                    )?;
+                    add_nearest_first(&mut dd, &cut, first);
+                }
+                region_box = Some(dd.vertex_box()?);
+                let (mut rows, mut rhs) = (Vec::new(), Vec::new());
+                for id in (0..dd.rows() as u32).filter(|&id| dd.is_facet(id)) {
+                    let (a, b) = dd.row(id);
+                    rows.push(a.clone());
+                    rhs.push(*b);
+                }
+                HPolytope::new(rows, rhs)
             }
         };
         let value_a: Vec<f64> = (0..self.nx)
@@ -687,7 +695,7 @@ fn explore(
     let domain_box = (lo, hi);
     let mut cuts = HPolytope::new(Vec::new(), Vec::new());
     let mut warm = form.lp.box_start_basis(form.m);
-    let mut stack = vec![part.clone()];
+    let mut stack = vec![(part.clone(), domain_box.clone())];
     let prune_at = 2 * (nx + 1) + 10;
     let debug = std::env::var_os("MPC_DEBUG_MPLP").is_some();
     let tight = SimplexSettings {
@@ -695,7 +703,7 @@ fn explore(
         ..options.simplex
     };
 
-    while let Some(mut piece) = stack.pop() {
+    while let Some((mut piece, piece_box)) = stack.pop() {
         stats.pieces += 1;
         if stats.pieces > options.max_pieces {
             return Err(MplpError::Numerical(format!(
@@ -815,9 +823,16 @@ fn explore(
             let b = b / norm;
             cuts.a.push(a.clone());
             cuts.b.push(b);
+            let mut cut_box = piece_box;
+            let nonempty = tighten_box(&mut cut_box, &a, b);
             piece.a.push(a);
             piece.b.push(b);
-            stack.push(piece);
+            if nonempty {
+                stack.push((piece, cut_box));
+            } else {
+                stats.pieces += 1;
+                stats.pieces_dropped += 1;
+            }
             continue;
         }
         let Some(rid) = rid else {
@@ -827,16 +842,32 @@ fn explore(
             stats.max_unresolved_radius = stats.max_unresolved_radius.max(radius);
             continue;
         };
-        // Split the rest of the piece along the region's facets.
+        // Split the rest of the piece along the region's facets. An outside piece
+        // whose bounding box (propagated through the rows added on the way) holds
+        // less than min_r beyond the facet is a sliver the loop would drop: it is
+        // counted as dropped without its LPs. (Most facets of a region lie far from
+        // the piece; in 3-D about 85 % of the split pieces are such.)
         let reg = &found.polys[rid];
         let mut acc = piece;
+        let mut acc_box = piece_box;
         for (a, &b) in reg.a.iter().zip(&reg.b) {
-            let mut outside = acc.clone();
-            outside.a.push(a.iter().map(|v| -v).collect());
-            outside.b.push(-b);
-            stack.push(outside);
+            let neg: Vec<f64> = a.iter().map(|v| -v).collect();
+            let mut outside_box = acc_box.clone();
+            let keep = box_max(&acc_box, a) > b + min_r && tighten_box(&mut outside_box, &neg, -b);
+            if keep {
+                let mut outside = acc.clone();
+                outside.a.push(neg);
+                outside.b.push(-b);
+                stack.push((outside, outside_box));
+            } else {
+                stats.pieces += 1;
+                stats.pieces_dropped += 1;
+            }
             acc.a.push(a.clone());
             acc.b.push(b);
+            // (False only under round-off: acc contains the region's part of the
+            // piece. The box is then left as it was, still an outer bound.)
+            let _ = tighten_box(&mut acc_box, a, b);
         }
     }
 
@@ -845,6 +876,42 @@ fn explore(
         cuts,
         stats,
     })
+}
+
+/// `max a'x` over the box.
+fn box_max((lo, hi): &(Vec<f64>, Vec<f64>), a: &[f64]) -> f64 {
+    a.iter()
+        .zip(lo.iter().zip(hi))
+        .map(|(&ak, (&l, &h))| if ak > 0.0 { ak * h } else { ak * l })
+        .sum()
+}
+
+/// Shrink the box to the part where `a'x <= b` can hold (interval propagation,
+/// widened by a relative 1e-9 so that round-off never cuts a point of the piece).
+/// False if no point of the box satisfies the row.
+fn tighten_box(bx: &mut (Vec<f64>, Vec<f64>), a: &[f64], b: f64) -> bool {
+    let mins: Vec<f64> = a
+        .iter()
+        .zip(bx.0.iter().zip(&bx.1))
+        .map(|(&ak, (&l, &h))| if ak > 0.0 { ak * l } else { ak * h })
+        .collect();
+    let total: f64 = mins.iter().sum();
+    let scale = 1.0 + b.abs() + mins.iter().map(|v| v.abs()).sum::<f64>();
+    if total > b + 1e-9 * scale {
+        return false;
+    }
+    for (k, &ak) in a.iter().enumerate() {
+        if ak.abs() <= ZERO_ROW {
+            continue;
+        }
+        let bound = (b - (total - mins[k]) + 1e-9 * scale) / ak;
+        if ak > 0.0 {
+            bx.1[k] = bx.1[k].min(bound);
+        } else {
+            bx.0[k] = bx.0[k].max(bound);
+        }
+    }
+    true
 }
 
 /// Whether region `r` covers a full-dimensional part of `piece` (so that

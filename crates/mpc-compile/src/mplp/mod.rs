@@ -80,7 +80,6 @@ pub mod examples;
 mod explore;
 mod found;
 mod parts;
-mod prefilter;
 mod problem;
 mod screening;
 mod solution;

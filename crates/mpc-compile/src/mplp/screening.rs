@@ -189,16 +189,3 @@ pub(super) fn forms_hold_at(coeff: &[f64], rhs: &[f64], points: &[&[f64]]) -> bo
         points.iter().all(|x| r - dot(c, x) >= 0.0)
     })
 }
-
-/// True if every slack form is `>= 0` on the box `[lo, hi]`.
-pub(super) fn forms_hold_on_box(coeff: &[f64], rhs: &[f64], lo: &[f64], hi: &[f64]) -> bool {
-    let nx = lo.len();
-    rhs.iter().enumerate().all(|(j, &r)| {
-        let box_max: f64 = coeff[j * nx..(j + 1) * nx]
-            .iter()
-            .enumerate()
-            .map(|(k, &v)| if v > 0.0 { v * hi[k] } else { v * lo[k] })
-            .sum();
-        r - box_max >= 0.0
-    })
-}

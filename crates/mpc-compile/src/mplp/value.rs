@@ -36,7 +36,7 @@ use super::explore::{REDUNDANCY_TOL, ZERO_ROW};
 use super::screening::RowScreening;
 use super::{Mplp, MplpError, MplpOptions, MplpStats};
 use crate::dense::dot;
-use crate::geometry::{Cut, DoubleDescription, HPolytope};
+use crate::geometry::{affine_rank, Cut, DoubleDescription, HPolytope};
 use crate::lp::simplex::SimplexOutcome;
 
 /// The value function of an mpLP as the max of affine pieces on its feasible set.
@@ -510,7 +510,9 @@ impl Epigraph {
                         .filter(|&g| !self.dd.generator(g).is_ray)
                         .map(|g| self.x_of(g))
                         .collect();
-                    if affine_rank(&points) == self.nx && find_piece(&pieces, &p.0, p.1).is_none() {
+                    if affine_rank(&points, &[]) == self.nx
+                        && find_piece(&pieces, &p.0, p.1).is_none()
+                    {
                         pieces.push(p.clone());
                     }
                 }
@@ -526,33 +528,6 @@ fn piece_row((a, b): &(Vec<f64>, f64)) -> (Vec<f64>, f64) {
     let mut row: Vec<f64> = a.iter().map(|v| v / norm).collect();
     row.push(-1.0 / norm);
     (row, -b / norm)
-}
-
-/// Dimension of the affine hull of `points` (Gram–Schmidt on the differences).
-fn affine_rank(points: &[&[f64]]) -> usize {
-    let Some(first) = points.first() else {
-        return 0;
-    };
-    let scale = points
-        .iter()
-        .flat_map(|p| p.iter())
-        .fold(1.0f64, |m, v| m.max(v.abs()));
-    let mut basis: Vec<Vec<f64>> = Vec::new();
-    for p in &points[1..] {
-        let mut v: Vec<f64> = p.iter().zip(first.iter()).map(|(a, b)| a - b).collect();
-        for q in &basis {
-            let c = dot(&v, q);
-            v.iter_mut().zip(q).for_each(|(x, y)| *x -= c * y);
-        }
-        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if norm > 1e-7 * scale {
-            basis.push(v.iter().map(|x| x / norm).collect());
-            if basis.len() == first.len() {
-                break;
-            }
-        }
-    }
-    basis.len()
 }
 
 /// Diagnostics: re-solve the LP at every final vertex and measure the rows there.
