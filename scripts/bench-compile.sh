@@ -2,7 +2,9 @@
 # Compile-time benchmark of the target-shape specs (docs/benchmarks.md, "Scaling").
 # Usage: scripts/bench-compile.sh [SPEC.toml ...]   (default: crates/mpc-compile/benches/specs/*.toml)
 # Writes results/bench/NAME.{bin,report.json}; prints the build summary and wall time of each.
-# Not part of CI: the nz = 3 and nz = 4 specs run for a long time (see docs/benchmarks.md).
+# Not part of CI: nz = 2 takes about half a minute; nz = 3 is refused at its first stage
+# after about 9 minutes (its LP would exceed --max-stage-rows), nz = 4 runs for a long time
+# (see docs/benchmarks.md).
 set -euo pipefail
 bin=${BIN:-./target/release}/mpc-compile
 out=results/bench
