@@ -137,6 +137,28 @@ fn screened_first_stage_matches_the_lp_in_two_dimensions() {
     check_screened_first_stage("besselmann Np=3", &spec, 1000);
 }
 
+/// Besselmann's example at Np = 3 with an additive disturbance |v| <= 0.2 entering
+/// through a θ-dependent E: every robust constraint appears once per disturbance
+/// vertex, with the same rows up to their constants.
+fn disturbed_besselmann() -> String {
+    BESSELMANN.replace("polya_degree = 1", "polya_degree = 3").replace(
+        "[state]",
+        "E = [[[0.3], [0.1]], [[0.2], [0.4]]]\n\n[disturbance]\nlower = [-0.2]\nupper = [0.2]\n\n[state]",
+    )
+}
+
+/// The rows of one constraint at the two disturbance vertices merge in the
+/// reduction; they stay screened (their group holds the generators of both), and
+/// the screened solve still matches the LP.
+#[test]
+fn rows_merged_across_disturbance_vertices_stay_screened() {
+    let spec = disturbed_besselmann();
+    check_screened_first_stage("besselmann Np=3, disturbance", &spec, 1000);
+    let first = first_stage(&spec);
+    let checked = check_contract(&first.screening, &first.mplp, 4);
+    assert!(checked > 40, "only {checked} rows checked");
+}
+
 #[test]
 fn screened_first_stage_matches_the_lp_in_three_dimensions() {
     check_screened_first_stage("lpv3", LPV3, 1000);

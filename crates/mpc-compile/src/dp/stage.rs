@@ -312,25 +312,42 @@ impl<'a> StageBuilder<'a> {
         Ok(())
     }
 
-    fn push_successor_poly(&mut self, p: AffinePoly) -> Result<(), PolyaError> {
+    /// Pushes the Pólya rows of a successor polynomial. `join` names the screening
+    /// group of the same constraint at an earlier disturbance vertex: the rows of the
+    /// two differ only in their constants, so the reduction merges them, and the
+    /// merged row (the tighter of the two) is certified by the union of both
+    /// generator sets. Returns the group used (None without screening).
+    fn push_successor_poly(
+        &mut self,
+        p: AffinePoly,
+        join: Option<usize>,
+    ) -> Result<Option<usize>, PolyaError> {
         let h = p.homogenize(self.successor_degree)?;
         let rows = self.op_successor.apply(&h)?;
-        self.push_expanded(h, rows, self.op_successor.np() > 0);
-        Ok(())
+        Ok(self.push_expanded(h, rows, self.op_successor.np() > 0, join))
     }
 
     fn push_input_poly(&mut self, p: AffinePoly) -> Result<(), PolyaError> {
         let d = self.problem.input_degree as u32;
         let h = p.homogenize(d)?;
         let rows = self.op_input.apply(&h)?;
-        self.push_expanded(h, rows, self.op_input.np() > 0);
+        self.push_expanded(h, rows, self.op_input.np() > 0, None);
         Ok(())
     }
 
     /// Records the Pólya rows of `h`. When Np > 0 they are grouped under the
     /// coefficients of `h`: every row is a positive combination of them (multinomial
     /// weights), so "every coefficient ≥ 0" implies every row (mpLP screening).
-    fn push_expanded(&mut self, h: HomogeneousPoly, rows: Vec<AffineForm>, screened: bool) {
+    /// With `join`, the coefficients are added to that existing group instead of a
+    /// new one (a row of either polynomial is then a positive combination of the
+    /// group's generators).
+    fn push_expanded(
+        &mut self,
+        h: HomogeneousPoly,
+        rows: Vec<AffineForm>,
+        screened: bool,
+        join: Option<usize>,
+    ) -> Option<usize> {
         self.robust_constraints += 1;
         let group = screened.then(|| {
             let nvar = h.nvar();
@@ -341,15 +358,23 @@ impl<'a> StageBuilder<'a> {
                 .map(|c| AffineForm {
                     lin: c[..nvar].to_vec(),
                     constant: c[nvar],
-                })
-                .collect();
-            self.generators.push(coefficients);
-            self.generators.len() - 1
+                });
+            match join {
+                Some(k) => {
+                    self.generators[k].extend(coefficients);
+                    k
+                }
+                None => {
+                    self.generators.push(coefficients.collect());
+                    self.generators.len() - 1
+                }
+            }
         });
         self.row_group
             .extend(std::iter::repeat_n(group, rows.len()));
         self.rows.extend(rows);
         self.robust_polys.push(h);
+        group
     }
 
     /// Build the stage mpLP and its Pólya statistics.
@@ -365,7 +390,20 @@ impl<'a> StageBuilder<'a> {
         let zero = vec![0u32; nth];
         let w_idx = self.layout.w();
 
-        for v in &vertices {
+        // Screening group of the k-th successor constraint at the first vertex,
+        // joined by the same constraint at the other vertices.
+        let mut successor_groups: Vec<Option<usize>> = Vec::new();
+        for (vi, v) in vertices.iter().enumerate() {
+            let mut k = 0;
+            let mut push = |builder: &mut Self, p: AffinePoly| -> Result<(), PolyaError> {
+                let join = if vi == 0 { None } else { successor_groups[k] };
+                let group = builder.push_successor_poly(p, join)?;
+                if vi == 0 {
+                    successor_groups.push(group);
+                }
+                k += 1;
+                Ok(())
+            };
             // Cost: w − Σ t_k(θ) − g'y(θ) − b ≥ 0 for every piece (g, b) of J_{j+1}.
             for (g, b) in &self.next.pieces {
                 let mut p = AffinePoly::new(nth, self.nvar, self.successor_degree)?;
@@ -373,7 +411,7 @@ impl<'a> StageBuilder<'a> {
                 p.add_constant(&zero, -b)?;
                 self.add_rnorm(&mut p, -1.0)?;
                 self.add_successor(&mut p, g, -1.0, v.as_deref())?;
-                self.push_successor_poly(p)?;
+                push(&mut self, p)?;
             }
             // Successor feasibility: h_i − H_i y(θ) ≥ 0.
             let feas = self.next.feasible.clone();
@@ -381,7 +419,7 @@ impl<'a> StageBuilder<'a> {
                 let mut p = AffinePoly::new(nth, self.nvar, self.successor_degree)?;
                 p.add_constant(&zero, rhs)?;
                 self.add_successor(&mut p, row, -1.0, v.as_deref())?;
-                self.push_successor_poly(p)?;
+                push(&mut self, p)?;
             }
         }
         // Inputs: b_i − P_i u(θ) ≥ 0.
