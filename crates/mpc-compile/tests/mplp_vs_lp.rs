@@ -17,6 +17,8 @@ struct Tally {
     max_gap: f64,
     #[allow(dead_code)] // printed via Debug
     regions: usize,
+    /// Pieces cut by an earlier Farkas cut instead of an LP.
+    cuts_reused: usize,
 }
 
 fn check(p: &Mplp, samples: usize, seed: u64) -> Tally {
@@ -29,6 +31,7 @@ fn check_with(p: &Mplp, samples: usize, seed: u64, options: &MplpOptions) -> Tal
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut t = Tally {
         regions: sol.regions.len(),
+        cuts_reused: sol.stats.cuts_reused,
         ..Tally::default()
     };
     for _ in 0..samples {
@@ -95,6 +98,7 @@ fn assert_clean(name: &str, t: &Tally) {
 
 #[test]
 fn double_integrator_epigraph_lps_both_norms() {
+    let mut cuts_reused = 0;
     for horizon in 2..=5 {
         for one_norm in [true, false] {
             let p = double_integrator_mpc(horizon, one_norm);
@@ -104,8 +108,12 @@ fn double_integrator_epigraph_lps_both_norms() {
             );
             let t = check(&p, 1000, horizon as u64);
             assert_clean(&name, &t);
+            cuts_reused += t.cuts_reused;
         }
     }
+    // The feasible sets are smaller than the box: pieces outside them are cut
+    // by Farkas cuts found earlier, and the checks above cover that path.
+    assert!(cuts_reused > 0, "no Farkas cut was reused");
 }
 
 fn random_mplp(rng: &mut ChaCha8Rng, nz: usize, nx: usize, m: usize, integer: bool) -> Mplp {

@@ -735,11 +735,21 @@ fn explore(
         }
         let mut rid = None;
         let mut cut = None;
+        let mut cut_reused = false;
         // A few generic points; normally the first one succeeds.
         for attempt in 0..8 {
             let x0 = generic_point(&centre, radius, attempt, &mut rng);
             if let Some(i) = found.containing(&x0) {
                 rid = Some(i);
+                break;
+            }
+            // A feasibility cut found earlier that x0 violates excludes x0 as well
+            // as the LP's would: outside the feasible set the pieces would
+            // otherwise cost one LP per cut they need.
+            if let Some(k) = most_violated(&cuts, &x0) {
+                stats.cuts_reused += 1;
+                cut = Some((cuts.a[k].clone(), cuts.b[k]));
+                cut_reused = true;
                 break;
             }
             // First the normal tolerance; if the basis found does not cover a
@@ -813,16 +823,19 @@ fn explore(
         }
         if let Some((a, b)) = cut {
             let norm = a.iter().map(|v| v * v).sum::<f64>().sqrt();
-            stats.feasibility_cuts += 1;
             if norm <= ZERO_ROW {
                 // Infeasible for every x: nothing of this piece survives.
+                stats.feasibility_cuts += 1;
                 stats.pieces_dropped += 1;
                 continue;
             }
             let a: Vec<f64> = a.iter().map(|v| v / norm).collect();
             let b = b / norm;
-            cuts.a.push(a.clone());
-            cuts.b.push(b);
+            if !cut_reused {
+                stats.feasibility_cuts += 1;
+                cuts.a.push(a.clone());
+                cuts.b.push(b);
+            }
             let mut cut_box = piece_box;
             let nonempty = tighten_box(&mut cut_box, &a, b);
             piece.a.push(a);
@@ -876,6 +889,20 @@ fn explore(
         cuts,
         stats,
     })
+}
+
+/// The cut (normalised rows) most violated at `x`, if any is violated beyond round-off.
+fn most_violated(cuts: &HPolytope, x: &[f64]) -> Option<usize> {
+    let mut best = None;
+    let mut worst = 1e-9;
+    for (k, (a, &b)) in cuts.a.iter().zip(&cuts.b).enumerate() {
+        let violation = dot(a, x) - b;
+        if violation > worst {
+            worst = violation;
+            best = Some(k);
+        }
+    }
+    best
 }
 
 /// `max a'x` over the box.

@@ -75,6 +75,9 @@ pub struct MplpStats {
     pub max_unresolved_radius: f64,
     /// Farkas cuts of the feasible set.
     pub feasibility_cuts: usize,
+    /// Pieces cut by a Farkas cut found earlier instead of by an LP.
+    #[serde(default)]
+    pub cuts_reused: usize,
     /// Wall time of the solve in seconds.
     pub seconds: f64,
 }
@@ -89,6 +92,7 @@ impl MplpStats {
         self.pieces_unresolved += other.pieces_unresolved;
         self.max_unresolved_radius = self.max_unresolved_radius.max(other.max_unresolved_radius);
         self.feasibility_cuts += other.feasibility_cuts;
+        self.cuts_reused += other.cuts_reused;
     }
 }
 
