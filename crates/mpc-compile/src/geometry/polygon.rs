@@ -65,6 +65,27 @@ impl Polygon {
         out
     }
 
+    /// An upper bound of the inscribed-circle radius: `2 area / perimeter` (a convex
+    /// polygon is the union of the triangles from its incentre to its edges, each
+    /// of height at least the inradius). 0 when empty.
+    pub fn inradius_bound(&self) -> f64 {
+        if self.is_empty() {
+            return 0.0;
+        }
+        let n = self.vertices.len();
+        let (mut twice_area, mut perimeter) = (0.0, 0.0);
+        for i in 0..n {
+            let (p, q) = (self.vertices[i], self.vertices[(i + 1) % n]);
+            twice_area += p[0] * q[1] - q[0] * p[1];
+            perimeter += (q[0] - p[0]).hypot(q[1] - p[1]);
+        }
+        if perimeter > 0.0 {
+            twice_area.abs() / perimeter
+        } else {
+            0.0
+        }
+    }
+
     /// Intersect with `{x : a x <= b}` (`a` of unit length). Rows that cut nothing
     /// off (every vertex within `tol`) leave the polygon untouched.
     pub fn clip(&mut self, a: [f64; 2], b: f64, source: EdgeSource) {
@@ -183,6 +204,20 @@ mod tests {
         p.clip([s, -s], 0.0, EdgeSource::Row(1));
         assert_eq!(p.vertices().len(), 3);
         assert!(p.facets().contains(&EdgeSource::Row(1)));
+    }
+
+    #[test]
+    fn inradius_bound_is_exact_for_squares_and_bounds_slivers() {
+        let square = Polygon::from_polytope(&unit_box(), 1e3, 1e-9);
+        assert!((square.inradius_bound() - 1.0).abs() < 1e-12);
+        // A 2 × 0.002 strip has inradius 0.001; the bound is 2·0.004/4.004.
+        let mut strip = square.clone();
+        strip.clip([0.0, 1.0], -0.998, EdgeSource::Row(0));
+        let bound = strip.inradius_bound();
+        assert!((bound - 0.008 / 4.004).abs() < 1e-12, "{bound}");
+        let mut empty = square;
+        empty.clip([1.0, 0.0], -2.0, EdgeSource::Row(1));
+        assert_eq!(empty.inradius_bound(), 0.0);
     }
 
     #[test]

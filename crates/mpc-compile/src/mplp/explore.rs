@@ -690,12 +690,16 @@ fn explore(
         return Ok(empty(stats));
     };
     let polygon = domain_polygon(part, &lo, &hi);
+    // In two dimensions every piece also carries its polygon (edge sources: the
+    // piece's rows), so slivers are dropped and rows pruned without LPs.
+    let pieces_2d = PiecePolygons::new(part, &lo, &hi, min_r);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut found = FoundRegions::new(&lo, &hi, min_r);
     let domain_box = (lo, hi);
     let mut cuts = HPolytope::new(Vec::new(), Vec::new());
     let mut warm = form.lp.box_start_basis(form.m);
-    let mut stack = vec![(part.clone(), domain_box.clone())];
+    let start_polygon = pieces_2d.as_ref().map(|pp| pp.of(part));
+    let mut stack = vec![(part.clone(), domain_box.clone(), start_polygon)];
     let prune_at = 2 * (nx + 1) + 10;
     let debug = std::env::var_os("MPC_DEBUG_MPLP").is_some();
     let tight = SimplexSettings {
@@ -703,7 +707,7 @@ fn explore(
         ..options.simplex
     };
 
-    while let Some((mut piece, piece_box)) = stack.pop() {
+    while let Some((mut piece, piece_box, mut piece_polygon)) = stack.pop() {
         stats.pieces += 1;
         if stats.pieces > options.max_pieces {
             return Err(MplpError::Numerical(format!(
@@ -722,7 +726,18 @@ fn explore(
                 stats.pieces_dropped
             );
         }
-        if piece.len() > prune_at {
+        if let (Some(pp), Some(pg)) = (&pieces_2d, &mut piece_polygon) {
+            // 2·area/perimeter bounds the inradius: below min_r the Chebyshev
+            // LP would drop the piece too.
+            if pg.inradius_bound() < min_r {
+                stats.pieces_dropped += 1;
+                continue;
+            }
+            if piece.len() > pg.vertices().len() {
+                piece = pp.facets(&piece, pg);
+                *pg = pp.of(&piece);
+            }
+        } else if piece.len() > prune_at {
             piece = piece.remove_redundant(REDUNDANCY_TOL);
         }
         let Some((centre, radius)) = piece.chebyshev_ball() else {
@@ -837,11 +852,15 @@ fn explore(
                 cuts.b.push(b);
             }
             let mut cut_box = piece_box;
-            let nonempty = tighten_box(&mut cut_box, &a, b);
+            let mut nonempty = tighten_box(&mut cut_box, &a, b);
+            if let Some(pg) = &mut piece_polygon {
+                pg.clip([a[0], a[1]], b, EdgeSource::Row(piece.len()));
+                nonempty &= !pg.is_empty();
+            }
             piece.a.push(a);
             piece.b.push(b);
             if nonempty {
-                stack.push((piece, cut_box));
+                stack.push((piece, cut_box, piece_polygon));
             } else {
                 stats.pieces += 1;
                 stats.pieces_dropped += 1;
@@ -863,18 +882,30 @@ fn explore(
         let reg = &found.polys[rid];
         let mut acc = piece;
         let mut acc_box = piece_box;
+        let mut acc_polygon = piece_polygon;
         for (a, &b) in reg.a.iter().zip(&reg.b) {
             let neg: Vec<f64> = a.iter().map(|v| -v).collect();
             let mut outside_box = acc_box.clone();
-            let keep = box_max(&acc_box, a) > b + min_r && tighten_box(&mut outside_box, &neg, -b);
+            let mut keep =
+                box_max(&acc_box, a) > b + min_r && tighten_box(&mut outside_box, &neg, -b);
+            let mut outside_polygon = None;
+            if let (true, Some(pg)) = (keep, &acc_polygon) {
+                let mut outside = pg.clone();
+                outside.clip([neg[0], neg[1]], -b, EdgeSource::Row(acc.len()));
+                keep = outside.inradius_bound() >= min_r;
+                outside_polygon = Some(outside);
+            }
             if keep {
                 let mut outside = acc.clone();
                 outside.a.push(neg);
                 outside.b.push(-b);
-                stack.push((outside, outside_box));
+                stack.push((outside, outside_box, outside_polygon));
             } else {
                 stats.pieces += 1;
                 stats.pieces_dropped += 1;
+            }
+            if let Some(pg) = &mut acc_polygon {
+                pg.clip([a[0], a[1]], b, EdgeSource::Row(acc.len()));
             }
             acc.a.push(a.clone());
             acc.b.push(b);
@@ -889,6 +920,41 @@ fn explore(
         cuts,
         stats,
     })
+}
+
+/// Polygons of the pieces of a two-dimensional exploration.
+struct PiecePolygons {
+    enclosure: f64,
+    tol: f64,
+}
+
+impl PiecePolygons {
+    /// None unless the parameter is two-dimensional.
+    fn new(part: &HPolytope, lo: &[f64], hi: &[f64], min_r: f64) -> Option<Self> {
+        (part.dim() == 2).then(|| Self {
+            enclosure: 2.0 * lo.iter().chain(hi).fold(1.0f64, |r, v| r.max(v.abs())),
+            // Below min_r, so that the clipping never drops a piece the inscribed
+            // ball test would keep.
+            tol: REDUNDANCY_TOL.min(0.1 * min_r),
+        })
+    }
+
+    /// The polygon of `piece`; edge sources name its rows (`Domain(k)`: row k).
+    fn of(&self, piece: &HPolytope) -> Polygon {
+        Polygon::from_polytope(piece, self.enclosure, self.tol)
+    }
+
+    /// The rows of `piece` that are edges of its polygon `pg`.
+    fn facets(&self, piece: &HPolytope, pg: &Polygon) -> HPolytope {
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for source in pg.facets() {
+            if let EdgeSource::Row(k) | EdgeSource::Domain(k) = source {
+                a.push(piece.a[k].clone());
+                b.push(piece.b[k]);
+            }
+        }
+        HPolytope::new(a, b)
+    }
 }
 
 /// The cut (normalised rows) most violated at `x`, if any is violated beyond round-off.

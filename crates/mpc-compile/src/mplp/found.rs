@@ -39,10 +39,13 @@ impl FoundRegions {
 
     /// First region (in output order) containing `x` with margin `min_radius`.
     pub fn containing(&self, x: &[f64]) -> Option<usize> {
+        // The stored (padded) bounding box first: a cell's candidates mostly only
+        // overlap the cell, and two comparisons per coordinate reject them.
         self.index
             .candidates(x)
             .iter()
             .map(|&i| i as usize)
+            .filter(|&i| self.index.box_contains(i, x))
             .find(|&i| self.polys[i].contains_strictly(x, self.min_radius))
     }
 
@@ -152,6 +155,14 @@ impl RegionIndex {
     }
 
     /// Add `id` to every cell the box `lo..hi` meets.
+    /// Whether the box stored for `id` contains `x`.
+    pub fn box_contains(&self, id: usize, x: &[f64]) -> bool {
+        let (lo, hi) = &self.boxes[id];
+        x.iter()
+            .zip(lo.iter().zip(hi))
+            .all(|(&v, (&l, &h))| l <= v && v <= h)
+    }
+
     fn mark(&mut self, id: u32, lo: &[f64], hi: &[f64]) {
         let nx = self.lo.len();
         let first: Vec<usize> = (0..nx).map(|k| self.coordinate(k, lo[k])).collect();
