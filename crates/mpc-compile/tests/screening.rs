@@ -157,6 +157,11 @@ fn rows_merged_across_disturbance_vertices_stay_screened() {
     let first = first_stage(&spec);
     let checked = check_contract(&first.screening, &first.mplp, 4);
     assert!(checked > 40, "only {checked} rows checked");
+    // The vertex copies of a generator are merged, not appended: no group has
+    // more generators than without the disturbance.
+    let most = |f: &FirstStage| f.screening.groups.iter().map(|g| g.w.len()).max();
+    let undisturbed = first_stage(&BESSELMANN.replace("polya_degree = 1", "polya_degree = 3"));
+    assert_eq!(most(&first), most(&undisturbed));
 }
 
 #[test]
@@ -186,8 +191,9 @@ fn a_false_screening_is_caught_by_the_comparison() {
     assert!(!failures.is_empty(), "a false screening went unnoticed");
 }
 
-/// Every screened row is a nonnegative combination of its group's generators:
-/// `μ >= 0` with `Σ μ_j (g_j, w_j, s_j) = (G_i, w_i, S_i)` is feasible (clarabel).
+/// Every screened row is a nonnegative combination of its group's generators with
+/// a looser constant: `μ >= 0` with `Σ μ_j (g_j, s_j) = (G_i, S_i)` and
+/// `Σ μ_j w_j <= w_i` is feasible (clarabel).
 fn check_contract(screening: &RowScreening, p: &Mplp, rows_per_group: usize) -> usize {
     let mut checked = 0;
     let mut seen = vec![0usize; screening.groups.len()];
@@ -199,33 +205,35 @@ fn check_contract(screening: &RowScreening, p: &Mplp, rows_per_group: usize) -> 
         seen[k] += 1;
         let gens = &screening.groups[k];
         let n_gen = gens.w.len();
-        // Columns of the equality system: one per generator, entries (g, w, s).
+        // Columns of the equality system: one per generator, entries (g, s).
         let column = |j: usize| -> Vec<f64> {
             gens.g[j]
                 .iter()
                 .copied()
-                .chain([gens.w[j]])
                 .chain(gens.s[j].iter().copied())
                 .collect()
         };
         let target: Vec<f64> = p.g[i]
             .iter()
             .copied()
-            .chain([p.w[i]])
             .chain(p.s[i].iter().copied())
             .collect();
         let columns: Vec<Vec<f64>> = (0..n_gen).map(column).collect();
         let a_eq: Vec<Vec<f64>> = (0..target.len())
             .map(|r| columns.iter().map(|c| c[r]).collect())
             .collect();
-        let a_ub: Vec<Vec<f64>> = (0..n_gen)
+        // μ >= 0 and Σ μ_j w_j <= w_i.
+        let mut a_ub: Vec<Vec<f64>> = (0..n_gen)
             .map(|j| {
                 let mut row = vec![0.0; n_gen];
                 row[j] = -1.0;
                 row
             })
             .collect();
-        match solve_lp(&vec![0.0; n_gen], &a_ub, &vec![0.0; n_gen], &a_eq, &target) {
+        a_ub.push(gens.w.clone());
+        let mut b_ub = vec![0.0; n_gen];
+        b_ub.push(p.w[i]);
+        match solve_lp(&vec![0.0; n_gen], &a_ub, &b_ub, &a_eq, &target) {
             LpOutcome::Optimal { .. } => checked += 1,
             other => {
                 panic!("row {i} (group {k}) is not a combination of its generators: {other:?}")

@@ -162,6 +162,22 @@ pub struct StageBuilder<'a> {
     input_matrix_varies: bool,
 }
 
+/// Adds the generators `more` to a group. Generators with the same linear part
+/// (a constraint at another disturbance vertex differs only in its constants) are
+/// one generator with the smaller constant: `lin·ξ + c₁ ≥ 0` and `lin·ξ + c₂ ≥ 0`
+/// hold together exactly when `lin·ξ + min(c₁, c₂) ≥ 0` does. Otherwise they are
+/// appended.
+fn merge_generators(group: &mut Vec<AffineForm>, more: Vec<AffineForm>) {
+    let aligned = group.len() == more.len() && group.iter().zip(&more).all(|(g, m)| g.lin == m.lin);
+    if aligned {
+        for (g, m) in group.iter_mut().zip(more) {
+            g.constant = g.constant.min(m.constant);
+        }
+    } else {
+        group.extend(more);
+    }
+}
+
 /// Pólya operator for polynomials of intrinsic degree `degree`.
 ///
 /// For degree ≤ 1 the relaxation is exact at Np = 0: every coefficient of
@@ -315,8 +331,8 @@ impl<'a> StageBuilder<'a> {
     /// Pushes the Pólya rows of a successor polynomial. `join` names the screening
     /// group of the same constraint at an earlier disturbance vertex: the rows of the
     /// two differ only in their constants, so the reduction merges them, and the
-    /// merged row (the tighter of the two) is certified by the union of both
-    /// generator sets. Returns the group used (None without screening).
+    /// merged row (the tighter of the two) is certified by the generators of both,
+    /// merged the same way. Returns the group used (None without screening).
     fn push_successor_poly(
         &mut self,
         p: AffinePoly,
@@ -339,8 +355,8 @@ impl<'a> StageBuilder<'a> {
     /// coefficients of `h`: every row is a positive combination of them (multinomial
     /// weights), so "every coefficient ≥ 0" implies every row (mpLP screening).
     /// With `join`, the coefficients are added to that existing group instead of a
-    /// new one (a row of either polynomial is then a positive combination of the
-    /// group's generators).
+    /// new one (see [`merge_generators`]): every row of either polynomial then holds
+    /// where the group's generators hold.
     fn push_expanded(
         &mut self,
         h: HomogeneousPoly,
@@ -361,7 +377,7 @@ impl<'a> StageBuilder<'a> {
                 });
             match join {
                 Some(k) => {
-                    self.generators[k].extend(coefficients);
+                    merge_generators(&mut self.generators[k], coefficients.collect());
                     k
                 }
                 None => {

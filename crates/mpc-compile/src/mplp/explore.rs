@@ -702,6 +702,7 @@ fn explore(
     let mut stack = vec![(part.clone(), domain_box.clone(), start_polygon)];
     let prune_at = 2 * (nx + 1) + 10;
     let debug = std::env::var_os("MPC_DEBUG_MPLP").is_some();
+    let mut next_debug_report = 5000;
     let tight = SimplexSettings {
         primal_tol: 1e-13,
         ..options.simplex
@@ -715,7 +716,8 @@ fn explore(
                 options.max_pieces
             )));
         }
-        if debug && stats.pieces % 5000 == 0 {
+        if debug && stats.pieces >= next_debug_report {
+            next_debug_report += 5000;
             eprintln!(
                 "[mplp] pieces {} regions {} stack {} piece rows {} lps {} dropped {}",
                 stats.pieces,

@@ -30,9 +30,12 @@ pub struct GeneratorRows {
 /// Which inequality rows of an mpLP are certified by which generators.
 ///
 /// Contract (the caller's): every row `i` with `row_group[i] == Some(k)` is a
-/// nonnegative combination of the rows of `groups[k]`, i.e. `(G_i, w_i, S_i) =
-/// Σ_j μ_j (g_j, w_j, s_j)` with `μ >= 0`, so that for every `(z, x)` the row holds
-/// whenever all generators of `k` hold. A screening that breaks the contract gives
+/// nonnegative combination of the rows of `groups[k]` with a looser constant, i.e.
+/// `(G_i, S_i) = Σ_j μ_j (g_j, s_j)` and `w_i >= Σ_j μ_j w_j` with `μ >= 0`, so that
+/// for every `(z, x)` the row holds whenever all generators of `k` hold. (The
+/// looser constant arises when the rows of one constraint at several disturbance
+/// vertices are merged: the tightest constant is kept for the row and for each
+/// generator, and a minimum of sums is at least the sum of minima.) A screening that breaks the contract gives
 /// wrong regions; [`RowScreening::validate`] checks only dimensions.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RowScreening {
