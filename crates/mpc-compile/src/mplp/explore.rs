@@ -368,9 +368,12 @@ impl InternalForm {
                 }
                 let add_nearest_first = |dd: &mut DoubleDescription, cut: &RegionRows, from| {
                     let slack = |i: usize| cut.b[i] - dot(&cut.a[i * nx..(i + 1) * nx], x0);
-                    let mut order: Vec<usize> = (from..cut.len()).collect();
-                    order.sort_by(|&i, &j| slack(i).total_cmp(&slack(j)).then(i.cmp(&j)));
-                    for i in order {
+                    // Slacks computed once (not in the comparator); (slack, index) is
+                    // a total order, so the unstable sort gives the same order.
+                    let mut order: Vec<(f64, usize)> =
+                        (from..cut.len()).map(|i| (slack(i), i)).collect();
+                    order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                    for (_, i) in order {
                         dd.add(cut.a[i * nx..(i + 1) * nx].to_vec(), cut.b[i]);
                     }
                 };
