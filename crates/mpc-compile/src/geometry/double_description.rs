@@ -170,6 +170,29 @@ impl DoubleDescription {
         affine_rank(&points, &directions) + 1 >= self.dim
     }
 
+    /// `max a'y` over the polyhedron: over its vertices, +inf if a ray increases it,
+    /// None if it is empty.
+    pub fn max_of(&self, a: &[f64]) -> Option<f64> {
+        let stride = self.dim + 2;
+        let mut best: Option<f64> = None;
+        for packed in self.packed.chunks_exact(stride) {
+            let ay: f64 = a.iter().zip(packed).map(|(x, y)| x * y).sum();
+            if packed[self.dim] == 0.0 {
+                if ay > packed[self.dim + 1] {
+                    return Some(f64::INFINITY);
+                }
+            } else {
+                best = Some(best.map_or(ay, |m| m.max(ay)));
+            }
+        }
+        best
+    }
+
+    /// Whether no generator is left (the polyhedron is empty).
+    pub fn is_empty(&self) -> bool {
+        self.alive_ids.is_empty()
+    }
+
     /// Bounding box of the vertices, or None if there are none.
     pub fn vertex_box(&self) -> Option<(Vec<f64>, Vec<f64>)> {
         let mut vertices = self.alive().filter(|&g| !self.gens[g as usize].is_ray);
@@ -568,6 +591,50 @@ mod tests {
                 assert_same_points(&sorted_vertices(&dd), &brute_force(&rows, dim));
             }
         }
+    }
+
+    #[test]
+    fn max_of_is_the_maximum_over_the_brute_force_vertices() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut emptied = 0;
+        for dim in 1..=4 {
+            for _ in 0..20 {
+                let (lo, hi) = (vec![-1.0; dim], vec![1.0; dim]);
+                let mut dd = DoubleDescription::from_box(&lo, &hi, 1e-10);
+                let mut rows: Vec<(Vec<f64>, f64)> = (0..dim)
+                    .flat_map(|i| {
+                        let mut e = vec![0.0; dim];
+                        e[i] = 1.0;
+                        let neg = e.iter().map(|v| -v).collect();
+                        [(e, 1.0), (neg, 1.0)]
+                    })
+                    .collect();
+                // Offsets down to −0.6 empty some of the polytopes.
+                for _ in 0..8 {
+                    let a: Vec<f64> = (0..dim).map(|_| rng.random_range(-1.0..1.0)).collect();
+                    let n = a.iter().map(|v| v * v).sum::<f64>().sqrt();
+                    let a: Vec<f64> = a.iter().map(|v| v / n).collect();
+                    let b = rng.random_range(-0.6..0.9);
+                    dd.add(a.clone(), b);
+                    rows.push((a, b));
+                }
+                let vertices = brute_force(&rows, dim);
+                assert_eq!(dd.is_empty(), vertices.is_empty());
+                emptied += usize::from(vertices.is_empty());
+                for _ in 0..5 {
+                    let c: Vec<f64> = (0..dim).map(|_| rng.random_range(-1.0..1.0)).collect();
+                    let want = vertices
+                        .iter()
+                        .map(|v| v.iter().zip(&c).map(|(p, q)| p * q).sum::<f64>())
+                        .reduce(f64::max);
+                    match (dd.max_of(&c), want) {
+                        (Some(got), Some(want)) => assert!((got - want).abs() < 1e-9),
+                        (got, want) => assert_eq!(got, want),
+                    }
+                }
+            }
+        }
+        assert!(emptied > 0, "no empty case drawn");
     }
 
     fn assert_same_points(got: &[Vec<f64>], want: &[Vec<f64>]) {
