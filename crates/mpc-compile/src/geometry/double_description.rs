@@ -154,9 +154,24 @@ impl DoubleDescription {
             .filter(|&g| self.gens[g as usize].alive)
     }
 
-    /// Whether inequality `id` is a facet: its tight generators (vertices, and rays
-    /// as directions) span `dim − 1` dimensions.
+    /// Whether inequality `id` defines a facet of the (full-dimensional) polyhedron.
+    ///
+    /// Conservative: a row is kept when either of two tests says facet, since
+    /// keeping a redundant row costs only space while dropping a facet enlarges the
+    /// polytope, possibly well beyond that facet.
+    /// - Rank: the tight generators (vertices, and rays as directions) span
+    ///   `dim − 1` dimensions, within a relative 1e-7. Misses facets narrower than
+    ///   that.
+    /// - Combinatorial, from the recorded tight sets: at least `dim` generators and
+    ///   no other inequality tight on all of them and more (a smaller face lies in
+    ///   a facet with more generators); of rows with the same tight set, the first
+    ///   counts. Exact for consistent tight sets, which round-off can break on tiny
+    ///   polytopes.
     pub fn is_facet(&self, id: u32) -> bool {
+        self.is_facet_by_incidence(id) || self.is_facet_by_rank(id)
+    }
+
+    fn is_facet_by_rank(&self, id: u32) -> bool {
         let mut points: Vec<&[f64]> = Vec::new();
         let mut directions: Vec<&[f64]> = Vec::new();
         for g in self.tight_on(id) {
@@ -170,27 +185,20 @@ impl DoubleDescription {
         affine_rank(&points, &directions) + 1 >= self.dim
     }
 
-    /// `max a'y` over the polyhedron: over its vertices, +inf if a ray increases it,
-    /// None if it is empty.
-    pub fn max_of(&self, a: &[f64]) -> Option<f64> {
-        let stride = self.dim + 2;
-        let mut best: Option<f64> = None;
-        for packed in self.packed.chunks_exact(stride) {
-            let ay: f64 = a.iter().zip(packed).map(|(x, y)| x * y).sum();
-            if packed[self.dim] == 0.0 {
-                if ay > packed[self.dim + 1] {
-                    return Some(f64::INFINITY);
-                }
-            } else {
-                best = Some(best.map_or(ay, |m| m.max(ay)));
-            }
+    fn is_facet_by_incidence(&self, id: u32) -> bool {
+        let face: Vec<u32> = self.tight_on(id).collect();
+        if face.len() < self.dim {
+            return false;
         }
-        best
-    }
-
-    /// Whether no generator is left (the polyhedron is empty).
-    pub fn is_empty(&self) -> bool {
-        self.alive_ids.is_empty()
+        // Every inequality tight on the whole face is tight on its first generator.
+        let others = &self.gens[face[0] as usize].tight;
+        !others.iter().any(|&j| {
+            j != id
+                && face
+                    .iter()
+                    .all(|&g| self.gens[g as usize].tight.binary_search(&j).is_ok())
+                && (j < id || self.tight_on(j).count() > face.len())
+        })
     }
 
     /// Bounding box of the vertices, or None if there are none.
@@ -593,48 +601,72 @@ mod tests {
         }
     }
 
+    /// Brute-force facets: rows tight on brute-force vertices spanning `dim − 1`
+    /// dimensions, the first of rows with the same tight vertices.
+    fn brute_force_facets(rows: &[(Vec<f64>, f64)], dim: usize) -> Vec<usize> {
+        let vertices = brute_force(rows, dim);
+        let tight = |k: usize| -> Vec<usize> {
+            let (a, b) = &rows[k];
+            (0..vertices.len())
+                .filter(|&v| {
+                    (a.iter().zip(&vertices[v]).map(|(p, q)| p * q).sum::<f64>() - b).abs() < 1e-9
+                })
+                .collect()
+        };
+        let mut facets: Vec<usize> = Vec::new();
+        for k in 0..rows.len() {
+            let t = tight(k);
+            let points: Vec<&[f64]> = t.iter().map(|&v| &vertices[v][..]).collect();
+            if !points.is_empty()
+                && affine_rank(&points, &[]) + 1 >= dim
+                && !facets.iter().any(|&f| tight(f) == t)
+            {
+                facets.push(k);
+            }
+        }
+        facets
+    }
+
     #[test]
-    fn max_of_is_the_maximum_over_the_brute_force_vertices() {
-        let mut rng = ChaCha8Rng::seed_from_u64(11);
-        let mut emptied = 0;
-        for dim in 1..=4 {
+    fn facets_match_brute_force_on_random_cuts_of_a_box() {
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        for dim in 2..=4 {
             for _ in 0..20 {
                 let (lo, hi) = (vec![-1.0; dim], vec![1.0; dim]);
                 let mut dd = DoubleDescription::from_box(&lo, &hi, 1e-10);
-                let mut rows: Vec<(Vec<f64>, f64)> = (0..dim)
-                    .flat_map(|i| {
-                        let mut e = vec![0.0; dim];
-                        e[i] = 1.0;
-                        let neg = e.iter().map(|v| -v).collect();
-                        [(e, 1.0), (neg, 1.0)]
-                    })
-                    .collect();
-                // Offsets down to −0.6 empty some of the polytopes.
-                for _ in 0..8 {
+                for _ in 0..10 {
                     let a: Vec<f64> = (0..dim).map(|_| rng.random_range(-1.0..1.0)).collect();
                     let n = a.iter().map(|v| v * v).sum::<f64>().sqrt();
                     let a: Vec<f64> = a.iter().map(|v| v / n).collect();
-                    let b = rng.random_range(-0.6..0.9);
-                    dd.add(a.clone(), b);
-                    rows.push((a, b));
+                    dd.add(a, rng.random_range(0.2..0.9));
                 }
-                let vertices = brute_force(&rows, dim);
-                assert_eq!(dd.is_empty(), vertices.is_empty());
-                emptied += usize::from(vertices.is_empty());
-                for _ in 0..5 {
-                    let c: Vec<f64> = (0..dim).map(|_| rng.random_range(-1.0..1.0)).collect();
-                    let want = vertices
-                        .iter()
-                        .map(|v| v.iter().zip(&c).map(|(p, q)| p * q).sum::<f64>())
-                        .reduce(f64::max);
-                    match (dd.max_of(&c), want) {
-                        (Some(got), Some(want)) => assert!((got - want).abs() < 1e-9),
-                        (got, want) => assert_eq!(got, want),
-                    }
-                }
+                let rows: Vec<(Vec<f64>, f64)> =
+                    (0..dd.rows() as u32).map(|id| dd.row(id).clone()).collect();
+                let got: Vec<usize> = (0..rows.len()).filter(|&k| dd.is_facet(k as u32)).collect();
+                assert_eq!(got, brute_force_facets(&rows, dim), "dim {dim}");
             }
         }
-        assert!(emptied > 0, "no empty case drawn");
+    }
+
+    #[test]
+    fn a_facet_narrower_than_any_rank_tolerance_is_a_facet() {
+        // The cube cut at a corner 1e-10 deep: the new facet is a triangle of side
+        // about 1.4e-10, and the plane it replaces (x0 <= 1) is still a facet.
+        let mut dd = DoubleDescription::from_box(&[-1.0; 3], &[1.0; 3], 1e-13);
+        let n = 3f64.sqrt();
+        let Cut::Added { id, removed } = dd.add(vec![1.0 / n; 3], (3.0 - 1e-10) / n) else {
+            panic!("the corner cut was not added");
+        };
+        assert_eq!(removed, 1);
+        assert!(dd.is_facet(id));
+        assert!((0..dd.rows() as u32).all(|k| dd.is_facet(k)));
+        // A cut through the cube's centre parallel to the first makes the corner
+        // cut redundant (its face: no generator left).
+        let Cut::Added { id: half, .. } = dd.add(vec![1.0 / n; 3], 0.0) else {
+            panic!("the half-space cut was not added");
+        };
+        assert!(dd.is_facet(half));
+        assert!(!dd.is_facet(id));
     }
 
     fn assert_same_points(got: &[Vec<f64>], want: &[Vec<f64>]) {

@@ -702,17 +702,7 @@ fn explore(
     let mut cuts = HPolytope::new(Vec::new(), Vec::new());
     let mut warm = form.lp.box_start_basis(form.m);
     let start_polygon = pieces_2d.as_ref().map(|pp| pp.of(part));
-    // In other dimensions every piece carries its vertices (double description),
-    // so the split drops empty and thin pieces without LPs.
-    let start_vertices = pieces_2d
-        .is_none()
-        .then(|| piece_vertices(part, &domain_box));
-    let mut stack = vec![(
-        part.clone(),
-        domain_box.clone(),
-        start_polygon,
-        start_vertices,
-    )];
+    let mut stack = vec![(part.clone(), domain_box.clone(), start_polygon)];
     let prune_at = 2 * (nx + 1) + 10;
     let debug = std::env::var_os("MPC_DEBUG_MPLP").is_some();
     let mut next_debug_report = 5000;
@@ -721,7 +711,7 @@ fn explore(
         ..options.simplex
     };
 
-    while let Some((mut piece, piece_box, mut piece_polygon, mut piece_dd)) = stack.pop() {
+    while let Some((mut piece, piece_box, mut piece_polygon)) = stack.pop() {
         stats.pieces += 1;
         if stats.pieces > options.max_pieces {
             return Err(MplpError::Numerical(format!(
@@ -732,7 +722,7 @@ fn explore(
         if debug && stats.pieces >= next_debug_report {
             next_debug_report += 5000;
             eprintln!(
-                "[mplp] pieces {} regions {} stack {} piece rows {} lps {} dropped {}",
+                "[mplp] part {part_id} pieces {} regions {} stack {} piece rows {} lps {} dropped {}",
                 stats.pieces,
                 found.regions.len(),
                 stack.len(),
@@ -752,17 +742,8 @@ fn explore(
                 piece = pp.facets(&piece, pg);
                 *pg = pp.of(&piece);
             }
-        } else {
-            if piece_dd.as_ref().is_some_and(DoubleDescription::is_empty) {
-                stats.pieces_dropped += 1;
-                continue;
-            }
-            // (Pruned by LPs, not by the vertices' facets: the rank test of a
-            // facet misjudges tiny facets, and a piece that lost one was seen to
-            // be split again and again.)
-            if piece.len() > prune_at {
-                piece = piece.remove_redundant(REDUNDANCY_TOL);
-            }
+        } else if piece.len() > prune_at {
+            piece = piece.remove_redundant(REDUNDANCY_TOL);
         }
         let Some((centre, radius)) = piece.chebyshev_ball() else {
             stats.pieces_dropped += 1;
@@ -881,14 +862,10 @@ fn explore(
                 pg.clip([a[0], a[1]], b, EdgeSource::Row(piece.len()));
                 nonempty &= !pg.is_empty();
             }
-            if let Some(dd) = &mut piece_dd {
-                dd.add(a.clone(), b);
-                nonempty &= !dd.is_empty();
-            }
             piece.a.push(a);
             piece.b.push(b);
             if nonempty {
-                stack.push((piece, cut_box, piece_polygon, piece_dd));
+                stack.push((piece, cut_box, piece_polygon));
             } else {
                 stats.pieces += 1;
                 stats.pieces_dropped += 1;
@@ -903,17 +880,16 @@ fn explore(
             continue;
         };
         // Split the rest of the piece along the region's facets. An outside piece
-        // that extends less than 2·min_r beyond the facet holds no ball of radius
-        // min_r: it is a sliver the loop would drop, and it is counted as dropped
-        // without its LPs. The extension is bounded by the piece's box (propagated
-        // through the rows added on the way) and, outside 2-D, computed exactly
-        // from the vertices. (Most facets of a region lie far from the piece; in
-        // 3-D about 85 % of the split pieces are empty or thin.)
+        // whose bounding box (propagated through the rows added on the way) holds
+        // less than 2·min_r beyond the facet has no inscribed ball of radius min_r:
+        // it is a sliver the loop would drop, and it is counted as dropped without
+        // its LPs. (Most facets of a region lie far from the piece; in 3-D about
+        // 85 % of the split pieces are empty or thin, but the box catches only a
+        // tenth of them: the rest cost a Chebyshev LP.)
         let reg = &found.polys[rid];
         let mut acc = piece;
         let mut acc_box = piece_box;
         let mut acc_polygon = piece_polygon;
-        let mut acc_dd = piece_dd;
         for (a, &b) in reg.a.iter().zip(&reg.b) {
             let neg: Vec<f64> = a.iter().map(|v| -v).collect();
             let mut outside_box = acc_box.clone();
@@ -926,28 +902,17 @@ fn explore(
                 keep = outside.inradius_bound() >= min_r;
                 outside_polygon = Some(outside);
             }
-            if let (true, Some(dd)) = (keep, &acc_dd) {
-                keep = dd.max_of(a).is_some_and(|m| m > b + 2.0 * min_r);
-            }
             if keep {
-                let outside_dd = acc_dd.as_ref().map(|dd| {
-                    let mut dd = dd.clone();
-                    dd.add(neg.clone(), -b);
-                    dd
-                });
                 let mut outside = acc.clone();
                 outside.a.push(neg);
                 outside.b.push(-b);
-                stack.push((outside, outside_box, outside_polygon, outside_dd));
+                stack.push((outside, outside_box, outside_polygon));
             } else {
                 stats.pieces += 1;
                 stats.pieces_dropped += 1;
             }
             if let Some(pg) = &mut acc_polygon {
                 pg.clip([a[0], a[1]], b, EdgeSource::Row(acc.len()));
-            }
-            if let Some(dd) = &mut acc_dd {
-                dd.add(a.clone(), b);
             }
             acc.a.push(a.clone());
             acc.b.push(b);
@@ -997,20 +962,6 @@ impl PiecePolygons {
         }
         HPolytope::new(a, b)
     }
-}
-
-/// The vertices of `part` (inside its box) for the pieces of an exploration
-/// outside 2-D.
-fn piece_vertices(part: &HPolytope, (lo, hi): &(Vec<f64>, Vec<f64>)) -> DoubleDescription {
-    let mut dd = DoubleDescription::from_box(lo, hi, REGION_DD_TOL);
-    for (a, &b) in part.a.iter().zip(&part.b) {
-        // (The tolerance of the description is relative to unit rows.)
-        let norm = a.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if norm > ZERO_ROW {
-            dd.add(a.iter().map(|v| v / norm).collect(), b / norm);
-        }
-    }
-    dd
 }
 
 /// The cut (normalised rows) most violated at `x`, if any is violated beyond round-off.
