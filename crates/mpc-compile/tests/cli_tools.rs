@@ -655,3 +655,28 @@ fn closed_loop_trajectory_is_written_and_plotted() {
     bad[n - 1] = "99";
     assert_user_error(&run(&bad), 1, &["--trajectory-run 99"]);
 }
+
+#[test]
+fn solve_mplp_certify_adds_a_passed_certificate() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli_certify");
+    std::fs::create_dir_all(&dir).unwrap();
+    let input = dir.join("di.json");
+    let problem = mpc_compile::mplp::examples::double_integrator_mpc(3, false);
+    std::fs::write(&input, serde_json::to_vec(&problem).unwrap()).unwrap();
+    let out = dir.join("di_regions.json");
+    let o = run(&["solve-mplp", s(&input), "-o", s(&out), "--certify"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("certificate PASSED"), "{}", stderr(&o));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let regions = json["regions"].as_array().unwrap().len();
+    let certificate = &json["certificate"];
+    assert_eq!(certificate["regions"].as_u64(), Some(regions as u64));
+    assert!(certificate["vertices"].as_u64().unwrap() >= 3 * regions as u64);
+    assert!(certificate["max_primal_violation"].as_f64().unwrap() <= 1e-7);
+    assert_eq!(certificate["dual_failure_count"].as_u64(), Some(0));
+    // Without the flag, no certificate.
+    let o = run(&["solve-mplp", s(&input), "-o", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    assert!(json.get("certificate").is_none());
+}

@@ -2,7 +2,9 @@
 //! random parameters: no holes, equal values, feasible laws.
 
 use mpc_compile::lp::reference::{solve_lp, LpOutcome};
-use mpc_compile::mplp::{examples::double_integrator_mpc, solve, Mplp, MplpOptions};
+use mpc_compile::mplp::{
+    certify, examples::double_integrator_mpc, solve, Mplp, MplpOptions, RegionCertificate,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -19,6 +21,8 @@ struct Tally {
     regions: usize,
     /// Pieces cut by an earlier Farkas cut instead of an LP.
     cuts_reused: usize,
+    /// Every region's law checked at the region's vertices and by LP duality.
+    certificate: RegionCertificate,
 }
 
 fn check(p: &Mplp, samples: usize, seed: u64) -> Tally {
@@ -32,6 +36,7 @@ fn check_with(p: &Mplp, samples: usize, seed: u64, options: &MplpOptions) -> Tal
     let mut t = Tally {
         regions: sol.regions.len(),
         cuts_reused: sol.stats.cuts_reused,
+        certificate: certify(p, &sol),
         ..Tally::default()
     };
     for _ in 0..samples {
@@ -94,6 +99,54 @@ fn assert_clean(name: &str, t: &Tally) {
     assert_eq!(t.wrong_value, 0, "{name}: wrong values {t:?}");
     assert_eq!(t.infeasible_law, 0, "{name}: infeasible laws {t:?}");
     assert_eq!(t.inside_but_infeasible, 0, "{name}: {t:?}");
+    assert!(
+        t.certificate.passed(1e-7),
+        "{name}: region certificate {t:?}"
+    );
+    assert_eq!(t.certificate.regions, t.regions);
+}
+
+/// The certificate is not vacuous: a region moved beyond its facet, a law
+/// exchanged with a neighbour's and a wrong value are each caught.
+#[test]
+fn region_certificate_catches_wrong_regions_laws_and_values() {
+    let p = double_integrator_mpc(3, true);
+    let sol = solve(&p, &MplpOptions::default()).expect("mpLP solve");
+    let clean = certify(&p, &sol);
+    assert!(clean.passed(1e-7), "{clean:?}");
+    assert!(clean.vertices >= 3 * sol.regions.len());
+
+    // A facet moved outward by 0.5 (into the neighbours' regions).
+    let mut grown = sol.clone();
+    let region = (0..grown.regions.len())
+        .find(|&r| {
+            let mut probe = sol.clone();
+            probe.regions[r].b.iter_mut().for_each(|b| *b += 0.5);
+            certify(&p, &probe).max_primal_violation > 1e-3
+        })
+        .expect("some region cannot grow without losing feasibility");
+    grown.regions[region].b.iter_mut().for_each(|b| *b += 0.5);
+    let c = certify(&p, &grown);
+    assert!(
+        !c.passed(1e-7) && c.worst_primal_region == Some(region),
+        "{c:?}"
+    );
+
+    // The law of a region with another value: caught by the value check and
+    // (unless the other law happens to be optimal there) by primal or dual.
+    let other = (1..sol.regions.len())
+        .find(|&r| (sol.regions[r].value_b - sol.regions[0].value_b).abs() > 1e-3)
+        .expect("two regions with different values");
+    let mut swapped = sol.clone();
+    swapped.regions[0].gain = sol.regions[other].gain.clone();
+    swapped.regions[0].offset = sol.regions[other].offset.clone();
+    let c = certify(&p, &swapped);
+    assert!(!c.passed(1e-7), "{c:?}");
+
+    let mut wrong_value = sol.clone();
+    wrong_value.regions[0].value_b += 1e-3;
+    let c = certify(&p, &wrong_value);
+    assert!(c.max_value_mismatch > 1e-5 && !c.passed(1e-7), "{c:?}");
 }
 
 #[test]

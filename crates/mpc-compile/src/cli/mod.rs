@@ -97,6 +97,10 @@ enum Command {
         /// Output JSON with the regions (A, b, K, k, value_a, value_b) and statistics.
         #[arg(short, long)]
         output: PathBuf,
+        /// Also certify every region: its law feasible at the region's vertices and
+        /// optimal by LP duality (key "certificate"; exit 1 if it fails).
+        #[arg(long)]
+        certify: bool,
     },
     /// Show a table's dimensions, region and law counts, tree figures, sizes and spec hash.
     Inspect(inspect::Args),
@@ -135,7 +139,11 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             },
         ),
         Command::ClosedLoop(args) => closed_loop::run(args),
-        Command::SolveMplp { input, output } => solve_mplp::run(&input, &output),
+        Command::SolveMplp {
+            input,
+            output,
+            certify,
+        } => solve_mplp::run(&input, &output, certify),
         Command::Verify {
             spec,
             table,

@@ -8,14 +8,21 @@ use mpc_compile::mplp::{self, Mplp, MplpOptions};
 
 use super::inspect::{read_text, write_output};
 
-pub fn run(input: &Path, output: &Path) -> anyhow::Result<ExitCode> {
+/// Relative tolerance of `--certify`: the issue's accuracy of the LP optimum.
+const CERTIFY_TOL: f64 = 1e-7;
+
+pub fn run(input: &Path, output: &Path, certify: bool) -> anyhow::Result<ExitCode> {
     let text = read_text(input, "mpLP input")?;
     let problem: Mplp = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a valid mpLP JSON object", input.display()))?;
     let solution = mplp::solve(&problem, &MplpOptions::default())
         .with_context(|| format!("{}", input.display()))?;
-    let json = serde_json::to_vec_pretty(&solution)?;
-    write_output(&json, output)?;
+    let mut json = serde_json::to_value(&solution)?;
+    let certificate = certify.then(|| mplp::certify(&problem, &solution));
+    if let (Some(c), Some(object)) = (&certificate, json.as_object_mut()) {
+        object.insert("certificate".into(), serde_json::to_value(c)?);
+    }
+    write_output(&serde_json::to_vec_pretty(&json)?, output)?;
     eprintln!(
         "{} regions, {} value pieces, feasible set with {} rows, {:.3} s",
         solution.regions.len(),
@@ -23,5 +30,24 @@ pub fn run(input: &Path, output: &Path) -> anyhow::Result<ExitCode> {
         solution.feasible_set.len(),
         solution.stats.seconds
     );
+    if let Some(c) = certificate {
+        eprintln!(
+            "certificate: {} regions, {} vertices; max primal violation {:.1e}, \
+             max dual residual {:.1e} ({} regions without multipliers), \
+             max value mismatch {:.1e}, {} regions without vertices",
+            c.regions,
+            c.vertices,
+            c.max_primal_violation,
+            c.max_dual_residual,
+            c.dual_failure_count,
+            c.max_value_mismatch,
+            c.regions_without_vertices
+        );
+        if !c.passed(CERTIFY_TOL) {
+            eprintln!("certificate FAILED (tolerance {CERTIFY_TOL:e})");
+            return Ok(ExitCode::from(1));
+        }
+        eprintln!("certificate PASSED (tolerance {CERTIFY_TOL:e})");
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -76,6 +76,7 @@
 //! }
 //! ```
 
+mod certify;
 pub mod examples;
 mod explore;
 mod found;
@@ -85,6 +86,7 @@ mod screening;
 mod solution;
 mod value;
 
+pub use certify::{certify, RegionCertificate};
 pub use explore::{solve, solve_screened, solve_with_progress, MplpOptions};
 pub use parts::{PARALLEL_MIN_ROWS, PARTS_PER_AXIS};
 pub use problem::Mplp;

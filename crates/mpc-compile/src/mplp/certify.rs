@@ -1,0 +1,317 @@
+//! Certificate of the critical regions of an explicit mpLP solution: the law of
+//! every region is optimal on the *whole* region, not only at sample points.
+//!
+//! For one region `{x : A x <= b}` with law `z(x) = K x + k`:
+//! * **primal**: `G z(v) <= w + S v` and `Aeq z(v) = beq + Seq v` at every vertex
+//!   `v` of the region. The residuals are affine in `x`, so by convexity the law is
+//!   feasible on the whole region;
+//! * **dual**: multipliers `λ >= 0` on the rows active along the law (`G_i K = S_i`,
+//!   `G_i k = w_i`) and free `μ` with `c + G_A'λ + Aeq'μ = 0`. They do not depend
+//!   on `x`, so with primal feasibility they prove the law optimal at every point
+//!   of the region (LP duality);
+//! * **value**: `value_a'x + value_b = c'z(x) + d'x` at the vertices.
+//!
+//! The vertices are enumerated by brute force (every `nx`-subset of the region's
+//! rows, solved and kept if inside), independently of the double description the
+//! exploration uses; regions with too many subsets fall back to the double
+//! description. The multipliers come from clarabel, not from the simplex basis.
+//! Coverage (no holes between regions) is not part of this certificate; it is
+//! checked by sampling (`verify`, `tests/mplp_vs_lp.rs`).
+
+use serde::{Deserialize, Serialize};
+
+use super::{CriticalRegion, Mplp, MplpSolution};
+use crate::geometry::DoubleDescription;
+use crate::lp::reference::{solve_lp, LpOutcome};
+
+/// Largest number of row subsets enumerated per region before the double
+/// description is used for its vertices.
+const MAX_SUBSETS: usize = 200_000;
+/// A row is active along the law when its residual's coefficients are below this
+/// (relative to the row's scale).
+const ACTIVE_TOL: f64 = 1e-9;
+
+/// Result of [`certify`]. Residuals are relative: divided by
+/// `max(1, max |coefficient|)` of the row they belong to.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct RegionCertificate {
+    /// Regions checked.
+    pub regions: usize,
+    /// Vertices checked (over all regions).
+    pub vertices: usize,
+    /// Regions whose vertices came from the double description (too many subsets).
+    pub vertices_by_double_description: usize,
+    /// Largest primal violation at a vertex (inequality excess or equality residual).
+    pub max_primal_violation: f64,
+    /// Region of `max_primal_violation`.
+    pub worst_primal_region: Option<usize>,
+    /// Regions for which no dual certificate was found (ids, at most 20 listed).
+    pub dual_failures: Vec<usize>,
+    /// Number of regions without a dual certificate.
+    pub dual_failure_count: usize,
+    /// Largest `‖c + G_A'λ + Aeq'μ‖∞` of the multipliers found.
+    pub max_dual_residual: f64,
+    /// Largest `|value(v) − (c'z(v) + d'v)|` at a vertex, relative to `1 + |value|`.
+    pub max_value_mismatch: f64,
+    /// Regions without any vertex (empty or not bounded: a defect).
+    pub regions_without_vertices: usize,
+}
+
+impl RegionCertificate {
+    /// Whether every region is certified within `tol`.
+    pub fn passed(&self, tol: f64) -> bool {
+        self.max_primal_violation <= tol
+            && self.dual_failure_count == 0
+            && self.max_dual_residual <= tol
+            && self.max_value_mismatch <= tol
+            && self.regions_without_vertices == 0
+    }
+}
+
+/// Certify every region of `solution` against `problem` (see the module docs).
+pub fn certify(problem: &Mplp, solution: &MplpSolution) -> RegionCertificate {
+    let mut cert = RegionCertificate::default();
+    let (lo, hi) = problem
+        .parameter_set()
+        .bounding_box()
+        .unwrap_or((vec![-1e6; problem.nx()], vec![1e6; problem.nx()]));
+    for (id, region) in solution.regions.iter().enumerate() {
+        cert.regions += 1;
+        let (vertices, by_dd) = region_vertices(region, &lo, &hi);
+        cert.vertices_by_double_description += usize::from(by_dd);
+        if vertices.is_empty() {
+            cert.regions_without_vertices += 1;
+            continue;
+        }
+        cert.vertices += vertices.len();
+        for v in &vertices {
+            let violation = primal_violation(problem, region, v);
+            if violation > cert.max_primal_violation {
+                cert.max_primal_violation = violation;
+                cert.worst_primal_region = Some(id);
+            }
+            let z = region.optimiser(v);
+            let value = dot(&problem.c, &z) + dot_or_zero(&problem.d, v);
+            let mismatch = (region.value(v) - value).abs() / (1.0 + value.abs());
+            cert.max_value_mismatch = cert.max_value_mismatch.max(mismatch);
+        }
+        match dual_residual(problem, region) {
+            Some(residual) => cert.max_dual_residual = cert.max_dual_residual.max(residual),
+            None => {
+                cert.dual_failure_count += 1;
+                if cert.dual_failures.len() < 20 {
+                    cert.dual_failures.push(id);
+                }
+            }
+        }
+    }
+    cert
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(p, q)| p * q).sum()
+}
+
+fn dot_or_zero(d: &[f64], x: &[f64]) -> f64 {
+    if d.is_empty() {
+        0.0
+    } else {
+        dot(d, x)
+    }
+}
+
+/// Largest relative primal violation of the region's law at `v`.
+fn primal_violation(problem: &Mplp, region: &CriticalRegion, v: &[f64]) -> f64 {
+    let z = region.optimiser(v);
+    let scale = |g: &[f64], s: &[f64], w: f64| {
+        g.iter()
+            .chain(s)
+            .fold(w.abs().max(1.0), |m, c| m.max(c.abs()))
+    };
+    let mut worst = 0.0f64;
+    for ((g, s), &w) in problem.g.iter().zip(&problem.s).zip(&problem.w) {
+        let excess = dot(g, &z) - w - dot(s, v);
+        worst = worst.max(excess / scale(g, s, w));
+    }
+    for ((g, s), &w) in problem.aeq.iter().zip(&problem.seq).zip(&problem.beq) {
+        let residual = dot(g, &z) - w - dot(s, v);
+        worst = worst.max(residual.abs() / scale(g, s, w));
+    }
+    worst
+}
+
+/// `‖c + G_A'λ + Aeq'μ‖∞` for multipliers found by clarabel on the rows active
+/// along the law, or None if there are none.
+fn dual_residual(problem: &Mplp, region: &CriticalRegion) -> Option<f64> {
+    let nz = problem.nz();
+    let nx = problem.nx();
+    // Row i is active along the law iff G_i K − S_i = 0 and G_i k − w_i = 0.
+    let active: Vec<usize> = (0..problem.g.len())
+        .filter(|&i| {
+            let g = &problem.g[i];
+            let s = &problem.s[i];
+            let scale = g
+                .iter()
+                .chain(s)
+                .fold(problem.w[i].abs().max(1.0), |m, c| m.max(c.abs()));
+            let constant = dot(g, &region.offset) - problem.w[i];
+            constant.abs() <= ACTIVE_TOL * scale
+                && (0..nx).all(|col| {
+                    let coeff: f64 =
+                        (0..nz).map(|r| g[r] * region.gain[r][col]).sum::<f64>() - s[col];
+                    coeff.abs() <= ACTIVE_TOL * scale
+                })
+        })
+        .collect();
+    let me = problem.aeq.len();
+    // Variables (λ_A, μ): λ >= 0, G_A'λ + Aeq'μ = −c.
+    let nvar = active.len() + me;
+    let a_eq: Vec<Vec<f64>> = (0..nz)
+        .map(|col| {
+            active
+                .iter()
+                .map(|&i| problem.g[i][col])
+                .chain(problem.aeq.iter().map(|row| row[col]))
+                .collect()
+        })
+        .collect();
+    let b_eq: Vec<f64> = problem.c.iter().map(|v| -v).collect();
+    let a_ub: Vec<Vec<f64>> = (0..active.len())
+        .map(|j| {
+            let mut row = vec![0.0; nvar];
+            row[j] = -1.0;
+            row
+        })
+        .collect();
+    let b_ub = vec![0.0; active.len()];
+    let multipliers = if nvar == 0 {
+        Vec::new()
+    } else {
+        match solve_lp(&vec![0.0; nvar], &a_ub, &b_ub, &a_eq, &b_eq) {
+            LpOutcome::Optimal { x, .. } => x,
+            _ => return None,
+        }
+    };
+    // Clarabel's λ can be slightly negative: clip, then measure the residual.
+    let residual = (0..nz)
+        .map(|col| {
+            let mut r = problem.c[col];
+            for (j, &i) in active.iter().enumerate() {
+                r += problem.g[i][col] * multipliers[j].max(0.0);
+            }
+            for (j, row) in problem.aeq.iter().enumerate() {
+                r += row[col] * multipliers[active.len() + j];
+            }
+            r.abs()
+        })
+        .fold(0.0f64, f64::max);
+    Some(residual / problem.c.iter().fold(1.0f64, |m, v| m.max(v.abs())))
+}
+
+/// The region's vertices and whether the double description gave them.
+fn region_vertices(region: &CriticalRegion, lo: &[f64], hi: &[f64]) -> (Vec<Vec<f64>>, bool) {
+    let nx = lo.len();
+    let m = region.a.len();
+    if subsets(m, nx) <= MAX_SUBSETS {
+        return (brute_force_vertices(region, nx), false);
+    }
+    let mut dd = DoubleDescription::from_box(lo, hi, 1e-12);
+    for (a, &b) in region.a.iter().zip(&region.b) {
+        dd.add(a.clone(), b);
+    }
+    let vertices = dd
+        .alive()
+        .filter(|&g| !dd.generator(g).is_ray)
+        .map(|g| dd.generator(g).point.clone())
+        .collect();
+    (vertices, true)
+}
+
+/// C(m, k), saturating.
+fn subsets(m: usize, k: usize) -> usize {
+    if k > m {
+        return 0;
+    }
+    let mut c: usize = 1;
+    for i in 0..k {
+        c = c.saturating_mul(m - i) / (i + 1);
+    }
+    c
+}
+
+/// Every `nx`-subset of rows with a unique intersection point inside the region
+/// (within 1e-9 of every row). Duplicates (degenerate vertices) are kept: they
+/// only repeat checks.
+fn brute_force_vertices(region: &CriticalRegion, nx: usize) -> Vec<Vec<f64>> {
+    let m = region.a.len();
+    let mut out = Vec::new();
+    if nx == 0 || m < nx {
+        return out;
+    }
+    let mut idx: Vec<usize> = (0..nx).collect();
+    loop {
+        if let Some(x) = intersection(region, &idx) {
+            let scale = x.iter().fold(1.0f64, |s, v| s.max(v.abs()));
+            if region.violation(&x) <= 1e-9 * scale {
+                out.push(x);
+            }
+        }
+        // Next subset in lexicographic order.
+        let mut k = nx;
+        while k > 0 && idx[k - 1] == m - nx + k - 1 {
+            k -= 1;
+        }
+        if k == 0 {
+            break;
+        }
+        idx[k - 1] += 1;
+        for j in k..nx {
+            idx[j] = idx[j - 1] + 1;
+        }
+    }
+    out
+}
+
+/// Solve `A_idx x = b_idx` by Gaussian elimination with partial pivoting; None if
+/// the rows are (nearly) dependent.
+fn intersection(region: &CriticalRegion, idx: &[usize]) -> Option<Vec<f64>> {
+    let n = idx.len();
+    let mut m: Vec<Vec<f64>> = idx
+        .iter()
+        .map(|&i| {
+            let mut row = region.a[i].clone();
+            row.push(region.b[i]);
+            row
+        })
+        .collect();
+    for col in 0..n {
+        let pivot = (col..n).max_by(|&p, &q| m[p][col].abs().total_cmp(&m[q][col].abs()))?;
+        if m[pivot][col].abs() < 1e-12 {
+            return None;
+        }
+        m.swap(col, pivot);
+        let pivot_row = m[col].clone();
+        for (r, row) in m.iter_mut().enumerate() {
+            let f = row[col] / pivot_row[col];
+            if r != col && f != 0.0 {
+                for (v, p) in row[col..].iter_mut().zip(&pivot_row[col..]) {
+                    *v -= f * p;
+                }
+            }
+        }
+    }
+    Some((0..n).map(|i| m[i][n] / m[i][i]).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn subsets_are_binomial_coefficients() {
+        assert_eq!(subsets(5, 2), 10);
+        assert_eq!(subsets(32, 3), 4960);
+        assert_eq!(subsets(3, 4), 0);
+        assert_eq!(subsets(7, 0), 1);
+    }
+}
