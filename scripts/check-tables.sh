@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# Rebuild every spec in tables/specs/ and compare with the stored table byte for byte.
+# Rebuild every spec in tables/specs/ with the region certificate (every first-stage
+# region's law feasible at its vertices and optimal by LP duality; a failing build
+# exits non-zero) and compare with the stored table byte for byte.
 set -euo pipefail
 bin=${BIN:-./target/release}/mpc-compile
 tmp=$(mktemp -d)
@@ -8,12 +10,14 @@ status=0
 for spec in tables/specs/*.toml; do
   name=$(basename "$spec" .toml)
   stored=tables/$name.bin
-  "$bin" build "$spec" -o "$tmp/$name.bin" 2>/dev/null
+  if ! log=$("$bin" build "$spec" -o "$tmp/$name.bin" --certify 2>&1); then
+    echo "FAILED   $spec"; echo "$log"; status=1; continue
+  fi
   if [[ ! -f "$stored" ]]; then
     echo "MISSING  $stored (run: make tables)"; status=1; continue
   fi
   if cmp -s "$stored" "$tmp/$name.bin"; then
-    echo "ok       $stored"
+    echo "ok       $stored ($(grep -o 'max primal violation [^,]*' <<<"$log"))"
   else
     echo "CHANGED  $stored"
     "$bin" diff-tables "$stored" "$tmp/$name.bin" || true

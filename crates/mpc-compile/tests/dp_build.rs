@@ -12,8 +12,20 @@ fn spec_path(name: &str) -> std::path::PathBuf {
         .join(name)
 }
 
+/// Builds with the region certificate (every first-stage region), then samples.
 fn build_and_verify(problem: &Problem, samples: usize) -> (usize, Vec<u8>) {
-    let compiled = compile(problem, &CompileOptions::default(), &Silent).expect("compile");
+    let options = CompileOptions {
+        certify: true,
+        ..CompileOptions::default()
+    };
+    let compiled = compile(problem, &options, &Silent).expect("compile");
+    let certificate = compiled.report.first_stage_certificate.as_ref().unwrap();
+    assert!(
+        certificate.passed(1e-7),
+        "{}: {certificate:?}",
+        problem.name
+    );
+    assert_eq!(certificate.regions, compiled.first_stage.regions.len());
     let bytes = write_table(&compiled.controller).expect("write table");
     let report = verify(problem, &bytes, samples, 7).expect("verify");
     eprintln!("{}: {:?}", problem.name, report);
@@ -69,7 +81,7 @@ fn besselmann_lpv_table_equals_implicit_optimum() {
     let p = Problem::from_file(&spec_path("besselmann_lpv.toml")).unwrap();
     let (regions, bytes) = build_and_verify(&p, 600);
     assert!(regions > 10);
-    // Deterministic: a second build gives the same bytes.
+    // Deterministic: a second build (without the certificate) gives the same bytes.
     let again = compile(&p, &CompileOptions::default(), &Silent).unwrap();
     assert_eq!(write_table(&again.controller).unwrap(), bytes);
 }

@@ -6,7 +6,9 @@
 
 use mpc_compile::dp::{backward_pass, CompileOptions, FirstStage, Silent};
 use mpc_compile::lp::reference::{solve_lp, LpOutcome};
-use mpc_compile::mplp::{solve_screened, Mplp, MplpOptions, MplpSolution, RowScreening};
+use mpc_compile::mplp::{
+    certify, certify_screened, solve_screened, Mplp, MplpOptions, MplpSolution, RowScreening,
+};
 use mpc_compile::spec::Problem;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -129,6 +131,16 @@ fn check_screened_first_stage(name: &str, spec: &str, samples: usize) {
         "{name}: {:?}",
         &failures[..failures.len().min(5)]
     );
+    // Every region certified, and reading only the unscreened rows changes nothing:
+    // a skipped group is clearly slack at the vertices, so neither violated nor
+    // active.
+    let full = certify(&first.mplp, &sol);
+    let screened = certify_screened(&first.mplp, Some(&first.screening), &sol);
+    eprintln!("{name}: {full:?}");
+    assert!(full.passed(1e-7), "{name}: {full:?}");
+    assert!(screened.passed(1e-7), "{name}: screened {screened:?}");
+    assert_eq!(full.vertices, screened.vertices);
+    assert_eq!(full.max_primal_violation, screened.max_primal_violation);
 }
 
 #[test]
@@ -189,6 +201,9 @@ fn a_false_screening_is_caught_by_the_comparison() {
     .expect("solve");
     let (_, failures) = compare_with_lp(&first.mplp, &sol, 300, 3);
     assert!(!failures.is_empty(), "a false screening went unnoticed");
+    // The certificate reading every row catches the skipped rows at the vertices.
+    let c = certify(&first.mplp, &sol);
+    assert!(!c.passed(1e-7), "{c:?}");
 }
 
 /// Every screened row is a nonnegative combination of its group's generators with

@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mpc_compile::dp::{self, BuildObserver, CompileOptions, StageReport};
+use mpc_compile::mplp::CERTIFY_TOL;
 use mpc_compile::table::{write_table_with, TreeOptions, WriteOptions};
 
 use super::inspect::{create_output_dir, load_spec, write_output};
@@ -70,6 +71,8 @@ pub struct BuildFlags {
     pub row_screening: bool,
     /// Largest stage LP accepted (Pólya rows before reduction).
     pub max_stage_rows: usize,
+    /// Certify every first-stage region; refuse to write a table that fails.
+    pub certify: bool,
 }
 
 pub fn run(
@@ -84,11 +87,13 @@ pub fn run(
         with_tree,
         row_screening,
         max_stage_rows,
+        certify,
     } = flags;
     let options = CompileOptions {
         keep_stage_mplps: export_mplp.is_some(),
         no_row_screening: !row_screening,
         max_stage_rows,
+        certify,
         ..CompileOptions::default()
     };
     let bars = Bars::new(problem.horizon);
@@ -110,6 +115,20 @@ pub fn run(
     }
     if let Some(path) = report {
         write_output(&serde_json::to_vec_pretty(&compiled.report)?, path)?;
+    }
+    if let Some(c) = &compiled.report.first_stage_certificate {
+        eprintln!("{}", c.summary());
+        if !c.passed(CERTIFY_TOL) {
+            eprintln!(
+                "error: {}: the first-stage regions fail their certificate (tolerance \
+                 {CERTIFY_TOL:e}; worst region {:?}, regions without multipliers {:?}); \
+                 the table is not written",
+                spec.display(),
+                c.worst_primal_region,
+                c.dual_failures
+            );
+            return Ok(ExitCode::from(1));
+        }
     }
     write_output(&bytes, output)?;
     let r = &compiled.report;

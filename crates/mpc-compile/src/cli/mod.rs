@@ -67,6 +67,10 @@ enum Command {
         /// reduction; about 1 GB of memory per million rows).
         #[arg(long, default_value_t = mpc_compile::dp::DEFAULT_MAX_STAGE_ROWS)]
         max_stage_rows: usize,
+        /// Certify every first-stage region (law feasible at the region's vertices,
+        /// optimal by LP duality; in the report); a failing table is not written.
+        #[arg(long)]
+        certify: bool,
     },
     /// Closed-loop comparison of explicit tables with the clairvoyant optimal controller.
     ClosedLoop(closed_loop::Args),
@@ -127,6 +131,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             no_tree,
             no_row_screening,
             max_stage_rows,
+            certify,
         } => build::run(
             &spec,
             &output,
@@ -136,6 +141,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 with_tree: !no_tree,
                 row_screening: !no_row_screening,
                 max_stage_rows,
+                certify,
             },
         ),
         Command::ClosedLoop(args) => closed_loop::run(args),

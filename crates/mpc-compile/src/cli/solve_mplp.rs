@@ -4,12 +4,9 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use mpc_compile::mplp::{self, Mplp, MplpOptions};
+use mpc_compile::mplp::{self, Mplp, MplpOptions, CERTIFY_TOL};
 
 use super::inspect::{read_text, write_output};
-
-/// Relative tolerance of `--certify`: the issue's accuracy of the LP optimum.
-const CERTIFY_TOL: f64 = 1e-7;
 
 pub fn run(input: &Path, output: &Path, certify: bool) -> anyhow::Result<ExitCode> {
     let text = read_text(input, "mpLP input")?;
@@ -31,18 +28,7 @@ pub fn run(input: &Path, output: &Path, certify: bool) -> anyhow::Result<ExitCod
         solution.stats.seconds
     );
     if let Some(c) = certificate {
-        eprintln!(
-            "certificate: {} regions, {} vertices; max primal violation {:.1e}, \
-             max dual residual {:.1e} ({} regions without multipliers), \
-             max value mismatch {:.1e}, {} regions without vertices",
-            c.regions,
-            c.vertices,
-            c.max_primal_violation,
-            c.max_dual_residual,
-            c.dual_failure_count,
-            c.max_value_mismatch,
-            c.regions_without_vertices
-        );
+        eprintln!("{}", c.summary());
         if !c.passed(CERTIFY_TOL) {
             eprintln!("certificate FAILED (tolerance {CERTIFY_TOL:e})");
             return Ok(ExitCode::from(1));

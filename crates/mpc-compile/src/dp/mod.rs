@@ -178,6 +178,9 @@ pub struct BuildReport {
     pub table_laws: usize,
     /// Total seconds.
     pub total_seconds: f64,
+    /// Certificate of the first-stage regions, when requested (`--certify`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first_stage_certificate: Option<mplp::RegionCertificate>,
 }
 
 /// Observer of a build (progress display); all methods default to no-ops.
@@ -212,6 +215,9 @@ pub struct CompileOptions {
     /// larger stage is refused with [`CompileError::TooManyRows`] before any memory
     /// is committed to it.
     pub max_stage_rows: usize,
+    /// Certify every first-stage region ([`mplp::certify_screened`]) and put the
+    /// certificate in the report.
+    pub certify: bool,
 }
 
 impl Default for CompileOptions {
@@ -222,6 +228,7 @@ impl Default for CompileOptions {
             no_row_screening: false,
             intermediate_partitions: false,
             max_stage_rows: DEFAULT_MAX_STAGE_ROWS,
+            certify: false,
         }
     }
 }
@@ -556,6 +563,11 @@ pub fn compile(
     let mut stages = first.stages;
     stages.push(report0);
     let controller = controller_from_first_stage(problem, &first.layout, &solution);
+    // (Before the certificate, which is not part of the compile time.)
+    let total_seconds = started.elapsed().as_secs_f64();
+    let first_stage_certificate = options
+        .certify
+        .then(|| mplp::certify_screened(&first.mplp, Some(&first.screening), &solution));
     let report = BuildReport {
         name: problem.name.clone(),
         spec_hash: hex(&problem.canonical_hash()),
@@ -573,7 +585,8 @@ pub fn compile(
         stages,
         table_regions: controller.regions.len(),
         table_laws: controller.laws.len(),
-        total_seconds: started.elapsed().as_secs_f64(),
+        total_seconds,
+        first_stage_certificate,
     };
     Ok(Compiled {
         controller,

@@ -5,8 +5,8 @@
 //! * **primal**: `G z(v) <= w + S v` and `Aeq z(v) = beq + Seq v` at every vertex
 //!   `v` of the region. The residuals are affine in `x`, so by convexity the law is
 //!   feasible on the whole region;
-//! * **dual**: multipliers `λ >= 0` on the rows active along the law (`G_i K = S_i`,
-//!   `G_i k = w_i`) and free `μ` with `c + G_A'λ + Aeq'μ = 0`. They do not depend
+//! * **dual**: multipliers `λ >= 0` on the rows active along the law (residual zero
+//!   at every vertex) and free `μ` with `c + G_A'λ + Aeq'μ = 0`. They do not depend
 //!   on `x`, so with primal feasibility they prove the law optimal at every point
 //!   of the region (LP duality);
 //! * **value**: `value_a'x + value_b = c'z(x) + d'x` at the vertices.
@@ -20,15 +20,19 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{CriticalRegion, Mplp, MplpSolution};
+use super::{CriticalRegion, Mplp, MplpSolution, RowScreening};
 use crate::geometry::DoubleDescription;
 use crate::lp::reference::{solve_lp, LpOutcome};
 
 /// Largest number of row subsets enumerated per region before the double
 /// description is used for its vertices.
 const MAX_SUBSETS: usize = 200_000;
-/// A row is active along the law when its residual's coefficients are below this
-/// (relative to the row's scale).
+/// Relative slack by which every generator of a group must hold at every vertex for
+/// the group's rows to be skipped (far above `ACTIVE_TOL`).
+const SKIP_MARGIN: f64 = 1e-6;
+/// A row is active along the law when its residual is below this at every vertex
+/// (relative to the row's scale): an affine function zero at the vertices of a
+/// full-dimensional polytope is zero on it.
 const ACTIVE_TOL: f64 = 1e-9;
 
 /// Result of [`certify`]. Residuals are relative: divided by
@@ -55,9 +59,32 @@ pub struct RegionCertificate {
     pub max_value_mismatch: f64,
     /// Regions without any vertex (empty or not bounded: a defect).
     pub regions_without_vertices: usize,
+    /// Seconds taken by the certificate.
+    pub seconds: f64,
 }
 
+/// Tolerance of the command-line `--certify`: the issue's accuracy of the LP
+/// optimum (relative).
+pub const CERTIFY_TOL: f64 = 1e-7;
+
 impl RegionCertificate {
+    /// One line for the command line.
+    pub fn summary(&self) -> String {
+        format!(
+            "certificate: {} regions, {} vertices; max primal violation {:.1e}, max dual \
+             residual {:.1e} ({} regions without multipliers), max value mismatch {:.1e}, \
+             {} regions without vertices, {:.2} s",
+            self.regions,
+            self.vertices,
+            self.max_primal_violation,
+            self.max_dual_residual,
+            self.dual_failure_count,
+            self.max_value_mismatch,
+            self.regions_without_vertices,
+            self.seconds
+        )
+    }
+
     /// Whether every region is certified within `tol`.
     pub fn passed(&self, tol: f64) -> bool {
         self.max_primal_violation <= tol
@@ -70,11 +97,29 @@ impl RegionCertificate {
 
 /// Certify every region of `solution` against `problem` (see the module docs).
 pub fn certify(problem: &Mplp, solution: &MplpSolution) -> RegionCertificate {
+    certify_screened(problem, None, solution)
+}
+
+/// [`certify`] reading only the rows that can matter: a group of `screening` whose
+/// generators are all clearly slack at a region's vertices (along its law; by
+/// more than `SKIP_MARGIN`, relative) has every row slack there by about as much
+/// (the screening contract: a row is a nonnegative combination of the generators
+/// with a looser constant), hence violated nowhere on the region and active
+/// nowhere; its rows are skipped. (Merely "slack < 0" is not enough: a generator
+/// tight up to round-off leaves rows active along the law, which the multipliers
+/// need.)
+pub fn certify_screened(
+    problem: &Mplp,
+    screening: Option<&RowScreening>,
+    solution: &MplpSolution,
+) -> RegionCertificate {
+    let started = std::time::Instant::now();
     let mut cert = RegionCertificate::default();
     let (lo, hi) = problem
         .parameter_set()
         .bounding_box()
         .unwrap_or((vec![-1e6; problem.nx()], vec![1e6; problem.nx()]));
+    let rows = RowSets::new(problem, screening);
     for (id, region) in solution.regions.iter().enumerate() {
         cert.regions += 1;
         let (vertices, by_dd) = region_vertices(region, &lo, &hi);
@@ -84,18 +129,40 @@ pub fn certify(problem: &Mplp, solution: &MplpSolution) -> RegionCertificate {
             continue;
         }
         cert.vertices += vertices.len();
-        for v in &vertices {
-            let violation = primal_violation(problem, region, v);
-            if violation > cert.max_primal_violation {
-                cert.max_primal_violation = violation;
-                cert.worst_primal_region = Some(id);
-            }
-            let z = region.optimiser(v);
-            let value = dot(&problem.c, &z) + dot_or_zero(&problem.d, v);
+        let laws: Vec<Vec<f64>> = vertices.iter().map(|v| region.optimiser(v)).collect();
+        for (v, z) in vertices.iter().zip(&laws) {
+            let value = dot(&problem.c, z) + dot_or_zero(&problem.d, v);
             let mismatch = (region.value(v) - value).abs() / (1.0 + value.abs());
             cert.max_value_mismatch = cert.max_value_mismatch.max(mismatch);
         }
-        match dual_residual(problem, region) {
+        // Residuals of the examined rows at every vertex: the largest is the primal
+        // violation; rows zero at every vertex are active along the law.
+        let mut active = Vec::new();
+        let mut region_violation = 0.0f64;
+        for i in rows.examined(screening, &vertices, &laws) {
+            let (g, s, w) = (&problem.g[i], &problem.s[i], problem.w[i]);
+            let scale = row_scale(g, s, w);
+            let mut largest = 0.0f64;
+            for (v, z) in vertices.iter().zip(&laws) {
+                let residual = (dot(g, z) - w - dot(s, v)) / scale;
+                region_violation = region_violation.max(residual);
+                largest = largest.max(residual.abs());
+            }
+            if largest <= ACTIVE_TOL {
+                active.push(i);
+            }
+        }
+        for ((g, s), &w) in problem.aeq.iter().zip(&problem.seq).zip(&problem.beq) {
+            let scale = row_scale(g, s, w);
+            for (v, z) in vertices.iter().zip(&laws) {
+                region_violation = region_violation.max((dot(g, z) - w - dot(s, v)).abs() / scale);
+            }
+        }
+        if region_violation > cert.max_primal_violation {
+            cert.max_primal_violation = region_violation;
+            cert.worst_primal_region = Some(id);
+        }
+        match dual_residual(problem, &active) {
             Some(residual) => cert.max_dual_residual = cert.max_dual_residual.max(residual),
             None => {
                 cert.dual_failure_count += 1;
@@ -105,7 +172,69 @@ pub fn certify(problem: &Mplp, solution: &MplpSolution) -> RegionCertificate {
             }
         }
     }
+    cert.seconds = started.elapsed().as_secs_f64();
     cert
+}
+
+/// The inequality rows by screening group.
+struct RowSets {
+    /// Rows of no group: always examined.
+    ungrouped: Vec<usize>,
+    /// Rows of every group.
+    groups: Vec<Vec<usize>>,
+}
+
+impl RowSets {
+    fn new(problem: &Mplp, screening: Option<&RowScreening>) -> Self {
+        let m = problem.g.len();
+        let Some(screening) = screening else {
+            return Self {
+                ungrouped: (0..m).collect(),
+                groups: Vec::new(),
+            };
+        };
+        let mut groups = vec![Vec::new(); screening.groups.len()];
+        let mut ungrouped = Vec::new();
+        for i in 0..m {
+            match screening.row_group.get(i).copied().flatten() {
+                Some(k) if k < groups.len() => groups[k].push(i),
+                _ => ungrouped.push(i),
+            }
+        }
+        Self { ungrouped, groups }
+    }
+
+    /// Rows to examine for a region with these vertices and laws at them: the
+    /// ungrouped rows and every group whose generators are not all clearly slack at
+    /// every vertex.
+    fn examined<'a>(
+        &'a self,
+        screening: Option<&RowScreening>,
+        vertices: &[Vec<f64>],
+        laws: &[Vec<f64>],
+    ) -> impl Iterator<Item = usize> + 'a {
+        let open: Vec<bool> = match screening {
+            None => Vec::new(),
+            Some(screening) => screening
+                .groups
+                .iter()
+                .map(|gen| {
+                    !vertices.iter().zip(laws).all(|(v, z)| {
+                        gen.g.iter().zip(&gen.s).zip(&gen.w).all(|((g, s), &w)| {
+                            dot(g, z) - w - dot(s, v) < -SKIP_MARGIN * row_scale(g, s, w)
+                        })
+                    })
+                })
+                .collect(),
+        };
+        self.ungrouped.iter().copied().chain(
+            self.groups
+                .iter()
+                .zip(open)
+                .filter(|(_, open)| *open)
+                .flat_map(|(rows, _)| rows.iter().copied()),
+        )
+    }
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -120,49 +249,17 @@ fn dot_or_zero(d: &[f64], x: &[f64]) -> f64 {
     }
 }
 
-/// Largest relative primal violation of the region's law at `v`.
-fn primal_violation(problem: &Mplp, region: &CriticalRegion, v: &[f64]) -> f64 {
-    let z = region.optimiser(v);
-    let scale = |g: &[f64], s: &[f64], w: f64| {
-        g.iter()
-            .chain(s)
-            .fold(w.abs().max(1.0), |m, c| m.max(c.abs()))
-    };
-    let mut worst = 0.0f64;
-    for ((g, s), &w) in problem.g.iter().zip(&problem.s).zip(&problem.w) {
-        let excess = dot(g, &z) - w - dot(s, v);
-        worst = worst.max(excess / scale(g, s, w));
-    }
-    for ((g, s), &w) in problem.aeq.iter().zip(&problem.seq).zip(&problem.beq) {
-        let residual = dot(g, &z) - w - dot(s, v);
-        worst = worst.max(residual.abs() / scale(g, s, w));
-    }
-    worst
+/// `max(1, |w|, max |coefficient|)` of a row.
+fn row_scale(g: &[f64], s: &[f64], w: f64) -> f64 {
+    g.iter()
+        .chain(s)
+        .fold(w.abs().max(1.0), |m, c| m.max(c.abs()))
 }
 
-/// `‖c + G_A'λ + Aeq'μ‖∞` for multipliers found by clarabel on the rows active
-/// along the law, or None if there are none.
-fn dual_residual(problem: &Mplp, region: &CriticalRegion) -> Option<f64> {
+/// `‖c + G_A'λ + Aeq'μ‖∞` (relative to `max(1, |c|)`) for multipliers found by
+/// clarabel on the `active` rows, or None if there are none.
+fn dual_residual(problem: &Mplp, active: &[usize]) -> Option<f64> {
     let nz = problem.nz();
-    let nx = problem.nx();
-    // Row i is active along the law iff G_i K − S_i = 0 and G_i k − w_i = 0.
-    let active: Vec<usize> = (0..problem.g.len())
-        .filter(|&i| {
-            let g = &problem.g[i];
-            let s = &problem.s[i];
-            let scale = g
-                .iter()
-                .chain(s)
-                .fold(problem.w[i].abs().max(1.0), |m, c| m.max(c.abs()));
-            let constant = dot(g, &region.offset) - problem.w[i];
-            constant.abs() <= ACTIVE_TOL * scale
-                && (0..nx).all(|col| {
-                    let coeff: f64 =
-                        (0..nz).map(|r| g[r] * region.gain[r][col]).sum::<f64>() - s[col];
-                    coeff.abs() <= ACTIVE_TOL * scale
-                })
-        })
-        .collect();
     let me = problem.aeq.len();
     // Variables (λ_A, μ): λ >= 0, G_A'λ + Aeq'μ = −c.
     let nvar = active.len() + me;

@@ -86,7 +86,7 @@ mod screening;
 mod solution;
 mod value;
 
-pub use certify::{certify, RegionCertificate};
+pub use certify::{certify, certify_screened, RegionCertificate, CERTIFY_TOL};
 pub use explore::{solve, solve_screened, solve_with_progress, MplpOptions};
 pub use parts::{PARALLEL_MIN_ROWS, PARTS_PER_AXIS};
 pub use problem::Mplp;
