@@ -20,6 +20,9 @@
 //!   set, which cuts the infeasible part away; those cuts describe the feasible set;
 //! * under dual degeneracy several optimal bases exist; regions may then overlap,
 //!   always with equal value. Tie rule: the first region in output order wins.
+//! * after the fact, [`certify`] checks every region on its whole polytope: the law
+//!   primal feasible at each vertex and dual feasible multipliers on its active rows
+//!   (LP duality), independently of the basis and of the exploration's geometry;
 //! * large problems (at least [`MplpOptions::parallel_min_rows`] rows) are explored in
 //!   a fixed grid of parts in parallel and merged by basis; the grid does not depend
 //!   on the thread count, so neither does the solution.
