@@ -250,3 +250,13 @@ fn verify_with_the_simplex_reference_agrees_with_clarabel() {
     let report = verify_with(&problem, &wrong_bytes, 300, 11, Reference::Simplex).unwrap();
     assert!(!report.passed, "{report:?}");
 }
+
+/// The coverage check counts a point as covered when the runtime would find its
+/// region: the same membership tolerance as the tables.
+#[test]
+fn coverage_uses_the_table_region_tolerance() {
+    assert_eq!(
+        mpc_compile::mplp::COVERAGE_REGION_TOL,
+        mpc_compile::dp::REGION_TOLERANCE
+    );
+}

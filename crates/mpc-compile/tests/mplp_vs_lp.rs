@@ -143,6 +143,33 @@ fn region_certificate_catches_wrong_regions_laws_and_values() {
     let c = certify(&p, &swapped);
     assert!(!c.passed(1e-7), "{c:?}");
 
+    // A region removed: its neighbours' shifted edges cross the hole it leaves,
+    // at a point inside the removed region.
+    let coverage = clean
+        .coverage
+        .as_ref()
+        .expect("two parameters: coverage checked");
+    assert!(
+        coverage.passed() && coverage.uncovered_edges == 0,
+        "{coverage:?}"
+    );
+    let interior = (0..sol.regions.len())
+        .find(|&r| {
+            let (centre, _) = sol.regions[r].polytope().chebyshev_ball().unwrap();
+            sol.feasible_set.max_violation(&centre) < -0.5
+        })
+        .expect("a region inside the feasible set");
+    let mut holed = sol.clone();
+    let removed = holed.regions.remove(interior);
+    let c = certify(&p, &holed);
+    let coverage = c.coverage.as_ref().unwrap();
+    assert!(!coverage.passed() && !c.passed(1e-7), "{coverage:?}");
+    let gap = coverage.gap_point.as_ref().unwrap();
+    assert!(
+        removed.violation(gap) <= 1e-9,
+        "gap {gap:?} not in the removed region"
+    );
+
     let mut wrong_value = sol.clone();
     wrong_value.regions[0].value_b += 1e-3;
     let c = certify(&p, &wrong_value);

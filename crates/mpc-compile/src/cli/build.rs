@@ -119,10 +119,16 @@ pub fn run(
     if let Some(c) = &compiled.report.first_stage_certificate {
         eprintln!("{}", c.summary());
         if !c.passed(CERTIFY_TOL) {
+            let gap = c
+                .coverage
+                .as_ref()
+                .filter(|cov| !cov.passed())
+                .and_then(|cov| cov.gap_point.as_ref())
+                .map_or(String::new(), |x| format!(", uncovered ẑ {x:?}"));
             eprintln!(
                 "error: {}: the first-stage regions fail their certificate (tolerance \
-                 {CERTIFY_TOL:e}; worst region {:?}, regions without multipliers {:?}); \
-                 the table is not written",
+                 {CERTIFY_TOL:e}; worst region {:?}, regions without multipliers \
+                 {:?}{gap}); the table is not written",
                 spec.display(),
                 c.worst_primal_region,
                 c.dual_failures

@@ -13,7 +13,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-pub use controller::controller_from_first_stage;
+pub use controller::{controller_from_first_stage, REGION_TOLERANCE};
 pub use stage::{CostToGo, PolyaRowStats, StageBuilder, StageLayout, StageLp};
 
 use crate::geometry::HPolytope;

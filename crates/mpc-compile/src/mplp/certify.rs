@@ -15,11 +15,13 @@
 //! rows, solved and kept if inside), independently of the double description the
 //! exploration uses; regions with too many subsets fall back to the double
 //! description. The multipliers come from clarabel, not from the simplex basis.
-//! Coverage (no holes between regions) is not part of this certificate; it is
-//! checked by sampling (`verify`, `tests/mplp_vs_lp.rs`).
+//! Coverage (no holes between regions) is checked for two parameters only (every
+//! UR5 subsystem): no hole wider than `COVERAGE_DELTA` ([`check_coverage_2d`]). In
+//! other dimensions it stays with sampling (`verify`, `tests/mplp_vs_lp.rs`).
 
 use serde::{Deserialize, Serialize};
 
+use super::coverage::{check_coverage_2d, CoverageCertificate};
 use super::{CriticalRegion, Mplp, MplpSolution, RowScreening};
 use crate::geometry::DoubleDescription;
 use crate::lp::reference::{solve_lp, LpOutcome};
@@ -27,6 +29,13 @@ use crate::lp::reference::{solve_lp, LpOutcome};
 /// Largest number of row subsets enumerated per region before the double
 /// description is used for its vertices.
 const MAX_SUBSETS: usize = 200_000;
+/// Resolution of the coverage check (relative to the feasible set's diameter):
+/// 100 × the smallest region radius the exploration keeps.
+pub const COVERAGE_DELTA: f64 = 1e-6;
+/// Region membership tolerance of the coverage check (a distance): the table's
+/// (`dp::controller::REGION_TOLERANCE`), so that "covered" means "the runtime finds
+/// a region".
+pub const COVERAGE_REGION_TOL: f64 = 1e-7;
 /// Relative slack by which every generator of a group must hold at every vertex for
 /// the group's rows to be skipped (far above `ACTIVE_TOL`).
 const SKIP_MARGIN: f64 = 1e-6;
@@ -59,6 +68,10 @@ pub struct RegionCertificate {
     pub max_value_mismatch: f64,
     /// Regions without any vertex (empty or not bounded: a defect).
     pub regions_without_vertices: usize,
+    /// Coverage of a two-parameter partition at resolution `COVERAGE_DELTA`
+    /// ([`check_coverage_2d`]); None in other dimensions.
+    #[serde(default)]
+    pub coverage: Option<CoverageCertificate>,
     /// Seconds taken by the certificate.
     pub seconds: f64,
 }
@@ -70,10 +83,26 @@ pub const CERTIFY_TOL: f64 = 1e-7;
 impl RegionCertificate {
     /// One line for the command line.
     pub fn summary(&self) -> String {
+        let coverage = match &self.coverage {
+            Some(c) => format!(
+                "; coverage at δ = {:.1e}: {} edges, {} crossed by a sliver (longest gap \
+                 {:.1e}, {})",
+                c.delta,
+                c.edges,
+                c.uncovered_edges,
+                c.max_gap,
+                if c.passed() {
+                    "no hole with a disc of radius 2δ"
+                } else {
+                    "a HOLE"
+                }
+            ),
+            None => "; coverage not checked (nx != 2)".into(),
+        };
         format!(
             "certificate: {} regions, {} vertices; max primal violation {:.1e}, max dual \
              residual {:.1e} ({} regions without multipliers), max value mismatch {:.1e}, \
-             {} regions without vertices, {:.2} s",
+             {} regions without vertices{coverage}, {:.2} s",
             self.regions,
             self.vertices,
             self.max_primal_violation,
@@ -92,6 +121,10 @@ impl RegionCertificate {
             && self.max_dual_residual <= tol
             && self.max_value_mismatch <= tol
             && self.regions_without_vertices == 0
+            && self
+                .coverage
+                .as_ref()
+                .is_none_or(CoverageCertificate::passed)
     }
 }
 
@@ -172,6 +205,7 @@ pub fn certify_screened(
             }
         }
     }
+    cert.coverage = check_coverage_2d(solution, COVERAGE_DELTA, COVERAGE_REGION_TOL);
     cert.seconds = started.elapsed().as_secs_f64();
     cert
 }

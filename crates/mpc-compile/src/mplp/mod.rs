@@ -80,6 +80,7 @@
 //! ```
 
 mod certify;
+mod coverage;
 pub mod examples;
 mod explore;
 mod found;
@@ -89,7 +90,10 @@ mod screening;
 mod solution;
 mod value;
 
-pub use certify::{certify, certify_screened, RegionCertificate, CERTIFY_TOL};
+pub use certify::{
+    certify, certify_screened, RegionCertificate, CERTIFY_TOL, COVERAGE_DELTA, COVERAGE_REGION_TOL,
+};
+pub use coverage::{check_coverage_2d, CoverageCertificate};
 pub use explore::{solve, solve_screened, solve_with_progress, MplpOptions};
 pub use parts::{PARALLEL_MIN_ROWS, PARTS_PER_AXIS};
 pub use problem::Mplp;
