@@ -30,7 +30,8 @@ use crate::lp::reference::{solve_lp, LpOutcome};
 /// description is used for its vertices.
 const MAX_SUBSETS: usize = 200_000;
 /// Resolution of the coverage check (relative to the feasible set's diameter):
-/// 100 × the smallest region radius the exploration keeps.
+/// 10⁴ × the smallest region radius the exploration keeps, 10 × the runtime's
+/// region tolerance on the UR5 tables (diameter about 70).
 pub const COVERAGE_DELTA: f64 = 1e-6;
 /// Region membership tolerance of the coverage check (a distance): the table's
 /// (`dp::controller::REGION_TOLERANCE`), so that "covered" means "the runtime finds

@@ -21,7 +21,9 @@ use crate::lp::simplex::{AffineRhs, InequalityLp, SimplexOutcome, SimplexSetting
 #[derive(Clone)]
 pub struct MplpOptions {
     /// Pieces whose inscribed ball radius is below `min_radius × (parameter
-    /// set diameter)` are dropped as lower-dimensional.
+    /// set diameter)` are dropped as lower-dimensional. (1e-10: with 1e-8, thin
+    /// critical regions of width about 1e-6 were refused and left holes that the
+    /// coverage check finds; `check_coverage_2d`.)
     pub min_radius: f64,
     /// Bounding box `|z_i| <= big` on the decision variables; a box row that
     /// carries a multiplier at an optimum is reported as unboundedness.
@@ -41,7 +43,7 @@ pub struct MplpOptions {
 impl Default for MplpOptions {
     fn default() -> Self {
         Self {
-            min_radius: 1e-8,
+            min_radius: 1e-10,
             big: 1e7,
             seed: 0x5eed_cafe,
             simplex: SimplexSettings::default(),
