@@ -16,8 +16,9 @@
 //! exploration uses; regions with too many subsets fall back to the double
 //! description. The multipliers come from clarabel, not from the simplex basis.
 //! Coverage (no holes between regions) is checked for two parameters only (every
-//! UR5 subsystem): no hole wider than `COVERAGE_DELTA` ([`check_coverage_2d`]). In
-//! other dimensions it stays with sampling (`verify`, `tests/mplp_vs_lp.rs`).
+//! UR5 subsystem): no hole containing a disc of radius 2δ, δ = `COVERAGE_DELTA` ×
+//! diameter ([`check_coverage_2d`]). In other dimensions it stays with sampling
+//! (`verify`, `tests/mplp_vs_lp.rs`).
 
 use serde::{Deserialize, Serialize};
 
@@ -51,7 +52,8 @@ const ACTIVE_TOL: f64 = 1e-9;
 pub struct RegionCertificate {
     /// Regions checked.
     pub regions: usize,
-    /// Vertices checked (over all regions).
+    /// Vertices checked (over all regions; a degenerate vertex, on more than nx
+    /// rows, is counted once per subset of rows that gives it).
     pub vertices: usize,
     /// Regions whose vertices came from the double description (too many subsets).
     pub vertices_by_double_description: usize,
@@ -95,7 +97,7 @@ impl RegionCertificate {
                 if c.passed() {
                     "no hole with a disc of radius 2δ"
                 } else {
-                    "a HOLE"
+                    "FAILED: a gap longer than 2√3·δ"
                 }
             ),
             None => "; coverage not checked (nx != 2)".into(),

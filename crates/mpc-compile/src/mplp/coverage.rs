@@ -1,5 +1,5 @@
-//! Coverage check of a two-dimensional partition: no hole wider than a resolution
-//! `δ` between the regions, without sampling.
+//! Coverage check of a two-dimensional partition: no hole containing a disc of
+//! radius 2δ between the regions, without sampling.
 //!
 //! A hole is an open part of the feasible set in no region. Its boundary is made of
 //! region edges (or of the feasible set's boundary), so some region edge has the
@@ -7,9 +7,10 @@
 //! by `δ`, and the shifted segment must lie, at every point, in some region or
 //! outside the feasible set. Each region (and each row of the feasible set) covers
 //! an interval of the segment's parameter, so this is a union of intervals, exact
-//! up to round-off. A hole containing a disc of radius 2δ is found; thinner slivers
-//! (such as the numerically unresolved pieces of the exploration, radius ≤ 6e-6 on
-//! the UR5 problems) are below the resolution.
+//! up to round-off. A hole containing a disc of radius 2δ leaves a gap of at least
+//! 2√3·δ on some shifted edge. Thin slivers that cross a shifted edge leave shorter
+//! gaps, which are counted; slivers thinner than the membership tolerance are
+//! invisible, as they are to the runtime.
 
 use serde::{Deserialize, Serialize};
 
