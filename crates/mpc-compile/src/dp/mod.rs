@@ -1,4 +1,4 @@
-//! The backward dynamic program of explicit LPV-MPC (DESIGN §3, paper eqs. 17–21).
+//! The backward dynamic program of explicit LPV-MPC (docs/formulation.md §2–3, paper eqs. 17–21).
 //!
 //! `J_N(z) = ‖P(z − z_ref)‖`, `X_N = Z_T`; stages `j = N−1 … 1` are mpLPs in `z`
 //! with the worst case over the unknown θ (Pólya-relaxed), each returning the

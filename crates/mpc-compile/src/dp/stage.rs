@@ -1,4 +1,4 @@
-//! One stage of the backward dynamic program as an mpLP (DESIGN §3).
+//! One stage of the backward dynamic program as an mpLP (docs/formulation.md §2–3).
 //!
 //! Decision vector of a stage LP, in this order:
 //! * `u_α` for every monomial α of degree d (nu each, canonical monomial order);
@@ -199,7 +199,7 @@ impl<'a> StageBuilder<'a> {
         let input_matrix_varies = problem.b.iter().any(|bj| *bj != problem.b[0]);
         // Intrinsic degree: A(θ)z, f(θ), E(θ)v are linear; B(θ)u(θ) is d + 1 (or d
         // when B is constant). Degree-≤1 rows are exact at Np = 0 (see polya_operator);
-        // otherwise keep the representation degree d + 1 of DESIGN §3.
+        // otherwise keep the representation degree d + 1 of docs/formulation.md §4.
         let successor_degree = if d + u32::from(input_matrix_varies) <= 1 {
             1
         } else {
@@ -222,7 +222,7 @@ impl<'a> StageBuilder<'a> {
         })
     }
 
-    /// Test-only: generate every Pólya row as DESIGN §3 writes it (degree d + 1 and
+    /// Test-only: generate every Pólya row as docs/formulation.md §4 writes it (degree d + 1 and
     /// Np for the successor, d and Np for the inputs), without the degree-≤1 reduction,
     /// so that a test can show the two LPs have the same optimum.
     #[cfg(test)]

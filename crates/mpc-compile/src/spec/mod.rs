@@ -1,5 +1,5 @@
-//! Problem spec: a TOML file describing one subsystem of the problem class (DESIGN §2)
-//! is read and validated into a [`Problem`].
+//! Problem spec: a TOML file describing one subsystem of the problem class
+//! (docs/formulation.md §1) is read and validated into a [`Problem`].
 //!
 //! Layers (private modules): `tree` parses TOML into values that keep their spans;
 //! `schema` knows the tables and keys; `validate` checks ranges, sizes and geometry
@@ -34,7 +34,7 @@ pub enum Norm {
     Inf,
 }
 
-/// A validated problem of the class of DESIGN §2 (one subsystem).
+/// A validated problem of the class of docs/formulation.md §1 (one subsystem).
 ///
 /// Dynamics `z⁺ = Σ_j θ_j (A_j z + B_j u + E_j v + f_j)` with θ on the unit simplex of
 /// dimension `ntheta`. Matrices are dense row-major `Vec<Vec<f64>>`; every invariant
