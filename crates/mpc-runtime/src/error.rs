@@ -25,6 +25,10 @@ use core::fmt;
 /// // Cut inside the header.
 /// assert_eq!(Table::parse(&TABLE[..100]).unwrap_err(), TableError::TooShort { len: 100 });
 /// ```
+///
+/// Errors inside a piece's partition of a version-2 table (monomials, row offsets, law
+/// indices, tree) use the version-1 variants with indices local to the piece.
+#[non_exhaustive]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum TableError {
     /// Fewer bytes than the fixed header (or than the magic).
@@ -153,6 +157,44 @@ pub enum TableError {
         /// Depth found by the traversal (or the header value if the traversal stopped).
         depth: u64,
     },
+    /// Version 2: the scheduling tolerance is negative, not finite, or above
+    /// `format::MAX_SCHEDULING_TOLERANCE`.
+    BadSchedulingTolerance,
+    /// Version 2: a reserved header byte is not zero.
+    NonZeroReserved {
+        /// Byte offset of the first non-zero reserved byte.
+        offset: usize,
+    },
+    /// Version 2: a piece record is inconsistent (vertex count outside `1..=nθ`, monomial
+    /// count not `C(d + n_P − 1, d)`, no region or no law, tree counts without a tree, or a
+    /// non-zero reserved word).
+    BadPiece {
+        /// Piece index.
+        piece: usize,
+        /// Record field.
+        field: &'static str,
+    },
+    /// Version 2: a piece vertex is not on the unit simplex (a coordinate below −1e-12 or a
+    /// sum more than 1e-9 from 1).
+    BadVertex {
+        /// Piece index.
+        piece: usize,
+        /// Vertex index within the piece.
+        vertex: usize,
+    },
+    /// Version 2: the stored L_P is not a left inverse of V_P (`L_P V_P = I` off by more than
+    /// 1e-9 in some entry).
+    NotLeftInverse {
+        /// Piece index.
+        piece: usize,
+    },
+    /// Version 2: a negative value in the approximation section.
+    BadApproximation {
+        /// Piece index.
+        piece: usize,
+    },
+    /// Version 2: the signature section has an unknown algorithm or a non-zero reserved word.
+    BadSignature,
 }
 
 impl fmt::Display for TableError {
@@ -169,8 +211,9 @@ impl fmt::Display for TableError {
             }
             TableError::UnsupportedVersion { found } => write!(
                 f,
-                "unsupported table format version {found} (this runtime reads version {})",
-                crate::format::FORMAT_VERSION
+                "unsupported table format version {found} (this runtime reads versions {} and {})",
+                crate::format::FORMAT_VERSION,
+                crate::format::FORMAT_VERSION_2
             ),
             TableError::BadHeaderLength { found } => write!(f, "bad header length {found}"),
             TableError::LengthMismatch { declared, actual } => write!(
@@ -217,6 +260,29 @@ impl fmt::Display for TableError {
             TableError::BadTreeNode { node } => write!(f, "malformed tree node {node}"),
             TableError::BadTreeLeaf { node } => write!(f, "malformed tree leaf {node}"),
             TableError::BadTreeDepth { depth } => write!(f, "bad tree depth {depth}"),
+            TableError::BadSchedulingTolerance => write!(
+                f,
+                "scheduling tolerance negative, not finite or above {:e}",
+                crate::format::MAX_SCHEDULING_TOLERANCE
+            ),
+            TableError::NonZeroReserved { offset } => {
+                write!(f, "non-zero reserved header byte at offset {offset}")
+            }
+            TableError::BadPiece { piece, field } => {
+                write!(f, "piece {piece}: bad record field {field}")
+            }
+            TableError::BadVertex { piece, vertex } => {
+                write!(f, "piece {piece}: vertex {vertex} is not on the unit simplex")
+            }
+            TableError::NotLeftInverse { piece } => {
+                write!(f, "piece {piece}: stored L is not a left inverse of the vertex matrix")
+            }
+            TableError::BadApproximation { piece } => {
+                write!(f, "piece {piece}: negative approximation tolerance or bound")
+            }
+            TableError::BadSignature => {
+                write!(f, "signature section: unknown algorithm or non-zero reserved word")
+            }
         }
     }
 }
@@ -240,7 +306,9 @@ impl core::error::Error for TableError {}
 ///     match table.evaluate(z, theta, u) {
 ///         Ok(_) => "ok",
 ///         Err(EvalError::Outside { .. }) => "outside: hold input",
-///         Err(EvalError::ThetaOffSimplex { .. }) => "bad theta: hold input",
+///         Err(EvalError::ThetaOffSimplex { .. } | EvalError::ThetaOffSchedulingSet { .. }) => {
+///             "bad theta: hold input"
+///         }
 ///         Err(EvalError::Length { .. } | EvalError::NonFiniteInput { .. }) => "bad input",
 ///         Err(_) => "no law",
 ///     }
@@ -258,6 +326,7 @@ impl core::error::Error for TableError {}
 /// let e = EvalError::Length { what: "theta", expected: 2, found: 3 };
 /// assert_eq!(e.to_string(), "theta has length 3, expected 2");
 /// ```
+#[non_exhaustive]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum EvalError {
     /// An input or output slice has the wrong length.
@@ -295,6 +364,12 @@ pub enum EvalError {
     /// Internal inconsistency; cannot happen for a `Table` returned by `Table::parse`. It exists
     /// so that evaluation has no panic path.
     Corrupt,
+    /// θ (on the simplex) lies in no scheduling piece of a version-2 table: for every piece
+    /// P, λ = L_P θ has a component below −tol_s or `max_i |(V_P λ − θ)_i| > tol_s`.
+    ThetaOffSchedulingSet {
+        /// Smallest over the pieces of `max(−min_k λ_k, residual)`; greater than tol_s.
+        distance: f64,
+    },
 }
 
 impl fmt::Display for EvalError {
@@ -316,6 +391,10 @@ impl fmt::Display for EvalError {
                 "state outside every region (least violation {max_violation})"
             ),
             EvalError::Corrupt => write!(f, "internal table inconsistency"),
+            EvalError::ThetaOffSchedulingSet { distance } => write!(
+                f,
+                "theta is in no scheduling piece of the table (distance {distance})"
+            ),
         }
     }
 }

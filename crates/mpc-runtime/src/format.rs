@@ -1,13 +1,23 @@
-//! Byte layout of table format version 1 (see `docs/table-format.md`).
+//! Byte layout of the table formats (see `docs/table-format.md`).
 //!
 //! These constants are shared with the writer in `mpc-compile` so that both sides agree on
 //! one layout. All integers and floats are little-endian; every section starts at a multiple
 //! of [`SECTION_ALIGN`] from the start of the table and is followed by zero padding.
+//!
+//! Version 1 (one partition on the whole simplex): [`FORMAT_VERSION`], [`off`], [`Section`],
+//! [`SECTION_COUNT`], [`HEADER_LEN`]. Version 2 (scheduling pieces, optional approximation and
+//! signature sections): [`FORMAT_VERSION_2`], [`off2`], [`sec2`], [`piece_record`],
+//! [`MAX_PIECES`], [`FLAG_APPROXIMATION`], [`FLAG_SIGNATURE`]. The magic, byte-order mark,
+//! checksum, alignment, [`FLAG_VALUES`] and the tree node encoding are common to both.
 
 /// The 8 bytes every table starts with.
 pub const MAGIC: [u8; 8] = *b"LPVMPCTB";
-/// The only format version this runtime reads and the writer emits.
+/// Format version 1: one partition on the whole simplex (still read; the writer emits it for
+/// a controller with one piece on the whole simplex and no tail section).
 pub const FORMAT_VERSION: u32 = 1;
+/// Format version 2: scheduling pieces (one partition per simplex P ⊆ Θ) and the optional
+/// approximation and signature tail sections.
+pub const FORMAT_VERSION_2: u32 = 2;
 /// Written as a little-endian `u32`; a big-endian writer would produce `01 02 03 04`.
 pub const BYTE_ORDER_MARK: u32 = 0x0102_0304;
 /// Alignment of every section offset and of the total length.
@@ -29,6 +39,235 @@ pub const NODE_LEN: usize = 16;
 pub const NODE_INTERNAL: u32 = 0;
 /// Tree node kind word: leaf `[1, first_entry, entry_count, 0]`.
 pub const NODE_LEAF: u32 = 1;
+
+/// Version-2 header flag: the approximation section ([`sec2::approximation`]) is present.
+pub const FLAG_APPROXIMATION: u32 = 2;
+/// Version-2 header flag: the signature section ([`sec2::signature`]) is present.
+pub const FLAG_SIGNATURE: u32 = 4;
+/// Every flag bit defined by version 2; other bits must be zero.
+pub const FLAGS_V2: u32 = FLAG_VALUES | FLAG_APPROXIMATION | FLAG_SIGNATURE;
+/// Largest number of scheduling pieces of a version-2 table.
+pub const MAX_PIECES: usize = 4096;
+/// Length of the fixed part of a version-2 header (the directory follows it).
+pub const HEADER_V2_FIXED_LEN: usize = 128;
+/// `u32` words of one piece record (see [`piece_record`]).
+pub const PIECE_RECORD_WORDS: usize = 10;
+/// Bytes of one piece record.
+pub const PIECE_RECORD_LEN: usize = PIECE_RECORD_WORDS * 4;
+/// `f64` values per piece in the approximation section: tolerance_abs, tolerance_rel,
+/// bound_abs, bound_rel.
+pub const APPROXIMATION_WORDS: usize = 4;
+/// Bytes of the signature section when present: `u32` algorithm, `u32` 0, `[u8; 32]` key id,
+/// `[u8; 64]` signature.
+pub const SIGNATURE_LEN: usize = 104;
+/// Signature algorithm word: Ed25519 (the only one defined).
+pub const SIGNATURE_ED25519: u32 = 1;
+/// Byte offset of the key id inside the signature section.
+pub const SIGNATURE_KEY_ID_OFFSET: usize = 8;
+/// Byte offset of the signature bytes inside the signature section.
+pub const SIGNATURE_BYTES_OFFSET: usize = 40;
+/// Largest scheduling tolerance a version-2 header may carry.
+pub const MAX_SCHEDULING_TOLERANCE: f64 = 1e-3;
+/// Smallest accepted coordinate of a piece vertex (vertices lie on the unit simplex).
+pub const VERTEX_MIN_COORDINATE: f64 = -1e-12;
+/// Accepted distance of a piece vertex's coordinate sum from 1.
+pub const VERTEX_SUM_TOL: f64 = 1e-9;
+/// Entrywise tolerance of the parse-time check `L_P V_P = I`.
+pub const LEFT_INVERSE_TOL: f64 = 1e-9;
+
+/// Byte offsets of the version-2 header fields (128 bytes, then the directory).
+pub mod off2 {
+    /// `[u8; 8]` magic (as version 1).
+    pub const MAGIC: usize = 0;
+    /// `u32` CRC-32 of `bytes[CHECKSUM_START..]` (as version 1).
+    pub const CHECKSUM: usize = 8;
+    /// `u32` byte-order mark (as version 1).
+    pub const BYTE_ORDER: usize = 12;
+    /// `u32` format version = 2.
+    pub const VERSION: usize = 16;
+    /// `u32` header length = `128 + 16 · S` ([`super::sec2::header_len`]).
+    pub const HEADER_LEN: usize = 20;
+    /// `u64` total table length in bytes.
+    pub const FILE_LEN: usize = 24;
+    /// `u32` state dimension nz.
+    pub const NZ: usize = 32;
+    /// `u32` input dimension nu.
+    pub const NU: usize = 36;
+    /// `u32` number of scheduling parameters nθ.
+    pub const NTHETA: usize = 40;
+    /// `u32` polynomial degree d of the laws in λ.
+    pub const DEGREE: usize = 44;
+    /// `u32` number of pieces P (1 ..= [`super::MAX_PIECES`]).
+    pub const PIECES: usize = 48;
+    /// `u32` flags ([`super::FLAGS_V2`]); other bits must be zero.
+    pub const FLAGS: usize = 52;
+    /// `f64` region membership tolerance.
+    pub const REGION_TOLERANCE: usize = 56;
+    /// `f64` scheduling tolerance (0 ..= [`super::MAX_SCHEDULING_TOLERANCE`]).
+    pub const SCHEDULING_TOLERANCE: usize = 64;
+    /// `[u8; 32]` hash of the problem specification.
+    pub const SPEC_HASH: usize = 72;
+    /// `u32` number of directory entries S = 4 + 11·P + 2.
+    pub const SECTION_COUNT: usize = 104;
+    /// Reserved bytes `108 .. 128` (a `u32` and 16 bytes), all zero.
+    pub const RESERVED: usize = 108;
+    /// Length of the reserved bytes.
+    pub const RESERVED_LEN: usize = 20;
+    /// Start of the section directory.
+    pub const DIRECTORY: usize = 128;
+}
+
+/// Word indices inside a version-2 piece record (`u32[10]`).
+pub mod piece_record {
+    /// n_P, number of vertices of the piece (1 ..= nθ).
+    pub const VERTICES: usize = 0;
+    /// m_P = C(d + n_P − 1, d), number of monomials in λ.
+    pub const MONOMIALS: usize = 1;
+    /// R_P ≥ 1 regions.
+    pub const REGIONS: usize = 2;
+    /// L_P ≥ 1 laws.
+    pub const LAWS: usize = 3;
+    /// Total H rows of the piece's regions.
+    pub const ROWS: usize = 4;
+    /// Tree nodes (0: no tree).
+    pub const TREE_NODES: usize = 5;
+    /// Tree planes (= internal nodes).
+    pub const TREE_PLANES: usize = 6;
+    /// Region indices stored over all leaves.
+    pub const TREE_LEAF_ENTRIES: usize = 7;
+    /// Tree depth.
+    pub const TREE_DEPTH: usize = 8;
+    /// Reserved, 0.
+    pub const RESERVED: usize = 9;
+}
+
+/// Section indices of a version-2 directory: 4 global sections, 11 per piece, 2 tail sections.
+pub mod sec2 {
+    /// Global: `f64[nθ][nz][nz]` vertex matrices A_j.
+    pub const A_VERTICES: usize = 0;
+    /// Global: `f64[nθ][nz]` vertex offsets f_j.
+    pub const F_VERTICES: usize = 1;
+    /// Global: `u32[P][10]` piece records ([`super::piece_record`]).
+    pub const PIECE_RECORDS: usize = 2;
+    /// Global: `f64[Σ n_P][2·nθ]`: per vertex, its θ coordinates then the row of L_P.
+    pub const PIECE_GEOMETRY: usize = 3;
+    /// Number of global sections.
+    pub const GLOBAL_COUNT: usize = 4;
+    /// Number of sections per piece.
+    pub const PIECE_COUNT: usize = 11;
+    /// Number of tail sections.
+    pub const TAIL_COUNT: usize = 2;
+
+    /// Per piece: `u32[m_P][n_P]` exponents of λ.
+    pub const MONOMIALS: usize = 0;
+    /// Per piece: `u32[R_P + 1]` row offsets.
+    pub const ROW_OFFSETS: usize = 1;
+    /// Per piece: `f64[rows][nz]` H.
+    pub const H: usize = 2;
+    /// Per piece: `f64[rows]` k.
+    pub const K: usize = 3;
+    /// Per piece: `u32[R_P]` region law.
+    pub const REGION_LAW: usize = 4;
+    /// Per piece: `f64[L_P][m_P][nu][nz]` law F.
+    pub const LAW_F: usize = 5;
+    /// Per piece: `f64[L_P][m_P][nu]` law g.
+    pub const LAW_G: usize = 6;
+    /// Per piece: `f64[R_P][nz + 1]` values, or empty.
+    pub const VALUES: usize = 7;
+    /// Per piece: `u32[nodes][4]` tree nodes.
+    pub const TREE_NODES: usize = 8;
+    /// Per piece: `f64[planes][nz + 1]` tree planes.
+    pub const TREE_PLANES: usize = 9;
+    /// Per piece: `u32[entries]` tree leaves.
+    pub const TREE_LEAVES: usize = 10;
+
+    /// Names of the global sections (in error messages).
+    pub const GLOBAL_NAMES: [&str; GLOBAL_COUNT] = [
+        "A vertices",
+        "f vertices",
+        "piece records",
+        "piece geometry",
+    ];
+    /// Names of the per-piece sections, in order (the version-1 names).
+    pub const PIECE_NAMES: [&str; PIECE_COUNT] = [
+        "monomials",
+        "row offsets",
+        "H",
+        "k",
+        "region law",
+        "law F",
+        "law g",
+        "values",
+        "tree nodes",
+        "tree planes",
+        "tree leaves",
+    ];
+    /// Name of the approximation section.
+    pub const APPROXIMATION_NAME: &str = "approximation";
+    /// Name of the signature section.
+    pub const SIGNATURE_NAME: &str = "signature";
+
+    /// Directory index of section `s` (0 ..= 10) of piece `piece`: `4 + 11·piece + s`.
+    pub const fn piece_section(piece: usize, s: usize) -> Option<usize> {
+        if s >= PIECE_COUNT {
+            return None;
+        }
+        match piece.checked_mul(PIECE_COUNT) {
+            Some(v) => match v.checked_add(GLOBAL_COUNT) {
+                Some(i) => i.checked_add(s),
+                None => None,
+            },
+            None => None,
+        }
+    }
+
+    /// Directory index of the approximation section: `4 + 11·P`.
+    pub const fn approximation(pieces: usize) -> Option<usize> {
+        piece_section(pieces, 0)
+    }
+
+    /// Directory index of the signature section: `5 + 11·P`.
+    pub const fn signature(pieces: usize) -> Option<usize> {
+        piece_section(pieces, 1)
+    }
+
+    /// Number of directory entries S = 4 + 11·P + 2.
+    pub const fn section_count(pieces: usize) -> Option<usize> {
+        piece_section(pieces, TAIL_COUNT)
+    }
+
+    /// Header length `128 + 16·S` of a table with `pieces` pieces.
+    pub const fn header_len(pieces: usize) -> Option<usize> {
+        match section_count(pieces) {
+            Some(s) => match s.checked_mul(super::DIR_ENTRY_LEN) {
+                Some(b) => b.checked_add(super::HEADER_V2_FIXED_LEN),
+                None => None,
+            },
+            None => None,
+        }
+    }
+
+    /// Name of directory entry `index` of a table with `pieces` pieces (`"?"` out of range).
+    pub fn name(index: usize, pieces: usize) -> &'static str {
+        if let Some(n) = GLOBAL_NAMES.get(index) {
+            return n;
+        }
+        if approximation(pieces) == Some(index) {
+            return APPROXIMATION_NAME;
+        }
+        if signature(pieces) == Some(index) {
+            return SIGNATURE_NAME;
+        }
+        let within = index
+            .checked_sub(GLOBAL_COUNT)
+            .filter(|&i| i / PIECE_COUNT < pieces)
+            .and_then(|i| i.checked_rem(PIECE_COUNT));
+        within
+            .and_then(|s| PIECE_NAMES.get(s))
+            .copied()
+            .unwrap_or("?")
+    }
+}
 
 /// Byte offsets of the header fields.
 pub mod off {
@@ -81,6 +320,7 @@ pub mod off {
 }
 
 /// The sections of a version-1 table, in directory and file order.
+#[non_exhaustive]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Section {
     /// `u32[monomials][ntheta]` exponent vectors, in law order.

@@ -62,14 +62,18 @@
 mod error;
 mod eval;
 pub mod format;
+mod partition;
 mod table;
 mod tree;
 mod view;
 
 pub use error::{EvalError, TableError};
-pub use eval::{Evaluation, THETA_TOL};
+pub use eval::{Evaluation, PieceLocation, THETA_TOL};
+pub use format::MAX_PIECES;
+pub use partition::Partition;
 pub use table::{
-    Dims, Table, TreeStats, MAX_DEGREE, MAX_MONOMIALS, MAX_NTHETA, MAX_NU, MAX_NZ, MAX_TREE_DEPTH,
+    ApproximationBound, Dims, SignatureView, Table, TreeStats, MAX_DEGREE, MAX_MONOMIALS,
+    MAX_NTHETA, MAX_NU, MAX_NZ, MAX_TREE_DEPTH,
 };
 pub use tree::TreeNode;
 pub use view::{F64View, LawView, RegionView, U32View};

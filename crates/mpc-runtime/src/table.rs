@@ -1,8 +1,9 @@
 //! `Table::parse`: one-time validation of a table held in a byte slice, and accessors.
 
 use crate::error::TableError;
-use crate::format::{self, off, Section, HEADER_LEN, SECTION_COUNT};
-use crate::view::{le_u32_at, le_u64_at, F64View, LawView, RegionView, U32View};
+use crate::format::{self, off, off2, sec2, Section, HEADER_LEN, SECTION_COUNT};
+use crate::partition::{Counts, Partition, PIECE_SECTIONS};
+use crate::view::{le_u32_at, le_u64_at, le_usize_at, F64View, LawView, RegionView, U32View};
 
 /// Largest state dimension nz this runtime accepts (ẑ lives in a stack array of this size).
 pub const MAX_NZ: usize = 32;
@@ -18,27 +19,36 @@ pub const MAX_MONOMIALS: usize = 1024;
 pub const MAX_TREE_DEPTH: usize = 64;
 
 /// Dimensions and counts from the table header.
+///
+/// For a version-2 table `regions`, `laws` and `rows` are totals over all pieces and
+/// `monomials` is the largest per-piece count; the per-piece figures are on
+/// [`Partition`]. For a version-1 table `pieces` is 1 and every figure is the partition's.
+#[non_exhaustive]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Dims {
     /// State dimension.
     pub nz: usize,
     /// Input dimension.
     pub nu: usize,
-    /// Number of scheduling parameters (simplex vertices).
+    /// Number of scheduling parameters (vertices of Θ).
     pub ntheta: usize,
-    /// Degree d of the law in θ.
+    /// Degree d of the laws (in θ for version 1, in each piece's λ for version 2).
     pub degree: usize,
-    /// Number of monomials of degree d, `C(d + nθ − 1, d)`.
+    /// Number of monomials: `C(d + nθ − 1, d)` for version 1; for version 2 the largest
+    /// `C(d + n_P − 1, d)` over the pieces.
     pub monomials: usize,
-    /// Number of regions.
+    /// Number of regions (version 2: over all pieces).
     pub regions: usize,
-    /// Number of distinct laws.
+    /// Number of distinct laws (version 2: over all pieces).
     pub laws: usize,
-    /// Total number of H rows.
+    /// Total number of H rows (version 2: over all pieces).
     pub rows: usize,
+    /// Number of scheduling pieces (1 for version 1).
+    pub pieces: usize,
 }
 
 /// Size figures of the point-location tree.
+#[non_exhaustive]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct TreeStats {
     /// All nodes.
@@ -55,25 +65,67 @@ pub struct TreeStats {
     pub bytes: usize,
 }
 
+/// The approximation certificate of one piece (version 2, header flag
+/// [`format::FLAG_APPROXIMATION`]): the tolerances the table was compiled to and the certified
+/// bounds on the deviation of its law from the exact one.
+#[non_exhaustive]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ApproximationBound {
+    /// Absolute tolerance requested.
+    pub tolerance_abs: f64,
+    /// Relative tolerance requested.
+    pub tolerance_rel: f64,
+    /// Certified absolute bound.
+    pub bound_abs: f64,
+    /// Certified relative bound.
+    pub bound_rel: f64,
+}
+
+/// The signature section of a version-2 table (header flag [`format::FLAG_SIGNATURE`]).
+///
+/// The runtime checks only its layout (algorithm [`format::SIGNATURE_ED25519`], reserved word
+/// zero); verifying the signature over `signed_bytes` is the tools' job.
+#[non_exhaustive]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SignatureView<'a> {
+    /// Algorithm word (1 = Ed25519).
+    pub algorithm: u32,
+    /// Key identifier.
+    pub key_id: &'a [u8; 32],
+    /// Signature bytes.
+    pub signature: &'a [u8; 64],
+    /// The signed message: table bytes from 12 (after the checksum field) up to the start of
+    /// the signature section, so the header, flags and directory are signed.
+    pub signed_bytes: &'a [u8],
+}
+
 /// A validated table borrowed from a byte slice. Created only by [`Table::parse`].
 #[derive(Clone, Copy, Debug)]
 pub struct Table<'a> {
     pub(crate) bytes: &'a [u8],
+    pub(crate) version: u32,
     pub(crate) dims: Dims,
     pub(crate) tolerance: f64,
-    pub(crate) sections: [&'a [u8]; SECTION_COUNT],
+    pub(crate) scheduling_tolerance: f64,
     pub(crate) has_values: bool,
-    pub(crate) tree_nodes: usize,
-    pub(crate) tree_planes: usize,
-    pub(crate) tree_leaf_entries: usize,
-    pub(crate) tree_depth: usize,
+    pub(crate) a_vertices: &'a [u8],
+    pub(crate) f_vertices: &'a [u8],
+    /// Version 2: `u32[P][10]` piece records; empty for version 1.
+    pub(crate) records: &'a [u8],
+    /// Version 2: piece geometry; empty for version 1.
+    pub(crate) geometry: &'a [u8],
+    pub(crate) approximation: &'a [u8],
+    pub(crate) signature: &'a [u8],
+    pub(crate) signature_offset: usize,
+    /// Piece 0 (the only one of a version-1 table).
+    pub(crate) first: Partition<'a>,
 }
 
-fn overflow<T>(v: Option<T>) -> Result<T, TableError> {
+pub(crate) fn overflow<T>(v: Option<T>) -> Result<T, TableError> {
     v.ok_or(TableError::Overflow)
 }
 
-fn product(factors: &[usize]) -> Result<usize, TableError> {
+pub(crate) fn product(factors: &[usize]) -> Result<usize, TableError> {
     let mut p: usize = 1;
     for &f in factors {
         p = overflow(p.checked_mul(f))?;
@@ -83,7 +135,7 @@ fn product(factors: &[usize]) -> Result<usize, TableError> {
 
 /// `C(n, k)` with checked `usize` arithmetic (native division on 32-bit targets); every
 /// intermediate `r * (n − k + i) / i` is exact. `None` on overflow.
-fn binomial(n: usize, k: usize) -> Option<usize> {
+pub(crate) fn binomial(n: usize, k: usize) -> Option<usize> {
     let mut r: usize = 1;
     let mut i: usize = 1;
     while i <= k {
@@ -141,13 +193,20 @@ impl Header<'_> {
 impl<'a> Table<'a> {
     /// Validates `bytes` once and returns a view that evaluates without further checks.
     ///
-    /// Checked, in this order: magic, length of the fixed header, byte-order mark, version,
-    /// header length, declared total length, CRC-32, section count, every dimension against
-    /// the runtime maxima, the directory (canonical offsets, exact lengths, 8-byte alignment,
-    /// zero padding, no trailing bytes), monomials (degree, count, distinct), finiteness of
-    /// every float, row offsets (start 0, monotone, end = row count), law indices, and the
-    /// tree (preorder layout, children after parents, plane and leaf ranges, depth).
-    /// Any failure is an `Err`; no input panics.
+    /// Reads format versions 1 and 2. Checked, in this order: magic, length of the fixed
+    /// header, byte-order mark, version; then for version 1: header length, declared total
+    /// length, CRC-32, section count, every dimension against the runtime maxima, the
+    /// directory (canonical offsets, exact lengths, 8-byte alignment, zero padding, no
+    /// trailing bytes), monomials (degree, count, distinct), finiteness of every float, row
+    /// offsets (start 0, monotone, end = row count), law indices, and the tree (preorder
+    /// layout, children after parents, plane and leaf ranges, depth). For version 2: declared
+    /// length, CRC-32, piece count, header length, section count, dimensions, tolerances,
+    /// flags, reserved bytes, the global sections of the directory, every piece record, the
+    /// rest of the directory, finiteness of the global sections, each piece's geometry
+    /// (vertices on the simplex, `L_P V_P = I`) and partition (as version 1), then the
+    /// approximation and signature sections (see `docs/table-format.md`).
+    /// All work is bounded by the runtime maxima and the table length; any failure is an
+    /// `Err`; no input panics.
     ///
     /// # Examples
     ///
@@ -185,7 +244,7 @@ impl<'a> Table<'a> {
         if *magic != format::MAGIC {
             return Err(TableError::BadMagic);
         }
-        if len < HEADER_LEN {
+        if len < format::HEADER_V2_FIXED_LEN {
             return Err(TableError::TooShort { len });
         }
         let h = Header(bytes);
@@ -196,193 +255,105 @@ impl<'a> Table<'a> {
         if bom != format::BYTE_ORDER_MARK {
             return Err(TableError::BadByteOrderMark { found: bom });
         }
-        let version = h.u32(off::VERSION)?;
-        if version != format::FORMAT_VERSION {
-            return Err(TableError::UnsupportedVersion { found: version });
+        match h.u32(off::VERSION)? {
+            format::FORMAT_VERSION => parse_v1(bytes),
+            format::FORMAT_VERSION_2 => parse_v2(bytes),
+            found => Err(TableError::UnsupportedVersion { found }),
         }
-        let header_len = h.u32(off::HEADER_LEN)?;
-        if usize::try_from(header_len).ok() != Some(HEADER_LEN) {
-            return Err(TableError::BadHeaderLength { found: header_len });
-        }
-        let declared = h.u64(off::FILE_LEN)?;
-        if usize::try_from(declared).ok() != Some(len) {
-            return Err(TableError::LengthMismatch {
-                declared,
-                actual: len,
-            });
-        }
-        let stored = h.u32(off::CHECKSUM)?;
-        let computed = format::crc32(bytes.get(format::CHECKSUM_START..).unwrap_or(&[]));
-        if stored != computed {
-            return Err(TableError::ChecksumMismatch { stored, computed });
-        }
-        let section_count = h.u32(off::SECTION_COUNT)?;
-        if usize::try_from(section_count).ok() != Some(SECTION_COUNT) {
-            return Err(TableError::BadSectionCount {
-                found: section_count,
-            });
-        }
-
-        let dims = read_dims(&h)?;
-        let tolerance = f64::from_le_bytes(
-            *bytes
-                .get(off::TOLERANCE..)
-                .and_then(|b| b.first_chunk::<8>())
-                .ok_or(TableError::TooShort { len })?,
-        );
-        if !(tolerance.is_finite() && tolerance >= 0.0) {
-            return Err(TableError::BadTolerance);
-        }
-        let flags = h.u32(off::FLAGS)?;
-        if flags & !format::FLAG_VALUES != 0 {
-            return Err(TableError::BadFlags { found: flags });
-        }
-        let has_values = flags & format::FLAG_VALUES != 0;
-
-        let tree_nodes = h.count(off::TREE_NODES, "tree_nodes", 0, u32::MAX as usize)?;
-        let tree_planes = h.count(off::TREE_PLANES, "tree_planes", 0, u32::MAX as usize)?;
-        let tree_leaf_entries = h.count(
-            off::TREE_LEAF_ENTRIES,
-            "tree_leaf_entries",
-            0,
-            u32::MAX as usize,
-        )?;
-        let tree_depth = h.count(off::TREE_DEPTH, "tree_depth", 0, MAX_TREE_DEPTH)?;
-        if tree_nodes == 0 && (tree_planes != 0 || tree_leaf_entries != 0 || tree_depth != 0) {
-            return Err(TableError::BadDimension {
-                field: "tree_nodes",
-                value: 0,
-            });
-        }
-
-        let expected = expected_lengths(
-            &dims,
-            has_values,
-            tree_nodes,
-            tree_planes,
-            tree_leaf_entries,
-        )?;
-        let sections = read_directory(bytes, &expected)?;
-
-        let table = Table {
-            bytes,
-            dims,
-            tolerance,
-            sections,
-            has_values,
-            tree_nodes,
-            tree_planes,
-            tree_leaf_entries,
-            tree_depth,
-        };
-        table.check_monomials()?;
-        table.check_finite()?;
-        table.check_regions()?;
-        crate::tree::check_tree(&table)?;
-        Ok(table)
     }
 
-    pub(crate) fn section(&self, s: Section) -> &'a [u8] {
-        self.sections.get(s as usize).copied().unwrap_or(&[])
-    }
-
-    fn check_monomials(&self) -> Result<(), TableError> {
-        let nt = self.dims.ntheta;
-        let row = overflow(nt.checked_mul(4))?;
-        let all = self.section(Section::Monomials);
-        let degree = self.dims.degree as u64;
-        for (i, mono) in crate::view::chunks(all, row).enumerate() {
-            let mut sum: u64 = 0;
-            for e in U32View::new(mono).iter() {
-                sum = overflow(sum.checked_add(u64::from(e)))?;
-            }
-            if sum != degree {
-                return Err(TableError::BadMonomial { index: i });
-            }
-            if crate::view::chunks(all, row)
-                .take(i)
-                .any(|earlier| earlier == mono)
-            {
-                return Err(TableError::DuplicateMonomial { index: i });
-            }
-        }
-        Ok(())
-    }
-
-    fn check_finite(&self) -> Result<(), TableError> {
-        const FLOAT_SECTIONS: [Section; 8] = [
-            Section::AVertices,
-            Section::FVertices,
-            Section::H,
-            Section::K,
-            Section::LawF,
-            Section::LawG,
-            Section::Values,
-            Section::TreePlanes,
-        ];
-        for s in FLOAT_SECTIONS {
-            if let Some(index) = F64View::new(self.section(s))
-                .iter()
-                .position(|v| !v.is_finite())
-            {
-                return Err(TableError::NonFinite {
-                    section: s.name(),
-                    index,
-                });
-            }
-        }
-        Ok(())
-    }
-
-    fn check_regions(&self) -> Result<(), TableError> {
-        let offsets = U32View::new(self.section(Section::RowOffsets));
-        if offsets.get(0) != Some(0) {
-            return Err(TableError::BadRowOffsets { region: 0 });
-        }
-        let mut prev: u32 = 0;
-        for (i, o) in offsets.iter().enumerate().skip(1) {
-            if o < prev {
-                return Err(TableError::BadRowOffsets { region: i });
-            }
-            prev = o;
-        }
-        if usize::try_from(prev).ok() != Some(self.dims.rows) {
-            return Err(TableError::BadRowOffsets {
-                region: self.dims.regions,
-            });
-        }
-        let laws = U32View::new(self.section(Section::RegionLaw));
-        for (i, l) in laws.iter().enumerate() {
-            if usize::try_from(l).map_or(true, |l| l >= self.dims.laws) {
-                return Err(TableError::BadLawIndex { region: i });
-            }
-        }
-        Ok(())
-    }
-
-    /// Dimensions and counts.
+    /// Dimensions and counts (see [`Dims`] for what they mean for a version-2 table).
     pub fn dims(&self) -> Dims {
         self.dims
     }
 
-    /// Format version of the table (always 1 for a table this runtime accepted).
+    /// Format version of the table (1 or 2).
     pub fn format_version(&self) -> u32 {
-        format::FORMAT_VERSION
+        self.version
     }
 
-    /// Number of regions.
+    /// Number of scheduling pieces (1 for a version-1 table).
+    pub fn piece_count(&self) -> usize {
+        self.dims.pieces
+    }
+
+    /// Piece `p` (table order), `None` when out of range. Piece 0 is kept in the `Table`;
+    /// finding the geometry of a later piece walks the piece records before it (O(p)).
+    pub fn partition(&self, p: usize) -> Option<Partition<'a>> {
+        if p == 0 {
+            return Some(self.first);
+        }
+        if p >= self.dims.pieces {
+            return None;
+        }
+        let mut geometry_offset: usize = 0;
+        for q in 0..p {
+            geometry_offset = geometry_offset.checked_add(self.geometry_bytes(q)?)?;
+        }
+        self.build_partition(p, geometry_offset)
+    }
+
+    /// Bytes of piece `q`'s geometry rows, from its record.
+    pub(crate) fn geometry_bytes(&self, q: usize) -> Option<usize> {
+        let n = le_usize_at(self.records, q.checked_mul(format::PIECE_RECORD_LEN)?)?;
+        n.checked_mul(self.dims.ntheta)?.checked_mul(16)
+    }
+
+    /// Piece `p` of a version-2 table, its geometry at `geometry_offset` in the geometry
+    /// section; reads its record and its eleven directory entries (validated by `parse`).
+    pub(crate) fn build_partition(
+        &self,
+        p: usize,
+        geometry_offset: usize,
+    ) -> Option<Partition<'a>> {
+        let rec_start = p.checked_mul(format::PIECE_RECORD_LEN)?;
+        let rec = self.records.get(rec_start..)?;
+        let counts = Counts::from_record(rec, p, self.dims.ntheta, self.dims.degree).ok()?;
+        let geom_len = counts
+            .vertices
+            .checked_mul(self.dims.ntheta)?
+            .checked_mul(16)?;
+        let geometry = self
+            .geometry
+            .get(geometry_offset..geometry_offset.checked_add(geom_len)?)?;
+        let mut sections: [&'a [u8]; PIECE_SECTIONS] = [&[]; PIECE_SECTIONS];
+        for (s, slot) in sections.iter_mut().enumerate() {
+            *slot = dir_entry(self.bytes, sec2::piece_section(p, s)?)?;
+        }
+        Some(Partition {
+            index: p,
+            nz: self.dims.nz,
+            nu: self.dims.nu,
+            ntheta: self.dims.ntheta,
+            counts,
+            tolerance: self.tolerance,
+            has_values: self.has_values,
+            geometry: Some(geometry),
+            sections,
+        })
+    }
+
+    /// Number of regions of the first piece (the only one of a version-1 table; use
+    /// [`Table::partition`] for the others and [`Dims::regions`] for the total).
     pub fn region_count(&self) -> usize {
-        self.dims.regions
+        self.first.region_count()
     }
 
-    /// Number of distinct laws.
+    /// Number of distinct laws of the first piece (the only one of a version-1 table; use
+    /// [`Table::partition`] for the others).
     pub fn law_count(&self) -> usize {
-        self.dims.laws
+        self.first.law_count()
     }
 
     /// Region membership tolerance: ẑ is in region r iff `H_r,i ẑ − k_r,i <= tol` for all rows.
     pub fn region_tolerance(&self) -> f64 {
         self.tolerance
+    }
+
+    /// Scheduling tolerance tol_s of the piece rule (see [`Table::locate_piece`]): the
+    /// header's for version 2, [`THETA_TOL`](crate::THETA_TOL) for version 1.
+    pub fn scheduling_tolerance(&self) -> f64 {
+        self.scheduling_tolerance
     }
 
     /// Hash of the problem specification the table was compiled from.
@@ -403,92 +374,469 @@ impl<'a> Table<'a> {
         self.bytes
     }
 
-    /// `true` when every region carries its value `a'ẑ + b`.
+    /// `true` when every region (of every piece) carries its value `a'ẑ + b`.
     pub fn has_values(&self) -> bool {
         self.has_values
     }
 
-    /// Exponent vector of monomial `m` (nθ entries).
+    /// Exponent vector of monomial `m` of the first piece (the only one of a version-1
+    /// table, where it has nθ entries; use [`Table::partition`] for the others).
     pub fn monomial(&self, m: usize) -> Option<U32View<'a>> {
-        U32View::new(self.section(Section::Monomials))
-            .slice(m.checked_mul(self.dims.ntheta)?, self.dims.ntheta)
+        self.first.monomial(m)
     }
 
     /// Vertex matrix A_j (nz × nz, row-major).
     pub fn a_vertex(&self, j: usize) -> Option<F64View<'a>> {
         let per = self.dims.nz.checked_mul(self.dims.nz)?;
-        F64View::new(self.section(Section::AVertices)).slice(j.checked_mul(per)?, per)
+        F64View::new(self.a_vertices).slice(j.checked_mul(per)?, per)
     }
 
     /// Vertex offset f_j (nz).
     pub fn f_vertex(&self, j: usize) -> Option<F64View<'a>> {
-        F64View::new(self.section(Section::FVertices))
-            .slice(j.checked_mul(self.dims.nz)?, self.dims.nz)
+        F64View::new(self.f_vertices).slice(j.checked_mul(self.dims.nz)?, self.dims.nz)
     }
 
-    /// Region `r` (table order), `None` when out of range.
+    /// Region `r` of the first piece (the only one of a version-1 table; use
+    /// [`Table::partition`] for the others), `None` when out of range.
     pub fn region(&self, r: usize) -> Option<RegionView<'a>> {
-        let offsets = U32View::new(self.section(Section::RowOffsets));
-        let a = usize::try_from(offsets.get(r)?).ok()?;
-        let b = usize::try_from(offsets.get(r.checked_add(1)?)?).ok()?;
-        let rows = b.checked_sub(a)?;
-        let nz = self.dims.nz;
-        let h = F64View::new(self.section(Section::H))
-            .slice(a.checked_mul(nz)?, rows.checked_mul(nz)?)?;
-        let k = F64View::new(self.section(Section::K)).slice(a, rows)?;
-        let law = usize::try_from(U32View::new(self.section(Section::RegionLaw)).get(r)?).ok()?;
-        let value = if self.has_values {
-            let per = nz.checked_add(1)?;
-            Some(F64View::new(self.section(Section::Values)).slice(r.checked_mul(per)?, per)?)
-        } else {
-            None
-        };
-        Some(RegionView {
-            nz,
-            h,
-            k,
-            law,
-            value,
-        })
+        self.first.region(r)
     }
 
-    /// Law `l`, `None` when out of range.
+    /// Law `l` of the first piece (the only one of a version-1 table; use
+    /// [`Table::partition`] for the others), `None` when out of range.
     pub fn law(&self, l: usize) -> Option<LawView<'a>> {
-        let d = &self.dims;
-        let per_f = product(&[d.monomials, d.nu, d.nz]).ok()?;
-        let per_g = d.monomials.checked_mul(d.nu)?;
-        let f = F64View::new(self.section(Section::LawF)).slice(l.checked_mul(per_f)?, per_f)?;
-        let g = F64View::new(self.section(Section::LawG)).slice(l.checked_mul(per_g)?, per_g)?;
-        Some(LawView {
-            nz: d.nz,
-            nu: d.nu,
-            f,
-            g,
+        self.first.law(l)
+    }
+
+    /// Tree size figures of the first piece (the only one of a version-1 table; use
+    /// [`Table::partition`] for the others), `None` when it has no tree.
+    pub fn tree_stats(&self) -> Option<TreeStats> {
+        self.first.tree_stats()
+    }
+
+    /// The approximation certificate of piece `p`, `None` when the table has none (always for
+    /// version 1) or `p` is out of range.
+    pub fn approximation(&self, p: usize) -> Option<ApproximationBound> {
+        let per = format::APPROXIMATION_WORDS;
+        let v = F64View::new(self.approximation).slice(p.checked_mul(per)?, per)?;
+        Some(ApproximationBound {
+            tolerance_abs: v.get(0)?,
+            tolerance_rel: v.get(1)?,
+            bound_abs: v.get(2)?,
+            bound_rel: v.get(3)?,
         })
     }
 
-    /// Tree size figures, `None` when the table has no tree.
-    pub fn tree_stats(&self) -> Option<TreeStats> {
-        if self.tree_nodes == 0 {
-            return None;
-        }
-        let bytes = self
-            .section(Section::TreeNodes)
-            .len()
-            .saturating_add(self.section(Section::TreePlanes).len())
-            .saturating_add(self.section(Section::TreeLeaves).len());
-        Some(TreeStats {
-            nodes: self.tree_nodes,
-            internal_nodes: self.tree_planes,
-            leaves: self.tree_nodes.saturating_sub(self.tree_planes),
-            leaf_entries: self.tree_leaf_entries,
-            depth: self.tree_depth,
-            bytes,
+    /// The signature section, `None` when the table has none (always for version 1).
+    pub fn signature(&self) -> Option<SignatureView<'a>> {
+        let s = self.signature;
+        let algorithm = le_u32_at(s, 0)?;
+        let key_id = s
+            .get(format::SIGNATURE_KEY_ID_OFFSET..)?
+            .first_chunk::<32>()?;
+        let signature = s
+            .get(format::SIGNATURE_BYTES_OFFSET..)?
+            .first_chunk::<64>()?;
+        let signed_bytes = self
+            .bytes
+            .get(format::CHECKSUM_START..self.signature_offset)?;
+        Some(SignatureView {
+            algorithm,
+            key_id,
+            signature,
+            signed_bytes,
         })
     }
 }
 
-fn read_dims(h: &Header<'_>) -> Result<Dims, TableError> {
+/// Bytes of directory entry `index` (offset and length as stored; validated by `parse`).
+fn dir_entry(bytes: &[u8], index: usize) -> Option<&[u8]> {
+    let entry = off2::DIRECTORY.checked_add(index.checked_mul(format::DIR_ENTRY_LEN)?)?;
+    let o = usize::try_from(le_u64_at(bytes, entry)?).ok()?;
+    let l = usize::try_from(le_u64_at(bytes, entry.checked_add(8)?)?).ok()?;
+    bytes.get(o..o.checked_add(l)?)
+}
+
+/// Sequential reader of the canonical directory: each section at the next multiple of 8 after
+/// the previous one, with exactly the expected length, zero padding, nothing after the last.
+struct Directory<'a> {
+    bytes: &'a [u8],
+    cursor: usize,
+}
+
+impl<'a> Directory<'a> {
+    fn next(
+        &mut self,
+        index: usize,
+        want: usize,
+        name: &'static str,
+    ) -> Result<&'a [u8], TableError> {
+        let bad = TableError::BadSection { section: name };
+        let entry = overflow(
+            off::DIRECTORY.checked_add(overflow(index.checked_mul(format::DIR_ENTRY_LEN))?),
+        )?;
+        let offset = le_u64_at(self.bytes, entry).ok_or(bad)?;
+        let length = le_u64_at(self.bytes, overflow(entry.checked_add(8))?).ok_or(bad)?;
+        if usize::try_from(offset).ok() != Some(self.cursor)
+            || usize::try_from(length).ok() != Some(want)
+        {
+            return Err(bad);
+        }
+        let end = overflow(self.cursor.checked_add(want))?;
+        let section = self.bytes.get(self.cursor..end).ok_or(bad)?;
+        let padded = overflow(format::align_up(end))?;
+        let padding = self.bytes.get(end..padded).ok_or(bad)?;
+        if let Some(p) = padding.iter().position(|&b| b != 0) {
+            return Err(TableError::NonZeroPadding {
+                offset: end.saturating_add(p),
+            });
+        }
+        self.cursor = padded;
+        Ok(section)
+    }
+
+    fn finish(self) -> Result<(), TableError> {
+        if self.cursor != self.bytes.len() {
+            return Err(TableError::TrailingBytes {
+                expected: self.cursor,
+            });
+        }
+        Ok(())
+    }
+}
+
+fn read_f64(bytes: &[u8], at: usize) -> Result<f64, TableError> {
+    bytes
+        .get(at..)
+        .and_then(|b| b.first_chunk::<8>())
+        .map(|c| f64::from_le_bytes(*c))
+        .ok_or(TableError::TooShort { len: bytes.len() })
+}
+
+/// Declared length and CRC-32 (common to both versions).
+fn check_length_and_checksum(h: &Header<'_>, file_len_at: usize) -> Result<(), TableError> {
+    let len = h.0.len();
+    let declared = h.u64(file_len_at)?;
+    if usize::try_from(declared).ok() != Some(len) {
+        return Err(TableError::LengthMismatch {
+            declared,
+            actual: len,
+        });
+    }
+    let stored = h.u32(off::CHECKSUM)?;
+    let computed = format::crc32(h.0.get(format::CHECKSUM_START..).unwrap_or(&[]));
+    if stored != computed {
+        return Err(TableError::ChecksumMismatch { stored, computed });
+    }
+    Ok(())
+}
+
+/// Finiteness of the global vertex sections.
+fn check_vertices_finite(a: &[u8], f: &[u8]) -> Result<(), TableError> {
+    for (s, name) in [(a, "A vertices"), (f, "f vertices")] {
+        if let Some(index) = F64View::new(s).iter().position(|v| !v.is_finite()) {
+            return Err(TableError::NonFinite {
+                section: name,
+                index,
+            });
+        }
+    }
+    Ok(())
+}
+
+fn parse_v1(bytes: &[u8]) -> Result<Table<'_>, TableError> {
+    let len = bytes.len();
+    if len < HEADER_LEN {
+        return Err(TableError::TooShort { len });
+    }
+    let h = Header(bytes);
+    let header_len = h.u32(off::HEADER_LEN)?;
+    if usize::try_from(header_len).ok() != Some(HEADER_LEN) {
+        return Err(TableError::BadHeaderLength { found: header_len });
+    }
+    check_length_and_checksum(&h, off::FILE_LEN)?;
+    let section_count = h.u32(off::SECTION_COUNT)?;
+    if usize::try_from(section_count).ok() != Some(SECTION_COUNT) {
+        return Err(TableError::BadSectionCount {
+            found: section_count,
+        });
+    }
+
+    let (dims, counts) = read_dims(&h)?;
+    let tolerance = read_f64(bytes, off::TOLERANCE)?;
+    if !(tolerance.is_finite() && tolerance >= 0.0) {
+        return Err(TableError::BadTolerance);
+    }
+    let flags = h.u32(off::FLAGS)?;
+    if flags & !format::FLAG_VALUES != 0 {
+        return Err(TableError::BadFlags { found: flags });
+    }
+    let has_values = flags & format::FLAG_VALUES != 0;
+
+    let any = u32::MAX as usize;
+    let tree_nodes = h.count(off::TREE_NODES, "tree_nodes", 0, any)?;
+    let tree_planes = h.count(off::TREE_PLANES, "tree_planes", 0, any)?;
+    let tree_leaf_entries = h.count(off::TREE_LEAF_ENTRIES, "tree_leaf_entries", 0, any)?;
+    let tree_depth = h.count(off::TREE_DEPTH, "tree_depth", 0, MAX_TREE_DEPTH)?;
+    if tree_nodes == 0 && (tree_planes != 0 || tree_leaf_entries != 0 || tree_depth != 0) {
+        return Err(TableError::BadDimension {
+            field: "tree_nodes",
+            value: 0,
+        });
+    }
+    let counts = Counts {
+        tree_nodes,
+        tree_planes,
+        tree_leaf_entries,
+        tree_depth,
+        ..counts
+    };
+
+    let expected = expected_lengths(&dims, &counts, has_values)?;
+    let mut dir = Directory {
+        bytes,
+        cursor: HEADER_LEN,
+    };
+    let mut sections: [&[u8]; SECTION_COUNT] = [&[]; SECTION_COUNT];
+    for ((slot, &want), s) in sections.iter_mut().zip(&expected).zip(Section::ALL) {
+        *slot = dir.next(s as usize, want, s.name())?;
+    }
+    dir.finish()?;
+    let sec = |s: Section| sections.get(s as usize).copied().unwrap_or(&[]);
+
+    let first = Partition {
+        index: 0,
+        nz: dims.nz,
+        nu: dims.nu,
+        ntheta: dims.ntheta,
+        counts,
+        tolerance,
+        has_values,
+        geometry: None,
+        sections: [
+            sec(Section::Monomials),
+            sec(Section::RowOffsets),
+            sec(Section::H),
+            sec(Section::K),
+            sec(Section::RegionLaw),
+            sec(Section::LawF),
+            sec(Section::LawG),
+            sec(Section::Values),
+            sec(Section::TreeNodes),
+            sec(Section::TreePlanes),
+            sec(Section::TreeLeaves),
+        ],
+    };
+    let table = Table {
+        bytes,
+        version: format::FORMAT_VERSION,
+        dims,
+        tolerance,
+        scheduling_tolerance: crate::eval::THETA_TOL,
+        has_values,
+        a_vertices: sec(Section::AVertices),
+        f_vertices: sec(Section::FVertices),
+        records: &[],
+        geometry: &[],
+        approximation: &[],
+        signature: &[],
+        signature_offset: len,
+        first,
+    };
+    first.check_monomials(dims.degree)?;
+    check_vertices_finite(table.a_vertices, table.f_vertices)?;
+    first.check_finite()?;
+    first.check_regions()?;
+    crate::tree::check_tree(&first)?;
+    Ok(table)
+}
+
+fn parse_v2(bytes: &[u8]) -> Result<Table<'_>, TableError> {
+    let len = bytes.len();
+    let h = Header(bytes);
+    check_length_and_checksum(&h, off2::FILE_LEN)?;
+    let pieces = h.count(off2::PIECES, "pieces", 1, format::MAX_PIECES)?;
+    let header_len = overflow(sec2::header_len(pieces))?;
+    let found = h.u32(off2::HEADER_LEN)?;
+    if usize::try_from(found).ok() != Some(header_len) {
+        return Err(TableError::BadHeaderLength { found });
+    }
+    if len < header_len {
+        return Err(TableError::TooShort { len });
+    }
+    let section_count = overflow(sec2::section_count(pieces))?;
+    let found = h.u32(off2::SECTION_COUNT)?;
+    if usize::try_from(found).ok() != Some(section_count) {
+        return Err(TableError::BadSectionCount { found });
+    }
+    let nz = h.count(off2::NZ, "nz", 1, MAX_NZ)?;
+    let nu = h.count(off2::NU, "nu", 1, MAX_NU)?;
+    let ntheta = h.count(off2::NTHETA, "ntheta", 1, MAX_NTHETA)?;
+    let degree = h.count(off2::DEGREE, "degree", 0, MAX_DEGREE)?;
+    let tolerance = read_f64(bytes, off2::REGION_TOLERANCE)?;
+    if !(tolerance.is_finite() && tolerance >= 0.0) {
+        return Err(TableError::BadTolerance);
+    }
+    let scheduling_tolerance = read_f64(bytes, off2::SCHEDULING_TOLERANCE)?;
+    if !(scheduling_tolerance.is_finite()
+        && (0.0..=format::MAX_SCHEDULING_TOLERANCE).contains(&scheduling_tolerance))
+    {
+        return Err(TableError::BadSchedulingTolerance);
+    }
+    let flags = h.u32(off2::FLAGS)?;
+    if flags & !format::FLAGS_V2 != 0 {
+        return Err(TableError::BadFlags { found: flags });
+    }
+    let has_values = flags & format::FLAG_VALUES != 0;
+    let reserved_end = overflow(off2::RESERVED.checked_add(off2::RESERVED_LEN))?;
+    let reserved = bytes
+        .get(off2::RESERVED..reserved_end)
+        .ok_or(TableError::TooShort { len })?;
+    if let Some(p) = reserved.iter().position(|&b| b != 0) {
+        return Err(TableError::NonZeroReserved {
+            offset: off2::RESERVED.saturating_add(p),
+        });
+    }
+
+    // Global sections, then the piece records they announce.
+    let mut dir = Directory {
+        bytes,
+        cursor: header_len,
+    };
+    let name = |i: usize| sec2::name(i, pieces);
+    let a_vertices = dir.next(
+        sec2::A_VERTICES,
+        product(&[ntheta, nz, nz, 8])?,
+        name(sec2::A_VERTICES),
+    )?;
+    let f_vertices = dir.next(
+        sec2::F_VERTICES,
+        product(&[ntheta, nz, 8])?,
+        name(sec2::F_VERTICES),
+    )?;
+    let records = dir.next(
+        sec2::PIECE_RECORDS,
+        product(&[pieces, format::PIECE_RECORD_LEN])?,
+        name(sec2::PIECE_RECORDS),
+    )?;
+    let mut total_vertices: usize = 0;
+    let mut dims = Dims {
+        nz,
+        nu,
+        ntheta,
+        degree,
+        monomials: 0,
+        regions: 0,
+        laws: 0,
+        rows: 0,
+        pieces,
+    };
+    for (p, rec) in crate::view::chunks(records, format::PIECE_RECORD_LEN).enumerate() {
+        let c = Counts::from_record(rec, p, ntheta, degree)?;
+        total_vertices = overflow(total_vertices.checked_add(c.vertices))?;
+        dims.monomials = dims.monomials.max(c.monomials);
+        dims.regions = overflow(dims.regions.checked_add(c.regions))?;
+        dims.laws = overflow(dims.laws.checked_add(c.laws))?;
+        dims.rows = overflow(dims.rows.checked_add(c.rows))?;
+    }
+    let geometry = dir.next(
+        sec2::PIECE_GEOMETRY,
+        product(&[total_vertices, ntheta, 2, 8])?,
+        name(sec2::PIECE_GEOMETRY),
+    )?;
+    for (p, rec) in crate::view::chunks(records, format::PIECE_RECORD_LEN).enumerate() {
+        let lengths = Counts::from_record(rec, p, ntheta, degree)?.lengths(nz, nu, has_values)?;
+        for (s, &want) in lengths.iter().enumerate() {
+            let index = overflow(sec2::piece_section(p, s))?;
+            dir.next(index, want, name(index))?;
+        }
+    }
+    let approx_index = overflow(sec2::approximation(pieces))?;
+    let approximation = dir.next(
+        approx_index,
+        if flags & format::FLAG_APPROXIMATION != 0 {
+            product(&[pieces, format::APPROXIMATION_WORDS, 8])?
+        } else {
+            0
+        },
+        name(approx_index),
+    )?;
+    let signature_offset = dir.cursor;
+    let sig_index = overflow(sec2::signature(pieces))?;
+    let signature = dir.next(
+        sig_index,
+        if flags & format::FLAG_SIGNATURE != 0 {
+            format::SIGNATURE_LEN
+        } else {
+            0
+        },
+        name(sig_index),
+    )?;
+    dir.finish()?;
+
+    let mut table = Table {
+        bytes,
+        version: format::FORMAT_VERSION_2,
+        dims,
+        tolerance,
+        scheduling_tolerance,
+        has_values,
+        a_vertices,
+        f_vertices,
+        records,
+        geometry,
+        approximation,
+        signature,
+        signature_offset,
+        first: Partition::EMPTY,
+    };
+    // Content: global floats, then piece by piece, then the tail.
+    check_vertices_finite(a_vertices, f_vertices)?;
+    if let Some(index) = F64View::new(geometry).iter().position(|v| !v.is_finite()) {
+        return Err(TableError::NonFinite {
+            section: name(sec2::PIECE_GEOMETRY),
+            index,
+        });
+    }
+    let corrupt = TableError::BadSection {
+        section: name(sec2::PIECE_RECORDS),
+    };
+    let mut geometry_offset: usize = 0;
+    for p in 0..pieces {
+        let part = table.build_partition(p, geometry_offset).ok_or(corrupt)?;
+        part.check_geometry()?;
+        part.check_monomials(degree)?;
+        part.check_finite()?;
+        part.check_regions()?;
+        crate::tree::check_tree(&part)?;
+        if p == 0 {
+            table.first = part;
+        }
+        geometry_offset =
+            overflow(geometry_offset.checked_add(table.geometry_bytes(p).ok_or(corrupt)?))?;
+    }
+    let approx = F64View::new(approximation);
+    if let Some(index) = approx.iter().position(|v| !v.is_finite()) {
+        return Err(TableError::NonFinite {
+            section: sec2::APPROXIMATION_NAME,
+            index,
+        });
+    }
+    if let Some(index) = approx.iter().position(|v| v < 0.0) {
+        return Err(TableError::BadApproximation {
+            piece: index / format::APPROXIMATION_WORDS,
+        });
+    }
+    if !signature.is_empty()
+        && (le_u32_at(signature, 0) != Some(format::SIGNATURE_ED25519)
+            || le_u32_at(signature, 4) != Some(0))
+    {
+        return Err(TableError::BadSignature);
+    }
+    Ok(table)
+}
+
+fn read_dims(h: &Header<'_>) -> Result<(Dims, Counts), TableError> {
     let nz = h.count(off::NZ, "nz", 1, MAX_NZ)?;
     let nu = h.count(off::NU, "nu", 1, MAX_NU)?;
     let ntheta = h.count(off::NTHETA, "ntheta", 1, MAX_NTHETA)?;
@@ -508,7 +856,7 @@ fn read_dims(h: &Header<'_>) -> Result<Dims, TableError> {
     let regions = h.count(off::REGIONS, "regions", 1, any)?;
     let laws = h.count(off::LAWS, "laws", 1, any)?;
     let rows = h.count(off::ROWS, "rows", 0, any)?;
-    Ok(Dims {
+    let dims = Dims {
         nz,
         nu,
         ntheta,
@@ -517,71 +865,39 @@ fn read_dims(h: &Header<'_>) -> Result<Dims, TableError> {
         regions,
         laws,
         rows,
-    })
+        pieces: 1,
+    };
+    let counts = Counts {
+        vertices: ntheta,
+        monomials,
+        regions,
+        laws,
+        rows,
+        ..Counts::default()
+    };
+    Ok((dims, counts))
 }
 
 fn expected_lengths(
     d: &Dims,
+    c: &Counts,
     has_values: bool,
-    tree_nodes: usize,
-    tree_planes: usize,
-    tree_leaf_entries: usize,
 ) -> Result<[usize; SECTION_COUNT], TableError> {
-    let nz1 = overflow(d.nz.checked_add(1))?;
+    let p = c.lengths(d.nz, d.nu, has_values)?;
+    let get = |s: usize| p.get(s).copied().unwrap_or(0);
     Ok([
-        product(&[d.monomials, d.ntheta, 4])?,
+        get(sec2::MONOMIALS),
         product(&[d.ntheta, d.nz, d.nz, 8])?,
         product(&[d.ntheta, d.nz, 8])?,
-        product(&[overflow(d.regions.checked_add(1))?, 4])?,
-        product(&[d.rows, d.nz, 8])?,
-        product(&[d.rows, 8])?,
-        product(&[d.regions, 4])?,
-        product(&[d.laws, d.monomials, d.nu, d.nz, 8])?,
-        product(&[d.laws, d.monomials, d.nu, 8])?,
-        if has_values {
-            product(&[d.regions, nz1, 8])?
-        } else {
-            0
-        },
-        product(&[tree_nodes, format::NODE_LEN])?,
-        product(&[tree_planes, nz1, 8])?,
-        product(&[tree_leaf_entries, 4])?,
+        get(sec2::ROW_OFFSETS),
+        get(sec2::H),
+        get(sec2::K),
+        get(sec2::REGION_LAW),
+        get(sec2::LAW_F),
+        get(sec2::LAW_G),
+        get(sec2::VALUES),
+        get(sec2::TREE_NODES),
+        get(sec2::TREE_PLANES),
+        get(sec2::TREE_LEAVES),
     ])
-}
-
-/// Checks the canonical layout: sections back to back in directory order, each at the next
-/// multiple of 8, zero padding, nothing after the last section's padding.
-fn read_directory<'a>(
-    bytes: &'a [u8],
-    expected: &[usize; SECTION_COUNT],
-) -> Result<[&'a [u8]; SECTION_COUNT], TableError> {
-    let mut sections: [&'a [u8]; SECTION_COUNT] = [&[]; SECTION_COUNT];
-    let mut cursor = HEADER_LEN;
-    for ((slot, &want), s) in sections.iter_mut().zip(expected).zip(Section::ALL) {
-        let bad = TableError::BadSection { section: s.name() };
-        let entry = overflow(
-            off::DIRECTORY.checked_add(overflow((s as usize).checked_mul(format::DIR_ENTRY_LEN))?),
-        )?;
-        let offset = le_u64_at(bytes, entry).ok_or(bad)?;
-        let length = le_u64_at(bytes, overflow(entry.checked_add(8))?).ok_or(bad)?;
-        if usize::try_from(offset).ok() != Some(cursor)
-            || usize::try_from(length).ok() != Some(want)
-        {
-            return Err(bad);
-        }
-        let end = overflow(cursor.checked_add(want))?;
-        *slot = bytes.get(cursor..end).ok_or(bad)?;
-        let padded = overflow(format::align_up(end))?;
-        let padding = bytes.get(end..padded).ok_or(bad)?;
-        if let Some(p) = padding.iter().position(|&b| b != 0) {
-            return Err(TableError::NonZeroPadding {
-                offset: end.saturating_add(p),
-            });
-        }
-        cursor = padded;
-    }
-    if cursor != bytes.len() {
-        return Err(TableError::TrailingBytes { expected: cursor });
-    }
-    Ok(sections)
 }

@@ -7,11 +7,13 @@
 //! leaf entries are consumed in preorder, so every byte of the three sections is used once.
 
 use crate::error::TableError;
-use crate::format::{Section, NODE_INTERNAL, NODE_LEAF, NODE_LEN};
-use crate::table::{Table, MAX_TREE_DEPTH};
-use crate::view::{dot, le_usize_at, U32View};
+use crate::format::{sec2, NODE_INTERNAL, NODE_LEAF, NODE_LEN};
+use crate::partition::Partition;
+use crate::table::{Table, TreeStats, MAX_TREE_DEPTH};
+use crate::view::{dot, le_usize_at, F64View, U32View};
 
 /// A decoded tree node.
+#[non_exhaustive]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TreeNode {
     /// Split on hyperplane `plane`: left child if `a'ẑ <= b`, else right child.
@@ -46,12 +48,13 @@ pub(crate) fn read_node(nodes: &[u8], i: usize) -> Option<(u32, usize, usize, us
 /// node reached exactly once, children after parents), that planes and leaf entries are
 /// consumed in order, that leaf lists are strictly increasing region indices, and that the
 /// depth matches the header and is at most `MAX_TREE_DEPTH`.
-pub(crate) fn check_tree(t: &Table<'_>) -> Result<(), TableError> {
-    if t.tree_nodes == 0 {
+pub(crate) fn check_tree(t: &Partition<'_>) -> Result<(), TableError> {
+    let c = &t.counts;
+    if c.tree_nodes == 0 {
         return Ok(());
     }
-    let nodes = t.section(Section::TreeNodes);
-    let leaves = U32View::new(t.section(Section::TreeLeaves));
+    let nodes = t.section(sec2::TREE_NODES);
+    let leaves = U32View::new(t.section(sec2::TREE_LEAVES));
     // Pending right subtrees (node, depth); preorder DFS needs at most depth + 1 slots.
     let mut stack = [(0usize, 0usize); MAX_TREE_DEPTH + 2];
     let mut top: usize = 1; // stack[0] = (root, depth 0)
@@ -66,7 +69,7 @@ pub(crate) fn check_tree(t: &Table<'_>) -> Result<(), TableError> {
         top = top.saturating_sub(1);
         let (n, depth) = stack.get(top).copied().ok_or(TableError::Overflow)?;
         let bad = TableError::BadTreeNode { node: n };
-        if n != next_node || n >= t.tree_nodes {
+        if n != next_node || n >= c.tree_nodes {
             return Err(bad);
         }
         next_node = next_node.checked_add(1).ok_or(bad)?;
@@ -96,7 +99,7 @@ pub(crate) fn check_tree(t: &Table<'_>) -> Result<(), TableError> {
                 let list = leaves.slice(w1, w2).ok_or(leaf_bad)?;
                 let mut prev: Option<u32> = None;
                 for r in list.iter() {
-                    let in_range = usize::try_from(r).is_ok_and(|r| r < t.dims.regions);
+                    let in_range = usize::try_from(r).is_ok_and(|r| r < c.regions);
                     if !in_range || prev.is_some_and(|p| r <= p) {
                         return Err(leaf_bad);
                     }
@@ -108,32 +111,53 @@ pub(crate) fn check_tree(t: &Table<'_>) -> Result<(), TableError> {
             _ => return Err(bad),
         }
     }
-    if next_node != t.tree_nodes {
+    if next_node != c.tree_nodes {
         return Err(TableError::BadTreeNode { node: next_node });
     }
-    if next_plane != t.tree_planes {
+    if next_plane != c.tree_planes {
         return Err(TableError::BadSection {
-            section: Section::TreePlanes.name(),
+            section: "tree planes",
         });
     }
-    if next_entry != t.tree_leaf_entries {
+    if next_entry != c.tree_leaf_entries {
         return Err(TableError::BadSection {
-            section: Section::TreeLeaves.name(),
+            section: "tree leaves",
         });
     }
-    if max_depth != t.tree_depth {
+    if max_depth != c.tree_depth {
         return Err(too_deep(max_depth));
     }
     Ok(())
 }
 
-impl<'a> Table<'a> {
-    /// Node `i` of the point-location tree, `None` when out of range or without a tree.
-    pub fn tree_node(&self, i: usize) -> Option<TreeNode> {
-        if i >= self.tree_nodes {
+impl<'a> Partition<'a> {
+    /// Tree size figures, `None` when this partition has no tree.
+    pub fn tree_stats(&self) -> Option<TreeStats> {
+        let c = &self.counts;
+        if c.tree_nodes == 0 {
             return None;
         }
-        let (kind, w1, w2, w3) = read_node(self.section(Section::TreeNodes), i)?;
+        let bytes = self
+            .section(sec2::TREE_NODES)
+            .len()
+            .saturating_add(self.section(sec2::TREE_PLANES).len())
+            .saturating_add(self.section(sec2::TREE_LEAVES).len());
+        Some(TreeStats {
+            nodes: c.tree_nodes,
+            internal_nodes: c.tree_planes,
+            leaves: c.tree_nodes.saturating_sub(c.tree_planes),
+            leaf_entries: c.tree_leaf_entries,
+            depth: c.tree_depth,
+            bytes,
+        })
+    }
+
+    /// Node `i` of the point-location tree, `None` when out of range or without a tree.
+    pub fn tree_node(&self, i: usize) -> Option<TreeNode> {
+        if i >= self.counts.tree_nodes {
+            return None;
+        }
+        let (kind, w1, w2, w3) = read_node(self.section(sec2::TREE_NODES), i)?;
         match kind {
             NODE_INTERNAL => Some(TreeNode::Internal {
                 plane: w1,
@@ -149,31 +173,33 @@ impl<'a> Table<'a> {
     }
 
     /// Split hyperplane `p` as `(a, b)`: a has nz entries.
-    pub fn tree_plane(&self, p: usize) -> Option<(crate::view::F64View<'a>, f64)> {
-        let nz = self.dims.nz;
+    pub fn tree_plane(&self, p: usize) -> Option<(F64View<'a>, f64)> {
+        let nz = self.nz;
         let per = nz.checked_add(1)?;
-        let all = crate::view::F64View::new(self.section(Section::TreePlanes));
+        let all = F64View::new(self.section(sec2::TREE_PLANES));
         let row = all.slice(p.checked_mul(per)?, per)?;
         Some((row.slice(0, nz)?, row.get(nz)?))
     }
 
-    /// Region indices stored in the leaf section from `first`, `count` of them.
+    /// Region indices (local to this partition) stored in the leaf section from `first`,
+    /// `count` of them.
     pub fn tree_leaf(&self, first: usize, count: usize) -> Option<U32View<'a>> {
-        U32View::new(self.section(Section::TreeLeaves)).slice(first, count)
+        U32View::new(self.section(sec2::TREE_LEAVES)).slice(first, count)
     }
 
     /// Descends the tree to the leaf whose cell contains `zhat` and returns its candidate
-    /// list. `None` only if the table has no tree (or on an internal inconsistency).
+    /// list. `None` only if the partition has no tree (or on an internal inconsistency).
     pub(crate) fn tree_candidates(&self, zhat: &[f64]) -> Option<U32View<'a>> {
-        if self.tree_nodes == 0 {
+        let count = self.counts.tree_nodes;
+        if count == 0 {
             return None;
         }
-        let nodes = self.section(Section::TreeNodes);
-        let planes = self.section(Section::TreePlanes);
-        let plane_bytes = self.dims.nz.checked_add(1)?.checked_mul(8)?;
+        let nodes = self.section(sec2::TREE_NODES);
+        let planes = self.section(sec2::TREE_PLANES);
+        let plane_bytes = self.nz.checked_add(1)?.checked_mul(8)?;
         let mut n: usize = 0;
         // Children come strictly after parents, so at most `tree_nodes` steps.
-        for _ in 0..self.tree_nodes {
+        for _ in 0..count {
             let (kind, w1, w2, w3) = read_node(nodes, n)?;
             if kind == NODE_LEAF {
                 return self.tree_leaf(w1, w2);
@@ -187,5 +213,23 @@ impl<'a> Table<'a> {
             n = if dot(a, zhat) <= b { w2 } else { w3 };
         }
         None
+    }
+}
+
+impl<'a> Table<'a> {
+    /// Node `i` of the first piece's point-location tree (the only one of a version-1 table;
+    /// use [`Table::partition`] for the others), `None` when out of range or without a tree.
+    pub fn tree_node(&self, i: usize) -> Option<TreeNode> {
+        self.first.tree_node(i)
+    }
+
+    /// Split hyperplane `p` of the first piece's tree as `(a, b)`: a has nz entries.
+    pub fn tree_plane(&self, p: usize) -> Option<(F64View<'a>, f64)> {
+        self.first.tree_plane(p)
+    }
+
+    /// Region indices stored in the first piece's leaf section from `first`, `count` of them.
+    pub fn tree_leaf(&self, first: usize, count: usize) -> Option<U32View<'a>> {
+        self.first.tree_leaf(first, count)
     }
 }

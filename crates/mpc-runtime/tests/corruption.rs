@@ -76,8 +76,13 @@ fn structural_errors_are_named() {
     assert_eq!(err(&be), TableError::BigEndian);
     assert!(err(&be).to_string().contains("big-endian"));
     assert_eq!(
+        err(&patched(off::VERSION, &3u32.to_le_bytes())),
+        TableError::UnsupportedVersion { found: 3 }
+    );
+    // A version-1 layout announced as version 2: its header length does not fit.
+    assert_eq!(
         err(&patched(off::VERSION, &2u32.to_le_bytes())),
-        TableError::UnsupportedVersion { found: 2 }
+        TableError::BadHeaderLength { found: 336 }
     );
     assert_eq!(err(b"NOTATABLE-------"), TableError::BadMagic);
     assert_eq!(err(&b[..40]), TableError::TooShort { len: 40 });
