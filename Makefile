@@ -5,16 +5,23 @@ export BIN := $(or $(CARGO_TARGET_DIR),target)/release
 SPECS := $(wildcard tables/specs/*.toml)
 TABLES := $(patsubst tables/specs/%.toml,tables/%.bin,$(SPECS))
 
-.PHONY: test lint tables specs check-tables check-specs bench bench-compile demo
+.PHONY: test toolchain lint tables specs check-tables check-specs bench bench-compile demo
 
-## Everything CI runs.
-test: lint
+## Everything CI runs (a fresh clone needs nothing else but rustup or a Rust toolchain).
+test: toolchain lint
 	$(CARGO) test --workspace --release
 	$(CARGO) build -p mpc-runtime --target thumbv7em-none-eabihf --release
 	$(MAKE) check-specs
 	$(MAKE) check-tables
 
-lint:
+## The components and the target rust-toolchain.toml names: rustup installs them only with a
+## toolchain it downloads, so add them to an existing one (no download when already present).
+toolchain:
+	@if command -v rustup >/dev/null 2>&1; then \
+	  rustup component add rustfmt clippy && rustup target add thumbv7em-none-eabihf; \
+	else echo "rustup not found: rustfmt, clippy and the thumbv7em-none-eabihf target must be installed"; fi
+
+lint: toolchain
 	$(CARGO) fmt --all --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
 
