@@ -1,4 +1,4 @@
-//! Closed-loop study (DESIGN §3, reference problem): explicit tables, evaluated
+//! Closed-loop study (docs/formulation.md §9, reference problem): explicit tables, evaluated
 //! through `mpc-runtime` exactly as firmware would, against controllers that know
 //! the future scheduling sequence.
 //!

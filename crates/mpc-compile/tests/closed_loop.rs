@@ -1,4 +1,4 @@
-//! Closed-loop study on Besselmann & Löfberg's LPV example (DESIGN §3): both tables
+//! Closed-loop study on Besselmann & Löfberg's LPV example (docs/formulation.md §9): both tables
 //! are compiled here from the stored specs, written to bytes and run through
 //! `mpc-runtime` against the clairvoyant references.
 

@@ -4,7 +4,7 @@
 //! `Σ_{k<H} ‖Q(z_k − z_ref)‖ + ‖R(u_k − u_ref)‖ (+ ‖P(z_H − z_ref)‖ if asked)`
 //! over u_0 … u_{H−1} subject to `z_{k+1} = A(θ_k) z_k + B(θ_k) u_k + f(θ_k)`,
 //! `z_k ∈ Z` (1 <= k < H), `z_H ∈ Z_T`, `u_k ∈ U`: the same constraint structure as
-//! the dynamic program of DESIGN §3 (`X_N = Z_T`), but with θ known in advance, so
+//! the dynamic program of docs/formulation.md §2 (`X_N = Z_T`), but with θ known in advance, so
 //! it is a plain LP. Norms are written in epigraph form.
 //!
 //! Decision vector: `[u_0 … u_{H−1} | z_1 … z_H | epigraph slacks]`. States are kept
