@@ -37,6 +37,8 @@ fn allocations() -> usize {
 fn parse_and_evaluate_do_not_allocate() {
     let with_tree = common::encode(&common::sample_controller(true));
     let without = common::encode(&common::sample_controller(false));
+    let v2_tree = common::encode2(&common::sample_v2(2, true));
+    let v2_plain = common::encode2(&common::sample_v2(1, false));
     let points: Vec<[f64; 2]> = (0..200)
         .map(|i| {
             let s = i as f64 * 0.37;
@@ -67,6 +69,27 @@ fn parse_and_evaluate_do_not_allocate() {
             let _ = t.locate(z);
             let _ = t.locate_sequential(z);
         }
+        let _ = Table::parse(&bytes[..bytes.len() - 1]);
+    }
+    // Version 2: piece location, every partition, the tail sections.
+    for bytes in [&v2_tree, &v2_plain] {
+        let t = mpc_runtime::Table::parse(bytes).unwrap();
+        let mut u = [0.0; 2];
+        for (i, z) in points.iter().enumerate() {
+            let w = [(i % 3) as f64, 1.0 + (i % 5) as f64 * 0.1, 0.5];
+            let s = w[0] + w[1] + w[2];
+            let theta = [w[0] / s, w[1] / s, w[2] / s];
+            match t.evaluate(z, &theta, &mut u) {
+                Ok(_) => inside += 1,
+                Err(_) => outside += 1,
+            }
+            let _ = t.evaluate_with_fallback(z, &theta, &mut u);
+            let _ = t.locate_piece(&theta);
+            let p = t.partition(i % t.piece_count()).unwrap();
+            let _ = p.locate(z);
+            let _ = p.locate_sequential(z);
+        }
+        let _ = (t.signature(), t.approximation(1));
         let _ = Table::parse(&bytes[..bytes.len() - 1]);
     }
     let after = allocations();

@@ -17,7 +17,14 @@ fn check(t: &Table<'_>, c: &common::Ctl2, z: &[f64], theta: &[f64]) -> Ref2 {
     let got = t.evaluate(z, theta, &mut u);
     let want = reference2(c, z, theta);
     match (&got, &want) {
-        (Ok(e), Ref2::Ok { piece, region, u: u_ref }) => {
+        (
+            Ok(e),
+            Ref2::Ok {
+                piece,
+                region,
+                u: u_ref,
+            },
+        ) => {
             assert_eq!((e.piece, e.region), (*piece, *region), "{z:?} {theta:?}");
             assert!(!e.fallback && e.violation <= c.tol);
             assert_eq!(e.law, c.pieces[*piece].regions[*region].law);
@@ -65,7 +72,7 @@ fn accessors_report_the_pieces() {
     assert_eq!((d.nz, d.nu, d.ntheta, d.degree, d.pieces), (2, 2, 3, 2, 5));
     assert_eq!((d.regions, d.laws, d.rows), (25, 15, 100));
     assert_eq!(d.monomials, 6); // C(2 + 3 − 1, 2), the largest per piece
-    // Table-level partition methods act on piece 0.
+                                // Table-level partition methods act on piece 0.
     assert_eq!(t.region_count(), 5);
     assert_eq!(t.law_count(), 3);
     assert_eq!(t.tree_stats(), t.partition(0).unwrap().tree_stats());
@@ -87,7 +94,10 @@ fn accessors_report_the_pieces() {
         let l = common::left_inverse(&piece.vertices);
         for (k, v) in piece.vertices.iter().enumerate() {
             assert_eq!(&p.vertex(k).unwrap().iter().collect::<Vec<_>>(), v);
-            assert_eq!(p.left_inverse_row(k).unwrap().iter().collect::<Vec<_>>(), l[k]);
+            assert_eq!(
+                p.left_inverse_row(k).unwrap().iter().collect::<Vec<_>>(),
+                l[k]
+            );
         }
         assert!(p.vertex(piece.vertices.len()).is_none());
         for (m, mono) in piece.monomials.iter().enumerate() {
@@ -195,7 +205,10 @@ fn single_vertex_piece_and_off_set() {
     let loc = t.locate_piece(&q).unwrap();
     assert_eq!(loc.piece, 3);
     assert_eq!(loc.lambda[..2], [1.0, 0.0]);
-    assert!(matches!(check(&t, &c, &[0.2, 0.1], &q), Ref2::Ok { piece: 3, .. }));
+    assert!(matches!(
+        check(&t, &c, &[0.2, 0.1], &q),
+        Ref2::Ok { piece: 3, .. }
+    ));
     // Inside the uncovered part of the triangle e2 e0 c.
     let theta = [0.45, 0.1, 0.45];
     let mut u = [7.0; 2];

@@ -37,6 +37,40 @@ fuzz_target!(|data: &[u8]| {
     let _ = table.locate_sequential(&z[..nz]);
     // Wrong lengths and non-finite inputs must be errors, not panics.
     let _ = table.evaluate(&z[..0], &theta[..nt], &mut u[..nu]);
+    // Pieces (version 2): every partition, and θ at the vertices and at a byte-steered point.
+    let _ = table.locate_piece(&theta[..nt]);
+    for p in 0..table.piece_count().min(64) {
+        let Some(part) = table.partition(p) else {
+            continue;
+        };
+        let _ = part.locate(&z[..nz]);
+        let _ = part.locate_sequential(&z[..nz]);
+        let _ = part.least_violated(&z[..nz]);
+        let _ = part.region(0).map(|r| r.value_at(&z[..nz]));
+        let _ = part.monomial(0);
+        let _ = part.tree_node(0);
+        if let Some(v) = part.vertex(0) {
+            let mut th = [0.0f64; 32];
+            for (t, x) in th.iter_mut().zip(v.iter()) {
+                *t = x;
+            }
+            let _ = table.locate_piece(&th[..nt]);
+            let _ = table.evaluate(&z[..nz], &th[..nt], &mut u[..nu]);
+        }
+        let _ = table.approximation(p);
+    }
+    let _ = table.signature();
+    if nt > 0 {
+        let b = f64::from(data.first().copied().unwrap_or(0)) / 255.0;
+        theta[0] = b;
+        if nt > 1 {
+            theta[1] = 1.0 - b;
+            for v in theta.iter_mut().take(nt).skip(2) {
+                *v = 0.0;
+            }
+        }
+        let _ = table.evaluate_with_fallback(&z[..nz], &theta[..nt], &mut u[..nu]);
+    }
     theta[0] = f64::NAN;
     let _ = table.evaluate(&z[..nz], &theta[..nt], &mut u[..nu]);
 });

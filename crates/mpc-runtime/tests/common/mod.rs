@@ -719,7 +719,14 @@ pub fn sample_v2_tetra(degree: usize) -> Ctl2 {
     f.push(vec![0.02, 0.01]);
     let pieces = vec![
         sample_piece(vec![unit(nt, 0), unit(nt, 3)], degree, nz, nu, 1, true),
-        sample_piece((0..nt).map(|k| unit(nt, k)).collect(), degree, nz, nu, 2, false),
+        sample_piece(
+            (0..nt).map(|k| unit(nt, k)).collect(),
+            degree,
+            nz,
+            nu,
+            2,
+            false,
+        ),
     ];
     Ctl2 {
         nz,
