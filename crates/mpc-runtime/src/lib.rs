@@ -2,8 +2,30 @@
 //!
 //! A table (format in `docs/table-format.md`) is validated once by [`Table::parse`] straight
 //! from a `&[u8]` (flash, `include_bytes!`): nothing is copied, numbers are decoded on access
-//! with `from_le_bytes`, so the slice needs no alignment. Evaluation then computes
-//! ẑ = A(θ)z + f(θ), locates the region of ẑ and applies u = Σ_α θ^α (F_α ẑ + g_α).
+//! with `from_le_bytes`, so the slice needs no alignment. Evaluation then locates the
+//! scheduling piece P of θ and θ's barycentric coordinates λ in it, computes
+//! ẑ = A(θ)z + f(θ), locates the region of ẑ in P's partition and applies
+//! u = Σ_α λ^α (F_{P,α} ẑ + g_{P,α}). Format versions 1 (one piece, the whole simplex,
+//! λ = θ) and 2 (pieces, optional approximation and signature sections) are read.
+//!
+//! # Contents
+//!
+//! Validation and evaluation:
+//! - [`Table`]: a validated table; [`Table::parse`], [`Table::evaluate`],
+//!   [`Table::evaluate_with_fallback`], [`Table::locate_piece`], [`Table::partition`].
+//! - [`Partition`]: one scheduling piece (vertices, left inverse, monomials, regions, laws,
+//!   tree) and location in it.
+//! - [`Evaluation`], [`PieceLocation`]: results of evaluation and of piece location.
+//! - [`Dims`], [`TreeStats`], [`ApproximationBound`], [`SignatureView`]: read-only figures.
+//! - [`TableError`], [`EvalError`]: why parsing or evaluation failed.
+//!
+//! Views into the table bytes: [`RegionView`], [`LawView`], [`F64View`], [`U32View`],
+//! [`TreeNode`].
+//!
+//! Constants: [`THETA_TOL`], [`MAX_NZ`], [`MAX_NU`], [`MAX_NTHETA`], [`MAX_DEGREE`],
+//! [`MAX_MONOMIALS`], [`MAX_TREE_DEPTH`], [`MAX_PIECES`]; the byte layout shared with the
+//! writer is in [`format`] (version 1: [`format::off`], [`format::Section`]; version 2:
+//! [`format::off2`], [`format::sec2`], [`format::piece_record`]).
 //!
 //! The crate has no dependencies (on purpose: it can be audited and built for any target,
 //! including `thumbv7em-none-eabihf`), uses no allocator and no `unsafe`, and has no panic
