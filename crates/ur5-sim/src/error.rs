@@ -36,4 +36,13 @@ pub enum SimError {
     /// A file (table, URDF) could not be read or was refused; the message names it and the fix.
     #[error("{0}")]
     Input(String),
+    /// An output file or directory could not be written; the message names it and the fix.
+    #[error("{0}")]
+    Output(String),
+    /// A closed-loop run cannot be evaluated (e.g. the DCSV reference run never moves).
+    #[error("{0}")]
+    Evaluation(String),
+    /// A figure could not be drawn or written.
+    #[error(transparent)]
+    Figure(#[from] crate::cli::figures::FigureError),
 }

@@ -1,40 +1,35 @@
-//! UR5 (CB3) rigid-body model read from URDF.
+//! UR5 (CB3) with a flexible joint 1: model, plant, controllers and the closed-loop
+//! comparison of the paper (docs/ur5.md).
 //!
-//! * [`model`]: a fixed-base serial arm built from URDF text with `urdf-rs`
-//!   ([`Robot::ur5`] loads the shipped `data/ur5.urdf`).
-//! * [`kinematics`]: T_base_tool, body Jacobian (`[v; ω]` rows), tool twist derivative.
-//! * [`dynamics`]: M(q) by CRBA, h(q, q̇) and τ by RNEA, forward dynamics, energies.
-//! * [`se3`]: SE(3) exp/log, adjoint, twist brackets.
-//! * [`path`]: the paper's world frame and the quintic joint path with X_d, u, u̇.
-//! * [`plant`]: the arm with joint 1 in spring–damper mode and its L-stable integrator.
-//! * [`aux02`]: the paper's computed-torque + auxiliary-law (2) controller.
-//! * [`lpv`]: θ from the configuration and the LPV vertex models of `aux16`/`aux16N`.
-//! * [`aux16`]: the explicit LPV-MPC controllers through `mpc-runtime`.
-//! * [`run`]: one closed-loop run of the paper's scenario and its metrics.
-//! * [`dcsv`]: DCSV coordinates, membership of (12)–(14), polyhedral inner approximations.
-//! * [`cli`]: the `ur5-sim dynamics` JSON evaluation.
+//! Layers, in dependency order (each uses only the ones above it):
+//! * [`error`]: [`SimError`], the error of every fallible public function.
+//! * [`model`]: the arm read from URDF.
+//!   [`math3`](model::math3), [`se3`](model::se3), [`linalg`](model::linalg),
+//!   [`inertia`](model::inertia), [`robot`](model::robot) ([`Robot`]),
+//!   [`kinematics`](model::kinematics), [`dynamics`](model::dynamics).
+//! * [`simulation`]: the plant and the scenario.
+//!   [`integrate`](simulation::integrate), [`plant`](simulation::plant) (joint 1 in
+//!   spring–damper mode), [`path`](simulation::path) (world frame, reference path).
+//! * [`control`]: the controllers.
+//!   [`aux02`](control::aux02) (computed torque + auxiliary law (2)),
+//!   [`lpv`](control::lpv) (θ, LPV vertex models, specs), [`aux16`](control::aux16)
+//!   (explicit LPV-MPC through `mpc-runtime`), [`dcsv`](control::dcsv).
+//! * [`cli`]: what the subcommands compute and write.
+//!   [`evaluate`](cli::evaluate) (`ur5-sim dynamics`), [`run`](cli::run) (one
+//!   closed-loop run and its metrics), [`figures`](cli::figures),
+//!   [`compare`](cli::compare) (`ur5-sim run` / `compare` outputs).
 //!
 //! Frames and parameter sources: docs/ur5.md.
 
-pub mod aux02;
-pub mod aux16;
-pub mod cli;
-pub mod compare;
-pub mod dcsv;
-pub mod dynamics;
 pub mod error;
-pub mod figures;
-pub mod inertia;
-pub mod integrate;
-pub mod kinematics;
-pub mod linalg;
-pub mod lpv;
-pub mod math3;
+
 pub mod model;
-pub mod path;
-pub mod plant;
-pub mod run;
-pub mod se3;
+
+pub mod simulation;
+
+pub mod control;
+
+pub mod cli;
 
 pub use error::SimError;
 pub use model::Robot;

@@ -5,9 +5,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use ur5_sim::{cli, Robot};
-
-use ur5_sim::compare;
+use ur5_sim::cli::{compare, evaluate};
+use ur5_sim::control::lpv;
+use ur5_sim::{Robot, SimError};
 
 #[derive(Parser)]
 #[command(
@@ -73,23 +73,22 @@ enum Command {
     },
 }
 
-fn run(args: Args) -> Result<String, String> {
+fn run(args: Args) -> Result<String, SimError> {
     match args.command {
         Command::Dynamics { urdf, tool } => {
             let robot = match urdf {
                 Some(p) => Robot::from_urdf_file(&p, tool.as_deref())
-                    .map_err(|e| ur5_sim::SimError::Input(format!("{}: {e}", p.display()))),
+                    .map_err(|e| SimError::Input(format!("{}: {e}", p.display()))),
                 None => match tool {
                     Some(t) => Robot::from_urdf_str(ur5_sim::model::UR5_URDF, Some(&t)),
                     None => Robot::ur5(),
                 },
-            }
-            .map_err(|e| e.to_string())?;
+            }?;
             let mut input = String::new();
             std::io::stdin()
                 .read_to_string(&mut input)
-                .map_err(|e| format!("cannot read stdin: {e}"))?;
-            cli::evaluate_json(&robot, &input)
+                .map_err(|e| SimError::Input(format!("cannot read stdin: {e}")))?;
+            evaluate::evaluate_json(&robot, &input)
         }
         Command::Run {
             controller,
@@ -99,31 +98,34 @@ fn run(args: Args) -> Result<String, String> {
             period,
             no_joint1_law,
         } => {
-            let kind =
-                ur5_sim::run::ControllerKind::parse(&controller).map_err(|e| e.to_string())?;
-            let config = ur5_sim::run::RunConfig {
+            let kind = ur5_sim::cli::run::ControllerKind::parse(&controller)?;
+            let config = ur5_sim::cli::run::RunConfig {
                 control_period: period,
                 joint1_law: !no_joint1_law,
-                ..ur5_sim::run::RunConfig::new(kind, case)
+                ..ur5_sim::cli::run::RunConfig::new(kind, case)
             };
             let summary = compare::run_one(&config, &tables, &out)?;
             Ok(compare::summary_table(std::slice::from_ref(&summary)))
         }
         Command::Compare { out, tables } => compare::compare(&tables, &out),
         Command::LpvSpecs { out } => {
-            let robot = Robot::ur5().map_err(|e| e.to_string())?;
-            let design = ur5_sim::lpv::LpvDesign::default();
+            let robot = Robot::ur5()?;
+            let design = lpv::LpvDesign::default();
+            std::fs::create_dir_all(&out).map_err(|e| {
+                SimError::Output(format!(
+                    "cannot create {}: {e} (give --out a writable directory path)",
+                    out.display()
+                ))
+            })?;
             let mut written = Vec::new();
-            for variant in ur5_sim::lpv::VARIANTS {
-                for (stem, text) in
-                    ur5_sim::lpv::specs(&robot, &design, variant).map_err(|e| e.to_string())?
-                {
+            for variant in lpv::VARIANTS {
+                for (stem, text) in lpv::specs(&robot, &design, variant)? {
                     let path = out.join(format!("{stem}.toml"));
                     std::fs::write(&path, text).map_err(|e| {
-                        format!(
+                        SimError::Output(format!(
                             "cannot write {}: {e} (check that the directory is writable)",
                             path.display()
-                        )
+                        ))
                     })?;
                     written.push(path.display().to_string());
                 }
@@ -142,7 +144,7 @@ fn main() -> ExitCode {
         }
         Err(e) => {
             // One line: serde and URDF messages may carry newlines.
-            eprintln!("ur5-sim: error: {}", e.replace('\n', " "));
+            eprintln!("ur5-sim: error: {}", e.to_string().replace('\n', " "));
             // 1 for run-time errors; clap exits with 2 for usage errors.
             ExitCode::from(1)
         }

@@ -3,11 +3,11 @@
 mod common;
 
 use common::{max_abs_diff, ur5};
-use ur5_sim::aux02::{Aux02, DEFAULT_DLS_DAMPING, PAPER_GAINS};
-use ur5_sim::math3::norm;
-use ur5_sim::path::{paper_world_base, JointPath, PAPER_EE_END, PAPER_Q_END};
-use ur5_sim::plant::{FlexiblePlant, PlantInput, PlantState, CASE_1};
-use ur5_sim::se3::{ang, lin};
+use ur5_sim::control::aux02::{Aux02, DEFAULT_DLS_DAMPING, PAPER_GAINS};
+use ur5_sim::model::math3::norm;
+use ur5_sim::model::se3::{ang, lin};
+use ur5_sim::simulation::path::{paper_world_base, JointPath, PAPER_EE_END, PAPER_Q_END};
+use ur5_sim::simulation::plant::{FlexiblePlant, PlantInput, PlantState, CASE_1};
 
 /// On the reference (q = q_d, q̇ = q̇_d) away from singularities, with λ = 0, the law
 /// commands exactly the reference acceleration and zero error.
@@ -90,7 +90,7 @@ fn paper_path_is_tracked_on_the_stiff_plant() {
             .forward_kinematics(&s.q)
             .unwrap_or_else(|e| panic!("{e}")),
     );
-    let to_paper = norm(ur5_sim::math3::sub(x.trans, PAPER_EE_END));
+    let to_paper = norm(ur5_sim::model::math3::sub(x.trans, PAPER_EE_END));
     let decay: Vec<f64> = err_at.windows(2).skip(4).map(|w| w[1] / w[0]).collect();
     eprintln!(
         "aux02 CASE 1: max |X̃_v| = {max_pos:e} m, max |X̃_ω| = {max_rot:e} rad; |X̃| at t = 0..6 s: {err_at:?}; decay per second after the path {decay:?} (e^-0.57385 = 0.5633); final tool {:.3} mm from the paper's end point; final q = {:?} (path end {PAPER_Q_END:?})",

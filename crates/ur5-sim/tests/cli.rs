@@ -1,4 +1,4 @@
-//! The `ur5-sim dynamics` command.
+//! The `ur5-sim` command line: `dynamics`, and `lpv-specs` into a new directory.
 
 mod common;
 
@@ -136,4 +136,19 @@ fn bad_input_gives_one_line_error_and_nonzero_exit() {
 fn other_tool_link_and_empty_input() {
     let (code, out, _) = run(&["dynamics", "--tool", "wrist_3_link"], "[]");
     assert_eq!((code, out.trim()), (0, "[]"));
+}
+
+#[test]
+fn lpv_specs_creates_its_output_directory() {
+    let dir = std::env::temp_dir().join(format!("ur5-sim-lpv-specs-{}", std::process::id()));
+    let out = dir.join("nested").join("specs");
+    let _ = std::fs::remove_dir_all(&dir);
+    let (code, stdout, err) = run(&["lpv-specs", "--out", &out.display().to_string()], "");
+    assert_eq!(code, 0, "{err}");
+    let written: Vec<&str> = stdout.lines().collect();
+    assert!(!written.is_empty());
+    for path in written {
+        assert!(std::path::Path::new(path).is_file(), "{path}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -4,8 +4,8 @@
 mod common;
 
 use common::{max_abs_diff, random_vectors, ur5};
-use ur5_sim::integrate::rk4_step;
-use ur5_sim::linalg::Cholesky;
+use ur5_sim::model::linalg::Cholesky;
+use ur5_sim::simulation::integrate::rk4_step;
 
 #[test]
 fn mass_matrix_is_symmetric_positive_definite() {

@@ -4,7 +4,7 @@ mod common;
 
 use common::{max_abs_diff, random_vectors, ur5};
 use std::f64::consts::FRAC_PI_2;
-use ur5_sim::se3::{log, Se3};
+use ur5_sim::model::se3::{log, Se3};
 
 /// UR5 CB3 standard DH table: (d, a, alpha).
 const DH: [(f64, f64, f64); 6] = [
@@ -73,7 +73,7 @@ fn flange_at_zero_configuration() {
     // Exact DH values: (a2 + a3, −(d4 + d6), d1 − d5).
     let exact = [-0.81725, -0.19145, 0.089159 - 0.09465];
     assert!(max_abs_diff(&p, &exact) < 1e-14, "{p:?}");
-    // The rounded value quoted in DESIGN §6.
+    // The rounded value quoted in docs/formulation.md §8.
     assert!(
         max_abs_diff(&p, &[-0.81725, -0.19145, -0.00549]) < 2e-6,
         "{p:?}"
@@ -135,16 +135,19 @@ fn exp_log_round_trip_on_arm_poses() {
     let mut worst: f64 = 0.0;
     for q in random_vectors(13, 200, 6, std::f64::consts::PI) {
         let t = r.forward_kinematics(&q).unwrap_or_else(|e| panic!("{e}"));
-        let back = ur5_sim::se3::exp(&log(&t));
+        let back = ur5_sim::model::se3::exp(&log(&t));
         worst = worst.max(back.max_abs_diff(&t));
         // Relative poses near the identity and near a half turn.
         let near = r.forward_kinematics(&q.iter().map(|x| x + 1e-7).collect::<Vec<_>>());
         let near = near.unwrap_or_else(|e| panic!("{e}"));
         let rel = t.inverse().mul(&near);
-        worst = worst.max(ur5_sim::se3::exp(&log(&rel)).max_abs_diff(&rel));
+        worst = worst.max(ur5_sim::model::se3::exp(&log(&rel)).max_abs_diff(&rel));
     }
-    let half = Se3::new(ur5_sim::math3::rot_z(std::f64::consts::PI), [0.1, 0.2, 0.3]);
-    worst = worst.max(ur5_sim::se3::exp(&log(&half)).max_abs_diff(&half));
+    let half = Se3::new(
+        ur5_sim::model::math3::rot_z(std::f64::consts::PI),
+        [0.1, 0.2, 0.3],
+    );
+    worst = worst.max(ur5_sim::model::se3::exp(&log(&half)).max_abs_diff(&half));
     eprintln!("exp(log T) vs T: max entry error {worst:e}");
     assert!(worst < 1e-12, "max |exp(log T) − T| = {worst:e}");
 }

@@ -3,9 +3,9 @@
 mod common;
 
 use common::{max_abs_diff, ur5};
-use ur5_sim::math3::norm;
-use ur5_sim::path::{JointPath, QuinticScaling, PAPER_EE_END, PAPER_EE_START};
-use ur5_sim::se3::log;
+use ur5_sim::model::math3::norm;
+use ur5_sim::model::se3::log;
+use ur5_sim::simulation::path::{JointPath, QuinticScaling, PAPER_EE_END, PAPER_EE_START};
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
     norm([a[0] - b[0], a[1] - b[1], a[2] - b[2]])
@@ -28,7 +28,7 @@ fn end_effector_starts_and_ends_at_the_paper_points() {
 
 #[test]
 fn world_frame_maps_base_axes_as_stated() {
-    let t = ur5_sim::path::paper_world_base();
+    let t = ur5_sim::simulation::path::paper_world_base();
     // world x = base y, world y = −base x.
     let p = t.act_point([1.0, 0.0, 0.0]);
     let o = t.trans;

@@ -3,9 +3,11 @@
 mod common;
 
 use common::ur5;
-use ur5_sim::integrate::rk4_step;
-use ur5_sim::path::JointPath;
-use ur5_sim::plant::{FlexiblePlant, PlantInput, PlantState, SpringDamper, CASE_1, CASE_2};
+use ur5_sim::simulation::integrate::rk4_step;
+use ur5_sim::simulation::path::JointPath;
+use ur5_sim::simulation::plant::{
+    FlexiblePlant, PlantInput, PlantState, SpringDamper, CASE_1, CASE_2,
+};
 
 /// Joint-space computed torque for joints 2–6 tracking the paper path (Kp = 100, Kd = 20),
 /// joint 1 held by its spring at the path's q1 (which stays 0).

@@ -14,8 +14,8 @@
 //! first-order accurate; `max_step` bounds the substep for accuracy, not for stability.
 
 use crate::error::SimError;
-use crate::linalg::Cholesky;
-use crate::model::Robot;
+use crate::model::linalg::Cholesky;
+use crate::model::robot::Robot;
 
 /// Spring–damper parameters: K in N·m/rad, C in N·m·s/rad.
 #[derive(Clone, Copy, Debug, PartialEq)]

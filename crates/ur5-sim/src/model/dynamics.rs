@@ -4,11 +4,11 @@
 //! Gravity enters RNEA as a fictitious upward acceleration of the base.
 
 use crate::error::SimError;
-use crate::inertia::RigidInertia;
-use crate::linalg::{Cholesky, Matrix};
-use crate::math3::{dot, scale};
-use crate::model::Robot;
-use crate::se3::{ad, ad_dual, dot6, join, Se3, Vec6};
+use crate::model::inertia::RigidInertia;
+use crate::model::linalg::{Cholesky, Matrix};
+use crate::model::math3::{dot, scale};
+use crate::model::robot::Robot;
+use crate::model::se3::{ad, ad_dual, dot6, join, Se3, Vec6};
 
 impl Robot {
     /// Inverse dynamics τ = M(q) q̈ + C(q, q̇) q̇ + g(q) (recursive Newton–Euler).

@@ -3,7 +3,7 @@
 //! no allocation in the runtime calls).
 //!
 //! Per control sample (docs/ur5.md §10):
-//! * θ = [`Scheduler::theta`](crate::lpv::Scheduler::theta) of the measured configuration;
+//! * θ = [`Scheduler::theta`](crate::control::lpv::Scheduler::theta) of the measured configuration;
 //! * slow law, per task-space axis i: z1 = (X̃_i, (Cu − V_b)_i)/scale_i → table → a_i, and
 //!   η_i = (Cu̇ − ad_{V_b}Cu)_i − scale_i a_i (so that ë_i = a_i under V̇_b = η);
 //! * fast law, every `fast_period`: z2 = (q1 − q1,d, q̇1 − q̇1,d)/δ_s → table → r, and the
@@ -15,12 +15,12 @@
 
 use mpc_runtime::{EvalError, Table};
 
-use crate::aux02::{computed_torque, PAPER_GAINS};
+use crate::control::aux02::{computed_torque, PAPER_GAINS};
+use crate::control::lpv::{LpvDesign, Scheduler, N_VERTICES};
 use crate::error::SimError;
-use crate::lpv::{LpvDesign, Scheduler, N_VERTICES};
-use crate::model::Robot;
-use crate::path::Reference;
-use crate::se3::{ad, log, Se3, Vec6};
+use crate::model::robot::Robot;
+use crate::model::se3::{ad, log, Se3, Vec6};
+use crate::simulation::path::Reference;
 
 /// How the table evaluations of a run went.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]

@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
-use crate::model::Robot;
+use crate::model::robot::Robot;
 
 /// One input case.
 #[derive(Clone, Debug, Deserialize)]
@@ -61,13 +61,15 @@ pub fn evaluate_case(robot: &Robot, case: &Case) -> Result<CaseResult, SimError>
 
 /// Parses a JSON array of cases and returns the JSON array of results (one line of errors
 /// naming the case on bad input).
-pub fn evaluate_json(robot: &Robot, input: &str) -> Result<String, String> {
+pub fn evaluate_json(robot: &Robot, input: &str) -> Result<String, SimError> {
     let cases: Vec<Case> = serde_json::from_str(input).map_err(|e| {
-        format!("input must be a JSON array of {{\"q\",\"qd\",\"qdd\"}} cases: {e}")
+        SimError::Input(format!(
+            "input must be a JSON array of {{\"q\",\"qd\",\"qdd\"}} cases: {e}"
+        ))
     })?;
     let mut out = Vec::with_capacity(cases.len());
     for (i, c) in cases.iter().enumerate() {
-        out.push(evaluate_case(robot, c).map_err(|e| format!("case {i}: {e}"))?);
+        out.push(evaluate_case(robot, c).map_err(|e| SimError::Input(format!("case {i}: {e}")))?);
     }
-    serde_json::to_string(&out).map_err(|e| format!("cannot encode output: {e}"))
+    serde_json::to_string(&out).map_err(|e| SimError::Output(format!("cannot encode output: {e}")))
 }

@@ -16,10 +16,10 @@
 //! self-motion to another posture with the same tool pose. The reference must carry q_d.
 
 use crate::error::SimError;
-use crate::linalg::{Cholesky, Matrix};
-use crate::model::Robot;
-use crate::path::Reference;
-use crate::se3::{ad, log, Se3, Vec6};
+use crate::model::linalg::{Cholesky, Matrix};
+use crate::model::robot::Robot;
+use crate::model::se3::{ad, log, Se3, Vec6};
+use crate::simulation::path::Reference;
 
 /// Scalar gains (times the 6×6 identity) of law (2).
 #[derive(Clone, Copy, Debug, PartialEq)]

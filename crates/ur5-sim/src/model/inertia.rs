@@ -1,10 +1,10 @@
 //! Rigid-body inertia (mass, centre of mass, rotational inertia about the centre of mass).
 
-use crate::math3::{
+use crate::model::math3::{
     add, cross, dot, mat_add, mat_mul, mat_scale, mat_vec, scale, sub, transpose, Mat3, Vec3,
     IDENTITY3,
 };
-use crate::se3::{ang, join, lin, Mat6, Se3, Vec6};
+use crate::model::se3::{ang, join, lin, Mat6, Se3, Vec6};
 
 /// Inertia of a rigid body, expressed in some body frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -110,7 +110,7 @@ pub fn solid_cylinder(mass: f64, radius: f64, length: f64) -> (f64, f64) {
 #[allow(clippy::needless_range_loop)] // index loops mirror the matrix notation
 mod tests {
     use super::*;
-    use crate::math3::axis_angle;
+    use crate::model::math3::axis_angle;
 
     fn body() -> RigidInertia {
         RigidInertia {

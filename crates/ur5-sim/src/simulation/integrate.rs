@@ -1,7 +1,7 @@
 //! Fixed-step integrators.
 
 use crate::error::SimError;
-use crate::model::Robot;
+use crate::model::robot::Robot;
 
 /// One classical Runge–Kutta 4 step of ẋ = f(t, x).
 pub fn rk4_step<F>(mut f: F, t: f64, x: &[f64], dt: f64) -> Result<Vec<f64>, SimError>

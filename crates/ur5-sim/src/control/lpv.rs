@@ -17,9 +17,9 @@
 use std::fmt::Write as _;
 
 use crate::error::SimError;
-use crate::model::Robot;
-use crate::path::{JointPath, PAPER_Q_END, PAPER_Q_START};
-use crate::plant::SpringDamper;
+use crate::model::robot::Robot;
+use crate::simulation::path::{JointPath, PAPER_Q_END, PAPER_Q_START};
+use crate::simulation::plant::SpringDamper;
 
 /// Number of vertices of the scheduling simplex (the paper's nθ = 6).
 pub const N_VERTICES: usize = 6;
@@ -475,7 +475,7 @@ pub fn specs(
     variant: Variant,
 ) -> Result<Vec<(String, String)>, SimError> {
     let mut out = Vec::new();
-    let m1 = LpvModel::derive(robot, crate::plant::CASE_1, design)?;
+    let m1 = LpvModel::derive(robot, crate::simulation::plant::CASE_1, design)?;
     let slow_name = format!("ur5_{}_slow", variant.label);
     let lever: Vec<String> = m1.lever.iter().map(|c| format!("{c:.4}")).collect();
     out.push((
@@ -501,7 +501,10 @@ pub fn specs(
             [4.0, 0.2],
         ),
     ));
-    for (case, spring) in [(1, crate::plant::CASE_1), (2, crate::plant::CASE_2)] {
+    for (case, spring) in [
+        (1, crate::simulation::plant::CASE_1),
+        (2, crate::simulation::plant::CASE_2),
+    ] {
         let m = LpvModel::derive(robot, spring, design)?;
         let name = format!("ur5_{}_fast_case{case}", variant.label);
         let m11: Vec<String> = m.m11.iter().map(|c| format!("{c:.4}")).collect();
@@ -592,7 +595,12 @@ mod tests {
     #[test]
     fn derived_model_is_finite_and_depends_on_theta() {
         let robot = Robot::ur5().unwrap();
-        let m = LpvModel::derive(&robot, crate::plant::CASE_2, &LpvDesign::default()).unwrap();
+        let m = LpvModel::derive(
+            &robot,
+            crate::simulation::plant::CASE_2,
+            &LpvDesign::default(),
+        )
+        .unwrap();
         assert_eq!(m.fast.len(), N_VERTICES);
         assert!(
             m.m11.windows(2).any(|w| (w[0] - w[1]).abs() > 1e-3),
@@ -609,12 +617,13 @@ mod tests {
     fn interpolation_error_along_the_path_is_small() {
         let robot = Robot::ur5().unwrap();
         let d = LpvDesign::default();
-        let (em, ea) = interpolation_error(&robot, crate::plant::CASE_2, &d, 500).unwrap();
+        let (em, ea) =
+            interpolation_error(&robot, crate::simulation::plant::CASE_2, &d, 500).unwrap();
         println!("CASE 2: m11 interpolation error {em:.3e}, fast model error {ea:.3e}");
         assert!(em > 0.0 && em < 0.02, "{em}");
         assert!(ea < 0.02, "{ea}");
         // At the knots the interpolation is exact.
-        let (e0, _) = interpolation_error(&robot, crate::plant::CASE_2, &d, 5).unwrap();
+        let (e0, _) = interpolation_error(&robot, crate::simulation::plant::CASE_2, &d, 5).unwrap();
         assert!(e0 < 1e-12, "{e0}");
     }
 }

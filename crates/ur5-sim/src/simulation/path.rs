@@ -1,4 +1,4 @@
-//! The paper's world frame and reference path (DESIGN §6).
+//! The paper's world frame and reference path (docs/formulation.md §8).
 //!
 //! The robot base sits at [`PAPER_BASE_POSITION`] rotated −90° about z (world x = base y,
 //! world y = −base x). The reference moves the joints from [`PAPER_Q_START`] to
@@ -10,9 +10,9 @@
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_6};
 
 use crate::error::SimError;
-use crate::math3::{rot_z, Vec3};
-use crate::model::Robot;
-use crate::se3::{Se3, Vec6};
+use crate::model::math3::{rot_z, Vec3};
+use crate::model::robot::Robot;
+use crate::model::se3::{Se3, Vec6};
 
 /// Base position in the paper's world frame (m).
 pub const PAPER_BASE_POSITION: Vec3 = [-0.29575, -0.25005, 0.15419];

@@ -3,13 +3,14 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::dcsv::{norm1, Dcsv};
-use crate::figures::{write_figure, Curve, Panel};
-use crate::lpv::{LpvDesign, LpvModel};
-use crate::model::Robot;
-use crate::run::{
+use crate::cli::figures::{write_figure, Curve, Panel};
+use crate::cli::run::{
     run, spring_case, timeseries_csv, ControllerKind, RunConfig, Sample, Summary, TableBytes,
 };
+use crate::control::dcsv::{norm1, Dcsv};
+use crate::control::lpv::{LpvDesign, LpvModel};
+use crate::error::SimError;
+use crate::model::robot::Robot;
 
 /// Samples slower than this tool speed [m/s, rad/s] are "at rest" for the DCSV.
 const DCSV_MIN_SPEED: f64 = 1e-3;
@@ -17,20 +18,21 @@ const DCSV_MIN_SPEED: f64 = 1e-3;
 const DCSV_P: f64 = 2.0;
 
 /// The DCSV calibrated on the aux02 CASE 1 run (the practically rigid arm).
-fn reference_dcsv(tables: &Path) -> Result<Dcsv, String> {
+fn reference_dcsv(tables: &Path) -> Result<Dcsv, SimError> {
     let (samples, _) = simulate(ControllerKind::Aux02, 1, tables)?;
     let rho: Vec<[f64; 3]> = samples.iter().map(|s| s.rho).collect();
-    Dcsv::calibrate(&rho, DCSV_MIN_SPEED, DCSV_P)
-        .ok_or_else(|| "DCSV calibration: the reference run never moves".to_string())
+    Dcsv::calibrate(&rho, DCSV_MIN_SPEED, DCSV_P).ok_or_else(|| {
+        SimError::Evaluation("DCSV calibration: the reference run never moves".into())
+    })
 }
 
 /// σ_{k−1} of Lemma 1 for every sample, from the fast model of the run's case at the fast
 /// table's period.
-fn sigmas(samples: &[Sample], case: u8, period: f64) -> Result<Vec<f64>, String> {
-    let robot = Robot::ur5().map_err(|e| e.to_string())?;
+fn sigmas(samples: &[Sample], case: u8, period: f64) -> Result<Vec<f64>, SimError> {
+    let robot = Robot::ur5()?;
     let design = LpvDesign::default();
-    let spring = spring_case(case).map_err(|e| e.to_string())?;
-    let model = LpvModel::derive(&robot, spring, &design).map_err(|e| e.to_string())?;
+    let spring = spring_case(case)?;
+    let model = LpvModel::derive(&robot, spring, &design)?;
     let stride = (design.fast_period / period).round().max(1.0) as usize;
     let l1 = |z: &[f64; 2]| z[0].abs() + z[1].abs();
     Ok((0..samples.len())
@@ -47,31 +49,31 @@ fn sigmas(samples: &[Sample], case: u8, period: f64) -> Result<Vec<f64>, String>
                     }
                 }
             }
-            crate::dcsv::sigma(norm1(&a2), l1(&samples[k].z2), l1(&prev.z2))
+            crate::control::dcsv::sigma(norm1(&a2), l1(&samples[k].z2), l1(&prev.z2))
         })
         .collect())
 }
 
-fn attach_dcsv(summary: &mut Summary, samples: &[Sample], dcsv: &Dcsv) -> Result<(), String> {
+fn attach_dcsv(summary: &mut Summary, samples: &[Sample], dcsv: &Dcsv) -> Result<(), SimError> {
     let rho: Vec<[f64; 3]> = samples.iter().map(|s| s.rho).collect();
     let sig = sigmas(samples, summary.case, summary.control_period)?;
     summary.dcsv = Some(dcsv.membership(&rho, &sig, DCSV_MIN_SPEED));
     Ok(())
 }
 
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), String> {
+fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
     let tmp = path.with_extension("tmp");
     std::fs::write(&tmp, bytes).map_err(|e| {
-        format!(
+        SimError::Output(format!(
             "cannot write {}: {e} (check that the directory is writable)",
             tmp.display()
-        )
+        ))
     })?;
     std::fs::rename(&tmp, path).map_err(|e| {
-        format!(
+        SimError::Output(format!(
             "cannot write {}: {e} (check that the directory is writable)",
             path.display()
-        )
+        ))
     })
 }
 
@@ -79,7 +81,7 @@ fn simulate(
     kind: ControllerKind,
     case: u8,
     tables: &Path,
-) -> Result<(Vec<Sample>, Summary), String> {
+) -> Result<(Vec<Sample>, Summary), SimError> {
     simulate_with_period(
         kind,
         case,
@@ -93,7 +95,7 @@ fn simulate_with_period(
     case: u8,
     period: f64,
     tables: &Path,
-) -> Result<(Vec<Sample>, Summary), String> {
+) -> Result<(Vec<Sample>, Summary), SimError> {
     simulate_config(
         &RunConfig {
             control_period: period,
@@ -103,33 +105,34 @@ fn simulate_with_period(
     )
 }
 
-fn simulate_config(config: &RunConfig, tables: &Path) -> Result<(Vec<Sample>, Summary), String> {
+fn simulate_config(config: &RunConfig, tables: &Path) -> Result<(Vec<Sample>, Summary), SimError> {
     let (kind, case) = (config.controller, config.case);
-    let robot = Robot::ur5().map_err(|e| e.to_string())?;
+    let robot = Robot::ur5()?;
     let bytes = match kind {
         ControllerKind::Aux02 => None,
-        k => Some(TableBytes::load(tables, k, case).map_err(|e| e.to_string())?),
+        k => Some(TableBytes::load(tables, k, case)?),
     };
-    run(&robot, config, bytes.as_ref()).map_err(|e| e.to_string())
+    run(&robot, config, bytes.as_ref())
 }
 
-fn write_run(out: &Path, samples: &[Sample], summary: &Summary) -> Result<(), String> {
+fn write_run(out: &Path, samples: &[Sample], summary: &Summary) -> Result<(), SimError> {
     std::fs::create_dir_all(out).map_err(|e| {
-        format!(
+        SimError::Output(format!(
             "cannot create {}: {e} (give --out a writable directory path)",
             out.display()
-        )
+        ))
     })?;
     write_atomically(
         &out.join("timeseries.csv"),
         timeseries_csv(samples).as_bytes(),
     )?;
-    let json = serde_json::to_string_pretty(summary).map_err(|e| e.to_string())?;
+    let json =
+        serde_json::to_string_pretty(summary).map_err(|e| SimError::Output(e.to_string()))?;
     write_atomically(&out.join("summary.json"), json.as_bytes())
 }
 
 /// One run written to `out` (timeseries.csv, summary.json).
-pub fn run_one(config: &RunConfig, tables: &Path, out: &Path) -> Result<Summary, String> {
+pub fn run_one(config: &RunConfig, tables: &Path, out: &Path) -> Result<Summary, SimError> {
     let (samples, mut summary) = simulate_config(config, tables)?;
     attach_dcsv(&mut summary, &samples, &reference_dcsv(tables)?)?;
     write_run(out, &samples, &summary)?;
@@ -174,12 +177,12 @@ pub fn summary_table(rows: &[Summary]) -> String {
 }
 
 /// The six runs, figures and summary in `out`; returns the printed summary.
-pub fn compare(tables: &Path, out: &Path) -> Result<String, String> {
+pub fn compare(tables: &Path, out: &Path) -> Result<String, SimError> {
     std::fs::create_dir_all(out).map_err(|e| {
-        format!(
+        SimError::Output(format!(
             "cannot create {}: {e} (give --out a writable directory path)",
             out.display()
-        )
+        ))
     })?;
     let mut summaries = Vec::new();
     let mut runs = Vec::new();
@@ -197,7 +200,8 @@ pub fn compare(tables: &Path, out: &Path) -> Result<String, String> {
             runs.push((kind, case, samples));
         }
     }
-    let json = serde_json::to_string_pretty(&summaries).map_err(|e| e.to_string())?;
+    let json =
+        serde_json::to_string_pretty(&summaries).map_err(|e| SimError::Output(e.to_string()))?;
     write_atomically(&out.join("summary.json"), json.as_bytes())?;
 
     // Fig. 5: tool path in the world y–z plane (x stays at −0.487 m), desired dashed.
@@ -254,9 +258,9 @@ pub fn compare(tables: &Path, out: &Path) -> Result<String, String> {
             curves: viol_curves,
         });
     }
-    let mut files = write_figure(&out.join("fig5"), &fig5).map_err(|e| e.to_string())?;
-    files.extend(write_figure(&out.join("fig5_error"), &fig5_error).map_err(|e| e.to_string())?);
-    files.extend(write_figure(&out.join("fig6"), &fig6).map_err(|e| e.to_string())?);
+    let mut files = write_figure(&out.join("fig5"), &fig5)?;
+    files.extend(write_figure(&out.join("fig5_error"), &fig5_error)?);
+    files.extend(write_figure(&out.join("fig6"), &fig6)?);
     let mut text = summary_table(&summaries);
     let _ = writeln!(text, "\nwritten: {}/summary.json", out.display());
     for f in files {

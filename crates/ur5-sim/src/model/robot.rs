@@ -10,12 +10,12 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 use crate::error::SimError;
-use crate::inertia::RigidInertia;
-use crate::math3::{axis_angle, mat_add, mat_mul, norm, rpy, scale, transpose, Vec3};
-use crate::se3::{join, Se3, Vec6};
+use crate::model::inertia::RigidInertia;
+use crate::model::math3::{axis_angle, mat_add, mat_mul, norm, rpy, scale, transpose, Vec3};
+use crate::model::se3::{join, Se3, Vec6};
 
 /// The UR5 URDF shipped with the crate (`data/ur5.urdf`).
-pub const UR5_URDF: &str = include_str!("../data/ur5.urdf");
+pub const UR5_URDF: &str = include_str!("../../data/ur5.urdf");
 
 /// Standard gravity along −z of the base frame (m/s²).
 pub const GRAVITY: Vec3 = [0.0, 0.0, -9.81];
@@ -394,7 +394,7 @@ fn build(urdf: &urdf_rs::Robot, tool_link: Option<&str>) -> Result<Robot, SimErr
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::inertia::solid_cylinder;
+    use crate::model::inertia::solid_cylinder;
 
     #[test]
     fn ur5_loads_with_six_revolute_joints_and_stated_masses() {

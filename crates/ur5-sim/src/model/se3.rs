@@ -3,7 +3,7 @@
 //! A twist ξ = (v, ω) ∈ R⁶ stands for the se(3) element `[ξ] = [[ω], v; 0, 0]`; a body twist
 //! of a moving frame X(t) is the vector of X⁻¹Ẋ. Wrenches are dual, ordered (f; n).
 
-use crate::math3::{
+use crate::model::math3::{
     add, cross, dot, hat, mat_add, mat_mul, mat_scale, mat_t_vec, mat_vec, norm, scale, sub,
     transpose, vee_skew, Mat3, Vec3, IDENTITY3,
 };
@@ -268,7 +268,7 @@ pub fn log(t: &Se3) -> Vec6 {
 #[allow(clippy::needless_range_loop)] // index loops mirror the matrix notation
 mod tests {
     use super::*;
-    use crate::math3::{axis_angle, mat_max_abs_diff};
+    use crate::model::math3::{axis_angle, mat_max_abs_diff};
 
     fn sample_transforms() -> Vec<Se3> {
         let mut out = Vec::new();

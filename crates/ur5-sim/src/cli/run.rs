@@ -8,18 +8,20 @@
 //! * position error ‖p_tool − p_d‖ against X_d (world frame): RMS over the run and final;
 //! * kinematic-constraint violation: the flexible joint breaks the rigid model's constraint
 //!   q1 = q1,d; its velocity-level violation |q̇1 − q̇1,d| [rad/s] is recorded every sample
-//!   (the paper's A(q) is identically zero for a non-redundant arm, DESIGN §6);
+//!   (the paper's A(q) is identically zero for a non-redundant arm, docs/formulation.md §8);
 //! * saturation counts, table evaluation statuses.
 
 use std::fmt::Write as _;
 
-use crate::aux02::{Aux02, DEFAULT_DLS_DAMPING, PAPER_GAINS};
-use crate::aux16::{Aux16, EvalCounts};
+use crate::control::aux02::{Aux02, DEFAULT_DLS_DAMPING, PAPER_GAINS};
+use crate::control::aux16::{Aux16, EvalCounts};
+use crate::control::lpv::{LpvDesign, LpvModel};
 use crate::error::SimError;
-use crate::lpv::{LpvDesign, LpvModel};
-use crate::model::Robot;
-use crate::path::JointPath;
-use crate::plant::{FlexiblePlant, PlantInput, PlantState, SpringDamper, CASE_1, CASE_2};
+use crate::model::robot::Robot;
+use crate::simulation::path::JointPath;
+use crate::simulation::plant::{
+    FlexiblePlant, PlantInput, PlantState, SpringDamper, CASE_1, CASE_2,
+};
 
 /// The three controllers of the comparison.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -124,7 +126,7 @@ pub struct Sample {
     /// Path phase of θ (Σ_j θ_j j/5).
     pub phase: f64,
     /// θ of the sample (scheduler of `lpv`, computed for every controller).
-    pub theta: [f64; crate::lpv::N_VERTICES],
+    pub theta: [f64; crate::control::lpv::N_VERTICES],
     /// DCSV coordinates (ρ1, ρ2, ρ3), `dcsv` module.
     pub rho: [f64; 3],
     /// Fast state z2 = (q1 − q1,d, q̇1 − q̇1,d)/δ_s (normalised as the fast table).
@@ -164,7 +166,7 @@ pub struct Summary {
     pub control_period: f64,
     /// DCSV membership of the moving samples (set by `compare`, which calibrates the DCSV
     /// on the aux02 CASE 1 run).
-    pub dcsv: Option<crate::dcsv::Membership>,
+    pub dcsv: Option<crate::control::dcsv::Membership>,
     /// Wall-clock seconds of the run.
     pub seconds: f64,
 }
@@ -270,7 +272,7 @@ pub fn run(
     };
     let mut samples = Vec::with_capacity(steps + 1);
     let (mut slow_sat, mut fast_sat) = (0, 0);
-    let scheduler = crate::lpv::Scheduler::paper();
+    let scheduler = crate::control::lpv::Scheduler::paper();
     let unit = LpvModel::derive(robot, spring, &design)?.deflection_unit;
     for k in 0..=steps {
         let t = k as f64 * dt;
@@ -306,7 +308,7 @@ pub fn run(
         let lever = (0..3).map(|i| jac.get(i, 0).powi(2)).sum::<f64>().sqrt();
         let twist = jac.mul_vec(&state.qd);
         let torque_preload = plant.spring_torque(&state, spring_ref);
-        let rho = crate::dcsv::rho(
+        let rho = crate::control::dcsv::rho(
             torque_preload / lever,
             torque_preload,
             twist.iter().map(|v| v * v).sum::<f64>().sqrt(),

@@ -1,9 +1,9 @@
 //! Forward kinematics, body Jacobian and tool twist/acceleration.
 
 use crate::error::SimError;
-use crate::linalg::Matrix;
-use crate::model::Robot;
-use crate::se3::{ad, Se3, Vec6};
+use crate::model::linalg::Matrix;
+use crate::model::robot::Robot;
+use crate::model::se3::{ad, Se3, Vec6};
 
 impl Robot {
     /// Poses of all bodies in the base frame.

@@ -1,0 +1,15 @@
+//! What the `ur5-sim` subcommands compute and write (uses every other layer).
+//!
+//! * [`evaluate`]: `ur5-sim dynamics`, the model evaluated on JSON cases.
+//! * [`run`]: one closed-loop run of the paper's scenario and its metrics (`ur5-sim run`).
+//! * [`figures`]: line figures (PNG and SVG) for the comparison.
+//! * [`compare`]: `ur5-sim run` / `ur5-sim compare` output files, figures 5 and 6, summary
+//!   table.
+
+pub mod evaluate;
+
+pub mod run;
+
+pub mod figures;
+
+pub mod compare;
