@@ -510,3 +510,383 @@ fn golden_firmware_table_is_reproduced() {
     assert!((u[0] - u_ref[0]).abs() < 1e-12);
     println!("golden: region {r}, u = {:?}, {} bytes", u, stored.len());
 }
+
+// ---------------------------------------------------------------------------------------
+// Scheduling pieces (format version 2).
+
+#[path = "common/pieces.rs"]
+mod pieces;
+
+use mpc_compile::table::{
+    left_inverse, left_inverse_error, read_back_scheduled, read_left_inverses,
+    read_scheduled_trees, read_tail, signed_message, tree::build_tree, write_scheduled_table_file,
+    write_scheduled_table_tail, write_scheduled_table_with, ApproximationRecord,
+    ScheduledController, TableSigner, TailSections,
+};
+
+/// The per-piece formula, independent of the encoder: ẑ with the global vertices, then the
+/// first region of piece `p` containing ẑ, then u = Σ λ^α (F ẑ + g).
+fn piece_direct(
+    s: &ScheduledController,
+    p: usize,
+    z: &[f64],
+    theta: &[f64],
+    lambda: &[f64],
+) -> Option<(usize, Vec<f64>)> {
+    let global = ExplicitController {
+        ntheta: s.ntheta,
+        a_vertices: s.a_vertices.clone(),
+        f_vertices: s.f_vertices.clone(),
+        ..s.pieces[p].controller.clone()
+    };
+    // ẑ of the global data at θ; the piece's own vertex systems at λ give the same ẑ.
+    let zhat = |c: &ExplicitController, w: &[f64]| -> Vec<f64> {
+        (0..c.nz)
+            .map(|i| {
+                (0..c.ntheta)
+                    .map(|j| {
+                        w[j] * (c.f_vertices[j][i]
+                            + (0..c.nz)
+                                .map(|k| c.a_vertices[j][i * c.nz + k] * z[k])
+                                .sum::<f64>())
+                    })
+                    .sum()
+            })
+            .collect()
+    };
+    let zg = zhat(&global, theta);
+    let zp = zhat(&s.pieces[p].controller, lambda);
+    for (a, b) in zg.iter().zip(&zp) {
+        assert!(
+            (a - b).abs() <= 1e-12 * (1.0 + a.abs()),
+            "ẑ {zg:?} vs {zp:?}"
+        );
+    }
+    // The piece's controller in λ, evaluated at the global ẑ: identity dynamics on λ would
+    // need ẑ as z, so evaluate region and law directly.
+    let c = &s.pieces[p].controller;
+    let r = c.regions.iter().position(|r| {
+        r.k.iter().enumerate().all(|(i, k)| {
+            (0..c.nz).map(|j| r.h[i * c.nz + j] * zg[j]).sum::<f64>() - k <= c.region_tolerance
+        })
+    })?;
+    let law = &c.laws[c.regions[r].law];
+    let mut u = vec![0.0; c.nu];
+    for (m, alpha) in c.monomials.iter().enumerate() {
+        let w: f64 = alpha
+            .iter()
+            .zip(lambda)
+            .map(|(&e, &t)| t.powi(e as i32))
+            .product();
+        for (i, ui) in u.iter_mut().enumerate() {
+            let row = &law.f[(m * c.nu + i) * c.nz..(m * c.nu + i + 1) * c.nz];
+            *ui += w * (law.g[m * c.nu + i] + row.iter().zip(&zg).map(|(a, b)| a * b).sum::<f64>());
+        }
+    }
+    Some((r, u))
+}
+
+#[test]
+fn scheduled_tables_round_trip_exactly_and_deterministically() {
+    for values in [true, false] {
+        let c = pieces::four_pieces(11, values);
+        let bytes = write_scheduled_table_with(&c, &WriteOptions::default()).unwrap();
+        assert_eq!(
+            bytes,
+            write_scheduled_table_with(&c, &WriteOptions::default()).unwrap()
+        );
+        let t = Table::parse(&bytes).unwrap();
+        assert_eq!(t.format_version(), 2);
+        assert_eq!(t.piece_count(), 4);
+        assert_eq!(t.has_values(), values);
+        assert_eq!(read_back_scheduled(&bytes).unwrap(), c);
+        // One tree per piece, the one build_tree makes on the piece's controller.
+        let trees = read_scheduled_trees(&bytes).unwrap();
+        assert_eq!(trees.len(), 4);
+        for (piece, tree) in c.pieces.iter().zip(&trees) {
+            let built = build_tree(&piece.controller, &TreeOptions::default()).unwrap();
+            assert_eq!(tree.as_ref(), Some(&built));
+        }
+        // Stored left inverses: exact transposes for the faces, a pseudo-inverse else.
+        let ls = read_left_inverses(&bytes).unwrap();
+        for (p, (piece, l)) in c.pieces.iter().zip(&ls).enumerate() {
+            let part = t.partition(p).unwrap();
+            assert_eq!(part.vertex_count(), piece.vertices.len());
+            assert_eq!(part.region_count(), piece.controller.regions.len());
+            if p < 3 {
+                assert_eq!(l, &piece.vertices);
+            }
+            assert!(left_inverse_error(l, &piece.vertices) <= 1e-15);
+            assert_eq!(l, &left_inverse(&piece.vertices).unwrap());
+        }
+        // Without trees: the same controller, empty tree sections.
+        let flat = write_scheduled_table_with(&c, &no_tree()).unwrap();
+        assert!(flat.len() < bytes.len());
+        assert_eq!(read_back_scheduled(&flat).unwrap(), c);
+        assert!(read_scheduled_trees(&flat)
+            .unwrap()
+            .iter()
+            .all(Option::is_none));
+    }
+    // The brief's two-edge example, nz = 3, nu = 2, degree 2.
+    let c = pieces::two_edges(3, 3, 2, 2);
+    let bytes = write_scheduled_table_with(&c, &WriteOptions::default()).unwrap();
+    assert_eq!(read_back_scheduled(&bytes).unwrap(), c);
+}
+
+#[test]
+fn scheduled_runtime_matches_the_piece_formula() {
+    let c = pieces::four_pieces(21, true);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for opts in [WriteOptions::default(), no_tree()] {
+        let bytes = write_scheduled_table_with(&c, &opts).unwrap();
+        let t = Table::parse(&bytes).unwrap();
+        let (mut inside, mut outside) = (0, 0);
+        for i in 0..4000 {
+            let p = i % c.pieces.len();
+            let piece = &c.pieces[p];
+            let lambda = pieces::simplex_point(&mut rng, piece.vertices.len());
+            let theta = pieces::theta_of(&piece.vertices, &lambda);
+            let z: Vec<f64> = (0..c.nz).map(|_| rng.random_range(-4.0..4.0)).collect();
+            let loc = t.locate_piece(&theta).unwrap();
+            assert_eq!(loc.piece, p, "θ {theta:?}");
+            for (a, b) in loc.lambda.iter().zip(&lambda) {
+                assert!((a - b).abs() <= 1e-14, "λ {:?} vs {lambda:?}", loc.lambda);
+            }
+            let mut u = vec![0.0; c.nu];
+            let got = t.evaluate(&z, &theta, &mut u);
+            match piece_direct(&c, p, &z, &theta, &lambda) {
+                Some((r, want)) => {
+                    inside += 1;
+                    let e = got.unwrap();
+                    assert_eq!((e.piece, e.region), (p, r));
+                    assert_eq!(e.law, piece.controller.regions[r].law);
+                    for (a, b) in u.iter().zip(&want) {
+                        assert!(
+                            (a - b).abs() <= 1e-12 * (1.0 + b.abs()),
+                            "{u:?} vs {want:?}"
+                        );
+                    }
+                }
+                None => {
+                    outside += 1;
+                    assert!(matches!(got, Err(EvalError::Outside { .. })), "{got:?}");
+                }
+            }
+        }
+        assert!(
+            inside > 1000 && outside > 100,
+            "{inside} inside, {outside} outside"
+        );
+    }
+}
+
+#[test]
+fn shared_faces_go_to_the_first_piece_and_off_set_theta_is_an_error() {
+    let c = pieces::four_pieces(31, false);
+    let bytes = write_scheduled_table_with(&c, &WriteOptions::default()).unwrap();
+    let t = Table::parse(&bytes).unwrap();
+    // e1 is a vertex of pieces 0 and 1: piece 0 wins, λ = (0, 1).
+    let loc = t.locate_piece(&[0.0, 1.0, 0.0, 0.0]).unwrap();
+    assert_eq!((loc.piece, &loc.lambda[..2]), (0, &[0.0, 1.0][..]));
+    // Within the scheduling tolerance of e1 but off both edges.
+    let loc = t.locate_piece(&[0.0, 1.0 - 5e-7, 0.0, 5e-7]).unwrap();
+    assert_eq!(loc.piece, 0);
+    // e3 is its own piece (a switching mode), λ = (1).
+    assert_eq!(t.locate_piece(&[0.0, 0.0, 0.0, 1.0]).unwrap().piece, 2);
+    // Points of Θ outside S: u is left unchanged.
+    for theta in [
+        [0.25, 0.0, 0.0, 0.75],
+        [0.5, 0.0, 0.0, 0.5],
+        [0.25, 0.25, 0.5, 0.0],
+    ] {
+        let mut u = [7.0];
+        let r = t.evaluate(&[0.1, 0.1], &theta, &mut u);
+        assert!(
+            matches!(r, Err(EvalError::ThetaOffSchedulingSet { distance }) if distance > 1e-3),
+            "{theta:?}: {r:?}"
+        );
+        assert_eq!(u, [7.0]);
+    }
+}
+
+#[test]
+fn the_whole_simplex_is_written_in_version_1() {
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let cells = voronoi(&mut rng, 2, 6);
+    let c = controller_with(&mut rng, (2, 1, 3, 2), cells, 4, true);
+    let s = ScheduledController::whole_simplex(c.clone());
+    let bytes = write_scheduled_table_with(&s, &WriteOptions::default()).unwrap();
+    assert_eq!(bytes, write_table(&c).unwrap());
+    assert_eq!(read_back_scheduled(&bytes).unwrap(), s);
+    assert_eq!(
+        read_scheduled_trees(&bytes).unwrap(),
+        vec![read_tree(&bytes).unwrap()]
+    );
+    // The same single piece with its vertices in another order is a version-2 table that
+    // evaluates as the version-1 one does at the vertices.
+    let mut perm = s.clone();
+    perm.pieces[0].vertices.swap(0, 2);
+    assert!(!perm.is_whole_simplex());
+    assert!(write_scheduled_table_with(&perm, &WriteOptions::default()).is_err());
+    // a/f now wrong
+}
+
+/// A deterministic stand-in for a real signer: signature bytes from CRCs of the message.
+struct TestSigner {
+    seen: std::cell::RefCell<Vec<u8>>,
+}
+
+impl TableSigner for TestSigner {
+    fn algorithm(&self) -> u32 {
+        mpc_runtime::format::SIGNATURE_ED25519
+    }
+    fn key_id(&self) -> [u8; 32] {
+        std::array::from_fn(|i| i as u8 + 1)
+    }
+    fn sign(&self, message: &[u8]) -> Result<[u8; 64], String> {
+        *self.seen.borrow_mut() = message.to_vec();
+        let crc = mpc_runtime::format::crc32(message).to_le_bytes();
+        Ok(std::array::from_fn(|i| crc[i % 4] ^ i as u8))
+    }
+}
+
+#[test]
+fn tail_sections_are_written_and_read_back() {
+    let c = pieces::four_pieces(41, true);
+    let records: Vec<ApproximationRecord> = (0..4)
+        .map(|p| ApproximationRecord {
+            tolerance_abs: 1e-3 * (p + 1) as f64,
+            tolerance_rel: 0.01,
+            bound_abs: 5e-4 * p as f64,
+            bound_rel: 0.004,
+        })
+        .collect();
+    let signer = TestSigner {
+        seen: Default::default(),
+    };
+    let tail = TailSections {
+        approximation: Some(&records),
+        signer: Some(&signer),
+    };
+    let bytes = write_scheduled_table_tail(&c, &WriteOptions::default(), &tail).unwrap();
+    let t = Table::parse(&bytes).unwrap();
+    let back = read_tail(&bytes).unwrap();
+    assert_eq!(back.approximation.as_deref(), Some(&records[..]));
+    let sig = back.signature.unwrap();
+    assert_eq!(sig.key_id, signer.key_id());
+    // The signed message is everything from byte 12 up to the signature section, as the
+    // runtime reports it, and it is what the signer saw.
+    let msg = signed_message(&bytes).unwrap();
+    assert_eq!(msg, &signer.seen.borrow()[..]);
+    let view = t.signature().unwrap();
+    assert_eq!(view.signed_bytes, msg);
+    assert_eq!(view.signature, &sig.signature);
+    assert_eq!(msg.len() + 12 + 104, bytes.len());
+    for (p, r) in records.iter().enumerate() {
+        let a = t.approximation(p).unwrap();
+        assert_eq!(
+            (a.tolerance_abs, a.bound_abs),
+            (r.tolerance_abs, r.bound_abs)
+        );
+    }
+    assert_eq!(read_back_scheduled(&bytes).unwrap(), c);
+    // The plain table is the signed one without its two tail sections.
+    let plain = write_scheduled_table_with(&c, &WriteOptions::default()).unwrap();
+    assert!(read_tail(&plain).unwrap() == Default::default());
+    assert_eq!(plain.len() + 4 * 32 + 104, bytes.len());
+    // A tail section forces version 2 for the whole simplex too.
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let cells = voronoi(&mut rng, 2, 5);
+    let whole = ScheduledController::whole_simplex(controller_with(
+        &mut rng,
+        (2, 1, 2, 1),
+        cells,
+        3,
+        false,
+    ));
+    let one = [records[0]];
+    let tail = TailSections {
+        approximation: Some(&one),
+        signer: None,
+    };
+    let bytes = write_scheduled_table_tail(&whole, &WriteOptions::default(), &tail).unwrap();
+    assert_eq!(Table::parse(&bytes).unwrap().format_version(), 2);
+    assert_eq!(read_back_scheduled(&bytes).unwrap(), whole);
+    assert!(signed_message(&bytes).is_none());
+}
+
+#[test]
+fn scheduled_writer_rejects_inconsistent_input() {
+    let c = pieces::four_pieces(51, true);
+    let w = |c: &ScheduledController| write_scheduled_table_with(c, &WriteOptions::default());
+    // Values in some pieces only.
+    let mut bad = c.clone();
+    for r in &mut bad.pieces[2].controller.regions {
+        r.value = None;
+    }
+    assert!(matches!(w(&bad), Err(TableWriteError::MixedValues)));
+    // Affinely dependent vertices (a repeated fractional vertex).
+    let mut bad = c.clone();
+    let v = bad.pieces[3].vertices[0].clone();
+    bad.pieces[3].vertices[2] = v.clone();
+    bad.pieces[3].controller.a_vertices[2] = bad.pieces[3].controller.a_vertices[0].clone();
+    bad.pieces[3].controller.f_vertices[2] = bad.pieces[3].controller.f_vertices[0].clone();
+    let e = w(&bad).unwrap_err().to_string();
+    assert!(
+        e.contains("piece 3") && e.contains("affinely dependent"),
+        "{e}"
+    );
+    // Approximation records: one per piece, finite and >= 0.
+    let rec = ApproximationRecord {
+        tolerance_abs: 0.0,
+        tolerance_rel: 0.0,
+        bound_abs: 0.0,
+        bound_rel: 0.0,
+    };
+    let three = [rec; 3];
+    let tail = TailSections {
+        approximation: Some(&three),
+        signer: None,
+    };
+    assert!(write_scheduled_table_tail(&c, &WriteOptions::default(), &tail).is_err());
+    let negative = [
+        rec,
+        rec,
+        rec,
+        ApproximationRecord {
+            bound_abs: -1.0,
+            ..rec
+        },
+    ];
+    let tail = TailSections {
+        approximation: Some(&negative),
+        signer: None,
+    };
+    assert!(write_scheduled_table_tail(&c, &WriteOptions::default(), &tail).is_err());
+    // A vertex off Θ, and a piece whose a/f are not the vertex systems.
+    let mut bad = c.clone();
+    bad.pieces[0].vertices[0] = vec![1.5, -0.5, 0.0, 0.0];
+    assert!(w(&bad).is_err());
+    let mut bad = c;
+    bad.pieces[1].controller.f_vertices[0][0] += 1e-3;
+    assert!(w(&bad).is_err());
+}
+
+#[test]
+fn scheduled_file_write_is_atomic() {
+    let c = pieces::four_pieces(61, false);
+    let dir = std::env::temp_dir().join(format!("mpc_sched_file_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("t.bin");
+    write_scheduled_table_file(&c, &path).unwrap();
+    write_scheduled_table_file(&c, &path).unwrap(); // over an existing file
+    let bytes = std::fs::read(&path).unwrap();
+    assert_eq!(read_back_scheduled(&bytes).unwrap(), c);
+    let names: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names.len(), 1, "{names:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{anyhow, bail, Context};
-use mpc_runtime::{Dims, EvalError, Evaluation, Table, THETA_TOL};
+use mpc_runtime::{EvalError, Evaluation, Table, THETA_TOL};
 use serde::{Deserialize, Serialize};
 
 use super::inspect::{parse_table, read_table_bytes};
@@ -20,7 +20,8 @@ line gave an error, 1 otherwise (every line is still answered).
 
 Batch format: one JSON object {\"z\":[...],\"theta\":[...]} per input line; one JSON object \
 per output line, in input order, on stdout:
-  {\"status\":\"ok\",\"region\":R,\"law\":L,\"u\":[...]}  (with --fallback also \"fallback\" and \"violation\")
+  {\"status\":\"ok\",\"region\":R,\"law\":L,\"u\":[...]}  (with --fallback also \"fallback\" and \"violation\"; \
+for a table with scheduling pieces also \"piece\":P first, R and L then count within piece P)
   {\"status\":\"outside\",\"max_violation\":V}
   {\"status\":\"error\",\"line\":N,\"message\":\"...\"}")]
 pub struct Args {
@@ -63,6 +64,8 @@ pub struct Args {
 #[serde(tag = "status", rename_all = "lowercase")]
 enum Outcome {
     Ok {
+        #[serde(skip_serializing_if = "Option::is_none")]
+        piece: Option<usize>,
         region: usize,
         law: usize,
         u: Vec<f64>,
@@ -91,7 +94,8 @@ struct Point {
 
 /// A user-facing message for an evaluation error; `flag` tells whether the input came from
 /// `--z/--theta` (then the flags are named) or from a batch line.
-fn describe(e: &EvalError, d: &Dims, flag: bool) -> String {
+fn describe(e: &EvalError, t: &Table<'_>, flag: bool) -> String {
+    let d = t.dims();
     let name = |what: &str| {
         if flag {
             format!("--{what}")
@@ -125,7 +129,13 @@ fn describe(e: &EvalError, d: &Dims, flag: bool) -> String {
         EvalError::Outside { max_violation } => {
             format!("state outside every region (least violation {max_violation:e})")
         }
+        EvalError::ThetaOffSchedulingSet { distance } => format!(
+            "{} is off the table's scheduling set (distance {distance:e} from the nearest piece, tolerance {:e}): give θ in one of the pieces (`mpc-compile inspect` lists them)",
+            name("theta"),
+            t.scheduling_tolerance()
+        ),
         EvalError::Corrupt => "internal table inconsistency (please report it)".into(),
+        other => format!("{other}"),
     }
 }
 
@@ -153,6 +163,7 @@ fn outcome(
 ) -> Outcome {
     match evaluate(t, z, theta, fallback) {
         Ok((e, u)) => Outcome::Ok {
+            piece: (t.format_version() != mpc_runtime::format::FORMAT_VERSION).then_some(e.piece),
             region: e.region,
             law: e.law,
             u,
@@ -163,8 +174,8 @@ fn outcome(
         Err(e) => Outcome::Error {
             line,
             message: match line {
-                Some(n) => format!("line {n}: {}", describe(&e, &t.dims(), false)),
-                None => describe(&e, &t.dims(), true),
+                Some(n) => format!("line {n}: {}", describe(&e, t, false)),
+                None => describe(&e, t, true),
             },
         },
     }
@@ -198,6 +209,7 @@ fn single(t: &Table<'_>, args: &Args, z: &str, theta: &str) -> anyhow::Result<Ex
     }
     match out {
         Outcome::Ok {
+            piece,
             region,
             law,
             u,
@@ -206,7 +218,8 @@ fn single(t: &Table<'_>, args: &Args, z: &str, theta: &str) -> anyhow::Result<Ex
         } => {
             if !args.json {
                 let u: Vec<String> = u.iter().map(|v| format!("{v:?}")).collect();
-                println!("region {region}  law {law}  u [{}]", u.join(", "));
+                let piece = piece.map_or(String::new(), |p| format!("piece {p}  "));
+                println!("{piece}region {region}  law {law}  u [{}]", u.join(", "));
                 if fallback == Some(true) {
                     println!(
                         "fallback: state outside every region by {:e}; the least-violated region's law was applied (no guarantee)",

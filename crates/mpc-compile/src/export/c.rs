@@ -51,7 +51,8 @@ pub fn status_of(result: &Result<mpc_runtime::Evaluation, mpc_runtime::EvalError
         Err(E::ThetaOffSimplex { .. }) => Some(2),
         Err(E::NonFiniteInput { .. }) => Some(3),
         Err(E::NonFiniteResult { .. }) => Some(4),
-        Err(E::Length { .. } | E::Corrupt) => None,
+        Err(E::ThetaOffSchedulingSet { .. }) => Some(6),
+        Err(_) => None,
     }
 }
 

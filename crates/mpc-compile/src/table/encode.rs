@@ -5,25 +5,25 @@ use mpc_runtime::format::{self, off, Section, HEADER_LEN, SECTION_COUNT};
 use super::tree::{PointLocationTree, TreeNode};
 use super::{ExplicitController, TableWriteError};
 
-fn put_f64s(out: &mut Vec<u8>, v: &[f64]) {
+pub(super) fn put_f64s(out: &mut Vec<u8>, v: &[f64]) {
     for x in v {
         out.extend_from_slice(&x.to_le_bytes());
     }
 }
 
-fn put_u32s(out: &mut Vec<u8>, v: impl IntoIterator<Item = u32>) {
+pub(super) fn put_u32s(out: &mut Vec<u8>, v: impl IntoIterator<Item = u32>) {
     for x in v {
         out.extend_from_slice(&x.to_le_bytes());
     }
 }
 
-fn u32_of(what: &str, v: usize) -> Result<u32, TableWriteError> {
+pub(super) fn u32_of(what: &str, v: usize) -> Result<u32, TableWriteError> {
     u32::try_from(v)
         .map_err(|_| TableWriteError::Dimension(format!("{what} = {v} exceeds the u32 range")))
 }
 
 /// The section payloads in directory order (without padding).
-fn sections(
+pub(super) fn sections(
     c: &ExplicitController,
     tree: Option<&PointLocationTree>,
 ) -> Result<[Vec<u8>; SECTION_COUNT], TableWriteError> {
@@ -86,11 +86,11 @@ fn sections(
     Ok(s)
 }
 
-fn put_u32(out: &mut [u8], at: usize, v: u32) {
+pub(super) fn put_u32(out: &mut [u8], at: usize, v: u32) {
     out[at..at + 4].copy_from_slice(&v.to_le_bytes());
 }
 
-fn put_u64(out: &mut [u8], at: usize, v: u64) {
+pub(super) fn put_u64(out: &mut [u8], at: usize, v: u64) {
     out[at..at + 8].copy_from_slice(&v.to_le_bytes());
 }
 

@@ -52,7 +52,9 @@
 //! ```
 
 mod encode;
+mod scheduled;
 pub mod tree;
+mod v2;
 
 use std::fs;
 use std::io::Write;
@@ -60,7 +62,14 @@ use std::path::Path;
 
 use mpc_runtime::{Table, TableError, MAX_DEGREE, MAX_MONOMIALS, MAX_NTHETA, MAX_NU, MAX_NZ};
 
+pub use scheduled::{
+    unit_index, vertex_system, ControllerPiece, ScheduledController, SCHEDULING_TOLERANCE,
+};
 pub use tree::{PointLocationTree, TreeNode, TreeOptions};
+pub use v2::{
+    left_inverse, left_inverse_error, signed_message, ApproximationRecord, SignatureRecord,
+    TableSigner, TailRecords, TailSections,
+};
 
 /// The first-stage explicit controller: everything the on-line law needs.
 ///
@@ -327,6 +336,93 @@ pub fn write_table_with(
     let bytes = encode::encode(c, tree.as_ref())?;
     Table::parse(&bytes).map_err(TableWriteError::SelfCheck)?;
     Ok(bytes)
+}
+
+/// Writes a scheduled controller: format version 1 when it is the single piece Θ
+/// ([`ScheduledController::is_whole_simplex`]), else version 2 (one tree per piece, built
+/// with `opts` on the piece's controller). Self-checked like [`write_table_with`].
+pub fn write_scheduled_table_with(
+    c: &ScheduledController,
+    opts: &WriteOptions,
+) -> Result<Vec<u8>, TableWriteError> {
+    write_scheduled_table_tail(c, opts, &TailSections::default())
+}
+
+/// As [`write_scheduled_table_with`], with the optional tail sections of version 2 (either
+/// one forces version 2, also for the whole simplex).
+pub fn write_scheduled_table_tail(
+    c: &ScheduledController,
+    opts: &WriteOptions,
+    tail: &TailSections<'_>,
+) -> Result<Vec<u8>, TableWriteError> {
+    c.validate()?;
+    if c.is_whole_simplex() && tail.is_empty() {
+        return write_table_with(&c.pieces[0].controller, opts);
+    }
+    let mut trees = Vec::with_capacity(c.pieces.len());
+    for piece in &c.pieces {
+        trees.push(match &opts.tree {
+            Some(t) => Some(tree::build_tree(&piece.controller, t)?),
+            None => None,
+        });
+    }
+    let bytes = v2::encode_v2(c, &trees, tail)?;
+    Table::parse(&bytes).map_err(TableWriteError::SelfCheck)?;
+    Ok(bytes)
+}
+
+/// Writes the table of a scheduled controller (default options) to `path` atomically, as
+/// [`write_table_file`] does.
+pub fn write_scheduled_table_file(
+    c: &ScheduledController,
+    path: &Path,
+) -> Result<(), TableWriteError> {
+    let bytes = write_scheduled_table_with(c, &WriteOptions::default())?;
+    write_bytes_atomically(&bytes, path)
+}
+
+/// Decodes a table of either version into a [`ScheduledController`] (a version-1 table is
+/// [`ScheduledController::whole_simplex`]), through `mpc-runtime`'s parser. Trees are not part
+/// of the controller; see [`read_scheduled_trees`].
+pub fn read_back_scheduled(bytes: &[u8]) -> Result<ScheduledController, TableError> {
+    let t = Table::parse(bytes)?;
+    if t.format_version() == mpc_runtime::format::FORMAT_VERSION {
+        return Ok(ScheduledController::whole_simplex(read_back(bytes)?));
+    }
+    Ok(v2::parse_and_decode(bytes)?.controller)
+}
+
+/// The point-location tree of every piece (one entry for a version-1 table), `None` for a
+/// piece stored without one. Region indices are local to the piece.
+pub fn read_scheduled_trees(bytes: &[u8]) -> Result<Vec<Option<PointLocationTree>>, TableError> {
+    let t = Table::parse(bytes)?;
+    if t.format_version() == mpc_runtime::format::FORMAT_VERSION {
+        return Ok(vec![tree::read_tree(bytes)?]);
+    }
+    Ok(v2::parse_and_decode(bytes)?.trees)
+}
+
+/// The stored left inverse L_P of every piece (rows k = 0 .. n_P − 1, nθ entries each); the
+/// identity for a version-1 table.
+pub fn read_left_inverses(bytes: &[u8]) -> Result<Vec<Vec<Vec<f64>>>, TableError> {
+    let t = Table::parse(bytes)?;
+    if t.format_version() == mpc_runtime::format::FORMAT_VERSION {
+        let n = t.dims().ntheta;
+        let id = (0..n)
+            .map(|j| (0..n).map(|i| if i == j { 1.0 } else { 0.0 }).collect())
+            .collect();
+        return Ok(vec![id]);
+    }
+    Ok(v2::parse_and_decode(bytes)?.left_inverses)
+}
+
+/// The tail sections of a table (both absent for a version-1 table).
+pub fn read_tail(bytes: &[u8]) -> Result<TailRecords, TableError> {
+    let t = Table::parse(bytes)?;
+    if t.format_version() == mpc_runtime::format::FORMAT_VERSION {
+        return Ok(TailRecords::default());
+    }
+    Ok(v2::parse_and_decode(bytes)?.tail)
 }
 
 /// Writes the table of `c` to `path` atomically: a temporary file in the same directory is

@@ -465,6 +465,7 @@ pub fn read_tree(bytes: &[u8]) -> Result<Option<PointLocationTree>, TableError> 
                 TreeNode::Split { plane, left, right }
             }
             mpc_runtime::TreeNode::Leaf { first, count } => TreeNode::Leaf { first, count },
+            _ => return Err(missing),
         });
     }
     let mut planes = Vec::with_capacity(stats.internal_nodes);

@@ -1,0 +1,710 @@
+//! Format version 2 (scheduling pieces, optional approximation and signature sections):
+//! encoder, decoder and the left inverses of the piece vertex matrices. Layout:
+//! `docs/table-format.md` and [`mpc_runtime::format`] (`off2`, `sec2`, `piece_record`).
+//!
+//! The canonical layout is the version-1 one: sections back to back in directory order, each
+//! at the next multiple of 8, zero padding, no trailing bytes; the CRC-32 is written last. The
+//! per-piece partition sections are exactly the version-1 sections of the piece's
+//! [`ExplicitController`] (without its vertex systems), so a piece encodes as a version-1 table
+//! does.
+
+use mpc_runtime::format::{
+    self, off2, piece_record, sec2, Section, APPROXIMATION_WORDS, FLAG_APPROXIMATION,
+    FLAG_SIGNATURE, FLAG_VALUES, FORMAT_VERSION_2, MAX_PIECES, PIECE_RECORD_WORDS,
+    SIGNATURE_BYTES_OFFSET, SIGNATURE_KEY_ID_OFFSET, SIGNATURE_LEN,
+};
+use mpc_runtime::{Table, TableError};
+
+use super::encode::{put_f64s, put_u32, put_u32s, put_u64, sections, u32_of};
+use super::scheduled::{unit_index, vertex_system, ControllerPiece, ScheduledController};
+use super::tree::{PointLocationTree, TreeNode};
+use super::{AffineLaw, ExplicitController, Region, TableWriteError};
+
+/// One piece's entry of the approximation section (`f64[4]`): the requested tolerances of a
+/// bounded-size table and the bounds certified for it (all finite, ≥ 0).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ApproximationRecord {
+    /// Requested absolute tolerance.
+    pub tolerance_abs: f64,
+    /// Requested relative tolerance.
+    pub tolerance_rel: f64,
+    /// Certified absolute bound.
+    pub bound_abs: f64,
+    /// Certified relative bound.
+    pub bound_rel: f64,
+}
+
+impl ApproximationRecord {
+    fn words(&self) -> [f64; APPROXIMATION_WORDS] {
+        [
+            self.tolerance_abs,
+            self.tolerance_rel,
+            self.bound_abs,
+            self.bound_rel,
+        ]
+    }
+}
+
+/// The 104-byte signature section as stored.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SignatureRecord {
+    /// Algorithm word (1 = Ed25519, [`format::SIGNATURE_ED25519`]).
+    pub algorithm: u32,
+    /// Key identifier.
+    pub key_id: [u8; 32],
+    /// Signature over [`signed_message`].
+    pub signature: [u8; 64],
+}
+
+/// Produces the signature section. The encoder lays the whole table out (header, directory,
+/// every section, the signature section zero-filled), then calls [`TableSigner::sign`] with
+/// the signed message: bytes `12 ..` (offset of the signature section).
+pub trait TableSigner {
+    /// Algorithm word written in the section.
+    fn algorithm(&self) -> u32;
+    /// Key identifier written in the section.
+    fn key_id(&self) -> [u8; 32];
+    /// Signs `message`; an error aborts the write.
+    fn sign(&self, message: &[u8]) -> Result<[u8; 64], String>;
+}
+
+/// The optional tail sections of a version-2 table. With neither, a controller on the whole
+/// simplex is written in version 1.
+#[derive(Clone, Copy, Default)]
+pub struct TailSections<'a> {
+    /// One record per piece (flag bit 1).
+    pub approximation: Option<&'a [ApproximationRecord]>,
+    /// Signs the table (flag bit 2).
+    pub signer: Option<&'a dyn TableSigner>,
+}
+
+impl TailSections<'_> {
+    /// True when neither tail section is requested.
+    pub fn is_empty(&self) -> bool {
+        self.approximation.is_none() && self.signer.is_none()
+    }
+}
+
+impl std::fmt::Debug for TailSections<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TailSections")
+            .field("approximation", &self.approximation)
+            .field("signer", &self.signer.map(|s| s.algorithm()))
+            .finish()
+    }
+}
+
+/// The tail sections as read from a table.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TailRecords {
+    /// One record per piece, when flag bit 1 is set.
+    pub approximation: Option<Vec<ApproximationRecord>>,
+    /// The signature section, when flag bit 2 is set.
+    pub signature: Option<SignatureRecord>,
+}
+
+/// The left inverse L (n × nθ rows) of the vertex matrix V = [v_0 … v_{n−1}] (nθ × n): the
+/// Moore–Penrose pseudo-inverse (VᵀV)⁻¹Vᵀ, so that `L V = I` and `λ = L θ` are the barycentric
+/// coordinates of a θ in the piece's affine hull.
+///
+/// Deterministic. When every vertex is a unit vector of Θ (a face of Θ) the result is exact:
+/// `L = Vᵀ`. Otherwise the normal equations are solved by Gaussian elimination with partial
+/// pivoting and refined by one Newton–Schulz step `L ← 2L − L V L`. Affinely dependent vertices
+/// (`‖L V − I‖_max > 1e-10`) are an error.
+pub fn left_inverse(vertices: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, String> {
+    let n = vertices.len();
+    let nt = vertices.first().map_or(0, Vec::len);
+    if n == 0 || vertices.iter().any(|v| v.len() != nt) || n > nt {
+        return Err(format!("{n} vertices of length {nt}"));
+    }
+    let units: Vec<Option<usize>> = vertices.iter().map(|v| unit_index(v)).collect();
+    if units.iter().all(Option::is_some) {
+        let mut seen = vec![false; nt];
+        let mut l = Vec::with_capacity(n);
+        for j in units.into_iter().flatten() {
+            if std::mem::replace(&mut seen[j], true) {
+                return Err(format!("vertex e_{j} repeated"));
+            }
+            l.push((0..nt).map(|i| if i == j { 1.0 } else { 0.0 }).collect());
+        }
+        return Ok(l);
+    }
+    // Gram matrix G = VᵀV augmented with Vᵀ; solve G X = Vᵀ.
+    let mut aug: Vec<Vec<f64>> = (0..n)
+        .map(|k| {
+            let mut row: Vec<f64> = (0..n).map(|l| dot(&vertices[k], &vertices[l])).collect();
+            row.extend_from_slice(&vertices[k]);
+            row
+        })
+        .collect();
+    for col in 0..n {
+        let pivot = (col..n)
+            .max_by(|&a, &b| {
+                aug[a][col]
+                    .abs()
+                    .total_cmp(&aug[b][col].abs())
+                    .then(b.cmp(&a))
+            })
+            .unwrap_or(col);
+        let size = aug[pivot][col].abs();
+        if size.is_nan() || size <= 1e-14 {
+            return Err("the vertices are affinely dependent".into());
+        }
+        aug.swap(col, pivot);
+        let pivot_row = aug[col].clone();
+        let p = pivot_row[col];
+        for (r, row) in aug.iter_mut().enumerate() {
+            let factor = row[col] / p;
+            if r != col && factor != 0.0 {
+                for (x, v) in row[col..].iter_mut().zip(&pivot_row[col..]) {
+                    *x -= factor * v;
+                }
+            }
+        }
+    }
+    let l: Vec<Vec<f64>> = (0..n)
+        .map(|k| aug[k][n..].iter().map(|x| x / aug[k][k]).collect())
+        .collect();
+    // One Newton–Schulz step: L ← 2L − (L V) L.
+    let lv = product_lv(&l, vertices);
+    let refined: Vec<Vec<f64>> = (0..n)
+        .map(|k| {
+            (0..nt)
+                .map(|i| {
+                    let mut s = 0.0;
+                    for (m, lm) in l.iter().enumerate() {
+                        s += lv[k][m] * lm[i];
+                    }
+                    2.0 * l[k][i] - s
+                })
+                .collect()
+        })
+        .collect();
+    let err = left_inverse_error(&refined, vertices);
+    if err.is_nan() || err > 1e-10 {
+        return Err(format!(
+            "the vertices are affinely dependent (|L V − I| = {err:e})"
+        ));
+    }
+    Ok(refined)
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// `(L V)[k][m] = L_k · v_m`.
+fn product_lv(l: &[Vec<f64>], vertices: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    l.iter()
+        .map(|lk| vertices.iter().map(|v| dot(lk, v)).collect())
+        .collect()
+}
+
+/// `max |L V − I|` entrywise.
+pub fn left_inverse_error(l: &[Vec<f64>], vertices: &[Vec<f64>]) -> f64 {
+    let lv = product_lv(l, vertices);
+    let mut err = 0.0f64;
+    for (k, row) in lv.iter().enumerate() {
+        for (m, &x) in row.iter().enumerate() {
+            let want = if k == m { 1.0 } else { 0.0 };
+            err = err.max((x - want).abs());
+        }
+    }
+    err
+}
+
+fn dim(msg: String) -> TableWriteError {
+    TableWriteError::Dimension(msg)
+}
+
+/// Checks what version 2 adds to [`ScheduledController::validate`]: piece count, values in
+/// every piece or in none, the tail records.
+fn validate_v2(c: &ScheduledController, tail: &TailSections<'_>) -> Result<bool, TableWriteError> {
+    if c.pieces.len() > MAX_PIECES {
+        return Err(dim(format!(
+            "{} pieces (at most {MAX_PIECES})",
+            c.pieces.len()
+        )));
+    }
+    let with_values = c
+        .pieces
+        .iter()
+        .filter(|p| p.controller.regions.iter().all(|r| r.value.is_some()))
+        .count();
+    if with_values != 0 && with_values != c.pieces.len() {
+        return Err(TableWriteError::MixedValues);
+    }
+    if let Some(a) = tail.approximation {
+        if a.len() != c.pieces.len() {
+            return Err(dim(format!(
+                "{} approximation records for {} pieces",
+                a.len(),
+                c.pieces.len()
+            )));
+        }
+        for (p, r) in a.iter().enumerate() {
+            if !r.words().iter().all(|x| x.is_finite() && *x >= 0.0) {
+                return Err(dim(format!(
+                    "approximation record of piece {p} {r:?}: every entry must be finite and >= 0"
+                )));
+            }
+        }
+    }
+    Ok(with_values == c.pieces.len())
+}
+
+/// Encodes a validated scheduled controller with one tree (or none) per piece.
+pub(super) fn encode_v2(
+    c: &ScheduledController,
+    trees: &[Option<PointLocationTree>],
+    tail: &TailSections<'_>,
+) -> Result<Vec<u8>, TableWriteError> {
+    let has_values = validate_v2(c, tail)?;
+    let pieces = c.pieces.len();
+    let count = sec2::section_count(pieces).ok_or_else(|| dim("too many pieces".into()))?;
+    let header_len = sec2::header_len(pieces).ok_or_else(|| dim("too many pieces".into()))?;
+    let mut secs: Vec<Vec<u8>> = vec![Vec::new(); count];
+    for a in &c.a_vertices {
+        put_f64s(&mut secs[sec2::A_VERTICES], a);
+    }
+    for f in &c.f_vertices {
+        put_f64s(&mut secs[sec2::F_VERTICES], f);
+    }
+    for (p, piece) in c.pieces.iter().enumerate() {
+        let pc = &piece.controller;
+        let tree = trees.get(p).and_then(Option::as_ref);
+        let l = left_inverse(&piece.vertices).map_err(|e| dim(format!("piece {p}: {e}")))?;
+        for (v, lk) in piece.vertices.iter().zip(&l) {
+            put_f64s(&mut secs[sec2::PIECE_GEOMETRY], v);
+            put_f64s(&mut secs[sec2::PIECE_GEOMETRY], lk);
+        }
+        let (nodes, planes, entries, depth) = match tree {
+            Some(t) => (t.nodes.len(), t.planes.len(), t.leaves.len(), t.depth),
+            None => (0, 0, 0, 0),
+        };
+        let rows: usize = pc.regions.iter().map(|r| r.k.len()).sum();
+        let mut record = [0u32; PIECE_RECORD_WORDS];
+        record[piece_record::VERTICES] = u32_of("piece vertices", piece.vertices.len())?;
+        record[piece_record::MONOMIALS] = u32_of("monomials", pc.monomials.len())?;
+        record[piece_record::REGIONS] = u32_of("regions", pc.regions.len())?;
+        record[piece_record::LAWS] = u32_of("laws", pc.laws.len())?;
+        record[piece_record::ROWS] = u32_of("rows", rows)?;
+        record[piece_record::TREE_NODES] = u32_of("tree nodes", nodes)?;
+        record[piece_record::TREE_PLANES] = u32_of("tree planes", planes)?;
+        record[piece_record::TREE_LEAF_ENTRIES] = u32_of("tree leaf entries", entries)?;
+        record[piece_record::TREE_DEPTH] = u32_of("tree depth", depth)?;
+        put_u32s(&mut secs[sec2::PIECE_RECORDS], record);
+        // The version-1 sections of the piece, without its vertex systems.
+        let v1 = sections(pc, tree)?;
+        let per_piece = [
+            (sec2::MONOMIALS, Section::Monomials),
+            (sec2::ROW_OFFSETS, Section::RowOffsets),
+            (sec2::H, Section::H),
+            (sec2::K, Section::K),
+            (sec2::REGION_LAW, Section::RegionLaw),
+            (sec2::LAW_F, Section::LawF),
+            (sec2::LAW_G, Section::LawG),
+            (sec2::VALUES, Section::Values),
+            (sec2::TREE_NODES, Section::TreeNodes),
+            (sec2::TREE_PLANES, Section::TreePlanes),
+            (sec2::TREE_LEAVES, Section::TreeLeaves),
+        ];
+        for (s2, s1) in per_piece {
+            let index = sec2::piece_section(p, s2).ok_or_else(|| dim("too many pieces".into()))?;
+            secs[index] = v1[s1 as usize].clone();
+        }
+    }
+    let approx_index = sec2::approximation(pieces).ok_or_else(|| dim("too many pieces".into()))?;
+    let sig_index = sec2::signature(pieces).ok_or_else(|| dim("too many pieces".into()))?;
+    let mut flags = if has_values { FLAG_VALUES } else { 0 };
+    if let Some(records) = tail.approximation {
+        flags |= FLAG_APPROXIMATION;
+        for r in records {
+            put_f64s(&mut secs[approx_index], &r.words());
+        }
+    }
+    if tail.signer.is_some() {
+        flags |= FLAG_SIGNATURE;
+        secs[sig_index] = vec![0u8; SIGNATURE_LEN];
+    }
+
+    let mut out = vec![0u8; header_len];
+    let mut sig_offset = 0;
+    for (i, sec) in secs.iter().enumerate() {
+        let entry = off2::DIRECTORY + i * format::DIR_ENTRY_LEN;
+        let start = out.len();
+        if i == sig_index {
+            sig_offset = start;
+        }
+        put_u64(&mut out, entry, start as u64);
+        put_u64(&mut out, entry + 8, sec.len() as u64);
+        out.extend_from_slice(sec);
+        let padded = format::align_up(out.len()).ok_or_else(|| dim("table too large".into()))?;
+        out.resize(padded, 0);
+    }
+    out[off2::MAGIC..off2::MAGIC + 8].copy_from_slice(&format::MAGIC);
+    put_u32(&mut out, off2::BYTE_ORDER, format::BYTE_ORDER_MARK);
+    put_u32(&mut out, off2::VERSION, FORMAT_VERSION_2);
+    put_u32(
+        &mut out,
+        off2::HEADER_LEN,
+        u32_of("header length", header_len)?,
+    );
+    let total = out.len() as u64;
+    put_u64(&mut out, off2::FILE_LEN, total);
+    put_u32(&mut out, off2::NZ, u32_of("nz", c.nz)?);
+    put_u32(&mut out, off2::NU, u32_of("nu", c.nu)?);
+    put_u32(&mut out, off2::NTHETA, u32_of("ntheta", c.ntheta)?);
+    put_u32(&mut out, off2::DEGREE, u32_of("degree", c.degree)?);
+    put_u32(&mut out, off2::PIECES, u32_of("pieces", pieces)?);
+    put_u32(&mut out, off2::FLAGS, flags);
+    out[off2::REGION_TOLERANCE..off2::REGION_TOLERANCE + 8]
+        .copy_from_slice(&c.region_tolerance.to_le_bytes());
+    out[off2::SCHEDULING_TOLERANCE..off2::SCHEDULING_TOLERANCE + 8]
+        .copy_from_slice(&c.scheduling_tolerance.to_le_bytes());
+    out[off2::SPEC_HASH..off2::SPEC_HASH + 32].copy_from_slice(&c.spec_hash);
+    put_u32(
+        &mut out,
+        off2::SECTION_COUNT,
+        u32_of("section count", count)?,
+    );
+    if let Some(signer) = tail.signer {
+        let signature = signer
+            .sign(&out[format::CHECKSUM_START..sig_offset])
+            .map_err(|e| dim(format!("signing the table: {e}")))?;
+        put_u32(&mut out, sig_offset, signer.algorithm());
+        let key = sig_offset + SIGNATURE_KEY_ID_OFFSET;
+        out[key..key + 32].copy_from_slice(&signer.key_id());
+        let sig = sig_offset + SIGNATURE_BYTES_OFFSET;
+        out[sig..sig + 64].copy_from_slice(&signature);
+    }
+    let crc = format::crc32(&out[format::CHECKSUM_START..]);
+    put_u32(&mut out, off2::CHECKSUM, crc);
+    Ok(out)
+}
+
+/// The bytes a version-2 signature covers: `bytes[12 .. offset of the signature section]`
+/// (`None` for a version-1 table or a table without a signature section).
+pub fn signed_message(bytes: &[u8]) -> Option<&[u8]> {
+    let raw = Raw::new(bytes).ok()?;
+    if raw.flags & FLAG_SIGNATURE == 0 {
+        return None;
+    }
+    let (start, _) = raw.entry(sec2::signature(raw.pieces)?)?;
+    bytes.get(format::CHECKSUM_START..start)
+}
+
+/// Version-2 bytes already accepted by `Table::parse`, read field by field.
+struct Raw<'a> {
+    bytes: &'a [u8],
+    pieces: usize,
+    flags: u32,
+}
+
+fn u32_at(b: &[u8], at: usize) -> Option<u32> {
+    Some(u32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?))
+}
+
+fn u64_at(b: &[u8], at: usize) -> Option<u64> {
+    Some(u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?))
+}
+
+fn f64s(b: &[u8]) -> Vec<f64> {
+    b.chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+        .collect()
+}
+
+fn u32s(b: &[u8]) -> Vec<u32> {
+    b.chunks_exact(4)
+        .map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes")))
+        .collect()
+}
+
+impl<'a> Raw<'a> {
+    fn new(bytes: &'a [u8]) -> Result<Self, TableError> {
+        if u32_at(bytes, off2::VERSION) != Some(FORMAT_VERSION_2) {
+            return Err(TableError::UnsupportedVersion {
+                found: u32_at(bytes, off2::VERSION).unwrap_or(0),
+            });
+        }
+        let pieces = u32_at(bytes, off2::PIECES).ok_or(TableError::Overflow)? as usize;
+        let flags = u32_at(bytes, off2::FLAGS).ok_or(TableError::Overflow)?;
+        Ok(Raw {
+            bytes,
+            pieces,
+            flags,
+        })
+    }
+
+    fn entry(&self, index: usize) -> Option<(usize, usize)> {
+        let at = off2::DIRECTORY + index * format::DIR_ENTRY_LEN;
+        let start = usize::try_from(u64_at(self.bytes, at)?).ok()?;
+        let len = usize::try_from(u64_at(self.bytes, at + 8)?).ok()?;
+        Some((start, len))
+    }
+
+    fn section(&self, index: usize) -> Result<&'a [u8], TableError> {
+        let (start, len) = self.entry(index).ok_or(TableError::Overflow)?;
+        self.bytes
+            .get(start..start.checked_add(len).ok_or(TableError::Overflow)?)
+            .ok_or(TableError::Overflow)
+    }
+
+    fn piece_section(&self, p: usize, s: usize) -> Result<&'a [u8], TableError> {
+        self.section(sec2::piece_section(p, s).ok_or(TableError::Overflow)?)
+    }
+
+    fn u32(&self, at: usize) -> Result<usize, TableError> {
+        Ok(u32_at(self.bytes, at).ok_or(TableError::Overflow)? as usize)
+    }
+
+    fn f64(&self, at: usize) -> Result<f64, TableError> {
+        Ok(f64::from_bits(
+            u64_at(self.bytes, at).ok_or(TableError::Overflow)?,
+        ))
+    }
+}
+
+/// A decoded version-2 table: the controller, one tree (or none) per piece, the tails and the
+/// stored left inverses.
+pub(super) struct DecodedV2 {
+    pub controller: ScheduledController,
+    pub trees: Vec<Option<PointLocationTree>>,
+    pub left_inverses: Vec<Vec<Vec<f64>>>,
+    pub tail: TailRecords,
+}
+
+/// Decodes version-2 bytes that `Table::parse` has accepted.
+pub(super) fn decode_v2(bytes: &[u8]) -> Result<DecodedV2, TableError> {
+    let raw = Raw::new(bytes)?;
+    let nz = raw.u32(off2::NZ)?;
+    let nu = raw.u32(off2::NU)?;
+    let ntheta = raw.u32(off2::NTHETA)?;
+    let degree = raw.u32(off2::DEGREE)?;
+    let region_tolerance = raw.f64(off2::REGION_TOLERANCE)?;
+    let scheduling_tolerance = raw.f64(off2::SCHEDULING_TOLERANCE)?;
+    let mut spec_hash = [0u8; 32];
+    spec_hash.copy_from_slice(
+        bytes
+            .get(off2::SPEC_HASH..off2::SPEC_HASH + 32)
+            .ok_or(TableError::Overflow)?,
+    );
+    let a_vertices: Vec<Vec<f64>> = f64s(raw.section(sec2::A_VERTICES)?)
+        .chunks(nz * nz)
+        .map(<[f64]>::to_vec)
+        .collect();
+    let f_vertices: Vec<Vec<f64>> = f64s(raw.section(sec2::F_VERTICES)?)
+        .chunks(nz)
+        .map(<[f64]>::to_vec)
+        .collect();
+    let records = u32s(raw.section(sec2::PIECE_RECORDS)?);
+    let geometry = f64s(raw.section(sec2::PIECE_GEOMETRY)?);
+    let has_values = raw.flags & FLAG_VALUES != 0;
+    let mut geo = geometry.chunks(2 * ntheta);
+    let mut pieces = Vec::with_capacity(raw.pieces);
+    let mut trees = Vec::with_capacity(raw.pieces);
+    let mut left_inverses = Vec::with_capacity(raw.pieces);
+    for (p, rec) in records.chunks(PIECE_RECORD_WORDS).enumerate() {
+        let n = rec[piece_record::VERTICES] as usize;
+        let mut vertices = Vec::with_capacity(n);
+        let mut l = Vec::with_capacity(n);
+        for _ in 0..n {
+            let row = geo.next().ok_or(TableError::Overflow)?;
+            vertices.push(row[..ntheta].to_vec());
+            l.push(row[ntheta..].to_vec());
+        }
+        let sec = |s: usize| raw.piece_section(p, s);
+        let monomials: Vec<Vec<u32>> = u32s(sec(sec2::MONOMIALS)?)
+            .chunks(n)
+            .map(<[u32]>::to_vec)
+            .collect();
+        let m = monomials.len();
+        let offsets = u32s(sec(sec2::ROW_OFFSETS)?);
+        let h = f64s(sec(sec2::H)?);
+        let k = f64s(sec(sec2::K)?);
+        let region_law = u32s(sec(sec2::REGION_LAW)?);
+        let law_f = f64s(sec(sec2::LAW_F)?);
+        let law_g = f64s(sec(sec2::LAW_G)?);
+        let values = f64s(sec(sec2::VALUES)?);
+        let laws = law_g
+            .chunks(m * nu)
+            .zip(law_f.chunks(m * nu * nz))
+            .map(|(g, f)| AffineLaw {
+                f: f.to_vec(),
+                g: g.to_vec(),
+            })
+            .collect();
+        let regions = offsets
+            .windows(2)
+            .enumerate()
+            .map(|(r, w)| {
+                let (a, b) = (w[0] as usize, w[1] as usize);
+                Region {
+                    h: h[a * nz..b * nz].to_vec(),
+                    k: k[a..b].to_vec(),
+                    law: region_law[r] as usize,
+                    value: has_values.then(|| {
+                        let v = &values[r * (nz + 1)..(r + 1) * (nz + 1)];
+                        (v[..nz].to_vec(), v[nz])
+                    }),
+                }
+            })
+            .collect();
+        let controller = ExplicitController {
+            nz,
+            nu,
+            ntheta: n,
+            degree,
+            monomials,
+            a_vertices: vertices
+                .iter()
+                .map(|v| vertex_system(&a_vertices, v))
+                .collect(),
+            f_vertices: vertices
+                .iter()
+                .map(|v| vertex_system(&f_vertices, v))
+                .collect(),
+            laws,
+            regions,
+            region_tolerance,
+            spec_hash,
+        };
+        let nodes = u32s(sec(sec2::TREE_NODES)?);
+        let tree = if nodes.is_empty() {
+            None
+        } else {
+            let nodes = nodes
+                .chunks(4)
+                .map(|w| {
+                    if w[0] == format::NODE_INTERNAL {
+                        TreeNode::Split {
+                            plane: w[1] as usize,
+                            left: w[2] as usize,
+                            right: w[3] as usize,
+                        }
+                    } else {
+                        TreeNode::Leaf {
+                            first: w[1] as usize,
+                            count: w[2] as usize,
+                        }
+                    }
+                })
+                .collect();
+            let planes = f64s(sec(sec2::TREE_PLANES)?)
+                .chunks(nz + 1)
+                .map(|c| (c[..nz].to_vec(), c[nz]))
+                .collect();
+            Some(PointLocationTree {
+                nodes,
+                planes,
+                leaves: u32s(sec(sec2::TREE_LEAVES)?),
+                depth: rec[piece_record::TREE_DEPTH] as usize,
+            })
+        };
+        pieces.push(ControllerPiece {
+            vertices,
+            controller,
+        });
+        trees.push(tree);
+        left_inverses.push(l);
+    }
+    let mut tail = TailRecords::default();
+    if raw.flags & FLAG_APPROXIMATION != 0 {
+        let words =
+            f64s(raw.section(sec2::approximation(raw.pieces).ok_or(TableError::Overflow)?)?);
+        tail.approximation = Some(
+            words
+                .chunks(APPROXIMATION_WORDS)
+                .map(|w| ApproximationRecord {
+                    tolerance_abs: w[0],
+                    tolerance_rel: w[1],
+                    bound_abs: w[2],
+                    bound_rel: w[3],
+                })
+                .collect(),
+        );
+    }
+    if raw.flags & FLAG_SIGNATURE != 0 {
+        let s = raw.section(sec2::signature(raw.pieces).ok_or(TableError::Overflow)?)?;
+        let mut key_id = [0u8; 32];
+        key_id.copy_from_slice(&s[SIGNATURE_KEY_ID_OFFSET..SIGNATURE_KEY_ID_OFFSET + 32]);
+        let mut signature = [0u8; 64];
+        signature.copy_from_slice(&s[SIGNATURE_BYTES_OFFSET..SIGNATURE_BYTES_OFFSET + 64]);
+        tail.signature = Some(SignatureRecord {
+            algorithm: u32_at(s, 0).ok_or(TableError::Overflow)?,
+            key_id,
+            signature,
+        });
+    }
+    Ok(DecodedV2 {
+        controller: ScheduledController {
+            nz,
+            nu,
+            ntheta,
+            degree,
+            a_vertices,
+            f_vertices,
+            pieces,
+            region_tolerance,
+            scheduling_tolerance,
+            spec_hash,
+        },
+        trees,
+        left_inverses,
+        tail,
+    })
+}
+
+/// Parses `bytes` with the runtime (which accepts exactly the valid tables) and decodes them.
+pub(super) fn parse_and_decode(bytes: &[u8]) -> Result<DecodedV2, TableError> {
+    let t = Table::parse(bytes)?;
+    if t.format_version() != FORMAT_VERSION_2 {
+        return Err(TableError::UnsupportedVersion {
+            found: t.format_version(),
+        });
+    }
+    decode_v2(bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn left_inverse_of_faces_is_exact_transpose() {
+        let e = |j: usize| (0..4).map(|i| if i == j { 1.0 } else { 0.0 }).collect();
+        let v: Vec<Vec<f64>> = vec![e(2), e(0)];
+        let l = left_inverse(&v).unwrap();
+        assert_eq!(l, v);
+        assert_eq!(left_inverse_error(&l, &v), 0.0);
+        assert!(left_inverse(&[e(1), e(1)]).is_err());
+    }
+
+    #[test]
+    fn left_inverse_of_a_sub_simplex() {
+        // Half of the edge [e0, e1] and a point inside the triangle.
+        let v = vec![
+            vec![0.5, 0.5, 0.0],
+            vec![0.0, 1.0, 0.0],
+            vec![0.2, 0.3, 0.5],
+        ];
+        let l = left_inverse(&v).unwrap();
+        assert!(left_inverse_error(&l, &v) <= 1e-15, "{l:?}");
+        // λ of a point of the piece.
+        let lam = [0.2, 0.3, 0.5];
+        let theta: Vec<f64> = (0..3)
+            .map(|i| (0..3).map(|k| lam[k] * v[k][i]).sum())
+            .collect();
+        for k in 0..3 {
+            assert!((dot(&l[k], &theta) - lam[k]).abs() <= 1e-15);
+        }
+        assert!(left_inverse(&[vec![0.5, 0.5, 0.0], vec![0.5, 0.5, 0.0]]).is_err());
+        assert!(left_inverse(&[
+            vec![1.0, 0.0, 0.0],
+            vec![0.0, 1.0, 0.0],
+            vec![0.5, 0.5, 0.0]
+        ])
+        .is_err());
+    }
+}
