@@ -590,3 +590,351 @@ fn g17_formatting_matches_the_c_library() {
     }
     assert_eq!(out.lines().count(), values.len());
 }
+
+// ---------------------------------------------------------------------------------------
+// Tables with scheduling pieces (format version 2).
+
+#[path = "common/pieces.rs"]
+mod pieces;
+
+use mpc_compile::table::{write_scheduled_table_with, ScheduledController};
+
+/// The driver for pieced tables: `PREFIX_evaluate_piece`, printing the status, the piece, the
+/// region and u; `null` mode as [`driver`].
+fn driver_pieces(prefix: &str) -> String {
+    let m = prefix.to_ascii_uppercase();
+    format!(
+        r#"#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include "{prefix}.h"
+
+static double from_hex(const char *s)
+{{
+    unsigned long long b = strtoull(s, NULL, 16);
+    double d;
+    memcpy(&d, &b, sizeof d);
+    return d;
+}}
+
+static unsigned long long bits(double d)
+{{
+    unsigned long long b;
+    memcpy(&b, &d, sizeof b);
+    return b;
+}}
+
+int main(int argc, char **argv)
+{{
+    char tok[64];
+    double z[{m}_NZ], th[{m}_NTHETA], u[{m}_NU];
+    int i, st, piece, region;
+    if (argc > 1 && strcmp(argv[1], "null") == 0) {{
+        memset(z, 0, sizeof z);
+        memset(th, 0, sizeof th);
+        th[0] = 1.0;
+        piece = region = 99;
+        st = {prefix}_evaluate_piece(NULL, th, u, &piece, &region);
+        printf("%d %d %d\n", st, piece, region);
+        st = {prefix}_evaluate(z, NULL, u, &region);
+        printf("%d %d\n", st, region);
+        st = {prefix}_evaluate_piece(z, th, NULL, &piece, &region);
+        printf("%d %d %d\n", st, piece, region);
+        return 0;
+    }}
+    for (;;) {{
+        for (i = 0; i < {m}_NZ; i++) {{
+            if (scanf("%63s", tok) != 1) return 0;
+            z[i] = from_hex(tok);
+        }}
+        for (i = 0; i < {m}_NTHETA; i++) {{
+            if (scanf("%63s", tok) != 1) return 1;
+            th[i] = from_hex(tok);
+        }}
+        for (i = 0; i < {m}_NU; i++) u[i] = {SENTINEL:?};
+        piece = region = 99;
+        st = {prefix}_evaluate_piece(z, th, u, &piece, &region);
+        printf("%d %d %d", st, piece, region);
+        for (i = 0; i < {m}_NU; i++) printf(" %016llx", bits(u[i]));
+        printf("\n");
+    }}
+}}
+"#
+    )
+}
+
+fn build_c_pieces(cc: &str, bytes: &[u8], prefix: &str) -> PathBuf {
+    let dir = work_dir(prefix);
+    let src = export_c(bytes, prefix).expect("export");
+    assert!(src.header.contains(&format!("{}_evaluate_piece", prefix)));
+    std::fs::write(dir.join(format!("{prefix}.h")), &src.header).unwrap();
+    std::fs::write(dir.join(format!("{prefix}.c")), &src.source).unwrap();
+    std::fs::write(dir.join("driver.c"), driver_pieces(prefix)).unwrap();
+    let exe = dir.join("driver");
+    let out = Command::new(cc)
+        .current_dir(&dir)
+        .args([
+            "-std=c99",
+            "-pedantic",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-O2",
+            "-o",
+        ])
+        .arg(&exe)
+        .arg("driver.c")
+        .arg(format!("{prefix}.c"))
+        .output()
+        .expect("run the C compiler");
+    assert!(
+        out.status.success(),
+        "C compilation failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    exe
+}
+
+/// What the pieced point set covered.
+#[derive(Default, Debug)]
+struct PieceCoverage {
+    status: [usize; 7],
+    per_piece: Vec<usize>,
+    near_facet: usize,
+    near_piece_boundary: usize,
+}
+
+/// 10^4+ points: θ in each piece, on and near shared faces and vertices (within and beyond
+/// the scheduling tolerance), uniform on Θ (mostly off the scheduling set), near region
+/// facets, around THETA_TOL, non-finite and huge inputs.
+fn piece_points(
+    c: &ScheduledController,
+    t: &Table<'_>,
+    zbox: f64,
+    seed: u64,
+) -> (Vec<Point>, PieceCoverage) {
+    let (nz, nt) = (c.nz, c.ntheta);
+    let tol = t.region_tolerance();
+    let tol_s = t.scheduling_tolerance();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut out = Vec::with_capacity(POINTS + POINTS / 5);
+    let mut cov = PieceCoverage {
+        per_piece: vec![0; c.pieces.len()],
+        ..Default::default()
+    };
+    while out.len() < POINTS + POINTS / 5 {
+        let kind = rng.random_range(0..100);
+        let p = rng.random_range(0..c.pieces.len());
+        let verts = &c.pieces[p].vertices;
+        let lambda = pieces::simplex_point(&mut rng, verts.len());
+        let mut theta = pieces::theta_of(verts, &lambda);
+        let mut z: Vec<f64> = (0..nz).map(|_| rng.random_range(-zbox..zbox)).collect();
+        match kind {
+            0..30 => {}
+            30..55 => {
+                let mut zhat = vec![0.0; nz];
+                if t.compute_zhat(&z, &theta, &mut zhat).is_err() {
+                    continue;
+                }
+                let Ok(loc) = t.locate_piece(&theta) else {
+                    continue;
+                };
+                let part = t.partition(loc.piece).unwrap();
+                let Ok(r) = part.locate(&zhat) else { continue };
+                let region = part.region(r).unwrap();
+                let i = rng.random_range(0..region.rows());
+                let h: Vec<f64> = region.h_row(i).unwrap().iter().collect();
+                let k = region.k().get(i).unwrap();
+                let offsets = [0.0, 0.5, 1.0, 1.0 - 1e-9, 1.0 + 1e-9, 2.0, -1.0, -3.0, 1e3];
+                let delta = offsets[rng.random_range(0..offsets.len())] * tol;
+                let s = h.iter().zip(&zhat).map(|(a, b)| a * b).sum::<f64>() - k;
+                let target: Vec<f64> = zhat
+                    .iter()
+                    .zip(&h)
+                    .map(|(zh, hi)| zh - (s - delta) * hi)
+                    .collect();
+                match pull_back(t, &target, &theta) {
+                    Some(x) => z = x,
+                    None => continue,
+                }
+                cov.near_facet += 1;
+            }
+            55..70 => {
+                // A vertex or a point of a facet of the piece (shared faces: e1 is in pieces 0
+                // and 1), moved by about the scheduling tolerance.
+                let mut lam = lambda.clone();
+                if verts.len() > 1 {
+                    lam[rng.random_range(0..verts.len())] = 0.0;
+                    if rng.random_bool(0.3) {
+                        lam = vec![0.0; verts.len()];
+                        lam[rng.random_range(0..verts.len())] = 1.0;
+                    }
+                }
+                let s: f64 = lam.iter().sum();
+                lam.iter_mut().for_each(|x| *x /= s);
+                theta = pieces::theta_of(verts, &lam);
+                let scale = [0.0, 0.3, 0.9, 1.1, 3.0, 30.0][rng.random_range(0..6)] * tol_s;
+                let j = rng.random_range(0..nt);
+                let i = (j + 1 + rng.random_range(0..nt - 1)) % nt;
+                let d = rng.random_range(0.0..=scale);
+                theta[j] += d;
+                theta[i] -= d;
+                cov.near_piece_boundary += 1;
+            }
+            70..80 => theta = pieces::simplex_point(&mut rng, nt),
+            80..88 => {
+                let scale = [0.3, 0.9, 1.1, 3.0][rng.random_range(0..4)] * THETA_TOL;
+                for v in theta.iter_mut() {
+                    *v += rng.random_range(-scale..scale);
+                }
+            }
+            88..93 => {
+                let bad = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY][rng.random_range(0..3)];
+                if rng.random_bool(0.5) {
+                    z[rng.random_range(0..nz)] = bad;
+                } else {
+                    theta[rng.random_range(0..nt)] = bad;
+                }
+            }
+            _ => {
+                // Huge states (ẑ overflows for some sign patterns).
+                let scale = if rng.random_bool(0.5) {
+                    1.0
+                } else {
+                    rng.random_range(0.1..1.0)
+                };
+                for v in z.iter_mut() {
+                    *v = if rng.random_bool(0.5) {
+                        f64::MAX
+                    } else {
+                        -f64::MAX
+                    } * scale;
+                }
+            }
+        }
+        out.push((z, theta));
+    }
+    for (z, theta) in &out {
+        let mut u = vec![0.0; c.nu];
+        let res = t.evaluate(z, theta, &mut u);
+        cov.status[status_of(&res).unwrap() as usize] += 1;
+        if let Ok(e) = res {
+            cov.per_piece[e.piece] += 1;
+        }
+    }
+    (out, cov)
+}
+
+fn compare_pieces(exe: &Path, bytes: &[u8], pts: &[Point]) -> usize {
+    let t = Table::parse(bytes).unwrap();
+    let nu = t.dims().nu;
+    let mut input = String::new();
+    for (z, th) in pts {
+        input.push_str(&hex_bits(z));
+        input.push(' ');
+        input.push_str(&hex_bits(th));
+        input.push('\n');
+    }
+    let output = run_driver(exe, None, &input);
+    let lines: Vec<&str> = output.lines().collect();
+    assert_eq!(lines.len(), pts.len());
+    let mut bit_identical = 0;
+    for ((z, th), line) in pts.iter().zip(lines) {
+        let f: Vec<&str> = line.split(' ').collect();
+        let status: i32 = f[0].parse().unwrap();
+        let piece: i64 = f[1].parse().unwrap();
+        let region: i64 = f[2].parse().unwrap();
+        let u_c: Vec<f64> = f[3..]
+            .iter()
+            .map(|h| f64::from_bits(u64::from_str_radix(h, 16).unwrap()))
+            .collect();
+        let mut u = vec![0.0; nu];
+        let res = t.evaluate(z, th, &mut u);
+        let want = status_of(&res).expect("runtime error with a C status");
+        assert_eq!(
+            status, want,
+            "status at z {z:?} theta {th:?}: C {line}, Rust {res:?}"
+        );
+        match res {
+            Ok(e) => {
+                assert_eq!(
+                    (piece, region),
+                    (e.piece as i64, e.region as i64),
+                    "piece/region at z {z:?} theta {th:?}"
+                );
+                for (a, b) in u_c.iter().zip(&u) {
+                    assert!(
+                        (a - b).abs() <= 1e-12 * a.abs().max(b.abs()),
+                        "u at z {z:?} theta {th:?}: C {a:e}, Rust {b:e}"
+                    );
+                }
+                if u_c.iter().zip(&u).all(|(a, b)| a.to_bits() == b.to_bits()) {
+                    bit_identical += 1;
+                }
+            }
+            Err(_) => {
+                assert_eq!((piece, region), (-1, -1), "piece/region on error");
+                assert!(
+                    u_c.iter().all(|v| *v == SENTINEL),
+                    "u changed on error: {line}"
+                );
+            }
+        }
+    }
+    bit_identical
+}
+
+fn check_pieced(cc: &str, c: &ScheduledController, opts: &WriteOptions, prefix: &str, zbox: f64) {
+    let bytes = write_scheduled_table_with(c, opts).unwrap();
+    let t = Table::parse(&bytes).unwrap();
+    assert_eq!(t.format_version(), 2);
+    let exe = build_c_pieces(cc, &bytes, prefix);
+    let (pts, cov) = piece_points(c, &t, zbox, 17);
+    eprintln!("{prefix}: {cov:?}");
+    assert!(pts.len() >= POINTS);
+    assert!(cov.status[0] > 2000 && cov.status[1] > 300, "{cov:?}");
+    assert!(
+        cov.status[2] > 50 && cov.status[3] > 100 && cov.status[4] > 20,
+        "{cov:?}"
+    );
+    assert!(cov.status[6] > 500, "{cov:?}");
+    assert!(cov.per_piece.iter().all(|&n| n > 200), "{cov:?}");
+    assert!(
+        cov.near_facet > POINTS / 6 && cov.near_piece_boundary > POINTS / 10,
+        "{cov:?}"
+    );
+    let identical = compare_pieces(&exe, &bytes, &pts);
+    eprintln!(
+        "{prefix}: {identical} of {} ok points bit-identical",
+        cov.status[0]
+    );
+    assert_eq!(identical, cov.status[0], "C and Rust differ in some bit");
+    let null = run_driver(&exe, Some("null"), "");
+    assert_eq!(null, "5 -1 -1\n5 -1\n5 -1 -1\n", "NULL arguments");
+}
+
+#[test]
+fn c_matches_runtime_on_pieced_controllers() {
+    let Some(cc) = c_compiler() else { return };
+    let four = pieces::four_pieces(7, true);
+    check_pieced(&cc, &four, &WriteOptions::default(), "pieces4", 4.0);
+    check_pieced(&cc, &four, &WriteOptions { tree: None }, "pieces4_seq", 4.0);
+    // nz 3, nu 2, degree 2 on the two edges [e0, e1], [e1, e2] of a 3-vertex Θ.
+    let edges = pieces::two_edges(9, 3, 2, 2);
+    check_pieced(&cc, &edges, &WriteOptions::default(), "edges", 2.5);
+}
+
+#[test]
+fn pieced_export_is_deterministic_and_names_the_pieces() {
+    let c = pieces::four_pieces(7, false);
+    let bytes = write_scheduled_table_with(&c, &WriteOptions::default()).unwrap();
+    let a = export_c(&bytes, "sched").unwrap();
+    assert_eq!(a, export_c(&bytes, "sched").unwrap());
+    assert!(a.header.contains("#define SCHED_PIECES 4 "));
+    assert!(a
+        .header
+        .contains("#define SCHED_THETA_OFF_SCHEDULING_SET 6 "));
+    for i in 0..4 {
+        assert!(a.source.contains(&format!("sched_p{i}_geometry")));
+    }
+}

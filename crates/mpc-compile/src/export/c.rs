@@ -41,6 +41,13 @@ pub const STATUS_CODES: [(i32, &str, &str); 6] = [
     (5, "NULL_ARGUMENT", "z, theta or u is NULL; u unchanged"),
 ];
 
+/// The extra status code of tables with scheduling pieces (format version 2).
+pub const STATUS_OFF_SCHEDULING_SET: (i32, &str, &str) = (
+    6,
+    "THETA_OFF_SCHEDULING_SET",
+    "theta is on the simplex but in no scheduling piece of the table; u unchanged",
+);
+
 /// The status code the generated C function returns for a runtime result (`None` for
 /// errors the C interface cannot produce: wrong slice lengths and `Corrupt`).
 pub fn status_of(result: &Result<mpc_runtime::Evaluation, mpc_runtime::EvalError>) -> Option<i32> {
@@ -98,9 +105,14 @@ pub fn check_prefix(prefix: &str) -> Result<(), ExportCError> {
     Ok(())
 }
 
-/// Generates `PREFIX.h` and `PREFIX.c` for the table `bytes` (validated by the runtime).
+/// Generates `PREFIX.h` and `PREFIX.c` for the table `bytes` (validated by the runtime). A
+/// version-2 table (scheduling pieces) gets the piece location and one partition per piece
+/// ([`super::c_pieces`]); a version-1 table the single partition.
 pub fn export_c(bytes: &[u8], prefix: &str) -> Result<CSource, ExportCError> {
     check_prefix(prefix)?;
+    if mpc_runtime::Table::parse(bytes)?.format_version() != mpc_runtime::format::FORMAT_VERSION {
+        return super::c_pieces::export_c_pieces(bytes, prefix);
+    }
     let c = read_back(bytes)?;
     let tree = read_tree(bytes)?;
     if c.regions.len() > i32::MAX as usize {
@@ -131,7 +143,7 @@ struct Gen<'a> {
 
 /// Writes `name[len] = { ... }` with `per_line` values a line; C has no empty arrays, so an
 /// empty one gets a single unused zero.
-fn array<T>(
+pub(super) fn array<T>(
     out: &mut String,
     ty: &str,
     name: &str,
@@ -151,11 +163,11 @@ fn array<T>(
     out.push_str("};\n\n");
 }
 
-fn dbl(x: &f64) -> String {
+pub(super) fn dbl(x: &f64) -> String {
     c_double_literal(*x)
 }
 
-fn u32s(x: &u32) -> String {
+pub(super) fn u32s(x: &u32) -> String {
     format!("{x}u")
 }
 

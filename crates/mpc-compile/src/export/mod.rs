@@ -4,6 +4,7 @@
 //! runtime accepts, and both are deterministic (same table, same output bytes).
 
 pub mod c;
+mod c_pieces;
 pub mod cfmt;
 pub mod json;
 

@@ -76,7 +76,7 @@ impl Global {
             ntheta,
             degree,
             a_vertices: (0..ntheta)
-                .map(|_| (0..nz * nz).map(|_| rng.random_range(-0.6..0.6)).collect())
+                .map(|_| (0..nz * nz).map(|_| rng.random_range(-0.9..0.9)).collect())
                 .collect(),
             f_vertices: (0..ntheta)
                 .map(|_| (0..nz).map(|_| rng.random_range(-0.1..0.1)).collect())
