@@ -12,7 +12,10 @@
 //! 7. polytopes `state_set, input_set, terminal_set` (matrix `a`, vector `b`);
 //! 8. `disturbance_vertices` as a matrix;
 //! 9. matrices `q, r, p`, vectors `z_ref, u_ref`;
-//! 10. `exploration_box`: byte 0 if absent, else byte 1 and vectors lower, upper.
+//! 10. `exploration_box`: byte 0 if absent, else byte 1 and vectors lower, upper;
+//! 11. only when the scheduling set is not the whole simplex with `split = 1`: the bytes
+//!     `b"scheduling"`, the number of faces, each face as its length and its (ascending)
+//!     vertex indices, then `split`.
 //!
 //! A vector is its length then its entries; a matrix is its row count, its column
 //! count (0 without rows) then its entries row by row. Every part is length-prefixed,
@@ -97,6 +100,17 @@ pub(crate) fn canonical_hash(p: &Problem) -> [u8; 32] {
             w.vector(lo);
             w.vector(hi);
         }
+    }
+    // Appended only for a proper scheduling set, so that a spec without `[scheduling]` and
+    // one declaring the whole simplex keep the hash (and the tables) of before.
+    if !p.scheduling.is_whole(p.ntheta) {
+        w.0.update(b"scheduling");
+        w.int(p.scheduling.faces.len());
+        for face in &p.scheduling.faces {
+            w.int(face.len());
+            face.iter().for_each(|&v| w.int(v));
+        }
+        w.int(p.scheduling.split);
     }
     w.0.finalize().into()
 }

@@ -11,6 +11,7 @@ mod error;
 mod hash;
 mod polytope;
 mod schema;
+mod scheduling;
 mod tree;
 mod validate;
 
@@ -21,6 +22,7 @@ pub use polytope::{
     box_vertices, Extent, GeometryError, HPolytope, MAX_BOX_VERTEX_DIM, MAX_VERTEX_DIM,
     MAX_VERTEX_SUBSETS,
 };
+pub use scheduling::{subdivide, SchedulingSet, MAX_SCHEDULING_PIECES};
 pub use validate::{MAX_HORIZON, MAX_INPUT_DEGREE, MAX_POLYA_DEGREE};
 
 use error::Ctx;
@@ -94,6 +96,8 @@ pub struct Problem {
     /// Box (lower, upper), each of length `nz`, lower < upper, of the first-stage
     /// parameter ẑ; `None` lets the compiler compute it.
     pub exploration_box: Option<(Vec<f64>, Vec<f64>)>,
+    /// The set S ⊆ Θ that θ can take (`[scheduling]`); the whole simplex when absent.
+    pub scheduling: SchedulingSet,
 }
 
 impl Problem {

@@ -22,6 +22,7 @@ const COST_KEYS: &[&str] = &["Q", "R", "P", "z_ref", "u_ref"];
 const BOX_KEYS: &[&str] = &["lower", "upper"];
 const SET_KEYS: &[&str] = &["lower", "upper", "A", "b"];
 const DISTURBANCE_KEYS: &[&str] = &["lower", "upper", "A", "b", "vertices"];
+const SCHEDULING_KEYS: &[&str] = &["pieces", "split"];
 const TOP_KEYS: &[&str] = &[
     "problem",
     "system",
@@ -31,6 +32,7 @@ const TOP_KEYS: &[&str] = &[
     "disturbance",
     "cost",
     "exploration",
+    "scheduling",
 ];
 
 pub(crate) struct RawProblem {
@@ -80,6 +82,14 @@ pub(crate) struct RawCost {
     pub u_ref: Option<Located<Vec<f64>>>,
 }
 
+/// `[scheduling]`: pieces of Θ by vertex indices, and the subdivision factor.
+pub(crate) struct RawScheduling {
+    pub pieces: Located<Vec<Located<Vec<usize>>>>,
+    pub split: Option<Located<usize>>,
+    /// Span of the table (its header).
+    pub span: Range<usize>,
+}
+
 pub(crate) struct RawSpec {
     pub problem: RawProblem,
     pub system: RawSystem,
@@ -89,6 +99,7 @@ pub(crate) struct RawSpec {
     pub disturbance: Option<RawSet>,
     pub cost: RawCost,
     pub exploration: Option<RawSet>,
+    pub scheduling: Option<RawScheduling>,
 }
 
 /// Reads the whole document.
@@ -106,6 +117,7 @@ pub(crate) fn read(ctx: Ctx<'_>, root: &Node) -> Result<RawSpec, SpecError> {
     let exploration = optional(&top, "exploration", |n| {
         read_set(ctx, n, "exploration", BOX_KEYS)
     })?;
+    let scheduling = optional(&top, "scheduling", |n| read_scheduling(ctx, n))?;
     Ok(RawSpec {
         problem,
         system,
@@ -115,6 +127,21 @@ pub(crate) fn read(ctx: Ctx<'_>, root: &Node) -> Result<RawSpec, SpecError> {
         disturbance,
         cost,
         exploration,
+        scheduling,
+    })
+}
+
+fn read_scheduling(ctx: Ctx<'_>, node: &Node) -> Result<RawScheduling, SpecError> {
+    let t = ctx.table(node, "scheduling", SCHEDULING_KEYS)?;
+    let pieces = ctx.index_lists(ctx.required(&t, "pieces")?, &t.field("pieces"))?;
+    let split = optional(&t, "split", |n| {
+        let path = t.field("split");
+        Ok(ctx.at(ctx.count(n, &path)?, n, &path))
+    })?;
+    Ok(RawScheduling {
+        pieces,
+        split,
+        span: node.span.clone(),
     })
 }
 

@@ -432,6 +432,43 @@ impl<'a> Ctx<'a> {
             .map(|v| located(v, node, path, items))
     }
 
+    /// A non-empty array of non-empty arrays of non-negative integers (index lists).
+    pub fn index_lists(
+        &self,
+        node: &Node,
+        path: &str,
+    ) -> Result<Located<Vec<Located<Vec<usize>>>>, SpecError> {
+        let items = self.array(node, path, "an array of index lists")?;
+        if items.is_empty() {
+            return Err(self.err(
+                SpecErrorKind::Dimension,
+                &node.span,
+                path,
+                "expected at least one list, found an empty array",
+            ));
+        }
+        let mut lists = Vec::with_capacity(items.len());
+        for (i, item) in items.iter().enumerate() {
+            let lpath = format!("{path}[{i}]");
+            let entries = self.array(item, &lpath, "an array of integers")?;
+            if entries.is_empty() {
+                return Err(self.err(
+                    SpecErrorKind::Dimension,
+                    &item.span,
+                    lpath,
+                    "expected at least one index, found an empty array",
+                ));
+            }
+            let value = entries
+                .iter()
+                .enumerate()
+                .map(|(k, n)| self.count(n, &format!("{lpath}[{k}]")))
+                .collect::<Result<_, _>>()?;
+            lists.push(located(value, item, &lpath, entries));
+        }
+        Ok(located(lists, node, path, items))
+    }
+
     /// A scalar with its location.
     pub fn at<T>(&self, value: T, node: &Node, path: &str) -> Located<T> {
         located(value, node, path, &[])

@@ -8,6 +8,7 @@ use super::error::{Ctx, SpecError, SpecErrorKind};
 use super::polytope::{box_vertices, GeometryError, HPolytope, MAX_BOX_VERTEX_DIM, MAX_VERTEX_DIM};
 use super::schema::{RawSet, RawSpec, SetForm};
 use super::tree::{Located, Mat};
+use super::scheduling::SchedulingSet;
 use super::{Norm, Problem};
 
 /// Largest accepted horizon N.
@@ -230,6 +231,10 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Problem, SpecError>
         Some(e) => mats(e),
         None => vec![vec![Vec::new(); nz]; ntheta],
     };
+    let scheduling = match &raw.scheduling {
+        Some(sch) => super::scheduling::validate(ctx, sch, ntheta)?,
+        None => SchedulingSet::whole(ntheta),
+    };
     let q = c.q.value.clone();
     let terminal_set = terminal.map_or_else(|| state.poly.clone(), |t| t.poly);
     Ok(Problem {
@@ -258,6 +263,7 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Problem, SpecError>
         vertex_penalty: p.vertex_penalty.value,
         cost_bound: p.cost_bound.value,
         exploration_box,
+        scheduling,
     })
 }
 
