@@ -1,8 +1,10 @@
 //! Verification of a table against the implicit first-stage LP.
 //!
-//! At random `(z, θ)` (z uniform in Z, θ uniform on the simplex) the first-stage
-//! LP is solved directly with clarabel at `ẑ = A(θ)z + f(θ)` and compared with
-//! the table evaluated through `mpc-runtime`:
+//! At random `(z, θ)` (z uniform in Z; θ on the scheduling set: a piece uniformly, then θ
+//! uniformly in it, which is uniform on S when its faces have one dimension) the first-stage
+//! LP of the piece the table uses for θ is solved directly with clarabel at
+//! `ẑ = A(θ)z + f(θ)` and the piece's barycentric λ, and compared with the table evaluated
+//! through `mpc-runtime`:
 //! * feasibility must agree (`outside_but_feasible`, `inside_but_infeasible`);
 //! * the table's value must equal the LP optimum, and the LP with the table's
 //!   `u_α` fixed must reach the same optimum (`max_value_gap`, relative);
@@ -84,6 +86,17 @@ fn sample_in(p: &HPolytope, lo: &[f64], hi: &[f64], rng: &mut ChaCha8Rng) -> Vec
         }
     }
     x
+}
+
+/// The point `Σ_k λ_k v_k` of a piece with vertices `v_k`.
+pub fn point_of(vertices: &[Vec<f64>], lambda: &[f64]) -> Vec<f64> {
+    let mut theta = vec![0.0; vertices.first().map_or(0, Vec::len)];
+    for (v, &l) in vertices.iter().zip(lambda) {
+        for (t, x) in theta.iter_mut().zip(v) {
+            *t += l * x;
+        }
+    }
+    theta
 }
 
 /// Uniform sample of the unit simplex (normalised exponentials).
@@ -183,10 +196,15 @@ pub fn verify_with(
             spec: crate::dp::hex(&spec_hash),
         });
     }
-    let first = backward_pass(problem, &CompileOptions::default(), &Quiet)?;
-    let lp = &first.mplp;
-    let layout = &first.layout;
-    let x1 = &first.next.feasible;
+    let pass = backward_pass(problem, &CompileOptions::default(), &Quiet)?;
+    if table.piece_count() != pass.pieces.len() {
+        return Err(VerifyError::Table(format!(
+            "the table has {} scheduling pieces, the spec {}",
+            table.piece_count(),
+            pass.pieces.len()
+        )));
+    }
+    let x1 = &pass.next.feasible;
     let state = HPolytope::new(problem.state_set.a.clone(), problem.state_set.b.clone());
     let (lo, hi) = state
         .normalized()
@@ -199,7 +217,6 @@ pub fn verify_with(
     };
     let nz = problem.nz;
     let nu = problem.nu;
-    let n_dec = lp.nz();
     let vertices: Vec<Vec<f64>> = if problem.disturbance_vertices.is_empty() {
         vec![vec![0.0; problem.nv]]
     } else {
@@ -207,7 +224,22 @@ pub fn verify_with(
     };
     for _ in 0..samples {
         let z = sample_in(&state, &lo, &hi, &mut rng);
-        let theta = sample_simplex(problem.ntheta, &mut rng);
+        let sampled = rng.random_range(0..pass.pieces.len());
+        let lambda = sample_simplex(pass.pieces[sampled].vertices.len(), &mut rng);
+        let theta = point_of(&pass.pieces[sampled].vertices, &lambda);
+        // The piece the table uses (the first containing θ: the sampled one but on a
+        // shared face) and θ's coordinates in it.
+        let located = table
+            .locate_piece(&theta)
+            .map_err(|e| VerifyError::Table(format!("θ {theta:?} of piece {sampled}: {e:?}")))?;
+        let piece = &pass.pieces[located.piece];
+        let lambda = &located.lambda[..piece.vertices.len()];
+        let partition = table
+            .partition(located.piece)
+            .ok_or_else(|| VerifyError::Table("piece".into()))?;
+        let (lp, layout) = (&piece.mplp, &piece.layout);
+        let n_dec = lp.nz();
+        let _ = lambda;
         let mut zhat = vec![0.0; nz];
         for (j, &t) in theta.iter().enumerate() {
             for (i, zi) in zhat.iter_mut().enumerate() {
@@ -225,7 +257,7 @@ pub fn verify_with(
         match (&implicit, &explicit) {
             (LpOutcome::Optimal { value, .. }, Ok(ev)) => {
                 rep.feasible += 1;
-                let region = table
+                let region = partition
                     .region(ev.region)
                     .ok_or_else(|| VerifyError::Table("region".into()))?;
                 // Stored value against the optimum.
@@ -235,7 +267,7 @@ pub fn verify_with(
                     rep.max_value_gap = rep.max_value_gap.max(gap);
                 }
                 // LP with the table's u_α fixed reaches the optimum.
-                let law = table
+                let law = partition
                     .law(ev.law)
                     .ok_or_else(|| VerifyError::Table("law".into()))?;
                 let mut a_eq = Vec::new();

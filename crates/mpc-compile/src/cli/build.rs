@@ -8,7 +8,7 @@ use anyhow::Context;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mpc_compile::dp::{self, BuildObserver, CompileOptions, StageReport};
 use mpc_compile::mplp::CERTIFY_TOL;
-use mpc_compile::table::{write_table_with, TreeOptions, WriteOptions};
+use mpc_compile::table::{write_scheduled_table_with, TreeOptions, WriteOptions};
 
 use super::inspect::{create_output_dir, load_spec, write_output};
 
@@ -16,17 +16,18 @@ use super::inspect::{create_output_dir, load_spec, write_output};
 struct Bars {
     stages: ProgressBar,
     regions: ProgressBar,
+    pieces: usize,
 }
 
 impl Bars {
-    fn new(horizon: usize) -> Self {
+    fn new(horizon: usize, pieces: usize) -> Self {
         let target = if std::io::stderr().is_terminal() {
             ProgressDrawTarget::stderr()
         } else {
             ProgressDrawTarget::hidden()
         };
         let multi = MultiProgress::with_draw_target(target);
-        let stages = multi.add(ProgressBar::new(horizon as u64));
+        let stages = multi.add(ProgressBar::new((horizon * pieces) as u64));
         stages.set_style(
             ProgressStyle::with_template("stages  {bar:30} {pos}/{len} {msg}")
                 .expect("static template"),
@@ -35,7 +36,11 @@ impl Bars {
         regions.set_style(
             ProgressStyle::with_template("regions {spinner} {msg}").expect("static template"),
         );
-        Self { stages, regions }
+        Self {
+            stages,
+            regions,
+            pieces,
+        }
     }
 }
 
@@ -51,8 +56,13 @@ impl BuildObserver for Bars {
     }
     fn stage_finished(&self, r: &StageReport) {
         self.stages.inc(1);
+        let piece = if self.pieces > 1 {
+            format!(" piece {}", r.piece)
+        } else {
+            String::new()
+        };
         self.stages.println(format!(
-            "stage {}: {} Pólya rows -> {} after reduction, {} regions, {} value pieces, {:.2} s",
+            "stage {}{piece}: {} Pólya rows -> {} after reduction, {} regions, {} value pieces, {:.2} s",
             r.stage,
             r.polya.rows_before_reduction,
             r.polya.rows_after_reduction,
@@ -96,7 +106,7 @@ pub fn run(
         certify,
         ..CompileOptions::default()
     };
-    let bars = Bars::new(problem.horizon);
+    let bars = Bars::new(problem.horizon, problem.scheduling.pieces.len());
     let compiled =
         dp::compile(&problem, &options, &bars).with_context(|| format!("{}", spec.display()))?;
     bars.stages.finish_and_clear();
@@ -104,13 +114,19 @@ pub fn run(
     let write_options = WriteOptions {
         tree: with_tree.then(TreeOptions::default),
     };
-    let bytes = write_table_with(&compiled.controller, &write_options)?;
+    let bytes = write_scheduled_table_with(&compiled.controller, &write_options)?;
     // The table is written last: a failed build (exit != 0) never leaves a new table.
     if let Some(dir) = export_mplp {
         create_output_dir(dir, "--export-mplp")?;
-        for (stage, mplp) in &compiled.stage_mplps {
-            let path = dir.join(format!("stage_{stage}.json"));
-            write_output(&serde_json::to_vec(mplp)?, &path)?;
+        let pieced = compiled.controller.pieces.len() > 1;
+        for s in &compiled.stage_mplps {
+            // One file per stage; with scheduling pieces one per stage and piece.
+            let name = if pieced {
+                format!("stage_{}_piece_{}.json", s.stage, s.piece)
+            } else {
+                format!("stage_{}.json", s.stage)
+            };
+            write_output(&serde_json::to_vec(&s.mplp)?, &dir.join(name))?;
         }
     }
     if let Some(path) = report {

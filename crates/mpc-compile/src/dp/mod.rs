@@ -20,7 +20,7 @@ use crate::geometry::HPolytope;
 use crate::mplp::{self, Mplp, MplpError, MplpOptions, MplpSolution, RowScreening};
 use crate::polya::PolyaError;
 use crate::spec::{Norm, Problem};
-use crate::table::ExplicitController;
+use crate::table::{ControllerPiece, ScheduledController, SCHEDULING_TOLERANCE};
 
 /// Errors of the dynamic program.
 #[derive(Debug, thiserror::Error)]
@@ -105,6 +105,8 @@ fn check_stage_size(
 pub struct StageReport {
     /// Stage index j (0 = first stage).
     pub stage: usize,
+    /// Scheduling piece (table order; 0 for the whole simplex).
+    pub piece: usize,
     /// Pólya rows before/after reduction.
     pub polya: PolyaRowStats,
     /// Decision variables of the stage LP.
@@ -168,9 +170,12 @@ pub struct BuildReport {
     pub polya_degree: usize,
     /// Norm ("1" or "inf").
     pub norm: String,
-    /// Box of ẑ explored at the first stage.
+    /// The scheduling pieces (vertices in Θ), in table order.
+    #[serde(skip_serializing_if = "is_single_piece")]
+    pub scheduling_pieces: Vec<Vec<Vec<f64>>>,
+    /// Box of ẑ explored at the first stage (of the first piece).
     pub exploration_box: (Vec<f64>, Vec<f64>),
-    /// Stages in the order computed (N−1 … 0).
+    /// Stages in the order computed (N−1 … 0), one entry per (stage, piece).
     pub stages: Vec<StageReport>,
     /// Regions of the table.
     pub table_regions: usize,
@@ -181,6 +186,13 @@ pub struct BuildReport {
     /// Certificate of the first-stage regions, when requested (`--certify`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub first_stage_certificate: Option<mplp::RegionCertificate>,
+    /// Certificates per piece (only with more than one piece; the combined one above).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub piece_certificates: Vec<mplp::RegionCertificate>,
+}
+
+fn is_single_piece(pieces: &[Vec<Vec<f64>>]) -> bool {
+    pieces.len() <= 1
 }
 
 /// Observer of a build (progress display); all methods default to no-ops.
@@ -235,18 +247,14 @@ impl Default for CompileOptions {
 
 /// Result of [`compile`].
 pub struct Compiled {
-    /// The table content.
-    pub controller: ExplicitController,
+    /// The table content: one explicit controller per scheduling piece.
+    pub controller: ScheduledController,
     /// Build report.
     pub report: BuildReport,
-    /// First-stage explicit solution.
-    pub first_stage: MplpSolution,
-    /// The first-stage mpLP (parameter ẑ).
-    pub first_stage_mplp: Mplp,
-    /// Layout of the first-stage decision vector.
-    pub first_stage_layout: StageLayout,
-    /// Stage mpLPs `(j, mpLP)` when requested.
-    pub stage_mplps: Vec<(usize, Mplp)>,
+    /// Every piece's first stage and its explicit solution, in table order.
+    pub pieces: Vec<CompiledPiece>,
+    /// Stage mpLPs when requested.
+    pub stage_mplps: Vec<StageMplp>,
 }
 
 /// Terminal cost `‖P(z − z_ref)‖` as the max of affine pieces, and `X_N = Z_T`.
@@ -331,9 +339,14 @@ pub fn exploration_box(problem: &Problem) -> Result<(Vec<f64>, Vec<f64>), Compil
     Ok((lo, hi))
 }
 
-/// Result of the backward pass over stages `N−1 … 1`: the first-stage mpLP, ready
-/// to be solved explicitly (by [`compile`]) or pointwise (by verification).
+/// The first-stage mpLP of one scheduling piece, built by the backward pass: ready to be
+/// solved explicitly (by [`compile`]) or pointwise (by verification).
 pub struct FirstStage {
+    /// Vertices of the piece in Θ (the unit vectors for the whole simplex).
+    pub vertices: Vec<Vec<f64>>,
+    /// The problem restricted to the piece ([`Problem::restricted_to`]): its "θ" is the
+    /// barycentric coordinate λ of θ in the piece.
+    pub problem: Problem,
     /// The first-stage mpLP in the parameter ẑ.
     pub mplp: Mplp,
     /// Its Pólya row groups (mpLP screening).
@@ -344,22 +357,162 @@ pub struct FirstStage {
     pub polya: PolyaRowStats,
     /// Its homogenised robust polynomials.
     pub robust_polys: Vec<crate::polya::HomogeneousPoly>,
-    /// `J_1` and `X_1`.
-    pub next: CostToGo,
-    /// Box of ẑ explored.
+    /// Box of ẑ explored (over Z and θ in the piece).
     pub exploration_box: (Vec<f64>, Vec<f64>),
-    /// Reports of stages `N−1 … 1`.
-    pub stages: Vec<StageReport>,
-    /// Stage mpLPs `(j, mpLP)` when requested (stage 0 included).
-    pub stage_mplps: Vec<(usize, Mplp)>,
 }
 
-/// Run stages `N−1 … 1` and build (not solve) the first-stage mpLP.
+/// One stage mpLP kept for `--export-mplp`.
+pub struct StageMplp {
+    /// Stage index j.
+    pub stage: usize,
+    /// Scheduling piece (table order).
+    pub piece: usize,
+    /// The mpLP.
+    pub mplp: Mplp,
+}
+
+/// Result of the backward pass over stages `N−1 … 1`: one first-stage mpLP per piece.
+pub struct BackwardPass {
+    /// First stages, one per scheduling piece, in table order.
+    pub pieces: Vec<FirstStage>,
+    /// `J_1` and `X_1` (over all pieces: the max of the pieces' values, the intersection
+    /// of their feasible sets).
+    pub next: CostToGo,
+    /// Reports of stages `N−1 … 1`, one per (stage, piece).
+    pub stages: Vec<StageReport>,
+    /// Stage mpLPs when requested (stage 0 included).
+    pub stage_mplps: Vec<StageMplp>,
+}
+
+/// The problem restricted to every scheduling piece, in table order.
+pub fn piece_problems(problem: &Problem) -> Vec<Problem> {
+    if problem.scheduling.is_whole(problem.ntheta) {
+        return vec![problem.clone()];
+    }
+    problem
+        .scheduling
+        .pieces
+        .iter()
+        .map(|v| problem.restricted_to(v))
+        .collect()
+}
+
+/// `J_j` and `X_j` of one piece's stage mpLP, with its report.
+struct PieceStage {
+    report: StageReport,
+    cost_to_go: CostToGo,
+    mplp: Option<Mplp>,
+}
+
+/// One piece of stage `stage ≥ 1`: build the robust mpLP of the restricted problem given
+/// `J_{j+1}`, `X_{j+1}` and solve its value function.
+fn piece_stage(
+    sub: &Problem,
+    piece: usize,
+    stage: usize,
+    next: &CostToGo,
+    state_set: &HPolytope,
+    options: &CompileOptions,
+    observer: &dyn BuildObserver,
+) -> Result<PieceStage, CompileError> {
+    let t0 = Instant::now();
+    let builder = StageBuilder::new(sub, stage, next)
+        .map_err(|source| CompileError::Polya { stage, source })?;
+    check_stage_size(&builder, sub, next, stage, options.max_stage_rows)?;
+    let stage_lp = builder
+        .build(state_set)
+        .map_err(|source| CompileError::Polya { stage, source })?;
+    let mplp_problem = stage_lp.mplp;
+    let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
+    let screening = (!options.no_row_screening).then_some(&stage_lp.screening);
+    let (mut report, cost_to_go) = if options.intermediate_partitions {
+        let solution = solve_stage(stage, &mplp_problem, screening, &options.mplp, &progress)?;
+        let mut report = stage_report(stage, stage_lp.polya, &mplp_problem, &solution, t0);
+        report.powers_reznick = powers_reznick_report(
+            sub,
+            &stage_lp.robust_polys,
+            centre_optimiser(&solution).as_ref(),
+        );
+        let next = CostToGo {
+            pieces: solution.value_pieces,
+            feasible: solution.feasible_set,
+        };
+        (report, next)
+    } else {
+        // Only J_j and X_j go to the next stage: find the epigraph of J_j, not regions.
+        let value =
+            match mplp::solve_value_function(&mplp_problem, screening, &options.mplp, &progress) {
+                Ok(v) => v,
+                Err(MplpError::Infeasible) => return Err(CompileError::EmptyFeasibleSet { stage }),
+                Err(source) => return Err(CompileError::Mplp { stage, source }),
+            };
+        let report = StageReport {
+            stage,
+            piece: 0,
+            polya: stage_lp.polya,
+            decision_variables: mplp_problem.nz(),
+            mplp_rows: mplp_problem.g.len(),
+            regions: value.pieces.len(),
+            value_pieces: value.pieces.len(),
+            feasible_set_rows: value.feasible_set.len(),
+            mplp: value.stats.clone(),
+            seconds: t0.elapsed().as_secs_f64(),
+            powers_reznick: powers_reznick_report(
+                sub,
+                &stage_lp.robust_polys,
+                value.centre_optimiser.as_ref(),
+            ),
+        };
+        let next = CostToGo {
+            pieces: value.pieces,
+            feasible: value.feasible_set,
+        };
+        (report, next)
+    };
+    report.piece = piece;
+    Ok(PieceStage {
+        report,
+        cost_to_go,
+        mplp: options.keep_stage_mplps.then_some(mplp_problem),
+    })
+}
+
+/// `J_j = max_P J_{j,P}` and `X_j = ∩_P X_{j,P}`: the pieces' affine pieces side by side
+/// (exact duplicates once, first occurrence kept) and their rows intersected.
+fn combine_pieces(stage: usize, parts: &[CostToGo]) -> Result<CostToGo, CompileError> {
+    if let [one] = parts {
+        return Ok(one.clone());
+    }
+    let mut pieces: Vec<(Vec<f64>, f64)> = Vec::new();
+    let mut seen = std::collections::HashSet::new();
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for part in parts {
+        for (grad, c) in &part.pieces {
+            let key: Vec<u64> = grad.iter().chain([c]).map(|v| (v + 0.0).to_bits()).collect();
+            if seen.insert(key) {
+                pieces.push((grad.clone(), *c));
+            }
+        }
+        a.extend(part.feasible.a.iter().cloned());
+        b.extend(part.feasible.b.iter().copied());
+    }
+    let feasible = HPolytope::new(a, b).remove_redundant(1e-9);
+    if feasible.chebyshev_ball().is_none_or(|(_, r)| r <= 0.0) {
+        return Err(CompileError::EmptyFeasibleSet { stage });
+    }
+    Ok(CostToGo { pieces, feasible })
+}
+
+/// Run stages `N−1 … 1` and build (not solve) the first-stage mpLP of every piece. The
+/// pieces of a stage are solved in parallel; their results are combined in piece order, so
+/// the outcome does not depend on the thread count.
 pub fn backward_pass(
     problem: &Problem,
     options: &CompileOptions,
     observer: &dyn BuildObserver,
-) -> Result<FirstStage, CompileError> {
+) -> Result<BackwardPass, CompileError> {
+    use rayon::prelude::*;
+    let subs = piece_problems(problem);
     let mut next = terminal_cost_to_go(problem)?;
     let mut stages = Vec::new();
     let mut stage_mplps = Vec::new();
@@ -367,91 +520,58 @@ pub fn backward_pass(
         .remove_redundant(1e-9);
     for stage in (1..problem.horizon).rev() {
         observer.stage_started(stage, problem.horizon);
-        let t0 = Instant::now();
-        let builder = StageBuilder::new(problem, stage, &next)
-            .map_err(|source| CompileError::Polya { stage, source })?;
-        check_stage_size(&builder, problem, &next, stage, options.max_stage_rows)?;
-        let stage_lp = builder
-            .build(&state_set)
-            .map_err(|source| CompileError::Polya { stage, source })?;
-        let mplp_problem = stage_lp.mplp;
-        let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
-        let screening = (!options.no_row_screening).then_some(&stage_lp.screening);
-        let (report, cost_to_go) = if options.intermediate_partitions {
-            let solution = solve_stage(stage, &mplp_problem, screening, &options.mplp, &progress)?;
-            let mut report = stage_report(stage, stage_lp.polya, &mplp_problem, &solution, t0);
-            report.powers_reznick = powers_reznick_report(
-                problem,
-                &stage_lp.robust_polys,
-                centre_optimiser(&solution).as_ref(),
-            );
-            let next = CostToGo {
-                pieces: solution.value_pieces,
-                feasible: solution.feasible_set,
-            };
-            (report, next)
-        } else {
-            // Only J_j and X_j go to the next stage: find the epigraph of J_j, not regions.
-            let value = match mplp::solve_value_function(
-                &mplp_problem,
-                screening,
-                &options.mplp,
-                &progress,
-            ) {
-                Ok(v) => v,
-                Err(MplpError::Infeasible) => return Err(CompileError::EmptyFeasibleSet { stage }),
-                Err(source) => return Err(CompileError::Mplp { stage, source }),
-            };
-            let report = StageReport {
-                stage,
-                polya: stage_lp.polya,
-                decision_variables: mplp_problem.nz(),
-                mplp_rows: mplp_problem.g.len(),
-                regions: value.pieces.len(),
-                value_pieces: value.pieces.len(),
-                feasible_set_rows: value.feasible_set.len(),
-                mplp: value.stats.clone(),
-                seconds: t0.elapsed().as_secs_f64(),
-                powers_reznick: powers_reznick_report(
-                    problem,
-                    &stage_lp.robust_polys,
-                    value.centre_optimiser.as_ref(),
-                ),
-            };
-            let next = CostToGo {
-                pieces: value.pieces,
-                feasible: value.feasible_set,
-            };
-            (report, next)
-        };
-        observer.stage_finished(&report);
-        stages.push(report);
-        if options.keep_stage_mplps {
-            stage_mplps.push((stage, mplp_problem));
+        let results: Vec<PieceStage> = subs
+            .par_iter()
+            .enumerate()
+            .map(|(p, sub)| piece_stage(sub, p, stage, &next, &state_set, options, observer))
+            .collect::<Result<_, _>>()?;
+        let parts: Vec<CostToGo> = results.iter().map(|r| r.cost_to_go.clone()).collect();
+        next = combine_pieces(stage, &parts)?;
+        for r in results {
+            observer.stage_finished(&r.report);
+            if let Some(mplp) = r.mplp {
+                stage_mplps.push(StageMplp {
+                    stage,
+                    piece: r.report.piece,
+                    mplp,
+                });
+            }
+            stages.push(r.report);
         }
-        next = cost_to_go;
     }
-    let (box_lo, box_hi) = exploration_box(problem)?;
-    let domain = HPolytope::from_box(&box_lo, &box_hi);
-    let builder = StageBuilder::new(problem, 0, &next)
-        .map_err(|source| CompileError::Polya { stage: 0, source })?;
-    check_stage_size(&builder, problem, &next, 0, options.max_stage_rows)?;
-    let layout = builder.layout().clone();
-    let stage_lp = builder
-        .build(&domain)
-        .map_err(|source| CompileError::Polya { stage: 0, source })?;
-    let (mplp, polya, screening) = (stage_lp.mplp, stage_lp.polya, stage_lp.screening);
-    if options.keep_stage_mplps {
-        stage_mplps.push((0, mplp.clone()));
+    let mut pieces = Vec::with_capacity(subs.len());
+    for (p, sub) in subs.into_iter().enumerate() {
+        let (box_lo, box_hi) = exploration_box(&sub)?;
+        let domain = HPolytope::from_box(&box_lo, &box_hi);
+        let builder = StageBuilder::new(&sub, 0, &next)
+            .map_err(|source| CompileError::Polya { stage: 0, source })?;
+        check_stage_size(&builder, &sub, &next, 0, options.max_stage_rows)?;
+        let layout = builder.layout().clone();
+        let stage_lp = builder
+            .build(&domain)
+            .map_err(|source| CompileError::Polya { stage: 0, source })?;
+        if options.keep_stage_mplps {
+            stage_mplps.push(StageMplp {
+                stage: 0,
+                piece: p,
+                mplp: stage_lp.mplp.clone(),
+            });
+        }
+        let vertices = problem.scheduling.pieces[p].clone();
+        pieces.push(FirstStage {
+            vertices,
+            robust_polys: stage_lp.robust_polys,
+            mplp: stage_lp.mplp,
+            screening: stage_lp.screening,
+            layout,
+            polya: stage_lp.polya,
+            exploration_box: (box_lo, box_hi),
+            problem: sub,
+        });
     }
-    Ok(FirstStage {
-        robust_polys: stage_lp.robust_polys,
-        mplp,
-        screening,
-        layout,
-        polya,
+    Ok(BackwardPass {
+        pieces,
         next,
-        exploration_box: (box_lo, box_hi),
         stages,
         stage_mplps,
     })
@@ -480,6 +600,7 @@ fn stage_report(
 ) -> StageReport {
     StageReport {
         stage,
+        piece: 0,
         polya,
         decision_variables: problem.nz(),
         mplp_rows: problem.g.len(),
@@ -540,37 +661,98 @@ fn powers_reznick_report(
     Some(rep)
 }
 
+/// The explicit solution of one piece's first stage.
+pub struct CompiledPiece {
+    /// First-stage explicit solution (parameter ẑ, decision as in `layout`).
+    pub solution: MplpSolution,
+    /// The piece's first stage (mpLP, layout, restricted problem, vertices).
+    pub first_stage: FirstStage,
+    /// Certificate of its regions, when requested.
+    pub certificate: Option<mplp::RegionCertificate>,
+}
+
 /// Run the dynamic program and build the explicit controller.
 pub fn compile(
     problem: &Problem,
     options: &CompileOptions,
     observer: &dyn BuildObserver,
 ) -> Result<Compiled, CompileError> {
+    use rayon::prelude::*;
     let started = Instant::now();
-    let first = backward_pass(problem, options, observer)?;
+    let pass = backward_pass(problem, options, observer)?;
     observer.stage_started(0, problem.horizon);
-    let t0 = Instant::now();
-    let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
-    let screening = (!options.no_row_screening).then_some(&first.screening);
-    let solution = solve_stage(0, &first.mplp, screening, &options.mplp, &progress)?;
-    let mut report0 = stage_report(0, first.polya, &first.mplp, &solution, t0);
-    report0.powers_reznick = powers_reznick_report(
-        problem,
-        &first.robust_polys,
-        centre_optimiser(&solution).as_ref(),
-    );
-    observer.stage_finished(&report0);
-    let mut stages = first.stages;
-    stages.push(report0);
-    let controller = controller_from_first_stage(problem, &first.layout, &solution);
+    let solved: Vec<(MplpSolution, StageReport)> = pass
+        .pieces
+        .par_iter()
+        .enumerate()
+        .map(|(p, first)| {
+            let t0 = Instant::now();
+            let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
+            let screening = (!options.no_row_screening).then_some(&first.screening);
+            let solution = solve_stage(0, &first.mplp, screening, &options.mplp, &progress)?;
+            let mut report = stage_report(0, first.polya, &first.mplp, &solution, t0);
+            report.piece = p;
+            report.powers_reznick = powers_reznick_report(
+                &first.problem,
+                &first.robust_polys,
+                centre_optimiser(&solution).as_ref(),
+            );
+            Ok((solution, report))
+        })
+        .collect::<Result<_, CompileError>>()?;
+    let mut stages = pass.stages;
+    let spec_hash = problem.canonical_hash();
+    let mut controller_pieces = Vec::with_capacity(solved.len());
+    for ((solution, report), first) in solved.iter().zip(&pass.pieces) {
+        observer.stage_finished(report);
+        stages.push(report.clone());
+        let mut controller = controller_from_first_stage(&first.problem, &first.layout, solution);
+        controller.spec_hash = spec_hash;
+        controller_pieces.push(ControllerPiece {
+            vertices: first.vertices.clone(),
+            controller,
+        });
+    }
+    let controller = ScheduledController {
+        nz: problem.nz,
+        nu: problem.nu,
+        ntheta: problem.ntheta,
+        degree: problem.input_degree,
+        a_vertices: problem
+            .a
+            .iter()
+            .map(|m| m.iter().flatten().copied().collect())
+            .collect(),
+        f_vertices: problem.f.clone(),
+        pieces: controller_pieces,
+        region_tolerance: REGION_TOLERANCE,
+        scheduling_tolerance: SCHEDULING_TOLERANCE,
+        spec_hash,
+    };
     // (Before the certificate, which is not part of the compile time.)
     let total_seconds = started.elapsed().as_secs_f64();
-    let first_stage_certificate = options
-        .certify
-        .then(|| mplp::certify_screened(&first.mplp, Some(&first.screening), &solution));
+    let certificates: Vec<Option<mplp::RegionCertificate>> = solved
+        .par_iter()
+        .zip(&pass.pieces)
+        .map(|((solution, _), first)| {
+            options
+                .certify
+                .then(|| mplp::certify_screened(&first.mplp, Some(&first.screening), solution))
+        })
+        .collect();
+    let region_counts: Vec<usize> = solved.iter().map(|(s, _)| s.regions.len()).collect();
+    let first_stage_certificate = options.certify.then(|| {
+        let each: Vec<mplp::RegionCertificate> = certificates.iter().flatten().cloned().collect();
+        mplp::RegionCertificate::combine(&each, &region_counts)
+    });
+    let piece_certificates = if pass.pieces.len() > 1 {
+        certificates.iter().flatten().cloned().collect()
+    } else {
+        Vec::new()
+    };
     let report = BuildReport {
         name: problem.name.clone(),
-        spec_hash: hex(&problem.canonical_hash()),
+        spec_hash: hex(&spec_hash),
         nz: problem.nz,
         nu: problem.nu,
         ntheta: problem.ntheta,
@@ -581,20 +763,30 @@ pub fn compile(
             Norm::One => "1".into(),
             Norm::Inf => "inf".into(),
         },
-        exploration_box: first.exploration_box,
+        scheduling_pieces: problem.scheduling.pieces.clone(),
+        exploration_box: pass.pieces[0].exploration_box.clone(),
         stages,
-        table_regions: controller.regions.len(),
-        table_laws: controller.laws.len(),
+        table_regions: controller.region_count(),
+        table_laws: controller.law_count(),
         total_seconds,
         first_stage_certificate,
+        piece_certificates,
     };
+    let pieces = solved
+        .into_iter()
+        .zip(pass.pieces)
+        .zip(certificates)
+        .map(|(((solution, _), first_stage), certificate)| CompiledPiece {
+            solution,
+            first_stage,
+            certificate,
+        })
+        .collect();
     Ok(Compiled {
         controller,
         report,
-        first_stage: solution,
-        first_stage_mplp: first.mplp,
-        first_stage_layout: first.layout,
-        stage_mplps: first.stage_mplps,
+        pieces,
+        stage_mplps: pass.stage_mplps,
     })
 }
 

@@ -84,6 +84,65 @@ pub struct RegionCertificate {
 pub const CERTIFY_TOL: f64 = 1e-7;
 
 impl RegionCertificate {
+    /// The certificate of several partitions (scheduling pieces) side by side: counts add up,
+    /// maxima are maxima, region ids are numbered across the pieces in order (`regions[p]`
+    /// regions in piece `p`), and the coverage is the worst piece's (the first failing one,
+    /// else the one with the longest gap). A single certificate is returned unchanged.
+    pub fn combine(each: &[RegionCertificate], regions: &[usize]) -> RegionCertificate {
+        if let [one] = each {
+            return one.clone();
+        }
+        let mut out = RegionCertificate {
+            regions: 0,
+            vertices: 0,
+            vertices_by_double_description: 0,
+            max_primal_violation: 0.0,
+            worst_primal_region: None,
+            dual_failures: Vec::new(),
+            dual_failure_count: 0,
+            max_dual_residual: 0.0,
+            max_value_mismatch: 0.0,
+            regions_without_vertices: 0,
+            coverage: None,
+            seconds: 0.0,
+        };
+        let mut offset = 0;
+        for (c, &n) in each.iter().zip(regions) {
+            out.regions += c.regions;
+            out.vertices += c.vertices;
+            out.vertices_by_double_description += c.vertices_by_double_description;
+            if c.worst_primal_region.is_some()
+                && (out.worst_primal_region.is_none()
+                    || c.max_primal_violation > out.max_primal_violation)
+            {
+                out.worst_primal_region = c.worst_primal_region.map(|r| r + offset);
+            }
+            out.max_primal_violation = out.max_primal_violation.max(c.max_primal_violation);
+            for &r in &c.dual_failures {
+                if out.dual_failures.len() < 20 {
+                    out.dual_failures.push(r + offset);
+                }
+            }
+            out.dual_failure_count += c.dual_failure_count;
+            out.max_dual_residual = out.max_dual_residual.max(c.max_dual_residual);
+            out.max_value_mismatch = out.max_value_mismatch.max(c.max_value_mismatch);
+            out.regions_without_vertices += c.regions_without_vertices;
+            if let Some(cov) = &c.coverage {
+                let worse = match &out.coverage {
+                    None => true,
+                    Some(cur) => (cur.passed() && !cov.passed())
+                        || (cur.passed() == cov.passed() && cov.max_gap > cur.max_gap),
+                };
+                if worse {
+                    out.coverage = Some(cov.clone());
+                }
+            }
+            out.seconds += c.seconds;
+            offset += n;
+        }
+        out
+    }
+
     /// One line for the command line.
     pub fn summary(&self) -> String {
         let coverage = match &self.coverage {
