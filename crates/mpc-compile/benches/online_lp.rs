@@ -42,6 +42,8 @@ fn bench(c: &mut Criterion) {
         let problem = Problem::from_file(&spec.join(format!("{name}.toml"))).expect("spec");
         let mplp = backward_pass(&problem, &Default::default(), &Silent)
             .expect("backward pass")
+            .pieces
+            .remove(0)
             .mplp;
         // z uniform in the bounding box of Z, θ uniform on the simplex; keep feasible ẑ.
         let z_set = HPolytope::new(problem.state_set.a.clone(), problem.state_set.b.clone());

@@ -10,13 +10,13 @@
 //!
 //! The whole offline path for a tiny scalar LPV system (nz = nu = 1, nθ = 2, N = 1,
 //! u(θ) affine in θ): spec text → [`spec::Problem`] → [`dp::compile`] → table bytes
-//! ([`table::write_table`]) → evaluation with `mpc_runtime`, then a check of the table
+//! ([`table::write_scheduled_table`]) → evaluation with `mpc_runtime`, then a check of the table
 //! against the first-stage LP solved directly ([`verify::verify`]).
 //!
 //! ```
 //! use mpc_compile::dp::{compile, CompileOptions, Silent};
 //! use mpc_compile::spec::Problem;
-//! use mpc_compile::table::write_table;
+//! use mpc_compile::table::write_scheduled_table;
 //! use mpc_runtime::Table;
 //!
 //! const SPEC: &str = r#"
@@ -52,7 +52,7 @@
 //!
 //! let compiled = compile(&problem, &CompileOptions::default(), &Silent)?;
 //! assert!(compiled.report.table_regions >= 1);
-//! let bytes: Vec<u8> = write_table(&compiled.controller)?; // what `build -o` writes
+//! let bytes: Vec<u8> = write_scheduled_table(&compiled.controller)?; // what `build -o` writes
 //!
 //! // On line (this part is all a controller embeds).
 //! let table = Table::parse(&bytes)?;

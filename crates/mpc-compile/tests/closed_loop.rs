@@ -10,7 +10,7 @@ use mpc_compile::closed_loop::{
 };
 use mpc_compile::dp::{compile, CompileOptions, Silent};
 use mpc_compile::spec::Problem;
-use mpc_compile::table::write_table;
+use mpc_compile::table::write_scheduled_table;
 
 fn spec(name: &str) -> Problem {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -22,7 +22,7 @@ fn spec(name: &str) -> Problem {
 fn table_bytes(problem: &Problem) -> Vec<u8> {
     let compiled = compile(problem, &CompileOptions::default(), &Silent)
         .unwrap_or_else(|e| panic!("{}: {e}", problem.name));
-    write_table(&compiled.controller).unwrap_or_else(|e| panic!("{e}"))
+    write_scheduled_table(&compiled.controller).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn small(grid: usize, steps: usize, sequences: usize) -> StudyOptions {

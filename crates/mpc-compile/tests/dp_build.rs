@@ -3,7 +3,7 @@
 
 use mpc_compile::dp::{compile, CompileError, CompileOptions, Silent};
 use mpc_compile::spec::Problem;
-use mpc_compile::table::write_table;
+use mpc_compile::table::write_scheduled_table;
 use mpc_compile::verify::verify;
 
 fn spec_path(name: &str) -> std::path::PathBuf {
@@ -25,13 +25,13 @@ fn build_and_verify(problem: &Problem, samples: usize) -> (usize, Vec<u8>) {
         "{}: {certificate:?}",
         problem.name
     );
-    assert_eq!(certificate.regions, compiled.first_stage.regions.len());
-    let bytes = write_table(&compiled.controller).expect("write table");
+    assert_eq!(certificate.regions, compiled.controller.region_count());
+    let bytes = write_scheduled_table(&compiled.controller).expect("write table");
     let report = verify(problem, &bytes, samples, 7).expect("verify");
     eprintln!("{}: {:?}", problem.name, report);
     assert!(report.feasible > 0, "{}: no feasible sample", problem.name);
     assert!(report.passed, "{}: {report:?}", problem.name);
-    (compiled.controller.regions.len(), bytes)
+    (compiled.controller.region_count(), bytes)
 }
 
 /// A small two-vertex LPV system used for the variants below.
@@ -83,7 +83,7 @@ fn besselmann_lpv_table_equals_implicit_optimum() {
     assert!(regions > 10);
     // Deterministic: a second build (without the certificate) gives the same bytes.
     let again = compile(&p, &CompileOptions::default(), &Silent).unwrap();
-    assert_eq!(write_table(&again.controller).unwrap(), bytes);
+    assert_eq!(write_scheduled_table(&again.controller).unwrap(), bytes);
 }
 
 #[test]
@@ -210,14 +210,14 @@ fn exported_stage_mplps_resolve_to_the_same_partition() {
         ..CompileOptions::default()
     };
     let compiled = compile(&p, &options, &Silent).unwrap();
-    let stages: Vec<usize> = compiled.stage_mplps.iter().map(|(j, _)| *j).collect();
+    let stages: Vec<usize> = compiled.stage_mplps.iter().map(|s| s.stage).collect();
     assert_eq!(stages, vec![2, 1, 0]);
-    let (_, first) = compiled.stage_mplps.last().unwrap();
+    let first = &compiled.stage_mplps.last().unwrap().mplp;
     // Round trip through the JSON interchange format.
     let json = serde_json::to_string(first).unwrap();
     let back: mpc_compile::mplp::Mplp = serde_json::from_str(&json).unwrap();
     let sol = mpc_compile::mplp::solve(&back, &Default::default()).unwrap();
-    assert_eq!(sol.regions.len(), compiled.first_stage.regions.len());
+    assert_eq!(sol.regions.len(), compiled.pieces[0].solution.regions.len());
 }
 
 /// The simplex reference of `verify` classifies the same samples as clarabel and
@@ -227,7 +227,7 @@ fn verify_with_the_simplex_reference_agrees_with_clarabel() {
     use mpc_compile::verify::{verify_with, Reference};
     let problem = Problem::from_file(&spec_path("besselmann_lpv.toml")).expect("spec");
     let compiled = compile(&problem, &CompileOptions::default(), &Silent).expect("compile");
-    let bytes = write_table(&compiled.controller).expect("write table");
+    let bytes = write_scheduled_table(&compiled.controller).expect("write table");
     let by_clarabel = verify_with(&problem, &bytes, 300, 11, Reference::Clarabel).unwrap();
     let by_simplex = verify_with(&problem, &bytes, 300, 11, Reference::Simplex).unwrap();
     assert!(
@@ -246,7 +246,10 @@ fn verify_with_the_simplex_reference_agrees_with_clarabel() {
         .expect("compile")
         .controller;
     wrong.spec_hash = problem.canonical_hash();
-    let wrong_bytes = write_table(&wrong).expect("write table");
+    for piece in &mut wrong.pieces {
+        piece.controller.spec_hash = wrong.spec_hash;
+    }
+    let wrong_bytes = write_scheduled_table(&wrong).expect("write table");
     let report = verify_with(&problem, &wrong_bytes, 300, 11, Reference::Simplex).unwrap();
     assert!(!report.passed, "{report:?}");
 }

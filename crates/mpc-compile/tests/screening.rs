@@ -43,7 +43,10 @@ R = [[0.1]]
 
 fn first_stage(spec: &str) -> FirstStage {
     let problem = Problem::from_toml_str(spec, "test.toml").expect("spec");
-    backward_pass(&problem, &CompileOptions::default(), &Silent).expect("backward pass")
+    backward_pass(&problem, &CompileOptions::default(), &Silent)
+        .expect("backward pass")
+        .pieces
+        .remove(0)
 }
 
 fn rhs_at(p: &Mplp, x: &[f64]) -> Vec<f64> {

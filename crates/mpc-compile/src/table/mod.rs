@@ -338,6 +338,11 @@ pub fn write_table_with(
     Ok(bytes)
 }
 
+/// [`write_scheduled_table_with`] with the default options (tree built).
+pub fn write_scheduled_table(c: &ScheduledController) -> Result<Vec<u8>, TableWriteError> {
+    write_scheduled_table_with(c, &WriteOptions::default())
+}
+
 /// Writes a scheduled controller: format version 1 when it is the single piece Θ
 /// ([`ScheduledController::is_whole_simplex`]), else version 2 (one tree per piece, built
 /// with `opts` on the piece's controller). Self-checked like [`write_table_with`].
