@@ -25,9 +25,9 @@ fn besselmann(spec: &str) -> ExplicitController {
         .join("../../tables/specs")
         .join(spec);
     let p = mpc_compile::spec::Problem::from_file(&path).expect("spec");
-    let compiled = mpc_compile::dp::compile(&p, &Default::default(), &mpc_compile::dp::Silent)
+    let mut compiled = mpc_compile::dp::compile(&p, &Default::default(), &mpc_compile::dp::Silent)
         .expect("compile");
-    compiled.controller
+    compiled.controller.pieces.remove(0).controller
 }
 
 fn monomials(n: usize, d: usize) -> Vec<Vec<u32>> {
