@@ -680,3 +680,308 @@ fn solve_mplp_certify_adds_a_passed_certificate() {
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
     assert!(json.get("certificate").is_none());
 }
+
+// ---------------------------------------------------------------------------------------
+// Tables with scheduling pieces.
+
+#[path = "common/pieces.rs"]
+mod pieces;
+
+use mpc_compile::export::JsonExport;
+use mpc_compile::table::{read_back_scheduled, write_scheduled_table_with};
+
+/// A 3-vertex variant of Besselmann's example (N = 2) with two scheduling pieces.
+const THREE_VERTEX_SPEC: &str = r#"
+[problem]
+name = "three_vertex_pieces"
+norm = "inf"
+horizon = 2
+polya_degree = 1
+input_degree = 1
+vertex_penalty = 0.001
+cost_bound = 1e4
+
+[system]
+A = [
+  [[0.85, 0.0], [0.25, 0.65]],
+  [[0.85, 0.0], [-0.3, 0.65]],
+  [[0.8, 0.1], [0.0, 0.7]],
+]
+B = [
+  [[1.0], [-1.0]],
+  [[1.0], [1.0]],
+  [[1.0], [0.5]],
+]
+
+[state]
+lower = [-10.0, -10.0]
+upper = [8.0, 8.0]
+
+[input]
+lower = [-0.5]
+upper = [1.0]
+
+[cost]
+Q = [[1.0, 0.0], [0.0, 1.0]]
+R = [[0.01]]
+P = [[1.0, 0.0], [0.0, 1.0]]
+"#;
+
+/// Builds the 3-vertex spec with `[scheduling]` `pieces` (or none) and returns the table.
+fn build_three_vertex(name: &str, pieces: Option<&str>) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli_tools_pieces");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut text = THREE_VERTEX_SPEC.to_string();
+    if let Some(p) = pieces {
+        text.push_str(&format!("\n[scheduling]\npieces = {p}\n"));
+    }
+    let spec = dir.join(format!("{name}.toml"));
+    std::fs::write(&spec, text).unwrap();
+    let out = dir.join(format!("{name}.bin"));
+    let o = run(&["build", s(&spec), "-o", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    out
+}
+
+#[test]
+fn compiled_pieced_table_works_in_every_tool() {
+    let table = build_three_vertex("edges", Some("[[0, 1], [1, 2]]"));
+    let p = s(&table);
+    let bytes = std::fs::read(&table).unwrap();
+    let t = Table::parse(&bytes).unwrap();
+    assert_eq!((t.format_version(), t.piece_count()), (2, 2));
+
+    // inspect: pieces with their vertices and figures, totals.
+    let o = run(&["inspect", p, "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["format_version"], 2);
+    let ps = v["pieces"].as_array().unwrap();
+    assert_eq!(ps.len(), 2);
+    assert_eq!(
+        ps[1]["vertices"],
+        serde_json::json!([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    );
+    let sum: u64 = ps.iter().map(|q| q["regions"].as_u64().unwrap()).sum();
+    assert_eq!(sum, v["regions"].as_u64().unwrap());
+    for (q, piece) in ps.iter().enumerate() {
+        let part = t.partition(q).unwrap();
+        assert_eq!(
+            piece["regions"].as_u64().unwrap() as usize,
+            part.region_count()
+        );
+        assert!(piece["tree"]["nodes"].as_u64().unwrap() > 0);
+    }
+    let text = stdout(&run(&["inspect", p]));
+    assert!(
+        text.contains("pieces          2") && text.contains("piece 1"),
+        "{text}"
+    );
+    assert!(text.contains("vertices (0, 1, 0) (0, 0, 1)"), "{text}");
+
+    // eval: the piece is reported, θ off the scheduling set is one clear error line.
+    let (z, theta) = ([1.0, 2.0], [0.0, 0.3, 0.7]);
+    let mut u = [0.0];
+    let e = t.evaluate(&z, &theta, &mut u).unwrap();
+    assert_eq!(e.piece, 1);
+    let o = run(&["eval", p, "--z=1,2", "--theta=0,0.3,0.7"]);
+    assert_eq!(
+        stdout(&o).trim(),
+        format!(
+            "piece 1  region {}  law {}  u [{:?}]",
+            e.region, e.law, u[0]
+        )
+    );
+    let o = run(&["eval", p, "--z=1,2", "--theta=0.5,0,0.5"]);
+    assert_user_error(&o, 1, &["--theta", "scheduling set", "inspect"]);
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let mut input = String::new();
+    let mut want = Vec::new();
+    for i in 0..300 {
+        let z: Vec<f64> = (0..2).map(|_| rng.random_range(-12.0..10.0)).collect();
+        let theta = if i % 3 == 0 {
+            pieces::simplex_point(&mut rng, 3)
+        } else {
+            let q = i % 2;
+            let lambda = pieces::simplex_point(&mut rng, 2);
+            pieces::theta_of(&[pieces::e(q, 3), pieces::e(q + 1, 3)], &lambda)
+        };
+        input.push_str(&format!(
+            r#"{{"z":{},"theta":{}}}"#,
+            json_list(&z),
+            json_list(&theta)
+        ));
+        input.push('\n');
+        let mut u = [0.0];
+        want.push(match t.evaluate(&z, &theta, &mut u) {
+            Ok(e) => Some((e.piece, e.region, u[0])),
+            Err(_) => None,
+        });
+    }
+    let o = run_stdin(&["eval", p, "--batch", "-"], &input);
+    let lines: Vec<serde_json::Value> = stdout(&o)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 300);
+    let (mut ok, mut off) = (0, 0);
+    for (line, w) in lines.iter().zip(&want) {
+        match w {
+            Some((piece, region, u)) => {
+                ok += 1;
+                assert_eq!(line["status"], "ok");
+                assert_eq!(line["piece"].as_u64().unwrap() as usize, *piece);
+                assert_eq!(line["region"].as_u64().unwrap() as usize, *region);
+                assert_eq!(line["u"][0].as_f64().unwrap(), *u);
+            }
+            None if line["status"] == "error" => {
+                off += 1;
+                assert!(line["message"].as_str().unwrap().contains("scheduling set"));
+            }
+            None => assert_eq!(line["status"], "outside"),
+        }
+    }
+    assert!(
+        ok > 100 && off > 30,
+        "{ok} ok, {off} off the scheduling set"
+    );
+
+    // export-json: schema 2, read back into the same table bit for bit.
+    let o = run(&["export-json", p]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    let json = JsonExport::from_json_str(&text).unwrap();
+    let JsonExport::Pieces(sj) = &json else {
+        panic!("schema 1 for a pieced table")
+    };
+    assert_eq!(sj.schema_version, 2);
+    assert_eq!(sj.pieces.len(), 2);
+    assert_eq!(
+        sj.pieces[0].vertices,
+        vec![pieces::e(0, 3), pieces::e(1, 3)]
+    );
+    let c = json.to_controller().unwrap();
+    assert_eq!(c, read_back_scheduled(&bytes).unwrap());
+    assert_eq!(
+        write_scheduled_table_with(&c, &WriteOptions::default()).unwrap(),
+        bytes
+    );
+
+    // plot: one piece at a time, named in the title; out-of-range pieces are an error.
+    let svg = table.with_extension("svg");
+    let o = run(&["plot", p, "--piece", "1", "-o", s(&svg)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let image = std::fs::read_to_string(&svg).unwrap();
+    assert!(image.contains("piece 1 of 2"), "title");
+    let o = run(&["plot", p, "--piece", "2", "-o", s(&svg)]);
+    assert_user_error(&o, 1, &["--piece 2", "2 scheduling pieces"]);
+    let o = run(&[
+        "plot",
+        p,
+        "--piece",
+        "0",
+        "--law",
+        "1",
+        "--theta",
+        "0,0.5,0.5",
+        "-o",
+        s(&svg),
+    ]);
+    assert_user_error(&o, 1, &["--theta", "not in piece 0"]);
+
+    // export-c: the pieced evaluation function.
+    let out = table.with_extension("c_out");
+    let o = run(&["export-c", p, "-o", s(&out), "--name", "edges"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let h = std::fs::read_to_string(out.join("edges.h")).unwrap();
+    assert!(h.contains("edges_evaluate_piece") && h.contains("#define EDGES_PIECES 2 "));
+
+    // diff-tables: identical to itself; against the whole-simplex table, the piece geometry
+    // and the missing piece are reported.
+    let o = run(&["diff-tables", p, p]);
+    assert_eq!(o.status.code(), Some(0));
+    let whole = build_three_vertex("whole", None);
+    let o = run(&["diff-tables", p, s(&whole), "--json", "--samples", "400"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let sections: Vec<&str> = r["sections"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_str().unwrap())
+        .collect();
+    assert!(
+        sections.iter().any(|x| x.starts_with("piece 0: geometry")),
+        "{sections:?}"
+    );
+    assert!(sections.contains(&"piece 1: only in A"), "{sections:?}");
+    let fields: Vec<&str> = r["header"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["field"].as_str().unwrap())
+        .collect();
+    assert!(fields.contains(&"pieces") && fields.contains(&"format_version"));
+    let sampled = &r["sampling"];
+    assert!(
+        sampled["off_scheduling_set_a"].as_u64().unwrap() > 50,
+        "{sampled}"
+    );
+    assert!(sampled["both_inside"].as_u64().unwrap() > 100, "{sampled}");
+}
+
+#[test]
+fn hand_made_pieces_in_inspect_json_and_diff() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli_tools_hand_pieces");
+    std::fs::create_dir_all(&dir).unwrap();
+    let c = pieces::four_pieces(3, true);
+    let bytes = write_scheduled_table_with(&c, &WriteOptions::default()).unwrap();
+    let path = dir.join("four.bin");
+    std::fs::write(&path, &bytes).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_slice(&run(&["inspect", s(&path), "--json"]).stdout).unwrap();
+    let ps = v["pieces"].as_array().unwrap();
+    assert_eq!(ps.len(), 4);
+    assert_eq!(ps[2]["vertices"], serde_json::json!([[0.0, 0.0, 0.0, 1.0]]));
+    assert_eq!(
+        ps[3]["vertices"][2],
+        serde_json::json!([0.25, 0.25, 0.25, 0.25])
+    );
+    assert_eq!(ps[2]["monomials"], 1);
+    let total: u64 = ps.iter().map(|p| p["bytes"].as_u64().unwrap()).sum();
+    assert!(total < bytes.len() as u64 && total > bytes.len() as u64 / 2);
+    // JSON round trip of the hand-made controller (fractional vertices included).
+    let text = stdout(&run(&["export-json", s(&path)]));
+    let back = JsonExport::from_json_str(&text)
+        .unwrap()
+        .to_controller()
+        .unwrap();
+    assert_eq!(back, c);
+    // A changed piece geometry is a reported difference.
+    let mut moved = c.clone();
+    moved.pieces.swap(0, 1);
+    let other = dir.join("swapped.bin");
+    std::fs::write(
+        &other,
+        write_scheduled_table_with(&moved, &WriteOptions::default()).unwrap(),
+    )
+    .unwrap();
+    let o = run(&["diff-tables", s(&path), s(&other)]);
+    assert_eq!(o.status.code(), Some(1));
+    let text = stdout(&o);
+    assert!(
+        text.contains("piece 0: geometry") && text.contains("piece 1: geometry"),
+        "{text}"
+    );
+    assert!(!text.contains("piece 2"), "{text}");
+    // θ = e1 is in both edges; in the swapped table the first piece containing it is [e2, e1].
+    let o = run(&[
+        "eval",
+        s(&other),
+        "--z=0.1,0.1",
+        "--theta=0,1,0,0",
+        "--json",
+    ]);
+    let line: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(line["piece"], 0);
+}

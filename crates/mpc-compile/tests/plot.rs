@@ -345,6 +345,7 @@ fn input_heat_map_matches_the_runtime() {
             },
             grid: 60,
             trajectory: None,
+            piece: None,
         };
         let g = sample_grid(&c, &opts).unwrap().unwrap();
         let (mut inside, mut outside) = (0, 0);

@@ -27,7 +27,10 @@ Exit status: 0 the tables are byte-identical; 1 they differ; 2 a table cannot be
 invalid.
 Sampling: ẑ uniform in the bounding box of the union of both tables' regions (enlarged by 5% \
 per side), θ uniform on the simplex, z = A(θ)⁻¹(ẑ − f(θ)) with table A's A(θ), f(θ) (z = ẑ \
-where A(θ) is singular); both tables are evaluated at (z, θ) with the runtime's evaluate().")]
+where A(θ) is singular); both tables are evaluated at (z, θ) with the runtime's evaluate().
+Tables with scheduling pieces are compared piece by piece (vertices, then each piece's \
+sections); θ is then drawn uniformly in a piece, alternately one of A's and one of B's, and θ \
+in no piece of a table is counted as off its scheduling set.")]
 pub struct Args {
     /// Reference table.
     a: PathBuf,
@@ -70,6 +73,12 @@ struct SampleReport {
     only_a_inside: usize,
     only_b_inside: usize,
     both_outside: usize,
+    /// Points where θ is in no scheduling piece of A (tables with pieces).
+    #[serde(skip_serializing_if = "is_zero")]
+    off_scheduling_set_a: usize,
+    /// Points where θ is in no scheduling piece of B.
+    #[serde(skip_serializing_if = "is_zero")]
+    off_scheduling_set_b: usize,
     /// Points where an evaluation failed for another reason (overflow).
     errors: usize,
     /// max over points inside both of max_i |u_A,i − u_B,i|.
@@ -86,14 +95,55 @@ struct Report {
     bytes_b: usize,
     identical: bool,
     header: Vec<FieldDiff>,
-    sections: Vec<&'static str>,
+    sections: Vec<String>,
     /// `None` when the tables are identical or their dimensions differ.
     sampling: Option<SampleReport>,
     /// Why sampling was not done, if it was not.
     sampling_skipped: Option<String>,
 }
 
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
+/// True for a table with scheduling pieces (format version 2).
+fn pieced(t: &Table<'_>) -> bool {
+    t.format_version() != mpc_runtime::format::FORMAT_VERSION
+}
+
 fn header_fields(t: &Table<'_>) -> Vec<(&'static str, String)> {
+    let d = t.dims();
+    let mut fields = header_fields_v1(t);
+    if pieced(t) {
+        // Tree figures over all pieces.
+        let trees: Vec<_> = (0..d.pieces)
+            .filter_map(|p| t.partition(p).and_then(|q| q.tree_stats()))
+            .collect();
+        for (name, v) in [
+            ("tree_nodes", trees.iter().map(|s| s.nodes).sum::<usize>()),
+            (
+                "tree_depth",
+                trees.iter().map(|s| s.depth).max().unwrap_or(0),
+            ),
+            (
+                "tree_leaf_entries",
+                trees.iter().map(|s| s.leaf_entries).sum(),
+            ),
+        ] {
+            if let Some(f) = fields.iter_mut().find(|(n, _)| *n == name) {
+                f.1 = v.to_string();
+            }
+        }
+    }
+    fields.push(("pieces", d.pieces.to_string()));
+    fields.push((
+        "scheduling_tolerance",
+        format!("{:e}", t.scheduling_tolerance()),
+    ));
+    fields
+}
+
+fn header_fields_v1(t: &Table<'_>) -> Vec<(&'static str, String)> {
     let d = t.dims();
     let tree = t.tree_stats();
     vec![
@@ -119,8 +169,13 @@ fn header_fields(t: &Table<'_>) -> Vec<(&'static str, String)> {
 }
 
 fn section_bytes<'a>(t: &Table<'a>, s: Section) -> &'a [u8] {
+    entry_bytes(t, s as usize)
+}
+
+/// Bytes of directory entry `index` (either format version).
+fn entry_bytes<'a>(t: &Table<'a>, index: usize) -> &'a [u8] {
     let bytes = t.as_bytes();
-    let entry = off::DIRECTORY + s as usize * DIR_ENTRY_LEN;
+    let entry = off::DIRECTORY + index * DIR_ENTRY_LEN;
     let u64_at = |at: usize| {
         bytes
             .get(at..at + 8)
@@ -133,9 +188,9 @@ fn section_bytes<'a>(t: &Table<'a>, s: Section) -> &'a [u8] {
 
 /// Coordinate-wise bounds of region `r` by LPs; `None` for an empty region, ±∞ where it is
 /// unbounded.
-fn region_box(t: &Table<'_>, r: usize) -> Option<(Vec<f64>, Vec<f64>)> {
+fn region_box(t: &Table<'_>, p: usize, r: usize) -> Option<(Vec<f64>, Vec<f64>)> {
     let nz = t.dims().nz;
-    let v = t.region(r)?;
+    let v = t.partition(p)?.region(r)?;
     let h: Vec<Vec<f64>> = (0..v.rows())
         .filter_map(|i| v.h_row(i).map(|row| row.iter().collect()))
         .collect();
@@ -161,9 +216,15 @@ fn region_box(t: &Table<'_>, r: usize) -> Option<(Vec<f64>, Vec<f64>)> {
 fn sampling_box(tables: &[&Table<'_>], nz: usize) -> (Vec<f64>, Vec<f64>) {
     let mut lo = vec![f64::INFINITY; nz];
     let mut hi = vec![f64::NEG_INFINITY; nz];
-    for t in tables {
-        for r in 0..t.dims().regions {
-            if let Some((l, h)) = region_box(t, r) {
+    let all = tables.iter().flat_map(|t| {
+        (0..t.dims().pieces).flat_map(move |p| {
+            let n = t.partition(p).map_or(0, |q| q.region_count());
+            (0..n).map(move |r| (t, p, r))
+        })
+    });
+    {
+        for (t, p, r) in all {
+            if let Some((l, h)) = region_box(t, p, r) {
                 for i in 0..nz {
                     if l[i].is_finite() {
                         lo[i] = lo[i].min(l[i]);
@@ -239,6 +300,91 @@ fn pull_back(t: &Table<'_>, zhat: &[f64], theta: &[f64]) -> Option<Vec<f64>> {
     solve_dense(a, rhs, nz)
 }
 
+/// A uniform point of the unit simplex with `n` vertices.
+fn uniform_simplex(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> Vec<f64> {
+    let e: Vec<f64> = (0..n).map(|_| -(1.0 - rng.random::<f64>()).ln()).collect();
+    let sum: f64 = e.iter().sum();
+    e.iter().map(|v| v / sum).collect()
+}
+
+/// The differing parts of two tables of which at least one has scheduling pieces: the global
+/// sections, then piece by piece its vertices and its eleven sections.
+fn piece_differences(a: &Table<'_>, b: &Table<'_>) -> Vec<String> {
+    use mpc_runtime::format::sec2;
+    let mut out = Vec::new();
+    for (name, ga, gb) in [
+        ("A vertices", vertex_bytes(a, true), vertex_bytes(b, true)),
+        ("f vertices", vertex_bytes(a, false), vertex_bytes(b, false)),
+    ] {
+        if ga != gb {
+            out.push(name.to_string());
+        }
+    }
+    let (pa, pb) = (a.dims().pieces, b.dims().pieces);
+    for p in 0..pa.max(pb) {
+        let (Some(qa), Some(qb)) = (a.partition(p), b.partition(p)) else {
+            out.push(format!(
+                "piece {p}: only in {}",
+                if p < pa { "A" } else { "B" }
+            ));
+            continue;
+        };
+        let verts = |q: &mpc_runtime::Partition<'_>| -> Vec<Vec<f64>> {
+            (0..q.vertex_count())
+                .filter_map(|k| q.vertex(k).map(|v| v.iter().collect()))
+                .collect()
+        };
+        let (va, vb) = (verts(&qa), verts(&qb));
+        if va != vb {
+            out.push(format!("piece {p}: geometry (vertices {va:?} vs {vb:?})"));
+            continue;
+        }
+        for (s, name) in sec2::PIECE_NAMES.iter().enumerate() {
+            if piece_section(a, p, s) != piece_section(b, p, s) {
+                out.push(format!("piece {p}: {name}"));
+            }
+        }
+    }
+    out
+}
+
+/// Vertex matrices (or offsets) of Θ as raw numbers.
+fn vertex_bytes(t: &Table<'_>, a: bool) -> Vec<u64> {
+    (0..t.dims().ntheta)
+        .flat_map(|j| {
+            let v = if a { t.a_vertex(j) } else { t.f_vertex(j) };
+            v.map(|v| v.iter().map(f64::to_bits).collect::<Vec<_>>())
+                .unwrap_or_default()
+        })
+        .collect()
+}
+
+/// Bytes of section `s` of piece `p` (a version-1 table is its one piece).
+fn piece_section<'a>(t: &Table<'a>, p: usize, s: usize) -> &'a [u8] {
+    use mpc_runtime::format::sec2;
+    if pieced(t) {
+        return sec2::piece_section(p, s).map_or(&[], |i| entry_bytes(t, i));
+    }
+    const V1: [Section; 11] = [
+        Section::Monomials,
+        Section::RowOffsets,
+        Section::H,
+        Section::K,
+        Section::RegionLaw,
+        Section::LawF,
+        Section::LawG,
+        Section::Values,
+        Section::TreeNodes,
+        Section::TreePlanes,
+        Section::TreeLeaves,
+    ];
+    if p == 0 {
+        V1.get(s).map_or(&[], |&sec| section_bytes(t, sec))
+    } else {
+        &[]
+    }
+}
+
 fn sample(a: &Table<'_>, b: &Table<'_>, samples: usize, seed: u64) -> SampleReport {
     let d = a.dims();
     let (lo, hi) = sampling_box(&[a, b], d.nz);
@@ -252,23 +398,39 @@ fn sample(a: &Table<'_>, b: &Table<'_>, samples: usize, seed: u64) -> SampleRepo
         only_a_inside: 0,
         only_b_inside: 0,
         both_outside: 0,
+        off_scheduling_set_a: 0,
+        off_scheduling_set_b: 0,
         errors: 0,
         max_u_diff: 0.0,
         max_u_diff_at: None,
         one_sided: Vec::new(),
     };
     let (mut ua, mut ub) = (vec![0.0; d.nu], vec![0.0; d.nu]);
+    let by_piece = pieced(a) || pieced(b);
+    let mut drawn = 0usize;
     for _ in 0..samples {
         let zhat: Vec<f64> = lo
             .iter()
             .zip(&hi)
             .map(|(l, h)| l + (h - l) * rng.random::<f64>())
             .collect();
-        let e: Vec<f64> = (0..d.ntheta)
-            .map(|_| -(1.0 - rng.random::<f64>()).ln())
-            .collect();
-        let sum: f64 = e.iter().sum();
-        let theta: Vec<f64> = e.iter().map(|v| v / sum).collect();
+        let theta = if by_piece {
+            // A piece of A or B in turn, then λ uniform in it.
+            let t = if drawn % 2 == 0 { a } else { b };
+            drawn += 1;
+            let part = t.partition(rng.random_range(0..t.dims().pieces));
+            let part = part.expect("piece index below the count");
+            let lambda = uniform_simplex(&mut rng, part.vertex_count());
+            let mut theta = vec![0.0; d.ntheta];
+            for (k, l) in lambda.iter().enumerate() {
+                for (x, v) in theta.iter_mut().zip(part.vertex(k).expect("vertex").iter()) {
+                    *x += l * v;
+                }
+            }
+            theta
+        } else {
+            uniform_simplex(&mut rng, d.ntheta)
+        };
         let z = pull_back(a, &zhat, &theta).unwrap_or_else(|| {
             rep.z_equals_zhat += 1;
             zhat.clone()
@@ -277,6 +439,9 @@ fn sample(a: &Table<'_>, b: &Table<'_>, samples: usize, seed: u64) -> SampleRepo
         let rb = b.evaluate(&z, &theta, &mut ub);
         let outside = |r: &Result<_, mpc_runtime::EvalError>| {
             matches!(r, Err(mpc_runtime::EvalError::Outside { .. }))
+        };
+        let off_set = |r: &Result<_, mpc_runtime::EvalError>| {
+            matches!(r, Err(mpc_runtime::EvalError::ThetaOffSchedulingSet { .. }))
         };
         let point = |ua: Option<&Vec<f64>>, ub: Option<&Vec<f64>>| PointReport {
             z: z.clone(),
@@ -309,6 +474,10 @@ fn sample(a: &Table<'_>, b: &Table<'_>, samples: usize, seed: u64) -> SampleRepo
                 }
             }
             (r, s) if outside(r) && outside(s) => rep.both_outside += 1,
+            (r, s) if off_set(r) || off_set(s) => {
+                rep.off_scheduling_set_a += usize::from(off_set(r));
+                rep.off_scheduling_set_b += usize::from(off_set(s));
+            }
             _ => rep.errors += 1,
         }
     }
@@ -340,11 +509,15 @@ fn compare(pa: &Path, a: &Table<'_>, pb: &Path, b: &Table<'_>, args: &Args) -> R
             });
         }
     }
-    report.sections = Section::ALL
-        .iter()
-        .filter(|&&s| section_bytes(a, s) != section_bytes(b, s))
-        .map(|s| s.name())
-        .collect();
+    report.sections = if pieced(a) || pieced(b) {
+        piece_differences(a, b)
+    } else {
+        Section::ALL
+            .iter()
+            .filter(|&&s| section_bytes(a, s) != section_bytes(b, s))
+            .map(|s| s.name().to_string())
+            .collect()
+    };
     let (da, db) = (a.dims(), b.dims());
     if (da.nz, da.nu, da.ntheta) != (db.nz, db.nu, db.ntheta) {
         report.sampling_skipped =
@@ -390,7 +563,7 @@ fn print_text(r: &Report) {
     }
     if let Some(s) = &r.sampling {
         println!(
-            "sampled {} points (seed {}, ẑ box {} .. {}{}): both inside {}, only A inside {}, only B inside {}, both outside {}, other errors {}",
+            "sampled {} points (seed {}, ẑ box {} .. {}{}): both inside {}, only A inside {}, only B inside {}, both outside {}{}, other errors {}",
             s.samples,
             s.seed,
             fmt_vec(&s.zhat_box.0),
@@ -400,6 +573,14 @@ fn print_text(r: &Report) {
             s.only_a_inside,
             s.only_b_inside,
             s.both_outside,
+            if s.off_scheduling_set_a + s.off_scheduling_set_b > 0 {
+                format!(
+                    ", θ off A's scheduling set {}, off B's {}",
+                    s.off_scheduling_set_a, s.off_scheduling_set_b
+                )
+            } else {
+                String::new()
+            },
             s.errors
         );
         match &s.max_u_diff_at {

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use mpc_compile::export::TableJson;
+use mpc_compile::export::JsonExport;
 
 use super::inspect::{parse_table, read_table_bytes, write_output};
 
@@ -16,7 +16,8 @@ use super::inspect::{parse_table, read_table_bytes, write_output};
 Output: {\"schema_version\", \"format_version\", \"nz\", \"nu\", \"ntheta\", \"degree\", \
 \"regions\": [{\"A\", \"b\", \"value_a\", \"value_b\", \"law\"}], \"laws\": [[{\"monomial\", \"F\", \"g\"} \
 per monomial] per law], \"monomials\", \"A_vertices\", \"f_vertices\", \"region_tolerance\", \
-\"spec_hash\"}; numbers are printed so that they read back exactly.")]
+\"spec_hash\"}; numbers are printed so that they read back exactly.
+A table with scheduling pieces gives schema_version 2: {\"schema_version\", \"format_version\", \"nz\", \"nu\", \"ntheta\", \"degree\", \"A_vertices\", \"f_vertices\", \"region_tolerance\", \"scheduling_tolerance\", \"spec_hash\", \"pieces\": [{\"vertices\", \"regions\", \"laws\", \"monomials\"} per piece]}, the laws of a piece in its barycentric coordinates λ.")]
 pub struct Args {
     /// Table written by `mpc-compile build`.
     table: PathBuf,
@@ -28,17 +29,21 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let bytes = read_table_bytes(&args.table)?;
     parse_table(&args.table, &bytes)?;
-    let json = TableJson::from_table(&bytes)
+    let json = JsonExport::from_table(&bytes)
         .with_context(|| format!("decoding '{}'", args.table.display()))?;
+    let (pieces, regions, laws) = json.counts();
     let mut text = serde_json::to_vec_pretty(&json)?;
     text.push(b'\n');
     match &args.output {
         Some(path) => {
             write_output(&text, path)?;
+            let pieces = if matches!(json, JsonExport::Pieces(_)) {
+                format!("{pieces} pieces, ")
+            } else {
+                String::new()
+            };
             eprintln!(
-                "{} regions, {} laws -> {}",
-                json.regions.len(),
-                json.laws.len(),
+                "{pieces}{regions} regions, {laws} laws -> {}",
                 path.display()
             );
         }

@@ -139,6 +139,22 @@ struct SectionInfo {
     bytes: u64,
 }
 
+/// One scheduling piece (tables with pieces only).
+#[derive(Debug, Serialize)]
+struct PieceInfo {
+    index: usize,
+    /// Vertex coordinates in θ.
+    vertices: Vec<Vec<f64>>,
+    monomials: usize,
+    regions: usize,
+    laws: usize,
+    h_rows: usize,
+    max_rows_per_region: usize,
+    tree: Option<TreeInfo>,
+    /// Bytes of the piece's eleven sections, its record and its geometry rows (no padding).
+    bytes: u64,
+}
+
 /// Everything `inspect` reports.
 #[derive(Debug, Serialize)]
 struct Info {
@@ -158,33 +174,133 @@ struct Info {
     tree: Option<TreeInfo>,
     bytes_total: usize,
     bytes_per_region: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    scheduling_tolerance: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pieces: Option<Vec<PieceInfo>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    approximation: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    signature: Option<bool>,
     sections: Vec<SectionInfo>,
 }
 
+fn tree_info(
+    s: mpc_runtime::TreeStats,
+    node: impl Fn(usize) -> Option<mpc_runtime::TreeNode>,
+) -> TreeInfo {
+    let max_leaf_entries = (0..s.nodes)
+        .filter_map(|n| match node(n) {
+            Some(mpc_runtime::TreeNode::Leaf { count, .. }) => Some(count),
+            _ => None,
+        })
+        .max()
+        .unwrap_or(0);
+    TreeInfo {
+        nodes: s.nodes,
+        internal_nodes: s.internal_nodes,
+        leaves: s.leaves,
+        leaf_entries: s.leaf_entries,
+        max_leaf_entries,
+        depth: s.depth,
+        bytes: s.bytes,
+    }
+}
+
+/// Directory entry `i` as (offset, length).
+fn entry(bytes: &[u8], i: usize) -> (u64, u64) {
+    let u64_at = |at: usize| {
+        bytes
+            .get(at..at + 8)
+            .and_then(|b| b.try_into().ok())
+            .map_or(0, u64::from_le_bytes)
+    };
+    let at = off::DIRECTORY + i * DIR_ENTRY_LEN;
+    (u64_at(at), u64_at(at + 8))
+}
+
+/// The figures of a table with scheduling pieces (format version 2).
+fn info_pieces(t: &Table<'_>) -> Info {
+    use mpc_runtime::format::{sec2, PIECE_RECORD_LEN};
+    let d = t.dims();
+    let bytes = t.as_bytes();
+    let mut pieces = Vec::with_capacity(d.pieces);
+    let mut max_rows = 0;
+    for p in 0..d.pieces {
+        let Some(part) = t.partition(p) else { continue };
+        let vertices = (0..part.vertex_count())
+            .filter_map(|k| part.vertex(k).map(|v| v.iter().collect()))
+            .collect();
+        let rows = (0..part.region_count())
+            .filter_map(|r| part.region(r).map(|v| v.rows()))
+            .max()
+            .unwrap_or(0);
+        max_rows = max_rows.max(rows);
+        let sections: u64 = (0..sec2::PIECE_COUNT)
+            .filter_map(|s| sec2::piece_section(p, s))
+            .map(|i| entry(bytes, i).1)
+            .sum();
+        let geometry = (part.vertex_count() * 2 * d.ntheta * 8) as u64;
+        pieces.push(PieceInfo {
+            index: p,
+            vertices,
+            monomials: part.monomial_count(),
+            regions: part.region_count(),
+            laws: part.law_count(),
+            h_rows: part.row_count(),
+            max_rows_per_region: rows,
+            tree: part
+                .tree_stats()
+                .map(|s| tree_info(s, |n| part.tree_node(n))),
+            bytes: sections + geometry + PIECE_RECORD_LEN as u64,
+        });
+    }
+    let count = sec2::section_count(d.pieces).unwrap_or(0);
+    let sections = (0..count)
+        .map(|i| {
+            let (offset, bytes) = entry(bytes, i);
+            SectionInfo {
+                name: sec2::name(i, d.pieces),
+                offset,
+                bytes,
+            }
+        })
+        .collect();
+    Info {
+        format_version: t.format_version(),
+        nz: d.nz,
+        nu: d.nu,
+        ntheta: d.ntheta,
+        degree: d.degree,
+        monomials: d.monomials,
+        regions: d.regions,
+        laws: d.laws,
+        h_rows: d.rows,
+        max_rows_per_region: max_rows,
+        has_values: t.has_values(),
+        region_tolerance: t.region_tolerance(),
+        spec_hash: hex(&t.spec_hash()),
+        tree: None,
+        bytes_total: bytes.len(),
+        bytes_per_region: bytes.len() as f64 / d.regions as f64,
+        scheduling_tolerance: Some(t.scheduling_tolerance()),
+        pieces: Some(pieces),
+        approximation: Some(t.approximation(0).is_some()),
+        signature: Some(t.signature().is_some()),
+        sections,
+    }
+}
+
 fn info(t: &Table<'_>) -> Info {
+    if t.format_version() != mpc_runtime::format::FORMAT_VERSION {
+        return info_pieces(t);
+    }
     let d = t.dims();
     let max_rows = (0..d.regions)
         .filter_map(|r| t.region(r).map(|v| v.rows()))
         .max()
         .unwrap_or(0);
-    let tree = t.tree_stats().map(|s| {
-        let max_leaf_entries = (0..s.nodes)
-            .filter_map(|n| match t.tree_node(n) {
-                Some(mpc_runtime::TreeNode::Leaf { count, .. }) => Some(count),
-                _ => None,
-            })
-            .max()
-            .unwrap_or(0);
-        TreeInfo {
-            nodes: s.nodes,
-            internal_nodes: s.internal_nodes,
-            leaves: s.leaves,
-            leaf_entries: s.leaf_entries,
-            max_leaf_entries,
-            depth: s.depth,
-            bytes: s.bytes,
-        }
-    });
+    let tree = t.tree_stats().map(|s| tree_info(s, |n| t.tree_node(n)));
     let bytes = t.as_bytes();
     let u64_at = |at: usize| {
         bytes
@@ -220,7 +336,21 @@ fn info(t: &Table<'_>) -> Info {
         tree,
         bytes_total: bytes.len(),
         bytes_per_region: bytes.len() as f64 / d.regions as f64,
+        scheduling_tolerance: None,
+        pieces: None,
+        approximation: None,
+        signature: None,
         sections,
+    }
+}
+
+fn tree_text(t: &Option<TreeInfo>) -> String {
+    match t {
+        Some(t) => format!(
+            "{} nodes ({} splits, {} leaves), depth {}, {} leaf entries (at most {} per leaf), {} bytes",
+            t.nodes, t.internal_nodes, t.leaves, t.depth, t.leaf_entries, t.max_leaf_entries, t.bytes
+        ),
+        None => "none (sequential search)".into(),
     }
 }
 
@@ -234,8 +364,13 @@ fn print_text(path: &Path, i: &Info) {
         "dimensions      nz {}  nu {}  ntheta {}  degree {}  monomials {}",
         i.nz, i.nu, i.ntheta, i.degree, i.monomials
     );
+    let total = if i.pieces.is_some() {
+        " over all pieces"
+    } else {
+        ""
+    };
     println!(
-        "regions         {} ({} distinct laws, {} H rows, at most {} per region)",
+        "regions         {} ({} distinct laws, {} H rows, at most {} per region){total}",
         i.regions, i.laws, i.h_rows, i.max_rows_per_region
     );
     println!("region tol      {:e}", i.region_tolerance);
@@ -243,17 +378,59 @@ fn print_text(path: &Path, i: &Info) {
         "values          {}",
         if i.has_values { "stored" } else { "not stored" }
     );
-    match &i.tree {
-        Some(t) => println!(
-            "tree            {} nodes ({} splits, {} leaves), depth {}, {} leaf entries (at most {} per leaf), {} bytes",
-            t.nodes, t.internal_nodes, t.leaves, t.depth, t.leaf_entries, t.max_leaf_entries, t.bytes
-        ),
-        None => println!("tree            none (sequential search)"),
+    if let Some(pieces) = &i.pieces {
+        println!(
+            "pieces          {} (scheduling tolerance {:e}; θ goes to the first piece containing it)",
+            pieces.len(),
+            i.scheduling_tolerance.unwrap_or(f64::NAN)
+        );
+        for p in pieces {
+            let v: Vec<String> = p
+                .vertices
+                .iter()
+                .map(|v| {
+                    let c: Vec<String> = v.iter().map(|x| format!("{x}")).collect();
+                    format!("({})", c.join(", "))
+                })
+                .collect();
+            println!("  piece {:<4}    vertices {}", p.index, v.join(" "));
+            println!(
+                "                {} regions, {} laws, {} monomials, {} H rows (at most {} per region), {} bytes",
+                p.regions, p.laws, p.monomials, p.h_rows, p.max_rows_per_region, p.bytes
+            );
+            println!("                tree {}", tree_text(&p.tree));
+        }
+        println!(
+            "tail            approximation {}, signature {}",
+            if i.approximation == Some(true) {
+                "stored"
+            } else {
+                "none"
+            },
+            if i.signature == Some(true) {
+                "stored"
+            } else {
+                "none"
+            }
+        );
+    } else {
+        println!("tree            {}", tree_text(&i.tree));
     }
     println!("spec hash       {}", i.spec_hash);
     println!("sections        offset      bytes");
-    for s in &i.sections {
-        println!("  {:<13} {:>8} {:>10}", s.name, s.offset, s.bytes);
+    let per_piece = mpc_runtime::format::sec2::PIECE_COUNT;
+    for (n, s) in i.sections.iter().enumerate() {
+        // Per-piece sections are labelled with their piece.
+        let global = mpc_runtime::format::sec2::GLOBAL_COUNT;
+        let count = i.pieces.as_ref().map_or(0, Vec::len);
+        let piece = if n >= global && (n - global) / per_piece < count {
+            format!("p{} ", (n - global) / per_piece)
+        } else {
+            String::new()
+        };
+        let name = format!("{piece}{}", s.name);
+        let width = if i.pieces.is_some() { 16 } else { 13 };
+        println!("  {:<width$} {:>8} {:>10}", name, s.offset, s.bytes);
     }
 }
 

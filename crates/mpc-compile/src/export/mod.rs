@@ -9,4 +9,4 @@ pub mod cfmt;
 pub mod json;
 
 pub use c::{export_c, CSource, ExportCError};
-pub use json::TableJson;
+pub use json::{JsonExport, PieceJson, ScheduledTableJson, TableJson};

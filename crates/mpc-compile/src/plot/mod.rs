@@ -95,6 +95,10 @@ pub struct PlotOptions {
     pub grid: usize,
     /// States to overlay as a polyline with markers (projected onto the plane's axes).
     pub trajectory: Option<Vec<Vec<f64>>>,
+    /// `(i, P)` when the controller is piece i of a table with P scheduling pieces: the title
+    /// names the piece, and [`Colouring::Input`] then takes the piece's barycentric
+    /// coordinates λ.
+    pub piece: Option<(usize, usize)>,
 }
 
 /// A heat-map rectangle with its colour.
@@ -313,8 +317,11 @@ fn with_margin(b: Bounds, fixed_y: Option<(f64, f64)>) -> Bounds {
 }
 
 fn title(c: &ExplicitController, opts: &PlotOptions, drawn: usize) -> String {
+    let piece = opts
+        .piece
+        .map_or(String::new(), |(i, n)| format!(", piece {i} of {n}"));
     let mut t = format!(
-        "{}: {} regions, {} laws",
+        "{}{piece}: {} regions, {} laws",
         opts.name,
         c.regions.len(),
         c.laws.len()
@@ -332,7 +339,8 @@ fn title(c: &ExplicitController, opts: &PlotOptions, drawn: usize) -> String {
         Colouring::Value => t.push_str(", value"),
         Colouring::Input { k, theta } => {
             let th: Vec<String> = theta.iter().map(|v| format!("{v:.3}")).collect();
-            t.push_str(&format!(", u{} at θ = ({})", k + 1, th.join(", ")));
+            let var = if opts.piece.is_some() { "λ" } else { "θ" };
+            t.push_str(&format!(", u{} at {var} = ({})", k + 1, th.join(", ")));
         }
     }
     t
@@ -557,6 +565,7 @@ mod tests {
             colouring,
             grid: 20,
             trajectory: None,
+            piece: None,
         }
     }
 
