@@ -488,7 +488,11 @@ fn combine_pieces(stage: usize, parts: &[CostToGo]) -> Result<CostToGo, CompileE
     let (mut a, mut b) = (Vec::new(), Vec::new());
     for part in parts {
         for (grad, c) in &part.pieces {
-            let key: Vec<u64> = grad.iter().chain([c]).map(|v| (v + 0.0).to_bits()).collect();
+            let key: Vec<u64> = grad
+                .iter()
+                .chain([c])
+                .map(|v| (v + 0.0).to_bits())
+                .collect();
             if seen.insert(key) {
                 pieces.push((grad.clone(), *c));
             }
@@ -776,11 +780,13 @@ pub fn compile(
         .into_iter()
         .zip(pass.pieces)
         .zip(certificates)
-        .map(|(((solution, _), first_stage), certificate)| CompiledPiece {
-            solution,
-            first_stage,
-            certificate,
-        })
+        .map(
+            |(((solution, _), first_stage), certificate)| CompiledPiece {
+                solution,
+                first_stage,
+                certificate,
+            },
+        )
         .collect();
     Ok(Compiled {
         controller,

@@ -130,8 +130,10 @@ impl RegionCertificate {
             if let Some(cov) = &c.coverage {
                 let worse = match &out.coverage {
                     None => true,
-                    Some(cur) => (cur.passed() && !cov.passed())
-                        || (cur.passed() == cov.passed() && cov.max_gap > cur.max_gap),
+                    Some(cur) => {
+                        (cur.passed() && !cov.passed())
+                            || (cur.passed() == cov.passed() && cov.max_gap > cur.max_gap)
+                    }
                 };
                 if worse {
                     out.coverage = Some(cov.clone());

@@ -10,8 +10,8 @@
 mod error;
 mod hash;
 mod polytope;
-mod schema;
 mod scheduling;
+mod schema;
 mod tree;
 mod validate;
 

@@ -85,9 +85,8 @@ pub fn subdivide(face: &[usize], ntheta: usize, k: usize) -> Vec<Vec<Vec<f64>>> 
         }
     }
     ordered(0, k, &mut a, &mut starts);
-    let inside = |x: &[usize]| {
-        x.first().is_none_or(|&x1| x1 <= k) && x.windows(2).all(|w| w[0] >= w[1])
-    };
+    let inside =
+        |x: &[usize]| x.first().is_none_or(|&x1| x1 <= k) && x.windows(2).all(|w| w[0] >= w[1]);
     let mut out = Vec::new();
     for start in starts {
         // Depth-first over the permutations π, extending the path one unit step at a time.
@@ -257,10 +256,22 @@ impl Problem {
     pub fn restricted_to(&self, vertices: &[Vec<f64>]) -> Problem {
         let mut p = self.clone();
         p.ntheta = vertices.len();
-        p.a = vertices.iter().map(|v| combine_matrices(&self.a, v)).collect();
-        p.b = vertices.iter().map(|v| combine_matrices(&self.b, v)).collect();
-        p.e = vertices.iter().map(|v| combine_matrices(&self.e, v)).collect();
-        p.f = vertices.iter().map(|v| combine_vectors(&self.f, v)).collect();
+        p.a = vertices
+            .iter()
+            .map(|v| combine_matrices(&self.a, v))
+            .collect();
+        p.b = vertices
+            .iter()
+            .map(|v| combine_matrices(&self.b, v))
+            .collect();
+        p.e = vertices
+            .iter()
+            .map(|v| combine_matrices(&self.e, v))
+            .collect();
+        p.f = vertices
+            .iter()
+            .map(|v| combine_vectors(&self.f, v))
+            .collect();
         p.scheduling = SchedulingSet::whole(vertices.len());
         p
     }
@@ -323,14 +334,20 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         for _ in 0..500 {
             let (x, y): (f64, f64) = (rng.random(), rng.random());
-            let (x, y) = if x + y > 1.0 { (1.0 - x, 1.0 - y) } else { (x, y) };
+            let (x, y) = if x + y > 1.0 {
+                (1.0 - x, 1.0 - y)
+            } else {
+                (x, y)
+            };
             let theta = [x, y, 1.0 - x - y];
             let inside = pieces.iter().filter(|p| {
                 // barycentric in the 2-D (θ0, θ1) chart
                 let (a, b, c) = (&p[0], &p[1], &p[2]);
                 let det = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
-                let l1 = ((theta[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (theta[1] - a[1])) / det;
-                let l2 = ((b[0] - a[0]) * (theta[1] - a[1]) - (theta[0] - a[0]) * (b[1] - a[1])) / det;
+                let l1 =
+                    ((theta[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (theta[1] - a[1])) / det;
+                let l2 =
+                    ((b[0] - a[0]) * (theta[1] - a[1]) - (theta[0] - a[0]) * (b[1] - a[1])) / det;
                 l1 >= -1e-12 && l2 >= -1e-12 && l1 + l2 <= 1.0 + 1e-12
             });
             assert!(inside.count() >= 1, "{theta:?} not covered");

@@ -6,9 +6,9 @@ use std::ops::Range;
 
 use super::error::{Ctx, SpecError, SpecErrorKind};
 use super::polytope::{box_vertices, GeometryError, HPolytope, MAX_BOX_VERTEX_DIM, MAX_VERTEX_DIM};
+use super::scheduling::SchedulingSet;
 use super::schema::{RawSet, RawSpec, SetForm};
 use super::tree::{Located, Mat};
-use super::scheduling::SchedulingSet;
 use super::{Norm, Problem};
 
 /// Largest accepted horizon N.
