@@ -62,6 +62,9 @@ pub enum ThetaDistribution {
     Simplex,
     /// A vertex e_j of the simplex, j uniform (switching between vertex systems).
     Vertices,
+    /// On the spec's scheduling set: a piece uniformly, then θ uniformly in it (the same
+    /// as `Simplex` without `[scheduling]`).
+    Pieces,
 }
 
 /// Settings of a study.
@@ -355,9 +358,11 @@ pub fn grid_points(lower: &[f64], upper: &[f64], grid: usize) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// `len` values of θ drawn from `dist`.
+/// `len` values of θ drawn from `dist`; `pieces` is the scheduling set (vertices of each
+/// piece), used by [`ThetaDistribution::Pieces`].
 pub fn draw_sequence(
     ntheta: usize,
+    pieces: &[Vec<Vec<f64>>],
     len: usize,
     dist: ThetaDistribution,
     rng: &mut ChaCha8Rng,
@@ -365,6 +370,11 @@ pub fn draw_sequence(
     (0..len)
         .map(|_| match dist {
             ThetaDistribution::Simplex => sample_simplex(ntheta, rng),
+            ThetaDistribution::Pieces => {
+                let piece = &pieces[rng.random_range(0..pieces.len())];
+                let lambda = sample_simplex(piece.len(), rng);
+                crate::verify::point_of(piece, &lambda)
+            }
             ThetaDistribution::Vertices => {
                 let mut e = vec![0.0; ntheta];
                 e[rng.random_range(0..ntheta)] = 1.0;
@@ -388,12 +398,19 @@ pub fn draw_all_sequences(
     let mut tail = ChaCha8Rng::seed_from_u64(options.seed);
     tail.set_stream(1);
     let (nt, dist) = (problem.ntheta, options.theta);
+    let pieces = &problem.scheduling.pieces;
     (0..points)
         .map(|_| {
             (0..options.sequences)
                 .map(|_| {
-                    let mut seq = draw_sequence(nt, options.steps, dist, &mut main);
-                    seq.extend(draw_sequence(nt, problem.horizon - 1, dist, &mut tail));
+                    let mut seq = draw_sequence(nt, pieces, options.steps, dist, &mut main);
+                    seq.extend(draw_sequence(
+                        nt,
+                        pieces,
+                        problem.horizon - 1,
+                        dist,
+                        &mut tail,
+                    ));
                     seq
                 })
                 .collect()

@@ -19,6 +19,8 @@ pub enum ThetaArg {
     Simplex,
     /// A uniformly chosen simplex vertex (switching).
     Vertices,
+    /// On the spec's `[scheduling]` set: a piece uniformly, then θ uniformly in it.
+    Pieces,
 }
 
 /// Arguments of `closed-loop`.
@@ -249,6 +251,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         theta: match args.theta {
             ThetaArg::Simplex => ThetaDistribution::Simplex,
             ThetaArg::Vertices => ThetaDistribution::Vertices,
+            ThetaArg::Pieces => ThetaDistribution::Pieces,
         },
         theta_aware: args.theta_aware,
     };
