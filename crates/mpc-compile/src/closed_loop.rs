@@ -949,7 +949,7 @@ R = [[0.01]]
     fn sequences_are_seeded_and_on_the_simplex() {
         let draw = |dist| {
             let mut rng = ChaCha8Rng::seed_from_u64(7);
-            draw_sequence(3, 50, dist, &mut rng)
+            draw_sequence(3, &[], 50, dist, &mut rng)
         };
         assert_eq!(
             draw(ThetaDistribution::Simplex),
