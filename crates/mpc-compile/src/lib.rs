@@ -79,15 +79,32 @@
 //! assert!(err.to_string().starts_with("bad.toml:"), "{err}");
 //! ```
 
-pub mod closed_loop;
-mod dense;
-pub mod dp;
-pub mod export;
-pub mod geometry;
-pub mod lp;
-pub mod mplp;
-pub mod plot;
-pub mod polya;
+// Modules by layer, in dependency order (each uses only the modules above it); blank
+// lines keep rustfmt from sorting them.
+
+// Foundations.
+mod dense; // dense linear algebra helpers
+
+pub mod lp; // exact dual simplex, clarabel reference
+
+pub mod geometry; // polyhedra, double description, polygons
+
+// The pipeline: spec → Pólya relaxation → mpLP → dynamic program → table.
 pub mod spec;
+
+pub mod polya;
+
+pub mod mplp;
+
+pub mod dp;
+
 pub mod table;
-pub mod verify;
+
+// Tools on tables.
+pub mod verify; // table against the implicit first-stage LP
+
+pub mod closed_loop; // closed-loop studies against the clairvoyant optimum
+
+pub mod export; // JSON and C
+
+pub mod plot;

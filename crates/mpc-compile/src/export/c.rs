@@ -334,7 +334,7 @@ static int {p}_contains(size_t r, const double *zhat)\n{{\n    \
         let mut words = Vec::with_capacity(4 * t.nodes.len());
         for n in &t.nodes {
             match *n {
-                TreeNode::Split { plane, left, right } => {
+                TreeNode::Internal { plane, left, right } => {
                     words.extend([0, plane as u32, left as u32, right as u32])
                 }
                 TreeNode::Leaf { first, count } => words.extend([1, first as u32, count as u32, 0]),

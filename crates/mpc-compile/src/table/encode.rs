@@ -62,7 +62,7 @@ pub(super) fn sections(
     if let Some(t) = tree {
         for n in &t.nodes {
             let words = match *n {
-                TreeNode::Split { plane, left, right } => [
+                TreeNode::Internal { plane, left, right } => [
                     format::NODE_INTERNAL,
                     u32_of("tree plane", plane)?,
                     u32_of("tree node", left)?,

@@ -57,8 +57,8 @@ impl Default for TreeOptions {
 /// One node in preorder; mirrors the runtime's `TreeNode`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TreeNode {
-    /// Split on `planes[plane]`: `left` if `a'ẑ <= b`, else `right`.
-    Split {
+    /// Internal node: split on `planes[plane]`: `left` if `a'ẑ <= b`, else `right`.
+    Internal {
         /// Index into [`PointLocationTree::planes`].
         plane: usize,
         /// Left child (always this node's index + 1).
@@ -404,7 +404,7 @@ impl<'c> Builder<'c> {
         let me = self.out.nodes.len();
         let plane = self.out.planes.len();
         self.out.planes.push((p.a.clone(), p.b));
-        self.out.nodes.push(TreeNode::Split {
+        self.out.nodes.push(TreeNode::Internal {
             plane,
             left: me + 1,
             right: 0,
@@ -416,7 +416,7 @@ impl<'c> Builder<'c> {
         self.build(&l, cell, depth + 1);
         cell.pop();
         let right_index = self.out.nodes.len();
-        if let TreeNode::Split { right, .. } = &mut self.out.nodes[me] {
+        if let TreeNode::Internal { right, .. } = &mut self.out.nodes[me] {
             *right = right_index;
         }
         cell.push(Half {
@@ -462,7 +462,7 @@ pub fn read_tree(bytes: &[u8]) -> Result<Option<PointLocationTree>, TableError> 
     for i in 0..stats.nodes {
         nodes.push(match t.tree_node(i).ok_or(missing)? {
             mpc_runtime::TreeNode::Internal { plane, left, right } => {
-                TreeNode::Split { plane, left, right }
+                TreeNode::Internal { plane, left, right }
             }
             mpc_runtime::TreeNode::Leaf { first, count } => TreeNode::Leaf { first, count },
             _ => return Err(missing),

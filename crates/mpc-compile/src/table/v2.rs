@@ -578,7 +578,7 @@ pub(super) fn decode_v2(bytes: &[u8]) -> Result<DecodedV2, TableError> {
                 .chunks(4)
                 .map(|w| {
                     if w[0] == format::NODE_INTERNAL {
-                        TreeNode::Split {
+                        TreeNode::Internal {
                             plane: w[1] as usize,
                             left: w[2] as usize,
                             right: w[3] as usize,
