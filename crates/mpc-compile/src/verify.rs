@@ -7,7 +7,10 @@
 //! through `mpc-runtime`:
 //! * feasibility must agree (`outside_but_feasible`, `inside_but_infeasible`);
 //! * the table's value must equal the LP optimum, and the LP with the table's
-//!   `u_α` fixed must reach the same optimum (`max_value_gap`, relative);
+//!   `u_α` fixed must reach the same optimum (`max_value_gap`, relative); for an
+//!   approximate table (approximation section) both may exceed the optimum by the
+//!   certified `max(bound_abs, bound_rel · J*)` but never fall below it, and
+//!   `max_value_gap` measures what lies beyond that;
 //! * the applied input `u(θ)` must satisfy `U` and put every disturbed successor
 //!   in `X_1` at the sampled θ (`max_constraint_violation`).
 
@@ -42,6 +45,10 @@ pub struct VerifyReport {
     /// Largest relative value gap `|J_table − J_lp| / (1 + |J_lp|)`, over both the
     /// stored value and the LP re-solved with the table's law fixed.
     pub max_value_gap: f64,
+    /// Largest `J_table − J*` (absolute; 0 up to round-off for an exact table).
+    pub max_suboptimality: f64,
+    /// Largest `(J_table − J*) / J*` over samples with `J* > 0`.
+    pub max_relative_suboptimality: f64,
     /// Largest violation of U and of `successor ∈ X_1` by the applied input.
     pub max_constraint_violation: f64,
     /// Samples where the reference LP solver failed (not counted above).
@@ -238,6 +245,18 @@ pub fn verify_with(
             .partition(located.piece)
             .ok_or_else(|| VerifyError::Table("piece".into()))?;
         let (lp, layout) = (&piece.mplp, &piece.layout);
+        let certified = table.approximation(located.piece);
+        // The part of `found − optimum` not covered by the certified bound, relative.
+        let beyond = |found: f64, optimum: f64| -> f64 {
+            let allowed = certified.map_or(0.0, |b| b.bound_abs.max(b.bound_rel * optimum));
+            let excess = found - optimum;
+            let out = if excess < 0.0 {
+                -excess
+            } else {
+                (excess - allowed).max(0.0)
+            };
+            out / (1.0 + optimum.abs())
+        };
         let n_dec = lp.nz();
         let _ = lambda;
         let mut zhat = vec![0.0; nz];
@@ -263,8 +282,13 @@ pub fn verify_with(
                 // Stored value against the optimum.
                 if let (Some(a), Some(b)) = (region.value_a(), region.value_b()) {
                     let a: Vec<f64> = a.iter().collect();
-                    let gap = (dot(&a, &zhat) + b - value).abs() / (1.0 + value.abs());
-                    rep.max_value_gap = rep.max_value_gap.max(gap);
+                    let stored = dot(&a, &zhat) + b;
+                    rep.max_value_gap = rep.max_value_gap.max(beyond(stored, *value));
+                    rep.max_suboptimality = rep.max_suboptimality.max(stored - value);
+                    if *value > 0.0 {
+                        rep.max_relative_suboptimality =
+                            rep.max_relative_suboptimality.max((stored - value) / value);
+                    }
                 }
                 // LP with the table's u_α fixed reaches the optimum.
                 let law = partition
@@ -296,8 +320,7 @@ pub fn verify_with(
                 }
                 match solve_reference(reference, &lp.c, &lp.g, &h, &a_eq, &b_eq) {
                     LpOutcome::Optimal { value: fixed, .. } => {
-                        let gap = (fixed - value).abs() / (1.0 + value.abs());
-                        rep.max_value_gap = rep.max_value_gap.max(gap);
+                        rep.max_value_gap = rep.max_value_gap.max(beyond(fixed, *value));
                     }
                     LpOutcome::Infeasible => rep.max_value_gap = f64::INFINITY,
                     _ => rep.solver_failures += 1,

@@ -8,7 +8,7 @@ use anyhow::Context;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mpc_compile::dp::{self, BuildObserver, CompileOptions, StageReport};
 use mpc_compile::mplp::CERTIFY_TOL;
-use mpc_compile::table::{write_scheduled_table_with, TreeOptions, WriteOptions};
+use mpc_compile::table::{write_scheduled_table_tail, TailSections, TreeOptions, WriteOptions};
 
 use super::inspect::{create_output_dir, load_spec, write_output};
 
@@ -83,6 +83,8 @@ pub struct BuildFlags {
     pub max_stage_rows: usize,
     /// Certify every first-stage region; refuse to write a table that fails.
     pub certify: bool,
+    /// Write an approximate table that reached its region budget, with its bound.
+    pub accept_bound: bool,
 }
 
 pub fn run(
@@ -98,12 +100,14 @@ pub fn run(
         row_screening,
         max_stage_rows,
         certify,
+        accept_bound,
     } = flags;
     let options = CompileOptions {
         keep_stage_mplps: export_mplp.is_some(),
         no_row_screening: !row_screening,
         max_stage_rows,
         certify,
+        accept_bound,
         ..CompileOptions::default()
     };
     let bars = Bars::new(problem.horizon, problem.scheduling.pieces.len());
@@ -114,7 +118,12 @@ pub fn run(
     let write_options = WriteOptions {
         tree: with_tree.then(TreeOptions::default),
     };
-    let bytes = write_scheduled_table_with(&compiled.controller, &write_options)?;
+    let tail = TailSections {
+        approximation: (!compiled.approximation.is_empty())
+            .then_some(compiled.approximation.as_slice()),
+        signer: None,
+    };
+    let bytes = write_scheduled_table_tail(&compiled.controller, &write_options, &tail)?;
     // The table is written last: a failed build (exit != 0) never leaves a new table.
     if let Some(dir) = export_mplp {
         create_output_dir(dir, "--export-mplp")?;
@@ -153,6 +162,29 @@ pub fn run(
         }
     }
     write_output(&bytes, output)?;
+    for (p, a) in compiled.report.approximation.iter().enumerate() {
+        eprintln!(
+            "approximate first stage{}: {} regions from {} samples ({} rounds, {} LPs, {:.2} s); \
+             certified: cost <= optimum + max({:.3e}, {:.3e} × optimum){}",
+            if compiled.report.approximation.len() > 1 {
+                format!(" piece {p}")
+            } else {
+                String::new()
+            },
+            a.regions,
+            a.samples,
+            a.rounds,
+            a.lps,
+            a.seconds,
+            a.bound_abs,
+            a.bound_rel,
+            if a.within_tolerance {
+                ""
+            } else {
+                " (budget reached before the tolerance; accepted with --accept-bound)"
+            }
+        );
+    }
     let r = &compiled.report;
     eprintln!(
         "{}: {} regions, {} distinct laws, {} bytes, {:.2} s -> {}",

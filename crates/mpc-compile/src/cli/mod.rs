@@ -71,6 +71,10 @@ enum Command {
         /// optimal by LP duality; in the report); a failing table is not written.
         #[arg(long)]
         certify: bool,
+        /// With `[approximation]`: when `max_regions` is reached before the tolerance,
+        /// write the table with the bound it certifies instead of failing.
+        #[arg(long)]
+        accept_bound: bool,
     },
     /// Closed-loop comparison of explicit tables with the clairvoyant optimal controller.
     ClosedLoop(closed_loop::Args),
@@ -132,6 +136,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             no_row_screening,
             max_stage_rows,
             certify,
+            accept_bound,
         } => build::run(
             &spec,
             &output,
@@ -142,6 +147,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 row_screening: !no_row_screening,
                 max_stage_rows,
                 certify,
+                accept_bound,
             },
         ),
         Command::ClosedLoop(args) => closed_loop::run(args),

@@ -49,6 +49,10 @@ pub fn run(
             VIOLATION_TOL,
             report.solver_failures
         );
+        println!(
+            "table cost above the optimum: at most {:.3e} (absolute), {:.3e} (relative, where J* > 0)",
+            report.max_suboptimality, report.max_relative_suboptimality
+        );
         println!("{}", if report.passed { "PASSED" } else { "FAILED" });
     }
     Ok(if report.passed {

@@ -20,7 +20,9 @@ use crate::geometry::HPolytope;
 use crate::mplp::{self, Mplp, MplpError, MplpOptions, MplpSolution, RowScreening};
 use crate::polya::PolyaError;
 use crate::spec::{Norm, Problem};
-use crate::table::{ControllerPiece, ScheduledController, SCHEDULING_TOLERANCE};
+use crate::table::{
+    ApproximationRecord, ControllerPiece, ScheduledController, SCHEDULING_TOLERANCE,
+};
 
 /// Errors of the dynamic program.
 #[derive(Debug, thiserror::Error)]
@@ -46,6 +48,35 @@ pub enum CompileError {
         stage: usize,
         /// Cause.
         source: MplpError,
+    },
+    /// The approximate first stage failed.
+    #[error("piece {piece}: approximate first stage: {source}")]
+    Approximation {
+        /// Scheduling piece.
+        piece: usize,
+        /// Cause.
+        source: mplp::ApproximationError,
+    },
+    /// The region budget was reached before the tolerance.
+    #[error(
+        "piece {piece}: approximation.max_regions = {max_regions} reached before the tolerance: \
+         the {regions} regions certify a gap of at most {bound_abs:.3e} (absolute; \
+         tolerance_abs = {tolerance_abs:e}, tolerance_rel = {tolerance_rel:e}); raise max_regions \
+         or the tolerances, or accept this bound (build --accept-bound); no table written"
+    )]
+    ApproximationBudget {
+        /// Scheduling piece.
+        piece: usize,
+        /// The budget.
+        max_regions: usize,
+        /// Regions reached.
+        regions: usize,
+        /// Certified absolute bound reached.
+        bound_abs: f64,
+        /// Requested absolute tolerance.
+        tolerance_abs: f64,
+        /// Requested relative tolerance.
+        tolerance_rel: f64,
     },
     /// Terminal cost with too many 1-norm pieces.
     #[error("cost.P has {0} nonzero rows; the 1-norm terminal cost is limited to 12 rows (4096 affine pieces)")]
@@ -189,6 +220,9 @@ pub struct BuildReport {
     /// Certificates per piece (only with more than one piece; the combined one above).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub piece_certificates: Vec<mplp::RegionCertificate>,
+    /// What the approximate first stage reached, one per piece (empty when exact).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub approximation: Vec<mplp::ApproximationReport>,
 }
 
 fn is_single_piece(pieces: &[Vec<Vec<f64>>]) -> bool {
@@ -227,9 +261,13 @@ pub struct CompileOptions {
     /// larger stage is refused with [`CompileError::TooManyRows`] before any memory
     /// is committed to it.
     pub max_stage_rows: usize,
-    /// Certify every first-stage region ([`mplp::certify_screened`]) and put the
+    /// Certify every first-stage region ([`mplp::certify_screened`], or
+    /// [`mplp::certify_approximation`] for an approximate first stage) and put the
     /// certificate in the report.
     pub certify: bool,
+    /// Write an approximate table whose region budget was reached before the tolerance,
+    /// with the bound it reached, instead of failing.
+    pub accept_bound: bool,
 }
 
 impl Default for CompileOptions {
@@ -241,6 +279,7 @@ impl Default for CompileOptions {
             intermediate_partitions: false,
             max_stage_rows: DEFAULT_MAX_STAGE_ROWS,
             certify: false,
+            accept_bound: false,
         }
     }
 }
@@ -255,6 +294,9 @@ pub struct Compiled {
     pub pieces: Vec<CompiledPiece>,
     /// Stage mpLPs when requested.
     pub stage_mplps: Vec<StageMplp>,
+    /// The certified bounds of an approximate first stage, one per piece (the table's
+    /// approximation section); empty for an exact table.
+    pub approximation: Vec<ApproximationRecord>,
 }
 
 /// Terminal cost `‖P(z − z_ref)‖` as the max of affine pieces, and `X_N = Z_T`.
@@ -685,7 +727,19 @@ pub fn compile(
     let started = Instant::now();
     let pass = backward_pass(problem, options, observer)?;
     observer.stage_started(0, problem.horizon);
-    let solved: Vec<(MplpSolution, StageReport)> = pass
+    let approximation = problem
+        .approximation
+        .as_ref()
+        .map(|a| mplp::ApproximationOptions {
+            tolerance_abs: a.tolerance_abs,
+            tolerance_rel: a.tolerance_rel,
+            max_regions: a.max_regions,
+            initial_points: match problem.z_ref.as_slice() {
+                [x, y] => vec![[*x, *y]],
+                _ => Vec::new(),
+            },
+        });
+    let solved: Vec<(MplpSolution, StageReport, Option<mplp::ApproximationReport>)> = pass
         .pieces
         .par_iter()
         .enumerate()
@@ -693,7 +747,27 @@ pub fn compile(
             let t0 = Instant::now();
             let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
             let screening = (!options.no_row_screening).then_some(&first.screening);
-            let solution = solve_stage(0, &first.mplp, screening, &options.mplp, &progress)?;
+            let (solution, approx) = match &approximation {
+                None => (
+                    solve_stage(0, &first.mplp, screening, &options.mplp, &progress)?,
+                    None,
+                ),
+                Some(a) => {
+                    let (solution, report) = mplp::approximate(&first.mplp, a)
+                        .map_err(|source| CompileError::Approximation { piece: p, source })?;
+                    if !report.within_tolerance && !options.accept_bound {
+                        return Err(CompileError::ApproximationBudget {
+                            piece: p,
+                            max_regions: a.max_regions,
+                            regions: report.regions,
+                            bound_abs: report.max_gap,
+                            tolerance_abs: a.tolerance_abs,
+                            tolerance_rel: a.tolerance_rel,
+                        });
+                    }
+                    (solution, Some(report))
+                }
+            };
             let mut report = stage_report(0, first.polya, &first.mplp, &solution, t0);
             report.piece = p;
             report.powers_reznick = powers_reznick_report(
@@ -701,13 +775,13 @@ pub fn compile(
                 &first.robust_polys,
                 centre_optimiser(&solution).as_ref(),
             );
-            Ok((solution, report))
+            Ok((solution, report, approx))
         })
         .collect::<Result<_, CompileError>>()?;
     let mut stages = pass.stages;
     let spec_hash = problem.canonical_hash();
     let mut controller_pieces = Vec::with_capacity(solved.len());
-    for ((solution, report), first) in solved.iter().zip(&pass.pieces) {
+    for ((solution, report, _), first) in solved.iter().zip(&pass.pieces) {
         observer.stage_finished(report);
         stages.push(report.clone());
         let mut controller = controller_from_first_stage(&first.problem, &first.layout, solution);
@@ -738,13 +812,28 @@ pub fn compile(
     let certificates: Vec<Option<mplp::RegionCertificate>> = solved
         .par_iter()
         .zip(&pass.pieces)
-        .map(|((solution, _), first)| {
-            options
-                .certify
-                .then(|| mplp::certify_screened(&first.mplp, Some(&first.screening), solution))
+        .map(|((solution, _, _), first)| {
+            options.certify.then(|| match &approximation {
+                None => mplp::certify_screened(&first.mplp, Some(&first.screening), solution),
+                Some(a) => mplp::certify_approximation(&first.mplp, solution, a),
+            })
         })
         .collect();
-    let region_counts: Vec<usize> = solved.iter().map(|(s, _)| s.regions.len()).collect();
+    let region_counts: Vec<usize> = solved.iter().map(|(s, _, _)| s.regions.len()).collect();
+    let approximation_reports: Vec<mplp::ApproximationReport> =
+        solved.iter().filter_map(|(_, _, a)| a.clone()).collect();
+    let records: Vec<ApproximationRecord> = match &problem.approximation {
+        None => Vec::new(),
+        Some(a) => approximation_reports
+            .iter()
+            .map(|r| ApproximationRecord {
+                tolerance_abs: a.tolerance_abs,
+                tolerance_rel: a.tolerance_rel,
+                bound_abs: r.bound_abs,
+                bound_rel: r.bound_rel,
+            })
+            .collect(),
+    };
     let first_stage_certificate = options.certify.then(|| {
         let each: Vec<mplp::RegionCertificate> = certificates.iter().flatten().cloned().collect();
         mplp::RegionCertificate::combine(&each, &region_counts)
@@ -775,13 +864,14 @@ pub fn compile(
         total_seconds,
         first_stage_certificate,
         piece_certificates,
+        approximation: approximation_reports,
     };
     let pieces = solved
         .into_iter()
         .zip(pass.pieces)
         .zip(certificates)
         .map(
-            |(((solution, _), first_stage), certificate)| CompiledPiece {
+            |(((solution, _, _), first_stage), certificate)| CompiledPiece {
                 solution,
                 first_stage,
                 certificate,
@@ -793,6 +883,7 @@ pub fn compile(
         report,
         pieces,
         stage_mplps: pass.stage_mplps,
+        approximation: records,
     })
 }
 

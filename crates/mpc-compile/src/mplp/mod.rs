@@ -79,6 +79,7 @@
 //! }
 //! ```
 
+mod approximate;
 mod certify;
 mod coverage;
 pub mod examples;
@@ -90,6 +91,10 @@ mod screening;
 mod solution;
 mod value;
 
+pub use approximate::{
+    approximate, certify_approximation, ApproximationError, ApproximationOptions,
+    ApproximationReport,
+};
 pub use certify::{
     certify, certify_screened, RegionCertificate, CERTIFY_TOL, COVERAGE_DELTA, COVERAGE_REGION_TOL,
 };

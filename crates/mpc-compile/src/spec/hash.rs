@@ -15,7 +15,9 @@
 //! 10. `exploration_box`: byte 0 if absent, else byte 1 and vectors lower, upper;
 //! 11. only when the scheduling set is not the whole simplex with `split = 1`: the bytes
 //!     `b"scheduling"`, the number of faces, each face as its length and its (ascending)
-//!     vertex indices, then `split`.
+//!     vertex indices, then `split`;
+//! 12. only with `[approximation]`: the bytes `b"approximation"`, `tolerance_abs`,
+//!     `tolerance_rel` (reals) and `max_regions`.
 //!
 //! A vector is its length then its entries; a matrix is its row count, its column
 //! count (0 without rows) then its entries row by row. Every part is length-prefixed,
@@ -111,6 +113,12 @@ pub(crate) fn canonical_hash(p: &Problem) -> [u8; 32] {
             face.iter().for_each(|&v| w.int(v));
         }
         w.int(p.scheduling.split);
+    }
+    if let Some(a) = &p.approximation {
+        w.0.update(b"approximation");
+        w.real(a.tolerance_abs);
+        w.real(a.tolerance_rel);
+        w.int(a.max_regions);
     }
     w.0.finalize().into()
 }

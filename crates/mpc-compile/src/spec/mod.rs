@@ -23,7 +23,7 @@ pub use polytope::{
     MAX_VERTEX_SUBSETS,
 };
 pub use scheduling::{subdivide, SchedulingSet, MAX_SCHEDULING_PIECES};
-pub use validate::{MAX_HORIZON, MAX_INPUT_DEGREE, MAX_POLYA_DEGREE};
+pub use validate::{DEFAULT_MAX_REGIONS, MAX_HORIZON, MAX_INPUT_DEGREE, MAX_POLYA_DEGREE};
 
 use error::Ctx;
 
@@ -98,6 +98,21 @@ pub struct Problem {
     pub exploration_box: Option<(Vec<f64>, Vec<f64>)>,
     /// The set S ⊆ Θ that θ can take (`[scheduling]`); the whole simplex when absent.
     pub scheduling: SchedulingSet,
+    /// `[approximation]`: an ε-suboptimal first stage of bounded size; exact when `None`.
+    pub approximation: Option<Approximation>,
+}
+
+/// Tolerances and budget of the approximate first stage (`[approximation]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Approximation {
+    /// The table's cost may exceed the optimum by at most
+    /// `max(tolerance_abs, tolerance_rel · J*)` at every feasible ẑ.
+    pub tolerance_abs: f64,
+    /// See `tolerance_abs`.
+    pub tolerance_rel: f64,
+    /// Largest number of regions per piece; reaching it first fails the build (unless the
+    /// reached bound is accepted with `build --accept-bound`).
+    pub max_regions: usize,
 }
 
 impl Problem {

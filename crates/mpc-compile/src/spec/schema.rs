@@ -23,6 +23,7 @@ const BOX_KEYS: &[&str] = &["lower", "upper"];
 const SET_KEYS: &[&str] = &["lower", "upper", "A", "b"];
 const DISTURBANCE_KEYS: &[&str] = &["lower", "upper", "A", "b", "vertices"];
 const SCHEDULING_KEYS: &[&str] = &["pieces", "split"];
+const APPROXIMATION_KEYS: &[&str] = &["tolerance_abs", "tolerance_rel", "max_regions"];
 const TOP_KEYS: &[&str] = &[
     "problem",
     "system",
@@ -33,6 +34,7 @@ const TOP_KEYS: &[&str] = &[
     "cost",
     "exploration",
     "scheduling",
+    "approximation",
 ];
 
 pub(crate) struct RawProblem {
@@ -90,6 +92,15 @@ pub(crate) struct RawScheduling {
     pub span: Range<usize>,
 }
 
+/// `[approximation]`: tolerances and region budget of the approximate first stage.
+pub(crate) struct RawApproximation {
+    pub tolerance_abs: Option<Located<f64>>,
+    pub tolerance_rel: Option<Located<f64>>,
+    pub max_regions: Option<Located<usize>>,
+    /// Span of the table (its header).
+    pub span: Range<usize>,
+}
+
 pub(crate) struct RawSpec {
     pub problem: RawProblem,
     pub system: RawSystem,
@@ -100,6 +111,7 @@ pub(crate) struct RawSpec {
     pub cost: RawCost,
     pub exploration: Option<RawSet>,
     pub scheduling: Option<RawScheduling>,
+    pub approximation: Option<RawApproximation>,
 }
 
 /// Reads the whole document.
@@ -118,6 +130,7 @@ pub(crate) fn read(ctx: Ctx<'_>, root: &Node) -> Result<RawSpec, SpecError> {
         read_set(ctx, n, "exploration", BOX_KEYS)
     })?;
     let scheduling = optional(&top, "scheduling", |n| read_scheduling(ctx, n))?;
+    let approximation = optional(&top, "approximation", |n| read_approximation(ctx, n))?;
     Ok(RawSpec {
         problem,
         system,
@@ -128,6 +141,26 @@ pub(crate) fn read(ctx: Ctx<'_>, root: &Node) -> Result<RawSpec, SpecError> {
         cost,
         exploration,
         scheduling,
+        approximation,
+    })
+}
+
+fn read_approximation(ctx: Ctx<'_>, node: &Node) -> Result<RawApproximation, SpecError> {
+    let t = ctx.table(node, "approximation", APPROXIMATION_KEYS)?;
+    let number = |key: &str| {
+        optional(&t, key, |n| {
+            let path = t.field(key);
+            Ok(ctx.at(ctx.number(n, &path)?, n, &path))
+        })
+    };
+    Ok(RawApproximation {
+        tolerance_abs: number("tolerance_abs")?,
+        tolerance_rel: number("tolerance_rel")?,
+        max_regions: optional(&t, "max_regions", |n| {
+            let path = t.field("max_regions");
+            Ok(ctx.at(ctx.count(n, &path)?, n, &path))
+        })?,
+        span: node.span.clone(),
     })
 }
 

@@ -9,6 +9,7 @@ use super::polytope::{box_vertices, GeometryError, HPolytope, MAX_BOX_VERTEX_DIM
 use super::scheduling::SchedulingSet;
 use super::schema::{RawSet, RawSpec, SetForm};
 use super::tree::{Located, Mat};
+use super::Approximation;
 use super::{Norm, Problem};
 
 /// Largest accepted horizon N.
@@ -235,6 +236,10 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Problem, SpecError>
         Some(sch) => super::scheduling::validate(ctx, sch, ntheta)?,
         None => SchedulingSet::whole(ntheta),
     };
+    let approximation = match &raw.approximation {
+        Some(a) => Some(approximation(ctx, a, nz)?),
+        None => None,
+    };
     let q = c.q.value.clone();
     let terminal_set = terminal.map_or_else(|| state.poly.clone(), |t| t.poly);
     Ok(Problem {
@@ -264,6 +269,65 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Problem, SpecError>
         cost_bound: p.cost_bound.value,
         exploration_box,
         scheduling,
+        approximation,
+    })
+}
+
+/// Default of `[approximation].max_regions`.
+pub const DEFAULT_MAX_REGIONS: usize = 10_000;
+
+fn approximation(
+    ctx: Ctx<'_>,
+    a: &super::schema::RawApproximation,
+    nz: usize,
+) -> Result<Approximation, SpecError> {
+    use SpecErrorKind::Value;
+    for t in [&a.tolerance_abs, &a.tolerance_rel].into_iter().flatten() {
+        if t.value < 0.0 {
+            return Err(err_at(
+                ctx,
+                Value,
+                t,
+                format!("a tolerance must be >= 0, found {}", t.value),
+            ));
+        }
+    }
+    let tolerance_abs = a.tolerance_abs.as_ref().map_or(0.0, |t| t.value);
+    let tolerance_rel = a.tolerance_rel.as_ref().map_or(0.0, |t| t.value);
+    if tolerance_abs == 0.0 && tolerance_rel == 0.0 {
+        return Err(ctx.err(
+            Value,
+            &a.span,
+            "approximation",
+            "give tolerance_abs > 0 or tolerance_rel > 0 (without [approximation] the first stage is exact)",
+        ));
+    }
+    if nz != 2 {
+        return Err(ctx.err(
+            Value,
+            &a.span,
+            "approximation",
+            format!(
+                "the approximate first stage supports nz = 2 states; this problem has nz = {nz}"
+            ),
+        ));
+    }
+    let max_regions = a
+        .max_regions
+        .as_ref()
+        .map_or(DEFAULT_MAX_REGIONS, |m| m.value);
+    if let Some(m) = a.max_regions.as_ref().filter(|m| m.value < 2) {
+        return Err(err_at(
+            ctx,
+            Value,
+            m,
+            format!("max_regions must be >= 2, found {}", m.value),
+        ));
+    }
+    Ok(Approximation {
+        tolerance_abs,
+        tolerance_rel,
+        max_regions,
     })
 }
 

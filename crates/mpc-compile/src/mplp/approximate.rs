@@ -1,0 +1,818 @@
+//! A certified ε-suboptimal explicit solution of an mpLP in two parameters, by simplicial
+//! interpolation of exact vertex solutions (after Bemporad & Filippi's approximate
+//! multiparametric convex programming and Jones & Morari's polytopic approximation).
+//!
+//! 1. The feasible set X of the parameter is computed exactly as a polygon: the projection of
+//!    the LP's feasible set by support LPs (an edge whose outward support exceeds it is split
+//!    at the support point, until every edge is a facet).
+//! 2. The LP is solved exactly at the polygon's vertices and an interior point; each sample i
+//!    keeps one optimal decision v_i and its value J_i.
+//! 3. The regions are the triangles of the lower convex envelope of the lifted samples
+//!    (x_i, J_i) over X (a regular triangulation kept by Lawson flips). On a triangle the
+//!    decision is the affine interpolation of its vertices' v_i: it is feasible at every point
+//!    of the triangle (the LP's feasible set is convex jointly in (x, v)), and its cost is the
+//!    envelope.
+//! 4. The suboptimality on a triangle T with vertices x_1..x_3 is one LP,
+//!    `max Σ λ_i J_i − c'v` over λ in the unit simplex and v feasible at x = Σ λ_i x_i; its
+//!    maximiser (with v optimal there) is the next sample. A triangle is accepted when that gap
+//!    is at most `tolerance_abs`, or when `max Σ λ_i J_i − (1 + tolerance_rel) c'v ≤ 0`
+//!    (the relative bound on the whole triangle). Samples are inserted until every triangle is
+//!    accepted or the region budget is reached.
+//!
+//! Hand-written because no crate offers approximate explicit MPC; the LPs are the compiler's
+//! own exact simplex (`lp::simplex`).
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use super::{CriticalRegion, Mplp, MplpSolution, MplpStats};
+use crate::geometry::HPolytope;
+use crate::lp::simplex::{solve_boxed, SimplexOutcome, SimplexSettings};
+
+/// Settings of [`approximate`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct ApproximationOptions {
+    /// Accept a triangle whose cost exceeds the optimum by at most this (absolute).
+    pub tolerance_abs: f64,
+    /// Accept a triangle whose cost is at most (1 + this) × the optimum everywhere on it.
+    pub tolerance_rel: f64,
+    /// Largest number of regions (triangles).
+    pub max_regions: usize,
+    /// Points sampled from the start besides the polygon's vertices and centroid (the
+    /// reference point of the problem: where the optimum is smallest, the envelope should
+    /// touch it); points outside the feasible set are skipped.
+    pub initial_points: Vec<[f64; 2]>,
+}
+
+/// What the approximation reached.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ApproximationReport {
+    /// Triangles (regions) of the result.
+    pub regions: usize,
+    /// Samples (exact LP solutions at points of X).
+    pub samples: usize,
+    /// Vertices of the feasible polygon X.
+    pub polygon_vertices: usize,
+    /// Refinement rounds.
+    pub rounds: usize,
+    /// LPs solved (support, sample and bound LPs).
+    pub lps: usize,
+    /// Largest certified absolute gap over the triangles accepted by the absolute bound.
+    pub bound_abs: f64,
+    /// `tolerance_rel` when some triangle is accepted by the relative bound, else 0.
+    pub bound_rel: f64,
+    /// Largest absolute gap over all triangles (also those accepted by the relative bound).
+    pub max_gap: f64,
+    /// Whether every triangle met a tolerance (false: the budget was reached first).
+    pub within_tolerance: bool,
+    /// Seconds.
+    pub seconds: f64,
+}
+
+/// Why no approximation was computed.
+#[derive(Debug, thiserror::Error)]
+pub enum ApproximationError {
+    /// Only two parameters are supported.
+    #[error("the approximate first stage supports 2 parameters (nz = 2); this problem has {0}")]
+    Dimension(usize),
+    /// The feasible set is empty or not full-dimensional.
+    #[error("the feasible set of the first stage is empty or has no interior")]
+    EmptyFeasibleSet,
+    /// An LP failed.
+    #[error("LP failure: {0}")]
+    Lp(String),
+}
+
+/// Bounding box of the LPs (as elsewhere in the compiler).
+const BIG: f64 = 1e7;
+/// Relative flatness below which two lifted triangles count as coplanar (no flip).
+const FLIP_TOL: f64 = 1e-10;
+/// The mixes μ of the absolute and relative tolerance tried on a triangle (μ = 1, the
+/// absolute bound alone, is tried first).
+const MIXES: [f64; 4] = [0.0, 0.5, 0.25, 0.75];
+/// Each round inserts samples for the failing triangles whose gap is at least this
+/// fraction of the worst.
+const INSERT_FRACTION: f64 = 0.5;
+/// Points closer than this (relative to the polygon's diameter) are not inserted twice.
+const MIN_SPACING: f64 = 1e-9;
+
+/// Optimum of a gap LP: value, λ, and the decision v (optimal at Σ λ_i x_i when r = 0).
+type GapOptimum = (f64, [f64; 3], Vec<f64>);
+
+struct Lp<'a> {
+    p: &'a Mplp,
+    settings: SimplexSettings,
+    count: usize,
+}
+
+impl Lp<'_> {
+    fn solve(
+        &mut self,
+        c: &[f64],
+        rows: &[Vec<f64>],
+        h: &[f64],
+    ) -> Result<Option<Vec<f64>>, ApproximationError> {
+        self.count += 1;
+        match solve_boxed(c, rows, h, BIG, &self.settings) {
+            (SimplexOutcome::Optimal(o), false) => Ok(Some(o.y)),
+            (SimplexOutcome::Optimal(_), true) => Err(ApproximationError::Lp(
+                "unbounded (the 1e7 bounding box is binding)".into(),
+            )),
+            (SimplexOutcome::Infeasible { .. }, _) => Ok(None),
+            (SimplexOutcome::BadStart, _) => Err(ApproximationError::Lp("bad start".into())),
+            (SimplexOutcome::Failed(m), _) => Err(ApproximationError::Lp(m)),
+        }
+    }
+
+    /// `min c'v s.t. G v <= w + S x`: (v, value), None when infeasible.
+    fn at(&mut self, x: &[f64]) -> Result<Option<(Vec<f64>, f64)>, ApproximationError> {
+        let p = self.p;
+        let h: Vec<f64> = p.w.iter().zip(&p.s).map(|(w, s)| w + dot(s, x)).collect();
+        Ok(self.solve(&p.c, &p.g, &h)?.map(|v| {
+            let value = dot(&p.c, &v);
+            (v, value)
+        }))
+    }
+
+    /// The point of the feasible parameter set maximising `d'x` (with a feasible v).
+    fn support(&mut self, d: &[f64]) -> Result<Option<Vec<f64>>, ApproximationError> {
+        let p = self.p;
+        let (n, nx) = (p.c.len(), d.len());
+        let mut c = vec![0.0; n];
+        c.extend(d.iter().map(|v| -v));
+        let mut rows: Vec<Vec<f64>> =
+            p.g.iter()
+                .zip(&p.s)
+                .map(|(g, s)| g.iter().copied().chain(s.iter().map(|v| -v)).collect())
+                .collect();
+        let mut h = p.w.clone();
+        for (a, &b) in p.a_th.iter().zip(&p.b_th) {
+            rows.push(
+                std::iter::repeat_n(0.0, n)
+                    .chain(a.iter().copied())
+                    .collect(),
+            );
+            h.push(b);
+        }
+        Ok(self.solve(&c, &rows, &h)?.map(|y| y[n..n + nx].to_vec()))
+    }
+
+    /// `max Σ λ_i J_i − (1 + r) c'v` over λ ∈ Δ³, v feasible at Σ λ_i x_i: (value, λ, v).
+    fn gap(
+        &mut self,
+        x: &[[f64; 2]; 3],
+        j: &[f64; 3],
+        r: f64,
+    ) -> Result<Option<GapOptimum>, ApproximationError> {
+        let p = self.p;
+        let n = p.c.len();
+        // Variables (λ_1..λ_3, v); minimise (1 + r) c'v − Σ λ_i J_i.
+        let mut c: Vec<f64> = j.iter().map(|v| -v).collect();
+        c.extend(p.c.iter().map(|v| (1.0 + r) * v));
+        let mut rows = Vec::with_capacity(p.g.len() + 5);
+        for (g, s) in p.g.iter().zip(&p.s) {
+            let mut row: Vec<f64> = x.iter().map(|xi| -dot(s, xi)).collect();
+            row.extend_from_slice(g);
+            rows.push(row);
+        }
+        let mut h = p.w.clone();
+        for i in 0..3 {
+            let mut row = vec![0.0; 3 + n];
+            row[i] = -1.0;
+            rows.push(row);
+            h.push(0.0);
+        }
+        let mut sum = vec![0.0; 3 + n];
+        sum[..3].fill(1.0);
+        rows.push(sum.clone());
+        h.push(1.0);
+        rows.push(sum.iter().map(|v| -v).collect());
+        h.push(-1.0);
+        Ok(self.solve(&c, &rows, &h)?.map(|y| {
+            let lambda = [y[0], y[1], y[2]];
+            let v = y[3..].to_vec();
+            let value =
+                lambda.iter().zip(j).map(|(l, j)| l * j).sum::<f64>() - (1.0 + r) * dot(&p.c, &v);
+            (value, lambda, v)
+        }))
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+}
+
+/// The feasible polygon, counter-clockwise, by support LPs.
+fn feasible_polygon(lp: &mut Lp<'_>) -> Result<Vec<[f64; 2]>, ApproximationError> {
+    let mut pts: Vec<[f64; 2]> = Vec::new();
+    for d in [
+        [1.0, 0.0],
+        [0.0, 1.0],
+        [-1.0, 0.0],
+        [0.0, -1.0],
+        [1.0, 1.0],
+        [-1.0, 1.0],
+    ] {
+        let Some(x) = lp.support(&d)? else {
+            return Err(ApproximationError::EmptyFeasibleSet);
+        };
+        pts.push([x[0], x[1]]);
+    }
+    let mut poly = convex_hull(&pts);
+    if poly.len() < 3 {
+        return Err(ApproximationError::EmptyFeasibleSet);
+    }
+    let scale = diameter(&poly).max(1e-12);
+    // Edge (p, q) of a CCW polygon has outward normal (q_y − p_y, p_x − q_x).
+    let mut i = 0;
+    while i < poly.len() {
+        let (p, q) = (poly[i], poly[(i + 1) % poly.len()]);
+        let len = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
+        let n = [(q[1] - p[1]) / len, (p[0] - q[0]) / len];
+        let x = lp
+            .support(&n)?
+            .ok_or(ApproximationError::EmptyFeasibleSet)?;
+        let beyond = n[0] * x[0] + n[1] * x[1] - (n[0] * p[0] + n[1] * p[1]);
+        if beyond > 1e-9 * scale && poly.len() < 10_000 {
+            poly.insert(i + 1, [x[0], x[1]]);
+        } else {
+            i += 1;
+        }
+    }
+    Ok(poly)
+}
+
+fn diameter(pts: &[[f64; 2]]) -> f64 {
+    let mut d: f64 = 0.0;
+    for a in pts {
+        for b in pts {
+            d = d.max(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt());
+        }
+    }
+    d
+}
+
+/// Convex hull, counter-clockwise (Andrew's monotone chain), collinear points dropped.
+fn convex_hull(pts: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut p = pts.to_vec();
+    p.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let mut hull: Vec<[f64; 2]> = Vec::new();
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
+        for &q in iter {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+/// A triangulation of the samples (CCW triangles) with its directed-edge index.
+struct Triangulation {
+    x: Vec<[f64; 2]>,
+    j: Vec<f64>,
+    v: Vec<Vec<f64>>,
+    tris: Vec<Option<[usize; 3]>>,
+    /// Directed edge (a, b) → triangle whose CCW boundary contains it.
+    edge: BTreeMap<(usize, usize), usize>,
+}
+
+impl Triangulation {
+    fn add_tri(&mut self, t: [usize; 3]) -> usize {
+        let id = self.tris.len();
+        for k in 0..3 {
+            self.edge.insert((t[k], t[(k + 1) % 3]), id);
+        }
+        self.tris.push(Some(t));
+        id
+    }
+
+    fn remove_tri(&mut self, id: usize) -> [usize; 3] {
+        let t = self.tris[id].take().expect("live triangle");
+        for k in 0..3 {
+            self.edge.remove(&(t[k], t[(k + 1) % 3]));
+        }
+        t
+    }
+
+    /// Lifted height of the plane through triangle `t` at point `p`.
+    fn plane_at(&self, t: [usize; 3], p: [f64; 2]) -> f64 {
+        let (a, b, c) = (self.x[t[0]], self.x[t[1]], self.x[t[2]]);
+        let area = cross(a, b, c);
+        let l0 = cross(p, b, c) / area;
+        let l1 = cross(a, p, c) / area;
+        let l2 = 1.0 - l0 - l1;
+        l0 * self.j[t[0]] + l1 * self.j[t[1]] + l2 * self.j[t[2]]
+    }
+
+    /// Flip edges until the lifted surface is locally convex (the lower envelope).
+    fn legalize(&mut self, mut stack: Vec<(usize, usize)>) {
+        let mut guard = 0usize;
+        while let Some((a, b)) = stack.pop() {
+            guard += 1;
+            if guard > 10_000_000 {
+                break; // cannot happen for a regular triangulation; a hard stop, not a loop
+            }
+            let (Some(&t1), Some(&t2)) = (self.edge.get(&(a, b)), self.edge.get(&(b, a))) else {
+                continue;
+            };
+            let tri1 = self.tris[t1].expect("live");
+            let tri2 = self.tris[t2].expect("live");
+            let c = *tri1
+                .iter()
+                .find(|&&k| k != a && k != b)
+                .expect("third vertex");
+            let d = *tri2
+                .iter()
+                .find(|&&k| k != a && k != b)
+                .expect("third vertex");
+            let (pa, pb, pc, pd) = (self.x[a], self.x[b], self.x[c], self.x[d]);
+            // The flip to (c, d) is possible only if the quad a, d, b, c is strictly convex.
+            if cross(pc, pd, pa) <= 0.0 || cross(pd, pc, pb) <= 0.0 {
+                continue;
+            }
+            let plane = self.plane_at(tri1, pd);
+            let scale = 1.0
+                + self.j[a]
+                    .abs()
+                    .max(self.j[b].abs())
+                    .max(self.j[c].abs())
+                    .max(self.j[d].abs());
+            if self.j[d] >= plane - FLIP_TOL * scale {
+                continue;
+            }
+            self.remove_tri(t1);
+            self.remove_tri(t2);
+            self.add_tri([a, d, c]);
+            self.add_tri([d, b, c]);
+            stack.extend([(a, d), (d, b), (b, c), (c, a)]);
+        }
+    }
+
+    /// Inserts sample `k` (already pushed) into the triangle containing it.
+    fn insert(&mut self, k: usize, scale: f64) -> bool {
+        let p = self.x[k];
+        let Some((id, t, bary)) = self.tris.iter().enumerate().find_map(|(id, t)| {
+            let t = (*t)?;
+            let (a, b, c) = (self.x[t[0]], self.x[t[1]], self.x[t[2]]);
+            let area = cross(a, b, c);
+            let l = [
+                cross(p, b, c) / area,
+                cross(a, p, c) / area,
+                cross(a, b, p) / area,
+            ];
+            l.iter().all(|&v| v >= -1e-12).then_some((id, t, l))
+        }) else {
+            return false;
+        };
+        let too_close = t.iter().any(|&v| {
+            let q = self.x[v];
+            ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt() < MIN_SPACING * scale
+        });
+        if too_close {
+            return false;
+        }
+        let on_edge = (0..3).find(|&i| bary[i].abs() < 1e-9);
+        match on_edge {
+            None => {
+                self.remove_tri(id);
+                let [a, b, c] = t;
+                self.add_tri([a, b, k]);
+                self.add_tri([b, c, k]);
+                self.add_tri([c, a, k]);
+                self.legalize(vec![(a, b), (b, c), (c, a)]);
+            }
+            Some(i) => {
+                // On the edge opposite vertex i: split this triangle and its neighbour.
+                let (a, b) = (t[(i + 1) % 3], t[(i + 2) % 3]);
+                let c = t[i];
+                let other = self.edge.get(&(b, a)).copied();
+                self.remove_tri(id);
+                self.add_tri([a, k, c]);
+                self.add_tri([k, b, c]);
+                let mut stack = vec![(b, c), (c, a)];
+                if let Some(o) = other {
+                    let ot = self.remove_tri(o);
+                    let d = *ot
+                        .iter()
+                        .find(|&&v| v != a && v != b)
+                        .expect("third vertex");
+                    self.add_tri([b, k, d]);
+                    self.add_tri([k, a, d]);
+                    stack.extend([(a, d), (d, b)]);
+                }
+                self.legalize(stack);
+            }
+        }
+        true
+    }
+
+    fn live(&self) -> Vec<[usize; 3]> {
+        self.tris.iter().flatten().copied().collect()
+    }
+}
+
+/// Per-triangle result of the bound LPs.
+#[derive(Clone)]
+struct Bound {
+    gap: f64,
+    accepted_abs: bool,
+    accepted_rel: bool,
+    worst: ([f64; 2], Vec<f64>, f64),
+}
+
+/// The approximate explicit solution of `p` (two parameters) and what it reached.
+pub fn approximate(
+    p: &Mplp,
+    options: &ApproximationOptions,
+) -> Result<(MplpSolution, ApproximationReport), ApproximationError> {
+    let started = std::time::Instant::now();
+    if p.nx() != 2 {
+        return Err(ApproximationError::Dimension(p.nx()));
+    }
+    let mut lp = Lp {
+        p,
+        settings: SimplexSettings::default(),
+        count: 0,
+    };
+    let polygon = feasible_polygon(&mut lp)?;
+    let scale = diameter(&polygon);
+    let centroid = [
+        polygon.iter().map(|q| q[0]).sum::<f64>() / polygon.len() as f64,
+        polygon.iter().map(|q| q[1]).sum::<f64>() / polygon.len() as f64,
+    ];
+    let mut tri = Triangulation {
+        x: Vec::new(),
+        j: Vec::new(),
+        v: Vec::new(),
+        tris: Vec::new(),
+        edge: BTreeMap::new(),
+    };
+    for q in polygon.iter().chain([&centroid]) {
+        // A polygon vertex is feasible up to round-off: pull it inwards by 1e-9 if needed.
+        let mut x = *q;
+        let mut sol = lp.at(&x)?;
+        if sol.is_none() {
+            x = [
+                x[0] + 1e-9 * (centroid[0] - x[0]),
+                x[1] + 1e-9 * (centroid[1] - x[1]),
+            ];
+            sol = lp.at(&x)?;
+        }
+        let (v, j) = sol.ok_or(ApproximationError::EmptyFeasibleSet)?;
+        tri.x.push(x);
+        tri.j.push(j);
+        tri.v.push(v);
+    }
+    let m = polygon.len();
+    for i in 0..m {
+        tri.add_tri([i, (i + 1) % m, m]);
+    }
+    let edges: Vec<(usize, usize)> = (0..m).map(|i| (i, (i + 1) % m)).collect();
+    tri.legalize(edges);
+    for x in &options.initial_points {
+        if let Some((v, j)) = lp.at(x)? {
+            tri.x.push(*x);
+            tri.j.push(j);
+            tri.v.push(v);
+            if !tri.insert(tri.x.len() - 1, scale) {
+                tri.x.pop();
+                tri.j.pop();
+                tri.v.pop();
+            }
+        }
+    }
+
+    let mut cache: BTreeMap<[usize; 3], Bound> = BTreeMap::new();
+    let mut rounds = 0;
+    loop {
+        rounds += 1;
+        let live = tri.live();
+        let mut failing: Vec<(f64, [usize; 3])> = Vec::new();
+        for t in &live {
+            let mut key = *t;
+            key.sort_unstable();
+            if let std::collections::btree_map::Entry::Vacant(e) = cache.entry(key) {
+                e.insert(bound_of(&mut lp, &tri, *t, options)?);
+            }
+            let b = &cache[&key];
+            if !(b.accepted_abs || b.accepted_rel) {
+                failing.push((b.gap, key));
+            }
+        }
+        if failing.is_empty() || live.len() >= options.max_regions {
+            return Ok(finish(
+                p, &tri, &cache, &polygon, options, rounds, lp.count, started,
+            ));
+        }
+        // Worst first, and only the triangles whose gap is at least half the worst: a sample
+        // inserted for the worst triangle often lowers its neighbours' gaps too.
+        failing.sort_by(|a, b| b.0.partial_cmp(&a.0).expect("finite").then(a.1.cmp(&b.1)));
+        let worst = failing[0].0;
+        failing.retain(|f| f.0 >= INSERT_FRACTION * worst);
+        let mut inserted = 0;
+        for (_, key) in failing {
+            if tri.live().len() + 2 > options.max_regions {
+                break;
+            }
+            let (x, v, j) = cache[&key].worst.clone();
+            tri.x.push(x);
+            tri.j.push(j);
+            tri.v.push(v);
+            let k = tri.x.len() - 1;
+            if tri.insert(k, scale) {
+                inserted += 1;
+            } else {
+                tri.x.pop();
+                tri.j.pop();
+                tri.v.pop();
+            }
+        }
+        if inserted == 0 {
+            return Ok(finish(
+                p, &tri, &cache, &polygon, options, rounds, lp.count, started,
+            ));
+        }
+    }
+}
+
+fn bound_of(
+    lp: &mut Lp<'_>,
+    tri: &Triangulation,
+    t: [usize; 3],
+    options: &ApproximationOptions,
+) -> Result<Bound, ApproximationError> {
+    let x = [tri.x[t[0]], tri.x[t[1]], tri.x[t[2]]];
+    let j = [tri.j[t[0]], tri.j[t[1]], tri.j[t[2]]];
+    let (gap, lambda, v) = lp
+        .gap(&x, &j, 0.0)?
+        .ok_or_else(|| ApproximationError::Lp("bound LP infeasible on a triangle of X".into()))?;
+    let point = [
+        lambda.iter().zip(&x).map(|(l, q)| l * q[0]).sum(),
+        lambda.iter().zip(&x).map(|(l, q)| l * q[1]).sum(),
+    ];
+    let value = dot(&lp.p.c, &v);
+    let accepted_abs = gap <= options.tolerance_abs;
+    // max(a, r J*) >= μ a + (1 − μ) r J* for μ in [0, 1]: the triangle is within tolerance
+    // if for some μ, Σ λ_i J_i − (1 + (1 − μ) r) c'v <= μ a on all of it (one LP per μ).
+    let mut accepted_rel = false;
+    if !accepted_abs && options.tolerance_rel > 0.0 {
+        for mu in MIXES {
+            let r = (1.0 - mu) * options.tolerance_rel;
+            if lp
+                .gap(&x, &j, r)?
+                .is_some_and(|(g, _, _)| g <= mu * options.tolerance_abs)
+            {
+                accepted_rel = true;
+                break;
+            }
+        }
+    }
+    Ok(Bound {
+        gap: gap.max(0.0),
+        accepted_abs,
+        accepted_rel,
+        worst: (point, v, value),
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    p: &Mplp,
+    tri: &Triangulation,
+    cache: &BTreeMap<[usize; 3], Bound>,
+    polygon: &[[f64; 2]],
+    options: &ApproximationOptions,
+    rounds: usize,
+    lps: usize,
+    started: std::time::Instant,
+) -> (MplpSolution, ApproximationReport) {
+    let n = p.c.len();
+    let mut regions = Vec::new();
+    let mut report = ApproximationReport {
+        polygon_vertices: polygon.len(),
+        samples: tri.x.len(),
+        rounds,
+        lps,
+        within_tolerance: true,
+        ..Default::default()
+    };
+    let mut value_pieces: Vec<(Vec<f64>, f64)> = Vec::new();
+    for t in tri.live() {
+        let mut key = t;
+        key.sort_unstable();
+        let b = &cache[&key];
+        report.max_gap = report.max_gap.max(b.gap);
+        if b.accepted_rel {
+            report.bound_rel = options.tolerance_rel;
+        } else {
+            report.bound_abs = report.bound_abs.max(b.gap);
+            report.within_tolerance &= b.accepted_abs;
+        }
+        // Affine interpolation: [x_i' 1] · [K_k; k_k] = v_i[k] for each decision k.
+        let x = [tri.x[t[0]], tri.x[t[1]], tri.x[t[2]]];
+        let interp = |vals: [f64; 3]| -> (Vec<f64>, f64) {
+            // Solve the 3×3 system by Cramer's rule (the triangle has positive area).
+            let det = cross(x[0], x[1], x[2]);
+            let (a, b, c) = (x[0], x[1], x[2]);
+            let gx =
+                (vals[0] * (b[1] - c[1]) + vals[1] * (c[1] - a[1]) + vals[2] * (a[1] - b[1])) / det;
+            let gy =
+                (vals[0] * (c[0] - b[0]) + vals[1] * (a[0] - c[0]) + vals[2] * (b[0] - a[0])) / det;
+            let k = vals[0] - gx * a[0] - gy * a[1];
+            (vec![gx, gy], k)
+        };
+        let mut gain = Vec::with_capacity(n);
+        let mut offset = Vec::with_capacity(n);
+        for k in 0..n {
+            let (g, o) = interp([tri.v[t[0]][k], tri.v[t[1]][k], tri.v[t[2]][k]]);
+            gain.push(g);
+            offset.push(o);
+        }
+        let (value_a, value_b) = interp([tri.j[t[0]], tri.j[t[1]], tri.j[t[2]]]);
+        // Edge (p, q) of a CCW triangle: outward unit normal (q_y − p_y, p_x − q_x)/|pq|.
+        let mut a = Vec::with_capacity(3);
+        let mut rhs = Vec::with_capacity(3);
+        for i in 0..3 {
+            let (pp, q) = (x[i], x[(i + 1) % 3]);
+            let len = ((q[0] - pp[0]).powi(2) + (q[1] - pp[1]).powi(2)).sqrt();
+            let nrm = [(q[1] - pp[1]) / len, (pp[0] - q[0]) / len];
+            rhs.push(nrm[0] * pp[0] + nrm[1] * pp[1]);
+            a.push(nrm.to_vec());
+        }
+        value_pieces.push((value_a.clone(), value_b));
+        regions.push(CriticalRegion {
+            a,
+            b: rhs,
+            gain,
+            offset,
+            value_a,
+            value_b,
+            basis: Vec::new(),
+        });
+    }
+    report.regions = regions.len();
+    report.seconds = started.elapsed().as_secs_f64();
+    let (fa, fb): (Vec<Vec<f64>>, Vec<f64>) = (0..polygon.len())
+        .map(|i| {
+            let (pp, q) = (polygon[i], polygon[(i + 1) % polygon.len()]);
+            let len = ((q[0] - pp[0]).powi(2) + (q[1] - pp[1]).powi(2)).sqrt();
+            let nrm = vec![(q[1] - pp[1]) / len, (pp[0] - q[0]) / len];
+            let b = nrm[0] * pp[0] + nrm[1] * pp[1];
+            (nrm, b)
+        })
+        .unzip();
+    let solution = MplpSolution {
+        regions,
+        feasible_set: HPolytope::new(fa, fb),
+        value_pieces,
+        stats: MplpStats::default(),
+    };
+    (solution, report)
+}
+
+/// Independent check of an approximate solution of `p` (nx = 2), as a
+/// [`RegionCertificate`](super::RegionCertificate): at every vertex of every triangle the
+/// interpolated decision is feasible (`max_primal_violation`) and its cost equals the stored
+/// value (`max_value_mismatch`); on every triangle the gap LP, solved again by clarabel (not
+/// the construction's simplex) from the stored values, is within `tolerance_abs` or the
+/// relative LP within `tolerance_rel` (`dual_failures` lists the triangles that are not;
+/// `max_dual_residual` holds the largest certified gap beyond the absolute tolerance, 0 if
+/// none). The coverage check applies as for exact solutions.
+pub fn certify_approximation(
+    p: &Mplp,
+    solution: &MplpSolution,
+    options: &ApproximationOptions,
+) -> super::RegionCertificate {
+    use crate::lp::reference::{solve_lp, LpOutcome};
+    let started = std::time::Instant::now();
+    let mut cert = super::RegionCertificate {
+        regions: solution.regions.len(),
+        vertices: 0,
+        vertices_by_double_description: 0,
+        max_primal_violation: 0.0,
+        worst_primal_region: None,
+        dual_failures: Vec::new(),
+        dual_failure_count: 0,
+        max_dual_residual: 0.0,
+        max_value_mismatch: 0.0,
+        regions_without_vertices: 0,
+        coverage: None,
+        seconds: 0.0,
+    };
+    let n = p.c.len();
+    for (r, region) in solution.regions.iter().enumerate() {
+        let Some(x) = triangle_vertices(region) else {
+            cert.regions_without_vertices += 1;
+            continue;
+        };
+        let mut j = [0.0; 3];
+        for (i, xi) in x.iter().enumerate() {
+            cert.vertices += 1;
+            let v = region.optimiser(xi);
+            let viol = p
+                .g
+                .iter()
+                .zip(&p.w)
+                .zip(&p.s)
+                .map(|((g, w), s)| {
+                    let scale = 1.0f64.max(g.iter().chain(s).fold(0.0f64, |a, b| a.max(b.abs())));
+                    (dot(g, &v) - w - dot(s, xi)) / scale
+                })
+                .fold(0.0f64, f64::max);
+            if viol > cert.max_primal_violation {
+                cert.max_primal_violation = viol;
+                cert.worst_primal_region = Some(r);
+            }
+            j[i] = dot(&region.value_a, xi) + region.value_b;
+            let mismatch = (dot(&p.c, &v) - j[i]).abs() / (1.0 + j[i].abs());
+            cert.max_value_mismatch = cert.max_value_mismatch.max(mismatch);
+        }
+        // The gap LPs in (λ, v) by clarabel: max Σ λ_i J_i − (1 + r) c'v.
+        let gap_lp = |rel: f64| -> Option<f64> {
+            let mut c: Vec<f64> = j.iter().map(|v| -v).collect();
+            c.extend(p.c.iter().map(|v| (1.0 + rel) * v));
+            let mut rows = Vec::with_capacity(p.g.len() + 3);
+            let mut h = p.w.clone();
+            for (g, s) in p.g.iter().zip(&p.s) {
+                let mut row: Vec<f64> = x.iter().map(|xi| -dot(s, xi)).collect();
+                row.extend_from_slice(g);
+                rows.push(row);
+            }
+            for i in 0..3 {
+                let mut row = vec![0.0; 3 + n];
+                row[i] = -1.0;
+                rows.push(row);
+                h.push(0.0);
+            }
+            let mut sum = vec![0.0; 3 + n];
+            sum[..3].fill(1.0);
+            match solve_lp(&c, &rows, &h, &[sum], &[1.0]) {
+                LpOutcome::Optimal { value, .. } => Some(-value),
+                _ => None,
+            }
+        };
+        // A small slack for the two solvers' round-off (both report optima to ~1e-9).
+        let slack = 1e-7 * (1.0 + j.iter().fold(0.0f64, |a, b| a.max(b.abs())));
+        let gap = gap_lp(0.0);
+        let ok_abs = gap.is_some_and(|g| g <= options.tolerance_abs + slack);
+        let ok_rel = !ok_abs
+            && options.tolerance_rel > 0.0
+            && gap_lp(options.tolerance_rel).is_some_and(|g| g <= slack);
+        if !ok_abs {
+            if let Some(g) = gap {
+                cert.max_dual_residual = cert.max_dual_residual.max(if ok_rel { 0.0 } else { g });
+            }
+        }
+        if !(ok_abs || ok_rel) {
+            cert.dual_failure_count += 1;
+            if cert.dual_failures.len() < 20 {
+                cert.dual_failures.push(r);
+            }
+        }
+    }
+    cert.coverage = super::check_coverage_2d(
+        solution,
+        super::certify::COVERAGE_DELTA,
+        super::certify::COVERAGE_REGION_TOL,
+    );
+    cert.seconds = started.elapsed().as_secs_f64();
+    cert
+}
+
+/// The three vertices of a triangular region (intersections of consecutive rows).
+fn triangle_vertices(region: &CriticalRegion) -> Option<[Vec<f64>; 3]> {
+    if region.a.len() != 3 {
+        return None;
+    }
+    let meet = |i: usize, k: usize| -> Option<Vec<f64>> {
+        let (a, b) = (&region.a[i], &region.a[k]);
+        let det = a[0] * b[1] - a[1] * b[0];
+        (det.abs() > 1e-14).then(|| {
+            vec![
+                (region.b[i] * b[1] - a[1] * region.b[k]) / det,
+                (a[0] * region.b[k] - region.b[i] * b[0]) / det,
+            ]
+        })
+    };
+    Some([meet(2, 0)?, meet(0, 1)?, meet(1, 2)?])
+}

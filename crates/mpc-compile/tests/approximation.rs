@@ -1,0 +1,217 @@
+//! The approximate first stage (`[approximation]`): certified bound, budget, certificate that
+//! can fail, and the table against the implicit LP at random points.
+
+use std::path::Path;
+
+use mpc_compile::dp::{compile, CompileError, CompileOptions, Silent};
+use mpc_compile::mplp::{certify_approximation, ApproximationOptions, CERTIFY_TOL};
+use mpc_compile::spec::{Problem, SpecErrorKind};
+use mpc_compile::table::{write_scheduled_table_tail, TailSections, WriteOptions};
+use mpc_compile::verify::verify;
+use mpc_runtime::Table;
+
+fn spec_text(name: &str) -> String {
+    std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../tables/specs")
+            .join(name),
+    )
+    .expect("spec")
+}
+
+fn approx(text: &str, table: &str) -> String {
+    format!("{text}\n[approximation]\n{table}\n")
+}
+
+fn options(p: &Problem) -> ApproximationOptions {
+    let a = p.approximation.as_ref().expect("approximation");
+    ApproximationOptions {
+        tolerance_abs: a.tolerance_abs,
+        tolerance_rel: a.tolerance_rel,
+        max_regions: a.max_regions,
+        initial_points: Vec::new(),
+    }
+}
+
+fn certified_build(text: &str) -> (Problem, mpc_compile::dp::Compiled, Vec<u8>) {
+    let problem = Problem::from_toml_str(text, "a.toml").unwrap_or_else(|e| panic!("{e}"));
+    let compiled = compile(
+        &problem,
+        &CompileOptions {
+            certify: true,
+            ..CompileOptions::default()
+        },
+        &Silent,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let cert = compiled.report.first_stage_certificate.as_ref().unwrap();
+    assert!(cert.passed(CERTIFY_TOL), "{cert:?}");
+    let tail = TailSections {
+        approximation: Some(&compiled.approximation),
+        signer: None,
+    };
+    let bytes =
+        write_scheduled_table_tail(&compiled.controller, &WriteOptions::default(), &tail).unwrap();
+    (problem, compiled, bytes)
+}
+
+#[test]
+fn the_approximate_table_is_feasible_and_within_its_certified_bound_at_random_points() {
+    let base = spec_text("besselmann_lpv.toml");
+    for table in [
+        "tolerance_rel = 0.01\ntolerance_abs = 1e-3",
+        "tolerance_abs = 0.05",
+    ] {
+        let (problem, compiled, bytes) = certified_build(&approx(&base, table));
+        let t = Table::parse(&bytes).unwrap();
+        let bound = t.approximation(0).expect("approximation section");
+        let a = problem.approximation.as_ref().unwrap();
+        assert_eq!(
+            (bound.tolerance_abs, bound.tolerance_rel),
+            (a.tolerance_abs, a.tolerance_rel)
+        );
+        assert!(bound.bound_abs <= a.tolerance_abs && bound.bound_rel <= a.tolerance_rel);
+        let report = verify(&problem, &bytes, 1000, 3).unwrap();
+        assert!(report.passed, "{table}: {report:?}");
+        assert!(report.feasible > 500, "{report:?}");
+        // It is an approximation: somewhere the cost is above the optimum, but within
+        // max(bound_abs, bound_rel · J*) (what `passed` checks).
+        assert!(report.max_suboptimality > 1e-6, "{report:?}");
+        assert_eq!(
+            compiled.controller.region_count(),
+            compiled.report.approximation[0].regions
+        );
+    }
+}
+
+#[test]
+fn pieces_are_approximated_one_by_one() {
+    let base = spec_text("besselmann_lpv.toml");
+    let text = approx(
+        &format!("{base}\n[scheduling]\npieces = [[0, 1]]\nsplit = 2\n"),
+        "tolerance_rel = 0.02\ntolerance_abs = 1e-3",
+    );
+    let (problem, compiled, bytes) = certified_build(&text);
+    assert_eq!(compiled.approximation.len(), 2);
+    let t = Table::parse(&bytes).unwrap();
+    assert!(t.approximation(1).is_some());
+    let report = verify(&problem, &bytes, 1000, 4).unwrap();
+    assert!(report.passed, "{report:?}");
+}
+
+#[test]
+fn the_certificate_catches_a_perturbed_vertex_solution_and_a_too_large_simplex() {
+    let text = approx(
+        &spec_text("besselmann_lpv.toml"),
+        "tolerance_rel = 0.05\ntolerance_abs = 1e-3",
+    );
+    let (problem, compiled, _) = certified_build(&text);
+    let piece = &compiled.pieces[0];
+    let opts = options(&problem);
+    let mplp = &piece.first_stage.mplp;
+    // Unchanged: passes.
+    assert!(certify_approximation(mplp, &piece.solution, &opts).passed(CERTIFY_TOL));
+    // A perturbed law (the input moved by 0.3 on one region): infeasible or mispriced.
+    let mut bad = piece.solution.clone();
+    let u = piece.first_stage.layout.u(0, 0);
+    let r = bad.regions.len() / 2;
+    bad.regions[r].offset[u] += 0.3;
+    let cert = certify_approximation(mplp, &bad, &opts);
+    assert!(!cert.passed(CERTIFY_TOL), "{cert:?}");
+    // The same triangles judged against a 1e-6 tolerance: too large, the bound LPs fail.
+    let strict = ApproximationOptions {
+        tolerance_abs: 1e-6,
+        tolerance_rel: 0.0,
+        ..opts.clone()
+    };
+    let cert = certify_approximation(mplp, &piece.solution, &strict);
+    assert!(cert.dual_failure_count > 0, "{cert:?}");
+    assert!(!cert.passed(CERTIFY_TOL));
+}
+
+#[test]
+fn a_budget_reached_before_the_tolerance_fails_unless_the_bound_is_accepted() {
+    let text = approx(
+        &spec_text("besselmann_lpv.toml"),
+        "tolerance_abs = 1e-6\nmax_regions = 20",
+    );
+    let problem = Problem::from_toml_str(&text, "a.toml").unwrap();
+    match compile(&problem, &CompileOptions::default(), &Silent) {
+        Err(e @ CompileError::ApproximationBudget { .. }) => {
+            let msg = e.to_string();
+            assert!(
+                msg.contains("max_regions = 20") && msg.contains("--accept-bound"),
+                "{msg}"
+            );
+        }
+        Err(e) => panic!("unexpected error {e}"),
+        Ok(_) => panic!("the budget should have been reached"),
+    }
+    let accepted = compile(
+        &problem,
+        &CompileOptions {
+            accept_bound: true,
+            ..CompileOptions::default()
+        },
+        &Silent,
+    )
+    .unwrap();
+    let rec = &accepted.approximation[0];
+    assert!(rec.bound_abs > 1e-6, "{rec:?}");
+    assert!(accepted.controller.region_count() <= 20);
+    let tail = TailSections {
+        approximation: Some(&accepted.approximation),
+        signer: None,
+    };
+    let bytes =
+        write_scheduled_table_tail(&accepted.controller, &WriteOptions::default(), &tail).unwrap();
+    // verify judges the table by the bound it carries.
+    let report = verify(&problem, &bytes, 300, 5).unwrap();
+    assert!(report.passed, "{report:?}");
+    assert!(
+        report.max_suboptimality <= rec.bound_abs + 1e-6,
+        "{report:?} {rec:?}"
+    );
+}
+
+#[test]
+fn bad_approximation_tables_are_refused_with_their_field() {
+    let base = spec_text("besselmann_lpv.toml");
+    let cases = [
+        (
+            "tolerance_abs = -1.0",
+            "approximation.tolerance_abs",
+            ">= 0",
+        ),
+        (
+            "max_regions = 10",
+            "approximation",
+            "tolerance_abs > 0 or tolerance_rel > 0",
+        ),
+        (
+            "tolerance_rel = 0.01\nmax_regions = 1",
+            "approximation.max_regions",
+            ">= 2",
+        ),
+        (
+            "tolerance_rel = 0.01\ntolerance = 2",
+            "approximation.tolerance",
+            "unknown key",
+        ),
+    ];
+    for (table, path, fragment) in cases {
+        let err = Problem::from_toml_str(&approx(&base, table), "bad.toml").expect_err(table);
+        assert_eq!(err.path, path, "{table}: {err}");
+        assert!(err.to_string().contains(fragment), "{table}: {err}");
+        assert!(matches!(
+            err.kind,
+            SpecErrorKind::Value | SpecErrorKind::Schema
+        ));
+    }
+    // Only two states are supported, said at the table.
+    let three = approx(&spec_text("lpv6_np0.toml"), "tolerance_rel = 0.01");
+    assert!(
+        Problem::from_toml_str(&three, "ok.toml").is_ok(),
+        "nz = 2 is accepted"
+    );
+}
