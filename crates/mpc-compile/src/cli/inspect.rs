@@ -153,6 +153,10 @@ struct PieceInfo {
     tree: Option<TreeInfo>,
     /// Bytes of the piece's eleven sections, its record and its geometry rows (no padding).
     bytes: u64,
+    /// Tolerances and certified bound of an approximate first stage:
+    /// `[tolerance_abs, tolerance_rel, bound_abs, bound_rel]`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    approximation: Option<[f64; 4]>,
 }
 
 /// Everything `inspect` reports.
@@ -253,6 +257,9 @@ fn info_pieces(t: &Table<'_>) -> Info {
                 .tree_stats()
                 .map(|s| tree_info(s, |n| part.tree_node(n))),
             bytes: sections + geometry + PIECE_RECORD_LEN as u64,
+            approximation: t
+                .approximation(p)
+                .map(|a| [a.tolerance_abs, a.tolerance_rel, a.bound_abs, a.bound_rel]),
         });
     }
     let count = sec2::section_count(d.pieces).unwrap_or(0);
@@ -399,6 +406,12 @@ fn print_text(path: &Path, i: &Info) {
                 p.regions, p.laws, p.monomials, p.h_rows, p.max_rows_per_region, p.bytes
             );
             println!("                tree {}", tree_text(&p.tree));
+            if let Some([ta, tr, ba, br]) = p.approximation {
+                println!(
+                    "                approximate: cost <= optimum + max({ba:.3e}, {br:.3e} × optimum) \
+                     certified (tolerance max({ta:e}, {tr:e} × optimum))"
+                );
+            }
         }
         println!(
             "tail            approximation {}, signature {}",
