@@ -352,10 +352,16 @@ pub fn coupling_torque_bound(robot: &Robot, duration: f64) -> Result<f64, SimErr
 /// Degree d of the slow law u(θ) (vertex-affine).
 pub const SLOW_INPUT_DEGREE: u32 = 1;
 
-/// Degree d of the fast law: 0 (robust in the future θ; the first stage still depends on
-/// θ_k through ẑ). With d = 1 the CASE 2 fast table did not finish within 15 min (the
-/// stage-1 mpLP alone had > 2000 regions); docs/ur5.md §10 records the measurement.
-pub const FAST_INPUT_DEGREE: u32 = 0;
+/// Degree d of the fast law: 1 (u(θ) affine in the future θ, as in the paper). Its robust rows
+/// contain B(θ)·u(θ), so they are of degree 2 in θ and the Pólya degree Np matters. Over the
+/// whole simplex (nθ = 6) the aux16N table (N = 3, Np = 5) is out of reach (docs/ur5.md §10);
+/// the fast specs therefore declare the five edges of [`FAST_PIECES`] as scheduling pieces,
+/// which is where the hat-function θ of [`Scheduler::theta`] lies.
+pub const FAST_INPUT_DEGREE: u32 = 1;
+
+/// Scheduling pieces of the fast specs: the edges [j, j + 1] of Θ, the only faces the
+/// hat-function θ (at most two adjacent non-zero entries) visits.
+pub const FAST_PIECES: [[usize; 2]; N_VERTICES - 1] = [[0, 1], [1, 2], [2, 3], [3, 4], [4, 5]];
 
 /// Horizon and Pólya degree of one explicit controller.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -405,6 +411,7 @@ fn spec_text(
     q: [f64; 2],
     r: f64,
     p: [f64; 2],
+    pieces: Option<&[[usize; 2]]>,
 ) -> String {
     let mut s = String::new();
     let _ = writeln!(
@@ -455,6 +462,13 @@ fn spec_text(
         num(input_bound)
     );
     let _ = writeln!(s, "[disturbance]\nlower = [-1.0]\nupper = [1.0]\n");
+    if let Some(pieces) = pieces {
+        let list: Vec<String> = pieces
+            .iter()
+            .map(|e| format!("[{},{}]", e[0], e[1]))
+            .collect();
+        let _ = writeln!(s, "[scheduling]\npieces = [{}]\n", list.join(","));
+    }
     let _ = writeln!(
         s,
         "[cost]\nQ = [[{}, 0.0], [0.0, {}]]\nR = [[{}]]\nP = [[{}, 0.0], [0.0, {}]]",
@@ -499,41 +513,59 @@ pub fn specs(
             [1.0, 0.05],
             1e-4,
             [4.0, 0.2],
+            None,
         ),
     ));
-    for (case, spring) in [
-        (1, crate::simulation::plant::CASE_1),
-        (2, crate::simulation::plant::CASE_2),
-    ] {
-        let m = LpvModel::derive(robot, spring, design)?;
-        let name = format!("ur5_{}_fast_case{case}", variant.label);
-        let m11: Vec<String> = m.m11.iter().map(|c| format!("{c:.4}")).collect();
-        out.push((
-            name.clone(),
-            spec_text(
-                &name,
-                &format!(
-                    "UR5 fast subsystem (joint-1 torsion), CASE {case}: K = {}, C = {}, T = {} s,\n\
-                     m11(q_j) = [{}] kg m², unit δ_s = {:e} rad, |τ_c| ≤ {:.4} N m. See docs/ur5.md §10.",
-                    spring.stiffness,
-                    spring.damping,
-                    design.fast_period,
-                    m11.join(", "),
-                    m.deflection_unit,
-                    m.coupling_bound
-                ),
-                variant,
-                FAST_INPUT_DEGREE,
-                &m.fast,
-                [4.0, 40.0],
-                1.0,
-                [1.0, 0.1],
-                0.05,
-                [4.0, 0.4],
-            ),
-        ));
+    for case in [1, 2] {
+        out.push(fast_spec(robot, design, variant, case)?);
     }
     Ok(out)
+}
+
+/// The fast (joint-1 torsion) spec of one variant and spring case (1 or 2): `(file stem,
+/// text)`, the stem `ur5_{label}_fast_case{case}`. `ur5-sim sweep` uses it for horizons and
+/// Pólya degrees other than the two stored variants.
+pub fn fast_spec(
+    robot: &Robot,
+    design: &LpvDesign,
+    variant: Variant,
+    case: u32,
+) -> Result<(String, String), SimError> {
+    let spring = match case {
+        1 => crate::simulation::plant::CASE_1,
+        2 => crate::simulation::plant::CASE_2,
+        _ => {
+            return Err(SimError::Parameter(format!(
+                "no spring case {case} (1 or 2)"
+            )))
+        }
+    };
+    let m = LpvModel::derive(robot, spring, design)?;
+    let name = format!("ur5_{}_fast_case{case}", variant.label);
+    let m11: Vec<String> = m.m11.iter().map(|c| format!("{c:.4}")).collect();
+    let text = spec_text(
+        &name,
+        &format!(
+            "UR5 fast subsystem (joint-1 torsion), CASE {case}: K = {}, C = {}, T = {} s,\n\
+             m11(q_j) = [{}] kg m², unit δ_s = {:e} rad, |τ_c| ≤ {:.4} N m. See docs/ur5.md §10.",
+            spring.stiffness,
+            spring.damping,
+            design.fast_period,
+            m11.join(", "),
+            m.deflection_unit,
+            m.coupling_bound
+        ),
+        variant,
+        FAST_INPUT_DEGREE,
+        &m.fast,
+        [4.0, 40.0],
+        1.0,
+        [1.0, 0.1],
+        0.05,
+        [4.0, 0.4],
+        Some(&FAST_PIECES),
+    );
+    Ok((name, text))
 }
 
 #[cfg(test)]
@@ -610,6 +642,17 @@ mod tests {
         assert!(m.coupling_bound > 0.0 && m.coupling_bound.is_finite());
         let specs = specs(&robot, &LpvDesign::default(), VARIANTS[0]).unwrap();
         assert_eq!(specs.len(), 3);
+        // The slow spec is over the whole simplex; the fast ones over the five edges at d = 1.
+        assert!(!specs[0].1.contains("[scheduling]"));
+        for (stem, text) in &specs[1..] {
+            assert!(stem.contains("_fast_case"), "{stem}");
+            assert!(text.contains("input_degree = 1\n"), "{text}");
+            assert!(
+                text.contains("[scheduling]\npieces = [[0,1],[1,2],[2,3],[3,4],[4,5]]\n"),
+                "{text}"
+            );
+        }
+        assert!(fast_spec(&robot, &LpvDesign::default(), VARIANTS[1], 3).is_err());
     }
 
     /// The LPV interpolation error along the path (recorded in docs/ur5.md §10).
