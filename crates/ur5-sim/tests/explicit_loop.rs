@@ -126,6 +126,8 @@ fn compare_command_writes_the_summary_and_figures() {
             "rms_position_error",
             "final_position_error",
             "max_violation",
+            "max_torsion",
+            "max_torsion_rate",
         ] {
             assert!(r.get(key).is_some(), "{key} missing in {r}");
         }
@@ -141,6 +143,23 @@ fn compare_command_writes_the_summary_and_figures() {
         let len = std::fs::metadata(out.join(f)).map(|m| m.len()).unwrap_or(0);
         assert!(len > 100, "{f}: {len} bytes");
     }
+    // The time series carries θ, z1, z2, ρ, q, q̇ and τ, one value per header column.
+    let csv = std::fs::read_to_string(out.join("aux16_case2/timeseries.csv"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    for col in [
+        "torsion", "theta5", "z2_1", "z1_0", "rho3", "q6", "qd1", "tau6",
+    ] {
+        assert!(header.contains(&col), "{col} missing in {header:?}");
+    }
+    let first: Vec<f64> = lines
+        .next()
+        .unwrap_or_default()
+        .split(',')
+        .map(|x| x.parse().unwrap_or_else(|e| panic!("{x}: {e}")))
+        .collect();
+    assert_eq!(first.len(), header.len());
     let _ = std::fs::remove_dir_all(&out);
     // Bad arguments: one line on stderr, non-zero exit.
     for args in [

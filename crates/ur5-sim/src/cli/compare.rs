@@ -139,12 +139,39 @@ pub fn run_one(config: &RunConfig, tables: &Path, out: &Path) -> Result<Summary,
     Ok(summary)
 }
 
+/// Legend entry of a controller: its label with N and Np of its tables.
+fn controller_label(kind: ControllerKind) -> String {
+    match crate::control::lpv::VARIANTS
+        .iter()
+        .find(|v| v.label == kind.label())
+    {
+        Some(v) => format!("{} (N {}, Np {})", v.label, v.horizon, v.polya_degree),
+        None => kind.label().to_string(),
+    }
+}
+
+/// Raises every y below `fraction` × the largest y of the curves to that floor, so that a log
+/// axis shows the range that matters (near-zero first samples would stretch it to 1e-30).
+fn clip_below(curves: &mut [Curve], fraction: f64) {
+    let top = curves
+        .iter()
+        .flat_map(|c| c.xy.iter().map(|p| p.1))
+        .filter(|y| y.is_finite())
+        .fold(0.0, f64::max);
+    let floor = top * fraction;
+    for c in curves {
+        for p in &mut c.xy {
+            p.1 = p.1.max(floor);
+        }
+    }
+}
+
 /// A fixed-width table of the summaries.
 pub fn summary_table(rows: &[Summary]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<8} {:>4} {:>12} {:>12} {:>12} {:>14} {:>12} {:>6} {:>6} {:>10}",
+        "{:<8} {:>4} {:>12} {:>12} {:>12} {:>14} {:>12} {:>12} {:>13} {:>6} {:>6} {:>10}",
         "ctrl",
         "case",
         "rms err [m]",
@@ -152,6 +179,8 @@ pub fn summary_table(rows: &[Summary]) -> String {
         "max err [m]",
         "max |dq1| r/s",
         "max defl rad",
+        "max tors rad",
+        "tors rate r/s",
         "DCSV",
         "Omega",
         "fallbacks"
@@ -159,7 +188,7 @@ pub fn summary_table(rows: &[Summary]) -> String {
     for r in rows {
         let _ = writeln!(
             s,
-            "{:<8} {:>4} {:>12.3e} {:>12.3e} {:>12.3e} {:>14.3e} {:>12.3e} {:>6} {:>6} {:>10}",
+            "{:<8} {:>4} {:>12.3e} {:>12.3e} {:>12.3e} {:>14.3e} {:>12.3e} {:>12.3e} {:>13.3e} {:>6} {:>6} {:>10}",
             r.controller,
             r.case,
             r.rms_position_error,
@@ -167,6 +196,8 @@ pub fn summary_table(rows: &[Summary]) -> String {
             r.max_position_error,
             r.max_violation,
             r.max_deflection,
+            r.max_torsion,
+            r.max_torsion_rate,
             r.dcsv.map_or("-".to_string(), |d| format!("{:.3}", d.dcsv)),
             r.dcsv
                 .map_or("-".to_string(), |d| format!("{:.3}", d.omega)),
@@ -204,54 +235,63 @@ pub fn compare(tables: &Path, out: &Path) -> Result<String, SimError> {
         serde_json::to_string_pretty(&summaries).map_err(|e| SimError::Output(e.to_string()))?;
     write_atomically(&out.join("summary.json"), json.as_bytes())?;
 
-    // Fig. 5: tool path in the world y–z plane (x stays at −0.487 m), desired dashed.
+    // Fig. 5: tool position along world x, y and z against time, desired dashed (the CASE 2
+    // error is mostly along x, which the path itself does not use).
     let mut fig5 = Vec::new();
     let mut fig5_error = Vec::new();
     let mut fig6 = Vec::new();
+    let axes = ["x", "y", "z"];
     for case in [1u8, 2] {
-        let mut path_curves = Vec::new();
+        let spring = spring_case(case)?;
+        let tag = format!("CASE {case} (K {}, C {})", spring.stiffness, spring.damping);
         let mut viol_curves = Vec::new();
         let mut err_curves = Vec::new();
-        if let Some((_, _, s)) = runs.iter().find(|r| r.1 == case) {
-            path_curves.push(Curve {
-                label: "desired".into(),
-                xy: s.iter().map(|v| (v.p_d[1], v.p_d[2])).collect(),
-                dashed: true,
+        for (axis, name) in axes.iter().enumerate() {
+            let mut curves = Vec::new();
+            if let Some((_, _, s)) = runs.iter().find(|r| r.1 == case) {
+                curves.push(Curve {
+                    label: "desired".into(),
+                    xy: s.iter().map(|v| (v.t, v.p_d[axis])).collect(),
+                    dashed: true,
+                });
+            }
+            for (kind, _, s) in runs.iter().filter(|r| r.1 == case) {
+                curves.push(Curve {
+                    label: controller_label(*kind),
+                    xy: s.iter().map(|v| (v.t, v.p[axis])).collect(),
+                    dashed: false,
+                });
+            }
+            fig5.push(Panel {
+                title: format!("{tag}: tool world {name}"),
+                x_label: "t [s]".into(),
+                y_label: format!("{name} [m]"),
+                log_y: false,
+                curves,
             });
         }
         for (kind, _, s) in runs.iter().filter(|r| r.1 == case) {
-            path_curves.push(Curve {
-                label: kind.label().into(),
-                xy: s.iter().map(|v| (v.p[1], v.p[2])).collect(),
-                dashed: false,
-            });
             err_curves.push(Curve {
-                label: kind.label().into(),
+                label: controller_label(*kind),
                 xy: s.iter().map(|v| (v.t, v.position_error)).collect(),
                 dashed: false,
             });
             viol_curves.push(Curve {
-                label: kind.label().into(),
+                label: controller_label(*kind),
                 xy: s.iter().map(|v| (v.t, v.violation)).collect(),
                 dashed: false,
             });
         }
-        fig5.push(Panel {
-            title: format!("CASE {case}: tool path (world y-z)"),
-            x_label: "y [m]".into(),
-            y_label: "z [m]".into(),
-            log_y: false,
-            curves: path_curves,
-        });
+        clip_below(&mut viol_curves, 1e-6);
         fig5_error.push(Panel {
-            title: format!("CASE {case}: |p - p_d|"),
+            title: format!("{tag}: |p - p_d|"),
             x_label: "t [s]".into(),
             y_label: "position error [m]".into(),
             log_y: true,
             curves: err_curves,
         });
         fig6.push(Panel {
-            title: format!("CASE {case}: |dq1 - dq1,d|"),
+            title: format!("{tag}: violation |dq1 - dq1,d| (floor 1e-6 of max)"),
             x_label: "t [s]".into(),
             y_label: "violation [rad/s]".into(),
             log_y: true,

@@ -9,6 +9,9 @@
 //! * kinematic-constraint violation: the flexible joint breaks the rigid model's constraint
 //!   q1 = q1,d; its velocity-level violation |q̇1 − q̇1,d| [rad/s] is recorded every sample
 //!   (the paper's A(q) is identically zero for a non-redundant arm, docs/formulation.md §8);
+//! * spring torsion q1,ref − q1 [rad] (what the joint-1 spring is wound by; its torque is K
+//!   times it minus the damping) and its rate, the difference quotient over one control
+//!   period [rad/s];
 //! * saturation counts, table evaluation statuses.
 
 use std::fmt::Write as _;
@@ -123,6 +126,17 @@ pub struct Sample {
     pub deflection: f64,
     /// q1,ref − q1,d [rad].
     pub spring_offset: f64,
+    /// Spring torsion q1,ref − q1 [rad].
+    pub torsion: f64,
+    /// Joint positions q [rad].
+    pub q: Vec<f64>,
+    /// Joint velocities q̇ [rad/s].
+    pub qd: Vec<f64>,
+    /// Slow state of the first task-space axis, z1 = (X̃_1, (Cu − V_b)_1)/scale (aux16/aux16n;
+    /// NaN for aux02).
+    pub z1: [f64; 2],
+    /// Commanded joint torques τ (entry 0 is ignored by the spring joint) [N·m].
+    pub tau: Vec<f64>,
     /// Path phase of θ (Σ_j θ_j j/5).
     pub phase: f64,
     /// θ of the sample (scheduler of `lpv`, computed for every controller).
@@ -152,6 +166,10 @@ pub struct Summary {
     pub rms_violation: f64,
     /// Largest |q1 − q1,d| [rad].
     pub max_deflection: f64,
+    /// Largest spring torsion |q1,ref − q1| [rad].
+    pub max_torsion: f64,
+    /// Largest torsion rate |Δ(q1,ref − q1)| / T_s between consecutive samples [rad/s].
+    pub max_torsion_rate: f64,
     /// Samples where a slow-table input was at its bound (counted per axis).
     pub slow_saturations: usize,
     /// Fast-table evaluations with the input at its bound.
@@ -281,10 +299,10 @@ pub fn run(
         let err: Vec<f64> = (0..3)
             .map(|i| x.trans[i] - reference.x_d.trans[i])
             .collect();
-        let (tau, spring_ref, phase) = match &mut controller {
+        let (tau, spring_ref, phase, z1) = match &mut controller {
             Controller::Aux02(c) => {
                 let out = c.compute(robot, &state.q, &state.qd, &reference, dt)?;
-                (out.tau, reference.q[0], f64::NAN)
+                (out.tau, reference.q[0], f64::NAN, [f64::NAN; 2])
             }
             Controller::Aux16(c) => {
                 let out = c.compute(robot, &state.q, &state.qd, &reference)?;
@@ -301,7 +319,7 @@ pub fn run(
                 } else {
                     reference.q[0]
                 };
-                (out.tau, spring_ref, phase)
+                (out.tau, spring_ref, phase, out.z1)
             }
         };
         let jac = robot.body_jacobian(&state.q)?;
@@ -327,6 +345,11 @@ pub fn run(
             violation: (state.qd[0] - reference.qd[0]).abs(),
             deflection: state.q[0] - reference.q[0],
             spring_offset: spring_ref - reference.q[0],
+            torsion: spring_ref - state.q[0],
+            q: state.q.clone(),
+            qd: state.qd.clone(),
+            z1,
+            tau: tau.clone(),
             phase,
         });
         if k == steps {
@@ -358,6 +381,11 @@ pub fn run(
         max_violation: max(&|s| s.violation),
         rms_violation: rms(&|s| s.violation),
         max_deflection: max(&|s| s.deflection.abs()),
+        max_torsion: max(&|s| s.torsion.abs()),
+        max_torsion_rate: samples
+            .windows(2)
+            .map(|w| (w[1].torsion - w[0].torsion).abs() / dt)
+            .fold(0.0, f64::max),
         slow_saturations: slow_sat,
         fast_saturations: fast_sat,
         slow_table,
@@ -370,15 +398,28 @@ pub fn run(
     Ok((samples, summary))
 }
 
-/// The time series as CSV (header + one line per sample).
+/// The time series as CSV (header + one line per sample): time, tool and desired position,
+/// the metrics, θ (six), the fast state z2, the slow state z1 of the first axis, the DCSV
+/// coordinates ρ, and q, q̇, τ (one column per joint).
 pub fn timeseries_csv(samples: &[Sample]) -> String {
+    let n = samples.first().map_or(0, |s| s.q.len());
     let mut s = String::from(
-        "t,x,y,z,x_d,y_d,z_d,position_error,violation,deflection,spring_offset,phase\n",
+        "t,x,y,z,x_d,y_d,z_d,position_error,violation,deflection,spring_offset,torsion,phase",
     );
+    for j in 0..crate::control::lpv::N_VERTICES {
+        let _ = write!(s, ",theta{j}");
+    }
+    s.push_str(",z2_0,z2_1,z1_0,z1_1,rho1,rho2,rho3");
+    for name in ["q", "qd", "tau"] {
+        for j in 1..=n {
+            let _ = write!(s, ",{name}{j}");
+        }
+    }
+    s.push('\n');
     for v in samples {
-        let _ = writeln!(
+        let _ = write!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
             v.t,
             v.p[0],
             v.p[1],
@@ -390,8 +431,22 @@ pub fn timeseries_csv(samples: &[Sample]) -> String {
             v.violation,
             v.deflection,
             v.spring_offset,
+            v.torsion,
             v.phase
         );
+        for x in v
+            .theta
+            .iter()
+            .chain(&v.z2)
+            .chain(&v.z1)
+            .chain(&v.rho)
+            .chain(&v.q)
+            .chain(&v.qd)
+            .chain(&v.tau)
+        {
+            let _ = write!(s, ",{x}");
+        }
+        s.push('\n');
     }
     s
 }

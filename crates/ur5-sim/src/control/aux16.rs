@@ -54,6 +54,8 @@ pub struct Aux16Output {
     pub error: Vec6,
     /// θ used.
     pub theta: [f64; N_VERTICES],
+    /// Slow state of the first task-space axis (normalised, as given to the slow table).
+    pub z1: [f64; 2],
     /// Slow inputs a_i hit their bound (|a_i| ≥ 99.9 % of the bound) on this sample.
     pub slow_saturated: usize,
     /// The fast input hit its bound on this sample.
@@ -162,9 +164,13 @@ impl<'a> Aux16<'a> {
         let ccu = ad(&vb, &cu);
         let mut eta = [0.0; 6];
         let mut slow_saturated = 0;
+        let mut z1 = [0.0; 2];
         for i in 0..6 {
             let s = self.design.slow_scale[usize::from(i >= 3)];
             let z = [err[i] / s, (cu[i] - vb[i]) / s];
+            if i == 0 {
+                z1 = z;
+            }
             let mut a = [0.0];
             let r = self.slow.evaluate_with_fallback(&z, &theta, &mut a);
             self.slow_counts.record(&r);
@@ -205,6 +211,7 @@ impl<'a> Aux16<'a> {
             spring_ref: reference.q[0] + self.held_r,
             error: err,
             theta,
+            z1,
             slow_saturated,
             fast_saturated,
         })
