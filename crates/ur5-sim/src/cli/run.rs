@@ -31,9 +31,9 @@ use crate::simulation::plant::{
 pub enum ControllerKind {
     /// Computed torque + law (2), joint 1 commanded with the rigid assumption.
     Aux02,
-    /// Explicit law (16), N = 2, Np = 2.
+    /// Additive explicit LPV-MPC law (slow + fast tables; not the paper's (16)), N = 2, Np = 2.
     Aux16,
-    /// Explicit law (16), N = 3, Np = 5.
+    /// Additive explicit LPV-MPC law, N = 3, Np = 5.
     Aux16N,
 }
 

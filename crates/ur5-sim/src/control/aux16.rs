@@ -1,5 +1,5 @@
-//! The explicit LPV-MPC controllers `aux16` / `aux16N`: law (16) from stored tables,
-//! evaluated with `mpc-runtime` exactly as firmware would (tables parsed once from bytes,
+//! The explicit LPV-MPC controllers `aux16` / `aux16N`: an additive two-table law (slow
+//! table on η, fast table on joint 1's spring reference) from stored tables, evaluated with `mpc-runtime` exactly as firmware would (tables parsed once from bytes,
 //! no allocation in the runtime calls).
 //!
 //! Per control sample (docs/ur5.md §10):
@@ -12,6 +12,10 @@
 //!
 //! Step P5 (η* = η*_1 + η*_2): the fast law acts through joint 1's spring reference, the
 //! actuator of the torsion subsystem, instead of being added to η.
+//!
+//! This is not the paper's law (16): (16) weights the auxiliary law by Σ ρ_r⁻¹ and keeps the
+//! task-space PD; here the explicit laws act additively and replace the PD's feedback on the
+//! task-space error (docs/ur5.md §13 lists every departure from the paper).
 
 use mpc_runtime::{EvalError, Table};
 
