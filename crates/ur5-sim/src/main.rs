@@ -64,6 +64,20 @@ enum Command {
         #[arg(long, default_value = "tables")]
         tables: PathBuf,
     },
+    /// CASE 2 fast table over N ∈ {2, 3} × Np ∈ {0, 1, 2, 5}: compiles each spec with
+    /// mpc-compile, runs the aux16 loop with it; DIR/sweep.json, DIR/sweep.png/.svg and a
+    /// table on stdout (about a minute).
+    Sweep {
+        /// Output directory (created).
+        #[arg(long)]
+        out: PathBuf,
+        /// Directory of the stored slow tables.
+        #[arg(long, default_value = "tables")]
+        tables: PathBuf,
+        /// The mpc-compile binary (default: next to ur5-sim, else on PATH).
+        #[arg(long)]
+        compiler: Option<PathBuf>,
+    },
     /// Derive the LPV vertex models from the robot and write the aux16/aux16N specs
     /// (tables/specs/ur5_*.toml).
     LpvSpecs {
@@ -108,6 +122,15 @@ fn run(args: Args) -> Result<String, SimError> {
             Ok(compare::summary_table(std::slice::from_ref(&summary)))
         }
         Command::Compare { out, tables } => compare::compare(&tables, &out),
+        Command::Sweep {
+            out,
+            tables,
+            compiler,
+        } => ur5_sim::cli::sweep::sweep(
+            &compiler.unwrap_or_else(ur5_sim::cli::sweep::default_compiler),
+            &tables,
+            &out,
+        ),
         Command::LpvSpecs { out } => {
             let robot = Robot::ur5()?;
             let design = lpv::LpvDesign::default();

@@ -5,6 +5,8 @@
 //! * [`figures`]: line figures (PNG and SVG) for the comparison.
 //! * [`compare`]: `ur5-sim run` / `ur5-sim compare` output files, figures 5 and 6, summary
 //!   table.
+//! * [`sweep`]: `ur5-sim sweep`, the CASE 2 fast table over N × Np, compiled by the
+//!   `mpc-compile` binary.
 
 pub mod evaluate;
 
@@ -13,3 +15,5 @@ pub mod run;
 pub mod figures;
 
 pub mod compare;
+
+pub mod sweep;
