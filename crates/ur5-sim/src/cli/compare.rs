@@ -243,7 +243,18 @@ pub fn compare(tables: &Path, out: &Path) -> Result<String, SimError> {
     let axes = ["x", "y", "z"];
     for case in [1u8, 2] {
         let spring = spring_case(case)?;
-        let tag = format!("CASE {case} (K {}, C {})", spring.stiffness, spring.damping);
+        let short = |x: f64| {
+            if x.abs() >= 1e4 {
+                format!("{x:.0e}")
+            } else {
+                format!("{x}")
+            }
+        };
+        let tag = format!(
+            "CASE {case} (K {}, C {})",
+            short(spring.stiffness),
+            short(spring.damping)
+        );
         let mut viol_curves = Vec::new();
         let mut err_curves = Vec::new();
         for (axis, name) in axes.iter().enumerate() {
