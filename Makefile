@@ -5,7 +5,7 @@ export BIN := $(or $(CARGO_TARGET_DIR),target)/release
 SPECS := $(wildcard tables/specs/*.toml)
 TABLES := $(patsubst tables/specs/%.toml,tables/%.bin,$(SPECS))
 
-.PHONY: test toolchain lint tables specs check-tables check-specs bench bench-compile demo
+.PHONY: test toolchain lint tables specs check-tables check-specs bench bench-compile demo sweep
 
 ## Everything CI runs (a fresh clone needs nothing else but rustup or a Rust toolchain).
 test: toolchain lint
@@ -65,3 +65,8 @@ bench-compile:
 demo:
 	$(CARGO) build --release -p mpc-compile -p ur5-sim
 	bash scripts/demo.sh
+
+## N × Np sweep of the UR5 CASE 2 fast table (compiles 8 tables, about 2 minutes; not in `test`).
+sweep:
+	$(CARGO) build --release -p mpc-compile -p ur5-sim
+	$(BIN)/ur5-sim sweep --compiler $(BIN)/mpc-compile --out results/sweep
