@@ -138,6 +138,7 @@ fn compare_command_writes_the_summary_and_figures() {
         "fig5_error.png",
         "fig6.png",
         "fig6.svg",
+        "dcsv.png",
         "aux16_case2/timeseries.csv",
     ] {
         let len = std::fs::metadata(out.join(f)).map(|m| m.len()).unwrap_or(0);

@@ -309,7 +309,46 @@ pub fn compare(tables: &Path, out: &Path) -> Result<String, SimError> {
             curves: viol_curves,
         });
     }
+    // DCSV: per controller (CASE 2), ρ3 = ‖V_b‖ against the two planes of (12) evaluated at
+    // the sample's (ρ1, ρ2) and against V*; a moving sample is in (12) when ρ3 lies between
+    // the planes and below V*. Samples at rest (ρ3 ≤ DCSV_MIN_SPEED) are left out.
+    let mut fig_dcsv = Vec::new();
+    let [g11, g12, g21, g22] = dcsv.gamma;
+    for (kind, _, s) in runs.iter().filter(|r| r.1 == 2) {
+        let moving = |v: &Sample, y: f64| {
+            if v.rho[2] > DCSV_MIN_SPEED {
+                y
+            } else {
+                f64::NAN
+            }
+        };
+        let series = |label: &str, dashed: bool, f: &dyn Fn(&Sample) -> f64| Curve {
+            label: label.into(),
+            xy: s.iter().map(|v| (v.t, moving(v, f(v)))).collect(),
+            dashed,
+        };
+        fig_dcsv.push(Panel {
+            title: format!(
+                "CASE 2, {}: rho3 against the DCSV (12)",
+                controller_label(*kind)
+            ),
+            x_label: "t [s]".into(),
+            y_label: "rho3 = |V_b|, plane values".into(),
+            log_y: true,
+            curves: vec![
+                series("rho3", false, &|v| v.rho[2]),
+                series("lower plane g11 rho1 + g12 rho2", true, &|v| {
+                    g11 * v.rho[0] + g12 * v.rho[1]
+                }),
+                series("upper plane g21 rho1 + g22 rho2", true, &|v| {
+                    g21 * v.rho[0] + g22 * v.rho[1]
+                }),
+                series("V*", true, &|_| dcsv.v_star),
+            ],
+        });
+    }
     let mut files = write_figure(&out.join("fig5"), &fig5)?;
+    files.extend(write_figure(&out.join("dcsv"), &fig_dcsv)?);
     files.extend(write_figure(&out.join("fig5_error"), &fig5_error)?);
     files.extend(write_figure(&out.join("fig6"), &fig6)?);
     let mut text = summary_table(&summaries);
