@@ -26,7 +26,8 @@ const TABLES: [(&str, &[u8]); 8] = [
     // 1534 regions (tables/specs/lpv6_np0.toml): the tree against a long scan.
     ("lpv6/tree", include_bytes!("data/lpv6_np0.bin")),
     ("lpv6/sequential", include_bytes!("data/lpv6_np0_seq.bin")),
-    // The UR5 tables as stored (1101 and 1000 regions, nθ = 6).
+    // The UR5 tables as stored (nθ = 6): the slow one (1 085 regions, version 1) and the
+    // aux16N CASE 2 fast one (13 729 regions over five edge pieces, version 2).
     (
         "ur5_aux16n_slow/tree",
         include_bytes!("../../../tables/ur5_aux16n_slow.bin"),
@@ -145,7 +146,9 @@ type Point = (Vec<f64>, Vec<f64>);
 fn region_box(t: &Table<'_>) -> (Vec<f64>, Vec<f64>) {
     let nz = t.dims().nz;
     let (mut lo, mut hi) = (vec![f64::INFINITY; nz], vec![f64::NEG_INFINITY; nz]);
-    for r in 0..t.dims().regions {
+    // The first piece's regions (all of them for a version-1 table); every piece of a
+    // version-2 table has the same exploration box.
+    for r in 0..t.region_count() {
         let reg = t.region(r).expect("region");
         for j in 0..reg.rows() {
             let row = reg.h_row(j).expect("row");
@@ -193,9 +196,27 @@ fn points(t: &Table<'_>) -> (Vec<Point>, Vec<Point>) {
                 c - r + 2.0 * r * rng.next()
             })
             .collect();
-        let e: Vec<f64> = (0..d.ntheta).map(|_| -(1.0 - rng.next()).ln()).collect();
-        let s: f64 = e.iter().sum();
-        let theta: Vec<f64> = e.iter().map(|v| v / s).collect();
+        let theta = if t.piece_count() > 1 {
+            // θ uniform on a random scheduling piece (θ off the pieces is refused).
+            let p = ((rng.next() * t.piece_count() as f64) as usize).min(t.piece_count() - 1);
+            let part = t.partition(p).expect("piece in range");
+            let e: Vec<f64> = (0..part.vertex_count())
+                .map(|_| -(1.0 - rng.next()).ln())
+                .collect();
+            let s: f64 = e.iter().sum();
+            let mut theta = vec![0.0; d.ntheta];
+            for (k, ek) in e.iter().enumerate() {
+                let v = part.vertex(k).expect("vertex in range");
+                for (i, th) in theta.iter_mut().enumerate() {
+                    *th += ek / s * v.get(i).expect("nθ coordinates");
+                }
+            }
+            theta
+        } else {
+            let e: Vec<f64> = (0..d.ntheta).map(|_| -(1.0 - rng.next()).ln()).collect();
+            let s: f64 = e.iter().sum();
+            e.iter().map(|v| v / s).collect()
+        };
         match t.evaluate(&z, &theta, &mut u) {
             Ok(_) if inside.len() < POINTS => inside.push((z, theta)),
             Err(EvalError::Outside { .. }) if outside.len() < POINTS => outside.push((z, theta)),
@@ -228,6 +249,10 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("arithmetic_floor");
     for (name, bytes) in TABLES.iter().filter(|(n, _)| n.ends_with("/tree")) {
         let t = Table::parse(bytes).expect("checked-in table parses");
+        // The floor models a version-1 law (one monomial basis over the whole simplex).
+        if t.format_version() != 1 {
+            continue;
+        }
         let floor = Floor::new(&t);
         let (inside, _) = points(&t);
         let mut u = vec![0.0; t.dims().nu];

@@ -42,9 +42,28 @@ fn main() {
     let mut u = vec![0.0; d.nu];
     while pts.len() < 1000 {
         let z: Vec<f64> = (0..d.nz).map(|_| -10.0 + 18.0 * rng.next()).collect();
-        let e: Vec<f64> = (0..d.ntheta).map(|_| -(1.0 - rng.next()).ln()).collect();
-        let s: f64 = e.iter().sum();
-        let theta: Vec<f64> = e.iter().map(|v| v / s).collect();
+        let theta: Vec<f64> = if t.piece_count() > 1 {
+            // θ uniform on a random scheduling piece (θ off the pieces is refused).
+            let p = ((rng.next() * t.piece_count() as f64) as usize).min(t.piece_count() - 1);
+            let Some(part) = t.partition(p) else { continue };
+            let e: Vec<f64> = (0..part.vertex_count())
+                .map(|_| -(1.0 - rng.next()).ln())
+                .collect();
+            let s: f64 = e.iter().sum();
+            let mut theta = vec![0.0; d.ntheta];
+            for (k, ek) in e.iter().enumerate() {
+                if let Some(v) = part.vertex(k) {
+                    for (i, th) in theta.iter_mut().enumerate() {
+                        *th += ek / s * v.get(i).unwrap_or(0.0);
+                    }
+                }
+            }
+            theta
+        } else {
+            let e: Vec<f64> = (0..d.ntheta).map(|_| -(1.0 - rng.next()).ln()).collect();
+            let s: f64 = e.iter().sum();
+            e.iter().map(|v| v / s).collect()
+        };
         if t.evaluate(&z, &theta, &mut u).is_ok() {
             pts.push((z, theta));
         }
