@@ -25,4 +25,4 @@ done
 echo "  $out/partitions/besselmann_lpv_value.png"
 echo "== UR5 closed loop: aux02 / aux16 / aux16N, CASE 1 and 2 (docs/ur5.md §13)"
 "$bin/ur5-sim" compare --out "$out/ur5" --tables "$out/tables"
-echo "== done: summary $out/ur5/summary.json; figures $out/ur5/fig5.png, $out/ur5/fig5_error.png, $out/ur5/fig6.png; partitions in $out/partitions/"
+echo "== done: summary $out/ur5/summary.json; figures $out/ur5/fig5.png, $out/ur5/fig5_error.png, $out/ur5/fig6.png, $out/ur5/dcsv.png; partitions in $out/partitions/"
