@@ -139,12 +139,39 @@ pub fn run_one(config: &RunConfig, tables: &Path, out: &Path) -> Result<Summary,
     Ok(summary)
 }
 
+/// Legend entry of a controller: its label with N and Np of its tables.
+fn controller_label(kind: ControllerKind) -> String {
+    match crate::control::lpv::VARIANTS
+        .iter()
+        .find(|v| v.label == kind.label())
+    {
+        Some(v) => format!("{} (N {}, Np {})", v.label, v.horizon, v.polya_degree),
+        None => kind.label().to_string(),
+    }
+}
+
+/// Raises every y below `fraction` × the largest y of the curves to that floor, so that a log
+/// axis shows the range that matters (near-zero first samples would stretch it to 1e-30).
+fn clip_below(curves: &mut [Curve], fraction: f64) {
+    let top = curves
+        .iter()
+        .flat_map(|c| c.xy.iter().map(|p| p.1))
+        .filter(|y| y.is_finite())
+        .fold(0.0, f64::max);
+    let floor = top * fraction;
+    for c in curves {
+        for p in &mut c.xy {
+            p.1 = p.1.max(floor);
+        }
+    }
+}
+
 /// A fixed-width table of the summaries.
 pub fn summary_table(rows: &[Summary]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<8} {:>4} {:>12} {:>12} {:>12} {:>14} {:>12} {:>6} {:>6} {:>10}",
+        "{:<8} {:>4} {:>12} {:>12} {:>12} {:>14} {:>12} {:>12} {:>13} {:>6} {:>6} {:>10}",
         "ctrl",
         "case",
         "rms err [m]",
@@ -152,6 +179,8 @@ pub fn summary_table(rows: &[Summary]) -> String {
         "max err [m]",
         "max |dq1| r/s",
         "max defl rad",
+        "max tors rad",
+        "tors rate r/s",
         "DCSV",
         "Omega",
         "fallbacks"
@@ -159,7 +188,7 @@ pub fn summary_table(rows: &[Summary]) -> String {
     for r in rows {
         let _ = writeln!(
             s,
-            "{:<8} {:>4} {:>12.3e} {:>12.3e} {:>12.3e} {:>14.3e} {:>12.3e} {:>6} {:>6} {:>10}",
+            "{:<8} {:>4} {:>12.3e} {:>12.3e} {:>12.3e} {:>14.3e} {:>12.3e} {:>12.3e} {:>13.3e} {:>6} {:>6} {:>10}",
             r.controller,
             r.case,
             r.rms_position_error,
@@ -167,6 +196,8 @@ pub fn summary_table(rows: &[Summary]) -> String {
             r.max_position_error,
             r.max_violation,
             r.max_deflection,
+            r.max_torsion,
+            r.max_torsion_rate,
             r.dcsv.map_or("-".to_string(), |d| format!("{:.3}", d.dcsv)),
             r.dcsv
                 .map_or("-".to_string(), |d| format!("{:.3}", d.omega)),
@@ -204,61 +235,120 @@ pub fn compare(tables: &Path, out: &Path) -> Result<String, SimError> {
         serde_json::to_string_pretty(&summaries).map_err(|e| SimError::Output(e.to_string()))?;
     write_atomically(&out.join("summary.json"), json.as_bytes())?;
 
-    // Fig. 5: tool path in the world y–z plane (x stays at −0.487 m), desired dashed.
+    // Fig. 5: tool position along world x, y and z against time, desired dashed (the CASE 2
+    // error is mostly along x, which the path itself does not use).
     let mut fig5 = Vec::new();
     let mut fig5_error = Vec::new();
     let mut fig6 = Vec::new();
+    let axes = ["x", "y", "z"];
     for case in [1u8, 2] {
-        let mut path_curves = Vec::new();
+        let spring = spring_case(case)?;
+        let short = |x: f64| {
+            if x.abs() >= 1e4 {
+                format!("{x:.0e}")
+            } else {
+                format!("{x}")
+            }
+        };
+        let tag = format!(
+            "CASE {case} (K {}, C {})",
+            short(spring.stiffness),
+            short(spring.damping)
+        );
         let mut viol_curves = Vec::new();
         let mut err_curves = Vec::new();
-        if let Some((_, _, s)) = runs.iter().find(|r| r.1 == case) {
-            path_curves.push(Curve {
-                label: "desired".into(),
-                xy: s.iter().map(|v| (v.p_d[1], v.p_d[2])).collect(),
-                dashed: true,
+        for (axis, name) in axes.iter().enumerate() {
+            let mut curves = Vec::new();
+            if let Some((_, _, s)) = runs.iter().find(|r| r.1 == case) {
+                curves.push(Curve {
+                    label: "desired".into(),
+                    xy: s.iter().map(|v| (v.t, v.p_d[axis])).collect(),
+                    dashed: true,
+                });
+            }
+            for (kind, _, s) in runs.iter().filter(|r| r.1 == case) {
+                curves.push(Curve {
+                    label: controller_label(*kind),
+                    xy: s.iter().map(|v| (v.t, v.p[axis])).collect(),
+                    dashed: false,
+                });
+            }
+            fig5.push(Panel {
+                title: format!("{tag}: tool world {name}"),
+                x_label: "t [s]".into(),
+                y_label: format!("{name} [m]"),
+                log_y: false,
+                curves,
             });
         }
         for (kind, _, s) in runs.iter().filter(|r| r.1 == case) {
-            path_curves.push(Curve {
-                label: kind.label().into(),
-                xy: s.iter().map(|v| (v.p[1], v.p[2])).collect(),
-                dashed: false,
-            });
             err_curves.push(Curve {
-                label: kind.label().into(),
+                label: controller_label(*kind),
                 xy: s.iter().map(|v| (v.t, v.position_error)).collect(),
                 dashed: false,
             });
             viol_curves.push(Curve {
-                label: kind.label().into(),
+                label: controller_label(*kind),
                 xy: s.iter().map(|v| (v.t, v.violation)).collect(),
                 dashed: false,
             });
         }
-        fig5.push(Panel {
-            title: format!("CASE {case}: tool path (world y-z)"),
-            x_label: "y [m]".into(),
-            y_label: "z [m]".into(),
-            log_y: false,
-            curves: path_curves,
-        });
+        clip_below(&mut viol_curves, 1e-6);
         fig5_error.push(Panel {
-            title: format!("CASE {case}: |p - p_d|"),
+            title: format!("{tag}: |p - p_d|"),
             x_label: "t [s]".into(),
             y_label: "position error [m]".into(),
             log_y: true,
             curves: err_curves,
         });
         fig6.push(Panel {
-            title: format!("CASE {case}: |dq1 - dq1,d|"),
+            title: format!("{tag}: violation |dq1 - dq1,d| (floor 1e-6 of max)"),
             x_label: "t [s]".into(),
             y_label: "violation [rad/s]".into(),
             log_y: true,
             curves: viol_curves,
         });
     }
+    // DCSV: per controller (CASE 2), ρ3 = ‖V_b‖ against the two planes of (12) evaluated at
+    // the sample's (ρ1, ρ2) and against V*; a moving sample is in (12) when ρ3 lies between
+    // the planes and below V*. Samples at rest (ρ3 ≤ DCSV_MIN_SPEED) are left out.
+    let mut fig_dcsv = Vec::new();
+    let [g11, g12, g21, g22] = dcsv.gamma;
+    for (kind, _, s) in runs.iter().filter(|r| r.1 == 2) {
+        let moving = |v: &Sample, y: f64| {
+            if v.rho[2] > DCSV_MIN_SPEED {
+                y
+            } else {
+                f64::NAN
+            }
+        };
+        let series = |label: &str, dashed: bool, f: &dyn Fn(&Sample) -> f64| Curve {
+            label: label.into(),
+            xy: s.iter().map(|v| (v.t, moving(v, f(v)))).collect(),
+            dashed,
+        };
+        fig_dcsv.push(Panel {
+            title: format!(
+                "CASE 2, {}: rho3 against the DCSV (12)",
+                controller_label(*kind)
+            ),
+            x_label: "t [s]".into(),
+            y_label: "rho3 = |V_b|, plane values".into(),
+            log_y: true,
+            curves: vec![
+                series("rho3", false, &|v| v.rho[2]),
+                series("lower plane g11 rho1 + g12 rho2", true, &|v| {
+                    g11 * v.rho[0] + g12 * v.rho[1]
+                }),
+                series("upper plane g21 rho1 + g22 rho2", true, &|v| {
+                    g21 * v.rho[0] + g22 * v.rho[1]
+                }),
+                series("V*", true, &|_| dcsv.v_star),
+            ],
+        });
+    }
     let mut files = write_figure(&out.join("fig5"), &fig5)?;
+    files.extend(write_figure(&out.join("dcsv"), &fig_dcsv)?);
     files.extend(write_figure(&out.join("fig5_error"), &fig5_error)?);
     files.extend(write_figure(&out.join("fig6"), &fig6)?);
     let mut text = summary_table(&summaries);

@@ -1,5 +1,5 @@
-//! The explicit LPV-MPC controllers `aux16` / `aux16N`: law (16) from stored tables,
-//! evaluated with `mpc-runtime` exactly as firmware would (tables parsed once from bytes,
+//! The explicit LPV-MPC controllers `aux16` / `aux16N`: an additive two-table law (slow
+//! table on η, fast table on joint 1's spring reference) from stored tables, evaluated with `mpc-runtime` exactly as firmware would (tables parsed once from bytes,
 //! no allocation in the runtime calls).
 //!
 //! Per control sample (docs/ur5.md §10):
@@ -12,6 +12,10 @@
 //!
 //! Step P5 (η* = η*_1 + η*_2): the fast law acts through joint 1's spring reference, the
 //! actuator of the torsion subsystem, instead of being added to η.
+//!
+//! This is not the paper's law (16): (16) weights the auxiliary law by Σ ρ_r⁻¹ and keeps the
+//! task-space PD; here the explicit laws act additively and replace the PD's feedback on the
+//! task-space error (docs/ur5.md §13 lists every departure from the paper).
 
 use mpc_runtime::{EvalError, Table};
 
@@ -54,6 +58,8 @@ pub struct Aux16Output {
     pub error: Vec6,
     /// θ used.
     pub theta: [f64; N_VERTICES],
+    /// Slow state of the first task-space axis (normalised, as given to the slow table).
+    pub z1: [f64; 2],
     /// Slow inputs a_i hit their bound (|a_i| ≥ 99.9 % of the bound) on this sample.
     pub slow_saturated: usize,
     /// The fast input hit its bound on this sample.
@@ -162,9 +168,13 @@ impl<'a> Aux16<'a> {
         let ccu = ad(&vb, &cu);
         let mut eta = [0.0; 6];
         let mut slow_saturated = 0;
+        let mut z1 = [0.0; 2];
         for i in 0..6 {
             let s = self.design.slow_scale[usize::from(i >= 3)];
             let z = [err[i] / s, (cu[i] - vb[i]) / s];
+            if i == 0 {
+                z1 = z;
+            }
             let mut a = [0.0];
             let r = self.slow.evaluate_with_fallback(&z, &theta, &mut a);
             self.slow_counts.record(&r);
@@ -205,6 +215,7 @@ impl<'a> Aux16<'a> {
             spring_ref: reference.q[0] + self.held_r,
             error: err,
             theta,
+            z1,
             slow_saturated,
             fast_saturated,
         })
