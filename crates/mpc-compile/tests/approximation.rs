@@ -1,8 +1,6 @@
 //! The approximate first stage (`[approximation]`): certified bound, budget, certificate that
 //! can fail, and the table against the implicit LP at random points.
 
-use std::path::Path;
-
 use mpc_compile::dp::{compile, CompileError, CompileOptions, Silent};
 use mpc_compile::mplp::{certify_approximation, ApproximationOptions, CERTIFY_TOL};
 use mpc_compile::spec::{Problem, SpecErrorKind};
@@ -10,14 +8,8 @@ use mpc_compile::table::{write_scheduled_table_tail, TailSections, WriteOptions}
 use mpc_compile::verify::verify;
 use mpc_runtime::Table;
 
-fn spec_text(name: &str) -> String {
-    std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../tables/specs")
-            .join(name),
-    )
-    .expect("spec")
-}
+mod common;
+use common::spec_text;
 
 fn approx(text: &str, table: &str) -> String {
     format!("{text}\n[approximation]\n{table}\n")

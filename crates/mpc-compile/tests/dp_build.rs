@@ -6,11 +6,8 @@ use mpc_compile::spec::Problem;
 use mpc_compile::table::write_scheduled_table;
 use mpc_compile::verify::verify;
 
-fn spec_path(name: &str) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tables/specs")
-        .join(name)
-}
+mod common;
+use common::spec_path;
 
 /// Builds with the region certificate (every first-stage region), then samples.
 fn build_and_verify(problem: &Problem, samples: usize) -> (usize, Vec<u8>) {

@@ -2,6 +2,9 @@
 //! runtime at 10^4 points per table (inside, outside, near facets, θ at the tolerance edge,
 //! non-finite and huge inputs): equal status codes, equal regions, u to 1e-12 relative.
 
+mod common;
+use common::monomials;
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -28,20 +31,6 @@ fn besselmann(spec: &str) -> ExplicitController {
     let mut compiled = mpc_compile::dp::compile(&p, &Default::default(), &mpc_compile::dp::Silent)
         .expect("compile");
     compiled.controller.pieces.remove(0).controller
-}
-
-fn monomials(n: usize, d: usize) -> Vec<Vec<u32>> {
-    if n == 1 {
-        return vec![vec![d as u32]];
-    }
-    let mut out = Vec::new();
-    for e in (0..=d).rev() {
-        for mut rest in monomials(n - 1, d - e) {
-            rest.insert(0, e as u32);
-            out.push(rest);
-        }
-    }
-    out
 }
 
 /// A controller with every dimension > 1 (nz 3, nu 2, nθ 3, degree 2) and heavily

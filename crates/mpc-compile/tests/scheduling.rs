@@ -1,23 +1,14 @@
 //! Scheduling pieces end to end: spec → per-piece dynamic program → format version 2 →
 //! runtime, checked against the per-piece implicit first-stage LP.
 
-use std::path::{Path, PathBuf};
-
 use mpc_compile::dp::{compile, CompileOptions, Silent};
 use mpc_compile::spec::Problem;
 use mpc_compile::table::write_scheduled_table;
 use mpc_compile::verify::verify;
 use mpc_runtime::{EvalError, Table};
 
-fn spec_path(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tables/specs")
-        .join(name)
-}
-
-fn spec_text(name: &str) -> String {
-    std::fs::read_to_string(spec_path(name)).expect("spec")
-}
+mod common;
+use common::{spec_text, table_path};
 
 /// `text` with a `[scheduling]` table appended.
 fn with_scheduling(text: &str, table: &str) -> String {
@@ -53,10 +44,7 @@ fn the_whole_simplex_declared_is_the_table_without_scheduling() {
     assert_eq!(plain_bytes, declared_bytes);
     assert_eq!(Table::parse(&plain_bytes).unwrap().format_version(), 1);
     // The stored table is that table too.
-    let stored = std::fs::read(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tables/besselmann_lpv.bin"),
-    )
-    .unwrap();
+    let stored = std::fs::read(table_path("besselmann_lpv.bin")).unwrap();
     assert_eq!(stored, plain_bytes);
 }
 

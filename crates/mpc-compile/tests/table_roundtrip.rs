@@ -1,5 +1,8 @@
 //! Writer → runtime parser → evaluation, on random controllers and random partitions.
 
+mod common;
+use common::monomials;
+
 use mpc_compile::table::{
     read_back, tree::read_tree, validate, write_table, write_table_file, write_table_with,
     AffineLaw, ExplicitController, Region, TableWriteError, TreeOptions, WriteOptions,
@@ -7,20 +10,6 @@ use mpc_compile::table::{
 use mpc_runtime::{EvalError, Table};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-fn monomials(n: usize, d: usize) -> Vec<Vec<u32>> {
-    if n == 1 {
-        return vec![vec![d as u32]];
-    }
-    let mut out = Vec::new();
-    for e in (0..=d).rev() {
-        for mut rest in monomials(n - 1, d - e) {
-            rest.insert(0, e as u32);
-            out.push(rest);
-        }
-    }
-    out
-}
 
 fn unit_row(rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
     loop {
