@@ -11,6 +11,7 @@ TABLES := $(patsubst tables/specs/%.toml,tables/%.bin,$(SPECS))
 test: toolchain lint
 	$(CARGO) test --workspace --release
 	$(CARGO) build -p mpc-runtime --target thumbv7em-none-eabihf --release
+	$(CARGO) build -p mpc-runtime --target thumbv7em-none-eabihf --release --features signature
 	$(MAKE) check-specs
 	$(MAKE) check-tables
 

@@ -27,8 +27,13 @@
 //! writer is in [`format`] (version 1: [`format::off`], [`format::Section`]; version 2:
 //! [`format::off2`], [`format::sec2`], [`format::piece_record`]).
 //!
-//! The crate has no dependencies (on purpose: it can be audited and built for any target,
-//! including `thumbv7em-none-eabihf`), uses no allocator and no `unsafe`, and has no panic
+//! Signed tables (cargo feature `signature`, off by default): `Table::verify_signature` and
+//! `Table::parse_signed` check an Ed25519 signature against a public key compiled into the
+//! firmware; errors are `SignatureError`.
+//!
+//! Without that feature the crate has no dependencies (on purpose: it can be audited and built
+//! for any target, including `thumbv7em-none-eabihf`; with it, only `ed25519-dalek` without
+//! default features), uses no allocator and no `unsafe`, and has no panic
 //! path on any input: all slice access goes through `get`/`split_at_checked`, integer arithmetic
 //! is checked, and the lints below keep it so. Float arithmetic is allowed (it cannot panic;
 //! non-finite results are detected and reported).
@@ -85,6 +90,8 @@ mod error;
 mod eval;
 pub mod format;
 mod partition;
+#[cfg(feature = "signature")]
+mod signature;
 mod table;
 mod tree;
 mod view;
@@ -93,6 +100,8 @@ pub use error::{EvalError, TableError};
 pub use eval::{Evaluation, PieceLocation, THETA_TOL};
 pub use format::MAX_PIECES;
 pub use partition::Partition;
+#[cfg(feature = "signature")]
+pub use signature::SignatureError;
 pub use table::{
     ApproximationBound, Dims, SignatureView, Table, TreeStats, MAX_DEGREE, MAX_MONOMIALS,
     MAX_NTHETA, MAX_NU, MAX_NZ, MAX_TREE_DEPTH,

@@ -83,8 +83,9 @@ pub struct ApproximationBound {
 
 /// The signature section of a version-2 table (header flag [`format::FLAG_SIGNATURE`]).
 ///
-/// The runtime checks only its layout (algorithm [`format::SIGNATURE_ED25519`], reserved word
-/// zero); verifying the signature over `signed_bytes` is the tools' job.
+/// [`Table::parse`] checks only its layout (algorithm [`format::SIGNATURE_ED25519`], reserved
+/// word zero); with the cargo feature `signature`, `Table::verify_signature` checks the
+/// Ed25519 signature over `signed_bytes` against a public key (the key id is that key).
 #[non_exhaustive]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SignatureView<'a> {

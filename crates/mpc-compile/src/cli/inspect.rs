@@ -65,6 +65,35 @@ pub(super) fn read_text(path: &Path, what: &str) -> anyhow::Result<String> {
     })
 }
 
+/// True when `a` and `b` name the same existing file (through links too).
+pub(super) fn same_file(a: &Path, b: &Path) -> bool {
+    let (Ok(ma), Ok(mb)) = (std::fs::metadata(a), std::fs::metadata(b)) else {
+        return false;
+    };
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        ma.dev() == mb.dev() && ma.ino() == mb.ino()
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (ma, mb);
+        matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
+    }
+}
+
+/// Refuses an output path (`flag`) that names the input file: an input is never overwritten.
+pub(super) fn refuse_same_file(input: &Path, output: &Path, flag: &str) -> anyhow::Result<()> {
+    if same_file(input, output) {
+        anyhow::bail!(
+            "output '{}' ({flag}) is the input file '{}'; give another output path (an input is never overwritten)",
+            output.display(),
+            input.display()
+        );
+    }
+    Ok(())
+}
+
 /// Writes an output file atomically; the error names the file and the fix (once, without
 /// repeating the OS message).
 pub(super) fn write_output(bytes: &[u8], path: &Path) -> anyhow::Result<()> {

@@ -8,6 +8,7 @@ mod export_c;
 mod export_json;
 mod inspect;
 mod plot;
+mod sign;
 mod solve_mplp;
 mod verify;
 
@@ -118,6 +119,12 @@ enum Command {
     DiffTables(diff_tables::Args),
     /// Draw a table's partition in ẑ space as PNG or SVG (by law, value or input).
     Plot(plot::Args),
+    /// Create an Ed25519 key pair for signing tables: KEY (secret, mode 0600) and KEY.pub.
+    Keygen(sign::KeygenArgs),
+    /// Sign a table: re-encode it as format version 2 with an Ed25519 signature section.
+    Sign(sign::SignArgs),
+    /// Check a table's signature against a public key (exit 0 valid, 1 otherwise).
+    VerifySignature(sign::VerifyArgs),
 }
 
 /// Run one parsed command line.
@@ -164,5 +171,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::ExportC(args) => export_c::run(args),
         Command::DiffTables(args) => diff_tables::run(args),
         Command::Plot(args) => plot::run(args),
+        Command::Keygen(args) => sign::keygen(args),
+        Command::Sign(args) => sign::sign(args),
+        Command::VerifySignature(args) => sign::verify(args),
     }
 }

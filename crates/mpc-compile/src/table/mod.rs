@@ -53,6 +53,7 @@
 
 mod encode;
 mod scheduled;
+pub mod sign;
 pub mod tree;
 mod v2;
 
@@ -175,6 +176,9 @@ pub enum TableWriteError {
     /// Building the point-location tree failed.
     #[error("point-location tree: {0}")]
     Tree(String),
+    /// The input table is not valid.
+    #[error("input table: {0}")]
+    Input(TableError),
     /// The runtime rejected the written bytes (a writer bug; never expected).
     #[error("runtime rejects the written table: {0}")]
     SelfCheck(TableError),

@@ -4,4 +4,6 @@ fn main() {
     println!("cargo:rustc-link-arg-bins=-T{dir}/link.x");
     println!("cargo:rerun-if-changed=link.x");
     println!("cargo:rerun-if-changed=src/table.bin");
+    println!("cargo:rerun-if-changed=src/table_signed.bin");
+    println!("cargo:rerun-if-changed=src/public_key.bin");
 }

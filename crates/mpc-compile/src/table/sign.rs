@@ -1,0 +1,151 @@
+//! Ed25519 signing of tables: key files, the [`TableSigner`] of a secret key and the
+//! re-encoding of a table as a signed version-2 table.
+//!
+//! Key files are one line of text after a header line, so they can be read, diffed and pasted
+//! into firmware: the secret key file is `mpc-compile ed25519 secret key` then the 32-byte seed
+//! in hex; the public key file is `mpc-compile ed25519 public key` then the 32-byte public key
+//! in hex. The key id stored in a signed table is the public key itself
+//! (`mpc_runtime::Table::verify_signature` compares it first, so "signed by another key" and
+//! "changed after signing" are told apart).
+
+use ed25519_dalek::{Signer, SigningKey};
+use mpc_runtime::format::SIGNATURE_ED25519;
+use mpc_runtime::Table;
+
+use super::v2::{self, TableSigner, TailSections};
+use super::{read_back, tree, ScheduledController, TableWriteError};
+
+/// Header line of a secret key file.
+pub const SECRET_KEY_HEADER: &str = "mpc-compile ed25519 secret key";
+/// Header line of a public key file.
+pub const PUBLIC_KEY_HEADER: &str = "mpc-compile ed25519 public key";
+
+/// An Ed25519 secret key that signs tables.
+pub struct Ed25519Signer {
+    key: SigningKey,
+}
+
+impl Ed25519Signer {
+    /// The signer of a 32-byte secret seed.
+    pub fn from_seed(seed: &[u8; 32]) -> Self {
+        Self {
+            key: SigningKey::from_bytes(seed),
+        }
+    }
+
+    /// A new key from the operating system's random source.
+    pub fn generate() -> Result<Self, String> {
+        let mut seed = [0u8; 32];
+        getrandom::fill(&mut seed).map_err(|e| format!("no random source: {e}"))?;
+        let s = Self::from_seed(&seed);
+        seed.fill(0);
+        Ok(s)
+    }
+
+    /// The public key (also the key id written into signed tables).
+    pub fn public_key(&self) -> [u8; 32] {
+        self.key.verifying_key().to_bytes()
+    }
+
+    /// Secret key file contents.
+    pub fn secret_key_file(&self) -> String {
+        format!("{SECRET_KEY_HEADER}\n{}\n", hex(&self.key.to_bytes()))
+    }
+
+    /// Parses a secret key file.
+    pub fn from_secret_key_file(text: &str) -> Result<Self, String> {
+        Ok(Self::from_seed(&parse_key_file(text, SECRET_KEY_HEADER)?))
+    }
+}
+
+impl TableSigner for Ed25519Signer {
+    fn algorithm(&self) -> u32 {
+        SIGNATURE_ED25519
+    }
+    fn key_id(&self) -> [u8; 32] {
+        self.public_key()
+    }
+    fn sign(&self, message: &[u8]) -> Result<[u8; 64], String> {
+        Ok(self.key.sign(message).to_bytes())
+    }
+}
+
+/// Public key file contents.
+pub fn public_key_file(key: &[u8; 32]) -> String {
+    format!("{PUBLIC_KEY_HEADER}\n{}\n", hex(key))
+}
+
+/// Parses a public key file.
+pub fn parse_public_key_file(text: &str) -> Result<[u8; 32], String> {
+    parse_key_file(text, PUBLIC_KEY_HEADER)
+}
+
+fn parse_key_file(text: &str, header: &str) -> Result<[u8; 32], String> {
+    let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
+    let first = lines.next().unwrap_or("");
+    if first != header {
+        let other = if header == SECRET_KEY_HEADER {
+            PUBLIC_KEY_HEADER
+        } else {
+            SECRET_KEY_HEADER
+        };
+        return Err(if first == other {
+            format!(
+                "this is a {} file, not a {} file",
+                &other[20..],
+                &header[20..]
+            )
+        } else {
+            format!("first line must be '{header}'")
+        });
+    }
+    let body = lines.next().unwrap_or("");
+    if lines.next().is_some() {
+        return Err("more than one key line".into());
+    }
+    let mut out = [0u8; 32];
+    if body.len() != 64 || !body.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(format!(
+            "key line must be 64 hexadecimal digits (got {} characters)",
+            body.len()
+        ));
+    }
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = u8::from_str_radix(&body[2 * i..2 * i + 2], 16).map_err(|e| e.to_string())?;
+    }
+    Ok(out)
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Re-encodes a valid table (either version) as a version-2 table with a signature section
+/// made by `signer`: pieces, laws, values, trees and the approximation section are kept; an
+/// existing signature is replaced. The result is parsed back and must decode to the same
+/// controller.
+pub fn sign_table(bytes: &[u8], signer: &dyn TableSigner) -> Result<Vec<u8>, TableWriteError> {
+    let t = Table::parse(bytes).map_err(TableWriteError::Input)?;
+    let (controller, trees, approximation) =
+        if t.format_version() == mpc_runtime::format::FORMAT_VERSION {
+            let c = read_back(bytes).map_err(TableWriteError::Input)?;
+            let tr = tree::read_tree(bytes).map_err(TableWriteError::Input)?;
+            (ScheduledController::whole_simplex(c), vec![tr], None)
+        } else {
+            let d = v2::parse_and_decode(bytes).map_err(TableWriteError::Input)?;
+            (d.controller, d.trees, d.tail.approximation)
+        };
+    let tail = TailSections {
+        approximation: approximation.as_deref(),
+        signer: Some(signer),
+    };
+    let signed = v2::encode_v2(&controller, &trees, &tail)?;
+    Table::parse(&signed).map_err(TableWriteError::SelfCheck)?;
+    let back = v2::parse_and_decode(&signed).map_err(TableWriteError::SelfCheck)?;
+    if back.controller != controller || back.trees != trees {
+        return Err(TableWriteError::Dimension(
+            "signed table does not decode to the input table (writer bug)".into(),
+        ));
+    }
+    Ok(signed)
+}
