@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Rebuild every spec in tables/specs/ with the region certificate (every first-stage
 # region's law feasible at its vertices and optimal by LP duality; a failing build
-# exits non-zero) and compare with the stored table byte for byte.
+# exits non-zero) and compare with the stored table byte for byte; then `mpc-compile check`
+# every stored table.
 set -euo pipefail
 bin=${BIN:-./target/release}/mpc-compile
 tmp=$(mktemp -d)
@@ -22,6 +23,15 @@ for spec in tables/specs/*.toml; do
     echo "CHANGED  $stored"
     "$bin" diff-tables "$stored" "$tmp/$name.bin" || true
     status=1
+  fi
+done
+# Deep validation of every stored table (tree vs sequential search, unit rows, laws bounded
+# on their regions, convex values): mpc-compile check.
+for stored in tables/*.bin; do
+  if ! log=$("$bin" check "$stored" 2>&1); then
+    echo "CHECK FAILED $stored"; echo "$log"; status=1
+  else
+    echo "checked  $stored ($(grep -c '^piece' <<<"$log") piece(s))"
   fi
 done
 exit $status

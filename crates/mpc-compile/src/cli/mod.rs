@@ -1,6 +1,7 @@
 //! Subcommands of `mpc-compile`.
 
 mod build;
+mod check;
 mod closed_loop;
 mod diff_tables;
 mod eval;
@@ -119,6 +120,9 @@ enum Command {
     DiffTables(diff_tables::Args),
     /// Draw a table's partition in ẑ space as PNG or SVG (by law, value or input).
     Plot(plot::Args),
+    /// Deep offline validation of a table (tree vs sequential search, unit rows, laws
+    /// bounded on their regions, convex values; exit 0 pass, 1 fail).
+    Check(check::Args),
     /// Create an Ed25519 key pair for signing tables: KEY (secret, mode 0600) and KEY.pub.
     Keygen(sign::KeygenArgs),
     /// Sign a table: re-encode it as format version 2 with an Ed25519 signature section.
@@ -171,6 +175,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::ExportC(args) => export_c::run(args),
         Command::DiffTables(args) => diff_tables::run(args),
         Command::Plot(args) => plot::run(args),
+        Command::Check(args) => check::run(args),
         Command::Keygen(args) => sign::keygen(args),
         Command::Sign(args) => sign::sign(args),
         Command::VerifySignature(args) => sign::verify(args),

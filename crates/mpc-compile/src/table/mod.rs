@@ -51,6 +51,7 @@
 //! assert!(matches!(write_table(&bad), Err(TableWriteError::LawIndex { law: 7, .. })));
 //! ```
 
+pub mod check;
 mod encode;
 mod scheduled;
 pub mod sign;
