@@ -23,7 +23,13 @@ fn main() -> ExitCode {
     }));
     let args = cli::Cli::parse();
     match cli::run(args) {
-        Ok(code) => code,
+        Ok(code) => {
+            // Buffered output not yet written (e.g. to /dev/full) must fail here, not silently.
+            if let Err(e) = std::io::Write::flush(&mut std::io::stdout()) {
+                cli::stdout_failed(e);
+            }
+            code
+        }
         Err(e) => {
             eprintln!("mpc-compile: error: {e:#}");
             ExitCode::from(1)

@@ -25,6 +25,10 @@ const BIN: &str = env!("CARGO_BIN_EXE_mpc-compile");
 /// Subcommands this file has error cases for (a new subcommand must be added here, see
 /// `error_cases_cover_every_subcommand`).
 const COVERED: &[&str] = &[
+    "check",
+    "keygen",
+    "sign",
+    "verify-signature",
     "build",
     "closed-loop",
     "verify",
@@ -676,6 +680,34 @@ fn plot_errors() {
         ),
         usage(&["plot", &t], &["--output"]),
         usage(&["plot", &t, "-o", &png, "--grid", "-2"], &["'-2'"]),
+    ]);
+    check_all(&cases);
+}
+
+#[test]
+fn check_and_signature_errors() {
+    let s = scratch();
+    let t = p(&repo("tables/besselmann_lpv.bin"));
+    let out = p(&s.dir.join("signed.bin"));
+    let missing = p(&s.missing);
+    let garbage = p(&s.garbage);
+    let mut cases = table_cases(&["check"], &[]);
+    cases.extend([
+        user(
+            &["keygen", "--out", "/nonexistent/dir/k"],
+            &["/nonexistent/dir/k"],
+        ),
+        usage(&["keygen"], &["--out"]),
+        user(&["sign", &t, "--key", &missing, "-o", &out], &[&missing]),
+        user(&["sign", &t, "--key", &garbage, "-o", &out], &[&garbage]),
+        user(
+            &["sign", &t, "--key", &garbage, "-o", &t],
+            &["is the input file"],
+        ),
+        usage(&["sign", &t, "-o", &out], &["--key"]),
+        user(&["verify-signature", &t, "--key", &missing], &[&missing]),
+        user(&["verify-signature", &t, "--key", &garbage], &[&garbage]),
+        usage(&["verify-signature", &t], &["--key"]),
     ]);
     check_all(&cases);
 }

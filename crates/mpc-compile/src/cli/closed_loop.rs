@@ -150,7 +150,7 @@ fn print_row(c: &ControllerSummary) {
         .gap_vs_clairvoyant_mpc_percent
         .as_ref()
         .and_then(|s| s.mean);
-    println!(
+    outln!(
         "{:<18} {:>5} {:>7} {:>10} {:>10} {:>9} {:>9} {:>10} {:>9} {:>10.1e}",
         c.label,
         c.completed_runs,
@@ -167,33 +167,40 @@ fn print_row(c: &ControllerSummary) {
 
 fn print_report(r: &StudyReport) {
     let o = &r.options;
-    println!(
+    outln!(
         "plant {} ({}-norm, N = {}), {} steps, {} sequences per state, θ {:?}, seed {}",
-        r.spec, r.norm, r.horizon, o.steps, o.sequences, o.theta, o.seed
+        r.spec,
+        r.norm,
+        r.horizon,
+        o.steps,
+        o.sequences,
+        o.theta,
+        o.seed
     );
-    print!(
+    out!(
         "initial states: {} grid points, {} kept",
-        r.grid_points, r.kept_initial_states
+        r.grid_points,
+        r.kept_initial_states
     );
     if r.drop_reasons.is_empty() {
-        println!();
+        outln!();
     } else {
         let reasons: Vec<String> = r
             .drop_reasons
             .iter()
             .map(|(k, v)| format!("{k}: {v}"))
             .collect();
-        println!(", dropped {} ({})", r.dropped.len(), reasons.join("; "));
+        outln!(", dropped {} ({})", r.dropped.len(), reasons.join("; "));
     }
-    println!(
+    outln!(
         "runs: {} ({} completed by every controller); mean optimal cost {}",
         r.runs,
         r.common_runs,
         r.optimal_mean_cost
             .map_or_else(|| "-".into(), |v| format!("{v:.4}"))
     );
-    println!("gaps in % above the whole-run clairvoyant LP (J - J_opt) / J_opt:");
-    println!(
+    outln!("gaps in % above the whole-run clairvoyant LP (J - J_opt) / J_opt:");
+    outln!(
         "{:<18} {:>5} {:>7} {:>10} {:>10} {:>9} {:>9} {:>10} {:>9} {:>10}",
         "controller",
         "runs",
@@ -211,19 +218,20 @@ fn print_report(r: &StudyReport) {
     }
     for c in &r.controllers {
         if c.model_matches_plant == Some(false) {
-            println!(
+            outln!(
                 "note: table {} predicts with A_j/f_j different from the plant",
                 c.label
             );
         }
         if c.lower_bound_violations > 0 {
-            println!(
+            outln!(
                 "CHECK FAILED: {} runs of {} cost less than the clairvoyant optimum",
-                c.lower_bound_violations, c.label
+                c.lower_bound_violations,
+                c.label
             );
         }
     }
-    println!("{}", if r.passed { "PASSED" } else { "FAILED" });
+    outln!("{}", if r.passed { "PASSED" } else { "FAILED" });
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {

@@ -537,20 +537,20 @@ fn fmt_vec(v: &[f64]) -> String {
 }
 
 fn print_text(r: &Report) {
-    println!("A {} ({} bytes)", r.a, r.bytes_a);
-    println!("B {} ({} bytes)", r.b, r.bytes_b);
+    outln!("A {} ({} bytes)", r.a, r.bytes_a);
+    outln!("B {} ({} bytes)", r.b, r.bytes_b);
     if r.identical {
-        println!("identical: the tables are byte-identical");
+        outln!("identical: the tables are byte-identical");
         return;
     }
-    println!("different");
+    outln!("different");
     if r.header.is_empty() {
-        println!("header: no differing field");
+        outln!("header: no differing field");
     }
     for f in &r.header {
-        println!("header  {:<18} A {}  B {}", f.field, f.a, f.b);
+        outln!("header  {:<18} A {}  B {}", f.field, f.a, f.b);
     }
-    println!(
+    outln!(
         "sections differing: {}",
         if r.sections.is_empty() {
             "none".into()
@@ -559,10 +559,10 @@ fn print_text(r: &Report) {
         }
     );
     if let Some(why) = &r.sampling_skipped {
-        println!("no sampling: {why}");
+        outln!("no sampling: {why}");
     }
     if let Some(s) = &r.sampling {
-        println!(
+        outln!(
             "sampled {} points (seed {}, ẑ box {} .. {}{}): both inside {}, only A inside {}, only B inside {}, both outside {}{}, other errors {}",
             s.samples,
             s.seed,
@@ -584,7 +584,7 @@ fn print_text(r: &Report) {
             s.errors
         );
         match &s.max_u_diff_at {
-            Some(p) => println!(
+            Some(p) => outln!(
                 "largest |u_A - u_B| = {:e} at z {} theta {} (u_A {}, u_B {})",
                 s.max_u_diff,
                 fmt_vec(&p.z),
@@ -592,11 +592,11 @@ fn print_text(r: &Report) {
                 fmt_vec(p.u_a.as_deref().unwrap_or(&[])),
                 fmt_vec(p.u_b.as_deref().unwrap_or(&[]))
             ),
-            None => println!("largest |u_A - u_B|: no point inside both tables"),
+            None => outln!("largest |u_A - u_B|: no point inside both tables"),
         }
         for p in &s.one_sided {
             let which = if p.u_a.is_some() { "only A" } else { "only B" };
-            println!(
+            outln!(
                 "{which} inside at z {} theta {}",
                 fmt_vec(&p.z),
                 fmt_vec(&p.theta)
@@ -612,7 +612,7 @@ fn run_inner(args: &Args) -> anyhow::Result<ExitCode> {
     let b = parse_table(&args.b, &bytes_b)?;
     let report = compare(&args.a, &a, &args.b, &b, args);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         print_text(&report);
     }
@@ -625,6 +625,7 @@ fn run_inner(args: &Args) -> anyhow::Result<ExitCode> {
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     // Exit status 1 means "different", so input errors get 2 instead of main's 1.
+    super::STDOUT_FAILURE_CODE.store(2, std::sync::atomic::Ordering::Relaxed);
     match run_inner(&args) {
         Ok(code) => Ok(code),
         Err(e) => {

@@ -205,7 +205,7 @@ fn single(t: &Table<'_>, args: &Args, z: &str, theta: &str) -> anyhow::Result<Ex
     let theta = parse_list("theta", theta)?;
     let out = outcome(t, &z, &theta, args.fallback, None);
     if args.json {
-        println!("{}", serde_json::to_string(&out)?);
+        outln!("{}", serde_json::to_string(&out)?);
     }
     match out {
         Outcome::Ok {
@@ -219,9 +219,9 @@ fn single(t: &Table<'_>, args: &Args, z: &str, theta: &str) -> anyhow::Result<Ex
             if !args.json {
                 let u: Vec<String> = u.iter().map(|v| format!("{v:?}")).collect();
                 let piece = piece.map_or(String::new(), |p| format!("piece {p}  "));
-                println!("{piece}region {region}  law {law}  u [{}]", u.join(", "));
+                outln!("{piece}region {region}  law {law}  u [{}]", u.join(", "));
                 if fallback == Some(true) {
-                    println!(
+                    outln!(
                         "fallback: state outside every region by {:e}; the least-violated region's law was applied (no guarantee)",
                         violation.unwrap_or(f64::NAN)
                     );
@@ -231,7 +231,7 @@ fn single(t: &Table<'_>, args: &Args, z: &str, theta: &str) -> anyhow::Result<Ex
         }
         Outcome::Outside { max_violation } => {
             if !args.json {
-                println!("outside: the state is outside every region (least violation {max_violation:e}); use --fallback to apply the nearest region's law");
+                outln!("outside: the state is outside every region (least violation {max_violation:e}); use --fallback to apply the nearest region's law");
             }
             Ok(ExitCode::from(3))
         }
@@ -251,6 +251,9 @@ fn json_message(e: &serde_json::Error) -> String {
     )
 }
 
+/// Longest accepted batch line in bytes (a point of the largest table is a few KB).
+const MAX_BATCH_LINE: usize = 1 << 20;
+
 fn batch(t: &Table<'_>, args: &Args, path: &Path) -> anyhow::Result<ExitCode> {
     let mut input: Box<dyn BufRead> = if path.as_os_str() == "-" {
         Box::new(std::io::stdin().lock())
@@ -269,16 +272,25 @@ fn batch(t: &Table<'_>, args: &Args, path: &Path) -> anyhow::Result<ExitCode> {
     let mut buf = Vec::new();
     loop {
         buf.clear();
-        let n = input.read_until(b'\n', &mut buf).with_context(|| {
-            format!(
-                "cannot read batch file '{}' (give a JSONL file, or - for stdin)",
-                path.display()
-            )
-        })?;
+        let n = std::io::Read::take(&mut input, MAX_BATCH_LINE as u64 + 1)
+            .read_until(b'\n', &mut buf)
+            .with_context(|| {
+                format!(
+                    "cannot read batch file '{}' (give a JSONL file, or - for stdin)",
+                    path.display()
+                )
+            })?;
         if n == 0 {
             break;
         }
         lines += 1;
+        if buf.len() > MAX_BATCH_LINE {
+            out.flush().ok();
+            anyhow::bail!(
+                "batch file '{}' line {lines}: longer than {MAX_BATCH_LINE} bytes (give one JSON object per line)",
+                path.display()
+            );
+        }
         while buf.last().is_some_and(|b| *b == b'\n' || *b == b'\r') {
             buf.pop();
         }

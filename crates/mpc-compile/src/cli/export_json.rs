@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use mpc_compile::export::JsonExport;
 
-use super::inspect::{parse_table, read_table_bytes, write_output};
+use super::inspect::{parse_table, read_table_bytes, refuse_same_file, write_output};
 
 /// Arguments of `export-json`.
 #[derive(Debug, clap::Args)]
@@ -27,6 +27,9 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    if let Some(o) = &args.output {
+        refuse_same_file(&args.table, o, "-o")?;
+    }
     let bytes = read_table_bytes(&args.table)?;
     parse_table(&args.table, &bytes)?;
     let json = JsonExport::from_table(&bytes)

@@ -21,16 +21,49 @@ pub struct Args {
     json: bool,
 }
 
-/// Reads a table file; the error names the file and what to check.
+/// Largest table file the tools read (1 GiB; the largest stored table is a few MB).
+pub(super) const MAX_TABLE_FILE: u64 = 1 << 30;
+
+/// Reads a table file; the error names the file and what to check. The magic is checked
+/// on the first 8 bytes before the rest is read, and at most [`MAX_TABLE_FILE`] bytes are
+/// read, so `/dev/zero` or a huge file is refused at once.
 pub(super) fn read_table_bytes(path: &Path) -> anyhow::Result<Vec<u8>> {
-    std::fs::read(path).map_err(|e| {
+    use std::io::Read;
+    let err = |e: std::io::Error| {
         let fix = match e.kind() {
             std::io::ErrorKind::NotFound => "check the path",
             std::io::ErrorKind::PermissionDenied => "check the file permissions",
+            _ if path.is_dir() => "it is a directory; give a table file",
             _ => "check that it is a readable file",
         };
         anyhow!("cannot read table '{}': {e} ({fix})", path.display())
-    })
+    };
+    let mut f = std::fs::File::open(path).map_err(err)?;
+    let mut bytes = Vec::new();
+    (&mut f)
+        .take(mpc_runtime::format::MAGIC.len() as u64)
+        .read_to_end(&mut bytes)
+        .map_err(err)?;
+    if bytes.len() < mpc_runtime::format::MAGIC.len() {
+        return Ok(bytes); // too short: parse_table names it
+    }
+    if bytes != mpc_runtime::format::MAGIC {
+        anyhow::bail!(
+            "'{}' is not a valid table: {} (give a table written by `mpc-compile build`)",
+            path.display(),
+            TableError::BadMagic
+        );
+    }
+    f.take(MAX_TABLE_FILE + 1 - bytes.len() as u64)
+        .read_to_end(&mut bytes)
+        .map_err(err)?;
+    if bytes.len() as u64 > MAX_TABLE_FILE {
+        anyhow::bail!(
+            "'{}' is larger than {MAX_TABLE_FILE} bytes: not a table the tools read",
+            path.display()
+        );
+    }
+    Ok(bytes)
 }
 
 /// What to check for an I/O error on a path the user gave.
@@ -99,7 +132,13 @@ pub(super) fn refuse_same_file(input: &Path, output: &Path, flag: &str) -> anyho
 pub(super) fn write_output(bytes: &[u8], path: &Path) -> anyhow::Result<()> {
     mpc_compile::table::write_bytes_atomically(bytes, path).map_err(|e| {
         let os = match &e {
-            mpc_compile::table::TableWriteError::Io { source, .. } => source.to_string(),
+            mpc_compile::table::TableWriteError::Io { source, .. } => {
+                if source.raw_os_error().is_none() {
+                    // The writer's own refusal already says what to do.
+                    return anyhow!("cannot write '{}': {source}", path.display());
+                }
+                source.to_string()
+            }
             other => other.to_string(),
         };
         let fix = if path.is_dir() {
@@ -384,31 +423,40 @@ fn tree_text(t: &Option<TreeInfo>) -> String {
 }
 
 fn print_text(path: &Path, i: &Info) {
-    println!("table           {}", path.display());
-    println!(
+    outln!("table           {}", path.display());
+    outln!(
         "format          version {}, {} bytes ({:.1} bytes per region)",
-        i.format_version, i.bytes_total, i.bytes_per_region
+        i.format_version,
+        i.bytes_total,
+        i.bytes_per_region
     );
-    println!(
+    outln!(
         "dimensions      nz {}  nu {}  ntheta {}  degree {}  monomials {}",
-        i.nz, i.nu, i.ntheta, i.degree, i.monomials
+        i.nz,
+        i.nu,
+        i.ntheta,
+        i.degree,
+        i.monomials
     );
     let total = if i.pieces.is_some() {
         " over all pieces"
     } else {
         ""
     };
-    println!(
+    outln!(
         "regions         {} ({} distinct laws, {} H rows, at most {} per region){total}",
-        i.regions, i.laws, i.h_rows, i.max_rows_per_region
+        i.regions,
+        i.laws,
+        i.h_rows,
+        i.max_rows_per_region
     );
-    println!("region tol      {:e}", i.region_tolerance);
-    println!(
+    outln!("region tol      {:e}", i.region_tolerance);
+    outln!(
         "values          {}",
         if i.has_values { "stored" } else { "not stored" }
     );
     if let Some(pieces) = &i.pieces {
-        println!(
+        outln!(
             "pieces          {} (scheduling tolerance {:e}; θ goes to the first piece containing it)",
             pieces.len(),
             i.scheduling_tolerance.unwrap_or(f64::NAN)
@@ -422,14 +470,14 @@ fn print_text(path: &Path, i: &Info) {
                     format!("({})", c.join(", "))
                 })
                 .collect();
-            println!("  piece {:<4}    vertices {}", p.index, v.join(" "));
-            println!(
+            outln!("  piece {:<4}    vertices {}", p.index, v.join(" "));
+            outln!(
                 "                {} regions, {} laws, {} monomials, {} H rows (at most {} per region), {} bytes",
                 p.regions, p.laws, p.monomials, p.h_rows, p.max_rows_per_region, p.bytes
             );
-            println!("                tree {}", tree_text(&p.tree));
+            outln!("                tree {}", tree_text(&p.tree));
         }
-        println!(
+        outln!(
             "tail            approximation {}, signature {}",
             if i.approximation == Some(true) {
                 "stored"
@@ -443,10 +491,10 @@ fn print_text(path: &Path, i: &Info) {
             }
         );
     } else {
-        println!("tree            {}", tree_text(&i.tree));
+        outln!("tree            {}", tree_text(&i.tree));
     }
-    println!("spec hash       {}", i.spec_hash);
-    println!("sections        offset      bytes");
+    outln!("spec hash       {}", i.spec_hash);
+    outln!("sections        offset      bytes");
     let per_piece = mpc_runtime::format::sec2::PIECE_COUNT;
     for (n, s) in i.sections.iter().enumerate() {
         // Per-piece sections are labelled with their piece.
@@ -459,7 +507,7 @@ fn print_text(path: &Path, i: &Info) {
         };
         let name = format!("{piece}{}", s.name);
         let width = if i.pieces.is_some() { 16 } else { 13 };
-        println!("  {:<width$} {:>8} {:>10}", name, s.offset, s.bytes);
+        outln!("  {:<width$} {:>8} {:>10}", name, s.offset, s.bytes);
     }
 }
 
@@ -468,7 +516,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let table = parse_table(&args.table, &bytes)?;
     let info = info(&table);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&info)?);
+        outln!("{}", serde_json::to_string_pretty(&info)?);
     } else {
         print_text(&args.table, &info);
     }

@@ -1,5 +1,26 @@
 //! Subcommands of `mpc-compile`.
 
+/// `println!` that never panics: a write error on stdout (closed pipe, full disk) ends the
+/// process with one line on stderr and exit code 1 ([`stdout_failed`]).
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout().lock(), $($arg)*) {
+            $crate::cli::stdout_failed(e)
+        }
+    }};
+}
+
+/// `print!` counterpart of `outln!`.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = write!(std::io::stdout().lock(), $($arg)*) {
+            $crate::cli::stdout_failed(e)
+        }
+    }};
+}
+
 mod build;
 mod check;
 mod closed_loop;
@@ -130,6 +151,19 @@ enum Command {
     /// Check a table's signature against a public key (exit 0 valid, 1 otherwise).
     VerifySignature(sign::VerifyArgs),
 }
+
+/// Standard output cannot be written (a closed pipe, a full disk): one line, exit code 1.
+/// Output files are written atomically, so nothing half-written is left behind.
+/// `diff-tables` sets it to 2 (its exit code 1 means "different").
+pub fn stdout_failed(e: std::io::Error) -> ! {
+    eprintln!("mpc-compile: error: cannot write to standard output: {e}");
+    std::process::exit(i32::from(
+        STDOUT_FAILURE_CODE.load(std::sync::atomic::Ordering::Relaxed),
+    ))
+}
+
+/// Exit code of [`stdout_failed`].
+pub static STDOUT_FAILURE_CODE: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(1);
 
 /// Run one parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {

@@ -9,7 +9,7 @@ use mpc_compile::plot::trajectory::read_trajectory;
 use mpc_compile::plot::{render, scene, Colouring, Format, PlotOptions, Slice};
 use mpc_compile::table::{read_back_scheduled, read_left_inverses};
 
-use super::inspect::{parse_table, read_table_bytes};
+use super::inspect::{parse_table, read_table_bytes, refuse_same_file};
 
 /// Arguments of `plot`.
 #[derive(Debug, clap::Args)]
@@ -90,6 +90,7 @@ fn lambda_in_piece(
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let format = Format::from_path(&args.output)?;
+    refuse_same_file(&args.table, &args.output, "-o")?;
     let bytes = read_table_bytes(&args.table)?;
     parse_table(&args.table, &bytes)?;
     let decode = |e| anyhow::Error::new(e).context(format!("decoding '{}'", args.table.display()));

@@ -35,9 +35,9 @@ pub fn run(
     let report = verify_with(&problem, &bytes, samples, seed, reference)
         .with_context(|| format!("{}", table.display()))?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        println!(
+        outln!(
             "samples {}  feasible {}  outside_but_feasible {}  inside_but_infeasible {}  max_value_gap {:.3e} (tol {:.0e})  max_constraint_violation {:.3e} (tol {:.0e})  solver_failures {}",
             report.samples,
             report.feasible,
@@ -49,7 +49,7 @@ pub fn run(
             VIOLATION_TOL,
             report.solver_failures
         );
-        println!("{}", if report.passed { "PASSED" } else { "FAILED" });
+        outln!("{}", if report.passed { "PASSED" } else { "FAILED" });
     }
     Ok(if report.passed {
         ExitCode::SUCCESS

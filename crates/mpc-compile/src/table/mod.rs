@@ -444,10 +444,43 @@ pub fn write_table_file(c: &ExplicitController, path: &Path) -> Result<(), Table
 }
 
 /// The atomic file write used by [`write_table_file`], for already encoded bytes.
+///
+/// An existing `path` must be a regular file that is not read-only (a device such as
+/// `/dev/null`, a FIFO or a directory is refused, never replaced); its permissions are kept.
+/// A symbolic link is written through: the link stays and its target is replaced. A process
+/// killed between write and rename (`kill -9`) can leave `.NAME.tmp.PID` beside the target.
 pub fn write_bytes_atomically(bytes: &[u8], path: &Path) -> Result<(), TableWriteError> {
     let io = |source: std::io::Error| TableWriteError::Io {
         path: path.display().to_string(),
         source,
+    };
+    // A symbolic link is written through (the link is kept, its target replaced); a
+    // dangling one is refused. An existing target must be a regular, writable file: a device,
+    // FIFO, socket or directory is never replaced, and its permissions are kept.
+    let resolved;
+    let mut path = path;
+    if fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) {
+        resolved = fs::canonicalize(path).map_err(|_| {
+            io(std::io::Error::other(
+                "dangling symbolic link; give a file path",
+            ))
+        })?;
+        path = &resolved;
+    }
+    let existing = match fs::metadata(path) {
+        Ok(m) if !m.is_file() => {
+            return Err(io(std::io::Error::other(
+                "not a regular file (a device, FIFO, socket or directory is never replaced); give a file path",
+            )))
+        }
+        Ok(m) if m.permissions().readonly() => {
+            return Err(io(std::io::Error::new(
+                std::io::ErrorKind::PermissionDenied,
+                "the file is read-only; it is not replaced",
+            )))
+        }
+        Ok(m) => Some(m.permissions()),
+        Err(_) => None,
     };
     let name = path
         .file_name()
@@ -465,6 +498,9 @@ pub fn write_bytes_atomically(bytes: &[u8], path: &Path) -> Result<(), TableWrit
             .write(true)
             .create_new(true)
             .open(&tmp)?;
+        if let Some(p) = &existing {
+            f.set_permissions(p.clone())?;
+        }
         f.write_all(bytes)?;
         f.sync_all()?;
         drop(f);
