@@ -243,3 +243,51 @@ fn non_tables_are_refused_before_reading_them_whole() {
     ]);
     one_line_error(&o, "longer than 1048576 bytes");
 }
+
+#[test]
+fn plot_value_with_values_near_f64_max_ends_with_an_error() {
+    use mpc_runtime::format::{crc32, off, Section, CHECKSUM_START, DIR_ENTRY_LEN};
+    let d = dir("plot_huge");
+    let mut b = std::fs::read(stored("besselmann_lpv.bin")).unwrap();
+    let at = off::DIRECTORY + DIR_ENTRY_LEN * Section::Values as usize;
+    let o = u64::from_le_bytes(b[at..at + 8].try_into().unwrap()) as usize;
+    let l = u64::from_le_bytes(b[at + 8..at + 16].try_into().unwrap()) as usize;
+    let nz = 2;
+    for r in 0..l / (8 * (nz + 1)) {
+        let v: f64 = if r % 2 == 1 { 1e308 } else { -1e308 };
+        let k = o + 8 * (r * (nz + 1) + nz);
+        b[k..k + 8].copy_from_slice(&v.to_le_bytes());
+    }
+    let crc = crc32(&b[CHECKSUM_START..]);
+    b[8..12].copy_from_slice(&crc.to_le_bytes());
+    let t = d.join("huge.bin");
+    std::fs::write(&t, &b).unwrap();
+    let png = d.join("huge.png");
+    let mut child = Command::new(BIN)
+        .args([
+            "plot".as_ref(),
+            t.as_os_str(),
+            "--value".as_ref(),
+            "-o".as_ref(),
+            png.as_os_str(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if start.elapsed() > std::time::Duration::from_secs(60) {
+            child.kill().unwrap();
+            panic!("plot --value did not end within 60 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(err.contains("overflows f64"), "{err}");
+    assert!(!png.exists());
+}

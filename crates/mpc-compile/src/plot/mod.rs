@@ -253,6 +253,15 @@ pub fn scene(c: &ExplicitController, opts: &PlotOptions) -> Result<Scene, PlotEr
                 Colouring::Input { k, .. } => format!("u{}", k + 1),
                 _ => "value".to_string(),
             };
+            if let Some((lo, hi)) = range {
+                // A range wider than f64 (values near ±1e308) has no colour scale: plotters'
+                // tick search would never end.
+                if !(hi - lo).is_finite() {
+                    return Err(PlotError::Colouring(format!(
+                        "{label} spans {lo:e} .. {hi:e}, a range that overflows f64; it cannot be drawn (see mpc-compile check)"
+                    )));
+                }
+            }
             (None, cells, range.map(|(lo, hi)| (label, lo, hi)))
         }
     };
