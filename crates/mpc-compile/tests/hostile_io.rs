@@ -291,3 +291,21 @@ fn plot_value_with_values_near_f64_max_ends_with_an_error() {
     assert!(err.contains("overflows f64"), "{err}");
     assert!(!png.exists());
 }
+
+#[test]
+fn huge_theta_is_printed_in_exponent_form() {
+    let o = run(&[
+        "eval".as_ref(),
+        stored("besselmann_lpv.bin").as_os_str(),
+        "--z".as_ref(),
+        "1,-2".as_ref(),
+        "--theta".as_ref(),
+        "1e308,0.5".as_ref(),
+    ]);
+    one_line_error(&o, "sum 1e308)");
+    assert!(
+        o.stderr.len() < 200,
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}

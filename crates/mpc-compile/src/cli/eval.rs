@@ -119,8 +119,10 @@ fn describe(e: &EvalError, t: &Table<'_>, flag: bool) -> String {
             format!("{} contains NaN or infinity: give finite numbers", name(what))
         }
         EvalError::ThetaOffSimplex { min, sum } => format!(
-            "{} is off the unit simplex (smallest component {min}, sum {sum}): give {} numbers >= 0 that sum to 1 (tolerance {THETA_TOL:e})",
+            "{} is off the unit simplex (smallest component {}, sum {}): give {} numbers >= 0 that sum to 1 (tolerance {THETA_TOL:e})",
             name("theta"),
+            short(min),
+            short(sum),
             d.ntheta
         ),
         EvalError::NonFiniteResult { what } => format!(
@@ -249,6 +251,17 @@ fn json_message(e: &serde_json::Error) -> String {
         "invalid point: {msg} (column {}); expected {{\"z\":[...],\"theta\":[...]}}",
         e.column()
     )
+}
+
+/// A number for a message: plain for moderate magnitudes, exponent form otherwise (never a
+/// 309-digit 1e308).
+fn short(x: f64) -> String {
+    let a = x.abs();
+    if a == 0.0 || (1e-4..1e6).contains(&a) || !a.is_finite() {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
 }
 
 /// Longest accepted batch line in bytes (a point of the largest table is a few KB).
