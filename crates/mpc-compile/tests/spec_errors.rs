@@ -493,3 +493,40 @@ fn mutated_specs_never_panic() {
         "accepted {accepted}, rejected {rejected}"
     );
 }
+
+/// The runtime's limits (nz, nu, nθ ≤ 32) are refused by the spec checker, with a position,
+/// before any work (they used to compile and fail at the end as "inconsistent controller").
+#[test]
+fn runtime_limits_are_checked_with_a_position() {
+    let base = std::fs::read_to_string(spec_dir().join("besselmann_lpv.toml")).unwrap();
+    let a = "A = [\n  [[0.85, 0.0], [0.25, 0.65]],\n  [[0.85, 0.0], [-0.3, 0.65]],\n]";
+    let b = "B = [\n  [[1.0], [-1.0]],\n  [[1.0], [1.0]],\n]";
+    assert!(base.contains(a) && base.contains(b));
+    let rows = vec!["[0.0, 0.0]"; 33].join(", ");
+    let nz33 = base.replace(
+        a,
+        &format!("A = [\n  [{rows}],\n  [[0.85, 0.0], [-0.3, 0.65]],\n]"),
+    );
+    let mats = vec!["[[0.85, 0.0], [0.25, 0.65]]"; 33].join(",\n  ");
+    let nt33 = base.replace(a, &format!("A = [\n  {mats},\n]"));
+    let cols = vec!["1.0"; 33].join(", ");
+    let nu33 = base.replace(
+        b,
+        &format!("B = [\n  [[{cols}], [{cols}]],\n  [[1.0], [1.0]],\n]"),
+    );
+    for (text, needle) in [
+        (nz33, "at most nz = 32"),
+        (nt33, "at most nθ = 32"),
+        (nu33, "at most nu = 32"),
+    ] {
+        let e = Problem::from_toml_str(&text, "big.toml").unwrap_err();
+        assert_eq!(e.kind, SpecErrorKind::Dimension, "{e}");
+        let msg = e.to_string();
+        assert!(msg.contains(needle), "{msg}");
+        assert!(
+            msg.starts_with("big.toml:1") || msg.starts_with("big.toml:2"),
+            "{msg}"
+        );
+        assert!(e.position.is_some(), "{msg}");
+    }
+}

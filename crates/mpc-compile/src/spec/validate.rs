@@ -75,11 +75,45 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Problem, SpecError>
     let s = &raw.system;
     let ntheta = s.a.value.len();
     let nz = s.a.value[0].value.len();
+    // The runtime's limits (mpc_runtime::MAX_NTHETA, MAX_NZ, MAX_NU), checked before any work.
+    if ntheta > mpc_runtime::MAX_NTHETA {
+        return Err(err_at(
+            ctx,
+            SpecErrorKind::Dimension,
+            &s.a,
+            format!(
+                "{ntheta} vertex matrices (nθ = {ntheta}); the runtime evaluates at most nθ = {}",
+                mpc_runtime::MAX_NTHETA
+            ),
+        ));
+    }
+    if nz > mpc_runtime::MAX_NZ {
+        return Err(err_at(
+            ctx,
+            SpecErrorKind::Dimension,
+            &s.a.value[0],
+            format!(
+                "nz = {nz} states; the runtime evaluates at most nz = {}",
+                mpc_runtime::MAX_NZ
+            ),
+        ));
+    }
     for a in &s.a.value {
         rows_cols(ctx, a, nz, nz, &format!("each A_j is nz × nz, nz = {nz}"))?;
     }
     vertex_count(ctx, &s.b, ntheta)?;
     let nu = s.b.value[0].value[0].len();
+    if nu > mpc_runtime::MAX_NU {
+        return Err(err_at(
+            ctx,
+            SpecErrorKind::Dimension,
+            &s.b.value[0],
+            format!(
+                "nu = {nu} inputs; the runtime evaluates at most nu = {}",
+                mpc_runtime::MAX_NU
+            ),
+        ));
+    }
     for b in &s.b.value {
         rows_cols(
             ctx,
