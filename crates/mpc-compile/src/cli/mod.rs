@@ -1,6 +1,28 @@
 //! Subcommands of `mpc-compile`.
 
+/// `println!` that never panics: a write error on stdout (closed pipe, full disk) ends the
+/// process with one line on stderr and exit code 1 ([`stdout_failed`]).
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout().lock(), $($arg)*) {
+            $crate::cli::stdout_failed(e)
+        }
+    }};
+}
+
+/// `print!` counterpart of `outln!`.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = write!(std::io::stdout().lock(), $($arg)*) {
+            $crate::cli::stdout_failed(e)
+        }
+    }};
+}
+
 mod build;
+mod check;
 mod closed_loop;
 mod diff_tables;
 mod eval;
@@ -8,6 +30,7 @@ mod export_c;
 mod export_json;
 mod inspect;
 mod plot;
+mod sign;
 mod solve_mplp;
 mod verify;
 
@@ -122,7 +145,29 @@ enum Command {
     DiffTables(diff_tables::Args),
     /// Draw a table's partition in ẑ space as PNG or SVG (by law, value or input).
     Plot(plot::Args),
+    /// Deep offline validation of a table (tree vs sequential search, unit rows, laws
+    /// bounded on their regions, convex values; exit 0 pass, 1 fail).
+    Check(check::Args),
+    /// Create an Ed25519 key pair for signing tables: KEY (secret, mode 0600) and KEY.pub.
+    Keygen(sign::KeygenArgs),
+    /// Sign a table: re-encode it as format version 2 with an Ed25519 signature section.
+    Sign(sign::SignArgs),
+    /// Check a table's signature against a public key (exit 0 valid, 1 otherwise).
+    VerifySignature(sign::VerifyArgs),
 }
+
+/// Standard output cannot be written (a closed pipe, a full disk): one line, exit code 1.
+/// Output files are written atomically, so nothing half-written is left behind.
+/// `diff-tables` sets it to 2 (its exit code 1 means "different").
+pub fn stdout_failed(e: std::io::Error) -> ! {
+    eprintln!("mpc-compile: error: cannot write to standard output: {e}");
+    std::process::exit(i32::from(
+        STDOUT_FAILURE_CODE.load(std::sync::atomic::Ordering::Relaxed),
+    ))
+}
+
+/// Exit code of [`stdout_failed`].
+pub static STDOUT_FAILURE_CODE: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(1);
 
 /// Run one parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -170,5 +215,9 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::ExportC(args) => export_c::run(args),
         Command::DiffTables(args) => diff_tables::run(args),
         Command::Plot(args) => plot::run(args),
+        Command::Check(args) => check::run(args),
+        Command::Keygen(args) => sign::keygen(args),
+        Command::Sign(args) => sign::sign(args),
+        Command::VerifySignature(args) => sign::verify(args),
     }
 }
