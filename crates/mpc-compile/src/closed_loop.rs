@@ -33,8 +33,9 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::dp::{backward_pass, CompileError, CompileOptions, CostToGo, Silent};
+use crate::geometry::sample_simplex;
 use crate::spec::{Norm, Problem};
-use crate::verify::{sample_simplex, VIOLATION_TOL};
+use crate::verify::VIOLATION_TOL;
 
 pub use horizon_lp::{solve_known_theta, KnownThetaOutcome};
 pub use report::{ControllerSummary, DroppedState, RunOutcome, RunRecord, StudyReport};
@@ -222,7 +223,7 @@ pub fn draw_sequence(
             ThetaDistribution::Pieces => {
                 let piece = &pieces[rng.random_range(0..pieces.len())];
                 let lambda = sample_simplex(piece.len(), rng);
-                crate::verify::point_of(piece, &lambda)
+                crate::geometry::point_of(piece, &lambda)
             }
             ThetaDistribution::Vertices => {
                 let mut e = vec![0.0; ntheta];

@@ -21,7 +21,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::dp::{backward_pass, BuildObserver, CompileError, CompileOptions};
-use crate::geometry::HPolytope;
+use crate::geometry::{point_of, sample_simplex, HPolytope};
 use crate::lp::reference::{solve_lp, LpOutcome};
 use crate::lp::simplex::{solve_boxed, SimplexOutcome, SimplexSettings};
 use crate::spec::Problem;
@@ -93,24 +93,6 @@ fn sample_in(p: &HPolytope, lo: &[f64], hi: &[f64], rng: &mut ChaCha8Rng) -> Vec
         }
     }
     x
-}
-
-/// The point `Σ_k λ_k v_k` of a piece with vertices `v_k`.
-pub fn point_of(vertices: &[Vec<f64>], lambda: &[f64]) -> Vec<f64> {
-    let mut theta = vec![0.0; vertices.first().map_or(0, Vec::len)];
-    for (v, &l) in vertices.iter().zip(lambda) {
-        for (t, x) in theta.iter_mut().zip(v) {
-            *t += l * x;
-        }
-    }
-    theta
-}
-
-/// Uniform sample of the unit simplex (normalised exponentials).
-pub fn sample_simplex(n: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
-    let e: Vec<f64> = (0..n).map(|_| -(1.0 - rng.random::<f64>()).ln()).collect();
-    let s: f64 = e.iter().sum();
-    e.iter().map(|v| v / s).collect()
 }
 
 /// Solver of the implicit first-stage LPs in [`verify_with`].
@@ -199,8 +181,8 @@ pub fn verify_with(
     let spec_hash = problem.canonical_hash();
     if table.spec_hash() != spec_hash {
         return Err(VerifyError::HashMismatch {
-            table: crate::dp::hex(&table.spec_hash()),
-            spec: crate::dp::hex(&spec_hash),
+            table: crate::spec::hex(&table.spec_hash()),
+            spec: crate::spec::hex(&spec_hash),
         });
     }
     let pass = backward_pass(problem, &CompileOptions::default(), &Quiet)?;

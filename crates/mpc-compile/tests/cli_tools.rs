@@ -2,6 +2,8 @@
 //! diff-tables) on tables built by the binary in a temporary directory: outputs against the
 //! library and the runtime, and every user error as one line with a non-zero exit.
 
+mod common;
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -146,7 +148,7 @@ fn inspect_reports_the_table_figures() {
     let problem = mpc_compile::spec::Problem::from_file(&spec("besselmann_lpv.toml")).unwrap();
     assert_eq!(
         v["spec_hash"],
-        mpc_compile::dp::hex(&problem.canonical_hash())
+        mpc_compile::spec::hex(&problem.canonical_hash())
     );
     let stats = table.tree_stats().unwrap();
     assert_eq!(v["tree"]["nodes"], stats.nodes);
@@ -168,7 +170,7 @@ fn inspect_reports_the_table_figures() {
         format!("regions         {} ({} distinct laws", d.regions, d.laws),
         format!("{} bytes", bytes.len()),
         format!("depth {}", stats.depth),
-        mpc_compile::dp::hex(&table.spec_hash()),
+        mpc_compile::spec::hex(&table.spec_hash()),
     ] {
         assert!(text.contains(&needle), "'{needle}' missing in:\n{text}");
     }
@@ -684,8 +686,7 @@ fn solve_mplp_certify_adds_a_passed_certificate() {
 // ---------------------------------------------------------------------------------------
 // Tables with scheduling pieces.
 
-#[path = "common/pieces.rs"]
-mod pieces;
+use common::pieces;
 
 use mpc_compile::export::JsonExport;
 use mpc_compile::table::{read_back_scheduled, write_scheduled_table_with};

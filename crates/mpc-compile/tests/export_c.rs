@@ -583,8 +583,7 @@ fn g17_formatting_matches_the_c_library() {
 // ---------------------------------------------------------------------------------------
 // Tables with scheduling pieces (format version 2).
 
-#[path = "common/pieces.rs"]
-mod pieces;
+use common::pieces;
 
 use mpc_compile::table::{write_scheduled_table_with, ScheduledController};
 

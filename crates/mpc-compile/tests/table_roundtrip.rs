@@ -503,8 +503,7 @@ fn golden_firmware_table_is_reproduced() {
 // ---------------------------------------------------------------------------------------
 // Scheduling pieces (format version 2).
 
-#[path = "common/pieces.rs"]
-mod pieces;
+use common::pieces;
 
 use mpc_compile::table::{
     left_inverse, left_inverse_error, read_back_scheduled, read_left_inverses,

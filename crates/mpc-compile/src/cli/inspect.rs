@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::anyhow;
-use mpc_compile::dp::hex;
+use mpc_compile::spec::hex;
 use mpc_runtime::format::{off, Section, DIR_ENTRY_LEN};
 use mpc_runtime::{Table, TableError};
 use serde::Serialize;

@@ -126,7 +126,7 @@ pub fn sign(args: SignArgs) -> anyhow::Result<ExitCode> {
         args.table.display(),
         args.output.display(),
         signed.len(),
-        mpc_compile::dp::hex(&signer.public_key())
+        mpc_compile::spec::hex(&signer.public_key())
     )?;
     Ok(ExitCode::SUCCESS)
 }
@@ -145,14 +145,14 @@ pub fn verify(args: VerifyArgs) -> anyhow::Result<ExitCode> {
                 std::io::stdout().lock(),
                 "signature ok: {} is signed by {}",
                 args.table.display(),
-                mpc_compile::dp::hex(&key)
+                mpc_compile::spec::hex(&key)
             )?;
             Ok(ExitCode::SUCCESS)
         }
         Err(SignatureError::WrongKey) => {
             let by = table
                 .signature()
-                .map(|s| mpc_compile::dp::hex(s.key_id))
+                .map(|s| mpc_compile::spec::hex(s.key_id))
                 .unwrap_or_default();
             bail!(
                 "'{}': table is signed by another key ({by}), not by '{}'",

@@ -4,7 +4,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::{bail, Context};
-use mpc_compile::dp::hex;
+use mpc_compile::spec::hex;
 use mpc_compile::verify::{verify_with, Reference, VALUE_GAP_TOL, VIOLATION_TOL};
 
 use super::inspect::{load_spec, parse_table, read_table_bytes};

@@ -845,7 +845,7 @@ pub fn compile(
     };
     let report = BuildReport {
         name: problem.name.clone(),
-        spec_hash: hex(&spec_hash),
+        spec_hash: crate::spec::hex(&spec_hash),
         nz: problem.nz,
         nu: problem.nu,
         ntheta: problem.ntheta,
@@ -885,9 +885,4 @@ pub fn compile(
         stage_mplps: pass.stage_mplps,
         approximation: records,
     })
-}
-
-/// Lower-case hex of bytes.
-pub fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }

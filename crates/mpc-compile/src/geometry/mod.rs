@@ -5,7 +5,9 @@
 mod double_description;
 mod polygon;
 mod polytope;
+mod simplex;
 
 pub use double_description::{affine_rank, Cut, DoubleDescription, Generator};
 pub use polygon::{EdgeSource, Polygon};
 pub use polytope::{HPolytope, GEOMETRY_BIG};
+pub use simplex::{point_of, sample_simplex};

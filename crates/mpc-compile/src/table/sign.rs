@@ -49,7 +49,10 @@ impl Ed25519Signer {
 
     /// Secret key file contents.
     pub fn secret_key_file(&self) -> String {
-        format!("{SECRET_KEY_HEADER}\n{}\n", hex(&self.key.to_bytes()))
+        format!(
+            "{SECRET_KEY_HEADER}\n{}\n",
+            crate::spec::hex(&self.key.to_bytes())
+        )
     }
 
     /// Parses a secret key file.
@@ -72,7 +75,7 @@ impl TableSigner for Ed25519Signer {
 
 /// Public key file contents.
 pub fn public_key_file(key: &[u8; 32]) -> String {
-    format!("{PUBLIC_KEY_HEADER}\n{}\n", hex(key))
+    format!("{PUBLIC_KEY_HEADER}\n{}\n", crate::spec::hex(key))
 }
 
 /// Parses a public key file.
@@ -114,10 +117,6 @@ fn parse_key_file(text: &str, header: &str) -> Result<[u8; 32], String> {
         *o = u8::from_str_radix(&body[2 * i..2 * i + 2], 16).map_err(|e| e.to_string())?;
     }
     Ok(out)
-}
-
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Re-encodes a valid table (either version) as a version-2 table with a signature section

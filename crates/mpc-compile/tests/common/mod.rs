@@ -38,3 +38,5 @@ pub fn monomials(n: usize, d: usize) -> Vec<Vec<u32>> {
     }
     out
 }
+
+pub mod pieces;

@@ -8,20 +8,7 @@ use mpc_compile::table::{
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// All exponent vectors of degree `d` in `n` variables (the compiler's order).
-pub fn monomials(n: usize, d: usize) -> Vec<Vec<u32>> {
-    if n == 1 {
-        return vec![vec![d as u32]];
-    }
-    let mut out = Vec::new();
-    for e in (0..=d).rev() {
-        for mut rest in monomials(n - 1, d - e) {
-            rest.insert(0, e as u32);
-            out.push(rest);
-        }
-    }
-    out
-}
+pub use super::monomials;
 
 /// Unit vector e_j of length n.
 pub fn e(j: usize, n: usize) -> Vec<f64> {
