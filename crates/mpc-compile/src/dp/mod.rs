@@ -760,7 +760,7 @@ pub fn compile(
                             piece: p,
                             max_regions: a.max_regions,
                             regions: report.regions,
-                            bound_abs: report.max_gap,
+                            bound_abs: report.bound_abs,
                             tolerance_abs: a.tolerance_abs,
                             tolerance_rel: a.tolerance_rel,
                         });

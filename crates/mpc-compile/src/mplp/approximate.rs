@@ -12,12 +12,13 @@
 //!    decision is the affine interpolation of its vertices' v_i: it is feasible at every point
 //!    of the triangle (the LP's feasible set is convex jointly in (x, v)), and its cost is the
 //!    envelope.
-//! 4. The suboptimality on a triangle T with vertices x_1..x_3 is one LP,
-//!    `max Σ λ_i J_i − c'v` over λ in the unit simplex and v feasible at x = Σ λ_i x_i; its
-//!    maximiser (with v optimal there) is the next sample. A triangle is accepted when that gap
-//!    is at most `tolerance_abs`, or when `max Σ λ_i J_i − (1 + tolerance_rel) c'v ≤ 0`
-//!    (the relative bound on the whole triangle). Samples are inserted until every triangle is
-//!    accepted or the region budget is reached.
+//! 4. Whether a triangle T with vertices x_1..x_3 is within tolerance is one LP:
+//!    `max Σ λ_i J_i − c'v − max(a, r·c'v)` over λ in the unit simplex and v feasible at
+//!    x = Σ λ_i x_i (a = `tolerance_abs`, r = `tolerance_rel`). Its objective is concave (linear
+//!    minus a convex max), so an epigraph variable makes it an LP, and it tests the tolerance
+//!    `max(a, r·J*)` exactly, point by point. T is accepted when the maximum is ≤ 0; otherwise
+//!    its maximiser (with v optimal there) is the next sample. Samples are inserted until every
+//!    triangle is accepted or the region budget is reached.
 //!
 //! Hand-written because no crate offers approximate explicit MPC; the LPs are the compiler's
 //! own exact simplex (`lp::simplex`).
@@ -58,12 +59,14 @@ pub struct ApproximationReport {
     pub rounds: usize,
     /// LPs solved (support, sample and bound LPs).
     pub lps: usize,
-    /// Largest certified absolute gap over the triangles accepted by the absolute bound.
+    /// Certified: the table's cost exceeds the optimum by at most
+    /// `max(bound_abs, bound_rel · J*)` everywhere on X (`tolerance_abs` when within
+    /// tolerance, else raised to [`Self::worst_failing_gap`]).
     pub bound_abs: f64,
-    /// `tolerance_rel` when some triangle is accepted by the relative bound, else 0.
+    /// The relative part of the certified bound (`tolerance_rel`).
     pub bound_rel: f64,
-    /// Largest absolute gap over all triangles (also those accepted by the relative bound).
-    pub max_gap: f64,
+    /// Largest plain gap `max E − J*` over the triangles not within tolerance (0 if none).
+    pub worst_failing_gap: f64,
     /// Whether every triangle met a tolerance (false: the budget was reached first).
     pub within_tolerance: bool,
     /// Seconds.
@@ -88,12 +91,10 @@ pub enum ApproximationError {
 const BIG: f64 = 1e7;
 /// Relative flatness below which two lifted triangles count as coplanar (no flip).
 const FLIP_TOL: f64 = 1e-10;
-/// The mixes μ of the absolute and relative tolerance tried on a triangle (μ = 1, the
-/// absolute bound alone, is tried first).
-const MIXES: [f64; 4] = [0.0, 0.5, 0.25, 0.75];
-/// Each round inserts samples for the failing triangles whose gap is at least this
-/// fraction of the worst.
-const INSERT_FRACTION: f64 = 0.5;
+/// Each round inserts samples for the failing triangles whose excess is at least this
+/// fraction of the worst (on the one-edge UR5 problem 0.2 needs 10 rounds for 206 triangles,
+/// 0.5 17 rounds for 210, 1.0 105 rounds for 210: the order hardly changes the result).
+const INSERT_FRACTION: f64 = 0.2;
 /// Points closer than this (relative to the polygon's diameter) are not inserted twice.
 const MIN_SPACING: f64 = 1e-9;
 
@@ -158,42 +159,64 @@ impl Lp<'_> {
         Ok(self.solve(&c, &rows, &h)?.map(|y| y[n..n + nx].to_vec()))
     }
 
-    /// `max Σ λ_i J_i − (1 + r) c'v` over λ ∈ Δ³, v feasible at Σ λ_i x_i: (value, λ, v).
-    fn gap(
+    /// The excess of the envelope over the tolerance on the triangle `x`:
+    /// `max Σ λ_i J_i − c'v − max(a, r·c'v)` over λ ∈ Δ³ and v feasible at Σ λ_i x_i,
+    /// as (value, λ, v). The objective is concave in (λ, v) (linear minus the convex
+    /// max), so this is one LP with an epigraph variable t ≥ a, t ≥ r·c'v. The objective
+    /// decreases with c'v, so v is optimal at Σ λ_i x_i: the maximiser is an exact sample.
+    /// With a = r = 0 it is the plain gap `max E − J*`.
+    fn excess(
         &mut self,
         x: &[[f64; 2]; 3],
         j: &[f64; 3],
+        a: f64,
         r: f64,
     ) -> Result<Option<GapOptimum>, ApproximationError> {
         let p = self.p;
         let n = p.c.len();
-        // Variables (λ_1..λ_3, v); minimise (1 + r) c'v − Σ λ_i J_i.
+        // Variables (λ_1..λ_3, v, t); minimise c'v + t − Σ λ_i J_i.
         let mut c: Vec<f64> = j.iter().map(|v| -v).collect();
-        c.extend(p.c.iter().map(|v| (1.0 + r) * v));
-        let mut rows = Vec::with_capacity(p.g.len() + 5);
+        c.extend_from_slice(&p.c);
+        c.push(1.0);
+        let width = 3 + n + 1;
+        let mut rows = Vec::with_capacity(p.g.len() + 7);
         for (g, s) in p.g.iter().zip(&p.s) {
             let mut row: Vec<f64> = x.iter().map(|xi| -dot(s, xi)).collect();
             row.extend_from_slice(g);
+            row.push(0.0);
             rows.push(row);
         }
         let mut h = p.w.clone();
         for i in 0..3 {
-            let mut row = vec![0.0; 3 + n];
+            let mut row = vec![0.0; width];
             row[i] = -1.0;
             rows.push(row);
             h.push(0.0);
         }
-        let mut sum = vec![0.0; 3 + n];
+        let mut sum = vec![0.0; width];
         sum[..3].fill(1.0);
         rows.push(sum.clone());
         h.push(1.0);
         rows.push(sum.iter().map(|v| -v).collect());
         h.push(-1.0);
+        // t ≥ a and t ≥ r·c'v.
+        let mut t_floor = vec![0.0; width];
+        t_floor[width - 1] = -1.0;
+        rows.push(t_floor);
+        h.push(-a);
+        let mut t_rel = vec![0.0; width];
+        for (k, ck) in p.c.iter().enumerate() {
+            t_rel[3 + k] = r * ck;
+        }
+        t_rel[width - 1] = -1.0;
+        rows.push(t_rel);
+        h.push(0.0);
         Ok(self.solve(&c, &rows, &h)?.map(|y| {
             let lambda = [y[0], y[1], y[2]];
-            let v = y[3..].to_vec();
+            let v = y[3..3 + n].to_vec();
+            let cost = dot(&p.c, &v);
             let value =
-                lambda.iter().zip(j).map(|(l, j)| l * j).sum::<f64>() - (1.0 + r) * dot(&p.c, &v);
+                lambda.iter().zip(j).map(|(l, j)| l * j).sum::<f64>() - cost - a.max(r * cost);
             (value, lambda, v)
         }))
     }
@@ -431,12 +454,12 @@ impl Triangulation {
     }
 }
 
-/// Per-triangle result of the bound LPs.
+/// Per-triangle result of the bound LP.
 #[derive(Clone)]
 struct Bound {
-    gap: f64,
-    accepted_abs: bool,
-    accepted_rel: bool,
+    /// `max E − J* − max(a, r·J*)` on the triangle: accepted when ≤ 0.
+    excess: f64,
+    /// The maximiser: point, optimal decision there, and its value.
     worst: ([f64; 2], Vec<f64>, f64),
 }
 
@@ -515,16 +538,14 @@ pub fn approximate(
                 e.insert(bound_of(&mut lp, &tri, *t, options)?);
             }
             let b = &cache[&key];
-            if !(b.accepted_abs || b.accepted_rel) {
-                failing.push((b.gap, key));
+            if b.excess > 0.0 {
+                failing.push((b.excess, key));
             }
         }
         if failing.is_empty() || live.len() >= options.max_regions {
-            return Ok(finish(
-                p, &tri, &cache, &polygon, options, rounds, lp.count, started,
-            ));
+            return finish(&mut lp, &tri, &cache, &polygon, options, rounds, started);
         }
-        // Worst first, and only the triangles whose gap is at least half the worst: a sample
+        // Worst first, and only the triangles whose excess is at least half the worst: a sample
         // inserted for the worst triangle often lowers its neighbours' gaps too.
         failing.sort_by(|a, b| b.0.partial_cmp(&a.0).expect("finite").then(a.1.cmp(&b.1)));
         let worst = failing[0].0;
@@ -548,9 +569,7 @@ pub fn approximate(
             }
         }
         if inserted == 0 {
-            return Ok(finish(
-                p, &tri, &cache, &polygon, options, rounds, lp.count, started,
-            ));
+            return finish(&mut lp, &tri, &cache, &polygon, options, rounds, started);
         }
     }
 }
@@ -563,70 +582,58 @@ fn bound_of(
 ) -> Result<Bound, ApproximationError> {
     let x = [tri.x[t[0]], tri.x[t[1]], tri.x[t[2]]];
     let j = [tri.j[t[0]], tri.j[t[1]], tri.j[t[2]]];
-    let (gap, lambda, v) = lp
-        .gap(&x, &j, 0.0)?
+    let (excess, lambda, v) = lp
+        .excess(&x, &j, options.tolerance_abs, options.tolerance_rel)?
         .ok_or_else(|| ApproximationError::Lp("bound LP infeasible on a triangle of X".into()))?;
     let point = [
         lambda.iter().zip(&x).map(|(l, q)| l * q[0]).sum(),
         lambda.iter().zip(&x).map(|(l, q)| l * q[1]).sum(),
     ];
     let value = dot(&lp.p.c, &v);
-    let accepted_abs = gap <= options.tolerance_abs;
-    // max(a, r J*) >= μ a + (1 − μ) r J* for μ in [0, 1]: the triangle is within tolerance
-    // if for some μ, Σ λ_i J_i − (1 + (1 − μ) r) c'v <= μ a on all of it (one LP per μ).
-    let mut accepted_rel = false;
-    if !accepted_abs && options.tolerance_rel > 0.0 {
-        for mu in MIXES {
-            let r = (1.0 - mu) * options.tolerance_rel;
-            if lp
-                .gap(&x, &j, r)?
-                .is_some_and(|(g, _, _)| g <= mu * options.tolerance_abs)
-            {
-                accepted_rel = true;
-                break;
-            }
-        }
-    }
     Ok(Bound {
-        gap: gap.max(0.0),
-        accepted_abs,
-        accepted_rel,
+        excess,
         worst: (point, v, value),
     })
 }
 
-#[allow(clippy::too_many_arguments)]
+/// The solution on the final triangulation, and its certified bound: (tolerance_abs,
+/// tolerance_rel) when every triangle is within tolerance; otherwise the absolute bound is
+/// raised to the largest plain gap of a failing triangle (one more LP each), since
+/// `E − J* ≤ max(a, r·J*)` on the others.
 fn finish(
-    p: &Mplp,
+    lp: &mut Lp<'_>,
     tri: &Triangulation,
     cache: &BTreeMap<[usize; 3], Bound>,
     polygon: &[[f64; 2]],
     options: &ApproximationOptions,
     rounds: usize,
-    lps: usize,
     started: std::time::Instant,
-) -> (MplpSolution, ApproximationReport) {
+) -> Result<(MplpSolution, ApproximationReport), ApproximationError> {
+    let p = lp.p;
     let n = p.c.len();
     let mut regions = Vec::new();
     let mut report = ApproximationReport {
         polygon_vertices: polygon.len(),
         samples: tri.x.len(),
         rounds,
-        lps,
         within_tolerance: true,
+        bound_abs: options.tolerance_abs,
+        bound_rel: options.tolerance_rel,
         ..Default::default()
     };
     let mut value_pieces: Vec<(Vec<f64>, f64)> = Vec::new();
     for t in tri.live() {
         let mut key = t;
         key.sort_unstable();
-        let b = &cache[&key];
-        report.max_gap = report.max_gap.max(b.gap);
-        if b.accepted_rel {
-            report.bound_rel = options.tolerance_rel;
-        } else {
-            report.bound_abs = report.bound_abs.max(b.gap);
-            report.within_tolerance &= b.accepted_abs;
+        if cache[&key].excess > 0.0 {
+            report.within_tolerance = false;
+            let x = [tri.x[t[0]], tri.x[t[1]], tri.x[t[2]]];
+            let j = [tri.j[t[0]], tri.j[t[1]], tri.j[t[2]]];
+            let (gap, _, _) = lp.excess(&x, &j, 0.0, 0.0)?.ok_or_else(|| {
+                ApproximationError::Lp("bound LP infeasible on a triangle of X".into())
+            })?;
+            report.worst_failing_gap = report.worst_failing_gap.max(gap);
+            report.bound_abs = report.bound_abs.max(gap);
         }
         // Affine interpolation: [x_i' 1] · [K_k; k_k] = v_i[k] for each decision k.
         let x = [tri.x[t[0]], tri.x[t[1]], tri.x[t[2]]];
@@ -671,6 +678,7 @@ fn finish(
         });
     }
     report.regions = regions.len();
+    report.lps = lp.count;
     report.seconds = started.elapsed().as_secs_f64();
     let (fa, fb): (Vec<Vec<f64>>, Vec<f64>) = (0..polygon.len())
         .map(|i| {
@@ -687,17 +695,16 @@ fn finish(
         value_pieces,
         stats: MplpStats::default(),
     };
-    (solution, report)
+    Ok((solution, report))
 }
 
 /// Independent check of an approximate solution of `p` (nx = 2), as a
 /// [`RegionCertificate`](super::RegionCertificate): at every vertex of every triangle the
 /// interpolated decision is feasible (`max_primal_violation`) and its cost equals the stored
-/// value (`max_value_mismatch`); on every triangle the gap LP, solved again by clarabel (not
-/// the construction's simplex) from the stored values, is within `tolerance_abs` or the
-/// relative LP within `tolerance_rel` (`dual_failures` lists the triangles that are not;
-/// `max_dual_residual` holds the largest certified gap beyond the absolute tolerance, 0 if
-/// none). The coverage check applies as for exact solutions.
+/// value (`max_value_mismatch`); on every triangle the excess LP, solved again by clarabel
+/// (not the construction's simplex) from the stored values, shows the cost within
+/// `max(tolerance_abs, tolerance_rel · J*)` (`dual_failures` lists the triangles that are
+/// not; `max_dual_residual` holds the largest plain gap of such a triangle, 0 if none). The coverage check applies as for exact solutions.
 pub fn certify_approximation(
     p: &Mplp,
     solution: &MplpSolution,
@@ -747,24 +754,38 @@ pub fn certify_approximation(
             let mismatch = (dot(&p.c, &v) - j[i]).abs() / (1.0 + j[i].abs());
             cert.max_value_mismatch = cert.max_value_mismatch.max(mismatch);
         }
-        // The gap LPs in (λ, v) by clarabel: max Σ λ_i J_i − (1 + r) c'v.
-        let gap_lp = |rel: f64| -> Option<f64> {
+        // The excess LP in (λ, v, t) by clarabel: max Σ λ_i J_i − c'v − t, t ≥ a, t ≥ r·c'v.
+        let excess_lp = |a: f64, rel: f64| -> Option<f64> {
+            let width = 3 + n + 1;
             let mut c: Vec<f64> = j.iter().map(|v| -v).collect();
-            c.extend(p.c.iter().map(|v| (1.0 + rel) * v));
-            let mut rows = Vec::with_capacity(p.g.len() + 3);
+            c.extend_from_slice(&p.c);
+            c.push(1.0);
+            let mut rows = Vec::with_capacity(p.g.len() + 5);
             let mut h = p.w.clone();
             for (g, s) in p.g.iter().zip(&p.s) {
                 let mut row: Vec<f64> = x.iter().map(|xi| -dot(s, xi)).collect();
                 row.extend_from_slice(g);
+                row.push(0.0);
                 rows.push(row);
             }
             for i in 0..3 {
-                let mut row = vec![0.0; 3 + n];
+                let mut row = vec![0.0; width];
                 row[i] = -1.0;
                 rows.push(row);
                 h.push(0.0);
             }
-            let mut sum = vec![0.0; 3 + n];
+            let mut t_floor = vec![0.0; width];
+            t_floor[width - 1] = -1.0;
+            rows.push(t_floor);
+            h.push(-a);
+            let mut t_rel = vec![0.0; width];
+            for (k, ck) in p.c.iter().enumerate() {
+                t_rel[3 + k] = rel * ck;
+            }
+            t_rel[width - 1] = -1.0;
+            rows.push(t_rel);
+            h.push(0.0);
+            let mut sum = vec![0.0; width];
             sum[..3].fill(1.0);
             match solve_lp(&c, &rows, &h, &[sum], &[1.0]) {
                 LpOutcome::Optimal { value, .. } => Some(-value),
@@ -773,17 +794,12 @@ pub fn certify_approximation(
         };
         // A small slack for the two solvers' round-off (both report optima to ~1e-9).
         let slack = 1e-7 * (1.0 + j.iter().fold(0.0f64, |a, b| a.max(b.abs())));
-        let gap = gap_lp(0.0);
-        let ok_abs = gap.is_some_and(|g| g <= options.tolerance_abs + slack);
-        let ok_rel = !ok_abs
-            && options.tolerance_rel > 0.0
-            && gap_lp(options.tolerance_rel).is_some_and(|g| g <= slack);
-        if !ok_abs {
-            if let Some(g) = gap {
-                cert.max_dual_residual = cert.max_dual_residual.max(if ok_rel { 0.0 } else { g });
+        let within =
+            excess_lp(options.tolerance_abs, options.tolerance_rel).is_some_and(|e| e <= slack);
+        if !within {
+            if let Some(g) = excess_lp(0.0, 0.0) {
+                cert.max_dual_residual = cert.max_dual_residual.max(g);
             }
-        }
-        if !(ok_abs || ok_rel) {
             cert.dual_failure_count += 1;
             if cert.dual_failures.len() < 20 {
                 cert.dual_failures.push(r);
