@@ -5,6 +5,7 @@
 //! * [`se3`]: SE(3) exp/log, adjoint, twist brackets (`[v; ω]` order).
 //! * [`linalg`]: small dense joint-space matrices (mass matrix, Jacobian).
 //! * [`inertia`]: rigid-body inertia (mass, centre of mass, rotational inertia).
+//! * [`urdf_limits`]: nesting depth and size of URDF input, checked before parsing.
 //! * [`robot`]: a fixed-base serial arm built from URDF text with `urdf-rs`
 //!   ([`Robot::ur5`] loads the shipped `data/ur5.urdf`).
 //! * [`kinematics`]: T_base_tool, body Jacobian (`[v; ω]` rows), tool twist derivative.
@@ -19,6 +20,8 @@ pub mod se3;
 pub mod linalg;
 
 pub mod inertia;
+
+pub mod urdf_limits;
 
 pub mod robot;
 

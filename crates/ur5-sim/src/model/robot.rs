@@ -95,14 +95,22 @@ impl Robot {
     }
 
     /// Reads a URDF file; `tool_link` defaults to the single leaf link.
+    /// The file is at most [`MAX_URDF_BYTES`](crate::model::urdf_limits::MAX_URDF_BYTES).
     pub fn from_urdf_file(path: &Path, tool_link: Option<&str>) -> Result<Robot, SimError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| SimError::UrdfParse(format!("cannot read {}: {e}", path.display())))?;
-        Self::from_urdf_str(&text, tool_link)
+        let named = |e: String| format!("{}: {e}", path.display());
+        let text = crate::model::urdf_limits::read_urdf_file(path)
+            .map_err(|e| SimError::UrdfParse(named(e)))?;
+        Self::from_urdf_str(&text, tool_link).map_err(|e| match e {
+            SimError::UrdfParse(m) => SimError::UrdfParse(named(m)),
+            SimError::Model(m) => SimError::Model(named(m)),
+            other => other,
+        })
     }
 
-    /// Parses URDF text; `tool_link` defaults to the single leaf link.
+    /// Parses URDF text; `tool_link` defaults to the single leaf link. Elements may nest at
+    /// most [`MAX_XML_DEPTH`](crate::model::urdf_limits::MAX_XML_DEPTH) deep.
     pub fn from_urdf_str(text: &str, tool_link: Option<&str>) -> Result<Robot, SimError> {
+        crate::model::urdf_limits::check_xml_depth(text).map_err(SimError::UrdfParse)?;
         let urdf =
             urdf_rs::read_from_string(text).map_err(|e| SimError::UrdfParse(e.to_string()))?;
         build(&urdf, tool_link)
@@ -141,49 +149,77 @@ fn finite_all(v: &[f64]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
 
-/// The inertia of a URDF link in its own frame, validated.
+/// The inertia of a URDF link in its own frame, validated field by field: finite values, a
+/// non-negative mass, a positive mass wherever the tensor is not zero (a link without mass is
+/// a bare frame), non-negative moments and a positive-semidefinite tensor.
 fn link_inertia(link: &urdf_rs::Link) -> Result<RigidInertia, SimError> {
     let inl = &link.inertial;
     let m = inl.mass.value;
     let i = &inl.inertia;
-    let vals = [m, i.ixx, i.ixy, i.ixz, i.iyy, i.iyz, i.izz];
-    if !finite_all(&vals) || !finite_all(&inl.origin.xyz.0) || !finite_all(&inl.origin.rpy.0) {
-        return Err(model_err(format!(
-            "link `{}` has a non-finite inertial value",
-            link.name
-        )));
+    let bad = |what: String| model_err(format!("link `{}`: {what}", link.name));
+    let [ox, oy, oz] = inl.origin.xyz.0;
+    let [or, op, oyaw] = inl.origin.rpy.0;
+    let fields = [
+        ("inertial mass", m),
+        ("inertia ixx", i.ixx),
+        ("inertia ixy", i.ixy),
+        ("inertia ixz", i.ixz),
+        ("inertia iyy", i.iyy),
+        ("inertia iyz", i.iyz),
+        ("inertia izz", i.izz),
+        ("inertial origin x", ox),
+        ("inertial origin y", oy),
+        ("inertial origin z", oz),
+        ("inertial origin roll", or),
+        ("inertial origin pitch", op),
+        ("inertial origin yaw", oyaw),
+    ];
+    for (field, v) in fields {
+        if !v.is_finite() {
+            return Err(bad(format!("{field} = {v} is not finite")));
+        }
     }
     if m < 0.0 {
-        return Err(model_err(format!(
-            "link `{}` has negative mass {m}",
-            link.name
-        )));
+        return Err(bad(format!("inertial mass = {m} is negative")));
+    }
+    for (field, v) in [("ixx", i.ixx), ("iyy", i.iyy), ("izz", i.izz)] {
+        if v < 0.0 {
+            return Err(bad(format!("inertia {field} = {v} is negative")));
+        }
+    }
+    let tensor = [i.ixx, i.ixy, i.ixz, i.iyy, i.iyz, i.izz];
+    if m == 0.0 {
+        if let Some((field, v)) = ["ixx", "ixy", "ixz", "iyy", "iyz", "izz"]
+            .into_iter()
+            .zip(tensor)
+            .find(|(_, v)| *v != 0.0)
+        {
+            return Err(bad(format!(
+                "inertial mass = 0 but inertia {field} = {v}: a body with inertia needs a positive mass"
+            )));
+        }
     }
     let local = [
         [i.ixx, i.ixy, i.ixz],
         [i.ixy, i.iyy, i.iyz],
         [i.ixz, i.iyz, i.izz],
     ];
-    // Principal moments must be ≥ 0 and obey the triangle inequality; checking the diagonal
-    // and the 2×2/3×3 minors (positive semidefinite) catches sign and typing errors.
+    // Principal moments must be ≥ 0: the 2×2/3×3 minors (positive semidefinite) catch sign
+    // and typing errors in the products of inertia.
     let det2 = |a: f64, b: f64, c: f64| a * b - c * c;
     let det3 = local[0][0] * det2(local[1][1], local[2][2], local[1][2])
         - local[0][1] * (local[0][1] * local[2][2] - local[1][2] * local[0][2])
         + local[0][2] * (local[0][1] * local[1][2] - local[1][1] * local[0][2]);
     let scale_i = i.ixx.abs() + i.iyy.abs() + i.izz.abs();
     let tol = 1e-12 * scale_i.max(1e-300);
-    if i.ixx < 0.0
-        || i.iyy < 0.0
-        || i.izz < 0.0
-        || det2(i.ixx, i.iyy, i.ixy) < -tol * scale_i
+    if det2(i.ixx, i.iyy, i.ixy) < -tol * scale_i
         || det2(i.ixx, i.izz, i.ixz) < -tol * scale_i
         || det2(i.iyy, i.izz, i.iyz) < -tol * scale_i
         || det3 < -tol * scale_i * scale_i
     {
-        return Err(model_err(format!(
-            "link `{}` has an inertia tensor that is not positive semidefinite",
-            link.name
-        )));
+        return Err(bad(
+            "inertia tensor (ixx .. izz) is not positive semidefinite".to_string(),
+        ));
     }
     let frame = pose_of(&inl.origin);
     let rotated = mat_mul(&mat_mul(&frame.rot, &local), &transpose(&frame.rot));
@@ -380,7 +416,7 @@ fn build(urdf: &urdf_rs::Robot, tool_link: Option<&str>) -> Result<Robot, SimErr
     if tool_body != Some(joints.len() - 1) {
         return Err(model_err("internal: tool link is not on the last body"));
     }
-    Ok(Robot {
+    let robot = Robot {
         name: urdf.name.clone(),
         base_link: root.to_string(),
         tool_link: tool.to_string(),
@@ -388,7 +424,30 @@ fn build(urdf: &urdf_rs::Robot, tool_link: Option<&str>) -> Result<Robot, SimErr
         bodies,
         tool: tool_frame,
         gravity: GRAVITY,
-    })
+    };
+    check_mass_matrix(&robot)?;
+    Ok(robot)
+}
+
+/// The joint-space mass matrix at q = 0 must be positive definite: every joint moves some
+/// mass or inertia about its axis (massless links alone leave a joint without inertia, and
+/// the dynamics would divide by zero).
+fn check_mass_matrix(robot: &Robot) -> Result<(), SimError> {
+    let m = robot.mass_matrix(&vec![0.0; robot.dof()])?;
+    for (k, j) in robot.joints.iter().enumerate() {
+        let mkk = m.get(k, k);
+        if !(mkk > 0.0 && mkk.is_finite()) {
+            return Err(model_err(format!(
+                "joint `{}`: the links it moves (from `{}` on) have no mass or inertia about its axis (mass matrix entry M[{k}][{k}] = {mkk} at q = 0); give them a positive inertial mass",
+                j.name, j.child_link
+            )));
+        }
+    }
+    crate::model::linalg::Cholesky::new(&m)
+        .map(|_| ())
+        .map_err(|_| {
+            model_err("the mass matrix at q = 0 is not positive definite (check the inertias)")
+        })
 }
 
 #[cfg(test)]
