@@ -33,6 +33,10 @@ pub enum SimError {
     /// A parameter is out of its valid range.
     #[error("invalid parameter: {0}")]
     Parameter(String),
+    /// A command-line option is out of its documented range (exit status 2, as clap's usage
+    /// errors); the message names the option and the range.
+    #[error("{0}")]
+    Usage(String),
     /// A file (table, URDF) could not be read or was refused; the message names it and the fix.
     #[error("{0}")]
     Input(String),
@@ -45,4 +49,15 @@ pub enum SimError {
     /// A figure could not be drawn or written.
     #[error(transparent)]
     Figure(#[from] crate::cli::figures::FigureError),
+}
+
+impl SimError {
+    /// Exit status of the command line for this error: 2 for usage errors (as clap's), 1 for
+    /// everything else.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            SimError::Usage(_) => 2,
+            _ => 1,
+        }
+    }
 }

@@ -1,6 +1,6 @@
 //! `ur5-sim`: command-line access to the UR5 model.
 
-use std::io::{Read, Write};
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -87,22 +87,39 @@ enum Command {
     },
 }
 
-fn run(args: Args) -> Result<String, SimError> {
+/// `run`'s numeric options against their documented ranges, before any work (usage errors:
+/// exit 2, naming the option and the valid values).
+fn check_run_options(case: u8, period: f64) -> Result<(), SimError> {
+    if ur5_sim::cli::run::spring_case(case).is_err() {
+        return Err(SimError::Usage(format!(
+            "--case {case}: unknown spring case, the valid values are 1 and 2"
+        )));
+    }
+    ur5_sim::cli::run::check_range(
+        "--period",
+        period,
+        ur5_sim::cli::run::CONTROL_PERIOD_RANGE,
+        "s",
+    )
+    .map_err(SimError::Usage)
+}
+
+/// Runs the subcommand; `Some(text)` is printed on stdout, `None` when the subcommand wrote its
+/// own output.
+fn run(args: Args) -> Result<Option<String>, SimError> {
     match args.command {
         Command::Dynamics { urdf, tool } => {
             let robot = match urdf {
-                Some(p) => Robot::from_urdf_file(&p, tool.as_deref())
-                    .map_err(|e| SimError::Input(format!("{}: {e}", p.display()))),
+                Some(p) => Robot::from_urdf_file(&p, tool.as_deref()),
                 None => match tool {
                     Some(t) => Robot::from_urdf_str(ur5_sim::model::UR5_URDF, Some(&t)),
                     None => Robot::ur5(),
                 },
             }?;
-            let mut input = String::new();
-            std::io::stdin()
-                .read_to_string(&mut input)
-                .map_err(|e| SimError::Input(format!("cannot read stdin: {e}")))?;
-            evaluate::evaluate_json(&robot, &input)
+            // Streamed: each case is written as it is computed, so memory does not grow with
+            // the number of cases.
+            evaluate::evaluate_stream(&robot, std::io::stdin().lock(), std::io::stdout().lock())?;
+            Ok(None)
         }
         Command::Run {
             controller,
@@ -113,15 +130,16 @@ fn run(args: Args) -> Result<String, SimError> {
             no_joint1_law,
         } => {
             let kind = ur5_sim::cli::run::ControllerKind::parse(&controller)?;
+            check_run_options(case, period)?;
             let config = ur5_sim::cli::run::RunConfig {
                 control_period: period,
                 joint1_law: !no_joint1_law,
                 ..ur5_sim::cli::run::RunConfig::new(kind, case)
             };
             let summary = compare::run_one(&config, &tables, &out)?;
-            Ok(compare::summary_table(std::slice::from_ref(&summary)))
+            Ok(Some(compare::summary_table(std::slice::from_ref(&summary))))
         }
-        Command::Compare { out, tables } => compare::compare(&tables, &out),
+        Command::Compare { out, tables } => compare::compare(&tables, &out).map(Some),
         Command::Sweep {
             out,
             tables,
@@ -130,7 +148,8 @@ fn run(args: Args) -> Result<String, SimError> {
             &compiler.unwrap_or_else(ur5_sim::cli::sweep::default_compiler),
             &tables,
             &out,
-        ),
+        )
+        .map(Some),
         Command::LpvSpecs { out } => {
             let robot = Robot::ur5()?;
             let design = lpv::LpvDesign::default();
@@ -153,23 +172,24 @@ fn run(args: Args) -> Result<String, SimError> {
                     written.push(path.display().to_string());
                 }
             }
-            Ok(written.join("\n"))
+            Ok(Some(written.join("\n")))
         }
     }
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
-        Ok(out) => {
-            // A closed pipe (`ur5-sim compare | head`) is not an error worth a panic.
-            let _ = writeln!(std::io::stdout().lock(), "{out}");
-            ExitCode::SUCCESS
-        }
+    let result = run(Args::parse()).and_then(|out| match out {
+        Some(text) => writeln!(std::io::stdout().lock(), "{text}")
+            .map_err(|e| SimError::Output(format!("cannot write the output: {e}"))),
+        None => Ok(()),
+    });
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             // One line: serde and URDF messages may carry newlines.
             eprintln!("ur5-sim: error: {}", e.to_string().replace('\n', " "));
-            // 1 for run-time errors; clap exits with 2 for usage errors.
-            ExitCode::from(1)
+            // 2 for usage errors (as clap's), 1 for run-time errors.
+            ExitCode::from(e.exit_code())
         }
     }
 }

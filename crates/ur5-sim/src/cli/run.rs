@@ -94,7 +94,72 @@ pub struct RunConfig {
     pub joint1_law: bool,
 }
 
+/// Control periods a run accepts [s] (docs/ur5.md §11): from 0.1 ms (50 001 samples of the
+/// 5 s scenario) to the fast table's 0.1 s (30 samples along the 3 s path). Outside it a run
+/// either allocates without bound or samples the scenario too coarsely to measure anything (a
+/// period longer than the run gives one sample and zero error).
+pub const CONTROL_PERIOD_RANGE: (f64, f64) = (1e-4, 0.1);
+/// Plant integration substeps a run accepts [s].
+pub const PLANT_STEP_RANGE: (f64, f64) = (1e-5, 1e-3);
+/// Path durations a run accepts [s] (shorter paths demand accelerations the arm cannot give).
+pub const PATH_DURATION_RANGE: (f64, f64) = (0.5, 60.0);
+/// Holds at the end point a run accepts [s].
+pub const HOLD_RANGE: (f64, f64) = (0.0, 60.0);
+/// Largest number of control samples of one run (each recorded sample is about 0.5 kB).
+pub const MAX_SAMPLES: usize = 100_001;
+
+/// `Err` naming `what` and the range unless `lo <= value <= hi` (NaN is outside).
+pub fn check_range(what: &str, value: f64, range: (f64, f64), unit: &str) -> Result<(), String> {
+    // Plain digits for ordinary magnitudes, an exponent for the others (1e-9, 1e300).
+    let show = |x: f64| {
+        if x == 0.0 || (1e-4..1e6).contains(&x.abs()) {
+            format!("{x}")
+        } else {
+            format!("{x:e}")
+        }
+    };
+    if value >= range.0 && value <= range.1 {
+        Ok(())
+    } else {
+        Err(format!(
+            "{what} {} {unit} is outside the accepted range {} ..= {} {unit} (docs/ur5.md §11)",
+            show(value),
+            show(range.0),
+            show(range.1)
+        ))
+    }
+}
+
 impl RunConfig {
+    /// Checks every setting against its documented range before any work: the case, the
+    /// periods, the durations and the resulting number of samples.
+    pub fn validate(&self) -> Result<(), SimError> {
+        spring_case(self.case)?;
+        let checks = [
+            ("control period", self.control_period, CONTROL_PERIOD_RANGE),
+            ("plant step", self.plant_step, PLANT_STEP_RANGE),
+            ("path duration", self.path_duration, PATH_DURATION_RANGE),
+            ("hold", self.hold, HOLD_RANGE),
+        ];
+        for (what, value, range) in checks {
+            check_range(what, value, range, "s").map_err(SimError::Parameter)?;
+        }
+        let samples = self.samples();
+        if samples > MAX_SAMPLES {
+            return Err(SimError::Parameter(format!(
+                "{samples} control samples ((path duration {} s + hold {} s) / period {} s) exceed the limit of {MAX_SAMPLES}",
+                self.path_duration, self.hold, self.control_period
+            )));
+        }
+        Ok(())
+    }
+
+    /// Control samples of the run (the first at t = 0 and one per period after it).
+    pub fn samples(&self) -> usize {
+        // Saturating float-to-int cast: an out-of-range setting gives usize::MAX, not UB.
+        ((self.path_duration + self.hold) / self.control_period).round() as usize + 1
+    }
+
     /// The documented defaults: 10 ms control, 1 ms plant substeps, 3 s path, 2 s hold.
     pub fn new(controller: ControllerKind, case: u8) -> Self {
         Self {
@@ -202,6 +267,8 @@ pub struct TableBytes {
 impl TableBytes {
     /// Reads `DIR/ur5_<label>_slow.bin` and `DIR/ur5_<label>_fast_case<c>.bin`.
     pub fn load(dir: &std::path::Path, kind: ControllerKind, case: u8) -> Result<Self, SimError> {
+        // An unknown case is a bad argument, not a missing file.
+        spring_case(case)?;
         let read = |name: String| {
             let p = dir.join(&name);
             std::fs::read(&p).map_err(|e| {
@@ -236,6 +303,7 @@ pub fn run(
     tables: Option<&TableBytes>,
 ) -> Result<(Vec<Sample>, Summary), SimError> {
     let started = std::time::Instant::now();
+    config.validate()?;
     let spring = spring_case(config.case)?;
     let plant = FlexiblePlant::new(robot.clone(), 0, spring, config.plant_step)?;
     let path = JointPath::paper(robot, config.path_duration)?;
@@ -277,12 +345,7 @@ pub fn run(
         }
     };
     let dt = config.control_period;
-    if !(dt.is_finite() && dt > 0.0) {
-        return Err(SimError::Parameter(format!(
-            "control period must be positive, got {dt}"
-        )));
-    }
-    let steps = ((config.path_duration + config.hold) / dt).round() as usize;
+    let steps = config.samples() - 1;
     let n = robot.dof();
     let mut state = PlantState {
         q: path.at(robot, 0.0)?.q,

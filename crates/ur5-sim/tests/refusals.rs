@@ -1,0 +1,419 @@
+//! Careless or hostile input to `ur5-sim`: each is refused with one line naming what is wrong
+//! (exit 1, or 2 for an option out of its range), never an abort, a hang or a silent result.
+
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+const REST: &str = r#"{"q":[0,0,0,0,0,0],"qd":[0,0,0,0,0,0],"qdd":[0,0,0,0,0,0]}"#;
+
+struct Outcome {
+    code: i32,
+    stdout: String,
+    stderr: String,
+}
+
+fn ur5_sim(args: &[&str], stdin: &str) -> Outcome {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ur5-sim"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{e}"));
+    // The command may exit before reading stdin: a broken pipe is fine.
+    let _ = child
+        .stdin
+        .take()
+        .unwrap_or_else(|| panic!("no stdin"))
+        .write_all(stdin.as_bytes());
+    let out = child.wait_with_output().unwrap_or_else(|e| panic!("{e}"));
+    Outcome {
+        code: out.status.code().unwrap_or(-1),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
+}
+
+/// A fresh scratch directory under the system temp directory.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ur5-refusals-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
+    dir
+}
+
+fn tables_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tables")
+}
+
+/// Exit `code` and one stderr line `ur5-sim: error: …` containing every needle.
+fn assert_refused(o: &Outcome, code: i32, needles: &[&str]) {
+    assert_eq!(o.code, code, "stderr: {}", o.stderr);
+    assert_eq!(o.stderr.trim_end().lines().count(), 1, "{}", o.stderr);
+    assert!(o.stderr.starts_with("ur5-sim: error: "), "{}", o.stderr);
+    for n in needles {
+        assert!(o.stderr.contains(n), "{n:?} not in {}", o.stderr);
+    }
+}
+
+fn write(path: &Path, text: &str) {
+    std::fs::write(path, text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+}
+
+// ---- URDF ------------------------------------------------------------------------------
+
+#[test]
+fn deeply_nested_urdf_is_refused_with_the_file_and_the_depth() {
+    let dir = scratch("deep");
+    let path = dir.join("deep.urdf");
+    // 100 000 nested elements overflowed the stack (abort, exit 134) inside urdf-rs.
+    let n = 100_000;
+    write(
+        &path,
+        &format!(
+            "<robot name=\"r\">\n{}{}</robot>",
+            "<a>".repeat(n),
+            "</a>".repeat(n)
+        ),
+    );
+    let p = path.display().to_string();
+    let o = ur5_sim(&["dynamics", "--urdf", &p], "[]");
+    assert_refused(&o, 1, &[&p, "nested 33 deep", "line 2", "32 accepted"]);
+    // At the limit the depth check passes and urdf-rs reports what is missing instead.
+    let ok_depth = format!(
+        "<robot name=\"r\">{}{}<link name=\"a\"/></robot>",
+        "<x>".repeat(31),
+        "</x>".repeat(31)
+    );
+    write(&path, &ok_depth);
+    let o = ur5_sim(&["dynamics", "--urdf", &p], "[]");
+    assert_eq!(o.code, 1, "{}", o.stderr);
+    assert!(!o.stderr.contains("nested"), "{}", o.stderr);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn unbounded_urdf_file_is_refused_by_size() {
+    let o = ur5_sim(&["dynamics", "--urdf", "/dev/zero"], "[]");
+    assert_refused(&o, 1, &["/dev/zero", "16777216 bytes"]);
+}
+
+fn ur5_urdf() -> String {
+    ur5_sim::model::UR5_URDF.to_string()
+}
+
+#[test]
+fn unphysical_masses_and_inertias_are_refused_with_the_link_and_the_field() {
+    let dir = scratch("mass");
+    let path = dir.join("arm.urdf");
+    let p = path.display().to_string();
+    let first_mass = "<mass value=\"3.7\"/>";
+    let first_ixy = "ixy=\"0\"";
+    let cases: Vec<(String, Vec<&str>)> = vec![
+        // All masses zero (the tensors kept): was accepted, M built from the tensors alone.
+        (
+            regex_free_replace_all_masses(&ur5_urdf(), "0"),
+            vec!["link `shoulder_link`", "inertial mass = 0", "inertia ixx"],
+        ),
+        (
+            ur5_urdf().replacen(first_mass, "<mass value=\"0\"/>", 1),
+            vec!["link `shoulder_link`", "inertial mass = 0"],
+        ),
+        (
+            ur5_urdf().replacen(first_mass, "<mass value=\"-3.7\"/>", 1),
+            vec!["link `shoulder_link`", "inertial mass = -3.7 is negative"],
+        ),
+        (
+            ur5_urdf().replacen(first_mass, "<mass value=\"inf\"/>", 1),
+            vec!["link `shoulder_link`", "inertial mass = inf is not finite"],
+        ),
+        (
+            ur5_urdf().replacen(first_ixy, "ixy=\"nan\"", 1),
+            vec!["link `shoulder_link`", "inertia ixy = NaN is not finite"],
+        ),
+        (
+            ur5_urdf().replacen(
+                "ixx=\"0.014972358333333331\"",
+                "ixx=\"-0.014972358333333331\"",
+                1,
+            ),
+            vec!["link `shoulder_link`", "inertia ixx = -0.01497"],
+        ),
+        // Every link massless: no joint has inertia.
+        (
+            massless(&ur5_urdf()),
+            vec![
+                "joint `shoulder_pan_joint`",
+                "no mass or inertia",
+                "M[0][0] = 0",
+            ],
+        ),
+    ];
+    for (text, needles) in cases {
+        write(&path, &text);
+        let input = format!("[{REST}]");
+        let o = ur5_sim(&["dynamics", "--urdf", &p], &input);
+        let mut all = vec![p.as_str()];
+        all.extend(needles);
+        assert_refused(&o, 1, &all);
+        assert!(o.stdout.is_empty(), "{}", o.stdout);
+    }
+    // The shipped URDF written to a file still loads.
+    write(&path, &ur5_urdf());
+    let o = ur5_sim(&["dynamics", "--urdf", &p], &format!("[{REST}]"));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Every `<mass value="…"/>` set to `value`.
+fn regex_free_replace_all_masses(text: &str, value: &str) -> String {
+    let mut out = String::new();
+    let mut rest = text;
+    while let Some(i) = rest.find("<mass value=\"") {
+        let (head, tail) = rest.split_at(i + "<mass value=\"".len());
+        out.push_str(head);
+        out.push_str(value);
+        let close = tail.find('"').unwrap_or_else(|| panic!("unclosed mass"));
+        rest = &tail[close..];
+    }
+    out.push_str(rest);
+    out
+}
+
+/// Masses and diagonal moments all zero (products are already zero in the shipped URDF).
+fn massless(text: &str) -> String {
+    let mut t = regex_free_replace_all_masses(text, "0");
+    for moment in ["ixx", "iyy", "izz"] {
+        let key = format!("{moment}=\"");
+        let mut out = String::new();
+        let mut rest = t.as_str();
+        while let Some(i) = rest.find(&key) {
+            let (head, tail) = rest.split_at(i + key.len());
+            out.push_str(head);
+            out.push('0');
+            let close = tail.find('"').unwrap_or_else(|| panic!("unclosed"));
+            rest = &tail[close..];
+        }
+        out.push_str(rest);
+        t = out;
+    }
+    t
+}
+
+// ---- dynamics ----------------------------------------------------------------------------
+
+#[test]
+fn overflowing_dynamics_results_are_refused_not_written_as_null() {
+    for (qd, qdd) in [("1e200", "0"), ("0", "1e308")] {
+        let input = format!(
+            r#"[{REST},{{"q":[0,0,0,0,0,0],"qd":[{qd},0,0,0,0,0],"qdd":[{qdd},{qdd},0,0,0,0]}}]"#
+        );
+        let o = ur5_sim(&["dynamics"], &input);
+        assert_refused(&o, 1, &["case 1: result", "is not finite"]);
+        assert!(!o.stdout.contains("null"), "{}", o.stdout);
+    }
+}
+
+#[test]
+fn dynamics_write_errors_are_reported() {
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .unwrap_or_else(|e| panic!("/dev/full: {e}"));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ur5-sim"))
+        .arg("dynamics")
+        .stdin(Stdio::piped())
+        .stdout(full)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let _ = child
+        .stdin
+        .take()
+        .unwrap_or_else(|| panic!("no stdin"))
+        .write_all(format!("[{REST}]").as_bytes());
+    let out = child.wait_with_output().unwrap_or_else(|e| panic!("{e}"));
+    let o = Outcome {
+        code: out.status.code().unwrap_or(-1),
+        stdout: String::new(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    };
+    assert_refused(&o, 1, &["cannot write the output", "No space left"]);
+}
+
+/// The first result is written before the input ends: nothing is held for the whole array
+/// (10⁶ cases used to take 4 GB).
+#[test]
+fn dynamics_streams_each_case_as_it_is_computed() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ur5-sim"))
+        .arg("dynamics")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let mut stdin = child.stdin.take().unwrap_or_else(|| panic!("no stdin"));
+    let mut stdout = child.stdout.take().unwrap_or_else(|| panic!("no stdout"));
+    stdin
+        .write_all(format!("[{REST},").as_bytes())
+        .unwrap_or_else(|e| panic!("{e}"));
+    stdin.flush().unwrap_or_else(|e| panic!("{e}"));
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut buf = [0u8; 6];
+        let r = stdout.read_exact(&mut buf).map(|_| buf);
+        let _ = tx.send((r.map_err(|e| e.to_string()), stdout));
+    });
+    let first = rx.recv_timeout(std::time::Duration::from_secs(30));
+    // Close the input either way so the child ends.
+    let _ = stdin.write_all(format!("{REST}]").as_bytes());
+    drop(stdin);
+    let (bytes, mut stdout) = first.unwrap_or_else(|_| {
+        let _ = child.kill();
+        panic!("no output while the input was still open")
+    });
+    assert_eq!(bytes.unwrap_or_else(|e| panic!("{e}")), *b"[{\"M\":");
+    let mut rest = String::new();
+    let _ = stdout.read_to_string(&mut rest);
+    let status = child.wait().unwrap_or_else(|e| panic!("{e}"));
+    assert!(status.success());
+    let all: serde_json::Value =
+        serde_json::from_str(&format!("[{{\"M\":{rest}")).unwrap_or_else(|e| panic!("{e}: {rest}"));
+    assert_eq!(all.as_array().map(Vec::len), Some(2));
+}
+
+// ---- run options ---------------------------------------------------------------------------
+
+#[test]
+fn unknown_case_is_a_usage_error_naming_the_valid_values() {
+    for controller in ["aux02", "aux16", "aux16n"] {
+        let out = scratch(&format!("case-{controller}"));
+        let o = ur5_sim(
+            &[
+                "run",
+                "--controller",
+                controller,
+                "--case",
+                "3",
+                "--out",
+                &out.display().to_string(),
+            ],
+            "",
+        );
+        assert_refused(&o, 2, &["--case 3", "1 and 2"]);
+        assert!(!o.stderr.contains("table"), "{}", o.stderr);
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}
+
+#[test]
+fn period_outside_its_range_is_a_usage_error_before_any_work() {
+    let out = scratch("period");
+    let o_dir = out.join("run");
+    let o_dir = o_dir.display().to_string();
+    // 1e-9 aborted allocating 920 GB; 1e9 ran one sample and reported every error as 0.
+    for period in ["1e-9", "1e9", "0", "-0.01", "nan", "inf", "0.2", "0.00005"] {
+        let o = ur5_sim(
+            &[
+                "run",
+                "--controller",
+                "aux02",
+                "--case",
+                "1",
+                &format!("--period={period}"),
+                "--out",
+                &o_dir,
+            ],
+            "",
+        );
+        assert_refused(&o, 2, &["--period", "0.0001 ..= 0.1 s"]);
+        assert!(!Path::new(&o_dir).exists(), "{period}: output written");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn run_config_out_of_range_is_refused_before_allocating() {
+    use ur5_sim::cli::run::{run, ControllerKind, RunConfig};
+    let robot = ur5_sim::Robot::ur5().unwrap_or_else(|e| panic!("{e}"));
+    let base = RunConfig::new(ControllerKind::Aux02, 1);
+    let cases = [
+        (
+            RunConfig {
+                hold: 1e12,
+                ..base.clone()
+            },
+            "hold",
+        ),
+        (
+            RunConfig {
+                path_duration: f64::NAN,
+                ..base.clone()
+            },
+            "path duration",
+        ),
+        (
+            RunConfig {
+                plant_step: 1e-12,
+                ..base.clone()
+            },
+            "plant step",
+        ),
+        (
+            RunConfig {
+                control_period: 1e-9,
+                ..base.clone()
+            },
+            "control period",
+        ),
+        (
+            RunConfig {
+                control_period: 1e-4,
+                path_duration: 60.0,
+                hold: 60.0,
+                ..base.clone()
+            },
+            "exceed the limit of 100001",
+        ),
+        (RunConfig { case: 7, ..base }, "unknown case 7"),
+    ];
+    for (config, needle) in cases {
+        let err = run(&robot, &config, None)
+            .map(|_| ())
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(err.contains(needle), "{needle}: {err}");
+    }
+}
+
+#[test]
+fn periods_at_the_ends_of_the_range_run() {
+    let out = scratch("period-ok");
+    let dir = out.join("run").display().to_string();
+    let o = ur5_sim(
+        &[
+            "run",
+            "--controller",
+            "aux02",
+            "--case",
+            "1",
+            "--period",
+            "0.1",
+            "--out",
+            &dir,
+            "--tables",
+            &tables_dir().display().to_string(),
+        ],
+        "",
+    );
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("run/summary.json")).unwrap_or_else(|e| panic!("{e}")),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(summary["samples"], 51);
+    assert!(summary["rms_position_error"].as_f64().unwrap_or(0.0) > 0.0);
+    let _ = std::fs::remove_dir_all(&out);
+}
