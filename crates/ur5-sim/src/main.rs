@@ -163,12 +163,10 @@ fn run(args: Args) -> Result<Option<String>, SimError> {
             for variant in lpv::VARIANTS {
                 for (stem, text) in lpv::specs(&robot, &design, variant)? {
                     let path = out.join(format!("{stem}.toml"));
-                    std::fs::write(&path, text).map_err(|e| {
-                        SimError::Output(format!(
-                            "cannot write {}: {e} (check that the directory is writable)",
-                            path.display()
-                        ))
-                    })?;
+                    // Whole or not at all; a symbolic link or special file is refused.
+                    ur5_sim::cli::output::write_atomically(&path, text.as_bytes()).map_err(
+                        |e| SimError::Output(ur5_sim::cli::output::write_error(&path, &e)),
+                    )?;
                     written.push(path.display().to_string());
                 }
             }

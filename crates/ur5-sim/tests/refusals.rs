@@ -417,3 +417,86 @@ fn periods_at_the_ends_of_the_range_run() {
     assert!(summary["rms_position_error"].as_f64().unwrap_or(0.0) > 0.0);
     let _ = std::fs::remove_dir_all(&out);
 }
+
+// ---- lpv-specs output ----------------------------------------------------------------------
+
+fn lpv_specs(out: &Path) -> Outcome {
+    ur5_sim(&["lpv-specs", "--out", &out.display().to_string()], "")
+}
+
+fn leftovers(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".tmp"))
+        .collect()
+}
+
+#[cfg(unix)]
+#[test]
+fn lpv_specs_refuses_to_write_through_a_symbolic_link() {
+    let dir = scratch("specs-link");
+    let out = dir.join("specs");
+    std::fs::create_dir_all(&out).unwrap_or_else(|e| panic!("{e}"));
+    let victim = dir.join("victim.txt");
+    write(&victim, "keep me\n");
+    let link = out.join("ur5_aux16_slow.toml");
+    std::os::unix::fs::symlink(&victim, &link).unwrap_or_else(|e| panic!("{e}"));
+    let o = lpv_specs(&out);
+    assert_refused(
+        &o,
+        1,
+        &[&link.display().to_string(), "symbolic link", "refusing"],
+    );
+    // Neither the link nor what it points to changed.
+    assert_eq!(
+        std::fs::read_to_string(&victim).ok().as_deref(),
+        Some("keep me\n")
+    );
+    let meta = std::fs::symlink_metadata(&link).unwrap_or_else(|e| panic!("{e}"));
+    assert!(meta.file_type().is_symlink());
+    assert!(leftovers(&out).is_empty(), "{:?}", leftovers(&out));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn lpv_specs_refuses_a_directory_in_place_of_a_file_and_replaces_files_whole() {
+    let dir = scratch("specs-dir");
+    let out = dir.join("specs");
+    std::fs::create_dir_all(out.join("ur5_aux16_slow.toml")).unwrap_or_else(|e| panic!("{e}"));
+    let o = lpv_specs(&out);
+    assert_refused(
+        &o,
+        1,
+        &["ur5_aux16_slow.toml", "a directory, not a regular file"],
+    );
+    assert!(leftovers(&out).is_empty(), "{:?}", leftovers(&out));
+    std::fs::remove_dir(out.join("ur5_aux16_slow.toml")).unwrap_or_else(|e| panic!("{e}"));
+    // An existing regular file is replaced by the complete new text and keeps its mode.
+    let target = out.join("ur5_aux16_slow.toml");
+    write(&target, "old");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&target, std::fs::Permissions::from_mode(0o640))
+            .unwrap_or_else(|e| panic!("{e}"));
+    }
+    let o = lpv_specs(&out);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let stored = tables_dir().join("specs/ur5_aux16_slow.toml");
+    assert_eq!(
+        std::fs::read(&target).ok(),
+        std::fs::read(&stored).ok(),
+        "{}",
+        target.display()
+    );
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(&target).map(|m| m.permissions().mode() & 0o777);
+        assert_eq!(mode.ok(), Some(0o640));
+    }
+    assert!(leftovers(&out).is_empty(), "{:?}", leftovers(&out));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -62,19 +62,8 @@ fn attach_dcsv(summary: &mut Summary, samples: &[Sample], dcsv: &Dcsv) -> Result
 }
 
 fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).map_err(|e| {
-        SimError::Output(format!(
-            "cannot write {}: {e} (check that the directory is writable)",
-            tmp.display()
-        ))
-    })?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        SimError::Output(format!(
-            "cannot write {}: {e} (check that the directory is writable)",
-            path.display()
-        ))
-    })
+    crate::cli::output::write_atomically(path, bytes)
+        .map_err(|e| SimError::Output(crate::cli::output::write_error(path, &e)))
 }
 
 fn simulate(

@@ -6,7 +6,6 @@
 //! plotters' `ab_glyph` backend, so no system font or fontconfig is needed. Files are
 //! written atomically (temporary file in the same directory, fsync, rename).
 
-use std::io::Write;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -151,32 +150,10 @@ fn encode_png(rgb8: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, FigureError> {
 }
 
 fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), FigureError> {
-    let io = |source: std::io::Error| FigureError::Io {
+    crate::cli::output::write_atomically(path, bytes).map_err(|source| FigureError::Io {
         path: path.display().to_string(),
         source,
-    };
-    let name = path
-        .file_name()
-        .ok_or_else(|| io(std::io::Error::other("path has no file name")))?;
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".tmp.{}", std::process::id()));
-    let tmp = dir.join(tmp_name);
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        drop(f);
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(io)
+    })
 }
 
 fn draw_all<DB: DrawingBackend>(

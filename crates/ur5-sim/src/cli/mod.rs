@@ -1,5 +1,6 @@
 //! What the `ur5-sim` subcommands compute and write (uses every other layer).
 //!
+//! * [`output`]: output files written whole or not at all (temporary file and rename).
 //! * [`evaluate`]: `ur5-sim dynamics`, the model evaluated on JSON cases.
 //! * [`run`]: one closed-loop run of the paper's scenario and its metrics (`ur5-sim run`).
 //! * [`figures`]: line figures (PNG and SVG) for the comparison.
@@ -7,6 +8,8 @@
 //!   table.
 //! * [`sweep`]: `ur5-sim sweep`, the CASE 2 fast table over N × Np, compiled by the
 //!   `mpc-compile` binary.
+
+pub mod output;
 
 pub mod evaluate;
 

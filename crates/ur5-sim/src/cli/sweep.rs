@@ -174,7 +174,7 @@ pub fn sweep(compiler: &Path, tables: &Path, out: &Path) -> Result<String, SimEr
         std::fs::create_dir_all(&dir).map_err(|e| io(&dir, e))?;
         let (_, text) = fast_spec(&robot, &design, variant, 2)?;
         let spec = dir.join("fast_case2.toml");
-        std::fs::write(&spec, text).map_err(|e| io(&spec, e))?;
+        crate::cli::output::write_atomically(&spec, text.as_bytes()).map_err(|e| io(&spec, e))?;
         let bin = dir.join("fast_case2.bin");
         let started = Instant::now();
         let status = std::process::Command::new(compiler)
@@ -245,7 +245,7 @@ pub fn sweep(compiler: &Path, tables: &Path, out: &Path) -> Result<String, SimEr
     let json =
         serde_json::to_string_pretty(&points).map_err(|e| SimError::Output(e.to_string()))?;
     let path = out.join("sweep.json");
-    std::fs::write(&path, json).map_err(|e| io(&path, e))?;
+    crate::cli::output::write_atomically(&path, json.as_bytes()).map_err(|e| io(&path, e))?;
     let files = write_figure(&out.join("sweep"), &grid_panels(&points))?;
     let mut text = sweep_table(&points);
     let _ = writeln!(text, "\nwritten: {}", path.display());
