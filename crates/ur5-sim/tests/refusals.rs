@@ -500,3 +500,198 @@ fn lpv_specs_refuses_a_directory_in_place_of_a_file_and_replaces_files_whole() {
     assert!(leftovers(&out).is_empty(), "{:?}", leftovers(&out));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+// ---- tables given to run ---------------------------------------------------------------------
+
+/// A copy of the stored aux16 tables in a scratch directory, `edit` applied to it.
+fn aux16_tables(name: &str, edit: impl FnOnce(&Path)) -> PathBuf {
+    let dir = scratch(name);
+    for f in [
+        "ur5_aux16_slow.bin",
+        "ur5_aux16_fast_case1.bin",
+        "ur5_aux16_fast_case2.bin",
+    ] {
+        std::fs::copy(tables_dir().join(f), dir.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+    }
+    edit(&dir);
+    dir
+}
+
+fn run_aux16(tables: &Path, case: &str) -> (Outcome, PathBuf) {
+    let out = tables.join("out");
+    let o = ur5_sim(
+        &[
+            "run",
+            "--controller",
+            "aux16",
+            "--case",
+            case,
+            "--out",
+            &out.display().to_string(),
+            "--tables",
+            &tables.display().to_string(),
+        ],
+        "",
+    );
+    (o, out)
+}
+
+fn le_u32(b: &[u8], at: usize) -> usize {
+    u32::from_le_bytes(b[at..at + 4].try_into().unwrap_or_else(|_| panic!("short"))) as usize
+}
+
+fn le_u64(b: &[u8], at: usize) -> usize {
+    u64::from_le_bytes(b[at..at + 8].try_into().unwrap_or_else(|_| panic!("short"))) as usize
+}
+
+/// Byte spans of one per-partition section (docs/table-format.md): `v1` is the section's index
+/// in a version-1 table, `v2` its index within each piece of a version-2 table.
+fn spans(b: &[u8], v1: usize, v2: usize) -> Vec<(usize, usize)> {
+    let entry = |i: usize| (le_u64(b, 128 + 16 * i), le_u64(b, 128 + 16 * i + 8));
+    match le_u32(b, 16) {
+        1 => vec![entry(v1)],
+        2 => (0..le_u32(b, 48)).map(|p| entry(4 + 11 * p + v2)).collect(),
+        v => panic!("format version {v}"),
+    }
+}
+
+/// Applies `f` to every f64 of the section and re-fixes the CRC, so the table still parses.
+fn rewrite_f64s(path: &Path, v1: usize, v2: usize, f: impl Fn(f64) -> f64) {
+    let mut b = std::fs::read(path).unwrap_or_else(|e| panic!("{e}"));
+    for (off, len) in spans(&b, v1, v2) {
+        for at in (off..off + len).step_by(8) {
+            let x = f64::from_le_bytes(b[at..at + 8].try_into().unwrap_or([0; 8]));
+            b[at..at + 8].copy_from_slice(&f(x).to_le_bytes());
+        }
+    }
+    let crc = mpc_runtime::format::crc32(&b[12..]);
+    b[8..12].copy_from_slice(&crc.to_le_bytes());
+    mpc_runtime::Table::parse(&b).unwrap_or_else(|e| panic!("edited table must parse: {e}"));
+    std::fs::write(path, b).unwrap_or_else(|e| panic!("{e}"));
+}
+
+/// Tree planes: section 11 of version 1, 9 of each piece of version 2.
+const TREE_PLANES: (usize, usize) = (11, 9);
+/// Region offsets k: section 5 of version 1, 3 of each piece of version 2.
+const REGION_K: (usize, usize) = (5, 3);
+
+#[test]
+fn a_fast_table_in_place_of_the_slow_one_is_refused_naming_both_roles() {
+    // Was accepted: exit 0, RMS error 100 times the stored tables'.
+    let dir = aux16_tables("swap", |d| {
+        std::fs::copy(
+            d.join("ur5_aux16_fast_case1.bin"),
+            d.join("ur5_aux16_slow.bin"),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+    });
+    let (o, out) = run_aux16(&dir, "1");
+    let slow = dir.join("ur5_aux16_slow.bin").display().to_string();
+    assert_refused(
+        &o,
+        1,
+        &[
+            &slow,
+            "slow table was not compiled from this controller's slow model",
+            "vertex A_0",
+            "it is a fast table",
+        ],
+    );
+    assert!(!out.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_slow_table_or_another_case_in_place_of_the_fast_one_is_refused() {
+    let dir = aux16_tables("swap-fast", |d| {
+        std::fs::copy(
+            d.join("ur5_aux16_slow.bin"),
+            d.join("ur5_aux16_fast_case2.bin"),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+    });
+    let (o, _) = run_aux16(&dir, "2");
+    assert_refused(
+        &o,
+        1,
+        &[
+            "ur5_aux16_fast_case2.bin",
+            "fast table",
+            "it is a slow table",
+        ],
+    );
+    std::fs::copy(
+        dir.join("ur5_aux16_fast_case1.bin"),
+        dir.join("ur5_aux16_fast_case2.bin"),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let (o, _) = run_aux16(&dir, "2");
+    assert_refused(
+        &o,
+        1,
+        &[
+            "ur5_aux16_fast_case2.bin",
+            "fast table was not compiled from this controller's fast model",
+            "another model or spring case",
+        ],
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_tree_corrupted_under_a_valid_checksum_is_refused_at_load() {
+    // Negated tree planes: was accepted with 3 006 fallbacks in 3 006 slow evaluations, exit 0.
+    for file in ["ur5_aux16_slow.bin", "ur5_aux16_fast_case2.bin"] {
+        let dir = aux16_tables("tree", |d| {
+            rewrite_f64s(&d.join(file), TREE_PLANES.0, TREE_PLANES.1, |x| -x);
+        });
+        let (o, out) = run_aux16(&dir, "2");
+        let role = if file.contains("slow") {
+            "slow"
+        } else {
+            "fast"
+        };
+        assert_refused(
+            &o,
+            1,
+            &[
+                file,
+                &format!("{role} table is corrupt"),
+                "point-location tree gives",
+                "its regions give",
+            ],
+        );
+        assert!(!out.exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+#[test]
+fn a_table_that_falls_back_on_most_samples_makes_the_run_an_error() {
+    // Every region's k lowered by 10: no region contains any ẑ, tree and sequential search
+    // agree (both: outside), and the least-violated region is still the right one, so the loop
+    // tracks; only the fallback count shows it.
+    let dir = aux16_tables("fallback", |d| {
+        rewrite_f64s(&d.join("ur5_aux16_slow.bin"), REGION_K.0, REGION_K.1, |k| {
+            k - 10.0
+        });
+    });
+    let (o, out) = run_aux16(&dir, "1");
+    assert_refused(
+        &o,
+        1,
+        &[
+            "aux16 CASE 1: 3006 of 3006 slow-table evaluations (100.0 %) fell back",
+            "more than the 1 % accepted",
+            "ur5_aux16_slow.bin",
+            &out.display().to_string(),
+        ],
+    );
+    // The run is written for inspection, with the count.
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("summary.json")).unwrap_or_else(|e| panic!("{e}")),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(summary["slow_table"]["fallback"], 3006);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -5,7 +5,8 @@ use std::path::Path;
 
 use crate::cli::figures::{write_figure, Curve, Panel};
 use crate::cli::run::{
-    run, spring_case, timeseries_csv, ControllerKind, RunConfig, Sample, Summary, TableBytes,
+    check_fallbacks, run, spring_case, table_paths, timeseries_csv, ControllerKind, RunConfig,
+    Sample, Summary, TableBytes,
 };
 use crate::control::dcsv::{norm1, Dcsv};
 use crate::control::lpv::{LpvDesign, LpvModel};
@@ -120,12 +121,25 @@ fn write_run(out: &Path, samples: &[Sample], summary: &Summary) -> Result<(), Si
     write_atomically(&out.join("summary.json"), json.as_bytes())
 }
 
-/// One run written to `out` (timeseries.csv, summary.json).
+/// One run written to `out` (timeseries.csv, summary.json); an error after writing when a
+/// table fell back too often ([`check_fallbacks`]).
 pub fn run_one(config: &RunConfig, tables: &Path, out: &Path) -> Result<Summary, SimError> {
     let (samples, mut summary) = simulate_config(config, tables)?;
     attach_dcsv(&mut summary, &samples, &reference_dcsv(tables)?)?;
     write_run(out, &samples, &summary)?;
+    check_written_run(&summary, tables, config.controller, out)?;
     Ok(summary)
+}
+
+/// [`check_fallbacks`] of a run whose files are in `out` (the message says where).
+fn check_written_run(
+    summary: &Summary,
+    tables: &Path,
+    kind: ControllerKind,
+    out: &Path,
+) -> Result<(), SimError> {
+    check_fallbacks(summary, &table_paths(tables, kind, summary.case))
+        .map_err(|e| SimError::Evaluation(format!("{e}; the run is written to {}", out.display())))
 }
 
 /// Legend entry of a controller: its label with N and Np of its tables.
@@ -211,11 +225,9 @@ pub fn compare(tables: &Path, out: &Path) -> Result<String, SimError> {
         for kind in ControllerKind::ALL {
             let (samples, mut summary) = simulate(kind, case, tables)?;
             attach_dcsv(&mut summary, &samples, &dcsv)?;
-            write_run(
-                &out.join(format!("{}_case{case}", kind.label())),
-                &samples,
-                &summary,
-            )?;
+            let dir = out.join(format!("{}_case{case}", kind.label()));
+            write_run(&dir, &samples, &summary)?;
+            check_written_run(&summary, tables, kind, &dir)?;
             summaries.push(summary);
             runs.push((kind, case, samples));
         }

@@ -264,31 +264,68 @@ pub struct TableBytes {
     pub paths: [String; 2],
 }
 
+/// `DIR/ur5_<label>_slow.bin` and `DIR/ur5_<label>_fast_case<c>.bin`.
+pub fn table_paths(
+    dir: &std::path::Path,
+    kind: ControllerKind,
+    case: u8,
+) -> [std::path::PathBuf; 2] {
+    [
+        dir.join(format!("ur5_{}_slow.bin", kind.label())),
+        dir.join(format!("ur5_{}_fast_case{case}.bin", kind.label())),
+    ]
+}
+
 impl TableBytes {
     /// Reads `DIR/ur5_<label>_slow.bin` and `DIR/ur5_<label>_fast_case<c>.bin`.
     pub fn load(dir: &std::path::Path, kind: ControllerKind, case: u8) -> Result<Self, SimError> {
         // An unknown case is a bad argument, not a missing file.
         spring_case(case)?;
-        let read = |name: String| {
-            let p = dir.join(&name);
-            std::fs::read(&p).map_err(|e| {
+        let read = |p: &std::path::Path| {
+            std::fs::read(p).map_err(|e| {
                 SimError::Input(format!(
                     "cannot read table {}: {e} (build it with `make tables`, or give --tables DIR)",
                     p.display()
                 ))
             })
         };
-        let slow_name = format!("ur5_{}_slow.bin", kind.label());
-        let fast_name = format!("ur5_{}_fast_case{case}.bin", kind.label());
+        let [slow, fast] = table_paths(dir, kind, case);
         Ok(Self {
-            slow: read(slow_name.clone())?,
-            fast: read(fast_name.clone())?,
-            paths: [
-                dir.join(slow_name).display().to_string(),
-                dir.join(fast_name).display().to_string(),
-            ],
+            slow: read(&slow)?,
+            fast: read(&fast)?,
+            paths: [slow.display().to_string(), fast.display().to_string()],
         })
     }
+}
+
+/// Largest fraction of one table's evaluations in a run that may fall back to the
+/// least-violated region before `ur5-sim run` / `compare` call the run an error (the stored
+/// tables give none along the scenario; a table that does not cover the visited states, or
+/// whose regions are corrupt, gives many).
+pub const MAX_FALLBACK_FRACTION: f64 = 0.01;
+
+/// `Err` naming the run, the table and the count when a table's fallbacks exceed
+/// [`MAX_FALLBACK_FRACTION`] of its evaluations.
+pub fn check_fallbacks(summary: &Summary, paths: &[std::path::PathBuf; 2]) -> Result<(), SimError> {
+    let tables = [
+        ("slow", &summary.slow_table, &paths[0]),
+        ("fast", &summary.fast_table, &paths[1]),
+    ];
+    for (role, counts, path) in tables {
+        let total = counts.ok + counts.fallback + counts.error;
+        if total > 0 && counts.fallback as f64 > MAX_FALLBACK_FRACTION * total as f64 {
+            return Err(SimError::Evaluation(format!(
+                "{} CASE {}: {} of {total} {role}-table evaluations ({:.1} %) fell back to the least-violated region, more than the {} % accepted: {} does not cover the states the loop visits or is corrupt (`mpc-compile check` checks it)",
+                summary.controller,
+                summary.case,
+                counts.fallback,
+                100.0 * counts.fallback as f64 / total as f64,
+                100.0 * MAX_FALLBACK_FRACTION,
+                path.display()
+            )));
+        }
+    }
+    Ok(())
 }
 
 enum Controller<'a> {
@@ -325,7 +362,7 @@ pub fn run(
                 &t.slow,
                 &t.fast,
                 design.clone(),
-                model.deflection_unit,
+                &model,
                 config.control_period,
                 world,
                 DEFAULT_DLS_DAMPING,
@@ -338,7 +375,7 @@ pub fn run(
                     &t.paths[0]
                 };
                 SimError::Input(format!(
-                    "{which}: {e} (rebuild the UR5 tables with `make tables`)"
+                    "{which}: {e} (rebuild the UR5 tables with `make tables`; `mpc-compile check TABLE` checks one in depth)"
                 ))
             })?;
             Controller::Aux16(Box::new(aux16))

@@ -20,7 +20,10 @@
 use mpc_runtime::{EvalError, Table};
 
 use crate::control::aux02::{computed_torque, PAPER_GAINS};
-use crate::control::lpv::{LpvDesign, Scheduler, N_VERTICES};
+use crate::control::lpv::{
+    LpvDesign, LpvModel, Scheduler, FAST_PIECES, FAST_STATE_BOUND, N_VERTICES, SLOW_STATE_BOUND,
+};
+use crate::control::table_check::{check_table, Expected};
 use crate::error::SimError;
 use crate::model::robot::Robot;
 use crate::model::se3::{ad, log, Se3, Vec6};
@@ -86,25 +89,14 @@ pub struct Aux16<'a> {
     pub fast_counts: EvalCounts,
 }
 
-fn check_dims(t: &Table<'_>, what: &str) -> Result<(), SimError> {
-    let d = t.dims();
-    if d.nz != 2 || d.nu != 1 || d.ntheta != N_VERTICES {
-        return Err(SimError::Input(format!(
-            "{what} table must have nz = 2, nu = 1, nθ = {N_VERTICES}; found nz = {}, nu = {}, nθ = {}",
-            d.nz, d.nu, d.ntheta
-        )));
-    }
-    Ok(())
-}
-
 impl<'a> Aux16<'a> {
-    /// Parses the slow and fast tables (bytes as stored in `tables/`).
-    #[allow(clippy::too_many_arguments)]
+    /// Parses the slow and fast tables (bytes as stored in `tables/`) and checks each against
+    /// its role in `model` (shape, vertex matrices, tree: [`check_table`]).
     pub fn new(
         slow: &'a [u8],
         fast: &'a [u8],
         design: LpvDesign,
-        deflection_unit: f64,
+        model: &LpvModel,
         control_period: f64,
         world_base: Se3,
         dls_damping: f64,
@@ -113,8 +105,23 @@ impl<'a> Aux16<'a> {
             Table::parse(slow).map_err(|e| SimError::Input(format!("slow table refused: {e}")))?;
         let fast =
             Table::parse(fast).map_err(|e| SimError::Input(format!("fast table refused: {e}")))?;
-        check_dims(&slow, "slow")?;
-        check_dims(&fast, "fast")?;
+        let slow_role = Expected {
+            role: "slow",
+            vertices: &model.slow,
+            other_role: ("fast", &model.fast),
+            pieces: 1,
+            state_bound: SLOW_STATE_BOUND,
+        };
+        let fast_role = Expected {
+            role: "fast",
+            vertices: &model.fast,
+            other_role: ("slow", &model.slow),
+            pieces: FAST_PIECES.len(),
+            state_bound: FAST_STATE_BOUND,
+        };
+        check_table(&slow, &slow_role).map_err(SimError::Input)?;
+        check_table(&fast, &fast_role).map_err(SimError::Input)?;
+        let deflection_unit = model.deflection_unit;
         if (control_period - design.slow_period).abs() > 1e-12 {
             return Err(SimError::Parameter(format!(
                 "the slow table is discretised at {} s; run aux16/aux16n with that control period, not {control_period} s",

@@ -349,6 +349,12 @@ pub fn coupling_torque_bound(robot: &Robot, duration: f64) -> Result<f64, SimErr
     Ok(max)
 }
 
+/// Half-widths of the slow spec's state box |z1| ≤ (5, 10) (normalised error and rate).
+pub const SLOW_STATE_BOUND: [f64; 2] = [5.0, 10.0];
+
+/// Half-widths of the fast spec's state box |z2| ≤ (4, 40) (in units δ_s).
+pub const FAST_STATE_BOUND: [f64; 2] = [4.0, 40.0];
+
 /// Degree d of the slow law u(θ) (vertex-affine).
 pub const SLOW_INPUT_DEGREE: u32 = 1;
 
@@ -508,7 +514,7 @@ pub fn specs(
             variant,
             SLOW_INPUT_DEGREE,
             &m1.slow,
-            [5.0, 10.0],
+            SLOW_STATE_BOUND,
             design.slow_input_bound,
             [1.0, 0.05],
             1e-4,
@@ -558,7 +564,7 @@ pub fn fast_spec(
         variant,
         FAST_INPUT_DEGREE,
         &m.fast,
-        [4.0, 40.0],
+        FAST_STATE_BOUND,
         1.0,
         [1.0, 0.1],
         0.05,
