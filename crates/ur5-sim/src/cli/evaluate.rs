@@ -1,8 +1,11 @@
 //! `ur5-sim dynamics`: evaluate the model on JSON cases.
 //!
-//! Input: a JSON array of `{"q":[n],"qd":[n],"qdd":[n]}`. Output: a JSON array of
+//! Input: a JSON array of `{"q":[n],"qd":[n],"qdd":[n]}`, read and answered case by case
+//! ([`evaluate_stream`]). Output: a JSON array of
 //! `{"M":n×n,"h":[n],"g":[n],"tau":[n],"T_base_tool":4×4,"J_body":6×n}` with
 //! τ = M q̈ + h computed by RNEA, M by CRBA, J_body rows `[v; ω]`.
+
+use std::io::Write as _;
 
 use serde::{Deserialize, Serialize};
 
@@ -131,8 +134,6 @@ pub fn evaluate_stream<R: std::io::Read, W: std::io::Write>(
     out.flush().map_err(write_error)?;
     Ok(count)
 }
-
-use std::io::Write as _;
 
 /// Evaluates and writes each element of the top-level array as it is parsed.
 struct CaseVisitor<'a, W: std::io::Write> {
