@@ -6,21 +6,24 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
-use mpc_compile::dp::{self, BuildObserver, CompileOptions, StageReport};
+use mpc_compile::dp::{
+    self, BuildObserver, CheckpointMode, Checkpoints, CompileOptions, Compiled, StageReport,
+    UnitKey,
+};
 use mpc_compile::mplp::CERTIFY_TOL;
 use mpc_compile::table::{write_scheduled_table_tail, TailSections, TreeOptions, WriteOptions};
 
 use super::inspect::{create_output_dir, load_spec, refuse_same_file, write_output};
 
 /// Progress bars on stderr (only drawn when stderr is a terminal).
-struct Bars {
+pub(super) struct Bars {
     stages: ProgressBar,
     regions: ProgressBar,
     pieces: usize,
 }
 
 impl Bars {
-    fn new(horizon: usize, pieces: usize) -> Self {
+    pub(super) fn new(horizon: usize, pieces: usize) -> Self {
         let target = if std::io::stderr().is_terminal() {
             ProgressDrawTarget::stderr()
         } else {
@@ -71,6 +74,29 @@ impl BuildObserver for Bars {
             r.seconds
         ));
     }
+    fn unit_resumed(&self, unit: UnitKey, path: &Path) {
+        // Always shown (also without a terminal): which work was not redone.
+        self.stages.suspend(|| {
+            eprintln!(
+                "stage {} piece {}: from checkpoint {}",
+                unit.stage,
+                unit.piece,
+                path.display()
+            )
+        });
+    }
+    fn warning(&self, message: &str) {
+        self.stages
+            .suspend(|| eprintln!("mpc-compile: warning: {message}"));
+    }
+}
+
+impl Bars {
+    /// Clear the bars once the work is done.
+    pub(super) fn finish(&self) {
+        self.stages.finish_and_clear();
+        self.regions.finish_and_clear();
+    }
 }
 
 /// Switches of `build` beyond its paths.
@@ -85,15 +111,43 @@ pub struct BuildFlags {
     pub certify: bool,
     /// Write an approximate table that reached its region budget, with its bound.
     pub accept_bound: bool,
+    /// Work directory of checkpoints.
+    pub work_dir: Option<std::path::PathBuf>,
+    /// Use the valid checkpoints of `work_dir` instead of computing their units.
+    pub resume: bool,
 }
 
-pub fn run(
+/// The work directory's checkpoints for `problem` under `options` in `mode`; the error
+/// names the directory.
+pub(super) fn open_work_dir(
+    dir: &Path,
+    mode: CheckpointMode,
+    problem: &mpc_compile::spec::Problem,
+    options: &CompileOptions,
+) -> anyhow::Result<Checkpoints> {
+    if dir.exists() && !dir.is_dir() {
+        anyhow::bail!(
+            "--work-dir '{}': a file of that name exists; give a directory",
+            dir.display()
+        );
+    }
+    if mode == CheckpointMode::Require && !dir.is_dir() {
+        anyhow::bail!(
+            "--work-dir '{}' does not exist; run `mpc-compile run-part` for every part of \
+             `mpc-compile plan` first",
+            dir.display()
+        );
+    }
+    Checkpoints::new(dir, mode, problem, options)
+        .map_err(|e| anyhow::anyhow!("--work-dir '{}': cannot create: {e}", dir.display()))
+}
+
+/// Refuse outputs that would overwrite the spec or each other.
+pub(super) fn check_output_paths(
     spec: &Path,
     output: &Path,
     report: Option<&Path>,
-    export_mplp: Option<&Path>,
-    flags: BuildFlags,
-) -> anyhow::Result<ExitCode> {
+) -> anyhow::Result<()> {
     refuse_same_file(spec, output, "-o")?;
     if let Some(r) = report {
         refuse_same_file(spec, r, "--report")?;
@@ -105,6 +159,17 @@ pub fn run(
             );
         }
     }
+    Ok(())
+}
+
+pub fn run(
+    spec: &Path,
+    output: &Path,
+    report: Option<&Path>,
+    export_mplp: Option<&Path>,
+    flags: BuildFlags,
+) -> anyhow::Result<ExitCode> {
+    check_output_paths(spec, output, report)?;
     let problem = load_spec(spec)?;
     let BuildFlags {
         with_tree,
@@ -112,8 +177,17 @@ pub fn run(
         max_stage_rows,
         certify,
         accept_bound,
+        work_dir,
+        resume,
     } = flags;
-    let options = CompileOptions {
+    if resume && work_dir.is_none() {
+        anyhow::bail!("--resume needs --work-dir DIR (the directory of the build to resume)");
+    }
+    if work_dir.is_some() && export_mplp.is_some() {
+        // A unit read from its checkpoint has no mpLP to export.
+        anyhow::bail!("--export-mplp cannot be combined with --work-dir; give one of them");
+    }
+    let mut options = CompileOptions {
         keep_stage_mplps: export_mplp.is_some(),
         no_row_screening: !row_screening,
         max_stage_rows,
@@ -121,11 +195,31 @@ pub fn run(
         accept_bound,
         ..CompileOptions::default()
     };
+    if let Some(dir) = &work_dir {
+        let mode = if resume {
+            CheckpointMode::Resume
+        } else {
+            CheckpointMode::Write
+        };
+        options.checkpoints = Some(open_work_dir(dir, mode, &problem, &options)?);
+    }
     let bars = Bars::new(problem.horizon, problem.scheduling.pieces.len());
     let compiled =
         dp::compile(&problem, &options, &bars).with_context(|| format!("{}", spec.display()))?;
-    bars.stages.finish_and_clear();
-    bars.regions.finish_and_clear();
+    bars.finish();
+    write_compiled(spec, &compiled, output, report, export_mplp, with_tree)
+}
+
+/// Write the table of `compiled` (last, so a failure never leaves a new table), its
+/// report and exported mpLPs when asked; refuse a table whose certificate fails.
+pub(super) fn write_compiled(
+    spec: &Path,
+    compiled: &Compiled,
+    output: &Path,
+    report: Option<&Path>,
+    export_mplp: Option<&Path>,
+    with_tree: bool,
+) -> anyhow::Result<ExitCode> {
     let write_options = WriteOptions {
         tree: with_tree.then(TreeOptions::default),
     };

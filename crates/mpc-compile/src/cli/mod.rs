@@ -29,7 +29,10 @@ mod eval;
 mod export_c;
 mod export_json;
 mod inspect;
+mod merge;
+mod plan;
 mod plot;
+mod run_part;
 mod sign;
 mod solve_mplp;
 mod verify;
@@ -98,7 +101,22 @@ enum Command {
         /// write the table with the bound it certifies instead of failing.
         #[arg(long)]
         accept_bound: bool,
+        /// Write a checkpoint of every finished stage (per scheduling piece) into DIR, so a
+        /// killed build can be resumed (docs/cluster.md).
+        #[arg(long, value_name = "DIR")]
+        work_dir: Option<PathBuf>,
+        /// With --work-dir: use the valid checkpoints there instead of computing their
+        /// stages again (an invalid one is recomputed, with a warning).
+        #[arg(long)]
+        resume: bool,
     },
+    /// Print the units of work of a build as JSON: stages in order, the parts of each
+    /// (docs/cluster.md).
+    Plan(plan::Args),
+    /// Run one part of a build (`plan`'s stage and part) and write its checkpoint.
+    RunPart(run_part::Args),
+    /// Write the table from the checkpoints of every part (the bytes `build` writes).
+    Merge(merge::Args),
     /// Closed-loop comparison of explicit tables with the clairvoyant optimal controller.
     ClosedLoop(closed_loop::Args),
     /// Check a table against the first-stage LP solved directly at random (z, θ).
@@ -182,6 +200,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             max_stage_rows,
             certify,
             accept_bound,
+            work_dir,
+            resume,
         } => build::run(
             &spec,
             &output,
@@ -193,8 +213,13 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 max_stage_rows,
                 certify,
                 accept_bound,
+                work_dir,
+                resume,
             },
         ),
+        Command::Plan(args) => plan::run(args),
+        Command::RunPart(args) => run_part::run(args),
+        Command::Merge(args) => merge::run(args),
         Command::ClosedLoop(args) => closed_loop::run(args),
         Command::SolveMplp {
             input,

@@ -6,13 +6,16 @@
 //! the mpLP in the uncontrolled successor `ẑ` with the ε' vertex penalty, whose
 //! partition and per-monomial laws form the explicit controller.
 
+pub mod checkpoint;
 mod controller;
+pub mod jobs;
 mod stage;
 
 use std::time::Instant;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
+pub use checkpoint::{CheckpointError, CheckpointMode, Checkpoints, UnitKey};
 pub use controller::{controller_from_first_stage, REGION_TOLERANCE};
 pub use stage::{CostToGo, PolyaRowStats, StageBuilder, StageLayout, StageLp};
 
@@ -84,6 +87,41 @@ pub enum CompileError {
     /// Exploration box could not be computed.
     #[error("could not compute the exploration box of ẑ: the state set is empty or unbounded")]
     ExplorationBox,
+    /// A checkpoint cannot be written.
+    #[error("{0}")]
+    Checkpoint(CheckpointError),
+    /// A unit `merge` or `run-part` needs has no valid checkpoint.
+    #[error(
+        "stage {stage} piece {piece}: no valid checkpoint ({reason}); run \
+         `mpc-compile run-part SPEC --work-dir DIR --stage {stage} --part {piece}` first"
+    )]
+    MissingUnit {
+        /// Stage index.
+        stage: usize,
+        /// Scheduling piece.
+        piece: usize,
+        /// Missing, or why the file was not trusted.
+        reason: String,
+    },
+    /// `run-part` was asked for a unit the plan does not have.
+    #[error(
+        "no unit stage {stage} part {part}: stages are 0 … {last_stage} (horizon {horizon}), \
+         parts 0 … {last_part} ({pieces} scheduling pieces); see `mpc-compile plan`"
+    )]
+    NoSuchUnit {
+        /// Stage asked for.
+        stage: usize,
+        /// Part asked for.
+        part: usize,
+        /// Horizon N.
+        horizon: usize,
+        /// Last stage (N − 1).
+        last_stage: usize,
+        /// Scheduling pieces.
+        pieces: usize,
+        /// Last part.
+        last_part: usize,
+    },
     /// A stage LP would be too large to hold in memory.
     #[error(
         "stage {stage}: the stage LP would have {rows} Pólya rows before reduction \
@@ -132,7 +170,7 @@ fn check_stage_size(
 }
 
 /// Per-stage numbers of the build report.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct StageReport {
     /// Stage index j (0 = first stage).
     pub stage: usize,
@@ -164,7 +202,7 @@ pub struct StageReport {
 /// centre of the feasible set); for those strictly positive on Θ the bound
 /// `Np > D(D−1)/2 · L/λ − D` is computed with λ estimated on a grid (an upper
 /// estimate of the minimum, so the bound is a diagnostic, not a certificate).
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct PowersReznickReport {
     /// Parameter at which the polynomials were evaluated.
     pub parameter: Vec<f64>,
@@ -237,6 +275,11 @@ pub trait BuildObserver: Sync {
     fn region_found(&self, _regions: usize, _pending: usize) {}
     /// A stage finished.
     fn stage_finished(&self, _report: &StageReport) {}
+    /// A unit was read from its checkpoint instead of computed.
+    fn unit_resumed(&self, _unit: UnitKey, _path: &std::path::Path) {}
+    /// Something the user should know that does not stop the build (a checkpoint that
+    /// is not trusted).
+    fn warning(&self, _message: &str) {}
 }
 
 /// Observer that does nothing.
@@ -268,6 +311,8 @@ pub struct CompileOptions {
     /// Write an approximate table whose region budget was reached before the tolerance,
     /// with the bound it reached, instead of failing.
     pub accept_bound: bool,
+    /// Work directory of checkpoints (one file per finished (stage, piece) unit), or none.
+    pub checkpoints: Option<Checkpoints>,
 }
 
 impl Default for CompileOptions {
@@ -280,6 +325,7 @@ impl Default for CompileOptions {
             max_stage_rows: DEFAULT_MAX_STAGE_ROWS,
             certify: false,
             accept_bound: false,
+            checkpoints: None,
         }
     }
 }
@@ -569,7 +615,7 @@ pub fn backward_pass(
         let results: Vec<PieceStage> = subs
             .par_iter()
             .enumerate()
-            .map(|(p, sub)| piece_stage(sub, p, stage, &next, &state_set, options, observer))
+            .map(|(p, sub)| stage_unit(sub, p, stage, &next, &state_set, options, observer))
             .collect::<Result<_, _>>()?;
         let parts: Vec<CostToGo> = results.iter().map(|r| r.cost_to_go.clone()).collect();
         next = combine_pieces(stage, &parts)?;
@@ -587,33 +633,15 @@ pub fn backward_pass(
     }
     let mut pieces = Vec::with_capacity(subs.len());
     for (p, sub) in subs.into_iter().enumerate() {
-        let (box_lo, box_hi) = exploration_box(&sub)?;
-        let domain = HPolytope::from_box(&box_lo, &box_hi);
-        let builder = StageBuilder::new(&sub, 0, &next)
-            .map_err(|source| CompileError::Polya { stage: 0, source })?;
-        check_stage_size(&builder, &sub, &next, 0, options.max_stage_rows)?;
-        let layout = builder.layout().clone();
-        let stage_lp = builder
-            .build(&domain)
-            .map_err(|source| CompileError::Polya { stage: 0, source })?;
+        let first = first_stage(problem, p, sub, &next, options)?;
         if options.keep_stage_mplps {
             stage_mplps.push(StageMplp {
                 stage: 0,
                 piece: p,
-                mplp: stage_lp.mplp.clone(),
+                mplp: first.mplp.clone(),
             });
         }
-        let vertices = problem.scheduling.pieces[p].clone();
-        pieces.push(FirstStage {
-            vertices,
-            robust_polys: stage_lp.robust_polys,
-            mplp: stage_lp.mplp,
-            screening: stage_lp.screening,
-            layout,
-            polya: stage_lp.polya,
-            exploration_box: (box_lo, box_hi),
-            problem: sub,
-        });
+        pieces.push(first);
     }
     Ok(BackwardPass {
         pieces,
@@ -621,6 +649,191 @@ pub fn backward_pass(
         stages,
         stage_mplps,
     })
+}
+
+/// Build (not solve) the first-stage mpLP of piece `p` (restricted problem `sub`) given
+/// `J_1`, `X_1`.
+fn first_stage(
+    problem: &Problem,
+    p: usize,
+    sub: Problem,
+    next: &CostToGo,
+    options: &CompileOptions,
+) -> Result<FirstStage, CompileError> {
+    let (box_lo, box_hi) = exploration_box(&sub)?;
+    let domain = HPolytope::from_box(&box_lo, &box_hi);
+    let builder = StageBuilder::new(&sub, 0, next)
+        .map_err(|source| CompileError::Polya { stage: 0, source })?;
+    check_stage_size(&builder, &sub, next, 0, options.max_stage_rows)?;
+    let layout = builder.layout().clone();
+    let stage_lp = builder
+        .build(&domain)
+        .map_err(|source| CompileError::Polya { stage: 0, source })?;
+    Ok(FirstStage {
+        vertices: problem.scheduling.pieces[p].clone(),
+        robust_polys: stage_lp.robust_polys,
+        mplp: stage_lp.mplp,
+        screening: stage_lp.screening,
+        layout,
+        polya: stage_lp.polya,
+        exploration_box: (box_lo, box_hi),
+        problem: sub,
+    })
+}
+
+/// The key of the whole mpLP of (stage, piece).
+fn unit_key(stage: usize, piece: usize) -> UnitKey {
+    UnitKey {
+        stage: stage as u32,
+        piece: piece as u32,
+        part: None,
+    }
+}
+
+/// The checkpoint of `unit` when the options say to read one and it is valid. An invalid
+/// one is a warning (and the unit is computed again), except where checkpoints are
+/// required ([`CheckpointMode::Require`]): there a missing or invalid unit is an error.
+fn resumed<T: serde::de::DeserializeOwned>(
+    options: &CompileOptions,
+    unit: UnitKey,
+    observer: &dyn BuildObserver,
+) -> Result<Option<T>, CompileError> {
+    let Some(checkpoints) = &options.checkpoints else {
+        return Ok(None);
+    };
+    if checkpoints.mode() == CheckpointMode::Write {
+        return Ok(None);
+    }
+    required_or_resumed(checkpoints, unit, observer)
+}
+
+/// [`resumed`] for a given work directory, whatever its mode.
+fn required_or_resumed<T: serde::de::DeserializeOwned>(
+    checkpoints: &Checkpoints,
+    unit: UnitKey,
+    observer: &dyn BuildObserver,
+) -> Result<Option<T>, CompileError> {
+    let required = checkpoints.mode() == CheckpointMode::Require;
+    let missing = |reason: String| CompileError::MissingUnit {
+        stage: unit.stage as usize,
+        piece: unit.piece as usize,
+        reason,
+    };
+    match checkpoints.load(unit) {
+        Ok(Some(value)) => {
+            observer.unit_resumed(unit, &checkpoints.path(unit));
+            Ok(Some(value))
+        }
+        Ok(None) if required => Err(missing(format!(
+            "{} does not exist",
+            checkpoints.path(unit).display()
+        ))),
+        Ok(None) => Ok(None),
+        Err(e) if required => Err(missing(e.to_string())),
+        Err(e) => {
+            observer.warning(&format!("{e}; ignored, the unit is computed again"));
+            Ok(None)
+        }
+    }
+}
+
+/// Write the checkpoint of `unit` when the build has a work directory.
+fn checkpoint<T: Serialize>(
+    options: &CompileOptions,
+    unit: UnitKey,
+    value: &T,
+) -> Result<(), CompileError> {
+    match &options.checkpoints {
+        Some(c) => c.store(unit, value).map_err(CompileError::Checkpoint),
+        None => Ok(()),
+    }
+}
+
+/// [`piece_stage`] through the work directory: read from a valid checkpoint, or computed
+/// and checkpointed.
+fn stage_unit(
+    sub: &Problem,
+    piece: usize,
+    stage: usize,
+    next: &CostToGo,
+    state_set: &HPolytope,
+    options: &CompileOptions,
+    observer: &dyn BuildObserver,
+) -> Result<PieceStage, CompileError> {
+    let key = unit_key(stage, piece);
+    if let Some(unit) = resumed::<checkpoint::StageUnit>(options, key, observer)? {
+        return Ok(PieceStage {
+            report: unit.report,
+            cost_to_go: unit.cost_to_go,
+            mplp: None,
+        });
+    }
+    let computed = piece_stage(sub, piece, stage, next, state_set, options, observer)?;
+    let unit = checkpoint::StageUnit {
+        report: computed.report.clone(),
+        cost_to_go: computed.cost_to_go.clone(),
+    };
+    checkpoint(options, key, &unit)?;
+    Ok(computed)
+}
+
+/// The approximate first stage's options of `problem`, when it has one.
+fn approximation_options(problem: &Problem) -> Option<mplp::ApproximationOptions> {
+    problem
+        .approximation
+        .as_ref()
+        .map(|a| mplp::ApproximationOptions {
+            tolerance_abs: a.tolerance_abs,
+            tolerance_rel: a.tolerance_rel,
+            max_regions: a.max_regions,
+            initial_points: match problem.z_ref.as_slice() {
+                [x, y] => vec![[*x, *y]],
+                _ => Vec::new(),
+            },
+        })
+}
+
+/// Solve the first stage of piece `p` explicitly (exact, or approximate when `approximation`
+/// is given), through the work directory.
+fn first_stage_unit(
+    first: &FirstStage,
+    p: usize,
+    approximation: Option<&mplp::ApproximationOptions>,
+    options: &CompileOptions,
+    observer: &dyn BuildObserver,
+) -> Result<checkpoint::FirstStageUnit, CompileError> {
+    let key = unit_key(0, p);
+    if let Some(unit) = resumed(options, key, observer)? {
+        return Ok(unit);
+    }
+    let t0 = Instant::now();
+    let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
+    let screening = (!options.no_row_screening).then_some(&first.screening);
+    let (solution, approximation) = match approximation {
+        None => (
+            solve_stage(0, &first.mplp, screening, &options.mplp, &progress)?,
+            None,
+        ),
+        Some(a) => {
+            let (solution, report) = mplp::approximate(&first.mplp, a)
+                .map_err(|source| CompileError::Approximation { piece: p, source })?;
+            (solution, Some(report))
+        }
+    };
+    let mut report = stage_report(0, first.polya, &first.mplp, &solution, t0);
+    report.piece = p;
+    report.powers_reznick = powers_reznick_report(
+        &first.problem,
+        &first.robust_polys,
+        centre_optimiser(&solution).as_ref(),
+    );
+    let unit = checkpoint::FirstStageUnit {
+        solution,
+        report,
+        approximation,
+    };
+    checkpoint(options, key, &unit)?;
+    Ok(unit)
 }
 
 fn solve_stage(
@@ -727,55 +940,26 @@ pub fn compile(
     let started = Instant::now();
     let pass = backward_pass(problem, options, observer)?;
     observer.stage_started(0, problem.horizon);
-    let approximation = problem
-        .approximation
-        .as_ref()
-        .map(|a| mplp::ApproximationOptions {
-            tolerance_abs: a.tolerance_abs,
-            tolerance_rel: a.tolerance_rel,
-            max_regions: a.max_regions,
-            initial_points: match problem.z_ref.as_slice() {
-                [x, y] => vec![[*x, *y]],
-                _ => Vec::new(),
-            },
-        });
+    let approximation = approximation_options(problem);
     let solved: Vec<(MplpSolution, StageReport, Option<mplp::ApproximationReport>)> = pass
         .pieces
         .par_iter()
         .enumerate()
         .map(|(p, first)| {
-            let t0 = Instant::now();
-            let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
-            let screening = (!options.no_row_screening).then_some(&first.screening);
-            let (solution, approx) = match &approximation {
-                None => (
-                    solve_stage(0, &first.mplp, screening, &options.mplp, &progress)?,
-                    None,
-                ),
-                Some(a) => {
-                    let (solution, report) = mplp::approximate(&first.mplp, a)
-                        .map_err(|source| CompileError::Approximation { piece: p, source })?;
-                    if !report.within_tolerance && !options.accept_bound {
-                        return Err(CompileError::ApproximationBudget {
-                            piece: p,
-                            max_regions: a.max_regions,
-                            regions: report.regions,
-                            bound_abs: report.max_gap,
-                            tolerance_abs: a.tolerance_abs,
-                            tolerance_rel: a.tolerance_rel,
-                        });
-                    }
-                    (solution, Some(report))
+            let unit = first_stage_unit(first, p, approximation.as_ref(), options, observer)?;
+            if let (Some(a), Some(report)) = (&approximation, &unit.approximation) {
+                if !report.within_tolerance && !options.accept_bound {
+                    return Err(CompileError::ApproximationBudget {
+                        piece: p,
+                        max_regions: a.max_regions,
+                        regions: report.regions,
+                        bound_abs: report.max_gap,
+                        tolerance_abs: a.tolerance_abs,
+                        tolerance_rel: a.tolerance_rel,
+                    });
                 }
-            };
-            let mut report = stage_report(0, first.polya, &first.mplp, &solution, t0);
-            report.piece = p;
-            report.powers_reznick = powers_reznick_report(
-                &first.problem,
-                &first.robust_polys,
-                centre_optimiser(&solution).as_ref(),
-            );
-            Ok((solution, report, approx))
+            }
+            Ok((unit.solution, unit.report, unit.approximation))
         })
         .collect::<Result<_, CompileError>>()?;
     let mut stages = pass.stages;

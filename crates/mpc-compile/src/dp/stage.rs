@@ -22,7 +22,7 @@ use crate::spec::{Norm, Problem};
 
 /// What the next stage hands back: `J_{j+1}` as the max of affine pieces and the
 /// feasible set `X_{j+1}`.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct CostToGo {
     /// Affine pieces `(gradient, constant)` of the cost-to-go.
     pub pieces: Vec<(Vec<f64>, f64)>,
@@ -31,7 +31,7 @@ pub struct CostToGo {
 }
 
 /// Row counts of one stage's Pólya relaxation.
-#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct PolyaRowStats {
     /// Robust scalar polynomial constraints ("for all θ" rows) before expansion.
     pub robust_constraints: usize,

@@ -24,7 +24,7 @@
 
 use std::collections::BTreeMap;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::{CriticalRegion, Mplp, MplpSolution, MplpStats};
 use crate::geometry::HPolytope;
@@ -46,7 +46,7 @@ pub struct ApproximationOptions {
 }
 
 /// What the approximation reached.
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct ApproximationReport {
     /// Triangles (regions) of the result.
     pub regions: usize,
