@@ -5,7 +5,7 @@ export BIN := $(or $(CARGO_TARGET_DIR),target)/release
 SPECS := $(wildcard tables/specs/*.toml)
 TABLES := $(patsubst tables/specs/%.toml,tables/%.bin,$(SPECS))
 
-.PHONY: test toolchain lint tables specs check-tables check-specs bench bench-compile demo sweep
+.PHONY: test toolchain lint tables specs check-tables check-specs bench bench-compile demo sweep test-slurm
 
 ## Everything CI runs (a fresh clone needs nothing else but rustup or a Rust toolchain).
 test: toolchain lint
@@ -53,6 +53,12 @@ check-specs:
 check-tables:
 	$(CARGO) build --release -p mpc-compile
 	bash scripts/check-tables.sh
+
+## Builds as chained job arrays on a one-node Slurm started on this machine, compared with
+## `build` byte for byte (installs slurm-wlm and munge if missing; root; not in `test`).
+test-slurm:
+	$(CARGO) build --release -p mpc-compile
+	bash scripts/slurm/test.sh
 
 bench:
 	$(CARGO) bench -p mpc-compile -p mpc-runtime -p ur5-sim
