@@ -8,6 +8,7 @@
 #   MPC_COMPILE     the mpc-compile binary (default: target/release/mpc-compile)
 #   CPUS_PER_PART   CPUs (threads) of each part's task (default 1)
 #   PART_OPTIONS    extra run-part/merge options, e.g. "--no-row-screening" (same for both)
+#   MAX_PARALLEL_PARTS  at most this many tasks of an array at once (sbatch --array=…%K)
 # Prints the job ids; with --wait, waits for the merge job and exits with its status.
 # Logs: WORK_DIR/logs/. See docs/cluster.md.
 set -euo pipefail
@@ -38,7 +39,7 @@ dependency=()
 common=(--parsable --kill-on-invalid-dep=yes --cpus-per-task="$cpus" "$@")
 while read -r stage parts; do
   job=$(sbatch "${common[@]}" "${dependency[@]}" --job-name="$name-stage$stage" \
-    --array="0-$((parts - 1))" --output="$work/logs/stage$stage-part%a.out" \
+    --array="0-$((parts - 1))${MAX_PARALLEL_PARTS:+%$MAX_PARALLEL_PARTS}" --output="$work/logs/stage$stage-part%a.out" \
     "$here/part.sbatch" "$bin" "$spec" "$work" "$stage" "${part_options[@]}")
   echo "stage $stage: job array $job, parts 0-$((parts - 1))"
   dependency=(--dependency="afterok:$job")

@@ -289,3 +289,94 @@ fn options_hash(options: &CompileOptions) -> [u8; 32] {
     );
     Sha256::digest(text.as_bytes()).into()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::HPolytope;
+
+    fn work_dir(name: &str) -> (PathBuf, Checkpoints) {
+        let dir =
+            std::env::temp_dir().join(format!("mpc-checkpoint-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let problem = Problem::from_toml_str(
+            include_str!("../../../../tables/specs/besselmann_lpv.toml"),
+            "besselmann_lpv.toml",
+        )
+        .unwrap();
+        let c = Checkpoints::new(
+            &dir,
+            CheckpointMode::Resume,
+            &problem,
+            &CompileOptions::default(),
+        )
+        .unwrap();
+        (dir, c)
+    }
+
+    const UNIT: UnitKey = UnitKey {
+        stage: 1,
+        piece: 0,
+        part: None,
+    };
+
+    #[test]
+    fn every_f64_bit_survives_a_round_trip() {
+        let (dir, c) = work_dir("bits");
+        let awkward = [
+            -0.0,
+            f64::MIN_POSITIVE / 3.0, // subnormal
+            0.1 + 0.2,
+            f64::MAX,
+            f64::from_bits(0x7ff8_0000_dead_beef), // NaN with a payload
+        ];
+        let value = CostToGo {
+            pieces: vec![(awkward.to_vec(), -0.0)],
+            feasible: HPolytope::new(vec![awkward.to_vec()], vec![1e-300]),
+        };
+        c.store(UNIT, &value).unwrap();
+        let back: CostToGo = c.load(UNIT).unwrap().unwrap();
+        let bits = |v: &CostToGo| -> Vec<u64> {
+            v.pieces[0]
+                .0
+                .iter()
+                .chain([&v.pieces[0].1])
+                .chain(v.feasible.a.iter().flatten())
+                .chain(&v.feasible.b)
+                .map(|x| x.to_bits())
+                .collect()
+        };
+        assert_eq!(bits(&back), bits(&value));
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_checkpoint_of_another_compiler_version_or_format_is_refused() {
+        let (dir, c) = work_dir("version");
+        let value = vec![1.0f64, 2.0];
+        // Write a file as another compiler would: same layout, other header fields.
+        let write_as = |edit: &dyn Fn(&mut Header)| {
+            let mut header = c.header(UNIT);
+            edit(&mut header);
+            let config = bincode::config::standard();
+            let mut bytes = MAGIC.to_vec();
+            bytes.extend(bincode::serde::encode_to_vec(&header, config).unwrap());
+            bytes.extend(bincode::serde::encode_to_vec(&value, config).unwrap());
+            let digest = Sha256::digest(&bytes);
+            bytes.extend_from_slice(&digest);
+            std::fs::write(c.path(UNIT), bytes).unwrap();
+        };
+        write_as(&|_| {});
+        assert_eq!(c.load::<Vec<f64>>(UNIT).unwrap(), Some(value.clone()));
+        write_as(&|h| h.compiler_version = "0.0.1".into());
+        let e = c.load::<Vec<f64>>(UNIT).unwrap_err().to_string();
+        assert!(e.contains("written by mpc-compile 0.0.1"), "{e}");
+        write_as(&|h| h.format = CHECKPOINT_FORMAT + 1);
+        let e = c.load::<Vec<f64>>(UNIT).unwrap_err().to_string();
+        assert!(e.contains("checkpoint format"), "{e}");
+        // A payload of another type does not decode (or leaves bytes over).
+        write_as(&|_| {});
+        assert!(c.load::<Vec<String>>(UNIT).is_err());
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}

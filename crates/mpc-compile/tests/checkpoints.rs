@@ -1,0 +1,422 @@
+//! Resumable builds and builds as separate units of work, through the `mpc-compile` binary:
+//! `build --work-dir` killed with SIGKILL mid-stage and `--resume`d; corrupted, truncated
+//! and mismatched checkpoints ignored with a warning and recomputed; `plan` / `run-part` /
+//! `merge` writing the table `build` writes, byte for byte (docs/cluster.md).
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{spec_path, spec_text, table_path};
+
+const BIN: &str = env!("CARGO_BIN_EXE_mpc-compile");
+
+/// A fresh scratch directory for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("checkpoints")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .output()
+        .expect("run mpc-compile")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Run and require success; returns stderr.
+fn ok(args: &[&str]) -> String {
+    let o = run(args);
+    assert!(o.status.success(), "{args:?} failed: {}", stderr(&o));
+    stderr(&o)
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// besselmann_lpv in `split` scheduling pieces, written to `dir`.
+fn split_besselmann(dir: &Path, split: usize) -> PathBuf {
+    let path = dir.join(format!("besselmann_split{split}.toml"));
+    let text = format!(
+        "{}\n[scheduling]\npieces = [[0, 1]]\nsplit = {split}\n",
+        spec_text("besselmann_lpv.toml")
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn plan_run_part_merge_writes_the_table_build_writes() {
+    let dir = scratch("plan_merge");
+    let spec = split_besselmann(&dir, 2);
+    let work = dir.join("work");
+    let built = dir.join("built.bin");
+    ok(&["build", s(&spec), "-o", s(&built)]);
+
+    let plan = run(&["plan", s(&spec), "--work-dir", s(&work)]);
+    assert!(plan.status.success(), "{}", stderr(&plan));
+    let plan: serde_json::Value = serde_json::from_slice(&plan.stdout).unwrap();
+    assert_eq!(plan["horizon"], 3);
+    assert_eq!(plan["pieces"], 2);
+    let stages: Vec<(u64, Option<u64>, usize)> = plan["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|st| {
+            (
+                st["stage"].as_u64().unwrap(),
+                st["after"].as_u64(),
+                st["parts"].as_array().unwrap().len(),
+            )
+        })
+        .collect();
+    assert_eq!(stages, vec![(2, None, 2), (1, Some(2), 2), (0, Some(1), 2)]);
+
+    // Stage 1 before stage 2 is done: refused, naming the missing unit.
+    let early = run(&[
+        "run-part",
+        s(&spec),
+        "--work-dir",
+        s(&work),
+        "--stage",
+        "1",
+        "--part",
+        "0",
+    ]);
+    assert!(!early.status.success());
+    let msg = stderr(&early);
+    assert!(
+        msg.contains("stage 2 piece 0: no valid checkpoint") && msg.contains("run-part"),
+        "{msg}"
+    );
+    // A part the plan does not have.
+    let bad = run(&[
+        "run-part",
+        s(&spec),
+        "--work-dir",
+        s(&work),
+        "--stage",
+        "0",
+        "--part",
+        "2",
+    ]);
+    assert!(!bad.status.success());
+    assert!(
+        stderr(&bad).contains("no unit stage 0 part 2"),
+        "{}",
+        stderr(&bad)
+    );
+
+    // Parts of a stage in any order (here last first), stages in plan order.
+    for (stage, _, parts) in &stages {
+        for part in (0..*parts).rev() {
+            let (st, pa) = (stage.to_string(), part.to_string());
+            let args = [
+                "run-part",
+                s(&spec),
+                "--work-dir",
+                s(&work),
+                "--stage",
+                &st,
+                "--part",
+                &pa,
+            ];
+            // merge before the last part is there: refused, no table.
+            if *stage == 0 && part == 0 {
+                let merged = dir.join("early.bin");
+                let o = run(&["merge", s(&spec), "--work-dir", s(&work), "-o", s(&merged)]);
+                assert!(!o.status.success());
+                assert!(
+                    stderr(&o).contains("stage 0 piece 0: no valid checkpoint"),
+                    "{}",
+                    stderr(&o)
+                );
+                assert!(!merged.exists());
+            }
+            ok(&args);
+            // Run again (a requeued job): nothing is computed.
+            assert!(ok(&args).contains("already done"));
+        }
+    }
+    let merged = dir.join("merged.bin");
+    ok(&["merge", s(&spec), "--work-dir", s(&work), "-o", s(&merged)]);
+    assert_eq!(
+        std::fs::read(&merged).unwrap(),
+        std::fs::read(&built).unwrap()
+    );
+}
+
+#[test]
+fn merge_with_other_options_refuses_the_parts() {
+    let dir = scratch("merge_options");
+    let spec = spec_path("besselmann_lpv.toml");
+    let work = dir.join("work");
+    for stage in ["2", "1", "0"] {
+        ok(&[
+            "run-part",
+            s(&spec),
+            "--work-dir",
+            s(&work),
+            "--stage",
+            stage,
+            "--part",
+            "0",
+        ]);
+    }
+    let out = dir.join("t.bin");
+    let o = run(&[
+        "merge",
+        s(&spec),
+        "--work-dir",
+        s(&work),
+        "-o",
+        s(&out),
+        "--no-row-screening",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("written with other compile options"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn a_build_killed_mid_stage_resumes_to_the_same_bytes() {
+    let dir = scratch("kill_resume");
+    let spec = spec_path("lpv6_np0.toml");
+    let work = dir.join("work");
+    let table = dir.join("t.bin");
+    let mut child = Command::new(BIN)
+        .args(["build", s(&spec), "-o", s(&table), "--work-dir", s(&work)])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Stages run N−1 = 2, 1, 0; once stage 1 is checkpointed the build is in stage 0
+    // (about 2 s of the 4 s build).
+    let stage1 = work.join("stage1-piece0.ckpt");
+    let started = Instant::now();
+    while !stage1.exists() {
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "no stage 1 checkpoint"
+        );
+        assert!(child.try_wait().unwrap().is_none(), "build ended early");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(
+        !work.join("stage0-piece0.ckpt").exists() && !table.exists(),
+        "the build finished before it was killed; the test needs it killed in stage 0"
+    );
+    let log = ok(&[
+        "build",
+        s(&spec),
+        "-o",
+        s(&table),
+        "--work-dir",
+        s(&work),
+        "--resume",
+    ]);
+    assert!(log.contains("stage 2 piece 0: from checkpoint"), "{log}");
+    assert!(log.contains("stage 1 piece 0: from checkpoint"), "{log}");
+    assert!(!log.contains("stage 0 piece 0: from checkpoint"), "{log}");
+    assert!(!log.contains("warning"), "{log}");
+    // The stored table is `build`'s (make check-tables compares them byte for byte).
+    assert_eq!(
+        std::fs::read(&table).unwrap(),
+        std::fs::read(table_path("lpv6_np0.bin")).unwrap()
+    );
+}
+
+/// Copy every file of `from` into a fresh `to`.
+fn copy_dir(from: &Path, to: &Path) {
+    let _ = std::fs::remove_dir_all(to);
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+    }
+}
+
+#[test]
+fn untrusted_checkpoints_are_recomputed_with_a_warning() {
+    let dir = scratch("untrusted");
+    let spec = spec_path("besselmann_lpv.toml");
+    let good = dir.join("good");
+    let reference = dir.join("reference.bin");
+    ok(&[
+        "build",
+        s(&spec),
+        "-o",
+        s(&reference),
+        "--work-dir",
+        s(&good),
+    ]);
+    // Checkpoints of another spec (besselmann_robust has the same stages).
+    let other = dir.join("other");
+    ok(&[
+        "build",
+        s(&spec_path("besselmann_robust.toml")),
+        "-o",
+        s(&dir.join("other.bin")),
+        "--work-dir",
+        s(&other),
+    ]);
+    fn read(p: &Path) -> Vec<u8> {
+        std::fs::read(p).unwrap()
+    }
+    type Damage = Box<dyn Fn(&Path)>;
+    let other_stage2 = other.join("stage2-piece0.ckpt");
+    let cases: Vec<(&str, &str, Damage, &str)> = vec![
+        (
+            "flipped byte",
+            "stage1-piece0.ckpt",
+            Box::new(|w: &Path| {
+                let p = w.join("stage1-piece0.ckpt");
+                let mut b = read(&p);
+                let i = b.len() / 2;
+                b[i] ^= 0x01;
+                std::fs::write(&p, b).unwrap();
+            }),
+            "checksum mismatch",
+        ),
+        (
+            "truncated",
+            "stage0-piece0.ckpt",
+            Box::new(|w: &Path| {
+                let p = w.join("stage0-piece0.ckpt");
+                let b = read(&p);
+                std::fs::write(&p, &b[..b.len() - 100]).unwrap();
+            }),
+            "checksum mismatch",
+        ),
+        (
+            "empty",
+            "stage2-piece0.ckpt",
+            Box::new(|w: &Path| std::fs::write(w.join("stage2-piece0.ckpt"), b"").unwrap()),
+            "not a checkpoint",
+        ),
+        (
+            "other spec",
+            "stage2-piece0.ckpt",
+            Box::new(move |w: &Path| {
+                std::fs::copy(&other_stage2, w.join("stage2-piece0.ckpt")).unwrap();
+            }),
+            "written for spec hash",
+        ),
+        (
+            "other unit",
+            "stage1-piece0.ckpt",
+            Box::new(|w: &Path| {
+                std::fs::copy(w.join("stage2-piece0.ckpt"), w.join("stage1-piece0.ckpt")).unwrap();
+            }),
+            "holds UnitKey { stage: 2",
+        ),
+    ];
+    let dir = scratch("untrusted_cases");
+    for (what, file, damage, reason) in cases {
+        let work = dir.join(what.replace(' ', "_"));
+        copy_dir(&good, &work);
+        damage(&work);
+        // merge trusts checkpoints only: it refuses, and writes nothing.
+        let merged = work.join("merged.bin");
+        let o = run(&["merge", s(&spec), "--work-dir", s(&work), "-o", s(&merged)]);
+        assert!(!o.status.success(), "{what}: merge accepted it");
+        assert!(stderr(&o).contains(reason), "{what}: {}", stderr(&o));
+        assert!(!merged.exists(), "{what}");
+        // build --resume warns, recomputes that unit, and writes the same table.
+        let table = work.join("t.bin");
+        let args = [
+            "build",
+            s(&spec),
+            "-o",
+            s(&table),
+            "--work-dir",
+            s(&work),
+            "--resume",
+        ];
+        let log = ok(&args);
+        assert!(
+            log.contains("warning") && log.contains(file) && log.contains(reason),
+            "{what}: {log}"
+        );
+        assert!(
+            !log.contains(&format!("from checkpoint {}", s(&work.join(file)))),
+            "{what}: {log}"
+        );
+        assert_eq!(read(&table), read(&reference), "{what}");
+        // The unit was checkpointed again: a second resume trusts every file.
+        let again = ok(&args);
+        assert!(!again.contains("warning"), "{what}: {again}");
+        assert_eq!(
+            again.matches("from checkpoint").count(),
+            3,
+            "{what}: {again}"
+        );
+        assert_eq!(read(&table), read(&reference), "{what}");
+    }
+}
+
+#[test]
+fn work_dir_flags_are_checked() {
+    let dir = scratch("flags");
+    let spec = spec_path("besselmann_lpv.toml");
+    let out = dir.join("t.bin");
+    let o = run(&["build", s(&spec), "-o", s(&out), "--resume"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("--resume needs --work-dir"),
+        "{}",
+        stderr(&o)
+    );
+    let o = run(&[
+        "build",
+        s(&spec),
+        "-o",
+        s(&out),
+        "--work-dir",
+        s(&dir.join("w")),
+        "--export-mplp",
+        s(&dir.join("m")),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("--export-mplp cannot be combined"),
+        "{}",
+        stderr(&o)
+    );
+    let file = dir.join("a_file");
+    std::fs::write(&file, b"x").unwrap();
+    let o = run(&["build", s(&spec), "-o", s(&out), "--work-dir", s(&file)]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("a file of that name exists"),
+        "{}",
+        stderr(&o)
+    );
+    let o = run(&[
+        "merge",
+        s(&spec),
+        "--work-dir",
+        s(&dir.join("none")),
+        "-o",
+        s(&out),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("does not exist"), "{}", stderr(&o));
+    assert!(!out.exists());
+}
