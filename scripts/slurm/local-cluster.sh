@@ -23,7 +23,8 @@ install() {
   echo "local-cluster: installing slurm-wlm and munge (apt-get)"
   export DEBIAN_FRONTEND=noninteractive
   apt-get update -qq
-  apt-get install -y -qq slurm-wlm munge >/dev/null
+  # Without the recommended plugin set (databases, GPUs, …): about a third of the download.
+  apt-get install -y -qq --no-install-recommends slurm-wlm munge >/dev/null
 }
 
 # The pid in FILE, if that process is alive.

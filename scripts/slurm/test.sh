@@ -9,7 +9,7 @@ root=$(cd "$here/../.." && pwd)
 export MPC_COMPILE=${BIN:-$root/target/release}/mpc-compile
 [[ -x $MPC_COMPILE ]] || { echo "test-slurm: $MPC_COMPILE missing (cargo build --release -p mpc-compile)" >&2; exit 1; }
 "$here/local-cluster.sh" install
-command -v jq >/dev/null || DEBIAN_FRONTEND=noninteractive apt-get install -y -qq jq >/dev/null
+command -v jq >/dev/null || DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends jq >/dev/null
 
 # A short path: the munge socket lives there (Unix socket paths are limited to 108 bytes).
 tmp=$(mktemp -d /tmp/mpc-slurm.XXXXXX)
