@@ -5,6 +5,9 @@
 //! distinct affine pieces of `J_j` and the feasible set `X_j`; the first stage is
 //! the mpLP in the uncontrolled successor `ẑ` with the ε' vertex penalty, whose
 //! partition and per-monomial laws form the explicit controller.
+//!
+//! Each (stage, scheduling piece) mpLP is a unit that can be checkpointed ([`checkpoint`],
+//! `build --work-dir`, `--resume`) and run as a job of its own ([`jobs`]); docs/cluster.md.
 
 pub mod checkpoint;
 mod controller;
