@@ -85,6 +85,8 @@
 // Foundations.
 mod dense; // dense linear algebra helpers
 
+pub mod tolerances; // every tolerance, documented
+
 pub mod lp; // exact dual simplex, clarabel reference
 
 pub mod geometry; // polyhedra, double description, polygons

@@ -1,512 +1,25 @@
-//! Complement-based exploration of the parameter set (see the module docs).
+//! Complement-based exploration of the parameter set (see the module docs): the
+//! public entry points, the preparation shared with the value-function exploration,
+//! and the loop that splits a part of the domain into pieces until every piece is
+//! covered by a critical region or cut away as infeasible.
 
-use crate::dense::dot;
 use std::sync::atomic::AtomicUsize;
 use std::time::Instant;
 
-use faer::linalg::solvers::DenseSolveCore;
-use faer::Mat;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
+use super::form::InternalForm;
 use super::found::FoundRegions;
-use super::parts::{merge_parts, split_domain, Partial, Progress, PARALLEL_MIN_ROWS};
-use super::screening::{forms_hold_at, RowScreening, Screen};
-use super::{CriticalRegion, Mplp, MplpError, MplpSolution, MplpStats};
-use crate::geometry::{DoubleDescription, EdgeSource, HPolytope, Polygon};
-use crate::lp::simplex::{AffineRhs, InequalityLp, SimplexOutcome, SimplexSettings};
-
-/// Options of [`solve`].
-#[derive(Clone)]
-pub struct MplpOptions {
-    /// Pieces whose inscribed ball radius is below `min_radius × (parameter
-    /// set diameter)` are dropped as lower-dimensional. (1e-10: with 1e-8, thin
-    /// critical regions of width about 1e-6 were refused and left holes that the
-    /// coverage check finds; `check_coverage_2d`.)
-    pub min_radius: f64,
-    /// Bounding box `|z_i| <= big` on the decision variables; a box row that
-    /// carries a multiplier at an optimum is reported as unboundedness.
-    pub big: f64,
-    /// Seed of the generic-point offsets (the output is a pure function of it).
-    pub seed: u64,
-    /// Exact simplex settings.
-    pub simplex: SimplexSettings,
-    /// Hard limit on processed pieces per part of the domain (protects against
-    /// runaway fragmentation).
-    pub max_pieces: usize,
-    /// mpLPs with at least this many rows are explored in parts, in parallel
-    /// (default [`PARALLEL_MIN_ROWS`]; `0` splits every problem, `usize::MAX` none).
-    pub parallel_min_rows: usize,
-}
-
-impl Default for MplpOptions {
-    fn default() -> Self {
-        Self {
-            min_radius: 1e-10,
-            big: 1e7,
-            seed: 0x5eed_cafe,
-            simplex: SimplexSettings::default(),
-            max_pieces: 2_000_000,
-            parallel_min_rows: PARALLEL_MIN_ROWS,
-        }
-    }
-}
-
-impl std::fmt::Debug for MplpOptions {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("MplpOptions")
-            .field("min_radius", &self.min_radius)
-            .field("big", &self.big)
-            .field("seed", &self.seed)
-            .field("max_pieces", &self.max_pieces)
-            .field("parallel_min_rows", &self.parallel_min_rows)
-            .finish()
-    }
-}
-
-/// Tolerance under which an affine row of a region counts as identically zero.
-pub(super) const ZERO_ROW: f64 = 1e-10;
-/// Bounding box `(lo, hi)` of a polytope.
-pub type BoundingBox = (Vec<f64>, Vec<f64>);
-
-/// Redundancy tolerance for region descriptions.
-pub(super) const REDUNDANCY_TOL: f64 = 1e-9;
-/// Relative tolerance of "tight" in the n-D region construction (rows cutting
-/// less than this off the region are redundant).
-const REGION_DD_TOL: f64 = 1e-10;
-
-/// The mpLP as inequality rows `G_i z <= w_i + S_i x` (equalities split in two,
-/// rows scaled, parameter-only rows moved into the domain), followed by the
-/// `2 nz` bounding-box rows.
-pub(super) struct InternalForm {
-    nz: usize,
-    nx: usize,
-    lp: InequalityLp,
-    w: Vec<f64>,
-    /// `S`, row-major (`nx` values per row).
-    s: Vec<f64>,
-    c: Vec<f64>,
-    d: Vec<f64>,
-    /// Number of rows before the box rows.
-    m: usize,
-    /// Row groups certified by generators (one unscreened segment without screening).
-    screen: Screen,
-}
-
-impl InternalForm {
-    fn new(p: &Mplp, screening: Option<&RowScreening>, big: f64) -> (Self, Vec<(Vec<f64>, f64)>) {
-        let nz = p.nz();
-        let nx = p.nx();
-        let mut rows: Vec<Vec<f64>> = Vec::new();
-        let mut w = Vec::new();
-        let mut s = Vec::new();
-        let mut group_of: Vec<Option<usize>> = Vec::new();
-        let mut param_rows = Vec::new();
-        let mut push = |g: Vec<f64>, wi: f64, si: Vec<f64>, group: Option<usize>| {
-            let gn = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            let scale = gn
-                .max(si.iter().fold(0.0f64, |a, v| a.max(v.abs())))
-                .max(wi.abs());
-            if scale == 0.0 {
-                return; // 0 <= 0
-            }
-            if gn <= ZERO_ROW * scale {
-                // Pure parameter row: w + S x >= 0  ⇔  −S x <= w.
-                param_rows.push((si.iter().map(|v| -v).collect(), wi));
-                return;
-            }
-            rows.push(g.iter().map(|v| v / scale).collect());
-            w.push(wi / scale);
-            s.push(si.iter().map(|v| v / scale).collect());
-            group_of.push(group);
-        };
-        for i in 0..p.g.len() {
-            let group = screening.and_then(|sc| sc.row_group[i]);
-            push(p.g[i].clone(), p.w[i], p.s[i].clone(), group);
-        }
-        for i in 0..p.aeq.len() {
-            push(p.aeq[i].clone(), p.beq[i], p.seq[i].clone(), None);
-            push(
-                p.aeq[i].iter().map(|v| -v).collect(),
-                -p.beq[i],
-                p.seq[i].iter().map(|v| -v).collect(),
-                None,
-            );
-        }
-        let m = rows.len();
-        group_of.resize(m + 2 * nz, None);
-        let screen = Screen::new(screening, &group_of, nz, nx);
-        let lp = InequalityLp::new(&p.c, &rows).with_bounding_box();
-        w.resize(m + 2 * nz, big);
-        s.resize(m + 2 * nz, vec![0.0; nx]);
-        let s: Vec<f64> = s.concat();
-        let d = if p.d.is_empty() {
-            vec![0.0; nx]
-        } else {
-            p.d.clone()
-        };
-        (
-            Self {
-                nz,
-                nx,
-                lp,
-                w,
-                s,
-                c: p.c.clone(),
-                d,
-                m,
-                screen,
-            },
-            param_rows,
-        )
-    }
-
-    fn s_row(&self, row: usize) -> &[f64] {
-        &self.s[row * self.nx..(row + 1) * self.nx]
-    }
-
-    /// Solve the LP at parameter `x` (right-hand side read lazily, pricing screened).
-    pub(super) fn solve_at(
-        &self,
-        x: &[f64],
-        warm: &[usize],
-        settings: &SimplexSettings,
-    ) -> SimplexOutcome {
-        let gen_h = self.screen.generator_rhs(x);
-        let rhs = AffineRhs {
-            w: &self.w,
-            s: &self.s,
-            x,
-        };
-        self.lp
-            .solve_screened(&rhs, self.screen.for_simplex(&gen_h), warm, settings)
-    }
-
-    /// Number of rows before the box rows.
-    pub(super) fn m_rows(&self) -> usize {
-        self.m
-    }
-
-    /// The dual feasible start basis of the bounding box.
-    pub(super) fn start_basis(&self) -> Vec<usize> {
-        self.lp.box_start_basis(self.m)
-    }
-
-    /// Whether an optimal basis has a box row with a positive multiplier (the LP is
-    /// unbounded at that parameter).
-    pub(super) fn box_binding(&self, basis: &[usize], lambda: &[f64]) -> bool {
-        basis
-            .iter()
-            .zip(lambda)
-            .any(|(&r, &l)| r >= self.m && l > 1e-9)
-    }
-
-    /// The valid inequality `a x <= b` of the feasible set given by a Farkas ray
-    /// (`ray'(w + S x) >= 0` on the feasible set), not normalised.
-    pub(super) fn farkas_cut(&self, ray: &[f64]) -> (Vec<f64>, f64) {
-        let a: Vec<f64> = (0..self.nx)
-            .map(|col| {
-                -ray.iter()
-                    .enumerate()
-                    .map(|(row, r)| r * self.s_row(row)[col])
-                    .sum::<f64>()
-            })
-            .collect();
-        let b: f64 = ray.iter().zip(&self.w).map(|(r, w)| r * w).sum();
-        (a, b)
-    }
-
-    /// The value `a'x + b` of an optimal basis: a lower bound of the optimal value at
-    /// every parameter (its multipliers are dual feasible everywhere), exact on the
-    /// basis's critical region.
-    pub(super) fn value_piece(&self, basis: &[usize]) -> Option<(Vec<f64>, f64)> {
-        let (gain, offset) = self.law(basis)?;
-        let a = (0..self.nx)
-            .map(|col| {
-                self.c
-                    .iter()
-                    .zip(&gain)
-                    .map(|(cv, krow)| cv * krow[col])
-                    .sum::<f64>()
-                    + self.d[col]
-            })
-            .collect();
-        Some((a, dot(&self.c, &offset)))
-    }
-
-    /// Optimiser law `z = K x + k` of a basis, or None if singular.
-    fn law(&self, basis: &[usize]) -> Option<(Vec<Vec<f64>>, Vec<f64>)> {
-        let n = self.nz;
-        let g = Mat::from_fn(n, n, |i, j| self.lp.row(basis[i])[j]);
-        let inv = g.partial_piv_lu().inverse();
-        let mut gain = vec![vec![0.0; self.nx]; n];
-        let mut offset = vec![0.0; n];
-        for i in 0..n {
-            for (k, &row) in basis.iter().enumerate() {
-                let wik = inv[(i, k)];
-                if !wik.is_finite() {
-                    return None;
-                }
-                offset[i] += wik * self.w[row];
-                for (gv, sv) in gain[i].iter_mut().zip(self.s_row(row)) {
-                    *gv += wik * sv;
-                }
-            }
-        }
-        Some((gain, offset))
-    }
-
-    /// Critical region of a basis inside `domain`, with its law.
-    pub(super) fn region(
-        &self,
-        basis: &[usize],
-        x0: &[f64],
-        domain: &HPolytope,
-        domain_box: &(Vec<f64>, Vec<f64>),
-        domain_polygon: Option<&Polygon>,
-    ) -> Option<CriticalRegion> {
-        self.region_and_box(basis, x0, domain, domain_box, domain_polygon)
-            .map(|(region, _)| region)
-    }
-
-    /// [`Self::region`] with the region's bounding box when its construction
-    /// computed it (in more than two dimensions), so that it is not computed again.
-    pub(super) fn region_and_box(
-        &self,
-        basis: &[usize],
-        x0: &[f64],
-        domain: &HPolytope,
-        domain_box: &(Vec<f64>, Vec<f64>),
-        domain_polygon: Option<&Polygon>,
-    ) -> Option<(CriticalRegion, Option<BoundingBox>)> {
-        let (gain, offset) = self.law(basis)?;
-        // Column `col` of K, contiguous: the row loop is the hot spot.
-        let gain_columns: Vec<Vec<f64>> = (0..self.nx)
-            .map(|col| gain.iter().map(|krow| krow[col]).collect())
-            .collect();
-        let mut cut = RegionRows::default();
-        // Screened groups whose generators hold at x0 wait: once the rows of the
-        // others have cut out a smaller set, most are seen to hold on all of it.
-        let mut waiting: Vec<(usize, Vec<f64>, Vec<f64>)> = Vec::new();
-        for (si, seg) in self.screen.segments().iter().enumerate() {
-            if !seg.generators.is_empty() {
-                let (coeff, rhs) =
-                    self.screen
-                        .forms_along_law(seg.generators.clone(), &gain_columns, &offset);
-                if forms_hold_at(&coeff, &rhs, &[x0]) {
-                    waiting.push((si, coeff, rhs));
-                    continue;
-                }
-            }
-            self.push_region_rows(
-                seg.rows.clone(),
-                basis,
-                &gain_columns,
-                &offset,
-                domain_box,
-                &mut cut,
-            )?;
-        }
-        let nx = self.nx;
-        // Bounding box of the region when the n-D construction computed it.
-        let mut region_box: Option<BoundingBox> = None;
-        let poly = match domain_polygon {
-            Some(start) => {
-                // Two parameters: clip the domain polygon by every row; its edges are the facets.
-                let mut polygon = start.clone();
-                cut.clip(&mut polygon, 0);
-                for (si, coeff, rhs) in &waiting {
-                    if polygon.is_empty() {
-                        break;
-                    }
-                    let vertices: Vec<&[f64]> = polygon.vertices().iter().map(|v| &v[..]).collect();
-                    if forms_hold_at(coeff, rhs, &vertices) {
-                        continue;
-                    }
-                    let first = cut.len();
-                    let rows = self.screen.segments()[*si].rows.clone();
-                    self.push_region_rows(
-                        rows,
-                        basis,
-                        &gain_columns,
-                        &offset,
-                        domain_box,
-                        &mut cut,
-                    )?;
-                    cut.clip(&mut polygon, first);
-                }
-                if polygon.is_empty() {
-                    return None;
-                }
-                let mut rows = Vec::new();
-                let mut rhs = Vec::new();
-                for source in polygon.facets() {
-                    match source {
-                        EdgeSource::Row(i) => {
-                            rows.push(cut.a[2 * i..2 * i + 2].to_vec());
-                            rhs.push(cut.b[i]);
-                        }
-                        EdgeSource::Domain(k) => {
-                            rows.push(domain.a[k].clone());
-                            rhs.push(domain.b[k]);
-                        }
-                        EdgeSource::Enclosure => return None, // not reached: the domain is bounded
-                    }
-                }
-                HPolytope::new(rows, rhs)
-            }
-            None => {
-                // Other dimensions: cut the domain's box by the domain rows and then
-                // by every row, nearest to x0 first, in an incremental double
-                // description; a row that no vertex violates costs one pass over the
-                // vertices and no LP. A waiting group is read only when its
-                // generators fail at some vertex. Facets: rows whose tight vertices
-                // span nx − 1 dimensions.
-                let (lo, hi) = domain_box;
-                let mut dd = DoubleDescription::from_box(lo, hi, REGION_DD_TOL);
-                for (a, &b) in domain.a.iter().zip(&domain.b) {
-                    dd.add(a.clone(), b);
-                }
-                let add_nearest_first = |dd: &mut DoubleDescription, cut: &RegionRows, from| {
-                    let slack = |i: usize| cut.b[i] - dot(&cut.a[i * nx..(i + 1) * nx], x0);
-                    // Slacks computed once (not in the comparator); (slack, index) is
-                    // a total order, so the unstable sort gives the same order.
-                    let mut order: Vec<(f64, usize)> =
-                        (from..cut.len()).map(|i| (slack(i), i)).collect();
-                    order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-                    for (_, i) in order {
-                        dd.add(cut.a[i * nx..(i + 1) * nx].to_vec(), cut.b[i]);
-                    }
-                };
-                add_nearest_first(&mut dd, &cut, 0);
-                for (si, coeff, rhs) in &waiting {
-                    let vertices: Vec<&[f64]> =
-                        dd.alive().map(|g| &dd.generator(g).point[..]).collect();
-                    if vertices.is_empty() {
-                        return None;
-                    }
-                    if forms_hold_at(coeff, rhs, &vertices) {
-                        continue;
-                    }
-                    let first = cut.len();
-                    let rows = self.screen.segments()[*si].rows.clone();
-                    self.push_region_rows(
-                        rows,
-                        basis,
-                        &gain_columns,
-                        &offset,
-                        domain_box,
-                        &mut cut,
-                    )?;
-                    add_nearest_first(&mut dd, &cut, first);
-                }
-                region_box = Some(dd.vertex_box()?);
-                let (mut rows, mut rhs) = (Vec::new(), Vec::new());
-                for id in (0..dd.rows() as u32).filter(|&id| dd.is_facet(id)) {
-                    let (a, b) = dd.row(id);
-                    rows.push(a.clone());
-                    rhs.push(*b);
-                }
-                HPolytope::new(rows, rhs)
-            }
-        };
-        let value_a: Vec<f64> = (0..self.nx)
-            .map(|col| {
-                self.c
-                    .iter()
-                    .zip(&gain)
-                    .map(|(cv, krow)| cv * krow[col])
-                    .sum::<f64>()
-                    + self.d[col]
-            })
-            .collect();
-        let value_b = dot(&self.c, &offset);
-        let region = CriticalRegion {
-            a: poly.a,
-            b: poly.b,
-            gain,
-            offset,
-            value_a,
-            value_b,
-            basis: basis.to_vec(),
-        };
-        Some((region, region_box))
-    }
-}
-
-impl InternalForm {
-    /// Appends to `cut` the region rows of LP rows `rows` (basis rows excluded) under
-    /// the law `z = K x + k`: slack_j(x) = w_j + S_j x − G_j (K x + k) >= 0, i.e.
-    /// (G_j K − S_j) x <= w_j − G_j k, normalised. Rows strictly slack on the whole
-    /// domain box are left out. None if a row is violated for every x.
-    fn push_region_rows(
-        &self,
-        rows: std::ops::Range<usize>,
-        basis: &[usize],
-        gain_columns: &[Vec<f64>],
-        offset: &[f64],
-        domain_box: &(Vec<f64>, Vec<f64>),
-        cut: &mut RegionRows,
-    ) -> Option<()> {
-        let (lo, hi) = domain_box;
-        let mut coeff = vec![0.0; self.nx];
-        for j in rows {
-            if basis.contains(&j) {
-                continue;
-            }
-            let gj = self.lp.row(j);
-            for ((cv, column), sv) in coeff.iter_mut().zip(gain_columns).zip(self.s_row(j)) {
-                *cv = dot(gj, column) - sv;
-            }
-            let rhs = self.w[j] - dot(gj, offset);
-            let norm = coeff.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if norm <= ZERO_ROW {
-                if rhs < -1e-7 {
-                    return None; // basis infeasible everywhere
-                }
-                continue; // identically satisfied (structural degeneracy)
-            }
-            // Rows strictly slack on the whole domain box cannot shape the
-            // region (which lies in the domain); skip them before allocating.
-            let box_max: f64 = coeff
-                .iter()
-                .enumerate()
-                .map(|(k, &v)| if v > 0.0 { v * hi[k] } else { v * lo[k] })
-                .sum();
-            if box_max < rhs - 1e-7 * norm {
-                continue;
-            }
-            cut.a.extend(coeff.iter().map(|v| v / norm));
-            cut.b.push(rhs / norm);
-        }
-        Some(())
-    }
-}
-
-/// Normalised rows `a_i x <= b_i` cutting out a critical region (flat `a`).
-#[derive(Default)]
-struct RegionRows {
-    a: Vec<f64>,
-    b: Vec<f64>,
-}
-
-impl RegionRows {
-    fn len(&self) -> usize {
-        self.b.len()
-    }
-
-    /// Clip a two-dimensional polygon by rows `first..`.
-    fn clip(&self, polygon: &mut Polygon, first: usize) {
-        for i in first..self.b.len() {
-            polygon.clip(
-                [self.a[2 * i], self.a[2 * i + 1]],
-                self.b[i],
-                EdgeSource::Row(i),
-            );
-        }
-    }
-}
+use super::parts::{merge_parts, split_domain, Partial, Progress};
+use super::region::domain_polygon;
+use super::screening::RowScreening;
+use super::{CriticalRegion, Mplp, MplpError, MplpOptions, MplpSolution, MplpStats};
+use crate::dense::dot;
+use crate::geometry::{EdgeSource, HPolytope, Polygon};
+use crate::lp::simplex::{SimplexOutcome, SimplexSettings};
+use crate::tolerances::{MPLP_ROW_ZERO, REGION_REDUNDANCY};
 
 /// Solve an mpLP completely. Deterministic for given `options.seed`.
 pub fn solve(problem: &Mplp, options: &MplpOptions) -> Result<MplpSolution, MplpError> {
@@ -589,7 +102,7 @@ pub(super) fn prepare(
     {
         return Err(MplpError::BadParameterSet("unbounded".into()));
     }
-    let domain = domain.remove_redundant(REDUNDANCY_TOL);
+    let domain = domain.remove_redundant(REGION_REDUNDANCY);
     let min_r = options.min_radius * diameter.max(1e-300);
 
     let parts = if form.m >= options.parallel_min_rows {
@@ -654,7 +167,7 @@ pub fn solve_screened(
     if regions.is_empty() {
         return Err(MplpError::Infeasible);
     }
-    let feasible_set = domain.intersect(&cuts).remove_redundant(REDUNDANCY_TOL);
+    let feasible_set = domain.intersect(&cuts).remove_redundant(REGION_REDUNDANCY);
     let value_pieces = distinct_pieces(&regions);
     stats.seconds = started.elapsed().as_secs_f64();
     Ok(MplpSolution {
@@ -662,14 +175,6 @@ pub fn solve_screened(
         feasible_set,
         value_pieces,
         stats,
-    })
-}
-
-/// The starting polygon of the 2-D region construction (None in other dimensions).
-pub(super) fn domain_polygon(domain: &HPolytope, lo: &[f64], hi: &[f64]) -> Option<Polygon> {
-    (lo.len() == 2).then(|| {
-        let reach = lo.iter().chain(hi).fold(1.0f64, |r, v| r.max(v.abs()));
-        Polygon::from_polytope(domain, 2.0 * reach, REDUNDANCY_TOL)
     })
 }
 
@@ -690,7 +195,7 @@ fn explore(
         cuts: HPolytope::new(Vec::new(), Vec::new()),
         stats,
     };
-    let part = &part.remove_redundant(REDUNDANCY_TOL);
+    let part = &part.remove_redundant(REGION_REDUNDANCY);
     let Some((lo, hi)) = part.bounding_box() else {
         return Ok(empty(stats));
     };
@@ -702,7 +207,7 @@ fn explore(
     let mut found = FoundRegions::new(&lo, &hi, min_r);
     let domain_box = (lo, hi);
     let mut cuts = HPolytope::new(Vec::new(), Vec::new());
-    let mut warm = form.lp.box_start_basis(form.m);
+    let mut warm = form.start_basis();
     let start_polygon = pieces_2d.as_ref().map(|pp| pp.of(part));
     let mut stack = vec![(part.clone(), domain_box.clone(), start_polygon)];
     let prune_at = 2 * (nx + 1) + 10;
@@ -745,7 +250,7 @@ fn explore(
                 *pg = pp.of(&piece);
             }
         } else if piece.len() > prune_at {
-            piece = piece.remove_redundant(REDUNDANCY_TOL);
+            piece = piece.remove_redundant(REGION_REDUNDANCY);
         }
         let Some((centre, radius)) = piece.chebyshev_ball() else {
             stats.pieces_dropped += 1;
@@ -783,12 +288,7 @@ fn explore(
                 match form.solve_at(&x0, &warm, &settings) {
                     SimplexOutcome::Optimal(opt) => {
                         stats.pivots += opt.pivots;
-                        let box_binding = opt
-                            .basis
-                            .iter()
-                            .zip(&opt.lambda)
-                            .any(|(&r, &l)| r >= form.m && l > 1e-9);
-                        if box_binding {
+                        if form.box_binding(&opt.basis, &opt.lambda) {
                             return Err(MplpError::Unbounded {
                                 x: x0,
                                 big: options.big,
@@ -820,21 +320,11 @@ fn explore(
                         }
                     }
                     SimplexOutcome::Infeasible { ray } => {
-                        // ray'(w + S x) >= 0 holds on the feasible set.
-                        let a: Vec<f64> = (0..nx)
-                            .map(|col| {
-                                -ray.iter()
-                                    .enumerate()
-                                    .map(|(row, r)| r * form.s_row(row)[col])
-                                    .sum::<f64>()
-                            })
-                            .collect();
-                        let b: f64 = ray.iter().zip(&form.w).map(|(r, w)| r * w).sum();
-                        cut = Some((a, b));
+                        cut = Some(form.farkas_cut(&ray));
                         break;
                     }
                     SimplexOutcome::BadStart => {
-                        warm = form.lp.box_start_basis(form.m);
+                        warm = form.start_basis();
                     }
                     SimplexOutcome::Failed(msg) => return Err(MplpError::Numerical(msg)),
                 }
@@ -845,7 +335,7 @@ fn explore(
         }
         if let Some((a, b)) = cut {
             let norm = a.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if norm <= ZERO_ROW {
+            if norm <= MPLP_ROW_ZERO {
                 // Infeasible for every x: nothing of this piece survives.
                 stats.feasibility_cuts += 1;
                 stats.pieces_dropped += 1;
@@ -944,7 +434,7 @@ impl PiecePolygons {
             enclosure: 2.0 * lo.iter().chain(hi).fold(1.0f64, |r, v| r.max(v.abs())),
             // Below min_r, so that the clipping never drops a piece the inscribed
             // ball test would keep.
-            tol: REDUNDANCY_TOL.min(0.1 * min_r),
+            tol: REGION_REDUNDANCY.min(0.1 * min_r),
         })
     }
 
@@ -1003,7 +493,7 @@ fn tighten_box(bx: &mut (Vec<f64>, Vec<f64>), a: &[f64], b: f64) -> bool {
         return false;
     }
     for (k, &ak) in a.iter().enumerate() {
-        if ak.abs() <= ZERO_ROW {
+        if ak.abs() <= MPLP_ROW_ZERO {
             continue;
         }
         let bound = (b - (total - mins[k]) + 1e-9 * scale) / ak;

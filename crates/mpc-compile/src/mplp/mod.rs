@@ -84,9 +84,12 @@ mod certify;
 mod coverage;
 pub mod examples;
 mod explore;
+mod form;
 mod found;
+mod options;
 mod parts;
 mod problem;
+mod region;
 mod screening;
 mod solution;
 mod value;
@@ -99,7 +102,8 @@ pub use certify::{
     certify, certify_screened, RegionCertificate, CERTIFY_TOL, COVERAGE_DELTA, COVERAGE_REGION_TOL,
 };
 pub use coverage::{check_coverage_2d, CoverageCertificate};
-pub use explore::{solve, solve_screened, solve_with_progress, MplpOptions};
+pub use explore::{solve, solve_screened, solve_with_progress};
+pub use options::MplpOptions;
 pub use parts::{PARALLEL_MIN_ROWS, PARTS_PER_AXIS};
 pub use problem::Mplp;
 pub use screening::{GeneratorRows, RowScreening};

@@ -7,7 +7,8 @@
 use std::collections::{HashMap, HashSet};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use super::explore::{domain_polygon, InternalForm};
+use super::form::InternalForm;
+use super::region::domain_polygon;
 use super::{CriticalRegion, MplpStats};
 use crate::geometry::HPolytope;
 

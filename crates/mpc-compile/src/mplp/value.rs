@@ -31,13 +31,14 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::explore::{prepare, InternalForm, Prepared};
-use super::explore::{REDUNDANCY_TOL, ZERO_ROW};
+use super::explore::{prepare, Prepared};
+use super::form::InternalForm;
 use super::screening::RowScreening;
 use super::{Mplp, MplpError, MplpOptions, MplpStats};
 use crate::dense::dot;
 use crate::geometry::{affine_rank, Cut, DoubleDescription, HPolytope};
 use crate::lp::simplex::SimplexOutcome;
+use crate::tolerances::{MPLP_ROW_ZERO, REGION_REDUNDANCY};
 
 /// The value function of an mpLP as the max of affine pieces on its feasible set.
 #[derive(Clone, Debug)]
@@ -251,7 +252,7 @@ impl Oracle<'_> {
                 SimplexOutcome::Infeasible { ray } => {
                     let (a, b) = self.form.farkas_cut(&ray);
                     let norm = a.iter().map(|v| v * v).sum::<f64>().sqrt();
-                    if norm <= ZERO_ROW {
+                    if norm <= MPLP_ROW_ZERO {
                         return Ok(PointLp::Infeasible(None));
                     }
                     stats.feasibility_cuts += 1;
@@ -518,7 +519,7 @@ impl Epigraph {
                 }
             }
         }
-        (pieces, feasible.remove_redundant(REDUNDANCY_TOL))
+        (pieces, feasible.remove_redundant(REGION_REDUNDANCY))
     }
 }
 

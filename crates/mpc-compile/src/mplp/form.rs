@@ -1,0 +1,207 @@
+//! The mpLP in the form the exploration solves: inequality rows `G_i z <= w_i + S_i x`
+//! (equalities split in two, rows scaled, parameter-only rows moved into the domain)
+//! followed by the `2 nz` bounding-box rows, with the law, value and Farkas cut of a
+//! basis read from it.
+
+use faer::linalg::solvers::DenseSolveCore;
+use faer::Mat;
+
+use super::screening::{RowScreening, Screen};
+use super::Mplp;
+use crate::dense::dot;
+use crate::lp::simplex::{AffineRhs, InequalityLp, SimplexOutcome, SimplexSettings};
+use crate::tolerances::MPLP_ROW_ZERO;
+
+/// The mpLP as inequality rows `G_i z <= w_i + S_i x` (equalities split in two,
+/// rows scaled, parameter-only rows moved into the domain), followed by the
+/// `2 nz` bounding-box rows.
+pub(super) struct InternalForm {
+    pub(super) nz: usize,
+    pub(super) nx: usize,
+    pub(super) lp: InequalityLp,
+    pub(super) w: Vec<f64>,
+    /// `S`, row-major (`nx` values per row).
+    pub(super) s: Vec<f64>,
+    pub(super) c: Vec<f64>,
+    pub(super) d: Vec<f64>,
+    /// Number of rows before the box rows.
+    pub(super) m: usize,
+    /// Row groups certified by generators (one unscreened segment without screening).
+    pub(super) screen: Screen,
+}
+
+impl InternalForm {
+    /// The internal form of `p` with box `|z_i| <= big`, and the parameter-only rows
+    /// `a x <= b` it moved out (for the domain).
+    pub(super) fn new(
+        p: &Mplp,
+        screening: Option<&RowScreening>,
+        big: f64,
+    ) -> (Self, Vec<(Vec<f64>, f64)>) {
+        let nz = p.nz();
+        let nx = p.nx();
+        let mut rows: Vec<Vec<f64>> = Vec::new();
+        let mut w = Vec::new();
+        let mut s = Vec::new();
+        let mut group_of: Vec<Option<usize>> = Vec::new();
+        let mut param_rows = Vec::new();
+        let mut push = |g: Vec<f64>, wi: f64, si: Vec<f64>, group: Option<usize>| {
+            let gn = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let scale = gn
+                .max(si.iter().fold(0.0f64, |a, v| a.max(v.abs())))
+                .max(wi.abs());
+            if scale == 0.0 {
+                return; // 0 <= 0
+            }
+            if gn <= MPLP_ROW_ZERO * scale {
+                // Pure parameter row: w + S x >= 0  ⇔  −S x <= w.
+                param_rows.push((si.iter().map(|v| -v).collect(), wi));
+                return;
+            }
+            rows.push(g.iter().map(|v| v / scale).collect());
+            w.push(wi / scale);
+            s.push(si.iter().map(|v| v / scale).collect());
+            group_of.push(group);
+        };
+        for i in 0..p.g.len() {
+            let group = screening.and_then(|sc| sc.row_group[i]);
+            push(p.g[i].clone(), p.w[i], p.s[i].clone(), group);
+        }
+        for i in 0..p.aeq.len() {
+            push(p.aeq[i].clone(), p.beq[i], p.seq[i].clone(), None);
+            push(
+                p.aeq[i].iter().map(|v| -v).collect(),
+                -p.beq[i],
+                p.seq[i].iter().map(|v| -v).collect(),
+                None,
+            );
+        }
+        let m = rows.len();
+        group_of.resize(m + 2 * nz, None);
+        let screen = Screen::new(screening, &group_of, nz, nx);
+        let lp = InequalityLp::new(&p.c, &rows).with_bounding_box();
+        w.resize(m + 2 * nz, big);
+        s.resize(m + 2 * nz, vec![0.0; nx]);
+        let s: Vec<f64> = s.concat();
+        let d = if p.d.is_empty() {
+            vec![0.0; nx]
+        } else {
+            p.d.clone()
+        };
+        (
+            Self {
+                nz,
+                nx,
+                lp,
+                w,
+                s,
+                c: p.c.clone(),
+                d,
+                m,
+                screen,
+            },
+            param_rows,
+        )
+    }
+
+    /// Row `row` of `S`.
+    pub(super) fn s_row(&self, row: usize) -> &[f64] {
+        &self.s[row * self.nx..(row + 1) * self.nx]
+    }
+
+    /// Solve the LP at parameter `x` (right-hand side read lazily, pricing screened).
+    pub(super) fn solve_at(
+        &self,
+        x: &[f64],
+        warm: &[usize],
+        settings: &SimplexSettings,
+    ) -> SimplexOutcome {
+        let gen_h = self.screen.generator_rhs(x);
+        let rhs = AffineRhs {
+            w: &self.w,
+            s: &self.s,
+            x,
+        };
+        self.lp
+            .solve_screened(&rhs, self.screen.for_simplex(&gen_h), warm, settings)
+    }
+
+    /// Number of rows before the box rows.
+    pub(super) fn m_rows(&self) -> usize {
+        self.m
+    }
+
+    /// The dual feasible start basis of the bounding box.
+    pub(super) fn start_basis(&self) -> Vec<usize> {
+        self.lp.box_start_basis(self.m)
+    }
+
+    /// Whether an optimal basis has a box row with a positive multiplier (the LP is
+    /// unbounded at that parameter).
+    pub(super) fn box_binding(&self, basis: &[usize], lambda: &[f64]) -> bool {
+        basis
+            .iter()
+            .zip(lambda)
+            .any(|(&r, &l)| r >= self.m && l > 1e-9)
+    }
+
+    /// The valid inequality `a x <= b` of the feasible set given by a Farkas ray
+    /// (`ray'(w + S x) >= 0` on the feasible set), not normalised.
+    pub(super) fn farkas_cut(&self, ray: &[f64]) -> (Vec<f64>, f64) {
+        let a: Vec<f64> = (0..self.nx)
+            .map(|col| {
+                -ray.iter()
+                    .enumerate()
+                    .map(|(row, r)| r * self.s_row(row)[col])
+                    .sum::<f64>()
+            })
+            .collect();
+        let b: f64 = ray.iter().zip(&self.w).map(|(r, w)| r * w).sum();
+        (a, b)
+    }
+
+    /// The value `a'x + b` of an optimal basis: a lower bound of the optimal value at
+    /// every parameter (its multipliers are dual feasible everywhere), exact on the
+    /// basis's critical region.
+    pub(super) fn value_piece(&self, basis: &[usize]) -> Option<(Vec<f64>, f64)> {
+        let (gain, offset) = self.law(basis)?;
+        Some(self.value_of_law(&gain, &offset))
+    }
+
+    /// The value `a'x + b = c'(K x + k) + d'x` of the law `z = K x + k`.
+    pub(super) fn value_of_law(&self, gain: &[Vec<f64>], offset: &[f64]) -> (Vec<f64>, f64) {
+        let a = (0..self.nx)
+            .map(|col| {
+                self.c
+                    .iter()
+                    .zip(gain)
+                    .map(|(cv, krow)| cv * krow[col])
+                    .sum::<f64>()
+                    + self.d[col]
+            })
+            .collect();
+        (a, dot(&self.c, offset))
+    }
+
+    /// Optimiser law `z = K x + k` of a basis, or None if singular.
+    pub(super) fn law(&self, basis: &[usize]) -> Option<(Vec<Vec<f64>>, Vec<f64>)> {
+        let n = self.nz;
+        let g = Mat::from_fn(n, n, |i, j| self.lp.row(basis[i])[j]);
+        let inv = g.partial_piv_lu().inverse();
+        let mut gain = vec![vec![0.0; self.nx]; n];
+        let mut offset = vec![0.0; n];
+        for i in 0..n {
+            for (k, &row) in basis.iter().enumerate() {
+                let wik = inv[(i, k)];
+                if !wik.is_finite() {
+                    return None;
+                }
+                offset[i] += wik * self.w[row];
+                for (gv, sv) in gain[i].iter_mut().zip(self.s_row(row)) {
+                    *gv += wik * sv;
+                }
+            }
+        }
+        Some((gain, offset))
+    }
+}

@@ -1,0 +1,52 @@
+//! Options of the exact mpLP solver.
+
+use super::parts::PARALLEL_MIN_ROWS;
+use crate::lp::simplex::SimplexSettings;
+
+/// Options of [`solve`].
+#[derive(Clone)]
+pub struct MplpOptions {
+    /// Pieces whose inscribed ball radius is below `min_radius × (parameter
+    /// set diameter)` are dropped as lower-dimensional. (1e-10: with 1e-8, thin
+    /// critical regions of width about 1e-6 were refused and left holes that the
+    /// coverage check finds; `check_coverage_2d`.)
+    pub min_radius: f64,
+    /// Bounding box `|z_i| <= big` on the decision variables; a box row that
+    /// carries a multiplier at an optimum is reported as unboundedness.
+    pub big: f64,
+    /// Seed of the generic-point offsets (the output is a pure function of it).
+    pub seed: u64,
+    /// Exact simplex settings.
+    pub simplex: SimplexSettings,
+    /// Hard limit on processed pieces per part of the domain (protects against
+    /// runaway fragmentation).
+    pub max_pieces: usize,
+    /// mpLPs with at least this many rows are explored in parts, in parallel
+    /// (default [`PARALLEL_MIN_ROWS`]; `0` splits every problem, `usize::MAX` none).
+    pub parallel_min_rows: usize,
+}
+
+impl Default for MplpOptions {
+    fn default() -> Self {
+        Self {
+            min_radius: 1e-10,
+            big: 1e7,
+            seed: 0x5eed_cafe,
+            simplex: SimplexSettings::default(),
+            max_pieces: 2_000_000,
+            parallel_min_rows: PARALLEL_MIN_ROWS,
+        }
+    }
+}
+
+impl std::fmt::Debug for MplpOptions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MplpOptions")
+            .field("min_radius", &self.min_radius)
+            .field("big", &self.big)
+            .field("seed", &self.seed)
+            .field("max_pieces", &self.max_pieces)
+            .field("parallel_min_rows", &self.parallel_min_rows)
+            .finish()
+    }
+}
