@@ -552,3 +552,132 @@ fn distinct_pieces(regions: &[CriticalRegion]) -> Vec<(Vec<f64>, f64)> {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `min z s.t. z >= a'x` for every row `a` of `rows`, over the box `[−1, 1]^nx`.
+    fn max_of_forms(rows: &[Vec<f64>]) -> Mplp {
+        let nx = rows[0].len();
+        let mut a_th = Vec::new();
+        for k in 0..nx {
+            for sign in [1.0, -1.0] {
+                let mut row = vec![0.0; nx];
+                row[k] = sign;
+                a_th.push(row);
+            }
+        }
+        Mplp {
+            c: vec![1.0],
+            d: vec![],
+            g: vec![vec![-1.0]; rows.len()],
+            w: vec![0.0; rows.len()],
+            s: rows
+                .iter()
+                .map(|a| a.iter().map(|v| -v).collect())
+                .collect(),
+            aeq: vec![],
+            beq: vec![],
+            seq: vec![],
+            b_th: vec![1.0; 2 * nx],
+            a_th,
+        }
+    }
+
+    /// Every region's law is the value `max_k a_k'x` on sample points of the region.
+    fn check_max(sol: &MplpSolution, rows: &[Vec<f64>], points: &[Vec<f64>]) {
+        for x in points {
+            let want = rows.iter().map(|a| dot(a, x)).fold(f64::MIN, f64::max);
+            let r = &sol.regions[sol.locate(x, 1e-9).expect("x is feasible")];
+            assert!((r.value(x) - want).abs() < 1e-12, "{x:?}");
+            assert!((r.optimiser(x)[0] - want).abs() < 1e-12, "{x:?}");
+        }
+    }
+
+    #[test]
+    fn one_parameter_absolute_value_has_two_regions() {
+        let rows = vec![vec![1.0], vec![-1.0]];
+        let sol = solve(&max_of_forms(&rows), &MplpOptions::default()).unwrap();
+        assert_eq!(sol.regions.len(), 2);
+        assert_eq!(sol.value_pieces.len(), 2);
+        let points: Vec<Vec<f64>> = [-1.0, -0.4, 0.1, 0.9].iter().map(|&x| vec![x]).collect();
+        check_max(&sol, &rows, &points);
+    }
+
+    #[test]
+    fn two_parameter_one_norm_has_four_regions() {
+        // |x1| + |x2| = max over the four sign patterns: one region per quadrant.
+        let rows = vec![
+            vec![1.0, 1.0],
+            vec![1.0, -1.0],
+            vec![-1.0, 1.0],
+            vec![-1.0, -1.0],
+        ];
+        let sol = solve(&max_of_forms(&rows), &MplpOptions::default()).unwrap();
+        assert_eq!(sol.regions.len(), 4);
+        let points = vec![
+            vec![0.5, 0.25],
+            vec![-0.75, 0.5],
+            vec![-0.1, -0.9],
+            vec![0.3, -0.6],
+        ];
+        check_max(&sol, &rows, &points);
+        // The same split into parts (the parallel path) gives the same regions.
+        let split = MplpOptions {
+            parallel_min_rows: 0,
+            ..MplpOptions::default()
+        };
+        assert_eq!(
+            solve(&max_of_forms(&rows), &split).unwrap().regions.len(),
+            4
+        );
+    }
+
+    #[test]
+    fn three_parameter_maximum_has_three_regions() {
+        let rows = vec![
+            vec![1.0, 0.0, 0.0],
+            vec![0.0, 1.0, 0.0],
+            vec![0.0, 0.0, 1.0],
+        ];
+        let sol = solve(&max_of_forms(&rows), &MplpOptions::default()).unwrap();
+        assert_eq!(sol.regions.len(), 3);
+        let points = vec![
+            vec![0.5, 0.1, -0.2],
+            vec![-0.5, 0.2, 0.1],
+            vec![0.0, -0.3, 0.6],
+        ];
+        check_max(&sol, &rows, &points);
+    }
+
+    #[test]
+    fn infeasible_parameters_are_cut_away() {
+        // z >= x and z <= 0.5: feasible for x <= 0.5 only.
+        let mut p = max_of_forms(&[vec![1.0]]);
+        p.g.push(vec![1.0]);
+        p.w.push(0.5);
+        p.s.push(vec![0.0]);
+        let sol = solve(&p, &MplpOptions::default()).unwrap();
+        assert_eq!(sol.regions.len(), 1);
+        assert!(sol.feasible_set.contains(&[0.5], 1e-9));
+        assert!(!sol.feasible_set.contains(&[0.6], 1e-9));
+        assert!(sol.stats.feasibility_cuts >= 1);
+    }
+
+    #[test]
+    fn box_helpers() {
+        let bx = (vec![-1.0, 0.0], vec![1.0, 2.0]);
+        assert_eq!(box_max(&bx, &[1.0, -1.0]), 1.0);
+        // x1 + x2 <= 0.5 leaves x1 <= 0.5, x2 <= 1.5 (widened by round-off only).
+        let mut t = bx.clone();
+        assert!(tighten_box(&mut t, &[1.0, 1.0], 0.5));
+        assert!((t.1[0] - 0.5).abs() < 1e-8 && (t.1[1] - 1.5).abs() < 1e-8);
+        assert_eq!(t.0, bx.0);
+        // x1 + x2 <= −2 misses the box.
+        assert!(!tighten_box(&mut bx.clone(), &[1.0, 1.0], -2.0));
+        let cuts = HPolytope::new(vec![vec![1.0, 0.0], vec![0.0, 1.0]], vec![0.0, 0.0]);
+        assert_eq!(most_violated(&cuts, &[0.5, 2.0]), Some(1));
+        assert_eq!(most_violated(&cuts, &[-0.5, -2.0]), None);
+    }
+}

@@ -205,3 +205,72 @@ impl InternalForm {
         Some((gain, offset))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `min z1 + 2 z2 + x/2` s.t. `2 z1 <= 4 + 2x`, `0 z <= 3 + x` (a parameter-only
+    /// row), `4 z2 <= 8`, `z1 + z2 = 1`, over `x ∈ [−1, 1]`.
+    fn tiny() -> Mplp {
+        Mplp {
+            c: vec![1.0, 2.0],
+            d: vec![0.5],
+            g: vec![vec![2.0, 0.0], vec![0.0, 0.0], vec![0.0, 4.0]],
+            w: vec![4.0, 3.0, 8.0],
+            s: vec![vec![2.0], vec![1.0], vec![0.0]],
+            aeq: vec![vec![1.0, 1.0]],
+            beq: vec![1.0],
+            seq: vec![vec![0.0]],
+            a_th: vec![vec![1.0], vec![-1.0]],
+            b_th: vec![1.0, 1.0],
+        }
+    }
+
+    #[test]
+    fn rows_are_scaled_split_and_boxed() {
+        let (form, param_rows) = InternalForm::new(&tiny(), None, 1e7);
+        // The parameter-only row moves to the domain as −x <= 3.
+        assert_eq!(param_rows, vec![(vec![-1.0], 3.0)]);
+        // Rows 0 and 2 scaled by their largest entry (4 and 8), the equality split in
+        // two, then the 2·nz box rows.
+        assert_eq!((form.nz, form.nx, form.m), (2, 1, 4));
+        assert_eq!(form.lp.num_rows(), 4 + 4);
+        assert_eq!(form.lp.row(0), &[0.5, 0.0]);
+        assert_eq!(form.lp.row(1), &[0.0, 0.5]);
+        assert_eq!(form.lp.row(2), &[1.0, 1.0]);
+        assert_eq!(form.lp.row(3), &[-1.0, -1.0]);
+        assert_eq!(form.lp.row(4), &[1.0, 0.0]);
+        assert_eq!(form.w, vec![1.0, 1.0, 1.0, -1.0, 1e7, 1e7, 1e7, 1e7]);
+        assert_eq!(form.s_row(0), &[0.5]);
+        assert_eq!(form.s_row(5), &[0.0]);
+    }
+
+    #[test]
+    fn law_value_and_farkas_cut_of_a_basis() {
+        let (form, _) = InternalForm::new(&tiny(), None, 1e7);
+        // Rows 0 and 1 active: z1 = 2 + x, z2 = 2.
+        let (gain, offset) = form.law(&[0, 1]).unwrap();
+        assert_eq!(gain, vec![vec![1.0], vec![0.0]]);
+        assert_eq!(offset, vec![2.0, 2.0]);
+        // Value c'(K x + k) + d'x = 1.5 x + 6.
+        assert_eq!(form.value_piece(&[0, 1]), Some((vec![1.5], 6.0)));
+        // A singular basis has no law.
+        assert!(form.law(&[2, 3]).is_none());
+        // A ray's cut is −ray'S x <= ray'w: rows 0 and 3 give −0.5 x <= 1 − 1.
+        assert_eq!(form.farkas_cut(&[1.0, 0.0, 0.0, 1.0]), (vec![-0.5], 0.0));
+    }
+
+    #[test]
+    fn solves_at_a_parameter_from_the_box_start() {
+        let (form, _) = InternalForm::new(&tiny(), None, 1e7);
+        // At x = 0: z1 <= 2 binds, z2 = 1 − z1 = −1, value 0.
+        let SimplexOutcome::Optimal(opt) =
+            form.solve_at(&[0.0], &form.start_basis(), &SimplexSettings::default())
+        else {
+            panic!("expected an optimum");
+        };
+        assert!((opt.y[0] - 2.0).abs() < 1e-12 && (opt.y[1] + 1.0).abs() < 1e-12);
+        assert!(!form.box_binding(&opt.basis, &opt.lambda));
+    }
+}

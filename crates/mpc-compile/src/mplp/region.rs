@@ -277,3 +277,118 @@ impl<'a> RegionShape<'a> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mplp::Mplp;
+
+    /// `min z s.t. z >= x_k` for every k, over the box `[−1, 1]^nx`: `z = max_k x_k`.
+    fn max_of(nx: usize) -> Mplp {
+        let unit = |k: usize| (0..nx).map(|j| if j == k { -1.0 } else { 0.0 }).collect();
+        let mut a_th = Vec::new();
+        for k in 0..nx {
+            let mut row = vec![0.0; nx];
+            row[k] = 1.0;
+            a_th.push(row.clone());
+            row[k] = -1.0;
+            a_th.push(row);
+        }
+        Mplp {
+            c: vec![1.0],
+            d: vec![],
+            g: vec![vec![-1.0]; nx],
+            w: vec![0.0; nx],
+            s: (0..nx).map(unit).collect(),
+            aeq: vec![],
+            beq: vec![],
+            seq: vec![],
+            b_th: vec![1.0; 2 * nx],
+            a_th,
+        }
+    }
+
+    /// Rows of a polytope, sorted, for comparing two descriptions of one set.
+    fn sorted_rows(p: &HPolytope) -> Vec<Vec<f64>> {
+        let mut rows: Vec<Vec<f64>> =
+            p.a.iter()
+                .zip(&p.b)
+                .map(|(a, &b)| a.iter().copied().chain([b]).collect())
+                .collect();
+        rows.sort_by(|u, v| u.partial_cmp(v).unwrap());
+        rows
+    }
+
+    #[test]
+    fn one_parameter_region_of_a_basis() {
+        let p = max_of(1);
+        let (form, _) = InternalForm::new(&p, None, 1e7);
+        let domain = p.parameter_set();
+        let bx = domain.bounding_box().unwrap();
+        // z >= x active: z = x, on the whole interval (the box rows are slack there).
+        let (region, region_box) = form
+            .region_and_box(&[0], &[0.3], &domain, &bx, None)
+            .unwrap();
+        assert_eq!(
+            (region.gain.clone(), region.offset.clone()),
+            (vec![vec![1.0]], vec![0.0])
+        );
+        assert_eq!((region.value_a.clone(), region.value_b), (vec![1.0], 0.0));
+        assert_eq!(region_box, Some((vec![-1.0], vec![1.0])));
+        assert_eq!(
+            sorted_rows(&region.polytope()),
+            vec![vec![-1.0, 1.0], vec![1.0, 1.0]]
+        );
+    }
+
+    #[test]
+    fn two_parameter_region_is_the_same_by_polygon_and_by_double_description() {
+        let p = max_of(2);
+        let (form, _) = InternalForm::new(&p, None, 1e7);
+        let domain = p.parameter_set();
+        let bx = domain.bounding_box().unwrap();
+        let polygon = domain_polygon(&domain, &bx.0, &bx.1);
+        assert!(polygon.is_some());
+        // Basis {z >= x1}: z = x1 where x1 >= x2, the triangle (−1,−1), (1,−1), (1,1).
+        let x0 = [0.5, -0.2];
+        let (by_polygon, no_box) = form
+            .region_and_box(&[0], &x0, &domain, &bx, polygon.as_ref())
+            .unwrap();
+        let (by_dd, dd_box) = form.region_and_box(&[0], &x0, &domain, &bx, None).unwrap();
+        assert!(no_box.is_none());
+        assert_eq!(dd_box, Some((vec![-1.0, -1.0], vec![1.0, 1.0])));
+        let s = std::f64::consts::FRAC_1_SQRT_2;
+        let expected = vec![vec![-s, s, 0.0], vec![0.0, -1.0, 1.0], vec![1.0, 0.0, 1.0]];
+        for region in [&by_polygon, &by_dd] {
+            let rows = sorted_rows(&region.polytope());
+            assert_eq!(rows.len(), 3, "{rows:?}");
+            for (got, want) in rows.iter().zip(&expected) {
+                assert!(
+                    got.iter().zip(want).all(|(g, w)| (g - w).abs() < 1e-12),
+                    "{rows:?}"
+                );
+            }
+            assert_eq!(region.optimiser(&[0.7, 0.1]), vec![0.7]);
+        }
+        // A basis whose region misses the domain has none.
+        let outside = InternalForm::new(&max_of(2), None, 1e7).0;
+        let empty_domain = HPolytope::new(
+            vec![
+                vec![1.0, 0.0],
+                vec![-1.0, 0.0],
+                vec![0.0, 1.0],
+                vec![0.0, -1.0],
+                vec![1.0, -1.0],
+            ],
+            vec![1.0, 1.0, 1.0, 1.0, -0.5],
+        );
+        let ebx = empty_domain.bounding_box().unwrap();
+        let epoly = domain_polygon(&empty_domain, &ebx.0, &ebx.1);
+        assert!(outside
+            .region(&[0], &[-0.5, 0.5], &empty_domain, &ebx, epoly.as_ref())
+            .is_none());
+        assert!(outside
+            .region(&[0], &[-0.5, 0.5], &empty_domain, &ebx, None)
+            .is_none());
+    }
+}
