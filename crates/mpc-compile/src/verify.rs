@@ -23,7 +23,7 @@ use serde::Serialize;
 use crate::dp::{backward_pass, BuildObserver, CompileError, CompileOptions};
 use crate::geometry::{point_of, sample_simplex, HPolytope};
 use crate::lp::reference::{solve_lp, LpOutcome};
-use crate::lp::simplex::{solve_boxed, SimplexOutcome, SimplexSettings};
+use crate::lp::simplex::{solve_boxed, SimplexOutcome, SimplexOptions};
 use crate::spec::Problem;
 
 /// Acceptance thresholds.
@@ -129,7 +129,7 @@ fn solve_reference(
                 rows.push(a.iter().map(|v| -v).collect());
                 rhs.push(-b);
             }
-            let settings = SimplexSettings::default();
+            let settings = SimplexOptions::default();
             match solve_boxed(c, &rows, &rhs, SIMPLEX_BOX, &settings) {
                 (SimplexOutcome::Optimal(opt), false) => {
                     // Multipliers of the inequality rows from the optimal basis.

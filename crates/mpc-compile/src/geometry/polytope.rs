@@ -1,5 +1,5 @@
 use crate::dense::dot;
-use crate::lp::simplex::{solve_boxed, solve_boxed_flat, SimplexOutcome, SimplexSettings};
+use crate::lp::simplex::{solve_boxed, solve_boxed_flat, SimplexOutcome, SimplexOptions};
 
 /// Bounding box used to keep the small geometric LPs bounded. Parameter sets of
 /// the compiler are bounded polytopes far inside it.
@@ -133,7 +133,7 @@ impl HPolytope {
             &rows,
             &self.b,
             GEOMETRY_BIG,
-            &SimplexSettings::default(),
+            &SimplexOptions::default(),
         );
         match out {
             SimplexOutcome::Optimal(opt) => {
@@ -157,7 +157,7 @@ impl HPolytope {
             &self.a,
             &self.b,
             GEOMETRY_BIG,
-            &SimplexSettings::default(),
+            &SimplexOptions::default(),
         );
         match out {
             SimplexOutcome::Optimal(opt) => Some(-opt.value),
@@ -241,7 +241,7 @@ impl HPolytope {
             return false; // flat set: keep the description as it is
         }
         let n = p.dim();
-        let settings = SimplexSettings::default();
+        let settings = SimplexOptions::default();
         let mut facets: Vec<usize> = Vec::new();
         let mut is_facet = vec![false; m];
         let mut flat: Vec<f64> = Vec::new();

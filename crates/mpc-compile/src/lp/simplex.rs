@@ -27,9 +27,9 @@
 
 use crate::dense::dot;
 
-/// Tolerances of the simplex (absolute, on row-normalised data).
+/// Options of the simplex: tolerances (absolute, on row-normalised data) and limits.
 #[derive(Clone, Copy, Debug)]
-pub struct SimplexSettings {
+pub struct SimplexOptions {
     /// A row is violated when its slack is below `-primal_tol`.
     pub primal_tol: f64,
     /// Pivot elements smaller than this are never used.
@@ -42,7 +42,7 @@ pub struct SimplexSettings {
     pub bland_after: usize,
 }
 
-impl Default for SimplexSettings {
+impl Default for SimplexOptions {
     fn default() -> Self {
         Self {
             primal_tol: 1e-9,
@@ -284,7 +284,7 @@ impl InequalityLp {
     }
 
     /// Solve for right-hand side `h`, starting from a dual feasible `start` basis.
-    pub fn solve(&self, h: &[f64], start: &[usize], settings: &SimplexSettings) -> SimplexOutcome {
+    pub fn solve(&self, h: &[f64], start: &[usize], settings: &SimplexOptions) -> SimplexOutcome {
         let all = [ScreenSegment {
             rows: 0..self.num_rows(),
             generators: 0..0,
@@ -304,7 +304,7 @@ impl InequalityLp {
         h: &H,
         screen: RowScreen<'_>,
         start: &[usize],
-        settings: &SimplexSettings,
+        settings: &SimplexOptions,
     ) -> SimplexOutcome {
         if !screen.is_valid(self.num_rows(), self.n) {
             return SimplexOutcome::Failed("row screen does not match the LP".into());
@@ -374,7 +374,7 @@ struct Solver<'a, H: RowRhs + ?Sized> {
     lp: &'a InequalityLp,
     h: &'a H,
     screen: RowScreen<'a>,
-    settings: &'a SimplexSettings,
+    settings: &'a SimplexOptions,
     row_norms: &'a [f64],
     /// Active rows; membership is tested on this short list (n entries) rather than
     /// an m-entry flag vector, which would cost an allocation per solve.
@@ -392,7 +392,7 @@ impl<'a, H: RowRhs + ?Sized> Solver<'a, H> {
         lp: &'a InequalityLp,
         h: &'a H,
         screen: RowScreen<'a>,
-        settings: &'a SimplexSettings,
+        settings: &'a SimplexOptions,
     ) -> Self {
         Self {
             lp,
@@ -618,7 +618,7 @@ pub fn solve_boxed(
     rows: &[Vec<f64>],
     h: &[f64],
     big: f64,
-    settings: &SimplexSettings,
+    settings: &SimplexOptions,
 ) -> (SimplexOutcome, bool) {
     let mut flat = Vec::with_capacity((rows.len() + 2 * c.len()) * c.len());
     for r in rows {
@@ -634,7 +634,7 @@ pub fn solve_boxed_flat(
     mut flat: Vec<f64>,
     h: &[f64],
     big: f64,
-    settings: &SimplexSettings,
+    settings: &SimplexOptions,
 ) -> (SimplexOutcome, bool) {
     let n = c.len();
     let m = flat.len().checked_div(n).unwrap_or(0);
@@ -686,7 +686,7 @@ mod tests {
     #[test]
     fn matches_clarabel_on_random_bounded_lps() {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
-        let settings = SimplexSettings::default();
+        let settings = SimplexOptions::default();
         let mut compared = 0;
         for trial in 0..200 {
             let n = 2 + trial % 6;
@@ -727,7 +727,7 @@ mod tests {
         // y1 + y2 <= -1, -y1 <= 0, -y2 <= 0 : infeasible.
         let rows = vec![vec![1.0, 1.0], vec![-1.0, 0.0], vec![0.0, -1.0]];
         let h = vec![-1.0, 0.0, 0.0];
-        let (out, _) = solve_boxed(&[1.0, 1.0], &rows, &h, 1e6, &SimplexSettings::default());
+        let (out, _) = solve_boxed(&[1.0, 1.0], &rows, &h, 1e6, &SimplexOptions::default());
         let SimplexOutcome::Infeasible { ray } = out else {
             panic!("expected infeasible, got {out:?}")
         };
@@ -752,7 +752,7 @@ mod tests {
             &rows,
             &[1.0],
             1e6,
-            &SimplexSettings::default(),
+            &SimplexOptions::default(),
         );
         assert!(matches!(out, SimplexOutcome::Optimal(_)));
         assert!(binding);
@@ -776,7 +776,7 @@ mod tests {
         rows.push(vec![0.0, 0.0, -1.0]);
         h.push(0.0);
         let c = [-1.0, -1.0, 0.0];
-        let (out, binding) = solve_boxed(&c, &rows, &h, 1e6, &SimplexSettings::default());
+        let (out, binding) = solve_boxed(&c, &rows, &h, 1e6, &SimplexOptions::default());
         let SimplexOutcome::Optimal(opt) = out else {
             panic!("{out:?}")
         };
@@ -801,18 +801,18 @@ mod tests {
         let mut hh = h.clone();
         hh.resize(36, 1e6);
         let start = lp.box_start_basis(28);
-        let SimplexOutcome::Optimal(a) = lp.solve(&hh, &start, &SimplexSettings::default()) else {
+        let SimplexOutcome::Optimal(a) = lp.solve(&hh, &start, &SimplexOptions::default()) else {
             panic!()
         };
         // Perturb h slightly: the old basis is a valid warm start and needs few pivots.
         for v in hh.iter_mut().take(20) {
             *v += 0.01;
         }
-        let SimplexOutcome::Optimal(b) = lp.solve(&hh, &a.basis, &SimplexSettings::default())
+        let SimplexOutcome::Optimal(b) = lp.solve(&hh, &a.basis, &SimplexOptions::default())
         else {
             panic!()
         };
-        let SimplexOutcome::Optimal(cold) = lp.solve(&hh, &start, &SimplexSettings::default())
+        let SimplexOutcome::Optimal(cold) = lp.solve(&hh, &start, &SimplexOptions::default())
         else {
             panic!()
         };
@@ -882,7 +882,7 @@ mod tests {
     #[test]
     fn screened_pricing_takes_the_same_pivots() {
         let mut rng = ChaCha8Rng::seed_from_u64(21);
-        let settings = SimplexSettings::default();
+        let settings = SimplexOptions::default();
         for trial in 0..100 {
             let n = 2 + trial % 5;
             let (c, rows, mut h, gen_rows, gen_h, segments) = screened_lp(&mut rng, n);
@@ -917,7 +917,7 @@ mod tests {
         let m = rows.len();
         h.resize(m + 2 * n, 1e6);
         let start = lp.box_start_basis(m);
-        let settings = SimplexSettings::default();
+        let settings = SimplexOptions::default();
         let SimplexOutcome::Optimal(truth) = lp.solve(&h, &start, &settings) else {
             panic!()
         };

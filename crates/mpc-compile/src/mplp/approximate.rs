@@ -28,7 +28,7 @@ use serde::Serialize;
 
 use super::{CriticalRegion, Mplp, MplpSolution, MplpStats};
 use crate::geometry::HPolytope;
-use crate::lp::simplex::{solve_boxed, SimplexOutcome, SimplexSettings};
+use crate::lp::simplex::{solve_boxed, SimplexOutcome, SimplexOptions};
 
 /// Settings of [`approximate`].
 #[derive(Clone, Debug, PartialEq)]
@@ -102,7 +102,7 @@ type GapOptimum = (f64, [f64; 3], Vec<f64>);
 
 struct Lp<'a> {
     p: &'a Mplp,
-    settings: SimplexSettings,
+    settings: SimplexOptions,
     count: usize,
 }
 
@@ -451,7 +451,7 @@ pub fn approximate(
     }
     let mut lp = Lp {
         p,
-        settings: SimplexSettings::default(),
+        settings: SimplexOptions::default(),
         count: 0,
     };
     let polygon = feasible_polygon(&mut lp)?;

@@ -18,7 +18,7 @@ use super::screening::RowScreening;
 use super::{CriticalRegion, Mplp, MplpError, MplpOptions, MplpSolution, MplpStats};
 use crate::dense::dot;
 use crate::geometry::{EdgeSource, HPolytope, Polygon};
-use crate::lp::simplex::{SimplexOutcome, SimplexSettings};
+use crate::lp::simplex::{SimplexOutcome, SimplexOptions};
 use crate::tolerances::{MPLP_ROW_ZERO, REGION_REDUNDANCY};
 
 /// Solve an mpLP completely. Deterministic for given `options.seed`.
@@ -213,7 +213,7 @@ fn explore(
     let prune_at = 2 * (nx + 1) + 10;
     let debug = std::env::var_os("MPC_DEBUG_MPLP").is_some();
     let mut next_debug_report = 5000;
-    let tight = SimplexSettings {
+    let tight = SimplexOptions {
         primal_tol: 1e-13,
         ..options.simplex
     };

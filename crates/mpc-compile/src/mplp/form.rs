@@ -9,7 +9,7 @@ use faer::Mat;
 use super::screening::{RowScreening, Screen};
 use super::Mplp;
 use crate::dense::dot;
-use crate::lp::simplex::{AffineRhs, InequalityLp, SimplexOutcome, SimplexSettings};
+use crate::lp::simplex::{AffineRhs, InequalityLp, SimplexOutcome, SimplexOptions};
 use crate::tolerances::MPLP_ROW_ZERO;
 
 /// The mpLP as inequality rows `G_i z <= w_i + S_i x` (equalities split in two,
@@ -114,7 +114,7 @@ impl InternalForm {
         &self,
         x: &[f64],
         warm: &[usize],
-        settings: &SimplexSettings,
+        settings: &SimplexOptions,
     ) -> SimplexOutcome {
         let gen_h = self.screen.generator_rhs(x);
         let rhs = AffineRhs {
@@ -266,7 +266,7 @@ mod tests {
         let (form, _) = InternalForm::new(&tiny(), None, 1e7);
         // At x = 0: z1 <= 2 binds, z2 = 1 − z1 = −1, value 0.
         let SimplexOutcome::Optimal(opt) =
-            form.solve_at(&[0.0], &form.start_basis(), &SimplexSettings::default())
+            form.solve_at(&[0.0], &form.start_basis(), &SimplexOptions::default())
         else {
             panic!("expected an optimum");
         };

@@ -1,7 +1,7 @@
 //! Options of the exact mpLP solver.
 
 use super::parts::PARALLEL_MIN_ROWS;
-use crate::lp::simplex::SimplexSettings;
+use crate::lp::simplex::SimplexOptions;
 
 /// Options of [`solve`].
 #[derive(Clone)]
@@ -17,7 +17,7 @@ pub struct MplpOptions {
     /// Seed of the generic-point offsets (the output is a pure function of it).
     pub seed: u64,
     /// Exact simplex settings.
-    pub simplex: SimplexSettings,
+    pub simplex: SimplexOptions,
     /// Hard limit on processed pieces per part of the domain (protects against
     /// runaway fragmentation).
     pub max_pieces: usize,
@@ -32,7 +32,7 @@ impl Default for MplpOptions {
             min_radius: 1e-10,
             big: 1e7,
             seed: 0x5eed_cafe,
-            simplex: SimplexSettings::default(),
+            simplex: SimplexOptions::default(),
             max_pieces: 2_000_000,
             parallel_min_rows: PARALLEL_MIN_ROWS,
         }

@@ -17,7 +17,7 @@ use std::collections::BTreeSet;
 use mpc_runtime::{Table, TableError, MAX_TREE_DEPTH};
 
 use super::{ExplicitController, TableWriteError};
-use crate::lp::simplex::{solve_boxed, SimplexOutcome, SimplexSettings};
+use crate::lp::simplex::{solve_boxed, SimplexOutcome, SimplexOptions};
 
 /// Box |ẑ_i| ≤ TREE_LP_BIG that starts the simplex (regions lie in the bounded exploration
 /// box, far inside it); an optimum on this box means "unbounded" for the bounding boxes.
@@ -228,7 +228,7 @@ impl<'c> Builder<'c> {
             &a,
             &b,
             TREE_LP_BIG,
-            &SimplexSettings::default(),
+            &SimplexOptions::default(),
         );
         !matches!(outcome, SimplexOutcome::Infeasible { .. })
     }
@@ -247,7 +247,7 @@ impl<'c> Builder<'c> {
                     let mut cost = vec![0.0; nz];
                     cost[i] = sign;
                     self.lp_count += 1;
-                    match solve_boxed(&cost, h, k, TREE_LP_BIG, &SimplexSettings::default()) {
+                    match solve_boxed(&cost, h, k, TREE_LP_BIG, &SimplexOptions::default()) {
                         (SimplexOutcome::Optimal(opt), false) => {
                             let value = opt.value;
                             // Widen by δ: the box must contain the region despite LP error.
