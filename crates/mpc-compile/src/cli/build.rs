@@ -10,7 +10,7 @@ use mpc_compile::dp::{self, BuildObserver, CompileOptions, StageReport};
 use mpc_compile::mplp::CERTIFY_TOL;
 use mpc_compile::table::{write_scheduled_table_tail, TailSections, TreeOptions, WriteOptions};
 
-use super::inspect::{create_output_dir, load_spec, refuse_same_file, write_output};
+use super::files::{create_output_dir, load_spec, refuse_same_file, write_output};
 
 /// Progress bars on stderr (only drawn when stderr is a terminal).
 struct Bars {
@@ -97,7 +97,7 @@ pub fn run(
     refuse_same_file(spec, output, "-o")?;
     if let Some(r) = report {
         refuse_same_file(spec, r, "--report")?;
-        if r == output || super::inspect::same_file(r, output) {
+        if r == output || super::files::same_file(r, output) {
             anyhow::bail!(
                 "--report '{}' and -o '{}' are the same file; give two paths",
                 r.display(),

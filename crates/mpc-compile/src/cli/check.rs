@@ -8,7 +8,7 @@ use anyhow::anyhow;
 use mpc_compile::table::check::{check_table, CheckOptions};
 use mpc_runtime::Table;
 
-use super::inspect::read_table_bytes;
+use mpc_compile::table::read_table_bytes;
 
 /// Arguments of `check`.
 #[derive(Debug, clap::Args)]

@@ -10,7 +10,8 @@ use mpc_compile::closed_loop::{
     ThetaDistribution, CLAIRVOYANT_MPC_LABEL, MAX_INITIAL_STATES, MAX_STEPS, THETA_AWARE_LABEL,
 };
 
-use super::inspect::{load_spec, parse_table, read_table_bytes, write_output};
+use super::files::{load_spec, write_output};
+use mpc_compile::table::{parse_table, read_table_bytes};
 
 /// Distribution of each θ_k.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]

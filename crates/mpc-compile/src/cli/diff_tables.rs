@@ -12,7 +12,7 @@ use mpc_runtime::Table;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
-use super::inspect::{parse_table, read_table_bytes};
+use mpc_compile::table::{parse_table, read_table_bytes};
 
 /// Points listed where exactly one table contains the state.
 const MAX_LISTED: usize = 5;

@@ -9,7 +9,7 @@ use anyhow::{anyhow, bail, Context};
 use mpc_runtime::{EvalError, Evaluation, Table, THETA_TOL};
 use serde::{Deserialize, Serialize};
 
-use super::inspect::{parse_table, read_table_bytes};
+use mpc_compile::table::{parse_table, read_table_bytes};
 
 /// Arguments of `eval`.
 #[derive(Debug, clap::Args)]

@@ -6,7 +6,8 @@ use std::process::ExitCode;
 use anyhow::anyhow;
 use mpc_compile::export::{export_c, ExportCError};
 
-use super::inspect::{create_output_dir, parse_table, read_table_bytes, write_output};
+use super::files::{create_output_dir, write_output};
+use mpc_compile::table::{parse_table, read_table_bytes};
 
 /// Arguments of `export-c`.
 #[derive(Debug, clap::Args)]

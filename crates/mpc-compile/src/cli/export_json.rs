@@ -8,7 +8,8 @@ use std::process::ExitCode;
 use anyhow::Context;
 use mpc_compile::export::JsonExport;
 
-use super::inspect::{parse_table, read_table_bytes, refuse_same_file, write_output};
+use super::files::{refuse_same_file, write_output};
+use mpc_compile::table::{parse_table, read_table_bytes};
 
 /// Arguments of `export-json`.
 #[derive(Debug, clap::Args)]

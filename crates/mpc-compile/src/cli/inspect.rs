@@ -1,14 +1,12 @@
-//! `mpc-compile inspect`: dimensions, sizes and tree figures of a table. Also home of the
-//! table-loading helpers shared by the table tools (eval, export-*, diff-tables), so that
-//! every one of them reports a missing or damaged file the same way.
+//! `mpc-compile inspect`: dimensions, sizes and tree figures of a table.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::anyhow;
 use mpc_compile::spec::hex;
+use mpc_compile::table::{parse_table, read_table_bytes};
 use mpc_runtime::format::{off, Section, DIR_ENTRY_LEN};
-use mpc_runtime::{Table, TableError};
+use mpc_runtime::Table;
 use serde::Serialize;
 
 /// Arguments of `inspect`.
@@ -19,172 +17,6 @@ pub struct Args {
     /// Print the figures as one JSON object on stdout instead of text.
     #[arg(long)]
     json: bool,
-}
-
-/// Largest table file the tools read (1 GiB; the largest stored table is a few MB).
-pub(super) const MAX_TABLE_FILE: u64 = 1 << 30;
-
-/// Reads a table file; the error names the file and what to check. The magic is checked
-/// on the first 8 bytes before the rest is read, and at most [`MAX_TABLE_FILE`] bytes are
-/// read, so `/dev/zero` or a huge file is refused at once.
-pub(super) fn read_table_bytes(path: &Path) -> anyhow::Result<Vec<u8>> {
-    use std::io::Read;
-    let err = |e: std::io::Error| {
-        let fix = match e.kind() {
-            std::io::ErrorKind::NotFound => "check the path",
-            std::io::ErrorKind::PermissionDenied => "check the file permissions",
-            _ if path.is_dir() => "it is a directory; give a table file",
-            _ => "check that it is a readable file",
-        };
-        anyhow!("cannot read table '{}': {e} ({fix})", path.display())
-    };
-    let mut f = std::fs::File::open(path).map_err(err)?;
-    let mut bytes = Vec::new();
-    (&mut f)
-        .take(mpc_runtime::format::MAGIC.len() as u64)
-        .read_to_end(&mut bytes)
-        .map_err(err)?;
-    if bytes.len() < mpc_runtime::format::MAGIC.len() {
-        return Ok(bytes); // too short: parse_table names it
-    }
-    if bytes != mpc_runtime::format::MAGIC {
-        anyhow::bail!(
-            "'{}' is not a valid table: {} (give a table written by `mpc-compile build`)",
-            path.display(),
-            TableError::BadMagic
-        );
-    }
-    f.take(MAX_TABLE_FILE + 1 - bytes.len() as u64)
-        .read_to_end(&mut bytes)
-        .map_err(err)?;
-    if bytes.len() as u64 > MAX_TABLE_FILE {
-        anyhow::bail!(
-            "'{}' is larger than {MAX_TABLE_FILE} bytes: not a table the tools read",
-            path.display()
-        );
-    }
-    Ok(bytes)
-}
-
-/// What to check for an I/O error on a path the user gave.
-fn io_fix(e: &std::io::Error, path: &Path) -> &'static str {
-    match e.kind() {
-        std::io::ErrorKind::NotFound => "check the path",
-        std::io::ErrorKind::PermissionDenied => "check the file permissions",
-        std::io::ErrorKind::InvalidData => "the file is not UTF-8 text; give a text file",
-        _ if path.is_dir() => "it is a directory; give a file",
-        _ => "check that it is a readable file",
-    }
-}
-
-/// Reads and validates a problem spec; read errors name the file and the fix, spec errors
-/// keep their `file:line:column: field: message` form.
-pub(super) fn load_spec(path: &Path) -> anyhow::Result<mpc_compile::spec::Problem> {
-    let text = read_text(path, "spec")?;
-    Ok(mpc_compile::spec::Problem::from_toml_str(
-        &text,
-        &path.display().to_string(),
-    )?)
-}
-
-/// Reads a UTF-8 input file; `what` names it in the error ("spec", "mpLP input").
-pub(super) fn read_text(path: &Path, what: &str) -> anyhow::Result<String> {
-    std::fs::read_to_string(path).map_err(|e| {
-        anyhow!(
-            "cannot read {what} '{}': {e} ({})",
-            path.display(),
-            io_fix(&e, path)
-        )
-    })
-}
-
-/// True when `a` and `b` name the same existing file (through links too).
-pub(super) fn same_file(a: &Path, b: &Path) -> bool {
-    let (Ok(ma), Ok(mb)) = (std::fs::metadata(a), std::fs::metadata(b)) else {
-        return false;
-    };
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::MetadataExt;
-        ma.dev() == mb.dev() && ma.ino() == mb.ino()
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = (ma, mb);
-        matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
-    }
-}
-
-/// Refuses an output path (`flag`) that names the input file: an input is never overwritten.
-pub(super) fn refuse_same_file(input: &Path, output: &Path, flag: &str) -> anyhow::Result<()> {
-    if same_file(input, output) {
-        anyhow::bail!(
-            "output '{}' ({flag}) is the input file '{}'; give another output path (an input is never overwritten)",
-            output.display(),
-            input.display()
-        );
-    }
-    Ok(())
-}
-
-/// Writes an output file atomically; the error names the file and the fix (once, without
-/// repeating the OS message).
-pub(super) fn write_output(bytes: &[u8], path: &Path) -> anyhow::Result<()> {
-    mpc_compile::table::write_bytes_atomically(bytes, path).map_err(|e| {
-        let os = match &e {
-            mpc_compile::table::TableWriteError::Io { source, .. } => {
-                if source.raw_os_error().is_none() {
-                    // The writer's own refusal already says what to do.
-                    return anyhow!("cannot write '{}': {source}", path.display());
-                }
-                source.to_string()
-            }
-            other => other.to_string(),
-        };
-        let fix = if path.is_dir() {
-            "it is a directory; give a file name"
-        } else {
-            "check that the directory exists and is writable"
-        };
-        anyhow!("cannot write '{}': {os} ({fix})", path.display())
-    })
-}
-
-/// Creates an output directory; the error names it and the fix.
-pub(super) fn create_output_dir(dir: &Path, flag: &str) -> anyhow::Result<()> {
-    if dir.exists() && !dir.is_dir() {
-        anyhow::bail!(
-            "cannot create output directory '{}' ({flag}): a file of that name exists; give a directory",
-            dir.display()
-        );
-    }
-    std::fs::create_dir_all(dir).map_err(|e| {
-        anyhow!(
-            "cannot create output directory '{}' ({flag}): {e} (check the path and permissions)",
-            dir.display()
-        )
-    })
-}
-
-/// Validates table bytes with the runtime's parser; the error names the file, the defect
-/// and the fix.
-pub(super) fn parse_table<'a>(path: &Path, bytes: &'a [u8]) -> anyhow::Result<Table<'a>> {
-    Table::parse(bytes).map_err(|e| {
-        let fix = match e {
-            TableError::BadMagic | TableError::TooShort { .. } => {
-                "give a table written by `mpc-compile build`"
-            }
-            TableError::ChecksumMismatch { .. } | TableError::LengthMismatch { .. } => {
-                "the file is damaged or truncated; rebuild it with `mpc-compile build`"
-            }
-            TableError::UnsupportedVersion { .. } | TableError::BigEndian => {
-                "rebuild it from its spec with this version of `mpc-compile build`"
-            }
-            TableError::TooLarge { .. } => "the table exceeds this runtime's compile-time limits",
-            _ => "the file is damaged; rebuild it with `mpc-compile build`",
-        };
-        anyhow!("'{}' is not a valid table: {e} ({fix})", path.display())
-    })
 }
 
 /// Tree figures.

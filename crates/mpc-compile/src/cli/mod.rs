@@ -28,6 +28,7 @@ mod diff_tables;
 mod eval;
 mod export_c;
 mod export_json;
+mod files;
 mod inspect;
 mod plot;
 mod sign;

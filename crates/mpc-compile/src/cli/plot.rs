@@ -9,7 +9,8 @@ use mpc_compile::plot::trajectory::read_trajectory;
 use mpc_compile::plot::{render, scene, Colouring, Format, PlotOptions, Slice};
 use mpc_compile::table::{read_back_scheduled, read_left_inverses};
 
-use super::inspect::{parse_table, read_table_bytes, refuse_same_file};
+use super::files::refuse_same_file;
+use mpc_compile::table::{parse_table, read_table_bytes};
 
 /// Arguments of `plot`.
 #[derive(Debug, clap::Args)]
@@ -152,7 +153,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let sc = scene(&c, &opts)?;
     let image = render(&sc, format)?;
-    super::inspect::write_output(&image, &args.output)?;
+    super::files::write_output(&image, &args.output)?;
     let cut = if sc.unbounded > 0 {
         format!(", {} unbounded (cut at the view box)", sc.unbounded)
     } else {

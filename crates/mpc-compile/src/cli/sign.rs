@@ -8,7 +8,8 @@ use anyhow::{anyhow, bail};
 use mpc_compile::table::sign::{parse_public_key_file, public_key_file, sign_table, Ed25519Signer};
 use mpc_runtime::{SignatureError, Table};
 
-use super::inspect::{read_table_bytes, read_text, refuse_same_file, write_output};
+use super::files::{read_text, refuse_same_file, write_output};
+use mpc_compile::table::read_table_bytes;
 
 /// Arguments of `keygen`.
 #[derive(Debug, clap::Args)]

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use mpc_compile::mplp::{self, Mplp, MplpOptions, CERTIFY_TOL};
 
-use super::inspect::{read_text, write_output};
+use super::files::{read_text, write_output};
 
 pub fn run(input: &Path, output: &Path, certify: bool) -> anyhow::Result<ExitCode> {
     let text = read_text(input, "mpLP input")?;

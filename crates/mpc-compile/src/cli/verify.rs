@@ -7,7 +7,8 @@ use anyhow::{bail, Context};
 use mpc_compile::spec::hex;
 use mpc_compile::verify::{verify_with, Reference, VALUE_GAP_TOL, VIOLATION_TOL};
 
-use super::inspect::{load_spec, parse_table, read_table_bytes};
+use super::files::load_spec;
+use mpc_compile::table::{parse_table, read_table_bytes};
 
 pub fn run(
     spec: &Path,

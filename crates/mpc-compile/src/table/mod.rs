@@ -53,6 +53,7 @@
 
 pub mod check;
 mod encode;
+mod load;
 mod scheduled;
 pub mod sign;
 pub mod tree;
@@ -64,6 +65,7 @@ use std::path::Path;
 
 use mpc_runtime::{Table, TableError, MAX_DEGREE, MAX_MONOMIALS, MAX_NTHETA, MAX_NU, MAX_NZ};
 
+pub use load::{parse_table, read_table_bytes, TableLoadError, MAX_TABLE_FILE};
 pub use scheduled::{
     unit_index, vertex_system, ControllerPiece, ScheduledController, SCHEDULING_TOLERANCE,
 };
