@@ -20,3 +20,9 @@ pub const REGION_REDUNDANCY: f64 = 1e-9;
 /// Relative tolerance of "tight" in the n-D region construction's double
 /// description (rows cutting less than this off the region are redundant).
 pub const REGION_VERTEX_TIGHT: f64 = 1e-10;
+
+/// A direction `d` (largest entry ±1) is a ray of an LP `min c'y s.t. G y <= h` when
+/// `c'd < −this · ‖c‖₁` (and every row has `G_i d <= 0` within the simplex's primal
+/// tolerance): well above round-off of an LP whose optimum is `d = 0`, far below the
+/// descent of a true ray (of order one on normalised rows).
+pub const LP_RAY_DESCENT: f64 = 1e-9;

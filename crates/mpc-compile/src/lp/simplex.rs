@@ -20,12 +20,15 @@
 //! Phase 1 is avoided by an explicit bounding box `|y_i| <= big` appended to the
 //! rows (the caller decides `big`); its rows give a trivially dual feasible start
 //! basis. A box row carrying a positive multiplier at the optimum means the box is
-//! binding: the caller reports the LP as unbounded.
+//! binding: then either the LP is unbounded below, which a ray certifies
+//! ([`InequalityLp::recession_ray`]: `G d <= 0`, `c'd < 0`), or its optimum lies
+//! outside the box, which is then enlarged ([`solve_box_free`], [`grown_box`]).
 //!
 //! Anti-cycling: after a run of degenerate pivots the entering/leaving rules
 //! switch to Bland's smallest-index rule until the objective moves again.
 
 use crate::dense::dot;
+use crate::tolerances::LP_RAY_DESCENT;
 
 /// Options of the simplex: tolerances (absolute, on row-normalised data) and limits.
 #[derive(Clone, Copy, Debug)]
@@ -274,6 +277,40 @@ impl InequalityLp {
             rows,
             c: self.c.clone(),
         }
+    }
+
+    /// A ray of `min c'y s.t. G_i y <= h_i` over the first `rows` rows: a direction `d`
+    /// (largest entry ±1) with `G_i d <= 0` for every row and `c'd < 0`, along which
+    /// the LP is unbounded below wherever it is feasible, whatever `h`; None when there
+    /// is none (the LP is then bounded below wherever it is feasible). Found by the LP
+    /// `min c'd s.t. G_i d / ‖G_i‖ <= 0, |d_j| <= 1`, and verified row by row.
+    pub fn recession_ray(&self, rows: usize, settings: &SimplexOptions) -> Option<Vec<f64>> {
+        let n = self.n;
+        let mut flat = Vec::with_capacity((rows + 2 * n) * n);
+        for i in 0..rows {
+            flat.extend(self.row(i).iter().map(|v| v / self.row_norms[i]));
+        }
+        let (out, _) = solve_boxed_flat(&self.c, flat, &vec![0.0; rows], 1.0, settings);
+        let SimplexOutcome::Optimal(opt) = out else {
+            return None;
+        };
+        let largest = opt.y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if largest == 0.0 {
+            return None;
+        }
+        let d: Vec<f64> = opt.y.iter().map(|v| v / largest).collect();
+        let c_norm: f64 = self.c.iter().map(|v| v.abs()).sum();
+        let descends = dot(&self.c, &d) < -LP_RAY_DESCENT * c_norm;
+        let recedes =
+            (0..rows).all(|i| dot(self.row(i), &d) <= settings.primal_tol * self.row_norms[i]);
+        (descends && recedes).then_some(d)
+    }
+
+    /// How far from the origin the hyperplanes `G_i y = h_i` of the first `rows` rows
+    /// lie at most (`max |h_i| / ‖G_i‖`): the scale of the problem's own data, which a
+    /// bounding box must exceed.
+    pub fn reach<H: RowRhs + ?Sized>(&self, rows: usize, h: &H) -> f64 {
+        (0..rows).fold(0.0f64, |r, i| r.max(h.at(i).abs() / self.row_norms[i]))
     }
 
     /// Slack `h_j - G_j y` of every row.
@@ -662,6 +699,46 @@ pub fn solve_boxed_flat(
     (out, box_binding)
 }
 
+/// Times a binding box without a ray is enlarged before [`solve_box_free`] (and the
+/// mpLP exploration) give up.
+pub const MAX_BOX_GROWTHS: usize = 4;
+
+/// The box after `big` was found binding at an optimum of an LP without a ray (so
+/// its optimum lies outside): ten times the larger of `big` and the reach of the
+/// problem's rows ([`InequalityLp::reach`]).
+pub fn grown_box(big: f64, reach: f64) -> f64 {
+    10.0 * big.max(reach)
+}
+
+/// `min c'y s.t. G y <= h` with the bounding box only a device of the method: where
+/// the box `|y_i| <= big` binds at the optimum, `Err(ray)` if the LP is unbounded
+/// below (see [`InequalityLp::recession_ray`]), otherwise the box is enlarged
+/// ([`grown_box`]) and the LP solved again, at most [`MAX_BOX_GROWTHS`] times. An
+/// outcome that is `Optimal` has the box slack.
+pub fn solve_box_free(
+    c: &[f64],
+    rows: &[Vec<f64>],
+    h: &[f64],
+    big: f64,
+    settings: &SimplexOptions,
+) -> Result<SimplexOutcome, Vec<f64>> {
+    let mut big = big;
+    for _ in 0..=MAX_BOX_GROWTHS {
+        let (out, binding) = solve_boxed(c, rows, h, big, settings);
+        if !binding {
+            return Ok(out);
+        }
+        let lp = InequalityLp::new(c, rows);
+        if let Some(ray) = lp.recession_ray(rows.len(), settings) {
+            return Err(ray);
+        }
+        big = grown_box(big, lp.reach(rows.len(), h));
+    }
+    Ok(SimplexOutcome::Failed(format!(
+        "the bounding box |y| <= {big:e} still binds although the LP has no ray"
+    )))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -747,13 +824,8 @@ mod tests {
     fn reports_binding_box_for_unbounded_lp() {
         // min -y1 s.t. y2 <= 1 : unbounded in y1.
         let rows = vec![vec![0.0, 1.0]];
-        let (out, binding) = solve_boxed(
-            &[-1.0, 0.0],
-            &rows,
-            &[1.0],
-            1e6,
-            &SimplexOptions::default(),
-        );
+        let (out, binding) =
+            solve_boxed(&[-1.0, 0.0], &rows, &[1.0], 1e6, &SimplexOptions::default());
         assert!(matches!(out, SimplexOutcome::Optimal(_)));
         assert!(binding);
     }
@@ -808,8 +880,7 @@ mod tests {
         for v in hh.iter_mut().take(20) {
             *v += 0.01;
         }
-        let SimplexOutcome::Optimal(b) = lp.solve(&hh, &a.basis, &SimplexOptions::default())
-        else {
+        let SimplexOutcome::Optimal(b) = lp.solve(&hh, &a.basis, &SimplexOptions::default()) else {
             panic!()
         };
         let SimplexOutcome::Optimal(cold) = lp.solve(&hh, &start, &SimplexOptions::default())
@@ -963,5 +1034,34 @@ mod tests {
         for (j, f) in formed.iter().enumerate() {
             assert_eq!(rhs.at(j), *f);
         }
+    }
+
+    #[test]
+    fn a_ray_is_found_only_where_the_lp_is_unbounded() {
+        let settings = SimplexOptions::default();
+        // min −y1 s.t. −y1 <= 0, y2 <= 1, −y2 <= 1: unbounded along (1, 0).
+        let rows = vec![vec![-1.0, 0.0], vec![0.0, 1.0], vec![0.0, -1.0]];
+        let lp = InequalityLp::new(&[-1.0, 0.0], &rows);
+        assert_eq!(lp.recession_ray(3, &settings), Some(vec![1.0, 0.0]));
+        // With y1 + y2 <= 5 it is bounded: no ray, and the box grows until it is slack.
+        let mut bounded = rows.clone();
+        bounded.push(vec![1.0, 1.0]);
+        let lp = InequalityLp::new(&[-1.0, 0.0], &bounded);
+        assert_eq!(lp.recession_ray(4, &settings), None);
+        let h = [0.0, 1.0, 1.0, 5e7];
+        let (_, binding) = solve_boxed(&[-1.0, 0.0], &bounded, &h, 1e7, &settings);
+        assert!(binding, "the optimum y1 = 5e7 + 1 lies outside the 1e7 box");
+        match solve_box_free(&[-1.0, 0.0], &bounded, &h, 1e7, &settings) {
+            Ok(SimplexOutcome::Optimal(opt)) => {
+                assert!((opt.y[0] - (5e7 + 1.0)).abs() < 1e-6, "{:?}", opt.y)
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(
+            solve_box_free(&[-1.0, 0.0], &rows, &h[..3], 1e7, &settings).unwrap_err(),
+            vec![1.0, 0.0]
+        );
+        // The reach is the farthest row boundary from the origin.
+        assert_eq!(lp.reach(4, &h[..]), 5e7 / 2f64.sqrt());
     }
 }

@@ -28,7 +28,7 @@ use serde::Serialize;
 
 use super::{CriticalRegion, Mplp, MplpSolution, MplpStats};
 use crate::geometry::HPolytope;
-use crate::lp::simplex::{solve_boxed, SimplexOutcome, SimplexOptions};
+use crate::lp::simplex::{solve_box_free, SimplexOptions, SimplexOutcome};
 
 /// Settings of [`approximate`].
 #[derive(Clone, Debug, PartialEq)]
@@ -84,7 +84,8 @@ pub enum ApproximationError {
     Lp(String),
 }
 
-/// Bounding box of the LPs (as elsewhere in the compiler).
+/// Starting bounding box of the LPs, enlarged where it binds without a ray
+/// ([`solve_box_free`]).
 const BIG: f64 = 1e7;
 /// Relative flatness below which two lifted triangles count as coplanar (no flip).
 const FLIP_TOL: f64 = 1e-10;
@@ -114,14 +115,14 @@ impl Lp<'_> {
         h: &[f64],
     ) -> Result<Option<Vec<f64>>, ApproximationError> {
         self.count += 1;
-        match solve_boxed(c, rows, h, BIG, &self.settings) {
-            (SimplexOutcome::Optimal(o), false) => Ok(Some(o.y)),
-            (SimplexOutcome::Optimal(_), true) => Err(ApproximationError::Lp(
-                "unbounded (the 1e7 bounding box is binding)".into(),
-            )),
-            (SimplexOutcome::Infeasible { .. }, _) => Ok(None),
-            (SimplexOutcome::BadStart, _) => Err(ApproximationError::Lp("bad start".into())),
-            (SimplexOutcome::Failed(m), _) => Err(ApproximationError::Lp(m)),
+        match solve_box_free(c, rows, h, BIG, &self.settings) {
+            Ok(SimplexOutcome::Optimal(o)) => Ok(Some(o.y)),
+            Ok(SimplexOutcome::Infeasible { .. }) => Ok(None),
+            Ok(SimplexOutcome::BadStart) => Err(ApproximationError::Lp("bad start".into())),
+            Ok(SimplexOutcome::Failed(m)) => Err(ApproximationError::Lp(m)),
+            Err(ray) => Err(ApproximationError::Lp(format!(
+                "unbounded below along the ray d = {ray:?} (G d <= 0, c'd < 0)"
+            ))),
         }
     }
 

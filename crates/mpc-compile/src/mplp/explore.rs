@@ -18,7 +18,7 @@ use super::screening::RowScreening;
 use super::{CriticalRegion, Mplp, MplpError, MplpOptions, MplpSolution, MplpStats};
 use crate::dense::dot;
 use crate::geometry::{EdgeSource, HPolytope, Polygon};
-use crate::lp::simplex::{SimplexOutcome, SimplexOptions};
+use crate::lp::simplex::{grown_box, SimplexOptions, SimplexOutcome, MAX_BOX_GROWTHS};
 use crate::tolerances::{MPLP_ROW_ZERO, REGION_REDUNDANCY};
 
 /// Solve an mpLP completely. Deterministic for given `options.seed`.
@@ -53,12 +53,13 @@ pub(super) struct Prepared {
     pub parts: Vec<HPolytope>,
 }
 
-/// Validate and prepare `problem` (shared by [`solve_screened`] and the value-function
-/// exploration).
+/// Validate and prepare `problem` under the box `|z_i| <= big` (shared by
+/// [`solve_screened`] and the value-function exploration).
 pub(super) fn prepare(
     problem: &Mplp,
     screening: Option<&RowScreening>,
     options: &MplpOptions,
+    big: f64,
 ) -> Result<Prepared, MplpError> {
     problem.validate()?;
     if let Some(sc) = screening {
@@ -68,7 +69,7 @@ pub(super) fn prepare(
                 msg,
             })?;
     }
-    let (form, param_rows) = InternalForm::new(problem, screening, options.big);
+    let (form, param_rows) = InternalForm::new(problem, screening, big);
 
     let mut domain = problem.parameter_set();
     for (a, b) in param_rows {
@@ -130,6 +131,59 @@ pub fn solve_screened(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<MplpSolution, MplpError> {
     let started = Instant::now();
+    under_sufficient_box(problem, screening, options, |prepared| {
+        explore_all(prepared, options, progress, started)
+    })
+}
+
+/// Why an exploration under one bounding box stopped early.
+pub(super) enum Stop {
+    /// An error of the mpLP.
+    Error(MplpError),
+    /// The box bound at an optimum of an LP without a ray (its optimum lies outside
+    /// the box): explore again under a larger one.
+    BoxTooSmall,
+}
+
+impl From<MplpError> for Stop {
+    fn from(e: MplpError) -> Self {
+        Stop::Error(e)
+    }
+}
+
+/// Prepares `problem` under the box `|z_i| <= options.big` and runs `explore_under` on
+/// it; again under a larger box ([`grown_box`], scaled by the reach of the rows over
+/// the domain) while that stops at a box binding without a ray, at most
+/// [`MAX_BOX_GROWTHS`] times. Where the box never binds (every stored table) this is
+/// one exploration under `options.big`.
+pub(super) fn under_sufficient_box<T>(
+    problem: &Mplp,
+    screening: Option<&RowScreening>,
+    options: &MplpOptions,
+    mut explore_under: impl FnMut(Prepared) -> Result<T, Stop>,
+) -> Result<T, MplpError> {
+    let mut big = options.big;
+    for _ in 0..=MAX_BOX_GROWTHS {
+        let prepared = prepare(problem, screening, options, big)?;
+        let reach = prepared.form.reach(&prepared.lo, &prepared.hi);
+        match explore_under(prepared) {
+            Ok(done) => return Ok(done),
+            Err(Stop::Error(e)) => return Err(e),
+            Err(Stop::BoxTooSmall) => big = grown_box(big, reach),
+        }
+    }
+    Err(MplpError::Numerical(format!(
+        "the bounding box |z| <= {big:e} still binds at an optimum although the LP has no ray"
+    )))
+}
+
+/// The exploration of every part of a prepared mpLP, merged.
+fn explore_all(
+    prepared: Prepared,
+    options: &MplpOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    started: Instant,
+) -> Result<MplpSolution, Stop> {
     let Prepared {
         form,
         domain,
@@ -137,7 +191,7 @@ pub fn solve_screened(
         hi,
         min_r,
         parts,
-    } = prepare(problem, screening, options)?;
+    } = prepared;
     let progress = Progress {
         found: AtomicUsize::new(0),
         pending: parts.iter().map(|_| AtomicUsize::new(0)).collect(),
@@ -147,7 +201,7 @@ pub fn solve_screened(
         let seed = options.seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
         explore(&form, part, options, min_r, seed, &progress, k)
     };
-    let explored: Vec<Result<Partial, MplpError>> = if parts.len() == 1 {
+    let explored: Vec<Result<Partial, Stop>> = if parts.len() == 1 {
         vec![explore_part((0, &parts[0]))]
     } else {
         parts.par_iter().enumerate().map(explore_part).collect()
@@ -165,7 +219,7 @@ pub fn solve_screened(
     }
     let regions = merge_parts(&form, partials, &domain, &lo, &hi, min_r);
     if regions.is_empty() {
-        return Err(MplpError::Infeasible);
+        return Err(MplpError::Infeasible.into());
     }
     let feasible_set = domain.intersect(&cuts).remove_redundant(REGION_REDUNDANCY);
     let value_pieces = distinct_pieces(&regions);
@@ -187,7 +241,7 @@ fn explore(
     seed: u64,
     progress: &Progress,
     part_id: usize,
-) -> Result<Partial, MplpError> {
+) -> Result<Partial, Stop> {
     let nx = form.nx;
     let mut stats = MplpStats::default();
     let empty = |stats| Partial {
@@ -221,10 +275,10 @@ fn explore(
     while let Some((mut piece, piece_box, mut piece_polygon)) = stack.pop() {
         stats.pieces += 1;
         if stats.pieces > options.max_pieces {
-            return Err(MplpError::Numerical(format!(
+            return Err(Stop::from(MplpError::Numerical(format!(
                 "exploration exceeded {} pieces",
                 options.max_pieces
-            )));
+            ))));
         }
         if debug && stats.pieces >= next_debug_report {
             next_debug_report += 5000;
@@ -289,10 +343,7 @@ fn explore(
                     SimplexOutcome::Optimal(opt) => {
                         stats.pivots += opt.pivots;
                         if form.box_binding(&opt.basis, &opt.lambda) {
-                            return Err(MplpError::Unbounded {
-                                x: x0,
-                                big: options.big,
-                            });
+                            return Err(form.binding_box(x0, &options.simplex));
                         }
                         warm = opt.basis.clone();
                         let mut key = opt.basis.clone();
@@ -326,7 +377,9 @@ fn explore(
                     SimplexOutcome::BadStart => {
                         warm = form.start_basis();
                     }
-                    SimplexOutcome::Failed(msg) => return Err(MplpError::Numerical(msg)),
+                    SimplexOutcome::Failed(msg) => {
+                        return Err(Stop::from(MplpError::Numerical(msg)))
+                    }
                 }
             }
             if rid.is_some() || cut.is_some() {

@@ -6,10 +6,11 @@
 use faer::linalg::solvers::DenseSolveCore;
 use faer::Mat;
 
+use super::explore::Stop;
 use super::screening::{RowScreening, Screen};
-use super::Mplp;
+use super::{Mplp, MplpError};
 use crate::dense::dot;
-use crate::lp::simplex::{AffineRhs, InequalityLp, SimplexOutcome, SimplexOptions};
+use crate::lp::simplex::{AffineRhs, InequalityLp, SimplexOptions, SimplexOutcome};
 use crate::tolerances::MPLP_ROW_ZERO;
 
 /// The mpLP as inequality rows `G_i z <= w_i + S_i x` (equalities split in two,
@@ -143,6 +144,39 @@ impl InternalForm {
             .iter()
             .zip(lambda)
             .any(|(&r, &l)| r >= self.m && l > 1e-9)
+    }
+
+    /// What a binding box at an optimum at `x` means: the LP is unbounded below,
+    /// certified by a ray `d` (`G d <= 0`, `c'd < 0`; the error states it), or its
+    /// optimum lies outside the box, which must grow.
+    pub(super) fn binding_box(&self, x: Vec<f64>, settings: &SimplexOptions) -> Stop {
+        match self.lp.recession_ray(self.m, settings) {
+            Some(ray) => Stop::Error(MplpError::Unbounded { x, ray }),
+            None => Stop::BoxTooSmall,
+        }
+    }
+
+    /// The reach of the rows over the parameter box `[lo, hi]`: the largest
+    /// `(|w_i| + Σ_j |S_ij| max(|lo_j|, |hi_j|)) / ‖G_i‖`, how far from the origin a
+    /// row's boundary can lie (the scale a larger box must exceed).
+    pub(super) fn reach(&self, lo: &[f64], hi: &[f64]) -> f64 {
+        let extent: Vec<f64> = lo
+            .iter()
+            .zip(hi)
+            .map(|(l, h)| l.abs().max(h.abs()))
+            .collect();
+        (0..self.m).fold(0.0f64, |r, i| {
+            let g = self.lp.row(i);
+            let norm = dot(g, g).sqrt().max(1e-300);
+            let h = self.w[i].abs()
+                + self
+                    .s_row(i)
+                    .iter()
+                    .zip(&extent)
+                    .map(|(s, e)| s.abs() * e)
+                    .sum::<f64>();
+            r.max(h / norm)
+        })
     }
 
     /// The valid inequality `a x <= b` of the feasible set given by a Farkas ray

@@ -127,13 +127,14 @@ pub enum MplpError {
     /// The LP is infeasible for every parameter of the set.
     #[error("the problem is infeasible for every parameter in the parameter set")]
     Infeasible,
-    /// The LP is unbounded below at some parameter.
-    #[error("the LP is unbounded below at parameter x = {x:?} (a decision variable reached the {big:e} bounding box)")]
+    /// The LP is unbounded below (wherever it is feasible): certified by a ray.
+    #[error("the LP is unbounded below at parameter x = {x:?}: along the ray d = {ray:?} of the decision variables every row has G d <= 0 and c'd < 0")]
     Unbounded {
-        /// A parameter value where it happens.
+        /// A parameter value where the LP is feasible.
         x: Vec<f64>,
-        /// The bounding-box value reached.
-        big: f64,
+        /// The ray `d`: `G d <= 0` (equality rows: `Aeq d = 0`) and `c'd < 0`,
+        /// largest entry ±1.
+        ray: Vec<f64>,
     },
     /// Numerical failure of the exact simplex.
     #[error("numerical failure: {0}")]

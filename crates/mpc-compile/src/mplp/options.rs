@@ -11,8 +11,10 @@ pub struct MplpOptions {
     /// critical regions of width about 1e-6 were refused and left holes that the
     /// coverage check finds; `check_coverage_2d`.)
     pub min_radius: f64,
-    /// Bounding box `|z_i| <= big` on the decision variables; a box row that
-    /// carries a multiplier at an optimum is reported as unboundedness.
+    /// Bounding box `|z_i| <= big` on the decision variables, a device of the simplex
+    /// (a dual feasible start). Where a box row carries a multiplier at an optimum, the
+    /// LP is reported unbounded if it has a ray, and otherwise explored again under a
+    /// larger box.
     pub big: f64,
     /// Seed of the generic-point offsets (the output is a pure function of it).
     pub seed: u64,

@@ -31,7 +31,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::explore::{prepare, Prepared};
+use super::explore::{under_sufficient_box, Prepared, Stop};
 use super::form::InternalForm;
 use super::screening::RowScreening;
 use super::{Mplp, MplpError, MplpOptions, MplpStats};
@@ -82,6 +82,18 @@ pub fn solve_value_function(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<ValueFunction, MplpError> {
     let started = Instant::now();
+    under_sufficient_box(problem, screening, options, |prepared| {
+        explore_value(prepared, options, progress, started)
+    })
+}
+
+/// The value-function exploration of a prepared mpLP.
+fn explore_value(
+    prepared: Prepared,
+    options: &MplpOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    started: Instant,
+) -> Result<ValueFunction, Stop> {
     let Prepared {
         form,
         domain,
@@ -89,7 +101,7 @@ pub fn solve_value_function(
         hi,
         min_r,
         ..
-    } = prepare(problem, screening, options)?;
+    } = prepared;
     let mut oracle = Oracle {
         form: &form,
         options,
@@ -130,7 +142,7 @@ pub fn solve_value_function(
             .collect();
         let answer =
             |(x, warm): &(Vec<f64>, Vec<usize>)| oracle.evaluate(x, warm, &epi.interior, min_r);
-        let answers: Vec<(Result<Answer, MplpError>, MplpStats)> = if parallel {
+        let answers: Vec<(Result<Answer, Stop>, MplpStats)> = if parallel {
             points.par_iter().map(answer).collect()
         } else {
             points.iter().map(answer).collect()
@@ -159,7 +171,7 @@ pub fn solve_value_function(
     }
     let (pieces, feasible_set) = epi.result();
     if pieces.is_empty() {
-        return Err(MplpError::Infeasible);
+        return Err(Stop::from(MplpError::Infeasible));
     }
     let centre_optimiser = feasible_set.chebyshev_ball().and_then(|(c, _)| {
         match form.solve_at(&c, &form.start_basis(), &options.simplex) {
@@ -223,12 +235,7 @@ enum PointLp {
 
 impl Oracle<'_> {
     /// The LP at `x`, warm-started from `warm`.
-    fn solve(
-        &self,
-        x: &[f64],
-        warm: &[usize],
-        stats: &mut MplpStats,
-    ) -> Result<PointLp, MplpError> {
+    fn solve(&self, x: &[f64], warm: &[usize], stats: &mut MplpStats) -> Result<PointLp, Stop> {
         let mut start = warm.to_vec();
         for _ in 0..2 {
             stats.lps_solved += 1;
@@ -236,13 +243,12 @@ impl Oracle<'_> {
                 SimplexOutcome::Optimal(opt) => {
                     stats.pivots += opt.pivots;
                     if self.form.box_binding(&opt.basis, &opt.lambda) {
-                        return Err(MplpError::Unbounded {
-                            x: x.to_vec(),
-                            big: self.options.big,
-                        });
+                        return Err(self.form.binding_box(x.to_vec(), &self.options.simplex));
                     }
                     let Some(piece) = self.form.value_piece(&opt.basis) else {
-                        return Err(MplpError::Numerical("singular optimal basis".into()));
+                        return Err(Stop::from(MplpError::Numerical(
+                            "singular optimal basis".into(),
+                        )));
                     };
                     return Ok(PointLp::Optimal(Piece {
                         piece,
@@ -262,10 +268,12 @@ impl Oracle<'_> {
                     ))));
                 }
                 SimplexOutcome::BadStart => start = self.form.start_basis(),
-                SimplexOutcome::Failed(msg) => return Err(MplpError::Numerical(msg)),
+                SimplexOutcome::Failed(msg) => return Err(Stop::from(MplpError::Numerical(msg))),
             }
         }
-        Err(MplpError::Numerical("no dual feasible start basis".into()))
+        Err(Stop::from(MplpError::Numerical(
+            "no dual feasible start basis".into(),
+        )))
     }
 
     /// A feasible parameter (the Chebyshev centre of the domain within the Farkas
@@ -274,20 +282,20 @@ impl Oracle<'_> {
     fn feasible_start(
         &mut self,
         domain: &HPolytope,
-    ) -> Result<(Vec<f64>, Piece, Vec<(Vec<f64>, f64)>), MplpError> {
+    ) -> Result<(Vec<f64>, Piece, Vec<(Vec<f64>, f64)>), Stop> {
         let mut region = domain.clone();
         let mut cuts = Vec::new();
         let mut stats = MplpStats::default();
         for _ in 0..MAX_START_CUTS {
             let Some((centre, _)) = region.chebyshev_ball() else {
-                return Err(MplpError::Infeasible);
+                return Err(Stop::from(MplpError::Infeasible));
             };
             match self.solve(&centre, &self.form.start_basis(), &mut stats)? {
                 PointLp::Optimal(piece) => {
                     self.stats.add(&stats);
                     return Ok((centre, piece, cuts));
                 }
-                PointLp::Infeasible(None) => return Err(MplpError::Infeasible),
+                PointLp::Infeasible(None) => return Err(Stop::from(MplpError::Infeasible)),
                 PointLp::Infeasible(Some((a, b))) => {
                     region.a.push(a.clone());
                     region.b.push(b);
@@ -295,7 +303,9 @@ impl Oracle<'_> {
                 }
             }
         }
-        Err(MplpError::Numerical("no feasible parameter found".into()))
+        Err(Stop::from(MplpError::Numerical(
+            "no feasible parameter found".into(),
+        )))
     }
 
     /// The LP at vertex `x`; if it is infeasible only by round-off (the cut misses
@@ -307,12 +317,12 @@ impl Oracle<'_> {
         warm: &[usize],
         interior: &[f64],
         min_r: f64,
-    ) -> (Result<Answer, MplpError>, MplpStats) {
+    ) -> (Result<Answer, Stop>, MplpStats) {
         let mut stats = MplpStats::default();
         let answer = (|| {
             let (a, b) = match self.solve(x, warm, &mut stats)? {
                 PointLp::Optimal(p) => return Ok(Answer::Piece(p.piece, p.basis)),
-                PointLp::Infeasible(None) => return Err(MplpError::Infeasible),
+                PointLp::Infeasible(None) => return Err(Stop::from(MplpError::Infeasible)),
                 PointLp::Infeasible(Some(cut)) => cut,
             };
             let scale = x.iter().fold(1.0f64, |m, v| m.max(v.abs()));
@@ -337,7 +347,7 @@ impl Oracle<'_> {
                 .collect();
             match self.solve(&inside, warm, &mut stats)? {
                 PointLp::Optimal(p) => Ok(Answer::Piece(p.piece, p.basis)),
-                PointLp::Infeasible(None) => Err(MplpError::Infeasible),
+                PointLp::Infeasible(None) => Err(Stop::from(MplpError::Infeasible)),
                 PointLp::Infeasible(Some(_)) => Ok(Answer::Cut(a, b, warm.to_vec())),
             }
         })();
