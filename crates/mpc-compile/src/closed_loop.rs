@@ -35,7 +35,8 @@ use serde::Serialize;
 use crate::dp::{backward_pass, CompileError, CompileOptions, CostToGo, Silent};
 use crate::geometry::sample_simplex;
 use crate::spec::{Norm, Problem};
-use crate::verify::VIOLATION_TOL;
+use crate::tolerances::VERIFY_VIOLATION;
+use crate::tolerances::{CLOSED_LOOP_LOWER_BOUND, CLOSED_LOOP_ZERO_COST};
 
 pub use horizon_lp::{solve_known_theta, KnownThetaOutcome};
 pub use report::{ControllerSummary, DroppedState, RunOutcome, RunRecord, StudyReport};
@@ -47,11 +48,6 @@ pub use theta_aware::theta_aware_input;
 pub const CLAIRVOYANT_MPC_LABEL: &str = "clairvoyant-mpc";
 /// Label of the θ-aware diagnostic controller (reserved).
 pub const THETA_AWARE_LABEL: &str = "theta-aware-dp";
-/// A completed run violates the lower bound when
-/// `J_ctrl < J_opt − LOWER_BOUND_TOL · (1 + J_opt)`.
-pub const LOWER_BOUND_TOL: f64 = 1e-6;
-/// Runs whose optimal cost is at most this are left out of relative gaps.
-pub const ZERO_COST: f64 = 1e-9;
 /// Largest number of grid points accepted.
 pub const MAX_INITIAL_STATES: usize = 100_000;
 /// Largest number of closed-loop steps accepted.
@@ -357,7 +353,7 @@ fn process_point(
 ) -> Result<PointResult, ClosedLoopError> {
     let mut reasons = Vec::new();
     let state_set = &problem.state_set;
-    if violation(&state_set.a, &state_set.b, z0) > VIOLATION_TOL {
+    if violation(&state_set.a, &state_set.b, z0) > VERIFY_VIOLATION {
         reasons.push("outside Z".to_string());
     } else {
         for policy in policies {
@@ -525,7 +521,7 @@ fn empty_summary(label: &str, kind: &str) -> ControllerSummary {
 }
 
 fn gap_percent(cost: f64, reference: f64) -> Option<f64> {
-    (reference > ZERO_COST).then(|| (cost - reference) / reference * 100.0)
+    (reference > CLOSED_LOOP_ZERO_COST).then(|| (cost - reference) / reference * 100.0)
 }
 
 /// Fill the statistics of controller `c` from the runs.
@@ -556,14 +552,14 @@ fn summarise(summary: &mut ControllerSummary, c: usize, mpc: usize, runs: &[RunR
                         vs_mpc.extend(gap_percent(*cost, j_mpc));
                     }
                 }
-                if *max_violation > VIOLATION_TOL {
+                if *max_violation > VERIFY_VIOLATION {
                     summary.violation_runs += 1;
                 }
                 summary.max_violation = summary.max_violation.max(*max_violation);
-                if *terminal_violation > VIOLATION_TOL {
+                if *terminal_violation > VERIFY_VIOLATION {
                     summary.terminal_misses += 1;
                 }
-                if *cost < j_opt - LOWER_BOUND_TOL * (1.0 + j_opt) {
+                if *cost < j_opt - CLOSED_LOOP_LOWER_BOUND * (1.0 + j_opt) {
                     summary.lower_bound_violations += 1;
                 }
             }

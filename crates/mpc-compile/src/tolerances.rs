@@ -1,28 +1,122 @@
-//! Tolerances of the compiler, in one place.
+//! Every tolerance of the compiler, in one place, each with what it compares and why it
+//! has its value.
 //!
-//! Naming: `<WHERE>_<WHAT>`, where names the object compared (an mpLP row, a region,
-//! a polytope row, …) and what names the comparison (`ROW_ZERO`: a row counts as
-//! identically zero; `REDUNDANCY`: a row counts as implied; `VERTEX_TIGHT`: a vertex
-//! counts as on a row; …). Each states what it compares and why it has its value.
-//! The values are part of the output: changing one changes the stored tables.
+//! Naming: `<WHERE>_<WHAT>`. *Where* names the object or tool the comparison is about
+//! (`LP`, `MPLP` rows, critical `REGION`s, `POLYTOPE` rows, the `VALUE` function
+//! exploration, the region `CERTIFY`cate, the `COVERAGE` check, the `APPROXIMATE` first
+//! stage, the stored `TABLE`, `VERIFY`, `CLOSED_LOOP`); *what* names the decision:
+//! `ROW_ZERO` (a row counts as identically zero), `REDUNDANCY` (a row counts as implied),
+//! `VERTEX_TIGHT` (a vertex counts as on a row), `MEMBERSHIP` (a point counts as inside),
+//! `ACCEPT` / `VIOLATION` / `GAP` (a check passes).
+//!
+//! The values are part of the output: the pipeline's ones (`LP`, `MPLP`, `REGION`,
+//! `POLYTOPE`, `VALUE`, `TABLE_REGION_MEMBERSHIP`) shape the stored tables, whose bytes
+//! `make check-tables` compares; the checks' ones decide what passes.
+//!
+//! (The simplex's own tolerances are [`crate::lp::simplex::SimplexOptions`]; the runtime's
+//! are in `mpc_runtime`, which has no dependency on this crate.)
+
+// ---- Foundations: LP and polytopes -------------------------------------------------
+
+/// A direction `d` (largest entry ±1) is a ray of an LP `min c'y s.t. G y <= h` when
+/// `c'd < −this · ‖c‖₁` (and every row has `G_i d <= 0` within the simplex's primal
+/// tolerance): well above the round-off of an LP whose optimum is `d = 0`, far below the
+/// descent of a true ray (of order one on normalised rows).
+pub const LP_RAY_DESCENT: f64 = 1e-9;
+
+/// A polytope row whose normalised coefficients all lie below this is treated as
+/// `0 <= b` (and the set as empty if `b` is below minus this): the rows of the
+/// compiler's polytopes are built from data of order one, so only exact cancellation
+/// comes this close to zero.
+pub const POLYTOPE_ROW_ZERO: f64 = 1e-12;
+
+// ---- The mpLP: rows, regions, value function ---------------------------------------
 
 /// An affine row of the mpLP or of a critical region (rows scaled to unit largest
 /// coefficient) whose decision or parameter part has a norm at most this counts as
 /// identically zero: a parameter-only row, a region row that vanishes under the law
-/// (structural degeneracy), a Farkas cut that excludes every parameter.
+/// (structural degeneracy), a Farkas cut that excludes every parameter. Coarser than
+/// [`POLYTOPE_ROW_ZERO`]: region rows are products `G_j K − S_j` that carry the
+/// round-off of a basis inverse.
 pub const MPLP_ROW_ZERO: f64 = 1e-10;
 
-/// A row of a region or of the domain (normalised) counts as redundant when it cuts
-/// off less than this: coarse enough that rows repeated by round-off go, fine enough
-/// to keep the thin regions of width about 1e-6 that the exploration finds.
+/// A row of a region, a piece or the domain (normalised) counts as redundant when it cuts
+/// off less than this (also the polygon clipping tolerance): coarse enough that rows
+/// repeated by round-off go, fine enough to keep the thin regions of width about 1e-6
+/// that the exploration finds.
 pub const REGION_REDUNDANCY: f64 = 1e-9;
 
-/// Relative tolerance of "tight" in the n-D region construction's double
-/// description (rows cutting less than this off the region are redundant).
+/// Relative tolerance of "tight" in the n-D region construction's double description
+/// (rows cutting less than this off the region are redundant).
 pub const REGION_VERTEX_TIGHT: f64 = 1e-10;
 
-/// A direction `d` (largest entry ±1) is a ray of an LP `min c'y s.t. G y <= h` when
-/// `c'd < −this · ‖c‖₁` (and every row has `G_i d <= 0` within the simplex's primal
-/// tolerance): well above round-off of an LP whose optimum is `d = 0`, far below the
-/// descent of a true ray (of order one on normalised rows).
-pub const LP_RAY_DESCENT: f64 = 1e-9;
+/// Relative tolerance of equal value pieces and of a Farkas cut missing its vertex in
+/// the value-function exploration.
+pub const VALUE_PIECE_EQUAL: f64 = 1e-9;
+
+/// Relative tolerance of "tight" in the value-function exploration's double description,
+/// which is also the threshold of "q(v) above t_v". It must stay far below the accuracy
+/// wanted of J: with 1e-9 on lpv6 (t ≈ 10), vertices within 2e-8 of a new piece were kept
+/// as tight, their neighbours went unchecked, and J was missed by up to 9e-7 at some
+/// points; with 1e-11 the pieces equal those of the full partition.
+pub const VALUE_VERTEX_TIGHT: f64 = 1e-11;
+
+// ---- Checks of an mpLP solution ----------------------------------------------------
+
+/// Tolerance of the command-line `--certify` (relative): the accuracy asked of the LP
+/// optimum; a region certificate passes when its primal violation, dual residual and
+/// value mismatch are below it.
+pub const CERTIFY_ACCEPT: f64 = 1e-7;
+
+/// A row is active along a region's law when its residual is below this at every vertex
+/// (relative to the row's scale): an affine function zero at the vertices of a
+/// full-dimensional polytope is zero on it.
+pub const CERTIFY_ROW_ACTIVE: f64 = 1e-9;
+
+/// Relative slack by which every generator of a screened group must hold at every vertex
+/// for the group's rows to be skipped by the certificate (far above
+/// [`CERTIFY_ROW_ACTIVE`]).
+pub const CERTIFY_GROUP_SKIP: f64 = 1e-6;
+
+/// Resolution of the coverage check (relative to the feasible set's diameter):
+/// 10⁴ × the smallest region radius the exploration keeps, 10 × the runtime's region
+/// tolerance on the UR5 tables (diameter about 70).
+pub const COVERAGE_RESOLUTION: f64 = 1e-6;
+
+/// Region membership tolerance of the coverage check (a distance): the table's
+/// ([`TABLE_REGION_MEMBERSHIP`]), so that "covered" means "the runtime finds a region".
+pub const COVERAGE_REGION_MEMBERSHIP: f64 = 1e-7;
+
+/// Gaps between covered intervals shorter than this fraction of the coverage resolution
+/// are round-off, not holes.
+pub const COVERAGE_GAP_ROUND_OFF: f64 = 1e-3;
+
+/// Relative flatness below which two lifted triangles of the approximate first stage
+/// count as coplanar (no flip).
+pub const APPROXIMATE_FLIP_COPLANAR: f64 = 1e-10;
+
+// ---- The stored table ---------------------------------------------------------------
+
+/// Membership tolerance stored in the table (distance in ẑ units; region rows have unit
+/// 2-norm). Larger than the slivers dropped by the exploration.
+pub const TABLE_REGION_MEMBERSHIP: f64 = 1e-7;
+
+/// `mpc-compile check`: a stored region row counts as of unit 2-norm when its norm is
+/// within this of one (rows are normalised in double precision when written).
+pub const TABLE_ROW_UNIT_NORM: f64 = 1e-9;
+
+// ---- Tools on tables ----------------------------------------------------------------
+
+/// `verify`: largest accepted gap between the table's value and the implicit LP's.
+pub const VERIFY_VALUE_GAP: f64 = 1e-6;
+
+/// `verify` and the closed loop: constraint violation accepted (absolute, in the units
+/// of the spec rows).
+pub const VERIFY_VIOLATION: f64 = 1e-6;
+
+/// A completed closed-loop run violates the lower bound when
+/// `J_ctrl < J_opt − CLOSED_LOOP_LOWER_BOUND · (1 + J_opt)`.
+pub const CLOSED_LOOP_LOWER_BOUND: f64 = 1e-6;
+
+/// Closed-loop runs whose optimal cost is at most this are left out of relative gaps.
+pub const CLOSED_LOOP_ZERO_COST: f64 = 1e-9;

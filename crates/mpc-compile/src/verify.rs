@@ -23,13 +23,9 @@ use serde::Serialize;
 use crate::dp::{backward_pass, BuildObserver, CompileError, CompileOptions};
 use crate::geometry::{point_of, sample_simplex, HPolytope};
 use crate::lp::reference::{solve_lp, LpOutcome};
-use crate::lp::simplex::{solve_boxed, SimplexOutcome, SimplexOptions};
+use crate::lp::simplex::{solve_boxed, SimplexOptions, SimplexOutcome};
 use crate::spec::Problem;
-
-/// Acceptance thresholds.
-pub const VALUE_GAP_TOL: f64 = 1e-6;
-/// Constraint violation accepted (absolute, in the units of the spec rows).
-pub const VIOLATION_TOL: f64 = 1e-6;
+use crate::tolerances::{VERIFY_VALUE_GAP, VERIFY_VIOLATION};
 
 /// Verification result (the JSON of `mpc-compile verify --json`).
 #[derive(Clone, Debug, Default, Serialize)]
@@ -341,8 +337,8 @@ pub fn verify_with(
     }
     rep.passed = rep.outside_but_feasible == 0
         && rep.inside_but_infeasible == 0
-        && rep.max_value_gap <= VALUE_GAP_TOL
-        && rep.max_constraint_violation <= VIOLATION_TOL
+        && rep.max_value_gap <= VERIFY_VALUE_GAP
+        && rep.max_constraint_violation <= VERIFY_VIOLATION
         && rep.solver_failures == 0;
     Ok(rep)
 }

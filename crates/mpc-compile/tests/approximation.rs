@@ -2,7 +2,7 @@
 //! can fail, and the table against the implicit LP at random points.
 
 use mpc_compile::dp::{compile, CompileError, CompileOptions, Silent};
-use mpc_compile::mplp::{certify_approximation, ApproximationOptions, CERTIFY_TOL};
+use mpc_compile::mplp::{certify_approximation, ApproximationOptions};
 use mpc_compile::spec::{Problem, SpecErrorKind};
 use mpc_compile::table::{write_scheduled_table_tail, TailSections, WriteOptions};
 use mpc_compile::verify::verify;
@@ -10,6 +10,7 @@ use mpc_runtime::Table;
 
 mod common;
 use common::spec_text;
+use mpc_compile::tolerances::CERTIFY_ACCEPT;
 
 fn approx(text: &str, table: &str) -> String {
     format!("{text}\n[approximation]\n{table}\n")
@@ -37,7 +38,7 @@ fn certified_build(text: &str) -> (Problem, mpc_compile::dp::Compiled, Vec<u8>) 
     )
     .unwrap_or_else(|e| panic!("{e}"));
     let cert = compiled.report.first_stage_certificate.as_ref().unwrap();
-    assert!(cert.passed(CERTIFY_TOL), "{cert:?}");
+    assert!(cert.passed(CERTIFY_ACCEPT), "{cert:?}");
     let tail = TailSections {
         approximation: Some(&compiled.approximation),
         signer: None,
@@ -102,14 +103,14 @@ fn the_certificate_catches_a_perturbed_vertex_solution_and_a_too_large_simplex()
     let opts = options(&problem);
     let mplp = &piece.first_stage.mplp;
     // Unchanged: passes.
-    assert!(certify_approximation(mplp, &piece.solution, &opts).passed(CERTIFY_TOL));
+    assert!(certify_approximation(mplp, &piece.solution, &opts).passed(CERTIFY_ACCEPT));
     // A perturbed law (the input moved by 0.3 on one region): infeasible or mispriced.
     let mut bad = piece.solution.clone();
     let u = piece.first_stage.layout.u(0, 0);
     let r = bad.regions.len() / 2;
     bad.regions[r].offset[u] += 0.3;
     let cert = certify_approximation(mplp, &bad, &opts);
-    assert!(!cert.passed(CERTIFY_TOL), "{cert:?}");
+    assert!(!cert.passed(CERTIFY_ACCEPT), "{cert:?}");
     // The same triangles judged against a 1e-6 tolerance: too large, the bound LPs fail.
     let strict = ApproximationOptions {
         tolerance_abs: 1e-6,
@@ -118,7 +119,7 @@ fn the_certificate_catches_a_perturbed_vertex_solution_and_a_too_large_simplex()
     };
     let cert = certify_approximation(mplp, &piece.solution, &strict);
     assert!(cert.dual_failure_count > 0, "{cert:?}");
-    assert!(!cert.passed(CERTIFY_TOL));
+    assert!(!cert.passed(CERTIFY_ACCEPT));
 }
 
 #[test]

@@ -256,7 +256,7 @@ fn verify_with_the_simplex_reference_agrees_with_clarabel() {
 #[test]
 fn coverage_uses_the_table_region_tolerance() {
     assert_eq!(
-        mpc_compile::mplp::COVERAGE_REGION_TOL,
-        mpc_compile::dp::REGION_TOLERANCE
+        mpc_compile::tolerances::COVERAGE_REGION_MEMBERSHIP,
+        mpc_compile::tolerances::TABLE_REGION_MEMBERSHIP
     );
 }

@@ -222,3 +222,32 @@ fn unbounded_mplp_is_refused_with_its_ray() {
     let msg = approximate(&p2, &options).unwrap_err().to_string();
     assert!(msg.contains("ray d = [1.0]"), "{msg}");
 }
+
+#[test]
+fn large_bounded_parameter_sets_are_told_from_unbounded_ones() {
+    use mpc_compile::geometry::HPolytope;
+    // |x| <= 2e7 is bounded: its support is exact (it was clipped at the 1e7 box) and
+    // it has no recession direction; x <= 1 alone has one.
+    let big = HPolytope::new(vec![vec![1.0], vec![-1.0]], vec![2e7, 2e7]);
+    assert_eq!(big.support(&[1.0]), Some(2e7));
+    assert_eq!(big.bounding_box(), Some((vec![-2e7], vec![2e7])));
+    assert_eq!(big.recession_direction(), None);
+    let half_line = HPolytope::new(vec![vec![1.0]], vec![1.0]);
+    assert_eq!(half_line.recession_direction(), Some(vec![-1.0]));
+
+    // An mpLP over it is refused naming the reach (it was called "unbounded").
+    let p = Mplp {
+        c: vec![1.0],
+        d: vec![],
+        g: vec![vec![-1.0], vec![-1.0]],
+        w: vec![0.0, 0.0],
+        s: vec![vec![-1.0], vec![1.0]],
+        aeq: vec![],
+        beq: vec![],
+        seq: vec![],
+        a_th: big.a.clone(),
+        b_th: big.b.clone(),
+    };
+    let msg = solve(&p, &MplpOptions::default()).unwrap_err().to_string();
+    assert!(msg.contains("it reaches |x| = 2e7"), "{msg}");
+}

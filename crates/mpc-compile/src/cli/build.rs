@@ -7,8 +7,8 @@ use std::process::ExitCode;
 use anyhow::Context;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mpc_compile::dp::{self, BuildObserver, CompileOptions, StageReport};
-use mpc_compile::mplp::CERTIFY_TOL;
 use mpc_compile::table::{write_scheduled_table_tail, TailSections, TreeOptions, WriteOptions};
+use mpc_compile::tolerances::CERTIFY_ACCEPT;
 
 use super::files::{create_output_dir, load_spec, refuse_same_file, write_output};
 
@@ -154,7 +154,7 @@ pub fn run(
     }
     if let Some(c) = &compiled.report.first_stage_certificate {
         eprintln!("{}", c.summary());
-        if !c.passed(CERTIFY_TOL) {
+        if !c.passed(CERTIFY_ACCEPT) {
             let gap = c
                 .coverage
                 .as_ref()
@@ -163,7 +163,7 @@ pub fn run(
                 .map_or(String::new(), |x| format!(", uncovered ẑ {x:?}"));
             eprintln!(
                 "error: {}: the first-stage regions fail their certificate (tolerance \
-                 {CERTIFY_TOL:e}; worst region {:?}, regions without multipliers \
+                 {CERTIFY_ACCEPT:e}; worst region {:?}, regions without multipliers \
                  {:?}{gap}); the table is not written",
                 spec.display(),
                 c.worst_primal_region,

@@ -4,9 +4,10 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use mpc_compile::mplp::{self, Mplp, MplpOptions, CERTIFY_TOL};
+use mpc_compile::mplp::{self, Mplp, MplpOptions};
 
 use super::files::{read_text, write_output};
+use mpc_compile::tolerances::CERTIFY_ACCEPT;
 
 pub fn run(input: &Path, output: &Path, certify: bool) -> anyhow::Result<ExitCode> {
     let text = read_text(input, "mpLP input")?;
@@ -29,11 +30,11 @@ pub fn run(input: &Path, output: &Path, certify: bool) -> anyhow::Result<ExitCod
     );
     if let Some(c) = certificate {
         eprintln!("{}", c.summary());
-        if !c.passed(CERTIFY_TOL) {
-            eprintln!("certificate FAILED (tolerance {CERTIFY_TOL:e})");
+        if !c.passed(CERTIFY_ACCEPT) {
+            eprintln!("certificate FAILED (tolerance {CERTIFY_ACCEPT:e})");
             return Ok(ExitCode::from(1));
         }
-        eprintln!("certificate PASSED (tolerance {CERTIFY_TOL:e})");
+        eprintln!("certificate PASSED (tolerance {CERTIFY_ACCEPT:e})");
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -5,10 +5,11 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use mpc_compile::spec::hex;
-use mpc_compile::verify::{verify_with, Reference, VALUE_GAP_TOL, VIOLATION_TOL};
+use mpc_compile::verify::{verify_with, Reference};
 
 use super::files::load_spec;
 use mpc_compile::table::{parse_table, read_table_bytes};
+use mpc_compile::tolerances::{VERIFY_VALUE_GAP, VERIFY_VIOLATION};
 
 pub fn run(
     spec: &Path,
@@ -45,9 +46,9 @@ pub fn run(
             report.outside_but_feasible,
             report.inside_but_infeasible,
             report.max_value_gap,
-            VALUE_GAP_TOL,
+            VERIFY_VALUE_GAP,
             report.max_constraint_violation,
-            VIOLATION_TOL,
+            VERIFY_VIOLATION,
             report.solver_failures
         );
         outln!(

@@ -99,7 +99,7 @@ pub struct ControllerSummary {
     pub infeasible_runs: usize,
     /// Runs stopped by a solver failure (LP-based controllers only).
     pub solver_failed_runs: usize,
-    /// Completed runs with `J_opt <= ZERO_COST`, left out of the relative gaps.
+    /// Completed runs with `J_opt <= CLOSED_LOOP_ZERO_COST`, left out of the relative gaps.
     pub zero_cost_runs: usize,
     /// Mean closed-loop cost over completed runs.
     pub mean_cost: Option<f64>,
@@ -112,13 +112,13 @@ pub struct ControllerSummary {
     /// `(J − J_mpc) / J_mpc · 100` over runs both completed (`None` for the
     /// clairvoyant MPC itself).
     pub gap_vs_clairvoyant_mpc_percent: Option<GapStats>,
-    /// Completed runs with `max_violation > VIOLATION_TOL`.
+    /// Completed runs with `max_violation > VERIFY_VIOLATION`.
     pub violation_runs: usize,
     /// Largest `max_violation` over completed runs.
     pub max_violation: f64,
-    /// Completed runs with `terminal_violation > VIOLATION_TOL`.
+    /// Completed runs with `terminal_violation > VERIFY_VIOLATION`.
     pub terminal_misses: usize,
-    /// Completed runs cheaper than the whole-run LP beyond [`LOWER_BOUND_TOL`]
+    /// Completed runs cheaper than the whole-run LP beyond [`CLOSED_LOOP_LOWER_BOUND`]
     /// (impossible for a constraint-satisfying run: a failed self-check).
     pub lower_bound_violations: usize,
 }

@@ -6,10 +6,7 @@ use super::StageLayout;
 use crate::mplp::MplpSolution;
 use crate::spec::Problem;
 use crate::table::{AffineLaw, ExplicitController, Region};
-
-/// Membership tolerance stored in the table (distance in ẑ units; region rows
-/// have unit 2-norm). Larger than the slivers dropped by the exploration.
-pub const REGION_TOLERANCE: f64 = 1e-7;
+use crate::tolerances::TABLE_REGION_MEMBERSHIP;
 
 /// Regions of the first-stage solution with their `u_α` laws; identical laws are
 /// shared. Region order is the mpLP output order (the tie rule).
@@ -65,7 +62,7 @@ pub fn controller_from_first_stage(
         f_vertices: problem.f.clone(),
         laws,
         regions,
-        region_tolerance: REGION_TOLERANCE,
+        region_tolerance: TABLE_REGION_MEMBERSHIP,
         spec_hash: problem.canonical_hash(),
     }
 }

@@ -13,7 +13,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-pub use controller::{controller_from_first_stage, REGION_TOLERANCE};
+pub use controller::controller_from_first_stage;
 pub use stage::{CostToGo, PolyaRowStats, StageBuilder, StageLayout, StageLp};
 
 use crate::geometry::HPolytope;
@@ -23,6 +23,7 @@ use crate::spec::{Norm, Problem};
 use crate::table::{
     ApproximationRecord, ControllerPiece, ScheduledController, SCHEDULING_TOLERANCE,
 };
+use crate::tolerances::TABLE_REGION_MEMBERSHIP;
 
 /// Errors of the dynamic program.
 #[derive(Debug, thiserror::Error)]
@@ -803,7 +804,7 @@ pub fn compile(
             .collect(),
         f_vertices: problem.f.clone(),
         pieces: controller_pieces,
-        region_tolerance: REGION_TOLERANCE,
+        region_tolerance: TABLE_REGION_MEMBERSHIP,
         scheduling_tolerance: SCHEDULING_TOLERANCE,
         spec_hash,
     };

@@ -1,12 +1,12 @@
 use crate::dense::dot;
-use crate::lp::simplex::{solve_boxed, solve_boxed_flat, SimplexOutcome, SimplexOptions};
+use crate::lp::simplex::{
+    solve_box_free, solve_boxed, solve_boxed_flat, InequalityLp, SimplexOptions, SimplexOutcome,
+};
+use crate::tolerances::POLYTOPE_ROW_ZERO;
 
-/// Bounding box used to keep the small geometric LPs bounded. Parameter sets of
-/// the compiler are bounded polytopes far inside it.
+/// Starting bounding box of the small geometric LPs (a device of the simplex; see
+/// [`HPolytope::support`] for where it binds).
 pub const GEOMETRY_BIG: f64 = 1e7;
-
-/// Rows whose normalised coefficients are all below this are treated as `0 <= b`.
-const ZERO_ROW: f64 = 1e-12;
 
 /// An H-polytope `{x : a x <= b}` (rows dense, any number of them). The one polytope type
 /// of the crate: the validated spec's sets are this type too (`spec::polytope` adds the
@@ -98,8 +98,8 @@ impl HPolytope {
         let mut b = Vec::with_capacity(self.len());
         for (r, &bi) in self.a.iter().zip(&self.b) {
             let norm = r.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if norm <= ZERO_ROW {
-                if bi < -ZERO_ROW {
+            if norm <= POLYTOPE_ROW_ZERO {
+                if bi < -POLYTOPE_ROW_ZERO {
                     a.push(vec![0.0; n]);
                     b.push(-1.0);
                 }
@@ -128,13 +128,7 @@ impl HPolytope {
         }
         let mut c = vec![0.0; n + 1];
         c[n] = -1.0;
-        let (out, _) = solve_boxed(
-            &c,
-            &rows,
-            &self.b,
-            GEOMETRY_BIG,
-            &SimplexOptions::default(),
-        );
+        let (out, _) = solve_boxed(&c, &rows, &self.b, GEOMETRY_BIG, &SimplexOptions::default());
         match out {
             SimplexOutcome::Optimal(opt) => {
                 let radius = opt.y[n];
@@ -149,20 +143,36 @@ impl HPolytope {
     }
 
     /// `max c'x` over the polytope (None if empty or failed; clipped by the
-    /// geometry box if unbounded).
+    /// geometry box if unbounded in direction `c`). Exact however large: where the
+    /// box binds and no ray certifies unboundedness, the LP is solved again under a
+    /// larger box ([`solve_box_free`]).
     pub fn support(&self, c: &[f64]) -> Option<f64> {
         let neg: Vec<f64> = c.iter().map(|v| -v).collect();
-        let (out, _) = solve_boxed(
-            &neg,
-            &self.a,
-            &self.b,
-            GEOMETRY_BIG,
-            &SimplexOptions::default(),
-        );
+        let settings = SimplexOptions::default();
+        let (mut out, binding) = solve_boxed(&neg, &self.a, &self.b, GEOMETRY_BIG, &settings);
+        if binding
+            && InequalityLp::new(&neg, &self.a)
+                .recession_ray(self.len(), &settings)
+                .is_none()
+        {
+            out = solve_box_free(&neg, &self.a, &self.b, GEOMETRY_BIG, &settings).ok()?;
+        }
         match out {
             SimplexOutcome::Optimal(opt) => Some(-opt.value),
             _ => None,
         }
+    }
+
+    /// A direction `d != 0` (largest entry ±1) with `a d <= 0` for every row, along
+    /// which the polytope is unbounded; None if it is bounded (or empty).
+    pub fn recession_direction(&self) -> Option<Vec<f64>> {
+        let settings = SimplexOptions::default();
+        let n = self.dim();
+        (0..2 * n).find_map(|k| {
+            let mut c = vec![0.0; n];
+            c[k / 2] = if k % 2 == 0 { -1.0 } else { 1.0 };
+            InequalityLp::new(&c, &self.a).recession_ray(self.len(), &settings)
+        })
     }
 
     /// Axis-aligned bounding box `(lower, upper)`, None when empty.

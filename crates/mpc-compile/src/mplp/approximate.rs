@@ -29,6 +29,7 @@ use serde::Serialize;
 use super::{CriticalRegion, Mplp, MplpSolution, MplpStats};
 use crate::geometry::HPolytope;
 use crate::lp::simplex::{solve_box_free, SimplexOptions, SimplexOutcome};
+use crate::tolerances::APPROXIMATE_FLIP_COPLANAR;
 
 /// Settings of [`approximate`].
 #[derive(Clone, Debug, PartialEq)]
@@ -87,8 +88,6 @@ pub enum ApproximationError {
 /// Starting bounding box of the LPs, enlarged where it binds without a ray
 /// ([`solve_box_free`]).
 const BIG: f64 = 1e7;
-/// Relative flatness below which two lifted triangles count as coplanar (no flip).
-const FLIP_TOL: f64 = 1e-10;
 /// The mixes μ of the absolute and relative tolerance tried on a triangle (μ = 1, the
 /// absolute bound alone, is tried first).
 const MIXES: [f64; 4] = [0.0, 0.5, 0.25, 0.75];
@@ -358,7 +357,7 @@ impl Triangulation {
                     .max(self.j[b].abs())
                     .max(self.j[c].abs())
                     .max(self.j[d].abs());
-            if self.j[d] >= plane - FLIP_TOL * scale {
+            if self.j[d] >= plane - APPROXIMATE_FLIP_COPLANAR * scale {
                 continue;
             }
             self.remove_tri(t1);
@@ -793,8 +792,8 @@ pub fn certify_approximation(
     }
     cert.coverage = super::check_coverage_2d(
         solution,
-        super::certify::COVERAGE_DELTA,
-        super::certify::COVERAGE_REGION_TOL,
+        crate::tolerances::COVERAGE_RESOLUTION,
+        crate::tolerances::COVERAGE_REGION_MEMBERSHIP,
     );
     cert.seconds = started.elapsed().as_secs_f64();
     cert

@@ -16,7 +16,7 @@
 //! exploration uses; regions with too many subsets fall back to the double
 //! description. The multipliers come from clarabel, not from the simplex basis.
 //! Coverage (no holes between regions) is checked for two parameters only (every
-//! UR5 subsystem): no hole containing a disc of radius 2δ, δ = `COVERAGE_DELTA` ×
+//! UR5 subsystem): no hole containing a disc of radius 2δ, δ = `COVERAGE_RESOLUTION` ×
 //! diameter ([`check_coverage_2d`]). In other dimensions it stays with sampling
 //! (`verify`, `tests/mplp_vs_lp.rs`).
 
@@ -26,25 +26,13 @@ use super::coverage::{check_coverage_2d, CoverageCertificate};
 use super::{CriticalRegion, Mplp, MplpSolution, RowScreening};
 use crate::geometry::DoubleDescription;
 use crate::lp::reference::{solve_lp, LpOutcome};
+use crate::tolerances::{
+    CERTIFY_GROUP_SKIP, CERTIFY_ROW_ACTIVE, COVERAGE_REGION_MEMBERSHIP, COVERAGE_RESOLUTION,
+};
 
 /// Largest number of row subsets enumerated per region before the double
 /// description is used for its vertices.
 const MAX_SUBSETS: usize = 200_000;
-/// Resolution of the coverage check (relative to the feasible set's diameter):
-/// 10⁴ × the smallest region radius the exploration keeps, 10 × the runtime's
-/// region tolerance on the UR5 tables (diameter about 70).
-pub const COVERAGE_DELTA: f64 = 1e-6;
-/// Region membership tolerance of the coverage check (a distance): the table's
-/// (`dp::controller::REGION_TOLERANCE`), so that "covered" means "the runtime finds
-/// a region".
-pub const COVERAGE_REGION_TOL: f64 = 1e-7;
-/// Relative slack by which every generator of a group must hold at every vertex for
-/// the group's rows to be skipped (far above `ACTIVE_TOL`).
-const SKIP_MARGIN: f64 = 1e-6;
-/// A row is active along the law when its residual is below this at every vertex
-/// (relative to the row's scale): an affine function zero at the vertices of a
-/// full-dimensional polytope is zero on it.
-const ACTIVE_TOL: f64 = 1e-9;
 
 /// Result of [`certify`]. Residuals are relative: divided by
 /// `max(1, max |coefficient|)` of the row they belong to.
@@ -71,17 +59,13 @@ pub struct RegionCertificate {
     pub max_value_mismatch: f64,
     /// Regions without any vertex (empty or not bounded: a defect).
     pub regions_without_vertices: usize,
-    /// Coverage of a two-parameter partition at resolution `COVERAGE_DELTA`
+    /// Coverage of a two-parameter partition at resolution `COVERAGE_RESOLUTION`
     /// ([`check_coverage_2d`]); None in other dimensions.
     #[serde(default)]
     pub coverage: Option<CoverageCertificate>,
     /// Seconds taken by the certificate.
     pub seconds: f64,
 }
-
-/// Tolerance of the command-line `--certify`: the issue's accuracy of the LP
-/// optimum (relative).
-pub const CERTIFY_TOL: f64 = 1e-7;
 
 impl RegionCertificate {
     /// The certificate of several partitions (scheduling pieces) side by side: counts add up,
@@ -199,7 +183,7 @@ pub fn certify(problem: &Mplp, solution: &MplpSolution) -> RegionCertificate {
 
 /// [`certify`] reading only the rows that can matter: a group of `screening` whose
 /// generators are all clearly slack at a region's vertices (along its law; by
-/// more than `SKIP_MARGIN`, relative) has every row slack there by about as much
+/// more than `CERTIFY_GROUP_SKIP`, relative) has every row slack there by about as much
 /// (the screening contract: a row is a nonnegative combination of the generators
 /// with a looser constant), hence violated nowhere on the region and active
 /// nowhere; its rows are skipped. (Merely "slack < 0" is not enough: a generator
@@ -245,7 +229,7 @@ pub fn certify_screened(
                 region_violation = region_violation.max(residual);
                 largest = largest.max(residual.abs());
             }
-            if largest <= ACTIVE_TOL {
+            if largest <= CERTIFY_ROW_ACTIVE {
                 active.push(i);
             }
         }
@@ -269,7 +253,7 @@ pub fn certify_screened(
             }
         }
     }
-    cert.coverage = check_coverage_2d(solution, COVERAGE_DELTA, COVERAGE_REGION_TOL);
+    cert.coverage = check_coverage_2d(solution, COVERAGE_RESOLUTION, COVERAGE_REGION_MEMBERSHIP);
     cert.seconds = started.elapsed().as_secs_f64();
     cert
 }
@@ -319,7 +303,7 @@ impl RowSets {
                 .map(|gen| {
                     !vertices.iter().zip(laws).all(|(v, z)| {
                         gen.g.iter().zip(&gen.s).zip(&gen.w).all(|((g, s), &w)| {
-                            dot(g, z) - w - dot(s, v) < -SKIP_MARGIN * row_scale(g, s, w)
+                            dot(g, z) - w - dot(s, v) < -CERTIFY_GROUP_SKIP * row_scale(g, s, w)
                         })
                     })
                 })

@@ -15,6 +15,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::MplpSolution;
+use crate::tolerances::COVERAGE_GAP_ROUND_OFF;
 
 /// Result of [`check_coverage_2d`].
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -44,9 +45,6 @@ impl CoverageCertificate {
         self.max_gap < 2.0 * 3f64.sqrt() * self.delta
     }
 }
-
-/// Gaps shorter than this fraction of δ are round-off between intervals.
-const GAP_TOL: f64 = 1e-3;
 
 /// Check the partition of a two-parameter solution at resolution
 /// `delta_rel × (diameter of the feasible set's box)`, a point being in a region
@@ -111,7 +109,7 @@ pub fn check_coverage_2d(
             }
             if let Some((gap, t)) = longest_gap(&mut covered) {
                 let gap = gap * length;
-                if gap > GAP_TOL * delta {
+                if gap > COVERAGE_GAP_ROUND_OFF * delta {
                     cert.uncovered_edges += 1;
                     if gap > cert.max_gap {
                         cert.max_gap = gap;

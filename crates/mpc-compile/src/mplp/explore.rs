@@ -96,12 +96,20 @@ pub(super) fn prepare(
         .map(|(l, h)| (h - l) * (h - l))
         .sum::<f64>()
         .sqrt();
-    if lo
-        .iter()
-        .chain(&hi)
-        .any(|v| v.abs() >= 0.5 * crate::geometry::GEOMETRY_BIG)
-    {
-        return Err(MplpError::BadParameterSet("unbounded".into()));
+    // A set reaching half the geometry box is refused: unbounded if it has a
+    // recession direction, otherwise too large for the box `|z_i| <= big` (an optimum
+    // there lies outside it, and the box would cut parameters away as infeasible).
+    let reach = lo.iter().chain(&hi).fold(0.0f64, |r, v| r.max(v.abs()));
+    if reach >= 0.5 * crate::geometry::GEOMETRY_BIG {
+        return Err(MplpError::BadParameterSet(
+            match domain.recession_direction() {
+                Some(d) => format!("unbounded along the direction {d:?}"),
+                None => format!(
+                    "it reaches |x| = {reach:e}; parameter sets must lie within |x_k| < {:e}",
+                    0.5 * crate::geometry::GEOMETRY_BIG
+                ),
+            },
+        ));
     }
     let domain = domain.remove_redundant(REGION_REDUNDANCY);
     let min_r = options.min_radius * diameter.max(1e-300);

@@ -98,9 +98,7 @@ pub use approximate::{
     approximate, certify_approximation, ApproximationError, ApproximationOptions,
     ApproximationReport,
 };
-pub use certify::{
-    certify, certify_screened, RegionCertificate, CERTIFY_TOL, COVERAGE_DELTA, COVERAGE_REGION_TOL,
-};
+pub use certify::{certify, certify_screened, RegionCertificate};
 pub use coverage::{check_coverage_2d, CoverageCertificate};
 pub use explore::{solve, solve_screened, solve_with_progress};
 pub use options::MplpOptions;

@@ -39,6 +39,7 @@ use crate::dense::dot;
 use crate::geometry::{affine_rank, Cut, DoubleDescription, HPolytope};
 use crate::lp::simplex::SimplexOutcome;
 use crate::tolerances::{MPLP_ROW_ZERO, REGION_REDUNDANCY};
+use crate::tolerances::{VALUE_PIECE_EQUAL, VALUE_VERTEX_TIGHT};
 
 /// The value function of an mpLP as the max of affine pieces on its feasible set.
 #[derive(Clone, Debug)]
@@ -59,14 +60,6 @@ pub struct ValueFunction {
     pub stats: MplpStats,
 }
 
-/// Relative tolerance of equal pieces and of a Farkas cut missing its vertex.
-const VALUE_TOL: f64 = 1e-9;
-/// Relative tolerance of "tight" in the double description, which is also the
-/// threshold of "q(v) above t_v". It must stay far below the accuracy wanted of J:
-/// with 1e-9 on lpv6 (t ≈ 10), vertices within 2e-8 of a new piece were kept as
-/// tight, their neighbours went unchecked, and J was missed by up to 9e-7 at some
-/// points; with 1e-11 the pieces equal those of the full partition.
-const TIGHT_TOL: f64 = 1e-11;
 /// Vertices whose LPs are solved together (fixed: the result must not depend on
 /// the number of threads).
 const BATCH: usize = 32;
@@ -191,15 +184,15 @@ fn explore_value(
     })
 }
 
-/// Index of a piece equal to `(a, b)` within [`VALUE_TOL`].
+/// Index of a piece equal to `(a, b)` within [`VALUE_PIECE_EQUAL`].
 fn find_piece(pieces: &[(Vec<f64>, f64)], a: &[f64], b: f64) -> Option<usize> {
     let scale = 1.0 + b.abs() + a.iter().map(|v| v.abs()).sum::<f64>();
     pieces.iter().position(|(pa, pb)| {
-        (pb - b).abs() <= VALUE_TOL * scale
+        (pb - b).abs() <= VALUE_PIECE_EQUAL * scale
             && pa
                 .iter()
                 .zip(a)
-                .all(|(p, q)| (p - q).abs() <= VALUE_TOL * scale)
+                .all(|(p, q)| (p - q).abs() <= VALUE_PIECE_EQUAL * scale)
     })
 }
 
@@ -326,7 +319,7 @@ impl Oracle<'_> {
                 PointLp::Infeasible(Some(cut)) => cut,
             };
             let scale = x.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-            if dot(&a, x) - b > VALUE_TOL * scale {
+            if dot(&a, x) - b > VALUE_PIECE_EQUAL * scale {
                 return Ok(Answer::Cut(a, b, warm.to_vec()));
             }
             let dist = x
@@ -408,7 +401,7 @@ impl Epigraph {
         let mut up = vec![0.0; nx + 1];
         up[nx] = 1.0;
         gens.push((up, true));
-        let dd = DoubleDescription::new(nx + 1, rows, gens, TIGHT_TOL);
+        let dd = DoubleDescription::new(nx + 1, rows, gens, VALUE_VERTEX_TIGHT);
         let mut piece_rows = vec![None; 2 * nx];
         piece_rows.push(Some(first.clone()));
         let mut epi = Self {

@@ -15,6 +15,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::geometry::HPolytope;
+use crate::tolerances::TABLE_ROW_UNIT_NORM;
 
 /// Thresholds of [`check_table`].
 #[derive(Clone, Debug)]
@@ -71,7 +72,6 @@ pub struct CheckReport {
     pub failures: Vec<String>,
 }
 
-const ROW_NORM_TOL: f64 = 1e-9;
 /// Most failures kept per kind and piece (the count is reported).
 const KEEP: usize = 5;
 
@@ -191,7 +191,7 @@ fn check_piece(
         for (i, row) in poly.a.iter().enumerate() {
             let e = (row.iter().map(|x| x * x).sum::<f64>().sqrt() - 1.0).abs();
             pc.max_row_norm_error = pc.max_row_norm_error.max(e);
-            if !within(e, ROW_NORM_TOL) {
+            if !within(e, TABLE_ROW_UNIT_NORM) {
                 f.push(
                     "row norm",
                     format!("{pre}region {r} row {i}: norm differs from 1 by {e:.3e}"),
@@ -204,7 +204,7 @@ fn check_piece(
     while let Some((n, _)) = part.tree_plane(i) {
         let e = (n.iter().map(|x| x * x).sum::<f64>().sqrt() - 1.0).abs();
         pc.max_row_norm_error = pc.max_row_norm_error.max(e);
-        if !within(e, ROW_NORM_TOL) {
+        if !within(e, TABLE_ROW_UNIT_NORM) {
             f.push(
                 "tree plane norm",
                 format!("{pre}tree plane {i}: norm differs from 1 by {e:.3e}"),

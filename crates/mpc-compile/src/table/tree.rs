@@ -17,7 +17,7 @@ use std::collections::BTreeSet;
 use mpc_runtime::{Table, TableError, MAX_TREE_DEPTH};
 
 use super::{ExplicitController, TableWriteError};
-use crate::lp::simplex::{solve_boxed, SimplexOutcome, SimplexOptions};
+use crate::lp::simplex::{solve_boxed, SimplexOptions, SimplexOutcome};
 
 /// Box |ẑ_i| ≤ TREE_LP_BIG that starts the simplex (regions lie in the bounded exploration
 /// box, far inside it); an optimum on this box means "unbounded" for the bounding boxes.
