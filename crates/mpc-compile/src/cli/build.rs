@@ -10,10 +10,10 @@ use mpc_compile::dp::{
     self, BuildObserver, CheckpointMode, Checkpoints, CompileOptions, Compiled, StageReport,
     UnitKey,
 };
-use mpc_compile::mplp::CERTIFY_TOL;
 use mpc_compile::table::{write_scheduled_table_tail, TailSections, TreeOptions, WriteOptions};
+use mpc_compile::tolerances::CERTIFY_ACCEPT;
 
-use super::inspect::{create_output_dir, load_spec, refuse_same_file, write_output};
+use super::files::{create_output_dir, load_spec, refuse_same_file, write_output};
 
 /// Progress bars on stderr (only drawn when stderr is a terminal).
 pub(super) struct Bars {
@@ -151,7 +151,7 @@ pub(super) fn check_output_paths(
     refuse_same_file(spec, output, "-o")?;
     if let Some(r) = report {
         refuse_same_file(spec, r, "--report")?;
-        if r == output || super::inspect::same_file(r, output) {
+        if r == output || super::files::same_file(r, output) {
             anyhow::bail!(
                 "--report '{}' and -o '{}' are the same file; give two paths",
                 r.display(),
@@ -248,7 +248,7 @@ pub(super) fn write_compiled(
     }
     if let Some(c) = &compiled.report.first_stage_certificate {
         eprintln!("{}", c.summary());
-        if !c.passed(CERTIFY_TOL) {
+        if !c.passed(CERTIFY_ACCEPT) {
             let gap = c
                 .coverage
                 .as_ref()
@@ -257,7 +257,7 @@ pub(super) fn write_compiled(
                 .map_or(String::new(), |x| format!(", uncovered ẑ {x:?}"));
             eprintln!(
                 "error: {}: the first-stage regions fail their certificate (tolerance \
-                 {CERTIFY_TOL:e}; worst region {:?}, regions without multipliers \
+                 {CERTIFY_ACCEPT:e}; worst region {:?}, regions without multipliers \
                  {:?}{gap}); the table is not written",
                 spec.display(),
                 c.worst_primal_region,

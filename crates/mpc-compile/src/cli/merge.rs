@@ -8,7 +8,7 @@ use anyhow::Context;
 use mpc_compile::dp::{self, CheckpointMode};
 
 use super::build::{check_output_paths, open_work_dir, write_compiled, Bars};
-use super::inspect::load_spec;
+use super::files::load_spec;
 use super::run_part::PartOptions;
 
 /// Arguments of `merge`.

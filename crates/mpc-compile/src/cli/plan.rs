@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use mpc_compile::dp::{self, CheckpointMode, CompileOptions};
 
 use super::build::open_work_dir;
-use super::inspect::load_spec;
+use super::files::load_spec;
 
 /// Arguments of `plan`.
 #[derive(Debug, clap::Args)]

@@ -8,7 +8,7 @@ use mpc_compile::dp::jobs::{run_part, PartOutcome};
 use mpc_compile::dp::{CheckpointMode, CompileOptions};
 
 use super::build::{open_work_dir, Bars};
-use super::inspect::load_spec;
+use super::files::load_spec;
 
 /// Options that change what the parts compute: `run-part` and `merge` must be given the
 /// same ones (a checkpoint written under others is not trusted).

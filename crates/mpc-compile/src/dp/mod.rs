@@ -19,7 +19,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 pub use checkpoint::{CheckpointError, CheckpointMode, Checkpoints, UnitKey};
-pub use controller::{controller_from_first_stage, REGION_TOLERANCE};
+pub use controller::controller_from_first_stage;
 pub use stage::{CostToGo, PolyaRowStats, StageBuilder, StageLayout, StageLp};
 
 use crate::geometry::HPolytope;
@@ -29,6 +29,7 @@ use crate::spec::{Norm, Problem};
 use crate::table::{
     ApproximationRecord, ControllerPiece, ScheduledController, SCHEDULING_TOLERANCE,
 };
+use crate::tolerances::TABLE_REGION_MEMBERSHIP;
 
 /// Errors of the dynamic program.
 #[derive(Debug, thiserror::Error)]
@@ -990,7 +991,7 @@ pub fn compile(
             .collect(),
         f_vertices: problem.f.clone(),
         pieces: controller_pieces,
-        region_tolerance: REGION_TOLERANCE,
+        region_tolerance: TABLE_REGION_MEMBERSHIP,
         scheduling_tolerance: SCHEDULING_TOLERANCE,
         spec_hash,
     };

@@ -20,16 +20,19 @@
 //! Phase 1 is avoided by an explicit bounding box `|y_i| <= big` appended to the
 //! rows (the caller decides `big`); its rows give a trivially dual feasible start
 //! basis. A box row carrying a positive multiplier at the optimum means the box is
-//! binding: the caller reports the LP as unbounded.
+//! binding: then either the LP is unbounded below, which a ray certifies
+//! ([`InequalityLp::recession_ray`]: `G d <= 0`, `c'd < 0`), or its optimum lies
+//! outside the box, which is then enlarged ([`solve_box_free`], [`grown_box`]).
 //!
 //! Anti-cycling: after a run of degenerate pivots the entering/leaving rules
 //! switch to Bland's smallest-index rule until the objective moves again.
 
 use crate::dense::dot;
+use crate::tolerances::LP_RAY_DESCENT;
 
-/// Tolerances of the simplex (absolute, on row-normalised data).
+/// Options of the simplex: tolerances (absolute, on row-normalised data) and limits.
 #[derive(Clone, Copy, Debug)]
-pub struct SimplexSettings {
+pub struct SimplexOptions {
     /// A row is violated when its slack is below `-primal_tol`.
     pub primal_tol: f64,
     /// Pivot elements smaller than this are never used.
@@ -42,7 +45,7 @@ pub struct SimplexSettings {
     pub bland_after: usize,
 }
 
-impl Default for SimplexSettings {
+impl Default for SimplexOptions {
     fn default() -> Self {
         Self {
             primal_tol: 1e-9,
@@ -276,6 +279,40 @@ impl InequalityLp {
         }
     }
 
+    /// A ray of `min c'y s.t. G_i y <= h_i` over the first `rows` rows: a direction `d`
+    /// (largest entry ±1) with `G_i d <= 0` for every row and `c'd < 0`, along which
+    /// the LP is unbounded below wherever it is feasible, whatever `h`; None when there
+    /// is none (the LP is then bounded below wherever it is feasible). Found by the LP
+    /// `min c'd s.t. G_i d / ‖G_i‖ <= 0, |d_j| <= 1`, and verified row by row.
+    pub fn recession_ray(&self, rows: usize, settings: &SimplexOptions) -> Option<Vec<f64>> {
+        let n = self.n;
+        let mut flat = Vec::with_capacity((rows + 2 * n) * n);
+        for i in 0..rows {
+            flat.extend(self.row(i).iter().map(|v| v / self.row_norms[i]));
+        }
+        let (out, _) = solve_boxed_flat(&self.c, flat, &vec![0.0; rows], 1.0, settings);
+        let SimplexOutcome::Optimal(opt) = out else {
+            return None;
+        };
+        let largest = opt.y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if largest == 0.0 {
+            return None;
+        }
+        let d: Vec<f64> = opt.y.iter().map(|v| v / largest).collect();
+        let c_norm: f64 = self.c.iter().map(|v| v.abs()).sum();
+        let descends = dot(&self.c, &d) < -LP_RAY_DESCENT * c_norm;
+        let recedes =
+            (0..rows).all(|i| dot(self.row(i), &d) <= settings.primal_tol * self.row_norms[i]);
+        (descends && recedes).then_some(d)
+    }
+
+    /// How far from the origin the hyperplanes `G_i y = h_i` of the first `rows` rows
+    /// lie at most (`max |h_i| / ‖G_i‖`): the scale of the problem's own data, which a
+    /// bounding box must exceed.
+    pub fn reach<H: RowRhs + ?Sized>(&self, rows: usize, h: &H) -> f64 {
+        (0..rows).fold(0.0f64, |r, i| r.max(h.at(i).abs() / self.row_norms[i]))
+    }
+
     /// Slack `h_j - G_j y` of every row.
     pub fn slacks(&self, h: &[f64], y: &[f64]) -> Vec<f64> {
         (0..self.num_rows())
@@ -284,7 +321,7 @@ impl InequalityLp {
     }
 
     /// Solve for right-hand side `h`, starting from a dual feasible `start` basis.
-    pub fn solve(&self, h: &[f64], start: &[usize], settings: &SimplexSettings) -> SimplexOutcome {
+    pub fn solve(&self, h: &[f64], start: &[usize], settings: &SimplexOptions) -> SimplexOutcome {
         let all = [ScreenSegment {
             rows: 0..self.num_rows(),
             generators: 0..0,
@@ -304,7 +341,7 @@ impl InequalityLp {
         h: &H,
         screen: RowScreen<'_>,
         start: &[usize],
-        settings: &SimplexSettings,
+        settings: &SimplexOptions,
     ) -> SimplexOutcome {
         if !screen.is_valid(self.num_rows(), self.n) {
             return SimplexOutcome::Failed("row screen does not match the LP".into());
@@ -374,7 +411,7 @@ struct Solver<'a, H: RowRhs + ?Sized> {
     lp: &'a InequalityLp,
     h: &'a H,
     screen: RowScreen<'a>,
-    settings: &'a SimplexSettings,
+    settings: &'a SimplexOptions,
     row_norms: &'a [f64],
     /// Active rows; membership is tested on this short list (n entries) rather than
     /// an m-entry flag vector, which would cost an allocation per solve.
@@ -392,7 +429,7 @@ impl<'a, H: RowRhs + ?Sized> Solver<'a, H> {
         lp: &'a InequalityLp,
         h: &'a H,
         screen: RowScreen<'a>,
-        settings: &'a SimplexSettings,
+        settings: &'a SimplexOptions,
     ) -> Self {
         Self {
             lp,
@@ -618,7 +655,7 @@ pub fn solve_boxed(
     rows: &[Vec<f64>],
     h: &[f64],
     big: f64,
-    settings: &SimplexSettings,
+    settings: &SimplexOptions,
 ) -> (SimplexOutcome, bool) {
     let mut flat = Vec::with_capacity((rows.len() + 2 * c.len()) * c.len());
     for r in rows {
@@ -634,7 +671,7 @@ pub fn solve_boxed_flat(
     mut flat: Vec<f64>,
     h: &[f64],
     big: f64,
-    settings: &SimplexSettings,
+    settings: &SimplexOptions,
 ) -> (SimplexOutcome, bool) {
     let n = c.len();
     let m = flat.len().checked_div(n).unwrap_or(0);
@@ -662,6 +699,46 @@ pub fn solve_boxed_flat(
     (out, box_binding)
 }
 
+/// Times a binding box without a ray is enlarged before [`solve_box_free`] (and the
+/// mpLP exploration) give up.
+pub const MAX_BOX_GROWTHS: usize = 4;
+
+/// The box after `big` was found binding at an optimum of an LP without a ray (so
+/// its optimum lies outside): ten times the larger of `big` and the reach of the
+/// problem's rows ([`InequalityLp::reach`]).
+pub fn grown_box(big: f64, reach: f64) -> f64 {
+    10.0 * big.max(reach)
+}
+
+/// `min c'y s.t. G y <= h` with the bounding box only a device of the method: where
+/// the box `|y_i| <= big` binds at the optimum, `Err(ray)` if the LP is unbounded
+/// below (see [`InequalityLp::recession_ray`]), otherwise the box is enlarged
+/// ([`grown_box`]) and the LP solved again, at most [`MAX_BOX_GROWTHS`] times. An
+/// outcome that is `Optimal` has the box slack.
+pub fn solve_box_free(
+    c: &[f64],
+    rows: &[Vec<f64>],
+    h: &[f64],
+    big: f64,
+    settings: &SimplexOptions,
+) -> Result<SimplexOutcome, Vec<f64>> {
+    let mut big = big;
+    for _ in 0..=MAX_BOX_GROWTHS {
+        let (out, binding) = solve_boxed(c, rows, h, big, settings);
+        if !binding {
+            return Ok(out);
+        }
+        let lp = InequalityLp::new(c, rows);
+        if let Some(ray) = lp.recession_ray(rows.len(), settings) {
+            return Err(ray);
+        }
+        big = grown_box(big, lp.reach(rows.len(), h));
+    }
+    Ok(SimplexOutcome::Failed(format!(
+        "the bounding box |y| <= {big:e} still binds although the LP has no ray"
+    )))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -686,7 +763,7 @@ mod tests {
     #[test]
     fn matches_clarabel_on_random_bounded_lps() {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
-        let settings = SimplexSettings::default();
+        let settings = SimplexOptions::default();
         let mut compared = 0;
         for trial in 0..200 {
             let n = 2 + trial % 6;
@@ -727,7 +804,7 @@ mod tests {
         // y1 + y2 <= -1, -y1 <= 0, -y2 <= 0 : infeasible.
         let rows = vec![vec![1.0, 1.0], vec![-1.0, 0.0], vec![0.0, -1.0]];
         let h = vec![-1.0, 0.0, 0.0];
-        let (out, _) = solve_boxed(&[1.0, 1.0], &rows, &h, 1e6, &SimplexSettings::default());
+        let (out, _) = solve_boxed(&[1.0, 1.0], &rows, &h, 1e6, &SimplexOptions::default());
         let SimplexOutcome::Infeasible { ray } = out else {
             panic!("expected infeasible, got {out:?}")
         };
@@ -747,13 +824,8 @@ mod tests {
     fn reports_binding_box_for_unbounded_lp() {
         // min -y1 s.t. y2 <= 1 : unbounded in y1.
         let rows = vec![vec![0.0, 1.0]];
-        let (out, binding) = solve_boxed(
-            &[-1.0, 0.0],
-            &rows,
-            &[1.0],
-            1e6,
-            &SimplexSettings::default(),
-        );
+        let (out, binding) =
+            solve_boxed(&[-1.0, 0.0], &rows, &[1.0], 1e6, &SimplexOptions::default());
         assert!(matches!(out, SimplexOutcome::Optimal(_)));
         assert!(binding);
     }
@@ -776,7 +848,7 @@ mod tests {
         rows.push(vec![0.0, 0.0, -1.0]);
         h.push(0.0);
         let c = [-1.0, -1.0, 0.0];
-        let (out, binding) = solve_boxed(&c, &rows, &h, 1e6, &SimplexSettings::default());
+        let (out, binding) = solve_boxed(&c, &rows, &h, 1e6, &SimplexOptions::default());
         let SimplexOutcome::Optimal(opt) = out else {
             panic!("{out:?}")
         };
@@ -801,18 +873,17 @@ mod tests {
         let mut hh = h.clone();
         hh.resize(36, 1e6);
         let start = lp.box_start_basis(28);
-        let SimplexOutcome::Optimal(a) = lp.solve(&hh, &start, &SimplexSettings::default()) else {
+        let SimplexOutcome::Optimal(a) = lp.solve(&hh, &start, &SimplexOptions::default()) else {
             panic!()
         };
         // Perturb h slightly: the old basis is a valid warm start and needs few pivots.
         for v in hh.iter_mut().take(20) {
             *v += 0.01;
         }
-        let SimplexOutcome::Optimal(b) = lp.solve(&hh, &a.basis, &SimplexSettings::default())
-        else {
+        let SimplexOutcome::Optimal(b) = lp.solve(&hh, &a.basis, &SimplexOptions::default()) else {
             panic!()
         };
-        let SimplexOutcome::Optimal(cold) = lp.solve(&hh, &start, &SimplexSettings::default())
+        let SimplexOutcome::Optimal(cold) = lp.solve(&hh, &start, &SimplexOptions::default())
         else {
             panic!()
         };
@@ -882,7 +953,7 @@ mod tests {
     #[test]
     fn screened_pricing_takes_the_same_pivots() {
         let mut rng = ChaCha8Rng::seed_from_u64(21);
-        let settings = SimplexSettings::default();
+        let settings = SimplexOptions::default();
         for trial in 0..100 {
             let n = 2 + trial % 5;
             let (c, rows, mut h, gen_rows, gen_h, segments) = screened_lp(&mut rng, n);
@@ -917,7 +988,7 @@ mod tests {
         let m = rows.len();
         h.resize(m + 2 * n, 1e6);
         let start = lp.box_start_basis(m);
-        let settings = SimplexSettings::default();
+        let settings = SimplexOptions::default();
         let SimplexOutcome::Optimal(truth) = lp.solve(&h, &start, &settings) else {
             panic!()
         };
@@ -963,5 +1034,34 @@ mod tests {
         for (j, f) in formed.iter().enumerate() {
             assert_eq!(rhs.at(j), *f);
         }
+    }
+
+    #[test]
+    fn a_ray_is_found_only_where_the_lp_is_unbounded() {
+        let settings = SimplexOptions::default();
+        // min −y1 s.t. −y1 <= 0, y2 <= 1, −y2 <= 1: unbounded along (1, 0).
+        let rows = vec![vec![-1.0, 0.0], vec![0.0, 1.0], vec![0.0, -1.0]];
+        let lp = InequalityLp::new(&[-1.0, 0.0], &rows);
+        assert_eq!(lp.recession_ray(3, &settings), Some(vec![1.0, 0.0]));
+        // With y1 + y2 <= 5 it is bounded: no ray, and the box grows until it is slack.
+        let mut bounded = rows.clone();
+        bounded.push(vec![1.0, 1.0]);
+        let lp = InequalityLp::new(&[-1.0, 0.0], &bounded);
+        assert_eq!(lp.recession_ray(4, &settings), None);
+        let h = [0.0, 1.0, 1.0, 5e7];
+        let (_, binding) = solve_boxed(&[-1.0, 0.0], &bounded, &h, 1e7, &settings);
+        assert!(binding, "the optimum y1 = 5e7 + 1 lies outside the 1e7 box");
+        match solve_box_free(&[-1.0, 0.0], &bounded, &h, 1e7, &settings) {
+            Ok(SimplexOutcome::Optimal(opt)) => {
+                assert!((opt.y[0] - (5e7 + 1.0)).abs() < 1e-6, "{:?}", opt.y)
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(
+            solve_box_free(&[-1.0, 0.0], &rows, &h[..3], 1e7, &settings).unwrap_err(),
+            vec![1.0, 0.0]
+        );
+        // The reach is the farthest row boundary from the origin.
+        assert_eq!(lp.reach(4, &h[..]), 5e7 / 2f64.sqrt());
     }
 }

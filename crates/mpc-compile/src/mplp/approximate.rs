@@ -29,7 +29,8 @@ use serde::{Deserialize, Serialize};
 
 use super::{CriticalRegion, Mplp, MplpSolution, MplpStats};
 use crate::geometry::HPolytope;
-use crate::lp::simplex::{solve_boxed, SimplexOutcome, SimplexSettings};
+use crate::lp::simplex::{solve_box_free, SimplexOptions, SimplexOutcome};
+use crate::tolerances::APPROXIMATE_FLIP_COPLANAR;
 
 /// Settings of [`approximate`].
 #[derive(Clone, Debug, PartialEq)]
@@ -87,10 +88,9 @@ pub enum ApproximationError {
     Lp(String),
 }
 
-/// Bounding box of the LPs (as elsewhere in the compiler).
+/// Starting bounding box of the LPs, enlarged where it binds without a ray
+/// ([`solve_box_free`]).
 const BIG: f64 = 1e7;
-/// Relative flatness below which two lifted triangles count as coplanar (no flip).
-const FLIP_TOL: f64 = 1e-10;
 /// Each round inserts samples for the failing triangles whose excess is at least this
 /// fraction of the worst (on the one-edge UR5 problem 0.2 needs 10 rounds for 206 triangles,
 /// 0.5 17 rounds for 210, 1.0 105 rounds for 210: the order hardly changes the result).
@@ -103,7 +103,7 @@ type GapOptimum = (f64, [f64; 3], Vec<f64>);
 
 struct Lp<'a> {
     p: &'a Mplp,
-    settings: SimplexSettings,
+    settings: SimplexOptions,
     count: usize,
 }
 
@@ -115,14 +115,14 @@ impl Lp<'_> {
         h: &[f64],
     ) -> Result<Option<Vec<f64>>, ApproximationError> {
         self.count += 1;
-        match solve_boxed(c, rows, h, BIG, &self.settings) {
-            (SimplexOutcome::Optimal(o), false) => Ok(Some(o.y)),
-            (SimplexOutcome::Optimal(_), true) => Err(ApproximationError::Lp(
-                "unbounded (the 1e7 bounding box is binding)".into(),
-            )),
-            (SimplexOutcome::Infeasible { .. }, _) => Ok(None),
-            (SimplexOutcome::BadStart, _) => Err(ApproximationError::Lp("bad start".into())),
-            (SimplexOutcome::Failed(m), _) => Err(ApproximationError::Lp(m)),
+        match solve_box_free(c, rows, h, BIG, &self.settings) {
+            Ok(SimplexOutcome::Optimal(o)) => Ok(Some(o.y)),
+            Ok(SimplexOutcome::Infeasible { .. }) => Ok(None),
+            Ok(SimplexOutcome::BadStart) => Err(ApproximationError::Lp("bad start".into())),
+            Ok(SimplexOutcome::Failed(m)) => Err(ApproximationError::Lp(m)),
+            Err(ray) => Err(ApproximationError::Lp(format!(
+                "unbounded below along the ray d = {ray:?} (G d <= 0, c'd < 0)"
+            ))),
         }
     }
 
@@ -380,7 +380,7 @@ impl Triangulation {
                     .max(self.j[b].abs())
                     .max(self.j[c].abs())
                     .max(self.j[d].abs());
-            if self.j[d] >= plane - FLIP_TOL * scale {
+            if self.j[d] >= plane - APPROXIMATE_FLIP_COPLANAR * scale {
                 continue;
             }
             self.remove_tri(t1);
@@ -474,7 +474,7 @@ pub fn approximate(
     }
     let mut lp = Lp {
         p,
-        settings: SimplexSettings::default(),
+        settings: SimplexOptions::default(),
         count: 0,
     };
     let polygon = feasible_polygon(&mut lp)?;
@@ -808,8 +808,8 @@ pub fn certify_approximation(
     }
     cert.coverage = super::check_coverage_2d(
         solution,
-        super::certify::COVERAGE_DELTA,
-        super::certify::COVERAGE_REGION_TOL,
+        crate::tolerances::COVERAGE_RESOLUTION,
+        crate::tolerances::COVERAGE_REGION_MEMBERSHIP,
     );
     cert.seconds = started.elapsed().as_secs_f64();
     cert

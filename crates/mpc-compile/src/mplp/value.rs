@@ -31,13 +31,15 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::explore::{prepare, InternalForm, Prepared};
-use super::explore::{REDUNDANCY_TOL, ZERO_ROW};
+use super::explore::{under_sufficient_box, Prepared, Stop};
+use super::form::InternalForm;
 use super::screening::RowScreening;
 use super::{Mplp, MplpError, MplpOptions, MplpStats};
 use crate::dense::dot;
 use crate::geometry::{affine_rank, Cut, DoubleDescription, HPolytope};
 use crate::lp::simplex::SimplexOutcome;
+use crate::tolerances::{MPLP_ROW_ZERO, REGION_REDUNDANCY};
+use crate::tolerances::{VALUE_PIECE_EQUAL, VALUE_VERTEX_TIGHT};
 
 /// The value function of an mpLP as the max of affine pieces on its feasible set.
 #[derive(Clone, Debug)]
@@ -58,14 +60,6 @@ pub struct ValueFunction {
     pub stats: MplpStats,
 }
 
-/// Relative tolerance of equal pieces and of a Farkas cut missing its vertex.
-const VALUE_TOL: f64 = 1e-9;
-/// Relative tolerance of "tight" in the double description, which is also the
-/// threshold of "q(v) above t_v". It must stay far below the accuracy wanted of J:
-/// with 1e-9 on lpv6 (t ≈ 10), vertices within 2e-8 of a new piece were kept as
-/// tight, their neighbours went unchecked, and J was missed by up to 9e-7 at some
-/// points; with 1e-11 the pieces equal those of the full partition.
-const TIGHT_TOL: f64 = 1e-11;
 /// Vertices whose LPs are solved together (fixed: the result must not depend on
 /// the number of threads).
 const BATCH: usize = 32;
@@ -81,6 +75,18 @@ pub fn solve_value_function(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<ValueFunction, MplpError> {
     let started = Instant::now();
+    under_sufficient_box(problem, screening, options, |prepared| {
+        explore_value(prepared, options, progress, started)
+    })
+}
+
+/// The value-function exploration of a prepared mpLP.
+fn explore_value(
+    prepared: Prepared,
+    options: &MplpOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    started: Instant,
+) -> Result<ValueFunction, Stop> {
     let Prepared {
         form,
         domain,
@@ -88,7 +94,7 @@ pub fn solve_value_function(
         hi,
         min_r,
         ..
-    } = prepare(problem, screening, options)?;
+    } = prepared;
     let mut oracle = Oracle {
         form: &form,
         options,
@@ -129,7 +135,7 @@ pub fn solve_value_function(
             .collect();
         let answer =
             |(x, warm): &(Vec<f64>, Vec<usize>)| oracle.evaluate(x, warm, &epi.interior, min_r);
-        let answers: Vec<(Result<Answer, MplpError>, MplpStats)> = if parallel {
+        let answers: Vec<(Result<Answer, Stop>, MplpStats)> = if parallel {
             points.par_iter().map(answer).collect()
         } else {
             points.iter().map(answer).collect()
@@ -158,7 +164,7 @@ pub fn solve_value_function(
     }
     let (pieces, feasible_set) = epi.result();
     if pieces.is_empty() {
-        return Err(MplpError::Infeasible);
+        return Err(Stop::from(MplpError::Infeasible));
     }
     let centre_optimiser = feasible_set.chebyshev_ball().and_then(|(c, _)| {
         match form.solve_at(&c, &form.start_basis(), &options.simplex) {
@@ -178,15 +184,15 @@ pub fn solve_value_function(
     })
 }
 
-/// Index of a piece equal to `(a, b)` within [`VALUE_TOL`].
+/// Index of a piece equal to `(a, b)` within [`VALUE_PIECE_EQUAL`].
 fn find_piece(pieces: &[(Vec<f64>, f64)], a: &[f64], b: f64) -> Option<usize> {
     let scale = 1.0 + b.abs() + a.iter().map(|v| v.abs()).sum::<f64>();
     pieces.iter().position(|(pa, pb)| {
-        (pb - b).abs() <= VALUE_TOL * scale
+        (pb - b).abs() <= VALUE_PIECE_EQUAL * scale
             && pa
                 .iter()
                 .zip(a)
-                .all(|(p, q)| (p - q).abs() <= VALUE_TOL * scale)
+                .all(|(p, q)| (p - q).abs() <= VALUE_PIECE_EQUAL * scale)
     })
 }
 
@@ -222,12 +228,7 @@ enum PointLp {
 
 impl Oracle<'_> {
     /// The LP at `x`, warm-started from `warm`.
-    fn solve(
-        &self,
-        x: &[f64],
-        warm: &[usize],
-        stats: &mut MplpStats,
-    ) -> Result<PointLp, MplpError> {
+    fn solve(&self, x: &[f64], warm: &[usize], stats: &mut MplpStats) -> Result<PointLp, Stop> {
         let mut start = warm.to_vec();
         for _ in 0..2 {
             stats.lps_solved += 1;
@@ -235,13 +236,12 @@ impl Oracle<'_> {
                 SimplexOutcome::Optimal(opt) => {
                     stats.pivots += opt.pivots;
                     if self.form.box_binding(&opt.basis, &opt.lambda) {
-                        return Err(MplpError::Unbounded {
-                            x: x.to_vec(),
-                            big: self.options.big,
-                        });
+                        return Err(self.form.binding_box(x.to_vec(), &self.options.simplex));
                     }
                     let Some(piece) = self.form.value_piece(&opt.basis) else {
-                        return Err(MplpError::Numerical("singular optimal basis".into()));
+                        return Err(Stop::from(MplpError::Numerical(
+                            "singular optimal basis".into(),
+                        )));
                     };
                     return Ok(PointLp::Optimal(Piece {
                         piece,
@@ -251,7 +251,7 @@ impl Oracle<'_> {
                 SimplexOutcome::Infeasible { ray } => {
                     let (a, b) = self.form.farkas_cut(&ray);
                     let norm = a.iter().map(|v| v * v).sum::<f64>().sqrt();
-                    if norm <= ZERO_ROW {
+                    if norm <= MPLP_ROW_ZERO {
                         return Ok(PointLp::Infeasible(None));
                     }
                     stats.feasibility_cuts += 1;
@@ -261,10 +261,12 @@ impl Oracle<'_> {
                     ))));
                 }
                 SimplexOutcome::BadStart => start = self.form.start_basis(),
-                SimplexOutcome::Failed(msg) => return Err(MplpError::Numerical(msg)),
+                SimplexOutcome::Failed(msg) => return Err(Stop::from(MplpError::Numerical(msg))),
             }
         }
-        Err(MplpError::Numerical("no dual feasible start basis".into()))
+        Err(Stop::from(MplpError::Numerical(
+            "no dual feasible start basis".into(),
+        )))
     }
 
     /// A feasible parameter (the Chebyshev centre of the domain within the Farkas
@@ -273,20 +275,20 @@ impl Oracle<'_> {
     fn feasible_start(
         &mut self,
         domain: &HPolytope,
-    ) -> Result<(Vec<f64>, Piece, Vec<(Vec<f64>, f64)>), MplpError> {
+    ) -> Result<(Vec<f64>, Piece, Vec<(Vec<f64>, f64)>), Stop> {
         let mut region = domain.clone();
         let mut cuts = Vec::new();
         let mut stats = MplpStats::default();
         for _ in 0..MAX_START_CUTS {
             let Some((centre, _)) = region.chebyshev_ball() else {
-                return Err(MplpError::Infeasible);
+                return Err(Stop::from(MplpError::Infeasible));
             };
             match self.solve(&centre, &self.form.start_basis(), &mut stats)? {
                 PointLp::Optimal(piece) => {
                     self.stats.add(&stats);
                     return Ok((centre, piece, cuts));
                 }
-                PointLp::Infeasible(None) => return Err(MplpError::Infeasible),
+                PointLp::Infeasible(None) => return Err(Stop::from(MplpError::Infeasible)),
                 PointLp::Infeasible(Some((a, b))) => {
                     region.a.push(a.clone());
                     region.b.push(b);
@@ -294,7 +296,9 @@ impl Oracle<'_> {
                 }
             }
         }
-        Err(MplpError::Numerical("no feasible parameter found".into()))
+        Err(Stop::from(MplpError::Numerical(
+            "no feasible parameter found".into(),
+        )))
     }
 
     /// The LP at vertex `x`; if it is infeasible only by round-off (the cut misses
@@ -306,16 +310,16 @@ impl Oracle<'_> {
         warm: &[usize],
         interior: &[f64],
         min_r: f64,
-    ) -> (Result<Answer, MplpError>, MplpStats) {
+    ) -> (Result<Answer, Stop>, MplpStats) {
         let mut stats = MplpStats::default();
         let answer = (|| {
             let (a, b) = match self.solve(x, warm, &mut stats)? {
                 PointLp::Optimal(p) => return Ok(Answer::Piece(p.piece, p.basis)),
-                PointLp::Infeasible(None) => return Err(MplpError::Infeasible),
+                PointLp::Infeasible(None) => return Err(Stop::from(MplpError::Infeasible)),
                 PointLp::Infeasible(Some(cut)) => cut,
             };
             let scale = x.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-            if dot(&a, x) - b > VALUE_TOL * scale {
+            if dot(&a, x) - b > VALUE_PIECE_EQUAL * scale {
                 return Ok(Answer::Cut(a, b, warm.to_vec()));
             }
             let dist = x
@@ -336,7 +340,7 @@ impl Oracle<'_> {
                 .collect();
             match self.solve(&inside, warm, &mut stats)? {
                 PointLp::Optimal(p) => Ok(Answer::Piece(p.piece, p.basis)),
-                PointLp::Infeasible(None) => Err(MplpError::Infeasible),
+                PointLp::Infeasible(None) => Err(Stop::from(MplpError::Infeasible)),
                 PointLp::Infeasible(Some(_)) => Ok(Answer::Cut(a, b, warm.to_vec())),
             }
         })();
@@ -397,7 +401,7 @@ impl Epigraph {
         let mut up = vec![0.0; nx + 1];
         up[nx] = 1.0;
         gens.push((up, true));
-        let dd = DoubleDescription::new(nx + 1, rows, gens, TIGHT_TOL);
+        let dd = DoubleDescription::new(nx + 1, rows, gens, VALUE_VERTEX_TIGHT);
         let mut piece_rows = vec![None; 2 * nx];
         piece_rows.push(Some(first.clone()));
         let mut epi = Self {
@@ -518,7 +522,7 @@ impl Epigraph {
                 }
             }
         }
-        (pieces, feasible.remove_redundant(REDUNDANCY_TOL))
+        (pieces, feasible.remove_redundant(REGION_REDUNDANCY))
     }
 }
 
