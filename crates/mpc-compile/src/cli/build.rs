@@ -81,6 +81,12 @@ pub struct BuildFlags {
     pub row_screening: bool,
     /// Largest stage LP accepted (Pólya rows before reduction).
     pub max_stage_rows: usize,
+    /// Largest estimated memory of a stage LP (bytes).
+    pub max_memory: u64,
+    /// Largest work of one stage LP (rows × columns²).
+    pub max_work: f64,
+    /// Largest number of corners of the mpLP parameter box.
+    pub max_box_corners: u64,
     /// Certify every first-stage region; refuse to write a table that fails.
     pub certify: bool,
     /// Write an approximate table that reached its region budget, with its bound.
@@ -110,6 +116,9 @@ pub fn run(
         with_tree,
         row_screening,
         max_stage_rows,
+        max_memory,
+        max_work,
+        max_box_corners,
         certify,
         accept_bound,
     } = flags;
@@ -117,6 +126,9 @@ pub fn run(
         keep_stage_mplps: export_mplp.is_some(),
         no_row_screening: !row_screening,
         max_stage_rows,
+        max_memory,
+        max_work,
+        max_box_corners,
         certify,
         accept_bound,
         ..CompileOptions::default()

@@ -103,21 +103,136 @@ pub enum CompileError {
         /// The limit in force.
         limit: usize,
     },
+    /// A stage LP would take more memory than allowed.
+    #[error(
+        "stage {stage}: the stage LP would take about {gb:.1} GB ({rows} Pólya rows of {columns} columns, \
+         twice: the rows and the mpLP), above the limit of {limit_gb} GB; the columns grow with \
+         nθ (system.A) and problem.input_degree, the rows also with problem.polya_degree; \
+         lower them, or raise the limit (build --max-memory)",
+        gb = *bytes as f64 / 1e9,
+        limit_gb = *limit as f64 / 1e9
+    )]
+    TooMuchMemory {
+        /// Stage index.
+        stage: usize,
+        /// Pólya rows before reduction.
+        rows: usize,
+        /// Columns of every row.
+        columns: usize,
+        /// Estimated bytes.
+        bytes: u64,
+        /// The limit in force (bytes).
+        limit: u64,
+    },
+    /// One LP solve of a stage would be too much work.
+    #[error(
+        "stage {stage}: one LP of the stage would take about {work:.1e} operations ({rows} Pólya rows \
+         × {columns}² columns), above the limit of {limit:e}; the columns grow with nθ (system.A) \
+         and problem.input_degree, the rows also with problem.polya_degree; lower them, or raise \
+         the limit (build --max-work)"
+    )]
+    TooMuchWork {
+        /// Stage index.
+        stage: usize,
+        /// Pólya rows before reduction.
+        rows: usize,
+        /// Columns of every row.
+        columns: usize,
+        /// rows × columns².
+        work: f64,
+        /// The limit in force.
+        limit: f64,
+    },
+    /// The parameter box of the mpLP has too many corners.
+    #[error(
+        "nz = {nz} states (system.A[0]): the mpLP's region geometry starts from the 2^{nz} = {corners} \
+         corners of the parameter box (about {gb:.1} GB), above the limit of {limit} corners; \
+         reduce the state dimension, or raise the limit (build --max-box-corners)",
+        gb = *bytes as f64 / 1e9
+    )]
+    TooManyBoxCorners {
+        /// State dimension.
+        nz: usize,
+        /// 2^nz.
+        corners: u64,
+        /// Estimated bytes of the corner list.
+        bytes: u64,
+        /// The limit in force.
+        limit: u64,
+    },
 }
 
 /// Default of [`CompileOptions::max_stage_rows`]: the nz = 2 target shape needs
 /// 1.2 million rows and 1.1 GB; 10 million stays within a 24 GB machine.
 pub const DEFAULT_MAX_STAGE_ROWS: usize = 10_000_000;
 
-/// Refuse a stage whose Pólya rows would exceed `limit`.
+/// Default of [`CompileOptions::max_memory`]: 8 GB, a third of a 24 GB machine; the
+/// nz = 2 target shape estimates 1.03 GB (measured 1.07 GB).
+pub const DEFAULT_MAX_MEMORY: u64 = 8_000_000_000;
+
+/// Default of [`CompileOptions::max_work`]: 10¹⁰, 17 times the largest stage of the
+/// nz = 2 target shape (1.19 M rows × 22², 5.8·10⁸, 31 s in all).
+pub const DEFAULT_MAX_WORK: f64 = 1e10;
+
+/// Default of [`CompileOptions::max_box_corners`]: 2^20, nz ≤ 20 (the stored specs
+/// have nz ≤ 4, 16 corners).
+pub const DEFAULT_MAX_BOX_CORNERS: u64 = 1 << 20;
+
+/// Bytes of one corner of the box double description ([`crate::geometry::DoubleDescription`]):
+/// the point and its packed copy (8·nz each), its tight rows and their incidence lists
+/// (4·nz each), and about 128 bytes of vector headers and scratch.
+fn corner_bytes(nz: usize) -> u64 {
+    24 * nz as u64 + 128
+}
+
+/// Refuse a problem whose mpLP parameter box has more than `limit` corners, before
+/// any stage is built: the region geometry of nz ≥ 3 lists every corner (2^nz).
+pub fn check_box_corners(problem: &Problem, limit: u64) -> Result<(), CompileError> {
+    let nz = problem.nz;
+    let corners = 1u64.checked_shl(nz as u32).unwrap_or(u64::MAX);
+    if corners <= limit {
+        return Ok(());
+    }
+    Err(CompileError::TooManyBoxCorners {
+        nz,
+        corners,
+        bytes: corners.saturating_mul(corner_bytes(nz)),
+        limit,
+    })
+}
+
+/// Refuse a stage whose Pólya rows would exceed `limits.max_stage_rows`, whose rows would
+/// take more than `limits.max_memory` or whose LPs more than `limits.max_work`, before any
+/// row is generated.
 fn check_stage_size(
     builder: &StageBuilder,
     problem: &Problem,
     next: &CostToGo,
     stage: usize,
-    limit: usize,
+    limits: &CompileOptions,
 ) -> Result<(), CompileError> {
     let rows = builder.rows_before_reduction();
+    let limit = limits.max_stage_rows;
+    let bytes = builder.memory_estimate();
+    if rows <= limit && bytes > limits.max_memory {
+        return Err(CompileError::TooMuchMemory {
+            stage,
+            rows,
+            columns: builder.row_columns(),
+            bytes,
+            limit: limits.max_memory,
+        });
+    }
+    let work = builder.lp_work_estimate();
+    if rows <= limit && work > limits.max_work {
+        return Err(CompileError::TooMuchWork {
+            stage,
+            rows,
+            columns: builder.row_columns(),
+            work,
+            limit: limits.max_work,
+        });
+    }
     if rows <= limit {
         return Ok(());
     }
@@ -261,6 +376,15 @@ pub struct CompileOptions {
     /// larger stage is refused with [`CompileError::TooManyRows`] before any memory
     /// is committed to it.
     pub max_stage_rows: usize,
+    /// Largest estimated memory (bytes) of one stage LP ([`StageBuilder::memory_estimate`]);
+    /// a larger stage is refused with [`CompileError::TooMuchMemory`] before any row is made.
+    pub max_memory: u64,
+    /// Largest work of one LP solve of a stage ([`StageBuilder::lp_work_estimate`]); more is
+    /// refused with [`CompileError::TooMuchWork`] before any row is made.
+    pub max_work: f64,
+    /// Largest number of corners of the mpLP parameter box (2^nz); more is refused with
+    /// [`CompileError::TooManyBoxCorners`] before the first stage.
+    pub max_box_corners: u64,
     /// Certify every first-stage region ([`mplp::certify_screened`], or
     /// [`mplp::certify_approximation`] for an approximate first stage) and put the
     /// certificate in the report.
@@ -278,6 +402,9 @@ impl Default for CompileOptions {
             no_row_screening: false,
             intermediate_partitions: false,
             max_stage_rows: DEFAULT_MAX_STAGE_ROWS,
+            max_memory: DEFAULT_MAX_MEMORY,
+            max_work: DEFAULT_MAX_WORK,
+            max_box_corners: DEFAULT_MAX_BOX_CORNERS,
             certify: false,
             accept_bound: false,
         }
@@ -460,7 +587,7 @@ fn piece_stage(
     let t0 = Instant::now();
     let builder = StageBuilder::new(sub, stage, next)
         .map_err(|source| CompileError::Polya { stage, source })?;
-    check_stage_size(&builder, sub, next, stage, options.max_stage_rows)?;
+    check_stage_size(&builder, sub, next, stage, options)?;
     let stage_lp = builder
         .build(state_set)
         .map_err(|source| CompileError::Polya { stage, source })?;
@@ -558,6 +685,7 @@ pub fn backward_pass(
     observer: &dyn BuildObserver,
 ) -> Result<BackwardPass, CompileError> {
     use rayon::prelude::*;
+    check_box_corners(problem, options.max_box_corners)?;
     let subs = piece_problems(problem);
     let mut next = terminal_cost_to_go(problem)?;
     let mut stages = Vec::new();
@@ -591,7 +719,7 @@ pub fn backward_pass(
         let domain = HPolytope::from_box(&box_lo, &box_hi);
         let builder = StageBuilder::new(&sub, 0, &next)
             .map_err(|source| CompileError::Polya { stage: 0, source })?;
-        check_stage_size(&builder, &sub, &next, 0, options.max_stage_rows)?;
+        check_stage_size(&builder, &sub, &next, 0, options)?;
         let layout = builder.layout().clone();
         let stage_lp = builder
             .build(&domain)

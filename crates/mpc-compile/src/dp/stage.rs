@@ -247,6 +247,31 @@ impl<'a> StageBuilder<'a> {
             + input_polys * self.op_input.output_len()
     }
 
+    /// Columns of every Pólya row: the decision variables, the parameters and the constant.
+    pub fn row_columns(&self) -> usize {
+        self.nvar + 1
+    }
+
+    /// Bytes the stage's rows will take, known before any is generated: every row is a
+    /// dense [`AffineForm`] of [`row_columns`](Self::row_columns) reals, and the stage
+    /// mpLP built from them holds a second dense copy (`G`, `S`, `w`); about 512 bytes
+    /// per row go to allocation headers, screening groups and the reduction's hashing.
+    /// Calibrated on two builds: the nz = 2 target shape (1.19 M rows of 22 columns,
+    /// estimate 1.03 GB, measured 1.07 GB) and nθ = 32, d = 2 (233 k rows of 1 091
+    /// columns, estimate 4.2 GB, measured above 4 GB).
+    pub fn memory_estimate(&self) -> u64 {
+        let per_row = 16 * self.row_columns() as u64 + 512;
+        (self.rows_before_reduction() as u64).saturating_mul(per_row)
+    }
+
+    /// Work of one LP solve of the stage, rows × columns² (a dense simplex makes about
+    /// `columns` pivots, each reading every row): it grows with nθ and the degrees much
+    /// faster than the row count alone.
+    pub fn lp_work_estimate(&self) -> f64 {
+        let columns = self.row_columns() as f64;
+        self.rows_before_reduction() as f64 * columns * columns
+    }
+
     /// The layout of the stage's decision vector.
     pub fn layout(&self) -> &StageLayout {
         &self.layout
