@@ -193,6 +193,19 @@ const CASES: &[(&str, SpecErrorKind, &str, &str)] = {
             "finite number, found inf",
         ),
         (
+            "vertex_penalty_huge",
+            Value,
+            "problem.vertex_penalty",
+            "magnitude at most 1e12",
+        ),
+        (
+            "entry_huge",
+            Value,
+            "system.B[1][1][0]",
+            "magnitude at most 1e12",
+        ),
+        ("duplicate_table", Syntax, "problem", "duplicate key"),
+        (
             "cost_bound_negative",
             Value,
             "problem.cost_bound",
@@ -318,6 +331,29 @@ fn missing_file_is_an_io_error() {
     let e = Problem::from_file(&fixture_dir().join("does_not_exist.toml")).unwrap_err();
     assert_eq!(e.kind, SpecErrorKind::Io);
     assert!(e.to_string().contains("does_not_exist.toml"));
+}
+
+#[test]
+fn non_utf8_spec_gets_a_position() {
+    // The invalid byte is the 9th character of line 2, byte 18 of the file.
+    let e = Problem::from_bytes(b"[problem]\nname = \"\xff\xfe\"\n", "bin.toml").unwrap_err();
+    assert_eq!(e.kind, SpecErrorKind::Syntax);
+    assert_eq!(e.position, Some((2, 9)));
+    assert_eq!(
+        e.to_string(),
+        "bin.toml:2:9: (file): not UTF-8 text: invalid byte 0xFF at byte offset 18; a spec is a UTF-8 TOML file"
+    );
+}
+
+#[test]
+fn oversized_spec_is_refused_without_reading_it_all() {
+    // /dev/zero never ends: read_to_string grew until memory ran out.
+    if !Path::new("/dev/zero").exists() {
+        return;
+    }
+    let e = Problem::from_file(Path::new("/dev/zero")).unwrap_err();
+    assert_eq!(e.kind, SpecErrorKind::Io);
+    assert!(e.message.contains("larger than 1048576 bytes"), "{e}");
 }
 
 fn load(name: &str) -> Problem {

@@ -24,9 +24,24 @@ pub use polytope::{
     MAX_VERTEX_SUBSETS,
 };
 pub use scheduling::{subdivide, SchedulingSet, MAX_SCHEDULING_PIECES};
+pub use tree::MAX_MAGNITUDE;
 pub use validate::{DEFAULT_MAX_REGIONS, MAX_HORIZON, MAX_INPUT_DEGREE, MAX_POLYA_DEGREE};
 
 use error::Ctx;
+
+/// Largest spec file read (bytes): the largest stored spec has 2 kB.
+pub const MAX_SPEC_BYTES: usize = 1 << 20;
+
+/// What to do about a read error (the part after the OS message).
+pub fn io_hint(e: &std::io::Error, path: &Path) -> &'static str {
+    match e.kind() {
+        std::io::ErrorKind::NotFound => "check the path",
+        std::io::ErrorKind::PermissionDenied => "check the file permissions",
+        std::io::ErrorKind::InvalidData => "the file is not UTF-8 text; give a text file",
+        _ if path.is_dir() => "it is a directory; give a file",
+        _ => "check that it is a readable file",
+    }
+}
 
 /// Norm of every cost term.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -175,17 +190,59 @@ impl Problem {
         validate::validate(ctx, raw)
     }
 
-    /// Reads and validates a spec file; errors name the path as given.
+    /// Reads and validates a spec file; errors name the path as given. At most
+    /// [`MAX_SPEC_BYTES`] are read (so that `/dev/zero` or a huge file is refused, not
+    /// read until memory runs out). The command-line tools read specs only through here,
+    /// so their I/O errors are the ones docs/spec.md shows.
     pub fn from_file(path: &Path) -> Result<Problem, SpecError> {
+        use std::io::Read;
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| SpecError {
+        let io_error = |message: String| SpecError {
             kind: SpecErrorKind::Io,
             file: file.clone(),
             position: None,
             path: "(file)".into(),
-            message: format!("cannot read: {e}"),
-        })?;
-        Problem::from_toml_str(&text, &file)
+            message,
+        };
+        let read = || -> std::io::Result<Vec<u8>> {
+            let mut bytes = Vec::new();
+            std::fs::File::open(path)?
+                .take(MAX_SPEC_BYTES as u64 + 1)
+                .read_to_end(&mut bytes)?;
+            Ok(bytes)
+        };
+        let bytes =
+            read().map_err(|e| io_error(format!("cannot read: {e} ({})", io_hint(&e, path))))?;
+        if bytes.len() > MAX_SPEC_BYTES {
+            return Err(io_error(format!(
+                "larger than {MAX_SPEC_BYTES} bytes; a problem spec is a small text file"
+            )));
+        }
+        Problem::from_bytes(&bytes, &file)
+    }
+
+    /// [`from_toml_str`](Self::from_toml_str) of raw bytes: text that is not UTF-8 is a
+    /// [`SpecErrorKind::Syntax`] error at the line and column of the first invalid byte,
+    /// with its byte offset.
+    pub fn from_bytes(bytes: &[u8], file_name: &str) -> Result<Problem, SpecError> {
+        match std::str::from_utf8(bytes) {
+            Ok(text) => Problem::from_toml_str(text, file_name),
+            Err(e) => {
+                let offset = e.valid_up_to();
+                // The valid prefix is text: its lines and characters give the position.
+                let prefix = std::str::from_utf8(&bytes[..offset]).unwrap_or_default();
+                Err(SpecError {
+                    kind: SpecErrorKind::Syntax,
+                    file: file_name.to_string(),
+                    position: Some(error::line_col(prefix, offset)),
+                    path: "(file)".into(),
+                    message: format!(
+                        "not UTF-8 text: invalid byte 0x{:02X} at byte offset {offset}; a spec is a UTF-8 TOML file",
+                        bytes[offset]
+                    ),
+                })
+            }
+        }
     }
 
     /// SHA-256 of a canonical serialisation of the validated problem: fixed field

@@ -11,6 +11,11 @@ use toml::Spanned;
 use super::error::{Ctx, SpecError, SpecErrorKind};
 
 /// Marker key the toml crate uses to pass datetimes through serde.
+/// Largest magnitude of a number in a spec: the stage LPs multiply a few of them (ε'·Q·z,
+/// A·z, the cost bound), and 1e12³ stays far from f64 overflow; at 1e308 one product
+/// is already infinite and the build failed late, naming no field.
+pub const MAX_MAGNITUDE: f64 = 1e12;
+
 const DATETIME_KEY: &str = "$__toml_private_datetime";
 
 /// One TOML value with the byte span it occupies in the source.
@@ -164,7 +169,8 @@ fn enclosing_table(src: &str, offset: usize) -> String {
                 && k.chars()
                     .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
         });
-    let table = header_above(src, line_start);
+    // The error's own line counts: a duplicate `[table]` is reported at its header.
+    let table = header_above(src, line_end);
     match (table.as_deref(), key) {
         (Some(t), Some(k)) => format!("{t}.{k}"),
         (Some(t), None) => t.to_string(),
@@ -284,7 +290,8 @@ impl<'a> Ctx<'a> {
         })
     }
 
-    /// A finite number (integers are accepted and converted).
+    /// A finite number of magnitude at most [`MAX_MAGNITUDE`] (integers are accepted and
+    /// converted).
     pub fn number(&self, node: &Node, path: &str) -> Result<f64, SpecError> {
         let v = match node.value {
             Value::Float(v) => v,
@@ -297,6 +304,17 @@ impl<'a> Ctx<'a> {
                 &node.span,
                 path,
                 format!("expected a finite number, found {v}"),
+            ));
+        }
+        if v.abs() > MAX_MAGNITUDE {
+            return Err(self.err(
+                SpecErrorKind::Value,
+                &node.span,
+                path,
+                format!(
+                    "expected a number of magnitude at most {MAX_MAGNITUDE:e} (larger ones overflow \
+                     the products of the stage LPs), found {v:e}"
+                ),
             ));
         }
         // Canonical zero: -0.0 and 0.0 are the same datum.
