@@ -31,7 +31,7 @@ fn main() -> ExitCode {
             code
         }
         Err(e) => {
-            eprintln!("mpc-compile: error: {e:#}");
+            eprintln!("mpc-compile: error: {}", cli::error_line(&e));
             ExitCode::from(1)
         }
     }

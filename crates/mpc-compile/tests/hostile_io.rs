@@ -309,3 +309,99 @@ fn huge_theta_is_printed_in_exponent_form() {
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+/// A writer killed between write and rename (`kill -9`) leaves `.NAME.tmp.PID`; the next
+/// write to the same output removes it when that process is gone, and keeps the temp
+/// files of live writers and of other outputs.
+#[cfg(target_os = "linux")]
+#[test]
+fn stale_temp_files_of_dead_writers_are_removed() {
+    let d = dir("stale_temp");
+    // A PID that was alive and is not any more: a finished child's.
+    let mut child = Command::new("true").spawn().unwrap();
+    child.wait().unwrap();
+    let dead = child.id();
+    assert!(!Path::new("/proc").join(dead.to_string()).exists());
+    let live = std::process::id();
+    let stale = d.join(format!(".out.json.tmp.{dead}"));
+    let of_live_writer = d.join(format!(".out.json.tmp.{live}"));
+    let of_other_output = d.join(format!(".other.json.tmp.{dead}"));
+    let not_a_pid = d.join(".out.json.tmp.12ab");
+    for f in [&stale, &of_live_writer, &of_other_output, &not_a_pid] {
+        std::fs::write(f, b"partial").unwrap();
+    }
+    let o = export_json(&stored("besselmann_lpv.bin"), &d.join("out.json"));
+    assert!(o.status.success(), "{o:?}");
+    assert!(!stale.exists(), "stale temp file of a dead writer kept");
+    assert!(of_live_writer.exists());
+    assert!(of_other_output.exists());
+    assert!(not_a_pid.exists());
+}
+
+fn digit_run(text: &str) -> usize {
+    let mut longest = 0;
+    let mut run = 0;
+    for c in text.chars() {
+        run = if c.is_ascii_digit() { run + 1 } else { 0 };
+        longest = longest.max(run);
+    }
+    longest
+}
+
+/// Stored values of ±1e308 (a valid checksum) must be printed in exponent form by every
+/// tool that shows them, not as 309-digit numbers.
+#[test]
+fn huge_stored_values_are_printed_in_exponent_form() {
+    use mpc_runtime::format::{crc32, off, Section, CHECKSUM_START, DIR_ENTRY_LEN};
+    let d = dir("huge_values");
+    let good = stored("besselmann_lpv.bin");
+    let mut b = std::fs::read(&good).unwrap();
+    let at = off::DIRECTORY + DIR_ENTRY_LEN * Section::Values as usize;
+    let o = u64::from_le_bytes(b[at..at + 8].try_into().unwrap()) as usize;
+    let l = u64::from_le_bytes(b[at + 8..at + 16].try_into().unwrap()) as usize;
+    for r in 0..l / 24 {
+        let v: f64 = if r % 2 == 1 { 1e308 } else { -1e308 };
+        b[o + 8 * (3 * r + 2)..o + 8 * (3 * r + 3)].copy_from_slice(&v.to_le_bytes());
+    }
+    let crc = crc32(&b[CHECKSUM_START..]);
+    b[8..12].copy_from_slice(&crc.to_le_bytes());
+    let t = d.join("huge.bin");
+    std::fs::write(&t, &b).unwrap();
+    let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tables/specs/besselmann_lpv.toml");
+    let t = t.as_os_str();
+    let calls: Vec<Vec<&std::ffi::OsStr>> = vec![
+        vec!["inspect".as_ref(), t],
+        vec!["inspect".as_ref(), t, "--json".as_ref()],
+        vec!["check".as_ref(), t],
+        vec!["diff-tables".as_ref(), t, good.as_os_str()],
+        vec![
+            "eval".as_ref(),
+            t,
+            "--z".as_ref(),
+            "1,-2".as_ref(),
+            "--theta".as_ref(),
+            "0.5,0.5".as_ref(),
+        ],
+        vec![
+            "eval".as_ref(),
+            t,
+            "--z=-9,-9".as_ref(),
+            "--theta".as_ref(),
+            "1e308,0".as_ref(),
+        ],
+        vec![
+            "verify".as_ref(),
+            spec.as_os_str(),
+            t,
+            "--samples".as_ref(),
+            "20".as_ref(),
+        ],
+    ];
+    for args in calls {
+        let o = run(&args);
+        for text in [&o.stdout, &o.stderr] {
+            let text = String::from_utf8_lossy(text);
+            assert!(digit_run(&text) < 25, "{args:?}: {text}");
+        }
+    }
+}

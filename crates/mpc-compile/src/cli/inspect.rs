@@ -68,23 +68,14 @@ pub(super) fn read_table_bytes(path: &Path) -> anyhow::Result<Vec<u8>> {
 
 /// What to check for an I/O error on a path the user gave.
 fn io_fix(e: &std::io::Error, path: &Path) -> &'static str {
-    match e.kind() {
-        std::io::ErrorKind::NotFound => "check the path",
-        std::io::ErrorKind::PermissionDenied => "check the file permissions",
-        std::io::ErrorKind::InvalidData => "the file is not UTF-8 text; give a text file",
-        _ if path.is_dir() => "it is a directory; give a file",
-        _ => "check that it is a readable file",
-    }
+    mpc_compile::spec::io_hint(e, path)
 }
 
-/// Reads and validates a problem spec; read errors name the file and the fix, spec errors
-/// keep their `file:line:column: field: message` form.
+/// Reads and validates a problem spec through [`Problem::from_file`](mpc_compile::spec::Problem::from_file),
+/// so that every error, reading included, has the `file:line:column: field: message` or
+/// `file: (file): message` form of docs/spec.md.
 pub(super) fn load_spec(path: &Path) -> anyhow::Result<mpc_compile::spec::Problem> {
-    let text = read_text(path, "spec")?;
-    Ok(mpc_compile::spec::Problem::from_toml_str(
-        &text,
-        &path.display().to_string(),
-    )?)
+    Ok(mpc_compile::spec::Problem::from_file(path)?)
 }
 
 /// Reads a UTF-8 input file; `what` names it in the error ("spec", "mpLP input").

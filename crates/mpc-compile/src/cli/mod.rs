@@ -90,6 +90,19 @@ enum Command {
         /// reduction; about 1 GB of memory per million rows).
         #[arg(long, default_value_t = mpc_compile::dp::DEFAULT_MAX_STAGE_ROWS)]
         max_stage_rows: usize,
+        /// Refuse a stage whose LP is estimated to take more than this many GB (its Pólya
+        /// rows × their columns, twice; docs/spec.md "Work limits").
+        #[arg(long, value_name = "GB", default_value_t = mpc_compile::dp::DEFAULT_MAX_MEMORY as f64 / 1e9,
+              value_parser = parse_gigabytes)]
+        max_memory: f64,
+        /// Refuse a stage one of whose LPs is estimated to take more than this many
+        /// operations (Pólya rows × columns²; docs/spec.md "Work limits").
+        #[arg(long, default_value_t = mpc_compile::dp::DEFAULT_MAX_WORK, value_parser = parse_work)]
+        max_work: f64,
+        /// Refuse a problem whose mpLP parameter box has more corners than this (2^nz; the
+        /// region geometry lists them all).
+        #[arg(long, default_value_t = mpc_compile::dp::DEFAULT_MAX_BOX_CORNERS)]
+        max_box_corners: u64,
         /// Certify every first-stage region (law feasible at the region's vertices,
         /// optimal by LP duality; in the report); a failing table is not written.
         #[arg(long)]
@@ -169,6 +182,41 @@ pub fn stdout_failed(e: std::io::Error) -> ! {
 /// Exit code of [`stdout_failed`].
 pub static STDOUT_FAILURE_CODE: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(1);
 
+/// `--max-memory`: a finite number of gigabytes > 0.
+fn parse_gigabytes(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 1e9 => Ok(v),
+        _ => Err(format!(
+            "expected a number of gigabytes > 0 (e.g. 8 or 0.5), found '{s}'"
+        )),
+    }
+}
+
+/// `--max-work`: a finite number > 0 (e.g. 1e11).
+fn parse_work(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("expected a number > 0 (e.g. 1e11), found '{s}'")),
+    }
+}
+
+/// The one-line form of an error and its causes, `outer: cause: cause`, each cause once.
+/// Several error types print their cause inside their own message *and* return it as
+/// `source()` (e.g. `stage 0: mpLP: {source}`), so anyhow's `{:#}` gave
+/// "parameter set: unbounded: parameter set: unbounded"; a cause whose text already ends
+/// the line is skipped.
+pub fn error_line(e: &anyhow::Error) -> String {
+    let mut line = e.to_string();
+    for cause in e.chain().skip(1) {
+        let text = cause.to_string();
+        if !line.ends_with(&text) {
+            line.push_str(": ");
+            line.push_str(&text);
+        }
+    }
+    line
+}
+
 /// Run one parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
@@ -180,6 +228,9 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             no_tree,
             no_row_screening,
             max_stage_rows,
+            max_memory,
+            max_work,
+            max_box_corners,
             certify,
             accept_bound,
         } => build::run(
@@ -191,6 +242,9 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 with_tree: !no_tree,
                 row_screening: !no_row_screening,
                 max_stage_rows,
+                max_memory: (max_memory * 1e9) as u64,
+                max_work,
+                max_box_corners,
                 certify,
                 accept_bound,
             },
@@ -219,5 +273,27 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Keygen(args) => sign::keygen(args),
         Command::Sign(args) => sign::sign(args),
         Command::VerifySignature(args) => sign::verify(args),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use mpc_compile::dp::CompileError;
+    use mpc_compile::mplp::MplpError;
+
+    #[test]
+    fn error_line_names_each_cause_once() {
+        let compile = CompileError::Mplp {
+            stage: 0,
+            source: MplpError::BadParameterSet("unbounded".into()),
+        };
+        let e = anyhow::Error::new(compile).context("p.toml");
+        assert_eq!(
+            super::error_line(&e),
+            "p.toml: stage 0: mpLP: parameter set: unbounded"
+        );
+        // A context that does not repeat its cause keeps it.
+        let e = anyhow::anyhow!("disk full").context("writing t.bin");
+        assert_eq!(super::error_line(&e), "writing t.bin: disk full");
     }
 }

@@ -12,6 +12,7 @@ pub fn run(input: &Path, output: &Path, certify: bool) -> anyhow::Result<ExitCod
     let text = read_text(input, "mpLP input")?;
     let problem: Mplp = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a valid mpLP JSON object", input.display()))?;
+    check_cost_length(&problem).with_context(|| format!("{}", input.display()))?;
     let solution = mplp::solve(&problem, &MplpOptions::default())
         .with_context(|| format!("{}", input.display()))?;
     let mut json = serde_json::to_value(&solution)?;
@@ -36,4 +37,21 @@ pub fn run(input: &Path, output: &Path, certify: bool) -> anyhow::Result<ExitCod
         eprintln!("certificate PASSED (tolerance {CERTIFY_TOL:e})");
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `c` fixes the number of decision variables, so the mpLP's own validation reports every
+/// row of `G` as wrong when `c` is the short one. When all rows of `G` agree with each
+/// other and not with `c`, `c` is the field to name.
+fn check_cost_length(problem: &Mplp) -> anyhow::Result<()> {
+    let Some(first) = problem.g.first() else {
+        return Ok(());
+    };
+    let columns = first.len();
+    if columns != problem.c.len() && problem.g.iter().all(|row| row.len() == columns) {
+        anyhow::bail!(
+            "c: expected {columns} entries (one per column of G), found {}",
+            problem.c.len()
+        );
+    }
+    Ok(())
 }

@@ -448,7 +448,9 @@ pub fn write_table_file(c: &ExplicitController, path: &Path) -> Result<(), Table
 /// An existing `path` must be a regular file that is not read-only (a device such as
 /// `/dev/null`, a FIFO or a directory is refused, never replaced); its permissions are kept.
 /// A symbolic link is written through: the link stays and its target is replaced. A process
-/// killed between write and rename (`kill -9`) can leave `.NAME.tmp.PID` beside the target.
+/// killed between write and rename (`kill -9`) leaves `.NAME.tmp.PID` beside the target; the
+/// next write to the same target removes every such file whose process is no longer alive
+/// ([`remove_stale_temp_files`]).
 pub fn write_bytes_atomically(bytes: &[u8], path: &Path) -> Result<(), TableWriteError> {
     let io = |source: std::io::Error| TableWriteError::Io {
         path: path.display().to_string(),
@@ -489,6 +491,7 @@ pub fn write_bytes_atomically(bytes: &[u8], path: &Path) -> Result<(), TableWrit
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => std::path::PathBuf::from("."),
     };
+    remove_stale_temp_files(&dir, name);
     let mut tmp_name = std::ffi::OsString::from(".");
     tmp_name.push(name);
     tmp_name.push(format!(".tmp.{}", std::process::id()));
@@ -514,6 +517,37 @@ pub fn write_bytes_atomically(bytes: &[u8], path: &Path) -> Result<(), TableWrit
         let _ = fs::remove_file(&tmp);
     }
     result.map_err(io)
+}
+
+/// Removes the `.NAME.tmp.PID` files in `dir` left by writers of `name` that were killed
+/// before their rename: those whose PID names no running process. Where that cannot be told
+/// (no `/proc`, as outside Linux) nothing is removed; a PID reused by another process only
+/// keeps a stale file, never removes a live one. Errors are ignored: the cleanup must not
+/// fail the write.
+pub fn remove_stale_temp_files(dir: &Path, name: &std::ffi::OsStr) {
+    let proc_fs = Path::new("/proc");
+    if !proc_fs.join("self").exists() {
+        return;
+    }
+    let Some(name) = name.to_str() else {
+        return;
+    };
+    let prefix = format!(".{name}.tmp.");
+    let Ok(entries) = fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let file_name = entry.file_name();
+        let Some(pid) = file_name.to_str().and_then(|n| n.strip_prefix(&prefix)) else {
+            continue;
+        };
+        let is_pid = !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit());
+        let is_file = entry.file_type().is_ok_and(|t| t.is_file());
+        if is_pid && is_file && pid != std::process::id().to_string() && !proc_fs.join(pid).exists()
+        {
+            let _ = fs::remove_file(entry.path());
+        }
+    }
 }
 
 /// Decodes a table back into an [`ExplicitController`] through `mpc-runtime`'s parser (so it
