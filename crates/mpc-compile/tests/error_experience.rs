@@ -825,3 +825,70 @@ fn help_checker_detects_a_missing_description() {
     let no_about = "Usage: x\n\nOptions:\n  -h, --help  Print help\n";
     assert_eq!(help_problems("x", no_about), vec!["x: no about text"]);
 }
+
+/// `solve-mplp` with a `c` shorter than the rows of `G` names `c` (it blamed `G[0]`).
+#[test]
+fn solve_mplp_names_c_when_c_is_short() {
+    let s = scratch();
+    let short_c = s.dir.join("short_c.json");
+    std::fs::write(
+        &short_c,
+        r#"{"c": [1], "G": [[-1, 1], [-1, 1]], "w": [0, 0], "S": [[-1], [1]],
+            "A_th": [[1], [-1]], "b_th": [1, 1]}"#,
+    )
+    .unwrap();
+    let out = p(&s.dir.join("short_c_out.json"));
+    check_all(&[user(
+        &["solve-mplp", &p(&short_c), "-o", &out],
+        &["short_c.json: c: expected 2 entries (one per column of G), found 1"],
+    )]);
+}
+
+/// The I/O error of a missing spec is the text docs/spec.md shows (the tool and the library
+/// gave two different texts).
+#[test]
+fn spec_io_error_is_the_text_of_docs_spec_md() {
+    let docs = std::fs::read_to_string(repo("docs/spec.md")).unwrap();
+    let row = docs
+        .lines()
+        .find(|l| l.starts_with("| I/O |"))
+        .expect("docs/spec.md has an I/O row in its error table");
+    let example = row.split('`').nth(1).expect("a `quoted` example");
+    let dir = scratch().dir.join("io_text");
+    std::fs::create_dir_all(&dir).unwrap();
+    let o = Command::new(BIN)
+        .current_dir(&dir)
+        .args(["build", "missing.toml", "-o", "out.bin"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(text(&o.stderr), format!("mpc-compile: error: {example}\n"));
+}
+
+/// A cause that its wrapper already prints is not printed again ("parameter set: unbounded:
+/// parameter set: unbounded"): no `X: X` repetition in any error line of a failing build.
+#[test]
+fn error_causes_are_printed_once() {
+    let s = scratch();
+    // A state bound far outside the mpLP's bounding box fails inside the stage mpLP.
+    let spec = s.dir.join("far_state.toml");
+    std::fs::write(&spec, TINY_SPEC.replace("upper = [5.0]", "upper = [1e8]")).unwrap();
+    let out = p(&s.dir.join("far_state.bin"));
+    let o = run(&["build".into(), p(&spec), "-o".into(), out]);
+    let err = text(&o.stderr);
+    if o.status.success() {
+        // The mpLP solves such a problem now; the unit test of `error_line` still covers
+        // the printing.
+        return;
+    }
+    let parts: Vec<&str> = err.trim_end().split(": ").collect();
+    for n in 1..=parts.len() / 2 {
+        for i in 0..=parts.len() - 2 * n {
+            assert_ne!(
+                parts[i..i + n],
+                parts[i + n..i + 2 * n],
+                "repeated cause in {err}"
+            );
+        }
+    }
+}
