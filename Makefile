@@ -5,7 +5,7 @@ export BIN := $(or $(CARGO_TARGET_DIR),target)/release
 SPECS := $(wildcard tables/specs/*.toml)
 TABLES := $(patsubst tables/specs/%.toml,tables/%.bin,$(SPECS))
 
-.PHONY: test toolchain lint tables specs check-tables check-specs bench bench-compile demo sweep
+.PHONY: test toolchain lint tables specs check-tables check-specs bench bench-compile demo sweep fuzz
 
 ## Everything CI runs (a fresh clone needs nothing else but rustup or a Rust toolchain).
 test: toolchain lint
@@ -53,6 +53,14 @@ check-specs:
 check-tables:
 	$(CARGO) build --release -p mpc-compile
 	bash scripts/check-tables.sh
+
+## Mutation fuzzing of the runtime's parser and evaluator for FUZZ_SECONDS (default 60) on the
+## corpus crates/mpc-runtime/fuzz/corpus/parse_eval, stable toolchain (docs/runtime.md; not in `test`).
+FUZZ_SECONDS ?= 60
+FUZZ_SEED ?= 1
+fuzz:
+	FUZZ_SECONDS=$(FUZZ_SECONDS) FUZZ_SEED=$(FUZZ_SEED) $(CARGO) test -p mpc-runtime --profile fuzz \
+	  --test fuzz_mutation -- --ignored --nocapture
 
 bench:
 	$(CARGO) bench -p mpc-compile -p mpc-runtime -p ur5-sim
