@@ -131,6 +131,14 @@ fn compare_command_writes_the_summary_and_figures() {
         ] {
             assert!(r.get(key).is_some(), "{key} missing in {r}");
         }
+        // The metrics next to the violation are finite numbers, and CASE 2 winds the spring.
+        for key in ["max_violation", "max_torsion", "max_torsion_rate"] {
+            let v = r[key].as_f64().unwrap_or(f64::NAN);
+            assert!(v.is_finite() && v >= 0.0, "{key} = {v} in {r}");
+        }
+        if r["case"] == 2 {
+            assert!(r["max_torsion"].as_f64().unwrap_or(0.0) > 1e-4, "{r}");
+        }
     }
     for f in [
         "fig5.png",
@@ -138,29 +146,49 @@ fn compare_command_writes_the_summary_and_figures() {
         "fig5_error.png",
         "fig6.png",
         "fig6.svg",
+        "fig5_time.png",
         "dcsv.png",
         "aux16_case2/timeseries.csv",
     ] {
         let len = std::fs::metadata(out.join(f)).map(|m| m.len()).unwrap_or(0);
         assert!(len > 100, "{f}: {len} bytes");
     }
-    // The time series carries θ, z1, z2, ρ, q, q̇ and τ, one value per header column.
+    // The time series carries θ, z1 (every axis), z2, ρ, the inputs, q, q̇ and τ, one value
+    // per header column; for aux16 every value is finite except ρ1, ρ2 while the spring is
+    // unloaded (1/0 at the first sample).
     let csv = std::fs::read_to_string(out.join("aux16_case2/timeseries.csv"))
         .unwrap_or_else(|e| panic!("{e}"));
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     for col in [
-        "torsion", "theta5", "z2_1", "z1_0", "rho3", "q6", "qd1", "tau6",
+        "torsion", "theta5", "z2_0", "z2_1", "z1_1_0", "z1_6_1", "rho1", "rho2", "rho3", "u_slow1",
+        "u_slow6", "u_fast", "q1_ref", "q6", "qd1", "tau6",
     ] {
         assert!(header.contains(&col), "{col} missing in {header:?}");
     }
-    let first: Vec<f64> = lines
-        .next()
-        .unwrap_or_default()
-        .split(',')
-        .map(|x| x.parse().unwrap_or_else(|e| panic!("{x}: {e}")))
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap_or_else(|e| panic!("{x}: {e}")))
+                .collect()
+        })
         .collect();
-    assert_eq!(first.len(), header.len());
+    assert_eq!(rows.len(), 501);
+    for (k, row) in rows.iter().enumerate() {
+        assert_eq!(row.len(), header.len(), "row {k}");
+        for (col, v) in header.iter().zip(row) {
+            let unloaded = k == 0 && (*col == "rho1" || *col == "rho2");
+            assert!(v.is_finite() || unloaded, "{col} = {v} at row {k}");
+        }
+    }
+    // The fast input is bounded by 1 and moves in CASE 2; q1_ref − q1 is the torsion column.
+    let col = |name: &str| header.iter().position(|c| *c == name).unwrap_or(usize::MAX);
+    let (u_fast, q1_ref, q1, torsion) = (col("u_fast"), col("q1_ref"), col("q1"), col("torsion"));
+    assert!(rows.iter().all(|r| r[u_fast].abs() <= 1.0));
+    assert!(rows.iter().any(|r| r[u_fast] != 0.0));
+    for r in &rows {
+        assert!((r[q1_ref] - r[q1] - r[torsion]).abs() <= 1e-12, "{r:?}");
+    }
     let _ = std::fs::remove_dir_all(&out);
     // Bad arguments: one line on stderr, non-zero exit.
     for args in [

@@ -3,7 +3,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::cli::figures::{write_figure, Curve, Panel};
+use crate::cli::figures::{write_figure_grid, Curve, Inset, Marker, Panel, Shape, Stroke};
 use crate::cli::run::{
     check_fallbacks, run, spring_case, table_paths, timeseries_csv, ControllerKind, RunConfig,
     Sample, Summary, TableBytes,
@@ -236,85 +236,229 @@ pub fn compare(tables: &Path, out: &Path) -> Result<String, SimError> {
         serde_json::to_string_pretty(&summaries).map_err(|e| SimError::Output(e.to_string()))?;
     write_atomically(&out.join("summary.json"), json.as_bytes())?;
 
-    // Fig. 5: tool position along world x, y and z against time, desired dashed (the CASE 2
-    // error is mostly along x, which the path itself does not use).
-    let mut fig5 = Vec::new();
-    let mut fig5_error = Vec::new();
-    let mut fig6 = Vec::new();
-    let axes = ["x", "y", "z"];
+    let mut files = Vec::new();
+    let figures = [
+        ("fig5", fig5_paths(&runs)?, 3),
+        ("fig5_time", fig5_time(&runs)?, 3),
+        ("fig5_error", fig5_error(&runs)?, 2),
+        ("fig6", fig6(&runs)?, 2),
+        ("dcsv", dcsv_figure(&runs, &dcsv), 3),
+    ];
+    for (stem, panels, columns) in figures {
+        files.extend(write_figure_grid(&out.join(stem), &panels, columns)?);
+    }
+    let mut text = summary_table(&summaries);
+    let _ = writeln!(text, "\nwritten: {}/summary.json", out.display());
+    for f in files {
+        let _ = writeln!(text, "written: {}", f.display());
+    }
+    Ok(text)
+}
+
+/// The recorded runs of `compare`: (controller, case, samples).
+type Runs = [(ControllerKind, u8, Vec<Sample>)];
+
+/// "CASE c (K …, C …)" of a spring case.
+fn case_tag(case: u8) -> Result<String, SimError> {
+    let spring = spring_case(case)?;
+    let short = |x: f64| {
+        if x.abs() >= 1e4 {
+            format!("{x:.0e}")
+        } else {
+            format!("{x}")
+        }
+    };
+    Ok(format!(
+        "CASE {case} (K {}, C {})",
+        short(spring.stiffness),
+        short(spring.damping)
+    ))
+}
+
+/// One curve per controller of `case`: `f` of every sample against time.
+fn per_controller(runs: &Runs, case: u8, f: &dyn Fn(&Sample) -> f64) -> Vec<Curve> {
+    runs.iter()
+        .filter(|r| r.1 == case)
+        .map(|(kind, _, s)| Curve {
+            label: controller_label(*kind),
+            xy: s.iter().map(|v| (v.t, f(v))).collect(),
+            stroke: Stroke::Solid,
+        })
+        .collect()
+}
+
+/// The desired curve of `case` (dashed), drawn first.
+fn desired(runs: &Runs, case: u8, f: &dyn Fn(&Sample) -> (f64, f64)) -> Vec<Curve> {
+    runs.iter()
+        .find(|r| r.1 == case)
+        .map(|(_, _, s)| Curve {
+            label: "desired".into(),
+            xy: s.iter().map(f).collect(),
+            stroke: Stroke::Dashed,
+        })
+        .into_iter()
+        .collect()
+}
+
+/// Seconds at the end of a run whose tool positions set the end-point zoom window.
+const ZOOM_TAIL: f64 = 0.5;
+/// Smallest half-width of the zoom window [mm].
+const ZOOM_MIN_HALF: f64 = 0.2;
+
+/// Fig. 5: the tool path in world x–y, x–z and y–z for each case, in mm relative to the
+/// desired end point (the CASE 2 error is mostly along world x, which the desired path does
+/// not use), desired dashed, start and end of the desired path marked, and an inset zoomed on
+/// the end point: the window holds every controller's position over the last 0.5 s and the
+/// end point, padded by 20 % (at least 0.2 mm each side).
+fn fig5_paths(runs: &Runs) -> Result<Vec<Panel>, SimError> {
+    let mut panels = Vec::new();
+    let names = ["x", "y", "z"];
     for case in [1u8, 2] {
-        let spring = spring_case(case)?;
-        let short = |x: f64| {
-            if x.abs() >= 1e4 {
-                format!("{x:.0e}")
-            } else {
-                format!("{x}")
-            }
+        let tag = case_tag(case)?;
+        let Some((_, _, first_run)) = runs.iter().find(|r| r.1 == case) else {
+            continue;
         };
-        let tag = format!(
-            "CASE {case} (K {}, C {})",
-            short(spring.stiffness),
-            short(spring.damping)
-        );
-        let mut viol_curves = Vec::new();
-        let mut err_curves = Vec::new();
-        for (axis, name) in axes.iter().enumerate() {
-            let mut curves = Vec::new();
-            if let Some((_, _, s)) = runs.iter().find(|r| r.1 == case) {
-                curves.push(Curve {
-                    label: "desired".into(),
-                    xy: s.iter().map(|v| (v.t, v.p_d[axis])).collect(),
-                    dashed: true,
-                });
-            }
+        let (Some(start), Some(end)) = (first_run.first(), first_run.last()) else {
+            continue;
+        };
+        let (start, end) = (start.p_d, end.p_d);
+        for (a, b) in [(0usize, 1usize), (0, 2), (1, 2)] {
+            let mm = |p: &[f64; 3]| ((p[a] - end[a]) * 1e3, (p[b] - end[b]) * 1e3);
+            let mut curves = desired(runs, case, &|v| mm(&v.p_d));
+            let mut zoom = vec![(0.0, 0.0)];
             for (kind, _, s) in runs.iter().filter(|r| r.1 == case) {
+                let t_end = s.last().map_or(0.0, |v| v.t);
+                zoom.extend(
+                    s.iter()
+                        .filter(|v| v.t >= t_end - ZOOM_TAIL)
+                        .map(|v| mm(&v.p)),
+                );
                 curves.push(Curve {
                     label: controller_label(*kind),
-                    xy: s.iter().map(|v| (v.t, v.p[axis])).collect(),
-                    dashed: false,
+                    xy: s.iter().map(|v| mm(&v.p)).collect(),
+                    stroke: Stroke::Solid,
                 });
             }
-            fig5.push(Panel {
+            let window = |coord: &dyn Fn(&(f64, f64)) -> f64| {
+                let (lo, hi) = zoom
+                    .iter()
+                    .map(coord)
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                        (lo.min(v), hi.max(v))
+                    });
+                let pad = (0.2 * (hi - lo)).max(ZOOM_MIN_HALF - 0.5 * (hi - lo));
+                (lo - pad)..(hi + pad)
+            };
+            panels.push(Panel {
+                title: format!("{tag}: tool world {}-{}", names[a], names[b]),
+                x_label: format!("{} - {}_end [mm]", names[a], names[a]),
+                y_label: format!("{} - {}_end [mm]", names[b], names[b]),
+                curves,
+                markers: vec![
+                    Marker {
+                        label: "start".into(),
+                        at: mm(&start),
+                        shape: Shape::Circle,
+                    },
+                    Marker {
+                        label: "end".into(),
+                        at: (0.0, 0.0),
+                        shape: Shape::Square,
+                    },
+                ],
+                inset: Some(Inset {
+                    x: window(&|p| p.0),
+                    y: window(&|p| p.1),
+                }),
+                ..Panel::default()
+            });
+        }
+    }
+    Ok(panels)
+}
+
+/// Tool position along world x, y and z against time, desired dashed.
+fn fig5_time(runs: &Runs) -> Result<Vec<Panel>, SimError> {
+    let mut panels = Vec::new();
+    for case in [1u8, 2] {
+        let tag = case_tag(case)?;
+        for (axis, name) in ["x", "y", "z"].iter().enumerate() {
+            let mut curves = desired(runs, case, &|v| (v.t, v.p_d[axis]));
+            curves.extend(per_controller(runs, case, &|v| v.p[axis]));
+            panels.push(Panel {
                 title: format!("{tag}: tool world {name}"),
                 x_label: "t [s]".into(),
                 y_label: format!("{name} [m]"),
-                log_y: false,
                 curves,
+                ..Panel::default()
             });
         }
-        for (kind, _, s) in runs.iter().filter(|r| r.1 == case) {
-            err_curves.push(Curve {
-                label: controller_label(*kind),
-                xy: s.iter().map(|v| (v.t, v.position_error)).collect(),
-                dashed: false,
-            });
-            viol_curves.push(Curve {
-                label: controller_label(*kind),
-                xy: s.iter().map(|v| (v.t, v.violation)).collect(),
-                dashed: false,
-            });
-        }
-        clip_below(&mut viol_curves, 1e-6);
-        fig5_error.push(Panel {
-            title: format!("{tag}: |p - p_d|"),
-            x_label: "t [s]".into(),
-            y_label: "position error [m]".into(),
-            log_y: true,
-            curves: err_curves,
-        });
-        fig6.push(Panel {
-            title: format!("{tag}: violation |dq1 - dq1,d| (floor 1e-6 of max)"),
+    }
+    Ok(panels)
+}
+
+/// ‖p − p_d‖ against time, log scale.
+fn fig5_error(runs: &Runs) -> Result<Vec<Panel>, SimError> {
+    [1u8, 2]
+        .into_iter()
+        .map(|case| {
+            Ok(Panel {
+                title: format!("{}: position error |p - p_d|", case_tag(case)?),
+                x_label: "t [s]".into(),
+                y_label: "position error [m]".into(),
+                log_y: true,
+                curves: per_controller(runs, case, &|v| v.position_error),
+                ..Panel::default()
+            })
+        })
+        .collect()
+}
+
+/// Floor of fig. 6's log axes as a fraction of the panel's largest value.
+const FIG6_FLOOR: f64 = 1e-4;
+
+/// Fig. 6: the kinematic-constraint violation |q̇1 − q̇1,d| (top row) and the spring torsion
+/// |q1,ref − q1| (bottom row) against time, log scale, clipped below at [`FIG6_FLOOR`] of the
+/// panel's largest value so that near-zero first samples do not stretch the axis.
+fn fig6(runs: &Runs) -> Result<Vec<Panel>, SimError> {
+    let mut top = Vec::new();
+    let mut bottom = Vec::new();
+    for case in [1u8, 2] {
+        let tag = case_tag(case)?;
+        let mut viol = per_controller(runs, case, &|v| v.violation);
+        clip_below(&mut viol, FIG6_FLOOR);
+        top.push(Panel {
+            title: format!("{tag}: violation |dq1 - dq1,d| (floor 1e-4 of max)"),
             x_label: "t [s]".into(),
             y_label: "violation [rad/s]".into(),
             log_y: true,
-            curves: viol_curves,
+            curves: viol,
+            ..Panel::default()
+        });
+        let mut tors = per_controller(runs, case, &|v| v.torsion.abs());
+        clip_below(&mut tors, FIG6_FLOOR);
+        bottom.push(Panel {
+            title: format!("{tag}: torsion |q1,ref - q1| (floor 1e-4 of max)"),
+            x_label: "t [s]".into(),
+            y_label: "torsion [rad]".into(),
+            log_y: true,
+            curves: tors,
+            ..Panel::default()
         });
     }
-    // DCSV: per controller (CASE 2), ρ3 = ‖V_b‖ against the two planes of (12) evaluated at
-    // the sample's (ρ1, ρ2) and against V*; a moving sample is in (12) when ρ3 lies between
-    // the planes and below V*. Samples at rest (ρ3 ≤ DCSV_MIN_SPEED) are left out.
-    let mut fig_dcsv = Vec::new();
+    top.extend(bottom);
+    Ok(top)
+}
+
+/// The DCSV figure, CASE 2, one column per controller. Top: ρ3 = ‖V_b‖ against the two
+/// planes of (12) evaluated at the sample's (ρ1, ρ2) and against V* (a moving sample is in
+/// (12) when ρ3 lies between the planes and below V*). Bottom: (ρ1, ρ2) of the moving samples
+/// against the boundary a ρ1² + b ρ2² = V* of (13) (inside is below-left). Samples at rest
+/// (ρ3 ≤ `DCSV_MIN_SPEED`) are left out.
+fn dcsv_figure(runs: &Runs, dcsv: &Dcsv) -> Vec<Panel> {
     let [g11, g12, g21, g22] = dcsv.gamma;
+    let mut top = Vec::new();
+    let mut bottom = Vec::new();
     for (kind, _, s) in runs.iter().filter(|r| r.1 == 2) {
         let moving = |v: &Sample, y: f64| {
             if v.rho[2] > DCSV_MIN_SPEED {
@@ -323,39 +467,64 @@ pub fn compare(tables: &Path, out: &Path) -> Result<String, SimError> {
                 f64::NAN
             }
         };
-        let series = |label: &str, dashed: bool, f: &dyn Fn(&Sample) -> f64| Curve {
+        let series = |label: &str, stroke: Stroke, f: &dyn Fn(&Sample) -> f64| Curve {
             label: label.into(),
             xy: s.iter().map(|v| (v.t, moving(v, f(v)))).collect(),
-            dashed,
+            stroke,
         };
-        fig_dcsv.push(Panel {
-            title: format!(
-                "CASE 2, {}: rho3 against the DCSV (12)",
-                controller_label(*kind)
-            ),
+        let name = controller_label(*kind);
+        top.push(Panel {
+            title: format!("CASE 2, {name}: rho3 against (12)"),
             x_label: "t [s]".into(),
-            y_label: "rho3 = |V_b|, plane values".into(),
+            y_label: "rho3 = |V_b| [m/s, rad/s]".into(),
             log_y: true,
             curves: vec![
-                series("rho3", false, &|v| v.rho[2]),
-                series("lower plane g11 rho1 + g12 rho2", true, &|v| {
+                series("rho3", Stroke::Solid, &|v| v.rho[2]),
+                series("lower plane g11 rho1 + g12 rho2", Stroke::Dashed, &|v| {
                     g11 * v.rho[0] + g12 * v.rho[1]
                 }),
-                series("upper plane g21 rho1 + g22 rho2", true, &|v| {
+                series("upper plane g21 rho1 + g22 rho2", Stroke::Dashed, &|v| {
                     g21 * v.rho[0] + g22 * v.rho[1]
                 }),
-                series("V*", true, &|_| dcsv.v_star),
+                series("V*", Stroke::Dashed, &|_| dcsv.v_star),
             ],
+            ..Panel::default()
+        });
+        // The quarter ellipse, its ends kept off the axes (the panel is log–log).
+        let ellipse = (1..200)
+            .map(|i| {
+                let phi = std::f64::consts::FRAC_PI_2 * i as f64 / 200.0;
+                (
+                    (dcsv.v_star / dcsv.a).sqrt() * phi.cos(),
+                    (dcsv.v_star / dcsv.b).sqrt() * phi.sin(),
+                )
+            })
+            .collect();
+        bottom.push(Panel {
+            title: format!("CASE 2, {name}: (rho1, rho2) against (13)"),
+            x_label: "rho1 = 1/|z2,F| [1/N]".into(),
+            y_label: "rho2 = 1/|z2,tau| [1/(N m)]".into(),
+            log_x: true,
+            log_y: true,
+            curves: vec![
+                Curve {
+                    label: "moving samples".into(),
+                    xy: s
+                        .iter()
+                        .filter(|v| v.rho[2] > DCSV_MIN_SPEED)
+                        .map(|v| (v.rho[0], v.rho[1]))
+                        .collect(),
+                    stroke: Stroke::Dots,
+                },
+                Curve {
+                    label: "a rho1^2 + b rho2^2 = V*".into(),
+                    xy: ellipse,
+                    stroke: Stroke::Dashed,
+                },
+            ],
+            ..Panel::default()
         });
     }
-    let mut files = write_figure(&out.join("fig5"), &fig5)?;
-    files.extend(write_figure(&out.join("dcsv"), &fig_dcsv)?);
-    files.extend(write_figure(&out.join("fig5_error"), &fig5_error)?);
-    files.extend(write_figure(&out.join("fig6"), &fig6)?);
-    let mut text = summary_table(&summaries);
-    let _ = writeln!(text, "\nwritten: {}/summary.json", out.display());
-    for f in files {
-        let _ = writeln!(text, "written: {}", f.display());
-    }
-    Ok(text)
+    top.extend(bottom);
+    top
 }

@@ -15,20 +15,63 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 
+/// How a curve is drawn.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Stroke {
+    /// Solid line.
+    #[default]
+    Solid,
+    /// Dashed line.
+    Dashed,
+    /// One small dot per point, no line (a scatter of samples).
+    Dots,
+}
+
 /// One line of a panel.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Curve {
     /// Legend entry (an empty label leaves the curve out of the legend).
     pub label: String,
-    /// Points in drawing order; non-finite points, and on a log axis non-positive y, are
-    /// skipped (the line joins the remaining points).
+    /// Points in drawing order; non-finite points, and on a log axis non-positive
+    /// coordinates, are skipped (the line joins the remaining points).
     pub xy: Vec<(f64, f64)>,
-    /// Dashed instead of solid.
-    pub dashed: bool,
+    /// Line style.
+    pub stroke: Stroke,
+}
+
+/// Shape of a [`Marker`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Shape {
+    /// Filled circle.
+    #[default]
+    Circle,
+    /// Hollow square.
+    Square,
+}
+
+/// A single labelled point drawn in black over the curves (start and end of a path).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Marker {
+    /// Legend entry.
+    pub label: String,
+    /// Position in data coordinates.
+    pub at: (f64, f64),
+    /// Shape.
+    pub shape: Shape,
+}
+
+/// A zoomed copy of a panel's data window drawn in the corner of the plot that holds the
+/// fewest points, with the window outlined in the main plot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Inset {
+    /// Horizontal data window.
+    pub x: Range<f64>,
+    /// Vertical data window.
+    pub y: Range<f64>,
 }
 
 /// One plot of a figure.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Panel {
     /// Caption above the plot.
     pub title: String,
@@ -36,10 +79,16 @@ pub struct Panel {
     pub x_label: String,
     /// Vertical axis label.
     pub y_label: String,
+    /// Logarithmic horizontal axis.
+    pub log_x: bool,
     /// Logarithmic vertical axis.
     pub log_y: bool,
     /// Lines; colour `i` of a fixed palette goes to curve `i`.
     pub curves: Vec<Curve>,
+    /// Labelled points drawn over the curves.
+    pub markers: Vec<Marker>,
+    /// Optional zoom inset (linear axes only; ignored on a log panel).
+    pub inset: Option<Inset>,
 }
 
 /// Why a figure could not be written.
@@ -102,16 +151,28 @@ pub fn curve_colour(i: usize) -> RGBColor {
     RGBColor(r, g, b)
 }
 
-/// Writes `<stem>.png` and `<stem>.svg`: the panels side by side, shared legend per panel.
-/// Returns the two paths (PNG first).
+/// Writes `<stem>.png` and `<stem>.svg`: the panels side by side in one row. Returns the
+/// two paths (PNG first).
 pub fn write_figure(stem: &Path, panels: &[Panel]) -> Result<Vec<PathBuf>, FigureError> {
+    write_figure_grid(stem, panels, panels.len().max(1))
+}
+
+/// Writes `<stem>.png` and `<stem>.svg`: the panels row by row, `columns` to a row, each with
+/// its legend in a strip below its plot (outside the data). Returns the two paths (PNG first).
+pub fn write_figure_grid(
+    stem: &Path,
+    panels: &[Panel],
+    columns: usize,
+) -> Result<Vec<PathBuf>, FigureError> {
     if panels.is_empty() {
         return Err(FigureError::NoPanels);
     }
     if !font_registered() {
         return Err(FigureError::Draw("the built-in font was rejected".into()));
     }
-    let size = (PANEL.0 * panels.len() as u32, PANEL.1);
+    let columns = columns.clamp(1, panels.len());
+    let rows = panels.len().div_ceil(columns);
+    let size = (PANEL.0 * columns as u32, PANEL.1 * rows as u32);
     let with_ext = |ext: &str| {
         let mut s = stem.as_os_str().to_owned();
         s.push(ext);
@@ -121,14 +182,14 @@ pub fn write_figure(stem: &Path, panels: &[Panel]) -> Result<Vec<PathBuf>, Figur
     let mut pixels = vec![0u8; size.0 as usize * size.1 as usize * 3];
     {
         let root = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
-        draw_all(&root, panels)?;
+        draw_all(&root, panels, (rows, columns))?;
         root.present().map_err(draw_err)?;
     }
     let png = encode_png(&pixels, size)?;
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-        draw_all(&root, panels)?;
+        draw_all(&root, panels, (rows, columns))?;
         root.present().map_err(draw_err)?;
     }
     let paths = vec![with_ext(".png"), with_ext(".svg")];
@@ -159,12 +220,18 @@ fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), FigureError> {
 fn draw_all<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     panels: &[Panel],
+    grid: (usize, usize),
 ) -> Result<(), FigureError> {
     root.fill(&WHITE).map_err(draw_err)?;
-    for (area, panel) in root.split_evenly((1, panels.len())).iter().zip(panels) {
+    for (area, panel) in root.split_evenly(grid).iter().zip(panels) {
         draw_panel(area, panel)?;
     }
     Ok(())
+}
+
+/// True when the point can be drawn on the panel's axes.
+fn drawable(panel: &Panel, (x, y): (f64, f64)) -> bool {
+    x.is_finite() && y.is_finite() && (!panel.log_x || x > 0.0) && (!panel.log_y || y > 0.0)
 }
 
 /// The drawable points of each curve.
@@ -175,7 +242,7 @@ fn clean(panel: &Panel) -> Vec<Vec<(f64, f64)>> {
         .map(|c| {
             c.xy.iter()
                 .copied()
-                .filter(|(x, y)| x.is_finite() && y.is_finite() && (!panel.log_y || *y > 0.0))
+                .filter(|&p| drawable(panel, p))
                 .collect()
         })
         .collect()
@@ -202,28 +269,290 @@ fn range(values: impl Iterator<Item = f64>, log: bool) -> Range<f64> {
     }
 }
 
+/// Legend entries of a panel: (label, what to draw as its sample).
+enum Key {
+    Curve(usize, Stroke),
+    Marker(Shape),
+}
+
+fn legend_entries(panel: &Panel) -> Vec<(&str, Key)> {
+    let curves = panel
+        .curves
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| !c.label.is_empty())
+        .map(|(i, c)| (c.label.as_str(), Key::Curve(i, c.stroke)));
+    let markers = panel
+        .markers
+        .iter()
+        .filter(|m| !m.label.is_empty())
+        .map(|m| (m.label.as_str(), Key::Marker(m.shape)));
+    curves.chain(markers).collect()
+}
+
+const LEGEND_ROW: i32 = 18;
+const LEGEND_FONT: u32 = 13;
+/// Width of one legend entry: 28 px of sample and an estimate of the label's width (the
+/// embedded font averages about 7.5 px a character at 13 px).
+fn entry_width(label: &str) -> i32 {
+    34 + (label.chars().count() as f64 * 7.5) as i32
+}
+
+/// Positions (x, y) of the legend entries laid out left to right, wrapping at `width`.
+fn legend_layout(entries: &[(&str, Key)], width: i32) -> Vec<(i32, i32)> {
+    let (mut x, mut y) = (8, 0);
+    entries
+        .iter()
+        .map(|(label, _)| {
+            let w = entry_width(label);
+            if x > 8 && x + w > width {
+                x = 8;
+                y += LEGEND_ROW;
+            }
+            let at = (x, y);
+            x += w;
+            at
+        })
+        .collect()
+}
+
+fn legend_height(entries: &[(&str, Key)], width: i32) -> u32 {
+    match legend_layout(entries, width).last() {
+        None => 0,
+        Some(&(_, y)) => (y + LEGEND_ROW + 8) as u32,
+    }
+}
+
+fn marker_element<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    shape: Shape,
+    (x, y): (i32, i32),
+) -> Result<(), FigureError> {
+    match shape {
+        Shape::Circle => area.draw(&Circle::new((x, y), 5, BLACK.filled())),
+        Shape::Square => area.draw(&Rectangle::new(
+            [(x - 5, y - 5), (x + 5, y + 5)],
+            BLACK.stroke_width(2),
+        )),
+    }
+    .map_err(draw_err)
+}
+
+fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[(&str, Key)],
+) -> Result<(), FigureError> {
+    let width = area.dim_in_pixel().0 as i32;
+    for ((label, key), (x, y)) in entries.iter().zip(legend_layout(entries, width)) {
+        let mid = y + LEGEND_ROW / 2 + 2;
+        match key {
+            Key::Curve(i, stroke) => {
+                let style = curve_colour(*i).stroke_width(2);
+                let segments: &[(i32, i32)] = match stroke {
+                    Stroke::Solid => &[(0, 24)],
+                    Stroke::Dashed => &[(0, 9), (15, 24)],
+                    Stroke::Dots => &[],
+                };
+                for &(a, b) in segments {
+                    area.draw(&PathElement::new(vec![(x + a, mid), (x + b, mid)], style))
+                        .map_err(draw_err)?;
+                }
+                if *stroke == Stroke::Dots {
+                    for dx in [4, 12, 20] {
+                        area.draw(&Circle::new((x + dx, mid), 2, curve_colour(*i).filled()))
+                            .map_err(draw_err)?;
+                    }
+                }
+            }
+            Key::Marker(shape) => marker_element(area, *shape, (x + 12, mid))?,
+        }
+        area.draw(&Text::new(
+            label.to_string(),
+            (x + 28, mid - 7),
+            (FAMILY, LEGEND_FONT).into_font(),
+        ))
+        .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
 fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     panel: &Panel,
 ) -> Result<(), FigureError> {
+    let entries = legend_entries(panel);
+    let width = area.dim_in_pixel().0 as i32;
+    let height = area.dim_in_pixel().1;
+    let legend = legend_height(&entries, width - 16).min(height / 3);
+    let (plot, strip) = area.split_vertically(height - legend);
+    draw_legend(&strip, &entries)?;
+
     let pts = clean(panel);
-    let xr = range(pts.iter().flatten().map(|p| p.0), false);
-    let xr = if pts.iter().all(Vec::is_empty) {
-        0.0..1.0
-    } else {
-        xr
-    };
-    let yr = range(pts.iter().flatten().map(|p| p.1), panel.log_y);
-    let mut b = ChartBuilder::on(area);
+    let marks: Vec<(f64, f64)> = panel
+        .markers
+        .iter()
+        .map(|m| m.at)
+        .filter(|&p| drawable(panel, p))
+        .collect();
+    let all = || pts.iter().flatten().chain(&marks);
+    let xr = range(all().map(|p| p.0), panel.log_x);
+    let yr = range(all().map(|p| p.1), panel.log_y);
+    let mut b = ChartBuilder::on(&plot);
     b.caption(&panel.title, (FAMILY, 18))
         .margin(12)
         .x_label_area_size(44)
         .y_label_area_size(72);
-    if panel.log_y {
-        finish(&mut b, xr, yr.log_scale(), panel, &pts)
-    } else {
-        finish(&mut b, xr, yr, panel, &pts)
+    let main = Frame {
+        outline: Some((xr.clone(), yr.clone())),
+        ticks: (10, 10),
+        snap: snap(&xr, panel.log_x, &yr, panel.log_y),
+    };
+    let plot_px = match (panel.log_x, panel.log_y) {
+        (false, false) => finish(&mut b, xr.clone(), yr.clone(), panel, &pts, &main)?,
+        (false, true) => finish(
+            &mut b,
+            xr.clone(),
+            yr.clone().log_scale(),
+            panel,
+            &pts,
+            &main,
+        )?,
+        (true, false) => finish(
+            &mut b,
+            xr.clone().log_scale(),
+            yr.clone(),
+            panel,
+            &pts,
+            &main,
+        )?,
+        (true, true) => finish(
+            &mut b,
+            xr.clone().log_scale(),
+            yr.clone().log_scale(),
+            panel,
+            &pts,
+            &main,
+        )?,
+    };
+    if let (Some(inset), false, false) = (&panel.inset, panel.log_x, panel.log_y) {
+        draw_inset(&plot, plot_px, (xr, yr), panel, inset, &pts)?;
     }
+    Ok(())
+}
+
+/// Draws the inset in the corner of the plotting area (pixel ranges `px`, data ranges
+/// `data`) that holds the fewest points.
+fn draw_inset<DB: DrawingBackend>(
+    plot: &DrawingArea<DB, Shift>,
+    px: (Range<i32>, Range<i32>),
+    data: (Range<f64>, Range<f64>),
+    panel: &Panel,
+    inset: &Inset,
+    pts: &[Vec<(f64, f64)>],
+) -> Result<(), FigureError> {
+    let (xs, ys) = (&data.0, &data.1);
+    // Each corner's inset rectangle as a fraction of the data window; the corner whose
+    // rectangle covers the fewest points gets the inset (ties: top right first).
+    const SIZE: f64 = 0.44;
+    let fraction = |x: f64, y: f64| {
+        (
+            (x - xs.start) / (xs.end - xs.start),
+            (y - ys.start) / (ys.end - ys.start),
+        )
+    };
+    let covered = |corner: usize| {
+        let right = corner % 2 == 1;
+        let upper = corner >= 2;
+        pts.iter()
+            .flatten()
+            .filter(|&&(x, y)| {
+                let (fx, fy) = fraction(x, y);
+                (if right { fx >= 1.0 - SIZE } else { fx <= SIZE })
+                    && (if upper { fy >= 1.0 - SIZE } else { fy <= SIZE })
+            })
+            .count()
+    };
+    let corner = [3, 2, 1, 0]
+        .into_iter()
+        .min_by_key(|&c| covered(c))
+        .unwrap_or(3);
+    let (w, h) = (px.0.end - px.0.start, px.1.end - px.1.start);
+    let (iw, ih) = ((w as f64 * SIZE) as i32, (h as f64 * SIZE) as i32);
+    let base = plot.get_base_pixel();
+    let left = if corner % 2 == 1 {
+        px.0.end - iw - 4
+    } else {
+        px.0.start + 4
+    } - base.0;
+    let top = if corner >= 2 {
+        px.1.start + 4
+    } else {
+        px.1.end - ih - 4
+    } - base.1;
+    let area = plot.clone().shrink((left, top), (iw, ih));
+    area.fill(&WHITE).map_err(draw_err)?;
+    area.draw(&Rectangle::new(
+        [(0, 0), (iw - 1, ih - 1)],
+        BLACK.stroke_width(1),
+    ))
+    .map_err(draw_err)?;
+    let inside = |&(x, y): &(f64, f64)| inset.x.contains(&x) && inset.y.contains(&y);
+    let clipped: Vec<Vec<(f64, f64)>> = pts
+        .iter()
+        .map(|c| c.iter().copied().filter(inside).collect())
+        .collect();
+    let zoom = Panel {
+        title: String::new(),
+        x_label: String::new(),
+        y_label: String::new(),
+        curves: panel.curves.clone(),
+        markers: panel
+            .markers
+            .iter()
+            .filter(|m| inside(&m.at))
+            .cloned()
+            .collect(),
+        ..Panel::default()
+    };
+    let mut b = ChartBuilder::on(&area);
+    b.margin(6).x_label_area_size(22).y_label_area_size(56);
+    let frame = Frame {
+        outline: None,
+        ticks: (4, 5),
+        snap: snap(&inset.x, false, &inset.y, false),
+    };
+    finish(
+        &mut b,
+        inset.x.clone(),
+        inset.y.clone(),
+        &zoom,
+        &clipped,
+        &frame,
+    )?;
+    Ok(())
+}
+
+/// How [`finish`] frames a plot.
+struct Frame {
+    /// Data window of the main plot: the panel's inset window is outlined, clipped to it.
+    outline: Option<(Range<f64>, Range<f64>)>,
+    /// Largest number of tick labels (x, y).
+    ticks: (usize, usize),
+    /// Tick values below these magnitudes print as 0 (x, y): on a linear axis a tick at
+    /// zero comes out of the tick arithmetic as ±1e-16 times the span.
+    snap: (f64, f64),
+}
+
+/// [`Frame::snap`] of linear axes (1e-9 of the span), 0 for log axes.
+fn snap(x: &Range<f64>, log_x: bool, y: &Range<f64>, log_y: bool) -> (f64, f64) {
+    let one = |r: &Range<f64>, log: bool| {
+        if log {
+            0.0
+        } else {
+            1e-9 * (r.end - r.start).abs()
+        }
+    };
+    (one(x, log_x), one(y, log_y))
 }
 
 /// Short tick labels: plain decimals in [1e-3, 1e4), otherwise one-digit scientific
@@ -245,15 +574,20 @@ fn tick(v: f64) -> String {
     }
 }
 
-fn finish<DB, Y>(
+/// Draws axes, curves and markers, and the outline of the panel's inset window when
+/// `frame.outline` is set. Returns the pixel ranges of the plotting area (absolute).
+fn finish<DB, X, Y>(
     b: &mut ChartBuilder<'_, '_, DB>,
-    xr: Range<f64>,
+    xr: X,
     yr: Y,
     panel: &Panel,
     pts: &[Vec<(f64, f64)>],
-) -> Result<(), FigureError>
+    frame: &Frame,
+) -> Result<(Range<i32>, Range<i32>), FigureError>
 where
     DB: DrawingBackend,
+    X: AsRangedCoord<Value = f64>,
+    X::CoordDescType: ValueFormatter<f64>,
     Y: AsRangedCoord<Value = f64>,
     Y::CoordDescType: ValueFormatter<f64>,
 {
@@ -265,41 +599,52 @@ where
         .label_style((FAMILY, 13))
         .axis_desc_style((FAMILY, 15))
         .light_line_style(RGBColor(235, 235, 235))
-        .x_label_formatter(&|v| tick(*v))
-        .y_label_formatter(&|v| tick(*v))
+        .x_labels(frame.ticks.0)
+        .y_labels(frame.ticks.1)
+        .x_label_formatter(&|v| tick(if v.abs() < frame.snap.0 { 0.0 } else { *v }))
+        .y_label_formatter(&|v| tick(if v.abs() < frame.snap.1 { 0.0 } else { *v }))
         .draw()
         .map_err(draw_err)?;
-    let mut labelled = false;
     for (i, (curve, p)) in panel.curves.iter().zip(pts).enumerate() {
-        let style = curve_colour(i).stroke_width(2);
-        let anno = if curve.dashed {
-            chart.draw_series(DashedLineSeries::new(p.iter().copied(), 8, 5, style))
-        } else {
-            chart.draw_series(LineSeries::new(p.iter().copied(), style))
+        let colour = curve_colour(i);
+        let style = colour.stroke_width(2);
+        match curve.stroke {
+            Stroke::Dashed => chart
+                .draw_series(DashedLineSeries::new(p.iter().copied(), 8, 5, style))
+                .map(|_| ()),
+            Stroke::Solid => chart
+                .draw_series(LineSeries::new(p.iter().copied(), style))
+                .map(|_| ()),
+            Stroke::Dots => chart
+                .draw_series(
+                    p.iter()
+                        .map(|&xy| Circle::new(xy, 1, colour.mix(0.6).filled())),
+                )
+                .map(|_| ()),
         }
         .map_err(draw_err)?;
-        if !curve.label.is_empty() {
-            labelled = true;
-            let dashed = curve.dashed;
-            anno.label(curve.label.as_str()).legend(move |(x, y)| {
-                // One element type for both kinds: two strokes, joined when solid.
-                let gap = if dashed { 5 } else { 0 };
-                EmptyElement::at((x, y))
-                    + PathElement::new(vec![(0, 0), (8, 0)], style)
-                    + PathElement::new(vec![(8 + gap, 0), (20, 0)], style)
-            });
+    }
+    for m in &panel.markers {
+        if drawable(panel, m.at) {
+            let at = chart.backend_coord(&m.at);
+            let area = chart.plotting_area().strip_coord_spec();
+            let base = area.get_base_pixel();
+            marker_element(&area, m.shape, (at.0 - base.0, at.1 - base.1))?;
         }
     }
-    if labelled {
+    if let (Some((xs, ys)), Some(inset)) = (&frame.outline, &panel.inset) {
+        let clip = |v: f64, r: &Range<f64>| v.clamp(r.start, r.end);
         chart
-            .configure_series_labels()
-            .label_font((FAMILY, 13))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
+            .draw_series(std::iter::once(Rectangle::new(
+                [
+                    (clip(inset.x.start, xs), clip(inset.y.start, ys)),
+                    (clip(inset.x.end, xs), clip(inset.y.end, ys)),
+                ],
+                BLACK.stroke_width(1),
+            )))
             .map_err(draw_err)?;
     }
-    Ok(())
+    Ok(chart.plotting_area().get_pixel_range())
 }
 
 #[cfg(test)]
@@ -323,14 +668,15 @@ mod tests {
                             .map(|&x| (x, if x == 0.0 { 0.0 } else { (-x).exp() }))
                             .chain([(5.0, f64::NAN)])
                             .collect(),
-                        dashed: false,
+                        stroke: Stroke::Solid,
                     },
                     Curve {
                         label: "aux02".into(),
                         xy: t.iter().map(|&x| (x, 0.5 * (-0.5 * x).exp())).collect(),
-                        dashed: true,
+                        stroke: Stroke::Dashed,
                     },
                 ],
+                ..Panel::default()
             },
             Panel {
                 title: "θ1".into(),
@@ -340,8 +686,9 @@ mod tests {
                 curves: vec![Curve {
                     label: "θ1".into(),
                     xy: t.iter().map(|&x| (x, x.sin())).collect(),
-                    dashed: false,
+                    stroke: Stroke::Solid,
                 }],
+                ..Panel::default()
             },
         ]
     }
@@ -392,13 +739,87 @@ mod tests {
             curves: vec![Curve {
                 label: String::new(),
                 xy: vec![(0.0, -1.0), (1.0, 0.0), (f64::INFINITY, 1.0)],
-                dashed: false,
+                stroke: Stroke::Solid,
             }],
+            ..Panel::default()
         };
         let stem = tmp_stem("empty");
         assert_eq!(write_figure(&stem, &[p]).unwrap().len(), 2);
         std::fs::remove_dir_all(stem.parent().unwrap()).unwrap();
         assert!(write_figure(Path::new("/no/such/dir/fig"), &panels()).is_err());
+    }
+
+    #[test]
+    fn grid_with_markers_inset_and_scatter() {
+        // Two rows of two: a path with start/end markers and an end-point inset, and a
+        // log–log scatter; the legend strip names the markers.
+        let path: Vec<(f64, f64)> = (0..=100)
+            .map(|i| {
+                let s = i as f64 / 100.0;
+                (s, s * s)
+            })
+            .collect();
+        let xy = Panel {
+            title: "path".into(),
+            curves: vec![Curve {
+                label: "aux16 (N 2, Np 2)".into(),
+                xy: path,
+                stroke: Stroke::Solid,
+            }],
+            markers: vec![
+                Marker {
+                    label: "start".into(),
+                    at: (0.0, 0.0),
+                    shape: Shape::Circle,
+                },
+                Marker {
+                    label: "end".into(),
+                    at: (1.0, 1.0),
+                    shape: Shape::Square,
+                },
+            ],
+            inset: Some(Inset {
+                x: 0.9..1.01,
+                y: 0.8..1.02,
+            }),
+            ..Panel::default()
+        };
+        let scatter = Panel {
+            title: "scatter".into(),
+            log_x: true,
+            log_y: true,
+            curves: vec![Curve {
+                label: "samples".into(),
+                // The zero point is skipped on the log axes.
+                xy: vec![(0.0, 1.0), (1e-3, 1e2), (1.0, 1.0), (1e3, 1e-2)],
+                stroke: Stroke::Dots,
+            }],
+            ..Panel::default()
+        };
+        let panels = [xy.clone(), scatter.clone(), xy, scatter];
+        let stem = tmp_stem("grid");
+        let paths = write_figure_grid(&stem, &panels, 2).unwrap();
+        let png = std::fs::read(&paths[0]).unwrap();
+        let dim = |at: usize| u32::from_be_bytes(png[at..at + 4].try_into().unwrap());
+        assert_eq!((dim(16), dim(20)), (2 * PANEL.0, 2 * PANEL.1));
+        let svg = std::fs::read_to_string(&paths[1]).unwrap();
+        for text in ["start", "end", "samples", "aux16 (N 2, Np 2)"] {
+            assert!(svg.contains(text), "{text}");
+        }
+        std::fs::remove_dir_all(stem.parent().unwrap()).unwrap();
+    }
+
+    #[test]
+    fn legend_wraps_inside_the_panel() {
+        let keys: Vec<(&str, Key)> = (0..6)
+            .map(|i| ("aux16n (N 3, Np 5)", Key::Curve(i, Stroke::Solid)))
+            .collect();
+        let at = legend_layout(&keys, 600);
+        assert!(at.iter().all(|&(x, _)| x + entry_width(keys[0].0) <= 600));
+        assert!(
+            at.last().unwrap().1 > 0,
+            "six long entries need a second row"
+        );
     }
 
     #[test]

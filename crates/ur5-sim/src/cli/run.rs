@@ -197,9 +197,15 @@ pub struct Sample {
     pub q: Vec<f64>,
     /// Joint velocities q̇ [rad/s].
     pub qd: Vec<f64>,
-    /// Slow state of the first task-space axis, z1 = (X̃_1, (Cu − V_b)_1)/scale (aux16/aux16n;
+    /// Slow state of every task-space axis i, z1 = (X̃_i, (Cu − V_b)_i)/scale_i (aux16/aux16n;
     /// NaN for aux02).
-    pub z1: [f64; 2],
+    pub z1: [[f64; 2]; 6],
+    /// Slow-table inputs a_i (normalised; NaN for aux02).
+    pub slow_input: [f64; 6],
+    /// Fast-table input r in force (normalised, held between fast samples; NaN for aux02).
+    pub fast_input: f64,
+    /// Joint-1 spring reference q1,ref [rad].
+    pub spring_ref: f64,
     /// Commanded joint torques τ (entry 0 is ignored by the spring joint) [N·m].
     pub tau: Vec<f64>,
     /// Path phase of θ (Σ_j θ_j j/5).
@@ -399,10 +405,17 @@ pub fn run(
         let err: Vec<f64> = (0..3)
             .map(|i| x.trans[i] - reference.x_d.trans[i])
             .collect();
-        let (tau, spring_ref, phase, z1) = match &mut controller {
+        let (tau, spring_ref, phase, z1, slow_input, fast_input) = match &mut controller {
             Controller::Aux02(c) => {
                 let out = c.compute(robot, &state.q, &state.qd, &reference, dt)?;
-                (out.tau, reference.q[0], f64::NAN, [f64::NAN; 2])
+                (
+                    out.tau,
+                    reference.q[0],
+                    f64::NAN,
+                    [[f64::NAN; 2]; 6],
+                    [f64::NAN; 6],
+                    f64::NAN,
+                )
             }
             Controller::Aux16(c) => {
                 let out = c.compute(robot, &state.q, &state.qd, &reference)?;
@@ -419,7 +432,19 @@ pub fn run(
                 } else {
                     reference.q[0]
                 };
-                (out.tau, spring_ref, phase, out.z1)
+                let fast_input = if config.joint1_law {
+                    out.fast_input
+                } else {
+                    0.0
+                };
+                (
+                    out.tau,
+                    spring_ref,
+                    phase,
+                    out.z1,
+                    out.slow_input,
+                    fast_input,
+                )
             }
         };
         let jac = robot.body_jacobian(&state.q)?;
@@ -449,6 +474,9 @@ pub fn run(
             q: state.q.clone(),
             qd: state.qd.clone(),
             z1,
+            slow_input,
+            fast_input,
+            spring_ref,
             tau: tau.clone(),
             phase,
         });
@@ -499,8 +527,9 @@ pub fn run(
 }
 
 /// The time series as CSV (header + one line per sample): time, tool and desired position,
-/// the metrics, θ (six), the fast state z2, the slow state z1 of the first axis, the DCSV
-/// coordinates ρ, and q, q̇, τ (one column per joint).
+/// the metrics, phase, θ (six), the fast state z2, the slow state z1 of every task-space axis,
+/// the DCSV coordinates ρ, the inputs (slow a_i, fast r, spring reference q1,ref), and q, q̇,
+/// τ (one column per joint). docs/ur5.md §11 lists the columns.
 pub fn timeseries_csv(samples: &[Sample]) -> String {
     let n = samples.first().map_or(0, |s| s.q.len());
     let mut s = String::from(
@@ -509,7 +538,15 @@ pub fn timeseries_csv(samples: &[Sample]) -> String {
     for j in 0..crate::control::lpv::N_VERTICES {
         let _ = write!(s, ",theta{j}");
     }
-    s.push_str(",z2_0,z2_1,z1_0,z1_1,rho1,rho2,rho3");
+    s.push_str(",z2_0,z2_1");
+    for i in 1..=6 {
+        let _ = write!(s, ",z1_{i}_0,z1_{i}_1");
+    }
+    s.push_str(",rho1,rho2,rho3");
+    for i in 1..=6 {
+        let _ = write!(s, ",u_slow{i}");
+    }
+    s.push_str(",u_fast,q1_ref");
     for name in ["q", "qd", "tau"] {
         for j in 1..=n {
             let _ = write!(s, ",{name}{j}");
@@ -538,8 +575,10 @@ pub fn timeseries_csv(samples: &[Sample]) -> String {
             .theta
             .iter()
             .chain(&v.z2)
-            .chain(&v.z1)
+            .chain(v.z1.iter().flatten())
             .chain(&v.rho)
+            .chain(&v.slow_input)
+            .chain([&v.fast_input, &v.spring_ref])
             .chain(&v.q)
             .chain(&v.qd)
             .chain(&v.tau)

@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use mpc_runtime::Table;
 
-use crate::cli::figures::{write_figure, Curve, Panel};
+use crate::cli::figures::{write_figure, Curve, Panel, Stroke};
 use crate::cli::run::{run, ControllerKind, RunConfig, TableBytes};
 use crate::control::lpv::{fast_spec, LpvDesign, Variant};
 use crate::error::SimError;
@@ -295,9 +295,10 @@ pub fn grid_panels(points: &[SweepPoint]) -> Vec<Panel> {
                         .filter(|p| p.horizon == *n)
                         .map(|p| (f64::from(p.polya_degree), f(p)))
                         .collect(),
-                    dashed: false,
+                    stroke: Stroke::Solid,
                 })
                 .collect(),
+            ..Panel::default()
         })
         .collect()
 }

@@ -61,8 +61,12 @@ pub struct Aux16Output {
     pub error: Vec6,
     /// θ used.
     pub theta: [f64; N_VERTICES],
-    /// Slow state of the first task-space axis (normalised, as given to the slow table).
-    pub z1: [f64; 2],
+    /// Slow state of every task-space axis (normalised, as given to the slow table).
+    pub z1: [[f64; 2]; 6],
+    /// Slow-table input a_i of every axis (normalised).
+    pub slow_input: [f64; 6],
+    /// Fast-table input r held since the last fast sample (normalised, bound 1).
+    pub fast_input: f64,
     /// Slow inputs a_i hit their bound (|a_i| ≥ 99.9 % of the bound) on this sample.
     pub slow_saturated: usize,
     /// The fast input hit its bound on this sample.
@@ -81,6 +85,7 @@ pub struct Aux16<'a> {
     fast_every: usize,
     samples: usize,
     held_r: f64,
+    held_input: f64,
     fast_bound: f64,
     slow_bound: f64,
     /// Evaluation statuses of the slow table.
@@ -148,6 +153,7 @@ impl<'a> Aux16<'a> {
             fast_every,
             samples: 0,
             held_r: 0.0,
+            held_input: 0.0,
             fast_bound: 1.0,
             slow_bound,
             slow_counts: EvalCounts::default(),
@@ -175,19 +181,19 @@ impl<'a> Aux16<'a> {
         let ccu = ad(&vb, &cu);
         let mut eta = [0.0; 6];
         let mut slow_saturated = 0;
-        let mut z1 = [0.0; 2];
+        let mut z1 = [[0.0; 2]; 6];
+        let mut slow_input = [0.0; 6];
         for i in 0..6 {
             let s = self.design.slow_scale[usize::from(i >= 3)];
             let z = [err[i] / s, (cu[i] - vb[i]) / s];
-            if i == 0 {
-                z1 = z;
-            }
+            z1[i] = z;
             let mut a = [0.0];
             let r = self.slow.evaluate_with_fallback(&z, &theta, &mut a);
             self.slow_counts.record(&r);
             if r.is_err() {
                 a[0] = 0.0;
             }
+            slow_input[i] = a[0];
             if a[0].abs() >= 0.999 * self.slow_bound {
                 slow_saturated += 1;
             }
@@ -205,6 +211,7 @@ impl<'a> Aux16<'a> {
             }
             fast_saturated = r[0].abs() >= 0.999 * self.fast_bound;
             self.held_r = du * r[0];
+            self.held_input = r[0];
         }
         self.samples += 1;
         let (_, tau) = computed_torque(
@@ -223,6 +230,8 @@ impl<'a> Aux16<'a> {
             error: err,
             theta,
             z1,
+            slow_input,
+            fast_input: self.held_input,
             slow_saturated,
             fast_saturated,
         })
