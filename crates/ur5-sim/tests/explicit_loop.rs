@@ -66,6 +66,40 @@ fn aux02_case2_shows_the_flexibility_and_aux16_reduces_it() {
 }
 
 #[test]
+fn aux16w_keeps_the_pd_and_weights_the_slow_correction_by_the_vertex_preloads() {
+    let robot = Robot::ur5().unwrap_or_else(|e| panic!("{e}"));
+    for case in [1, 2] {
+        let tables = TableBytes::load(&tables_dir(), ControllerKind::Aux16W, case)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let (samples, s) = run(
+            &robot,
+            &RunConfig::new(ControllerKind::Aux16W, case),
+            Some(&tables),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        // One fast evaluation at θ and one at each of the six vertices per fast sample.
+        assert_eq!(s.fast_table.ok, 7 * 51, "CASE {case}: {s:?}");
+        assert_eq!(s.slow_table.fallback + s.fast_table.fallback, 0, "{s:?}");
+        assert!(samples
+            .iter()
+            .all(|v| v.slow_weight.is_finite() && v.slow_weight >= 0.0));
+        let (_, aux02) = run(&robot, &RunConfig::new(ControllerKind::Aux02, case), None)
+            .unwrap_or_else(|e| panic!("{e}"));
+        if case == 1 {
+            // The rigid spring carries no preload: w ≈ 0 and aux16w is law (2) with its PD,
+            // within 15 % of aux02 (an additive law without the PD tracks 70x better).
+            assert!(samples.iter().all(|v| v.slow_weight < 1e-2));
+            let ratio = s.rms_position_error / aux02.rms_position_error;
+            assert!((0.85..1.15).contains(&ratio), "{ratio}");
+        } else {
+            // The soft spring is loaded: the weight is positive on the path.
+            assert!(samples.iter().any(|v| v.slow_weight > 1e-2));
+            assert!(s.rms_position_error < aux02.rms_position_error, "{s:?}");
+        }
+    }
+}
+
+#[test]
 fn missing_or_corrupt_tables_are_errors() {
     let robot = Robot::ur5().unwrap_or_else(|e| panic!("{e}"));
     let config = RunConfig::new(ControllerKind::Aux16, 1);
@@ -118,7 +152,7 @@ fn compare_command_writes_the_summary_and_figures() {
     )
     .unwrap_or_else(|e| panic!("{e}"));
     let runs = summary.as_array().unwrap_or_else(|| panic!("not an array"));
-    assert_eq!(runs.len(), 6);
+    assert_eq!(runs.len(), 8);
     for r in runs {
         for key in [
             "controller",

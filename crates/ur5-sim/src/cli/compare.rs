@@ -146,9 +146,9 @@ fn check_written_run(
 fn controller_label(kind: ControllerKind) -> String {
     match crate::control::lpv::VARIANTS
         .iter()
-        .find(|v| v.label == kind.label())
+        .find(|v| v.label == kind.table_label())
     {
-        Some(v) => format!("{} (N {}, Np {})", v.label, v.horizon, v.polya_degree),
+        Some(v) => format!("{} (N {}, Np {})", kind.label(), v.horizon, v.polya_degree),
         None => kind.label().to_string(),
     }
 }
@@ -210,7 +210,8 @@ pub fn summary_table(rows: &[Summary]) -> String {
     s
 }
 
-/// The six runs, figures and summary in `out`; returns the printed summary.
+/// The eight runs (four controllers, two cases), figures and summary in `out`; returns the
+/// printed summary.
 pub fn compare(tables: &Path, out: &Path) -> Result<String, SimError> {
     std::fs::create_dir_all(out).map_err(|e| {
         SimError::Output(format!(
@@ -242,7 +243,7 @@ pub fn compare(tables: &Path, out: &Path) -> Result<String, SimError> {
         ("fig5_time", fig5_time(&runs)?, 3),
         ("fig5_error", fig5_error(&runs)?, 2),
         ("fig6", fig6(&runs)?, 2),
-        ("dcsv", dcsv_figure(&runs, &dcsv), 3),
+        ("dcsv", dcsv_figure(&runs, &dcsv), ControllerKind::ALL.len()),
     ];
     for (stem, panels, columns) in figures {
         files.extend(write_figure_grid(&out.join(stem), &panels, columns)?);
@@ -450,7 +451,7 @@ fn fig6(runs: &Runs) -> Result<Vec<Panel>, SimError> {
     Ok(top)
 }
 
-/// The DCSV figure, CASE 2, one column per controller. Top: ρ3 = ‖V_b‖ against the two
+/// The DCSV figure, CASE 2, one column per controller (`ControllerKind::ALL` order). Top: ρ3 = ‖V_b‖ against the two
 /// planes of (12) evaluated at the sample's (ρ1, ρ2) and against V* (a moving sample is in
 /// (12) when ρ3 lies between the planes and below V*). Bottom: (ρ1, ρ2) of the moving samples
 /// against the boundary a ρ1² + b ρ2² = V* of (13) (inside is below-left). Samples at rest

@@ -26,7 +26,7 @@ use crate::simulation::plant::{
     FlexiblePlant, PlantInput, PlantState, SpringDamper, CASE_1, CASE_2,
 };
 
-/// The three controllers of the comparison.
+/// The four controllers of the comparison.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ControllerKind {
     /// Computed torque + law (2), joint 1 commanded with the rigid assumption.
@@ -35,11 +35,15 @@ pub enum ControllerKind {
     Aux16,
     /// Additive explicit LPV-MPC law, N = 3, Np = 5.
     Aux16N,
+    /// This project's reading of the paper's weighted law (16) on the aux16 tables (N = 2,
+    /// Np = 2): law (2) with its PD plus the slow correction weighted by the fast table's
+    /// vertex preloads ([`crate::control::aux16::SlowLaw::Weighted`]).
+    Aux16W,
 }
 
 impl ControllerKind {
-    /// All three, in the comparison's order.
-    pub const ALL: [ControllerKind; 3] = [Self::Aux02, Self::Aux16, Self::Aux16N];
+    /// All four, in the comparison's order.
+    pub const ALL: [ControllerKind; 4] = [Self::Aux02, Self::Aux16, Self::Aux16N, Self::Aux16W];
 
     /// Label used in files and tables.
     pub fn label(self) -> &'static str {
@@ -47,6 +51,15 @@ impl ControllerKind {
             Self::Aux02 => "aux02",
             Self::Aux16 => "aux16",
             Self::Aux16N => "aux16n",
+            Self::Aux16W => "aux16w",
+        }
+    }
+
+    /// Label of the stored tables the controller runs on (aux16w uses aux16's).
+    pub fn table_label(self) -> &'static str {
+        match self {
+            Self::Aux16W => Self::Aux16.label(),
+            other => other.label(),
         }
     }
 
@@ -56,8 +69,9 @@ impl ControllerKind {
             "aux02" => Ok(Self::Aux02),
             "aux16" => Ok(Self::Aux16),
             "aux16n" => Ok(Self::Aux16N),
+            "aux16w" => Ok(Self::Aux16W),
             _ => Err(SimError::Parameter(format!(
-                "unknown controller '{s}': use aux02, aux16 or aux16n"
+                "unknown controller '{s}': use aux02, aux16, aux16n or aux16w"
             ))),
         }
     }
@@ -89,7 +103,7 @@ pub struct RunConfig {
     pub path_duration: f64,
     /// Hold at the end point after the path [s].
     pub hold: f64,
-    /// aux16/aux16n only: apply the fast (joint-1) law. `false` commands q1,ref = q1,d as
+    /// aux16/aux16n/aux16w only: apply the fast (joint-1) law. `false` commands q1,ref = q1,d as
     /// aux02 does (an ablation that isolates what the slow law alone achieves).
     pub joint1_law: bool,
 }
@@ -206,6 +220,9 @@ pub struct Sample {
     pub fast_input: f64,
     /// Joint-1 spring reference q1,ref [rad].
     pub spring_ref: f64,
+    /// Weight of the slow correction in η (1 for aux16/aux16n, w of law (16) for aux16w,
+    /// NaN for aux02).
+    pub slow_weight: f64,
     /// Commanded joint torques τ (entry 0 is ignored by the spring joint) [N·m].
     pub tau: Vec<f64>,
     /// Path phase of θ (Σ_j θ_j j/5).
@@ -277,8 +294,8 @@ pub fn table_paths(
     case: u8,
 ) -> [std::path::PathBuf; 2] {
     [
-        dir.join(format!("ur5_{}_slow.bin", kind.label())),
-        dir.join(format!("ur5_{}_fast_case{case}.bin", kind.label())),
+        dir.join(format!("ur5_{}_slow.bin", kind.table_label())),
+        dir.join(format!("ur5_{}_fast_case{case}.bin", kind.table_label())),
     ]
 }
 
@@ -384,6 +401,11 @@ pub fn run(
                     "{which}: {e} (rebuild the UR5 tables with `make tables`; `mpc-compile check TABLE` checks one in depth)"
                 ))
             })?;
+            let aux16 = if kind == ControllerKind::Aux16W {
+                aux16.with_slow_law(crate::control::aux16::SlowLaw::Weighted(spring))
+            } else {
+                aux16
+            };
             Controller::Aux16(Box::new(aux16))
         }
     };
@@ -405,48 +427,51 @@ pub fn run(
         let err: Vec<f64> = (0..3)
             .map(|i| x.trans[i] - reference.x_d.trans[i])
             .collect();
-        let (tau, spring_ref, phase, z1, slow_input, fast_input) = match &mut controller {
-            Controller::Aux02(c) => {
-                let out = c.compute(robot, &state.q, &state.qd, &reference, dt)?;
-                (
-                    out.tau,
-                    reference.q[0],
-                    f64::NAN,
-                    [[f64::NAN; 2]; 6],
-                    [f64::NAN; 6],
-                    f64::NAN,
-                )
-            }
-            Controller::Aux16(c) => {
-                let out = c.compute(robot, &state.q, &state.qd, &reference)?;
-                slow_sat += out.slow_saturated;
-                fast_sat += usize::from(out.fast_saturated);
-                let phase = out
-                    .theta
-                    .iter()
-                    .enumerate()
-                    .map(|(j, th)| th * j as f64 / 5.0)
-                    .sum();
-                let spring_ref = if config.joint1_law {
-                    out.spring_ref
-                } else {
-                    reference.q[0]
-                };
-                let fast_input = if config.joint1_law {
-                    out.fast_input
-                } else {
-                    0.0
-                };
-                (
-                    out.tau,
-                    spring_ref,
-                    phase,
-                    out.z1,
-                    out.slow_input,
-                    fast_input,
-                )
-            }
-        };
+        let (tau, spring_ref, phase, z1, slow_input, fast_input, slow_weight) =
+            match &mut controller {
+                Controller::Aux02(c) => {
+                    let out = c.compute(robot, &state.q, &state.qd, &reference, dt)?;
+                    (
+                        out.tau,
+                        reference.q[0],
+                        f64::NAN,
+                        [[f64::NAN; 2]; 6],
+                        [f64::NAN; 6],
+                        f64::NAN,
+                        f64::NAN,
+                    )
+                }
+                Controller::Aux16(c) => {
+                    let out = c.compute(robot, &state.q, &state.qd, &reference)?;
+                    slow_sat += out.slow_saturated;
+                    fast_sat += usize::from(out.fast_saturated);
+                    let phase = out
+                        .theta
+                        .iter()
+                        .enumerate()
+                        .map(|(j, th)| th * j as f64 / 5.0)
+                        .sum();
+                    let spring_ref = if config.joint1_law {
+                        out.spring_ref
+                    } else {
+                        reference.q[0]
+                    };
+                    let fast_input = if config.joint1_law {
+                        out.fast_input
+                    } else {
+                        0.0
+                    };
+                    (
+                        out.tau,
+                        spring_ref,
+                        phase,
+                        out.z1,
+                        out.slow_input,
+                        fast_input,
+                        out.slow_weight,
+                    )
+                }
+            };
         let jac = robot.body_jacobian(&state.q)?;
         let lever = (0..3).map(|i| jac.get(i, 0).powi(2)).sum::<f64>().sqrt();
         let twist = jac.mul_vec(&state.qd);
@@ -477,6 +502,7 @@ pub fn run(
             slow_input,
             fast_input,
             spring_ref,
+            slow_weight,
             tau: tau.clone(),
             phase,
         });
@@ -528,7 +554,8 @@ pub fn run(
 
 /// The time series as CSV (header + one line per sample): time, tool and desired position,
 /// the metrics, phase, θ (six), the fast state z2, the slow state z1 of every task-space axis,
-/// the DCSV coordinates ρ, the inputs (slow a_i, fast r, spring reference q1,ref), and q, q̇,
+/// the DCSV coordinates ρ, the inputs (slow a_i, fast r, spring reference q1,ref, weight of the
+/// slow correction), and q, q̇,
 /// τ (one column per joint). docs/ur5.md §11 lists the columns.
 pub fn timeseries_csv(samples: &[Sample]) -> String {
     let n = samples.first().map_or(0, |s| s.q.len());
@@ -546,7 +573,7 @@ pub fn timeseries_csv(samples: &[Sample]) -> String {
     for i in 1..=6 {
         let _ = write!(s, ",u_slow{i}");
     }
-    s.push_str(",u_fast,q1_ref");
+    s.push_str(",u_fast,q1_ref,w_slow");
     for name in ["q", "qd", "tau"] {
         for j in 1..=n {
             let _ = write!(s, ",{name}{j}");
@@ -578,7 +605,7 @@ pub fn timeseries_csv(samples: &[Sample]) -> String {
             .chain(v.z1.iter().flatten())
             .chain(&v.rho)
             .chain(&v.slow_input)
-            .chain([&v.fast_input, &v.spring_ref])
+            .chain([&v.fast_input, &v.spring_ref, &v.slow_weight])
             .chain(&v.q)
             .chain(&v.qd)
             .chain(&v.tau)

@@ -13,9 +13,11 @@
 //! Step P5 (η* = η*_1 + η*_2): the fast law acts through joint 1's spring reference, the
 //! actuator of the torsion subsystem, instead of being added to η.
 //!
-//! This is not the paper's law (16): (16) weights the auxiliary law by Σ ρ_r⁻¹ and keeps the
-//! task-space PD; here the explicit laws act additively and replace the PD's feedback on the
-//! task-space error (docs/ur5.md §13 lists every departure from the paper).
+//! [`SlowLaw::Additive`] (`aux16`, `aux16n`) is not the paper's law (16): (16) weights the
+//! auxiliary law by Σ ρ_r⁻¹ and keeps the task-space PD; there the explicit laws act additively
+//! and replace the PD's feedback on the task-space error. [`SlowLaw::Weighted`] (`aux16w`) is
+//! this project's reading of (16) (docs/ur5.md §13 "Law (16)"; §13 also lists every departure
+//! from the paper).
 
 use mpc_runtime::{EvalError, Table};
 
@@ -28,6 +30,23 @@ use crate::error::SimError;
 use crate::model::robot::Robot;
 use crate::model::se3::{ad, log, Se3, Vec6};
 use crate::simulation::path::Reference;
+use crate::simulation::plant::SpringDamper;
+
+/// How the slow table's input enters η.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SlowLaw {
+    /// `aux16` / `aux16n`: the slow input replaces the PD feedback of law (2),
+    /// η_i = (Cu̇ − ad_{V_b}Cu)_i − scale_i a_i.
+    Additive,
+    /// `aux16w`, this project's reading of the paper's weighted law (16) (docs/ur5.md §13):
+    /// law (2) with its PD kept plus the slow correction weighted by w = Σ_j θ_j Σ_r ρ̂_{r,j}⁻¹,
+    /// η_i = (Cu̇ − ad_{V_b}Cu)_i + Kp X̃_i + Kd (Cu − V_b)_i − w scale_i a_i. ρ_{r,j}⁻¹ are the
+    /// preload norms the fast table's vertex law u(e_j) commands (ρ2⁻¹ = abs(z2,τ),
+    /// ρ1⁻¹ = abs(z2,F) = abs(z2,τ)/ℓ), each divided by its full-scale value (the preload of
+    /// r = 1 with the link on its reference, K δ_s, and K δ_s/ℓ), so w = 2 Σ_j θ_j
+    /// abs(z2,τ,j)/(K δ_s) with z2,τ,j = K(q1,d + δ_s r_j − q1) − C q̇1.
+    Weighted(SpringDamper),
+}
 
 /// How the table evaluations of a run went.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
@@ -67,6 +86,8 @@ pub struct Aux16Output {
     pub slow_input: [f64; 6],
     /// Fast-table input r held since the last fast sample (normalised, bound 1).
     pub fast_input: f64,
+    /// Weight of the slow correction in η (1 for [`SlowLaw::Additive`]).
+    pub slow_weight: f64,
     /// Slow inputs a_i hit their bound (|a_i| ≥ 99.9 % of the bound) on this sample.
     pub slow_saturated: usize,
     /// The fast input hit its bound on this sample.
@@ -86,6 +107,9 @@ pub struct Aux16<'a> {
     samples: usize,
     held_r: f64,
     held_input: f64,
+    law: SlowLaw,
+    /// Fast vertex inputs u(e_j) at the last fast sample (normalised), for [`SlowLaw::Weighted`].
+    held_vertex_r: [f64; N_VERTICES],
     fast_bound: f64,
     slow_bound: f64,
     /// Evaluation statuses of the slow table.
@@ -154,11 +178,40 @@ impl<'a> Aux16<'a> {
             samples: 0,
             held_r: 0.0,
             held_input: 0.0,
+            law: SlowLaw::Additive,
+            held_vertex_r: [0.0; N_VERTICES],
             fast_bound: 1.0,
             slow_bound,
             slow_counts: EvalCounts::default(),
             fast_counts: EvalCounts::default(),
         })
+    }
+
+    /// The same controller with another slow law (default [`SlowLaw::Additive`]).
+    pub fn with_slow_law(mut self, law: SlowLaw) -> Self {
+        self.law = law;
+        self
+    }
+
+    /// The weight w of [`SlowLaw::Weighted`] at (θ, q1, q̇1, q1,d) from the held vertex inputs.
+    fn slow_weight(
+        &self,
+        spring: SpringDamper,
+        theta: &[f64; N_VERTICES],
+        q1: f64,
+        qd1: f64,
+        q1d: f64,
+    ) -> f64 {
+        let du = self.deflection_unit;
+        let full = spring.stiffness * du;
+        theta
+            .iter()
+            .zip(&self.held_vertex_r)
+            .map(|(th, r)| {
+                let preload = spring.stiffness * (q1d + du * r - q1) - spring.damping * qd1;
+                th * 2.0 * preload.abs() / full
+            })
+            .sum()
     }
 
     /// One control sample at state (q, q̇) against `reference`.
@@ -179,6 +232,38 @@ impl<'a> Aux16<'a> {
         let cu = e.adjoint_twist(&reference.twist);
         let cdu = e.adjoint_twist(&reference.twist_dot);
         let ccu = ad(&vb, &cu);
+        let mut fast_saturated = false;
+        if self.samples % self.fast_every == 0 {
+            let du = self.deflection_unit;
+            let z = [(q[0] - reference.q[0]) / du, (qd[0] - reference.qd[0]) / du];
+            let mut r = [0.0];
+            let res = self.fast.evaluate_with_fallback(&z, &theta, &mut r);
+            self.fast_counts.record(&res);
+            if res.is_err() {
+                r[0] = 0.0;
+            }
+            fast_saturated = r[0].abs() >= 0.999 * self.fast_bound;
+            self.held_r = du * r[0];
+            self.held_input = r[0];
+            if let SlowLaw::Weighted(_) = self.law {
+                // The vertex laws u(e_j): the table evaluated at each vertex of Θ (the
+                // runtime finds the edge of e_j itself).
+                for j in 0..N_VERTICES {
+                    let mut e = [0.0; N_VERTICES];
+                    e[j] = 1.0;
+                    let mut rj = [0.0];
+                    let res = self.fast.evaluate_with_fallback(&z, &e, &mut rj);
+                    self.fast_counts.record(&res);
+                    self.held_vertex_r[j] = if res.is_err() { 0.0 } else { rj[0] };
+                }
+            }
+        }
+        let slow_weight = match self.law {
+            SlowLaw::Additive => 1.0,
+            SlowLaw::Weighted(spring) => {
+                self.slow_weight(spring, &theta, q[0], qd[0], reference.q[0])
+            }
+        };
         let mut eta = [0.0; 6];
         let mut slow_saturated = 0;
         let mut z1 = [[0.0; 2]; 6];
@@ -197,21 +282,11 @@ impl<'a> Aux16<'a> {
             if a[0].abs() >= 0.999 * self.slow_bound {
                 slow_saturated += 1;
             }
-            eta[i] = cdu[i] - ccu[i] - s * a[0];
-        }
-        let mut fast_saturated = false;
-        if self.samples % self.fast_every == 0 {
-            let du = self.deflection_unit;
-            let z = [(q[0] - reference.q[0]) / du, (qd[0] - reference.qd[0]) / du];
-            let mut r = [0.0];
-            let res = self.fast.evaluate_with_fallback(&z, &theta, &mut r);
-            self.fast_counts.record(&res);
-            if res.is_err() {
-                r[0] = 0.0;
-            }
-            fast_saturated = r[0].abs() >= 0.999 * self.fast_bound;
-            self.held_r = du * r[0];
-            self.held_input = r[0];
+            let pd = match self.law {
+                SlowLaw::Additive => 0.0,
+                SlowLaw::Weighted(_) => PAPER_GAINS.kp * err[i] + PAPER_GAINS.kd * (cu[i] - vb[i]),
+            };
+            eta[i] = cdu[i] - ccu[i] + pd - slow_weight * s * a[0];
         }
         self.samples += 1;
         let (_, tau) = computed_torque(
@@ -232,6 +307,7 @@ impl<'a> Aux16<'a> {
             z1,
             slow_input,
             fast_input: self.held_input,
+            slow_weight,
             slow_saturated,
             fast_saturated,
         })
