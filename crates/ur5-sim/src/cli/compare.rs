@@ -378,18 +378,28 @@ fn fig5_paths(runs: &Runs) -> Result<Vec<Panel>, SimError> {
     Ok(panels)
 }
 
-/// Tool position along world x, y and z against time, desired dashed.
+/// Tool position along world x, y and z against time, in mm relative to the desired end
+/// point (so that a 40 nm excursion reads as such), desired dashed.
 fn fig5_time(runs: &Runs) -> Result<Vec<Panel>, SimError> {
     let mut panels = Vec::new();
     for case in [1u8, 2] {
         let tag = case_tag(case)?;
+        let Some(end) = runs
+            .iter()
+            .find(|r| r.1 == case)
+            .and_then(|r| r.2.last())
+            .map(|v| v.p_d)
+        else {
+            continue;
+        };
         for (axis, name) in ["x", "y", "z"].iter().enumerate() {
-            let mut curves = desired(runs, case, &|v| (v.t, v.p_d[axis]));
-            curves.extend(per_controller(runs, case, &|v| v.p[axis]));
+            let mm = |p: &[f64; 3]| (p[axis] - end[axis]) * 1e3;
+            let mut curves = desired(runs, case, &|v| (v.t, mm(&v.p_d)));
+            curves.extend(per_controller(runs, case, &|v| mm(&v.p)));
             panels.push(Panel {
                 title: format!("{tag}: tool world {name}"),
                 x_label: "t [s]".into(),
-                y_label: format!("{name} [m]"),
+                y_label: format!("{name} - {name}_end [mm]"),
                 curves,
                 ..Panel::default()
             });

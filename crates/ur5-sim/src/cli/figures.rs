@@ -555,6 +555,30 @@ fn snap(x: &Range<f64>, log_x: bool, y: &Range<f64>, log_y: bool) -> (f64, f64) 
     (one(x, log_x), one(y, log_y))
 }
 
+/// A tick label on an axis whose [`Frame::snap`] is `snap` (1e-9 of the span on a linear axis,
+/// 0 on a log axis): values below `snap` print as 0, and on a narrow axis far from zero (span
+/// under 1e-3 of the value, e.g. x = −0.48720 … −0.48721 m) the label gets the decimals the
+/// span needs, which [`tick`]'s four would print as one repeated value.
+fn linear_tick(v: f64, snap: f64) -> String {
+    if snap == 0.0 {
+        return tick(v);
+    }
+    if v.abs() < snap {
+        return "0".into();
+    }
+    let span = snap * 1e9;
+    if span < 1e-3 * v.abs() {
+        let decimals = (-(span / 10.0).log10()).ceil().clamp(0.0, 15.0) as usize;
+        return format!("{v:.decimals$}");
+    }
+    if v.abs() < 1e-3 {
+        // Linear ticks such as 2.5e-5 and 2e-5 need the second digit [`tick`] drops.
+        let t = format!("{v:.1e}");
+        return t.replace(".0e", "e");
+    }
+    tick(v)
+}
+
 /// Short tick labels: plain decimals in [1e-3, 1e4), otherwise one-digit scientific
 /// (log-axis ticks such as 9.999999999e-5 read as 1e-4).
 fn tick(v: f64) -> String {
@@ -601,8 +625,8 @@ where
         .light_line_style(RGBColor(235, 235, 235))
         .x_labels(frame.ticks.0)
         .y_labels(frame.ticks.1)
-        .x_label_formatter(&|v| tick(if v.abs() < frame.snap.0 { 0.0 } else { *v }))
-        .y_label_formatter(&|v| tick(if v.abs() < frame.snap.1 { 0.0 } else { *v }))
+        .x_label_formatter(&|v| linear_tick(*v, frame.snap.0))
+        .y_label_formatter(&|v| linear_tick(*v, frame.snap.1))
         .draw()
         .map_err(draw_err)?;
     for (i, (curve, p)) in panel.curves.iter().zip(pts).enumerate() {
@@ -820,6 +844,20 @@ mod tests {
             at.last().unwrap().1 > 0,
             "six long entries need a second row"
         );
+    }
+
+    #[test]
+    fn narrow_linear_axes_get_the_decimals_they_need() {
+        // Span 1e-5 m at x = −0.4872 m: two ticks 2e-6 apart must print differently.
+        let snap = 1e-9 * 1e-5;
+        assert_ne!(linear_tick(-0.487200, snap), linear_tick(-0.487202, snap));
+        assert_eq!(linear_tick(-0.487202, snap), "-0.487202");
+        // An ordinary axis keeps the short labels, a tick at ±1e-16 of the span prints 0.
+        assert_eq!(linear_tick(0.25, 1e-9), "0.25");
+        assert_eq!(linear_tick(-1e-16, 1e-9), "0");
+        assert_eq!(linear_tick(1e-5, 0.0), "1e-5");
+        assert_eq!(linear_tick(2.5e-5, 4e-14), "2.5e-5");
+        assert_eq!(linear_tick(2e-5, 4e-14), "2e-5");
     }
 
     #[test]
