@@ -39,6 +39,9 @@ const COVERED: &[&str] = &[
     "export-c",
     "diff-tables",
     "plot",
+    "plan",
+    "run-part",
+    "merge",
 ];
 
 /// Strings that must never reach a user.
@@ -710,6 +713,66 @@ fn check_and_signature_errors() {
         usage(&["verify-signature", &t], &["--key"]),
     ]);
     check_all(&cases);
+}
+
+#[test]
+fn plan_run_part_and_merge_errors() {
+    let s = scratch();
+    let spec = p(&repo("tables/specs/besselmann_lpv.toml"));
+    let missing = p(&s.missing);
+    let work = s.dir.join("work");
+    let w = p(&work);
+    let table = p(&s.dir.join("t.bin"));
+    let cases = vec![
+        user(&["plan", &missing, "--work-dir", &w], &[&missing]),
+        user(
+            &["plan", &spec, "--work-dir", "/dev/null/x"],
+            &["/dev/null/x"],
+        ),
+        usage(&["plan", &spec], &["--work-dir"]),
+        user(
+            &[
+                "run-part",
+                &spec,
+                "--work-dir",
+                &w,
+                "--stage",
+                "9",
+                "--part",
+                "0",
+            ],
+            &["stage 9", "mpc-compile plan"],
+        ),
+        // Stage 0 needs stage 1's checkpoint, which nothing has written yet.
+        user(
+            &[
+                "run-part",
+                &spec,
+                "--work-dir",
+                &w,
+                "--stage",
+                "0",
+                "--part",
+                "0",
+            ],
+            &["stage 1", "run-part"],
+        ),
+        usage(
+            &["run-part", &spec, "--work-dir", &w, "--stage", "0"],
+            &["--part"],
+        ),
+        user(
+            &["merge", &spec, "--work-dir", &w, "-o", &table],
+            &["no valid checkpoint", "run-part"],
+        ),
+        user(
+            &["merge", &spec, "--work-dir", &w, "-o", &spec],
+            &["is the input file"],
+        ),
+        usage(&["merge", &spec, "--work-dir", &w], &["--output"]),
+    ];
+    check_all(&cases);
+    assert!(!s.dir.join("t.bin").exists(), "merge wrote a table");
 }
 
 #[test]
