@@ -81,7 +81,11 @@ fn plan_run_part_merge_writes_the_table_build_writes() {
             )
         })
         .collect();
-    assert_eq!(stages, vec![(2, None, 2), (1, Some(2), 2), (0, Some(1), 2)]);
+    // Stage 0: every piece's mpLP in its 4 × 4 grid cells (2-D parameter).
+    assert_eq!(
+        stages,
+        vec![(2, None, 2), (1, Some(2), 2), (0, Some(1), 32)]
+    );
 
     // Stage 1 before stage 2 is done: refused, naming the missing unit.
     let early = run(&[
@@ -109,11 +113,11 @@ fn plan_run_part_merge_writes_the_table_build_writes() {
         "--stage",
         "0",
         "--part",
-        "2",
+        "32",
     ]);
     assert!(!bad.status.success());
     assert!(
-        stderr(&bad).contains("no unit stage 0 part 2"),
+        stderr(&bad).contains("no unit stage 0 part 32"),
         "{}",
         stderr(&bad)
     );
@@ -153,6 +157,99 @@ fn plan_run_part_merge_writes_the_table_build_writes() {
     ok(&["merge", s(&spec), "--work-dir", s(&work), "-o", s(&merged)]);
     assert_eq!(
         std::fs::read(&merged).unwrap(),
+        std::fs::read(&built).unwrap()
+    );
+}
+
+/// lpv6_np0 at Pólya degree 1: a first-stage mpLP of 22 114 rows, explored in its
+/// 4 × 4 grid of cells (PARALLEL_MIN_ROWS = 5 000).
+fn split_first_stage(dir: &Path) -> PathBuf {
+    let path = dir.join("lpv6_np1.toml");
+    let text = spec_text("lpv6_np0.toml").replace("polya_degree = 0", "polya_degree = 1");
+    assert!(text.contains("polya_degree = 1"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn grid_cells_of_a_split_first_stage_are_parts_merged_to_the_bytes_of_build() {
+    let dir = scratch("grid_cells");
+    let spec = split_first_stage(&dir);
+    let built = dir.join("built.bin");
+    let report = dir.join("built.json");
+    ok(&["build", s(&spec), "-o", s(&built), "--report", s(&report)]);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    let first = report["stages"].as_array().unwrap().last().unwrap().clone();
+    assert_eq!(first["stage"], 0);
+    assert!(first["mplp_rows"].as_u64().unwrap() >= 5_000, "{first}");
+
+    let work = dir.join("work");
+    let plan = run(&["plan", s(&spec), "--work-dir", s(&work)]);
+    assert!(plan.status.success(), "{}", stderr(&plan));
+    let plan: serde_json::Value = serde_json::from_slice(&plan.stdout).unwrap();
+    let stages = plan["stages"].as_array().unwrap();
+    let first_stage = stages.last().unwrap();
+    assert_eq!(first_stage["stage"], 0);
+    let cells = first_stage["parts"].as_array().unwrap();
+    assert_eq!(cells.len(), 16);
+    for (k, cell) in cells.iter().enumerate() {
+        assert_eq!(cell["part"], k);
+        assert_eq!(cell["piece"], 0);
+        assert_eq!(cell["cell"], k);
+        assert_eq!(cell["checkpoint"], format!("stage0-piece0-part{k}.ckpt"));
+    }
+    for st in stages {
+        for part in st["parts"].as_array().unwrap() {
+            let (stage, p) = (st["stage"].to_string(), part["part"].to_string());
+            let out = ok(&[
+                "run-part",
+                s(&spec),
+                "--work-dir",
+                s(&work),
+                "--stage",
+                &stage,
+                "--part",
+                &p,
+            ]);
+            // Every cell of a split mpLP holds some of its regions.
+            if st["stage"] == 0 {
+                assert!(out.contains("grid cell explored"), "{out}");
+            }
+            let file = part["checkpoint"].as_str().unwrap();
+            assert!(work.join(file).exists(), "{file}");
+        }
+    }
+    // Nothing of the whole first stage before merge: the cells are all there is.
+    assert!(!work.join("stage0-piece0.ckpt").exists());
+    let merged = dir.join("merged.bin");
+    let o = ok(&["merge", s(&spec), "--work-dir", s(&work), "-o", s(&merged)]);
+    assert!(o.contains("piece 0 cell 15: from checkpoint"), "{o}");
+    assert_eq!(
+        std::fs::read(&merged).unwrap(),
+        std::fs::read(&built).unwrap()
+    );
+
+    // `build --resume` on those cells (two of them lost): only the lost ones are
+    // explored again, and the table is the same.
+    std::fs::remove_file(work.join("stage0-piece0-part3.ckpt")).unwrap();
+    std::fs::remove_file(work.join("stage0-piece0-part12.ckpt")).unwrap();
+    let resumed = dir.join("resumed.bin");
+    let o = ok(&[
+        "build",
+        s(&spec),
+        "-o",
+        s(&resumed),
+        "--work-dir",
+        s(&work),
+        "--resume",
+    ]);
+    assert!(o.contains("piece 0 cell 2: from checkpoint"), "{o}");
+    assert!(!o.contains("piece 0 cell 3: from checkpoint"), "{o}");
+    assert!(work.join("stage0-piece0-part3.ckpt").exists());
+    assert!(work.join("stage0-piece0.ckpt").exists());
+    assert_eq!(
+        std::fs::read(&resumed).unwrap(),
         std::fs::read(&built).unwrap()
     );
 }

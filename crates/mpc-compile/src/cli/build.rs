@@ -78,9 +78,10 @@ impl BuildObserver for Bars {
         // Always shown (also without a terminal): which work was not redone.
         self.stages.suspend(|| {
             eprintln!(
-                "stage {} piece {}: from checkpoint {}",
+                "stage {} piece {}{}: from checkpoint {}",
                 unit.stage,
                 unit.piece,
+                unit.part.map_or(String::new(), |c| format!(" cell {c}")),
                 path.display()
             )
         });

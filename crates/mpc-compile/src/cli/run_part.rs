@@ -72,6 +72,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             args.part,
             args.work_dir.display()
         ),
+        PartOutcome::CellExplored { regions, seconds } => eprintln!(
+            "stage {} part {}: grid cell explored, {regions} regions, {seconds:.2} s -> {}",
+            args.stage,
+            args.part,
+            args.work_dir.display()
+        ),
+        PartOutcome::CellEmpty => eprintln!(
+            "stage {} part {}: nothing to explore in this cell (its mpLP is not split this \
+             far, or the combination explores it under a larger box) -> {}",
+            args.stage,
+            args.part,
+            args.work_dir.display()
+        ),
         PartOutcome::Computed(r) => eprintln!(
             "stage {} part {}: {} regions, {} value pieces, {:.2} s -> {}",
             args.stage,

@@ -1,20 +1,26 @@
 //! A build as separate units of work: the plan of stages and parts, one part run on its
 //! own (a cluster job), the table merged from the parts' checkpoints (docs/cluster.md).
 //!
-//! A part is the mpLP of one (stage, scheduling piece); the parts of a stage are
+//! A part of stage `j ≥ 1` is the mpLP of one (stage, scheduling piece); a part of the
+//! exact first stage is one cell of the fixed grid its mpLP's domain is explored in
+//! ([`crate::mplp::grid_cells`]), part `piece · cells + cell`. The parts of a stage are
 //! independent, stage `j` needs every part of stage `j + 1`. Each part reads what it needs
-//! from the work directory and writes its own checkpoint, so the merged table is the one
-//! `build` writes, byte for byte ([`super::compile`] with [`CheckpointMode::Require`]).
+//! from the work directory and writes its own checkpoint; the cells of a first-stage piece
+//! are combined where the table is written, by the code `build` combines them with, so the
+//! merged table is the one `build` writes, byte for byte ([`super::compile`] with
+//! [`CheckpointMode::Require`]).
 
 use serde::Serialize;
 
 use super::checkpoint::{FirstStageUnit, StageUnit};
+use super::UnitKey;
 use super::{
-    approximation_options, combine_pieces, first_stage, first_stage_unit, piece_problems,
+    approximation_options, cell_key, combine_pieces, first_stage, first_stage_unit, piece_problems,
     required_or_resumed, stage_unit, terminal_cost_to_go, unit_key, BuildObserver, CheckpointMode,
     Checkpoints, CompileError, CompileOptions, CostToGo, StageReport,
 };
 use crate::geometry::HPolytope;
+use crate::mplp::{explore_cell, CellOutcome};
 use crate::spec::Problem;
 
 /// The units of a build, in the order they must run (`mpc-compile plan`).
@@ -54,32 +60,39 @@ pub struct PlannedPart {
     pub part: usize,
     /// Scheduling piece whose mpLP it solves.
     pub piece: usize,
+    /// Grid cell of the piece's first-stage mpLP it explores (None: the whole mpLP).
+    pub cell: Option<usize>,
     /// Checkpoint file it writes, relative to the work directory.
     pub checkpoint: String,
 }
 
 /// The plan of `problem` (`checkpoints` names the files).
-pub fn plan(problem: &Problem, checkpoints: &Checkpoints) -> Plan {
+pub fn plan(problem: &Problem, checkpoints: &Checkpoints) -> Result<Plan, CompileError> {
     let pieces = piece_problems_count(problem);
+    let units = Units::of(problem)?;
     let stages = (0..problem.horizon)
         .rev()
         .map(|stage| PlannedStage {
             stage,
             after: (stage + 1 < problem.horizon).then_some(stage + 1),
-            parts: (0..pieces)
-                .map(|piece| PlannedPart {
-                    part: piece,
-                    piece,
-                    checkpoint: checkpoints
-                        .path(unit_key(stage, piece))
-                        .file_name()
-                        .map(|n| n.to_string_lossy().into_owned())
-                        .unwrap_or_default(),
+            parts: (0..units.parts(stage))
+                .map(|part| {
+                    let (piece, cell) = units.of_part(stage, part);
+                    PlannedPart {
+                        part,
+                        piece,
+                        cell,
+                        checkpoint: checkpoints
+                            .path(units.key(stage, part))
+                            .file_name()
+                            .map(|n| n.to_string_lossy().into_owned())
+                            .unwrap_or_default(),
+                    }
                 })
                 .collect(),
         })
         .collect();
-    Plan {
+    Ok(Plan {
         name: problem.name.clone(),
         spec_hash: crate::spec::hex(&problem.canonical_hash()),
         compiler_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -87,6 +100,53 @@ pub fn plan(problem: &Problem, checkpoints: &Checkpoints) -> Plan {
         horizon: problem.horizon,
         pieces,
         stages,
+    })
+}
+
+/// How the stages of a problem are cut into parts.
+struct Units {
+    pieces: usize,
+    /// Cells per piece of the first stage (1 when approximate: the whole mpLP).
+    first_stage_cells: usize,
+    exact_first_stage: bool,
+}
+
+impl Units {
+    fn of(problem: &Problem) -> Result<Self, CompileError> {
+        Ok(Self {
+            pieces: piece_problems_count(problem),
+            first_stage_cells: super::first_stage_cells(problem)?,
+            exact_first_stage: problem.approximation.is_none(),
+        })
+    }
+
+    /// Parts of `stage`.
+    fn parts(&self, stage: usize) -> usize {
+        if stage == 0 {
+            self.pieces * self.first_stage_cells
+        } else {
+            self.pieces
+        }
+    }
+
+    /// (piece, cell) of part `part` of `stage`.
+    fn of_part(&self, stage: usize, part: usize) -> (usize, Option<usize>) {
+        if stage == 0 && self.exact_first_stage {
+            (
+                part / self.first_stage_cells,
+                Some(part % self.first_stage_cells),
+            )
+        } else {
+            (part, None)
+        }
+    }
+
+    /// The checkpoint key of part `part` of `stage`.
+    fn key(&self, stage: usize, part: usize) -> UnitKey {
+        match self.of_part(stage, part) {
+            (piece, Some(cell)) => cell_key(piece, cell),
+            (piece, None) => unit_key(stage, piece),
+        }
     }
 }
 
@@ -100,6 +160,17 @@ fn piece_problems_count(problem: &Problem) -> usize {
 pub enum PartOutcome {
     /// The part was computed and its checkpoint written.
     Computed(Box<StageReport>),
+    /// A grid cell of a first-stage mpLP was explored and its partial written.
+    CellExplored {
+        /// Critical regions found in the cell (before the combination).
+        regions: usize,
+        /// Wall time in seconds.
+        seconds: f64,
+    },
+    /// The cell is not part of its mpLP's grid (the mpLP is too small to be split, or
+    /// the cell's exploration must be repeated under a larger box by the combination);
+    /// its marker was written.
+    CellEmpty,
     /// A valid checkpoint was there already; nothing was computed.
     AlreadyDone,
 }
@@ -116,18 +187,22 @@ pub fn run_part(
     observer: &dyn BuildObserver,
 ) -> Result<PartOutcome, CompileError> {
     let pieces = piece_problems_count(problem);
-    if stage >= problem.horizon || part >= pieces {
+    let units = Units::of(problem)?;
+    if stage >= problem.horizon || part >= units.parts(stage) {
         return Err(CompileError::NoSuchUnit {
             stage,
             part,
             horizon: problem.horizon,
             last_stage: problem.horizon - 1,
             pieces,
-            last_part: pieces - 1,
+            last_part: units.parts(stage.min(problem.horizon - 1)) - 1,
         });
     }
-    let key = unit_key(stage, part);
-    let done = if stage == 0 {
+    let key = units.key(stage, part);
+    let (piece, cell) = units.of_part(stage, part);
+    let done = if cell.is_some() {
+        checkpoints.load::<CellOutcome>(key).map(|u| u.is_some())
+    } else if stage == 0 {
         checkpoints.load::<FirstStageUnit>(key).map(|u| u.is_some())
     } else {
         checkpoints.load::<StageUnit>(key).map(|u| u.is_some())
@@ -143,15 +218,33 @@ pub fn run_part(
         keep_stage_mplps: false,
         ..options.clone()
     };
-    let sub = piece_problems(problem).swap_remove(part);
+    let sub = piece_problems(problem).swap_remove(piece);
+    if let Some(cell) = cell {
+        let t0 = std::time::Instant::now();
+        let first = first_stage(problem, piece, sub, &next, &options)?;
+        let screening = (!options.no_row_screening).then_some(&first.screening);
+        let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
+        let outcome = explore_cell(&first.mplp, screening, &options.mplp, cell, &progress)
+            .map_err(|source| CompileError::Mplp { stage: 0, source })?;
+        checkpoints
+            .store(key, &outcome)
+            .map_err(CompileError::Checkpoint)?;
+        return Ok(match outcome {
+            CellOutcome::Explored(partial) => PartOutcome::CellExplored {
+                regions: partial.regions.len(),
+                seconds: t0.elapsed().as_secs_f64(),
+            },
+            CellOutcome::BoxTooSmall | CellOutcome::Outside => PartOutcome::CellEmpty,
+        });
+    }
     let report = if stage == 0 {
-        let first = first_stage(problem, part, sub, &next, &options)?;
+        let first = first_stage(problem, piece, sub, &next, &options)?;
         let approximation = approximation_options(problem);
-        first_stage_unit(&first, part, approximation.as_ref(), &options, observer)?.report
+        first_stage_unit(&first, piece, approximation.as_ref(), &options, observer)?.report
     } else {
         let state_set = HPolytope::new(problem.state_set.a.clone(), problem.state_set.b.clone())
             .remove_redundant(1e-9);
-        stage_unit(&sub, part, stage, &next, &state_set, &options, observer)?.report
+        stage_unit(&sub, piece, stage, &next, &state_set, &options, observer)?.report
     };
     Ok(PartOutcome::Computed(Box::new(report)))
 }
@@ -177,6 +270,7 @@ fn next_stage(
                 None => Err(CompileError::MissingUnit {
                     stage: stage + 1,
                     piece,
+                    part: piece,
                     reason: "missing".into(),
                 }),
             }

@@ -97,13 +97,15 @@ pub enum CompileError {
     /// A unit `merge` or `run-part` needs has no valid checkpoint.
     #[error(
         "stage {stage} piece {piece}: no valid checkpoint ({reason}); run \
-         `mpc-compile run-part SPEC --work-dir DIR --stage {stage} --part {piece}` first"
+         `mpc-compile run-part SPEC --work-dir DIR --stage {stage} --part {part}` first"
     )]
     MissingUnit {
         /// Stage index.
         stage: usize,
         /// Scheduling piece.
         piece: usize,
+        /// Part of the stage (`plan`'s "part").
+        part: usize,
         /// Missing, or why the file was not trusted.
         reason: String,
     },
@@ -822,6 +824,49 @@ fn unit_key(stage: usize, piece: usize) -> UnitKey {
     }
 }
 
+/// The key of grid cell `cell` of the first-stage mpLP of `piece`.
+fn cell_key(piece: usize, cell: usize) -> UnitKey {
+    UnitKey {
+        stage: 0,
+        piece: piece as u32,
+        part: Some(cell as u32),
+    }
+}
+
+/// Units of work of one piece's first stage: the cells of its mpLP's domain grid when it
+/// is exact ([`mplp::grid_cells`]; an mpLP below `parallel_min_rows` rows is not split
+/// and has its work in cell 0), one (the whole) when it is approximate.
+pub fn first_stage_cells(problem: &Problem) -> Result<usize, CompileError> {
+    if problem.approximation.is_some() {
+        return Ok(1);
+    }
+    Ok(mplp::grid_cells(exploration_box(problem)?.0.len()))
+}
+
+/// The cell checkpoints of piece `p`'s exact first stage that can be used: every one
+/// when checkpoints are required (a missing or invalid one is an error), the valid ones
+/// on resume, none otherwise.
+fn known_cells(
+    cells: usize,
+    p: usize,
+    options: &CompileOptions,
+    observer: &dyn BuildObserver,
+) -> Result<Vec<Option<mplp::CellOutcome>>, CompileError> {
+    (0..cells)
+        .map(|cell| {
+            resumed(options, cell_key(p, cell), observer).map_err(|e| match e {
+                CompileError::MissingUnit { reason, .. } => CompileError::MissingUnit {
+                    stage: 0,
+                    piece: p,
+                    part: p * cells + cell,
+                    reason,
+                },
+                e => e,
+            })
+        })
+        .collect()
+}
+
 /// The checkpoint of `unit` when the options say to read one and it is valid. An invalid
 /// one is a warning (and the unit is computed again), except where checkpoints are
 /// required ([`CheckpointMode::Require`]): there a missing or invalid unit is an error.
@@ -849,6 +894,7 @@ fn required_or_resumed<T: serde::de::DeserializeOwned>(
     let missing = |reason: String| CompileError::MissingUnit {
         stage: unit.stage as usize,
         piece: unit.piece as usize,
+        part: unit.part.unwrap_or(unit.piece) as usize,
         reason,
     };
     match checkpoints.load(unit) {
@@ -876,8 +922,11 @@ fn checkpoint<T: Serialize>(
     value: &T,
 ) -> Result<(), CompileError> {
     match &options.checkpoints {
-        Some(c) => c.store(unit, value).map_err(CompileError::Checkpoint),
-        None => Ok(()),
+        // (`merge` only reads the work directory.)
+        Some(c) if c.mode() != CheckpointMode::Require => {
+            c.store(unit, value).map_err(CompileError::Checkpoint)
+        }
+        _ => Ok(()),
     }
 }
 
@@ -935,17 +984,45 @@ fn first_stage_unit(
     observer: &dyn BuildObserver,
 ) -> Result<checkpoint::FirstStageUnit, CompileError> {
     let key = unit_key(0, p);
-    if let Some(unit) = resumed(options, key, observer)? {
+    // An exact first stage is made of its cells: `merge` needs them, not the whole.
+    let whole = match (&options.checkpoints, approximation) {
+        (Some(c), None) if c.mode() == CheckpointMode::Require => {
+            required_or_resumed(&c.with_mode(CheckpointMode::Resume), key, observer)?
+        }
+        _ => resumed(options, key, observer)?,
+    };
+    if let Some(unit) = whole {
         return Ok(unit);
     }
     let t0 = Instant::now();
     let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
     let screening = (!options.no_row_screening).then_some(&first.screening);
     let (solution, approximation) = match approximation {
-        None => (
-            solve_stage(0, &first.mplp, screening, &options.mplp, &progress)?,
-            None,
-        ),
+        None => {
+            let cells = mplp::grid_cells(first.mplp.nx());
+            let known = known_cells(cells, p, options, observer)?;
+            // Each cell explored here is checkpointed as it finishes (a resumed build
+            // explores only the cells it lacks).
+            let write_error = std::sync::Mutex::new(None);
+            let explored = |cell: usize, outcome: &mplp::CellOutcome| {
+                if let Err(e) = checkpoint(options, cell_key(p, cell), outcome) {
+                    write_error.lock().unwrap().get_or_insert(e);
+                }
+            };
+            let solved = solve_stage_cells(
+                0,
+                &first.mplp,
+                screening,
+                &options.mplp,
+                &progress,
+                known,
+                &explored,
+            );
+            if let Some(e) = write_error.into_inner().unwrap() {
+                return Err(e);
+            }
+            (solved?, None)
+        }
         Some(a) => {
             let (solution, report) = mplp::approximate(&first.mplp, a)
                 .map_err(|source| CompileError::Approximation { piece: p, source })?;
@@ -975,7 +1052,28 @@ fn solve_stage(
     options: &MplpOptions,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<MplpSolution, CompileError> {
-    match mplp::solve_screened(problem, screening, options, progress) {
+    solve_stage_cells(
+        stage,
+        problem,
+        screening,
+        options,
+        progress,
+        Vec::new(),
+        &|_, _| {},
+    )
+}
+
+/// [`solve_stage`] with cells explored elsewhere ([`mplp::solve_screened_cells`]).
+fn solve_stage_cells(
+    stage: usize,
+    problem: &Mplp,
+    screening: Option<&RowScreening>,
+    options: &MplpOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    known: Vec<Option<mplp::CellOutcome>>,
+    explored: &(dyn Fn(usize, &mplp::CellOutcome) + Sync),
+) -> Result<MplpSolution, CompileError> {
+    match mplp::solve_screened_cells(problem, screening, options, progress, known, explored) {
         Ok(s) => Ok(s),
         Err(MplpError::Infeasible) => Err(CompileError::EmptyFeasibleSet { stage }),
         Err(source) => Err(CompileError::Mplp { stage, source }),

@@ -12,7 +12,7 @@ use rayon::prelude::*;
 
 use super::form::InternalForm;
 use super::found::FoundRegions;
-use super::parts::{merge_parts, split_domain, Partial, Progress};
+use super::parts::{merge_parts, split_domain, CellOutcome, Partial, Progress};
 use super::region::domain_polygon;
 use super::screening::RowScreening;
 use super::{CriticalRegion, Mplp, MplpError, MplpOptions, MplpSolution, MplpStats};
@@ -138,10 +138,81 @@ pub fn solve_screened(
     options: &MplpOptions,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<MplpSolution, MplpError> {
+    solve_screened_cells(
+        problem,
+        screening,
+        options,
+        progress,
+        Vec::new(),
+        &|_, _| {},
+    )
+}
+
+/// [`solve_screened`] where some grid cells were explored elsewhere: `known[k]` is the
+/// outcome of cell `k` under the first box (`options.big`) when known; the other cells
+/// are explored here and handed to `explored` as they finish (under that box only, the
+/// one a checkpoint of a cell is for). The combination of the cells is the one
+/// [`solve_screened`] makes, so the solution is the same bit for bit.
+pub fn solve_screened_cells(
+    problem: &Mplp,
+    screening: Option<&RowScreening>,
+    options: &MplpOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    known: Vec<Option<CellOutcome>>,
+    explored: &(dyn Fn(usize, &CellOutcome) + Sync),
+) -> Result<MplpSolution, MplpError> {
     let started = Instant::now();
+    // The known cells are for the first box only; under a grown box every cell is explored.
+    let mut first_box = Some(known);
     under_sufficient_box(problem, screening, options, |prepared| {
-        explore_all(prepared, options, progress, started)
+        let cells = first_box.take().map(|known| (known, explored));
+        explore_all(prepared, options, progress, started, cells)
     })
+}
+
+/// Explore grid cell `cell` of `problem` alone under the first box (`options.big`), as
+/// [`solve_screened`] explores it: one unit of work of a split mpLP. A cell beyond the
+/// mpLP's parts (an mpLP too small to be split has one) is [`CellOutcome::Outside`].
+pub fn explore_cell(
+    problem: &Mplp,
+    screening: Option<&RowScreening>,
+    options: &MplpOptions,
+    cell: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<CellOutcome, MplpError> {
+    let prepared = prepare(problem, screening, options, options.big)?;
+    let Some(part) = prepared.parts.get(cell) else {
+        return Ok(CellOutcome::Outside);
+    };
+    let progress = Progress {
+        found: AtomicUsize::new(0),
+        pending: prepared.parts.iter().map(|_| AtomicUsize::new(0)).collect(),
+        report: progress,
+    };
+    let explored = explore(
+        &prepared.form,
+        part,
+        options,
+        prepared.min_r,
+        part_seed(options, cell),
+        &progress,
+        cell,
+    );
+    cell_outcome(explored)
+}
+
+/// The seed of the exploration of part `k`.
+fn part_seed(options: &MplpOptions, k: usize) -> u64 {
+    options.seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+}
+
+/// A cell's exploration as a checkpointable outcome (errors stay errors).
+fn cell_outcome(explored: Result<Partial, Stop>) -> Result<CellOutcome, MplpError> {
+    match explored {
+        Ok(partial) => Ok(CellOutcome::Explored(partial)),
+        Err(Stop::BoxTooSmall) => Ok(CellOutcome::BoxTooSmall),
+        Err(Stop::Error(e)) => Err(e),
+    }
 }
 
 /// Why an exploration under one bounding box stopped early.
@@ -185,12 +256,20 @@ pub(super) fn under_sufficient_box<T>(
     )))
 }
 
-/// The exploration of every part of a prepared mpLP, merged.
+/// Outcomes of cells explored elsewhere (by index) and where to hand those explored here.
+type Cells<'a> = (
+    Vec<Option<CellOutcome>>,
+    &'a (dyn Fn(usize, &CellOutcome) + Sync),
+);
+
+/// The exploration of every part of a prepared mpLP (the known ones of `cells` taken as
+/// given), merged.
 fn explore_all(
     prepared: Prepared,
     options: &MplpOptions,
     progress: &(dyn Fn(usize, usize) + Sync),
     started: Instant,
+    cells: Option<Cells>,
 ) -> Result<MplpSolution, Stop> {
     let Prepared {
         form,
@@ -205,14 +284,52 @@ fn explore_all(
         pending: parts.iter().map(|_| AtomicUsize::new(0)).collect(),
         report: progress,
     };
-    let explore_part = |(k, part): (usize, &HPolytope)| {
-        let seed = options.seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-        explore(&form, part, options, min_r, seed, &progress, k)
+    let (mut known, explored_here) = match cells {
+        Some((known, explored)) => (known, Some(explored)),
+        None => (Vec::new(), None),
+    };
+    known.resize_with(parts.len(), || None);
+    let explore_part = |(k, (part, known)): (usize, (&HPolytope, Option<CellOutcome>))| {
+        match known {
+            Some(CellOutcome::Explored(partial)) => return Ok(partial),
+            Some(CellOutcome::BoxTooSmall) => return Err(Stop::BoxTooSmall),
+            // (Outside is never recorded for a cell of the grid: explored here.)
+            Some(CellOutcome::Outside) | None => {}
+        }
+        let explored = explore(
+            &form,
+            part,
+            options,
+            min_r,
+            part_seed(options, k),
+            &progress,
+            k,
+        );
+        match (explored_here, explored) {
+            (Some(hand), Ok(partial)) => {
+                let outcome = CellOutcome::Explored(partial);
+                hand(k, &outcome);
+                let CellOutcome::Explored(partial) = outcome else {
+                    unreachable!()
+                };
+                Ok(partial)
+            }
+            (Some(hand), Err(Stop::BoxTooSmall)) => {
+                hand(k, &CellOutcome::BoxTooSmall);
+                Err(Stop::BoxTooSmall)
+            }
+            (_, explored) => explored,
+        }
     };
     let explored: Vec<Result<Partial, Stop>> = if parts.len() == 1 {
-        vec![explore_part((0, &parts[0]))]
+        vec![explore_part((0, (&parts[0], known.pop().flatten())))]
     } else {
-        parts.par_iter().enumerate().map(explore_part).collect()
+        parts
+            .par_iter()
+            .zip(known.into_par_iter())
+            .enumerate()
+            .map(explore_part)
+            .collect()
     };
 
     let mut stats = MplpStats::default();
@@ -693,6 +810,51 @@ mod tests {
             solve(&max_of_forms(&rows), &split).unwrap().regions.len(),
             4
         );
+    }
+
+    #[test]
+    fn cells_explored_one_by_one_combine_to_the_same_solution() {
+        let rows = vec![
+            vec![1.0, 0.3],
+            vec![-0.7, 1.0],
+            vec![-1.0, -0.2],
+            vec![0.4, -1.0],
+        ];
+        let problem = max_of_forms(&rows);
+        let split = MplpOptions {
+            parallel_min_rows: 0,
+            ..MplpOptions::default()
+        };
+        let whole = solve(&problem, &split).unwrap();
+        let cells = super::super::grid_cells(2);
+        assert_eq!(cells, 16);
+        let known: Vec<Option<CellOutcome>> = (0..cells)
+            .map(|k| Some(explore_cell(&problem, None, &split, k, &|_, _| {}).unwrap()))
+            .collect();
+        assert!(known
+            .iter()
+            .all(|c| matches!(c, Some(CellOutcome::Explored(_)))));
+        let explored_here = std::sync::atomic::AtomicUsize::new(0);
+        let count = |_: usize, _: &CellOutcome| {
+            explored_here.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        };
+        let combined =
+            solve_screened_cells(&problem, None, &split, &|_, _| {}, known, &count).unwrap();
+        assert_eq!(explored_here.into_inner(), 0);
+        let bits = |s: &MplpSolution| -> Vec<u64> {
+            s.regions
+                .iter()
+                .flat_map(|r| r.value_a.iter().chain([&r.value_b]).copied())
+                .chain(s.feasible_set.a.iter().flatten().copied())
+                .chain(s.feasible_set.b.iter().copied())
+                .map(f64::to_bits)
+                .collect()
+        };
+        assert_eq!(combined.regions.len(), whole.regions.len());
+        assert_eq!(bits(&combined), bits(&whole));
+        // Unsplit, the mpLP is all in cell 0; the other cells are outside its grid.
+        let one = explore_cell(&problem, None, &MplpOptions::default(), 1, &|_, _| {});
+        assert!(matches!(one, Ok(CellOutcome::Outside)));
     }
 
     #[test]

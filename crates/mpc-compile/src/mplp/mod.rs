@@ -100,9 +100,9 @@ pub use approximate::{
 };
 pub use certify::{certify, certify_screened, RegionCertificate};
 pub use coverage::{check_coverage_2d, CoverageCertificate};
-pub use explore::{solve, solve_screened, solve_with_progress};
+pub use explore::{explore_cell, solve, solve_screened, solve_screened_cells, solve_with_progress};
 pub use options::MplpOptions;
-pub use parts::{PARALLEL_MIN_ROWS, PARTS_PER_AXIS};
+pub use parts::{grid_cells, CellOutcome, Partial, PARALLEL_MIN_ROWS, PARTS_PER_AXIS};
 pub use problem::Mplp;
 pub use screening::{GeneratorRows, RowScreening};
 pub use solution::{CriticalRegion, MplpSolution, MplpStats};

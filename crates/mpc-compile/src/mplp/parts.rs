@@ -7,6 +7,8 @@
 use std::collections::{HashMap, HashSet};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use serde::{Deserialize, Serialize};
+
 use super::form::InternalForm;
 use super::region::domain_polygon;
 use super::{CriticalRegion, MplpStats};
@@ -41,21 +43,49 @@ impl Progress<'_> {
 }
 
 /// The regions one part of the domain contributed, with its cuts and statistics.
-pub(super) struct Partial {
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Partial {
+    /// Critical regions found in the part, in the order found.
     pub regions: Vec<CriticalRegion>,
+    /// Feasibility cuts found in the part.
     pub cuts: HPolytope,
+    /// Statistics of the part's exploration (wall time not set).
     pub stats: MplpStats,
+}
+
+/// What the exploration of one grid cell under the first bounding box gave: a cell
+/// explored as a unit of work of its own (`mpc-compile run-part`, docs/cluster.md).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub enum CellOutcome {
+    /// The cell's partial.
+    Explored(Partial),
+    /// The box bound at an optimum: the whole mpLP is explored again under a larger one.
+    BoxTooSmall,
+    /// The mpLP has fewer parts than this cell's index (it is not split): nothing to do.
+    Outside,
+}
+
+/// Cells of the grid of an mpLP with `nx` parameters when it is split (see
+/// [`split_domain`]): the number of units of work a split first stage has per piece.
+pub fn grid_cells(nx: usize) -> usize {
+    PARTS_PER_AXIS.pow(grid_axes(nx) as u32)
+}
+
+/// Leading axes the grid splits: as many as [`MAX_PARTS`] allows.
+fn grid_axes(nx: usize) -> usize {
+    let mut axes = 0;
+    while axes < nx && PARTS_PER_AXIS.pow(axes as u32 + 1) <= MAX_PARTS {
+        axes += 1;
+    }
+    axes
 }
 
 /// The domain cut by a grid over its bounding box: [`PARTS_PER_AXIS`] boxes along
 /// as many leading axes as [`MAX_PARTS`] allows, in row-major grid order.
 pub(super) fn split_domain(domain: &HPolytope, lo: &[f64], hi: &[f64]) -> Vec<HPolytope> {
     let nx = lo.len();
-    let mut axes = 0;
-    while axes < nx && PARTS_PER_AXIS.pow(axes as u32 + 1) <= MAX_PARTS {
-        axes += 1;
-    }
-    let count = PARTS_PER_AXIS.pow(axes as u32);
+    let axes = grid_axes(nx);
+    let count = grid_cells(nx);
     (0..count)
         .map(|mut cell| {
             let mut part = domain.clone();
