@@ -1,6 +1,7 @@
-//! Checkpoints of a build: every finished (stage, piece) mpLP as one bincode file in a work
-//! directory, so that a build can resume after it was killed and so that the units of work
-//! can run as separate jobs (`mpc-compile plan / run-part / merge`, docs/cluster.md).
+//! Checkpoints of a build: every finished (stage, piece) mpLP, and every explored grid cell
+//! of a first-stage mpLP, as one bincode file in a work directory, so that a build can
+//! resume after it was killed and so that the units of work can run as separate jobs
+//! (`mpc-compile plan / run-part / merge`, docs/cluster.md).
 //!
 //! A file is `MAGIC`, a bincode [`Header`] and payload, and the SHA-256 of everything
 //! before it. A file is used only when its digest, its header (format, compiler version,
@@ -46,8 +47,8 @@ pub struct Checkpoints {
     options_hash: [u8; 32],
 }
 
-/// Which unit a checkpoint holds. `part` is the cell of the mpLP's domain grid, `None`
-/// for the whole mpLP (the only unit written today; see docs/cluster.md).
+/// Which unit a checkpoint holds. `part` is the cell of the mpLP's domain grid (written for
+/// the exact first stage), `None` for the whole mpLP (see docs/cluster.md).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct UnitKey {
     /// Stage j (0 = first stage).

@@ -6,8 +6,9 @@
 //! the mpLP in the uncontrolled successor `ẑ` with the ε' vertex penalty, whose
 //! partition and per-monomial laws form the explicit controller.
 //!
-//! Each (stage, scheduling piece) mpLP is a unit that can be checkpointed ([`checkpoint`],
-//! `build --work-dir`, `--resume`) and run as a job of its own ([`jobs`]); docs/cluster.md.
+//! Each (stage, scheduling piece) mpLP, and each grid cell of a split first-stage mpLP, is a
+//! unit that can be checkpointed ([`checkpoint`], `build --work-dir`, `--resume`) and run as
+//! a job of its own ([`jobs`]); docs/cluster.md.
 
 pub mod checkpoint;
 mod controller;
