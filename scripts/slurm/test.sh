@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # `make test-slurm`: a one-node Slurm on this machine runs builds as chained job arrays
 # (submit.sh), and every merged table must equal `mpc-compile build`'s byte for byte.
-# Specs: besselmann_lpv, lpv6_np0, and besselmann_lpv in 4 scheduling pieces (a stage
-# array of 4 tasks on 2 CPUs). Installs slurm-wlm, munge and jq when missing (root).
+# Specs: besselmann_lpv, lpv6_np0, and besselmann_lpv in 4 scheduling pieces (stage
+# arrays of 4 tasks, the first stage's of 4 × 16 grid cells, on 2 CPUs). Installs slurm-wlm, munge and jq when missing (root).
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 root=$(cd "$here/../.." && pwd)
