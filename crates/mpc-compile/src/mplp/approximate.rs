@@ -174,43 +174,12 @@ impl Lp<'_> {
     ) -> Result<Option<GapOptimum>, ApproximationError> {
         let p = self.p;
         let n = p.c.len();
-        // Variables (λ_1..λ_3, v, t); minimise c'v + t − Σ λ_i J_i.
-        let mut c: Vec<f64> = j.iter().map(|v| -v).collect();
-        c.extend_from_slice(&p.c);
-        c.push(1.0);
-        let width = 3 + n + 1;
-        let mut rows = Vec::with_capacity(p.g.len() + 7);
-        for (g, s) in p.g.iter().zip(&p.s) {
-            let mut row: Vec<f64> = x.iter().map(|xi| -dot(s, xi)).collect();
-            row.extend_from_slice(g);
-            row.push(0.0);
-            rows.push(row);
-        }
-        let mut h = p.w.clone();
-        for i in 0..3 {
-            let mut row = vec![0.0; width];
-            row[i] = -1.0;
-            rows.push(row);
-            h.push(0.0);
-        }
-        let mut sum = vec![0.0; width];
-        sum[..3].fill(1.0);
-        rows.push(sum.clone());
-        h.push(1.0);
+        let (c, mut rows, mut h, sum) = excess_lp(p, x, j, a, r);
+        // Σ λ_i = 1 as two inequalities (the simplex takes inequalities only).
         rows.push(sum.iter().map(|v| -v).collect());
         h.push(-1.0);
-        // t ≥ a and t ≥ r·c'v.
-        let mut t_floor = vec![0.0; width];
-        t_floor[width - 1] = -1.0;
-        rows.push(t_floor);
-        h.push(-a);
-        let mut t_rel = vec![0.0; width];
-        for (k, ck) in p.c.iter().enumerate() {
-            t_rel[3 + k] = r * ck;
-        }
-        t_rel[width - 1] = -1.0;
-        rows.push(t_rel);
-        h.push(0.0);
+        rows.push(sum);
+        h.push(1.0);
         Ok(self.solve(&c, &rows, &h)?.map(|y| {
             let lambda = [y[0], y[1], y[2]];
             let v = y[3..3 + n].to_vec();
@@ -220,6 +189,51 @@ impl Lp<'_> {
             (value, lambda, v)
         }))
     }
+}
+
+/// The excess LP of a triangle `x` with vertex values `j` in (λ_1..λ_3, v, t): minimise
+/// `c'v + t − Σ λ_i J_i` subject to `G v − Σ λ_i S x_i ≤ w`, `λ ≥ 0`, `t ≥ a`, `t ≥ r·c'v`;
+/// returned as (objective, inequality rows, right-hand sides, the row of Σ λ_i = 1), for
+/// the construction's simplex and the certificate's clarabel alike.
+fn excess_lp(
+    p: &Mplp,
+    x: &[[f64; 2]; 3],
+    j: &[f64; 3],
+    a: f64,
+    r: f64,
+) -> (Vec<f64>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>) {
+    let width = 3 + p.c.len() + 1;
+    let mut c: Vec<f64> = j.iter().map(|v| -v).collect();
+    c.extend_from_slice(&p.c);
+    c.push(1.0);
+    let mut rows = Vec::with_capacity(p.g.len() + 7);
+    for (g, s) in p.g.iter().zip(&p.s) {
+        let mut row: Vec<f64> = x.iter().map(|xi| -dot(s, xi)).collect();
+        row.extend_from_slice(g);
+        row.push(0.0);
+        rows.push(row);
+    }
+    let mut h = p.w.clone();
+    for i in 0..3 {
+        let mut row = vec![0.0; width];
+        row[i] = -1.0;
+        rows.push(row);
+        h.push(0.0);
+    }
+    let mut t_floor = vec![0.0; width];
+    t_floor[width - 1] = -1.0;
+    rows.push(t_floor);
+    h.push(-a);
+    let mut t_rel = vec![0.0; width];
+    for (k, ck) in p.c.iter().enumerate() {
+        t_rel[3 + k] = r * ck;
+    }
+    t_rel[width - 1] = -1.0;
+    rows.push(t_rel);
+    h.push(0.0);
+    let mut sum = vec![0.0; width];
+    sum[..3].fill(1.0);
+    (c, rows, h, sum)
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -726,7 +740,6 @@ pub fn certify_approximation(
         coverage: None,
         seconds: 0.0,
     };
-    let n = p.c.len();
     for (r, region) in solution.regions.iter().enumerate() {
         let Some(x) = triangle_vertices(region) else {
             cert.regions_without_vertices += 1;
@@ -755,38 +768,9 @@ pub fn certify_approximation(
             cert.max_value_mismatch = cert.max_value_mismatch.max(mismatch);
         }
         // The excess LP in (λ, v, t) by clarabel: max Σ λ_i J_i − c'v − t, t ≥ a, t ≥ r·c'v.
-        let excess_lp = |a: f64, rel: f64| -> Option<f64> {
-            let width = 3 + n + 1;
-            let mut c: Vec<f64> = j.iter().map(|v| -v).collect();
-            c.extend_from_slice(&p.c);
-            c.push(1.0);
-            let mut rows = Vec::with_capacity(p.g.len() + 5);
-            let mut h = p.w.clone();
-            for (g, s) in p.g.iter().zip(&p.s) {
-                let mut row: Vec<f64> = x.iter().map(|xi| -dot(s, xi)).collect();
-                row.extend_from_slice(g);
-                row.push(0.0);
-                rows.push(row);
-            }
-            for i in 0..3 {
-                let mut row = vec![0.0; width];
-                row[i] = -1.0;
-                rows.push(row);
-                h.push(0.0);
-            }
-            let mut t_floor = vec![0.0; width];
-            t_floor[width - 1] = -1.0;
-            rows.push(t_floor);
-            h.push(-a);
-            let mut t_rel = vec![0.0; width];
-            for (k, ck) in p.c.iter().enumerate() {
-                t_rel[3 + k] = rel * ck;
-            }
-            t_rel[width - 1] = -1.0;
-            rows.push(t_rel);
-            h.push(0.0);
-            let mut sum = vec![0.0; width];
-            sum[..3].fill(1.0);
+        let x3 = [[x[0][0], x[0][1]], [x[1][0], x[1][1]], [x[2][0], x[2][1]]];
+        let excess = |a: f64, rel: f64| -> Option<f64> {
+            let (c, rows, h, sum) = excess_lp(p, &x3, &j, a, rel);
             match solve_lp(&c, &rows, &h, &[sum], &[1.0]) {
                 LpOutcome::Optimal { value, .. } => Some(-value),
                 _ => None,
@@ -795,9 +779,9 @@ pub fn certify_approximation(
         // A small slack for the two solvers' round-off (both report optima to ~1e-9).
         let slack = 1e-7 * (1.0 + j.iter().fold(0.0f64, |a, b| a.max(b.abs())));
         let within =
-            excess_lp(options.tolerance_abs, options.tolerance_rel).is_some_and(|e| e <= slack);
+            excess(options.tolerance_abs, options.tolerance_rel).is_some_and(|e| e <= slack);
         if !within {
-            if let Some(g) = excess_lp(0.0, 0.0) {
+            if let Some(g) = excess(0.0, 0.0) {
                 cert.max_dual_residual = cert.max_dual_residual.max(g);
             }
             cert.dual_failure_count += 1;
