@@ -77,6 +77,20 @@ fn the_approximate_table_is_feasible_and_within_its_certified_bound_at_random_po
     }
 }
 
+/// A relative tolerance of 0.01 % makes the excess LP's epigraph rows t >= a and
+/// t >= r·c'v nearly parallel; the simplex once stopped there with "singular basis at
+/// optimum" (it now solves such an LP a second time with stricter pivots).
+#[test]
+fn a_tiny_relative_tolerance_still_builds_and_certifies() {
+    let base = spec_text("besselmann_lpv.toml");
+    let (problem, _, bytes) = certified_build(&approx(
+        &base,
+        "tolerance_rel = 0.0001\ntolerance_abs = 1e-6\nmax_regions = 20000",
+    ));
+    let report = verify(&problem, &bytes, 1000, 5).unwrap();
+    assert!(report.passed, "{report:?}");
+}
+
 #[test]
 fn pieces_are_approximated_one_by_one() {
     let base = spec_text("besselmann_lpv.toml");

@@ -95,6 +95,10 @@ const BIG: f64 = 1e7;
 /// fraction of the worst (on the one-edge UR5 problem 0.2 needs 10 rounds for 206 triangles,
 /// 0.5 17 rounds for 210, 1.0 105 rounds for 210: the order hardly changes the result).
 const INSERT_FRACTION: f64 = 0.2;
+/// The simplex settings of the second attempt at an LP whose first attempt failed
+/// numerically (see [`Lp::solve`]).
+const RETRY_PIVOT_TOL: f64 = 1e-7;
+const RETRY_REFACTOR_EVERY: usize = 8;
 /// Points closer than this (relative to the polygon's diameter) are not inserted twice.
 const MIN_SPACING: f64 = 1e-9;
 
@@ -115,7 +119,25 @@ impl Lp<'_> {
         h: &[f64],
     ) -> Result<Option<Vec<f64>>, ApproximationError> {
         self.count += 1;
-        match solve_box_free(c, rows, h, BIG, &self.settings) {
+        let mut outcome = solve_box_free(c, rows, h, BIG, &self.settings);
+        if let Ok(SimplexOutcome::Failed(_)) = outcome {
+            // A tiny relative tolerance makes the epigraph rows t >= a and t >= r·c'v nearly
+            // parallel, and a small pivot on them can leave a numerically singular basis:
+            // solve once more refusing such pivots and refactorising more often.
+            self.count += 1;
+            outcome = solve_box_free(
+                c,
+                rows,
+                h,
+                BIG,
+                &SimplexOptions {
+                    pivot_tol: RETRY_PIVOT_TOL,
+                    refactor_every: RETRY_REFACTOR_EVERY,
+                    ..self.settings
+                },
+            );
+        }
+        match outcome {
             Ok(SimplexOutcome::Optimal(o)) => Ok(Some(o.y)),
             Ok(SimplexOutcome::Infeasible { .. }) => Ok(None),
             Ok(SimplexOutcome::BadStart) => Err(ApproximationError::Lp("bad start".into())),
