@@ -8,12 +8,16 @@ TABLES := $(patsubst tables/specs/%.toml,tables/%.bin,$(SPECS))
 .PHONY: test toolchain lint tables specs check-tables check-specs bench bench-compile demo sweep test-slurm fuzz
 
 ## Everything CI runs (a fresh clone needs nothing else but rustup or a Rust toolchain).
+## `cargo test` has built the binaries for the integration tests already; building them again
+## per package would rebuild dependencies with that package's smaller feature set.
 test: toolchain lint
 	$(CARGO) test --workspace --release
 	$(CARGO) build -p mpc-runtime --target thumbv7em-none-eabihf --release
 	$(CARGO) build -p mpc-runtime --target thumbv7em-none-eabihf --release --features signature
-	$(MAKE) check-specs
-	$(MAKE) check-tables
+	$(MAKE) check-specs check-tables BUILD_BIN=true
+
+## How check-specs and check-tables get their binary (`true` when `test` has built it).
+BUILD_BIN ?= $(CARGO) build --release -p
 
 ## The components and the target rust-toolchain.toml names: rustup installs them only with a
 ## toolchain it downloads, so add them to an existing one (no download when already present).
@@ -22,9 +26,10 @@ toolchain:
 	  rustup component add rustfmt clippy && rustup target add thumbv7em-none-eabihf; \
 	else echo "rustup not found: rustfmt, clippy and the thumbv7em-none-eabihf target must be installed"; fi
 
+## Release profile: the build scripts and proc macros it compiles are the ones `test` uses.
 lint: toolchain
 	$(CARGO) fmt --all --check
-	$(CARGO) clippy --workspace --all-targets -- -D warnings
+	$(CARGO) clippy --workspace --all-targets --release -- -D warnings
 
 ## Rebuild every stored table from its spec (the one command to update them).
 tables:
@@ -42,7 +47,7 @@ specs:
 
 ## The committed UR5 specs must equal the ones derived from the robot model now.
 check-specs:
-	$(CARGO) build --release -p ur5-sim
+	$(BUILD_BIN) ur5-sim
 	@tmp=$$(mktemp -d); $(BIN)/ur5-sim lpv-specs --out $$tmp >/dev/null; \
 	  status=0; for f in $$tmp/*.toml; do \
 	    if cmp -s $$f tables/specs/$$(basename $$f); then echo "ok       tables/specs/$$(basename $$f)"; \
@@ -51,7 +56,7 @@ check-specs:
 
 ## Rebuild into a temporary directory and compare byte for byte with the stored tables.
 check-tables:
-	$(CARGO) build --release -p mpc-compile
+	$(BUILD_BIN) mpc-compile
 	bash scripts/check-tables.sh
 
 ## Builds as chained job arrays on a one-node Slurm started on this machine, compared with
