@@ -25,6 +25,7 @@
 
 use std::collections::BTreeMap;
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{CriticalRegion, Mplp, MplpSolution, MplpStats};
@@ -566,13 +567,35 @@ pub fn approximate(
     loop {
         rounds += 1;
         let live = tri.live();
+        // The new triangles' excess LPs are independent: solved in parallel, collected in
+        // the order of `live` (so the result does not depend on the thread count).
+        let new: Vec<([usize; 3], [usize; 3])> = live
+            .iter()
+            .filter_map(|t| {
+                let mut key = *t;
+                key.sort_unstable();
+                (!cache.contains_key(&key)).then_some((*t, key))
+            })
+            .collect();
+        let solved: Vec<(Result<Bound, ApproximationError>, usize)> = new
+            .par_iter()
+            .map(|(t, _)| {
+                let mut own = Lp {
+                    p,
+                    settings: lp.settings,
+                    count: 0,
+                };
+                (bound_of(&mut own, &tri, *t, options), own.count)
+            })
+            .collect();
+        for ((_, key), (bound, count)) in new.iter().zip(solved) {
+            lp.count += count;
+            cache.insert(*key, bound?);
+        }
         let mut failing: Vec<(f64, [usize; 3])> = Vec::new();
         for t in &live {
             let mut key = *t;
             key.sort_unstable();
-            if let std::collections::btree_map::Entry::Vacant(e) = cache.entry(key) {
-                e.insert(bound_of(&mut lp, &tri, *t, options)?);
-            }
             let b = &cache[&key];
             if b.excess > 0.0 {
                 failing.push((b.excess, key));
