@@ -173,7 +173,42 @@ fn compare_command_writes_the_summary_and_figures() {
         if r["case"] == 2 {
             assert!(r["max_torsion"].as_f64().unwrap_or(0.0) > 1e-4, "{r}");
         }
+        // Membership of (12), (13), (14) with the physically calibrated DCSV: fractions of the
+        // moving samples; the runs' preload stays under the fast specs' preload bound.
+        let m = &r["dcsv"];
+        assert!(m["samples"].as_u64().unwrap_or(0) > 100, "{r}");
+        for key in ["cone", "first_integral", "omega"] {
+            let v = m[key].as_f64().unwrap_or(f64::NAN);
+            assert!((0.0..=1.0).contains(&v), "{key} = {v} in {r}");
+        }
+        let preload = m["max_torque_preload"].as_f64().unwrap_or(f64::NAN);
+        assert!(preload > 0.0 && preload < 48.0, "{r}");
     }
+    // dcsv.json: the limits it was calibrated from, the constants and the p search.
+    let dcsv: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("dcsv.json")).unwrap_or_else(|e| panic!("{e}")),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(dcsv["limits"]["joint1_torque"], 150.0, "{dcsv}");
+    assert_eq!(dcsv["dcsv"]["gamma"][2], 150.0 * 3.15, "{dcsv}");
+    let p = dcsv["dcsv"]["p"].as_f64().unwrap_or(f64::NAN);
+    let search = dcsv["p_search"]
+        .as_array()
+        .unwrap_or_else(|| panic!("{dcsv}"));
+    assert!(search.len() > 5, "{dcsv}");
+    let chosen = search
+        .iter()
+        .find(|c| c["p"].as_f64() == Some(p))
+        .unwrap_or_else(|| panic!("p = {p} is not a candidate: {dcsv}"));
+    // The chosen p has the best score among the convex candidates.
+    let best = search
+        .iter()
+        .filter(|c| c["convex"] == true)
+        .filter_map(|c| c["score"].as_f64())
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(chosen["convex"], true, "{dcsv}");
+    assert_eq!(chosen["score"].as_f64(), Some(best), "{dcsv}");
+    assert!(text.contains("(14)") && text.contains("p search"), "{text}");
     for f in [
         "fig5.png",
         "fig5.svg",

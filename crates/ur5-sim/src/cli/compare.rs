@@ -8,23 +8,65 @@ use crate::cli::run::{
     check_fallbacks, run, spring_case, table_paths, timeseries_csv, ControllerKind, RunConfig,
     Sample, Summary, TableBytes,
 };
-use crate::control::dcsv::{norm1, Dcsv};
+use crate::control::dcsv::{norm1, Dcsv, PChoice, PhysicalLimits};
 use crate::control::lpv::{LpvDesign, LpvModel};
 use crate::error::SimError;
 use crate::model::robot::Robot;
 
 /// Samples slower than this tool speed [m/s, rad/s] are "at rest" for the DCSV.
 const DCSV_MIN_SPEED: f64 = 1e-3;
-/// p of Lemma 1.
-const DCSV_P: f64 = 2.0;
 
-/// The DCSV calibrated on the aux02 CASE 1 run (the practically rigid arm).
-fn reference_dcsv(tables: &Path) -> Result<Dcsv, SimError> {
-    let (samples, _) = simulate(ControllerKind::Aux02, 1, tables)?;
-    let rho: Vec<[f64; 3]> = samples.iter().map(|s| s.rho).collect();
-    Dcsv::calibrate(&rho, DCSV_MIN_SPEED, DCSV_P).ok_or_else(|| {
-        SimError::Evaluation("DCSV calibration: the reference run never moves".into())
-    })
+/// Candidates of p in Lemma 1: 1 + 2^k, k = −12 … 6 (from p − 1 ≈ 2.4e-4 to p = 65), a log
+/// grid because Ω's quadratic form depends on p through (p − 1)/p.
+fn p_candidates() -> Vec<f64> {
+    (-12..=6).map(|k| 1.0 + 2f64.powi(k)).collect()
+}
+
+/// The DCSV of the physical limits (`dcsv::PhysicalLimits::ur5` at the LPV vertex
+/// configurations); p is set by [`choose_p`].
+fn physical_dcsv() -> Result<(Dcsv, PhysicalLimits), SimError> {
+    let robot = Robot::ur5()?;
+    let sched = crate::control::lpv::Scheduler::paper();
+    let configurations: Vec<Vec<f64>> = (0..crate::control::lpv::N_VERTICES)
+        .map(|j| sched.vertex_configuration(j))
+        .collect();
+    let limits = PhysicalLimits::ur5(&robot, &configurations)?;
+    Ok((Dcsv::from_limits(&limits, 2.0), limits))
+}
+
+/// ρ and σ_{k−1} of every sample of one run.
+type RhoSigma = (Vec<[f64; 3]>, Vec<f64>);
+
+fn rho_sigma(samples: &[Sample], case: u8, period: f64) -> Result<RhoSigma, SimError> {
+    Ok((
+        samples.iter().map(|s| s.rho).collect(),
+        sigmas(samples, case, period)?,
+    ))
+}
+
+/// p of Lemma 1 by [`Dcsv::search_p`]: the largest mean Ω membership over `runs` among the
+/// p for which Ω is convex.
+fn choose_p(dcsv: &Dcsv, runs: &[RhoSigma]) -> Result<(Dcsv, Vec<PChoice>), SimError> {
+    let score = |d: &Dcsv| {
+        runs.iter()
+            .map(|(r, s)| d.membership(r, s, DCSV_MIN_SPEED).omega)
+            .sum::<f64>()
+            / runs.len().max(1) as f64
+    };
+    let (p, table) = dcsv
+        .search_p(&p_candidates(), &score)
+        .ok_or_else(|| SimError::Evaluation("DCSV: no candidate p > 1".into()))?;
+    Ok((dcsv.with_p(p), table))
+}
+
+/// What `compare` writes to dcsv.json: the limits, the constants, the p search.
+#[derive(serde::Serialize)]
+struct DcsvReport<'a> {
+    limits: PhysicalLimits,
+    dcsv: Dcsv,
+    p_search: &'a [PChoice],
+    preload_bound_case1: f64,
+    preload_bound_case2: f64,
 }
 
 /// σ_{k−1} of Lemma 1 for every sample, from the fast model of the run's case at the fast
@@ -55,11 +97,8 @@ fn sigmas(samples: &[Sample], case: u8, period: f64) -> Result<Vec<f64>, SimErro
         .collect())
 }
 
-fn attach_dcsv(summary: &mut Summary, samples: &[Sample], dcsv: &Dcsv) -> Result<(), SimError> {
-    let rho: Vec<[f64; 3]> = samples.iter().map(|s| s.rho).collect();
-    let sig = sigmas(samples, summary.case, summary.control_period)?;
-    summary.dcsv = Some(dcsv.membership(&rho, &sig, DCSV_MIN_SPEED));
-    Ok(())
+fn attach_dcsv(summary: &mut Summary, rho_sigma: &RhoSigma, dcsv: &Dcsv) {
+    summary.dcsv = Some(dcsv.membership(&rho_sigma.0, &rho_sigma.1, DCSV_MIN_SPEED));
 }
 
 fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
@@ -125,7 +164,10 @@ fn write_run(out: &Path, samples: &[Sample], summary: &Summary) -> Result<(), Si
 /// table fell back too often ([`check_fallbacks`]).
 pub fn run_one(config: &RunConfig, tables: &Path, out: &Path) -> Result<Summary, SimError> {
     let (samples, mut summary) = simulate_config(config, tables)?;
-    attach_dcsv(&mut summary, &samples, &reference_dcsv(tables)?)?;
+    // One run: p is searched on this run alone (compare searches it over all eight).
+    let rs = rho_sigma(&samples, summary.case, summary.control_period)?;
+    let (dcsv, _) = choose_p(&physical_dcsv()?.0, std::slice::from_ref(&rs))?;
+    attach_dcsv(&mut summary, &rs, &dcsv);
     write_run(out, &samples, &summary)?;
     check_written_run(&summary, tables, config.controller, out)?;
     Ok(summary)
@@ -174,7 +216,7 @@ pub fn summary_table(rows: &[Summary]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<8} {:>4} {:>12} {:>12} {:>12} {:>14} {:>12} {:>12} {:>13} {:>6} {:>6} {:>10}",
+        "{:<8} {:>4} {:>12} {:>12} {:>12} {:>14} {:>12} {:>12} {:>13} {:>6} {:>6} {:>6} {:>10}",
         "ctrl",
         "case",
         "rms err [m]",
@@ -184,14 +226,15 @@ pub fn summary_table(rows: &[Summary]) -> String {
         "max defl rad",
         "max tors rad",
         "tors rate r/s",
-        "DCSV",
-        "Omega",
+        "(12)",
+        "(13)",
+        "(14)",
         "fallbacks"
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{:<8} {:>4} {:>12.3e} {:>12.3e} {:>12.3e} {:>14.3e} {:>12.3e} {:>12.3e} {:>13.3e} {:>6} {:>6} {:>10}",
+            "{:<8} {:>4} {:>12.3e} {:>12.3e} {:>12.3e} {:>14.3e} {:>12.3e} {:>12.3e} {:>13.3e} {:>6} {:>6} {:>6} {:>10}",
             r.controller,
             r.case,
             r.rms_position_error,
@@ -201,7 +244,9 @@ pub fn summary_table(rows: &[Summary]) -> String {
             r.max_deflection,
             r.max_torsion,
             r.max_torsion_rate,
-            r.dcsv.map_or("-".to_string(), |d| format!("{:.3}", d.dcsv)),
+            r.dcsv.map_or("-".to_string(), |d| format!("{:.3}", d.cone)),
+            r.dcsv
+                .map_or("-".to_string(), |d| format!("{:.3}", d.first_integral)),
             r.dcsv
                 .map_or("-".to_string(), |d| format!("{:.3}", d.omega)),
             r.slow_table.fallback + r.fast_table.fallback
@@ -221,21 +266,42 @@ pub fn compare(tables: &Path, out: &Path) -> Result<String, SimError> {
     })?;
     let mut summaries = Vec::new();
     let mut runs = Vec::new();
-    let dcsv = reference_dcsv(tables)?;
+    let mut rho_sigmas = Vec::new();
     for case in [1u8, 2] {
         for kind in ControllerKind::ALL {
-            let (samples, mut summary) = simulate(kind, case, tables)?;
-            attach_dcsv(&mut summary, &samples, &dcsv)?;
-            let dir = out.join(format!("{}_case{case}", kind.label()));
-            write_run(&dir, &samples, &summary)?;
-            check_written_run(&summary, tables, kind, &dir)?;
+            let (samples, summary) = simulate(kind, case, tables)?;
+            rho_sigmas.push(rho_sigma(&samples, case, summary.control_period)?);
             summaries.push(summary);
             runs.push((kind, case, samples));
         }
     }
+    let (physical, limits) = physical_dcsv()?;
+    let (dcsv, p_search) = choose_p(&physical, &rho_sigmas)?;
+    for ((summary, rs), (kind, case, samples)) in summaries.iter_mut().zip(&rho_sigmas).zip(&runs) {
+        attach_dcsv(summary, rs, &dcsv);
+        let dir = out.join(format!("{}_case{case}", kind.label()));
+        write_run(&dir, samples, summary)?;
+        check_written_run(summary, tables, *kind, &dir)?;
+    }
     let json =
         serde_json::to_string_pretty(&summaries).map_err(|e| SimError::Output(e.to_string()))?;
     write_atomically(&out.join("summary.json"), json.as_bytes())?;
+    let robot = Robot::ur5()?;
+    let design = LpvDesign::default();
+    let bound = |spring| -> Result<f64, SimError> {
+        let model = LpvModel::derive(&robot, spring, &design)?;
+        Ok(crate::control::lpv::fast_preload(&robot, &model, spring)?.bound)
+    };
+    let report = DcsvReport {
+        limits,
+        dcsv,
+        p_search: &p_search,
+        preload_bound_case1: bound(crate::simulation::plant::CASE_1)?,
+        preload_bound_case2: bound(crate::simulation::plant::CASE_2)?,
+    };
+    let json =
+        serde_json::to_string_pretty(&report).map_err(|e| SimError::Output(e.to_string()))?;
+    write_atomically(&out.join("dcsv.json"), json.as_bytes())?;
 
     let mut files = Vec::new();
     let figures = [
@@ -249,11 +315,50 @@ pub fn compare(tables: &Path, out: &Path) -> Result<String, SimError> {
         files.extend(write_figure_grid(&out.join(stem), &panels, columns)?);
     }
     let mut text = summary_table(&summaries);
-    let _ = writeln!(text, "\nwritten: {}/summary.json", out.display());
+    let _ = writeln!(text, "\n{}", dcsv_text(&dcsv, &limits, &p_search));
+    let _ = writeln!(text, "written: {}/summary.json", out.display());
+    let _ = writeln!(text, "written: {}/dcsv.json", out.display());
     for f in files {
         let _ = writeln!(text, "written: {}", f.display());
     }
     Ok(text)
+}
+
+/// The printed DCSV constants and p search.
+fn dcsv_text(dcsv: &Dcsv, limits: &PhysicalLimits, p_search: &[PChoice]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "DCSV from physical limits: tau1 {} N m, dq1 {} rad/s, P {:.1} W, resolution {} W, V* {:.4}; gamma = [{}, {}, {}, {}], a = b = {:.4e}, p = {}",
+        limits.joint1_torque,
+        limits.joint1_speed,
+        limits.joint1_power(),
+        limits.power_resolution,
+        dcsv.v_star,
+        dcsv.gamma[0],
+        dcsv.gamma[1],
+        dcsv.gamma[2],
+        dcsv.gamma[3],
+        dcsv.a,
+        dcsv.p
+    );
+    let list: Vec<String> = p_search
+        .iter()
+        .map(|c| {
+            format!(
+                "{:.6}:{:.3}{}",
+                c.p,
+                c.score,
+                if c.convex { "" } else { "*" }
+            )
+        })
+        .collect();
+    let _ = write!(
+        s,
+        "p search (p:mean (14) membership, * = Omega not convex): {}",
+        list.join(" ")
+    );
+    s
 }
 
 /// The recorded runs of `compare`: (controller, case, samples).

@@ -381,6 +381,8 @@ pub fn run(
                 SimError::Parameter(format!("{} needs its stored tables", kind.label()))
             })?;
             let model = LpvModel::derive(robot, spring, &design)?;
+            let fast_input_bound =
+                crate::control::lpv::fast_preload(robot, &model, spring)?.input_bound;
             let aux16 = Aux16::new(
                 &t.slow,
                 &t.fast,
@@ -401,6 +403,7 @@ pub fn run(
                     "{which}: {e} (rebuild the UR5 tables with `make tables`; `mpc-compile check TABLE` checks one in depth)"
                 ))
             })?;
+            let aux16 = aux16.with_fast_input_bound(fast_input_bound);
             let aux16 = if kind == ControllerKind::Aux16W {
                 aux16.with_slow_law(crate::control::aux16::SlowLaw::Weighted(spring))
             } else {

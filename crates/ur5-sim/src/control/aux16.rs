@@ -119,6 +119,13 @@ pub struct Aux16<'a> {
 }
 
 impl<'a> Aux16<'a> {
+    /// The fast spec's input bound abs(r/δ_s) ≤ `bound` (default 1; the preload bound of the
+    /// fast specs lowers it in CASE 1, `lpv::fast_preload`), used to count saturations.
+    pub fn with_fast_input_bound(mut self, bound: f64) -> Self {
+        self.fast_bound = bound;
+        self
+    }
+
     /// Parses the slow and fast tables (bytes as stored in `tables/`) and checks each against
     /// its role in `model` (shape, vertex matrices, tree: [`check_table`]).
     pub fn new(

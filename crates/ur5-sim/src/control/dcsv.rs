@@ -14,6 +14,14 @@
 //! The sets of (13) and (14) are quadratic, not polytopes; [`inner_polygon`] gives a
 //! polygon inside them (boundary points on rays of the first quadrant plus the origin:
 //! chords of a convex set stay inside it), which is the sound way to use them in an LP.
+//!
+//! γ, V*, a, b come from physical limits ([`PhysicalLimits`], [`Dcsv::from_limits`]), not
+//! from a run; p is searched ([`Dcsv::search_p`]). The upper plane of (12), required at every
+//! admissible speed, is a bound on the torque preload linear in the lever ℓ
+//! ([`Dcsv::preload_bound`]); that bound is what the fast specs impose (`lpv::fast_preload`).
+
+use crate::error::SimError;
+use crate::model::robot::Robot;
 
 /// DCSV constants.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -49,38 +57,170 @@ pub fn sigma(a2_norm1: f64, z2_next_norm1: f64, z2_norm1: f64) -> f64 {
     }
 }
 
-impl Dcsv {
-    /// Constants that put every sample of a reference run inside (12) and (13) with a margin
-    /// (documented calibration: lower planes at half the smallest ratio ρ3/(ρ1+ρ2), upper
-    /// planes at twice the largest, V* = 1.2 max ρ3, a and b so that each coordinate alone
-    /// uses at most half of V*). Samples with ρ3 below `min_speed` (arm at rest) are
-    /// ignored. None when no sample qualifies.
-    pub fn calibrate(samples: &[[f64; 3]], min_speed: f64, p: f64) -> Option<Self> {
-        let moving: Vec<&[f64; 3]> = samples
-            .iter()
-            .filter(|r| r[2] > min_speed && r.iter().all(|v| v.is_finite()))
-            .collect();
-        if moving.is_empty() {
-            return None;
+/// The physical limits the DCSV is calibrated from (docs/ur5.md §12 names the sources).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct PhysicalLimits {
+    /// Joint-1 torque limit τ1,max [N·m] (URDF effort of joint 1).
+    pub joint1_torque: f64,
+    /// Joint-1 speed limit q̇1,max [rad/s] (URDF velocity of joint 1).
+    pub joint1_speed: f64,
+    /// Largest tool twist norm ‖V_b‖ the joint speed limits allow at the vertex
+    /// configurations [m/s, rad/s] ([`twist_limit`]).
+    pub twist_limit: f64,
+    /// Smallest power the UR5's safety system resolves [W] (its power-limit trueness).
+    pub power_resolution: f64,
+}
+
+/// Trueness of the UR5 (CB3) safety system's power limit [W]: a power below it is not
+/// told apart from zero (UR5/CB3 user manual, "Limiting safety-related functions").
+pub const UR5_POWER_RESOLUTION: f64 = 10.0;
+
+impl PhysicalLimits {
+    /// The UR5's limits: joint 1's effort and velocity from the URDF, the twist limit over
+    /// `configurations` (the LPV vertex configurations), the safety system's power trueness.
+    pub fn ur5(robot: &Robot, configurations: &[Vec<f64>]) -> Result<Self, SimError> {
+        let joint1 = robot
+            .joints
+            .first()
+            .ok_or_else(|| SimError::Model("the robot has no joint".into()))?;
+        if !(joint1.effort > 0.0 && joint1.velocity > 0.0) {
+            return Err(SimError::Model(format!(
+                "joint `{}` has no effort or velocity limit in the URDF; the DCSV is calibrated from them",
+                joint1.name
+            )));
         }
-        let ratio = |r: &[f64; 3]| r[2] / (r[0] + r[1]);
-        let lo = moving
-            .iter()
-            .map(|r| ratio(r))
-            .fold(f64::INFINITY, f64::min);
-        let hi = moving.iter().map(|r| ratio(r)).fold(0.0, f64::max);
-        let v_star = 1.2 * moving.iter().map(|r| r[2]).fold(0.0, f64::max);
-        let m1 = moving.iter().map(|r| r[0] * r[0]).fold(0.0, f64::max);
-        let m2 = moving.iter().map(|r| r[1] * r[1]).fold(0.0, f64::max);
-        Some(Self {
-            gamma: [0.5 * lo, 0.5 * lo, 2.0 * hi, 2.0 * hi],
-            v_star,
-            a: 0.5 * v_star / m1,
-            b: 0.5 * v_star / m2,
-            p,
+        Ok(Self {
+            joint1_torque: joint1.effort,
+            joint1_speed: joint1.velocity,
+            twist_limit: twist_limit(robot, configurations)?,
+            power_resolution: UR5_POWER_RESOLUTION,
         })
     }
 
+    /// Rated mechanical power of joint 1, τ1,max · q̇1,max [W].
+    pub fn joint1_power(&self) -> f64 {
+        self.joint1_torque * self.joint1_speed
+    }
+}
+
+/// max over `configurations` and over |q̇_i| ≤ q̇_i,max (URDF velocity limits) of ‖J_b(q) q̇‖.
+/// A norm is convex, so its maximum over the box of joint speeds is at one of its 2^n corners.
+pub fn twist_limit(robot: &Robot, configurations: &[Vec<f64>]) -> Result<f64, SimError> {
+    let n = robot.dof();
+    if n > 16
+        || robot
+            .joints
+            .iter()
+            .any(|j| j.velocity.is_nan() || j.velocity <= 0.0)
+    {
+        return Err(SimError::Model(
+            "the twist limit needs a velocity limit on every joint (and at most 16 joints)".into(),
+        ));
+    }
+    let mut best = 0.0f64;
+    for q in configurations {
+        let jac = robot.body_jacobian(q)?;
+        for corner in 0..(1usize << n) {
+            let qd: Vec<f64> = robot
+                .joints
+                .iter()
+                .enumerate()
+                .map(|(i, j)| {
+                    if corner >> i & 1 == 1 {
+                        j.velocity
+                    } else {
+                        -j.velocity
+                    }
+                })
+                .collect();
+            let v = jac.mul_vec(&qd);
+            best = best.max(v.iter().map(|x| x * x).sum::<f64>().sqrt());
+        }
+    }
+    Ok(best)
+}
+
+impl Dcsv {
+    /// The DCSV from physical limits (docs/ur5.md §12):
+    ///
+    /// * upper plane γ21 = γ22 = P = τ1,max q̇1,max: when the power the spring transmits, as
+    ///   force times linear tool speed and as torque times angular speed, stays below P,
+    ///   ‖V_b‖ ≤ ‖v‖ + ‖ω‖ ≤ P ρ1 + P ρ2;
+    /// * lower plane γ11 = γ12 = the power the safety system resolves: the moving arm's
+    ///   spring transmits a power that can be told from zero;
+    /// * V* = the twist limit of the joint speed limits;
+    /// * a = γ11² / V*, b = γ12² / V*: the ellipse (13) through the intercepts of the lower
+    ///   plane at ρ3 = V*, so every point of (12) is inside (13).
+    pub fn from_limits(limits: &PhysicalLimits, p: f64) -> Self {
+        let (lo, hi, v_star) = (
+            limits.power_resolution,
+            limits.joint1_power(),
+            limits.twist_limit,
+        );
+        Self {
+            gamma: [lo, lo, hi, hi],
+            v_star,
+            a: lo * lo / v_star,
+            b: lo * lo / v_star,
+            p,
+        }
+    }
+
+    /// The same constants with another p of Lemma 1.
+    pub fn with_p(&self, p: f64) -> Self {
+        Self { p, ..*self }
+    }
+
+    /// The torque-preload bound the upper plane of (12) implies for every admissible speed:
+    /// with ρ1 = ℓ ρ2 (z2,F = z2,τ / ℓ), ρ3 ≤ (γ21 ℓ + γ22) ρ2 holds for every ρ3 ≤ V* iff
+    /// abs(z2,τ) ≤ (γ21 ℓ + γ22) / V* [N·m]. Linear in the lever ℓ [m].
+    pub fn preload_bound(&self, lever: f64) -> f64 {
+        (self.gamma[2] * lever + self.gamma[3]) / self.v_star
+    }
+
+    /// Ω (14) is convex (its quadratic form positive definite) for this p: only then is the
+    /// polygon of [`inner_polygon`] inside it, i.e. only then can Ω be imposed in an LP.
+    pub fn omega_is_convex(&self) -> bool {
+        let (m, _) = self.omega_form(0.0);
+        m[0][0] > 0.0 && m[0][0] * m[1][1] - m[0][1] * m[1][0] > 0.0
+    }
+
+    /// Searches p of Lemma 1 over `candidates` (each > 1): the p with the largest `score`
+    /// among those for which Ω is convex (ties: the smaller p), or, when Ω is convex for none,
+    /// the p with the largest score. Returns the chosen p and every (p, score, convex).
+    pub fn search_p(
+        &self,
+        candidates: &[f64],
+        score: &dyn Fn(&Dcsv) -> f64,
+    ) -> Option<(f64, Vec<PChoice>)> {
+        let table: Vec<PChoice> = candidates
+            .iter()
+            .filter(|p| **p > 1.0 && p.is_finite())
+            .map(|&p| {
+                let d = self.with_p(p);
+                PChoice {
+                    p,
+                    score: score(&d),
+                    convex: d.omega_is_convex(),
+                }
+            })
+            .collect();
+        let best = |convex_only: bool| {
+            table
+                .iter()
+                .filter(|c| c.convex || !convex_only)
+                .fold(None::<&PChoice>, |b, c| match b {
+                    Some(b) if b.score >= c.score => Some(b),
+                    _ => Some(c),
+                })
+                .map(|c| c.p)
+        };
+        let p = best(true).or_else(|| best(false))?;
+        Some((p, table))
+    }
+}
+
+impl Dcsv {
     /// (12): between the two planes and below V*.
     pub fn in_cone(&self, r: &[f64; 3]) -> bool {
         let [g11, g12, g21, g22] = self.gamma;
@@ -107,6 +247,17 @@ impl Dcsv {
     }
 }
 
+/// One candidate of [`Dcsv::search_p`].
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct PChoice {
+    /// p of Lemma 1.
+    pub p: f64,
+    /// The search's score (in `compare`: mean Ω membership over the runs).
+    pub score: f64,
+    /// Ω is convex for this p ([`Dcsv::omega_is_convex`]).
+    pub convex: bool,
+}
+
 /// Share of the moving samples (ρ3 > `min_speed`) inside each DCSV set.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Membership {
@@ -122,6 +273,9 @@ pub struct Membership {
     pub dcsv: f64,
     /// Fraction inside all three.
     pub all: f64,
+    /// Largest torque preload abs(z2,τ) = 1/ρ2 of the moving samples [N·m] (compare it with the
+    /// fast specs' preload bound).
+    pub max_torque_preload: f64,
 }
 
 impl Dcsv {
@@ -135,6 +289,7 @@ impl Dcsv {
                 continue;
             }
             m.samples += 1;
+            m.max_torque_preload = m.max_torque_preload.max(1.0 / r[1]);
             let (c, f, o) = (
                 self.in_cone(r),
                 self.in_first_integral(r),
@@ -248,20 +403,118 @@ mod tests {
         assert!(inner_polygon(&[[1.0, 2.0], [2.0, 1.0]], &l, v, 8).is_none());
     }
 
-    #[test]
-    fn calibration_contains_its_samples() {
-        let samples: Vec<[f64; 3]> = (1..50)
-            .map(|i| {
-                let s = i as f64;
-                [1.0 / (0.5 + s), 1.0 / (0.2 + 0.1 * s), 0.01 * s]
-            })
-            .collect();
-        let d = Dcsv::calibrate(&samples, 1e-3, 2.0).unwrap();
-        for r in &samples {
-            assert!(d.in_cone(r) && d.in_first_integral(r), "{r:?} {d:?}");
+    fn limits() -> PhysicalLimits {
+        PhysicalLimits {
+            joint1_torque: 150.0,
+            joint1_speed: 3.15,
+            twist_limit: 12.0,
+            power_resolution: 10.0,
         }
-        assert!(!d.in_cone(&[1.0, 1.0, 10.0 * d.v_star]));
-        assert!(Dcsv::calibrate(&[[1.0, 1.0, 0.0]], 1e-3, 2.0).is_none());
+    }
+
+    /// γ, V*, a, b follow the limits by the documented rules, and the sets mean what the docs
+    /// say: power products under P put ρ under the upper plane, the lower plane's intercepts at
+    /// V* lie on the ellipse (13), and the preload bound is the upper plane at ρ3 = V*.
+    #[test]
+    fn physical_calibration_follows_the_limits() {
+        let l = limits();
+        let d = Dcsv::from_limits(&l, 2.0);
+        let power = 150.0 * 3.15;
+        assert_eq!(d.gamma, [10.0, 10.0, power, power]);
+        assert_eq!(d.v_star, 12.0);
+        assert!((d.a - 100.0 / 12.0).abs() < 1e-15 && d.a == d.b, "{d:?}");
+        // Intercept of the lower plane at ρ3 = V*: on the boundary of (13).
+        let x = d.v_star / d.gamma[0];
+        assert!((d.a * x * x - d.v_star).abs() < 1e-9 * d.v_star);
+        // Samples whose force × linear speed and torque × angular speed stay under P, and
+        // whose twist is under V*, satisfy the upper plane and ρ3 ≤ V*.
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..10_000 {
+            let (f, t) = (rng.random_range(0.1..500.0), rng.random_range(0.1..150.0));
+            let v: f64 = rng.random_range(0.0..(power / f).min(8.0));
+            let w: f64 = rng.random_range(0.0..(power / t).min(8.0));
+            let r = rho(f, t, (v * v + w * w).sqrt());
+            assert!(r[2] <= d.gamma[2] * r[0] + d.gamma[3] * r[1], "{r:?}");
+        }
+        // The preload bound: at ρ3 = V* and abs(z2,τ) = bound (z2,F = z2,τ/ℓ) the sample is on
+        // the upper plane; 1 % more preload leaves it.
+        for lever in [0.3, 0.8] {
+            let b = d.preload_bound(lever);
+            assert!((b - power * (lever + 1.0) / 12.0).abs() < 1e-12, "{b}");
+            let upper = |tau: f64| {
+                let r = rho(tau / lever, tau, d.v_star);
+                d.gamma[2] * r[0] + d.gamma[3] * r[1] - r[2]
+            };
+            assert!(upper(b).abs() < 1e-9, "{}", upper(b));
+            assert!(upper(1.01 * b) < 0.0);
+            assert!(upper(0.99 * b) > 0.0);
+        }
+        // A sample far from the limits' corner is outside: small preload at low speed breaks
+        // the lower plane (its power is under the resolution).
+        assert!(!d.in_cone(&rho(1.0, 1.0, 0.5)));
+        assert!(d.in_cone(&rho(100.0, 80.0, 1.0)));
+        assert!(!d.in_cone(&rho(100.0, 80.0, 13.0)), "above V*");
+    }
+
+    /// The twist limit of the UR5 bounds the twist of every joint speed within the URDF limits
+    /// and is reached (at a corner of the speed box).
+    #[test]
+    fn twist_limit_bounds_every_admissible_joint_speed() {
+        let robot = Robot::ur5().unwrap();
+        let q: Vec<Vec<f64>> = vec![vec![0.0, -0.5, -1.0, 0.3, 0.2, 0.0]];
+        let v_star = twist_limit(&robot, &q).unwrap();
+        let jac = robot.body_jacobian(&q[0]).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut best = 0.0f64;
+        for _ in 0..20_000 {
+            let qd: Vec<f64> = robot
+                .joints
+                .iter()
+                .map(|j| rng.random_range(-j.velocity..=j.velocity))
+                .collect();
+            let v = jac.mul_vec(&qd);
+            best = best.max(v.iter().map(|x| x * x).sum::<f64>().sqrt());
+        }
+        assert!(best <= v_star * (1.0 + 1e-12), "{best} > {v_star}");
+        assert!(best > 0.8 * v_star, "{best} vs {v_star}");
+        let l = PhysicalLimits::ur5(&robot, &q).unwrap();
+        assert_eq!((l.joint1_torque, l.joint1_speed), (150.0, 3.15));
+        assert_eq!(l.twist_limit, v_star);
+    }
+
+    /// The p search takes the best score among the p where Ω is convex, not the best overall;
+    /// with no convex candidate it takes the best overall; ties go to the smaller p.
+    #[test]
+    fn p_search_prefers_convex_omega() {
+        let d = Dcsv::from_limits(&limits(), 2.0);
+        // c = 10 − 472.5; Ω convex iff abs(c)(p − 1)/(2p) < a = 100/12, i.e. p < 1.0374.
+        let c = (d.gamma[1] - d.gamma[3]).abs();
+        let p_max = 1.0 / (1.0 - 2.0 * d.a / c);
+        assert!(d.with_p(0.999 * p_max).omega_is_convex());
+        assert!(!d.with_p(1.001 * p_max).omega_is_convex());
+        assert!(d.with_p(1.01).omega_is_convex() && !d.with_p(2.0).omega_is_convex());
+        let (m, l) = d.with_p(1.01).omega_form(0.3);
+        assert!(inner_polygon(&m, &l, d.v_star, 8).is_some());
+        let (m, l) = d.with_p(2.0).omega_form(0.3);
+        assert!(inner_polygon(&m, &l, d.v_star, 8).is_none());
+        // Score grows with p: the search must stop at the largest convex candidate.
+        let candidates = [1.001, 1.01, 1.02, 1.5, 2.0, 4.0];
+        let (p, table) = d.search_p(&candidates, &|x: &Dcsv| x.p).unwrap();
+        assert_eq!(p, 1.02);
+        assert_eq!(table.len(), 6);
+        assert_eq!(
+            table.iter().map(|c| c.convex).collect::<Vec<_>>(),
+            [true, true, true, false, false, false]
+        );
+        // Constant score: the smallest p.
+        assert_eq!(d.search_p(&candidates, &|_: &Dcsv| 0.5).unwrap().0, 1.001);
+        // No convex candidate: the best overall.
+        assert_eq!(
+            d.search_p(&[1.5, 3.0, 2.0], &|x: &Dcsv| -x.p).unwrap().0,
+            1.5
+        );
+        // p ≤ 1 is not a candidate.
+        assert!(d.search_p(&[0.5, 1.0], &|_: &Dcsv| 1.0).is_none());
         assert_eq!(sigma(0.5, 1.0, 4.0), f64::INFINITY);
         assert!((sigma(0.5, 3.0, 4.0) - 0.5).abs() < 1e-15);
     }

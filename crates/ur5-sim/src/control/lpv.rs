@@ -226,6 +226,9 @@ pub struct LpvModel {
     pub m11: Vec<f64>,
     /// Lever c_j of the slow disturbance [1/rad · normalised].
     pub lever: Vec<f64>,
+    /// Tool lever ℓ_j = ‖J_b,v(q_j)[:, 1]‖ of joint 1 [m] (tool speed per unit joint-1 rate;
+    /// the force preload at the tool is the torque preload over ℓ, docs/ur5.md §12).
+    pub tool_lever: Vec<f64>,
     /// δ_s: unit of the fast states and input [rad].
     pub deflection_unit: f64,
     /// Coupling-torque bound τ_c,max [N·m].
@@ -245,6 +248,7 @@ impl LpvModel {
         let mut fast = Vec::new();
         let mut m11 = Vec::new();
         let mut lever = Vec::new();
+        let mut tool_lever = Vec::new();
         let coupling = coupling_torque_bound(robot, design.path_duration)? * design.coupling_margin;
         let k = spring.stiffness;
         let c = spring.damping;
@@ -269,12 +273,14 @@ impl LpvModel {
             fast.push(zoh2(ac, cols, design.fast_period)?);
             m11.push(m);
             lever.push(cj);
+            tool_lever.push((0..3).map(|i| jac.get(i, 0).powi(2)).sum::<f64>().sqrt());
         }
         Ok(Self {
             slow,
             fast,
             m11,
             lever,
+            tool_lever,
             deflection_unit: unit,
             coupling_bound: coupling,
         })
@@ -413,6 +419,7 @@ fn spec_text(
     input_degree: u32,
     vertices: &[Vertex2],
     state_bound: [f64; 2],
+    extra_state_rows: &[([f64; 2], f64)],
     input_bound: f64,
     q: [f64; 2],
     r: f64,
@@ -453,14 +460,38 @@ fn spec_text(
             num(v.e[1])
         )),
     );
-    let _ = writeln!(
-        s,
-        "[state]\nlower = [{}, {}]\nupper = [{}, {}]\n",
-        num(-state_bound[0]),
-        num(-state_bound[1]),
-        num(state_bound[0]),
-        num(state_bound[1])
-    );
+    if extra_state_rows.is_empty() {
+        let _ = writeln!(
+            s,
+            "[state]\nlower = [{}, {}]\nupper = [{}, {}]\n",
+            num(-state_bound[0]),
+            num(-state_bound[1]),
+            num(state_bound[0]),
+            num(state_bound[1])
+        );
+    } else {
+        // H-form: the box rows in the compiler's own box order (+e_i, −e_i), then the extra rows.
+        let mut rows: Vec<([f64; 2], f64)> = Vec::new();
+        for (i, bound) in state_bound.iter().enumerate() {
+            let mut e = [0.0; 2];
+            e[i] = 1.0;
+            rows.push((e, *bound));
+            // + 0.0 writes −0 as 0 (the hash treats them alike; the text should too).
+            rows.push(([-e[0] + 0.0, -e[1] + 0.0], *bound));
+        }
+        rows.extend_from_slice(extra_state_rows);
+        let a: Vec<String> = rows
+            .iter()
+            .map(|(r, _)| format!("[{}, {}]", num(r[0]), num(r[1])))
+            .collect();
+        let b: Vec<String> = rows.iter().map(|(_, k)| num(*k)).collect();
+        let _ = writeln!(
+            s,
+            "[state]\nA = [{}]\nb = [{}]\n",
+            a.join(", "),
+            b.join(", ")
+        );
+    }
     let _ = writeln!(
         s,
         "[input]\nlower = [{}]\nupper = [{}]\n",
@@ -515,6 +546,7 @@ pub fn specs(
             SLOW_INPUT_DEGREE,
             &m1.slow,
             SLOW_STATE_BOUND,
+            &[],
             design.slow_input_bound,
             [1.0, 0.05],
             1e-4,
@@ -547,31 +579,113 @@ pub fn fast_spec(
         }
     };
     let m = LpvModel::derive(robot, spring, design)?;
+    let preload = fast_preload(robot, &m, spring)?;
     let name = format!("ur5_{}_fast_case{case}", variant.label);
     let m11: Vec<String> = m.m11.iter().map(|c| format!("{c:.4}")).collect();
     let text = spec_text(
         &name,
         &format!(
             "UR5 fast subsystem (joint-1 torsion), CASE {case}: K = {}, C = {}, T = {} s,\n\
-             m11(q_j) = [{}] kg m², unit δ_s = {:e} rad, |τ_c| ≤ {:.4} N m. See docs/ur5.md §10.",
+             m11(q_j) = [{}] kg m², unit δ_s = {:e} rad, |τ_c| ≤ {:.4} N m. See docs/ur5.md §10.\n\
+             {}",
             spring.stiffness,
             spring.damping,
             design.fast_period,
             m11.join(", "),
             m.deflection_unit,
-            m.coupling_bound
+            m.coupling_bound,
+            preload.comment()
         ),
         variant,
         FAST_INPUT_DEGREE,
         &m.fast,
         FAST_STATE_BOUND,
-        1.0,
+        &preload.state_rows,
+        preload.input_bound,
         [1.0, 0.1],
         0.05,
         [4.0, 0.4],
         Some(&FAST_PIECES),
     );
     Ok((name, text))
+}
+
+/// The DCSV's preload bound in the fast specs (docs/ur5.md §12, "The preload bound").
+///
+/// The upper plane of (12), required at every admissible speed ρ3 ≤ V*, bounds the torque
+/// preload by β(θ) = Σ_j θ_j β_j, β_j = min(τ1,max, (γ21 ℓ_j + γ22)/V*) with γ, V* from physical
+/// limits ([`Dcsv::from_limits`](crate::control::dcsv::Dcsv::from_limits)) and ℓ interpolated
+/// over the vertices like m11. The fast state set holds one β for every stage: future θ are
+/// unknown, so the robust reading is β = min_j β_j (valid for every θ of Θ, hence of every
+/// piece). The preload z2,τ = K(q1,ref − q1) − C q̇1 = δ_s (K (r − z2,0) − C z2,1) on the paper
+/// path (q̇1,d = 0) contains the input r, and a spec has state and input sets only, so the
+/// budget is split: abs(r) ≤ r_max = min(1, β / (2 K δ_s)) (the input's share, at most half)
+/// and abs(δ_s (K z2,0 + C z2,1)) ≤ β − K δ_s r_max (the state's); then abs(z2,τ) ≤ β at every
+/// fast sample, whichever admissible r is in force before or after it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FastPreload {
+    /// β_j of every vertex [N·m].
+    pub vertex_bounds: Vec<f64>,
+    /// β = min_j β_j [N·m].
+    pub bound: f64,
+    /// Input bound abs(r/δ_s) ≤ r_max of the fast spec (normalised).
+    pub input_bound: f64,
+    /// The two state rows ±δ_s (K, C) · z2 ≤ β − K δ_s r_max [N·m].
+    pub state_rows: Vec<([f64; 2], f64)>,
+}
+
+impl FastPreload {
+    /// Comment line of the generated spec.
+    fn comment(&self) -> String {
+        let b: Vec<String> = self
+            .vertex_bounds
+            .iter()
+            .map(|x| format!("{x:.2}"))
+            .collect();
+        format!(
+            "DCSV preload bound |z2,τ| ≤ min_j β_j = {:.2} N m, β_j = [{}] N m (docs/ur5.md §12).",
+            self.bound,
+            b.join(", ")
+        )
+    }
+}
+
+/// The preload rows of the fast spec of one spring case ([`FastPreload`]).
+pub fn fast_preload(
+    robot: &Robot,
+    model: &LpvModel,
+    spring: SpringDamper,
+) -> Result<FastPreload, SimError> {
+    use crate::control::dcsv::{Dcsv, PhysicalLimits};
+    let sched = Scheduler::paper();
+    let configurations: Vec<Vec<f64>> = (0..N_VERTICES)
+        .map(|j| sched.vertex_configuration(j))
+        .collect();
+    let limits = PhysicalLimits::ur5(robot, &configurations)?;
+    // p does not enter the planes of (12).
+    let dcsv = Dcsv::from_limits(&limits, 2.0);
+    let vertex_bounds: Vec<f64> = model
+        .tool_lever
+        .iter()
+        .map(|l| dcsv.preload_bound(*l).min(limits.joint1_torque))
+        .collect();
+    let bound = vertex_bounds.iter().copied().fold(f64::INFINITY, f64::min);
+    let (k, c, unit) = (spring.stiffness, spring.damping, model.deflection_unit);
+    let full_scale = k * unit;
+    let input_bound = (bound / (2.0 * full_scale)).min(1.0);
+    let state_budget = bound - full_scale * input_bound;
+    if !(state_budget > 0.0 && input_bound > 0.0) {
+        return Err(SimError::Parameter(format!(
+            "the DCSV preload bound {bound} N m leaves no room for the fast state"
+        )));
+    }
+    let row = [k * unit, c * unit];
+    Ok(FastPreload {
+        vertex_bounds,
+        bound,
+        input_bound,
+        state_rows: vec![(row, state_budget), ([-row[0], -row[1]], state_budget)],
+    })
 }
 
 #[cfg(test)]
@@ -659,6 +773,90 @@ mod tests {
             );
         }
         assert!(fast_spec(&robot, &LpvDesign::default(), VARIANTS[1], 3).is_err());
+    }
+
+    /// The fast specs carry the DCSV preload bound, its numbers recomputed here from the
+    /// URDF limits (τ1,max = 150 N m, q̇1,max = 3.15 rad/s), the twist limit and the levers;
+    /// and the bound is sound: at every corner of the state set and the input set the preload
+    /// stays within β, while the plain box would exceed it.
+    #[test]
+    fn fast_specs_impose_the_preload_bound_from_physical_limits() {
+        use crate::control::dcsv::twist_limit;
+        let robot = Robot::ur5().unwrap();
+        let design = LpvDesign::default();
+        assert_eq!(
+            (robot.joints[0].effort, robot.joints[0].velocity),
+            (150.0, 3.15)
+        );
+        let sched = Scheduler::paper();
+        let configs: Vec<Vec<f64>> = (0..N_VERTICES)
+            .map(|j| sched.vertex_configuration(j))
+            .collect();
+        let v_star = twist_limit(&robot, &configs).unwrap();
+        let power = 150.0 * 3.15;
+        let beta = configs
+            .iter()
+            .map(|q| {
+                let jac = robot.body_jacobian(q).unwrap();
+                let lever = (0..3).map(|i| jac.get(i, 0).powi(2)).sum::<f64>().sqrt();
+                (power * lever + power) / v_star
+            })
+            .fold(150.0, f64::min);
+        assert!(beta > 10.0 && beta < 150.0, "{beta}");
+        // The spring reference at the vertices is on the paper path's constant q1,d.
+        assert_eq!(PAPER_Q_START[0], PAPER_Q_END[0]);
+        for (case, spring) in [
+            (1, crate::simulation::plant::CASE_1),
+            (2, crate::simulation::plant::CASE_2),
+        ] {
+            let (_, text) = fast_spec(&robot, &design, VARIANTS[0], case).unwrap();
+            let model = LpvModel::derive(&robot, spring, &design).unwrap();
+            let (k, c, unit) = (spring.stiffness, spring.damping, model.deflection_unit);
+            let r_max = (beta / (2.0 * k * unit)).min(1.0);
+            let budget = beta - k * unit * r_max;
+            let rows = format!(
+                "[{}, {}], [{}, {}]]\nb = [4e0, 4e0, 4e1, 4e1, {}, {}]\n",
+                num(k * unit),
+                num(c * unit),
+                num(-k * unit),
+                num(-c * unit),
+                num(budget),
+                num(budget)
+            );
+            assert!(text.contains(&rows), "CASE {case}: {rows} not in\n{text}");
+            let input = format!(
+                "[input]\nlower = [{}]\nupper = [{}]\n",
+                num(-r_max),
+                num(r_max)
+            );
+            assert!(text.contains(&input), "CASE {case}: {input} not in\n{text}");
+            // Soundness on a grid of the state set (box ∩ preload rows) and both input bounds.
+            let preload = |z: [f64; 2], r: f64| unit * (k * (r - z[0]) - c * z[1]);
+            let mut cut = false;
+            for i in 0..=200 {
+                for j in 0..=200 {
+                    let z = [-4.0 + 0.04 * i as f64, -40.0 + 0.4 * j as f64];
+                    let inside = (unit * (k * z[0] + c * z[1])).abs() <= budget;
+                    for r in [-r_max, r_max] {
+                        if inside {
+                            assert!(preload(z, r).abs() <= beta * (1.0 + 1e-12), "{z:?} {r}");
+                        } else if preload(z, r).abs() > beta {
+                            cut = true;
+                        }
+                    }
+                }
+            }
+            assert!(cut, "CASE {case}: the bound cuts nothing off the box");
+        }
+        // CASE 2 keeps the input bound 1; CASE 1 (full scale K δ_s = 150 N m) gives half of
+        // β to the input.
+        let m1 = LpvModel::derive(&robot, crate::simulation::plant::CASE_1, &design).unwrap();
+        let p1 = fast_preload(&robot, &m1, crate::simulation::plant::CASE_1).unwrap();
+        assert!((p1.input_bound - beta / 300.0).abs() < 1e-12, "{p1:?}");
+        let m2 = LpvModel::derive(&robot, crate::simulation::plant::CASE_2, &design).unwrap();
+        let p2 = fast_preload(&robot, &m2, crate::simulation::plant::CASE_2).unwrap();
+        assert_eq!(p2.input_bound, 1.0);
+        assert_eq!(p2.bound, beta);
     }
 
     /// The LPV interpolation error along the path (recorded in docs/ur5.md §10).
