@@ -43,7 +43,7 @@ pub enum SimError {
     /// An output file or directory could not be written; the message names it and the fix.
     #[error("{0}")]
     Output(String),
-    /// A closed-loop run cannot be evaluated (e.g. the DCSV reference run never moves).
+    /// A closed-loop run cannot be evaluated (e.g. a table fell back too often).
     #[error("{0}")]
     Evaluation(String),
     /// A figure could not be drawn or written.

@@ -270,8 +270,8 @@ pub struct Summary {
     pub samples: usize,
     /// Control period [s].
     pub control_period: f64,
-    /// DCSV membership of the moving samples (set by `compare`, which calibrates the DCSV
-    /// on the aux02 CASE 1 run).
+    /// DCSV membership of the moving samples (set by `compare` and `run`, with the DCSV of
+    /// the physical limits, docs/ur5.md §12).
     pub dcsv: Option<crate::control::dcsv::Membership>,
     /// Wall-clock seconds of the run.
     pub seconds: f64,

@@ -803,6 +803,28 @@ mod tests {
             })
             .fold(150.0, f64::min);
         assert!(beta > 10.0 && beta < 150.0, "{beta}");
+        // β uses the levers at the vertices; along the path (501 phases) the lever never falls
+        // below the smallest vertex lever, so β also holds for the true ℓ(q(s)).
+        let lever_at = |q: &[f64]| {
+            let jac = robot.body_jacobian(q).unwrap();
+            (0..3).map(|i| jac.get(i, 0).powi(2)).sum::<f64>().sqrt()
+        };
+        let min_vertex_lever = configs
+            .iter()
+            .map(|q| lever_at(q))
+            .fold(f64::INFINITY, f64::min);
+        for i in 0..=500 {
+            let s = i as f64 / 500.0;
+            let q: Vec<f64> = PAPER_Q_START
+                .iter()
+                .zip(&PAPER_Q_END)
+                .map(|(a, b)| a + s * (b - a))
+                .collect();
+            assert!(
+                lever_at(&q) >= min_vertex_lever * (1.0 - 1e-12),
+                "phase {s}"
+            );
+        }
         // The spring reference at the vertices is on the paper path's constant q1,d.
         assert_eq!(PAPER_Q_START[0], PAPER_Q_END[0]);
         for (case, spring) in [
