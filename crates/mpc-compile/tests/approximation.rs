@@ -91,6 +91,37 @@ fn a_tiny_relative_tolerance_still_builds_and_certifies() {
     assert!(report.passed, "{report:?}");
 }
 
+/// The approximation's LPs skip the row groups whose generators hold; the table is the one
+/// built without screening, byte for byte.
+#[test]
+fn row_screening_does_not_change_the_approximate_table() {
+    let text = approx(
+        &spec_text("besselmann_lpv.toml"),
+        "tolerance_rel = 0.01\ntolerance_abs = 1e-3",
+    );
+    let problem = Problem::from_toml_str(&text, "a.toml").unwrap();
+    let bytes = |no_row_screening: bool| {
+        let compiled = compile(
+            &problem,
+            &CompileOptions {
+                no_row_screening,
+                ..CompileOptions::default()
+            },
+            &Silent,
+        )
+        .unwrap();
+        let tail = TailSections {
+            approximation: Some(&compiled.approximation),
+            signer: None,
+        };
+        let bytes =
+            write_scheduled_table_tail(&compiled.controller, &WriteOptions::default(), &tail)
+                .unwrap();
+        (bytes, compiled.report.approximation[0].lps)
+    };
+    assert_eq!(bytes(false), bytes(true));
+}
+
 #[test]
 fn pieces_are_approximated_one_by_one() {
     let base = spec_text("besselmann_lpv.toml");

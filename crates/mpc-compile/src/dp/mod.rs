@@ -1025,7 +1025,7 @@ fn first_stage_unit(
             (solved?, None)
         }
         Some(a) => {
-            let (solution, report) = mplp::approximate(&first.mplp, a)
+            let (solution, report) = mplp::approximate_screened(&first.mplp, screening, a)
                 .map_err(|source| CompileError::Approximation { piece: p, source })?;
             (solution, Some(report))
         }

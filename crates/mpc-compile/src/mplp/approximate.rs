@@ -24,13 +24,16 @@
 //! own exact simplex (`lp::simplex`).
 
 use std::collections::BTreeMap;
+use std::ops::Range;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{CriticalRegion, Mplp, MplpSolution, MplpStats};
+use super::{CriticalRegion, Mplp, MplpSolution, MplpStats, RowScreening};
 use crate::geometry::HPolytope;
-use crate::lp::simplex::{solve_box_free, SimplexOptions, SimplexOutcome};
+use crate::lp::simplex::{
+    solve_box_free, InequalityLp, RowScreen, ScreenSegment, SimplexOptions, SimplexOutcome,
+};
 use crate::tolerances::APPROXIMATE_FLIP_COPLANAR;
 
 /// Settings of [`approximate`].
@@ -87,6 +90,12 @@ pub enum ApproximationError {
     /// An LP failed.
     #[error("LP failure: {0}")]
     Lp(String),
+    /// Equality rows or a parameter term in the cost (the DP's stages have neither).
+    #[error("the approximate first stage supports mpLPs without equality rows and without a parameter term d'x in the cost")]
+    Unsupported,
+    /// The row screening does not match the mpLP.
+    #[error("row screening: {0}")]
+    Screening(String),
 }
 
 /// Starting bounding box of the LPs, enlarged where it binds without a ray
@@ -108,11 +117,190 @@ type GapOptimum = (f64, [f64; 3], Vec<f64>);
 
 struct Lp<'a> {
     p: &'a Mplp,
+    /// Row groups of `p`'s rows and their generators ([`RowScreening`]), if known.
+    screen: Option<&'a GroupedRows>,
     settings: SimplexOptions,
     count: usize,
 }
 
+/// The rows of `p.g` as maximal runs of one screening group, with every group's generator
+/// rows: each LP below maps the rows of the mpLP (and the generators alike) to its own
+/// columns by one linear map, so a group whose generators hold at the simplex's point
+/// need not be priced ([`RowScreen`]).
+struct GroupedRows {
+    /// (rows of `p.g`, group) runs covering `0..p.g.len()` in order.
+    runs: Vec<(Range<usize>, Option<usize>)>,
+    /// Generators (g, w, s) of each group.
+    generators: Vec<Vec<(Vec<f64>, f64, Vec<f64>)>>,
+}
+
+impl GroupedRows {
+    fn new(screening: &RowScreening) -> Self {
+        let mut runs: Vec<(Range<usize>, Option<usize>)> = Vec::new();
+        for (i, &group) in screening.row_group.iter().enumerate() {
+            match runs.last_mut() {
+                Some((r, g)) if *g == group => r.end = i + 1,
+                _ => runs.push((i..i + 1, group)),
+            }
+        }
+        let generators = screening
+            .groups
+            .iter()
+            .map(|gr| {
+                gr.g.iter()
+                    .zip(&gr.w)
+                    .zip(&gr.s)
+                    .map(|((g, &w), s)| (g.clone(), w, s.clone()))
+                    .collect()
+            })
+            .collect();
+        Self { runs, generators }
+    }
+}
+
+/// How one LP reads a row `g z <= w + s x` of the mpLP (or a generator): its row in the LP's
+/// columns and its right-hand side.
+trait RowMap {
+    fn row(&self, g: &[f64], s: &[f64], out: &mut Vec<f64>);
+    fn rhs(&self, w: f64, s: &[f64]) -> f64;
+}
+
+/// `min c'v s.t. G v <= w + S x` at a fixed x.
+struct AtPoint<'a>(&'a [f64]);
+impl RowMap for AtPoint<'_> {
+    fn row(&self, g: &[f64], _: &[f64], out: &mut Vec<f64>) {
+        out.extend_from_slice(g);
+    }
+    fn rhs(&self, w: f64, s: &[f64]) -> f64 {
+        w + dot(s, self.0)
+    }
+}
+
+/// Columns (v, x): `G v − S x <= w`.
+struct Joint;
+impl RowMap for Joint {
+    fn row(&self, g: &[f64], s: &[f64], out: &mut Vec<f64>) {
+        out.extend_from_slice(g);
+        out.extend(s.iter().map(|v| -v));
+    }
+    fn rhs(&self, w: f64, _: &[f64]) -> f64 {
+        w
+    }
+}
+
+/// Columns (λ_1..λ_3, v, t) of the excess LP: `−Σ λ_i S x_i + G v <= w`.
+struct OnTriangle<'a>(&'a [[f64; 2]; 3]);
+impl RowMap for OnTriangle<'_> {
+    fn row(&self, g: &[f64], s: &[f64], out: &mut Vec<f64>) {
+        out.extend(self.0.iter().map(|xi| -dot(s, xi)));
+        out.extend_from_slice(g);
+        out.push(0.0);
+    }
+    fn rhs(&self, w: f64, _: &[f64]) -> f64 {
+        w
+    }
+}
+
 impl Lp<'_> {
+    /// `min c'y` over the mpLP's rows read by `map`, then `extra` rows: screened by the
+    /// row groups when they are known, else (and whenever the screened solve does not end
+    /// at an optimum with the box slack) by [`Self::solve`]. Both take the same pivots, so
+    /// the result does not depend on the screening.
+    fn solve_mapped(
+        &mut self,
+        c: &[f64],
+        map: &dyn RowMap,
+        extra: &[Vec<f64>],
+        extra_h: &[f64],
+    ) -> Result<Option<Vec<f64>>, ApproximationError> {
+        let p = self.p;
+        let n = c.len();
+        let plain = |lp: &mut Self| {
+            let mut rows: Vec<Vec<f64>> =
+                p.g.iter()
+                    .zip(&p.s)
+                    .map(|(g, s)| {
+                        let mut row = Vec::with_capacity(n);
+                        map.row(g, s, &mut row);
+                        row
+                    })
+                    .collect();
+            let mut h: Vec<f64> = p.w.iter().zip(&p.s).map(|(&w, s)| map.rhs(w, s)).collect();
+            rows.extend_from_slice(extra);
+            h.extend_from_slice(extra_h);
+            lp.solve(c, &rows, &h)
+        };
+        let Some(screen) = self.screen else {
+            return plain(self);
+        };
+        let m = p.g.len() + extra.len();
+        let mut flat = Vec::with_capacity((m + 2 * n) * n);
+        let mut h = Vec::with_capacity(m + 2 * n);
+        for ((g, s), &w) in p.g.iter().zip(&p.s).zip(&p.w) {
+            map.row(g, s, &mut flat);
+            h.push(map.rhs(w, s));
+        }
+        for (row, &hi) in extra.iter().zip(extra_h) {
+            flat.extend_from_slice(row);
+            h.push(hi);
+        }
+        for i in 0..n {
+            for sign in [1.0, -1.0] {
+                let start = flat.len();
+                flat.resize(start + n, 0.0);
+                flat[start + i] = sign;
+                h.push(BIG);
+            }
+        }
+        let mut gen_rows = Vec::new();
+        let mut gen_h = Vec::new();
+        let mut segments = Vec::with_capacity(screen.runs.len() + 1);
+        for (rows, group) in &screen.runs {
+            let start = gen_h.len();
+            for (g, w, s) in group.map_or(&[][..], |k| &screen.generators[k][..]) {
+                map.row(g, s, &mut gen_rows);
+                gen_h.push(map.rhs(*w, s));
+            }
+            segments.push(ScreenSegment {
+                rows: rows.clone(),
+                generators: start..gen_h.len(),
+            });
+        }
+        segments.push(ScreenSegment {
+            rows: p.g.len()..m + 2 * n,
+            generators: 0..0,
+        });
+        let lp = InequalityLp::from_flat(c, flat);
+        let start = lp.box_start_basis(m);
+        self.count += 1;
+        let out = lp.solve_screened(
+            &h[..],
+            RowScreen {
+                gen_rows: &gen_rows,
+                gen_h: &gen_h,
+                segments: &segments,
+            },
+            &start,
+            &self.settings,
+        );
+        match out {
+            SimplexOutcome::Optimal(o)
+                if !o
+                    .basis
+                    .iter()
+                    .zip(&o.lambda)
+                    .any(|(&r, &l)| r >= m && l > 1e-9) =>
+            {
+                Ok(Some(o.y))
+            }
+            SimplexOutcome::Infeasible { .. } => Ok(None),
+            _ => {
+                self.count -= 1;
+                plain(self)
+            }
+        }
+    }
+
     fn solve(
         &mut self,
         c: &[f64],
@@ -152,8 +340,7 @@ impl Lp<'_> {
     /// `min c'v s.t. G v <= w + S x`: (v, value), None when infeasible.
     fn at(&mut self, x: &[f64]) -> Result<Option<(Vec<f64>, f64)>, ApproximationError> {
         let p = self.p;
-        let h: Vec<f64> = p.w.iter().zip(&p.s).map(|(w, s)| w + dot(s, x)).collect();
-        Ok(self.solve(&p.c, &p.g, &h)?.map(|v| {
+        Ok(self.solve_mapped(&p.c, &AtPoint(x), &[], &[])?.map(|v| {
             let value = dot(&p.c, &v);
             (v, value)
         }))
@@ -165,21 +352,18 @@ impl Lp<'_> {
         let (n, nx) = (p.c.len(), d.len());
         let mut c = vec![0.0; n];
         c.extend(d.iter().map(|v| -v));
-        let mut rows: Vec<Vec<f64>> =
-            p.g.iter()
-                .zip(&p.s)
-                .map(|(g, s)| g.iter().copied().chain(s.iter().map(|v| -v)).collect())
-                .collect();
-        let mut h = p.w.clone();
-        for (a, &b) in p.a_th.iter().zip(&p.b_th) {
-            rows.push(
+        let rows: Vec<Vec<f64>> = p
+            .a_th
+            .iter()
+            .map(|a| {
                 std::iter::repeat_n(0.0, n)
                     .chain(a.iter().copied())
-                    .collect(),
-            );
-            h.push(b);
-        }
-        Ok(self.solve(&c, &rows, &h)?.map(|y| y[n..n + nx].to_vec()))
+                    .collect()
+            })
+            .collect();
+        Ok(self
+            .solve_mapped(&c, &Joint, &rows, &p.b_th)?
+            .map(|y| y[n..n + nx].to_vec()))
     }
 
     /// The excess of the envelope over the tolerance on the triangle `x`:
@@ -197,13 +381,13 @@ impl Lp<'_> {
     ) -> Result<Option<GapOptimum>, ApproximationError> {
         let p = self.p;
         let n = p.c.len();
-        let (c, mut rows, mut h, sum) = excess_lp(p, x, j, a, r);
+        let (c, mut rows, mut h, sum) = excess_extra_rows(p, j, a, r);
         // Σ λ_i = 1 as two inequalities (the simplex takes inequalities only).
         rows.push(sum.iter().map(|v| -v).collect());
         h.push(-1.0);
         rows.push(sum);
         h.push(1.0);
-        Ok(self.solve(&c, &rows, &h)?.map(|y| {
+        Ok(self.solve_mapped(&c, &OnTriangle(x), &rows, &h)?.map(|y| {
             let lambda = [y[0], y[1], y[2]];
             let v = y[3..3 + n].to_vec();
             let cost = dot(&p.c, &v);
@@ -225,18 +409,37 @@ fn excess_lp(
     a: f64,
     r: f64,
 ) -> (Vec<f64>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>) {
+    let map = OnTriangle(x);
+    let mut rows: Vec<Vec<f64>> =
+        p.g.iter()
+            .zip(&p.s)
+            .map(|(g, s)| {
+                let mut row = Vec::with_capacity(3 + p.c.len() + 1);
+                map.row(g, s, &mut row);
+                row
+            })
+            .collect();
+    let mut h = p.w.clone();
+    let (c, extra, extra_h, sum) = excess_extra_rows(p, j, a, r);
+    rows.extend(extra);
+    h.extend(extra_h);
+    (c, rows, h, sum)
+}
+
+/// [`excess_lp`] without the mpLP's rows: the objective, the rows `λ ≥ 0`, `t ≥ a`,
+/// `t ≥ r·c'v` with their right-hand sides, and the row of Σ λ_i.
+fn excess_extra_rows(
+    p: &Mplp,
+    j: &[f64; 3],
+    a: f64,
+    r: f64,
+) -> (Vec<f64>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>) {
     let width = 3 + p.c.len() + 1;
     let mut c: Vec<f64> = j.iter().map(|v| -v).collect();
     c.extend_from_slice(&p.c);
     c.push(1.0);
-    let mut rows = Vec::with_capacity(p.g.len() + 7);
-    for (g, s) in p.g.iter().zip(&p.s) {
-        let mut row: Vec<f64> = x.iter().map(|xi| -dot(s, xi)).collect();
-        row.extend_from_slice(g);
-        row.push(0.0);
-        rows.push(row);
-    }
-    let mut h = p.w.clone();
+    let mut rows = Vec::with_capacity(5);
+    let mut h = Vec::with_capacity(5);
     for i in 0..3 {
         let mut row = vec![0.0; width];
         row[i] = -1.0;
@@ -505,12 +708,34 @@ pub fn approximate(
     p: &Mplp,
     options: &ApproximationOptions,
 ) -> Result<(MplpSolution, ApproximationReport), ApproximationError> {
+    approximate_screened(p, None, options)
+}
+
+/// [`approximate`] with the rows of `p` grouped under generators ([`RowScreening`]): the same
+/// solution, bit for bit, with LPs that skip the groups whose generators hold.
+pub fn approximate_screened(
+    p: &Mplp,
+    screening: Option<&RowScreening>,
+    options: &ApproximationOptions,
+) -> Result<(MplpSolution, ApproximationReport), ApproximationError> {
     let started = std::time::Instant::now();
     if p.nx() != 2 {
         return Err(ApproximationError::Dimension(p.nx()));
     }
+    if !p.aeq.is_empty() || p.d.iter().any(|&v| v != 0.0) {
+        return Err(ApproximationError::Unsupported);
+    }
+    let grouped = match screening {
+        Some(sc) => {
+            sc.validate(p.g.len(), p.nz(), p.nx())
+                .map_err(ApproximationError::Screening)?;
+            Some(GroupedRows::new(sc))
+        }
+        None => None,
+    };
     let mut lp = Lp {
         p,
+        screen: grouped.as_ref(),
         settings: SimplexOptions::default(),
         count: 0,
     };
@@ -582,6 +807,7 @@ pub fn approximate(
             .map(|(t, _)| {
                 let mut own = Lp {
                     p,
+                    screen: lp.screen,
                     settings: lp.settings,
                     count: 0,
                 };

@@ -95,8 +95,8 @@ mod solution;
 mod value;
 
 pub use approximate::{
-    approximate, certify_approximation, ApproximationError, ApproximationOptions,
-    ApproximationReport,
+    approximate, approximate_screened, certify_approximation, ApproximationError,
+    ApproximationOptions, ApproximationReport,
 };
 pub use certify::{certify, certify_screened, RegionCertificate};
 pub use coverage::{check_coverage_2d, CoverageCertificate};
