@@ -130,9 +130,12 @@ struct Lp<'a> {
 struct GroupedRows {
     /// (rows of `p.g`, group) runs covering `0..p.g.len()` in order.
     runs: Vec<(Range<usize>, Option<usize>)>,
-    /// Generators (g, w, s) of each group.
-    generators: Vec<Vec<(Vec<f64>, f64, Vec<f64>)>>,
+    /// Generators of each group.
+    generators: Vec<Vec<Generator>>,
 }
+
+/// A generator row `g z <= w + s x` as (g, w, s).
+type Generator = (Vec<f64>, f64, Vec<f64>);
 
 impl GroupedRows {
     fn new(screening: &RowScreening) -> Self {
