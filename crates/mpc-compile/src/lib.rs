@@ -91,6 +91,8 @@ pub mod lp; // exact dual simplex, clarabel reference
 
 pub mod geometry; // polyhedra, double description, polygons
 
+pub mod terminal; // terminal ingredients: local gain, contractive set, Lyapunov weight, RPI set
+
 // The pipeline: spec → Pólya relaxation → mpLP → dynamic program → table.
 pub mod spec;
 

@@ -1,0 +1,165 @@
+//! Terminal ingredients computed by the compiler (docs/formulation.md §11): a local gain K,
+//! a λ-contractive polytope of the closed loops, the ∞-norm control Lyapunov weight P built
+//! on it, and the maximal robust positively invariant terminal set Z_T of u = K z.
+//!
+//! Everything works in deviation coordinates x = z − z_ref, u − u_ref = K x, on the vertex
+//! systems of the scheduling set (the vertices of Θ its faces use):
+//! `x⁺ = (A_j + B_j K) x + E_j v + d_j`, `d_j = A_j z_ref + B_j u_ref + f_j − z_ref`.
+//! The closed loop is affine in θ, so what holds at every vertex holds for every θ in the
+//! convex hull (the norms and the polytope are convex).
+//!
+//! One step per module: [`gain`] (K), [`contractive`] (the λ-contractive polytope
+//! {‖P0 x‖∞ ≤ 1}), [`lyapunov`] (P = c/(1 − λ*)·P0), [`invariant`] (Z_T).
+
+pub mod contractive;
+pub mod gain;
+pub mod invariant;
+pub mod lyapunov;
+
+use crate::geometry::HPolytope;
+
+/// Dense row-major matrix.
+pub type Mat = Vec<Vec<f64>>;
+
+/// Default target contraction factor λ of the contractive polytope (`[cost] contraction`).
+pub const DEFAULT_CONTRACTION: f64 = 0.9;
+
+/// Largest number of iterations of each set recursion.
+pub const MAX_ITERATIONS: usize = 200;
+
+/// Largest number of rows of a computed set (row pairs ±p for the contractive polytope).
+pub const MAX_ROWS: usize = 400;
+
+/// Relative slack below which a new row counts as implied by the current set (the sets are
+/// invariant or contractive up to this slack, relative to 1 + |rhs|).
+pub const SET_ROW_IMPLIED: f64 = 1e-9;
+
+/// The data the terminal ingredients are computed from (validated spec data).
+#[derive(Debug, Clone)]
+pub struct VertexSystems<'a> {
+    /// `A_j` of the vertices used, each nz × nz.
+    pub a: Vec<&'a Mat>,
+    /// `B_j`, each nz × nu.
+    pub b: Vec<&'a Mat>,
+    /// `E_j`, each nz × nv (nz empty rows when nv = 0).
+    pub e: Vec<&'a Mat>,
+    /// `f_j`.
+    pub f: Vec<&'a Vec<f64>>,
+    /// Indices of these vertices in the spec (for messages).
+    pub index: Vec<usize>,
+    /// Vertices of the disturbance set V (empty without disturbance).
+    pub disturbance: &'a [Vec<f64>],
+    /// State set Z.
+    pub state: &'a HPolytope,
+    /// Input set U.
+    pub input: &'a HPolytope,
+    /// Stage weights Q, R of the cost.
+    pub q: &'a Mat,
+    pub r: &'a Mat,
+    /// References.
+    pub z_ref: &'a [f64],
+    pub u_ref: &'a [f64],
+}
+
+/// What was computed, kept in the validated problem for reports (the values themselves are
+/// the problem's `p` and `terminal_set`, which the spec hash covers).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TerminalIngredients {
+    /// Local gain K (nu × nz), u − u_ref = K (z − z_ref).
+    pub gain: Mat,
+    /// Largest spectral radius of A_j + B_j K over the vertices.
+    pub spectral_radius: f64,
+    /// The λ-contractive polytope, when the Lyapunov weight was asked for.
+    pub lyapunov: Option<lyapunov::LyapunovWeight>,
+    /// The robust invariant set, when asked for.
+    pub invariant: Option<invariant::InvariantSet>,
+}
+
+/// Why terminal ingredients could not be computed (one line, names the cause and the fix).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TerminalError {
+    /// Step 1 failed.
+    #[error("{0}")]
+    Gain(String),
+    /// Step 2 failed.
+    #[error("{0}")]
+    Contractive(String),
+    /// Step 3 failed.
+    #[error("{0}")]
+    Invariant(String),
+}
+
+/// Closed-loop matrices A_j + B_j K.
+pub fn closed_loops(sys: &VertexSystems<'_>, k: &Mat) -> Vec<Mat> {
+    sys.a
+        .iter()
+        .zip(&sys.b)
+        .map(|(a, b)| {
+            let nz = a.len();
+            (0..nz)
+                .map(|r| {
+                    (0..nz)
+                        .map(|c| {
+                            a[r][c]
+                                + b[r]
+                                    .iter()
+                                    .zip(k.iter())
+                                    .map(|(bij, krow)| bij * krow[c])
+                                    .sum::<f64>()
+                        })
+                        .collect()
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// `m x` for a row-major matrix.
+pub fn apply(m: &Mat, x: &[f64]) -> Vec<f64> {
+    m.iter().map(|row| crate::dense::dot(row, x)).collect()
+}
+
+/// `p m` for a row vector p.
+pub fn row_times(p: &[f64], m: &Mat) -> Vec<f64> {
+    let cols = m.first().map_or(0, Vec::len);
+    (0..cols)
+        .map(|c| p.iter().zip(m).map(|(pi, row)| pi * row[c]).sum())
+        .collect()
+}
+
+/// `‖x‖∞`.
+pub fn inf_norm(x: &[f64]) -> f64 {
+    x.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+}
+
+/// Computes the gain and the requested ingredients.
+pub fn compute(
+    sys: &VertexSystems<'_>,
+    lyapunov_contraction: Option<f64>,
+    robust_invariant: bool,
+) -> Result<TerminalIngredients, TerminalError> {
+    let local = gain::local_gain(sys)?;
+    let closed = closed_loops(sys, &local.k);
+    let lyapunov = match lyapunov_contraction {
+        Some(lambda) => {
+            let bounds =
+                contractive::start_box(sys.state, sys.z_ref).map_err(TerminalError::Contractive)?;
+            let set = contractive::contractive_polytope(&closed, &bounds, lambda)?;
+            Some(lyapunov::lyapunov_weight(
+                &set, &closed, sys.q, sys.r, &local.k,
+            )?)
+        }
+        None => None,
+    };
+    let invariant = if robust_invariant {
+        Some(invariant::robust_invariant_set(sys, &local.k, &closed)?)
+    } else {
+        None
+    };
+    Ok(TerminalIngredients {
+        gain: local.k,
+        spectral_radius: local.spectral_radius,
+        lyapunov,
+        invariant,
+    })
+}
