@@ -178,6 +178,9 @@ pub fn run(
 ) -> anyhow::Result<ExitCode> {
     check_output_paths(spec, output, report)?;
     let problem = load_spec(spec)?;
+    if let Some(t) = &problem.terminal_ingredients {
+        eprintln!("{}", t.summary());
+    }
     let BuildFlags {
         with_tree,
         row_screening,

@@ -116,6 +116,11 @@ pub struct Problem {
     pub scheduling: SchedulingSet,
     /// `[approximation]`: an ε-suboptimal first stage of bounded size; exact when `None`.
     pub approximation: Option<Approximation>,
+    /// How `p` and `terminal_set` were computed when the spec asks the compiler for them
+    /// (`P = "lyapunov"`, `[terminal] method = "robust_invariant"`; docs/formulation.md §11);
+    /// `None` when both are given or defaulted. Reports only: the hash covers `p` and
+    /// `terminal_set` themselves.
+    pub terminal_ingredients: Option<crate::terminal::TerminalIngredients>,
 }
 
 /// Tolerances and budget of the approximate first stage (`[approximation]`).

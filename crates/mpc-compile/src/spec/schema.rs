@@ -18,9 +18,10 @@ const PROBLEM_KEYS: &[&str] = &[
     "cost_bound",
 ];
 const SYSTEM_KEYS: &[&str] = &["A", "B", "E", "f"];
-const COST_KEYS: &[&str] = &["Q", "R", "P", "z_ref", "u_ref"];
+const COST_KEYS: &[&str] = &["Q", "R", "P", "contraction", "z_ref", "u_ref"];
 const BOX_KEYS: &[&str] = &["lower", "upper"];
 const SET_KEYS: &[&str] = &["lower", "upper", "A", "b"];
+const TERMINAL_KEYS: &[&str] = &["lower", "upper", "A", "b", "method"];
 const DISTURBANCE_KEYS: &[&str] = &["lower", "upper", "A", "b", "vertices"];
 const SCHEDULING_KEYS: &[&str] = &["pieces", "split"];
 const APPROXIMATION_KEYS: &[&str] = &["tolerance_abs", "tolerance_rel", "max_regions"];
@@ -66,6 +67,8 @@ pub(crate) enum SetForm {
     },
     /// Only for `[disturbance]`.
     Vertices(Located<Vec<Located<Vec<f64>>>>),
+    /// Only for `[terminal]`: a set the compiler computes (`method = "..."`).
+    Method(Located<String>),
 }
 
 pub(crate) struct RawSet {
@@ -76,10 +79,17 @@ pub(crate) struct RawSet {
     pub path: String,
 }
 
+/// `[cost] P`: a matrix, or a weight the compiler computes (`P = "lyapunov"`).
+pub(crate) enum RawWeight {
+    Matrix(Located<Mat>),
+    Computed(Located<String>),
+}
+
 pub(crate) struct RawCost {
     pub q: Located<Mat>,
     pub r: Located<Mat>,
-    pub p: Option<Located<Mat>>,
+    pub p: Option<RawWeight>,
+    pub contraction: Option<Located<f64>>,
     pub z_ref: Option<Located<Vec<f64>>>,
     pub u_ref: Option<Located<Vec<f64>>>,
 }
@@ -121,7 +131,9 @@ pub(crate) fn read(ctx: Ctx<'_>, root: &Node) -> Result<RawSpec, SpecError> {
     let system = read_system(ctx, ctx.required(&top, "system")?)?;
     let state = read_set(ctx, ctx.required(&top, "state")?, "state", SET_KEYS)?;
     let input = read_set(ctx, ctx.required(&top, "input")?, "input", SET_KEYS)?;
-    let terminal = optional(&top, "terminal", |n| read_set(ctx, n, "terminal", SET_KEYS))?;
+    let terminal = optional(&top, "terminal", |n| {
+        read_set(ctx, n, "terminal", TERMINAL_KEYS)
+    })?;
     let disturbance = optional(&top, "disturbance", |n| {
         read_set(ctx, n, "disturbance", DISTURBANCE_KEYS)
     })?;
@@ -228,7 +240,17 @@ fn read_cost(ctx: Ctx<'_>, node: &Node) -> Result<RawCost, SpecError> {
     Ok(RawCost {
         q: ctx.matrix(ctx.required(&t, "Q")?, &t.field("Q"))?,
         r: ctx.matrix(ctx.required(&t, "R")?, &t.field("R"))?,
-        p: optional(&t, "P", |n| ctx.matrix(n, &t.field("P")))?,
+        p: optional(&t, "P", |n| {
+            let path = t.field("P");
+            match ctx.string(n, &path) {
+                Ok(s) => Ok(RawWeight::Computed(ctx.at(s, n, &path))),
+                Err(_) => ctx.matrix(n, &path).map(RawWeight::Matrix),
+            }
+        })?,
+        contraction: optional(&t, "contraction", |n| {
+            let path = t.field("contraction");
+            Ok(ctx.at(ctx.number(n, &path)?, n, &path))
+        })?,
         z_ref: optional(&t, "z_ref", |n| ctx.vector(n, &t.field("z_ref")))?,
         u_ref: optional(&t, "u_ref", |n| ctx.vector(n, &t.field("u_ref")))?,
     })
@@ -242,9 +264,12 @@ fn read_set(ctx: Ctx<'_>, node: &Node, path: &str, keys: &[&str]) -> Result<RawS
         has("lower") || has("upper"),
         has("A") || has("b"),
         has("vertices"),
+        has("method"),
     ];
     let given = forms.iter().filter(|&&f| f).count();
-    let choices = if keys.contains(&"vertices") {
+    let choices = if keys.contains(&"method") {
+        "`lower`/`upper` (box), `A`/`b` (A x <= b) or `method` (computed)"
+    } else if keys.contains(&"vertices") {
         "`lower`/`upper` (box), `A`/`b` (A x <= b) or `vertices`"
     } else if keys.contains(&"A") {
         "`lower`/`upper` (box) or `A`/`b` (A x <= b)"
@@ -270,8 +295,12 @@ fn read_set(ctx: Ctx<'_>, node: &Node, path: &str, keys: &[&str]) -> Result<RawS
             a: ctx.matrix(ctx.required(&t, "A")?, &t.field("A"))?,
             b: ctx.vector(ctx.required(&t, "b")?, &t.field("b"))?,
         }
-    } else {
+    } else if forms[2] {
         SetForm::Vertices(ctx.vectors(ctx.required(&t, "vertices")?, &t.field("vertices"))?)
+    } else {
+        let n = ctx.required(&t, "method")?;
+        let path = t.field("method");
+        SetForm::Method(ctx.at(ctx.string(n, &path)?, n, &path))
     };
     Ok(RawSet {
         form,

@@ -7,10 +7,11 @@ use std::ops::Range;
 use super::error::{Ctx, SpecError, SpecErrorKind};
 use super::polytope::{box_vertices, GeometryError, HPolytope, MAX_BOX_VERTEX_DIM, MAX_VERTEX_DIM};
 use super::scheduling::SchedulingSet;
-use super::schema::{RawSet, RawSpec, SetForm};
+use super::schema::{RawSet, RawSpec, RawWeight, SetForm};
 use super::tree::{Located, Mat};
 use super::Approximation;
 use super::{Norm, Problem};
+use crate::terminal::TerminalIngredients;
 
 /// Largest accepted horizon N.
 pub const MAX_HORIZON: usize = 20;
@@ -175,9 +176,57 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Problem, SpecError>
     let c = &raw.cost;
     columns(ctx, &c.q, nz, "nz")?;
     columns(ctx, &c.r, nu, "nu")?;
-    if let Some(pm) = &c.p {
-        columns(ctx, pm, nz, "nz")?;
-    }
+    let lyapunov = match &c.p {
+        Some(RawWeight::Matrix(pm)) => {
+            columns(ctx, pm, nz, "nz")?;
+            false
+        }
+        Some(RawWeight::Computed(name)) => {
+            if name.value != "lyapunov" {
+                return Err(err_at(
+                    ctx,
+                    Value,
+                    name,
+                    format!(
+                        "expected a matrix or \"lyapunov\", found \"{}\"",
+                        name.value
+                    ),
+                ));
+            }
+            if norm != Norm::Inf {
+                return Err(err_at(
+                    ctx,
+                    Value,
+                    name,
+                    "P = \"lyapunov\" needs norm = \"inf\": the weight is the gauge ‖P0 z‖∞ of a \
+                     contractive polytope, which a 1-norm ‖P z‖₁ cannot express; give P as a matrix",
+                ));
+            }
+            true
+        }
+        None => false,
+    };
+    let contraction = match &c.contraction {
+        Some(l) if !lyapunov => {
+            return Err(err_at(
+                ctx,
+                Schema,
+                l,
+                "only used with P = \"lyapunov\" (the contraction factor of its polytope)",
+            ))
+        }
+        Some(l) if !(l.value > 0.0 && l.value < 1.0) => {
+            return Err(err_at(
+                ctx,
+                Value,
+                l,
+                format!("contraction factor λ must be in (0, 1), found {}", l.value),
+            ))
+        }
+        Some(l) => Some(l.value),
+        None if lyapunov => Some(crate::terminal::DEFAULT_CONTRACTION),
+        None => None,
+    };
     if let Some(z) = &c.z_ref {
         length(ctx, z, nz, "nz")?;
     }
@@ -188,9 +237,22 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Problem, SpecError>
     // --- sets: sizes and box ordering ---------------------------------------------
     let state = shape_set(ctx, &raw.state, nz, "z")?;
     let input = shape_set(ctx, &raw.input, nu, "u")?;
+    let robust_invariant = match raw.terminal.as_ref().map(|t| &t.form) {
+        Some(SetForm::Method(m)) if m.value == "robust_invariant" => true,
+        Some(SetForm::Method(m)) => {
+            return Err(err_at(
+                ctx,
+                Value,
+                m,
+                format!("expected \"robust_invariant\", found \"{}\"", m.value),
+            ))
+        }
+        _ => false,
+    };
     let terminal = raw
         .terminal
         .as_ref()
+        .filter(|_| !robust_invariant)
         .map(|t| shape_set(ctx, t, nz, "z"))
         .transpose()?;
     let exploration_box = match &raw.exploration {
@@ -275,15 +337,81 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Problem, SpecError>
         None => None,
     };
     let q = c.q.value.clone();
-    let terminal_set = terminal.map_or_else(|| state.poly.clone(), |t| t.poly);
+    let r = c.r.value.clone();
+    let z_ref = c.z_ref.as_ref().map_or(vec![0.0; nz], |v| v.value.clone());
+    let u_ref = c.u_ref.as_ref().map_or(vec![0.0; nu], |v| v.value.clone());
+    let a_list = mats(&s.a);
+    let b_list = mats(&s.b);
+    let terminal_ingredients = if lyapunov || robust_invariant {
+        // The vertices of Θ the scheduling faces use: the closed loop is affine in θ, so what
+        // holds at these holds on every piece (docs/formulation.md §11).
+        let mut used: Vec<usize> = scheduling.faces.iter().flatten().copied().collect();
+        used.sort_unstable();
+        used.dedup();
+        let sys = crate::terminal::VertexSystems {
+            a: used.iter().map(|&j| &a_list[j]).collect(),
+            b: used.iter().map(|&j| &b_list[j]).collect(),
+            e: used.iter().map(|&j| &e[j]).collect(),
+            f: used.iter().map(|&j| &f[j]).collect(),
+            index: used.clone(),
+            disturbance: &disturbance_vertices,
+            state: &state.poly,
+            input: &input.poly,
+            q: &q,
+            r: &r,
+            z_ref: &z_ref,
+            u_ref: &u_ref,
+        };
+        Some(
+            crate::terminal::compute(&sys, contraction, robust_invariant).map_err(|err| {
+                use crate::terminal::TerminalError;
+                let at_terminal = matches!(err, TerminalError::Invariant(_)) || !lyapunov;
+                match (&c.p, &raw.terminal) {
+                    (_, Some(t)) if at_terminal => {
+                        let SetForm::Method(m) = &t.form else {
+                            unreachable!("robust_invariant comes from a method")
+                        };
+                        err_at(ctx, Geometry, m, err.to_string())
+                    }
+                    (Some(RawWeight::Computed(name)), _) => {
+                        err_at(ctx, Geometry, name, err.to_string())
+                    }
+                    _ => unreachable!("terminal ingredients are computed only when asked for"),
+                }
+            })?,
+        )
+    } else {
+        None
+    };
+    let p_weight = match (&c.p, &terminal_ingredients) {
+        (Some(RawWeight::Matrix(m)), _) => m.value.clone(),
+        (Some(RawWeight::Computed(_)), Some(t)) => t
+            .lyapunov
+            .as_ref()
+            .expect("computed when P = \"lyapunov\"")
+            .p
+            .clone(),
+        _ => q.clone(),
+    };
+    let terminal_set = match (terminal, &terminal_ingredients) {
+        (Some(t), _) => t.poly,
+        (
+            None,
+            Some(TerminalIngredients {
+                invariant: Some(inv),
+                ..
+            }),
+        ) => inv.set.clone(),
+        (None, _) => state.poly.clone(),
+    };
     Ok(Problem {
         name,
         nz,
         nu,
         ntheta,
         nv,
-        a: mats(&s.a),
-        b: mats(&s.b),
+        a: a_list,
+        b: b_list,
         e,
         f,
         state_set: state.poly,
@@ -291,11 +419,11 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Problem, SpecError>
         terminal_set,
         disturbance_vertices,
         norm,
-        p: c.p.as_ref().map_or_else(|| q.clone(), |m| m.value.clone()),
+        p: p_weight,
         q,
-        r: c.r.value.clone(),
-        z_ref: c.z_ref.as_ref().map_or(vec![0.0; nz], |v| v.value.clone()),
-        u_ref: c.u_ref.as_ref().map_or(vec![0.0; nu], |v| v.value.clone()),
+        r,
+        z_ref,
+        u_ref,
         horizon: p.horizon.value,
         polya_degree: p.polya_degree.value,
         input_degree: p.input_degree.value,
@@ -304,6 +432,7 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Problem, SpecError>
         exploration_box,
         scheduling,
         approximation,
+        terminal_ingredients,
     })
 }
 
@@ -546,7 +675,9 @@ fn shape_set(
             }
             (HPolytope { a: rows, b: rhs }, false)
         }
-        SetForm::Vertices(_) => unreachable!("vertex form is not shaped"),
+        SetForm::Vertices(_) | SetForm::Method(_) => {
+            unreachable!("vertex and computed forms are not shaped")
+        }
     };
     Ok(Shaped {
         poly,

@@ -148,6 +148,8 @@ mod tests {
     use super::super::closed_loops;
     use super::*;
 
+    // One argument per field of the data: the tests read as the problem they state.
+    #[allow(clippy::too_many_arguments)]
     fn sys<'a>(
         a: &'a [Mat],
         b: &'a [Mat],

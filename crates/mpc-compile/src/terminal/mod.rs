@@ -75,6 +75,37 @@ pub struct TerminalIngredients {
     pub invariant: Option<invariant::InvariantSet>,
 }
 
+impl TerminalIngredients {
+    /// One line for the build log: K, the spectral radius, λ/λ*, c, P's rows, Z_T's rows.
+    pub fn summary(&self) -> String {
+        let mut out = format!(
+            "terminal ingredients: K = {:?} (largest vertex spectral radius {:.4})",
+            self.gain, self.spectral_radius
+        );
+        if let Some(w) = &self.lyapunov {
+            out.push_str(&format!(
+                "; P = {:?} = c/(1 − λ*)·P0 with λ = {}, λ* = {:.4}, c = {:.4e}, {} rows after {} \
+                 iterations",
+                w.p,
+                w.polytope.target,
+                w.polytope.achieved,
+                w.c,
+                w.p.len(),
+                w.polytope.iterations
+            ));
+        }
+        if let Some(z) = &self.invariant {
+            out.push_str(&format!(
+                "; Z_T = maximal RPI set of u = K z: {} rows after {} iterations, inradius {:.4e}",
+                z.set.len(),
+                z.iterations,
+                z.inradius
+            ));
+        }
+        out
+    }
+}
+
 /// Why terminal ingredients could not be computed (one line, names the cause and the fix).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TerminalError {
