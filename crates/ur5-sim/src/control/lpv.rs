@@ -416,7 +416,6 @@ fn spec_text(
     input_bound: f64,
     q: [f64; 2],
     r: f64,
-    p: [f64; 2],
     pieces: Option<&[[usize; 2]]>,
 ) -> String {
     let mut s = String::new();
@@ -477,14 +476,22 @@ fn spec_text(
     }
     let _ = writeln!(
         s,
-        "[cost]\nQ = [[{}, 0.0], [0.0, {}]]\nR = [[{}]]\nP = [[{}, 0.0], [0.0, {}]]",
+        "[cost]\nQ = [[{}, 0.0], [0.0, {}]]\nR = [[{}]]",
         num(q[0]),
         num(q[1]),
         num(r),
-        num(p[0]),
-        num(p[1])
     );
+    s.push_str(&terminal_ingredients_toml());
     s
+}
+
+/// The terminal weight and set of every UR5 spec: computed by the compiler from the spec's
+/// own data (docs/formulation.md §11): P the ∞-norm control Lyapunov weight of the local LQR
+/// gain on a 0.9-contractive polytope, Z_T the maximal robust invariant set of that gain
+/// inside the state and input sets. Written as the method, not as numbers, so that the spec
+/// stays readable and the computation is rebuilt and compared by `make check-tables`.
+fn terminal_ingredients_toml() -> String {
+    "P = \"lyapunov\"\n\n[terminal]\nmethod = \"robust_invariant\"\n".to_string()
 }
 
 /// The TOML specs of one variant: `(file stem, text)` for the slow table and the fast
@@ -518,7 +525,6 @@ pub fn specs(
             design.slow_input_bound,
             [1.0, 0.05],
             1e-4,
-            [4.0, 0.2],
             None,
         ),
     ));
@@ -568,7 +574,6 @@ pub fn fast_spec(
         1.0,
         [1.0, 0.1],
         0.05,
-        [4.0, 0.4],
         Some(&FAST_PIECES),
     );
     Ok((name, text))
