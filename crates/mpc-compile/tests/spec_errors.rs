@@ -254,6 +254,50 @@ const CASES: &[(&str, SpecErrorKind, &str, &str)] = {
             "system.A",
             "at least one vertex matrix",
         ),
+        ("lyapunov_one_norm", Value, "cost.P", "needs norm = \"inf\""),
+        (
+            "p_unknown_method",
+            Value,
+            "cost.P",
+            "expected a matrix or \"lyapunov\"",
+        ),
+        (
+            "contraction_without_lyapunov",
+            Schema,
+            "cost.contraction",
+            "only used with P = \"lyapunov\"",
+        ),
+        (
+            "contraction_range",
+            Value,
+            "cost.contraction",
+            "must be in (0, 1), found 1",
+        ),
+        (
+            "terminal_unknown_method",
+            Value,
+            "terminal.method",
+            "expected \"robust_invariant\"",
+        ),
+        ("unstabilisable", Geometry, "cost.P", "not stabilisable"),
+        (
+            "vertex_not_stabilised",
+            Geometry,
+            "cost.P",
+            "does not stabilise vertex system 0",
+        ),
+        (
+            "not_contractive",
+            Geometry,
+            "cost.P",
+            "no common contraction factor 0.001",
+        ),
+        (
+            "invariant_empty",
+            Geometry,
+            "terminal.method",
+            "robust invariant set of u = K z is empty",
+        ),
     ]
 };
 
