@@ -86,11 +86,28 @@ fn aux16w_keeps_the_pd_and_weights_the_slow_correction_by_the_vertex_preloads() 
         let (_, aux02) = run(&robot, &RunConfig::new(ControllerKind::Aux02, case), None)
             .unwrap_or_else(|e| panic!("{e}"));
         if case == 1 {
-            // The rigid spring carries no preload: w ≈ 0 and aux16w is law (2) with its PD,
-            // within 15 % of aux02 (an additive law without the PD tracks 70x better).
+            // The rigid spring carries no preload: w ≈ 0 and aux16w keeps law (2)'s PD. It is
+            // not worse than aux02 by more than 15 %, and it tracks like a PD law, not like the
+            // additive aux16 (no PD), which is 60x better. (Not "equal to aux02": the slow
+            // table's input reaches its bound, |a| = 400, and 0.0019·a is of the order of the
+            // PD term, so aux16w is 22 % better than aux02 with the computed terminal weight.)
             assert!(samples.iter().all(|v| v.slow_weight < 1e-2));
             let ratio = s.rms_position_error / aux02.rms_position_error;
-            assert!((0.85..1.15).contains(&ratio), "{ratio}");
+            assert!(ratio < 1.15, "{ratio}");
+            let aux16_tables = TableBytes::load(&tables_dir(), ControllerKind::Aux16, case)
+                .unwrap_or_else(|e| panic!("{e}"));
+            let (_, aux16) = run(
+                &robot,
+                &RunConfig::new(ControllerKind::Aux16, case),
+                Some(&aux16_tables),
+            )
+            .unwrap_or_else(|e| panic!("{e}"));
+            assert!(
+                s.rms_position_error > 10.0 * aux16.rms_position_error,
+                "{} vs aux16 {}",
+                s.rms_position_error,
+                aux16.rms_position_error
+            );
         } else {
             // The soft spring is loaded: the weight is positive on the path.
             assert!(samples.iter().any(|v| v.slow_weight > 1e-2));

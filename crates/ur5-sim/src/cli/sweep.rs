@@ -370,8 +370,10 @@ mod tests {
         assert_eq!(t.piece_count(), 5);
         for th in VALUE_THETAS {
             let v0 = table_value(&t, &[0.0, 0.0], &th).unwrap_or(f64::NAN);
-            let small = table_value(&t, &[0.5, 0.0], &th).unwrap_or(f64::NAN);
-            let large = table_value(&t, &[2.0, 0.0], &th).unwrap_or(f64::NAN);
+            // Inside the feasible set, which the computed terminal set keeps small
+            // (docs/ur5.md §10: z1 up to about 0.2 along this axis).
+            let small = table_value(&t, &[0.05, 0.0], &th).unwrap_or(f64::NAN);
+            let large = table_value(&t, &[0.2, 0.0], &th).unwrap_or(f64::NAN);
             assert!(
                 v0 >= 0.0 && small > v0 && large > small,
                 "{v0} {small} {large}"
@@ -380,7 +382,8 @@ mod tests {
         // Outside the state box there is no law.
         assert!(table_value(&t, &[5.0, 0.0], &GRID_THETA).is_none());
         let (feasible, mean) = grid_measure(&t);
-        assert!(feasible > 0.3 && feasible < 1.0, "{feasible}");
+        // 0.3 % of the box with the computed terminal set (64 % with Z_T = Z; docs/ur5.md §13).
+        assert!(feasible > 0.0 && feasible < 0.05, "{feasible}");
         assert!(mean > 0.0 && mean.is_finite(), "{mean}");
     }
 
