@@ -28,7 +28,6 @@ pub struct LyapunovWeight {
 /// Builds P from the contractive polytope.
 pub fn lyapunov_weight(
     set: &ContractivePolytope,
-    _closed: &[Mat],
     q: &Mat,
     r: &Mat,
     k: &Mat,
@@ -151,7 +150,7 @@ mod tests {
         let closed = closed_loops(&sys, &gain.k);
         let set = contractive_polytope(&closed, &[5.0, 5.0], 0.98).unwrap();
         assert!(set.achieved <= 0.98 + 1e-9 && set.achieved > gain.spectral_radius - 1e-9);
-        let w = lyapunov_weight(&set, &closed, &q, &r, &gain.k).unwrap();
+        let w = lyapunov_weight(&set, &q, &r, &gain.k).unwrap();
         let vertices = set.polytope().vertices().unwrap();
         assert!(vertices.len() >= 4);
         let worst = worst_decrease(&w.p, &vertices, &closed, &q, &r, &gain.k);

@@ -176,9 +176,7 @@ pub fn compute(
             let bounds =
                 contractive::start_box(sys.state, sys.z_ref).map_err(TerminalError::Contractive)?;
             let set = contractive::contractive_polytope(&closed, &bounds, lambda)?;
-            Some(lyapunov::lyapunov_weight(
-                &set, &closed, sys.q, sys.r, &local.k,
-            )?)
+            Some(lyapunov::lyapunov_weight(&set, sys.q, sys.r, &local.k)?)
         }
         None => None,
     };
