@@ -108,8 +108,7 @@ pub fn robust_invariant_set(
             }
         }
         if new_a.is_empty() {
-            let (centre, inradius) = omega.chebyshev_ball().ok_or_else(empty)?;
-            let _ = centre;
+            let (_, inradius) = omega.chebyshev_ball().ok_or_else(empty)?;
             // Back to z = x + z_ref.
             let b = omega
                 .a

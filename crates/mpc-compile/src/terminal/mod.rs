@@ -53,11 +53,13 @@ pub struct VertexSystems<'a> {
     pub state: &'a HPolytope,
     /// Input set U.
     pub input: &'a HPolytope,
-    /// Stage weights Q, R of the cost.
+    /// Stage state weight Q of the cost.
     pub q: &'a Mat,
+    /// Stage input weight R of the cost.
     pub r: &'a Mat,
-    /// References.
+    /// State reference z_ref.
     pub z_ref: &'a [f64],
+    /// Input reference u_ref.
     pub u_ref: &'a [f64],
 }
 
