@@ -95,6 +95,16 @@ pub const COVERAGE_GAP_ROUND_OFF: f64 = 1e-3;
 /// count as coplanar (no flip).
 pub const APPROXIMATE_FLIP_COPLANAR: f64 = 1e-10;
 
+// ---- Terminal ingredients -------------------------------------------------------------
+
+/// Relative slack below which a new row counts as implied by the current set in the
+/// terminal set recursions (the sets are invariant or contractive up to this slack,
+/// relative to 1 + |rhs|).
+pub const TERMINAL_ROW_IMPLIED: f64 = 1e-9;
+
+/// Relative change of the Riccati iterate at which the local gain's iteration has converged.
+pub const TERMINAL_RICCATI_CONVERGED: f64 = 1e-13;
+
 // ---- The stored table ---------------------------------------------------------------
 
 /// Membership tolerance stored in the table (distance in ẑ units; region rows have unit

@@ -6,8 +6,9 @@
 //! a symmetric box), so they are kept as row pairs ±p ≤ 1: the rows of P0. Implied rows are
 //! found by support LPs (`HPolytope::support`, the crate's exact simplex).
 
-use super::{inf_norm, row_times, Mat, TerminalError, MAX_ITERATIONS, MAX_ROWS, SET_ROW_IMPLIED};
+use super::{inf_norm, row_times, Mat, TerminalError, MAX_ITERATIONS, MAX_ROWS};
 use crate::geometry::HPolytope;
+use crate::tolerances::TERMINAL_ROW_IMPLIED;
 
 /// A symmetric polytope {x : |p_i x| ≤ 1 for every row p_i of `p0`}.
 #[derive(Debug, Clone, PartialEq)]
@@ -82,7 +83,7 @@ fn remove_redundant_pairs(p0: &mut Mat) -> Result<(), TerminalError> {
         // Without the pair, the rest may be unbounded: support() clips at a large box, so an
         // unbounded direction reads as "not implied", which is right.
         let implied = !others.is_empty()
-            && support(&pairs_polytope(&others), &p0[i])? <= 1.0 + SET_ROW_IMPLIED;
+            && support(&pairs_polytope(&others), &p0[i])? <= 1.0 + TERMINAL_ROW_IMPLIED;
         if implied {
             p0.remove(i);
         } else {
@@ -115,7 +116,7 @@ pub fn contractive_polytope(
                 if inf_norm(&q) == 0.0 {
                     continue;
                 }
-                if support(&set, &q)? > 1.0 + SET_ROW_IMPLIED {
+                if support(&set, &q)? > 1.0 + TERMINAL_ROW_IMPLIED {
                     added.push(q);
                 }
             }

@@ -11,12 +11,10 @@ use faer::linalg::solvers::DenseSolveCore;
 use faer::Mat as FMat;
 
 use super::{Mat, TerminalError, VertexSystems};
+use crate::tolerances::TERMINAL_RICCATI_CONVERGED;
 
 /// Largest number of Riccati iterations.
 pub const MAX_RICCATI_ITERATIONS: usize = 100_000;
-
-/// Relative change of the Riccati iterate at which it has converged.
-pub const RICCATI_CONVERGED: f64 = 1e-13;
 
 /// The local gain and its check.
 #[derive(Debug, Clone, PartialEq)]
@@ -76,7 +74,7 @@ pub fn lqr(
         }
         let change = max_abs(&(&next - &x));
         x = next;
-        if change <= RICCATI_CONVERGED * scale.max(f64::MIN_POSITIVE) {
+        if change <= TERMINAL_RICCATI_CONVERGED * scale.max(f64::MIN_POSITIVE) {
             let bt_x = b.transpose() * &x;
             let s = r + &bt_x * b;
             let k = -(s.partial_piv_lu().inverse() * (&bt_x * a));

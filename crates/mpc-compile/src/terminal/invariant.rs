@@ -6,14 +6,12 @@
 //! the disturbance vertices; a nonzero d_j, i.e. (z_ref, u_ref) not an equilibrium of vertex
 //! j, enters as a constant disturbance). It stops when every new row is implied by Ω_k: then
 //! Ω_k is robust positively invariant and, being the limit of the recursion, the largest such
-//! set inside Ω_0 (up to the slack [`SET_ROW_IMPLIED`]).
+//! set inside Ω_0 (up to the slack [`TERMINAL_ROW_IMPLIED`]).
 
-use super::{
-    apply, row_times, Mat, TerminalError, VertexSystems, MAX_ITERATIONS, MAX_ROWS, SET_ROW_IMPLIED,
-};
+use super::{apply, row_times, Mat, TerminalError, VertexSystems, MAX_ITERATIONS, MAX_ROWS};
 use crate::dense::dot;
 use crate::geometry::HPolytope;
-use crate::tolerances::REGION_REDUNDANCY;
+use crate::tolerances::{REGION_REDUNDANCY, TERMINAL_ROW_IMPLIED};
 
 /// The terminal set and how it was reached.
 #[derive(Debug, Clone, PartialEq)]
@@ -93,7 +91,7 @@ pub fn robust_invariant_set(
                 let rhs = g - row_shift(h, sys.e[j], sys.disturbance, &d[j]);
                 let norm = row.iter().map(|v| v * v).sum::<f64>().sqrt();
                 if norm <= crate::tolerances::POLYTOPE_ROW_ZERO {
-                    if rhs < -SET_ROW_IMPLIED * (1.0 + g.abs()) {
+                    if rhs < -TERMINAL_ROW_IMPLIED * (1.0 + g.abs()) {
                         return Err(empty());
                     }
                     continue;
@@ -101,7 +99,7 @@ pub fn robust_invariant_set(
                 let sup = omega.support(&row).ok_or_else(|| {
                     TerminalError::Invariant("a support LP over the invariant set failed".into())
                 })?;
-                if sup > rhs + SET_ROW_IMPLIED * (1.0 + rhs.abs()) {
+                if sup > rhs + TERMINAL_ROW_IMPLIED * (1.0 + rhs.abs()) {
                     new_a.push(row);
                     new_b.push(rhs);
                 }

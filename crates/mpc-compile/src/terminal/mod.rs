@@ -30,10 +30,6 @@ pub const MAX_ITERATIONS: usize = 200;
 /// Largest number of rows of a computed set (row pairs ±p for the contractive polytope).
 pub const MAX_ROWS: usize = 400;
 
-/// Relative slack below which a new row counts as implied by the current set (the sets are
-/// invariant or contractive up to this slack, relative to 1 + |rhs|).
-pub const SET_ROW_IMPLIED: f64 = 1e-9;
-
 /// The data the terminal ingredients are computed from (validated spec data).
 #[derive(Debug, Clone)]
 pub struct VertexSystems<'a> {
