@@ -26,25 +26,27 @@ fn options(p: &Problem) -> ApproximationOptions {
     }
 }
 
-fn certified_build(text: &str) -> (Problem, mpc_compile::dp::Compiled, Vec<u8>) {
-    let problem = Problem::from_toml_str(text, "a.toml").unwrap_or_else(|e| panic!("{e}"));
-    let compiled = compile(
-        &problem,
-        &CompileOptions {
-            certify: true,
-            ..CompileOptions::default()
-        },
-        &Silent,
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
-    let cert = compiled.report.first_stage_certificate.as_ref().unwrap();
-    assert!(cert.passed(CERTIFY_ACCEPT), "{cert:?}");
+/// Compile `problem` and write its table with the approximation section.
+fn build(problem: &Problem, options: &CompileOptions) -> (mpc_compile::dp::Compiled, Vec<u8>) {
+    let compiled = compile(problem, options, &Silent).unwrap_or_else(|e| panic!("{e}"));
     let tail = TailSections {
         approximation: Some(&compiled.approximation),
         signer: None,
     };
     let bytes =
         write_scheduled_table_tail(&compiled.controller, &WriteOptions::default(), &tail).unwrap();
+    (compiled, bytes)
+}
+
+fn certified_build(text: &str) -> (Problem, mpc_compile::dp::Compiled, Vec<u8>) {
+    let problem = Problem::from_toml_str(text, "a.toml").unwrap_or_else(|e| panic!("{e}"));
+    let options = CompileOptions {
+        certify: true,
+        ..CompileOptions::default()
+    };
+    let (compiled, bytes) = build(&problem, &options);
+    let cert = compiled.report.first_stage_certificate.as_ref().unwrap();
+    assert!(cert.passed(CERTIFY_ACCEPT), "{cert:?}");
     (problem, compiled, bytes)
 }
 
@@ -101,22 +103,11 @@ fn row_screening_does_not_change_the_approximate_table() {
     );
     let problem = Problem::from_toml_str(&text, "a.toml").unwrap();
     let bytes = |no_row_screening: bool| {
-        let compiled = compile(
-            &problem,
-            &CompileOptions {
-                no_row_screening,
-                ..CompileOptions::default()
-            },
-            &Silent,
-        )
-        .unwrap();
-        let tail = TailSections {
-            approximation: Some(&compiled.approximation),
-            signer: None,
+        let options = CompileOptions {
+            no_row_screening,
+            ..CompileOptions::default()
         };
-        let bytes =
-            write_scheduled_table_tail(&compiled.controller, &WriteOptions::default(), &tail)
-                .unwrap();
+        let (compiled, bytes) = build(&problem, &options);
         (bytes, compiled.report.approximation[0].lps)
     };
     assert_eq!(bytes(false), bytes(true));
