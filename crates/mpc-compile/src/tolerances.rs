@@ -95,6 +95,11 @@ pub const COVERAGE_GAP_ROUND_OFF: f64 = 1e-3;
 /// count as coplanar (no flip).
 pub const APPROXIMATE_FLIP_COPLANAR: f64 = 1e-10;
 
+/// Largest row violation (scaled as by the certificate) of a triangle's law extended to a
+/// neighbour's vertex for the two to be merged into one region: the vertex solutions' own
+/// round-off, far below [`CERTIFY_ACCEPT`].
+pub const APPROXIMATE_LAW_EXTENSION: f64 = 1e-9;
+
 // ---- Terminal ingredients -------------------------------------------------------------
 
 /// Relative slack below which a new row counts as implied by the current set in the

@@ -4,6 +4,7 @@
 use mpc_compile::dp::{compile, CompileError, CompileOptions, Silent};
 use mpc_compile::mplp::{certify_approximation, ApproximationOptions};
 use mpc_compile::spec::{Problem, SpecErrorKind};
+use mpc_compile::table::check::{check_table, CheckOptions};
 use mpc_compile::table::{write_scheduled_table_tail, TailSections, WriteOptions};
 use mpc_compile::verify::verify;
 use mpc_runtime::Table;
@@ -72,10 +73,13 @@ fn the_approximate_table_is_feasible_and_within_its_certified_bound_at_random_po
         // It is an approximation: somewhere the cost is above the optimum, but within
         // max(bound_abs, bound_rel · J*) (what `passed` checks).
         assert!(report.max_suboptimality > 1e-6, "{report:?}");
-        assert_eq!(
-            compiled.controller.region_count(),
-            compiled.report.approximation[0].regions
-        );
+        let a = &compiled.report.approximation[0];
+        assert_eq!(compiled.controller.region_count(), a.regions);
+        // Triangles were merged into polygons (fewer regions, some with more than 3 rows).
+        assert!(a.regions < a.triangles, "{a:?}");
+        // `check` passes: laws bounded, rows unit, values finite (not required convex).
+        let checked = check_table(&t, &CheckOptions::default());
+        assert!(checked.failures.is_empty(), "{:?}", checked.failures);
     }
 }
 

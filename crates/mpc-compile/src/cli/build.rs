@@ -285,7 +285,7 @@ pub(super) fn write_compiled(
     write_output(&bytes, output)?;
     for (p, a) in compiled.report.approximation.iter().enumerate() {
         eprintln!(
-            "approximate first stage{}: {} regions from {} samples ({} rounds, {} LPs, {:.2} s); \
+            "approximate first stage{}: {} regions ({} triangles of {} samples merged; {} rounds, {} LPs, {:.2} s); \
              certified: cost <= optimum + max({:.3e}, {:.3e} × optimum){}",
             if compiled.report.approximation.len() > 1 {
                 format!(" piece {p}")
@@ -293,6 +293,7 @@ pub(super) fn write_compiled(
                 String::new()
             },
             a.regions,
+            a.triangles,
             a.samples,
             a.rounds,
             a.lps,

@@ -20,8 +20,9 @@ use super::{CompileOptions, CostToGo, StageReport};
 use crate::mplp::{ApproximationReport, MplpSolution};
 use crate::spec::Problem;
 
-/// Version of the checkpoint layout; raise it whenever a payload type changes.
-pub const CHECKPOINT_FORMAT: u32 = 1;
+/// Version of the checkpoint layout; raise it whenever a payload type changes (2: the
+/// approximation report counts triangles and regions apart).
+pub const CHECKPOINT_FORMAT: u32 = 2;
 /// First bytes of every checkpoint file.
 const MAGIC: &[u8; 8] = b"MPCCKPT\0";
 /// Length of the SHA-256 trailer.

@@ -7,7 +7,9 @@
 //! agrees with the sequential search; each region's law is finite and bounded by
 //! [`CheckOptions::max_input`] at the piece's vertices and barycentre, at points of the
 //! region; values, when stored, are finite and form a convex function (an mpLP value function
-//! is convex, so each region's value is the largest of all regions' affine values there).
+//! is convex, so each region's value is the largest of all regions' affine values there;
+//! an approximate piece's values are only checked finite: they lie within a bound of a convex
+//! function, `verify` checks that bound).
 //! Also the region tolerance is at most [`CheckOptions::max_tolerance`].
 
 use mpc_runtime::{Partition, Table};
@@ -219,7 +221,10 @@ fn check_piece(
         .collect();
     lambdas.push(vec![1.0 / n as f64; n]);
     // Points per region.
+    // The values of an approximate piece (merged regions) are within a bound of a convex
+    // function, not convex themselves: only checked finite.
     let values = part.has_values();
+    let convex_values = values && t.approximation(p).is_none();
     let mut lo = vec![f64::INFINITY; nz];
     let mut hi = vec![f64::NEG_INFINITY; nz];
     let mut points: Vec<(usize, Vec<f64>)> = Vec::new();
@@ -290,7 +295,7 @@ fn check_piece(
                 f.push("value", format!("{pre}region {r}: value not finite"));
                 continue;
             }
-            for (s, _) in &polys {
+            for (s, _) in polys.iter().filter(|_| convex_values) {
                 let other = part
                     .region(*s)
                     .and_then(|g| g.value_at(x))

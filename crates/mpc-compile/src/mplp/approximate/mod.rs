@@ -36,6 +36,8 @@ use crate::lp::simplex::{
 };
 use crate::tolerances::APPROXIMATE_FLIP_COPLANAR;
 
+mod merge;
+
 /// Settings of [`approximate`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct ApproximationOptions {
@@ -54,8 +56,11 @@ pub struct ApproximationOptions {
 /// What the approximation reached.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct ApproximationReport {
-    /// Triangles (regions) of the result.
+    /// Regions of the result: convex polygons, each a union of triangles with one law.
     pub regions: usize,
+    /// Triangles of the final triangulation (before they are merged into the regions).
+    #[serde(default)]
+    pub triangles: usize,
     /// Samples (exact LP solutions at points of X).
     pub samples: usize,
     /// Vertices of the feasible polygon X.
@@ -113,7 +118,7 @@ const RETRY_REFACTOR_EVERY: usize = 8;
 const MIN_SPACING: f64 = 1e-9;
 
 /// Optimum of a gap LP: value, λ, and the decision v (optimal at Σ λ_i x_i when r = 0).
-type GapOptimum = (f64, [f64; 3], Vec<f64>);
+type GapOptimum = (f64, Vec<f64>, Vec<f64>);
 
 struct Lp<'a> {
     p: &'a Mplp,
@@ -191,9 +196,10 @@ impl RowMap for Joint {
     }
 }
 
-/// Columns (λ_1..λ_3, v, t) of the excess LP: `−Σ λ_i S x_i + G v <= w`.
-struct OnTriangle<'a>(&'a [[f64; 2]; 3]);
-impl RowMap for OnTriangle<'_> {
+/// Columns (λ_1..λ_k, v, t) of the excess LP on the polygon with vertices x_1..x_k:
+/// `−Σ λ_i S x_i + G v <= w`.
+struct OnPolygon<'a>(&'a [[f64; 2]]);
+impl RowMap for OnPolygon<'_> {
     fn row(&self, g: &[f64], s: &[f64], out: &mut Vec<f64>) {
         out.extend(self.0.iter().map(|xi| -dot(s, xi)));
         out.extend_from_slice(g);
@@ -377,8 +383,8 @@ impl Lp<'_> {
     /// With a = r = 0 it is the plain gap `max E − J*`.
     fn excess(
         &mut self,
-        x: &[[f64; 2]; 3],
-        j: &[f64; 3],
+        x: &[[f64; 2]],
+        j: &[f64],
         a: f64,
         r: f64,
     ) -> Result<Option<GapOptimum>, ApproximationError> {
@@ -390,9 +396,10 @@ impl Lp<'_> {
         h.push(-1.0);
         rows.push(sum);
         h.push(1.0);
-        Ok(self.solve_mapped(&c, &OnTriangle(x), &rows, &h)?.map(|y| {
-            let lambda = [y[0], y[1], y[2]];
-            let v = y[3..3 + n].to_vec();
+        let k = x.len();
+        Ok(self.solve_mapped(&c, &OnPolygon(x), &rows, &h)?.map(|y| {
+            let lambda = y[..k].to_vec();
+            let v = y[k..k + n].to_vec();
             let cost = dot(&p.c, &v);
             let value =
                 lambda.iter().zip(j).map(|(l, j)| l * j).sum::<f64>() - cost - a.max(r * cost);
@@ -401,23 +408,23 @@ impl Lp<'_> {
     }
 }
 
-/// The excess LP of a triangle `x` with vertex values `j` in (λ_1..λ_3, v, t): minimise
+/// The excess LP of a polygon `x` with vertex values `j` in (λ_1..λ_k, v, t): minimise
 /// `c'v + t − Σ λ_i J_i` subject to `G v − Σ λ_i S x_i ≤ w`, `λ ≥ 0`, `t ≥ a`, `t ≥ r·c'v`;
 /// returned as (objective, inequality rows, right-hand sides, the row of Σ λ_i = 1), for
 /// the construction's simplex and the certificate's clarabel alike.
 fn excess_lp(
     p: &Mplp,
-    x: &[[f64; 2]; 3],
-    j: &[f64; 3],
+    x: &[[f64; 2]],
+    j: &[f64],
     a: f64,
     r: f64,
 ) -> (Vec<f64>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>) {
-    let map = OnTriangle(x);
+    let map = OnPolygon(x);
     let mut rows: Vec<Vec<f64>> =
         p.g.iter()
             .zip(&p.s)
             .map(|(g, s)| {
-                let mut row = Vec::with_capacity(3 + p.c.len() + 1);
+                let mut row = Vec::with_capacity(x.len() + p.c.len() + 1);
                 map.row(g, s, &mut row);
                 row
             })
@@ -433,17 +440,18 @@ fn excess_lp(
 /// `t ≥ r·c'v` with their right-hand sides, and the row of Σ λ_i.
 fn excess_extra_rows(
     p: &Mplp,
-    j: &[f64; 3],
+    j: &[f64],
     a: f64,
     r: f64,
 ) -> (Vec<f64>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>) {
-    let width = 3 + p.c.len() + 1;
+    let corners = j.len();
+    let width = corners + p.c.len() + 1;
     let mut c: Vec<f64> = j.iter().map(|v| -v).collect();
     c.extend_from_slice(&p.c);
     c.push(1.0);
-    let mut rows = Vec::with_capacity(5);
-    let mut h = Vec::with_capacity(5);
-    for i in 0..3 {
+    let mut rows = Vec::with_capacity(corners + 2);
+    let mut h = Vec::with_capacity(corners + 2);
+    for i in 0..corners {
         let mut row = vec![0.0; width];
         row[i] = -1.0;
         rows.push(row);
@@ -455,13 +463,13 @@ fn excess_extra_rows(
     h.push(-a);
     let mut t_rel = vec![0.0; width];
     for (k, ck) in p.c.iter().enumerate() {
-        t_rel[3 + k] = r * ck;
+        t_rel[corners + k] = r * ck;
     }
     t_rel[width - 1] = -1.0;
     rows.push(t_rel);
     h.push(0.0);
     let mut sum = vec![0.0; width];
-    sum[..3].fill(1.0);
+    sum[..corners].fill(1.0);
     (c, rows, h, sum)
 }
 
@@ -697,6 +705,59 @@ impl Triangulation {
     }
 }
 
+/// An affine law on the plane: the decision `v(x) = F x + g` and its cost
+/// `ℓ(x) = q'x + q0` (equal to `c'v(x)`).
+#[derive(Clone)]
+struct AffineLaw {
+    /// F, one row (∂v_k/∂x) per decision.
+    gain: Vec<Vec<f64>>,
+    offset: Vec<f64>,
+    value_a: Vec<f64>,
+    value_b: f64,
+}
+
+impl AffineLaw {
+    /// The interpolation of triangle `t`'s vertex decisions and values.
+    fn interpolate(tri: &Triangulation, t: [usize; 3]) -> Self {
+        let x = [tri.x[t[0]], tri.x[t[1]], tri.x[t[2]]];
+        // [x_i' 1] · [F_k; g_k] = v_i[k], solved by Cramer's rule (the triangle has
+        // positive area).
+        let interp = |vals: [f64; 3]| -> (Vec<f64>, f64) {
+            let det = cross(x[0], x[1], x[2]);
+            let (a, b, c) = (x[0], x[1], x[2]);
+            let gx =
+                (vals[0] * (b[1] - c[1]) + vals[1] * (c[1] - a[1]) + vals[2] * (a[1] - b[1])) / det;
+            let gy =
+                (vals[0] * (c[0] - b[0]) + vals[1] * (a[0] - c[0]) + vals[2] * (b[0] - a[0])) / det;
+            let k = vals[0] - gx * a[0] - gy * a[1];
+            (vec![gx, gy], k)
+        };
+        let n = tri.v[t[0]].len();
+        let (gain, offset) = (0..n)
+            .map(|k| interp([tri.v[t[0]][k], tri.v[t[1]][k], tri.v[t[2]][k]]))
+            .unzip();
+        let (value_a, value_b) = interp([tri.j[t[0]], tri.j[t[1]], tri.j[t[2]]]);
+        Self {
+            gain,
+            offset,
+            value_a,
+            value_b,
+        }
+    }
+
+    fn decision(&self, x: [f64; 2]) -> Vec<f64> {
+        self.gain
+            .iter()
+            .zip(&self.offset)
+            .map(|(g, o)| g[0] * x[0] + g[1] * x[1] + o)
+            .collect()
+    }
+
+    fn value(&self, x: [f64; 2]) -> f64 {
+        self.value_a[0] * x[0] + self.value_a[1] * x[1] + self.value_b
+    }
+}
+
 /// Per-triangle result of the bound LP.
 #[derive(Clone)]
 struct Bound {
@@ -897,9 +958,6 @@ fn finish(
     rounds: usize,
     started: std::time::Instant,
 ) -> Result<(MplpSolution, ApproximationReport), ApproximationError> {
-    let p = lp.p;
-    let n = p.c.len();
-    let mut regions = Vec::new();
     let mut report = ApproximationReport {
         polygon_vertices: polygon.len(),
         samples: tri.x.len(),
@@ -909,7 +967,6 @@ fn finish(
         bound_rel: options.tolerance_rel,
         ..Default::default()
     };
-    let mut value_pieces: Vec<(Vec<f64>, f64)> = Vec::new();
     for t in tri.live() {
         let mut key = t;
         key.sort_unstable();
@@ -923,45 +980,30 @@ fn finish(
             report.worst_failing_gap = report.worst_failing_gap.max(gap);
             report.bound_abs = report.bound_abs.max(gap);
         }
-        // Affine interpolation: [x_i' 1] · [K_k; k_k] = v_i[k] for each decision k.
-        let x = [tri.x[t[0]], tri.x[t[1]], tri.x[t[2]]];
-        let interp = |vals: [f64; 3]| -> (Vec<f64>, f64) {
-            // Solve the 3×3 system by Cramer's rule (the triangle has positive area).
-            let det = cross(x[0], x[1], x[2]);
-            let (a, b, c) = (x[0], x[1], x[2]);
-            let gx =
-                (vals[0] * (b[1] - c[1]) + vals[1] * (c[1] - a[1]) + vals[2] * (a[1] - b[1])) / det;
-            let gy =
-                (vals[0] * (c[0] - b[0]) + vals[1] * (a[0] - c[0]) + vals[2] * (b[0] - a[0])) / det;
-            let k = vals[0] - gx * a[0] - gy * a[1];
-            (vec![gx, gy], k)
-        };
-        let mut gain = Vec::with_capacity(n);
-        let mut offset = Vec::with_capacity(n);
-        for k in 0..n {
-            let (g, o) = interp([tri.v[t[0]][k], tri.v[t[1]][k], tri.v[t[2]][k]]);
-            gain.push(g);
-            offset.push(o);
-        }
-        let (value_a, value_b) = interp([tri.j[t[0]], tri.j[t[1]], tri.j[t[2]]]);
-        // Edge (p, q) of a CCW triangle: outward unit normal (q_y − p_y, p_x − q_x)/|pq|.
-        let mut a = Vec::with_capacity(3);
-        let mut rhs = Vec::with_capacity(3);
-        for i in 0..3 {
-            let (pp, q) = (x[i], x[(i + 1) % 3]);
-            let len = ((q[0] - pp[0]).powi(2) + (q[1] - pp[1]).powi(2)).sqrt();
-            let nrm = [(q[1] - pp[1]) / len, (pp[0] - q[0]) / len];
-            rhs.push(nrm[0] * pp[0] + nrm[1] * pp[1]);
-            a.push(nrm.to_vec());
-        }
-        value_pieces.push((value_a.clone(), value_b));
+    }
+    report.triangles = tri.live().len();
+    let mut value_pieces: Vec<(Vec<f64>, f64)> = Vec::new();
+    let mut regions = Vec::new();
+    for merged in merge::merge_triangles(lp, tri, cache, options)? {
+        let ring = &merged.ring;
+        // Edge (p, q) of a CCW polygon: outward unit normal (q_y − p_y, p_x − q_x)/|pq|.
+        let (a, rhs): (Vec<Vec<f64>>, Vec<f64>) = (0..ring.len())
+            .map(|i| {
+                let (pp, q) = (ring[i], ring[(i + 1) % ring.len()]);
+                let len = ((q[0] - pp[0]).powi(2) + (q[1] - pp[1]).powi(2)).sqrt();
+                let nrm = [(q[1] - pp[1]) / len, (pp[0] - q[0]) / len];
+                (nrm.to_vec(), nrm[0] * pp[0] + nrm[1] * pp[1])
+            })
+            .unzip();
+        let law = merged.law;
+        value_pieces.push((law.value_a.clone(), law.value_b));
         regions.push(CriticalRegion {
             a,
             b: rhs,
-            gain,
-            offset,
-            value_a,
-            value_b,
+            gain: law.gain,
+            offset: law.offset,
+            value_a: law.value_a,
+            value_b: law.value_b,
             basis: Vec::new(),
         });
     }
@@ -1015,11 +1057,11 @@ pub fn certify_approximation(
         seconds: 0.0,
     };
     for (r, region) in solution.regions.iter().enumerate() {
-        let Some(x) = triangle_vertices(region) else {
+        let Some(x) = polygon_vertices(region) else {
             cert.regions_without_vertices += 1;
             continue;
         };
-        let mut j = [0.0; 3];
+        let mut j = vec![0.0; x.len()];
         for (i, xi) in x.iter().enumerate() {
             cert.vertices += 1;
             let v = region.optimiser(xi);
@@ -1042,9 +1084,8 @@ pub fn certify_approximation(
             cert.max_value_mismatch = cert.max_value_mismatch.max(mismatch);
         }
         // The excess LP in (λ, v, t) by clarabel: max Σ λ_i J_i − c'v − t, t ≥ a, t ≥ r·c'v.
-        let x3 = [[x[0][0], x[0][1]], [x[1][0], x[1][1]], [x[2][0], x[2][1]]];
         let excess = |a: f64, rel: f64| -> Option<f64> {
-            let (c, rows, h, sum) = excess_lp(p, &x3, &j, a, rel);
+            let (c, rows, h, sum) = excess_lp(p, &x, &j, a, rel);
             match solve_lp(&c, &rows, &h, &[sum], &[1.0]) {
                 LpOutcome::Optimal { value, .. } => Some(-value),
                 _ => None,
@@ -1073,20 +1114,22 @@ pub fn certify_approximation(
     cert
 }
 
-/// The three vertices of a triangular region (intersections of consecutive rows).
-fn triangle_vertices(region: &CriticalRegion) -> Option<[Vec<f64>; 3]> {
-    if region.a.len() != 3 {
+/// The vertices of a region written by [`finish`]: a convex polygon whose rows are its edges
+/// in counter-clockwise order, so vertex i is where rows i − 1 and i meet.
+fn polygon_vertices(region: &CriticalRegion) -> Option<Vec<[f64; 2]>> {
+    let m = region.a.len();
+    if m < 3 || region.a.iter().any(|a| a.len() != 2) {
         return None;
     }
-    let meet = |i: usize, k: usize| -> Option<Vec<f64>> {
+    let meet = |i: usize, k: usize| -> Option<[f64; 2]> {
         let (a, b) = (&region.a[i], &region.a[k]);
         let det = a[0] * b[1] - a[1] * b[0];
         (det.abs() > 1e-14).then(|| {
-            vec![
+            [
                 (region.b[i] * b[1] - a[1] * region.b[k]) / det,
                 (a[0] * region.b[k] - region.b[i] * b[0]) / det,
             ]
         })
     };
-    Some([meet(2, 0)?, meet(0, 1)?, meet(1, 2)?])
+    (0..m).map(|i| meet((i + m - 1) % m, i)).collect()
 }

@@ -1,0 +1,310 @@
+//! Merging accepted triangles into convex polygons that share one affine law.
+//!
+//! A triangle's law (the interpolation of its vertices' decisions) is affine in x, so it
+//! extends beyond the triangle. Extended across an edge (p, q) to the neighbouring triangle
+//! T = (q, p, d) it is
+//! - feasible on T when it is feasible at d: it is feasible at p and q already, and the LP's
+//!   feasible set is convex jointly in (x, v), so feasibility at T's vertices is feasibility
+//!   on T;
+//! - within tolerance on T when T's excess LP, with the law's (affine) cost at T's vertices
+//!   in place of the samples' values, is ≤ 0 (the same LP and test as a triangle's).
+//!
+//! A region grows from a seed triangle, largest area first, by neighbours that pass both
+//! tests and keep it convex; then the next unassigned triangle seeds a region. Every region
+//! is thus a convex union of accepted triangles on each of which its law is feasible and
+//! within tolerance: the certificate of the construction holds region by region. The
+//! approximate value is no longer the (convex) lower envelope but a discontinuous
+//! piecewise-affine function within the same bound. Triangles not within tolerance (a
+//! reached budget) are kept as they are.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use super::Triangulation;
+use super::{cross, dot, AffineLaw, ApproximationError, ApproximationOptions, Bound, Lp};
+use crate::tolerances::APPROXIMATE_LAW_EXTENSION;
+
+/// A region of the approximate solution: a convex polygon and its law.
+pub(super) struct MergedRegion {
+    /// Vertices, counter-clockwise, without collinear ones.
+    pub ring: Vec<[f64; 2]>,
+    pub law: AffineLaw,
+}
+
+/// Sine of the turn below which a polygon vertex counts as collinear: kept while growing
+/// (every ring edge stays a triangle edge, so neighbours are found by edge), dropped from the
+/// region's rows.
+const COLLINEAR_SINE: f64 = 1e-9;
+
+/// Sine of the turn at (a, b, c): positive for a left (convex, counter-clockwise) turn.
+fn turn_sine(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
+    let l1 = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+    let l2 = ((c[0] - b[0]).powi(2) + (c[1] - b[1]).powi(2)).sqrt();
+    cross(a, b, c) / (l1 * l2)
+}
+
+fn sorted(t: [usize; 3]) -> [usize; 3] {
+    let mut k = t;
+    k.sort_unstable();
+    k
+}
+
+/// Largest violation of the mpLP's rows by `v` at `x`, each row scaled by its largest
+/// coefficient (as the certificate does).
+fn violation(lp: &Lp<'_>, v: &[f64], x: [f64; 2]) -> f64 {
+    let p = lp.p;
+    p.g.iter()
+        .zip(&p.w)
+        .zip(&p.s)
+        .map(|((g, w), s)| {
+            let scale = 1.0f64.max(g.iter().chain(s).fold(0.0f64, |a, b| a.max(b.abs())));
+            (dot(g, v) - w - dot(s, &x)) / scale
+        })
+        .fold(0.0f64, f64::max)
+}
+
+/// A region under construction: a counter-clockwise ring of sample indices (collinear ones
+/// kept, so every ring edge is a triangle edge), its triangles and its law.
+struct Group {
+    ring: Vec<usize>,
+    triangles: Vec<[usize; 3]>,
+    law: usize,
+    /// Changes whenever the group grows: refusals are remembered per (law, version).
+    version: usize,
+    area: f64,
+    /// A triangle not within tolerance (a reached budget): neither grows nor is absorbed.
+    frozen: bool,
+    alive: bool,
+}
+
+/// The regions: the triangles of `tri` merged as described in the module documentation.
+/// Sweeps over the regions, largest first, let each absorb neighbours (triangles or regions)
+/// on which its law is feasible and within tolerance and whose union with it is convex,
+/// until a sweep merges nothing.
+pub(super) fn merge_triangles(
+    lp: &mut Lp<'_>,
+    tri: &Triangulation,
+    cache: &BTreeMap<[usize; 3], Bound>,
+    options: &ApproximationOptions,
+) -> Result<Vec<MergedRegion>, ApproximationError> {
+    let x = |k: usize| tri.x[k];
+    let mut laws = Vec::new();
+    let mut groups = Vec::new();
+    let mut owner: BTreeMap<[usize; 3], usize> = BTreeMap::new();
+    for t in tri.live() {
+        owner.insert(sorted(t), groups.len());
+        groups.push(Group {
+            ring: t.to_vec(),
+            triangles: vec![t],
+            law: laws.len(),
+            version: groups.len(),
+            area: cross(x(t[0]), x(t[1]), x(t[2])) / 2.0,
+            frozen: cache[&sorted(t)].excess > 0.0,
+            alive: true,
+        });
+        laws.push(AffineLaw::interpolate(tri, t));
+    }
+    let mut next_version = groups.len();
+    let mut refused: BTreeSet<(usize, usize)> = BTreeSet::new();
+    // The group across ring edge (a, b) of group `g`, if any.
+    let across = |owner: &BTreeMap<[usize; 3], usize>, a: usize, b: usize| {
+        let id = *tri.edge.get(&(b, a))?;
+        owner.get(&sorted(tri.tris[id]?)).copied()
+    };
+    loop {
+        let mut order: Vec<usize> = (0..groups.len())
+            .filter(|&g| groups[g].alive && !groups[g].frozen)
+            .collect();
+        order.sort_by(|&a, &b| {
+            groups[b]
+                .area
+                .partial_cmp(&groups[a].area)
+                .expect("finite areas")
+                .then(a.cmp(&b))
+        });
+        let mut merged_any = false;
+        for g in order {
+            if !groups[g].alive {
+                continue;
+            }
+            'grow: loop {
+                let ring = groups[g].ring.clone();
+                let m = ring.len();
+                for e in 0..m {
+                    let Some(h) = across(&owner, ring[e], ring[(e + 1) % m]) else {
+                        continue; // an edge of X
+                    };
+                    let law = groups[g].law;
+                    if h == g || groups[h].frozen || refused.contains(&(law, groups[h].version)) {
+                        continue;
+                    }
+                    let Some(union) = union_ring(&ring, &groups[h].ring, |a, b| {
+                        across(&owner, a, b) == Some(h)
+                    }) else {
+                        continue;
+                    };
+                    let n = union.len();
+                    let convex = (0..n).all(|i| {
+                        turn_sine(
+                            x(union[(i + n - 1) % n]),
+                            x(union[i]),
+                            x(union[(i + 1) % n]),
+                        ) >= -COLLINEAR_SINE
+                    });
+                    if !convex {
+                        continue; // may turn convex as either grows elsewhere: not remembered
+                    }
+                    if !law_holds(lp, &laws[law], &groups[h].ring, tri, options)? {
+                        refused.insert((law, groups[h].version));
+                        continue;
+                    }
+                    let absorbed = std::mem::take(&mut groups[h].triangles);
+                    for t in &absorbed {
+                        owner.insert(sorted(*t), g);
+                    }
+                    let area = groups[h].area;
+                    groups[h].alive = false;
+                    let gr = &mut groups[g];
+                    gr.triangles.extend(absorbed);
+                    gr.ring = union;
+                    gr.area += area;
+                    gr.version = next_version;
+                    next_version += 1;
+                    merged_any = true;
+                    continue 'grow;
+                }
+                break;
+            }
+        }
+        if !merged_any {
+            break;
+        }
+    }
+    Ok(groups
+        .into_iter()
+        .filter(|g| g.alive)
+        .map(|g| MergedRegion {
+            ring: drop_collinear(g.ring.iter().map(|&k| tri.x[k]).collect()),
+            law: laws[g.law].clone(),
+        })
+        .collect())
+}
+
+/// Whether `law` is feasible at every vertex of the convex polygon `ring` (hence on it) and
+/// within tolerance on it (its excess LP with the law's values is ≤ 0).
+fn law_holds(
+    lp: &mut Lp<'_>,
+    law: &AffineLaw,
+    ring: &[usize],
+    tri: &Triangulation,
+    options: &ApproximationOptions,
+) -> Result<bool, ApproximationError> {
+    let corners: Vec<[f64; 2]> = ring.iter().map(|&k| tri.x[k]).collect();
+    if corners
+        .iter()
+        .any(|&c| violation(lp, &law.decision(c), c) > APPROXIMATE_LAW_EXTENSION)
+    {
+        return Ok(false);
+    }
+    let values: Vec<f64> = corners.iter().map(|&c| law.value(c)).collect();
+    Ok(lp
+        .excess(
+            &corners,
+            &values,
+            options.tolerance_abs,
+            options.tolerance_rel,
+        )?
+        .is_some_and(|(excess, _, _)| excess <= 0.0))
+}
+
+/// The ring of the union of two counter-clockwise rings `g` and `h` whose common boundary is
+/// the chain of `g`'s edges (a, b) with `shared(a, b)`; None unless that chain is one run
+/// that leaves part of `g`'s boundary free.
+fn union_ring(
+    g: &[usize],
+    h: &[usize],
+    shared: impl Fn(usize, usize) -> bool,
+) -> Option<Vec<usize>> {
+    let m = g.len();
+    let is_shared: Vec<bool> = (0..m).map(|i| shared(g[i], g[(i + 1) % m])).collect();
+    let count = is_shared.iter().filter(|&&s| s).count();
+    if count == 0 || count == m {
+        return None;
+    }
+    // The run of shared edges: it starts after a free edge.
+    let start = (0..m).find(|&i| is_shared[i] && !is_shared[(i + m - 1) % m])?;
+    if (0..count).any(|k| !is_shared[(start + k) % m]) {
+        return None; // more than one run
+    }
+    let (s, e) = (g[start], g[(start + count) % m]);
+    // g from e forward to s, then h after s up to (excluding) e.
+    let mut out: Vec<usize> = (0..=m - count)
+        .map(|k| g[(start + count + k) % m])
+        .collect();
+    debug_assert_eq!(*out.last().expect("non-empty"), s);
+    let hs = h.iter().position(|&v| v == s)?;
+    let n = h.len();
+    for k in 1..n {
+        let v = h[(hs + k) % n];
+        if v == e {
+            return Some(out);
+        }
+        if out.contains(&v) {
+            return None;
+        }
+        out.push(v);
+    }
+    None
+}
+
+/// `ring` without its collinear vertices.
+fn drop_collinear(mut ring: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+    let mut i = 0;
+    while ring.len() > 3 && i < ring.len() {
+        let m = ring.len();
+        let (a, b, c) = (ring[(i + m - 1) % m], ring[i], ring[(i + 1) % m]);
+        if turn_sine(a, b, c).abs() <= COLLINEAR_SINE {
+            ring.remove(i);
+        } else {
+            i += 1;
+        }
+    }
+    ring
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_union_of_two_rings_replaces_their_common_chain() {
+        // Square 0-1-2-3 split by the diagonal 0-2: (0, 1, 2) and (0, 2, 3).
+        let g = [0, 1, 2];
+        let h = [0, 2, 3];
+        let union = union_ring(&g, &h, |a, b| (a, b) == (2, 0)).expect("one shared edge");
+        assert_eq!(union, vec![0, 1, 2, 3]);
+        // A chain of two edges (collinear vertex 4 between 2 and 0).
+        let g = [0, 1, 2, 4];
+        let h = [0, 4, 2, 3];
+        let union = union_ring(&g, &h, |a, b| matches!((a, b), (2, 4) | (4, 0)));
+        assert_eq!(union, Some(vec![0, 1, 2, 3]));
+        // Nothing shared, or everything: no union.
+        assert_eq!(union_ring(&g, &h, |_, _| false), None);
+        assert_eq!(union_ring(&g, &h, |_, _| true), None);
+        // Two separate runs: no union.
+        assert_eq!(
+            union_ring(&[0, 1, 2, 3], &h, |a, b| matches!((a, b), (0, 1) | (2, 3))),
+            None
+        );
+    }
+
+    #[test]
+    fn collinear_vertices_are_dropped_and_turns_have_a_sign() {
+        let ring = vec![[0.0, 0.0], [0.5, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+        assert_eq!(
+            drop_collinear(ring),
+            vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
+        );
+        assert!(turn_sine([0.0, 0.0], [1.0, 0.0], [1.0, 1.0]) > 0.99);
+        assert!(turn_sine([0.0, 0.0], [1.0, 0.0], [1.0, -1.0]) < -0.99);
+    }
+}
