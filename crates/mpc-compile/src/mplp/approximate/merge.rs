@@ -153,9 +153,21 @@ pub(super) fn merge_triangles(
                     if !convex {
                         continue; // may turn convex as either grows elsewhere: not remembered
                     }
+                    let mut new_law = None;
                     if !law_holds(lp, &laws[law], &groups[h].ring, tri, options)? {
-                        refused.insert((law, groups[h].version));
-                        continue;
+                        match fit_law(lp, &union, tri)? {
+                            Some(fitted) if law_holds(lp, &fitted, &union, tri, options)? => {
+                                new_law = Some(fitted);
+                            }
+                            _ => {
+                                refused.insert((law, groups[h].version));
+                                continue;
+                            }
+                        }
+                    }
+                    if let Some(fitted) = new_law {
+                        groups[g].law = laws.len();
+                        laws.push(fitted);
                     }
                     let absorbed = std::mem::take(&mut groups[h].triangles);
                     for t in &absorbed {
@@ -214,6 +226,54 @@ fn law_holds(
             options.tolerance_rel,
         )?
         .is_some_and(|(excess, _, _)| excess <= 0.0))
+}
+
+/// An affine law `v(x) = F x + g` feasible at every vertex of the ring `union` (hence on it)
+/// at the least total cost at those vertices: one LP in (F, g); None when there is none.
+fn fit_law(
+    lp: &mut Lp<'_>,
+    union: &[usize],
+    tri: &Triangulation,
+) -> Result<Option<AffineLaw>, ApproximationError> {
+    let mp = lp.p;
+    let nv = mp.c.len();
+    // Columns: F[k][0], F[k][1], g[k] for each decision k.
+    let mut rows = Vec::with_capacity(union.len() * mp.g.len());
+    let mut h = Vec::with_capacity(union.len() * mp.g.len());
+    let mut c = vec![0.0; 3 * nv];
+    for &k in union {
+        let x = tri.x[k];
+        for ((g, &w), s) in mp.g.iter().zip(&mp.w).zip(&mp.s) {
+            rows.push(
+                g.iter()
+                    .flat_map(|&gi| [gi * x[0], gi * x[1], gi])
+                    .collect::<Vec<f64>>(),
+            );
+            h.push(w + dot(s, &x));
+        }
+        for (i, ci) in mp.c.iter().enumerate() {
+            c[3 * i] += ci * x[0];
+            c[3 * i + 1] += ci * x[1];
+            c[3 * i + 2] += ci;
+        }
+    }
+    // A numerical failure of this LP only means no merge here, not a failed build.
+    let Ok(Some(y)) = lp.solve(&c, &rows, &h) else {
+        return Ok(None);
+    };
+    let gain: Vec<Vec<f64>> = (0..nv).map(|i| vec![y[3 * i], y[3 * i + 1]]).collect();
+    let offset: Vec<f64> = (0..nv).map(|i| y[3 * i + 2]).collect();
+    let value_a = vec![
+        (0..nv).map(|i| mp.c[i] * gain[i][0]).sum(),
+        (0..nv).map(|i| mp.c[i] * gain[i][1]).sum(),
+    ];
+    let value_b = (0..nv).map(|i| mp.c[i] * offset[i]).sum();
+    Ok(Some(AffineLaw {
+        gain,
+        offset,
+        value_a,
+        value_b,
+    }))
 }
 
 /// The ring of the union of two counter-clockwise rings `g` and `h` whose common boundary is
