@@ -20,7 +20,9 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use super::Triangulation;
-use super::{cross, dot, AffineLaw, ApproximationError, ApproximationOptions, Bound, Lp};
+use super::{
+    cross, dot, AffineLaw, ApproximationError, ApproximationOptions, Bound, LawAt, Lp, RowMap,
+};
 use crate::tolerances::APPROXIMATE_LAW_EXTENSION;
 
 /// A region of the approximate solution: a convex polygon and its law.
@@ -48,18 +50,35 @@ fn sorted(t: [usize; 3]) -> [usize; 3] {
     k
 }
 
-/// Largest violation of the mpLP's rows by `v` at `x`, each row scaled by its largest
-/// coefficient (as the certificate does).
-fn violation(lp: &Lp<'_>, v: &[f64], x: [f64; 2]) -> f64 {
-    let p = lp.p;
-    p.g.iter()
-        .zip(&p.w)
-        .zip(&p.s)
-        .map(|((g, w), s)| {
-            let scale = 1.0f64.max(g.iter().chain(s).fold(0.0f64, |a, b| a.max(b.abs())));
-            (dot(g, v) - w - dot(s, &x)) / scale
-        })
-        .fold(0.0f64, f64::max)
+/// The mpLP's rows `g v <= w + s x` with their scales (largest coefficient, at least 1, as
+/// the certificate scales them), computed once for every feasibility test of the merge.
+struct ScaledRows<'a> {
+    p: &'a crate::mplp::Mplp,
+    scale: Vec<f64>,
+}
+
+impl<'a> ScaledRows<'a> {
+    fn new(p: &'a crate::mplp::Mplp) -> Self {
+        let scale =
+            p.g.iter()
+                .zip(&p.s)
+                .map(|(g, s)| 1.0f64.max(g.iter().chain(s).fold(0.0f64, |a, b| a.max(b.abs()))))
+                .collect();
+        Self { p, scale }
+    }
+
+    /// Scaled residual of row i at (x, v): positive when violated.
+    fn residual(&self, i: usize, v: &[f64], x: [f64; 2]) -> f64 {
+        let p = self.p;
+        (dot(&p.g[i], v) - p.w[i] - dot(&p.s[i], &x)) / self.scale[i]
+    }
+
+    /// Largest scaled violation of the rows by `v` at `x` (0 when feasible).
+    fn violation(&self, v: &[f64], x: [f64; 2]) -> f64 {
+        (0..self.scale.len())
+            .map(|i| self.residual(i, v, x))
+            .fold(0.0f64, f64::max)
+    }
 }
 
 /// A region under construction: a counter-clockwise ring of sample indices (collinear ones
@@ -87,6 +106,7 @@ pub(super) fn merge_triangles(
     options: &ApproximationOptions,
 ) -> Result<Vec<MergedRegion>, ApproximationError> {
     let x = |k: usize| tri.x[k];
+    let scaled = ScaledRows::new(lp.p);
     let mut laws = Vec::new();
     let mut groups = Vec::new();
     let mut owner: BTreeMap<[usize; 3], usize> = BTreeMap::new();
@@ -154,9 +174,11 @@ pub(super) fn merge_triangles(
                         continue; // may turn convex as either grows elsewhere: not remembered
                     }
                     let mut new_law = None;
-                    if !law_holds(lp, &laws[law], &groups[h].ring, tri, options)? {
-                        match fit_law(lp, &union, tri)? {
-                            Some(fitted) if law_holds(lp, &fitted, &union, tri, options)? => {
+                    if !law_holds(lp, &scaled, &laws[law], &groups[h].ring, tri, options)? {
+                        match fit_law(lp, &scaled, &union, tri)? {
+                            Some(fitted)
+                                if law_holds(lp, &scaled, &fitted, &union, tri, options)? =>
+                            {
                                 new_law = Some(fitted);
                             }
                             _ => {
@@ -205,6 +227,7 @@ pub(super) fn merge_triangles(
 /// within tolerance on it (its excess LP with the law's values is ≤ 0).
 fn law_holds(
     lp: &mut Lp<'_>,
+    rows: &ScaledRows<'_>,
     law: &AffineLaw,
     ring: &[usize],
     tri: &Triangulation,
@@ -213,7 +236,7 @@ fn law_holds(
     let corners: Vec<[f64; 2]> = ring.iter().map(|&k| tri.x[k]).collect();
     if corners
         .iter()
-        .any(|&c| violation(lp, &law.decision(c), c) > APPROXIMATE_LAW_EXTENSION)
+        .any(|&c| rows.violation(&law.decision(c), c) > APPROXIMATE_LAW_EXTENSION)
     {
         return Ok(false);
     }
@@ -228,39 +251,91 @@ fn law_holds(
         .is_some_and(|(excess, _, _)| excess <= 0.0))
 }
 
+/// Rows added per vertex and round to the fit's relaxed LP (the most violated first).
+const FIT_ROWS_PER_ROUND: usize = 16;
+/// Rounds after which a fit that still violates a row is given up (no merge).
+const FIT_MAX_ROUNDS: usize = 40;
+
 /// An affine law `v(x) = F x + g` feasible at every vertex of the ring `union` (hence on it)
-/// at the least total cost at those vertices: one LP in (F, g); None when there is none.
+/// at the least total cost at those vertices: the LP in (F, g) with the mpLP's rows at every
+/// vertex, solved by row generation. It starts from the rows active at each vertex's
+/// sample decision (they hold its optimality certificate, so the relaxed LP is bounded),
+/// adds the most violated rows of the current law and solves again, until the law violates
+/// no row ([`APPROXIMATE_LAW_EXTENSION`]`/10`). A relaxed LP that is infeasible shows that
+/// no such law exists. None when there is none, or when the rounds run out.
 fn fit_law(
     lp: &mut Lp<'_>,
+    scaled: &ScaledRows<'_>,
     union: &[usize],
     tri: &Triangulation,
 ) -> Result<Option<AffineLaw>, ApproximationError> {
     let mp = lp.p;
     let nv = mp.c.len();
+    let residual = |i: usize, v: &[f64], x: [f64; 2]| scaled.residual(i, v, x);
     // Columns: F[k][0], F[k][1], g[k] for each decision k.
-    let mut rows = Vec::with_capacity(union.len() * mp.g.len());
-    let mut h = Vec::with_capacity(union.len() * mp.g.len());
     let mut c = vec![0.0; 3 * nv];
     for &k in union {
         let x = tri.x[k];
-        for ((g, &w), s) in mp.g.iter().zip(&mp.w).zip(&mp.s) {
-            rows.push(
-                g.iter()
-                    .flat_map(|&gi| [gi * x[0], gi * x[1], gi])
-                    .collect::<Vec<f64>>(),
-            );
-            h.push(w + dot(s, &x));
-        }
         for (i, ci) in mp.c.iter().enumerate() {
             c[3 * i] += ci * x[0];
             c[3 * i + 1] += ci * x[1];
             c[3 * i + 2] += ci;
         }
     }
-    // A numerical failure of this LP only means no merge here, not a failed build.
-    let Ok(Some(y)) = lp.solve(&c, &rows, &h) else {
-        return Ok(None);
-    };
+    let mut chosen: BTreeSet<(usize, usize)> = BTreeSet::new();
+    for (b, &k) in union.iter().enumerate() {
+        for i in 0..mp.g.len() {
+            if residual(i, &tri.v[k], tri.x[k]) > -1e-7 {
+                chosen.insert((b, i));
+            }
+        }
+    }
+    for _ in 0..FIT_MAX_ROUNDS {
+        let (rows, h): (Vec<Vec<f64>>, Vec<f64>) = chosen
+            .iter()
+            .map(|&(b, i)| {
+                let map = LawAt(tri.x[union[b]]);
+                let mut row = Vec::with_capacity(3 * nv);
+                map.row(&mp.g[i], &mp.s[i], &mut row);
+                (row, map.rhs(mp.w[i], &mp.s[i]))
+            })
+            .unzip();
+        // A numerical failure only means no merge here, not a failed build.
+        let y = match lp.solve(&c, &rows, &h) {
+            Ok(Some(y)) => y,
+            _ => return Ok(None),
+        };
+        let law = law_of(mp, &y);
+        let mut added = false;
+        for (b, &k) in union.iter().enumerate() {
+            let x = tri.x[k];
+            let v = law.decision(x);
+            let mut worst: Vec<(f64, usize)> = (0..mp.g.len())
+                .map(|i| (residual(i, &v, x), i))
+                .filter(|&(r, i)| r > APPROXIMATE_LAW_EXTENSION / 10.0 && !chosen.contains(&(b, i)))
+                .collect();
+            let most = |a: &(f64, usize), b: &(f64, usize)| {
+                b.0.partial_cmp(&a.0).expect("finite").then(a.1.cmp(&b.1))
+            };
+            if worst.len() > FIT_ROWS_PER_ROUND {
+                worst.select_nth_unstable_by(FIT_ROWS_PER_ROUND, most);
+                worst.truncate(FIT_ROWS_PER_ROUND);
+            }
+            for &(_, i) in &worst {
+                chosen.insert((b, i));
+                added = true;
+            }
+        }
+        if !added {
+            return Ok(Some(law));
+        }
+    }
+    Ok(None)
+}
+
+/// The law of the fit's solution `y` (F[k][0], F[k][1], g[k] per decision k) and its cost.
+fn law_of(mp: &crate::mplp::Mplp, y: &[f64]) -> AffineLaw {
+    let nv = mp.c.len();
     let gain: Vec<Vec<f64>> = (0..nv).map(|i| vec![y[3 * i], y[3 * i + 1]]).collect();
     let offset: Vec<f64> = (0..nv).map(|i| y[3 * i + 2]).collect();
     let value_a = vec![
@@ -268,12 +343,12 @@ fn fit_law(
         (0..nv).map(|i| mp.c[i] * gain[i][1]).sum(),
     ];
     let value_b = (0..nv).map(|i| mp.c[i] * offset[i]).sum();
-    Ok(Some(AffineLaw {
+    AffineLaw {
         gain,
         offset,
         value_a,
         value_b,
-    }))
+    }
 }
 
 /// The ring of the union of two counter-clockwise rings `g` and `h` whose common boundary is

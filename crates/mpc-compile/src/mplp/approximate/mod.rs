@@ -210,6 +210,21 @@ impl RowMap for OnPolygon<'_> {
     }
 }
 
+/// Columns (F_k0, F_k1, g_k for each decision k) of a law `v = F x + g` read at the fixed
+/// point x: `G (F x + g) <= w + S x`.
+struct LawAt(pub [f64; 2]);
+impl RowMap for LawAt {
+    fn row(&self, g: &[f64], _: &[f64], out: &mut Vec<f64>) {
+        out.extend(
+            g.iter()
+                .flat_map(|&gi| [gi * self.0[0], gi * self.0[1], gi]),
+        );
+    }
+    fn rhs(&self, w: f64, s: &[f64]) -> f64 {
+        w + dot(s, &self.0)
+    }
+}
+
 impl Lp<'_> {
     /// `min c'y` over the mpLP's rows read by `map`, then `extra` rows: screened by the
     /// row groups when they are known, else (and whenever the screened solve does not end
@@ -222,19 +237,32 @@ impl Lp<'_> {
         extra: &[Vec<f64>],
         extra_h: &[f64],
     ) -> Result<Option<Vec<f64>>, ApproximationError> {
+        self.solve_blocks(c, &[map], extra, extra_h)
+    }
+
+    /// [`Self::solve_mapped`] with one block of the mpLP's rows per map (each block screened
+    /// by the same row groups, read through its map).
+    fn solve_blocks(
+        &mut self,
+        c: &[f64],
+        maps: &[&dyn RowMap],
+        extra: &[Vec<f64>],
+        extra_h: &[f64],
+    ) -> Result<Option<Vec<f64>>, ApproximationError> {
         let p = self.p;
         let n = c.len();
+        let block = p.g.len();
         let plain = |lp: &mut Self| {
-            let mut rows: Vec<Vec<f64>> =
-                p.g.iter()
-                    .zip(&p.s)
-                    .map(|(g, s)| {
-                        let mut row = Vec::with_capacity(n);
-                        map.row(g, s, &mut row);
-                        row
-                    })
-                    .collect();
-            let mut h: Vec<f64> = p.w.iter().zip(&p.s).map(|(&w, s)| map.rhs(w, s)).collect();
+            let mut rows: Vec<Vec<f64>> = Vec::with_capacity(maps.len() * block + extra.len());
+            let mut h: Vec<f64> = Vec::with_capacity(maps.len() * block + extra.len());
+            for map in maps {
+                for ((g, s), &w) in p.g.iter().zip(&p.s).zip(&p.w) {
+                    let mut row = Vec::with_capacity(n);
+                    map.row(g, s, &mut row);
+                    rows.push(row);
+                    h.push(map.rhs(w, s));
+                }
+            }
             rows.extend_from_slice(extra);
             h.extend_from_slice(extra_h);
             lp.solve(c, &rows, &h)
@@ -242,12 +270,14 @@ impl Lp<'_> {
         let Some(screen) = self.screen else {
             return plain(self);
         };
-        let m = p.g.len() + extra.len();
+        let m = maps.len() * block + extra.len();
         let mut flat = Vec::with_capacity((m + 2 * n) * n);
         let mut h = Vec::with_capacity(m + 2 * n);
-        for ((g, s), &w) in p.g.iter().zip(&p.s).zip(&p.w) {
-            map.row(g, s, &mut flat);
-            h.push(map.rhs(w, s));
+        for map in maps {
+            for ((g, s), &w) in p.g.iter().zip(&p.s).zip(&p.w) {
+                map.row(g, s, &mut flat);
+                h.push(map.rhs(w, s));
+            }
         }
         for (row, &hi) in extra.iter().zip(extra_h) {
             flat.extend_from_slice(row);
@@ -263,20 +293,22 @@ impl Lp<'_> {
         }
         let mut gen_rows = Vec::new();
         let mut gen_h = Vec::new();
-        let mut segments = Vec::with_capacity(screen.runs.len() + 1);
-        for (rows, group) in &screen.runs {
-            let start = gen_h.len();
-            for (g, w, s) in group.map_or(&[][..], |k| &screen.generators[k][..]) {
-                map.row(g, s, &mut gen_rows);
-                gen_h.push(map.rhs(*w, s));
+        let mut segments = Vec::with_capacity(maps.len() * screen.runs.len() + 1);
+        for (b, map) in maps.iter().enumerate() {
+            for (rows, group) in &screen.runs {
+                let start = gen_h.len();
+                for (g, w, s) in group.map_or(&[][..], |k| &screen.generators[k][..]) {
+                    map.row(g, s, &mut gen_rows);
+                    gen_h.push(map.rhs(*w, s));
+                }
+                segments.push(ScreenSegment {
+                    rows: b * block + rows.start..b * block + rows.end,
+                    generators: start..gen_h.len(),
+                });
             }
-            segments.push(ScreenSegment {
-                rows: rows.clone(),
-                generators: start..gen_h.len(),
-            });
         }
         segments.push(ScreenSegment {
-            rows: p.g.len()..m + 2 * n,
+            rows: maps.len() * block..m + 2 * n,
             generators: 0..0,
         });
         let lp = InequalityLp::from_flat(c, flat);
