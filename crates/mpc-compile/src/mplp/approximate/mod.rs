@@ -7,7 +7,7 @@
 //!    at the support point, until every edge is a facet).
 //! 2. The LP is solved exactly at the polygon's vertices and an interior point; each sample i
 //!    keeps one optimal decision v_i and its value J_i.
-//! 3. The regions are the triangles of the lower convex envelope of the lifted samples
+//! 3. The triangles are those of the lower convex envelope of the lifted samples
 //!    (x_i, J_i) over X (a regular triangulation kept by Lawson flips). On a triangle the
 //!    decision is the affine interpolation of its vertices' v_i: it is feasible at every point
 //!    of the triangle (the LP's feasible set is convex jointly in (x, v)), and its cost is the
@@ -19,6 +19,10 @@
 //!    `max(a, r·J*)` exactly, point by point. T is accepted when the maximum is ≤ 0; otherwise
 //!    its maximiser (with v optimal there) is the next sample. Samples are inserted until every
 //!    triangle is accepted or the region budget is reached.
+//! 5. The accepted triangles are merged into convex polygons with one affine law each
+//!    ([`merge`]): a region's law extended to a neighbour, or a law fitted to the union by
+//!    one LP in (F, g), is kept when it is feasible at the union's vertices and passes the
+//!    excess LP on the union.
 //!
 //! Hand-written because no crate offers approximate explicit MPC; the LPs are the compiler's
 //! own exact simplex (`lp::simplex`).
