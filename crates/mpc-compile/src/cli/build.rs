@@ -285,7 +285,7 @@ pub(super) fn write_compiled(
     write_output(&bytes, output)?;
     for (p, a) in compiled.report.approximation.iter().enumerate() {
         eprintln!(
-            "approximate first stage{}: {} regions ({} triangles of {} samples merged; {} rounds, {} LPs, {:.2} s); \
+            "approximate first stage{}: {} regions ({} triangles of {} samples merged; {} rounds, {} LPs, {:.2} s of which merging {:.2} s); \
              certified: cost <= optimum + max({:.3e}, {:.3e} × optimum){}",
             if compiled.report.approximation.len() > 1 {
                 format!(" piece {p}")
@@ -298,6 +298,7 @@ pub(super) fn write_compiled(
             a.rounds,
             a.lps,
             a.seconds,
+            a.merge_seconds,
             a.bound_abs,
             a.bound_rel,
             if a.within_tolerance {

@@ -86,6 +86,27 @@ pub enum CompileError {
         /// Requested relative tolerance.
         tolerance_rel: f64,
     },
+    /// The refinement stalled before the tolerance and the budget.
+    #[error(
+        "piece {piece}: the approximation stalled at {triangles} triangles before the \
+         tolerance: the worst points of the failing triangles lie on existing samples, whose LP \
+         values are not accurate to the tolerance; the result certifies a gap of at most \
+         {bound_abs:.3e} (absolute; tolerance_abs = {tolerance_abs:e}, tolerance_rel = \
+         {tolerance_rel:e}); raise the tolerances or accept this bound (build --accept-bound); \
+         no table written"
+    )]
+    ApproximationStalled {
+        /// Scheduling piece.
+        piece: usize,
+        /// Triangles reached.
+        triangles: usize,
+        /// Certified absolute bound reached.
+        bound_abs: f64,
+        /// Requested absolute tolerance.
+        tolerance_abs: f64,
+        /// Requested relative tolerance.
+        tolerance_rel: f64,
+    },
     /// Terminal cost with too many 1-norm pieces.
     #[error("cost.P has {0} nonzero rows; the 1-norm terminal cost is limited to 12 rows (4096 affine pieces)")]
     TerminalTooLarge(usize),
@@ -1180,6 +1201,15 @@ pub fn compile(
             let unit = first_stage_unit(first, p, approximation.as_ref(), options, observer)?;
             if let (Some(a), Some(report)) = (&approximation, &unit.approximation) {
                 if !report.within_tolerance && !options.accept_bound {
+                    if report.stalled {
+                        return Err(CompileError::ApproximationStalled {
+                            piece: p,
+                            triangles: report.triangles,
+                            bound_abs: report.bound_abs,
+                            tolerance_abs: a.tolerance_abs,
+                            tolerance_rel: a.tolerance_rel,
+                        });
+                    }
                     return Err(CompileError::ApproximationBudget {
                         piece: p,
                         max_regions: a.max_regions,

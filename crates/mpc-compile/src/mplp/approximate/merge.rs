@@ -124,7 +124,9 @@ pub(super) fn merge_triangles(
         laws.push(AffineLaw::interpolate(tri, t));
     }
     let mut next_version = groups.len();
+    // (law, version of the neighbour) whose extension failed; (group, group) whose fit failed.
     let mut refused: BTreeSet<(usize, usize)> = BTreeSet::new();
+    let mut fit_refused: BTreeSet<(usize, usize)> = BTreeSet::new();
     // The group across ring edge (a, b) of group `g`, if any.
     let across = |owner: &BTreeMap<[usize; 3], usize>, a: usize, b: usize| {
         let id = *tri.edge.get(&(b, a))?;
@@ -149,62 +151,90 @@ pub(super) fn merge_triangles(
             'grow: loop {
                 let ring = groups[g].ring.clone();
                 let m = ring.len();
-                for e in 0..m {
-                    let Some(h) = across(&owner, ring[e], ring[(e + 1) % m]) else {
-                        continue; // an edge of X
-                    };
-                    let law = groups[g].law;
-                    if h == g || groups[h].frozen || refused.contains(&(law, groups[h].version)) {
-                        continue;
-                    }
-                    let Some(union) = union_ring(&ring, &groups[h].ring, |a, b| {
-                        across(&owner, a, b) == Some(h)
-                    }) else {
-                        continue;
-                    };
-                    let n = union.len();
-                    let convex = (0..n).all(|i| {
-                        turn_sine(
-                            x(union[(i + n - 1) % n]),
-                            x(union[i]),
-                            x(union[(i + 1) % n]),
-                        ) >= -COLLINEAR_SINE
-                    });
-                    if !convex {
-                        continue; // may turn convex as either grows elsewhere: not remembered
-                    }
-                    let mut new_law = None;
-                    if !law_holds(lp, &scaled, &laws[law], &groups[h].ring, tri, options)? {
-                        match fit_law(lp, &scaled, &union, tri)? {
-                            Some(fitted)
-                                if law_holds(lp, &scaled, &fitted, &union, tri, options)? =>
-                            {
-                                new_law = Some(fitted);
+                // Extensions first (they keep the law, so what was refused stays refused),
+                // then fits (each changes the law).
+                for fit in [false, true] {
+                    for e in 0..m {
+                        let Some(h) = across(&owner, ring[e], ring[(e + 1) % m]) else {
+                            continue; // an edge of X
+                        };
+                        let law = groups[g].law;
+                        if h == g || groups[h].frozen {
+                            continue;
+                        }
+                        let tried = if fit {
+                            fit_refused.contains(&(g, h))
+                        } else {
+                            refused.contains(&(law, groups[h].version))
+                        };
+                        if tried {
+                            continue;
+                        }
+                        let Some(union) = union_ring(&ring, &groups[h].ring, |a, b| {
+                            across(&owner, a, b) == Some(h)
+                        }) else {
+                            continue;
+                        };
+                        let n = union.len();
+                        let convex = (0..n).all(|i| {
+                            turn_sine(
+                                x(union[(i + n - 1) % n]),
+                                x(union[i]),
+                                x(union[(i + 1) % n]),
+                            ) >= -COLLINEAR_SINE
+                        });
+                        if !convex {
+                            continue; // may turn convex as either grows elsewhere: not remembered
+                        }
+                        if fit {
+                            // The fit is feasible at every vertex of the union. No law is
+                            // feasible on a union that contains this one either, so a refusal
+                            // stands for the pair whatever either absorbs later.
+                            match fit_law(lp, &scaled, &union, tri)? {
+                                Some(fitted)
+                                    if law_holds(
+                                        lp, &scaled, &fitted, &union, &union, tri, options,
+                                    )? =>
+                                {
+                                    groups[g].law = laws.len();
+                                    laws.push(fitted);
+                                }
+                                _ => {
+                                    fit_refused.insert((g, h));
+                                    continue;
+                                }
                             }
-                            _ => {
+                        } else {
+                            // The law is feasible at g's vertices: only h's others are tested.
+                            let holds = law_holds(
+                                lp,
+                                &scaled,
+                                &laws[law],
+                                &groups[h].ring,
+                                &ring,
+                                tri,
+                                options,
+                            )?;
+                            if !holds {
                                 refused.insert((law, groups[h].version));
                                 continue;
                             }
                         }
+                        let absorbed = std::mem::take(&mut groups[h].triangles);
+                        for t in &absorbed {
+                            owner.insert(sorted(*t), g);
+                        }
+                        let area = groups[h].area;
+                        groups[h].alive = false;
+                        let gr = &mut groups[g];
+                        gr.triangles.extend(absorbed);
+                        gr.ring = union;
+                        gr.area += area;
+                        gr.version = next_version;
+                        next_version += 1;
+                        merged_any = true;
+                        continue 'grow;
                     }
-                    if let Some(fitted) = new_law {
-                        groups[g].law = laws.len();
-                        laws.push(fitted);
-                    }
-                    let absorbed = std::mem::take(&mut groups[h].triangles);
-                    for t in &absorbed {
-                        owner.insert(sorted(*t), g);
-                    }
-                    let area = groups[h].area;
-                    groups[h].alive = false;
-                    let gr = &mut groups[g];
-                    gr.triangles.extend(absorbed);
-                    gr.ring = union;
-                    gr.area += area;
-                    gr.version = next_version;
-                    next_version += 1;
-                    merged_any = true;
-                    continue 'grow;
                 }
                 break;
             }
@@ -223,32 +253,41 @@ pub(super) fn merge_triangles(
         .collect())
 }
 
-/// Whether `law` is feasible at every vertex of the convex polygon `ring` (hence on it) and
-/// within tolerance on it (its excess LP with the law's values is ≤ 0).
+/// Whether `law`, feasible at the vertices of the convex polygon `ring` other than
+/// `unchecked`'s, is feasible at those too (hence on the polygon) and within tolerance on it
+/// (its excess LP with the law's values is ≤ 0).
 fn law_holds(
     lp: &mut Lp<'_>,
     rows: &ScaledRows<'_>,
     law: &AffineLaw,
     ring: &[usize],
+    checked: &[usize],
     tri: &Triangulation,
     options: &ApproximationOptions,
 ) -> Result<bool, ApproximationError> {
-    let corners: Vec<[f64; 2]> = ring.iter().map(|&k| tri.x[k]).collect();
-    if corners
-        .iter()
-        .any(|&c| rows.violation(&law.decision(c), c) > APPROXIMATE_LAW_EXTENSION)
-    {
+    let infeasible = ring.iter().filter(|k| !checked.contains(k)).any(|&k| {
+        let c = tri.x[k];
+        rows.violation(&law.decision(c), c) > APPROXIMATE_LAW_EXTENSION
+    });
+    if infeasible {
         return Ok(false);
     }
+    let corners: Vec<[f64; 2]> = ring.iter().map(|&k| tri.x[k]).collect();
     let values: Vec<f64> = corners.iter().map(|&c| law.value(c)).collect();
-    Ok(lp
-        .excess(
-            &corners,
-            &values,
-            options.tolerance_abs,
-            options.tolerance_rel,
-        )?
-        .is_some_and(|(excess, _, _)| excess <= 0.0))
+    // An LP that fails numerically (twice, see `Lp::solve`) proves nothing: no merge, counted.
+    match lp.excess(
+        &corners,
+        &values,
+        options.tolerance_abs,
+        options.tolerance_rel,
+    ) {
+        Ok(found) => Ok(found.is_some_and(|(excess, _, _)| excess <= 0.0)),
+        Err(ApproximationError::Lp(_)) => {
+            lp.failures += 1;
+            Ok(false)
+        }
+        Err(e) => Err(e),
+    }
 }
 
 /// Rows added per vertex and round to the fit's relaxed LP (the most violated first).
@@ -300,10 +339,14 @@ fn fit_law(
                 (row, map.rhs(mp.w[i], &mp.s[i]))
             })
             .unzip();
-        // A numerical failure only means no merge here, not a failed build.
+        // A numerical failure only means no merge here, not a failed build (counted).
         let y = match lp.solve(&c, &rows, &h) {
             Ok(Some(y)) => y,
-            _ => return Ok(None),
+            Ok(None) => return Ok(None),
+            Err(_) => {
+                lp.failures += 1;
+                return Ok(None);
+            }
         };
         let law = law_of(mp, &y);
         let mut added = false;

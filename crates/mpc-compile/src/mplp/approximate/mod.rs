@@ -81,10 +81,22 @@ pub struct ApproximationReport {
     pub bound_rel: f64,
     /// Largest plain gap `max E − J*` over the triangles not within tolerance (0 if none).
     pub worst_failing_gap: f64,
-    /// Whether every triangle met a tolerance (false: the budget was reached first).
+    /// Whether every triangle met a tolerance (false: the budget was reached first, or
+    /// the refinement stalled).
     pub within_tolerance: bool,
-    /// Seconds.
+    /// The refinement stopped before the budget because no failing triangle's worst point
+    /// could be inserted: each lies on an existing sample, whose LP value is then not
+    /// accurate to the tolerance.
+    #[serde(default)]
+    pub stalled: bool,
+    /// Seconds, merging included.
     pub seconds: f64,
+    /// Seconds of the merging step.
+    #[serde(default)]
+    pub merge_seconds: f64,
+    /// LPs of the merging step that failed numerically; each only refused a merge.
+    #[serde(default)]
+    pub merge_lp_failures: usize,
 }
 
 /// Why no approximation was computed.
@@ -130,6 +142,8 @@ struct Lp<'a> {
     screen: Option<&'a GroupedRows>,
     settings: SimplexOptions,
     count: usize,
+    /// LPs of the merging step that failed numerically (each counted as a refused merge).
+    failures: usize,
 }
 
 /// The rows of `p.g` as maximal runs of one screening group, with every group's generator
@@ -338,7 +352,7 @@ impl Lp<'_> {
             {
                 Ok(Some(o.y))
             }
-            SimplexOutcome::Infeasible { .. } => Ok(None),
+            // Infeasible under screening is checked on every row (as is any other end).
             _ => {
                 self.count -= 1;
                 plain(self)
@@ -354,10 +368,13 @@ impl Lp<'_> {
     ) -> Result<Option<Vec<f64>>, ApproximationError> {
         self.count += 1;
         let mut outcome = solve_box_free(c, rows, h, BIG, &self.settings);
-        if let Ok(SimplexOutcome::Failed(_)) = outcome {
+        if let Ok(SimplexOutcome::Failed(_) | SimplexOutcome::Infeasible { .. }) = outcome {
             // A tiny relative tolerance makes the epigraph rows t >= a and t >= r·c'v nearly
             // parallel, and a small pivot on them can leave a numerically singular basis:
-            // solve once more refusing such pivots and refactorising more often.
+            // solve once more refusing such pivots and refactorising more often. An
+            // infeasible end is checked the same way: the excess LP of a triangle of
+            // feasible samples is feasible, and ill-conditioned pivots have ended one as
+            // infeasible.
             self.count += 1;
             outcome = solve_box_free(
                 c,
@@ -433,14 +450,38 @@ impl Lp<'_> {
         rows.push(sum);
         h.push(1.0);
         let k = x.len();
-        Ok(self.solve_mapped(&c, &OnPolygon(x), &rows, &h)?.map(|y| {
-            let lambda = y[..k].to_vec();
-            let v = y[k..k + n].to_vec();
+        let at_optimum = |lambda: Vec<f64>, v: Vec<f64>| {
             let cost = dot(&p.c, &v);
             let value =
                 lambda.iter().zip(j).map(|(l, j)| l * j).sum::<f64>() - cost - a.max(r * cost);
             (value, lambda, v)
-        }))
+        };
+        if let Some(y) = self.solve_mapped(&c, &OnPolygon(x), &rows, &h)? {
+            return Ok(Some(at_optimum(y[..k].to_vec(), y[k..k + n].to_vec())));
+        }
+        // The excess LP of a polygon whose vertices are feasible is feasible: a simplex
+        // that ends infeasible here met ill-conditioned pivots. Clarabel solves it; the
+        // simplex then solves the sample LP at clarabel's maximiser, so that the point to
+        // insert has an exact optimal decision. The value is the larger of clarabel's optimum
+        // and the excess at that point.
+        use crate::lp::reference::{solve_lp, LpOutcome};
+        let (c2, rows2, h2, sum2) = excess_lp(p, x, j, a, r);
+        let LpOutcome::Optimal { x: y, value, .. } = solve_lp(&c2, &rows2, &h2, &[sum2], &[1.0])
+        else {
+            return Ok(None);
+        };
+        let lambda: Vec<f64> = y[..k].iter().map(|l| l.max(0.0)).collect();
+        let total: f64 = lambda.iter().sum();
+        let lambda: Vec<f64> = lambda.iter().map(|l| l / total).collect();
+        let point = [
+            lambda.iter().zip(x).map(|(l, q)| l * q[0]).sum::<f64>(),
+            lambda.iter().zip(x).map(|(l, q)| l * q[1]).sum::<f64>(),
+        ];
+        let Some((v, _)) = self.at(&point)? else {
+            return Ok(None);
+        };
+        let (at_point, lambda, v) = at_optimum(lambda, v);
+        Ok(Some((at_point.max(-value), lambda, v)))
     }
 }
 
@@ -838,6 +879,7 @@ pub fn approximate_screened(
         screen: grouped.as_ref(),
         settings: SimplexOptions::default(),
         count: 0,
+        failures: 0,
     };
     let polygon = feasible_polygon(&mut lp)?;
     let scale = diameter(&polygon);
@@ -910,6 +952,7 @@ pub fn approximate_screened(
                     screen: lp.screen,
                     settings: lp.settings,
                     count: 0,
+                    failures: 0,
                 };
                 (bound_of(&mut own, &tri, *t, options), own.count)
             })
@@ -934,10 +977,16 @@ pub fn approximate_screened(
         // inserted for the worst triangle often lowers its neighbours' gaps too.
         failing.sort_by(|a, b| b.0.partial_cmp(&a.0).expect("finite").then(a.1.cmp(&b.1)));
         let worst = failing[0].0;
-        failing.retain(|f| f.0 >= INSERT_FRACTION * worst);
         let mut inserted = 0;
-        for (_, key) in failing {
+        let mut budget = false;
+        for (excess, key) in failing {
+            // The smaller excesses are tried only while nothing could be inserted (a worst
+            // point on an existing sample is not inserted twice).
+            if excess < INSERT_FRACTION * worst && inserted > 0 {
+                break;
+            }
             if tri.live().len() + 2 > options.max_regions {
+                budget = true;
                 break;
             }
             let (x, v, j) = cache[&key].worst.clone();
@@ -954,7 +1003,9 @@ pub fn approximate_screened(
             }
         }
         if inserted == 0 {
-            return finish(&mut lp, &tri, &cache, &polygon, options, rounds, started);
+            let mut done = finish(&mut lp, &tri, &cache, &polygon, options, rounds, started)?;
+            done.1.stalled = !budget;
+            return Ok(done);
         }
     }
 }
@@ -1020,7 +1071,14 @@ fn finish(
     report.triangles = tri.live().len();
     let mut value_pieces: Vec<(Vec<f64>, f64)> = Vec::new();
     let mut regions = Vec::new();
-    for merged in merge::merge_triangles(lp, tri, cache, options)? {
+    let merge_started = std::time::Instant::now();
+    let merged_regions = merge::merge_triangles(lp, tri, cache, options).map_err(|e| match e {
+        ApproximationError::Lp(m) => ApproximationError::Lp(format!("{m} (merging the triangles)")),
+        e => e,
+    })?;
+    report.merge_seconds = merge_started.elapsed().as_secs_f64();
+    report.merge_lp_failures = lp.failures;
+    for merged in merged_regions {
         let ring = &merged.ring;
         // Edge (p, q) of a CCW polygon: outward unit normal (q_y − p_y, p_x − q_x)/|pq|.
         let (a, rhs): (Vec<Vec<f64>>, Vec<f64>) = (0..ring.len())
