@@ -160,6 +160,18 @@ fn the_certificate_catches_a_perturbed_vertex_solution_and_a_too_large_simplex()
     let cert = certify_approximation(mplp, &piece.solution, &strict);
     assert!(cert.dual_failure_count > 0, "{cert:?}");
     assert!(!cert.passed(CERTIFY_ACCEPT));
+    // A merged region (more than 3 rows) with one edge pushed out by the feasible set's
+    // extent: its law must hold at vertices outside X, where nothing is feasible.
+    let mut grown = piece.solution.clone();
+    let r = grown
+        .regions
+        .iter()
+        .position(|g| g.a.len() > 3)
+        .expect("a merged region");
+    grown.regions[r].b[0] += 10.0;
+    let cert = certify_approximation(mplp, &grown, &opts);
+    assert!(!cert.passed(CERTIFY_ACCEPT), "{cert:?}");
+    assert!(cert.max_primal_violation > 1e-3, "{cert:?}");
 }
 
 #[test]
