@@ -68,16 +68,10 @@ pub struct RegionCertificate {
 }
 
 impl RegionCertificate {
-    /// The certificate of several partitions (scheduling pieces) side by side: counts add up,
-    /// maxima are maxima, region ids are numbered across the pieces in order (`regions[p]`
-    /// regions in piece `p`), and the coverage is the worst piece's (the first failing one,
-    /// else the one with the longest gap). A single certificate is returned unchanged.
-    pub fn combine(each: &[RegionCertificate], regions: &[usize]) -> RegionCertificate {
-        if let [one] = each {
-            return one.clone();
-        }
-        let mut out = RegionCertificate {
-            regions: 0,
+    /// A certificate of `regions` regions that has checked nothing yet.
+    pub fn empty(regions: usize) -> Self {
+        Self {
+            regions,
             vertices: 0,
             vertices_by_double_description: 0,
             max_primal_violation: 0.0,
@@ -89,7 +83,18 @@ impl RegionCertificate {
             regions_without_vertices: 0,
             coverage: None,
             seconds: 0.0,
-        };
+        }
+    }
+
+    /// The certificate of several partitions (scheduling pieces) side by side: counts add up,
+    /// maxima are maxima, region ids are numbered across the pieces in order (`regions[p]`
+    /// regions in piece `p`), and the coverage is the worst piece's (the first failing one,
+    /// else the one with the longest gap). A single certificate is returned unchanged.
+    pub fn combine(each: &[RegionCertificate], regions: &[usize]) -> RegionCertificate {
+        if let [one] = each {
+            return one.clone();
+        }
+        let mut out = RegionCertificate::empty(0);
         let mut offset = 0;
         for (c, &n) in each.iter().zip(regions) {
             out.regions += c.regions;

@@ -1123,12 +1123,14 @@ fn finish(
 }
 
 /// Independent check of an approximate solution of `p` (nx = 2), as a
-/// [`RegionCertificate`](super::RegionCertificate): at every vertex of every triangle the
-/// interpolated decision is feasible (`max_primal_violation`) and its cost equals the stored
-/// value (`max_value_mismatch`); on every triangle the excess LP, solved again by clarabel
-/// (not the construction's simplex) from the stored values, shows the cost within
-/// `max(tolerance_abs, tolerance_rel · J*)` (`dual_failures` lists the triangles that are
-/// not; `max_dual_residual` holds the largest plain gap of such a triangle, 0 if none). The coverage check applies as for exact solutions.
+/// [`RegionCertificate`](super::RegionCertificate): at every vertex of every region (a
+/// convex polygon, vertices read from its rows) the region's law is feasible
+/// (`max_primal_violation`) and its cost equals the stored value (`max_value_mismatch`); on
+/// every region the excess LP over its vertices, solved again by clarabel (not the
+/// construction's simplex) from the stored values, shows the cost within
+/// `max(tolerance_abs, tolerance_rel · J*)` (`dual_failures` lists the regions that are not;
+/// `max_dual_residual` holds the largest plain gap of such a region, 0 if none). The
+/// coverage check applies as for exact solutions.
 pub fn certify_approximation(
     p: &Mplp,
     solution: &MplpSolution,
@@ -1136,20 +1138,7 @@ pub fn certify_approximation(
 ) -> super::RegionCertificate {
     use crate::lp::reference::{solve_lp, LpOutcome};
     let started = std::time::Instant::now();
-    let mut cert = super::RegionCertificate {
-        regions: solution.regions.len(),
-        vertices: 0,
-        vertices_by_double_description: 0,
-        max_primal_violation: 0.0,
-        worst_primal_region: None,
-        dual_failures: Vec::new(),
-        dual_failure_count: 0,
-        max_dual_residual: 0.0,
-        max_value_mismatch: 0.0,
-        regions_without_vertices: 0,
-        coverage: None,
-        seconds: 0.0,
-    };
+    let mut cert = super::RegionCertificate::empty(solution.regions.len());
     for (r, region) in solution.regions.iter().enumerate() {
         let Some(x) = polygon_vertices(region) else {
             cert.regions_without_vertices += 1;
