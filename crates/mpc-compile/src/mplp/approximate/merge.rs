@@ -190,7 +190,7 @@ pub(super) fn merge_triangles(
                             // The fit is feasible at every vertex of the union. No law is
                             // feasible on a union that contains this one either, so a refusal
                             // stands for the pair whatever either absorbs later.
-                            match fit_law(lp, &scaled, &union, tri)? {
+                            match fit_law(lp, &scaled, &union, tri, options)? {
                                 Some(fitted)
                                     if law_holds(
                                         lp, &scaled, &fitted, &union, &union, tri, options,
@@ -307,7 +307,9 @@ fn fit_law(
     scaled: &ScaledRows<'_>,
     union: &[usize],
     tri: &Triangulation,
+    options: &ApproximationOptions,
 ) -> Result<Option<AffineLaw>, ApproximationError> {
+    let (tolerance_abs, tolerance_rel) = (options.tolerance_abs, options.tolerance_rel);
     let mp = lp.p;
     let nv = mp.c.len();
     let residual = |i: usize, v: &[f64], x: [f64; 2]| scaled.residual(i, v, x);
@@ -330,7 +332,7 @@ fn fit_law(
         }
     }
     for _ in 0..FIT_MAX_ROUNDS {
-        let (rows, h): (Vec<Vec<f64>>, Vec<f64>) = chosen
+        let (mut rows, mut h): (Vec<Vec<f64>>, Vec<f64>) = chosen
             .iter()
             .map(|&(b, i)| {
                 let map = LawAt(tri.x[union[b]]);
@@ -339,6 +341,17 @@ fn fit_law(
                 (row, map.rhs(mp.w[i], &mp.s[i]))
             })
             .unzip();
+        // The tolerance at every vertex, c'v(x_k) <= J_k + max(a, r·J_k): necessary for the
+        // excess test that follows, so a law that cannot meet it is not fitted.
+        for &k in union {
+            let x = tri.x[k];
+            let row: Vec<f64> =
+                mp.c.iter()
+                    .flat_map(|&ci| [ci * x[0], ci * x[1], ci])
+                    .collect();
+            rows.push(row);
+            h.push(tri.j[k] + tolerance_abs.max(tolerance_rel * tri.j[k]));
+        }
         // A numerical failure only means no merge here, not a failed build (counted).
         let y = match lp.solve(&c, &rows, &h) {
             Ok(Some(y)) => y,
