@@ -85,6 +85,8 @@
 // Foundations.
 mod dense; // dense linear algebra helpers
 
+pub mod input; // bounded reading of every input file
+
 pub mod tolerances; // every tolerance, documented
 
 pub mod lp; // exact dual simplex, clarabel reference

@@ -125,6 +125,11 @@ pub const TABLE_ROW_UNIT_NORM: f64 = 1e-9;
 /// `verify`: largest accepted gap between the table's value and the implicit LP's.
 pub const VERIFY_VALUE_GAP: f64 = 1e-6;
 
+/// `verify`: largest accepted difference between the input the runtime applies and the law
+/// evaluated at the spec's λ and monomials, relative to `1 + |u|` (both evaluate the same
+/// sums in a different order, so they agree to round-off).
+pub const VERIFY_INPUT_MISMATCH: f64 = 1e-9;
+
 /// `verify` and the closed loop: constraint violation accepted (absolute, in the units
 /// of the spec rows).
 pub const VERIFY_VIOLATION: f64 = 1e-6;

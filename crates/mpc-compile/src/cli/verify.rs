@@ -9,7 +9,7 @@ use mpc_compile::verify::{verify_with, Reference};
 
 use super::files::load_spec;
 use mpc_compile::table::{parse_table, read_table_bytes};
-use mpc_compile::tolerances::{VERIFY_VALUE_GAP, VERIFY_VIOLATION};
+use mpc_compile::tolerances::{VERIFY_INPUT_MISMATCH, VERIFY_VALUE_GAP, VERIFY_VIOLATION};
 
 pub fn run(
     spec: &Path,
@@ -38,6 +38,18 @@ pub fn run(
         .with_context(|| format!("{}", table.display()))?;
     if json {
         outln!("{}", serde_json::to_string_pretty(&report)?);
+    } else if !report.structure.is_empty() {
+        outln!(
+            "'{}' is not the table '{}' defines ({} difference{}; no sample drawn):",
+            table.display(),
+            spec.display(),
+            report.structure.len(),
+            if report.structure.len() == 1 { "" } else { "s" }
+        );
+        for line in &report.structure {
+            outln!("  {line}");
+        }
+        outln!("FAILED");
     } else {
         outln!(
             "samples {}  feasible {}  outside_but_feasible {}  inside_but_infeasible {}  max_value_gap {:.3e} (tol {:.0e})  max_constraint_violation {:.3e} (tol {:.0e})  solver_failures {}",
@@ -52,7 +64,12 @@ pub fn run(
             report.solver_failures
         );
         outln!(
-            "table cost above the optimum: at most {:.3e} (absolute), {:.3e} (relative, where J* > 0)",
+            "applied input against the law at the spec's λ and monomials: {:.3e} (tol {:.0e})",
+            report.max_input_mismatch,
+            VERIFY_INPUT_MISMATCH
+        );
+        outln!(
+            "cost of the applied law above the optimum: at most {:.3e} (absolute), {:.3e} (relative, where J* > 0)",
             report.max_suboptimality, report.max_relative_suboptimality
         );
         outln!("{}", if report.passed { "PASSED" } else { "FAILED" });

@@ -2,6 +2,8 @@
 //! `mod common;`; not every file uses every helper).
 #![allow(dead_code)]
 
+pub mod bytes;
+
 use std::path::{Path, PathBuf};
 
 /// `tables/specs/NAME` of the repository.

@@ -1,4 +1,6 @@
-//! Verification of a table against the implicit first-stage LP.
+//! Verification of a table against its spec: first what the spec alone determines
+//! ([`structure_mismatches`]: dimensions, vertex systems, pieces, vertices, monomials,
+//! approximation section, compared exactly), then the implicit first-stage LP.
 //!
 //! At random `(z, θ)` (z uniform in Z; θ on the scheduling set: a piece uniformly, then θ
 //! uniformly in it, which is uniform on S when its faces have one dimension) the first-stage
@@ -7,12 +9,19 @@
 //! through `mpc-runtime`:
 //! * feasibility must agree (`outside_but_feasible`, `inside_but_infeasible`);
 //! * the table's value must equal the LP optimum, and the LP with the table's
-//!   `u_α` fixed must reach the same optimum (`max_value_gap`, relative); for an
-//!   approximate table (approximation section) both may exceed the optimum by the
-//!   certified `max(bound_abs, bound_rel · J*)` but never fall below it, and
-//!   `max_value_gap` measures what lies beyond that;
+//!   `u_α` fixed must reach the same optimum (`max_value_gap`, relative); for a spec with
+//!   `[approximation]` both may exceed the optimum by the spec's
+//!   `max(tolerance_abs, tolerance_rel · J*)` (never by what the table claims) but never
+//!   fall below it, and `max_value_gap` measures what lies beyond that;
+//! * the input the runtime applies must be `Σ_α λ^α (F_α ẑ + g_α)` with λ the barycentric
+//!   coordinates of θ in the spec's piece and α the spec's monomials
+//!   (`max_input_mismatch`), so the law the LP checked is the law that runs;
 //! * the applied input `u(θ)` must satisfy `U` and put every disturbed successor
 //!   in `X_1` at the sampled θ (`max_constraint_violation`).
+
+mod structure;
+
+pub use structure::structure_mismatches;
 
 use crate::dense::dot;
 use mpc_runtime::{EvalError, Table};
@@ -25,7 +34,8 @@ use crate::geometry::{point_of, sample_simplex, HPolytope};
 use crate::lp::reference::{solve_lp, LpOutcome};
 use crate::lp::simplex::{solve_boxed, SimplexOptions, SimplexOutcome};
 use crate::spec::Problem;
-use crate::tolerances::{VERIFY_VALUE_GAP, VERIFY_VIOLATION};
+use crate::table::left_inverse;
+use crate::tolerances::{VERIFY_INPUT_MISMATCH, VERIFY_VALUE_GAP, VERIFY_VIOLATION};
 
 /// Verification result (the JSON of `mpc-compile verify --json`).
 #[derive(Clone, Debug, Default, Serialize)]
@@ -49,6 +59,12 @@ pub struct VerifyReport {
     pub max_constraint_violation: f64,
     /// Samples where the reference LP solver failed (not counted above).
     pub solver_failures: usize,
+    /// Largest `|u_runtime − Σ_α λ^α (F_α ẑ + g_α)|` (λ and α from the spec), relative to
+    /// `1 + |u|`.
+    pub max_input_mismatch: f64,
+    /// Where the table differs from what the spec defines ([`structure_mismatches`]); the
+    /// samples are not drawn when it is not empty.
+    pub structure: Vec<String>,
     /// Whether every check is within tolerance.
     pub passed: bool,
 }
@@ -189,6 +205,28 @@ pub fn verify_with(
             pass.pieces.len()
         )));
     }
+    let mut rep = VerifyReport {
+        samples,
+        structure: structure_mismatches(problem, &pass, &table),
+        ..VerifyReport::default()
+    };
+    if !rep.structure.is_empty() {
+        rep.samples = 0;
+        rep.passed = false;
+        return Ok(rep);
+    }
+    // The tolerance comes from the spec, never from the table's own section.
+    let allowed_excess = |optimum: f64| {
+        problem
+            .approximation
+            .as_ref()
+            .map_or(0.0, |a| a.tolerance_abs.max(a.tolerance_rel * optimum))
+    };
+    let left_inverses: Vec<Vec<Vec<f64>>> = pass
+        .pieces
+        .iter()
+        .map(|p| left_inverse(&p.vertices).map_err(VerifyError::Table))
+        .collect::<Result<_, _>>()?;
     let x1 = &pass.next.feasible;
     let state = HPolytope::new(problem.state_set.a.clone(), problem.state_set.b.clone());
     let (lo, hi) = state
@@ -196,10 +234,6 @@ pub fn verify_with(
         .bounding_box()
         .ok_or(VerifyError::Compile(CompileError::ExplorationBox))?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut rep = VerifyReport {
-        samples,
-        ..VerifyReport::default()
-    };
     let nz = problem.nz;
     let nu = problem.nu;
     let vertices: Vec<Vec<f64>> = if problem.disturbance_vertices.is_empty() {
@@ -218,15 +252,16 @@ pub fn verify_with(
             .locate_piece(&theta)
             .map_err(|e| VerifyError::Table(format!("θ {theta:?} of piece {sampled}: {e:?}")))?;
         let piece = &pass.pieces[located.piece];
-        let lambda = &located.lambda[..piece.vertices.len()];
+        // θ's barycentric coordinates in the spec's piece, clamped as the runtime does.
+        let lambda = spec_lambda(&left_inverses[located.piece], &theta);
+        let lambda = lambda.as_slice();
         let partition = table
             .partition(located.piece)
             .ok_or_else(|| VerifyError::Table("piece".into()))?;
         let (lp, layout) = (&piece.mplp, &piece.layout);
-        let certified = table.approximation(located.piece);
-        // The part of `found − optimum` not covered by the certified bound, relative.
+        // The part of `found − optimum` not covered by the spec's tolerance, relative.
         let beyond = |found: f64, optimum: f64| -> f64 {
-            let allowed = certified.map_or(0.0, |b| b.bound_abs.max(b.bound_rel * optimum));
+            let allowed = allowed_excess(optimum);
             let excess = found - optimum;
             let out = if excess < 0.0 {
                 -excess
@@ -236,7 +271,6 @@ pub fn verify_with(
             out / (1.0 + optimum.abs())
         };
         let n_dec = lp.nz();
-        let _ = lambda;
         let mut zhat = vec![0.0; nz];
         for (j, &t) in theta.iter().enumerate() {
             for (i, zi) in zhat.iter_mut().enumerate() {
@@ -296,9 +330,23 @@ pub fn verify_with(
                         b_eq.push(fz + g);
                     }
                 }
+                // The input applied is the law at the spec's λ and monomials.
+                let expected = input_of_law(&law, &layout.monomials, lambda, &zhat, nu)
+                    .ok_or_else(|| VerifyError::Table("law block".into()))?;
+                for (a, b) in u.iter().zip(&expected) {
+                    let m = (a - b).abs() / (1.0 + b.abs());
+                    rep.max_input_mismatch =
+                        rep.max_input_mismatch
+                            .max(if m.is_nan() { f64::INFINITY } else { m });
+                }
                 match solve_reference(reference, &lp.c, &lp.g, &h, &a_eq, &b_eq) {
                     LpOutcome::Optimal { value: fixed, .. } => {
                         rep.max_value_gap = rep.max_value_gap.max(beyond(fixed, *value));
+                        rep.max_suboptimality = rep.max_suboptimality.max(fixed - value);
+                        if *value > 0.0 {
+                            rep.max_relative_suboptimality =
+                                rep.max_relative_suboptimality.max((fixed - value) / value);
+                        }
                     }
                     LpOutcome::Infeasible => rep.max_value_gap = f64::INFINITY,
                     _ => rep.solver_failures += 1,
@@ -339,6 +387,43 @@ pub fn verify_with(
         && rep.inside_but_infeasible == 0
         && rep.max_value_gap <= VERIFY_VALUE_GAP
         && rep.max_constraint_violation <= VERIFY_VIOLATION
+        && rep.max_input_mismatch <= VERIFY_INPUT_MISMATCH
         && rep.solver_failures == 0;
     Ok(rep)
+}
+
+/// λ = L θ clamped at 0 and renormalised to sum 1 (the runtime's rule).
+fn spec_lambda(l: &[Vec<f64>], theta: &[f64]) -> Vec<f64> {
+    let mut lambda: Vec<f64> = l.iter().map(|row| dot(row, theta).max(0.0)).collect();
+    let sum: f64 = lambda.iter().sum();
+    for x in &mut lambda {
+        *x /= sum;
+    }
+    lambda
+}
+
+/// `Σ_α λ^α (F_α ẑ + g_α)` of a stored law with the spec's monomials; `None` when a block
+/// is missing.
+fn input_of_law(
+    law: &mpc_runtime::LawView<'_>,
+    monomials: &[Vec<u32>],
+    lambda: &[f64],
+    zhat: &[f64],
+    nu: usize,
+) -> Option<Vec<f64>> {
+    let nz = zhat.len();
+    let mut u = vec![0.0; nu];
+    for (a, alpha) in monomials.iter().enumerate() {
+        let w: f64 = alpha
+            .iter()
+            .zip(lambda)
+            .map(|(&e, &l)| l.powi(e as i32))
+            .product();
+        let f: Vec<f64> = law.f(a)?.iter().collect();
+        let g = law.g(a)?;
+        for (i, ui) in u.iter_mut().enumerate() {
+            *ui += w * (dot(f.get(i * nz..(i + 1) * nz)?, zhat) + g.get(i)?);
+        }
+    }
+    Some(u)
 }
