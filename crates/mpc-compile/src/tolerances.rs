@@ -125,6 +125,10 @@ pub const TABLE_ROW_UNIT_NORM: f64 = 1e-9;
 /// `verify`: largest accepted gap between the table's value and the implicit LP's.
 pub const VERIFY_VALUE_GAP: f64 = 1e-6;
 
+/// `check`: a piece's vertices on the unit simplex and its left inverse `‖L V − I‖_max` within
+/// this (the writer refuses 1e-10 and computes faces exactly).
+pub const TABLE_LEFT_INVERSE: f64 = 1e-9;
+
 /// `verify`: largest accepted difference between the input the runtime applies and the law
 /// evaluated at the spec's λ and monomials, relative to `1 + |u|` (both evaluate the same
 /// sums in a different order, so they agree to round-off).

@@ -145,3 +145,44 @@ fn not_a_table_is_one_line_exit_1() {
     assert_eq!(o.status.code(), Some(1));
     assert_eq!(String::from_utf8_lossy(&o.stderr).lines().count(), 1);
 }
+
+#[test]
+fn huge_vertex_system_entry_is_found() {
+    let mut b = std::fs::read(stored("besselmann_lpv.bin")).unwrap();
+    let (o, _) = section(&b, Section::AVertices);
+    put_f64(&mut b, o + 8, 1e300);
+    let (code, out) = check("avertex.bin", b);
+    assert_eq!(code, Some(1), "{out}");
+    assert!(out.contains("A_0: entry 1e300"), "{out}");
+    let mut b = std::fs::read(stored("besselmann_lpv.bin")).unwrap();
+    let (o, _) = section(&b, Section::FVertices);
+    put_f64(&mut b, o, -1e300);
+    let (code, out) = check("fvertex.bin", b);
+    assert_eq!(code, Some(1), "{out}");
+    assert!(out.contains("f_0: entry -1e300"), "{out}");
+}
+
+/// `(offset, length)` of version-2 directory entry `index`.
+fn section_v2(bytes: &[u8], index: usize) -> (usize, usize) {
+    let at = mpc_runtime::format::off2::DIRECTORY + DIR_ENTRY_LEN * index;
+    let o = u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap()) as usize;
+    let l = u64::from_le_bytes(bytes[at + 8..at + 16].try_into().unwrap()) as usize;
+    (o, l)
+}
+
+#[test]
+fn a_duplicated_piece_is_found_as_shadowed() {
+    // The UR5 fast table has five edge pieces of two vertices; piece 0's geometry copied over
+    // piece 4's makes piece 4 a duplicate: its θ always go to piece 0.
+    let mut b = std::fs::read(stored("ur5_aux16_fast_case2.bin")).unwrap();
+    let row = 2 * 6 * 8;
+    let (g, _) = section_v2(&b, mpc_runtime::format::sec2::PIECE_GEOMETRY);
+    let first = b[g..g + 2 * row].to_vec();
+    b[g + 8 * row..g + 10 * row].copy_from_slice(&first);
+    let (code, out) = check("dup_piece.bin", b);
+    assert_eq!(code, Some(1), "{out}");
+    assert!(
+        out.contains("piece 4: θ = ") && out.contains("locates to piece 0"),
+        "{out}"
+    );
+}

@@ -10,14 +10,16 @@
 //! is convex, so each region's value is the largest of all regions' affine values there;
 //! an approximate piece's values are only checked finite: they lie within a bound of a convex
 //! function, `verify` checks that bound).
-//! Also the region tolerance is at most [`CheckOptions::max_tolerance`].
+//! Also the region tolerance is at most [`CheckOptions::max_tolerance`], the vertex systems
+//! are finite and bounded, and the scheduling pieces are sound for the piece rule (vertices on
+//! the simplex, a left inverse that inverts them, no piece shadowed by an earlier one).
 
 use mpc_runtime::{Partition, Table};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::geometry::HPolytope;
-use crate::tolerances::TABLE_ROW_UNIT_NORM;
+use crate::tolerances::{TABLE_LEFT_INVERSE, TABLE_ROW_UNIT_NORM};
 
 /// Thresholds of [`check_table`].
 #[derive(Clone, Debug)]
@@ -30,6 +32,10 @@ pub struct CheckOptions {
     pub max_input: f64,
     /// Largest region tolerance accepted.
     pub max_tolerance: f64,
+    /// Largest |entry| accepted in the vertex systems A_j, f_j.
+    pub max_model: f64,
+    /// Points sampled in each scheduling piece's interior (plus its barycentre).
+    pub piece_samples: usize,
     /// Seed of the sampler.
     pub seed: u64,
 }
@@ -41,6 +47,8 @@ impl Default for CheckOptions {
             box_samples: 2000,
             max_input: 1e9,
             max_tolerance: 1e-6,
+            max_model: 1e9,
+            piece_samples: 50,
             seed: 1,
         }
     }
@@ -111,7 +119,9 @@ pub fn check_table(t: &Table<'_>, opts: &CheckOptions) -> CheckReport {
             opts.max_tolerance
         ));
     }
+    check_model(t, opts, &mut report.failures);
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    check_pieces(t, opts, &mut rng, &mut report.failures);
     for p in 0..t.piece_count() {
         let Some(part) = t.partition(p) else {
             report.failures.push(format!("piece {p}: missing"));
@@ -122,6 +132,103 @@ pub fn check_table(t: &Table<'_>, opts: &CheckOptions) -> CheckReport {
         report.failures.extend(lines);
     }
     report
+}
+
+/// The vertex systems A_j, f_j: finite and at most [`CheckOptions::max_model`] in magnitude.
+fn check_model(t: &Table<'_>, opts: &CheckOptions, failures: &mut Vec<String>) {
+    for j in 0..t.dims().ntheta {
+        for (what, row) in [("A", t.a_vertex(j)), ("f", t.f_vertex(j))] {
+            let Some(row) = row else {
+                failures.push(format!("{what}_{j}: cannot be read"));
+                continue;
+            };
+            if let Some(x) = row.iter().find(|x| !within(x.abs(), opts.max_model)) {
+                failures.push(format!(
+                    "{what}_{j}: entry {x:e} is not finite or beyond {:e} (a model of the tables' scale has no such entry)",
+                    opts.max_model
+                ));
+            }
+        }
+    }
+}
+
+/// The scheduling pieces as the runtime's piece rule sees them: each piece's vertices lie on
+/// the unit simplex and are affinely independent, its left inverse inverts them
+/// (`‖L V − I‖ ≤ TABLE_LEFT_INVERSE`), and points of its relative interior locate to it: a
+/// piece whose interior an earlier piece covers (a duplicate, or a piece moved onto another)
+/// is never used there. Whether the pieces are the spec's is `verify`'s question.
+fn check_pieces(
+    t: &Table<'_>,
+    opts: &CheckOptions,
+    rng: &mut ChaCha8Rng,
+    failures: &mut Vec<String>,
+) {
+    let nt = t.dims().ntheta;
+    for p in 0..t.piece_count() {
+        let Some(part) = t.partition(p) else {
+            continue;
+        };
+        let n = part.vertex_count();
+        let v: Option<Vec<Vec<f64>>> = (0..n)
+            .map(|k| part.vertex(k).map(|r| r.iter().collect()))
+            .collect();
+        let l: Option<Vec<Vec<f64>>> = (0..n)
+            .map(|k| part.left_inverse_row(k).map(|r| r.iter().collect()))
+            .collect();
+        let (Some(v), Some(l)) = (v, l) else {
+            failures.push(format!("piece {p}: geometry cannot be read"));
+            continue;
+        };
+        for (k, vk) in v.iter().enumerate() {
+            let sum: f64 = vk.iter().sum();
+            if vk.iter().any(|x| !within(-x, TABLE_LEFT_INVERSE))
+                || !within((sum - 1.0).abs(), TABLE_LEFT_INVERSE)
+            {
+                failures.push(format!(
+                    "piece {p}: vertex {k} {vk:?} is not on the unit simplex"
+                ));
+            }
+        }
+        let err = crate::table::left_inverse_error(&l, &v);
+        if !within(err, TABLE_LEFT_INVERSE) {
+            failures.push(format!(
+                "piece {p}: its left inverse does not invert its vertices (max |L V − I| = {err:e})"
+            ));
+            continue;
+        }
+        // The barycentre, then random points with every λ_k at least 1 % of 1/n (strictly
+        // inside, away from the faces that pieces legitimately share).
+        let mut shadowed = None;
+        for s in 0..=opts.piece_samples {
+            let lambda: Vec<f64> = if s == 0 {
+                vec![1.0 / n as f64; n]
+            } else {
+                let w: Vec<f64> = (0..n).map(|_| 0.01 + rng.random::<f64>()).collect();
+                let sum: f64 = w.iter().sum();
+                w.iter().map(|x| x / sum).collect()
+            };
+            let theta: Vec<f64> = (0..nt)
+                .map(|i| v.iter().zip(&lambda).map(|(vk, lk)| vk[i] * lk).sum())
+                .collect();
+            match t.locate_piece(&theta) {
+                Ok(loc) if loc.piece == p => {}
+                Ok(loc) => {
+                    shadowed = Some(format!(
+                        "piece {p}: θ = {theta:?} of its interior locates to piece {} (an earlier piece covers it: a duplicate or moved piece)",
+                        loc.piece
+                    ));
+                    break;
+                }
+                Err(e) => {
+                    shadowed = Some(format!(
+                        "piece {p}: θ = {theta:?} of its interior is refused by the piece rule ({e})"
+                    ));
+                    break;
+                }
+            }
+        }
+        failures.extend(shadowed);
+    }
 }
 
 fn region_polytope(part: &Partition<'_>, r: usize, nz: usize) -> Option<HPolytope> {
