@@ -96,7 +96,8 @@ fn deeply_nested_urdf_is_refused_with_the_file_and_the_depth() {
 #[test]
 fn unbounded_urdf_file_is_refused_by_size() {
     let o = ur5_sim(&["dynamics", "--urdf", "/dev/zero"], "[]");
-    assert_refused(&o, 1, &["/dev/zero", "16777216 bytes"]);
+    // A device is refused before it is read; a large file by its size (tests/hostile_inputs.rs).
+    assert_refused(&o, 1, &["/dev/zero", "a device, not a regular file"]);
 }
 
 fn ur5_urdf() -> String {
@@ -693,5 +694,50 @@ fn a_table_that_falls_back_on_most_samples_makes_the_run_an_error() {
     )
     .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(summary["slow_table"]["fallback"], 3006);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_other_variants_tables_under_this_ones_names_are_refused_by_spec_hash() {
+    // Was accepted: aux16N's tables renamed to aux16's ran as aux16.
+    let dir = aux16_tables("renamed_variant", |d| {
+        for (from, to) in [
+            ("ur5_aux16n_slow.bin", "ur5_aux16_slow.bin"),
+            ("ur5_aux16n_fast_case2.bin", "ur5_aux16_fast_case2.bin"),
+        ] {
+            std::fs::copy(tables_dir().join(from), d.join(to)).unwrap_or_else(|e| panic!("{e}"));
+        }
+    });
+    let (o, out) = run_aux16(&dir, "2");
+    assert_refused(
+        &o,
+        1,
+        &["table was compiled from another spec", "spec hash"],
+    );
+    assert!(!out.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_fast_table_with_swapped_pieces_is_refused() {
+    // Was accepted: pieces 0 and 4 of the CASE 2 fast table swapped (geometry exchanged, the
+    // partitions in place) gave a max torsion rate of 40 rad/s against 0.56.
+    let dir = aux16_tables("swapped_pieces", |d| {
+        let path = d.join("ur5_aux16_fast_case2.bin");
+        let mut b = std::fs::read(&path).unwrap_or_else(|e| panic!("{e}"));
+        let geometry = le_u64(&b, 128 + 16 * 3);
+        let row = 2 * 6 * 8;
+        let first = b[geometry..geometry + 2 * row].to_vec();
+        let last = b[geometry + 8 * row..geometry + 10 * row].to_vec();
+        b[geometry..geometry + 2 * row].copy_from_slice(&last);
+        b[geometry + 8 * row..geometry + 10 * row].copy_from_slice(&first);
+        let crc = mpc_runtime::format::crc32(&b[12..]);
+        b[8..12].copy_from_slice(&crc.to_le_bytes());
+        mpc_runtime::Table::parse(&b).unwrap_or_else(|e| panic!("edited table must parse: {e}"));
+        std::fs::write(&path, b).unwrap_or_else(|e| panic!("{e}"));
+    });
+    let (o, out) = run_aux16(&dir, "2");
+    assert_refused(&o, 1, &["fast table is not the fast spec's", "piece 0"]);
+    assert!(!out.exists());
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -383,9 +383,21 @@ pub fn run(
             let model = LpvModel::derive(robot, spring, &design)?;
             let fast_input_bound =
                 crate::control::lpv::fast_preload(robot, &model, spring)?.input_bound;
+            // The stored tables' specs are known (pinned): checked unless the design differs.
+            let stems = table_paths(std::path::Path::new(""), kind, config.case)
+                .map(|p| p.file_stem().map(|s| s.to_string_lossy().into_owned()));
+            let expected = match (&stems, design == LpvDesign::default()) {
+                ([Some(slow), Some(fast)], true) => {
+                    crate::control::spec_hashes::stored_spec_hash(slow)
+                        .zip(crate::control::spec_hashes::stored_spec_hash(fast))
+                        .map(|(s, f)| [s, f])
+                }
+                _ => None,
+            };
             let aux16 = Aux16::new(
                 &t.slow,
                 &t.fast,
+                expected,
                 design.clone(),
                 &model,
                 config.control_period,

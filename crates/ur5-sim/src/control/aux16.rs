@@ -23,7 +23,8 @@ use mpc_runtime::{EvalError, Table};
 
 use crate::control::aux02::{computed_torque, PAPER_GAINS};
 use crate::control::lpv::{
-    LpvDesign, LpvModel, Scheduler, FAST_PIECES, FAST_STATE_BOUND, N_VERTICES, SLOW_STATE_BOUND,
+    LpvDesign, LpvModel, Scheduler, FAST_INPUT_DEGREE, FAST_PIECES, FAST_STATE_BOUND, N_VERTICES,
+    SLOW_INPUT_DEGREE, SLOW_STATE_BOUND,
 };
 use crate::control::table_check::{check_table, Expected};
 use crate::error::SimError;
@@ -127,10 +128,13 @@ impl<'a> Aux16<'a> {
     }
 
     /// Parses the slow and fast tables (bytes as stored in `tables/`) and checks each against
-    /// its role in `model` (shape, vertex matrices, tree: [`check_table`]).
+    /// its role in `model` (shape, vertex matrices, pieces, monomials, tree, and the spec
+    /// hashes `[slow, fast]` when given: [`check_table`]).
+    #[allow(clippy::too_many_arguments)] // the controller's inputs, each used once
     pub fn new(
         slow: &'a [u8],
         fast: &'a [u8],
+        expected_hashes: Option<[[u8; 32]; 2]>,
         design: LpvDesign,
         model: &LpvModel,
         control_period: f64,
@@ -145,14 +149,18 @@ impl<'a> Aux16<'a> {
             role: "slow",
             vertices: &model.slow,
             other_role: ("fast", &model.fast),
-            pieces: 1,
+            pieces: &[],
+            degree: SLOW_INPUT_DEGREE,
+            spec_hash: expected_hashes.map(|h| h[0]),
             state_bound: SLOW_STATE_BOUND,
         };
         let fast_role = Expected {
             role: "fast",
             vertices: &model.fast,
             other_role: ("slow", &model.slow),
-            pieces: FAST_PIECES.len(),
+            pieces: &FAST_PIECES,
+            degree: FAST_INPUT_DEGREE,
+            spec_hash: expected_hashes.map(|h| h[1]),
             state_bound: FAST_STATE_BOUND,
         };
         check_table(&slow, &slow_role).map_err(SimError::Input)?;

@@ -3,6 +3,7 @@
 //! * [`aux02`]: the paper's computed-torque + auxiliary-law (2) controller.
 //! * [`lpv`]: θ from the configuration, the LPV vertex models of `aux16`/`aux16N` and
 //!   the specs `tables/specs/ur5_*.toml` derived from them.
+//! * [`spec_hashes`]: the pinned spec hashes of the stored UR5 tables.
 //! * [`table_check`]: a stored table against the role it is loaded for (shape, vertex
 //!   matrices of the model, tree against sequential search).
 //! * [`aux16`]: the explicit LPV-MPC controllers, evaluated through `mpc-runtime`.
@@ -11,6 +12,8 @@
 pub mod aux02;
 
 pub mod lpv;
+
+pub mod spec_hashes;
 
 pub mod table_check;
 

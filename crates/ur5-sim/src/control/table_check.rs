@@ -11,6 +11,13 @@
 //!   hash cannot be recomputed here: that is the compiler's canonical encoding, and ur5-sim
 //!   depends on the runtime only, as firmware does; `mpc-compile verify TABLE SPEC` checks it
 //!   offline);
+//! * the scheduling pieces: each piece's vertices (and rows of its left inverse) are the
+//!   unit vectors of the role's pieces, in order, and its monomials the degree-d exponents
+//!   in the compiler's order (a table whose pieces were swapped or permuted evaluates another
+//!   law while its layout stays valid);
+//! * the spec hash, when the role knows it ([`Expected::spec_hash`]: the stored specs'
+//!   hashes are pinned in [`crate::control::spec_hashes`]), so that a table of another
+//!   variant renamed to this one's file name is refused;
 //! * the tree: [`Partition::locate`] (the tree) and [`Partition::locate_sequential`] must
 //!   return the same region on a grid over each piece's state box (the runtime's contract).
 
@@ -26,8 +33,13 @@ pub struct Expected<'a> {
     pub vertices: &'a [Vertex2],
     /// The other role's vertices (to say which table was given instead).
     pub other_role: (&'static str, &'a [Vertex2]),
-    /// Scheduling pieces of the role's spec.
-    pub pieces: usize,
+    /// Scheduling pieces of the role's spec, as vertex indices of Θ (`&[]`: the whole
+    /// simplex, one piece with every vertex).
+    pub pieces: &'a [[usize; 2]],
+    /// Degree d of the laws in λ.
+    pub degree: u32,
+    /// Hash of the spec the table must have been compiled from, when known.
+    pub spec_hash: Option<[u8; 32]>,
     /// Half-widths of the spec's state box (the tree is checked on a grid over 1.25 times it).
     pub state_bound: [f64; 2],
 }
@@ -52,13 +64,100 @@ pub fn check_table(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), Str
         ));
     }
     check_model(table, expected)?;
-    if d.pieces != expected.pieces {
+    let pieces = expected.pieces.len().max(1);
+    if d.pieces != pieces {
         return Err(format!(
-            "{role} table has {} scheduling pieces, the {role} spec declares {}",
-            d.pieces, expected.pieces
+            "{role} table has {} scheduling pieces, the {role} spec declares {pieces}",
+            d.pieces
         ));
     }
+    check_pieces(table, expected)?;
+    if let Some(want) = expected.spec_hash {
+        if table.spec_hash() != want {
+            return Err(format!(
+                "{role} table was compiled from another spec (spec hash {} in the table, {} for this controller's {role} spec): rebuild it with `make tables`, or give the tables of this controller",
+                hex(&table.spec_hash()),
+                hex(&want)
+            ));
+        }
+    }
     check_tree(table, expected)
+}
+
+fn hex(h: &[u8; 32]) -> String {
+    h.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Exponent vectors of degree `d` in `n` variables in the compiler's law order
+/// (lexicographically descending: `[d, 0, …]` first).
+fn monomials(n: usize, d: u32) -> Vec<Vec<u32>> {
+    if n == 1 {
+        return vec![vec![d]];
+    }
+    let mut out = Vec::new();
+    for first in (0..=d).rev() {
+        for mut rest in monomials(n - 1, d - first) {
+            rest.insert(0, first);
+            out.push(rest);
+        }
+    }
+    out
+}
+
+/// Each piece's vertices, left-inverse rows and monomials are the role's (compared exactly:
+/// the compiler writes unit vectors and integer exponents).
+fn check_pieces(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), String> {
+    let role = expected.role;
+    let whole: Vec<usize> = (0..N_VERTICES).collect();
+    let pieces: Vec<&[usize]> = if expected.pieces.is_empty() {
+        vec![&whole]
+    } else {
+        expected.pieces.iter().map(|p| p.as_slice()).collect()
+    };
+    for (p, want) in pieces.iter().enumerate() {
+        let part = table
+            .partition(p)
+            .ok_or_else(|| format!("{role} table: piece {p} cannot be read"))?;
+        let unit = |j: usize| -> Vec<f64> {
+            (0..N_VERTICES)
+                .map(|i| f64::from(u8::from(i == j)))
+                .collect()
+        };
+        let mismatch = |what: &str| {
+            format!(
+                "{role} table is not the {role} spec's: its piece {p} has other {what} than the vertices {want:?} of Θ (pieces swapped or permuted)"
+            )
+        };
+        if part.vertex_count() != want.len() {
+            return Err(mismatch("vertices"));
+        }
+        for (k, &j) in want.iter().enumerate() {
+            let v: Option<Vec<f64>> = part.vertex(k).map(|r| r.iter().collect());
+            let l: Option<Vec<f64>> = part.left_inverse_row(k).map(|r| r.iter().collect());
+            if v.as_deref() != Some(unit(j).as_slice()) {
+                return Err(mismatch("vertices"));
+            }
+            if l.as_deref() != Some(unit(j).as_slice()) {
+                return Err(mismatch("left-inverse rows"));
+            }
+        }
+        let alphas = monomials(want.len(), expected.degree);
+        let found: Vec<Option<Vec<u32>>> = (0..part.monomial_count())
+            .map(|m| part.monomial(m).map(|e| e.iter().collect()))
+            .collect();
+        if found.len() != alphas.len()
+            || found
+                .iter()
+                .zip(&alphas)
+                .any(|(f, a)| f.as_ref() != Some(a))
+        {
+            return Err(format!(
+                "{role} table: the monomials of piece {p} are not the degree-{} exponents in law order",
+                expected.degree
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn a_of(table: &Table<'_>, j: usize) -> Option<[[f64; 2]; 2]> {
