@@ -157,8 +157,8 @@ pub enum TableError {
         /// Depth found by the traversal (or the header value if the traversal stopped).
         depth: u64,
     },
-    /// Version 2: the scheduling tolerance is negative, not finite, or above
-    /// `format::MAX_SCHEDULING_TOLERANCE`.
+    /// Version 2: the scheduling tolerance is not finite or outside
+    /// `[format::MIN_SCHEDULING_TOLERANCE, format::MAX_SCHEDULING_TOLERANCE]`.
     BadSchedulingTolerance,
     /// Version 2: a reserved header byte is not zero.
     NonZeroReserved {
@@ -262,7 +262,8 @@ impl fmt::Display for TableError {
             TableError::BadTreeDepth { depth } => write!(f, "bad tree depth {depth}"),
             TableError::BadSchedulingTolerance => write!(
                 f,
-                "scheduling tolerance negative, not finite or above {:e}",
+                "scheduling tolerance not finite or outside [{:e}, {:e}]",
+                crate::format::MIN_SCHEDULING_TOLERANCE,
                 crate::format::MAX_SCHEDULING_TOLERANCE
             ),
             TableError::NonZeroReserved { offset } => {

@@ -68,6 +68,10 @@ pub const SIGNATURE_KEY_ID_OFFSET: usize = 8;
 pub const SIGNATURE_BYTES_OFFSET: usize = 40;
 /// Largest scheduling tolerance a version-2 header may carry.
 pub const MAX_SCHEDULING_TOLERANCE: f64 = 1e-3;
+/// Smallest scheduling tolerance a version-2 header may carry: λ = L θ and its residual
+/// `V λ − θ` carry the round-off of the products (about 1e-16), so a smaller tolerance refuses
+/// points of the pieces themselves, their barycentres among them.
+pub const MIN_SCHEDULING_TOLERANCE: f64 = 1e-12;
 /// Smallest accepted coordinate of a piece vertex (vertices lie on the unit simplex).
 pub const VERTEX_MIN_COORDINATE: f64 = -1e-12;
 /// Accepted distance of a piece vertex's coordinate sum from 1.
@@ -103,7 +107,8 @@ pub mod off2 {
     pub const FLAGS: usize = 52;
     /// `f64` region membership tolerance.
     pub const REGION_TOLERANCE: usize = 56;
-    /// `f64` scheduling tolerance (0 ..= [`super::MAX_SCHEDULING_TOLERANCE`]).
+    /// `f64` scheduling tolerance ([`super::MIN_SCHEDULING_TOLERANCE`] ..=
+    /// [`super::MAX_SCHEDULING_TOLERANCE`]).
     pub const SCHEDULING_TOLERANCE: usize = 64;
     /// `[u8; 32]` hash of the problem specification.
     pub const SPEC_HASH: usize = 72;

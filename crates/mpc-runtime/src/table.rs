@@ -680,7 +680,8 @@ fn parse_v2(bytes: &[u8]) -> Result<Table<'_>, TableError> {
     }
     let scheduling_tolerance = read_f64(bytes, off2::SCHEDULING_TOLERANCE)?;
     if !(scheduling_tolerance.is_finite()
-        && (0.0..=format::MAX_SCHEDULING_TOLERANCE).contains(&scheduling_tolerance))
+        && (format::MIN_SCHEDULING_TOLERANCE..=format::MAX_SCHEDULING_TOLERANCE)
+            .contains(&scheduling_tolerance))
     {
         return Err(TableError::BadSchedulingTolerance);
     }

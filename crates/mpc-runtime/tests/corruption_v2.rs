@@ -139,6 +139,11 @@ fn structural_errors_are_named() {
         err(&patched(off2::SCHEDULING_TOLERANCE, &f64b(-1e-9))),
         TableError::BadSchedulingTolerance
     );
+    // 0 refuses points of the pieces themselves (the round-off of λ = L θ).
+    assert_eq!(
+        err(&patched(off2::SCHEDULING_TOLERANCE, &f64b(0.0))),
+        TableError::BadSchedulingTolerance
+    );
     assert_eq!(
         err(&patched(off2::REGION_TOLERANCE, &f64b(f64::NAN))),
         TableError::BadTolerance
