@@ -231,9 +231,14 @@ fn closed_stdout_pipe_is_a_clean_error() {
 #[cfg(unix)]
 #[test]
 fn non_tables_are_refused_before_reading_them_whole() {
-    // /dev/zero never ends: the magic check must come first.
+    // /dev/zero never ends: a device is refused before a byte is read (issue 25, M3).
     let o = run(&["inspect".as_ref(), "/dev/zero".as_ref()]);
-    one_line_error(&o, "bad magic");
+    one_line_error(&o, "not a regular file");
+    // A regular file that is not a table: the magic is checked first.
+    let d = dir("not_a_table");
+    let text = d.join("notes.txt");
+    std::fs::write(&text, "not a table, just some text\n".repeat(1000)).unwrap();
+    one_line_error(&run(&["inspect".as_ref(), text.as_os_str()]), "bad magic");
     // An endless batch line is refused at the bound.
     let o = run(&[
         "eval".as_ref(),
@@ -310,12 +315,32 @@ fn huge_theta_is_printed_in_exponent_form() {
     );
 }
 
-/// A writer killed between write and rename (`kill -9`) leaves `.NAME.tmp.PID`; the next
-/// write to the same output removes it when that process is gone, and keeps the temp
-/// files of live writers and of other outputs.
+/// The host part of temp file names: this machine's host name with every character but
+/// ASCII letters, digits and `-` replaced by `_` (at most 64 characters).
+#[cfg(target_os = "linux")]
+fn host_id() -> String {
+    let name = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap();
+    name.trim()
+        .chars()
+        .take(64)
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// A writer killed between write and rename (`kill -9`) leaves `.NAME.tmp.HOST.PID`; the next
+/// write to the same output on the same host removes it when that process is gone. On a
+/// directory shared by a cluster the PID of another node says nothing here: temp files of
+/// other hosts, and of the old `.NAME.tmp.PID` form (host unknown), are kept, as are those of
+/// live writers and of other outputs (issue 25, low).
 #[cfg(target_os = "linux")]
 #[test]
-fn stale_temp_files_of_dead_writers_are_removed() {
+fn stale_temp_files_are_removed_only_for_this_host() {
     let d = dir("stale_temp");
     // A PID that was alive and is not any more: a finished child's.
     let mut child = Command::new("true").spawn().unwrap();
@@ -323,19 +348,32 @@ fn stale_temp_files_of_dead_writers_are_removed() {
     let dead = child.id();
     assert!(!Path::new("/proc").join(dead.to_string()).exists());
     let live = std::process::id();
-    let stale = d.join(format!(".out.json.tmp.{dead}"));
-    let of_live_writer = d.join(format!(".out.json.tmp.{live}"));
-    let of_other_output = d.join(format!(".other.json.tmp.{dead}"));
-    let not_a_pid = d.join(".out.json.tmp.12ab");
-    for f in [&stale, &of_live_writer, &of_other_output, &not_a_pid] {
+    let host = host_id();
+    let stale = d.join(format!(".out.json.tmp.{host}.{dead}"));
+    let of_other_host = d.join(format!(".out.json.tmp.{host}-other.{dead}"));
+    let without_host = d.join(format!(".out.json.tmp.{dead}"));
+    let of_live_writer = d.join(format!(".out.json.tmp.{host}.{live}"));
+    let of_other_output = d.join(format!(".other.json.tmp.{host}.{dead}"));
+    let not_a_pid = d.join(format!(".out.json.tmp.{host}.12ab"));
+    let kept = [
+        &of_other_host,
+        &without_host,
+        &of_live_writer,
+        &of_other_output,
+        &not_a_pid,
+    ];
+    for f in kept.iter().chain([&&stale]) {
         std::fs::write(f, b"partial").unwrap();
     }
     let o = export_json(&stored("besselmann_lpv.bin"), &d.join("out.json"));
     assert!(o.status.success(), "{o:?}");
-    assert!(!stale.exists(), "stale temp file of a dead writer kept");
-    assert!(of_live_writer.exists());
-    assert!(of_other_output.exists());
-    assert!(not_a_pid.exists());
+    assert!(
+        !stale.exists(),
+        "stale temp file of a dead writer of this host kept"
+    );
+    for f in kept {
+        assert!(f.exists(), "{} removed", f.display());
+    }
 }
 
 fn digit_run(text: &str) -> usize {
@@ -404,4 +442,468 @@ fn huge_stored_values_are_printed_in_exponent_form() {
             assert!(digit_run(&text) < 25, "{args:?}: {text}");
         }
     }
+}
+
+// ---- issue 25: M1 (outputs naming inputs), M3 (bounded reads), low items ----------------
+
+/// Runs the binary with stdin closed, killed after `secs`: a hang is a test failure, not a
+/// stuck test.
+fn run_within(args: &[&std::ffi::OsStr], secs: u64) -> Output {
+    use std::io::Read;
+    use std::process::Stdio;
+    let mut child = Command::new(BIN)
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out = child.stdout.take().unwrap();
+    let mut err = child.stderr.take().unwrap();
+    let t_out = std::thread::spawn(move || {
+        let mut v = Vec::new();
+        let _ = out.read_to_end(&mut v);
+        v
+    });
+    let t_err = std::thread::spawn(move || {
+        let mut v = Vec::new();
+        let _ = err.read_to_end(&mut v);
+        v
+    });
+    let start = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if start.elapsed() > std::time::Duration::from_secs(secs) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{args:?} did not end within {secs} s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    Output {
+        status,
+        stdout: t_out.join().unwrap(),
+        stderr: t_err.join().unwrap(),
+    }
+}
+
+fn os<'a>(v: &'a [&'a str]) -> Vec<&'a std::ffi::OsStr> {
+    v.iter().map(|s| s.as_ref()).collect()
+}
+
+fn spec_file(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tables/specs")
+        .join(name)
+}
+
+/// Copies of the Besselmann spec and table in a fresh directory: (dir, spec, table).
+fn besselmann_copies(name: &str) -> (PathBuf, PathBuf, PathBuf) {
+    let d = dir(name);
+    let spec = d.join("s.toml");
+    let table = d.join("t.bin");
+    std::fs::copy(spec_file("besselmann_lpv.toml"), &spec).unwrap();
+    std::fs::copy(stored("besselmann_lpv.bin"), &table).unwrap();
+    (d, spec, table)
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+#[cfg(unix)]
+fn mkfifo(path: &Path) {
+    assert!(Command::new("mkfifo").arg(path).status().unwrap().success());
+}
+
+/// A file of `size` bytes without blocks (reads as zeros after `start`).
+fn sparse(path: &Path, start: &[u8], size: u64) {
+    std::fs::write(path, start).unwrap();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .unwrap()
+        .set_len(size)
+        .unwrap();
+}
+
+/// M1: `closed-loop --json` / `--trajectory-out` overwrote `--spec` or a `--table`, and both
+/// could name the same file.
+#[test]
+fn closed_loop_outputs_never_overwrite_inputs_or_each_other() {
+    let (d, spec, table) = besselmann_copies("m1_closed_loop");
+    let spec_bytes = std::fs::read(&spec).unwrap();
+    let table_bytes = std::fs::read(&table).unwrap();
+    let tab = format!("lpv={}", p(&table));
+    let base = [
+        "closed-loop",
+        "--spec",
+        p(&spec),
+        "--table",
+        tab.as_str(),
+        "--grid",
+        "2",
+        "--steps",
+        "3",
+        "--sequences",
+        "1",
+    ];
+    for (flag, target) in [
+        ("--json", &spec),
+        ("--json", &table),
+        ("--trajectory-out", &spec),
+        ("--trajectory-out", &table),
+    ] {
+        let mut args = base.to_vec();
+        args.extend([flag, p(target)]);
+        let o = run_within(&os(&args), 60);
+        one_line_error(&o, "is the input file");
+        assert!(o.stdout.is_empty(), "{o:?}");
+    }
+    // Both outputs naming one file (not there yet, and through another spelling).
+    let out = d.join("out.json");
+    let same = format!("{}/./out.json", p(&d));
+    let mut args = base.to_vec();
+    args.extend(["--json", p(&out), "--trajectory-out", same.as_str()]);
+    one_line_error(&run_within(&os(&args), 60), "are the same file");
+    assert!(!out.exists());
+    assert_eq!(std::fs::read(&spec).unwrap(), spec_bytes);
+    assert_eq!(std::fs::read(&table).unwrap(), table_bytes);
+    // Two different outputs are written.
+    let csv = d.join("run.csv");
+    let mut args = base.to_vec();
+    args.extend(["--json", p(&out), "--trajectory-out", p(&csv)]);
+    let o = run_within(&os(&args), 60);
+    assert!(o.status.success(), "{o:?}");
+    assert!(out.exists() && csv.exists());
+    no_temp_files(&d);
+}
+
+/// M1: `solve-mplp X.json -o X.json` and `plot -o F --trajectory F` overwrote their input
+/// (also through a symbolic link or a hard link).
+#[cfg(unix)]
+#[test]
+fn solve_mplp_and_plot_never_overwrite_their_inputs() {
+    let (d, spec, table) = besselmann_copies("m1_mplp_plot");
+    let stages = d.join("stages");
+    let o = run(&os(&[
+        "build",
+        p(&spec),
+        "-o",
+        p(&d.join("o.bin")),
+        "--export-mplp",
+        p(&stages),
+    ]));
+    assert!(o.status.success(), "{o:?}");
+    let x = stages.join("stage_0.json");
+    let before = std::fs::read(&x).unwrap();
+    one_line_error(
+        &run_within(&os(&["solve-mplp", p(&x), "-o", p(&x)]), 60),
+        "is the input file",
+    );
+    let link = d.join("link.json");
+    std::os::unix::fs::symlink(&x, &link).unwrap();
+    one_line_error(
+        &run_within(&os(&["solve-mplp", p(&x), "-o", p(&link)]), 60),
+        "is the input file",
+    );
+    let hard = d.join("hard.json");
+    std::fs::hard_link(&x, &hard).unwrap();
+    one_line_error(
+        &run_within(&os(&["solve-mplp", p(&x), "-o", p(&hard)]), 60),
+        "is the input file",
+    );
+    assert_eq!(std::fs::read(&x).unwrap(), before);
+    // plot -o F --trajectory F (F is read as CSV: not .json).
+    let f = d.join("traj.svg");
+    std::fs::write(&f, "z1,z2\n1,1\n0,0\n").unwrap();
+    one_line_error(
+        &run_within(
+            &os(&["plot", p(&table), "-o", p(&f), "--trajectory", p(&f)]),
+            60,
+        ),
+        "is the input file",
+    );
+    assert_eq!(std::fs::read_to_string(&f).unwrap(), "z1,z2\n1,1\n0,0\n");
+    no_temp_files(&d);
+}
+
+/// M1: the one output check covers every command's inputs and outputs: sign's key, the
+/// files export-c writes into its directory, merge's spec, build's exported mpLPs and the
+/// work directory's checkpoints.
+#[test]
+fn every_command_checks_its_outputs_against_all_its_inputs() {
+    let (d, spec, table) = besselmann_copies("m1_every");
+    let spec_bytes = std::fs::read(&spec).unwrap();
+    let table_bytes = std::fs::read(&table).unwrap();
+    let key = d.join("k.key");
+    assert!(run(&os(&["keygen", "--out", p(&key)])).status.success());
+    let key_text = std::fs::read(&key).unwrap();
+    // sign -o the key / the public key / the table.
+    for target in [&key, &d.join("k.key.pub"), &table] {
+        let o = run_within(
+            &os(&["sign", p(&table), "--key", p(&key), "-o", p(target)]),
+            60,
+        );
+        assert_eq!(o.status.code(), Some(1), "{o:?}");
+    }
+    assert_eq!(std::fs::read(&key).unwrap(), key_text);
+    // export-c -o DIR where DIR/PREFIX.h is the input table.
+    let cdir = d.join("c");
+    std::fs::create_dir(&cdir).unwrap();
+    let in_c = cdir.join("tab.h");
+    std::fs::copy(&table, &in_c).unwrap();
+    one_line_error(
+        &run_within(
+            &os(&["export-c", p(&in_c), "-o", p(&cdir), "--name", "tab"]),
+            60,
+        ),
+        "is the input file",
+    );
+    assert_eq!(std::fs::read(&in_c).unwrap(), table_bytes);
+    assert!(!cdir.join("tab.c").exists());
+    // build --export-mplp DIR where DIR/stage_1.json is the spec.
+    let mdir = d.join("m");
+    std::fs::create_dir(&mdir).unwrap();
+    let in_m = mdir.join("stage_1.json");
+    std::fs::copy(&spec, &in_m).unwrap();
+    let out = d.join("o.bin");
+    one_line_error(
+        &run_within(
+            &os(&["build", p(&in_m), "-o", p(&out), "--export-mplp", p(&mdir)]),
+            60,
+        ),
+        "is the input file",
+    );
+    assert_eq!(std::fs::read(&in_m).unwrap(), spec_bytes);
+    assert!(!out.exists() && !mdir.join("stage_0.json").exists());
+    // build -o = --report, not there yet.
+    let r = d.join("r.json");
+    one_line_error(
+        &run_within(
+            &os(&["build", p(&spec), "-o", p(&r), "--report", p(&r)]),
+            60,
+        ),
+        "are the same file",
+    );
+    assert!(!r.exists());
+    // A checkpoint of the work directory as -o or --report of build --resume and merge.
+    let w = d.join("w");
+    let o = run(&os(&[
+        "build",
+        p(&spec),
+        "-o",
+        p(&out),
+        "--work-dir",
+        p(&w),
+    ]));
+    assert!(o.status.success(), "{o:?}");
+    let ckpt = w.join("stage1-piece0.ckpt");
+    let ckpt_bytes = std::fs::read(&ckpt).unwrap();
+    one_line_error(
+        &run_within(
+            &os(&[
+                "build",
+                p(&spec),
+                "-o",
+                p(&ckpt),
+                "--work-dir",
+                p(&w),
+                "--resume",
+            ]),
+            60,
+        ),
+        "is the input file",
+    );
+    one_line_error(
+        &run_within(
+            &os(&[
+                "merge",
+                p(&spec),
+                "--work-dir",
+                p(&w),
+                "-o",
+                p(&d.join("m.bin")),
+                "--report",
+                p(&ckpt),
+            ]),
+            60,
+        ),
+        "is the input file",
+    );
+    // merge -o SPEC.
+    one_line_error(
+        &run_within(
+            &os(&["merge", p(&spec), "--work-dir", p(&w), "-o", p(&spec)]),
+            60,
+        ),
+        "is the input file",
+    );
+    assert_eq!(std::fs::read(&ckpt).unwrap(), ckpt_bytes);
+    assert_eq!(std::fs::read(&spec).unwrap(), spec_bytes);
+    assert_eq!(std::fs::read(&table).unwrap(), table_bytes);
+}
+
+/// Low: `sign -o victim.key` replaced another secret key; no command may write over a
+/// secret key file.
+#[test]
+fn an_output_that_is_a_secret_key_is_refused() {
+    let (d, _spec, table) = besselmann_copies("low_victim_key");
+    let (a, b) = (d.join("a.key"), d.join("victim.key"));
+    for k in [&a, &b] {
+        assert!(run(&os(&["keygen", "--out", p(k)])).status.success());
+    }
+    let victim = std::fs::read(&b).unwrap();
+    one_line_error(
+        &run_within(&os(&["sign", p(&table), "--key", p(&a), "-o", p(&b)]), 60),
+        "secret key",
+    );
+    one_line_error(
+        &run_within(&os(&["export-json", p(&table), "-o", p(&b)]), 60),
+        "secret key",
+    );
+    assert_eq!(std::fs::read(&b).unwrap(), victim);
+    // Another output is written (and the public key file is no secret).
+    let signed = d.join("signed.bin");
+    let o = run_within(
+        &os(&["sign", p(&table), "--key", p(&a), "-o", p(&signed)]),
+        60,
+    );
+    assert!(o.status.success(), "{o:?}");
+    no_temp_files(&d);
+}
+
+/// Low: a secret key readable by group or others was used without a word.
+#[cfg(unix)]
+#[test]
+fn a_secret_key_open_to_others_is_warned_about() {
+    use std::os::unix::fs::PermissionsExt;
+    let (d, _spec, table) = besselmann_copies("low_key_mode");
+    let key = d.join("a.key");
+    assert!(run(&os(&["keygen", "--out", p(&key)])).status.success());
+    let signed = d.join("signed.bin");
+    let args = ["sign", p(&table), "--key", p(&key), "-o", p(&signed)];
+    let o = run_within(&os(&args), 60);
+    assert!(o.status.success(), "{o:?}");
+    assert!(o.stderr.is_empty(), "{o:?}");
+    std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o644)).unwrap();
+    let o = run_within(&os(&args), 60);
+    assert!(o.status.success(), "{o:?}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("warning") && err.contains("0644") && err.contains("a.key"),
+        "{err}"
+    );
+}
+
+/// M3: key files were read without a bound (`--key /dev/zero`: 5.8 GB in 10 s) and a FIFO
+/// hung.
+#[cfg(unix)]
+#[test]
+fn key_files_are_bounded_and_must_be_regular() {
+    let (d, _spec, table) = besselmann_copies("m3_keys");
+    let fifo = d.join("fifo.key");
+    mkfifo(&fifo);
+    let big = d.join("big.key");
+    std::fs::write(&big, vec![b'0'; 5000]).unwrap();
+    let out = d.join("signed.bin");
+    for (key, needle) in [
+        ("/dev/zero", "not a regular file"),
+        (p(&fifo), "not a regular file"),
+        (p(&big), "5000 bytes, more than the 4096"),
+    ] {
+        let o = run_within(&os(&["sign", p(&table), "--key", key, "-o", p(&out)]), 20);
+        one_line_error(&o, needle);
+        let o = run_within(&os(&["verify-signature", p(&table), "--key", key]), 20);
+        one_line_error(&o, needle);
+    }
+    assert!(!out.exists());
+}
+
+/// M3: `solve-mplp /dev/zero` and `plot --trajectory /dev/zero` read without a bound; FIFOs
+/// hung; a huge file was read whole.
+#[cfg(unix)]
+#[test]
+fn mplp_and_trajectory_inputs_are_bounded_and_must_be_regular() {
+    let (d, _spec, table) = besselmann_copies("m3_mplp_traj");
+    let fifo = d.join("fifo.json");
+    mkfifo(&fifo);
+    let huge = d.join("huge.json");
+    sparse(&huge, b"[", 300 << 20);
+    let out = d.join("out.json");
+    let png = d.join("p.png");
+    for (input, needle) in [
+        ("/dev/zero", "not a regular file"),
+        (p(&fifo), "not a regular file"),
+        (p(&huge), "314572800 bytes, more than the 268435456"),
+    ] {
+        let o = run_within(&os(&["solve-mplp", input, "-o", p(&out)]), 20);
+        one_line_error(&o, needle);
+        let o = run_within(
+            &os(&["plot", p(&table), "-o", p(&png), "--trajectory", input]),
+            20,
+        );
+        one_line_error(&o, needle);
+    }
+    assert!(!out.exists() && !png.exists());
+}
+
+/// M3: a FIFO given as a table or a spec hung, a device was read (up to the limit), and a
+/// 3 GB sparse file starting with the magic was read (1 GiB of it) before it was refused.
+#[cfg(unix)]
+#[test]
+fn tables_and_specs_are_size_checked_before_reading() {
+    let d = dir("m3_tables");
+    let fifo = d.join("fifo");
+    mkfifo(&fifo);
+    let huge = d.join("huge.bin");
+    sparse(&huge, &mpc_runtime::format::MAGIC, 3 << 30);
+    for t in ["/dev/zero", p(&fifo)] {
+        for cmd in ["inspect", "check"] {
+            one_line_error(&run_within(&os(&[cmd, t]), 20), "not a regular file");
+        }
+    }
+    let o = run_within(&os(&["inspect", p(&huge)]), 20);
+    one_line_error(&o, "3221225472 bytes");
+    // Specs: a FIFO and a device are refused, a huge file by its size.
+    let big = d.join("big.toml");
+    sparse(&big, b"# spec\n", 3 << 30);
+    let out = d.join("o.bin");
+    for (spec, needle) in [
+        (p(&fifo), "not a regular file"),
+        ("/dev/zero", "not a regular file"),
+        (p(&big), "larger than 1048576 bytes"),
+    ] {
+        one_line_error(
+            &run_within(&os(&["build", spec, "-o", p(&out)]), 20),
+            needle,
+        );
+    }
+    assert!(!out.exists());
+}
+
+/// `eval --batch` reads a stream line by line (each line at most 1 MiB): a FIFO (or `-`,
+/// stdin) is a deliberate input, e.g. a shell's `<(generator)`, so it is read, not refused.
+#[cfg(unix)]
+#[test]
+fn eval_batch_reads_a_fifo_stream() {
+    use std::io::Write;
+    let d = dir("batch_fifo");
+    let fifo = d.join("points");
+    mkfifo(&fifo);
+    let writer = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || {
+            let mut f = std::fs::OpenOptions::new().write(true).open(fifo).unwrap();
+            f.write_all(b"{\"z\":[1,-2],\"theta\":[0.3,0.7]}\n")
+                .unwrap();
+        })
+    };
+    let t = stored("besselmann_lpv.bin");
+    let o = run_within(&os(&["eval", p(&t), "--batch", p(&fifo)]), 20);
+    writer.join().unwrap();
+    assert!(o.status.success(), "{o:?}");
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("{\"status\":\"ok\""));
 }

@@ -395,7 +395,16 @@ fn oversized_spec_is_refused_without_reading_it_all() {
     if !Path::new("/dev/zero").exists() {
         return;
     }
+    // A device is refused before it is read (issue 25, M3), a large file by its size.
     let e = Problem::from_file(Path::new("/dev/zero")).unwrap_err();
+    assert_eq!(e.kind, SpecErrorKind::Io);
+    assert!(e.message.contains("a device, not a regular file"), "{e}");
+    let big = std::env::temp_dir().join(format!("mpc-spec-big-{}.toml", std::process::id()));
+    std::fs::File::create(&big)
+        .and_then(|f| f.set_len(3 << 30))
+        .unwrap();
+    let e = Problem::from_file(&big).unwrap_err();
+    std::fs::remove_file(&big).unwrap();
     assert_eq!(e.kind, SpecErrorKind::Io);
     assert!(e.message.contains("larger than 1048576 bytes"), "{e}");
 }

@@ -3,6 +3,7 @@
 //!
 //! Layers, in dependency order (each uses only the ones above it):
 //! * [`error`]: [`SimError`], the error of every fallible public function.
+//! * [`input`]: bounded reading of input files (tables, URDF).
 //! * [`model`]: the arm read from URDF.
 //!   [`math3`](model::math3), [`se3`](model::se3), [`linalg`](model::linalg),
 //!   [`inertia`](model::inertia), [`robot`](model::robot) ([`Robot`]),
@@ -22,6 +23,8 @@
 //! Frames and parameter sources: docs/ur5.md.
 
 pub mod error;
+
+pub mod input;
 
 pub mod model;
 

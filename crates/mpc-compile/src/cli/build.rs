@@ -13,7 +13,7 @@ use mpc_compile::dp::{
 use mpc_compile::table::{write_scheduled_table_tail, TailSections, TreeOptions, WriteOptions};
 use mpc_compile::tolerances::CERTIFY_ACCEPT;
 
-use super::files::{create_output_dir, load_spec, refuse_same_file, write_output};
+use super::files::{create_output_dir, load_spec, write_output, Paths};
 
 /// Progress bars on stderr (only drawn when stderr is a terminal).
 pub(super) struct Bars {
@@ -149,24 +149,41 @@ pub(super) fn open_work_dir(
         .map_err(|e| anyhow::anyhow!("--work-dir '{}': cannot create: {e}", dir.display()))
 }
 
-/// Refuse outputs that would overwrite the spec or each other.
-pub(super) fn check_output_paths(
+/// The file `--export-mplp` writes for stage `stage` of piece `piece`: one per stage, with
+/// scheduling pieces one per stage and piece.
+fn export_name(stage: usize, piece: usize, pieced: bool) -> String {
+    if pieced {
+        format!("stage_{stage}_piece_{piece}.json")
+    } else {
+        format!("stage_{stage}.json")
+    }
+}
+
+/// The inputs and outputs of `build` and `merge` (spec, work directory, table, report,
+/// exported mpLPs), for the one output check.
+pub(super) fn paths(
     spec: &Path,
+    problem: &mpc_compile::spec::Problem,
     output: &Path,
     report: Option<&Path>,
-) -> anyhow::Result<()> {
-    refuse_same_file(spec, output, "-o")?;
-    if let Some(r) = report {
-        refuse_same_file(spec, r, "--report")?;
-        if r == output || super::files::same_file(r, output) {
-            anyhow::bail!(
-                "--report '{}' and -o '{}' are the same file; give two paths",
-                r.display(),
-                output.display()
-            );
+    export_mplp: Option<&Path>,
+    work_dir: Option<&Path>,
+) -> Paths {
+    let mut paths = Paths::new()
+        .input("SPEC", spec)
+        .work_dir(work_dir)
+        .output("-o", output)
+        .output_opt("--report", report);
+    if let Some(dir) = export_mplp {
+        let pieces = problem.scheduling.pieces.len().max(1);
+        for stage in 0..problem.horizon {
+            for piece in 0..pieces {
+                let file = dir.join(export_name(stage, piece, pieces > 1));
+                paths = paths.output("--export-mplp", &file);
+            }
         }
     }
-    Ok(())
+    paths
 }
 
 pub fn run(
@@ -176,8 +193,16 @@ pub fn run(
     export_mplp: Option<&Path>,
     flags: BuildFlags,
 ) -> anyhow::Result<ExitCode> {
-    check_output_paths(spec, output, report)?;
     let problem = load_spec(spec)?;
+    paths(
+        spec,
+        &problem,
+        output,
+        report,
+        export_mplp,
+        flags.work_dir.as_deref(),
+    )
+    .check()?;
     if let Some(t) = &problem.terminal_ingredients {
         eprintln!("{}", t.summary());
     }
@@ -250,12 +275,7 @@ pub(super) fn write_compiled(
         create_output_dir(dir, "--export-mplp")?;
         let pieced = compiled.controller.pieces.len() > 1;
         for s in &compiled.stage_mplps {
-            // One file per stage; with scheduling pieces one per stage and piece.
-            let name = if pieced {
-                format!("stage_{}_piece_{}.json", s.stage, s.piece)
-            } else {
-                format!("stage_{}.json", s.stage)
-            };
+            let name = export_name(s.stage, s.piece, pieced);
             write_output(&serde_json::to_vec(&s.mplp)?, &dir.join(name))?;
         }
     }

@@ -10,7 +10,7 @@ use mpc_compile::closed_loop::{
     ThetaDistribution, CLAIRVOYANT_MPC_LABEL, MAX_INITIAL_STATES, MAX_STEPS, THETA_AWARE_LABEL,
 };
 
-use super::files::{load_spec, write_output};
+use super::files::{load_spec, write_output, Paths};
 use mpc_compile::table::{parse_table, read_table_bytes};
 
 /// Distribution of each θ_k.
@@ -236,12 +236,24 @@ fn print_report(r: &StudyReport) {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let tables = args
+        .tables
+        .iter()
+        .map(|t| split_table(t))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let mut paths = Paths::new().input("--spec", &args.spec);
+    for (label, path) in &tables {
+        paths = paths.input(&format!("--table {label}"), path);
+    }
+    paths
+        .output_opt("--json", args.json.as_deref())
+        .output_opt("--trajectory-out", args.trajectory_out.as_deref())
+        .check()?;
     let problem = load_spec(&args.spec)?;
     check_flags(&args, problem.nz)?;
-    let mut loaded = Vec::with_capacity(args.tables.len());
-    let mut labels = Vec::with_capacity(args.tables.len());
-    for t in &args.tables {
-        let (label, path) = split_table(t)?;
+    let mut loaded = Vec::with_capacity(tables.len());
+    let mut labels = Vec::with_capacity(tables.len());
+    for (label, path) in tables {
         check_label(&label, &mut labels)?;
         let bytes = read_table_bytes(&path)?;
         // Parse here as well so that a damaged table is reported with its path.

@@ -271,6 +271,10 @@ fn batch(t: &Table<'_>, args: &Args, path: &Path) -> anyhow::Result<ExitCode> {
     let mut input: Box<dyn BufRead> = if path.as_os_str() == "-" {
         Box::new(std::io::stdin().lock())
     } else {
+        // Not the bounded whole-file reader: a batch is a stream, read line by line with
+        // every line bounded (MAX_BATCH_LINE), so memory stays bounded whatever the file is.
+        // A FIFO (a shell's `<(generator)`) or `-` is a deliberate input and is read as it
+        // comes; `/dev/zero` ends at the first line's bound; a directory fails on read.
         let f = std::fs::File::open(path).map_err(|e| {
             anyhow!(
                 "cannot read batch file '{}': {e} (check the path)",

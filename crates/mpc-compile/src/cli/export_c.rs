@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::anyhow;
 use mpc_compile::export::{export_c, ExportCError};
 
-use super::files::{create_output_dir, write_output};
+use super::files::{create_output_dir, write_output, Paths};
 use mpc_compile::table::{parse_table, read_table_bytes};
 
 /// Arguments of `export-c`.
@@ -31,6 +31,13 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let h = args.output.join(format!("{}.h", args.name));
+    let c = args.output.join(format!("{}.c", args.name));
+    Paths::new()
+        .input("TABLE", &args.table)
+        .output("-o", &h)
+        .output("-o", &c)
+        .check()?;
     let bytes = read_table_bytes(&args.table)?;
     parse_table(&args.table, &bytes)?;
     let src = export_c(&bytes, &args.name).map_err(|e| match e {
@@ -38,8 +45,6 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         _ => anyhow!("'{}': {e}", args.table.display()),
     })?;
     create_output_dir(&args.output, "-o")?;
-    let h = args.output.join(format!("{}.h", args.name));
-    let c = args.output.join(format!("{}.c", args.name));
     write_output(src.header.as_bytes(), &h)?;
     write_output(src.source.as_bytes(), &c)?;
     eprintln!("wrote {} and {}", h.display(), c.display());

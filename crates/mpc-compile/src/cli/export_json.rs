@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use mpc_compile::export::JsonExport;
 
-use super::files::{refuse_same_file, write_output};
+use super::files::{write_output, Paths};
 use mpc_compile::table::{parse_table, read_table_bytes};
 
 /// Arguments of `export-json`.
@@ -28,9 +28,10 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    if let Some(o) = &args.output {
-        refuse_same_file(&args.table, o, "-o")?;
-    }
+    Paths::new()
+        .input("TABLE", &args.table)
+        .output_opt("-o", args.output.as_deref())
+        .check()?;
     let bytes = read_table_bytes(&args.table)?;
     parse_table(&args.table, &bytes)?;
     let json = JsonExport::from_table(&bytes)

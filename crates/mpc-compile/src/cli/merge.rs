@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use mpc_compile::dp::{self, CheckpointMode};
 
-use super::build::{check_output_paths, open_work_dir, write_compiled, Bars};
+use super::build::{open_work_dir, paths, write_compiled, Bars};
 use super::files::load_spec;
 use super::run_part::PartOptions;
 
@@ -39,8 +39,16 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    check_output_paths(&args.spec, &args.output, args.report.as_deref())?;
     let problem = load_spec(&args.spec)?;
+    paths(
+        &args.spec,
+        &problem,
+        &args.output,
+        args.report.as_deref(),
+        None,
+        Some(&args.work_dir),
+    )
+    .check()?;
     let mut options = args.options.compile_options();
     options.certify = args.certify;
     options.accept_bound = args.accept_bound;

@@ -9,7 +9,7 @@ use mpc_compile::plot::trajectory::read_trajectory;
 use mpc_compile::plot::{render, scene, Colouring, Format, PlotOptions, Slice};
 use mpc_compile::table::{read_back_scheduled, read_left_inverses};
 
-use super::files::refuse_same_file;
+use super::files::Paths;
 use mpc_compile::table::{parse_table, read_table_bytes};
 
 /// Arguments of `plot`.
@@ -91,7 +91,11 @@ fn lambda_in_piece(
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let format = Format::from_path(&args.output)?;
-    refuse_same_file(&args.table, &args.output, "-o")?;
+    let mut paths = Paths::new().input("TABLE", &args.table);
+    if let Some(t) = &args.trajectory {
+        paths = paths.input("--trajectory", t);
+    }
+    paths.output("-o", &args.output).check()?;
     let bytes = read_table_bytes(&args.table)?;
     parse_table(&args.table, &bytes)?;
     let decode = |e| anyhow::Error::new(e).context(format!("decoding '{}'", args.table.display()));

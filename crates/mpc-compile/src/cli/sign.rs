@@ -8,8 +8,9 @@ use anyhow::{anyhow, bail};
 use mpc_compile::table::sign::{parse_public_key_file, public_key_file, sign_table, Ed25519Signer};
 use mpc_runtime::{SignatureError, Table};
 
-use super::files::{read_text, refuse_same_file, write_output};
+use super::files::{read_text, write_output, Paths};
 use mpc_compile::table::read_table_bytes;
+use mpc_compile::table::sign::MAX_KEY_FILE;
 
 /// Arguments of `keygen`.
 #[derive(Debug, clap::Args)]
@@ -85,6 +86,10 @@ pub fn keygen(args: KeygenArgs) -> anyhow::Result<ExitCode> {
             );
         }
     }
+    Paths::new()
+        .output("--out", &args.out)
+        .output("--out (.pub)", &public)
+        .check()?;
     let signer = Ed25519Signer::generate().map_err(|e| anyhow!(e))?;
     create_new(&args.out, &signer.secret_key_file(), 0o600)?;
     if let Err(e) = create_new(&public, &public_key_file(&signer.public_key()), 0o644) {
@@ -106,17 +111,43 @@ pub fn keygen(args: KeygenArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Reads a key file: a regular file of at most [`MAX_KEY_FILE`] bytes.
 fn read_key(path: &Path, what: &str) -> anyhow::Result<String> {
-    read_text(path, what)
+    read_text(path, what, MAX_KEY_FILE)
+}
+
+/// Warns (as ssh does) when a secret key file can be read or written by its group or others.
+fn warn_if_open_to_others(path: &Path) {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        if let Ok(m) = std::fs::metadata(path) {
+            let mode = m.permissions().mode() & 0o777;
+            if mode & 0o077 != 0 {
+                eprintln!(
+                    "mpc-compile: warning: secret key '{}' has mode {mode:04o}: others than its owner can read or change it (chmod 600 '{}')",
+                    path.display(),
+                    path.display()
+                );
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = path;
 }
 
 /// `sign`.
 pub fn sign(args: SignArgs) -> anyhow::Result<ExitCode> {
-    refuse_same_file(&args.table, &args.output, "-o")?;
-    refuse_same_file(&args.key, &args.output, "-o")?;
+    Paths::new()
+        .input("TABLE", &args.table)
+        .input("--key", &args.key)
+        .output("-o", &args.output)
+        .check()?;
     let text = read_key(&args.key, "secret key")?;
     let signer = Ed25519Signer::from_secret_key_file(&text)
         .map_err(|e| anyhow!("secret key '{}': {e}", args.key.display()))?;
+    // (Only about a file that is a secret key.)
+    warn_if_open_to_others(&args.key);
     let bytes = read_table_bytes(&args.table)?;
     let signed = sign_table(&bytes, &signer)
         .map_err(|e| anyhow!("cannot sign '{}': {e}", args.table.display()))?;

@@ -6,11 +6,19 @@ use std::process::ExitCode;
 use anyhow::Context;
 use mpc_compile::mplp::{self, Mplp, MplpOptions};
 
-use super::files::{read_text, write_output};
+use super::files::{read_text, write_output, Paths};
 use mpc_compile::tolerances::CERTIFY_ACCEPT;
 
+/// Largest mpLP input file read (bytes): the largest stage mpLP of the stored specs has a
+/// few MB.
+pub const MAX_MPLP_FILE: u64 = 256 << 20;
+
 pub fn run(input: &Path, output: &Path, certify: bool) -> anyhow::Result<ExitCode> {
-    let text = read_text(input, "mpLP input")?;
+    Paths::new()
+        .input("INPUT", input)
+        .output("-o", output)
+        .check()?;
+    let text = read_text(input, "mpLP input", MAX_MPLP_FILE)?;
     let problem: Mplp = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a valid mpLP JSON object", input.display()))?;
     check_cost_length(&problem).with_context(|| format!("{}", input.display()))?;

@@ -9,11 +9,21 @@ use std::path::Path;
 
 use super::PlotError;
 
+/// Largest trajectory file read (bytes): `closed-loop --trajectory-out` writes about 50 bytes
+/// per state.
+pub const MAX_TRAJECTORY_FILE: u64 = 256 << 20;
+
 /// Reads a trajectory of states of dimension `nz` (the format follows the extension:
-/// `.json` is JSON, anything else CSV).
+/// `.json` is JSON, anything else CSV): a regular file of at most [`MAX_TRAJECTORY_FILE`]
+/// bytes ([`crate::input::read_bounded_text`]).
 pub fn read_trajectory(path: &Path, nz: usize) -> Result<Vec<Vec<f64>>, PlotError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| PlotError::Trajectory(format!("cannot read '{}': {e}", path.display())))?;
+    let text = crate::input::read_bounded_text(path, MAX_TRAJECTORY_FILE).map_err(|e| {
+        PlotError::Trajectory(format!(
+            "cannot read '{}': {e} ({})",
+            path.display(),
+            e.fix()
+        ))
+    })?;
     let is_json = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("json"));

@@ -195,12 +195,12 @@ impl Problem {
         validate::validate(ctx, raw)
     }
 
-    /// Reads and validates a spec file; errors name the path as given. At most
-    /// [`MAX_SPEC_BYTES`] are read (so that `/dev/zero` or a huge file is refused, not
-    /// read until memory runs out). The command-line tools read specs only through here,
+    /// Reads and validates a spec file; errors name the path as given. Only a regular file
+    /// of at most [`MAX_SPEC_BYTES`] is read ([`crate::input::read_bounded`]: `/dev/zero`, a
+    /// FIFO or a huge file is refused before it is read). The command-line tools read specs only through here,
     /// so their I/O errors are the ones docs/spec.md shows.
     pub fn from_file(path: &Path) -> Result<Problem, SpecError> {
-        use std::io::Read;
+        use crate::input::InputError;
         let file = path.display().to_string();
         let io_error = |message: String| SpecError {
             kind: SpecErrorKind::Io,
@@ -209,20 +209,19 @@ impl Problem {
             path: "(file)".into(),
             message,
         };
-        let read = || -> std::io::Result<Vec<u8>> {
-            let mut bytes = Vec::new();
-            std::fs::File::open(path)?
-                .take(MAX_SPEC_BYTES as u64 + 1)
-                .read_to_end(&mut bytes)?;
-            Ok(bytes)
-        };
-        let bytes =
-            read().map_err(|e| io_error(format!("cannot read: {e} ({})", io_hint(&e, path))))?;
-        if bytes.len() > MAX_SPEC_BYTES {
-            return Err(io_error(format!(
-                "larger than {MAX_SPEC_BYTES} bytes; a problem spec is a small text file"
-            )));
-        }
+        // The one bounded reader: a regular file only (a FIFO would block, a device never
+        // ends), its size checked before a byte is read.
+        let bytes = crate::input::read_bounded(path, MAX_SPEC_BYTES as u64).map_err(|e| {
+            io_error(match e {
+                InputError::Io { source } => {
+                    format!("cannot read: {source} ({})", io_hint(&source, path))
+                }
+                InputError::NotRegular { .. } => format!("cannot read: {e} (give a spec file)"),
+                InputError::TooLarge { .. } => format!(
+                    "larger than {MAX_SPEC_BYTES} bytes; a problem spec is a small text file"
+                ),
+            })
+        })?;
         Problem::from_bytes(&bytes, &file)
     }
 

@@ -9,6 +9,8 @@ use std::path::Path;
 use mpc_runtime::format::MAGIC;
 use mpc_runtime::{Table, TableError};
 
+use crate::input::InputError;
+
 /// Largest table file the tools read (1 GiB; the largest stored table is a few MB).
 pub const MAX_TABLE_FILE: u64 = 1 << 30;
 
@@ -37,23 +39,26 @@ pub enum TableLoadError {
         fix: &'static str,
     },
     /// The file is larger than [`MAX_TABLE_FILE`].
-    #[error("'{path}' is larger than {MAX_TABLE_FILE} bytes: not a table the tools read")]
+    #[error("'{path}' has {size} bytes, more than the {MAX_TABLE_FILE} bytes of a table the tools read (give a table written by `mpc-compile build`)")]
     TooLarge {
         /// The file.
         path: String,
+        /// Its size (at least `MAX_TABLE_FILE + 1` when found while reading).
+        size: u64,
     },
 }
 
-/// Reads a table file. The magic is checked on the first 8 bytes before the rest is
-/// read, and at most [`MAX_TABLE_FILE`] bytes are read, so `/dev/zero` or a huge file
-/// is refused at once. A file shorter than the magic is returned as it is (the parser
-/// names it).
+/// Reads a table file through the one bounded reader's rules ([`crate::input`]): only a
+/// regular file is opened (a FIFO, which would block, a device such as `/dev/zero`, or a
+/// directory is refused), its size is checked against [`MAX_TABLE_FILE`] before a byte is
+/// read (a 3 GB sparse file is refused at once), the magic is checked on the first 8 bytes
+/// before the rest is read, and at most [`MAX_TABLE_FILE`] bytes are read (a file that grows
+/// meanwhile). A file shorter than the magic is returned as it is (the parser names it).
 pub fn read_table_bytes(path: &Path) -> Result<Vec<u8>, TableLoadError> {
     let err = |io: std::io::Error| {
         let fix = match io.kind() {
             std::io::ErrorKind::NotFound => "check the path",
             std::io::ErrorKind::PermissionDenied => "check the file permissions",
-            _ if path.is_dir() => "it is a directory; give a table file",
             _ => "check that it is a readable file",
         };
         TableLoadError::Read {
@@ -62,8 +67,22 @@ pub fn read_table_bytes(path: &Path) -> Result<Vec<u8>, TableLoadError> {
             fix,
         }
     };
-    let mut f = std::fs::File::open(path).map_err(err)?;
-    let mut bytes = Vec::new();
+    let mut f = crate::input::open_regular(path).map_err(|e| match e {
+        InputError::Io { source } => err(source),
+        other => TableLoadError::Read {
+            path: path.display().to_string(),
+            io: std::io::Error::other(other.to_string()),
+            fix: "give a table file",
+        },
+    })?;
+    let size = f.metadata().map_err(err)?.len();
+    if size > MAX_TABLE_FILE {
+        return Err(TableLoadError::TooLarge {
+            path: path.display().to_string(),
+            size,
+        });
+    }
+    let mut bytes = Vec::with_capacity(size as usize);
     (&mut f)
         .take(MAGIC.len() as u64)
         .read_to_end(&mut bytes)
@@ -84,6 +103,7 @@ pub fn read_table_bytes(path: &Path) -> Result<Vec<u8>, TableLoadError> {
     if bytes.len() as u64 > MAX_TABLE_FILE {
         return Err(TableLoadError::TooLarge {
             path: path.display().to_string(),
+            size: bytes.len() as u64,
         });
     }
     Ok(bytes)

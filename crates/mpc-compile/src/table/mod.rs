@@ -450,9 +450,9 @@ pub fn write_table_file(c: &ExplicitController, path: &Path) -> Result<(), Table
 /// An existing `path` must be a regular file that is not read-only (a device such as
 /// `/dev/null`, a FIFO or a directory is refused, never replaced); its permissions are kept.
 /// A symbolic link is written through: the link stays and its target is replaced. A process
-/// killed between write and rename (`kill -9`) leaves `.NAME.tmp.PID` beside the target; the
-/// next write to the same target removes every such file whose process is no longer alive
-/// ([`remove_stale_temp_files`]).
+/// killed between write and rename (`kill -9`) leaves `.NAME.tmp.HOST.PID` beside the target
+/// ([`temp_host_id`]); the next write to the same target on the same host removes every such
+/// file of this host whose process is no longer alive ([`remove_stale_temp_files`]).
 pub fn write_bytes_atomically(bytes: &[u8], path: &Path) -> Result<(), TableWriteError> {
     let io = |source: std::io::Error| TableWriteError::Io {
         path: path.display().to_string(),
@@ -496,7 +496,7 @@ pub fn write_bytes_atomically(bytes: &[u8], path: &Path) -> Result<(), TableWrit
     remove_stale_temp_files(&dir, name);
     let mut tmp_name = std::ffi::OsString::from(".");
     tmp_name.push(name);
-    tmp_name.push(format!(".tmp.{}", std::process::id()));
+    tmp_name.push(format!(".tmp.{}.{}", temp_host_id(), std::process::id()));
     let tmp = dir.join(tmp_name);
     let result = (|| {
         let mut f = fs::OpenOptions::new()
@@ -521,11 +521,50 @@ pub fn write_bytes_atomically(bytes: &[u8], path: &Path) -> Result<(), TableWrit
     result.map_err(io)
 }
 
-/// Removes the `.NAME.tmp.PID` files in `dir` left by writers of `name` that were killed
-/// before their rename: those whose PID names no running process. Where that cannot be told
-/// (no `/proc`, as outside Linux) nothing is removed; a PID reused by another process only
-/// keeps a stale file, never removes a live one. Errors are ignored: the cleanup must not
-/// fail the write.
+/// Longest host part of a temp file name (characters).
+const MAX_HOST_ID: usize = 64;
+
+/// The host part of temp file names: this machine's host name (`/proc/sys/kernel/hostname`,
+/// else `/etc/hostname`, else `$HOSTNAME`, else `host`) with every character but ASCII
+/// letters, digits and `-` replaced by `_`, at most 64 characters. A directory shared by the
+/// nodes of a cluster holds temp files of several hosts; a PID only means something on its own
+/// host.
+pub fn temp_host_id() -> String {
+    static ID: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    ID.get_or_init(|| {
+        let read = |p: &str| crate::input::read_bounded_text(Path::new(p), 4096).ok();
+        let name = read("/proc/sys/kernel/hostname")
+            .or_else(|| read("/etc/hostname"))
+            .or_else(|| std::env::var("HOSTNAME").ok())
+            .unwrap_or_default();
+        let id: String = name
+            .trim()
+            .chars()
+            .take(MAX_HOST_ID)
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '-' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        if id.is_empty() {
+            "host".into()
+        } else {
+            id
+        }
+    })
+    .clone()
+}
+
+/// Removes the `.NAME.tmp.HOST.PID` files in `dir` left by writers of `name` on this host
+/// ([`temp_host_id`]) that were killed before their rename: those whose PID names no running
+/// process. Temp files of other hosts (another node's write in progress on a shared
+/// directory) and of the older `.NAME.tmp.PID` form (host unknown) are kept. Where liveness
+/// cannot be told (no `/proc`, as outside Linux) nothing is removed; a PID reused by another
+/// process only keeps a stale file, never removes a live one. Errors are ignored: the cleanup
+/// must not fail the write.
 pub fn remove_stale_temp_files(dir: &Path, name: &std::ffi::OsStr) {
     let proc_fs = Path::new("/proc");
     if !proc_fs.join("self").exists() {
@@ -534,7 +573,7 @@ pub fn remove_stale_temp_files(dir: &Path, name: &std::ffi::OsStr) {
     let Some(name) = name.to_str() else {
         return;
     };
-    let prefix = format!(".{name}.tmp.");
+    let prefix = format!(".{name}.tmp.{}.", temp_host_id());
     let Ok(entries) = fs::read_dir(dir) else {
         return;
     };

@@ -20,6 +20,24 @@ pub const SECRET_KEY_HEADER: &str = "mpc-compile ed25519 secret key";
 /// Header line of a public key file.
 pub const PUBLIC_KEY_HEADER: &str = "mpc-compile ed25519 public key";
 
+/// Largest key file read (bytes): `keygen` writes 96, so a larger one is not a key file (and
+/// `--key /dev/zero` is never read without end).
+pub const MAX_KEY_FILE: u64 = 4096;
+
+/// `Some("secret key")` or `Some("public key")` when `path` names an existing regular file in
+/// the key file format `keygen` writes (its first non-blank line is [`SECRET_KEY_HEADER`] or
+/// [`PUBLIC_KEY_HEADER`]): the tools never write over one. Only a regular file of at most
+/// [`MAX_KEY_FILE`] bytes is read; anything else is no key file.
+pub fn key_file_kind(path: &std::path::Path) -> Option<&'static str> {
+    let bytes = crate::input::read_bounded(path, MAX_KEY_FILE).ok()?;
+    let text = String::from_utf8_lossy(&bytes);
+    match text.lines().map(str::trim).find(|l| !l.is_empty())? {
+        SECRET_KEY_HEADER => Some("secret key"),
+        PUBLIC_KEY_HEADER => Some("public key"),
+        _ => None,
+    }
+}
+
 /// An Ed25519 secret key that signs tables.
 pub struct Ed25519Signer {
     key: SigningKey,

@@ -304,8 +304,10 @@ impl TableBytes {
     pub fn load(dir: &std::path::Path, kind: ControllerKind, case: u8) -> Result<Self, SimError> {
         // An unknown case is a bad argument, not a missing file.
         spring_case(case)?;
+        // A regular file of at most MAX_TABLE_BYTES (a FIFO, /dev/zero or a huge file is
+        // refused before it is read).
         let read = |p: &std::path::Path| {
-            std::fs::read(p).map_err(|e| {
+            crate::input::read_bounded(p, crate::input::MAX_TABLE_BYTES).map_err(|e| {
                 SimError::Input(format!(
                     "cannot read table {}: {e} (build it with `make tables`, or give --tables DIR)",
                     p.display()

@@ -198,7 +198,7 @@ pub fn sweep(compiler: &Path, tables: &Path, out: &Path) -> Result<String, SimEr
                 String::from_utf8_lossy(&status.stderr).trim()
             )));
         }
-        let fast = std::fs::read(&bin)
+        let fast = crate::input::read_bounded(&bin, crate::input::MAX_TABLE_BYTES)
             .map_err(|e| SimError::Input(format!("cannot read {}: {e}", bin.display())))?;
         let table =
             Table::parse(&fast).map_err(|e| SimError::Input(format!("{}: {e}", bin.display())))?;
