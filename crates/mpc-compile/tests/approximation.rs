@@ -203,6 +203,24 @@ fn a_budget_reached_before_the_tolerance_fails_unless_the_bound_is_accepted() {
     .unwrap();
     let rec = &accepted.approximation[0];
     assert!(rec.bound_abs > 1e-6, "{rec:?}");
+    // --accept-bound --certify certifies the bound the table carries, not the spec's
+    // tolerance the build did not reach.
+    let certified = compile(
+        &problem,
+        &CompileOptions {
+            accept_bound: true,
+            certify: true,
+            ..CompileOptions::default()
+        },
+        &Silent,
+    )
+    .unwrap();
+    let cert = certified.report.first_stage_certificate.as_ref().unwrap();
+    assert!(
+        cert.passed(mpc_compile::tolerances::CERTIFY_ACCEPT),
+        "{}",
+        cert.summary()
+    );
     assert!(accepted.controller.region_count() <= 20);
     let tail = TailSections {
         approximation: Some(&accepted.approximation),
@@ -210,12 +228,16 @@ fn a_budget_reached_before_the_tolerance_fails_unless_the_bound_is_accepted() {
     };
     let bytes =
         write_scheduled_table_tail(&accepted.controller, &WriteOptions::default(), &tail).unwrap();
-    // verify judges the table by the bound it carries.
+    // verify takes its allowance from the spec, not from the bound the table carries: a
+    // table whose bound exceeds the spec's tolerance does not meet its spec.
     let report = verify(&problem, &bytes, 300, 5).unwrap();
-    assert!(report.passed, "{report:?}");
+    assert!(!report.passed, "{report:?}");
     assert!(
-        report.max_suboptimality <= rec.bound_abs + 1e-6,
-        "{report:?} {rec:?}"
+        report
+            .structure
+            .iter()
+            .any(|s| s.contains("exceeds the spec's tolerance") && s.contains("--accept-bound")),
+        "{report:?}"
     );
 }
 

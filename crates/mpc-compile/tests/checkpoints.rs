@@ -517,3 +517,195 @@ fn work_dir_flags_are_checked() {
     assert!(stderr(&o).contains("does not exist"), "{}", stderr(&o));
     assert!(!out.exists());
 }
+
+/// The header of a checkpoint as bincode writes it (format, compiler version, spec hash,
+/// options hash, unit): decoded only to find where the payload starts.
+type CheckpointHeader = (u32, String, [u8; 32], [u8; 32], mpc_compile::dp::UnitKey);
+
+/// The checkpoint layout of docs/cluster.md: magic, header, payload, SHA-256 of the rest.
+const CHECKPOINT_MAGIC: &[u8] = b"MPCCKPT\0";
+
+/// `(magic + header, payload)` of a checkpoint file's bytes.
+fn split_checkpoint(bytes: &[u8]) -> (Vec<u8>, Vec<u8>) {
+    assert!(bytes.starts_with(CHECKPOINT_MAGIC));
+    let body = &bytes[..bytes.len() - 32];
+    let rest = &body[CHECKPOINT_MAGIC.len()..];
+    let (_, used): (CheckpointHeader, usize) =
+        bincode::serde::decode_from_slice(rest, bincode::config::standard()).unwrap();
+    let head = CHECKPOINT_MAGIC.len() + used;
+    (body[..head].to_vec(), body[head..].to_vec())
+}
+
+/// A checkpoint of `head` and `payload` with its digest recomputed, as a hostile or careless
+/// user could write it: the envelope checks, only the payload can tell.
+fn refixed_checkpoint(head: &[u8], payload: &[u8]) -> Vec<u8> {
+    use sha2::Digest;
+    let mut bytes = head.to_vec();
+    bytes.extend_from_slice(payload);
+    let digest = sha2::Sha256::digest(&bytes);
+    bytes.extend_from_slice(&digest);
+    bytes
+}
+
+/// besselmann_lpv reduced to one state (same horizon, inputs and options).
+const ONE_STATE_SPEC: &str = r#"
+[problem]
+name = "one_state"
+norm = "inf"
+horizon = 3
+polya_degree = 1
+input_degree = 1
+vertex_penalty = 0.001
+cost_bound = 1e4
+
+[system]
+A = [[[0.85]], [[0.65]]]
+B = [[[1.0]], [[-1.0]]]
+
+[state]
+lower = [-10.0]
+upper = [8.0]
+
+[input]
+lower = [-0.5]
+upper = [1.0]
+
+[cost]
+Q = [[1.0]]
+R = [[0.01]]
+P = [[1.0]]
+"#;
+
+#[test]
+fn checkpoint_payloads_with_a_recomputed_digest_are_checked_before_use() {
+    use mpc_compile::dp::checkpoint::StageUnit;
+    let dir = scratch("payloads");
+    let spec = spec_path("besselmann_lpv.toml");
+    let good = dir.join("good");
+    let reference = dir.join("reference.bin");
+    ok(&[
+        "build",
+        s(&spec),
+        "-o",
+        s(&reference),
+        "--work-dir",
+        s(&good),
+    ]);
+    let one_state = dir.join("one_state.toml");
+    std::fs::write(&one_state, ONE_STATE_SPEC).unwrap();
+    let one_state_work = dir.join("one_state_work");
+    ok(&[
+        "build",
+        s(&one_state),
+        "-o",
+        s(&dir.join("one_state.bin")),
+        "--work-dir",
+        s(&one_state_work),
+    ]);
+    let file = "stage1-piece0.ckpt";
+    let (head, payload) = split_checkpoint(&std::fs::read(good.join(file)).unwrap());
+    let config = bincode::config::standard();
+    let (unit, _): (StageUnit, usize) =
+        bincode::serde::decode_from_slice(&payload, config).unwrap();
+    let edited = |edit: &dyn Fn(&mut StageUnit)| {
+        let mut u = unit.clone();
+        edit(&mut u);
+        bincode::serde::encode_to_vec(&u, config).unwrap()
+    };
+    let (_, one_state_payload) =
+        split_checkpoint(&std::fs::read(one_state_work.join(file)).unwrap());
+    let rows = unit.cost_to_go.feasible.b.len();
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        // An nz = 1 payload under this spec's header (issue 25 M4: an index out of bounds).
+        (
+            "one-state payload",
+            one_state_payload,
+            "coefficients, expected",
+        ),
+        (
+            "NaN in J",
+            edited(&|u| u.cost_to_go.pieces[0].1 = f64::NAN),
+            "not finite",
+        ),
+        (
+            "-inf in X",
+            edited(&|u| u.cost_to_go.feasible.b[0] = f64::NEG_INFINITY),
+            "non-finite",
+        ),
+        // Values and sets a build would not have computed (M5).
+        (
+            "J raised",
+            edited(&|u| {
+                for p in &mut u.cost_to_go.pieces {
+                    p.1 += 0.5;
+                }
+            }),
+            "stage 1 piece 0",
+        ),
+        (
+            "X shrunk",
+            edited(&|u| {
+                for b in &mut u.cost_to_go.feasible.b[..rows] {
+                    *b *= 0.5;
+                }
+            }),
+            "stage 1 piece 0",
+        ),
+    ];
+    for (what, payload, reason) in cases {
+        let work = dir.join(what.replace([' ', '='], "_"));
+        copy_dir(&good, &work);
+        std::fs::write(work.join(file), refixed_checkpoint(&head, &payload)).unwrap();
+        // merge and run-part trust checkpoints only: a clear error, exit code 1, no panic.
+        let merged = work.join("merged.bin");
+        let o = run(&["merge", s(&spec), "--work-dir", s(&work), "-o", s(&merged)]);
+        assert_eq!(o.status.code(), Some(1), "{what}: merge: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(file) && stderr(&o).contains(reason),
+            "{what}: {}",
+            stderr(&o)
+        );
+        assert!(!merged.exists(), "{what}");
+        let o = run(&[
+            "run-part",
+            s(&spec),
+            "--work-dir",
+            s(&work),
+            "--stage",
+            "0",
+            "--part",
+            "0",
+        ]);
+        assert_eq!(o.status.code(), Some(1), "{what}: run-part: {}", stderr(&o));
+        assert!(stderr(&o).contains(file), "{what}: {}", stderr(&o));
+        // build --resume --certify warns, computes the unit again and writes the table (the
+        // first stage computed from it, not resumed: a payload used would show in the table).
+        for e in std::fs::read_dir(&work).unwrap() {
+            let path = e.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy().into_owned();
+            if name.starts_with("stage0-") {
+                std::fs::remove_file(path).unwrap();
+            }
+        }
+        let table = work.join("t.bin");
+        let log = ok(&[
+            "build",
+            s(&spec),
+            "-o",
+            s(&table),
+            "--work-dir",
+            s(&work),
+            "--resume",
+            "--certify",
+        ]);
+        assert!(
+            log.contains("warning") && log.contains(file) && log.contains(reason),
+            "{what}: {log}"
+        );
+        assert_eq!(
+            std::fs::read(&table).unwrap(),
+            std::fs::read(&reference).unwrap(),
+            "{what}"
+        );
+    }
+}

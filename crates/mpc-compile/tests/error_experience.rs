@@ -743,7 +743,8 @@ fn plan_run_part_and_merge_errors() {
             ],
             &["stage 9", "mpc-compile plan"],
         ),
-        // Stage 0 needs stage 1's checkpoint, which nothing has written yet.
+        // Stage 0 needs stage 1's checkpoint, which is checked against stage 2's: nothing
+        // has written them yet, and the one to run first is named.
         user(
             &[
                 "run-part",
@@ -755,7 +756,7 @@ fn plan_run_part_and_merge_errors() {
                 "--part",
                 "0",
             ],
-            &["stage 1", "run-part"],
+            &["stage 2", "run-part"],
         ),
         usage(
             &["run-part", &spec, "--work-dir", &w, "--stage", "0"],

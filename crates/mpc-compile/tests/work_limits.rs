@@ -104,6 +104,14 @@ fn box_state_set_with_many_corners_is_refused_at_once() {
     let (o, _, out) = build(&s, &["--max-box-corners", "8"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(out.exists());
+    // The largest flag cannot lift the memory ceiling (nz = 32, the runtime's largest:
+    // 2^32 corners, 3.8 TB, an abort in the allocator before it was refused).
+    let s = write_spec("nz32", &spec(32, 1, 1, 0));
+    refused(
+        &s,
+        &["--max-box-corners", "18446744073709551615"],
+        &["2^32 = 4294967296", "at most 16 GiB"],
+    );
 }
 
 #[test]

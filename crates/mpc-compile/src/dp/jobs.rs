@@ -12,7 +12,10 @@
 
 use serde::Serialize;
 
-use super::checkpoint::{FirstStageUnit, StageUnit};
+use super::checkpoint::{
+    check_cell, check_first_stage_unit, check_stage_unit, FirstStageCheck, FirstStageUnit,
+    StageCheck, StageUnit,
+};
 use super::UnitKey;
 use super::{
     approximation_options, cell_key, combine_pieces, first_stage, first_stage_unit, piece_problems,
@@ -200,81 +203,125 @@ pub fn run_part(
     }
     let key = units.key(stage, part);
     let (piece, cell) = units.of_part(stage, part);
-    let done = if cell.is_some() {
-        checkpoints.load::<CellOutcome>(key).map(|u| u.is_some())
-    } else if stage == 0 {
-        checkpoints.load::<FirstStageUnit>(key).map(|u| u.is_some())
-    } else {
-        checkpoints.load::<StageUnit>(key).map(|u| u.is_some())
-    };
-    match done {
-        Ok(true) => return Ok(PartOutcome::AlreadyDone),
-        Ok(false) => {}
-        Err(e) => observer.warning(&format!("{e}; ignored, the part is computed again")),
-    }
-    let next = next_stage(problem, stage, checkpoints, observer)?;
+    // What the part's own checkpoint is checked against comes first: a part is done only
+    // when its checkpoint is valid, payload included (one that is not would be refused by
+    // the next stage's parts and by merge, and its job would never compute it again).
+    let next = next_stage(problem, stage, checkpoints, options, observer)?;
     let options = CompileOptions {
         checkpoints: Some(checkpoints.with_mode(CheckpointMode::Write)),
         keep_stage_mplps: false,
         ..options.clone()
     };
     let sub = piece_problems(problem).swap_remove(piece);
-    if let Some(cell) = cell {
-        let t0 = std::time::Instant::now();
-        let first = first_stage(problem, piece, sub, &next, &options)?;
-        let screening = (!options.no_row_screening).then_some(&first.screening);
-        let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
-        let outcome = explore_cell(&first.mplp, screening, &options.mplp, cell, &progress)
-            .map_err(|source| CompileError::Mplp { stage: 0, source })?;
-        checkpoints
-            .store(key, &outcome)
-            .map_err(CompileError::Checkpoint)?;
-        return Ok(match outcome {
-            CellOutcome::Explored(partial) => PartOutcome::CellExplored {
-                regions: partial.regions.len(),
-                seconds: t0.elapsed().as_secs_f64(),
-            },
-            CellOutcome::BoxTooSmall | CellOutcome::Outside => PartOutcome::CellEmpty,
-        });
-    }
-    let report = if stage == 0 {
+    let already_done = |done: Result<bool, super::CheckpointError>| match done {
+        Ok(done) => done,
+        Err(e) => {
+            observer.warning(&format!("{e}; ignored, the part is computed again"));
+            false
+        }
+    };
+    if stage == 0 {
         let first = first_stage(problem, piece, sub, &next, &options)?;
         let approximation = approximation_options(problem);
-        first_stage_unit(&first, piece, approximation.as_ref(), &options, observer)?.report
-    } else {
-        let state_set = HPolytope::new(problem.state_set.a.clone(), problem.state_set.b.clone())
-            .remove_redundant(1e-9);
-        stage_unit(&sub, piece, stage, &next, &state_set, &options, observer)?.report
+        if let Some(cell) = cell {
+            let cells = units.first_stage_cells;
+            let check = FirstStageCheck::new(piece, &first.mplp, None, cells, &options);
+            let done = checkpoints.load_checked::<CellOutcome>(key, |c| check_cell(c, &check));
+            if already_done(done.map(|u| u.is_some())) {
+                return Ok(PartOutcome::AlreadyDone);
+            }
+            let t0 = std::time::Instant::now();
+            let screening = (!options.no_row_screening).then_some(&first.screening);
+            let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
+            let outcome = explore_cell(&first.mplp, screening, &options.mplp, cell, &progress)
+                .map_err(|source| CompileError::Mplp { stage: 0, source })?;
+            checkpoints
+                .store(key, &outcome)
+                .map_err(CompileError::Checkpoint)?;
+            return Ok(match outcome {
+                CellOutcome::Explored(partial) => PartOutcome::CellExplored {
+                    regions: partial.regions.len(),
+                    seconds: t0.elapsed().as_secs_f64(),
+                },
+                CellOutcome::BoxTooSmall | CellOutcome::Outside => PartOutcome::CellEmpty,
+            });
+        }
+        let check = FirstStageCheck::new(piece, &first.mplp, approximation.as_ref(), 1, &options);
+        let done =
+            checkpoints.load_checked::<FirstStageUnit>(key, |u| check_first_stage_unit(u, &check));
+        if already_done(done.map(|u| u.is_some())) {
+            return Ok(PartOutcome::AlreadyDone);
+        }
+        let report =
+            first_stage_unit(&first, piece, approximation.as_ref(), &options, observer)?.report;
+        return Ok(PartOutcome::Computed(Box::new(report)));
+    }
+    let state_set = HPolytope::new(problem.state_set.a.clone(), problem.state_set.b.clone())
+        .remove_redundant(1e-9);
+    let check = StageCheck {
+        problem: &sub,
+        stage,
+        piece,
+        next: &next,
+        state_set: &state_set,
+        options: &options,
     };
+    let done = checkpoints.load_checked::<StageUnit>(key, |u| check_stage_unit(u, &check));
+    if already_done(done.map(|u| u.is_some())) {
+        return Ok(PartOutcome::AlreadyDone);
+    }
+    let report = stage_unit(&sub, piece, stage, &next, &state_set, &options, observer)?.report;
     Ok(PartOutcome::Computed(Box::new(report)))
 }
 
 /// `J_{j+1}`, `X_{j+1}` for stage `stage`: the terminal cost at `N − 1`, else the
-/// combination of every part of stage `j + 1` read from its checkpoint (all required).
+/// combination of every part of stage `j + 1` read from its checkpoint (all required), each
+/// checked against the stage after it ([`check_stage_unit`]), so stages `N − 1 … j + 1` are
+/// read in turn from the terminal cost on.
 fn next_stage(
     problem: &Problem,
     stage: usize,
     checkpoints: &Checkpoints,
+    options: &CompileOptions,
     observer: &dyn BuildObserver,
 ) -> Result<CostToGo, CompileError> {
-    if stage + 1 == problem.horizon {
-        return terminal_cost_to_go(problem);
+    use rayon::prelude::*;
+    let mut next = terminal_cost_to_go(problem)?;
+    if stage + 1 >= problem.horizon {
+        return Ok(next);
     }
     let required = checkpoints.with_mode(CheckpointMode::Require);
-    let parts = (0..piece_problems_count(problem))
-        .map(|piece| {
-            let unit = unit_key(stage + 1, piece);
-            match required_or_resumed::<StageUnit>(&required, unit, observer)? {
-                Some(u) => Ok(u.cost_to_go),
-                // (Require mode reports a missing file as an error; kept total anyway.)
-                None => Err(CompileError::MissingUnit {
-                    stage: stage + 1,
+    let subs = piece_problems(problem);
+    let state_set = HPolytope::new(problem.state_set.a.clone(), problem.state_set.b.clone())
+        .remove_redundant(1e-9);
+    for later in (stage + 1..problem.horizon).rev() {
+        let parts = subs
+            .par_iter()
+            .enumerate()
+            .map(|(piece, sub)| {
+                let check = StageCheck {
+                    problem: sub,
+                    stage: later,
                     piece,
-                    part: piece,
-                    reason: "missing".into(),
-                }),
-            }
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    combine_pieces(stage + 1, &parts)
+                    next: &next,
+                    state_set: &state_set,
+                    options,
+                };
+                let check = |u: &StageUnit| check_stage_unit(u, &check);
+                let unit = unit_key(later, piece);
+                match required_or_resumed::<StageUnit>(&required, unit, observer, &check)? {
+                    Some(u) => Ok(u.cost_to_go),
+                    // (Require mode reports a missing file as an error; kept total anyway.)
+                    None => Err(CompileError::MissingUnit {
+                        stage: later,
+                        piece,
+                        part: piece,
+                        reason: "missing".into(),
+                    }),
+                }
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        next = combine_pieces(later, &parts)?;
+    }
+    Ok(next)
 }

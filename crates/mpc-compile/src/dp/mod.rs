@@ -213,7 +213,8 @@ pub enum CompileError {
     #[error(
         "nz = {nz} states (system.A[0]): the mpLP's region geometry starts from the 2^{nz} = {corners} \
          corners of the parameter box (about {gb:.1} GB), above the limit of {limit} corners; \
-         reduce the state dimension, or raise the limit (build --max-box-corners)",
+         reduce the state dimension, or raise the limit (build --max-box-corners, at most \
+         16 GiB of corners)",
         gb = *bytes as f64 / 1e9
     )]
     TooManyBoxCorners {
@@ -223,7 +224,7 @@ pub enum CompileError {
         corners: u64,
         /// Estimated bytes of the corner list.
         bytes: u64,
-        /// The limit in force.
+        /// The limit in force (the flag's, or the 16 GiB ceiling's when lower).
         limit: u64,
     },
 }
@@ -251,19 +252,28 @@ fn corner_bytes(nz: usize) -> u64 {
     24 * nz as u64 + 128
 }
 
-/// Refuse a problem whose mpLP parameter box has more than `limit` corners, before
-/// any stage is built: the region geometry of nz ≥ 3 lists every corner (2^nz).
+/// Most bytes the corner list of the box may take whatever `--max-box-corners` says: 16 GiB
+/// of the machines' 24 (a larger limit, up to 2^64 − 1, would otherwise abort in the
+/// allocator instead of being refused).
+pub const MAX_BOX_CORNER_BYTES: u64 = 16 << 30;
+
+/// Refuse a problem whose mpLP parameter box has more than `limit` corners, or whose corner
+/// list would exceed [`MAX_BOX_CORNER_BYTES`], before any stage is built: the region
+/// geometry of nz ≥ 3 lists every corner (2^nz).
 pub fn check_box_corners(problem: &Problem, limit: u64) -> Result<(), CompileError> {
     let nz = problem.nz;
     let corners = 1u64.checked_shl(nz as u32).unwrap_or(u64::MAX);
-    if corners <= limit {
+    let bytes = corners.saturating_mul(corner_bytes(nz));
+    // The largest number of corners within the byte ceiling.
+    let ceiling = MAX_BOX_CORNER_BYTES / corner_bytes(nz);
+    if corners <= limit && corners <= ceiling {
         return Ok(());
     }
     Err(CompileError::TooManyBoxCorners {
         nz,
         corners,
-        bytes: corners.saturating_mul(corner_bytes(nz)),
-        limit,
+        bytes,
+        limit: limit.min(ceiling),
     })
 }
 
@@ -871,12 +881,14 @@ pub fn first_stage_cells(problem: &Problem) -> Result<usize, CompileError> {
 fn known_cells(
     cells: usize,
     p: usize,
+    check: &checkpoint::FirstStageCheck,
     options: &CompileOptions,
     observer: &dyn BuildObserver,
 ) -> Result<Vec<Option<mplp::CellOutcome>>, CompileError> {
+    let check = |c: &mplp::CellOutcome| checkpoint::check_cell(c, check);
     (0..cells)
         .map(|cell| {
-            resumed(options, cell_key(p, cell), observer).map_err(|e| match e {
+            resumed(options, cell_key(p, cell), observer, &check).map_err(|e| match e {
                 CompileError::MissingUnit { reason, .. } => CompileError::MissingUnit {
                     stage: 0,
                     piece: p,
@@ -889,13 +901,15 @@ fn known_cells(
         .collect()
 }
 
-/// The checkpoint of `unit` when the options say to read one and it is valid. An invalid
-/// one is a warning (and the unit is computed again), except where checkpoints are
-/// required ([`CheckpointMode::Require`]): there a missing or invalid unit is an error.
+/// The checkpoint of `unit` when the options say to read one and it is valid (its envelope,
+/// and its payload by `check`). An invalid one is a warning (and the unit is computed
+/// again), except where checkpoints are required ([`CheckpointMode::Require`]): there a
+/// missing or invalid unit is an error.
 fn resumed<T: serde::de::DeserializeOwned>(
     options: &CompileOptions,
     unit: UnitKey,
     observer: &dyn BuildObserver,
+    check: &dyn Fn(&T) -> Result<(), String>,
 ) -> Result<Option<T>, CompileError> {
     let Some(checkpoints) = &options.checkpoints else {
         return Ok(None);
@@ -903,7 +917,7 @@ fn resumed<T: serde::de::DeserializeOwned>(
     if checkpoints.mode() == CheckpointMode::Write {
         return Ok(None);
     }
-    required_or_resumed(checkpoints, unit, observer)
+    required_or_resumed(checkpoints, unit, observer, check)
 }
 
 /// [`resumed`] for a given work directory, whatever its mode.
@@ -911,6 +925,7 @@ fn required_or_resumed<T: serde::de::DeserializeOwned>(
     checkpoints: &Checkpoints,
     unit: UnitKey,
     observer: &dyn BuildObserver,
+    check: &dyn Fn(&T) -> Result<(), String>,
 ) -> Result<Option<T>, CompileError> {
     let required = checkpoints.mode() == CheckpointMode::Require;
     let missing = |reason: String| CompileError::MissingUnit {
@@ -919,7 +934,7 @@ fn required_or_resumed<T: serde::de::DeserializeOwned>(
         part: unit.part.unwrap_or(unit.piece) as usize,
         reason,
     };
-    match checkpoints.load(unit) {
+    match checkpoints.load_checked(unit, check) {
         Ok(Some(value)) => {
             observer.unit_resumed(unit, &checkpoints.path(unit));
             Ok(Some(value))
@@ -964,7 +979,16 @@ fn stage_unit(
     observer: &dyn BuildObserver,
 ) -> Result<PieceStage, CompileError> {
     let key = unit_key(stage, piece);
-    if let Some(unit) = resumed::<checkpoint::StageUnit>(options, key, observer)? {
+    let check = checkpoint::StageCheck {
+        problem: sub,
+        stage,
+        piece,
+        next,
+        state_set,
+        options,
+    };
+    let check = |u: &checkpoint::StageUnit| checkpoint::check_stage_unit(u, &check);
+    if let Some(unit) = resumed::<checkpoint::StageUnit>(options, key, observer, &check)? {
         return Ok(PieceStage {
             report: unit.report,
             cost_to_go: unit.cost_to_go,
@@ -1006,12 +1030,15 @@ fn first_stage_unit(
     observer: &dyn BuildObserver,
 ) -> Result<checkpoint::FirstStageUnit, CompileError> {
     let key = unit_key(0, p);
+    let whole_check = checkpoint::FirstStageCheck::new(p, &first.mplp, approximation, 1, options);
+    let check =
+        |u: &checkpoint::FirstStageUnit| checkpoint::check_first_stage_unit(u, &whole_check);
     // An exact first stage is made of its cells: `merge` needs them, not the whole.
     let whole = match (&options.checkpoints, approximation) {
         (Some(c), None) if c.mode() == CheckpointMode::Require => {
-            required_or_resumed(&c.with_mode(CheckpointMode::Resume), key, observer)?
+            required_or_resumed(&c.with_mode(CheckpointMode::Resume), key, observer, &check)?
         }
-        _ => resumed(options, key, observer)?,
+        _ => resumed(options, key, observer, &check)?,
     };
     if let Some(unit) = whole {
         return Ok(unit);
@@ -1022,7 +1049,8 @@ fn first_stage_unit(
     let (solution, approximation) = match approximation {
         None => {
             let cells = mplp::grid_cells(first.mplp.nx());
-            let known = known_cells(cells, p, options, observer)?;
+            let cell_check = checkpoint::FirstStageCheck::new(p, &first.mplp, None, cells, options);
+            let known = known_cells(cells, p, &cell_check, options, observer)?;
             // Each cell explored here is checkpointed as it finishes (a resumed build
             // explores only the cells it lacks).
             let write_error = std::sync::Mutex::new(None);
@@ -1257,10 +1285,22 @@ pub fn compile(
     let certificates: Vec<Option<mplp::RegionCertificate>> = solved
         .par_iter()
         .zip(&pass.pieces)
-        .map(|((solution, _, _), first)| {
+        .map(|((solution, _, reached), first)| {
             options.certify.then(|| match &approximation {
                 None => mplp::certify_screened(&first.mplp, Some(&first.screening), solution),
-                Some(a) => mplp::certify_approximation(&first.mplp, solution, a),
+                // Against the bound the table will carry: the spec's tolerance, or the
+                // larger bound a build under `--accept-bound` reached.
+                Some(a) => {
+                    let claimed = reached.as_ref().map_or_else(
+                        || a.clone(),
+                        |r| mplp::ApproximationOptions {
+                            tolerance_abs: a.tolerance_abs.max(r.bound_abs),
+                            tolerance_rel: a.tolerance_rel.max(r.bound_rel),
+                            ..a.clone()
+                        },
+                    );
+                    mplp::certify_approximation(&first.mplp, solution, &claimed)
+                }
             })
         })
         .collect();
