@@ -206,3 +206,47 @@ fn reordered_pieces_are_refused() {
     let rep = verify(&problem, &bytes, 100, 2).unwrap();
     assert!(!rep.passed && !rep.structure.is_empty(), "{rep:?}");
 }
+
+/// The largest ball in a region `h ẑ <= k` (nz = 2), by the radius each row allows at the
+/// region's vertex average: only to order regions by size.
+fn region_size(r: &mpc_compile::table::Region) -> f64 {
+    let rows = r.k.len();
+    let norms: Vec<f64> = (0..rows)
+        .map(|i| (r.h[2 * i].powi(2) + r.h[2 * i + 1].powi(2)).sqrt())
+        .collect();
+    let g = mpc_compile::geometry::HPolytope::new(
+        (0..rows)
+            .map(|i| vec![r.h[2 * i] / norms[i], r.h[2 * i + 1] / norms[i]])
+            .collect(),
+        (0..rows).map(|i| r.k[i] / norms[i]).collect(),
+    );
+    g.chebyshev_ball().map_or(0.0, |(_, radius)| radius)
+}
+
+#[test]
+fn a_law_changed_in_a_region_no_sample_reaches_is_found() {
+    let problem = spec("besselmann_lpv.toml");
+    let mut c = stored("besselmann_lpv.bin");
+    // The smallest region gets the law of the largest one (a valid layout, values kept).
+    let regions = &c.pieces[0].controller.regions;
+    let by_size =
+        |a: &usize, b: &usize| region_size(&regions[*a]).total_cmp(&region_size(&regions[*b]));
+    let small = (0..regions.len()).min_by(by_size).unwrap();
+    let large = (0..regions.len()).max_by(by_size).unwrap();
+    let law = regions[large].law;
+    assert_ne!(regions[small].law, law);
+    c.pieces[0].controller.regions[small].law = law;
+    let forged = write(&c, None);
+    // One sample: the region check alone must find it.
+    let rep = verify(&problem, &forged, 1, 1).unwrap();
+    assert!(!rep.passed, "{rep:?}");
+    assert_eq!(rep.region_failure_count, 1, "{rep:?}");
+    assert!(
+        rep.region_failures[0].contains(&format!("piece 0 region {small} ")),
+        "{rep:?}"
+    );
+    // The original passes the same check.
+    let original = std::fs::read(common::table_path("besselmann_lpv.bin")).unwrap();
+    let rep = verify(&problem, &original, 1, 1).unwrap();
+    assert!(rep.passed && rep.regions_checked == 55, "{rep:?}");
+}

@@ -72,6 +72,21 @@ pub fn run(
             "cost of the applied law above the optimum: at most {:.3e} (absolute), {:.3e} (relative, where J* > 0)",
             report.max_suboptimality, report.max_relative_suboptimality
         );
+        outln!(
+            "regions checked at their centre: {} ({} without interior skipped), {} failed",
+            report.regions_checked,
+            report.regions_empty,
+            report.region_failure_count
+        );
+        for line in &report.region_failures {
+            outln!("  {line}");
+        }
+        if report.region_failure_count > report.region_failures.len() {
+            outln!(
+                "  ... and {} more",
+                report.region_failure_count - report.region_failures.len()
+            );
+        }
         outln!("{}", if report.passed { "PASSED" } else { "FAILED" });
     }
     Ok(if report.passed {

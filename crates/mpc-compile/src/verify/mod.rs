@@ -18,9 +18,16 @@
 //!   (`max_input_mismatch`), so the law the LP checked is the law that runs;
 //! * the applied input `u(θ)` must satisfy `U` and put every disturbed successor
 //!   in `X_1` at the sampled θ (`max_constraint_violation`).
+//!
+//! Then every region of every piece is checked at its Chebyshev centre ([`RegionCheck`]):
+//! the LP feasible there, the region's law feasible and optimal (within the spec's
+//! allowance), its stored value the optimum. A change in a region that no sample reaches is
+//! found there.
 
+mod regions;
 mod structure;
 
+pub use regions::RegionCheck;
 pub use structure::structure_mismatches;
 
 use crate::dense::dot;
@@ -57,6 +64,14 @@ pub struct VerifyReport {
     pub max_relative_suboptimality: f64,
     /// Largest violation of U and of `successor ∈ X_1` by the applied input.
     pub max_constraint_violation: f64,
+    /// Regions checked at their centre (see [`RegionCheck`]).
+    pub regions_checked: usize,
+    /// Regions without interior (never evaluated), not checked.
+    pub regions_empty: usize,
+    /// Regions whose check failed, and the first of them by name.
+    pub region_failure_count: usize,
+    /// The first failed regions, each with what is wrong.
+    pub region_failures: Vec<String>,
     /// Samples where the reference LP solver failed (not counted above).
     pub solver_failures: usize,
     /// Largest `|u_runtime − Σ_α λ^α (F_α ẑ + g_α)|` (λ and α from the spec), relative to
@@ -222,6 +237,17 @@ pub fn verify_with(
             .as_ref()
             .map_or(0.0, |a| a.tolerance_abs.max(a.tolerance_rel * optimum))
     };
+    // The part of `found − optimum` not covered by the spec's tolerance, relative.
+    let beyond = |found: f64, optimum: f64| -> f64 {
+        let allowed = allowed_excess(optimum);
+        let excess = found - optimum;
+        let out = if excess < 0.0 {
+            -excess
+        } else {
+            (excess - allowed).max(0.0)
+        };
+        out / (1.0 + optimum.abs())
+    };
     let left_inverses: Vec<Vec<Vec<f64>>> = pass
         .pieces
         .iter()
@@ -259,17 +285,6 @@ pub fn verify_with(
             .partition(located.piece)
             .ok_or_else(|| VerifyError::Table("piece".into()))?;
         let (lp, layout) = (&piece.mplp, &piece.layout);
-        // The part of `found − optimum` not covered by the spec's tolerance, relative.
-        let beyond = |found: f64, optimum: f64| -> f64 {
-            let allowed = allowed_excess(optimum);
-            let excess = found - optimum;
-            let out = if excess < 0.0 {
-                -excess
-            } else {
-                (excess - allowed).max(0.0)
-            };
-            out / (1.0 + optimum.abs())
-        };
         let n_dec = lp.nz();
         let mut zhat = vec![0.0; nz];
         for (j, &t) in theta.iter().enumerate() {
@@ -383,7 +398,14 @@ pub fn verify_with(
             _ => rep.solver_failures += 1,
         }
     }
+    let regions = regions::check_regions(&pass, &table, nu, &beyond);
+    rep.regions_checked = regions.checked;
+    rep.regions_empty = regions.empty;
+    rep.region_failure_count = regions.failure_count;
+    rep.region_failures = regions.failures;
+    rep.solver_failures += regions.solver_failures;
     rep.passed = rep.outside_but_feasible == 0
+        && rep.region_failure_count == 0
         && rep.inside_but_infeasible == 0
         && rep.max_value_gap <= VERIFY_VALUE_GAP
         && rep.max_constraint_violation <= VERIFY_VIOLATION

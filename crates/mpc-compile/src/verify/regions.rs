@@ -1,0 +1,317 @@
+//! Every region of the table checked at an interior point, so that a law, value or region
+//! changed where no random sample falls is found too.
+//!
+//! For each region of each piece: its Chebyshev centre ẑ (the table's own rows say where
+//! the region is; the truth at ẑ comes from the spec), the first-stage LP of the spec's
+//! piece at ẑ, and the same LP with every `u_α` fixed to the region's law at ẑ. The LP must
+//! be feasible (a region outside the feasible set is refused), the fixed law must be
+//! feasible and reach the optimum (within the spec's allowance, as for the samples), and
+//! a stored value must equal the optimum. The LPs are solved by the compiler's dual simplex,
+//! warm-started from region to region (clarabel, the sampled check's solver, would take
+//! about 30 s for the 4 556 regions of a UR5 fast table; the simplex takes a fraction of a
+//! second); the sampled check stays the independent one.
+
+use mpc_runtime::Table;
+use rayon::prelude::*;
+
+use crate::dense::dot;
+use crate::dp::{BackwardPass, CompileOptions};
+use crate::geometry::HPolytope;
+use crate::lp::simplex::{InequalityLp, SimplexOptions, SimplexOutcome};
+use crate::mplp::Mplp;
+use crate::tolerances::VERIFY_VALUE_GAP;
+
+/// Failures listed by name (the rest are counted).
+const LISTED_FAILURES: usize = 10;
+
+/// What the region check found (part of [`super::VerifyReport`]).
+#[derive(Clone, Debug, Default)]
+pub struct RegionCheck {
+    /// Regions checked at their centre.
+    pub checked: usize,
+    /// Regions without an interior (no ball of positive radius): no point is evaluated in
+    /// them, so nothing they hold is applied.
+    pub empty: usize,
+    /// Regions where the simplex gave no answer (not counted as checked).
+    pub solver_failures: usize,
+    /// Regions whose check failed.
+    pub failure_count: usize,
+    /// The first failures, each naming the piece, the region and what is wrong.
+    pub failures: Vec<String>,
+}
+
+/// What one LP solve found.
+enum AtPoint {
+    Optimal(f64),
+    Infeasible,
+    Unknown,
+}
+
+/// The first-stage LP of one piece with rows that can fix every `u_α` (inactive when their
+/// right-hand side is the box bound), solved at one parameter at a time.
+struct PieceLp<'a> {
+    mplp: &'a Mplp,
+    lp: InequalityLp,
+    /// Decision variables fixed by a law, in law order (monomial, then input).
+    fixed: Vec<usize>,
+    /// Rows before the bounding box.
+    m: usize,
+    big: f64,
+    settings: SimplexOptions,
+    warm: Vec<usize>,
+}
+
+impl<'a> PieceLp<'a> {
+    fn new(mplp: &'a Mplp, fixed: Vec<usize>, options: &CompileOptions) -> Self {
+        let n = mplp.c.len();
+        let m = mplp.g.len() + 2 * fixed.len();
+        let mut flat = Vec::with_capacity((m + 2 * n) * n);
+        for r in &mplp.g {
+            flat.extend_from_slice(r);
+        }
+        for &k in &fixed {
+            for sign in [1.0, -1.0] {
+                let start = flat.len();
+                flat.resize(start + n, 0.0);
+                flat[start + k] = sign;
+            }
+        }
+        for i in 0..n {
+            for sign in [1.0, -1.0] {
+                let start = flat.len();
+                flat.resize(start + n, 0.0);
+                flat[start + i] = sign;
+            }
+        }
+        let lp = InequalityLp::from_flat(&mplp.c, flat);
+        let warm = lp.box_start_basis(m);
+        Self {
+            mplp,
+            lp,
+            fixed,
+            m,
+            big: options.mplp.big,
+            settings: options.mplp.simplex,
+            warm,
+        }
+    }
+
+    /// `min c'y` at parameter `x`, with the fixed variables at `values` when given.
+    fn at(&mut self, x: &[f64], values: Option<&[f64]>) -> AtPoint {
+        let p = self.mplp;
+        let n = p.c.len();
+        let mut h = Vec::with_capacity(self.m + 2 * n);
+        h.extend(p.w.iter().zip(&p.s).map(|(w, s)| w + dot(s, x)));
+        for k in 0..self.fixed.len() {
+            match values {
+                Some(v) => {
+                    h.push(v[k]);
+                    h.push(-v[k]);
+                }
+                None => {
+                    h.push(self.big);
+                    h.push(self.big);
+                }
+            }
+        }
+        h.resize(self.m + 2 * n, self.big);
+        let mut out = self.lp.solve(&h, &self.warm, &self.settings);
+        if matches!(out, SimplexOutcome::BadStart | SimplexOutcome::Failed(_)) {
+            out = self
+                .lp
+                .solve(&h, &self.lp.box_start_basis(self.m), &self.settings);
+        }
+        match out {
+            SimplexOutcome::Optimal(opt) => {
+                let binding = opt
+                    .basis
+                    .iter()
+                    .zip(&opt.lambda)
+                    .any(|(&r, &l)| r >= self.m && l > 1e-9);
+                self.warm = opt.basis;
+                if binding {
+                    return AtPoint::Unknown;
+                }
+                AtPoint::Optimal(opt.value)
+            }
+            SimplexOutcome::Infeasible { .. } => AtPoint::Infeasible,
+            _ => AtPoint::Unknown,
+        }
+    }
+}
+
+/// Check every region of `table` against the spec's first-stage LPs in `pass`;
+/// `beyond(found, optimum)` is the relative excess not covered by the spec's allowance.
+pub(super) fn check_regions(
+    pass: &BackwardPass,
+    table: &Table<'_>,
+    nu: usize,
+    beyond: &(dyn Fn(f64, f64) -> f64 + Sync),
+) -> RegionCheck {
+    let options = CompileOptions::default();
+    let per_piece: Vec<RegionCheck> = (0..pass.pieces.len())
+        .into_par_iter()
+        .map(|p| check_piece(pass, table, p, nu, beyond, &options))
+        .collect();
+    let mut all = RegionCheck::default();
+    for c in per_piece {
+        all.checked += c.checked;
+        all.empty += c.empty;
+        all.solver_failures += c.solver_failures;
+        all.failure_count += c.failure_count;
+        for f in c.failures {
+            if all.failures.len() < LISTED_FAILURES {
+                all.failures.push(f);
+            }
+        }
+    }
+    all
+}
+
+fn check_piece(
+    pass: &BackwardPass,
+    table: &Table<'_>,
+    p: usize,
+    nu: usize,
+    beyond: &(dyn Fn(f64, f64) -> f64 + Sync),
+    options: &CompileOptions,
+) -> RegionCheck {
+    let mut failure_count = 0;
+    let mut failures = Vec::new();
+    let mut fail = |what: String| {
+        failure_count += 1;
+        if failures.len() < LISTED_FAILURES {
+            failures.push(what);
+        }
+    };
+    let piece = &pass.pieces[p];
+    let (mplp, layout) = (&piece.mplp, &piece.layout);
+    let Some(partition) = table.partition(p) else {
+        fail(format!("piece {p}: missing from the table"));
+        return RegionCheck {
+            failure_count,
+            failures,
+            ..RegionCheck::default()
+        };
+    };
+    let nz = mplp.nx();
+    let fixed: Vec<usize> = (0..layout.n_mono())
+        .flat_map(|a| (0..nu).map(move |i| (a, i)))
+        .map(|(a, i)| layout.u(a, i))
+        .collect();
+    let mut lp = PieceLp::new(mplp, fixed, options);
+    let mut empty = 0;
+    let mut solver_failures = 0;
+    let mut checked = 0;
+    for r in 0..partition.region_count() {
+        let Some(region) = partition.region(r) else {
+            fail(format!("piece {p} region {r}: not readable"));
+            continue;
+        };
+        let rows = region.rows();
+        let h: Vec<f64> = region.h().iter().collect();
+        let a: Vec<Vec<f64>> = (0..rows)
+            .map(|i| h[i * nz..(i + 1) * nz].to_vec())
+            .collect();
+        let b: Vec<f64> = region.k().iter().collect();
+        let Some((centre, _)) = HPolytope::new(a, b)
+            .normalized()
+            .chebyshev_ball()
+            .filter(|(c, r)| *r > 0.0 && c.iter().all(|x| x.is_finite()))
+        else {
+            empty += 1;
+            continue;
+        };
+        let name = || format!("piece {p} region {r} (centre ẑ = {centre:?})");
+        let optimum = match lp.at(&centre, None) {
+            AtPoint::Optimal(v) => v,
+            AtPoint::Infeasible => {
+                fail(format!(
+                    "{}: the first-stage LP is infeasible there: the region lies outside the \
+                     feasible set",
+                    name()
+                ));
+                continue;
+            }
+            AtPoint::Unknown => {
+                solver_failures += 1;
+                continue;
+            }
+        };
+        let Some(law) = partition.law(region.law()) else {
+            fail(format!(
+                "{}: its law {} is not in the table",
+                name(),
+                region.law()
+            ));
+            continue;
+        };
+        let mut values = Vec::with_capacity(layout.n_mono() * nu);
+        let mut complete = true;
+        for a in 0..layout.n_mono() {
+            let (Some(f), Some(g)) = (law.f(a), law.g(a)) else {
+                complete = false;
+                break;
+            };
+            let f: Vec<f64> = f.iter().collect();
+            for i in 0..nu {
+                match (f.get(i * nz..(i + 1) * nz), g.get(i)) {
+                    (Some(row), Some(gi)) => values.push(dot(row, &centre) + gi),
+                    _ => complete = false,
+                }
+            }
+        }
+        if !complete {
+            fail(format!("{}: its law has missing blocks", name()));
+            continue;
+        }
+        match lp.at(&centre, Some(&values)) {
+            AtPoint::Optimal(v) => {
+                let gap = beyond(v, optimum);
+                // (NaN fails.)
+                let within = gap <= VERIFY_VALUE_GAP;
+                if !within {
+                    fail(format!(
+                        "{}: the law costs {v:e} there, the optimum is {optimum:e} (beyond the \
+                         allowance by {gap:e} relative)",
+                        name()
+                    ));
+                    continue;
+                }
+            }
+            AtPoint::Infeasible => {
+                fail(format!(
+                    "{}: the law's input is infeasible there (the LP with it fixed has no \
+                     solution)",
+                    name()
+                ));
+                continue;
+            }
+            AtPoint::Unknown => {
+                solver_failures += 1;
+                continue;
+            }
+        }
+        if let (Some(va), Some(vb)) = (region.value_a(), region.value_b()) {
+            let va: Vec<f64> = va.iter().collect();
+            let stored = dot(&va, &centre) + vb;
+            let gap = beyond(stored, optimum);
+            let within = gap <= VERIFY_VALUE_GAP;
+            if !within {
+                fail(format!(
+                    "{}: the stored value is {stored:e}, the optimum {optimum:e}",
+                    name()
+                ));
+                continue;
+            }
+        }
+        checked += 1;
+    }
+    RegionCheck {
+        checked,
+        empty,
+        solver_failures,
+        failure_count,
+        failures,
+    }
+}
