@@ -95,6 +95,10 @@ pub const COVERAGE_GAP_ROUND_OFF: f64 = 1e-3;
 /// count as coplanar (no flip).
 pub const APPROXIMATE_FLIP_COPLANAR: f64 = 1e-10;
 
+/// Smallest positive `[approximation] tolerance_rel`: the relative accuracy of the LP values
+/// the refinement and its certificate compare (below it a triangle can fail with a gap of 0).
+pub const APPROXIMATION_MIN_REL: f64 = 1e-9;
+
 /// Largest row violation (scaled as by the certificate) of a triangle's law extended to a
 /// neighbour's vertex for the two to be merged into one region: the vertex solutions' own
 /// round-off, far below [`CERTIFY_ACCEPT`].

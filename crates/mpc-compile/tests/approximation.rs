@@ -265,6 +265,18 @@ fn bad_approximation_tables_are_refused_with_their_field() {
             "approximation.tolerance",
             "unknown key",
         ),
+        // A tolerance every law meets (the bound LP was reported infeasible), and one below
+        // the LPs' accuracy (the refinement stalled with a certified gap of 0).
+        (
+            "tolerance_abs = 1e10",
+            "approximation.tolerance_abs",
+            "not below problem.cost_bound",
+        ),
+        (
+            "tolerance_rel = 1e-12",
+            "approximation.tolerance_rel",
+            "relative accuracy of the LP",
+        ),
     ];
     for (table, path, fragment) in cases {
         let err = Problem::from_toml_str(&approx(&base, table), "bad.toml").expect_err(table);

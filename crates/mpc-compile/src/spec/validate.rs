@@ -333,7 +333,7 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Problem, SpecError>
         None => SchedulingSet::whole(ntheta),
     };
     let approximation = match &raw.approximation {
-        Some(a) => Some(approximation(ctx, a, nz)?),
+        Some(a) => Some(approximation(ctx, a, nz, p.cost_bound.value)?),
         None => None,
     };
     let q = c.q.value.clone();
@@ -443,6 +443,7 @@ fn approximation(
     ctx: Ctx<'_>,
     a: &super::schema::RawApproximation,
     nz: usize,
+    cost_bound: f64,
 ) -> Result<Approximation, SpecError> {
     use SpecErrorKind::Value;
     for t in [&a.tolerance_abs, &a.tolerance_rel].into_iter().flatten() {
@@ -454,6 +455,37 @@ fn approximation(
                 format!("a tolerance must be >= 0, found {}", t.value),
             ));
         }
+    }
+    if let Some(t) = a.tolerance_abs.as_ref().filter(|t| t.value >= cost_bound) {
+        return Err(err_at(
+            ctx,
+            Value,
+            t,
+            format!(
+                "tolerance_abs = {:e} is not below problem.cost_bound = {cost_bound:e}, the \
+                 largest cost a table holds: every law would meet it; give a tolerance below \
+                 the cost bound",
+                t.value
+            ),
+        ));
+    }
+    let min_rel = crate::tolerances::APPROXIMATION_MIN_REL;
+    if let Some(t) = a
+        .tolerance_rel
+        .as_ref()
+        .filter(|t| t.value > 0.0 && t.value < min_rel)
+    {
+        return Err(err_at(
+            ctx,
+            Value,
+            t,
+            format!(
+                "tolerance_rel = {:e} is below {min_rel:e}, the relative accuracy of the LP \
+                 values the certificate compares; give at least {min_rel:e}, or 0 with a \
+                 tolerance_abs (without [approximation] the first stage is exact)",
+                t.value
+            ),
+        ));
     }
     let tolerance_abs = a.tolerance_abs.as_ref().map_or(0.0, |t| t.value);
     let tolerance_rel = a.tolerance_rel.as_ref().map_or(0.0, |t| t.value);
