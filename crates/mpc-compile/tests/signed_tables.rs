@@ -289,6 +289,27 @@ fn keygen_sign_verify_signature_commands() {
     let o = verify(&signed, &key);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("secret key file"));
+
+    // export-c of a signed table says that the C source does not carry the signature.
+    let c_dir = d.join("c");
+    let export = |t: &Path| {
+        run(&[
+            "export-c".as_ref(),
+            t.as_os_str(),
+            "-o".as_ref(),
+            c_dir.as_os_str(),
+        ])
+    };
+    let o = export(&signed);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("does not carry the signature"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let o = export(&input);
+    assert!(o.status.success());
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("signature"));
 }
 
 /// The firmware example's signed table (feature `signed-table`): its golden table signed with

@@ -39,7 +39,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .output("-o", &c)
         .check()?;
     let bytes = read_table_bytes(&args.table)?;
-    parse_table(&args.table, &bytes)?;
+    let table = parse_table(&args.table, &bytes)?;
+    if table.signature().is_some() {
+        // The C source has the laws, regions and trees, not the signed bytes: nothing on
+        // the C side can check the signature, so say so rather than drop it silently.
+        eprintln!(
+            "mpc-compile: warning: '{}' is signed; the C source does not carry the signature \
+             (the C evaluator cannot check it: verify the table with `verify-signature` before \
+             exporting, and protect the firmware image instead)",
+            args.table.display()
+        );
+    }
     let src = export_c(&bytes, &args.name).map_err(|e| match e {
         ExportCError::BadPrefix(_) => anyhow!("--name: {e}"),
         _ => anyhow!("'{}': {e}", args.table.display()),
