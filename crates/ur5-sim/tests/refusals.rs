@@ -741,3 +741,46 @@ fn a_fast_table_with_swapped_pieces_is_refused() {
     assert!(!out.exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Adds `delta` to f64 number `index` of the section in the first piece (version 2) or the
+/// table (version 1), re-fixing the CRC.
+fn shift_f64_at(path: &Path, v1: usize, v2: usize, index: usize, delta: f64) {
+    let mut b = std::fs::read(path).unwrap_or_else(|e| panic!("{e}"));
+    let (off, len) = spans(&b, v1, v2)[0];
+    let at = off + 8 * index;
+    assert!(8 * index + 8 <= len, "section too short");
+    let x = f64::from_le_bytes(b[at..at + 8].try_into().unwrap_or([0; 8]));
+    b[at..at + 8].copy_from_slice(&(x + delta).to_le_bytes());
+    let crc = mpc_runtime::format::crc32(&b[12..]);
+    b[8..12].copy_from_slice(&crc.to_le_bytes());
+    mpc_runtime::Table::parse(&b).unwrap_or_else(|e| panic!("edited table must parse: {e}"));
+    std::fs::write(path, b).unwrap_or_else(|e| panic!("{e}"));
+}
+
+#[test]
+fn a_split_plane_moved_by_less_than_a_grid_step_is_refused_at_load() {
+    // The root plane's offset b (f64 number 2 of `a0 a1 b`) moved by 0.05: the 11 × 11 grid
+    // alone accepted it; the probes inside every region find the regions it misroutes.
+    for file in ["ur5_aux16_slow.bin", "ur5_aux16_fast_case2.bin"] {
+        let dir = aux16_tables("plane", |d| {
+            shift_f64_at(&d.join(file), TREE_PLANES.0, TREE_PLANES.1, 2, 0.05);
+        });
+        let (o, out) = run_aux16(&dir, "2");
+        let role = if file.contains("slow") {
+            "slow"
+        } else {
+            "fast"
+        };
+        assert_refused(
+            &o,
+            1,
+            &[
+                file,
+                &format!("{role} table is corrupt"),
+                "point-location tree gives",
+            ],
+        );
+        assert!(!out.exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -19,7 +19,10 @@
 //!   hashes are pinned in [`crate::control::spec_hashes`]), so that a table of another
 //!   variant renamed to this one's file name is refused;
 //! * the tree: [`Partition::locate`] (the tree) and [`Partition::locate_sequential`] must
-//!   return the same region on a grid over each piece's state box (the runtime's contract).
+//!   return the same region on a grid over each piece's state box (the runtime's contract),
+//!   and at points inside every region (its vertex centroid and a point near each vertex):
+//!   a split plane moved by less than a grid step misroutes the regions beside it, which the
+//!   grid alone would miss.
 
 use mpc_runtime::{EvalError, Partition, Table};
 
@@ -209,7 +212,73 @@ fn check_model(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), String>
     Ok(())
 }
 
-/// Tree and sequential search agree at every grid point of every piece.
+/// Where a probe near a vertex sits on the segment from the region's vertex centroid to the
+/// vertex (0: the centroid, 1: the vertex).
+const VERTEX_PROBE: f64 = 0.9;
+
+/// Vertices of the 2-D region `H ẑ <= k` (rows `[h0, h1]`): the intersections of pairs of
+/// rows that satisfy every row (to a margin relative to the data), without duplicates. Written
+/// here because ur5-sim uses the runtime only (no geometry library): regions have at most a
+/// few tens of rows, so the O(rows³) scan is cheap.
+fn region_vertices(h: &[[f64; 2]], k: &[f64]) -> Vec<[f64; 2]> {
+    let mut out: Vec<[f64; 2]> = Vec::new();
+    for i in 0..h.len() {
+        for j in i + 1..h.len() {
+            let det = h[i][0] * h[j][1] - h[i][1] * h[j][0];
+            let scale = (h[i][0].abs() + h[i][1].abs()) * (h[j][0].abs() + h[j][1].abs());
+            // (Parallel rows, or NaN, meet nowhere.)
+            let meet = det.abs() > 1e-12 * scale;
+            if !meet {
+                continue;
+            }
+            let x = [
+                (k[i] * h[j][1] - h[i][1] * k[j]) / det,
+                (h[i][0] * k[j] - k[i] * h[j][0]) / det,
+            ];
+            let inside = h.iter().zip(k).all(|(r, &b)| {
+                r[0] * x[0] + r[1] * x[1] - b <= 1e-9 * (1.0 + b.abs() + x[0].abs() + x[1].abs())
+            });
+            let seen = out
+                .iter()
+                .any(|v| (v[0] - x[0]).abs() + (v[1] - x[1]).abs() <= 1e-12 * (1.0 + x[0].abs()));
+            if inside && !seen && x.iter().all(|c| c.is_finite()) {
+                out.push(x);
+            }
+        }
+    }
+    out
+}
+
+/// Points strictly inside region `r` of `part`: its vertex centroid and, towards each vertex,
+/// the point [`VERTEX_PROBE`] of the way from the centroid (none for a region without area).
+fn interior_probes(part: &Partition<'_>, r: usize) -> Vec<[f64; 2]> {
+    let Some(region) = part.region(r) else {
+        return Vec::new();
+    };
+    let h: Vec<f64> = region.h().iter().collect();
+    let rows: Vec<[f64; 2]> = h.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
+    let k: Vec<f64> = region.k().iter().collect();
+    let vertices = region_vertices(&rows, &k);
+    if vertices.len() < 3 {
+        return Vec::new();
+    }
+    let n = vertices.len() as f64;
+    let c = [
+        vertices.iter().map(|v| v[0]).sum::<f64>() / n,
+        vertices.iter().map(|v| v[1]).sum::<f64>() / n,
+    ];
+    let mut probes = vec![c];
+    probes.extend(vertices.iter().map(|v| {
+        [
+            c[0] + VERTEX_PROBE * (v[0] - c[0]),
+            c[1] + VERTEX_PROBE * (v[1] - c[1]),
+        ]
+    }));
+    probes
+}
+
+/// Tree and sequential search agree at every grid point of every piece and at the interior
+/// probes of every region ([`interior_probes`]).
 fn check_tree(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), String> {
     let role = expected.role;
     let m = TREE_GRID_POINTS - 1;
@@ -230,18 +299,37 @@ fn check_tree(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), String> 
                 let by_tree = region_or_outside(part.locate(&zhat));
                 let by_scan = region_or_outside(part.locate_sequential(&zhat));
                 if by_tree != by_scan {
-                    return Err(format!(
-                        "{role} table is corrupt: in piece {p} at ẑ = ({:.4}, {:.4}) its point-location tree gives {} but its regions give {}",
-                        zhat[0],
-                        zhat[1],
-                        describe(by_tree),
-                        describe(by_scan)
-                    ));
+                    return Err(disagreement(role, p, &zhat, by_tree, by_scan));
+                }
+            }
+        }
+        for r in 0..part.region_count() {
+            for zhat in interior_probes(&part, r) {
+                let by_tree = region_or_outside(part.locate(&zhat));
+                let by_scan = region_or_outside(part.locate_sequential(&zhat));
+                if by_tree != by_scan {
+                    return Err(disagreement(role, p, &zhat, by_tree, by_scan));
                 }
             }
         }
     }
     Ok(())
+}
+
+fn disagreement(
+    role: &str,
+    p: usize,
+    zhat: &[f64; 2],
+    by_tree: Result<Option<usize>, String>,
+    by_scan: Result<Option<usize>, String>,
+) -> String {
+    format!(
+        "{role} table is corrupt: in piece {p} at ẑ = ({:.4}, {:.4}) its point-location tree gives {} but its regions give {}",
+        zhat[0],
+        zhat[1],
+        describe(by_tree),
+        describe(by_scan)
+    )
 }
 
 /// `Ok(Some(region))`, `Ok(None)` for outside every region, `Err` for anything else.
