@@ -250,3 +250,48 @@ fn a_law_changed_in_a_region_no_sample_reaches_is_found() {
     let rep = verify(&problem, &original, 1, 1).unwrap();
     assert!(rep.passed && rep.regions_checked == 55, "{rep:?}");
 }
+
+#[test]
+fn rebuild_accepts_only_the_compiled_table() {
+    use mpc_compile::verify::rebuild_mismatches;
+    let text = format!(
+        "{}\n[approximation]\ntolerance_abs = 0.05\ntolerance_rel = 0.01\n",
+        common::spec_text("besselmann_lpv.toml")
+    );
+    let problem = Problem::from_toml_str(&text, "approx.toml").unwrap();
+    let compiled = compile(&problem, &CompileOptions::default(), &Silent).unwrap();
+    let honest = write(&compiled.controller, Some(&compiled.approximation));
+    assert_eq!(
+        rebuild_mismatches(&problem, &honest).unwrap(),
+        Vec::<String>::new()
+    );
+    // Another law in one region: a table that may still meet the tolerance, not the
+    // compiled one.
+    let mut c = compiled.controller.clone();
+    let laws = c.pieces[0].controller.laws.len();
+    let region = &mut c.pieces[0].controller.regions[6];
+    region.law = (region.law + 1) % laws;
+    let other = rebuild_mismatches(&problem, &write(&c, Some(&compiled.approximation))).unwrap();
+    assert_eq!(
+        other,
+        vec!["piece 0 region 6: rows, law or value differ".to_string()]
+    );
+    // A bound other than the compiled one.
+    let mut records = compiled.approximation.clone();
+    records[0].bound_abs = 0.04;
+    let bound = rebuild_mismatches(&problem, &write(&compiled.controller, Some(&records))).unwrap();
+    assert!(
+        bound.len() == 1 && bound[0].contains("approximation section"),
+        "{bound:?}"
+    );
+    // The stored exact tables are what their specs compile to.
+    for name in ["besselmann_lpv", "ur5_aux16_fast_case2"] {
+        let problem = spec(&format!("{name}.toml"));
+        let bytes = std::fs::read(common::table_path(&format!("{name}.bin"))).unwrap();
+        assert_eq!(
+            rebuild_mismatches(&problem, &bytes).unwrap(),
+            Vec::<String>::new(),
+            "{name}"
+        );
+    }
+}

@@ -152,6 +152,11 @@ enum Command {
         /// (reads every row, no screening; for tables whose LPs have 10⁵–10⁶ rows).
         #[arg(long, value_enum, default_value_t = ReferenceArg::Clarabel)]
         reference: ReferenceArg,
+        /// Also compile the spec (deterministic) and require the table's pieces, regions,
+        /// laws, values and approximation bound to be the compiled ones, bit for bit (the
+        /// checks without it accept any table that meets the spec; costs one build).
+        #[arg(long)]
+        rebuild: bool,
     },
     /// Solve an mpLP given as JSON (MPT convention) and write its regions as JSON.
     SolveMplp {
@@ -288,7 +293,16 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             seed,
             json,
             reference,
-        } => verify::run(&spec, &table, samples, seed, json, reference.into()),
+            rebuild,
+        } => verify::run(
+            &spec,
+            &table,
+            samples,
+            seed,
+            json,
+            reference.into(),
+            rebuild,
+        ),
         Command::Inspect(args) => inspect::run(args),
         Command::Eval(args) => eval::run(args),
         Command::ExportJson(args) => export_json::run(args),

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use mpc_compile::spec::hex;
-use mpc_compile::verify::{verify_with, Reference};
+use mpc_compile::verify::{rebuild_mismatches, verify_with, Reference};
 
 use super::files::load_spec;
 use mpc_compile::table::{parse_table, read_table_bytes};
@@ -18,6 +18,7 @@ pub fn run(
     seed: u64,
     json: bool,
     reference: Reference,
+    rebuild: bool,
 ) -> anyhow::Result<ExitCode> {
     if samples == 0 {
         bail!("--samples must be at least 1 (a check of zero points proves nothing)");
@@ -34,10 +35,22 @@ pub fn run(
             hex(&problem.canonical_hash())
         );
     }
-    let report = verify_with(&problem, &bytes, samples, seed, reference)
+    let mut report = verify_with(&problem, &bytes, samples, seed, reference)
         .with_context(|| format!("{}", table.display()))?;
+    let rebuilt = if rebuild && report.structure.is_empty() {
+        let differences = rebuild_mismatches(&problem, &bytes)
+            .with_context(|| format!("{}: --rebuild", table.display()))?;
+        report.passed &= differences.is_empty();
+        Some(differences)
+    } else {
+        None
+    };
     if json {
-        outln!("{}", serde_json::to_string_pretty(&report)?);
+        let mut value = serde_json::to_value(&report)?;
+        if let Some(d) = &rebuilt {
+            value["rebuild_differences"] = serde_json::to_value(d)?;
+        }
+        outln!("{}", serde_json::to_string_pretty(&value)?);
     } else if !report.structure.is_empty() {
         outln!(
             "'{}' is not the table '{}' defines ({} difference{}; no sample drawn):",
@@ -86,6 +99,18 @@ pub fn run(
                 "  ... and {} more",
                 report.region_failure_count - report.region_failures.len()
             );
+        }
+        match &rebuilt {
+            Some(d) if d.is_empty() => {
+                outln!("rebuilt from the spec: the same pieces, regions, laws, values and bound")
+            }
+            Some(d) => {
+                outln!("rebuilt from the spec: not the table the spec compiles to:");
+                for line in d {
+                    outln!("  {line}");
+                }
+            }
+            None => {}
         }
         outln!("{}", if report.passed { "PASSED" } else { "FAILED" });
     }

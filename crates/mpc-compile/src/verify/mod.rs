@@ -24,9 +24,11 @@
 //! allowance), its stored value the optimum. A change in a region that no sample reaches is
 //! found there.
 
+mod rebuild;
 mod regions;
 mod structure;
 
+pub use rebuild::rebuild_mismatches;
 pub use regions::RegionCheck;
 pub use structure::structure_mismatches;
 
