@@ -5,7 +5,7 @@ export BIN := $(or $(CARGO_TARGET_DIR),target)/release
 SPECS := $(wildcard tables/specs/*.toml)
 TABLES := $(patsubst tables/specs/%.toml,tables/%.bin,$(SPECS))
 
-.PHONY: test toolchain lint tables specs check-tables check-specs bench bench-compile demo sweep test-slurm fuzz
+.PHONY: test toolchain lint tables specs check-tables check-specs bench bench-compile demo sweep test-slurm fuzz mutation-test
 
 ## Everything CI runs (a fresh clone needs nothing else but rustup or a Rust toolchain).
 ## `cargo test` has built the binaries for the integration tests already; building them again
@@ -72,6 +72,15 @@ FUZZ_SEED ?= 1
 fuzz:
 	FUZZ_SECONDS=$(FUZZ_SECONDS) FUZZ_SEED=$(FUZZ_SEED) $(CARGO) test -p mpc-runtime --profile fuzz \
 	  --test fuzz_mutation -- --ignored --nocapture
+
+## The standing mutation campaign of the table tools: MUTANTS CRC-fixed mutants of four tables
+## (seed SEED), every tool run on each, the count table printed (docs/reliability.md; not in
+## `test`, which runs its fixed-seed slice).
+MUTANTS ?= 3000
+SEED ?= 1
+mutation-test:
+	MUTANTS=$(MUTANTS) SEED=$(SEED) $(CARGO) test --release -p mpc-compile --test mutation_campaign \
+	  -- --ignored --nocapture long_campaign
 
 bench:
 	$(CARGO) bench -p mpc-compile -p mpc-runtime -p ur5-sim
