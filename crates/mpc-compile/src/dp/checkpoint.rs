@@ -664,7 +664,7 @@ pub(super) fn check_stage_unit(unit: &StageUnit, ctx: &StageCheck) -> Result<(),
     let rebuild = |e: String| format!("its stage LP cannot be rebuilt to check it: {e}");
     let builder =
         super::StageBuilder::new(ctx.problem, j, ctx.next).map_err(|e| rebuild(e.to_string()))?;
-    super::check_stage_size(&builder, ctx.problem, ctx.next, j, ctx.options)
+    super::limits::check_stage_size(&builder, ctx.problem, ctx.next, j, ctx.options)
         .map_err(|e| rebuild(e.to_string()))?;
     let stage_lp = builder
         .build(ctx.state_set)

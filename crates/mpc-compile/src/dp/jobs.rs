@@ -12,15 +12,16 @@
 
 use serde::Serialize;
 
+use super::backward::{combine_pieces, first_stage, piece_problems, terminal_cost_to_go};
 use super::checkpoint::{
     check_cell, check_first_stage_unit, check_stage_unit, FirstStageCheck, FirstStageUnit,
     StageCheck, StageUnit,
 };
-use super::UnitKey;
+use super::options::approximation_options;
+use super::units::{cell_key, first_stage_unit, required_or_resumed, stage_unit, unit_key};
 use super::{
-    approximation_options, cell_key, combine_pieces, first_stage, first_stage_unit, piece_problems,
-    required_or_resumed, stage_unit, terminal_cost_to_go, unit_key, BuildObserver, CheckpointMode,
-    Checkpoints, CompileError, CompileOptions, CostToGo, StageReport,
+    BuildObserver, CheckpointMode, Checkpoints, CompileError, CompileOptions, CostToGo,
+    StageReport, UnitKey,
 };
 use crate::geometry::HPolytope;
 use crate::mplp::{explore_cell, CellOutcome};

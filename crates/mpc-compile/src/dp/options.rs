@@ -1,0 +1,80 @@
+//! Options of a build, and the approximate first stage's options read from the spec.
+
+use super::limits::{
+    DEFAULT_MAX_BOX_CORNERS, DEFAULT_MAX_MEMORY, DEFAULT_MAX_STAGE_ROWS, DEFAULT_MAX_WORK,
+};
+use super::Checkpoints;
+use crate::mplp::{self, MplpOptions};
+use crate::spec::Problem;
+
+/// Options of [`compile`].
+#[derive(Clone, Debug)]
+pub struct CompileOptions {
+    /// mpLP options used for every stage.
+    pub mplp: MplpOptions,
+    /// Keep each stage's mpLP in the result (for `--export-mplp`).
+    pub keep_stage_mplps: bool,
+    /// Read every Pólya row in every LP (no [`RowScreening`]); the solution is the
+    /// same, found more slowly. For cross-checks and benchmarks.
+    pub no_row_screening: bool,
+    /// Explore the critical regions of the intermediate stages (N−1 … 1) instead of
+    /// their value functions ([`mplp::solve_value_function`]); the cost-to-go is
+    /// the same function. For cross-checks.
+    pub intermediate_partitions: bool,
+    /// Largest number of Pólya rows (before reduction) a stage may generate; a
+    /// larger stage is refused with [`CompileError::TooManyRows`] before any memory
+    /// is committed to it.
+    pub max_stage_rows: usize,
+    /// Largest estimated memory (bytes) of one stage LP ([`StageBuilder::memory_estimate`]);
+    /// a larger stage is refused with [`CompileError::TooMuchMemory`] before any row is made.
+    pub max_memory: u64,
+    /// Largest work of one LP solve of a stage ([`StageBuilder::lp_work_estimate`]); more is
+    /// refused with [`CompileError::TooMuchWork`] before any row is made.
+    pub max_work: f64,
+    /// Largest number of corners of the mpLP parameter box (2^nz); more is refused with
+    /// [`CompileError::TooManyBoxCorners`] before the first stage.
+    pub max_box_corners: u64,
+    /// Certify every first-stage region ([`mplp::certify_screened`], or
+    /// [`mplp::certify_approximation`] for an approximate first stage) and put the
+    /// certificate in the report.
+    pub certify: bool,
+    /// Write an approximate table whose region budget was reached before the tolerance,
+    /// with the bound it reached, instead of failing.
+    pub accept_bound: bool,
+    /// Work directory of checkpoints (one file per finished (stage, piece) unit), or none.
+    pub checkpoints: Option<Checkpoints>,
+}
+
+impl Default for CompileOptions {
+    fn default() -> Self {
+        Self {
+            mplp: MplpOptions::default(),
+            keep_stage_mplps: false,
+            no_row_screening: false,
+            intermediate_partitions: false,
+            max_stage_rows: DEFAULT_MAX_STAGE_ROWS,
+            max_memory: DEFAULT_MAX_MEMORY,
+            max_work: DEFAULT_MAX_WORK,
+            max_box_corners: DEFAULT_MAX_BOX_CORNERS,
+            certify: false,
+            accept_bound: false,
+            checkpoints: None,
+        }
+    }
+}
+
+/// The approximate first stage's options of `problem`, when it has one.
+pub(super) fn approximation_options(problem: &Problem) -> Option<mplp::ApproximationOptions> {
+    problem
+        .approximation
+        .as_ref()
+        .map(|a| mplp::ApproximationOptions {
+            tolerance_abs: a.tolerance_abs,
+            tolerance_rel: a.tolerance_rel,
+            max_regions: a.max_regions,
+            initial_points: match problem.z_ref.as_slice() {
+                [x, y] => vec![[*x, *y]],
+                _ => Vec::new(),
+            },
+        })
+}
