@@ -85,6 +85,8 @@
 // Foundations.
 mod dense; // dense linear algebra helpers
 
+pub mod encoding; // bytes printed for people (hex)
+
 pub mod input; // bounded reading of every input file
 
 pub mod tolerances; // every tolerance, documented
@@ -95,16 +97,20 @@ pub mod geometry; // polyhedra, double description, polygons
 
 pub mod terminal; // terminal ingredients: local gain, contractive set, Lyapunov weight, RPI set
 
-// The pipeline: spec → Pólya relaxation → mpLP → dynamic program → table.
+// The pipeline: spec → Pólya relaxation → mpLP → dynamic program → table. The table format
+// sits below the dynamic program: it knows only the controller, and the program writes its
+// checkpoints with the table's atomic file writer.
 pub mod spec;
 
 pub mod polya;
 
 pub mod mplp;
 
-pub mod dp;
+pub mod controller; // what a compiled controller is: regions, laws, scheduling pieces
 
 pub mod table;
+
+pub mod dp;
 
 // Tools on tables.
 pub mod verify; // table against the implicit first-stage LP

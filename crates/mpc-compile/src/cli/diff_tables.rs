@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use mpc_compile::encoding::hex;
 use mpc_compile::lp::reference::{solve_lp, LpOutcome};
-use mpc_compile::spec::hex;
 use mpc_runtime::format::{off, Section, DIR_ENTRY_LEN};
 use mpc_runtime::Table;
 use rand::{Rng, SeedableRng};

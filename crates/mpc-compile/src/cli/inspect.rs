@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use mpc_compile::spec::hex;
+use mpc_compile::encoding::hex;
 use mpc_compile::table::{parse_table, read_table_bytes};
 use mpc_runtime::format::{off, Section, DIR_ENTRY_LEN};
 use mpc_runtime::Table;

@@ -158,7 +158,7 @@ pub fn sign(args: SignArgs) -> anyhow::Result<ExitCode> {
         args.table.display(),
         args.output.display(),
         signed.len(),
-        mpc_compile::spec::hex(&signer.public_key())
+        mpc_compile::encoding::hex(&signer.public_key())
     )?;
     Ok(ExitCode::SUCCESS)
 }
@@ -177,14 +177,14 @@ pub fn verify(args: VerifyArgs) -> anyhow::Result<ExitCode> {
                 std::io::stdout().lock(),
                 "signature ok: {} is signed by {}",
                 args.table.display(),
-                mpc_compile::spec::hex(&key)
+                mpc_compile::encoding::hex(&key)
             )?;
             Ok(ExitCode::SUCCESS)
         }
         Err(SignatureError::WrongKey) => {
             let by = table
                 .signature()
-                .map(|s| mpc_compile::spec::hex(s.key_id))
+                .map(|s| mpc_compile::encoding::hex(s.key_id))
                 .unwrap_or_default();
             bail!(
                 "'{}': table is signed by another key ({by}), not by '{}'",

@@ -4,7 +4,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::{bail, Context};
-use mpc_compile::spec::hex;
+use mpc_compile::encoding::hex;
 use mpc_compile::verify::{rebuild_mismatches, verify_with, Reference};
 
 use super::files::load_spec;

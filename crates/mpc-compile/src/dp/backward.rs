@@ -98,7 +98,7 @@ pub fn exploration_box(problem: &Problem) -> Result<(Vec<f64>, Vec<f64>), Compil
 }
 
 /// The first-stage mpLP of one scheduling piece, built by the backward pass: ready to be
-/// solved explicitly (by [`compile`]) or pointwise (by verification).
+/// solved explicitly (by [`compile`](super::compile)) or pointwise (by verification).
 pub struct FirstStage {
     /// Vertices of the piece in Θ (the unit vectors for the whole simplex).
     pub vertices: Vec<Vec<f64>>,

@@ -357,8 +357,8 @@ fn mismatch(found: &Header, expected: &Header) -> String {
     } else if found.spec_hash != expected.spec_hash {
         format!(
             "written for spec hash {} (this spec is {})",
-            crate::spec::hex(&found.spec_hash),
-            crate::spec::hex(&expected.spec_hash)
+            crate::encoding::hex(&found.spec_hash),
+            crate::encoding::hex(&expected.spec_hash)
         )
     } else if found.options_hash != expected.options_hash {
         "written with other compile options".to_string()

@@ -3,9 +3,9 @@
 use std::collections::HashMap;
 
 use super::StageLayout;
+use crate::controller::{AffineLaw, ExplicitController, Region};
 use crate::mplp::MplpSolution;
 use crate::spec::Problem;
-use crate::table::{AffineLaw, ExplicitController, Region};
 use crate::tolerances::TABLE_REGION_MEMBERSHIP;
 
 /// Regions of the first-stage solution with their `u_α` laws; identical laws are

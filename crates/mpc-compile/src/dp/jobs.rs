@@ -98,7 +98,7 @@ pub fn plan(problem: &Problem, checkpoints: &Checkpoints) -> Result<Plan, Compil
         .collect();
     Ok(Plan {
         name: problem.name.clone(),
-        spec_hash: crate::spec::hex(&problem.canonical_hash()),
+        spec_hash: crate::encoding::hex(&problem.canonical_hash()),
         compiler_version: env!("CARGO_PKG_VERSION").to_string(),
         checkpoint_format: super::checkpoint::CHECKPOINT_FORMAT,
         horizon: problem.horizon,

@@ -39,11 +39,10 @@ pub use report::{BuildObserver, BuildReport, PowersReznickReport, Silent, StageR
 pub use stage::{CostToGo, PolyaRowStats, StageBuilder, StageLayout, StageLp};
 pub use units::first_stage_cells;
 
+use crate::controller::{ControllerPiece, ScheduledController, SCHEDULING_TOLERANCE};
 use crate::mplp::{self, MplpSolution};
 use crate::spec::{Norm, Problem};
-use crate::table::{
-    ApproximationRecord, ControllerPiece, ScheduledController, SCHEDULING_TOLERANCE,
-};
+use crate::table::ApproximationRecord;
 use crate::tolerances::TABLE_REGION_MEMBERSHIP;
 use options::approximation_options;
 use units::first_stage_unit;
@@ -193,7 +192,7 @@ pub fn compile(
     };
     let report = BuildReport {
         name: problem.name.clone(),
-        spec_hash: crate::spec::hex(&spec_hash),
+        spec_hash: crate::encoding::hex(&spec_hash),
         nz: problem.nz,
         nu: problem.nu,
         ntheta: problem.ntheta,

@@ -7,32 +7,38 @@ use super::Checkpoints;
 use crate::mplp::{self, MplpOptions};
 use crate::spec::Problem;
 
-/// Options of [`compile`].
+/// Options of [`compile`](super::compile).
 #[derive(Clone, Debug)]
 pub struct CompileOptions {
     /// mpLP options used for every stage.
     pub mplp: MplpOptions,
     /// Keep each stage's mpLP in the result (for `--export-mplp`).
     pub keep_stage_mplps: bool,
-    /// Read every Pólya row in every LP (no [`RowScreening`]); the solution is the
-    /// same, found more slowly. For cross-checks and benchmarks.
+    /// Read every Pólya row in every LP (no [`RowScreening`](mplp::RowScreening)); the
+    /// solution is the same, found more slowly. For cross-checks and benchmarks.
     pub no_row_screening: bool,
     /// Explore the critical regions of the intermediate stages (N−1 … 1) instead of
     /// their value functions ([`mplp::solve_value_function`]); the cost-to-go is
     /// the same function. For cross-checks.
     pub intermediate_partitions: bool,
     /// Largest number of Pólya rows (before reduction) a stage may generate; a
-    /// larger stage is refused with [`CompileError::TooManyRows`] before any memory
-    /// is committed to it.
+    /// larger stage is refused with
+    /// [`CompileError::TooManyRows`](super::CompileError::TooManyRows) before any memory is
+    /// committed to it.
     pub max_stage_rows: usize,
-    /// Largest estimated memory (bytes) of one stage LP ([`StageBuilder::memory_estimate`]);
-    /// a larger stage is refused with [`CompileError::TooMuchMemory`] before any row is made.
+    /// Largest estimated memory (bytes) of one stage LP
+    /// ([`StageBuilder::memory_estimate`](super::StageBuilder::memory_estimate)); a larger
+    /// stage is refused with [`CompileError::TooMuchMemory`](super::CompileError::TooMuchMemory)
+    /// before any row is made.
     pub max_memory: u64,
-    /// Largest work of one LP solve of a stage ([`StageBuilder::lp_work_estimate`]); more is
-    /// refused with [`CompileError::TooMuchWork`] before any row is made.
+    /// Largest work of one LP solve of a stage
+    /// ([`StageBuilder::lp_work_estimate`](super::StageBuilder::lp_work_estimate)); more is
+    /// refused with [`CompileError::TooMuchWork`](super::CompileError::TooMuchWork) before any
+    /// row is made.
     pub max_work: f64,
     /// Largest number of corners of the mpLP parameter box (2^nz); more is refused with
-    /// [`CompileError::TooManyBoxCorners`] before the first stage.
+    /// [`CompileError::TooManyBoxCorners`](super::CompileError::TooManyBoxCorners) before the
+    /// first stage.
     pub max_box_corners: u64,
     /// Certify every first-stage region ([`mplp::certify_screened`], or
     /// [`mplp::certify_approximation`] for an approximate first stage) and put the

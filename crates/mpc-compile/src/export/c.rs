@@ -123,7 +123,7 @@ pub fn export_c(bytes: &[u8], prefix: &str) -> Result<CSource, ExportCError> {
         tree: tree.as_ref(),
         p: prefix,
         m: prefix.to_ascii_uppercase(),
-        hash: crate::spec::hex(&c.spec_hash),
+        hash: crate::encoding::hex(&c.spec_hash),
     };
     Ok(CSource {
         header: g.header(),

@@ -31,7 +31,7 @@ pub(super) fn export_c_pieces(bytes: &[u8], prefix: &str) -> Result<CSource, Exp
         left: &left,
         p: prefix,
         m: prefix.to_ascii_uppercase(),
-        hash: crate::spec::hex(&c.spec_hash),
+        hash: crate::encoding::hex(&c.spec_hash),
     };
     Ok(CSource {
         header: g.header(),

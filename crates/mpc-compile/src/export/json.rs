@@ -96,7 +96,7 @@ impl TableJson {
             a_vertices: c.a_vertices.iter().map(|a| rows(a, c.nz)).collect(),
             f_vertices: c.f_vertices.clone(),
             region_tolerance: c.region_tolerance,
-            spec_hash: crate::spec::hex(&c.spec_hash),
+            spec_hash: crate::encoding::hex(&c.spec_hash),
         }
     }
 
@@ -202,7 +202,7 @@ impl ScheduledTableJson {
             f_vertices: c.f_vertices.clone(),
             region_tolerance: c.region_tolerance,
             scheduling_tolerance: c.scheduling_tolerance,
-            spec_hash: crate::spec::hex(&c.spec_hash),
+            spec_hash: crate::encoding::hex(&c.spec_hash),
             pieces: c
                 .pieces
                 .iter()
@@ -468,7 +468,7 @@ mod tests {
     #[test]
     fn hash_round_trips_and_rejects_bad_text() {
         let h: [u8; 32] = std::array::from_fn(|i| (i * 37 % 256) as u8);
-        assert_eq!(parse_hash(&crate::spec::hex(&h)), Some(h));
+        assert_eq!(parse_hash(&crate::encoding::hex(&h)), Some(h));
         assert_eq!(parse_hash("00"), None);
         assert_eq!(parse_hash(&"g".repeat(64)), None);
         assert_eq!(parse_hash(&"é".repeat(32)), None);

@@ -10,4 +10,4 @@ mod simplex;
 pub use double_description::{affine_rank, Cut, DoubleDescription, Generator};
 pub use polygon::{EdgeSource, Polygon};
 pub use polytope::{HPolytope, GEOMETRY_BIG};
-pub use simplex::{point_of, sample_simplex};
+pub use simplex::{point_of, sample_simplex, unit_index};

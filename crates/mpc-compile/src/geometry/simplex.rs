@@ -20,3 +20,12 @@ pub fn sample_simplex(n: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
     let s: f64 = e.iter().sum();
     e.iter().map(|v| v / s).collect()
 }
+
+/// `Some(j)` when `v` is the unit vector e_j.
+pub fn unit_index(v: &[f64]) -> Option<usize> {
+    let j = v.iter().position(|&x| x == 1.0)?;
+    v.iter()
+        .enumerate()
+        .all(|(i, &x)| i == j || x == 0.0)
+        .then_some(j)
+}

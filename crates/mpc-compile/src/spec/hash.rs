@@ -122,8 +122,3 @@ pub(crate) fn canonical_hash(p: &Problem) -> [u8; 32] {
     }
     w.0.finalize().into()
 }
-
-/// Lower-case hex of bytes (how spec hashes and key ids are printed).
-pub fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}

@@ -18,7 +18,7 @@ mod validate;
 use std::path::Path;
 
 pub use error::{SpecError, SpecErrorKind};
-pub use hash::hex;
+pub use crate::encoding::hex;
 pub use polytope::{
     box_vertices, Extent, GeometryError, HPolytope, MAX_BOX_VERTEX_DIM, MAX_VERTEX_DIM,
     MAX_VERTEX_SUBSETS,

@@ -207,7 +207,7 @@ pub(crate) fn validate(
 
 /// `Σ_j v_j M_j` over the vertex data `ms`; `v = e_j` returns `ms[j]` exactly.
 fn combine<T: Clone>(ms: &[T], v: &[f64], axpy: impl Fn(&mut T, f64, &T), zero: T) -> T {
-    if let Some(j) = crate::table::unit_index(v) {
+    if let Some(j) = crate::geometry::unit_index(v) {
         return ms[j].clone();
     }
     let mut out = zero;

@@ -69,7 +69,7 @@ impl Ed25519Signer {
     pub fn secret_key_file(&self) -> String {
         format!(
             "{SECRET_KEY_HEADER}\n{}\n",
-            crate::spec::hex(&self.key.to_bytes())
+            crate::encoding::hex(&self.key.to_bytes())
         )
     }
 
@@ -93,7 +93,7 @@ impl TableSigner for Ed25519Signer {
 
 /// Public key file contents.
 pub fn public_key_file(key: &[u8; 32]) -> String {
-    format!("{PUBLIC_KEY_HEADER}\n{}\n", crate::spec::hex(key))
+    format!("{PUBLIC_KEY_HEADER}\n{}\n", crate::encoding::hex(key))
 }
 
 /// Parses a public key file.

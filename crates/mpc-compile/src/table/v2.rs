@@ -16,9 +16,12 @@ use mpc_runtime::format::{
 use mpc_runtime::{Table, TableError};
 
 use super::encode::{put_f64s, put_u32, put_u32s, put_u64, sections, u32_of};
-use super::scheduled::{unit_index, vertex_system, ControllerPiece, ScheduledController};
 use super::tree::{PointLocationTree, TreeNode};
-use super::{AffineLaw, ExplicitController, Region, TableWriteError};
+use super::TableWriteError;
+use crate::controller::{
+    vertex_system, AffineLaw, ControllerPiece, ExplicitController, Region, ScheduledController,
+};
+use crate::geometry::unit_index;
 
 /// One piece's entry of the approximation section (`f64[4]`): the requested tolerances of a
 /// bounded-size table and the bounds certified for it (all finite, ≥ 0).

@@ -210,8 +210,8 @@ pub fn verify_with(
     let spec_hash = problem.canonical_hash();
     if table.spec_hash() != spec_hash {
         return Err(VerifyError::HashMismatch {
-            table: crate::spec::hex(&table.spec_hash()),
-            spec: crate::spec::hex(&spec_hash),
+            table: crate::encoding::hex(&table.spec_hash()),
+            spec: crate::encoding::hex(&spec_hash),
         });
     }
     let pass = backward_pass(problem, &CompileOptions::default(), &Quiet)?;

@@ -1,4 +1,6 @@
-//! The explicit controller of a scheduling set made of several pieces (format version 2).
+//! What a compiled controller is: the partition and affine laws of one simplex
+//! ([`ExplicitController`]) and the list of them over the pieces of a scheduling set
+//! ([`ScheduledController`]). The dynamic program produces it, the table writes and reads it.
 //!
 //! A piece `P ⊆ Θ` is a simplex given by its vertices `v_{P,k}` (points of Θ). For θ ∈ P with
 //! barycentric coordinates λ in P, the vertex systems of P are `A(v_{P,k})`, `f(v_{P,k})`, and
@@ -7,7 +9,62 @@
 //! [`ScheduledController`] is the list of these per-piece controllers plus the global vertex
 //! systems (which the runtime uses for ẑ).
 
-use super::{ExplicitController, TableWriteError};
+use crate::geometry::unit_index;
+
+/// The first-stage explicit controller: everything the on-line law needs.
+///
+/// On line, with state z and measured θ on the unit simplex:
+/// ẑ = Σ_j θ_j (A_j z + f_j); r = the first region (in `regions` order) with
+/// `H_r ẑ − k_r <= region_tolerance` row-wise; u = Σ_α θ^α (F_{law(r),α} ẑ + g_{law(r),α}).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExplicitController {
+    /// State dimension.
+    pub nz: usize,
+    /// Input dimension.
+    pub nu: usize,
+    /// Number of scheduling parameters (simplex vertices).
+    pub ntheta: usize,
+    /// Degree d of the law in θ (0: robust law, 1: affine in θ).
+    pub degree: usize,
+    /// Exponent vectors α (length `ntheta`, sum `degree`), in the order of the law blocks;
+    /// all `C(d + nθ − 1, d)` of them, distinct.
+    pub monomials: Vec<Vec<u32>>,
+    /// `ntheta` vertex matrices A_j, each nz × nz row-major.
+    pub a_vertices: Vec<Vec<f64>>,
+    /// `ntheta` vertex offsets f_j, each of length nz.
+    pub f_vertices: Vec<Vec<f64>>,
+    /// Distinct affine laws.
+    pub laws: Vec<AffineLaw>,
+    /// Regions in table order; the tie rule is: the FIRST region containing ẑ wins.
+    pub regions: Vec<Region>,
+    /// Membership tolerance: ẑ ∈ r iff `H_r ẑ <= k_r + tol` (the compiler normalises the
+    /// rows of H to unit 2-norm, so this is a distance).
+    pub region_tolerance: f64,
+    /// Hash of the problem specification the controller was compiled from.
+    pub spec_hash: [u8; 32],
+}
+
+/// One affine law in θ-monomial form.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AffineLaw {
+    /// `monomials × nu × nz`, monomial-major, each block nu × nz row-major.
+    pub f: Vec<f64>,
+    /// `monomials × nu`, monomial-major.
+    pub g: Vec<f64>,
+}
+
+/// One critical region `{ẑ : H ẑ <= k}` with its law and optional value.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Region {
+    /// `rows × nz`, row-major.
+    pub h: Vec<f64>,
+    /// `rows`.
+    pub k: Vec<f64>,
+    /// Index into [`ExplicitController::laws`].
+    pub law: usize,
+    /// Value `a'ẑ + b` on the region, as `(a, b)`; either every region has one or none does.
+    pub value: Option<(Vec<f64>, f64)>,
+}
 
 /// Explicit controllers on the pieces of a scheduling set.
 ///
@@ -68,15 +125,6 @@ pub fn vertex_system(m: &[Vec<f64>], v: &[f64]) -> Vec<f64> {
     out
 }
 
-/// `Some(j)` when `v` is the unit vector e_j.
-pub fn unit_index(v: &[f64]) -> Option<usize> {
-    let j = v.iter().position(|&x| x == 1.0)?;
-    v.iter()
-        .enumerate()
-        .all(|(i, &x)| i == j || x == 0.0)
-        .then_some(j)
-}
-
 impl ScheduledController {
     /// A scheduled controller with the single piece Θ (what a version-1 table holds).
     pub fn whole_simplex(controller: ExplicitController) -> Self {
@@ -121,71 +169,5 @@ impl ScheduledController {
     /// Total distinct laws over all pieces (laws are per piece).
     pub fn law_count(&self) -> usize {
         self.pieces.iter().map(|p| p.controller.laws.len()).sum()
-    }
-
-    /// Checks the piece geometry and every piece's controller against the global data.
-    pub fn validate(&self) -> Result<(), TableWriteError> {
-        let dim = |m: String| TableWriteError::Dimension(m);
-        if self.pieces.is_empty() {
-            return Err(dim("a scheduled controller needs at least one piece".into()));
-        }
-        if self.a_vertices.len() != self.ntheta || self.f_vertices.len() != self.ntheta {
-            return Err(dim(format!(
-                "{} A and {} f vertices for nθ = {}",
-                self.a_vertices.len(),
-                self.f_vertices.len(),
-                self.ntheta
-            )));
-        }
-        if !(self.scheduling_tolerance.is_finite()
-            && (0.0..=1e-3).contains(&self.scheduling_tolerance))
-        {
-            return Err(dim(format!(
-                "scheduling_tolerance = {} must be in 0..=1e-3",
-                self.scheduling_tolerance
-            )));
-        }
-        for (p, piece) in self.pieces.iter().enumerate() {
-            let c = &piece.controller;
-            if piece.vertices.is_empty() || piece.vertices.len() > self.ntheta {
-                return Err(dim(format!(
-                    "piece {p} has {} vertices (1..={} allowed)",
-                    piece.vertices.len(),
-                    self.ntheta
-                )));
-            }
-            for (k, v) in piece.vertices.iter().enumerate() {
-                let on_simplex = v.len() == self.ntheta
-                    && v.iter().all(|x| x.is_finite() && *x >= -1e-12)
-                    && (v.iter().sum::<f64>() - 1.0).abs() <= 1e-9;
-                if !on_simplex {
-                    return Err(dim(format!(
-                        "piece {p} vertex {k} {v:?} is not a point of Θ"
-                    )));
-                }
-            }
-            let same = c.nz == self.nz
-                && c.nu == self.nu
-                && c.degree == self.degree
-                && c.ntheta == piece.vertices.len()
-                && c.region_tolerance == self.region_tolerance
-                && c.spec_hash == self.spec_hash;
-            if !same {
-                return Err(dim(format!(
-                    "piece {p}: its controller's dimensions, tolerance or hash differ from the table's"
-                )));
-            }
-            super::validate(c)?;
-            for (k, v) in piece.vertices.iter().enumerate() {
-                if c.a_vertices[k] != vertex_system(&self.a_vertices, v)
-                    || c.f_vertices[k] != vertex_system(&self.f_vertices, v)
-                {
-                    return Err(dim(format!(
-                        "piece {p} vertex {k}: its A/f are not the vertex systems at the vertex"
-                    )));
-                }
-            }
-        }
-        Ok(())
     }
 }
