@@ -3,12 +3,15 @@
 //!
 //! Layers (private modules): `tree` parses TOML into values that keep their spans;
 //! `schema` knows the tables and keys; `validate` checks ranges, sizes and geometry
-//! (through [`crate::lp::reference`](mod@crate::lp::reference)); `hash` gives the canonical SHA-256. Every error is a
+//! (through [`crate::lp::reference`](mod@crate::lp::reference)); `ingredients` then computes
+//! the terminal weight and set a spec asks for ([`crate::terminal`]), a step of its own that
+//! reading a spec runs last; `hash` gives the canonical SHA-256. Every error is a
 //! [`SpecError`] naming file, line:column and field path. The schema is documented
 //! in `docs/spec.md`.
 
 mod error;
 mod hash;
+mod ingredients;
 mod polytope;
 mod scheduling;
 mod schema;
@@ -17,8 +20,8 @@ mod validate;
 
 use std::path::Path;
 
-pub use error::{SpecError, SpecErrorKind};
 pub use crate::encoding::hex;
+pub use error::{SpecError, SpecErrorKind};
 pub use polytope::{
     box_vertices, Extent, GeometryError, HPolytope, MAX_BOX_VERTEX_DIM, MAX_VERTEX_DIM,
     MAX_VERTEX_SUBSETS,
@@ -137,7 +140,8 @@ pub struct Approximation {
 }
 
 impl Problem {
-    /// Parses and validates spec text; `file_name` is used in error messages only.
+    /// Parses and validates spec text, then computes the terminal ingredients it asks for;
+    /// `file_name` is used in error messages only.
     ///
     /// # Examples
     ///
@@ -192,7 +196,8 @@ impl Problem {
         };
         let root = tree::parse(ctx)?;
         let raw = schema::read(ctx, &root)?;
-        validate::validate(ctx, raw)
+        let checked = validate::validate(ctx, raw)?;
+        ingredients::complete(ctx, checked)
     }
 
     /// Reads and validates a spec file; errors name the path as given. Only a regular file

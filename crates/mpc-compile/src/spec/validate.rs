@@ -1,6 +1,7 @@
 //! Semantic validation: ranges, sizes and geometry of a [`RawSpec`], producing the
-//! validated [`Problem`]. Cheap checks (ranges, sizes) run before the LP-based
-//! geometric ones so that the first error reported is the most direct one.
+//! checked [`Problem`] (its terminal ingredients are the next step, `ingredients`). Cheap
+//! checks (ranges, sizes) run before the LP-based geometric ones so that the first error
+//! reported is the most direct one.
 
 use std::ops::Range;
 
@@ -11,7 +12,6 @@ use super::schema::{RawSet, RawSpec, RawWeight, SetForm};
 use super::tree::{Located, Mat};
 use super::Approximation;
 use super::{Norm, Problem};
-use crate::terminal::TerminalIngredients;
 
 /// Largest accepted horizon N.
 pub const MAX_HORIZON: usize = 20;
@@ -30,7 +30,27 @@ struct Shaped {
     symbol: &'static str,
 }
 
-pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Problem, SpecError> {
+/// A spec that passed every check, with what it asks the terminal step to compute.
+pub(crate) struct Checked {
+    /// The problem; `p` and `terminal_set` are placeholders where `request` asks for them.
+    pub problem: Problem,
+    /// The terminal ingredients to compute ([`super::ingredients::complete`]).
+    pub request: TerminalRequest,
+}
+
+/// What the spec asks the compiler to compute, with the spec items errors point at.
+pub(crate) struct TerminalRequest {
+    /// `P = "lyapunov"`.
+    pub weight: Option<Located<String>>,
+    /// `[terminal] method = "robust_invariant"`.
+    pub invariant: Option<Located<String>>,
+    /// Contraction factor λ of the Lyapunov weight's polytope (`Some` with `weight`).
+    pub contraction: Option<f64>,
+}
+
+/// Check a read spec (ranges, sizes, geometry) into a problem; the terminal ingredients it
+/// asks for are computed by the next step, [`super::ingredients::complete`].
+pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Checked, SpecError> {
     use SpecErrorKind::{Geometry, Schema, Value};
     let p = &raw.problem;
 
@@ -342,69 +362,25 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Problem, SpecError>
     let u_ref = c.u_ref.as_ref().map_or(vec![0.0; nu], |v| v.value.clone());
     let a_list = mats(&s.a);
     let b_list = mats(&s.b);
-    let terminal_ingredients = if lyapunov || robust_invariant {
-        // The vertices of Θ the scheduling faces use: the closed loop is affine in θ, so what
-        // holds at these holds on every piece (docs/formulation.md §11).
-        let mut used: Vec<usize> = scheduling.faces.iter().flatten().copied().collect();
-        used.sort_unstable();
-        used.dedup();
-        let sys = crate::terminal::VertexSystems {
-            a: used.iter().map(|&j| &a_list[j]).collect(),
-            b: used.iter().map(|&j| &b_list[j]).collect(),
-            e: used.iter().map(|&j| &e[j]).collect(),
-            f: used.iter().map(|&j| &f[j]).collect(),
-            index: used.clone(),
-            disturbance: &disturbance_vertices,
-            state: &state.poly,
-            input: &input.poly,
-            q: &q,
-            r: &r,
-            z_ref: &z_ref,
-            u_ref: &u_ref,
-        };
-        Some(
-            crate::terminal::compute(&sys, contraction, robust_invariant).map_err(|err| {
-                use crate::terminal::TerminalError;
-                let at_terminal = matches!(err, TerminalError::Invariant(_)) || !lyapunov;
-                match (&c.p, &raw.terminal) {
-                    (_, Some(t)) if at_terminal => {
-                        let SetForm::Method(m) = &t.form else {
-                            unreachable!("robust_invariant comes from a method")
-                        };
-                        err_at(ctx, Geometry, m, err.to_string())
-                    }
-                    (Some(RawWeight::Computed(name)), _) => {
-                        err_at(ctx, Geometry, name, err.to_string())
-                    }
-                    _ => unreachable!("terminal ingredients are computed only when asked for"),
-                }
-            })?,
-        )
-    } else {
-        None
-    };
-    let p_weight = match (&c.p, &terminal_ingredients) {
-        (Some(RawWeight::Matrix(m)), _) => m.value.clone(),
-        (Some(RawWeight::Computed(_)), Some(t)) => t
-            .lyapunov
-            .as_ref()
-            .expect("computed when P = \"lyapunov\"")
-            .p
-            .clone(),
+    // `P = "lyapunov"` and `[terminal] method = "robust_invariant"` stand in for matrices the
+    // terminal step computes; until then P is Q and the terminal set is Z.
+    let p_weight = match &c.p {
+        Some(RawWeight::Matrix(m)) => m.value.clone(),
         _ => q.clone(),
     };
-    let terminal_set = match (terminal, &terminal_ingredients) {
-        (Some(t), _) => t.poly,
-        (
-            None,
-            Some(TerminalIngredients {
-                invariant: Some(inv),
-                ..
-            }),
-        ) => inv.set.clone(),
-        (None, _) => state.poly.clone(),
+    let terminal_set = terminal.map_or_else(|| state.poly.clone(), |t| t.poly);
+    let request = TerminalRequest {
+        weight: match &c.p {
+            Some(RawWeight::Computed(name)) if lyapunov => Some(name.clone()),
+            _ => None,
+        },
+        invariant: match raw.terminal.as_ref().map(|t| &t.form) {
+            Some(SetForm::Method(m)) if robust_invariant => Some(m.clone()),
+            _ => None,
+        },
+        contraction,
     };
-    Ok(Problem {
+    let problem = Problem {
         name,
         nz,
         nu,
@@ -432,8 +408,9 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Problem, SpecError>
         exploration_box,
         scheduling,
         approximation,
-        terminal_ingredients,
-    })
+        terminal_ingredients: None,
+    };
+    Ok(Checked { problem, request })
 }
 
 /// Default of `[approximation].max_regions`.
