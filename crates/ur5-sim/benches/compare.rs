@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use ur5_sim::cli::run::{run, ControllerKind, RunConfig, TableBytes};
+use ur5_sim::study::run::{run, ControllerKind, RunConfig, TableBytes};
 use ur5_sim::Robot;
 
 fn six_runs(c: &mut Criterion) {

@@ -1,4 +1,4 @@
-//! Error type of the crate.
+//! Error types of the crate: [`SimError`], and [`FigureError`] which it wraps.
 
 use thiserror::Error;
 
@@ -48,7 +48,7 @@ pub enum SimError {
     Evaluation(String),
     /// A figure could not be drawn or written.
     #[error(transparent)]
-    Figure(#[from] crate::cli::figures::FigureError),
+    Figure(#[from] FigureError),
 }
 
 impl SimError {
@@ -60,4 +60,23 @@ impl SimError {
             _ => 1,
         }
     }
+}
+
+/// Why a figure could not be written.
+#[derive(Debug, Error)]
+pub enum FigureError {
+    /// `panels` was empty.
+    #[error("a figure needs at least one panel")]
+    NoPanels,
+    /// plotters, the font or the PNG encoder failed.
+    #[error("drawing failed: {0}")]
+    Draw(String),
+    /// Writing a file failed.
+    #[error("writing {path}: {source}")]
+    Io {
+        /// Target file.
+        path: String,
+        /// Underlying error.
+        source: std::io::Error,
+    },
 }

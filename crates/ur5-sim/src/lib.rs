@@ -2,7 +2,8 @@
 //! comparison of the paper (docs/ur5.md).
 //!
 //! Layers, in dependency order (each uses only the ones above it):
-//! * [`error`]: [`SimError`], the error of every fallible public function.
+//! * [`error`]: [`SimError`], the error of every fallible public function, and the
+//!   [`FigureError`](error::FigureError) it wraps.
 //! * [`input`]: bounded reading of input files (tables, URDF).
 //! * [`model`]: the arm read from URDF.
 //!   [`math3`](model::math3), [`se3`](model::se3), [`linalg`](model::linalg),
@@ -15,10 +16,11 @@
 //!   [`aux02`](control::aux02) (computed torque + auxiliary law (2)),
 //!   [`lpv`](control::lpv) (θ, LPV vertex models, specs), [`aux16`](control::aux16)
 //!   (explicit LPV-MPC through `mpc-runtime`), [`dcsv`](control::dcsv).
-//! * [`cli`]: what the subcommands compute and write.
-//!   [`evaluate`](cli::evaluate) (`ur5-sim dynamics`), [`run`](cli::run) (one
-//!   closed-loop run and its metrics), [`figures`](cli::figures),
-//!   [`compare`](cli::compare) (`ur5-sim run` / `compare` outputs).
+//! * [`study`]: the closed-loop study the subcommands run and the files they write.
+//!   [`evaluate`](study::evaluate) (`ur5-sim dynamics`), [`run`](study::run) (one
+//!   closed-loop run and its metrics), [`figures`](study::figures),
+//!   [`compare`](study::compare) (`ur5-sim run` / `compare` outputs),
+//!   [`sweep`](study::sweep) (`ur5-sim sweep`).
 //!
 //! Frames and parameter sources: docs/ur5.md.
 
@@ -32,7 +34,7 @@ pub mod simulation;
 
 pub mod control;
 
-pub mod cli;
+pub mod study;
 
 pub use error::SimError;
 pub use model::Robot;

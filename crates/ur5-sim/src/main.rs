@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use ur5_sim::cli::{compare, evaluate};
 use ur5_sim::control::lpv;
+use ur5_sim::study::{compare, evaluate};
 use ur5_sim::{Robot, SimError};
 
 #[derive(Parser)]
@@ -90,15 +90,15 @@ enum Command {
 /// `run`'s numeric options against their documented ranges, before any work (usage errors:
 /// exit 2, naming the option and the valid values).
 fn check_run_options(case: u8, period: f64) -> Result<(), SimError> {
-    if ur5_sim::cli::run::spring_case(case).is_err() {
+    if ur5_sim::study::run::spring_case(case).is_err() {
         return Err(SimError::Usage(format!(
             "--case {case}: unknown spring case, the valid values are 1 and 2"
         )));
     }
-    ur5_sim::cli::run::check_range(
+    ur5_sim::study::run::check_range(
         "--period",
         period,
-        ur5_sim::cli::run::CONTROL_PERIOD_RANGE,
+        ur5_sim::study::run::CONTROL_PERIOD_RANGE,
         "s",
     )
     .map_err(SimError::Usage)
@@ -129,12 +129,12 @@ fn run(args: Args) -> Result<Option<String>, SimError> {
             period,
             no_joint1_law,
         } => {
-            let kind = ur5_sim::cli::run::ControllerKind::parse(&controller)?;
+            let kind = ur5_sim::study::run::ControllerKind::parse(&controller)?;
             check_run_options(case, period)?;
-            let config = ur5_sim::cli::run::RunConfig {
+            let config = ur5_sim::study::run::RunConfig {
                 control_period: period,
                 joint1_law: !no_joint1_law,
-                ..ur5_sim::cli::run::RunConfig::new(kind, case)
+                ..ur5_sim::study::run::RunConfig::new(kind, case)
             };
             let summary = compare::run_one(&config, &tables, &out)?;
             Ok(Some(compare::summary_table(std::slice::from_ref(&summary))))
@@ -144,8 +144,8 @@ fn run(args: Args) -> Result<Option<String>, SimError> {
             out,
             tables,
             compiler,
-        } => ur5_sim::cli::sweep::sweep(
-            &compiler.unwrap_or_else(ur5_sim::cli::sweep::default_compiler),
+        } => ur5_sim::study::sweep::sweep(
+            &compiler.unwrap_or_else(ur5_sim::study::sweep::default_compiler),
             &tables,
             &out,
         )
@@ -164,8 +164,8 @@ fn run(args: Args) -> Result<Option<String>, SimError> {
                 for (stem, text) in lpv::specs(&robot, &design, variant)? {
                     let path = out.join(format!("{stem}.toml"));
                     // Whole or not at all; a symbolic link or special file is refused.
-                    ur5_sim::cli::output::write_atomically(&path, text.as_bytes()).map_err(
-                        |e| SimError::Output(ur5_sim::cli::output::write_error(&path, &e)),
+                    ur5_sim::study::output::write_atomically(&path, text.as_bytes()).map_err(
+                        |e| SimError::Output(ur5_sim::study::output::write_error(&path, &e)),
                     )?;
                     written.push(path.display().to_string());
                 }

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use ur5_sim::cli::run::{run, ControllerKind, RunConfig, TableBytes};
+use ur5_sim::study::run::{run, ControllerKind, RunConfig, TableBytes};
 use ur5_sim::Robot;
 
 fn tables_dir() -> PathBuf {

@@ -336,7 +336,7 @@ fn period_outside_its_range_is_a_usage_error_before_any_work() {
 
 #[test]
 fn run_config_out_of_range_is_refused_before_allocating() {
-    use ur5_sim::cli::run::{run, ControllerKind, RunConfig};
+    use ur5_sim::study::run::{run, ControllerKind, RunConfig};
     let robot = ur5_sim::Robot::ur5().unwrap_or_else(|e| panic!("{e}"));
     let base = RunConfig::new(ControllerKind::Aux02, 1);
     let cases = [

@@ -3,15 +3,15 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::cli::figures::{write_figure_grid, Curve, Inset, Marker, Panel, Shape, Stroke};
-use crate::cli::run::{
-    check_fallbacks, run, spring_case, table_paths, timeseries_csv, ControllerKind, RunConfig,
-    Sample, Summary, TableBytes,
-};
 use crate::control::dcsv::{norm1, Dcsv, PChoice, PhysicalLimits};
 use crate::control::lpv::{LpvDesign, LpvModel};
 use crate::error::SimError;
 use crate::model::robot::Robot;
+use crate::study::figures::{write_figure_grid, Curve, Inset, Marker, Panel, Shape, Stroke};
+use crate::study::run::{
+    check_fallbacks, run, spring_case, table_paths, timeseries_csv, ControllerKind, RunConfig,
+    Sample, Summary, TableBytes,
+};
 
 /// Samples slower than this tool speed [m/s, rad/s] are "at rest" for the DCSV.
 const DCSV_MIN_SPEED: f64 = 1e-3;
@@ -102,8 +102,8 @@ fn attach_dcsv(summary: &mut Summary, rho_sigma: &RhoSigma, dcsv: &Dcsv) {
 }
 
 fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
-    crate::cli::output::write_atomically(path, bytes)
-        .map_err(|e| SimError::Output(crate::cli::output::write_error(path, &e)))
+    crate::study::output::write_atomically(path, bytes)
+        .map_err(|e| SimError::Output(crate::study::output::write_error(path, &e)))
 }
 
 fn simulate(

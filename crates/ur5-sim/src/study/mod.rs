@@ -1,4 +1,5 @@
-//! What the `ur5-sim` subcommands compute and write (uses every other layer).
+//! The closed-loop study: what the `ur5-sim` subcommands compute and write (uses every other
+//! layer).
 //!
 //! * [`output`]: output files written whole or not at all (temporary file and rename).
 //! * [`evaluate`]: `ur5-sim dynamics`, the model evaluated on JSON cases.

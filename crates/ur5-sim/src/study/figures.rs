@@ -15,6 +15,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 
+pub use crate::error::FigureError;
+
 /// How a curve is drawn.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Stroke {
@@ -89,25 +91,6 @@ pub struct Panel {
     pub markers: Vec<Marker>,
     /// Optional zoom inset (linear axes only; ignored on a log panel).
     pub inset: Option<Inset>,
-}
-
-/// Why a figure could not be written.
-#[derive(Debug, thiserror::Error)]
-pub enum FigureError {
-    /// `panels` was empty.
-    #[error("a figure needs at least one panel")]
-    NoPanels,
-    /// plotters, the font or the PNG encoder failed.
-    #[error("drawing failed: {0}")]
-    Draw(String),
-    /// Writing a file failed.
-    #[error("writing {path}: {source}")]
-    Io {
-        /// Target file.
-        path: String,
-        /// Underlying error.
-        source: std::io::Error,
-    },
 }
 
 /// Pixel size of one panel.
@@ -211,7 +194,7 @@ fn encode_png(rgb8: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, FigureError> {
 }
 
 fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), FigureError> {
-    crate::cli::output::write_atomically(path, bytes).map_err(|source| FigureError::Io {
+    crate::study::output::write_atomically(path, bytes).map_err(|source| FigureError::Io {
         path: path.display().to_string(),
         source,
     })

@@ -16,11 +16,11 @@ use std::time::Instant;
 
 use mpc_runtime::Table;
 
-use crate::cli::figures::{write_figure, Curve, Panel, Stroke};
-use crate::cli::run::{run, ControllerKind, RunConfig, TableBytes};
 use crate::control::lpv::{fast_spec, LpvDesign, Variant};
 use crate::error::SimError;
 use crate::model::robot::Robot;
+use crate::study::figures::{write_figure, Curve, Panel, Stroke};
+use crate::study::run::{run, ControllerKind, RunConfig, TableBytes};
 
 /// The grid, in order: (N, Np) with a label per point (spec and table file stems).
 pub const GRID: [Variant; 8] = [
@@ -174,7 +174,7 @@ pub fn sweep(compiler: &Path, tables: &Path, out: &Path) -> Result<String, SimEr
         std::fs::create_dir_all(&dir).map_err(|e| io(&dir, e))?;
         let (_, text) = fast_spec(&robot, &design, variant, 2)?;
         let spec = dir.join("fast_case2.toml");
-        crate::cli::output::write_atomically(&spec, text.as_bytes()).map_err(|e| io(&spec, e))?;
+        crate::study::output::write_atomically(&spec, text.as_bytes()).map_err(|e| io(&spec, e))?;
         let bin = dir.join("fast_case2.bin");
         let started = Instant::now();
         let status = std::process::Command::new(compiler)
@@ -245,7 +245,7 @@ pub fn sweep(compiler: &Path, tables: &Path, out: &Path) -> Result<String, SimEr
     let json =
         serde_json::to_string_pretty(&points).map_err(|e| SimError::Output(e.to_string()))?;
     let path = out.join("sweep.json");
-    crate::cli::output::write_atomically(&path, json.as_bytes()).map_err(|e| io(&path, e))?;
+    crate::study::output::write_atomically(&path, json.as_bytes()).map_err(|e| io(&path, e))?;
     let files = write_figure(&out.join("sweep"), &grid_panels(&points))?;
     let mut text = sweep_table(&points);
     let _ = writeln!(text, "\nwritten: {}", path.display());
