@@ -4,7 +4,8 @@
 //! [`dp`] (backward dynamic program; every stage is an mpLP whose "for all θ" rows come
 //! from the [`polya`] relaxation) → [`mplp`] (exact multiparametric LP by region
 //! exploration on top of the [`lp`] simplex) → [`table`] (binary table read by
-//! `mpc-runtime`). [`geometry`] holds the polyhedral helpers shared by these stages.
+//! `mpc-runtime`) of the [`controller`] the dynamic program built. [`geometry`] holds the
+//! polyhedral helpers shared by these stages.
 //!
 //! # Examples
 //!
@@ -98,8 +99,8 @@ pub mod geometry; // polyhedra, double description, polygons
 pub mod terminal; // terminal ingredients: local gain, contractive set, Lyapunov weight, RPI set
 
 // The pipeline: spec → Pólya relaxation → mpLP → dynamic program → table. The table format
-// sits below the dynamic program: it knows only the controller, and the program writes its
-// checkpoints with the table's atomic file writer.
+// sits below the dynamic program: it knows only the controller, and the program uses its
+// atomic file writer (checkpoints), file size limit and approximation record.
 pub mod spec;
 
 pub mod polya;

@@ -9,6 +9,11 @@
 //! Each (stage, scheduling piece) mpLP, and each grid cell of a split first-stage mpLP, is a
 //! unit that can be checkpointed ([`checkpoint`], `build --work-dir`, `--resume`) and run as
 //! a job of its own ([`jobs`]); docs/cluster.md.
+//!
+//! Files by role: `error` (why a build stops), `limits` (sizes refused before a stage is
+//! built), `options`, `report` (reports and the build observer), `stage` (one stage's robust
+//! mpLP), `backward` (the backward pass), `units` (units of work through their checkpoints),
+//! `controller` (the first stage's solution as a controller); [`compile`] is here.
 
 mod backward;
 pub mod checkpoint;
