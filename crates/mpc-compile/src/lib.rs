@@ -4,7 +4,8 @@
 //! [`dp`] (backward dynamic program; every stage is an mpLP whose "for all θ" rows come
 //! from the [`polya`] relaxation) → [`mplp`] (exact multiparametric LP by region
 //! exploration on top of the [`lp`] simplex) → [`table`] (binary table read by
-//! `mpc-runtime`). [`geometry`] holds the polyhedral helpers shared by these stages.
+//! `mpc-runtime`) of the [`controller`] the dynamic program built. [`geometry`] holds the
+//! polyhedral helpers shared by these stages.
 //!
 //! # Examples
 //!
@@ -85,6 +86,8 @@
 // Foundations.
 mod dense; // dense linear algebra helpers
 
+pub mod encoding; // bytes printed for people (hex)
+
 pub mod input; // bounded reading of every input file
 
 pub mod tolerances; // every tolerance, documented
@@ -95,16 +98,20 @@ pub mod geometry; // polyhedra, double description, polygons
 
 pub mod terminal; // terminal ingredients: local gain, contractive set, Lyapunov weight, RPI set
 
-// The pipeline: spec → Pólya relaxation → mpLP → dynamic program → table.
+// The pipeline: spec → Pólya relaxation → mpLP → dynamic program → table. The table format
+// sits below the dynamic program: it knows only the controller, and the program uses its
+// atomic file writer (checkpoints), file size limit and approximation record.
 pub mod spec;
 
 pub mod polya;
 
 pub mod mplp;
 
-pub mod dp;
+pub mod controller; // what a compiled controller is: regions, laws, scheduling pieces
 
 pub mod table;
+
+pub mod dp;
 
 // Tools on tables.
 pub mod verify; // table against the implicit first-stage LP
