@@ -83,7 +83,7 @@
 // lines keep rustfmt from sorting them.
 
 // Foundations.
-mod dense; // dense linear algebra helpers
+pub mod dense; // dense kernels: dot, Gaussian elimination, binomial
 
 pub mod input; // bounded reading of every input file
 

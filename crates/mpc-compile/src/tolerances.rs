@@ -30,6 +30,12 @@ pub const LP_RAY_DESCENT: f64 = 1e-9;
 /// comes this close to zero.
 pub const POLYTOPE_ROW_ZERO: f64 = 1e-12;
 
+/// Pivot floor of the brute-force vertex enumeration of the spec's sets
+/// ([`crate::geometry::HPolytope::vertices`]): a subset of rows whose elimination meets a
+/// pivot of magnitude at most this has no unique intersection point. Absolute, as the rows
+/// have unit norm.
+pub const POLYTOPE_VERTEX_PIVOT: f64 = 1e-10;
+
 // ---- The mpLP: rows, regions, value function ---------------------------------------
 
 /// An affine row of the mpLP or of a critical region (rows scaled to unit largest
@@ -78,6 +84,11 @@ pub const CERTIFY_ROW_ACTIVE: f64 = 1e-9;
 /// [`CERTIFY_ROW_ACTIVE`]).
 pub const CERTIFY_GROUP_SKIP: f64 = 1e-6;
 
+/// Pivot floor of the certificate's brute-force region vertices (absolute, unit-norm region
+/// rows): finer than [`POLYTOPE_VERTEX_PIVOT`] so that the vertices of thin regions are
+/// still checked.
+pub const CERTIFY_VERTEX_PIVOT: f64 = 1e-12;
+
 /// Resolution of the coverage check (relative to the feasible set's diameter):
 /// 10⁴ × the smallest region radius the exploration keeps, 10 × the runtime's region
 /// tolerance on the UR5 tables (diameter about 70).
@@ -120,11 +131,21 @@ pub const TERMINAL_RICCATI_CONVERGED: f64 = 1e-13;
 /// 2-norm). Larger than the slivers dropped by the exploration.
 pub const TABLE_REGION_MEMBERSHIP: f64 = 1e-7;
 
+/// Pivot floor of the table writer's left inverse: the Gram matrix `VᵀV` of a piece's
+/// vertices (entries of order one, as the vertices lie on the unit simplex) is singular
+/// for it when a pivot's magnitude is at most this; the writer's own check
+/// `‖L V − I‖_max <= 1e-10` decides in every other case.
+pub const TABLE_GRAM_PIVOT: f64 = 1e-14;
+
 /// `mpc-compile check`: a stored region row counts as of unit 2-norm when its norm is
 /// within this of one (rows are normalised in double precision when written).
 pub const TABLE_ROW_UNIT_NORM: f64 = 1e-9;
 
 // ---- Tools on tables ----------------------------------------------------------------
+
+/// `diff-tables`: a pivot of the pull-back `A(θ) z = ẑ − f(θ)` at most this times the
+/// largest entry of `A(θ)` makes the sample's pull-back singular (the sample is skipped).
+pub const DIFF_PULL_BACK_PIVOT: f64 = 1e-12;
 
 /// `verify`: largest accepted gap between the table's value and the implicit LP's.
 pub const VERIFY_VALUE_GAP: f64 = 1e-6;

@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use mpc_compile::geometry::sample_simplex;
 use mpc_compile::lp::reference::{solve_lp, LpOutcome};
 use mpc_compile::spec::hex;
 use mpc_runtime::format::{off, Section, DIR_ENTRY_LEN};
@@ -13,6 +14,7 @@ use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
 use mpc_compile::table::{parse_table, read_table_bytes};
+use mpc_compile::tolerances::DIFF_PULL_BACK_PIVOT;
 
 /// Points listed where exactly one table contains the state.
 const MAX_LISTED: usize = 5;
@@ -251,39 +253,6 @@ fn sampling_box(tables: &[&Table<'_>], nz: usize) -> (Vec<f64>, Vec<f64>) {
     (lo, hi)
 }
 
-/// Solves `m x = rhs` (n × n, row-major) by Gaussian elimination with partial pivoting;
-/// `None` when a pivot is negligible against the largest entry.
-fn solve_dense(mut m: Vec<f64>, mut rhs: Vec<f64>, n: usize) -> Option<Vec<f64>> {
-    let scale = m.iter().fold(0.0f64, |s, v| s.max(v.abs()));
-    if scale == 0.0 {
-        return None;
-    }
-    for col in 0..n {
-        let piv =
-            (col..n).max_by(|&a, &b| m[a * n + col].abs().total_cmp(&m[b * n + col].abs()))?;
-        if m[piv * n + col].abs() <= 1e-12 * scale {
-            return None;
-        }
-        for j in 0..n {
-            m.swap(col * n + j, piv * n + j);
-        }
-        rhs.swap(col, piv);
-        for r in col + 1..n {
-            let f = m[r * n + col] / m[col * n + col];
-            for j in col..n {
-                m[r * n + j] -= f * m[col * n + j];
-            }
-            rhs[r] -= f * rhs[col];
-        }
-    }
-    let mut x = vec![0.0; n];
-    for r in (0..n).rev() {
-        let s: f64 = (r + 1..n).map(|j| m[r * n + j] * x[j]).sum();
-        x[r] = (rhs[r] - s) / m[r * n + r];
-    }
-    x.iter().all(|v| v.is_finite()).then_some(x)
-}
-
 /// z with A(θ) z + f(θ) = ẑ for table `t`, or `None` if A(θ) is singular.
 fn pull_back(t: &Table<'_>, zhat: &[f64], theta: &[f64]) -> Option<Vec<f64>> {
     let nz = t.dims().nz;
@@ -297,14 +266,12 @@ fn pull_back(t: &Table<'_>, zhat: &[f64], theta: &[f64]) -> Option<Vec<f64>> {
             *x -= th * v;
         }
     }
-    solve_dense(a, rhs, nz)
-}
-
-/// A uniform point of the unit simplex with `n` vertices.
-fn uniform_simplex(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> Vec<f64> {
-    let e: Vec<f64> = (0..n).map(|_| -(1.0 - rng.random::<f64>()).ln()).collect();
-    let sum: f64 = e.iter().sum();
-    e.iter().map(|v| v / sum).collect()
+    // Gaussian elimination with a pivot floor relative to the largest entry.
+    let scale = a.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+    if scale == 0.0 {
+        return None;
+    }
+    mpc_compile::dense::solve_square(a, rhs, nz, DIFF_PULL_BACK_PIVOT * scale)
 }
 
 /// The differing parts of two tables of which at least one has scheduling pieces: the global
@@ -420,7 +387,7 @@ fn sample(a: &Table<'_>, b: &Table<'_>, samples: usize, seed: u64) -> SampleRepo
             drawn += 1;
             let part = t.partition(rng.random_range(0..t.dims().pieces));
             let part = part.expect("piece index below the count");
-            let lambda = uniform_simplex(&mut rng, part.vertex_count());
+            let lambda = sample_simplex(part.vertex_count(), &mut rng);
             let mut theta = vec![0.0; d.ntheta];
             for (k, l) in lambda.iter().enumerate() {
                 for (x, v) in theta.iter_mut().zip(part.vertex(k).expect("vertex").iter()) {
@@ -429,7 +396,7 @@ fn sample(a: &Table<'_>, b: &Table<'_>, samples: usize, seed: u64) -> SampleRepo
             }
             theta
         } else {
-            uniform_simplex(&mut rng, d.ntheta)
+            sample_simplex(d.ntheta, &mut rng)
         };
         let z = pull_back(a, &zhat, &theta).unwrap_or_else(|| {
             rep.z_equals_zhat += 1;
@@ -632,22 +599,5 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             eprintln!("mpc-compile: error: {e:#}");
             Ok(ExitCode::from(2))
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::solve_dense;
-
-    #[test]
-    fn dense_solve_pivots_and_detects_singular() {
-        // Needs a row swap: the (0, 0) entry is zero.
-        let x = solve_dense(vec![0.0, 2.0, 3.0, 1.0], vec![4.0, 5.0], 2).expect("regular");
-        assert!(
-            (x[0] - 1.0).abs() < 1e-15 && (x[1] - 2.0).abs() < 1e-15,
-            "{x:?}"
-        );
-        assert!(solve_dense(vec![1.0, 2.0, 2.0, 4.0], vec![1.0, 2.0], 2).is_none());
-        assert!(solve_dense(vec![0.0; 4], vec![1.0, 2.0], 2).is_none());
     }
 }

@@ -27,7 +27,7 @@
 //! Anti-cycling: after a run of degenerate pivots the entering/leaving rules
 //! switch to Bland's smallest-index rule until the objective moves again.
 
-use crate::dense::dot;
+use crate::dense::{dot, invert};
 use crate::tolerances::LP_RAY_DESCENT;
 
 /// Options of the simplex: tolerances (absolute, on row-normalised data) and limits.
@@ -348,62 +348,6 @@ impl InequalityLp {
         }
         Solver::new(self, h, screen, settings).run(start)
     }
-}
-
-/// Inverse of the row-major `n × n` matrix `g` into `inv` (column-major), by
-/// Gauss–Jordan elimination with partial pivoting. False when singular or not finite.
-///
-/// Hand-written rather than faer's LU: bases have a handful of rows, and the
-/// general LU's allocation and dispatch per call took a quarter of the compile time
-/// of the geometric LPs (measured with perf).
-fn invert(g: &[f64], n: usize, inv: &mut [f64]) -> bool {
-    // Augmented [G | I] kept row-major in a small local buffer.
-    let w = 2 * n;
-    let mut aug = vec![0.0; n * w];
-    for i in 0..n {
-        aug[i * w..i * w + n].copy_from_slice(&g[i * n..(i + 1) * n]);
-        aug[i * w + n + i] = 1.0;
-    }
-    for col in 0..n {
-        let pivot_row = (col..n)
-            .max_by(|&a, &b| aug[a * w + col].abs().total_cmp(&aug[b * w + col].abs()))
-            .unwrap_or(col);
-        let pivot = aug[pivot_row * w + col];
-        if pivot == 0.0 || !pivot.is_finite() {
-            return false;
-        }
-        if pivot_row != col {
-            for k in 0..w {
-                aug.swap(col * w + k, pivot_row * w + k);
-            }
-        }
-        let scale = 1.0 / pivot;
-        for k in 0..w {
-            aug[col * w + k] *= scale;
-        }
-        for r in 0..n {
-            if r == col {
-                continue;
-            }
-            let f = aug[r * w + col];
-            if f == 0.0 {
-                continue;
-            }
-            for k in 0..w {
-                aug[r * w + k] -= f * aug[col * w + k];
-            }
-        }
-    }
-    for i in 0..n {
-        for k in 0..n {
-            let v = aug[i * w + n + k];
-            if !v.is_finite() {
-                return false;
-            }
-            inv[i + k * n] = v;
-        }
-    }
-    true
 }
 
 /// Working state of one solve.

@@ -14,19 +14,7 @@
 //! vectors of [`super::HomogeneousPoly`], the rows produced by [`super::PolyaOperator`] and the
 //! per-monomial control laws u_α stored in the table, so it must never change.
 
-/// Binomial coefficient C(n, k) computed exactly; `None` on overflow of `u128`.
-pub(crate) fn binomial(n: u64, k: u64) -> Option<u128> {
-    if k > n {
-        return Some(0);
-    }
-    let k = k.min(n - k);
-    let mut acc: u128 = 1;
-    for i in 0..k {
-        // acc * (n - i) / (i + 1) is exact at every step (it is C(n, i + 1)).
-        acc = acc.checked_mul(u128::from(n - i))? / u128::from(i + 1);
-    }
-    Some(acc)
-}
+pub(crate) use crate::dense::binomial;
 
 /// Number of monomials of degree `degree` in `ntheta` variables, C(degree + nθ − 1, nθ − 1).
 ///

@@ -15,6 +15,9 @@ use mpc_runtime::format::{
 };
 use mpc_runtime::{Table, TableError};
 
+use crate::dense::{dot_sequential as dot, solve_gauss_jordan, PivotTies};
+use crate::tolerances::TABLE_GRAM_PIVOT;
+
 use super::encode::{put_f64s, put_u32, put_u32s, put_u64, sections, u32_of};
 use super::scheduled::{unit_index, vertex_system, ControllerPiece, ScheduledController};
 use super::tree::{PointLocationTree, TreeNode};
@@ -130,41 +133,15 @@ pub fn left_inverse(vertices: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, String> {
         return Ok(l);
     }
     // Gram matrix G = VᵀV augmented with Vᵀ; solve G X = Vᵀ.
-    let mut aug: Vec<Vec<f64>> = (0..n)
+    let aug: Vec<Vec<f64>> = (0..n)
         .map(|k| {
             let mut row: Vec<f64> = (0..n).map(|l| dot(&vertices[k], &vertices[l])).collect();
             row.extend_from_slice(&vertices[k]);
             row
         })
         .collect();
-    for col in 0..n {
-        let pivot = (col..n)
-            .max_by(|&a, &b| {
-                aug[a][col]
-                    .abs()
-                    .total_cmp(&aug[b][col].abs())
-                    .then(b.cmp(&a))
-            })
-            .unwrap_or(col);
-        let size = aug[pivot][col].abs();
-        if size.is_nan() || size <= 1e-14 {
-            return Err("the vertices are affinely dependent".into());
-        }
-        aug.swap(col, pivot);
-        let pivot_row = aug[col].clone();
-        let p = pivot_row[col];
-        for (r, row) in aug.iter_mut().enumerate() {
-            let factor = row[col] / p;
-            if r != col && factor != 0.0 {
-                for (x, v) in row[col..].iter_mut().zip(&pivot_row[col..]) {
-                    *x -= factor * v;
-                }
-            }
-        }
-    }
-    let l: Vec<Vec<f64>> = (0..n)
-        .map(|k| aug[k][n..].iter().map(|x| x / aug[k][k]).collect())
-        .collect();
+    let l = solve_gauss_jordan(aug, n, TABLE_GRAM_PIVOT, PivotTies::First)
+        .ok_or("the vertices are affinely dependent")?;
     // One Newton–Schulz step: L ← 2L − (L V) L.
     let lv = product_lv(&l, vertices);
     let refined: Vec<Vec<f64>> = (0..n)
@@ -187,10 +164,6 @@ pub fn left_inverse(vertices: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, String> {
         ));
     }
     Ok(refined)
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// `(L V)[k][m] = L_k · v_m`.
