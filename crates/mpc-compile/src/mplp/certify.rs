@@ -24,15 +24,17 @@ use serde::{Deserialize, Serialize};
 
 use super::coverage::{check_coverage_2d, CoverageCertificate};
 use super::{CriticalRegion, Mplp, MplpSolution, RowScreening};
-use crate::geometry::DoubleDescription;
+use crate::dense::{self, binomial, dot, PivotTies};
+use crate::geometry::{next_subset, DoubleDescription};
 use crate::lp::reference::{solve_lp, LpOutcome};
 use crate::tolerances::{
-    CERTIFY_GROUP_SKIP, CERTIFY_ROW_ACTIVE, COVERAGE_REGION_MEMBERSHIP, COVERAGE_RESOLUTION,
+    CERTIFY_GROUP_SKIP, CERTIFY_ROW_ACTIVE, CERTIFY_VERTEX_PIVOT, COVERAGE_REGION_MEMBERSHIP,
+    COVERAGE_RESOLUTION,
 };
 
 /// Largest number of row subsets enumerated per region before the double
 /// description is used for its vertices.
-const MAX_SUBSETS: usize = 200_000;
+const MAX_SUBSETS: u128 = 200_000;
 
 /// Result of [`certify`]. Residuals are relative: divided by
 /// `max(1, max |coefficient|)` of the row they belong to.
@@ -324,10 +326,6 @@ impl RowSets {
     }
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(p, q)| p * q).sum()
-}
-
 fn dot_or_zero(d: &[f64], x: &[f64]) -> f64 {
     if d.is_empty() {
         0.0
@@ -396,7 +394,7 @@ fn dual_residual(problem: &Mplp, active: &[usize]) -> Option<f64> {
 fn region_vertices(region: &CriticalRegion, lo: &[f64], hi: &[f64]) -> (Vec<Vec<f64>>, bool) {
     let nx = lo.len();
     let m = region.a.len();
-    if subsets(m, nx) <= MAX_SUBSETS {
+    if binomial(m as u64, nx as u64).is_some_and(|c| c <= MAX_SUBSETS) {
         return (brute_force_vertices(region, nx), false);
     }
     let mut dd = DoubleDescription::from_box(lo, hi, 1e-12);
@@ -409,18 +407,6 @@ fn region_vertices(region: &CriticalRegion, lo: &[f64], hi: &[f64]) -> (Vec<Vec<
         .map(|g| dd.generator(g).point.clone())
         .collect();
     (vertices, true)
-}
-
-/// C(m, k), saturating.
-fn subsets(m: usize, k: usize) -> usize {
-    if k > m {
-        return 0;
-    }
-    let mut c: usize = 1;
-    for i in 0..k {
-        c = c.saturating_mul(m - i) / (i + 1);
-    }
-    c
 }
 
 /// Every `nx`-subset of rows with a unique intersection point inside the region
@@ -440,27 +426,17 @@ fn brute_force_vertices(region: &CriticalRegion, nx: usize) -> Vec<Vec<f64>> {
                 out.push(x);
             }
         }
-        // Next subset in lexicographic order.
-        let mut k = nx;
-        while k > 0 && idx[k - 1] == m - nx + k - 1 {
-            k -= 1;
-        }
-        if k == 0 {
+        if !next_subset(&mut idx, m) {
             break;
-        }
-        idx[k - 1] += 1;
-        for j in k..nx {
-            idx[j] = idx[j - 1] + 1;
         }
     }
     out
 }
 
-/// Solve `A_idx x = b_idx` by Gaussian elimination with partial pivoting; None if
-/// the rows are (nearly) dependent.
+/// Solve `A_idx x = b_idx` (Gauss–Jordan, [`dense::solve_gauss_jordan`]); None if the
+/// rows are (nearly) dependent.
 fn intersection(region: &CriticalRegion, idx: &[usize]) -> Option<Vec<f64>> {
-    let n = idx.len();
-    let mut m: Vec<Vec<f64>> = idx
+    let aug: Vec<Vec<f64>> = idx
         .iter()
         .map(|&i| {
             let mut row = region.a[i].clone();
@@ -468,34 +444,6 @@ fn intersection(region: &CriticalRegion, idx: &[usize]) -> Option<Vec<f64>> {
             row
         })
         .collect();
-    for col in 0..n {
-        let pivot = (col..n).max_by(|&p, &q| m[p][col].abs().total_cmp(&m[q][col].abs()))?;
-        if m[pivot][col].abs() < 1e-12 {
-            return None;
-        }
-        m.swap(col, pivot);
-        let pivot_row = m[col].clone();
-        for (r, row) in m.iter_mut().enumerate() {
-            let f = row[col] / pivot_row[col];
-            if r != col && f != 0.0 {
-                for (v, p) in row[col..].iter_mut().zip(&pivot_row[col..]) {
-                    *v -= f * p;
-                }
-            }
-        }
-    }
-    Some((0..n).map(|i| m[i][n] / m[i][i]).collect())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn subsets_are_binomial_coefficients() {
-        assert_eq!(subsets(5, 2), 10);
-        assert_eq!(subsets(32, 3), 4960);
-        assert_eq!(subsets(3, 4), 0);
-        assert_eq!(subsets(7, 0), 1);
-    }
+    let x = dense::solve_gauss_jordan(aug, idx.len(), CERTIFY_VERTEX_PIVOT, PivotTies::Last)?;
+    Some(x.into_iter().map(|row| row[0]).collect())
 }
