@@ -1,7 +1,7 @@
 //! Polyhedral helpers on H-polytopes `{x : A x <= b}`: normalisation, Chebyshev
 //! ball, redundancy removal, membership (all LPs go through the exact simplex), emptiness,
 //! extent and brute-force vertices (through the reference LP), the incremental double
-//! description used by the value-function exploration, and convex polygon clipping in the plane.
+//! description used by the value-function exploration, and convex polygons in the plane.
 
 mod double_description;
 mod polygon;
@@ -9,7 +9,7 @@ mod polytope;
 mod simplex;
 
 pub use double_description::{affine_rank, Cut, DoubleDescription, Generator};
-pub use polygon::{EdgeSource, Polygon};
+pub use polygon::{clip_half_plane, convex_hull, cross, diameter, EdgeSource, Polygon};
 pub(crate) use polytope::next_subset;
 pub use polytope::{
     box_vertices, Extent, GeometryError, HPolytope, GEOMETRY_BIG, MAX_BOX_VERTEX_DIM,

@@ -1,4 +1,6 @@
-//! Exact-in-structure convex polygon clipping for two-dimensional parameter spaces.
+//! Exact-in-structure convex polygon clipping for two-dimensional parameter spaces, and the
+//! other planar kernels: the plot's tolerance-free clipper, the convex hull and the diameter
+//! of a point set.
 //!
 //! The UR5 subsystems and most explicit-MPC problems people look at have a
 //! two-dimensional parameter. There, a critical region is a convex polygon cut out
@@ -156,6 +158,78 @@ impl Polygon {
             self.sources.clear();
         }
     }
+}
+
+/// Clips a convex polygon (vertices in order) with the half-plane `a·p <= b`, without a
+/// tolerance (Sutherland–Hodgman): vertices with `a·p − b <= 0` are kept and a crossing point
+/// is added where an edge crosses the line strictly. The plot's clipper.
+///
+/// Not [`Polygon::clip`] with a zero tolerance: that one also adds the crossing point of an
+/// edge that ends exactly on the line, `p + 1·(q − p)`, which can differ from `q` by
+/// rounding and leave a near-duplicate vertex; the plot needs neither the edges' rows nor
+/// the merging of short edges.
+pub fn clip_half_plane(poly: &[[f64; 2]], a: [f64; 2], b: f64) -> Vec<[f64; 2]> {
+    let side = |p: &[f64; 2]| a[0] * p[0] + a[1] * p[1] - b;
+    let mut out = Vec::with_capacity(poly.len() + 1);
+    for (i, p) in poly.iter().enumerate() {
+        let q = &poly[(i + 1) % poly.len()];
+        let (sp, sq) = (side(p), side(q));
+        if sp <= 0.0 {
+            out.push(*p);
+        }
+        // The edge crosses the line strictly: add the crossing point.
+        if (sp < 0.0 && sq > 0.0) || (sp > 0.0 && sq < 0.0) {
+            let t = sp / (sp - sq);
+            out.push([p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])]);
+        }
+    }
+    out
+}
+
+/// `(a − o) × (b − o)`: twice the signed area of the triangle `o a b` (positive when
+/// counter-clockwise).
+pub fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+}
+
+/// Largest distance between two of the points (all pairs).
+pub fn diameter(pts: &[[f64; 2]]) -> f64 {
+    let mut d: f64 = 0.0;
+    for a in pts {
+        for b in pts {
+            d = d.max(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt());
+        }
+    }
+    d
+}
+
+/// Convex hull, counter-clockwise (Andrew's monotone chain), collinear points dropped.
+pub fn convex_hull(pts: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut p = pts.to_vec();
+    p.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let mut hull: Vec<[f64; 2]> = Vec::new();
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
+        for &q in iter {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop();
+    }
+    hull
 }
 
 #[cfg(test)]

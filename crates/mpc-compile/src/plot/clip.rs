@@ -1,9 +1,10 @@
-//! Vertices of a 2-D polytope `{p : a·p <= b}` by clipping a box with its half-planes.
-//!
-//! Hand-written (Sutherland–Hodgman against one half-plane at a time) rather than taken from
-//! the n-D [`crate::geometry`] code: in the plane a convex polygon clipped by a half-plane
-//! stays one convex polygon, so each step is a single linear pass, exact up to rounding, with
-//! no LP and no vertex enumeration; regions here have a few tens of rows at most.
+//! Vertices of a 2-D polytope `{p : a·p <= b}` by clipping a box with its half-planes, one
+//! at a time ([`crate::geometry::clip_half_plane`], Sutherland–Hodgman): in the plane a
+//! convex polygon clipped by a half-plane stays one convex polygon, so each step is a single
+//! linear pass, exact up to rounding, with no LP and no vertex enumeration; regions here have
+//! a few tens of rows at most.
+
+use crate::geometry::clip_half_plane;
 
 /// One half-plane `a[0] x + a[1] y <= b`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -68,25 +69,6 @@ impl Bounds {
     }
 }
 
-/// Clips a convex polygon (vertices in order) with one half-plane.
-fn clip_once(poly: &[[f64; 2]], h: &HalfPlane) -> Vec<[f64; 2]> {
-    let side = |p: &[f64; 2]| h.a[0] * p[0] + h.a[1] * p[1] - h.b;
-    let mut out = Vec::with_capacity(poly.len() + 1);
-    for (i, p) in poly.iter().enumerate() {
-        let q = &poly[(i + 1) % poly.len()];
-        let (sp, sq) = (side(p), side(q));
-        if sp <= 0.0 {
-            out.push(*p);
-        }
-        // The edge crosses the line strictly: add the crossing point.
-        if (sp < 0.0 && sq > 0.0) || (sp > 0.0 && sq < 0.0) {
-            let t = sp / (sp - sq);
-            out.push([p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])]);
-        }
-    }
-    out
-}
-
 /// Twice the signed area of a polygon (positive when counter-clockwise).
 pub fn signed_area2(poly: &[[f64; 2]]) -> f64 {
     (0..poly.len())
@@ -103,7 +85,7 @@ pub fn signed_area2(poly: &[[f64; 2]]) -> f64 {
 pub fn clip_box(bounds: &Bounds, planes: &[HalfPlane]) -> Option<Vec<[f64; 2]>> {
     let mut poly = bounds.corners();
     for h in planes {
-        poly = clip_once(&poly, h);
+        poly = clip_half_plane(&poly, h.a, h.b);
         if poly.len() < 3 {
             return None;
         }

@@ -34,7 +34,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{CriticalRegion, Mplp, MplpSolution, MplpStats, RowScreening};
-use crate::geometry::HPolytope;
+use crate::dense::dot_sequential as dot;
+use crate::geometry::{convex_hull, cross, diameter, HPolytope};
 use crate::lp::simplex::{
     solve_box_free, InequalityLp, RowScreen, ScreenSegment, SimplexOptions, SimplexOutcome,
 };
@@ -550,14 +551,6 @@ fn excess_extra_rows(
     (c, rows, h, sum)
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-    (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-}
-
 /// The feasible polygon, counter-clockwise, by support LPs.
 fn feasible_polygon(lp: &mut Lp<'_>) -> Result<Vec<[f64; 2]>, ApproximationError> {
     let mut pts: Vec<[f64; 2]> = Vec::new();
@@ -596,45 +589,6 @@ fn feasible_polygon(lp: &mut Lp<'_>) -> Result<Vec<[f64; 2]>, ApproximationError
         }
     }
     Ok(poly)
-}
-
-fn diameter(pts: &[[f64; 2]]) -> f64 {
-    let mut d: f64 = 0.0;
-    for a in pts {
-        for b in pts {
-            d = d.max(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt());
-        }
-    }
-    d
-}
-
-/// Convex hull, counter-clockwise (Andrew's monotone chain), collinear points dropped.
-fn convex_hull(pts: &[[f64; 2]]) -> Vec<[f64; 2]> {
-    let mut p = pts.to_vec();
-    p.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
-    p.dedup();
-    if p.len() < 3 {
-        return p;
-    }
-    let mut hull: Vec<[f64; 2]> = Vec::new();
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
-            Box::new(p.iter())
-        } else {
-            Box::new(p.iter().rev())
-        };
-        for &q in iter {
-            while hull.len() >= start + 2
-                && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
-            {
-                hull.pop();
-            }
-            hull.push(q);
-        }
-        hull.pop();
-    }
-    hull
 }
 
 /// A triangulation of the samples (CCW triangles) with its directed-edge index.
