@@ -24,6 +24,34 @@
 /// descent of a true ray (of order one on normalised rows).
 pub const LP_RAY_DESCENT: f64 = 1e-9;
 
+/// Default primal tolerance of the simplex ([`crate::lp::simplex::SimplexOptions`]): a row
+/// counts as violated when its slack, on rows of unit norm, is below minus this.
+pub const LP_PRIMAL: f64 = 1e-9;
+
+/// Default pivot tolerance of the simplex: ratio-test entries at most this are never pivots.
+pub const LP_PIVOT: f64 = 1e-9;
+
+/// A start basis is dual feasible when no multiplier is below minus this times
+/// `max(1, ‖c‖∞)` (round-off of a basis that is feasible in exact arithmetic).
+pub const LP_START_DUAL: f64 = 1e-9;
+
+/// The simplex refuses a refactorised basis whose inverse has a residual `‖G W − I‖∞`
+/// above this: numerically singular, far above the round-off of a well-posed basis.
+pub const LP_BASIS_RESIDUAL: f64 = 1e-6;
+
+/// Ratios of the simplex's ratio test within this of each other are ties (broken by the
+/// largest pivot or Bland's rule), and a step of at most this is degenerate.
+pub const LP_RATIO_TIE: f64 = 1e-12;
+
+/// A bounding-box row of a simplex solve binds when its multiplier exceeds this: the LP is
+/// then unbounded or its optimum lies outside the box (the simplex's dual round-off lies
+/// far below it).
+pub const LP_BOX_BINDING: f64 = 1e-9;
+
+/// Gap (absolute and relative) and feasibility tolerance of the reference solver
+/// (clarabel), tighter than its defaults: it is the independent check of the simplex.
+pub const REFERENCE_LP_TOL: f64 = 1e-10;
+
 /// A polytope row whose normalised coefficients all lie below this is treated as
 /// `0 <= b` (and the set as empty if `b` is below minus this): the rows of the
 /// compiler's polytopes are built from data of order one, so only exact cancellation
@@ -36,6 +64,27 @@ pub const POLYTOPE_ROW_ZERO: f64 = 1e-12;
 /// have unit norm.
 pub const POLYTOPE_VERTEX_PIVOT: f64 = 1e-10;
 
+/// Redundancy removal: a row whose maximum over the set's bounding box stays below its
+/// right-hand side by more than this is strictly inactive, hence implied.
+pub const POLYTOPE_BOX_SLACK: f64 = 1e-7;
+
+/// Redundancy removal: a ray from the centre hits a row when its direction has a positive
+/// component along the row above this.
+pub const POLYTOPE_RAY_HIT: f64 = 1e-14;
+
+/// Brute-force vertices of the spec's sets: a candidate point satisfying every row within
+/// this times `1 + |x|∞` is a vertex.
+pub const POLYTOPE_VERTEX_MEMBERSHIP: f64 = 1e-9;
+
+/// Brute-force vertices of the spec's sets: two vertices within this times `1 + |x|∞`
+/// (max norm) are one (above [`POLYTOPE_VERTEX_MEMBERSHIP`]: a degenerate vertex is found
+/// once per subset of its rows).
+pub const POLYTOPE_VERTEX_DUPLICATE: f64 = 1e-8;
+
+/// Affine rank of a point set: a difference vector whose component orthogonal to the basis
+/// found so far has a norm at most this times the points' size adds no dimension.
+pub const POLYTOPE_AFFINE_RANK: f64 = 1e-7;
+
 // ---- The mpLP: rows, regions, value function ---------------------------------------
 
 /// An affine row of the mpLP or of a critical region (rows scaled to unit largest
@@ -45,6 +94,29 @@ pub const POLYTOPE_VERTEX_PIVOT: f64 = 1e-10;
 /// [`POLYTOPE_ROW_ZERO`]: region rows are products `G_j K − S_j` that carry the
 /// round-off of a basis inverse.
 pub const MPLP_ROW_ZERO: f64 = 1e-10;
+
+/// Default smallest radius of a region the exploration keeps, relative to the feasible
+/// set's diameter ([`crate::mplp::MplpOptions::min_radius`]).
+pub const MPLP_MIN_RADIUS: f64 = 1e-10;
+
+/// Primal tolerance of the exploration's second LP at a point, when the basis found with
+/// the normal tolerance does not cover a full-dimensional part of the piece (a simplex
+/// tolerance in z-space can be a visible distance in x-space when a region row is nearly
+/// flat in x).
+pub const MPLP_RETRY_PRIMAL: f64 = 1e-13;
+
+/// A stored cut is reused at a point only when it is violated there by more than this
+/// (normalised rows): round-off, not a true violation, below it.
+pub const MPLP_CUT_VIOLATION: f64 = 1e-9;
+
+/// Interval propagation of a piece's box is widened by this, relative to the row's scale,
+/// so that round-off never cuts a point of the piece.
+pub const MPLP_BOX_WIDENING: f64 = 1e-9;
+
+/// A region row under a basis's law fails everywhere when its right-hand side is below
+/// minus this (a row with no parameter part), and is slack on the whole domain box when
+/// its box maximum stays below the right-hand side by more than this times its norm.
+pub const REGION_ROW_SLACK: f64 = 1e-7;
 
 /// A row of a region, a piece or the domain (normalised) counts as redundant when it cuts
 /// off less than this (also the polygon clipping tolerance): coarse enough that rows
@@ -89,6 +161,14 @@ pub const CERTIFY_GROUP_SKIP: f64 = 1e-6;
 /// still checked.
 pub const CERTIFY_VERTEX_PIVOT: f64 = 1e-12;
 
+/// Relative tolerance of "tight" in the certificate's double description of a region
+/// (used when there are too many row subsets for brute force).
+pub const CERTIFY_VERTEX_TIGHT: f64 = 1e-12;
+
+/// The certificate's brute-force region vertices: an intersection point within this times
+/// `max(1, |x|∞)` of every row is a vertex.
+pub const CERTIFY_VERTEX_MEMBERSHIP: f64 = 1e-9;
+
 /// Resolution of the coverage check (relative to the feasible set's diameter):
 /// 10⁴ × the smallest region radius the exploration keeps, 10 × the runtime's region
 /// tolerance on the UR5 tables (diameter about 70).
@@ -97,6 +177,16 @@ pub const COVERAGE_RESOLUTION: f64 = 1e-6;
 /// Region membership tolerance of the coverage check (a distance): the table's
 /// ([`TABLE_REGION_MEMBERSHIP`]), so that "covered" means "the runtime finds a region".
 pub const COVERAGE_REGION_MEMBERSHIP: f64 = 1e-7;
+
+/// Coverage check: two region rows whose 2-D determinant is below this are parallel (no
+/// corner).
+pub const COVERAGE_PARALLEL_ROWS: f64 = 1e-12;
+
+/// Coverage check: a corner lies on (or inside) a row within this times `1 + |x|∞`.
+pub const COVERAGE_CORNER_TIGHT: f64 = 1e-9;
+
+/// Coverage check: an edge shorter than this times `1 + |x|∞` is a point.
+pub const COVERAGE_EDGE_LENGTH: f64 = 1e-12;
 
 /// Gaps between covered intervals shorter than this fraction of the coverage resolution
 /// are round-off, not holes.
@@ -114,6 +204,45 @@ pub const APPROXIMATION_MIN_REL: f64 = 1e-9;
 /// neighbour's vertex for the two to be merged into one region: the vertex solutions' own
 /// round-off, far below [`CERTIFY_ACCEPT`].
 pub const APPROXIMATE_LAW_EXTENSION: f64 = 1e-9;
+
+/// Approximate first stage, feasible polygon by support LPs: a support point beyond an edge
+/// by more than this times the polygon's diameter is a new vertex.
+pub const APPROXIMATE_POLYGON_GROWTH: f64 = 1e-9;
+
+/// Approximate first stage: a point is in a triangle when no barycentric coordinate is
+/// below minus this.
+pub const APPROXIMATE_BARYCENTRIC_INSIDE: f64 = 1e-12;
+
+/// Approximate first stage: a new point whose barycentric coordinate is below this lies on
+/// that edge (the edge is split instead of the triangle).
+pub const APPROXIMATE_ON_EDGE: f64 = 1e-9;
+
+/// Approximate first stage: a polygon vertex infeasible by round-off is moved this fraction
+/// of the way to the centroid.
+pub const APPROXIMATE_VERTEX_PULL: f64 = 1e-9;
+
+/// Approximate first stage: slack, relative to `1 + max |J|`, of a triangle's excess for
+/// the two solvers' round-off (both report optima to about 1e-9).
+pub const APPROXIMATE_SOLVER_SLACK: f64 = 1e-7;
+
+/// Approximate first stage: two region rows whose 2-D determinant is at most this are
+/// parallel (no vertex).
+pub const APPROXIMATE_PARALLEL_ROWS: f64 = 1e-14;
+
+/// Merging of triangles: the rows within this of active (scaled residual above minus this)
+/// at a vertex's sample decision start the law fit (they hold its optimality certificate).
+pub const APPROXIMATE_ROW_START: f64 = 1e-7;
+
+// ---- Pólya relaxation --------------------------------------------------------------------
+
+/// Default `zero_tol` of the Pólya rows' reduction ([`crate::polya::ReduceOptions`]).
+pub const POLYA_ROW_ZERO: f64 = 1e-14;
+
+/// Default `merge_tol` of the Pólya rows' reduction: normalised duplicates.
+pub const POLYA_ROW_MERGE: f64 = 1e-12;
+
+/// Default `hash_grid` of the Pólya rows' reduction (≫ [`POLYA_ROW_MERGE`]).
+pub const POLYA_HASH_GRID: f64 = 1e-9;
 
 // ---- Terminal ingredients -------------------------------------------------------------
 
@@ -137,6 +266,14 @@ pub const TABLE_REGION_MEMBERSHIP: f64 = 1e-7;
 /// `‖L V − I‖_max <= 1e-10` decides in every other case.
 pub const TABLE_GRAM_PIVOT: f64 = 1e-14;
 
+/// The table writer refuses a piece whose left inverse has `‖L V − I‖_max` above this
+/// ([`TABLE_LEFT_INVERSE`] is the reader's, coarser, check).
+pub const TABLE_LEFT_INVERSE_WRITE: f64 = 1e-10;
+
+/// Default relative safety margin of the point-location tree's splits
+/// ([`crate::table::tree`]): far above the rounding of a row evaluation (about 1e-13).
+pub const TABLE_TREE_MARGIN: f64 = 1e-7;
+
 /// `mpc-compile check`: a stored region row counts as of unit 2-norm when its norm is
 /// within this of one (rows are normalised in double precision when written).
 pub const TABLE_ROW_UNIT_NORM: f64 = 1e-9;
@@ -147,11 +284,30 @@ pub const TABLE_ROW_UNIT_NORM: f64 = 1e-9;
 /// largest entry of `A(θ)` makes the sample's pull-back singular (the sample is skipped).
 pub const DIFF_PULL_BACK_PIVOT: f64 = 1e-12;
 
+/// `check`: default largest accepted region tolerance of a table.
+pub const CHECK_MAX_REGION_TOLERANCE: f64 = 1e-6;
+
+/// `check`: a sampled direction leaves a region through a row when its component along
+/// the row exceeds this.
+pub const CHECK_RAY_HIT: f64 = 1e-15;
+
+/// `check`: a neighbour's value above a region's own by more than this, relative to
+/// `1 + |J|`, breaks the convexity of the value function.
+pub const CHECK_VALUE_CONVEX: f64 = 1e-7;
+
+/// `plot`: a clipped region with an area at most this fraction of the box is not drawn
+/// (a lower-dimensional slice).
+pub const PLOT_MIN_AREA: f64 = 1e-12;
+
+/// `plot --theta`: the entries must sum to one within this.
+pub const PLOT_SIMPLEX_SUM: f64 = 1e-9;
+
 /// `verify`: largest accepted gap between the table's value and the implicit LP's.
 pub const VERIFY_VALUE_GAP: f64 = 1e-6;
 
 /// `check`: a piece's vertices on the unit simplex and its left inverse `‖L V − I‖_max` within
-/// this (the writer refuses 1e-10 and computes faces exactly).
+/// this (the writer refuses [`TABLE_LEFT_INVERSE_WRITE`] and computes faces
+/// exactly).
 pub const TABLE_LEFT_INVERSE: f64 = 1e-9;
 
 /// `verify`: largest accepted difference between the input the runtime applies and the law

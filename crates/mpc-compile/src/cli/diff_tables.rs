@@ -246,7 +246,7 @@ fn sampling_box(tables: &[&Table<'_>], nz: usize) -> (Vec<f64>, Vec<f64>) {
             (false, true) => lo[i] = hi[i] - 1.0,
             (false, false) => (lo[i], hi[i]) = (-1.0, 1.0),
         }
-        let pad = BOX_MARGIN * (hi[i] - lo[i]).max(1e-6);
+        let pad = BOX_MARGIN * (hi[i] - lo[i]).max(1e-6); // guard: a flat coordinate still pads
         lo[i] -= pad;
         hi[i] += pad;
     }

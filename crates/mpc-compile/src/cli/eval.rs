@@ -257,6 +257,7 @@ fn json_message(e: &serde_json::Error) -> String {
 /// 309-digit 1e308).
 fn short(x: f64) -> String {
     let a = x.abs();
+    // A display range, not a tolerance.
     if a == 0.0 || (1e-4..1e6).contains(&a) || !a.is_finite() {
         format!("{x}")
     } else {

@@ -11,6 +11,8 @@
 //! Written here because the crates available do exact or batch vertex enumeration
 //! only; the value-function exploration needs cheap incremental cuts in R^3..R^5.
 
+use crate::tolerances::POLYTOPE_AFFINE_RANK;
+
 /// A vertex or an extreme ray.
 #[derive(Clone, Debug)]
 pub struct Generator {
@@ -448,7 +450,7 @@ pub fn affine_rank(points: &[&[f64]], directions: &[&[f64]]) -> usize {
             v.iter_mut().zip(q).for_each(|(x, y)| *x -= c * y);
         }
         let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if norm > 1e-7 * size {
+        if norm > POLYTOPE_AFFINE_RANK * size {
             basis.push(v.iter().map(|x| x / norm).collect());
             if basis.len() == first.len() {
                 break;

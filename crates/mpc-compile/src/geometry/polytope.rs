@@ -4,7 +4,10 @@ use crate::lp::reference::{solve_lp, LpOutcome};
 use crate::lp::simplex::{
     solve_box_free, solve_boxed, solve_boxed_flat, InequalityLp, SimplexOptions, SimplexOutcome,
 };
-use crate::tolerances::{POLYTOPE_ROW_ZERO, POLYTOPE_VERTEX_PIVOT};
+use crate::tolerances::{
+    POLYTOPE_BOX_SLACK, POLYTOPE_RAY_HIT, POLYTOPE_ROW_ZERO, POLYTOPE_VERTEX_DUPLICATE,
+    POLYTOPE_VERTEX_MEMBERSHIP, POLYTOPE_VERTEX_PIVOT,
+};
 
 /// Starting bounding box of the small geometric LPs (a device of the simplex; see
 /// [`HPolytope::support`] for where it binds).
@@ -224,7 +227,7 @@ impl HPolytope {
                     .enumerate()
                     .map(|(k, &v)| if v > 0.0 { v * hi[k] } else { v * lo[k] })
                     .sum();
-                box_max >= p.b[i] - 1e-7
+                box_max >= p.b[i] - POLYTOPE_BOX_SLACK
             })
             .collect();
         if !p.clarkson(&mut keep, tol) {
@@ -295,7 +298,7 @@ impl HPolytope {
                         continue;
                     }
                     let ad = dot(&p.a[j], &d);
-                    if ad > 1e-14 {
+                    if ad > POLYTOPE_RAY_HIT {
                         let t = (p.b[j] - dot(&p.a[j], &centre)) / ad;
                         if t < t_hit {
                             t_hit = t;
@@ -413,7 +416,8 @@ impl HPolytope {
     /// rows whose normals are independent (Gaussian elimination,
     /// [`crate::dense::solve_square`], pivot floor [`POLYTOPE_VERTEX_PIVOT`]) gives a
     /// candidate point; points satisfying
-    /// all rows (tolerance 1e-9·(1+|x|∞)) are kept, near-duplicates (1e-8·(1+|x|∞))
+    /// all rows (tolerance [`POLYTOPE_VERTEX_MEMBERSHIP`]·(1+|x|∞)) are kept, near-duplicates
+    /// ([`POLYTOPE_VERTEX_DUPLICATE`]·(1+|x|∞))
     /// merged, and the result sorted lexicographically.
     pub fn vertices(&self) -> Result<Vec<Vec<f64>>, GeometryError> {
         let n = self.dim();
@@ -439,8 +443,10 @@ impl HPolytope {
             let rhs: Vec<f64> = idx.iter().map(|&i| self.b[i]).collect();
             if let Some(x) = solve_square(rows, rhs, n, POLYTOPE_VERTEX_PIVOT) {
                 let scale = 1.0 + x.iter().fold(0.0f64, |s, v| s.max(v.abs()));
-                let duplicate = found.iter().any(|y| max_diff(y, &x) <= 1e-8 * scale);
-                if !duplicate && self.contains(&x, 1e-9 * scale) {
+                let duplicate = found
+                    .iter()
+                    .any(|y| max_diff(y, &x) <= POLYTOPE_VERTEX_DUPLICATE * scale);
+                if !duplicate && self.contains(&x, POLYTOPE_VERTEX_MEMBERSHIP * scale) {
                     found.push(x);
                 }
             }

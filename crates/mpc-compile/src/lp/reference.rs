@@ -9,6 +9,7 @@
 //! first, inequality rows into a nonnegative cone after them. Its KKT condition
 //! `q + A'z = 0` with `z_ub >= 0` is exactly `c + a_ub'·dual_ub + a_eq'·y = 0`.
 
+use crate::tolerances::REFERENCE_LP_TOL;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -44,9 +45,9 @@ fn tight_settings() -> DefaultSettings<f64> {
         // removed here explicitly, every other row must stay.
         .presolve_enable(false)
         .max_iter(500)
-        .tol_gap_abs(1e-10)
-        .tol_gap_rel(1e-10)
-        .tol_feas(1e-10)
+        .tol_gap_abs(REFERENCE_LP_TOL)
+        .tol_gap_rel(REFERENCE_LP_TOL)
+        .tol_feas(REFERENCE_LP_TOL)
         .build()
         .expect("clarabel settings are valid")
 }

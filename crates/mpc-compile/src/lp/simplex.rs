@@ -28,7 +28,10 @@
 //! switch to Bland's smallest-index rule until the objective moves again.
 
 use crate::dense::{dot, invert};
-use crate::tolerances::LP_RAY_DESCENT;
+use crate::tolerances::{
+    LP_BASIS_RESIDUAL, LP_BOX_BINDING, LP_PIVOT, LP_PRIMAL, LP_RATIO_TIE, LP_RAY_DESCENT,
+    LP_START_DUAL,
+};
 
 /// Options of the simplex: tolerances (absolute, on row-normalised data) and limits.
 #[derive(Clone, Copy, Debug)]
@@ -48,8 +51,8 @@ pub struct SimplexOptions {
 impl Default for SimplexOptions {
     fn default() -> Self {
         Self {
-            primal_tol: 1e-9,
-            pivot_tol: 1e-9,
+            primal_tol: LP_PRIMAL,
+            pivot_tol: LP_PIVOT,
             max_iter: 50_000,
             refactor_every: 40,
             bland_after: 25,
@@ -164,6 +167,8 @@ fn row_norms(rows: &[f64], n: usize) -> Vec<f64> {
         return Vec::new();
     }
     rows.chunks(n)
+        // Guard, not a tolerance: 1e-300 only keeps a zero row's norm from being a divisor.
+        // Guard, not a tolerance: 1e-300 only keeps a zero row's norm from being a divisor.
         .map(|r| r.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-300))
         .collect()
 }
@@ -412,7 +417,7 @@ impl<'a, H: RowRhs + ?Sized> Solver<'a, H> {
                 worst = worst.max((s - target).abs());
             }
         }
-        if worst > 1e-6 {
+        if worst > LP_BASIS_RESIDUAL {
             return false;
         }
         self.recompute_primal_dual();
@@ -454,7 +459,7 @@ impl<'a, H: RowRhs + ?Sized> Solver<'a, H> {
             return SimplexOutcome::BadStart;
         }
         let lam_scale = self.lp.c.iter().fold(1.0f64, |a, v| a.max(v.abs()));
-        if self.lambda.iter().any(|&l| l < -1e-9 * lam_scale) {
+        if self.lambda.iter().any(|&l| l < -LP_START_DUAL * lam_scale) {
             return SimplexOutcome::BadStart;
         }
 
@@ -524,9 +529,9 @@ impl<'a, H: RowRhs + ?Sized> Solver<'a, H> {
                     let better = match leave {
                         None => true,
                         Some(l) => {
-                            if ratio < best_ratio - 1e-12 {
+                            if ratio < best_ratio - LP_RATIO_TIE {
                                 true
-                            } else if ratio <= best_ratio + 1e-12 {
+                            } else if ratio <= best_ratio + LP_RATIO_TIE {
                                 // Ties: Bland picks the smallest row index; otherwise the largest pivot.
                                 if bland {
                                     self.basis[k] < self.basis[l]
@@ -553,7 +558,7 @@ impl<'a, H: RowRhs + ?Sized> Solver<'a, H> {
                 }
                 return SimplexOutcome::Infeasible { ray };
             };
-            if best_ratio <= 1e-12 {
+            if best_ratio <= LP_RATIO_TIE {
                 degenerate_run += 1;
             } else {
                 degenerate_run = 0;
@@ -637,7 +642,7 @@ pub fn solve_boxed_flat(
             .basis
             .iter()
             .zip(&b.lambda)
-            .any(|(&r, &l)| r >= m && l > 1e-9),
+            .any(|(&r, &l)| r >= m && l > LP_BOX_BINDING),
         _ => false,
     };
     (out, box_binding)

@@ -28,8 +28,8 @@ use crate::dense::{self, binomial, dot, PivotTies};
 use crate::geometry::{next_subset, DoubleDescription};
 use crate::lp::reference::{solve_lp, LpOutcome};
 use crate::tolerances::{
-    CERTIFY_GROUP_SKIP, CERTIFY_ROW_ACTIVE, CERTIFY_VERTEX_PIVOT, COVERAGE_REGION_MEMBERSHIP,
-    COVERAGE_RESOLUTION,
+    CERTIFY_GROUP_SKIP, CERTIFY_ROW_ACTIVE, CERTIFY_VERTEX_MEMBERSHIP, CERTIFY_VERTEX_PIVOT,
+    CERTIFY_VERTEX_TIGHT, COVERAGE_REGION_MEMBERSHIP, COVERAGE_RESOLUTION,
 };
 
 /// Largest number of row subsets enumerated per region before the double
@@ -397,7 +397,7 @@ fn region_vertices(region: &CriticalRegion, lo: &[f64], hi: &[f64]) -> (Vec<Vec<
     if binomial(m as u64, nx as u64).is_some_and(|c| c <= MAX_SUBSETS) {
         return (brute_force_vertices(region, nx), false);
     }
-    let mut dd = DoubleDescription::from_box(lo, hi, 1e-12);
+    let mut dd = DoubleDescription::from_box(lo, hi, CERTIFY_VERTEX_TIGHT);
     for (a, &b) in region.a.iter().zip(&region.b) {
         dd.add(a.clone(), b);
     }
@@ -410,7 +410,7 @@ fn region_vertices(region: &CriticalRegion, lo: &[f64], hi: &[f64]) -> (Vec<Vec<
 }
 
 /// Every `nx`-subset of rows with a unique intersection point inside the region
-/// (within 1e-9 of every row). Duplicates (degenerate vertices) are kept: they
+/// (within [`CERTIFY_VERTEX_MEMBERSHIP`] of every row). Duplicates (degenerate vertices) are kept: they
 /// only repeat checks.
 fn brute_force_vertices(region: &CriticalRegion, nx: usize) -> Vec<Vec<f64>> {
     let m = region.a.len();
@@ -422,7 +422,7 @@ fn brute_force_vertices(region: &CriticalRegion, nx: usize) -> Vec<Vec<f64>> {
     loop {
         if let Some(x) = intersection(region, &idx) {
             let scale = x.iter().fold(1.0f64, |s, v| s.max(v.abs()));
-            if region.violation(&x) <= 1e-9 * scale {
+            if region.violation(&x) <= CERTIFY_VERTEX_MEMBERSHIP * scale {
                 out.push(x);
             }
         }

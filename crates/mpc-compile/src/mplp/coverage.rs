@@ -15,7 +15,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::MplpSolution;
-use crate::tolerances::COVERAGE_GAP_ROUND_OFF;
+use crate::tolerances::{
+    COVERAGE_CORNER_TIGHT, COVERAGE_EDGE_LENGTH, COVERAGE_GAP_ROUND_OFF, COVERAGE_PARALLEL_ROWS,
+};
 
 /// Result of [`check_coverage_2d`].
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -130,7 +132,7 @@ fn polygon_corners(a: &[Vec<f64>], b: &[f64]) -> Vec<[f64; 2]> {
     for i in 0..a.len() {
         for j in i + 1..a.len() {
             let det = a[i][0] * a[j][1] - a[i][1] * a[j][0];
-            if det.abs() < 1e-12 {
+            if det.abs() < COVERAGE_PARALLEL_ROWS {
                 continue;
             }
             let x = [
@@ -140,7 +142,7 @@ fn polygon_corners(a: &[Vec<f64>], b: &[f64]) -> Vec<[f64; 2]> {
             let scale = 1.0 + x[0].abs().max(x[1].abs());
             if a.iter()
                 .zip(b)
-                .all(|(r, &c)| r[0] * x[0] + r[1] * x[1] - c <= 1e-9 * scale)
+                .all(|(r, &c)| r[0] * x[0] + r[1] * x[1] - c <= COVERAGE_CORNER_TIGHT * scale)
             {
                 out.push(x);
             }
@@ -155,7 +157,7 @@ fn edge_of(corners: &[[f64; 2]], a: &[f64], b: f64) -> Option<([f64; 2], [f64; 2
     let along = [-a[1], a[0]];
     let tight = corners.iter().filter(|c| {
         let scale = 1.0 + c[0].abs().max(c[1].abs());
-        (a[0] * c[0] + a[1] * c[1] - b).abs() <= 1e-9 * scale
+        (a[0] * c[0] + a[1] * c[1] - b).abs() <= COVERAGE_CORNER_TIGHT * scale
     });
     let key = |c: &[f64; 2]| along[0] * c[0] + along[1] * c[1];
     let (mut first, mut last) = (None::<[f64; 2]>, None::<[f64; 2]>);
@@ -169,13 +171,14 @@ fn edge_of(corners: &[[f64; 2]], a: &[f64], b: f64) -> Option<([f64; 2], [f64; 2
     }
     let (p0, p1) = (first?, last?);
     let scale = 1.0 + p0[0].abs().max(p0[1].abs());
-    (key(&p1) - key(&p0) > 1e-12 * scale).then_some((p0, p1))
+    (key(&p1) - key(&p0) > COVERAGE_EDGE_LENGTH * scale).then_some((p0, p1))
 }
 
 /// `{t ∈ R : f'(s + t d) > g}` as an interval (one side of a line), or None.
 fn violated_interval(f: &[f64], g: f64, s: &[f64; 2], d: &[f64; 2]) -> Option<(f64, f64)> {
     let at0 = f[0] * s[0] + f[1] * s[1] - g;
     let slope = f[0] * d[0] + f[1] * d[1];
+    // Guard, not a tolerance: only a zero slope has no root.
     if slope.abs() < 1e-300 {
         return (at0 > 0.0).then_some((f64::NEG_INFINITY, f64::INFINITY));
     }
@@ -199,6 +202,7 @@ fn inside_interval(
     for (r, &c) in a.iter().zip(b) {
         let at0 = r[0] * s[0] + r[1] * s[1] - c - tol;
         let slope = r[0] * d[0] + r[1] * d[1];
+        // Guard, not a tolerance: only a zero slope has no root.
         if slope.abs() < 1e-300 {
             if at0 > 0.0 {
                 return None;
@@ -255,6 +259,7 @@ impl GridIndex {
         // About four cells per region: the regions crowd where the laws change.
         let n = ((4 * solution.regions.len()) as f64).sqrt().ceil() as usize;
         let n = n.clamp(8, 1024);
+        // Guard, not a tolerance: a flat box still has positive cells.
         let cell = [
             ((hi[0] - lo[0]) / n as f64).max(1e-300),
             ((hi[1] - lo[1]) / n as f64).max(1e-300),

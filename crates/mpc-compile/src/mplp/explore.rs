@@ -19,7 +19,10 @@ use super::{CriticalRegion, Mplp, MplpError, MplpOptions, MplpSolution, MplpStat
 use crate::dense::dot;
 use crate::geometry::{EdgeSource, HPolytope, Polygon};
 use crate::lp::simplex::{grown_box, SimplexOptions, SimplexOutcome, MAX_BOX_GROWTHS};
-use crate::tolerances::{MPLP_ROW_ZERO, REGION_REDUNDANCY};
+use crate::tolerances::{
+    MPLP_BOX_WIDENING, MPLP_CUT_VIOLATION, MPLP_RETRY_PRIMAL, MPLP_ROW_ZERO, REGION_REDUNDANCY,
+    VALUE_PIECE_EQUAL,
+};
 
 /// Solve an mpLP completely. Deterministic for given `options.seed`.
 pub fn solve(problem: &Mplp, options: &MplpOptions) -> Result<MplpSolution, MplpError> {
@@ -112,7 +115,7 @@ pub(super) fn prepare(
         ));
     }
     let domain = domain.remove_redundant(REGION_REDUNDANCY);
-    let min_r = options.min_radius * diameter.max(1e-300);
+    let min_r = options.min_radius * diameter.max(1e-300); // guard: a zero diameter
 
     let parts = if form.m >= options.parallel_min_rows {
         split_domain(&domain, &lo, &hi)
@@ -393,7 +396,7 @@ fn explore(
     let debug = std::env::var_os("MPC_DEBUG_MPLP").is_some();
     let mut next_debug_report = 5000;
     let tight = SimplexOptions {
-        primal_tol: 1e-13,
+        primal_tol: MPLP_RETRY_PRIMAL,
         ..options.simplex
     };
 
@@ -637,7 +640,7 @@ impl PiecePolygons {
 /// The cut (normalised rows) most violated at `x`, if any is violated beyond round-off.
 fn most_violated(cuts: &HPolytope, x: &[f64]) -> Option<usize> {
     let mut best = None;
-    let mut worst = 1e-9;
+    let mut worst = MPLP_CUT_VIOLATION;
     for (k, (a, &b)) in cuts.a.iter().zip(&cuts.b).enumerate() {
         let violation = dot(a, x) - b;
         if violation > worst {
@@ -657,7 +660,8 @@ fn box_max((lo, hi): &(Vec<f64>, Vec<f64>), a: &[f64]) -> f64 {
 }
 
 /// Shrink the box to the part where `a'x <= b` can hold (interval propagation,
-/// widened by a relative 1e-9 so that round-off never cuts a point of the piece).
+/// widened by a relative [`MPLP_BOX_WIDENING`] so that round-off never cuts a point of the
+/// piece).
 /// False if no point of the box satisfies the row.
 fn tighten_box(bx: &mut (Vec<f64>, Vec<f64>), a: &[f64], b: f64) -> bool {
     let mins: Vec<f64> = a
@@ -667,14 +671,14 @@ fn tighten_box(bx: &mut (Vec<f64>, Vec<f64>), a: &[f64], b: f64) -> bool {
         .collect();
     let total: f64 = mins.iter().sum();
     let scale = 1.0 + b.abs() + mins.iter().map(|v| v.abs()).sum::<f64>();
-    if total > b + 1e-9 * scale {
+    if total > b + MPLP_BOX_WIDENING * scale {
         return false;
     }
     for (k, &ak) in a.iter().enumerate() {
         if ak.abs() <= MPLP_ROW_ZERO {
             continue;
         }
-        let bound = (b - (total - mins[k]) + 1e-9 * scale) / ak;
+        let bound = (b - (total - mins[k]) + MPLP_BOX_WIDENING * scale) / ak;
         if ak > 0.0 {
             bx.1[k] = bx.1[k].min(bound);
         } else {
@@ -704,7 +708,7 @@ pub(super) fn generic_point(
     let dir: Vec<f64> = (0..centre.len())
         .map(|_| rng.random_range(-1.0..1.0))
         .collect();
-    let norm = dir.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-300);
+    let norm = dir.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-300); // guard: zero draw
     let step = radius * (0.25 + 0.08 * attempt as f64);
     centre
         .iter()
@@ -713,16 +717,16 @@ pub(super) fn generic_point(
         .collect()
 }
 
-/// Distinct affine value pieces (relative tolerance 1e-9).
+/// Distinct affine value pieces (relative tolerance [`VALUE_PIECE_EQUAL`]).
 fn distinct_pieces(regions: &[CriticalRegion]) -> Vec<(Vec<f64>, f64)> {
     let mut out: Vec<(Vec<f64>, f64)> = Vec::new();
     for r in regions {
         let scale = 1.0 + r.value_b.abs() + r.value_a.iter().map(|v| v.abs()).sum::<f64>();
         let dup = out.iter().any(|(a, b)| {
-            (b - r.value_b).abs() <= 1e-9 * scale
+            (b - r.value_b).abs() <= VALUE_PIECE_EQUAL * scale
                 && a.iter()
                     .zip(&r.value_a)
-                    .all(|(p, q)| (p - q).abs() <= 1e-9 * scale)
+                    .all(|(p, q)| (p - q).abs() <= VALUE_PIECE_EQUAL * scale)
         });
         if !dup {
             out.push((r.value_a.clone(), r.value_b));

@@ -11,7 +11,7 @@ use super::screening::{RowScreening, Screen};
 use super::{Mplp, MplpError};
 use crate::dense::dot;
 use crate::lp::simplex::{AffineRhs, InequalityLp, SimplexOptions, SimplexOutcome};
-use crate::tolerances::MPLP_ROW_ZERO;
+use crate::tolerances::{LP_BOX_BINDING, MPLP_ROW_ZERO};
 
 /// The mpLP as inequality rows `G_i z <= w_i + S_i x` (equalities split in two,
 /// rows scaled, parameter-only rows moved into the domain), followed by the
@@ -143,7 +143,7 @@ impl InternalForm {
         basis
             .iter()
             .zip(lambda)
-            .any(|(&r, &l)| r >= self.m && l > 1e-9)
+            .any(|(&r, &l)| r >= self.m && l > LP_BOX_BINDING)
     }
 
     /// What a binding box at an optimum at `x` means: the LP is unbounded below,
@@ -167,7 +167,7 @@ impl InternalForm {
             .collect();
         (0..self.m).fold(0.0f64, |r, i| {
             let g = self.lp.row(i);
-            let norm = dot(g, g).sqrt().max(1e-300);
+            let norm = dot(g, g).sqrt().max(1e-300); // guard: a zero row is no divisor
             let h = self.w[i].abs()
                 + self
                     .s_row(i)

@@ -121,6 +121,7 @@ impl RegionIndex {
             .lo
             .iter()
             .zip(&self.hi)
+            // Guard, not a tolerance: a zero-width box still has a positive cell size.
             .map(|(l, h)| ((h - l) / resolution as f64).max(1e-300))
             .collect();
         self.cells = vec![Vec::new(); resolution.pow(self.lo.len() as u32)];

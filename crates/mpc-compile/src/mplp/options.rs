@@ -2,6 +2,7 @@
 
 use super::parts::PARALLEL_MIN_ROWS;
 use crate::lp::simplex::SimplexOptions;
+use crate::tolerances::MPLP_MIN_RADIUS;
 
 /// Options of [`solve`].
 #[derive(Clone)]
@@ -31,7 +32,7 @@ pub struct MplpOptions {
 impl Default for MplpOptions {
     fn default() -> Self {
         Self {
-            min_radius: 1e-10,
+            min_radius: MPLP_MIN_RADIUS,
             big: 1e7,
             seed: 0x5eed_cafe,
             simplex: SimplexOptions::default(),

@@ -9,7 +9,7 @@ use super::screening::forms_hold_at;
 use super::CriticalRegion;
 use crate::dense::dot;
 use crate::geometry::{DoubleDescription, EdgeSource, HPolytope, Polygon};
-use crate::tolerances::{MPLP_ROW_ZERO, REGION_REDUNDANCY, REGION_VERTEX_TIGHT};
+use crate::tolerances::{MPLP_ROW_ZERO, REGION_REDUNDANCY, REGION_ROW_SLACK, REGION_VERTEX_TIGHT};
 
 /// Bounding box `(lo, hi)` of a polytope.
 pub type BoundingBox = (Vec<f64>, Vec<f64>);
@@ -133,7 +133,7 @@ impl InternalForm {
             let rhs = self.w[j] - dot(gj, offset);
             let norm = coeff.iter().map(|v| v * v).sum::<f64>().sqrt();
             if norm <= MPLP_ROW_ZERO {
-                if rhs < -1e-7 {
+                if rhs < -REGION_ROW_SLACK {
                     return None; // basis infeasible everywhere
                 }
                 continue; // identically satisfied (structural degeneracy)
@@ -145,7 +145,7 @@ impl InternalForm {
                 .enumerate()
                 .map(|(k, &v)| if v > 0.0 { v * hi[k] } else { v * lo[k] })
                 .sum();
-            if box_max < rhs - 1e-7 * norm {
+            if box_max < rhs - REGION_ROW_SLACK * norm {
                 continue;
             }
             cut.a.extend(coeff.iter().map(|v| v / norm));

@@ -546,7 +546,7 @@ fn debug_check(epi: &Epigraph, oracle: &Oracle) {
         }
         if let Ok(PointLp::Optimal(p)) = oracle.solve(epi.x_of(g), epi.warm_of(g), &mut stats) {
             let gap = dot(&p.piece.0, epi.x_of(g)) + p.piece.1 - y[epi.nx];
-            if gap > 1e-9 * (1.0 + y[epi.nx].abs()) {
+            if gap > VALUE_PIECE_EQUAL * (1.0 + y[epi.nx].abs()) {
                 bad_value += 1;
             }
             worst_value = worst_value.max(gap);

@@ -5,6 +5,7 @@
 //! a few tens of rows at most.
 
 use crate::geometry::clip_half_plane;
+use crate::tolerances::PLOT_MIN_AREA;
 
 /// One half-plane `a[0] x + a[1] y <= b`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -92,7 +93,7 @@ pub fn clip_box(bounds: &Bounds, planes: &[HalfPlane]) -> Option<Vec<[f64; 2]>> 
     }
     let box_area = (bounds.x1 - bounds.x0) * (bounds.y1 - bounds.y0);
     let area = signed_area2(&poly).abs() / 2.0;
-    if area.is_finite() && area > 1e-12 * box_area {
+    if area.is_finite() && area > PLOT_MIN_AREA * box_area {
         Some(poly)
     } else {
         None

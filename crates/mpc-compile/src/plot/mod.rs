@@ -15,6 +15,7 @@ pub mod trajectory;
 use std::path::Path;
 
 use crate::table::ExplicitController;
+use crate::tolerances::PLOT_SIMPLEX_SUM;
 use clip::{clip_box, Bounds, HalfPlane};
 use colour::{law_colour, map_colour, Rgb};
 pub use render::render;
@@ -305,7 +306,9 @@ fn check_colouring(c: &ExplicitController, colouring: &Colouring) -> Result<(), 
                 ));
             }
             let sum: f64 = theta.iter().sum();
-            if theta.iter().any(|t| !t.is_finite() || *t < 0.0) || (sum - 1.0).abs() > 1e-9 {
+            if theta.iter().any(|t| !t.is_finite() || *t < 0.0)
+                || (sum - 1.0).abs() > PLOT_SIMPLEX_SUM
+            {
                 return bad("--theta must lie on the unit simplex (entries >= 0, sum 1)".into());
             }
             Ok(())
@@ -317,6 +320,7 @@ fn check_colouring(c: &ExplicitController, colouring: &Colouring) -> Result<(), 
 /// range replaced by `fixed_y` when given.
 fn with_margin(b: Bounds, fixed_y: Option<(f64, f64)>) -> Bounds {
     let pad = |lo: f64, hi: f64| {
+        // 1e-9: a layout floor (a flat range still gets a visible margin), not a tolerance.
         let m = 0.04 * (hi - lo).max(1e-9 * (1.0 + lo.abs().max(hi.abs())));
         (lo - m, hi + m)
     };

@@ -6,6 +6,7 @@ use std::hash::{DefaultHasher, Hash, Hasher};
 
 use super::poly::AffineForm;
 use super::PolyaError;
+use crate::tolerances::{POLYA_HASH_GRID, POLYA_ROW_MERGE, POLYA_ROW_ZERO};
 
 /// Tolerances of [`reduce_rows_with`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,9 +26,9 @@ pub struct ReduceOptions {
 impl Default for ReduceOptions {
     fn default() -> Self {
         Self {
-            zero_tol: 1e-14,
-            merge_tol: 1e-12,
-            hash_grid: 1e-9,
+            zero_tol: POLYA_ROW_ZERO,
+            merge_tol: POLYA_ROW_MERGE,
+            hash_grid: POLYA_HASH_GRID,
         }
     }
 }

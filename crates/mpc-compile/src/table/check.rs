@@ -19,7 +19,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::geometry::HPolytope;
-use crate::tolerances::{TABLE_LEFT_INVERSE, TABLE_ROW_UNIT_NORM};
+use crate::tolerances::{
+    CHECK_MAX_REGION_TOLERANCE, CHECK_RAY_HIT, CHECK_VALUE_CONVEX, TABLE_LEFT_INVERSE,
+    TABLE_ROW_UNIT_NORM,
+};
 
 /// Thresholds of [`check_table`].
 #[derive(Clone, Debug)]
@@ -46,7 +49,7 @@ impl Default for CheckOptions {
             samples_per_region: 20,
             box_samples: 2000,
             max_input: 1e9,
-            max_tolerance: 1e-6,
+            max_tolerance: CHECK_MAX_REGION_TOLERANCE,
             max_model: 1e9,
             piece_samples: 50,
             seed: 1,
@@ -357,7 +360,7 @@ fn check_piece(
             let mut tmax = f64::INFINITY;
             for (row, b) in poly.a.iter().zip(&poly.b) {
                 let hd: f64 = row.iter().zip(&dir).map(|(a, x)| a * x).sum();
-                if hd > 1e-15 {
+                if hd > CHECK_RAY_HIT {
                     let hc: f64 = row.iter().zip(&c).map(|(a, x)| a * x).sum();
                     tmax = tmax.min((b - hc) / hd);
                 }
@@ -408,7 +411,7 @@ fn check_piece(
                     .and_then(|g| g.value_at(x))
                     .unwrap_or(f64::NAN);
                 let defect = other - own;
-                let scale = 1e-7 * (1.0 + own.abs().max(other.abs()));
+                let scale = CHECK_VALUE_CONVEX * (1.0 + own.abs().max(other.abs()));
                 if defect > 0.0 {
                     pc.max_value_defect = pc.max_value_defect.max(defect);
                 }
@@ -430,7 +433,7 @@ fn check_piece(
                 .iter()
                 .zip(&hi)
                 .map(|(a, b)| {
-                    let w = (b - a).max(1e-9);
+                    let w = (b - a).max(1e-9); // guard: a flat box still gets a width
                     a - 0.05 * w + rng.random::<f64>() * 1.1 * w
                 })
                 .collect();

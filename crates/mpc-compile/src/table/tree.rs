@@ -18,6 +18,7 @@ use mpc_runtime::{Table, TableError, MAX_TREE_DEPTH};
 
 use super::{ExplicitController, TableWriteError};
 use crate::lp::simplex::{solve_boxed, SimplexOptions, SimplexOutcome};
+use crate::tolerances::{POLYTOPE_ROW_ZERO, TABLE_TREE_MARGIN};
 
 /// Box |ẑ_i| ≤ TREE_LP_BIG that starts the simplex (regions lie in the bounded exploration
 /// box, far inside it); an optimum on this box means "unbounded" for the bounding boxes.
@@ -46,7 +47,7 @@ impl Default for TreeOptions {
         TreeOptions {
             max_depth: 40,
             max_leaf: 1,
-            margin: 1e-7,
+            margin: TABLE_TREE_MARGIN,
             max_candidate_planes: 256,
             tries: 4,
             max_nodes: 1 << 20,
@@ -278,7 +279,7 @@ impl<'c> Builder<'c> {
             let region = &self.c.regions[r];
             for (row, &k) in region.h.chunks(self.c.nz).zip(&region.k) {
                 let n = norm(row);
-                if n.is_nan() || n <= 1e-12 {
+                if n.is_nan() || n <= POLYTOPE_ROW_ZERO {
                     continue;
                 }
                 let mut a: Vec<f64> = row.iter().map(|x| x / n).collect();

@@ -16,7 +16,7 @@ use mpc_runtime::format::{
 use mpc_runtime::{Table, TableError};
 
 use crate::dense::{dot_sequential as dot, solve_gauss_jordan, PivotTies};
-use crate::tolerances::TABLE_GRAM_PIVOT;
+use crate::tolerances::{TABLE_GRAM_PIVOT, TABLE_LEFT_INVERSE_WRITE};
 
 use super::encode::{put_f64s, put_u32, put_u32s, put_u64, sections, u32_of};
 use super::scheduled::{unit_index, vertex_system, ControllerPiece, ScheduledController};
@@ -113,7 +113,7 @@ pub struct TailRecords {
 /// Deterministic. When every vertex is a unit vector of Θ (a face of Θ) the result is exact:
 /// `L = Vᵀ`. Otherwise the normal equations are solved by Gaussian elimination with partial
 /// pivoting and refined by one Newton–Schulz step `L ← 2L − L V L`. Affinely dependent vertices
-/// (`‖L V − I‖_max > 1e-10`) are an error.
+/// (`‖L V − I‖_max >` [`TABLE_LEFT_INVERSE_WRITE`]) are an error.
 pub fn left_inverse(vertices: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, String> {
     let n = vertices.len();
     let nt = vertices.first().map_or(0, Vec::len);
@@ -158,7 +158,7 @@ pub fn left_inverse(vertices: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, String> {
         })
         .collect();
     let err = left_inverse_error(&refined, vertices);
-    if err.is_nan() || err > 1e-10 {
+    if err.is_nan() || err > TABLE_LEFT_INVERSE_WRITE {
         return Err(format!(
             "the vertices are affinely dependent (|L V − I| = {err:e})"
         ));

@@ -19,7 +19,7 @@ use crate::dp::{BackwardPass, CompileOptions};
 use crate::geometry::HPolytope;
 use crate::lp::simplex::{InequalityLp, SimplexOptions, SimplexOutcome};
 use crate::mplp::Mplp;
-use crate::tolerances::VERIFY_VALUE_GAP;
+use crate::tolerances::{LP_BOX_BINDING, VERIFY_VALUE_GAP};
 
 /// Failures listed by name (the rest are counted).
 const LISTED_FAILURES: usize = 10;
@@ -127,7 +127,7 @@ impl<'a> PieceLp<'a> {
                     .basis
                     .iter()
                     .zip(&opt.lambda)
-                    .any(|(&r, &l)| r >= self.m && l > 1e-9);
+                    .any(|(&r, &l)| r >= self.m && l > LP_BOX_BINDING);
                 self.warm = opt.basis;
                 if binding {
                     return AtPoint::Unknown;

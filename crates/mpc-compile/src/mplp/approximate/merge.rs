@@ -23,7 +23,7 @@ use super::Triangulation;
 use super::{
     cross, dot, AffineLaw, ApproximationError, ApproximationOptions, Bound, LawAt, Lp, RowMap,
 };
-use crate::tolerances::APPROXIMATE_LAW_EXTENSION;
+use crate::tolerances::{APPROXIMATE_LAW_EXTENSION, APPROXIMATE_ROW_START};
 
 /// A region of the approximate solution: a convex polygon and its law.
 pub(super) struct MergedRegion {
@@ -326,7 +326,7 @@ fn fit_law(
     let mut chosen: BTreeSet<(usize, usize)> = BTreeSet::new();
     for (b, &k) in union.iter().enumerate() {
         for i in 0..mp.g.len() {
-            if residual(i, &tri.v[k], tri.x[k]) > -1e-7 {
+            if residual(i, &tri.v[k], tri.x[k]) > -APPROXIMATE_ROW_START {
                 chosen.insert((b, i));
             }
         }

@@ -39,7 +39,11 @@ use crate::geometry::{convex_hull, cross, diameter, HPolytope};
 use crate::lp::simplex::{
     solve_box_free, InequalityLp, RowScreen, ScreenSegment, SimplexOptions, SimplexOutcome,
 };
-use crate::tolerances::APPROXIMATE_FLIP_COPLANAR;
+use crate::tolerances::{
+    APPROXIMATE_BARYCENTRIC_INSIDE, APPROXIMATE_FLIP_COPLANAR, APPROXIMATE_ON_EDGE,
+    APPROXIMATE_PARALLEL_ROWS, APPROXIMATE_POLYGON_GROWTH, APPROXIMATE_SOLVER_SLACK,
+    APPROXIMATE_VERTEX_PULL, LP_BOX_BINDING,
+};
 
 mod merge;
 
@@ -349,7 +353,7 @@ impl Lp<'_> {
                     .basis
                     .iter()
                     .zip(&o.lambda)
-                    .any(|(&r, &l)| r >= m && l > 1e-9) =>
+                    .any(|(&r, &l)| r >= m && l > LP_BOX_BINDING) =>
             {
                 Ok(Some(o.y))
             }
@@ -571,8 +575,8 @@ fn feasible_polygon(lp: &mut Lp<'_>) -> Result<Vec<[f64; 2]>, ApproximationError
     if poly.len() < 3 {
         return Err(ApproximationError::EmptyFeasibleSet);
     }
-    let scale = diameter(&poly).max(1e-12);
-    // Edge (p, q) of a CCW polygon has outward normal (q_y − p_y, p_x − q_x).
+    let scale = diameter(&poly).max(1e-12); // guard: a point-like set still has a scale
+                                            // Edge (p, q) of a CCW polygon has outward normal (q_y − p_y, p_x − q_x).
     let mut i = 0;
     while i < poly.len() {
         let (p, q) = (poly[i], poly[(i + 1) % poly.len()]);
@@ -582,7 +586,7 @@ fn feasible_polygon(lp: &mut Lp<'_>) -> Result<Vec<[f64; 2]>, ApproximationError
             .support(&n)?
             .ok_or(ApproximationError::EmptyFeasibleSet)?;
         let beyond = n[0] * x[0] + n[1] * x[1] - (n[0] * p[0] + n[1] * p[1]);
-        if beyond > 1e-9 * scale && poly.len() < 10_000 {
+        if beyond > APPROXIMATE_POLYGON_GROWTH * scale && poly.len() < 10_000 {
             poly.insert(i + 1, [x[0], x[1]]);
         } else {
             i += 1;
@@ -685,7 +689,9 @@ impl Triangulation {
                 cross(a, p, c) / area,
                 cross(a, b, p) / area,
             ];
-            l.iter().all(|&v| v >= -1e-12).then_some((id, t, l))
+            l.iter()
+                .all(|&v| v >= -APPROXIMATE_BARYCENTRIC_INSIDE)
+                .then_some((id, t, l))
         }) else {
             return false;
         };
@@ -696,7 +702,7 @@ impl Triangulation {
         if too_close {
             return false;
         }
-        let on_edge = (0..3).find(|&i| bary[i].abs() < 1e-9);
+        let on_edge = (0..3).find(|&i| bary[i].abs() < APPROXIMATE_ON_EDGE);
         match on_edge {
             None => {
                 self.remove_tri(id);
@@ -849,13 +855,13 @@ pub fn approximate_screened(
         edge: BTreeMap::new(),
     };
     for q in polygon.iter().chain([&centroid]) {
-        // A polygon vertex is feasible up to round-off: pull it inwards by 1e-9 if needed.
+        // A polygon vertex is feasible up to round-off: pull it inwards if needed.
         let mut x = *q;
         let mut sol = lp.at(&x)?;
         if sol.is_none() {
             x = [
-                x[0] + 1e-9 * (centroid[0] - x[0]),
-                x[1] + 1e-9 * (centroid[1] - x[1]),
+                x[0] + APPROXIMATE_VERTEX_PULL * (centroid[0] - x[0]),
+                x[1] + APPROXIMATE_VERTEX_PULL * (centroid[1] - x[1]),
             ];
             sol = lp.at(&x)?;
         }
@@ -1129,7 +1135,7 @@ pub fn certify_approximation(
             }
         };
         // A small slack for the two solvers' round-off (both report optima to ~1e-9).
-        let slack = 1e-7 * (1.0 + j.iter().fold(0.0f64, |a, b| a.max(b.abs())));
+        let slack = APPROXIMATE_SOLVER_SLACK * (1.0 + j.iter().fold(0.0f64, |a, b| a.max(b.abs())));
         let within =
             excess(options.tolerance_abs, options.tolerance_rel).is_some_and(|e| e <= slack);
         if !within {
@@ -1161,7 +1167,7 @@ fn polygon_vertices(region: &CriticalRegion) -> Option<Vec<[f64; 2]>> {
     let meet = |i: usize, k: usize| -> Option<[f64; 2]> {
         let (a, b) = (&region.a[i], &region.a[k]);
         let det = a[0] * b[1] - a[1] * b[0];
-        (det.abs() > 1e-14).then(|| {
+        (det.abs() > APPROXIMATE_PARALLEL_ROWS).then(|| {
             [
                 (region.b[i] * b[1] - a[1] * region.b[k]) / det,
                 (a[0] * region.b[k] - region.b[i] * b[0]) / det,
