@@ -84,7 +84,7 @@
 // lines keep rustfmt from sorting them.
 
 // Foundations.
-mod dense; // dense linear algebra helpers
+pub mod dense; // dense kernels: dot, Gaussian elimination, binomial
 
 pub mod encoding; // bytes printed for people (hex)
 
