@@ -561,39 +561,3 @@ proptest! {
         prop_assert!((a - b).abs() <= 1e-12 * a.abs().max(1.0), "{} vs {}", a, b);
     }
 }
-
-// ---------- timing (run with --release --ignored --nocapture) ----------
-
-#[test]
-#[ignore = "timing measurement, run in release mode"]
-fn time_ur5_sized_expansion() {
-    let mut rng = ChaCha8Rng::seed_from_u64(55);
-    let (n, d, np, nvar) = (6usize, 2u32, 5u32, 100usize);
-    let t0 = std::time::Instant::now();
-    let op = PolyaOperator::new(n, d, np).unwrap();
-    let build = t0.elapsed();
-    let polys: Vec<HomogeneousPoly> = (0..64)
-        .map(|_| random_affine_poly(&mut rng, n, d, nvar))
-        .collect();
-    let mut buf = Vec::new();
-    let mut checksum = 0.0;
-    let t1 = std::time::Instant::now();
-    for i in 0..10_000 {
-        op.apply_flat_into(&polys[i % polys.len()], &mut buf)
-            .unwrap();
-        checksum += buf[i % buf.len()];
-    }
-    let flat = t1.elapsed();
-    let t2 = std::time::Instant::now();
-    let mut count = 0;
-    for i in 0..10_000 {
-        let rows = op.apply(&polys[i % polys.len()]).unwrap();
-        count += rows.len();
-    }
-    let owned = t2.elapsed();
-    println!(
-        "operator build {build:?}, nnz {}; 10000 x apply_flat_into {flat:?}; \
-         10000 x apply (Vec<AffineForm>) {owned:?}; rows {count}; checksum {checksum}",
-        op.nnz()
-    );
-}
