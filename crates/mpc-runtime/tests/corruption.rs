@@ -259,14 +259,17 @@ proptest! {
         prop_assert!(Table::parse(&bytes).is_err());
     }
 
-    /// Random bytes after a valid header prefix get past the magic and length checks.
+    /// Random bytes after a valid header prefix get past the magic and length checks; a
+    /// table the parser accepts must evaluate safely.
     #[test]
     fn random_body_never_panics(cut in 0usize..2000, body in prop::collection::vec(any::<u8>(), 0..2000)) {
         let mut b = valid();
         let cut = cut.min(b.len());
         b.truncate(cut);
         b.extend_from_slice(&body);
-        let _ = Table::parse(&b);
+        if let Ok(t) = Table::parse(&b) {
+            exercise(&t);
+        }
     }
 
     #[test]
