@@ -84,8 +84,8 @@ fn the_approximate_table_is_feasible_and_within_its_certified_bound_at_random_po
 }
 
 /// A relative tolerance of 0.01 % makes the excess LP's epigraph rows t >= a and
-/// t >= r·c'v nearly parallel; the simplex once stopped there with "singular basis at
-/// optimum" (it now solves such an LP a second time with stricter pivots).
+/// t >= r·c'v nearly parallel: the simplex must not stop there with "singular basis at
+/// optimum" (it solves such an LP a second time with stricter pivots).
 #[test]
 fn a_tiny_relative_tolerance_still_builds_and_certifies() {
     let base = spec_text("besselmann_lpv.toml");

@@ -9,26 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{spec_path, spec_text, table_path};
-
-const BIN: &str = env!("CARGO_BIN_EXE_mpc-compile");
-
-/// A fresh scratch directory for one test.
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join("checkpoints")
-        .join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn run(args: &[&str]) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .output()
-        .expect("run mpc-compile")
-}
+use common::{run, scratch, spec_path, spec_text, table_path, BIN};
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -58,7 +39,7 @@ fn split_besselmann(dir: &Path, split: usize) -> PathBuf {
 
 #[test]
 fn plan_run_part_merge_writes_the_table_build_writes() {
-    let dir = scratch("plan_merge");
+    let dir = scratch("checkpoints/plan_merge");
     let spec = split_besselmann(&dir, 2);
     let work = dir.join("work");
     let built = dir.join("built.bin");
@@ -173,7 +154,7 @@ fn split_first_stage(dir: &Path) -> PathBuf {
 
 #[test]
 fn grid_cells_of_a_split_first_stage_are_parts_merged_to_the_bytes_of_build() {
-    let dir = scratch("grid_cells");
+    let dir = scratch("checkpoints/grid_cells");
     let spec = split_first_stage(&dir);
     let built = dir.join("built.bin");
     let report = dir.join("built.json");
@@ -256,7 +237,7 @@ fn grid_cells_of_a_split_first_stage_are_parts_merged_to_the_bytes_of_build() {
 
 #[test]
 fn merge_with_other_options_refuses_the_parts() {
-    let dir = scratch("merge_options");
+    let dir = scratch("checkpoints/merge_options");
     let spec = spec_path("besselmann_lpv.toml");
     let work = dir.join("work");
     for stage in ["2", "1", "0"] {
@@ -292,7 +273,7 @@ fn merge_with_other_options_refuses_the_parts() {
 
 #[test]
 fn a_build_killed_mid_stage_resumes_to_the_same_bytes() {
-    let dir = scratch("kill_resume");
+    let dir = scratch("checkpoints/kill_resume");
     let spec = spec_path("lpv6_np0.toml");
     let work = dir.join("work");
     let table = dir.join("t.bin");
@@ -351,7 +332,7 @@ fn copy_dir(from: &Path, to: &Path) {
 
 #[test]
 fn untrusted_checkpoints_are_recomputed_with_a_warning() {
-    let dir = scratch("untrusted");
+    let dir = scratch("checkpoints/untrusted");
     let spec = spec_path("besselmann_lpv.toml");
     let good = dir.join("good");
     let reference = dir.join("reference.bin");
@@ -424,7 +405,7 @@ fn untrusted_checkpoints_are_recomputed_with_a_warning() {
             "holds UnitKey { stage: 2",
         ),
     ];
-    let dir = scratch("untrusted_cases");
+    let dir = scratch("checkpoints/untrusted_cases");
     for (what, file, damage, reason) in cases {
         let work = dir.join(what.replace(' ', "_"));
         copy_dir(&good, &work);
@@ -470,7 +451,7 @@ fn untrusted_checkpoints_are_recomputed_with_a_warning() {
 
 #[test]
 fn work_dir_flags_are_checked() {
-    let dir = scratch("flags");
+    let dir = scratch("checkpoints/flags");
     let spec = spec_path("besselmann_lpv.toml");
     let out = dir.join("t.bin");
     let o = run(&["build", s(&spec), "-o", s(&out), "--resume"]);
@@ -579,7 +560,7 @@ P = [[1.0]]
 #[test]
 fn checkpoint_payloads_with_a_recomputed_digest_are_checked_before_use() {
     use mpc_compile::dp::checkpoint::StageUnit;
-    let dir = scratch("payloads");
+    let dir = scratch("checkpoints/payloads");
     let spec = spec_path("besselmann_lpv.toml");
     let good = dir.join("good");
     let reference = dir.join("reference.bin");

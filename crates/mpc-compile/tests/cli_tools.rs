@@ -15,7 +15,7 @@ use mpc_runtime::Table;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-const BIN: &str = env!("CARGO_BIN_EXE_mpc-compile");
+use common::{run, scratch, BIN};
 
 fn spec(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -34,9 +34,7 @@ struct Tables {
 fn tables() -> &'static Tables {
     static T: OnceLock<Tables> = OnceLock::new();
     T.get_or_init(|| {
-        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli_tools");
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = scratch("cli_tools");
         let build = |spec_name: &str, out: &str, extra: &[&str]| {
             let path = dir.join(out);
             let o = Command::new(BIN)
@@ -57,10 +55,6 @@ fn tables() -> &'static Tables {
             dir,
         }
     })
-}
-
-fn run(args: &[&str]) -> Output {
-    Command::new(BIN).args(args).output().unwrap()
 }
 
 fn run_stdin(args: &[&str], input: &str) -> Output {

@@ -16,11 +16,13 @@
 //! `--help` of every subcommand must have an about line and a description for every
 //! argument and option.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 use std::sync::OnceLock;
 
-const BIN: &str = env!("CARGO_BIN_EXE_mpc-compile");
+use common::{run, scratch as fresh_dir, BIN};
 
 /// Subcommands this file has error cases for (a new subcommand must be added here, see
 /// `error_cases_cover_every_subcommand`).
@@ -113,8 +115,7 @@ struct Scratch {
 fn scratch() -> &'static Scratch {
     static S: OnceLock<Scratch> = OnceLock::new();
     S.get_or_init(|| {
-        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("error_experience");
-        let _ = std::fs::remove_dir_all(&dir);
+        let dir = fresh_dir("error_experience");
         std::fs::create_dir_all(dir.join("a_dir")).unwrap();
         let write = |name: &str, bytes: &[u8]| {
             let p = dir.join(name);
@@ -142,14 +143,6 @@ fn scratch() -> &'static Scratch {
             dir,
         }
     })
-}
-
-fn run(args: &[String]) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .env("RUST_BACKTRACE", "1")
-        .output()
-        .unwrap()
 }
 
 fn p(path: &Path) -> String {
@@ -220,6 +213,9 @@ fn check(case: &Case) -> Result<(), String> {
                     show()
                 ));
             }
+            if let Some(part) = repeated_part(lines[0]) {
+                return Err(format!("'{part}' is printed twice in a row: {}", show()));
+            }
             (lines[0].to_string(), needles)
         }
         Expect::Usage(needles) => {
@@ -237,6 +233,20 @@ fn check(case: &Case) -> Result<(), String> {
         Some(n) => Err(format!("'{n}' missing from the message: {}", show())),
         None => Ok(()),
     }
+}
+
+/// A run of `: `-separated parts that is followed by the same run ("parameter set: unbounded:
+/// parameter set: unbounded"), as printed when an error and its cause both show the cause.
+fn repeated_part(line: &str) -> Option<String> {
+    let parts: Vec<&str> = line.split(": ").collect();
+    for n in 1..=parts.len() / 2 {
+        for i in 0..=parts.len() - 2 * n {
+            if parts[i..i + n] == parts[i + n..i + 2 * n] {
+                return Some(parts[i..i + n].join(": "));
+            }
+        }
+    }
+    None
 }
 
 /// Runs every case and reports all failures at once.
@@ -788,7 +798,7 @@ fn error_cases_cover_every_subcommand() {
 
 /// Subcommand names from the top-level `--help` (without `help`).
 fn subcommands() -> Vec<String> {
-    let o = run(&["--help".into()]);
+    let o = run(&["--help"]);
     assert!(o.status.success());
     let help = text(&o.stdout);
     let mut names = Vec::new();
@@ -908,8 +918,8 @@ fn solve_mplp_names_c_when_c_is_short() {
     )]);
 }
 
-/// The I/O error of a missing spec is the text docs/spec.md shows (the tool and the library
-/// gave two different texts).
+/// The I/O error of a missing spec is the text docs/spec.md shows: the tool prints the
+/// library's text, not one of its own.
 #[test]
 fn spec_io_error_is_the_text_of_docs_spec_md() {
     let docs = std::fs::read_to_string(repo("docs/spec.md")).unwrap();
@@ -929,30 +939,50 @@ fn spec_io_error_is_the_text_of_docs_spec_md() {
     assert_eq!(text(&o.stderr), format!("mpc-compile: error: {example}\n"));
 }
 
-/// A cause that its wrapper already prints is not printed again ("parameter set: unbounded:
-/// parameter set: unbounded"): no `X: X` repetition in any error line of a failing build.
+/// Failures that reach the user through a chain of causes (the command's context, the
+/// file, the library error) print each cause once, on one line: a failing build (spec path →
+/// compile error) and a failing mpLP solve (input path → mpLP error). `check` also refuses
+/// a repeated part in every other case of this file.
 #[test]
 fn error_causes_are_printed_once() {
     let s = scratch();
-    // A state bound far outside the mpLP's bounding box fails inside the stage mpLP.
-    let spec = s.dir.join("far_state.toml");
-    std::fs::write(&spec, TINY_SPEC.replace("upper = [5.0]", "upper = [1e8]")).unwrap();
-    let out = p(&s.dir.join("far_state.bin"));
-    let o = run(&["build".into(), p(&spec), "-o".into(), out]);
-    let err = text(&o.stderr);
-    if o.status.success() {
-        // The mpLP solves such a problem now; the unit test of `error_line` still covers
-        // the printing.
-        return;
-    }
-    let parts: Vec<&str> = err.trim_end().split(": ").collect();
-    for n in 1..=parts.len() / 2 {
-        for i in 0..=parts.len() - 2 * n {
-            assert_ne!(
-                parts[i..i + n],
-                parts[i + n..i + 2 * n],
-                "repeated cause in {err}"
-            );
-        }
+    // An approximate first stage whose region budget runs out before the tolerance.
+    let spec = s.dir.join("budget.toml");
+    let body = std::fs::read_to_string(repo("tables/specs/besselmann_lpv.toml")).unwrap()
+        + "\n[approximation]\ntolerance_rel = 1e-6\nmax_regions = 2\n";
+    std::fs::write(&spec, body).unwrap();
+    let out = s.dir.join("budget.bin");
+    // An LP infeasible at every parameter (its variable must have x ≥ 2 and x ≤ −2).
+    let infeasible = s.dir.join("infeasible.json");
+    std::fs::write(
+        &infeasible,
+        r#"{"c": [1], "G": [[-1], [1]], "w": [-2, -2], "S": [[0], [0]],
+            "A_th": [[1], [-1]], "b_th": [1, 1]}"#,
+    )
+    .unwrap();
+    let solved = p(&s.dir.join("infeasible_out.json"));
+    check_all(&[
+        user(
+            &["build", &p(&spec), "-o", &p(&out)],
+            &[
+                "budget.toml: piece 0: approximation.max_regions = 2 reached",
+                "no table written",
+            ],
+        ),
+        user(
+            &["solve-mplp", &p(&infeasible), "-o", &solved],
+            &["infeasible.json: the problem is infeasible for every parameter"],
+        ),
+    ]);
+    assert!(!out.exists(), "a failed build wrote {}", out.display());
+    for (line, twice) in [
+        ("a: b: c", None),
+        (
+            "t.toml: parameter set: unbounded: parameter set: unbounded",
+            Some("parameter set: unbounded"),
+        ),
+        ("x: x", Some("x")),
+    ] {
+        assert_eq!(repeated_part(line).as_deref(), twice, "{line}");
     }
 }

@@ -3,7 +3,7 @@
 //! non-finite and huge inputs): equal status codes, equal regions, u to 1e-12 relative.
 
 mod common;
-use common::monomials;
+use common::{monomials, scratch};
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -117,13 +117,6 @@ fn c_compiler() -> Option<String> {
     }
 }
 
-fn work_dir(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("export_c_{name}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    dir
-}
-
 fn driver(prefix: &str) -> String {
     let m = prefix.to_ascii_uppercase();
     format!(
@@ -196,7 +189,7 @@ int main(int argc, char **argv)
 
 /// Exports `bytes`, compiles the code with the driver and returns the executable.
 fn build_c(cc: &str, bytes: &[u8], prefix: &str) -> PathBuf {
-    let dir = work_dir(prefix);
+    let dir = scratch(&format!("export_c_{prefix}"));
     let src = export_c(bytes, prefix).expect("export");
     std::fs::write(dir.join(format!("{prefix}.h")), &src.header).unwrap();
     std::fs::write(dir.join(format!("{prefix}.c")), &src.source).unwrap();
@@ -652,7 +645,7 @@ int main(int argc, char **argv)
 }
 
 fn build_c_pieces(cc: &str, bytes: &[u8], prefix: &str) -> PathBuf {
-    let dir = work_dir(prefix);
+    let dir = scratch(&format!("export_c_{prefix}"));
     let src = export_c(bytes, prefix).expect("export");
     assert!(src.header.contains(&format!("{}_evaluate_piece", prefix)));
     std::fs::write(dir.join(format!("{prefix}.h")), &src.header).unwrap();

@@ -2,28 +2,17 @@
 //! output targets, symlinks, permissions, output = input, closed stdout pipes and full disks,
 //! files that are not tables, unbounded batch lines. Each failed on the code before.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-const BIN: &str = env!("CARGO_BIN_EXE_mpc-compile");
+use common::{run, scratch, BIN};
 
 fn stored(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../tables")
         .join(name)
-}
-
-fn dir(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join("hostile_io")
-        .join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn run(args: &[&std::ffi::OsStr]) -> Output {
-    Command::new(BIN).args(args).output().unwrap()
 }
 
 fn export_json(table: &Path, out: &Path) -> Output {
@@ -56,7 +45,7 @@ fn no_temp_files(d: &Path) {
 #[test]
 fn non_regular_outputs_are_refused_and_kept() {
     use std::os::unix::fs::FileTypeExt;
-    let d = dir("nonregular");
+    let d = scratch("hostile_io/nonregular");
     let t = stored("besselmann_lpv.bin");
     // A FIFO (made by mkfifo) must stay a FIFO.
     let fifo = d.join("fifo");
@@ -92,7 +81,7 @@ fn non_regular_outputs_are_refused_and_kept() {
 #[test]
 fn symlinks_are_written_through_and_permissions_kept() {
     use std::os::unix::fs::PermissionsExt;
-    let d = dir("links");
+    let d = scratch("hostile_io/links");
     let t = stored("besselmann_lpv.bin");
     let target = d.join("target.json");
     std::fs::write(&target, "old").unwrap();
@@ -129,7 +118,7 @@ fn symlinks_are_written_through_and_permissions_kept() {
 
 #[test]
 fn output_equal_to_input_is_refused() {
-    let d = dir("same");
+    let d = scratch("hostile_io/same");
     let t = d.join("t.bin");
     std::fs::copy(stored("besselmann_lpv.bin"), &t).unwrap();
     let before = std::fs::read(&t).unwrap();
@@ -231,11 +220,11 @@ fn closed_stdout_pipe_is_a_clean_error() {
 #[cfg(unix)]
 #[test]
 fn non_tables_are_refused_before_reading_them_whole() {
-    // /dev/zero never ends: a device is refused before a byte is read (issue 25, M3).
-    let o = run(&["inspect".as_ref(), "/dev/zero".as_ref()]);
+    // /dev/zero never ends: a device is refused before a byte is read.
+    let o = run(&["inspect", "/dev/zero"]);
     one_line_error(&o, "not a regular file");
     // A regular file that is not a table: the magic is checked first.
-    let d = dir("not_a_table");
+    let d = scratch("hostile_io/not_a_table");
     let text = d.join("notes.txt");
     std::fs::write(&text, "not a table, just some text\n".repeat(1000)).unwrap();
     one_line_error(&run(&["inspect".as_ref(), text.as_os_str()]), "bad magic");
@@ -252,7 +241,7 @@ fn non_tables_are_refused_before_reading_them_whole() {
 #[test]
 fn plot_value_with_values_near_f64_max_ends_with_an_error() {
     use mpc_runtime::format::{crc32, off, Section, CHECKSUM_START, DIR_ENTRY_LEN};
-    let d = dir("plot_huge");
+    let d = scratch("hostile_io/plot_huge");
     let mut b = std::fs::read(stored("besselmann_lpv.bin")).unwrap();
     let at = off::DIRECTORY + DIR_ENTRY_LEN * Section::Values as usize;
     let o = u64::from_le_bytes(b[at..at + 8].try_into().unwrap()) as usize;
@@ -341,7 +330,7 @@ fn host_id() -> String {
 #[cfg(target_os = "linux")]
 #[test]
 fn stale_temp_files_are_removed_only_for_this_host() {
-    let d = dir("stale_temp");
+    let d = scratch("hostile_io/stale_temp");
     // A PID that was alive and is not any more: a finished child's.
     let mut child = Command::new("true").spawn().unwrap();
     child.wait().unwrap();
@@ -391,7 +380,7 @@ fn digit_run(text: &str) -> usize {
 #[test]
 fn huge_stored_values_are_printed_in_exponent_form() {
     use mpc_runtime::format::{crc32, off, Section, CHECKSUM_START, DIR_ENTRY_LEN};
-    let d = dir("huge_values");
+    let d = scratch("hostile_io/huge_values");
     let good = stored("besselmann_lpv.bin");
     let mut b = std::fs::read(&good).unwrap();
     let at = off::DIRECTORY + DIR_ENTRY_LEN * Section::Values as usize;
@@ -501,7 +490,7 @@ fn spec_file(name: &str) -> PathBuf {
 
 /// Copies of the Besselmann spec and table in a fresh directory: (dir, spec, table).
 fn besselmann_copies(name: &str) -> (PathBuf, PathBuf, PathBuf) {
-    let d = dir(name);
+    let d = scratch(&format!("hostile_io/{name}"));
     let spec = d.join("s.toml");
     let table = d.join("t.bin");
     std::fs::copy(spec_file("besselmann_lpv.toml"), &spec).unwrap();
@@ -822,8 +811,8 @@ fn key_files_are_bounded_and_must_be_regular() {
     assert!(!out.exists());
 }
 
-/// M3: `solve-mplp /dev/zero` and `plot --trajectory /dev/zero` read without a bound; FIFOs
-/// hung; a huge file was read whole.
+/// `solve-mplp` inputs and `plot --trajectory` files are read with a bound: a device, a FIFO
+/// (which would block forever) and a file over the size limit are refused before reading.
 #[cfg(unix)]
 #[test]
 fn mplp_and_trajectory_inputs_are_bounded_and_must_be_regular() {
@@ -850,12 +839,12 @@ fn mplp_and_trajectory_inputs_are_bounded_and_must_be_regular() {
     assert!(!out.exists() && !png.exists());
 }
 
-/// M3: a FIFO given as a table or a spec hung, a device was read (up to the limit), and a
-/// 3 GB sparse file starting with the magic was read (1 GiB of it) before it was refused.
+/// A FIFO given as a table or a spec (which would block forever), a device, and a 3 GB
+/// sparse file starting with the magic are refused before any of it is read.
 #[cfg(unix)]
 #[test]
 fn tables_and_specs_are_size_checked_before_reading() {
-    let d = dir("m3_tables");
+    let d = scratch("hostile_io/m3_tables");
     let fifo = d.join("fifo");
     mkfifo(&fifo);
     let huge = d.join("huge.bin");
@@ -890,7 +879,7 @@ fn tables_and_specs_are_size_checked_before_reading() {
 #[test]
 fn eval_batch_reads_a_fifo_stream() {
     use std::io::Write;
-    let d = dir("batch_fifo");
+    let d = scratch("hostile_io/batch_fifo");
     let fifo = d.join("points");
     mkfifo(&fifo);
     let writer = {

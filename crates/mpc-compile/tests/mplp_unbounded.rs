@@ -1,8 +1,8 @@
 //! Unboundedness of an mpLP is decided by a ray, not by the simplex's bounding box: a
 //! bounded mpLP whose optimum lies on its own bounds `|z_i| <= 1e7` (where the box of the
 //! same size binds too) solves and agrees with the reference LP; a truly unbounded one is
-//! refused with the ray. Both failed before the ray certificate (the first was refused as
-//! "unbounded below ... reached the 1e7 bounding box").
+//! refused with the ray. The bounding box alone would refuse the first as "unbounded below
+//! ... reached the 1e7 bounding box".
 
 use mpc_compile::lp::reference::{solve_lp, LpOutcome};
 use mpc_compile::mplp::{
@@ -226,8 +226,8 @@ fn unbounded_mplp_is_refused_with_its_ray() {
 #[test]
 fn large_bounded_parameter_sets_are_told_from_unbounded_ones() {
     use mpc_compile::geometry::HPolytope;
-    // |x| <= 2e7 is bounded: its support is exact (it was clipped at the 1e7 box) and
-    // it has no recession direction; x <= 1 alone has one.
+    // |x| <= 2e7 is bounded: its support is exact (not clipped at the 1e7 box) and it has
+    // no recession direction; x <= 1 alone has one.
     let big = HPolytope::new(vec![vec![1.0], vec![-1.0]], vec![2e7, 2e7]);
     assert_eq!(big.support(&[1.0]), Some(2e7));
     assert_eq!(big.bounding_box(), Some((vec![-2e7], vec![2e7])));
@@ -235,7 +235,7 @@ fn large_bounded_parameter_sets_are_told_from_unbounded_ones() {
     let half_line = HPolytope::new(vec![vec![1.0]], vec![1.0]);
     assert_eq!(half_line.recession_direction(), Some(vec![-1.0]));
 
-    // An mpLP over it is refused naming the reach (it was called "unbounded").
+    // An mpLP over it is refused naming the reach, not called "unbounded".
     let p = Mplp {
         c: vec![1.0],
         d: vec![],

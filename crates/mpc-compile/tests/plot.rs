@@ -2,14 +2,15 @@
 //! image files and their contents, one-line user errors, and the heat-map samples against
 //! the runtime's own evaluation.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use common::{run, scratch};
 use mpc_compile::plot::{sample_grid, Colouring, PlotOptions, Slice};
 use mpc_compile::table::{read_back, write_table, AffineLaw, ExplicitController, Region};
 use mpc_runtime::{EvalError, Table};
-
-const BIN: &str = env!("CARGO_BIN_EXE_mpc-compile");
 
 fn table(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -17,16 +18,11 @@ fn table(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// `NAME` in this file's scratch directory, made fresh once per run (every test uses its
+/// own names).
 fn tmp(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("plot");
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = dir.join(name);
-    let _ = std::fs::remove_file(&p);
-    p
-}
-
-fn run(args: &[&str]) -> Output {
-    Command::new(BIN).args(args).output().unwrap()
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| scratch("plot")).join(name)
 }
 
 fn s(p: &Path) -> &str {

@@ -3,15 +3,16 @@
 //! (checksum re-fixed, so it still parses) must be refused, so must another key and an
 //! unsigned table where a key is required.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+
+use std::path::Path;
 
 use mpc_compile::table::read_back_scheduled;
 use mpc_compile::table::sign::{sign_table, Ed25519Signer};
 use mpc_runtime::format::{crc32, off2, CHECKSUM_START};
 use mpc_runtime::{SignatureError, Table};
 
-const BIN: &str = env!("CARGO_BIN_EXE_mpc-compile");
+use common::{run, scratch};
 
 fn stored(name: &str) -> Vec<u8> {
     std::fs::read(
@@ -192,20 +193,9 @@ fn wrong_key_and_unsigned_table_are_refused() {
     );
 }
 
-fn run(args: &[&std::ffi::OsStr]) -> Output {
-    Command::new(BIN).args(args).output().unwrap()
-}
-
-fn dir() -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("signed_tables");
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
 #[test]
 fn keygen_sign_verify_signature_commands() {
-    let d = dir();
+    let d = scratch("signed_tables");
     let key = d.join("key");
     let pubk = d.join("key.pub");
     let o = run(&["keygen".as_ref(), "--out".as_ref(), key.as_os_str()]);

@@ -389,16 +389,22 @@ fn non_utf8_spec_gets_a_position() {
     );
 }
 
+/// A device given as the spec is refused before a byte is read: `/dev/zero` never ends, so
+/// reading it to the end would exhaust memory.
+#[cfg(unix)]
 #[test]
-fn oversized_spec_is_refused_without_reading_it_all() {
-    // /dev/zero never ends: read_to_string grew until memory ran out.
-    if !Path::new("/dev/zero").exists() {
-        return;
-    }
-    // A device is refused before it is read (issue 25, M3), a large file by its size.
-    let e = Problem::from_file(Path::new("/dev/zero")).unwrap_err();
+fn device_spec_is_refused_without_reading_it() {
+    let zero = Path::new("/dev/zero");
+    assert!(zero.exists(), "a unix system has /dev/zero");
+    let e = Problem::from_file(zero).unwrap_err();
     assert_eq!(e.kind, SpecErrorKind::Io);
     assert!(e.message.contains("a device, not a regular file"), "{e}");
+}
+
+/// A regular file larger than the spec limit is refused by its size, before it is read (a
+/// sparse 3 GiB file: no disk space is used).
+#[test]
+fn oversized_spec_is_refused_without_reading_it_all() {
     let big = std::env::temp_dir().join(format!("mpc-spec-big-{}.toml", std::process::id()));
     std::fs::File::create(&big)
         .and_then(|f| f.set_len(3 << 30))
@@ -584,7 +590,7 @@ fn mutated_specs_never_panic() {
 }
 
 /// The runtime's limits (nz, nu, nθ ≤ 32) are refused by the spec checker, with a position,
-/// before any work (they used to compile and fail at the end as "inconsistent controller").
+/// before any work, not after a whole build as an "inconsistent controller".
 #[test]
 fn runtime_limits_are_checked_with_a_position() {
     let base = std::fs::read_to_string(spec_dir().join("besselmann_lpv.toml")).unwrap();

@@ -716,8 +716,8 @@ fn the_whole_simplex_is_written_in_version_1() {
     let mut perm = s.clone();
     perm.pieces[0].vertices.swap(0, 2);
     assert!(!perm.is_whole_simplex());
+    // The piece's a/f belong to the original vertex order, not to the swapped one: refused.
     assert!(write_scheduled_table_with(&perm, &WriteOptions::default()).is_err());
-    // a/f now wrong
 }
 
 /// A deterministic stand-in for a real signer: signature bytes from CRCs of the message.

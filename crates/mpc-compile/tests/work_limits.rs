@@ -105,7 +105,7 @@ fn box_state_set_with_many_corners_is_refused_at_once() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(out.exists());
     // The largest flag cannot lift the memory ceiling (nz = 32, the runtime's largest:
-    // 2^32 corners, 3.8 TB, an abort in the allocator before it was refused).
+    // 2^32 corners, 3.8 TB, which would abort in the allocator): refused before any work.
     let s = write_spec("nz32", &spec(32, 1, 1, 0));
     refused(
         &s,

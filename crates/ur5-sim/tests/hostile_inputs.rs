@@ -3,10 +3,14 @@
 //! any table (read whole), and a URDF of 30 000 joints (7.2 GB allocated). Each is refused with
 //! one line naming the file, before it is read or the model is allocated.
 
+mod common;
+
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+
+use common::scratch;
 
 struct Outcome {
     code: Option<i32>,
@@ -71,14 +75,6 @@ fn assert_refused(o: &Outcome, needles: &[&str]) {
     }
 }
 
-/// A fresh scratch directory under the system temp directory.
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("ur5-hostile-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
-    dir
-}
-
 fn mkfifo(path: &Path) {
     let made = Command::new("mkfifo")
         .arg(path)
@@ -89,7 +85,7 @@ fn mkfifo(path: &Path) {
 
 /// A copy of the stored aux16 slow and CASE 2 fast tables in a scratch directory.
 fn aux16_tables(name: &str) -> PathBuf {
-    let dir = scratch(name);
+    let dir = scratch(&format!("hostile/{name}"));
     let stored = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tables");
     for f in ["ur5_aux16_slow.bin", "ur5_aux16_fast_case2.bin"] {
         std::fs::copy(stored.join(f), dir.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
@@ -121,11 +117,11 @@ fn tables_that_are_not_regular_or_too_large_are_refused_before_reading() {
     let dir = aux16_tables("tables");
     let fast = dir.join("ur5_aux16_fast_case2.bin");
     let name = fast.display().to_string();
-    // A FIFO hung the run (no writer ever comes).
+    // A FIFO (no writer ever comes, so reading it would block forever).
     std::fs::remove_file(&fast).unwrap_or_else(|e| panic!("{e}"));
     mkfifo(&fast);
     assert_refused(&run_aux16(&dir), &[&name, "a FIFO, not a regular file"]);
-    // A sparse file of 1.5 GiB was read whole (the limit is 1 GiB): refused by its size.
+    // A sparse file of 1.5 GiB (the limit is 1 GiB): refused by its size, not read.
     std::fs::remove_file(&fast).unwrap_or_else(|e| panic!("{e}"));
     std::fs::File::create(&fast)
         .and_then(|f| f.set_len(3 << 29))
@@ -134,7 +130,7 @@ fn tables_that_are_not_regular_or_too_large_are_refused_before_reading() {
         &run_aux16(&dir),
         &[&name, "1610612736 bytes, more than the 1073741824"],
     );
-    // A link to /dev/zero was read without end.
+    // A link to /dev/zero, which never ends: refused as a device.
     std::fs::remove_file(&fast).unwrap_or_else(|e| panic!("{e}"));
     std::os::unix::fs::symlink("/dev/zero", &fast).unwrap_or_else(|e| panic!("{e}"));
     assert_refused(&run_aux16(&dir), &[&name, "a device, not a regular file"]);
@@ -145,7 +141,7 @@ fn tables_that_are_not_regular_or_too_large_are_refused_before_reading() {
 #[cfg(unix)]
 #[test]
 fn a_urdf_that_is_a_fifo_or_a_device_is_refused_before_reading() {
-    let dir = scratch("urdf_fifo");
+    let dir = scratch("hostile/urdf_fifo");
     let fifo = dir.join("arm.urdf");
     mkfifo(&fifo);
     let name = fifo.display().to_string();
@@ -189,14 +185,14 @@ fn chain_urdf(n: usize) -> String {
 
 #[test]
 fn a_urdf_with_too_many_joints_is_refused_before_the_model_is_allocated() {
-    let dir = scratch("urdf_joints");
+    let dir = scratch("hostile/urdf_joints");
     // A chain within the bound is a model.
     let ok = dir.join("chain8.urdf");
     std::fs::write(&ok, chain_urdf(8)).unwrap_or_else(|e| panic!("{e}"));
     let o = ur5_sim_within(&["dynamics", "--urdf", &ok.display().to_string()], 20);
     assert_eq!(o.code, Some(0), "{}", o.stderr);
     assert_eq!(o.stdout.trim(), "[]");
-    // 100 joints were accepted (n × n matrices), 30 000 allocated 7.2 GB.
+    // 100 joints (n × n matrices) and 30 000 (7.2 GB of them) are over the joint limit.
     for n in [100, 30_000] {
         let path = dir.join(format!("chain{n}.urdf"));
         std::fs::write(&path, chain_urdf(n)).unwrap_or_else(|e| panic!("{e}"));

@@ -1,9 +1,13 @@
 //! Careless or hostile input to `ur5-sim`: each is refused with one line naming what is wrong
 //! (exit 1, or 2 for an option out of its range), never an abort, a hang or a silent result.
 
+mod common;
+
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+
+use common::scratch;
 
 const REST: &str = r#"{"q":[0,0,0,0,0,0],"qd":[0,0,0,0,0,0],"qdd":[0,0,0,0,0,0]}"#;
 
@@ -35,14 +39,6 @@ fn ur5_sim(args: &[&str], stdin: &str) -> Outcome {
     }
 }
 
-/// A fresh scratch directory under the system temp directory.
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("ur5-refusals-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
-    dir
-}
-
 fn tables_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tables")
 }
@@ -65,7 +61,7 @@ fn write(path: &Path, text: &str) {
 
 #[test]
 fn deeply_nested_urdf_is_refused_with_the_file_and_the_depth() {
-    let dir = scratch("deep");
+    let dir = scratch("refusals/deep");
     let path = dir.join("deep.urdf");
     // 100 000 nested elements overflowed the stack (abort, exit 134) inside urdf-rs.
     let n = 100_000;
@@ -106,13 +102,13 @@ fn ur5_urdf() -> String {
 
 #[test]
 fn unphysical_masses_and_inertias_are_refused_with_the_link_and_the_field() {
-    let dir = scratch("mass");
+    let dir = scratch("refusals/mass");
     let path = dir.join("arm.urdf");
     let p = path.display().to_string();
     let first_mass = "<mass value=\"3.7\"/>";
     let first_ixy = "ixy=\"0\"";
     let cases: Vec<(String, Vec<&str>)> = vec![
-        // All masses zero (the tensors kept): was accepted, M built from the tensors alone.
+        // All masses zero (the tensors kept): M would be built from the tensors alone.
         (
             regex_free_replace_all_masses(&ur5_urdf(), "0"),
             vec!["link `shoulder_link`", "inertial mass = 0", "inertia ixx"],
@@ -244,7 +240,7 @@ fn dynamics_write_errors_are_reported() {
 }
 
 /// The first result is written before the input ends: nothing is held for the whole array
-/// (10⁶ cases used to take 4 GB).
+/// (10⁶ cases held at once would take 4 GB).
 #[test]
 fn dynamics_streams_each_case_as_it_is_computed() {
     let mut child = Command::new(env!("CARGO_BIN_EXE_ur5-sim"))
@@ -289,7 +285,7 @@ fn dynamics_streams_each_case_as_it_is_computed() {
 #[test]
 fn unknown_case_is_a_usage_error_naming_the_valid_values() {
     for controller in ["aux02", "aux16", "aux16n"] {
-        let out = scratch(&format!("case-{controller}"));
+        let out = scratch(&format!("refusals/case-{controller}"));
         let o = ur5_sim(
             &[
                 "run",
@@ -310,7 +306,7 @@ fn unknown_case_is_a_usage_error_naming_the_valid_values() {
 
 #[test]
 fn period_outside_its_range_is_a_usage_error_before_any_work() {
-    let out = scratch("period");
+    let out = scratch("refusals/period");
     let o_dir = out.join("run");
     let o_dir = o_dir.display().to_string();
     // 1e-9 aborted allocating 920 GB; 1e9 ran one sample and reported every error as 0.
@@ -391,7 +387,7 @@ fn run_config_out_of_range_is_refused_before_allocating() {
 
 #[test]
 fn periods_at_the_ends_of_the_range_run() {
-    let out = scratch("period-ok");
+    let out = scratch("refusals/period-ok");
     let dir = out.join("run").display().to_string();
     let o = ur5_sim(
         &[
@@ -437,7 +433,7 @@ fn leftovers(dir: &Path) -> Vec<String> {
 #[cfg(unix)]
 #[test]
 fn lpv_specs_refuses_to_write_through_a_symbolic_link() {
-    let dir = scratch("specs-link");
+    let dir = scratch("refusals/specs-link");
     let out = dir.join("specs");
     std::fs::create_dir_all(&out).unwrap_or_else(|e| panic!("{e}"));
     let victim = dir.join("victim.txt");
@@ -463,7 +459,7 @@ fn lpv_specs_refuses_to_write_through_a_symbolic_link() {
 
 #[test]
 fn lpv_specs_refuses_a_directory_in_place_of_a_file_and_replaces_files_whole() {
-    let dir = scratch("specs-dir");
+    let dir = scratch("refusals/specs-dir");
     let out = dir.join("specs");
     std::fs::create_dir_all(out.join("ur5_aux16_slow.toml")).unwrap_or_else(|e| panic!("{e}"));
     let o = lpv_specs(&out);
@@ -506,7 +502,7 @@ fn lpv_specs_refuses_a_directory_in_place_of_a_file_and_replaces_files_whole() {
 
 /// A copy of the stored aux16 tables in a scratch directory, `edit` applied to it.
 fn aux16_tables(name: &str, edit: impl FnOnce(&Path)) -> PathBuf {
-    let dir = scratch(name);
+    let dir = scratch(&format!("refusals/{name}"));
     for f in [
         "ur5_aux16_slow.bin",
         "ur5_aux16_fast_case1.bin",
@@ -641,7 +637,8 @@ fn a_slow_table_or_another_case_in_place_of_the_fast_one_is_refused() {
 
 #[test]
 fn a_tree_corrupted_under_a_valid_checksum_is_refused_at_load() {
-    // Negated tree planes: was accepted with 3 006 fallbacks in 3 006 slow evaluations, exit 0.
+    // Negated tree planes: the tree would send every point to the wrong region (3 006
+    // fallbacks in 3 006 slow evaluations, exit 0), so the load refuses it.
     for file in ["ur5_aux16_slow.bin", "ur5_aux16_fast_case2.bin"] {
         let dir = aux16_tables("tree", |d| {
             rewrite_f64s(&d.join(file), TREE_PLANES.0, TREE_PLANES.1, |x| -x);

@@ -4,7 +4,32 @@
 
 pub mod bytes;
 
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The `mpc-compile` binary of this build.
+pub const BIN: &str = env!("CARGO_BIN_EXE_mpc-compile");
+
+/// Runs `mpc-compile ARGS` to completion and returns its exit status and output.
+/// `RUST_BACKTRACE=1` is set so that a panic cannot hide behind a short message: the tests
+/// that check stderr then see the backtrace too.
+pub fn run<S: AsRef<OsStr>>(args: &[S]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .env("RUST_BACKTRACE", "1")
+        .output()
+        .unwrap_or_else(|e| panic!("run {BIN}: {e}"))
+}
+
+/// A fresh, empty scratch directory `NAME` (a relative path) under the target's temporary
+/// directory; whatever a previous run left there is removed.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+    dir
+}
 
 /// `tables/specs/NAME` of the repository.
 pub fn spec_path(name: &str) -> PathBuf {

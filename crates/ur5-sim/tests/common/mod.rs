@@ -1,6 +1,8 @@
 //! Shared helpers for the integration tests.
 #![allow(dead_code)]
 
+use std::path::{Path, PathBuf};
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use ur5_sim::Robot;
@@ -23,4 +25,13 @@ pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
         .zip(b)
         .map(|(x, y)| (x - y).abs())
         .fold(0.0, f64::max)
+}
+
+/// A fresh, empty scratch directory `NAME` (a relative path) under the target's temporary
+/// directory; whatever a previous run left there is removed.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+    dir
 }
