@@ -71,7 +71,7 @@ FUZZ_SECONDS ?= 60
 FUZZ_SEED ?= 1
 fuzz:
 	FUZZ_SECONDS=$(FUZZ_SECONDS) FUZZ_SEED=$(FUZZ_SEED) $(CARGO) test -p mpc-runtime --profile fuzz \
-	  --test fuzz_mutation -- --ignored --nocapture
+	  --test it -- --ignored --nocapture --exact fuzz_mutation::fuzz_mutation
 
 ## The standing mutation campaign of the table tools: MUTANTS CRC-fixed mutants of four tables
 ## (seed SEED), every tool run on each, the count table printed (docs/reliability.md; not in
@@ -79,8 +79,8 @@ fuzz:
 MUTANTS ?= 3000
 SEED ?= 1
 mutation-test:
-	MUTANTS=$(MUTANTS) SEED=$(SEED) $(CARGO) test --release -p mpc-compile --test mutation_campaign \
-	  -- --ignored --nocapture long_campaign
+	MUTANTS=$(MUTANTS) SEED=$(SEED) $(CARGO) test --release -p mpc-compile --test it \
+	  -- --ignored --nocapture --exact mutation_campaign::long_campaign
 
 bench:
 	$(CARGO) bench -p mpc-compile -p mpc-runtime -p ur5-sim

@@ -1,5 +1,5 @@
 //! What one fuzz input exercises, shared by the libFuzzer target (`fuzz_targets/parse_eval.rs`)
-//! and the stable-toolchain mutation driver (`crates/mpc-runtime/tests/fuzz_mutation.rs`):
+//! and the stable-toolchain mutation driver (`crates/mpc-runtime/tests/it/fuzz_mutation.rs`):
 //! any byte string must give a parse error or a table whose every entry point returns
 //! without panicking, whatever z and θ are.
 

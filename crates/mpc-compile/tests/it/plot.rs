@@ -1,0 +1,366 @@
+//! `mpc-compile plot` on the checked-in tables and on small hand-made tables (nz = 1, 3):
+//! image files and their contents, one-line user errors, and the heat-map samples against
+//! the runtime's own evaluation.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use crate::common::{run, scratch};
+use mpc_compile::plot::{sample_grid, Colouring, PlotOptions, Slice};
+use mpc_compile::table::{read_back, write_table, AffineLaw, ExplicitController, Region};
+use mpc_runtime::{EvalError, Table};
+
+fn table(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tables")
+        .join(name)
+}
+
+/// `NAME` in this file's scratch directory, made fresh once per run (every test uses its
+/// own names).
+fn tmp(name: &str) -> PathBuf {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| scratch("plot")).join(name)
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn ok(args: &[&str]) -> String {
+    let o = run(args);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{args:?}: {err}");
+    err
+}
+
+/// Exit 1 and exactly one stderr line naming the problem.
+fn one_line_error(args: &[&str], needle: &str) {
+    let o = run(args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+    assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
+    assert!(err.starts_with("mpc-compile: error: "), "{err}");
+    assert!(err.contains(needle), "{args:?}: {err} lacks {needle:?}");
+}
+
+fn regions_of(path: &Path) -> usize {
+    let o = run(&["inspect", s(path), "--json"]);
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    v["regions"].as_u64().unwrap() as usize
+}
+
+fn count(text: &str, tag: &str) -> usize {
+    text.matches(tag).count()
+}
+
+#[test]
+fn besselmann_png_and_svg() {
+    let t = table("besselmann_lpv.bin");
+    let regions = regions_of(&t);
+    let png = tmp("lpv.png");
+    let msg = ok(&["plot", s(&t), "-o", s(&png)]);
+    assert_eq!(
+        msg.trim(),
+        format!("{regions} of {regions} regions drawn -> {}", png.display())
+    );
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    // Width and height in the IHDR chunk.
+    assert_eq!(&bytes[12..16], b"IHDR");
+    assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().unwrap()), 820);
+
+    let svg = tmp("lpv.svg");
+    ok(&["plot", s(&t), "-o", s(&svg)]);
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.starts_with("<svg"), "{}", &text[..40]);
+    // One filled polygon and one outline per region (every region is full-dimensional).
+    assert_eq!(count(&text, "<polygon"), regions);
+    assert!(text.contains("besselmann_lpv: 55 regions"));
+    assert!(text.contains("ẑ1") && text.contains("ẑ2"));
+
+    // Deterministic bytes.
+    let again = tmp("lpv2.svg");
+    ok(&["plot", s(&t), "-o", s(&again)]);
+    assert_eq!(std::fs::read(&again).unwrap(), text.as_bytes());
+    let png2 = tmp("lpv2.png");
+    ok(&["plot", s(&t), "-o", s(&png2)]);
+    assert_eq!(std::fs::read(&png2).unwrap(), bytes);
+}
+
+#[test]
+fn heat_maps_have_a_colour_bar_and_no_filled_polygons() {
+    let t = table("besselmann_lpv.bin");
+    for extra in [
+        &["--value"][..],
+        &["--law", "1"],
+        &["--law", "1", "--theta", "1,0"],
+    ] {
+        let svg = tmp("heat.svg");
+        let mut args = vec!["plot", s(&t), "-o", s(&svg), "--grid", "40"];
+        args.extend_from_slice(extra);
+        ok(&args);
+        let text = std::fs::read_to_string(&svg).unwrap();
+        assert_eq!(count(&text, "<polygon"), 0, "{extra:?}");
+        // Grid runs plus the 128 steps of the colour bar.
+        assert!(count(&text, "<rect") > 128, "{extra:?}");
+        let label = if extra[0] == "--value" {
+            ">\nvalue\n</text>"
+        } else {
+            ">\nu1\n</text>"
+        };
+        assert!(text.contains(label), "{extra:?}");
+    }
+}
+
+#[test]
+fn slices_of_lpv6() {
+    let t = table("lpv6_np0.bin");
+    let regions = regions_of(&t);
+    for slice in ["2,1", "1,2", "1,2:"] {
+        let svg = tmp("lpv6.svg");
+        ok(&["plot", s(&t), "-o", s(&svg), "--slice", slice]);
+        let text = std::fs::read_to_string(&svg).unwrap();
+        assert_eq!(count(&text, "<polygon"), regions, "{slice}");
+    }
+    let png = tmp("lpv6.png");
+    ok(&["plot", s(&t), "-o", s(&png), "--slice", "2,1"]);
+    assert_eq!(&std::fs::read(&png).unwrap()[..4], b"\x89PNG");
+}
+
+#[test]
+fn user_errors_are_one_line() {
+    let t = table("besselmann_lpv.bin");
+    let jpg = tmp("x.jpg");
+    one_line_error(&["plot", s(&t), "-o", s(&jpg)], "use a .png or .svg");
+    assert!(!jpg.exists());
+    let out = tmp("x.png");
+    one_line_error(
+        &["plot", "no/such/table.bin", "-o", s(&out)],
+        "cannot read table",
+    );
+    for (slice, needle) in [
+        ("1,1", "must differ"),
+        ("1,3", "outside 1..=2"),
+        ("1,2:5", "fixed values"),
+        ("x,2", "not a positive integer"),
+        ("1", "two axis indices"),
+    ] {
+        one_line_error(&["plot", s(&t), "-o", s(&out), "--slice", slice], needle);
+    }
+    one_line_error(&["plot", s(&t), "-o", s(&out), "--law", "2"], "nu = 1");
+    one_line_error(&["plot", s(&t), "-o", s(&out), "--law", "0"], "from 1");
+    one_line_error(
+        &[
+            "plot",
+            s(&t),
+            "-o",
+            s(&out),
+            "--law",
+            "1",
+            "--theta",
+            "0.5,0.6",
+        ],
+        "unit simplex",
+    );
+    one_line_error(
+        &["plot", s(&t), "-o", s(&out), "--law", "1", "--theta", "1"],
+        "ntheta = 2",
+    );
+    let traj = tmp("bad.csv");
+    std::fs::write(&traj, "1,2\n3\n").unwrap();
+    one_line_error(
+        &["plot", s(&t), "-o", s(&out), "--trajectory", s(&traj)],
+        "state 2 has 1 coordinates",
+    );
+    one_line_error(
+        &["plot", s(&t), "-o", s(&out), "--trajectory", "no/such.csv"],
+        "cannot read",
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn trajectory_overlay_draws_every_state() {
+    let t = table("besselmann_lpv.bin");
+    let csv = tmp("run.csv");
+    std::fs::write(&csv, "z1,z2\n5,-4\n2.5,-1\n1,0.2\n0.2,0.1\n0,0\n").unwrap();
+    let json = tmp("run.json");
+    std::fs::write(
+        &json,
+        "{\"states\": [[5,-4],[2.5,-1],[1,0.2],[0.2,0.1],[0,0]]}",
+    )
+    .unwrap();
+    let mut texts = Vec::new();
+    for f in [&csv, &json] {
+        let svg = tmp("run.svg");
+        ok(&["plot", s(&t), "-o", s(&svg), "--trajectory", s(f)]);
+        let text = std::fs::read_to_string(&svg).unwrap();
+        // One marker per state plus the ring around the start.
+        assert_eq!(count(&text, "<circle"), 6);
+        texts.push(text);
+    }
+    assert_eq!(texts[0], texts[1]);
+}
+
+/// A table over the box [-1, 1]^nz split at ẑ1 = 0 (law 1 left, law 0 right) and, for
+/// nz >= 2, the right half split again at ẑ2 = 0 (law 0 both): 2 or 3 regions.
+fn boxes(nz: usize) -> ExplicitController {
+    let mut regions = Vec::new();
+    let unit = |i: usize, sign: f64| {
+        let mut r = vec![0.0; nz];
+        r[i] = sign;
+        r
+    };
+    let cell = |extra: Vec<(Vec<f64>, f64)>, law: usize, v: f64| {
+        let mut h = Vec::new();
+        let mut k = Vec::new();
+        for i in 0..nz {
+            for sign in [1.0, -1.0] {
+                h.extend(unit(i, sign));
+                k.push(1.0);
+            }
+        }
+        for (row, b) in extra {
+            h.extend(row);
+            k.push(b);
+        }
+        Region {
+            h,
+            k,
+            law,
+            value: Some((vec![v; nz], 0.0)),
+        }
+    };
+    regions.push(cell(vec![(unit(0, 1.0), 0.0)], 1, 1.0));
+    if nz == 1 {
+        regions.push(cell(vec![(unit(0, -1.0), 0.0)], 0, 2.0));
+    } else {
+        regions.push(cell(
+            vec![(unit(0, -1.0), 0.0), (unit(1, 1.0), 0.0)],
+            0,
+            2.0,
+        ));
+        regions.push(cell(
+            vec![(unit(0, -1.0), 0.0), (unit(1, -1.0), 0.0)],
+            0,
+            3.0,
+        ));
+    }
+    let mut eye = vec![0.0; nz * nz];
+    (0..nz).for_each(|i| eye[i * nz + i] = 1.0);
+    ExplicitController {
+        nz,
+        nu: 1,
+        ntheta: 1,
+        degree: 0,
+        monomials: vec![vec![0]],
+        a_vertices: vec![eye],
+        f_vertices: vec![vec![0.0; nz]],
+        laws: vec![
+            AffineLaw {
+                f: unit(0, 1.0),
+                g: vec![0.0],
+            },
+            AffineLaw {
+                f: vec![0.0; nz],
+                g: vec![-1.0],
+            },
+        ],
+        regions,
+        region_tolerance: 1e-9,
+        spec_hash: [0; 32],
+    }
+}
+
+#[test]
+fn nz1_intervals_and_nz3_slices() {
+    let t1 = tmp("nz1.bin");
+    std::fs::write(&t1, write_table(&boxes(1)).unwrap()).unwrap();
+    let svg = tmp("nz1.svg");
+    let msg = ok(&["plot", s(&t1), "-o", s(&svg)]);
+    assert!(msg.starts_with("2 of 2 regions drawn"), "{msg}");
+    assert_eq!(
+        count(&std::fs::read_to_string(&svg).unwrap(), "<polygon"),
+        2
+    );
+    ok(&["plot", s(&t1), "-o", s(&tmp("nz1.png")), "--value"]);
+    one_line_error(&["plot", s(&t1), "-o", s(&svg), "--slice", "1,2"], "nz = 1");
+
+    let t3 = tmp("nz3.bin");
+    std::fs::write(&t3, write_table(&boxes(3)).unwrap()).unwrap();
+    let svg = tmp("nz3.svg");
+    // ẑ1 × ẑ2 at ẑ3 = 0.5: all three regions; ẑ2 × ẑ3 at ẑ1 = -0.5: only the left one;
+    // at ẑ1 = 2 none.
+    for (slice, drawn) in [
+        ("1,2:0.5", 3),
+        ("2,3:-0.5", 1),
+        ("3,2:0.5", 2),
+        ("2,3:2", 0),
+    ] {
+        let msg = ok(&["plot", s(&t3), "-o", s(&svg), "--slice", slice]);
+        assert!(
+            msg.starts_with(&format!("{drawn} of 3 regions drawn")),
+            "{slice}: {msg}"
+        );
+        let text = std::fs::read_to_string(&svg).unwrap();
+        assert_eq!(count(&text, "<polygon"), drawn, "{slice}");
+    }
+    // Default slice: ẑ1 × ẑ2 at ẑ3 = 0.
+    let msg = ok(&["plot", s(&t3), "-o", s(&svg)]);
+    assert!(msg.starts_with("3 of 3 regions drawn"), "{msg}");
+    one_line_error(
+        &["plot", s(&t3), "-o", s(&svg), "--slice", "1,2:0.5,1"],
+        "fixed values",
+    );
+}
+
+/// The heat map's input samples equal the runtime's `u` at the same ẑ (the table's ẑ map is
+/// replaced by the identity so that `evaluate(z = ẑ)` sees the sampled point), and cells
+/// outside the partition are exactly the ones the runtime calls `Outside`.
+#[test]
+fn input_heat_map_matches_the_runtime() {
+    let bytes = std::fs::read(table("besselmann_lpv.bin")).unwrap();
+    let mut c = read_back(&bytes).unwrap();
+    for j in 0..c.ntheta {
+        c.a_vertices[j] = vec![1.0, 0.0, 0.0, 1.0];
+        c.f_vertices[j] = vec![0.0, 0.0];
+    }
+    let identity = write_table(&c).unwrap();
+    let rt = Table::parse(&identity).unwrap();
+    for theta in [vec![0.5, 0.5], vec![1.0, 0.0], vec![0.2, 0.8]] {
+        let opts = PlotOptions {
+            name: "t".into(),
+            slice: Slice::default_for(2).unwrap(),
+            colouring: Colouring::Input {
+                k: 0,
+                theta: theta.clone(),
+            },
+            grid: 60,
+            trajectory: None,
+            piece: None,
+        };
+        let g = sample_grid(&c, &opts).unwrap().unwrap();
+        let (mut inside, mut outside) = (0, 0);
+        for iy in 0..g.ny {
+            for ix in 0..g.nx {
+                let p = g.centre(ix, iy);
+                let mut u = [0.0];
+                match (g.values[iy * g.nx + ix], rt.evaluate(&p, &theta, &mut u)) {
+                    (Some(v), Ok(_)) => {
+                        assert!(
+                            (v - u[0]).abs() <= 1e-9 * (1.0 + u[0].abs()),
+                            "{p:?}: {v} vs {}",
+                            u[0]
+                        );
+                        inside += 1;
+                    }
+                    (None, Err(EvalError::Outside { .. })) => outside += 1,
+                    (mine, theirs) => panic!("{p:?}: plot {mine:?}, runtime {theirs:?}"),
+                }
+            }
+        }
+        assert!(inside > 1000 && outside > 0, "{inside} {outside}");
+    }
+}
