@@ -5,7 +5,7 @@ export BIN := $(or $(CARGO_TARGET_DIR),target)/release
 SPECS := $(wildcard tables/specs/*.toml)
 TABLES := $(patsubst tables/specs/%.toml,tables/%.bin,$(SPECS))
 
-.PHONY: test toolchain lint tables specs check-tables check-specs bench bench-compile demo sweep test-slurm fuzz mutation-test
+.PHONY: test check toolchain lint tables specs check-tables check-specs bench bench-compile demo sweep test-slurm fuzz mutation-test
 
 ## Everything CI runs (a fresh clone needs nothing else but rustup or a Rust toolchain).
 ## `cargo test` has built the binaries for the integration tests already; building them again
@@ -15,6 +15,16 @@ test: toolchain lint
 	$(CARGO) build -p mpc-runtime --target thumbv7em-none-eabihf --release
 	$(CARGO) build -p mpc-runtime --target thumbv7em-none-eabihf --release --features signature
 	$(MAKE) check-specs check-tables BUILD_BIN=true
+
+## The quick loop while editing: formatting, clippy on every target (tests included) and the
+## unit tests of the three libraries, in the release profile `make test` uses (so nothing is
+## built twice; `-p` of one package would rebuild dependencies with its smaller feature set).
+## `make test` stays the gate: it adds the integration tests (tests/it), the no_std builds and
+## the stored-table checks.
+check: toolchain
+	$(CARGO) fmt --all --check
+	$(CARGO) clippy --workspace --all-targets --release -- -D warnings
+	$(CARGO) test --workspace --release --lib
 
 ## How check-specs and check-tables get their binary (`true` when `test` has built it).
 BUILD_BIN ?= $(CARGO) build --release -p
