@@ -1,0 +1,69 @@
+//! Helpers shared by the integration tests (each test file includes this module with
+//! `mod common;`; not every file uses every helper).
+#![allow(dead_code)]
+
+pub mod bytes;
+
+use std::ffi::OsStr;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The `mpc-compile` binary of this build.
+pub const BIN: &str = env!("CARGO_BIN_EXE_mpc-compile");
+
+/// Runs `mpc-compile ARGS` to completion and returns its exit status and output.
+/// `RUST_BACKTRACE=1` is set so that a panic cannot hide behind a short message: the tests
+/// that check stderr then see the backtrace too.
+pub fn run<S: AsRef<OsStr>>(args: &[S]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .env("RUST_BACKTRACE", "1")
+        .output()
+        .unwrap_or_else(|e| panic!("run {BIN}: {e}"))
+}
+
+/// A fresh, empty scratch directory `NAME` (a relative path) under the target's temporary
+/// directory; whatever a previous run left there is removed.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+    dir
+}
+
+/// `tables/specs/NAME` of the repository.
+pub fn spec_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tables/specs")
+        .join(name)
+}
+
+/// The text of `tables/specs/NAME`.
+pub fn spec_text(name: &str) -> String {
+    std::fs::read_to_string(spec_path(name)).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// `tables/NAME` (a stored table) of the repository.
+pub fn table_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tables")
+        .join(name)
+}
+
+/// All exponent vectors of degree `d` in `n` variables, in the compiler's order
+/// (lexicographically descending), written independently of the library.
+pub fn monomials(n: usize, d: usize) -> Vec<Vec<u32>> {
+    if n == 1 {
+        return vec![vec![d as u32]];
+    }
+    let mut out = Vec::new();
+    for e in (0..=d).rev() {
+        for mut rest in monomials(n - 1, d - e) {
+            rest.insert(0, e as u32);
+            out.push(rest);
+        }
+    }
+    out
+}
+
+pub mod pieces;
