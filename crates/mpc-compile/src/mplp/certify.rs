@@ -18,7 +18,7 @@
 //! Coverage (no holes between regions) is checked for two parameters only (every
 //! UR5 subsystem): no hole containing a disc of radius 2δ, δ = `COVERAGE_RESOLUTION` ×
 //! diameter ([`check_coverage_2d`]). In other dimensions it stays with sampling
-//! (`verify`, `tests/mplp_vs_lp.rs`).
+//! (`verify`, `tests/it/mplp_vs_lp.rs`).
 
 use serde::{Deserialize, Serialize};
 

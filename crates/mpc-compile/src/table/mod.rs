@@ -171,22 +171,14 @@ fn check_range(what: &str, v: usize, min: usize, max: usize) -> Result<(), Table
     }
 }
 
-/// `C(n, k)`, `None` on overflow.
-pub(crate) fn binomial(n: usize, k: usize) -> Option<usize> {
-    let mut r: usize = 1;
-    for i in 1..=k {
-        r = r.checked_mul(n - k + i)? / i;
-    }
-    Some(r)
-}
-
 /// Checks every consistency rule the runtime enforces, with messages in controller terms.
 pub fn validate(c: &ExplicitController) -> Result<(), TableWriteError> {
     check_range("nz", c.nz, 1, MAX_NZ)?;
     check_range("nu", c.nu, 1, MAX_NU)?;
     check_range("ntheta", c.ntheta, 1, MAX_NTHETA)?;
     check_range("degree", c.degree, 0, MAX_DEGREE)?;
-    let m = binomial(c.degree + c.ntheta - 1, c.degree)
+    let m = crate::dense::binomial((c.degree + c.ntheta - 1) as u64, c.degree as u64)
+        .and_then(|m| usize::try_from(m).ok())
         .filter(|&m| m <= MAX_MONOMIALS)
         .ok_or_else(|| dim_err("too many monomials for the runtime".into()))?;
     if c.monomials.len() != m {
