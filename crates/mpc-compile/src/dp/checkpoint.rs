@@ -29,9 +29,9 @@ use sha2::{Digest, Sha256};
 use super::{CompileOptions, CostToGo, StageReport};
 use crate::dense::dot;
 use crate::geometry::HPolytope;
-use crate::lp::simplex::{InequalityLp, SimplexOptions, SimplexOutcome};
 use crate::mplp::{
-    ApproximationOptions, ApproximationReport, CellOutcome, CriticalRegion, Mplp, MplpSolution,
+    ApproximationOptions, ApproximationReport, AtPoint, CellOutcome, CriticalRegion, Mplp,
+    MplpSolution, PointLp,
 };
 use crate::spec::Problem;
 use crate::tolerances::{MPLP_ROW_ZERO, VERIFY_VALUE_GAP, VERIFY_VIOLATION};
@@ -494,95 +494,6 @@ fn interior_ball(p: &HPolytope) -> Option<(Vec<f64>, f64)> {
         .filter(|(c, r)| *r > 0.0 && r.is_finite() && finite(c))
 }
 
-/// The LP of an mpLP at one parameter at a time, all rows read (no screening), each solve
-/// warm-started from the previous optimal basis (dual feasible whatever the parameter).
-struct PointLp<'a> {
-    mplp: &'a Mplp,
-    lp: InequalityLp,
-    /// Rows before the bounding box `|y_i| <= big`.
-    m: usize,
-    big: f64,
-    settings: SimplexOptions,
-    warm: Vec<usize>,
-}
-
-/// What [`PointLp::at`] found.
-enum AtPoint {
-    Optimal(f64),
-    Infeasible,
-    /// The box bound at the optimum, or the simplex failed: no conclusion.
-    Unknown,
-}
-
-impl<'a> PointLp<'a> {
-    fn new(mplp: &'a Mplp, options: &CompileOptions) -> Self {
-        let n = mplp.c.len();
-        let m = mplp.g.len() + 2 * mplp.aeq.len();
-        let mut flat = Vec::with_capacity((m + 2 * n) * n);
-        for r in &mplp.g {
-            flat.extend_from_slice(r);
-        }
-        for r in &mplp.aeq {
-            flat.extend_from_slice(r);
-            flat.extend(r.iter().map(|v| -v));
-        }
-        for i in 0..n {
-            for sign in [1.0, -1.0] {
-                let start = flat.len();
-                flat.resize(start + n, 0.0);
-                flat[start + i] = sign;
-            }
-        }
-        let lp = InequalityLp::from_flat(&mplp.c, flat);
-        let warm = lp.box_start_basis(m);
-        Self {
-            mplp,
-            lp,
-            m,
-            big: options.mplp.big,
-            settings: options.mplp.simplex,
-            warm,
-        }
-    }
-
-    /// The optimum of the LP at parameter `x`.
-    fn at(&mut self, x: &[f64]) -> AtPoint {
-        let p = self.mplp;
-        let n = p.c.len();
-        let mut h = Vec::with_capacity(self.m + 2 * n);
-        h.extend(p.w.iter().zip(&p.s).map(|(w, s)| w + dot(s, x)));
-        for (b, s) in p.beq.iter().zip(&p.seq) {
-            let v = b + dot(s, x);
-            h.push(v);
-            h.push(-v);
-        }
-        h.resize(self.m + 2 * n, self.big);
-        let mut out = self.lp.solve(&h, &self.warm, &self.settings);
-        if matches!(out, SimplexOutcome::BadStart) {
-            out = self
-                .lp
-                .solve(&h, &self.lp.box_start_basis(self.m), &self.settings);
-        }
-        match out {
-            SimplexOutcome::Optimal(opt) => {
-                let binding = opt
-                    .basis
-                    .iter()
-                    .zip(&opt.lambda)
-                    .any(|(&r, &l)| r >= self.m && l > 1e-9);
-                self.warm = opt.basis;
-                if binding {
-                    return AtPoint::Unknown;
-                }
-                let d = if p.d.is_empty() { 0.0 } else { dot(&p.d, x) };
-                AtPoint::Optimal(opt.value + d)
-            }
-            SimplexOutcome::Infeasible { .. } => AtPoint::Infeasible,
-            _ => AtPoint::Unknown,
-        }
-    }
-}
-
 /// What a stage unit `j ≥ 1` read back is checked against ([`check_stage_unit`]).
 pub(super) struct StageCheck<'a> {
     /// The problem restricted to the unit's scheduling piece.
@@ -669,10 +580,10 @@ pub(super) fn check_stage_unit(unit: &StageUnit, ctx: &StageCheck) -> Result<(),
     let stage_lp = builder
         .build(ctx.state_set)
         .map_err(|e| rebuild(e.to_string()))?;
-    let mut lp = PointLp::new(&stage_lp.mplp, ctx.options);
+    let mut lp = PointLp::new(&stage_lp.mplp, Vec::new(), &ctx.options.mplp);
     let samples = samples_for(stage_lp.mplp.g.len());
     let check_value = |lp: &mut PointLp, z: &[f64], what: &str| -> Result<(), String> {
-        match lp.at(z) {
+        match lp.at(z, None) {
             AtPoint::Optimal(v) => {
                 let stored = max_of_pieces(&cost.pieces, z);
                 if close(v, stored) {
@@ -724,7 +635,7 @@ pub(super) fn check_stage_unit(unit: &StageUnit, ctx: &StageCheck) -> Result<(),
         )?;
         let outside = at(exit + step);
         if state_set.max_violation(&outside) < 0.0 {
-            if let AtPoint::Optimal(v) = lp.at(&outside) {
+            if let AtPoint::Optimal(v) = lp.at(&outside, None) {
                 return Err(format!(
                     "the stage LP rebuilt from stage {} is feasible (value {v}) at z = \
                      {outside:?}, outside X_{j} beyond its row {i}: X_{j} is smaller than the \
@@ -876,7 +787,7 @@ fn sample_regions(
     bound: Option<(f64, f64)>,
 ) -> Result<(), String> {
     let p = ctx.mplp;
-    let mut lp = PointLp::new(p, ctx.options);
+    let mut lp = PointLp::new(p, Vec::new(), &ctx.options.mplp);
     let stride = regions.len().div_ceil(ctx.samples.max(1)).max(1);
     for (k, region) in regions.iter().enumerate().step_by(stride) {
         let Some((x, _)) = interior_ball(&region.polytope()) else {
@@ -913,7 +824,7 @@ fn sample_regions(
                  {cost}"
             ));
         }
-        match lp.at(&x) {
+        match lp.at(&x, None) {
             AtPoint::Optimal(v) => {
                 let slack = VERIFY_VALUE_GAP * (1.0 + v.abs());
                 let allowed = bound.map_or(0.0, |(abs, rel)| abs.max(rel * v));

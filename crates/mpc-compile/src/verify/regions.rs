@@ -6,10 +6,10 @@
 //! piece at ẑ, and the same LP with every `u_α` fixed to the region's law at ẑ. The LP must
 //! be feasible (a region outside the feasible set is refused), the fixed law must be
 //! feasible and reach the optimum (within the spec's allowance, as for the samples), and
-//! a stored value must equal the optimum. The LPs are solved by the compiler's dual simplex,
-//! warm-started from region to region (clarabel, the sampled check's solver, would take
-//! about 30 s for the 4 556 regions of a UR5 fast table; the simplex takes a fraction of a
-//! second); the sampled check stays the independent one.
+//! a stored value must equal the optimum. The LPs are solved by the compiler's dual simplex
+//! ([`PointLp`]), warm-started from region to region (clarabel, the sampled check's solver,
+//! would take about 30 s for the 4 556 regions of a UR5 fast table; the simplex takes a
+//! fraction of a second); the sampled check stays the independent one.
 
 use mpc_runtime::Table;
 use rayon::prelude::*;
@@ -17,9 +17,8 @@ use rayon::prelude::*;
 use crate::dense::dot;
 use crate::dp::{BackwardPass, CompileOptions};
 use crate::geometry::HPolytope;
-use crate::lp::simplex::{InequalityLp, SimplexOptions, SimplexOutcome};
-use crate::mplp::Mplp;
-use crate::tolerances::{LP_BOX_BINDING, VERIFY_VALUE_GAP};
+use crate::mplp::{AtPoint, PointLp};
+use crate::tolerances::VERIFY_VALUE_GAP;
 
 /// Failures listed by name (the rest are counted).
 const LISTED_FAILURES: usize = 10;
@@ -38,106 +37,6 @@ pub struct RegionCheck {
     pub failure_count: usize,
     /// The first failures, each naming the piece, the region and what is wrong.
     pub failures: Vec<String>,
-}
-
-/// What one LP solve found.
-enum AtPoint {
-    Optimal(f64),
-    Infeasible,
-    Unknown,
-}
-
-/// The first-stage LP of one piece with rows that can fix every `u_α` (inactive when their
-/// right-hand side is the box bound), solved at one parameter at a time.
-struct PieceLp<'a> {
-    mplp: &'a Mplp,
-    lp: InequalityLp,
-    /// Decision variables fixed by a law, in law order (monomial, then input).
-    fixed: Vec<usize>,
-    /// Rows before the bounding box.
-    m: usize,
-    big: f64,
-    settings: SimplexOptions,
-    warm: Vec<usize>,
-}
-
-impl<'a> PieceLp<'a> {
-    fn new(mplp: &'a Mplp, fixed: Vec<usize>, options: &CompileOptions) -> Self {
-        let n = mplp.c.len();
-        let m = mplp.g.len() + 2 * fixed.len();
-        let mut flat = Vec::with_capacity((m + 2 * n) * n);
-        for r in &mplp.g {
-            flat.extend_from_slice(r);
-        }
-        for &k in &fixed {
-            for sign in [1.0, -1.0] {
-                let start = flat.len();
-                flat.resize(start + n, 0.0);
-                flat[start + k] = sign;
-            }
-        }
-        for i in 0..n {
-            for sign in [1.0, -1.0] {
-                let start = flat.len();
-                flat.resize(start + n, 0.0);
-                flat[start + i] = sign;
-            }
-        }
-        let lp = InequalityLp::from_flat(&mplp.c, flat);
-        let warm = lp.box_start_basis(m);
-        Self {
-            mplp,
-            lp,
-            fixed,
-            m,
-            big: options.mplp.big,
-            settings: options.mplp.simplex,
-            warm,
-        }
-    }
-
-    /// `min c'y` at parameter `x`, with the fixed variables at `values` when given.
-    fn at(&mut self, x: &[f64], values: Option<&[f64]>) -> AtPoint {
-        let p = self.mplp;
-        let n = p.c.len();
-        let mut h = Vec::with_capacity(self.m + 2 * n);
-        h.extend(p.w.iter().zip(&p.s).map(|(w, s)| w + dot(s, x)));
-        for k in 0..self.fixed.len() {
-            match values {
-                Some(v) => {
-                    h.push(v[k]);
-                    h.push(-v[k]);
-                }
-                None => {
-                    h.push(self.big);
-                    h.push(self.big);
-                }
-            }
-        }
-        h.resize(self.m + 2 * n, self.big);
-        let mut out = self.lp.solve(&h, &self.warm, &self.settings);
-        if matches!(out, SimplexOutcome::BadStart | SimplexOutcome::Failed(_)) {
-            out = self
-                .lp
-                .solve(&h, &self.lp.box_start_basis(self.m), &self.settings);
-        }
-        match out {
-            SimplexOutcome::Optimal(opt) => {
-                let binding = opt
-                    .basis
-                    .iter()
-                    .zip(&opt.lambda)
-                    .any(|(&r, &l)| r >= self.m && l > LP_BOX_BINDING);
-                self.warm = opt.basis;
-                if binding {
-                    return AtPoint::Unknown;
-                }
-                AtPoint::Optimal(opt.value)
-            }
-            SimplexOutcome::Infeasible { .. } => AtPoint::Infeasible,
-            _ => AtPoint::Unknown,
-        }
-    }
 }
 
 /// Check every region of `table` against the spec's first-stage LPs in `pass`;
@@ -199,7 +98,7 @@ fn check_piece(
         .flat_map(|a| (0..nu).map(move |i| (a, i)))
         .map(|(a, i)| layout.u(a, i))
         .collect();
-    let mut lp = PieceLp::new(mplp, fixed, options);
+    let mut lp = PointLp::new(mplp, fixed, &options.mplp);
     let mut empty = 0;
     let mut solver_failures = 0;
     let mut checked = 0;
