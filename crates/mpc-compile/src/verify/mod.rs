@@ -311,42 +311,13 @@ pub fn verify_with(
                 // Stored value against the optimum.
                 if let (Some(a), Some(b)) = (region.value_a(), region.value_b()) {
                     let a: Vec<f64> = a.iter().collect();
-                    let stored = dot(&a, &zhat) + b;
-                    rep.max_value_gap = rep.max_value_gap.max(beyond(stored, *value));
-                    rep.max_suboptimality = rep.max_suboptimality.max(stored - value);
-                    if *value > 0.0 {
-                        rep.max_relative_suboptimality =
-                            rep.max_relative_suboptimality.max((stored - value) / value);
-                    }
+                    rep.record_cost(dot(&a, &zhat) + b, *value, &beyond);
                 }
                 // LP with the table's u_α fixed reaches the optimum.
                 let law = partition
                     .law(ev.law)
                     .ok_or_else(|| VerifyError::Table("law".into()))?;
-                let mut a_eq = Vec::new();
-                let mut b_eq = Vec::new();
-                for a in 0..layout.n_mono() {
-                    for i in 0..nu {
-                        let mut row = vec![0.0; n_dec];
-                        row[layout.u(a, i)] = 1.0;
-                        let f = law
-                            .f(a)
-                            .ok_or_else(|| VerifyError::Table("law block".into()))?;
-                        let g = law
-                            .g(a)
-                            .and_then(|g| g.get(i))
-                            .ok_or_else(|| VerifyError::Table("law offset".into()))?;
-                        let fz: f64 = f
-                            .iter()
-                            .skip(i * nz)
-                            .take(nz)
-                            .zip(&zhat)
-                            .map(|(x, y)| x * y)
-                            .sum();
-                        a_eq.push(row);
-                        b_eq.push(fz + g);
-                    }
-                }
+                let (a_eq, b_eq) = fixed_law_rows(&law, layout, &zhat, nu, n_dec)?;
                 // The input applied is the law at the spec's λ and monomials.
                 let expected = input_of_law(&law, &layout.monomials, lambda, &zhat, nu)
                     .ok_or_else(|| VerifyError::Table("law block".into()))?;
@@ -358,36 +329,13 @@ pub fn verify_with(
                 }
                 match solve_reference(reference, &lp.c, &lp.g, &h, &a_eq, &b_eq) {
                     LpOutcome::Optimal { value: fixed, .. } => {
-                        rep.max_value_gap = rep.max_value_gap.max(beyond(fixed, *value));
-                        rep.max_suboptimality = rep.max_suboptimality.max(fixed - value);
-                        if *value > 0.0 {
-                            rep.max_relative_suboptimality =
-                                rep.max_relative_suboptimality.max((fixed - value) / value);
-                        }
+                        rep.record_cost(fixed, *value, &beyond)
                     }
                     LpOutcome::Infeasible => rep.max_value_gap = f64::INFINITY,
                     _ => rep.solver_failures += 1,
                 }
                 // True constraints at the sampled θ.
-                let mut viol = problem
-                    .input_set
-                    .a
-                    .iter()
-                    .zip(&problem.input_set.b)
-                    .map(|(r, b)| dot(r, &u) - b)
-                    .fold(f64::NEG_INFINITY, f64::max);
-                for v in &vertices {
-                    let mut succ = zhat.clone();
-                    for (j, &t) in theta.iter().enumerate() {
-                        for (i, si) in succ.iter_mut().enumerate() {
-                            *si += t * dot(&problem.b[j][i], &u);
-                            if problem.nv > 0 {
-                                *si += t * dot(&problem.e[j][i], v);
-                            }
-                        }
-                    }
-                    viol = viol.max(x1.max_violation(&succ));
-                }
+                let viol = constraint_violation(problem, x1, &vertices, &zhat, &theta, &u);
                 rep.max_constraint_violation = rep.max_constraint_violation.max(viol.max(0.0));
             }
             (LpOutcome::Optimal { .. }, Err(EvalError::Outside { .. })) => {
@@ -414,6 +362,91 @@ pub fn verify_with(
         && rep.max_input_mismatch <= VERIFY_INPUT_MISMATCH
         && rep.solver_failures == 0;
     Ok(rep)
+}
+
+impl VerifyReport {
+    /// Records the cost `found` of the table (a stored value, or the LP with its law fixed)
+    /// against the optimum; `beyond` is the relative excess beyond the spec's allowance.
+    fn record_cost(&mut self, found: f64, optimum: f64, beyond: &dyn Fn(f64, f64) -> f64) {
+        self.max_value_gap = self.max_value_gap.max(beyond(found, optimum));
+        self.max_suboptimality = self.max_suboptimality.max(found - optimum);
+        if optimum > 0.0 {
+            self.max_relative_suboptimality = self
+                .max_relative_suboptimality
+                .max((found - optimum) / optimum);
+        }
+    }
+}
+
+/// The rows `y_{u(α, i)} = F_{α,i} ẑ + g_{α,i}` that fix every `u_α` of the first-stage
+/// LP (`n_dec` decision variables) to a stored law at `zhat`.
+fn fixed_law_rows(
+    law: &mpc_runtime::LawView<'_>,
+    layout: &crate::dp::StageLayout,
+    zhat: &[f64],
+    nu: usize,
+    n_dec: usize,
+) -> Result<(Vec<Vec<f64>>, Vec<f64>), VerifyError> {
+    let nz = zhat.len();
+    let mut a_eq = Vec::new();
+    let mut b_eq = Vec::new();
+    for a in 0..layout.n_mono() {
+        let f: Vec<f64> = law
+            .f(a)
+            .ok_or_else(|| VerifyError::Table("law block".into()))?
+            .iter()
+            .collect();
+        for i in 0..nu {
+            let mut row = vec![0.0; n_dec];
+            row[layout.u(a, i)] = 1.0;
+            let g = law
+                .g(a)
+                .and_then(|g| g.get(i))
+                .ok_or_else(|| VerifyError::Table("law offset".into()))?;
+            let fz: f64 = f
+                .iter()
+                .skip(i * nz)
+                .take(nz)
+                .zip(zhat)
+                .map(|(x, y)| x * y)
+                .sum();
+            a_eq.push(row);
+            b_eq.push(fz + g);
+        }
+    }
+    Ok((a_eq, b_eq))
+}
+
+/// Largest violation by the applied input `u` at θ of the input set and of `successor ∈
+/// X_1` for every disturbance vertex (negative when every constraint holds with slack).
+fn constraint_violation(
+    problem: &Problem,
+    x1: &HPolytope,
+    disturbances: &[Vec<f64>],
+    zhat: &[f64],
+    theta: &[f64],
+    u: &[f64],
+) -> f64 {
+    let mut viol = problem
+        .input_set
+        .a
+        .iter()
+        .zip(&problem.input_set.b)
+        .map(|(r, b)| dot(r, u) - b)
+        .fold(f64::NEG_INFINITY, f64::max);
+    for v in disturbances {
+        let mut succ = zhat.to_vec();
+        for (j, &t) in theta.iter().enumerate() {
+            for (i, si) in succ.iter_mut().enumerate() {
+                *si += t * dot(&problem.b[j][i], u);
+                if problem.nv > 0 {
+                    *si += t * dot(&problem.e[j][i], v);
+                }
+            }
+        }
+        viol = viol.max(x1.max_violation(&succ));
+    }
+    viol
 }
 
 /// λ = L θ clamped at 0 and renormalised to sum 1 (the runtime's rule).
