@@ -113,6 +113,8 @@ pub mod table;
 
 pub mod dp;
 
+pub mod ingredients; // the terminal step that completes a read spec (uses the DP's stage LP)
+
 // Tools on tables.
 pub mod verify; // table against the implicit first-stage LP
 

@@ -22,6 +22,7 @@ mod error;
 pub mod jobs;
 mod limits;
 mod options;
+mod preset;
 mod report;
 pub mod rounding;
 mod stage;
@@ -41,6 +42,7 @@ pub use limits::{
     DEFAULT_MAX_WORK, MAX_BOX_CORNER_BYTES,
 };
 pub use options::CompileOptions;
+pub use preset::OneStep;
 pub use report::{BuildObserver, BuildReport, PowersReznickReport, Silent, StageReport};
 pub use stage::{CostToGo, PolyaRowStats, StageBuilder, StageLayout, StageLp};
 pub use units::first_stage_cells;

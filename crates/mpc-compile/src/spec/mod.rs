@@ -11,7 +11,6 @@
 
 mod error;
 mod hash;
-mod ingredients;
 mod polytope;
 mod scheduling;
 mod schema;
@@ -30,7 +29,8 @@ pub use scheduling::{subdivide, SchedulingSet, MAX_SCHEDULING_PIECES};
 pub use tree::MAX_MAGNITUDE;
 pub use validate::{DEFAULT_MAX_REGIONS, MAX_HORIZON, MAX_INPUT_DEGREE, MAX_POLYA_DEGREE};
 
-use error::Ctx;
+pub(crate) use error::{line_col, Ctx};
+pub(crate) use validate::Checked;
 
 /// Largest spec file read (bytes): the largest stored spec has 2 kB.
 pub const MAX_SPEC_BYTES: usize = 1 << 20;
@@ -152,121 +152,22 @@ pub struct Approximation {
     pub max_regions: usize,
 }
 
+/// Parse and check spec text into a problem and what it asks the terminal step to compute
+/// ([`crate::ingredients`], which the readers [`Problem::from_toml_str`] and friends run next).
+pub(crate) fn check_str<'a>(
+    text: &'a str,
+    file_name: &'a str,
+) -> Result<(Ctx<'a>, validate::Checked), SpecError> {
+    let ctx = Ctx {
+        file: file_name,
+        src: text,
+    };
+    let root = tree::parse(ctx)?;
+    let raw = schema::read(ctx, &root)?;
+    Ok((ctx, validate::validate(ctx, raw)?))
+}
+
 impl Problem {
-    /// Parses and validates spec text, then computes the terminal ingredients it asks for;
-    /// `file_name` is used in error messages only.
-    ///
-    /// # Examples
-    ///
-    /// An LTI system (nθ = 1) with a box state set, an H-form input set and defaults for the
-    /// optional parts (`P = Q`, `Z_T = Z`, no disturbance, no offset `f`):
-    ///
-    /// ```
-    /// use mpc_compile::spec::{Norm, Problem, SpecErrorKind};
-    ///
-    /// let text = r#"
-    /// [problem]
-    /// name = "integrator"
-    /// norm = "1"
-    /// horizon = 2
-    /// polya_degree = 0
-    /// input_degree = 0
-    /// vertex_penalty = 0.001
-    /// cost_bound = 100
-    ///
-    /// [system]
-    /// A = [[[1.0]]]
-    /// B = [[[1.0]]]
-    ///
-    /// [state]
-    /// lower = [-1.0]
-    /// upper = [1.0]
-    ///
-    /// [input]
-    /// A = [[1.0], [-1.0]]
-    /// b = [0.5, 0.5]
-    ///
-    /// [cost]
-    /// Q = [[1.0]]
-    /// R = [[0.1]]
-    /// "#;
-    /// let p = Problem::from_toml_str(text, "integrator.toml").unwrap();
-    /// assert_eq!((p.nz, p.nu, p.ntheta, p.nv, p.horizon), (1, 1, 1, 0, 2));
-    /// assert_eq!(p.norm, Norm::One);
-    /// assert_eq!(p.p, p.q);
-    /// assert_eq!(p.terminal_set, p.state_set);
-    ///
-    /// // A horizon of 0 is a value error at the line of `horizon`.
-    /// let err = Problem::from_toml_str(&text.replace("horizon = 2", "horizon = 0"), "i.toml")
-    ///     .unwrap_err();
-    /// assert_eq!((err.kind, err.path.as_str(), err.line()), (SpecErrorKind::Value, "problem.horizon", Some(5)));
-    /// assert!(err.to_string().starts_with("i.toml:5:"), "{err}");
-    /// ```
-    pub fn from_toml_str(text: &str, file_name: &str) -> Result<Problem, SpecError> {
-        let ctx = Ctx {
-            file: file_name,
-            src: text,
-        };
-        let root = tree::parse(ctx)?;
-        let raw = schema::read(ctx, &root)?;
-        let checked = validate::validate(ctx, raw)?;
-        ingredients::complete(ctx, checked)
-    }
-
-    /// Reads and validates a spec file; errors name the path as given. Only a regular file
-    /// of at most [`MAX_SPEC_BYTES`] is read ([`crate::input::read_bounded`]: `/dev/zero`, a
-    /// FIFO or a huge file is refused before it is read). The command-line tools read specs only through here,
-    /// so their I/O errors are the ones docs/spec.md shows.
-    pub fn from_file(path: &Path) -> Result<Problem, SpecError> {
-        use crate::input::InputError;
-        let file = path.display().to_string();
-        let io_error = |message: String| SpecError {
-            kind: SpecErrorKind::Io,
-            file: file.clone(),
-            position: None,
-            path: "(file)".into(),
-            message,
-        };
-        // The one bounded reader: a regular file only (a FIFO would block, a device never
-        // ends), its size checked before a byte is read.
-        let bytes = crate::input::read_bounded(path, MAX_SPEC_BYTES as u64).map_err(|e| {
-            io_error(match e {
-                InputError::Io { source } => {
-                    format!("cannot read: {source} ({})", io_hint(&source, path))
-                }
-                InputError::NotRegular { .. } => format!("cannot read: {e} (give a spec file)"),
-                InputError::TooLarge { .. } => format!(
-                    "larger than {MAX_SPEC_BYTES} bytes; a problem spec is a small text file"
-                ),
-            })
-        })?;
-        Problem::from_bytes(&bytes, &file)
-    }
-
-    /// [`from_toml_str`](Self::from_toml_str) of raw bytes: text that is not UTF-8 is a
-    /// [`SpecErrorKind::Syntax`] error at the line and column of the first invalid byte,
-    /// with its byte offset.
-    pub fn from_bytes(bytes: &[u8], file_name: &str) -> Result<Problem, SpecError> {
-        match std::str::from_utf8(bytes) {
-            Ok(text) => Problem::from_toml_str(text, file_name),
-            Err(e) => {
-                let offset = e.valid_up_to();
-                // The valid prefix is text: its lines and characters give the position.
-                let prefix = std::str::from_utf8(&bytes[..offset]).unwrap_or_default();
-                Err(SpecError {
-                    kind: SpecErrorKind::Syntax,
-                    file: file_name.to_string(),
-                    position: Some(error::line_col(prefix, offset)),
-                    path: "(file)".into(),
-                    message: format!(
-                        "not UTF-8 text: invalid byte 0x{:02X} at byte offset {offset}; a spec is a UTF-8 TOML file",
-                        bytes[offset]
-                    ),
-                })
-            }
-        }
-    }
-
     /// SHA-256 of a canonical serialisation of the validated problem: fixed field
     /// order, u64 little-endian sizes, `f64::to_bits` little-endian reals (`-0.0`
     /// as `+0.0`), every list length-prefixed. Independent of formatting and

@@ -21,7 +21,17 @@ const SYSTEM_KEYS: &[&str] = &["A", "B", "E", "f"];
 const COST_KEYS: &[&str] = &["Q", "R", "P", "contraction", "z_ref", "u_ref"];
 const BOX_KEYS: &[&str] = &["lower", "upper"];
 const SET_KEYS: &[&str] = &["lower", "upper", "A", "b"];
-const TERMINAL_KEYS: &[&str] = &["lower", "upper", "A", "b", "method"];
+const TERMINAL_KEYS: &[&str] = &[
+    "lower",
+    "upper",
+    "A",
+    "b",
+    "method",
+    "contraction",
+    "max_iterations",
+    "max_rows",
+];
+
 const DISTURBANCE_KEYS: &[&str] = &["lower", "upper", "A", "b", "vertices"];
 const SCHEDULING_KEYS: &[&str] = &["pieces", "split"];
 const APPROXIMATION_KEYS: &[&str] = &["tolerance_abs", "tolerance_rel", "max_regions"];
@@ -119,12 +129,21 @@ pub(crate) struct RawApproximation {
     pub span: Range<usize>,
 }
 
+/// `[terminal]` options of a computed set (`method = "control_invariant"`).
+#[derive(Default)]
+pub(crate) struct RawTerminalOptions {
+    pub contraction: Option<Located<f64>>,
+    pub max_iterations: Option<Located<usize>>,
+    pub max_rows: Option<Located<usize>>,
+}
+
 pub(crate) struct RawSpec {
     pub problem: RawProblem,
     pub system: RawSystem,
     pub state: RawSet,
     pub input: RawSet,
     pub terminal: Option<RawSet>,
+    pub terminal_options: RawTerminalOptions,
     pub disturbance: Option<RawSet>,
     pub cost: RawCost,
     pub exploration: Option<RawSet>,
@@ -143,6 +162,8 @@ pub(crate) fn read(ctx: Ctx<'_>, root: &Node) -> Result<RawSpec, SpecError> {
     let terminal = optional(&top, "terminal", |n| {
         read_set(ctx, n, "terminal", TERMINAL_KEYS)
     })?;
+    let terminal_options =
+        optional(&top, "terminal", |n| read_terminal_options(ctx, n))?.unwrap_or_default();
     let disturbance = optional(&top, "disturbance", |n| {
         read_set(ctx, n, "disturbance", DISTURBANCE_KEYS)
     })?;
@@ -159,12 +180,31 @@ pub(crate) fn read(ctx: Ctx<'_>, root: &Node) -> Result<RawSpec, SpecError> {
         state,
         input,
         terminal,
+        terminal_options,
         disturbance,
         cost,
         exploration,
         scheduling,
         approximation,
         table,
+    })
+}
+
+fn read_terminal_options(ctx: Ctx<'_>, node: &Node) -> Result<RawTerminalOptions, SpecError> {
+    let t = ctx.table(node, "terminal", TERMINAL_KEYS)?;
+    let count = |key: &str| {
+        optional(&t, key, |n| {
+            let path = t.field(key);
+            Ok(ctx.at(ctx.count(n, &path)?, n, &path))
+        })
+    };
+    Ok(RawTerminalOptions {
+        contraction: optional(&t, "contraction", |n| {
+            let path = t.field("contraction");
+            Ok(ctx.at(ctx.number(n, &path)?, n, &path))
+        })?,
+        max_iterations: count("max_iterations")?,
+        max_rows: count("max_rows")?,
     })
 }
 

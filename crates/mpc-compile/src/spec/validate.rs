@@ -42,10 +42,13 @@ pub(crate) struct Checked {
 pub(crate) struct TerminalRequest {
     /// `P = "lyapunov"`.
     pub weight: Option<Located<String>>,
-    /// `[terminal] method = "robust_invariant"`.
+    /// `[terminal] method = "robust_invariant"` or `"control_invariant"`.
     pub invariant: Option<Located<String>>,
-    /// Contraction factor λ of the Lyapunov weight's polytope (`Some` with `weight`).
+    /// Contraction factor λ of the Lyapunov weight's polytope (`Some` with `weight` and the
+    /// robust invariant set of the local gain).
     pub contraction: Option<f64>,
+    /// Options of `method = "control_invariant"` (`Some` exactly then).
+    pub control_invariant: Option<crate::terminal::control_invariant::ControlInvariantOptions>,
 }
 
 /// Check a read spec (ranges, sizes, geometry) into a problem; the terminal ingredients it
@@ -258,17 +261,25 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Checked, SpecError>
     let state = shape_set(ctx, &raw.state, nz, "z")?;
     let input = shape_set(ctx, &raw.input, nu, "u")?;
     let robust_invariant = match raw.terminal.as_ref().map(|t| &t.form) {
-        Some(SetForm::Method(m)) if m.value == "robust_invariant" => true,
+        Some(SetForm::Method(m))
+            if m.value == "robust_invariant" || m.value == "control_invariant" =>
+        {
+            true
+        }
         Some(SetForm::Method(m)) => {
             return Err(err_at(
                 ctx,
                 Value,
                 m,
-                format!("expected \"robust_invariant\", found \"{}\"", m.value),
+                format!(
+                    "expected \"control_invariant\" or \"robust_invariant\", found \"{}\"",
+                    m.value
+                ),
             ))
         }
         _ => false,
     };
+    let control_invariant = terminal_method_options(ctx, &raw, nz)?;
     let terminal = raw
         .terminal
         .as_ref()
@@ -379,7 +390,8 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Checked, SpecError>
             Some(SetForm::Method(m)) if robust_invariant => Some(m.clone()),
             _ => None,
         },
-        contraction,
+        contraction: contraction.filter(|_| control_invariant.is_none()),
+        control_invariant,
     };
     let problem = Problem {
         name,
@@ -417,6 +429,102 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Checked, SpecError>
 }
 
 /// `[table]`: the precision (`"f64"`, the default, or `"f32"`) and the rounding limit.
+
+/// The options of `[terminal] method = "control_invariant"` (`None` for any other form); they
+/// are refused with any other form, `[cost] contraction` is refused with this method (its
+/// contraction is `[terminal] contraction`).
+fn terminal_method_options(
+    ctx: Ctx<'_>,
+    raw: &RawSpec,
+    nz: usize,
+) -> Result<Option<crate::terminal::control_invariant::ControlInvariantOptions>, SpecError> {
+    use crate::terminal::control_invariant::ControlInvariantOptions;
+    use SpecErrorKind::{Schema, Value};
+    let o = &raw.terminal_options;
+    let is_control = matches!(
+        raw.terminal.as_ref().map(|t| &t.form),
+        Some(SetForm::Method(m)) if m.value == "control_invariant"
+    );
+    if !is_control {
+        let stray = [
+            o.contraction.as_ref().map(|l| (&l.span, &l.path)),
+            o.max_iterations.as_ref().map(|l| (&l.span, &l.path)),
+            o.max_rows.as_ref().map(|l| (&l.span, &l.path)),
+        ];
+        if let Some((span, path)) = stray.into_iter().flatten().next() {
+            return Err(ctx.err(
+                Schema,
+                span,
+                path,
+                "only used with method = \"control_invariant\" (an option of the computed set)",
+            ));
+        }
+        return Ok(None);
+    }
+    if let Some(l) = &raw.cost.contraction {
+        return Err(err_at(
+            ctx,
+            Schema,
+            l,
+            "not used with [terminal] method = \"control_invariant\": P = \"lyapunov\" is then \
+             the gauge of the terminal set, whose contraction is [terminal] contraction",
+        ));
+    }
+    let mut opts = ControlInvariantOptions::default();
+    if let Some(l) = &o.contraction {
+        if !(l.value > 0.0 && l.value < 1.0) {
+            return Err(err_at(
+                ctx,
+                Value,
+                l,
+                format!(
+                    "contraction factor λ must be in (0, 1), found {} (leave it out to search \
+                     0.99, 0.98, 0.95, ... and keep the first that converges)",
+                    l.value
+                ),
+            ));
+        }
+        opts.contraction = Some(l.value);
+    }
+    if let Some(l) = &o.max_iterations {
+        if !(1..=MAX_TERMINAL_ITERATIONS).contains(&l.value) {
+            return Err(err_at(
+                ctx,
+                Value,
+                l,
+                format!(
+                    "max_iterations must be in 1..={MAX_TERMINAL_ITERATIONS}, found {}",
+                    l.value
+                ),
+            ));
+        }
+        opts.max_iterations = l.value;
+    }
+    if let Some(l) = &o.max_rows {
+        if !(nz + 1..=MAX_TERMINAL_ROWS).contains(&l.value) {
+            return Err(err_at(
+                ctx,
+                Value,
+                l,
+                format!(
+                    "max_rows must be in {}..={MAX_TERMINAL_ROWS} (a bounded set in nz = {nz} \
+                     needs nz + 1 rows), found {}",
+                    nz + 1,
+                    l.value
+                ),
+            ));
+        }
+        opts.max_rows = l.value;
+    }
+    Ok(Some(opts))
+}
+
+/// Largest `[terminal] max_iterations` (each step is one stage LP per scheduling piece).
+pub const MAX_TERMINAL_ITERATIONS: usize = 10_000;
+
+/// Largest `[terminal] max_rows`.
+pub const MAX_TERMINAL_ROWS: usize = 10_000;
+
 fn table_section(
     ctx: Ctx<'_>,
     t: Option<&super::schema::RawTable>,

@@ -9,9 +9,12 @@
 //! convex hull (the norms and the polytope are convex).
 //!
 //! One step per module: [`gain`] (K), [`contractive`] (the λ-contractive polytope
-//! {‖P0 x‖∞ ≤ 1}), [`lyapunov`] (P = c/(1 − λ*)·P0), [`invariant`] (Z_T).
+//! {‖P0 x‖∞ ≤ 1}), [`lyapunov`] (P = c/(1 − λ*)·P0), [`invariant`] (Z_T); or, without a
+//! gain, [`control_invariant`] (a robust control-invariant Z_T of the DP's own stage LP, and
+//! the gauge weight that fits it).
 
 pub mod contractive;
+pub mod control_invariant;
 pub mod gain;
 pub mod invariant;
 pub mod lyapunov;
@@ -59,10 +62,37 @@ pub struct VertexSystems<'a> {
     pub u_ref: &'a [f64],
 }
 
-/// What was computed, kept in the validated problem for reports (the values themselves are
-/// the problem's `p` and `terminal_set`, which the spec hash covers).
+/// What the terminal step computed, kept in the validated problem for reports (the values
+/// themselves are the problem's `p` and `terminal_set`, which the spec hash covers).
 #[derive(Debug, Clone, PartialEq)]
-pub struct TerminalIngredients {
+pub enum TerminalIngredients {
+    /// From a local gain K: its contractive polytope and Lyapunov weight, its maximal RPI set.
+    LocalGain(LocalGainIngredients),
+    /// A robust control-invariant set of the stage LP and its gauge weight.
+    ControlInvariant(control_invariant::ControlInvariantIngredients),
+}
+
+impl TerminalIngredients {
+    /// One line for the build log.
+    pub fn summary(&self) -> String {
+        match self {
+            Self::LocalGain(g) => g.summary(),
+            Self::ControlInvariant(c) => c.summary(),
+        }
+    }
+
+    /// The local-gain ingredients, if these are they.
+    pub fn local_gain(&self) -> Option<&LocalGainIngredients> {
+        match self {
+            Self::LocalGain(g) => Some(g),
+            Self::ControlInvariant(_) => None,
+        }
+    }
+}
+
+/// The ingredients of a local gain K.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LocalGainIngredients {
     /// Local gain K (nu × nz), u − u_ref = K (z − z_ref).
     pub gain: Mat,
     /// Largest spectral radius of A_j + B_j K over the vertices.
@@ -73,7 +103,7 @@ pub struct TerminalIngredients {
     pub invariant: Option<invariant::InvariantSet>,
 }
 
-impl TerminalIngredients {
+impl LocalGainIngredients {
     /// One line for the build log: K, the spectral radius, λ/λ*, c, P's rows, Z_T's rows.
     pub fn summary(&self) -> String {
         let mut out = format!(
@@ -166,7 +196,7 @@ pub fn compute(
     sys: &VertexSystems<'_>,
     lyapunov_contraction: Option<f64>,
     robust_invariant: bool,
-) -> Result<TerminalIngredients, TerminalError> {
+) -> Result<LocalGainIngredients, TerminalError> {
     let local = gain::local_gain(sys)?;
     let closed = closed_loops(sys, &local.k);
     let lyapunov = match lyapunov_contraction {
@@ -183,7 +213,7 @@ pub fn compute(
     } else {
         None
     };
-    Ok(TerminalIngredients {
+    Ok(LocalGainIngredients {
         gain: local.k,
         spectral_radius: local.spectral_radius,
         lyapunov,

@@ -80,7 +80,11 @@ fn systems(p: &Problem) -> VertexSystems<'_> {
 #[test]
 fn computed_weight_decreases_at_every_vertex_system() {
     let p = problem();
-    let t = p.terminal_ingredients.as_ref().expect("computed");
+    let t = p
+        .terminal_ingredients
+        .as_ref()
+        .and_then(|t| t.local_gain())
+        .expect("computed");
     let w = t.lyapunov.as_ref().expect("P computed");
     assert_eq!(p.p, w.p, "the problem's P is the computed weight");
     let closed = closed_loops(&systems(&p), &t.gain);
@@ -104,7 +108,11 @@ fn computed_weight_decreases_at_every_vertex_system() {
 #[test]
 fn computed_terminal_set_is_robust_invariant_by_lps() {
     let p = problem();
-    let t = p.terminal_ingredients.as_ref().expect("computed");
+    let t = p
+        .terminal_ingredients
+        .as_ref()
+        .and_then(|t| t.local_gain())
+        .expect("computed");
     let zt = &p.terminal_set;
     assert_ne!(zt, &p.state_set, "Z_T is computed, not the default Z");
     let closed = closed_loops(&systems(&p), &t.gain);
