@@ -203,7 +203,14 @@ pub fn compute(
         Some(lambda) => {
             let bounds =
                 contractive::start_box(sys.state, sys.z_ref).map_err(TerminalError::Contractive)?;
-            let set = contractive::contractive_polytope(&closed, &bounds, lambda)?;
+            let set = contractive::contractive_polytope(&closed, &bounds, lambda).map_err(|e| {
+                // The spectral radius is a lower limit of any common contraction factor.
+                TerminalError::Contractive(format!(
+                    "{e} (λ must exceed the largest vertex spectral radius {:.4} of A_j + B_j K; \
+                     or use [terminal] method = \"control_invariant\", whose λ is searched)",
+                    local.spectral_radius
+                ))
+            })?;
             Some(lyapunov::lyapunov_weight(&set, sys.q, sys.r, &local.k)?)
         }
         None => None,

@@ -9,6 +9,7 @@ mod check_table;
 mod checkpoints;
 mod cli_tools;
 mod closed_loop;
+mod control_invariant;
 mod dp_build;
 mod error_experience;
 mod export_c;

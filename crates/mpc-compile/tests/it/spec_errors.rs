@@ -277,7 +277,7 @@ const CASES: &[(&str, SpecErrorKind, &str, &str)] = {
             "terminal_unknown_method",
             Value,
             "terminal.method",
-            "expected \"robust_invariant\"",
+            "expected \"control_invariant\" or \"robust_invariant\"",
         ),
         ("unstabilisable", Geometry, "cost.P", "not stabilisable"),
         (

@@ -517,12 +517,12 @@ fn spec_text(
 }
 
 /// The terminal weight and set of every UR5 spec: computed by the compiler from the spec's
-/// own data (docs/formulation.md §11): P the ∞-norm control Lyapunov weight of the local LQR
-/// gain on a 0.9-contractive polytope, Z_T the maximal robust invariant set of that gain
-/// inside the state and input sets. Written as the method, not as numbers, so that the spec
-/// stays readable and the computation is rebuilt and compared by `make check-tables`.
+/// own data (docs/formulation.md §11): Z_T a robust control-invariant set of the DP's own stage
+/// LP (the λ-contractive fixed point, λ searched from 0.99 down), P the gauge of Z_T scaled so
+/// that the terminal cost decreases on it. Written as the method, not as numbers, so that the
+/// spec stays readable and the computation is rebuilt and compared by `make check-tables`.
 fn terminal_ingredients_toml() -> String {
-    "P = \"lyapunov\"\n\n[terminal]\nmethod = \"robust_invariant\"\n".to_string()
+    "P = \"lyapunov\"\n\n[terminal]\nmethod = \"control_invariant\"\n".to_string()
 }
 
 /// The TOML specs of one variant: `(file stem, text)` for the slow table and the fast

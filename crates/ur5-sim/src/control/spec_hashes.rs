@@ -11,27 +11,27 @@
 pub const STORED_SPEC_HASHES: [(&str, &str); 6] = [
     (
         "ur5_aux16_slow",
-        "4caca9896a15c240f24c1e4d4299e704da291e8f0ad3456a7959c7e8690cc31e",
+        "299649849241324713ed983e29454862e0b4adbc26ec7cacfed0f3df9a1c3846",
     ),
     (
         "ur5_aux16_fast_case1",
-        "bdce9c0e59be0cc1bfaa939eeb045efc9c2a0b341d5440f8f441eb3966bfe72b",
+        "041e7bc92cf5c463d754640fbf49585cc2c5fe27912f0bf6ca52e66cdaf861f5",
     ),
     (
         "ur5_aux16_fast_case2",
-        "f81ebfbdcc54cf11517fb87014d4181b3f94f8104a4adb02258472e96b8cbfc5",
+        "ec695906ea1d4f32d467f4e1c440932a3187c7e381489926be88e68edb573362",
     ),
     (
         "ur5_aux16n_slow",
-        "f3945ca30be2bd44e3d55de60e450ced410250d1a5771baa2b5d5f959d786d5d",
+        "cb9e3da8fea0d0a17a4dabdfb849e8fb0dce809978390c7d8e6d46c3ccf15da9",
     ),
     (
         "ur5_aux16n_fast_case1",
-        "8737cf9bc6ee13760d1be6cbe1634d84856772d056b7fe22c6b065652f5f1d6d",
+        "d7fd23d182d549164e3d100dceb36a06149fb87145519a427269c0af7bfd280f",
     ),
     (
         "ur5_aux16n_fast_case2",
-        "02814db5e802dfaf30957fc5c15cd417b1090d484096ccd5c9d2f833f03d61fc",
+        "94b4e693f8066ce41b018ee286aaa5dfb96f9b9d4c77a3102bf1ac618aa70e8d",
     ),
 ];
 

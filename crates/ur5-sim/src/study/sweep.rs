@@ -370,8 +370,8 @@ mod tests {
         assert_eq!(t.piece_count(), 5);
         for th in VALUE_THETAS {
             let v0 = table_value(&t, &[0.0, 0.0], &th).unwrap_or(f64::NAN);
-            // Inside the feasible set, which the computed terminal set keeps small
-            // (docs/ur5.md §10: z1 up to about 0.2 along this axis).
+            // Inside the feasible set (docs/ur5.md §10: the control-invariant terminal set
+            // reaches z1 = 1 and beyond along this axis).
             let small = table_value(&t, &[0.05, 0.0], &th).unwrap_or(f64::NAN);
             let large = table_value(&t, &[0.2, 0.0], &th).unwrap_or(f64::NAN);
             assert!(
@@ -382,8 +382,10 @@ mod tests {
         // Outside the state box there is no law.
         assert!(table_value(&t, &[5.0, 0.0], &GRID_THETA).is_none());
         let (feasible, mean) = grid_measure(&t);
-        // 0.3 % of the box with the computed terminal set (64 % with Z_T = Z; docs/ur5.md §13).
-        assert!(feasible > 0.0 && feasible < 0.05, "{feasible}");
+        // About a third of the box with the control-invariant terminal set, which is about
+        // as much as any recursively feasible controller reaches (C∞ covers 33 % of the box;
+        // 64 % with Z_T = Z, which is not recursively feasible; docs/ur5.md §13).
+        assert!(feasible > 0.25 && feasible < 0.45, "{feasible}");
         assert!(mean > 0.0 && mean.is_finite(), "{mean}");
     }
 
