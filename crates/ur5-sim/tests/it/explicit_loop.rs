@@ -241,7 +241,7 @@ fn compare_command_writes_the_summary_and_figures() {
     }
     // The time series carries θ, z1 (every axis), z2, ρ, the inputs, q, q̇ and τ, one value
     // per header column; for aux16 every value is finite except ρ1, ρ2 while the spring is
-    // unloaded (1/0 at the first sample).
+    // unloaded (1/0 while the torsion is exactly 0, as in the first samples).
     let csv = std::fs::read_to_string(out.join("aux16_case2/timeseries.csv"))
         .unwrap_or_else(|e| panic!("{e}"));
     let mut lines = csv.lines();
@@ -260,10 +260,12 @@ fn compare_command_writes_the_summary_and_figures() {
         })
         .collect();
     assert_eq!(rows.len(), 501);
+    let torsion_col = header.iter().position(|c| *c == "torsion").unwrap();
     for (k, row) in rows.iter().enumerate() {
         assert_eq!(row.len(), header.len(), "row {k}");
+        let spring_unloaded = row[torsion_col] == 0.0;
         for (col, v) in header.iter().zip(row) {
-            let unloaded = k == 0 && (*col == "rho1" || *col == "rho2");
+            let unloaded = spring_unloaded && (*col == "rho1" || *col == "rho2");
             assert!(v.is_finite() || unloaded, "{col} = {v} at row {k}");
         }
     }
