@@ -106,6 +106,10 @@ pub struct RunConfig {
     /// aux16/aux16n/aux16w only: apply the fast (joint-1) law. `false` commands q1,ref = q1,d as
     /// aux02 does (an ablation that isolates what the slow law alone achieves).
     pub joint1_law: bool,
+    /// Check aux16/aux16n tables against the pinned hashes of the stored specs (when the design
+    /// is the stored one). `false` for tables compiled from other specs on purpose, as the
+    /// sweep's fast tables over N × Np; their shape, model, pieces and tree are still checked.
+    pub pinned_specs: bool,
 }
 
 /// Control periods a run accepts [s] (docs/ur5.md §11): from 0.1 ms (50 001 samples of the
@@ -184,6 +188,7 @@ impl RunConfig {
             path_duration: 3.0,
             hold: 2.0,
             joint1_law: true,
+            pinned_specs: true,
         }
     }
 }
@@ -388,7 +393,10 @@ pub fn run(
             // The stored tables' specs are known (pinned): checked unless the design differs.
             let stems = table_paths(std::path::Path::new(""), kind, config.case)
                 .map(|p| p.file_stem().map(|s| s.to_string_lossy().into_owned()));
-            let expected = match (&stems, design == LpvDesign::default()) {
+            let expected = match (
+                &stems,
+                design == LpvDesign::default() && config.pinned_specs,
+            ) {
                 ([Some(slow), Some(fast)], true) => {
                     crate::control::spec_hashes::stored_spec_hash(slow)
                         .zip(crate::control::spec_hashes::stored_spec_hash(fast))

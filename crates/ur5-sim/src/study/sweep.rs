@@ -222,11 +222,12 @@ pub fn sweep(compiler: &Path, tables: &Path, out: &Path) -> Result<String, SimEr
             fast,
             paths: [tables.display().to_string(), bin.display().to_string()],
         };
-        let (_, summary) = run(
-            &robot,
-            &RunConfig::new(ControllerKind::Aux16, 2),
-            Some(&pair),
-        )?;
+        // The swept fast table is not a stored spec's: no pinned hash to check it against.
+        let config = RunConfig {
+            pinned_specs: false,
+            ..RunConfig::new(ControllerKind::Aux16, 2)
+        };
+        let (_, summary) = run(&robot, &config, Some(&pair))?;
         points.push(SweepPoint {
             horizon: variant.horizon,
             polya_degree: variant.polya_degree,
