@@ -118,6 +118,8 @@ pub mod verify; // table against the implicit first-stage LP
 
 pub mod closed_loop; // closed-loop studies against the clairvoyant optimum
 
+pub mod simulation; // one simulated run of a table on its spec's plant
+
 pub mod export; // JSON and C
 
 pub mod plot;
