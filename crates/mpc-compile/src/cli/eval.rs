@@ -9,19 +9,35 @@ use anyhow::{anyhow, bail, Context};
 use mpc_runtime::{EvalError, Evaluation, Table, THETA_TOL};
 use serde::{Deserialize, Serialize};
 
+use mpc_compile::encoding::hex;
+use mpc_compile::simulation::project_onto_input_set;
+use mpc_compile::spec::Problem;
 use mpc_compile::table::{parse_table, read_table_bytes};
+
+use super::files::{load_spec, Paths};
 
 /// Arguments of `eval`.
 #[derive(Debug, clap::Args)]
 #[command(after_help = "\
+The text form rounds for people (6 significant digits; entries below 1e-12 of the largest of \
+their vector print as 0); the JSON keeps every digit. ẑ = A(θ) z + f(θ) is the point the table \
+partitions; value is the stored first-stage optimal cost at ẑ.
+
+Fallback inputs: the table stores no input bounds, so the least-violated region's law can give \
+an input outside U. With --spec (the spec the table was built from; its hash is checked) that \
+input is projected onto the spec's input set (box: clamped); without it the output says that \
+it is not clipped.
+
 Exit status: 0 ok (also with --fallback outside the regions); 3 the point is outside every \
 region (without --fallback); 1 on an error (bad table, bad input). With --batch: 0 when no \
 line gave an error, 1 otherwise (every line is still answered).
 
 Batch format: one JSON object {\"z\":[...],\"theta\":[...]} per input line; one JSON object \
 per output line, in input order, on stdout:
-  {\"status\":\"ok\",\"region\":R,\"law\":L,\"u\":[...]}  (with --fallback also \"fallback\" and \"violation\"; \
-for a table with scheduling pieces also \"piece\":P first, R and L then count within piece P)
+  {\"status\":\"ok\",\"region\":R,\"law\":L,\"zhat\":[...],\"u\":[...],\"value\":J}  (\"value\" only when \
+the table stores values; with --fallback also \"fallback\", \"violation\", and for a fallback \"projected\" (whether \
+--spec projected u onto the input set) and \"u_law\", the law's own input, when that changed u; for a table with scheduling pieces also \"piece\":P first, R and L \
+then count within piece P)
   {\"status\":\"outside\",\"max_violation\":V}
   {\"status\":\"error\",\"line\":N,\"message\":\"...\"}")]
 pub struct Args {
@@ -57,6 +73,10 @@ pub struct Args {
     /// (no constraint or stability guarantee; the violation says how far outside).
     #[arg(long)]
     fallback: bool,
+    /// The spec the table was built from: with --fallback, fallback inputs are projected onto
+    /// its input set (the table stores no input bounds).
+    #[arg(long, value_name = "SPEC.toml")]
+    spec: Option<PathBuf>,
 }
 
 /// One output line of the batch format.
@@ -68,11 +88,18 @@ enum Outcome {
         piece: Option<usize>,
         region: usize,
         law: usize,
+        zhat: Vec<f64>,
         u: Vec<f64>,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        value: Option<f64>,
         #[serde(skip_serializing_if = "Option::is_none")]
         fallback: Option<bool>,
         #[serde(skip_serializing_if = "Option::is_none")]
         violation: Option<f64>,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        projected: Option<bool>,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        u_law: Option<Vec<f64>>,
     },
     Outside {
         max_violation: f64,
@@ -146,32 +173,66 @@ fn evaluate(
     z: &[f64],
     theta: &[f64],
     fallback: bool,
-) -> Result<(Evaluation, Vec<f64>), EvalError> {
+) -> Result<(Evaluation, Vec<f64>, Vec<f64>, Option<f64>), EvalError> {
     let mut u = vec![0.0; t.dims().nu];
     let e = if fallback {
         t.evaluate_with_fallback(z, theta, &mut u)?
     } else {
         t.evaluate(z, theta, &mut u)?
     };
-    Ok((e, u))
+    let mut zhat = vec![0.0; t.dims().nz];
+    t.compute_zhat(z, theta, &mut zhat)?;
+    let value = t
+        .partition(e.piece)
+        .and_then(|p| p.region(e.region))
+        .and_then(|r| r.value_at(&zhat));
+    Ok((e, zhat, u, value))
 }
 
+/// What the evaluation of one point gives; `spec` (checked against the table) clips fallback
+/// inputs.
 fn outcome(
     t: &Table<'_>,
     z: &[f64],
     theta: &[f64],
     fallback: bool,
+    spec: Option<&Problem>,
     line: Option<usize>,
 ) -> Outcome {
     match evaluate(t, z, theta, fallback) {
-        Ok((e, u)) => Outcome::Ok {
-            piece: (t.format_version() != mpc_runtime::format::FORMAT_VERSION).then_some(e.piece),
-            region: e.region,
-            law: e.law,
-            u,
-            fallback: fallback.then_some(e.fallback),
-            violation: fallback.then_some(e.violation),
-        },
+        Ok((e, zhat, u, value)) => {
+            let projected = match (e.fallback, spec) {
+                (true, Some(p)) => match project_onto_input_set(p, &u) {
+                    Ok(w) => Some(w),
+                    Err(message) => {
+                        let message = match line {
+                            Some(n) => format!("line {n}: {message}"),
+                            None => message,
+                        };
+                        return Outcome::Error { line, message };
+                    }
+                },
+                _ => None,
+            };
+            let was_projected = projected.is_some();
+            let (u, u_law) = match projected {
+                Some(w) if w != u => (w, Some(u)),
+                _ => (u, None),
+            };
+            Outcome::Ok {
+                piece: (t.format_version() != mpc_runtime::format::FORMAT_VERSION)
+                    .then_some(e.piece),
+                region: e.region,
+                law: e.law,
+                zhat,
+                u,
+                value,
+                fallback: fallback.then_some(e.fallback),
+                violation: fallback.then_some(e.violation),
+                projected: (fallback && e.fallback).then_some(was_projected),
+                u_law,
+            }
+        }
         Err(EvalError::Outside { max_violation }) => Outcome::Outside { max_violation },
         Err(e) => Outcome::Error {
             line,
@@ -202,10 +263,73 @@ fn parse_list(flag: &str, text: &str) -> anyhow::Result<Vec<f64>> {
         .collect()
 }
 
-fn single(t: &Table<'_>, args: &Args, z: &str, theta: &str) -> anyhow::Result<ExitCode> {
+/// A number for people: 6 significant digits, trailing zeros dropped, exponent form below
+/// 1e-4 and from 1e6 on.
+pub(super) fn for_people(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || !x.is_finite() {
+        return format!("{}", if x == 0.0 { 0.0 } else { x });
+    }
+    // Display ranges, not tolerances.
+    if (1e-4..1e6).contains(&a) {
+        let decimals = (5 - a.log10().floor() as i32).max(0) as usize;
+        let text = format!("{x:.decimals$}");
+        let text = if text.contains('.') {
+            text.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            text
+        };
+        if text == "-0" {
+            "0".into()
+        } else {
+            text
+        }
+    } else {
+        let text = format!("{x:.5e}");
+        match text.split_once('e') {
+            Some((m, e)) => {
+                let m = if m.contains('.') {
+                    m.trim_end_matches('0').trim_end_matches('.')
+                } else {
+                    m
+                };
+                format!("{m}e{e}")
+            }
+            None => text,
+        }
+    }
+}
+
+/// A vector for people: `[a, b]` with [`for_people`] entries, an entry below 1e-12 of the
+/// vector's largest magnitude (at least 1) printed as 0; the flag tells whether one was.
+pub(super) fn vector_for_people(v: &[f64]) -> (String, bool) {
+    let scale = v.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+    let mut zeroed = false;
+    let items: Vec<String> = v
+        .iter()
+        .map(|&x| {
+            // A display threshold (round-off of an exact zero), not a tolerance.
+            if x != 0.0 && x.abs() < 1e-12 * scale {
+                zeroed = true;
+                "0".to_string()
+            } else {
+                for_people(x)
+            }
+        })
+        .collect();
+    (format!("[{}]", items.join(", ")), zeroed)
+}
+
+fn single(
+    t: &Table<'_>,
+    args: &Args,
+    spec: Option<&Problem>,
+    z: &str,
+    theta: &str,
+) -> anyhow::Result<ExitCode> {
     let z = parse_list("z", z)?;
     let theta = parse_list("theta", theta)?;
-    let out = outcome(t, &z, &theta, args.fallback, None);
+    let out = outcome(t, &z, &theta, args.fallback, spec, None);
     if args.json {
         outln!("{}", serde_json::to_string(&out)?);
     }
@@ -214,19 +338,50 @@ fn single(t: &Table<'_>, args: &Args, z: &str, theta: &str) -> anyhow::Result<Ex
             piece,
             region,
             law,
+            zhat,
             u,
+            value,
             fallback,
             violation,
+            projected,
+            u_law,
         } => {
             if !args.json {
-                let u: Vec<String> = u.iter().map(|v| format!("{v:?}")).collect();
                 let piece = piece.map_or(String::new(), |p| format!("piece {p}  "));
-                outln!("{piece}region {region}  law {law}  u [{}]", u.join(", "));
-                if fallback == Some(true) {
+                outln!("{piece}region {region}  law {law}");
+                let is_fallback = fallback == Some(true);
+                if is_fallback {
                     outln!(
-                        "fallback: state outside every region by {:e}; the least-violated region's law was applied (no guarantee)",
-                        violation.unwrap_or(f64::NAN)
+                        "FALLBACK: ẑ is outside every region (by {}); the least-violated region's law was applied (no guarantee)",
+                        for_people(violation.unwrap_or(f64::NAN))
                     );
+                }
+                let (zh, z0) = vector_for_people(&zhat);
+                outln!("zhat   {zh}   (A(θ) z + f(θ))");
+                let (us, u0) = vector_for_people(&u);
+                match (projected, &u_law) {
+                    (Some(true), Some(law_u)) => outln!(
+                        "u      {us}   (clipped: projected onto the input set of the spec; the law gives {})",
+                        vector_for_people(law_u).0
+                    ),
+                    (Some(true), None) => {
+                        outln!("u      {us}   (the law's input lies in the input set of the spec)")
+                    }
+                    (Some(false), _) => outln!(
+                        "u      {us}   NOT CLIPPED: may be outside the input bounds (the table stores none; give --spec to clip)"
+                    ),
+                    _ => outln!("u      {us}"),
+                }
+                match value {
+                    Some(v) if is_fallback => outln!(
+                        "value  {}   (region {region}'s affine value extrapolated outside it)",
+                        for_people(v)
+                    ),
+                    Some(v) => outln!("value  {}   (first-stage optimal cost at ẑ)", for_people(v)),
+                    None => outln!("value  -   (the table stores no values)"),
+                }
+                if z0 || u0 {
+                    outln!("(entries below 1e-12 of their vector's largest printed as 0; --json gives every digit)");
                 }
             }
             Ok(ExitCode::SUCCESS)
@@ -268,7 +423,12 @@ fn short(x: f64) -> String {
 /// Longest accepted batch line in bytes (a point of the largest table is a few KB).
 const MAX_BATCH_LINE: usize = 1 << 20;
 
-fn batch(t: &Table<'_>, args: &Args, path: &Path) -> anyhow::Result<ExitCode> {
+fn batch(
+    t: &Table<'_>,
+    args: &Args,
+    spec: Option<&Problem>,
+    path: &Path,
+) -> anyhow::Result<ExitCode> {
     let mut input: Box<dyn BufRead> = if path.as_os_str() == "-" {
         Box::new(std::io::stdin().lock())
     } else {
@@ -325,7 +485,7 @@ fn batch(t: &Table<'_>, args: &Args, path: &Path) -> anyhow::Result<ExitCode> {
                 ),
             },
             Ok(text) => match serde_json::from_str::<Point>(text) {
-                Ok(p) => outcome(t, &p.z, &p.theta, args.fallback, line),
+                Ok(p) => outcome(t, &p.z, &p.theta, args.fallback, spec, line),
                 Err(e) => Outcome::Error {
                     line,
                     message: format!("line {lines}: {}", json_message(&e)),
@@ -350,9 +510,30 @@ fn batch(t: &Table<'_>, args: &Args, path: &Path) -> anyhow::Result<ExitCode> {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let bytes = read_table_bytes(&args.table)?;
     let table = parse_table(&args.table, &bytes)?;
+    let spec = match &args.spec {
+        Some(path) => {
+            Paths::new()
+                .input("TABLE", &args.table)
+                .input("--spec", path)
+                .check()?;
+            let problem = load_spec(path)?;
+            if table.spec_hash() != problem.canonical_hash() {
+                bail!(
+                    "'{}' was built from a different spec than '{}' (spec hash {} in the table, {} for the spec): give the spec the table was built from",
+                    args.table.display(),
+                    path.display(),
+                    hex(&table.spec_hash()),
+                    hex(&problem.canonical_hash())
+                );
+            }
+            Some(problem)
+        }
+        None => None,
+    };
+    let spec = spec.as_ref();
     match (&args.batch, &args.z, &args.theta) {
-        (Some(path), _, _) => batch(&table, &args, path),
-        (None, Some(z), Some(theta)) => single(&table, &args, z, theta),
+        (Some(path), _, _) => batch(&table, &args, spec, path),
+        (None, Some(z), Some(theta)) => single(&table, &args, spec, z, theta),
         _ => bail!("give --z and --theta, or --batch FILE.jsonl"),
     }
 }

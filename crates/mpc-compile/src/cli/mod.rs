@@ -35,6 +35,7 @@ mod plan;
 mod plot;
 mod run_part;
 mod sign;
+mod simulate;
 mod solve_mplp;
 mod verify;
 
@@ -133,6 +134,10 @@ enum Command {
     Merge(merge::Args),
     /// Closed-loop comparison of explicit tables with the clairvoyant optimal controller.
     ClosedLoop(closed_loop::Args),
+    /// Simulate one closed-loop run of a table on its spec's plant: CSV of states, inputs,
+    /// θ, disturbance, stage cost and status per step, and a time plot (exit 3 when the run
+    /// leaves the table).
+    Simulate(simulate::Args),
     /// Check a table against the first-stage LP solved directly at random (z, θ).
     Verify {
         /// Problem specification the table was built from.
@@ -281,6 +286,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::RunPart(args) => run_part::run(args),
         Command::Merge(args) => merge::run(args),
         Command::ClosedLoop(args) => closed_loop::run(args),
+        Command::Simulate(args) => simulate::run(args),
         Command::SolveMplp {
             input,
             output,

@@ -10,6 +10,7 @@ pub mod colour;
 mod font;
 mod render;
 pub mod slice;
+pub mod time_plot;
 pub mod trajectory;
 
 use std::path::Path;
