@@ -420,12 +420,10 @@ fn check_options(
     }
     match &opts.disturbance {
         Disturbance::None => {}
-        _ if problem.nv == 0 => {
-            return bad(
-                "the spec has no disturbance (no system.E, nv = 0): a disturbance cannot be applied"
-                    .into(),
-            )
-        }
+        _ if problem.nv == 0 => return bad(
+            "the spec has no disturbance (no system.E, nv = 0): a disturbance cannot be applied"
+                .into(),
+        ),
         Disturbance::Constant(v) => {
             if v.len() != problem.nv {
                 return bad(format!(
@@ -615,7 +613,13 @@ pub fn to_csv(problem: &Problem, run: &Simulation) -> String {
     header.extend(names("theta", problem.ntheta));
     header.extend(names("v", problem.nv));
     header.extend(
-        ["stage_cost", "status", "state_violation", "region_violation"].map(String::from),
+        [
+            "stage_cost",
+            "status",
+            "state_violation",
+            "region_violation",
+        ]
+        .map(String::from),
     );
     let mut out = header.join(",");
     out.push('\n');
@@ -634,7 +638,10 @@ pub fn to_csv(problem: &Problem, run: &Simulation) -> String {
         row.push(s.stage_cost.map_or(String::new(), |c| format!("{c:?}")));
         row.push(s.status.as_str().into());
         row.push(format!("{:?}", s.state_violation));
-        row.push(s.region_violation.map_or(String::new(), |c| format!("{c:?}")));
+        row.push(
+            s.region_violation
+                .map_or(String::new(), |c| format!("{c:?}")),
+        );
         out.push_str(&row.join(","));
         out.push('\n');
     }

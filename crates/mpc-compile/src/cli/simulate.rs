@@ -79,7 +79,12 @@ pub struct Args {
     #[arg(long)]
     steps: Option<usize>,
     /// Disturbance v: none, random, worst-vertex, or a constant V1,V2,... (see below).
-    #[arg(long, value_name = "KIND", default_value = "none", allow_hyphen_values = true)]
+    #[arg(
+        long,
+        value_name = "KIND",
+        default_value = "none",
+        allow_hyphen_values = true
+    )]
     disturbance: String,
     /// Seed of the random θ and of the random disturbance.
     #[arg(long, default_value_t = 1)]
@@ -149,7 +154,10 @@ fn read_theta_file(path: &Path, ntheta: usize) -> anyhow::Result<Vec<(usize, Vec
         let fields: Vec<&str> = line.split(',').map(str::trim).collect();
         if first {
             first = false;
-            if fields.iter().any(|f| f.parse::<f64>().is_err() && !f.is_empty()) {
+            if fields
+                .iter()
+                .any(|f| f.parse::<f64>().is_err() && !f.is_empty())
+            {
                 // A header: take its theta1.. columns when it has them, else every column.
                 let pick: Vec<usize> = (1..=ntheta)
                     .map(|j| fields.iter().position(|f| *f == format!("theta{j}")))
@@ -190,10 +198,7 @@ fn read_theta_file(path: &Path, ntheta: usize) -> anyhow::Result<Vec<(usize, Vec
                     .ok()
                     .filter(|v| v.is_finite())
                     .ok_or_else(|| {
-                        anyhow!(
-                            "{name}:{n}: column {} '{f}' is not a finite number",
-                            j + 1
-                        )
+                        anyhow!("{name}:{n}: column {} '{f}' is not a finite number", j + 1)
                     })
             })
             .collect::<anyhow::Result<Vec<f64>>>()?;
@@ -318,8 +323,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         (None, Some(f), _) => {
             let rows = read_theta_file(f, problem.ntheta)?;
             for (line, theta) in &rows {
-                check_theta(&table, theta)
-                    .map_err(|m| anyhow!("{}:{line}: θ {m}", f.display()))?;
+                check_theta(&table, theta).map_err(|m| anyhow!("{}:{line}: θ {m}", f.display()))?;
             }
             let steps = args.steps.unwrap_or(rows.len());
             if steps > rows.len() {

@@ -256,7 +256,10 @@ fn y_range(panel: &Panel) -> (f64, f64) {
     (lo - m, hi + m)
 }
 
-fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, plot: &TimePlot) -> Result<(), PlotError> {
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    plot: &TimePlot,
+) -> Result<(), PlotError> {
     root.fill(&WHITE).map_err(draw_err)?;
     let (head, body) = root.split_vertically(TITLE_HEIGHT);
     head.draw(&Text::new(
@@ -424,6 +427,9 @@ mod tests {
         assert_eq!(y_range(&p(vec![None], vec![])), (-1.0, 1.0));
         assert_eq!(y_range(&p(vec![Some(0.0), Some(0.0)], vec![])), (-0.5, 0.5));
         let (lo, hi) = y_range(&p(vec![Some(0.0), Some(1.0)], vec![-1.0, 2.0]));
-        assert!((lo + 1.18).abs() < 1e-12 && (hi - 2.18).abs() < 1e-12, "{lo} {hi}");
+        assert!(
+            (lo + 1.18).abs() < 1e-12 && (hi - 2.18).abs() < 1e-12,
+            "{lo} {hi}"
+        );
     }
 }

@@ -104,19 +104,44 @@ fn json_list(u: &[f64]) -> String {
 fn expected_line(t: &Table<'_>, z: &[f64], theta: &[f64]) -> String {
     let mut u = vec![0.0; t.dims().nu];
     match t.evaluate(z, theta, &mut u) {
-        Ok(e) => format!(
-            r#"{{"status":"ok",{}"region":{},"law":{},"u":{}}}"#,
-            piece_field(t, e.piece),
-            e.region,
-            e.law,
-            json_list(&u)
-        ),
+        Ok(e) => {
+            let (zhat, value) = zhat_and_value(t, z, theta, &e);
+            format!(
+                r#"{{"status":"ok",{}"region":{},"law":{},"zhat":{},"u":{}{}}}"#,
+                piece_field(t, e.piece),
+                e.region,
+                e.law,
+                json_list(&zhat),
+                json_list(&u),
+                value
+            )
+        }
         Err(mpc_runtime::EvalError::Outside { max_violation }) => format!(
             r#"{{"status":"outside","max_violation":{}}}"#,
             serde_json::to_string(&max_violation).unwrap()
         ),
         Err(e) => panic!("unexpected runtime error {e}"),
     }
+}
+
+/// ẑ = A(θ)z + f(θ) from the runtime, and `,"value":V` when the table stores values (the
+/// region's value at ẑ), as `eval` prints them.
+fn zhat_and_value(
+    t: &Table<'_>,
+    z: &[f64],
+    theta: &[f64],
+    e: &mpc_runtime::Evaluation,
+) -> (Vec<f64>, String) {
+    let mut zhat = vec![0.0; t.dims().nz];
+    t.compute_zhat(z, theta, &mut zhat).unwrap();
+    let value = t
+        .partition(e.piece)
+        .and_then(|p| p.region(e.region))
+        .and_then(|r| r.value_at(&zhat))
+        .map_or(String::new(), |v| {
+            format!(r#","value":{}"#, serde_json::to_string(&v).unwrap())
+        });
+    (zhat, value)
 }
 
 /// `"piece":P,` for a table of format version 2 or 3, nothing for version 1.
@@ -208,18 +233,37 @@ fn eval_single_point_matches_the_runtime() {
         assert_eq!(o.status.code(), Some(code), "{}", stderr(&o));
         assert_eq!(stdout(&o).trim_end(), expected_line(&table, &z, &theta));
     }
-    // Text form names region, law and u.
+    // Text form names region and law, then ẑ, u and the value rounded for people: u is
+    // round-off of 0 here (about 1e-16), printed as 0 with a note.
     let o = run(&["eval", s(&t.lpv), "--z", "1,-2", "--theta", "0.3,0.7"]);
     assert!(o.status.success());
     let mut u = [0.0];
     let e = table.evaluate(&[1.0, -2.0], &[0.3, 0.7], &mut u).unwrap();
+    assert!(u[0] != 0.0 && u[0].abs() < 1e-12, "{u:?}");
+    let (_, value) = zhat_and_value(&table, &[1.0, -2.0], &[0.3, 0.7], &e);
+    let value: f64 = value.trim_start_matches(r#","value":"#).parse().unwrap();
+    let text = stdout(&o);
+    let lines: Vec<&str> = text.lines().collect();
     assert_eq!(
-        stdout(&o).trim_end(),
-        format!(
-            "piece {}  region {}  law {}  u [{:?}]",
-            e.piece, e.region, e.law, u[0]
-        )
+        lines[0],
+        format!("piece {}  region {}  law {}", e.piece, e.region, e.law)
     );
+    // By hand: A(θ) = [[0.85, 0], [0.3·0.25 + 0.7·(−0.3), 0.65]] = [[0.85, 0], [−0.135, 0.65]],
+    // so ẑ = A(θ)(1, −2) = (0.85, −1.435).
+    assert_eq!(lines[1], "zhat   [0.85, -1.435]   (A(θ) z + f(θ))");
+    assert_eq!(lines[2], "u      [0]");
+    let printed: f64 = lines[3]
+        .strip_prefix("value  ")
+        .and_then(|r| r.split_whitespace().next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        printed != value && (printed - value).abs() <= 5e-6 * value.abs(),
+        "{} vs {value}",
+        lines[3]
+    );
+    assert!(lines[4].contains("printed as 0") && lines[4].contains("--json"));
     // --fallback: the least-violated region's law, exit 0.
     let o = run(&[
         "eval",
@@ -234,16 +278,93 @@ fn eval_single_point_matches_the_runtime() {
         .evaluate_with_fallback(&[100.0, 2.0], &[0.5, 0.5], &mut u)
         .unwrap();
     assert!(e.fallback);
+    let (zhat, value) = zhat_and_value(&table, &[100.0, 2.0], &[0.5, 0.5], &e);
     assert_eq!(
         stdout(&o).trim_end(),
         format!(
-            r#"{{"status":"ok",{}"region":{},"law":{},"u":{},"fallback":true,"violation":{}}}"#,
+            r#"{{"status":"ok",{}"region":{},"law":{},"zhat":{},"u":{}{value},"fallback":true,"violation":{},"projected":false}}"#,
             piece_field(&table, e.piece),
             e.region,
             e.law,
+            json_list(&zhat),
             json_list(&u),
             serde_json::to_string(&e.violation).unwrap()
         )
+    );
+}
+
+#[test]
+fn eval_fallback_inputs_are_clipped_with_the_spec_or_flagged() {
+    let t = tables();
+    let bytes = std::fs::read(&t.lpv).unwrap();
+    let table = Table::parse(&bytes).unwrap();
+    // At z = (−10, 25), θ = (0.5, 0.5) the least-violated region's law gives u ≈ −11.7,
+    // far below the input bound −0.5 of besselmann_lpv.toml.
+    let (z, theta) = ([-10.0, 25.0], [0.5, 0.5]);
+    let mut u = [0.0];
+    let e = table.evaluate_with_fallback(&z, &theta, &mut u).unwrap();
+    assert!(e.fallback && u[0] < -1.0, "{u:?}");
+    let spec_path = spec("besselmann_lpv.toml");
+    let base = [
+        "eval",
+        s(&t.lpv),
+        "--z=-10,25",
+        "--theta=0.5,0.5",
+        "--fallback",
+    ];
+    // Without --spec: the law's input as it is, said loudly.
+    let o = run(&base);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("FALLBACK"), "{text}");
+    assert!(
+        text.contains("NOT CLIPPED") && text.contains("--spec"),
+        "{text}"
+    );
+    // With --spec: projected onto U = [−0.5, 1], the law's input kept in u_law.
+    let mut args = base.to_vec();
+    args.extend(["--spec", s(&spec_path), "--json"]);
+    let o = run(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    assert_eq!(v["u"], serde_json::json!([-0.5]));
+    assert_eq!(v["u_law"], serde_json::json!(u));
+    assert_eq!(v["projected"], serde_json::json!(true));
+    args.pop();
+    let text = stdout(&run(&args));
+    assert!(
+        text.contains("u      [-0.5]   (clipped: projected onto the input set of the spec; the law gives [-11.6819])"),
+        "{text}"
+    );
+    // An inside point is never altered by --spec.
+    let o = run(&[
+        "eval",
+        s(&t.lpv),
+        "--z=1,-2",
+        "--theta=0.3,0.7",
+        "--fallback",
+        "--spec",
+        s(&spec_path),
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    assert_eq!(v["fallback"], serde_json::json!(false));
+    assert!(
+        v.get("projected").is_none() && v.get("u_law").is_none(),
+        "{v}"
+    );
+    // A spec the table was not built from is refused.
+    assert_user_error(
+        &run(&[
+            "eval",
+            s(&t.lpv),
+            "--z=1,-2",
+            "--theta=0.3,0.7",
+            "--spec",
+            s(&spec("besselmann_robust.toml")),
+        ]),
+        1,
+        &["different spec", "spec hash"],
     );
 }
 
@@ -655,7 +776,7 @@ fn diff_tables_reports_identity_and_differences() {
 
 #[test]
 fn every_tool_has_complete_help() {
-    let cases: [(&str, &[&str]); 5] = [
+    let cases: [(&str, &[&str]); 6] = [
         ("inspect", &["<TABLE>", "--json"]),
         (
             "eval",
@@ -666,7 +787,27 @@ fn every_tool_has_complete_help() {
                 "--batch",
                 "--json",
                 "--fallback",
+                "--spec",
+                "not clipped",
                 "Exit status",
+            ],
+        ),
+        (
+            "simulate",
+            &[
+                "<SPEC>",
+                "<TABLE>",
+                "--z0",
+                "--theta-const",
+                "--theta-file",
+                "--theta-random",
+                "--steps",
+                "--disturbance",
+                "worst-vertex",
+                "--fallback",
+                "--plot",
+                "Exit status: 0",
+                "3 the run left the table",
             ],
         ),
         ("export-json", &["<TABLE>", "--output", "regions"]),
@@ -860,12 +1001,11 @@ fn compiled_pieced_table_works_in_every_tool() {
     assert_eq!(e.piece, 1);
     let o = run(&["eval", p, "--z=1,2", "--theta=0,0.3,0.7"]);
     assert_eq!(
-        stdout(&o).trim(),
-        format!(
-            "piece 1  region {}  law {}  u [{:?}]",
-            e.region, e.law, u[0]
-        )
+        stdout(&o).lines().next().unwrap(),
+        format!("piece 1  region {}  law {}", e.region, e.law)
     );
+    let o = run(&["eval", p, "--z=1,2", "--theta=0,0.3,0.7", "--json"]);
+    assert_eq!(stdout(&o).trim_end(), expected_line(&t, &z, &theta));
     let o = run(&["eval", p, "--z=1,2", "--theta=0.5,0,0.5"]);
     assert_user_error(&o, 1, &["--theta", "scheduling set", "inspect"]);
     let mut rng = ChaCha8Rng::seed_from_u64(4);

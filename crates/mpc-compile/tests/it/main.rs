@@ -20,6 +20,7 @@ mod plot;
 mod scheduling;
 mod screening;
 mod signed_tables;
+mod simulate;
 mod spec_errors;
 mod table_roundtrip;
 mod terminal;
