@@ -149,6 +149,9 @@ pub struct Simulation {
     pub outside: usize,
     /// See [`Simulation::inside`].
     pub infeasible: usize,
+    /// Steps whose input came from the fallback (status `Fallback`, or `Infeasible` with a
+    /// fallback answer).
+    pub fallback_used: usize,
     /// `max(0, max_i (P_T z − b_T)_i)` of the last state reached, against the terminal set.
     pub terminal_violation: f64,
 }
@@ -156,7 +159,7 @@ pub struct Simulation {
 impl Simulation {
     /// True when every step was inside the table and every state satisfied Z.
     pub fn clean(&self) -> bool {
-        self.fallback == 0 && self.outside == 0 && self.infeasible == 0
+        self.fallback_used == 0 && self.outside == 0 && self.infeasible == 0
     }
 }
 
@@ -597,6 +600,7 @@ pub fn simulate(
         fallback: count(StepStatus::Fallback),
         outside: count(StepStatus::Outside),
         infeasible: count(StepStatus::Infeasible),
+        fallback_used: steps.iter().filter(|r| r.fallback).count(),
         terminal_violation: violation_of(&terminal.a, &terminal.b, last),
         steps,
     })

@@ -168,12 +168,10 @@ fn describe(e: &EvalError, t: &Table<'_>, flag: bool) -> String {
     }
 }
 
-fn evaluate(
-    t: &Table<'_>,
-    z: &[f64],
-    theta: &[f64],
-    fallback: bool,
-) -> Result<(Evaluation, Vec<f64>, Vec<f64>, Option<f64>), EvalError> {
+/// The runtime's answer, ẑ, u and the region's value at ẑ (when stored).
+type Answer = (Evaluation, Vec<f64>, Vec<f64>, Option<f64>);
+
+fn evaluate(t: &Table<'_>, z: &[f64], theta: &[f64], fallback: bool) -> Result<Answer, EvalError> {
     let mut u = vec![0.0; t.dims().nu];
     let e = if fallback {
         t.evaluate_with_fallback(z, theta, &mut u)?

@@ -233,41 +233,52 @@ fn print_summary(args: &Args, problem_name: &str, theta: &str, run: &Simulation)
         run.outside,
         run.infeasible
     );
-    for s in &run.steps {
-        match s.status {
-            StepStatus::Outside => outln!(
-                "LEFT THE TABLE at step {}: ẑ outside every region (least violation {:.3e}); the run ends there (--fallback continues with the nearest region's law)",
-                s.k,
-                s.region_violation.unwrap_or(f64::NAN)
-            ),
-            StepStatus::Infeasible => outln!(
-                "STATE CONSTRAINT VIOLATED at step {}: z{} is outside Z by {:.3e}",
-                s.k,
-                s.k,
-                s.state_violation
-            ),
-            _ => {}
-        }
+    let infeasible: Vec<_> = run
+        .steps
+        .iter()
+        .filter(|s| s.status == StepStatus::Infeasible)
+        .collect();
+    if let Some(first) = infeasible.first() {
+        let worst = infeasible
+            .iter()
+            .fold(0.0f64, |m, s| m.max(s.state_violation));
+        outln!(
+            "STATE CONSTRAINT VIOLATED: {} state{} outside Z (first z{}, by {:.3e}; at most {:.3e})",
+            infeasible.len(),
+            if infeasible.len() == 1 { "" } else { "s" },
+            first.k,
+            first.state_violation,
+            worst
+        );
     }
-    if run.fallback > 0 {
+    if run.fallback_used > 0 {
         let first = run.steps.iter().find(|s| s.fallback).map_or(0, |s| s.k);
         outln!(
-            "LEFT THE TABLE: {} fallback step{} (first at step {first}): the least-violated region's law, projected onto the input set, was applied (no guarantee)",
-            run.fallback,
-            if run.fallback == 1 { "" } else { "s" }
+            "LEFT THE TABLE: {} step{} used the fallback (first at step {first}): the least-violated region's law, projected onto the input set, was applied (no guarantee)",
+            run.fallback_used,
+            if run.fallback_used == 1 { "" } else { "s" }
+        );
+    }
+    if let Some(s) = run.steps.iter().find(|s| s.status == StepStatus::Outside) {
+        outln!(
+            "LEFT THE TABLE at step {}: ẑ outside every region (least violation {:.3e}); the run ends there (--fallback continues with the nearest region's law)",
+            s.k,
+            s.region_violation.unwrap_or(f64::NAN)
         );
     }
     let last = run.steps.last().expect("a run has a row");
+    let terminal = if run.outside > 0 {
+        String::new()
+    } else if run.terminal_violation > 1e-6 {
+        format!("; terminal set missed by {:.3e}", run.terminal_violation)
+    } else {
+        "; in the terminal set".into()
+    };
     outln!(
-        "total stage cost {}; last state z{} = ({}); terminal set {}",
+        "total stage cost {}; last state z{} = ({}){terminal}",
         super::eval::for_people(run.total_cost),
         last.k,
         list(&last.z),
-        if run.terminal_violation > 1e-6 {
-            format!("missed by {:.3e}", run.terminal_violation)
-        } else {
-            "reached".into()
-        }
     );
 }
 

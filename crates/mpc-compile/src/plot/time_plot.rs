@@ -159,6 +159,9 @@ pub fn time_plot(problem: &Problem, run: &Simulation, name: &str) -> TimePlot {
     if run.fallback > 0 {
         parts.push(format!("{} fallback (orange)", run.fallback));
     }
+    if run.fallback_used > run.fallback {
+        parts.push(format!("{} used the fallback", run.fallback_used));
+    }
     if run.infeasible > 0 {
         parts.push(format!("{} outside Z (red)", run.infeasible));
     }
@@ -287,32 +290,6 @@ fn draw<DB: DrawingBackend>(
             .y_label_area_size(90)
             .build_cartesian_2d(0.0..x1, y0..y1)
             .map_err(draw_err)?;
-        // Shading first, so that the curves stay on top.
-        for (k, status) in plot.status.iter().enumerate() {
-            let shade = match status {
-                StepStatus::Fallback => Some(FALLBACK_SHADE),
-                StepStatus::Infeasible => Some(INFEASIBLE_SHADE),
-                _ => None,
-            };
-            if let Some(c) = shade {
-                let (a, b) = (k as f64, ((k + 1) as f64).min(x1));
-                let (a, b) = if a >= b { (a - 0.5, a) } else { (a, b) };
-                chart
-                    .draw_series(std::iter::once(Rectangle::new(
-                        [(a, y0), (b, y1)],
-                        rgb(c).mix(0.6).filled(),
-                    )))
-                    .map_err(draw_err)?;
-            }
-            if *status == StepStatus::Outside {
-                chart
-                    .draw_series(std::iter::once(PathElement::new(
-                        vec![(k as f64, y0), (k as f64, y1)],
-                        BLACK.stroke_width(3),
-                    )))
-                    .map_err(draw_err)?;
-            }
-        }
         let span = y1 - y0;
         let x_fmt = |x: &f64| {
             // Steps are integers; a tick between two (a 1-step run) keeps its decimals.
@@ -340,6 +317,38 @@ fn draw<DB: DrawingBackend>(
             .axis_desc_style((FAMILY, 17))
             .draw()
             .map_err(draw_err)?;
+        // Shading after the grid and before the curves, which stay on top; the final state
+        // (the last row) is no step and is not shaded.
+        for (k, status) in plot
+            .status
+            .iter()
+            .enumerate()
+            .take(plot.status.len().saturating_sub(1).max(1))
+        {
+            let shade = match status {
+                StepStatus::Fallback => Some(FALLBACK_SHADE),
+                StepStatus::Infeasible => Some(INFEASIBLE_SHADE),
+                _ => None,
+            };
+            if let Some(c) = shade {
+                let (a, b) = (k as f64, ((k + 1) as f64).min(x1));
+                let (a, b) = if a >= b { (a - 0.5, a) } else { (a, b) };
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(a, y0), (b, y1)],
+                        rgb(c).mix(0.5).filled(),
+                    )))
+                    .map_err(draw_err)?;
+            }
+            if *status == StepStatus::Outside {
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(k as f64, y0), (k as f64, y1)],
+                        BLACK.stroke_width(3),
+                    )))
+                    .map_err(draw_err)?;
+            }
+        }
         for (i, s) in panel.series.iter().enumerate() {
             let colour = rgb(PALETTE[i % PALETTE.len()]);
             for b in &s.bounds {

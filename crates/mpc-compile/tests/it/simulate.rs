@@ -81,7 +81,7 @@ fn num(field: &str) -> f64 {
 /// Besselmann's plant by hand (docs/formulation.md §9): A_j, B_j of tables/specs/besselmann_lpv.toml.
 fn besselmann_step(z: [f64; 2], u: f64, t: [f64; 2]) -> [f64; 2] {
     let a21 = t[0] * 0.25 + t[1] * -0.3;
-    let b2 = t[0] * -1.0 + t[1] * 1.0;
+    let b2 = t[1] - t[0];
     [0.85 * z[0] + u, a21 * z[0] + 0.65 * z[1] + b2 * u]
 }
 
@@ -249,7 +249,11 @@ fn a_run_that_leaves_the_table_fails_and_fallback_stays_in_the_input_set() {
     args.push("--fallback");
     let o = run(&args);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
-    assert!(stdout(&o).contains("fallback step"), "{}", stdout(&o));
+    assert!(
+        stdout(&o).contains("LEFT THE TABLE: 6 steps used the fallback (first at step 0)"),
+        "{}",
+        stdout(&o)
+    );
     let (_, rows) = read_csv(&csv);
     assert_eq!(rows.len(), 7);
     assert_eq!(rows[0][7], "fallback");
