@@ -27,6 +27,7 @@ pub use polytope::{
     MAX_VERTEX_SUBSETS,
 };
 pub use scheduling::{subdivide, SchedulingSet, MAX_SCHEDULING_PIECES};
+pub use schema::DEFAULT_VERTEX_PENALTY;
 pub use tree::MAX_MAGNITUDE;
 pub use validate::{DEFAULT_MAX_REGIONS, MAX_HORIZON, MAX_INPUT_DEGREE, MAX_POLYA_DEGREE};
 
@@ -108,7 +109,7 @@ pub struct Problem {
     pub polya_degree: usize,
     /// Degree d of `u(θ) = Σ_{|α|=d} θ^α u_α`, in `0..=MAX_INPUT_DEGREE`.
     pub input_degree: usize,
-    /// ε' > 0 of the first-stage vertex-prediction penalty.
+    /// ε' > 0 of the first-stage vertex-prediction penalty (default [`DEFAULT_VERTEX_PENALTY`]).
     pub vertex_penalty: f64,
     /// Epigraph bound: `0 <= w <= cost_bound`, > 0.
     pub cost_bound: f64,

@@ -128,8 +128,12 @@ pub(crate) fn validate(
     ntheta: usize,
 ) -> Result<SchedulingSet, SpecError> {
     use SpecErrorKind::Value;
-    let mut faces: Vec<Vec<usize>> = Vec::with_capacity(raw.pieces.value.len());
-    for (p, piece) in raw.pieces.value.iter().enumerate() {
+    // Without `pieces`, S = Θ: the one face of every vertex (which `split` may subdivide).
+    let Some(listed) = &raw.pieces else {
+        return finish(ctx, raw, vec![(0..ntheta).collect()], ntheta);
+    };
+    let mut faces: Vec<Vec<usize>> = Vec::with_capacity(listed.value.len());
+    for (p, piece) in listed.value.iter().enumerate() {
         for (i, &v) in piece.value.iter().enumerate() {
             if v >= ntheta {
                 return Err(ctx.err(
@@ -164,8 +168,8 @@ pub(crate) fn validate(
             };
             return Err(ctx.err(
                 Value,
-                raw.pieces.part(p),
-                raw.pieces.part_path(p),
+                listed.part(p),
+                listed.part_path(p),
                 format!(
                     "scheduling.pieces[{inner}] is contained in scheduling.pieces[{outer}] \
                      (a piece must not be a face of another; list each face once)"
@@ -174,6 +178,17 @@ pub(crate) fn validate(
         }
         faces.push(face);
     }
+    finish(ctx, raw, faces, ntheta)
+}
+
+/// Checks `split` against the faces and subdivides them.
+fn finish(
+    ctx: Ctx<'_>,
+    raw: &RawScheduling,
+    faces: Vec<Vec<usize>>,
+    ntheta: usize,
+) -> Result<SchedulingSet, SpecError> {
+    use SpecErrorKind::Value;
     let split = raw.split.as_ref().map_or(1, |s| s.value);
     let split_err = |msg: String| match &raw.split {
         Some(s) => ctx.err(Value, &s.span, &s.path, msg),

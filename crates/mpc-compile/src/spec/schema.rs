@@ -5,7 +5,7 @@
 use std::ops::Range;
 
 use super::error::{Ctx, SpecError, SpecErrorKind};
-use super::tree::{Located, Mat, Node, Table};
+use super::tree::{Located, Mat, Node, Table, Value};
 
 /// Keys of `[problem]`.
 const PROBLEM_KEYS: &[&str] = &[
@@ -46,9 +46,21 @@ pub(crate) struct RawProblem {
     pub horizon: Located<usize>,
     pub polya_degree: Located<usize>,
     pub input_degree: Located<usize>,
-    pub vertex_penalty: Located<f64>,
+    /// Absent: [`DEFAULT_VERTEX_PENALTY`].
+    pub vertex_penalty: Option<Located<f64>>,
     pub cost_bound: Located<f64>,
 }
+
+/// Default of `[problem] vertex_penalty` (ε'): the value of the reference specs and of the
+/// paper's example, small enough that the first stage's worst-case cost stays minimal and
+/// the penalty only ranks its ties (docs/spec.md, "Choosing vertex_penalty and cost_bound").
+pub const DEFAULT_VERTEX_PENALTY: f64 = 1e-3;
+
+/// What a missing `cost_bound` should be.
+const COST_BOUND_HINT: &str = "an upper bound on every cost the table must cover, at least \
+     N·(max over Z of ‖Q(z − z_ref)‖ + max over U of ‖R(u − u_ref)‖) + max over Z_T of \
+     ‖P(z − z_ref)‖ (states whose cost exceeds it are cut from the table); the reference \
+     specs give 1e4 (docs/spec.md)";
 
 pub(crate) struct RawSystem {
     pub a: Located<Vec<Located<Mat>>>,
@@ -96,9 +108,10 @@ pub(crate) struct RawCost {
     pub u_ref: Option<Located<Vec<f64>>>,
 }
 
-/// `[scheduling]`: pieces of Θ by vertex indices, and the subdivision factor.
+/// `[scheduling]`: pieces of Θ by vertex indices (absent: the whole simplex), and the
+/// subdivision factor.
 pub(crate) struct RawScheduling {
-    pub pieces: Located<Vec<Located<Vec<usize>>>>,
+    pub pieces: Option<Located<Vec<Located<Vec<usize>>>>>,
     pub split: Option<Located<usize>>,
     /// Span of the table (its header).
     pub span: Range<usize>,
@@ -203,7 +216,7 @@ fn read_approximation(ctx: Ctx<'_>, node: &Node) -> Result<RawApproximation, Spe
 
 fn read_scheduling(ctx: Ctx<'_>, node: &Node) -> Result<RawScheduling, SpecError> {
     let t = ctx.table(node, "scheduling", SCHEDULING_KEYS)?;
-    let pieces = ctx.index_lists(ctx.required(&t, "pieces")?, &t.field("pieces"))?;
+    let pieces = optional(&t, "pieces", |n| ctx.index_lists(n, &t.field("pieces")))?;
     let split = optional(&t, "split", |n| {
         let path = t.field("split");
         Ok(ctx.at(ctx.count(n, &path)?, n, &path))
@@ -235,28 +248,56 @@ fn read_problem(ctx: Ctx<'_>, node: &Node) -> Result<RawProblem, SpecError> {
         let path = t.field(key);
         Ok(ctx.at(ctx.count(n, &path)?, n, &path))
     };
-    let number = |key: &str| -> Result<Located<f64>, SpecError> {
-        let n = ctx.required(&t, key)?;
+    let number = |n: &Node, key: &str| -> Result<Located<f64>, SpecError> {
         let path = t.field(key);
         Ok(ctx.at(ctx.number(n, &path)?, n, &path))
     };
+    let norm = {
+        let n = ctx.required(&t, "norm")?;
+        let path = t.field("norm");
+        let s = match &n.value {
+            Value::Int(1) => Err("; write norm = \"1\" (in quotes)"),
+            Value::Float(x) if x.is_infinite() => Err("; write norm = \"inf\" (in quotes)"),
+            Value::Int(_) | Value::Float(_) => Err("; write norm = \"1\" or norm = \"inf\""),
+            _ => Ok(()),
+        };
+        match s {
+            Ok(()) => ctx.at(ctx.string(n, &path)?, n, &path),
+            Err(hint) => {
+                return Err(ctx.err(
+                    SpecErrorKind::Schema,
+                    &n.span,
+                    path,
+                    format!("expected the string \"1\" or \"inf\", found a number{hint}"),
+                ))
+            }
+        }
+    };
     Ok(RawProblem {
         name: string("name")?,
-        norm: string("norm")?,
+        norm,
         horizon: count("horizon")?,
         polya_degree: count("polya_degree")?,
         input_degree: count("input_degree")?,
-        vertex_penalty: number("vertex_penalty")?,
-        cost_bound: number("cost_bound")?,
+        vertex_penalty: optional(&t, "vertex_penalty", |n| number(n, "vertex_penalty"))?,
+        cost_bound: number(
+            ctx.required_with(&t, "cost_bound", COST_BOUND_HINT)?,
+            "cost_bound",
+        )?,
     })
 }
 
 fn read_system(ctx: Ctx<'_>, node: &Node) -> Result<RawSystem, SpecError> {
     let t = ctx.table(node, "system", SYSTEM_KEYS)?;
-    let a = ctx.matrices(ctx.required(&t, "A")?, &t.field("A"))?;
-    let b = ctx.matrices(ctx.required(&t, "B")?, &t.field("B"))?;
-    let e = optional(&t, "E", |n| ctx.matrices(n, &t.field("E")))?;
-    let f = optional(&t, "f", |n| ctx.vectors(n, &t.field("f")))?;
+    let a = ctx.matrices(ctx.required(&t, "A")?, &t.field("A"), None)?;
+    let ntheta = Some(a.value.len());
+    let b = ctx.matrices(ctx.required(&t, "B")?, &t.field("B"), ntheta)?;
+    let e = optional(&t, "E", |n| ctx.matrices(n, &t.field("E"), ntheta))?;
+    let each = format!(
+        "one vector per vertex (nθ = {}, the matrices of system.A)",
+        a.value.len()
+    );
+    let f = optional(&t, "f", |n| ctx.vectors(n, &t.field("f"), &each))?;
     Ok(RawSystem { a, b, e, f })
 }
 
@@ -321,7 +362,11 @@ fn read_set(ctx: Ctx<'_>, node: &Node, path: &str, keys: &[&str]) -> Result<RawS
             b: ctx.vector(ctx.required(&t, "b")?, &t.field("b"))?,
         }
     } else if forms[2] {
-        SetForm::Vertices(ctx.vectors(ctx.required(&t, "vertices")?, &t.field("vertices"))?)
+        SetForm::Vertices(ctx.vectors(
+            ctx.required(&t, "vertices")?,
+            &t.field("vertices"),
+            "a list of points, each an array of nv numbers (nv = columns of system.E)",
+        )?)
     } else {
         let n = ctx.required(&t, "method")?;
         let path = t.field("method");

@@ -247,6 +247,18 @@ impl<'a> Ctx<'a> {
         )
     }
 
+    /// The source text of `node`, when it is short enough to quote in a message.
+    fn quote(&self, node: &Node) -> Option<&str> {
+        let text = self.src.get(node.span.clone())?.trim();
+        (!text.is_empty() && text.chars().count() <= 60 && !text.contains('\n')).then_some(text)
+    }
+
+    /// `example` when the source text of `node` can be quoted, else `generic`.
+    fn rewrite(&self, node: &Node, example: impl Fn(&str) -> String, generic: &str) -> String {
+        self.quote(node)
+            .map_or_else(|| generic.to_string(), |t| example(t))
+    }
+
     /// Views `node` as a table whose keys must all be in `allowed`.
     pub fn table<'n>(
         &self,
@@ -280,12 +292,25 @@ impl<'a> Ctx<'a> {
 
     /// A required key of `t`; missing keys are reported at the table.
     pub fn required<'n>(&self, t: &Table<'n>, key: &str) -> Result<&'n Node, SpecError> {
+        self.required_with(t, key, "")
+    }
+
+    /// [`Self::required`] whose error adds `hint` (what to give, when it is not obvious).
+    pub fn required_with<'n>(
+        &self,
+        t: &Table<'n>,
+        key: &str,
+        hint: &str,
+    ) -> Result<&'n Node, SpecError> {
         t.get(key).ok_or_else(|| {
-            let what = if t.path.is_empty() {
+            let mut what = if t.path.is_empty() {
                 format!("missing required table `[{key}]`")
             } else {
                 format!("missing required key `{key}`")
             };
+            if !hint.is_empty() {
+                what = format!("{what}: {hint}");
+            }
             self.err(SpecErrorKind::Schema, &t.node.span, t.field(key), what)
         })
     }
@@ -332,6 +357,17 @@ impl<'a> Ctx<'a> {
                     format!("expected a non-negative integer, found {i}"),
                 )
             }),
+            Value::Float(x) if x.is_finite() && x.fract() == 0.0 && x.abs() < 1e15 => Err(self
+                .err(
+                SpecErrorKind::Schema,
+                &node.span,
+                path,
+                format!(
+                    "expected an integer, found the float {}; write {} (without a decimal point)",
+                    self.quote(node).unwrap_or("value"),
+                    x as i64
+                ),
+            )),
             _ => Err(self.type_error(node, path, "an integer")),
         }
     }
@@ -353,6 +389,22 @@ impl<'a> Ctx<'a> {
 
     /// A non-empty array of finite numbers.
     pub fn vector(&self, node: &Node, path: &str) -> Result<Located<Vec<f64>>, SpecError> {
+        if is_number(&node.value) {
+            let hint = self.rewrite(
+                node,
+                |t| format!("; a vector of one entry is written [{t}]"),
+                "; a vector of one entry is written [x]",
+            );
+            return Err(self.err(
+                SpecErrorKind::Schema,
+                &node.span,
+                path,
+                format!(
+                    "expected an array of numbers, found {}{hint}",
+                    node.value.type_name()
+                ),
+            ));
+        }
         let items = self.array(node, path, "an array of numbers")?;
         if items.is_empty() {
             return Err(self.err(
@@ -372,6 +424,39 @@ impl<'a> Ctx<'a> {
 
     /// A non-empty array of equally long non-empty rows of finite numbers.
     pub fn matrix(&self, node: &Node, path: &str) -> Result<Located<Mat>, SpecError> {
+        if is_number(&node.value) {
+            let hint = self.rewrite(
+                node,
+                |t| format!("; a 1×1 matrix is written [[{t}]]"),
+                "; a 1×1 matrix is written [[x]]",
+            );
+            return Err(self.err(
+                SpecErrorKind::Schema,
+                &node.span,
+                path,
+                format!(
+                    "expected a matrix (an array of rows), found {}{hint}",
+                    node.value.type_name()
+                ),
+            ));
+        }
+        if let Value::Array(items) = &node.value {
+            if items.first().is_some_and(|n| is_number(&n.value)) {
+                let hint = self.rewrite(
+                    node,
+                    |t| format!("; a matrix of one row is written [{t}], a column [[a], [b], …]"),
+                    "; a matrix of one row is written [[a, b, …]], a column [[a], [b], …]",
+                );
+                return Err(self.err(
+                    SpecErrorKind::Schema,
+                    &node.span,
+                    path,
+                    format!(
+                        "expected a matrix (an array of rows), found an array of numbers{hint}"
+                    ),
+                ));
+            }
+        }
         let items = self.array(node, path, "a matrix (an array of rows)")?;
         if items.is_empty() {
             return Err(self.err(
@@ -404,12 +489,61 @@ impl<'a> Ctx<'a> {
         Ok(located(rows, node, path, items))
     }
 
-    /// A non-empty array of matrices (one per vertex system).
+    /// A non-empty array of matrices (one per vertex system). `ntheta` is the number of
+    /// vertex systems when known (from `system.A`), for the message of a single matrix.
     pub fn matrices(
         &self,
         node: &Node,
         path: &str,
+        ntheta: Option<usize>,
     ) -> Result<Located<Vec<Located<Mat>>>, SpecError> {
+        let per_vertex = match ntheta {
+            Some(n) => format!("one matrix per vertex (nθ = {n}, the matrices of system.A)"),
+            None => "one matrix per vertex system".to_string(),
+        };
+        let found = match &node.value {
+            v if is_number(v) => Some(format!("found {}", v.type_name())),
+            Value::Array(items) => match items.first().map(|n| &n.value) {
+                Some(v) if is_number(v) => Some("found an array of numbers".to_string()),
+                Some(Value::Array(row)) if row.first().is_some_and(|n| is_number(&n.value)) => {
+                    Some("found a single matrix".to_string())
+                }
+                _ => None,
+            },
+            _ => None,
+        };
+        if let Some(found) = found {
+            let key = path.rsplit('.').next().unwrap_or(path);
+            let hint = match ntheta {
+                Some(1) | None => self.rewrite(
+                    node,
+                    |t| {
+                        let inner = if t.starts_with("[[") {
+                            t.to_string()
+                        } else if t.starts_with('[') {
+                            format!("[{t}]")
+                        } else {
+                            format!("[[{t}]]")
+                        };
+                        format!(
+                            "; each matrix in its own brackets, even for one vertex: \
+                             {key} = [ {inner} ]"
+                        )
+                    },
+                    "; each matrix in its own brackets, even for one vertex: [ [[…]] ]",
+                ),
+                Some(2) => format!("; write {key} = [ {key}_1, {key}_2 ], each a matrix [[…], …]"),
+                Some(n) => {
+                    format!("; write {key} = [ {key}_1, …, {key}_{n} ], each a matrix [[…], …]")
+                }
+            };
+            return Err(self.err(
+                SpecErrorKind::Schema,
+                &node.span,
+                path,
+                format!("expected {per_vertex}, {found}{hint}"),
+            ));
+        }
         let items = self.array(node, path, "an array of matrices (one per vertex)")?;
         if items.is_empty() {
             return Err(self.err(
@@ -427,12 +561,43 @@ impl<'a> Ctx<'a> {
             .map(|v| located(v, node, path, items))
     }
 
-    /// A non-empty array of vectors (one per vertex system or per point).
+    /// A non-empty array of vectors (one per vertex system or per point); `each` says what
+    /// one vector is ("one vector per vertex (nθ = 2)", "one point per vertex of V"), for
+    /// the message of a single vector.
     pub fn vectors(
         &self,
         node: &Node,
         path: &str,
+        each: &str,
     ) -> Result<Located<Vec<Located<Vec<f64>>>>, SpecError> {
+        let found = match &node.value {
+            v if is_number(v) => Some(format!("found {}", v.type_name())),
+            Value::Array(items) if items.first().is_some_and(|n| is_number(&n.value)) => {
+                Some("found a single vector".to_string())
+            }
+            _ => None,
+        };
+        if let Some(found) = found {
+            let key = path.rsplit('.').next().unwrap_or(path);
+            let hint = self.rewrite(
+                node,
+                |t| {
+                    let inner = if t.starts_with('[') {
+                        t.to_string()
+                    } else {
+                        format!("[{t}]")
+                    };
+                    format!("; each vector in its own brackets: {key} = [ {inner}, … ]")
+                },
+                "; each vector in its own brackets: [ [a, b], … ]",
+            );
+            return Err(self.err(
+                SpecErrorKind::Schema,
+                &node.span,
+                path,
+                format!("expected {each}, {found}{hint}"),
+            ));
+        }
         let items = self.array(node, path, "an array of vectors")?;
         if items.is_empty() {
             return Err(self.err(
@@ -456,6 +621,37 @@ impl<'a> Ctx<'a> {
         node: &Node,
         path: &str,
     ) -> Result<Located<Vec<Located<Vec<usize>>>>, SpecError> {
+        let single = match &node.value {
+            v @ Value::Int(_) => Some(format!("found {}", v.type_name())),
+            Value::Array(items)
+                if items
+                    .first()
+                    .is_some_and(|n| matches!(n.value, Value::Int(_))) =>
+            {
+                Some("found a single list of indices".to_string())
+            }
+            _ => None,
+        };
+        if let Some(found) = single {
+            let hint = self.rewrite(
+                node,
+                |t| {
+                    let inner = if t.starts_with('[') {
+                        t.to_string()
+                    } else {
+                        format!("[{t}]")
+                    };
+                    format!("; one face is written [{inner}]")
+                },
+                "; one face is written [[i, j, …]]",
+            );
+            return Err(self.err(
+                SpecErrorKind::Schema,
+                &node.span,
+                path,
+                format!("expected a list of faces, each a list of vertex indices, {found}{hint}"),
+            ));
+        }
         let items = self.array(node, path, "an array of index lists")?;
         if items.is_empty() {
             return Err(self.err(
@@ -503,6 +699,10 @@ impl<'a> Table<'a> {
     pub fn field(&self, key: &str) -> String {
         join(&self.path, key)
     }
+}
+
+fn is_number(v: &Value) -> bool {
+    matches!(v, Value::Int(_) | Value::Float(_))
 }
 
 fn located<T>(value: T, node: &Node, path: &str, items: &[Node]) -> Located<T> {

@@ -79,10 +79,16 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Checked, SpecError>
     in_range(ctx, &p.horizon, 1, MAX_HORIZON, "horizon N")?;
     in_range(ctx, &p.polya_degree, 0, MAX_POLYA_DEGREE, "Pólya degree Np")?;
     in_range(ctx, &p.input_degree, 0, MAX_INPUT_DEGREE, "input degree d")?;
-    for (x, what) in [
-        (&p.vertex_penalty, "vertex penalty ε'"),
-        (&p.cost_bound, "cost bound"),
-    ] {
+    let vertex_penalty = p
+        .vertex_penalty
+        .as_ref()
+        .map_or(super::schema::DEFAULT_VERTEX_PENALTY, |x| x.value);
+    for (x, what) in p
+        .vertex_penalty
+        .iter()
+        .map(|x| (x, "vertex penalty ε'"))
+        .chain([(&p.cost_bound, "cost bound")])
+    {
         if x.value <= 0.0 {
             return Err(err_at(
                 ctx,
@@ -404,7 +410,7 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Checked, SpecError>
         horizon: p.horizon.value,
         polya_degree: p.polya_degree.value,
         input_degree: p.input_degree.value,
-        vertex_penalty: p.vertex_penalty.value,
+        vertex_penalty,
         cost_bound: p.cost_bound.value,
         exploration_box,
         scheduling,

@@ -47,6 +47,34 @@ fn the_whole_simplex_declared_is_the_table_without_scheduling() {
     assert_eq!(stored, plain_bytes);
 }
 
+/// `split` without `pieces` subdivides the whole simplex: the same problem, hash and bytes
+/// as `pieces` naming every vertex, and not the problem without `[scheduling]`.
+#[test]
+fn split_without_pieces_subdivides_the_whole_simplex() {
+    let text = spec_text("besselmann_lpv.toml");
+    let (implicit, implicit_bytes, _) = build(&with_scheduling(&text, "split = 2"));
+    let (listed, listed_bytes, _) = build(&with_scheduling(&text, "pieces = [[0, 1]]\nsplit = 2"));
+    assert_eq!(implicit.scheduling, listed.scheduling);
+    assert_eq!(implicit.scheduling.faces, vec![vec![0, 1]]);
+    assert_eq!(implicit.scheduling.pieces.len(), 2);
+    assert_eq!(implicit.canonical_hash(), listed.canonical_hash());
+    assert_eq!(implicit_bytes, listed_bytes);
+    let (plain, _, _) = build(&text);
+    assert_ne!(implicit.canonical_hash(), plain.canonical_hash());
+    // An empty [scheduling] table is the whole simplex with split 1: no scheduling at all.
+    let (empty, empty_bytes, _) = build(&with_scheduling(&text, ""));
+    assert_eq!(empty.canonical_hash(), plain.canonical_hash());
+    assert_eq!(
+        empty_bytes,
+        std::fs::read(table_path("besselmann_lpv.bin")).unwrap()
+    );
+    // Three vertices, split 3: 9 pieces of the triangle.
+    let base = lpv6_vertices(&[0, 2, 5], 1);
+    let p = Problem::from_toml_str(&with_scheduling(&base, "split = 3"), "t.toml").unwrap();
+    assert_eq!(p.scheduling.faces, vec![vec![0, 1, 2]]);
+    assert_eq!(p.scheduling.pieces.len(), 9);
+}
+
 #[test]
 fn one_edge_of_six_vertices_is_the_two_vertex_problem() {
     // Vertices 1 and 3 of the 6-vertex system, N = 2: once as the only piece of the
@@ -265,12 +293,6 @@ fn bad_scheduling_tables_name_line_field_and_reason() {
             SpecErrorKind::Schema,
             "scheduling.pieces[0][0]",
             "an integer",
-        ),
-        (
-            "split = 2",
-            SpecErrorKind::Schema,
-            "scheduling.pieces",
-            "missing required key `pieces`",
         ),
         (
             "pieces = [[0]]\nsplits = 2",

@@ -72,6 +72,70 @@ const CASES: &[(&str, SpecErrorKind, &str, &str)] = {
             "expected 2 columns (as in row 0), found 3",
         ),
         (
+            "b_single_matrix",
+            Schema,
+            "system.B",
+            "expected one matrix per vertex (nθ = 2, the matrices of system.A), found a single \
+             matrix; write B = [ B_1, B_2 ], each a matrix [[…], …]",
+        ),
+        (
+            "a_single_matrix",
+            Schema,
+            "system.A",
+            "expected one matrix per vertex system, found a single matrix; each matrix in its \
+             own brackets, even for one vertex: A = [ [[0.85, 0.0], [0.25, 0.65]] ]",
+        ),
+        (
+            "f_single_vector",
+            Schema,
+            "system.f",
+            "expected one vector per vertex (nθ = 2, the matrices of system.A), found a single \
+             vector; each vector in its own brackets: f = [ [0.0, 0.1], … ]",
+        ),
+        (
+            "r_scalar",
+            Schema,
+            "cost.R",
+            "expected a matrix (an array of rows), found a float; a 1×1 matrix is written [[0.1]]",
+        ),
+        (
+            "q_vector",
+            Schema,
+            "cost.Q",
+            "found an array of numbers; a matrix of one row is written [[1.0, 1.0]]",
+        ),
+        (
+            "vector_scalar",
+            Schema,
+            "input.lower",
+            "expected an array of numbers, found a float; a vector of one entry is written [-0.5]",
+        ),
+        (
+            "norm_unquoted",
+            Schema,
+            "problem.norm",
+            "expected the string \"1\" or \"inf\", found a number; write norm = \"inf\" (in quotes)",
+        ),
+        (
+            "integer_as_float",
+            Schema,
+            "problem.horizon",
+            "expected an integer, found the float 3.0; write 3 (without a decimal point)",
+        ),
+        (
+            "cost_bound_missing",
+            Schema,
+            "problem.cost_bound",
+            "missing required key `cost_bound`: an upper bound on every cost the table must cover",
+        ),
+        (
+            "pieces_single_face",
+            Schema,
+            "scheduling.pieces",
+            "expected a list of faces, each a list of vertex indices, found a single list of \
+             indices; one face is written [[0, 1]]",
+        ),
+        (
             "vertex_count_b",
             Dimension,
             "system.B",
@@ -375,6 +439,37 @@ fn missing_file_is_an_io_error() {
     let e = Problem::from_file(&fixture_dir().join("does_not_exist.toml")).unwrap_err();
     assert_eq!(e.kind, SpecErrorKind::Io);
     assert!(e.to_string().contains("does_not_exist.toml"));
+}
+
+/// `vertex_penalty` may be omitted: the default 0.001 is the value the stored specs give, so
+/// such a spec is the same problem (hash and table bytes) as the stored one, and a spec that
+/// gives its value keeps the hash and bytes of its stored table.
+#[test]
+fn vertex_penalty_defaults_to_the_stored_specs_value() {
+    use mpc_compile::dp::{compile, CompileOptions, Silent};
+    use mpc_compile::spec::DEFAULT_VERTEX_PENALTY;
+    assert_eq!(DEFAULT_VERTEX_PENALTY, 0.001);
+    let text = std::fs::read_to_string(spec_dir().join("besselmann_lpv.toml")).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("vertex_penalty = 0.001"))
+        .expect("the stored spec gives vertex_penalty");
+    let omitted = text.replace(line, "");
+    assert!(!omitted.contains("vertex_penalty"));
+    let stored = std::fs::read(spec_dir().join("../besselmann_lpv.bin")).unwrap();
+    let stored_hash = mpc_runtime::Table::parse(&stored).unwrap().spec_hash();
+    let given = Problem::from_toml_str(&text, "given.toml").unwrap();
+    let defaulted = Problem::from_toml_str(&omitted, "omitted.toml").unwrap();
+    assert_eq!(given.canonical_hash(), stored_hash);
+    assert_eq!(defaulted.canonical_hash(), stored_hash);
+    assert_eq!(defaulted.vertex_penalty, 0.001);
+    let compiled = compile(&defaulted, &CompileOptions::default(), &Silent).unwrap();
+    let bytes = mpc_compile::table::write_scheduled_table(&compiled.controller).unwrap();
+    assert_eq!(bytes, stored);
+    // Another value is another problem.
+    let other = text.replace(line, "vertex_penalty = 0.01");
+    let other = Problem::from_toml_str(&other, "other.toml").unwrap();
+    assert_ne!(other.canonical_hash(), stored_hash);
 }
 
 #[test]
