@@ -325,6 +325,9 @@ pub(super) fn write_compiled(
         );
     }
     let r = &compiled.report;
+    if let Some(note) = r.polya_degree_note() {
+        eprintln!("mpc-compile: note: {note}");
+    }
     eprintln!(
         "{}: {} regions, {} distinct laws, {} bytes, {:.2} s -> {}",
         r.name,

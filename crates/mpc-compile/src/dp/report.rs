@@ -103,6 +103,53 @@ pub struct BuildReport {
     pub approximation: Vec<mplp::ApproximationReport>,
 }
 
+impl BuildReport {
+    /// One sentence when a stage's Powers–Reznick diagnostic asks for a higher Pólya degree
+    /// than the spec's Np (`max_required_np > polya_degree`), naming every such stage with
+    /// its largest required Np over the pieces; `None` when no stage does.
+    pub fn polya_degree_note(&self) -> Option<String> {
+        let required: Vec<(usize, Option<u32>)> = self
+            .stages
+            .iter()
+            .map(|s| {
+                (
+                    s.stage,
+                    s.powers_reznick.as_ref().and_then(|p| p.max_required_np),
+                )
+            })
+            .collect();
+        polya_degree_note(&required, self.polya_degree)
+    }
+}
+
+/// [`BuildReport::polya_degree_note`] over (stage, required Np) pairs, one per stage and piece.
+fn polya_degree_note(required: &[(usize, Option<u32>)], polya_degree: usize) -> Option<String> {
+    let mut short: std::collections::BTreeMap<usize, u32> = Default::default();
+    for &(stage, np) in required {
+        if let Some(np) = np.filter(|&np| np as usize > polya_degree) {
+            let e = short.entry(stage).or_insert(np);
+            *e = (*e).max(np);
+        }
+    }
+    if short.is_empty() {
+        return None;
+    }
+    let list: Vec<String> = short
+        .iter()
+        .map(|(stage, np)| format!("stage {stage} asks for Np >= {np}"))
+        .collect();
+    Some(format!(
+        "Pólya degree: the spec's Np = {polya_degree} (problem.polya_degree) is below what the \
+         Powers–Reznick bound asks for at the stage optimum of the feasible set's centre: {}. \
+         The bound is sufficient, not necessary, and estimated at one point, so the table is \
+         still correct; but below it the relaxation may refuse inputs that work for every θ, \
+         making the table more conservative (a smaller feasible set or a higher cost) than \
+         the robust problem. Build again with a higher polya_degree to see whether the table \
+         changes (the report's stages[].powers_reznick has the numbers).",
+        list.join(", ")
+    ))
+}
+
 fn is_single_piece(pieces: &[Vec<Vec<f64>>]) -> bool {
     pieces.len() <= 1
 }
@@ -194,4 +241,37 @@ pub(super) fn powers_reznick_report(
         }
     }
     Some(rep)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::polya_degree_note;
+
+    #[test]
+    fn polya_note_names_each_short_stage_once_with_its_largest_need() {
+        assert_eq!(polya_degree_note(&[], 1), None);
+        // Equal to Np, below it or unknown: nothing to say.
+        assert_eq!(
+            polya_degree_note(&[(2, Some(1)), (1, Some(0)), (0, None)], 1),
+            None
+        );
+        let note = polya_degree_note(
+            &[
+                (2, Some(1)),
+                (1, Some(3)),
+                (1, Some(5)),
+                (0, Some(2)),
+                (0, None),
+            ],
+            1,
+        )
+        .expect("stages 0 and 1 ask for more");
+        assert!(note.contains("Np = 1"), "{note}");
+        assert!(
+            note.contains("stage 0 asks for Np >= 2, stage 1 asks for Np >= 5."),
+            "{note}"
+        );
+        assert!(!note.contains("stage 2"), "{note}");
+        assert_eq!(note.matches("stage 1").count(), 1, "{note}");
+    }
 }

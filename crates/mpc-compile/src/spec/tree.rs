@@ -359,15 +359,15 @@ impl<'a> Ctx<'a> {
             }),
             Value::Float(x) if x.is_finite() && x.fract() == 0.0 && x.abs() < 1e15 => Err(self
                 .err(
-                SpecErrorKind::Schema,
-                &node.span,
-                path,
-                format!(
+                    SpecErrorKind::Schema,
+                    &node.span,
+                    path,
+                    format!(
                     "expected an integer, found the float {}; write {} (without a decimal point)",
                     self.quote(node).unwrap_or("value"),
                     x as i64
                 ),
-            )),
+                )),
             _ => Err(self.type_error(node, path, "an integer")),
         }
     }

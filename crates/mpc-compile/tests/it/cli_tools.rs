@@ -1061,3 +1061,59 @@ fn hand_made_pieces_in_inspect_json_and_diff() {
     let line: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(line["piece"], 0);
 }
+
+/// `build` says once, in words, when a stage's Powers–Reznick bound asks for a higher Pólya
+/// degree than the spec's, naming the stage and the degree from the report; and says nothing
+/// when no stage does.
+#[test]
+fn build_says_when_the_polya_degree_is_below_the_powers_reznick_bound() {
+    let dir = scratch("polya_note");
+    let build = |name: &str| {
+        let table = dir.join(format!("{name}.bin"));
+        let report = dir.join(format!("{name}.json"));
+        let o = run(&[
+            "build",
+            s(&spec(&format!("{name}.toml"))),
+            "-o",
+            s(&table),
+            "--report",
+            s(&report),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let r: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+        (stderr(&o), r)
+    };
+    let (err, report) = build("besselmann_lpv");
+    let np = report["polya_degree"].as_u64().unwrap();
+    let mut short = Vec::new();
+    for st in report["stages"].as_array().unwrap() {
+        if let Some(req) = st["powers_reznick"]["max_required_np"].as_u64() {
+            if req > np {
+                short.push((st["stage"].as_u64().unwrap(), req));
+            }
+        }
+    }
+    assert_eq!(
+        short,
+        vec![(1, 3)],
+        "the Besselmann report: stage 1 needs Np 3"
+    );
+    assert_eq!(
+        err.matches("mpc-compile: note: Pólya degree").count(),
+        1,
+        "{err}"
+    );
+    assert!(err.contains("Np = 1 (problem.polya_degree)"), "{err}");
+    assert!(err.contains("stage 1 asks for Np >= 3."), "{err}");
+    let (err, report) = build("besselmann_robust");
+    let np = report["polya_degree"].as_u64().unwrap();
+    assert!(report["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|st| st["powers_reznick"]["max_required_np"]
+            .as_u64()
+            .is_none_or(|r| r <= np)));
+    assert!(!err.contains("Pólya degree"), "{err}");
+}
