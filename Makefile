@@ -5,7 +5,7 @@ export BIN := $(or $(CARGO_TARGET_DIR),target)/release
 SPECS := $(wildcard tables/specs/*.toml)
 TABLES := $(patsubst tables/specs/%.toml,tables/%.bin,$(SPECS))
 
-.PHONY: test check toolchain lint tables specs check-tables check-specs bench bench-compile demo sweep test-slurm fuzz mutation-test firmware-run
+.PHONY: test check toolchain lint tables specs check-tables check-specs bench bench-compile demo sweep test-slurm fuzz mutation-test firmware-run c-example
 
 ## Everything CI runs (a fresh clone needs nothing else but rustup or a Rust toolchain).
 ## `cargo test` has built the binaries for the integration tests already; building them again
@@ -15,6 +15,7 @@ test: toolchain lint
 	$(CARGO) build -p mpc-runtime --target thumbv7em-none-eabihf --release
 	$(CARGO) build -p mpc-runtime --target thumbv7em-none-eabihf --release --features signature
 	$(MAKE) firmware-run
+	$(MAKE) c-example BUILD_BIN=true
 	$(MAKE) check-specs check-tables BUILD_BIN=true
 
 ## The runtime on an emulated Cortex-M4F (QEMU netduinoplus2; qemu-system-arm is installed if
@@ -23,6 +24,13 @@ test: toolchain lint
 ## (docs/runtime.md, "On an emulated Cortex-M4F"; report in target/tmp/firmware-qemu/).
 firmware-run:
 	CARGO=$(CARGO) bash scripts/firmware/run.sh
+
+## The C embedding of docs/runtime.md: examples/c/main.c compiled against `mpc-compile export-c`
+## of two stored tables and run; every answer must equal `mpc-compile eval` at the same points
+## (a C compiler is installed with apt-get if missing, else this fails saying so).
+c-example:
+	$(BUILD_BIN) mpc-compile
+	bash examples/c/run.sh
 
 ## The quick loop while editing: formatting, clippy on every target (tests included) and the
 ## unit tests of the three libraries, in the release profile `make test` uses (so nothing is
