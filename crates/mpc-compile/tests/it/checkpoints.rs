@@ -48,6 +48,21 @@ fn plan_run_part_merge_writes_the_table_build_writes() {
     let plan: serde_json::Value = serde_json::from_slice(&plan.stdout).unwrap();
     assert_eq!(plan["horizon"], 3);
     assert_eq!(plan["pieces"], 2);
+    // docs/cluster.md quotes `plan`'s output: its checkpoint format is the one `plan` prints.
+    let doc = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/cluster.md"),
+    )
+    .unwrap();
+    let quoted = doc
+        .split("\"checkpoint_format\": ")
+        .nth(1)
+        .and_then(|rest| rest.split(',').next())
+        .expect("docs/cluster.md quotes checkpoint_format");
+    assert_eq!(
+        quoted,
+        plan["checkpoint_format"].to_string(),
+        "docs/cluster.md"
+    );
     let stages: Vec<(u64, Option<u64>, usize)> = plan["stages"]
         .as_array()
         .unwrap()
