@@ -256,7 +256,7 @@ impl<'a> Ctx<'a> {
     /// `example` when the source text of `node` can be quoted, else `generic`.
     fn rewrite(&self, node: &Node, example: impl Fn(&str) -> String, generic: &str) -> String {
         self.quote(node)
-            .map_or_else(|| generic.to_string(), |t| example(t))
+            .map_or_else(|| generic.to_string(), example)
     }
 
     /// Views `node` as a table whose keys must all be in `allowed`.
