@@ -434,8 +434,6 @@ pub(crate) fn validate(ctx: Ctx<'_>, raw: RawSpec) -> Result<Checked, SpecError>
     Ok(Checked { problem, request })
 }
 
-/// `[table]`: the precision (`"f64"`, the default, or `"f32"`) and the rounding limit.
-
 /// The options of `[terminal] method = "control_invariant"` (`None` for any other form); they
 /// are refused with any other form, `[cost] contraction` is refused with this method (its
 /// contraction is `[terminal] contraction`).
@@ -531,6 +529,7 @@ pub const MAX_TERMINAL_ITERATIONS: usize = 10_000;
 /// Largest `[terminal] max_rows`.
 pub const MAX_TERMINAL_ROWS: usize = 10_000;
 
+/// `[table]`: the precision (`"f64"`, the default, or `"f32"`) and the rounding limit.
 fn table_section(
     ctx: Ctx<'_>,
     t: Option<&super::schema::RawTable>,
