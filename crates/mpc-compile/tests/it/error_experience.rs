@@ -35,6 +35,7 @@ const COVERED: &[&str] = &[
     "solve-mplp",
     "inspect",
     "eval",
+    "simulate",
     "export-json",
     "export-c",
     "diff-tables",
@@ -782,6 +783,97 @@ fn plan_run_part_and_merge_errors() {
     ];
     check_all(&cases);
     assert!(!s.dir.join("t.bin").exists(), "merge wrote a table");
+}
+
+#[test]
+fn simulate_errors() {
+    let s = scratch();
+    let spec = p(&repo("tables/specs/besselmann_lpv.toml"));
+    let t = p(&repo("tables/besselmann_lpv.bin"));
+    let other = p(&repo("tables/specs/besselmann_robust.toml"));
+    let csv = p(&s.dir.join("run.csv"));
+    let cases = [
+        // nz = 2, nθ = 2.
+        user(
+            &[
+                "simulate",
+                &spec,
+                &t,
+                "--z0=1",
+                "--theta-const=0.5,0.5",
+                "-o",
+                &csv,
+            ],
+            &["--z0", "2"],
+        ),
+        user(
+            &[
+                "simulate",
+                &spec,
+                &t,
+                "--z0=0,0",
+                "--theta-const=0.5,0.6",
+                "-o",
+                &csv,
+            ],
+            &["--theta", "simplex"],
+        ),
+        user(
+            &[
+                "simulate",
+                &other,
+                &t,
+                "--z0=0,0",
+                "--theta-const=0.5,0.5",
+                "-o",
+                &csv,
+            ],
+            &["hash"],
+        ),
+        user(
+            &[
+                "simulate",
+                &spec,
+                &p(&s.garbage),
+                "--z0=0,0",
+                "--theta-const=0.5,0.5",
+                "-o",
+                &csv,
+            ],
+            &[&p(&s.garbage)],
+        ),
+        user(
+            &[
+                "simulate",
+                &spec,
+                &t,
+                "--z0=0,0",
+                "--theta-file",
+                &p(&s.missing),
+                "-o",
+                &csv,
+            ],
+            &[&p(&s.missing)],
+        ),
+        user(
+            &[
+                "simulate",
+                &spec,
+                &t,
+                "--z0=0,0",
+                "--theta-const=0.5,0.5",
+                "-o",
+                &spec,
+            ],
+            &["is the input file"],
+        ),
+        usage(&["simulate", &spec, &t, "--theta-const=0.5,0.5"], &["--z0"]),
+    ];
+    check_all(&cases);
+    assert!(
+        !s.dir.join("run.csv").exists(),
+        "a refused simulate wrote its CSV"
+    );
 }
 
 #[test]
