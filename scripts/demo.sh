@@ -16,13 +16,14 @@ for t in "$out"/tables/*.bin; do
   name=$(basename "$t")
   if cmp -s "$t" "tables/$name"; then echo "  same     $name"; else echo "  DIFFERS  $name (see make check-tables)"; fi
 done
-echo "== partition plots"
+echo "== partition plots (over ẑ; a table with scheduling pieces gets one panel per piece)"
+plot() { "$bin/mpc-compile" plot "$@" 2>&1 | sed 's/^/  /'; }
 for name in besselmann_lpv besselmann_robust ur5_aux16_slow ur5_aux16_fast_case2; do
-  "$bin/mpc-compile" plot "$out/tables/$name.bin" -o "$out/partitions/$name.png" 2>/dev/null
-  echo "  $out/partitions/$name.png"
+  plot "$out/tables/$name.bin" -o "$out/partitions/$name.png"
 done
-"$bin/mpc-compile" plot "$out/tables/besselmann_lpv.bin" --value -o "$out/partitions/besselmann_lpv_value.png" 2>/dev/null
-echo "  $out/partitions/besselmann_lpv_value.png"
+plot "$out/tables/besselmann_lpv.bin" --value -o "$out/partitions/besselmann_lpv_value.png"
+# the same partition over the state z at one θ (ẑ = A(θ) z + f(θ)), as MPT draws it
+plot "$out/tables/besselmann_lpv.bin" --space z --theta 0.5,0.5 -o "$out/partitions/besselmann_lpv_z.png"
 echo "== UR5 closed loop: aux02 / aux16 / aux16N, CASE 1 and 2 (docs/ur5.md §13)"
 "$bin/ur5-sim" compare --out "$out/ur5" --tables "$out/tables"
 echo "== done: summary $out/ur5/summary.json; figures $out/ur5/fig5.png, $out/ur5/fig5_error.png, $out/ur5/fig6.png, $out/ur5/dcsv.png; partitions in $out/partitions/"

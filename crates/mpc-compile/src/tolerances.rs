@@ -313,8 +313,8 @@ pub const CHECK_RAY_HIT: f64 = 1e-15;
 /// `1 + |J|`, breaks the convexity of the value function.
 pub const CHECK_VALUE_CONVEX: f64 = 1e-7;
 
-/// `plot`: a clipped region with an area at most this fraction of the box is not drawn
-/// (a lower-dimensional slice).
+/// `plot`: a clipped region whose area is at most this fraction of the squared diagonal of
+/// its own bounding box is not drawn (a lower-dimensional slice).
 pub const PLOT_MIN_AREA: f64 = 1e-12;
 
 /// `plot --theta`: the entries must sum to one within this.

@@ -81,8 +81,10 @@ pub fn signed_area2(poly: &[[f64; 2]]) -> f64 {
 }
 
 /// The polygon `bounds ∩ {p : a·p <= b for every half-plane}`, counter-clockwise; `None`
-/// when it is empty or has (relative to the box) no area, so that lower-dimensional slices
-/// of a region are not drawn as slivers.
+/// when it is empty or has no area relative to its own size (area at most
+/// [`PLOT_MIN_AREA`] times the squared diagonal of its bounding box), so that
+/// lower-dimensional slices of a region are not drawn as slivers. The test does not depend
+/// on `bounds`: a region of width 1e-3 is kept whether the box is ±1 or ±1e6.
 pub fn clip_box(bounds: &Bounds, planes: &[HalfPlane]) -> Option<Vec<[f64; 2]>> {
     let mut poly = bounds.corners();
     for h in planes {
@@ -91,9 +93,10 @@ pub fn clip_box(bounds: &Bounds, planes: &[HalfPlane]) -> Option<Vec<[f64; 2]>> 
             return None;
         }
     }
-    let box_area = (bounds.x1 - bounds.x0) * (bounds.y1 - bounds.y0);
+    let b = Bounds::of_points(&poly)?;
+    let diagonal2 = (b.x1 - b.x0).powi(2) + (b.y1 - b.y0).powi(2);
     let area = signed_area2(&poly).abs() / 2.0;
-    if area.is_finite() && area > PLOT_MIN_AREA * box_area {
+    if area.is_finite() && area > 0.0 && area > PLOT_MIN_AREA * diagonal2 {
         Some(poly)
     } else {
         None
@@ -213,6 +216,47 @@ mod tests {
     }
 
     #[test]
+    fn small_regions_are_kept_in_a_far_box() {
+        // A 1e-3 square and a 20 × 1e-2 strip inside a ±1e6 box (the box that first clips
+        // every region of a plot): both kept, with their own vertices.
+        let far = Bounds {
+            x0: -1e6,
+            x1: 1e6,
+            y0: -1e6,
+            y1: 1e6,
+        };
+        let rect = |x: f64, y: f64| {
+            [
+                HalfPlane {
+                    a: [1.0, 0.0],
+                    b: x,
+                },
+                HalfPlane {
+                    a: [-1.0, 0.0],
+                    b: x,
+                },
+                HalfPlane {
+                    a: [0.0, 1.0],
+                    b: y,
+                },
+                HalfPlane {
+                    a: [0.0, -1.0],
+                    b: y,
+                },
+            ]
+        };
+        for (x, y) in [(5e-4, 5e-4), (10.0, 5e-3)] {
+            let p = clip_box(&far, &rect(x, y)).expect("kept");
+            let b = Bounds::of_points(&p).unwrap();
+            assert!(
+                (b.x1 - x).abs() < 1e-12 && (b.y0 + y).abs() < 1e-12,
+                "{b:?}"
+            );
+            assert!((signed_area2(&p) / 2.0 - 4.0 * x * y).abs() < 1e-9 * x * y);
+        }
+    }
+
+    #[test]
     fn empty_and_degenerate_regions_are_none() {
         // x <= -2 misses the box.
         assert!(clip_box(
@@ -235,6 +279,19 @@ mod tests {
             },
         ];
         assert!(clip_box(&unit_box(), &seg).is_none());
+        // A thin slanted sliver (width 1e-14 along the diagonal): no area relative to its size.
+        let s = 1.0 / 2f64.sqrt();
+        let sliver = [
+            HalfPlane {
+                a: [s, -s],
+                b: 1e-14,
+            },
+            HalfPlane {
+                a: [-s, s],
+                b: 1e-14,
+            },
+        ];
+        assert!(clip_box(&unit_box(), &sliver).is_none());
         // 0·p <= -1: empty.
         assert!(clip_box(
             &unit_box(),

@@ -10,6 +10,7 @@ pub mod colour;
 mod font;
 mod render;
 pub mod slice;
+pub mod space;
 pub mod trajectory;
 
 use std::path::Path;
@@ -18,8 +19,9 @@ use crate::table::ExplicitController;
 use crate::tolerances::PLOT_SIMPLEX_SUM;
 use clip::{clip_box, Bounds, HalfPlane};
 use colour::{law_colour, map_colour, Rgb};
-pub use render::render;
+pub use render::{render, render_grid};
 pub use slice::Slice;
+pub use space::Space;
 
 /// Why a plot could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -100,6 +102,10 @@ pub struct PlotOptions {
     /// names the piece, and [`Colouring::Input`] then takes the piece's barycentric
     /// coordinates λ.
     pub piece: Option<(usize, usize)>,
+    /// The space of the axes: ẑ (the regions as stored) or z at a fixed θ (the controller
+    /// given to [`scene`] is then already mapped by [`space::in_z_space`]); names the axes
+    /// and the title.
+    pub space: Space,
 }
 
 /// A heat-map rectangle with its colour.
@@ -180,18 +186,44 @@ fn scene_geometry(c: &ExplicitController, opts: &PlotOptions) -> Result<Geometry
         y0: band.map_or(-FAR, |b| b.0),
         y1: band.map_or(FAR, |b| b.1),
     };
-    let mut bounded: Option<Bounds> = None;
+    // The content box: every vertex after the far clip that is not on the far box, so that
+    // bounded regions count whole and an unbounded one by the vertices where it meets its
+    // neighbours; then the trajectory.
+    let near_far = |v: f64| v.abs() >= 0.999 * FAR;
+    let mut xs = Span::default();
+    let mut ys = Span::default();
     let mut unbounded = 0;
     for hp in planes.iter().flatten() {
         if let Some(p) = clip_box(&far, hp) {
             let b = Bounds::of_points(&p).expect("a polygon has vertices");
-            let reaches_far = b.x0 <= -0.999 * FAR
-                || b.x1 >= 0.999 * FAR
-                || (band.is_none() && (b.y0 <= -0.999 * FAR || b.y1 >= 0.999 * FAR));
-            if reaches_far {
+            if near_far(b.x0)
+                || near_far(b.x1)
+                || (band.is_none() && (near_far(b.y0) || near_far(b.y1)))
+            {
                 unbounded += 1;
-            } else {
-                bounded = Some(bounded.map_or(b, |u| u.union(&b)));
+            }
+            // Vertices clipped from the far box carry its scale's rounding (1e6·ε, times the
+            // conditioning of nearly parallel rows): a bounded region is clipped again from a
+            // box just around it, whose vertices are as exact as the view's own clip.
+            let exact = (!near_far(b.x0) && !near_far(b.x1) && !near_far(b.y0) && !near_far(b.y1))
+                .then(|| {
+                    let (mx, my) = (0.1 * (b.x1 - b.x0), 0.1 * (b.y1 - b.y0));
+                    let near = Bounds {
+                        x0: b.x0 - mx,
+                        x1: b.x1 + mx,
+                        y0: if band.is_some() { b.y0 } else { b.y0 - my },
+                        y1: if band.is_some() { b.y1 } else { b.y1 + my },
+                    };
+                    clip_box(&near, hp)
+                })
+                .flatten();
+            let vertices = exact.as_ref().unwrap_or(&p);
+            for q in vertices
+                .iter()
+                .filter(|q| !near_far(q[0]) && !near_far(q[1]))
+            {
+                xs.add(q[0]);
+                ys.add(q[1]);
             }
         }
     }
@@ -201,17 +233,12 @@ fn scene_geometry(c: &ExplicitController, opts: &PlotOptions) -> Result<Geometry
         .flatten()
         .map(|z| s.project(z))
         .collect();
-    let content = match (bounded, Bounds::of_points(&trajectory)) {
-        (Some(a), Some(b)) => a.union(&b),
-        (Some(a), None) | (None, Some(a)) => a,
-        (None, None) => Bounds {
-            x0: -1.0,
-            x1: 1.0,
-            y0: -1.0,
-            y1: 1.0,
-        },
-    };
-    let view = with_margin(content, view_y);
+    for q in &trajectory {
+        xs.add(q[0]);
+        ys.add(q[1]);
+    }
+    let ((x0, x1), (y0, y1)) = (xs.or_unit(), ys.or_unit());
+    let view = with_margin(Bounds { x0, x1, y0, y1 }, view_y);
     let clip = Bounds {
         y0: band.map_or(view.y0, |b| b.0),
         y1: band.map_or(view.y1, |b| b.1),
@@ -269,8 +296,8 @@ pub fn scene(c: &ExplicitController, opts: &PlotOptions) -> Result<Scene, PlotEr
     let s = &opts.slice;
     Ok(Scene {
         title: title(c, opts, g.polygons.len()),
-        x_label: format!("ẑ{}", s.x + 1),
-        y_label: s.y.map(|y| format!("ẑ{}", y + 1)),
+        x_label: format!("{}{}", opts.space.symbol(), s.x + 1),
+        y_label: s.y.map(|y| format!("{}{}", opts.space.symbol(), y + 1)),
         view: g.view,
         polygons: g.polygons,
         fills,
@@ -316,6 +343,26 @@ fn check_colouring(c: &ExplicitController, colouring: &Colouring) -> Result<(), 
     }
 }
 
+/// The range of the values added, for the view box.
+#[derive(Clone, Copy, Debug, Default)]
+struct Span(Option<(f64, f64)>);
+
+impl Span {
+    fn add(&mut self, v: f64) {
+        self.0 = Some(self.0.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))));
+    }
+
+    /// The range; without values or with a single value (unbounded regions meeting at one
+    /// point), a width of 2 around it.
+    fn or_unit(self) -> (f64, f64) {
+        match self.0 {
+            Some((lo, hi)) if hi > lo => (lo, hi),
+            Some((v, _)) => (v - 1.0, v + 1.0),
+            None => (-1.0, 1.0),
+        }
+    }
+}
+
 /// `content` grown by 4 % per side (at least a small absolute amount), with the vertical
 /// range replaced by `fixed_y` when given.
 fn with_margin(b: Bounds, fixed_y: Option<(f64, f64)>) -> Bounds {
@@ -333,23 +380,35 @@ fn title(c: &ExplicitController, opts: &PlotOptions, drawn: usize) -> String {
     let piece = opts
         .piece
         .map_or(String::new(), |(i, n)| format!(", piece {i} of {n}"));
+    let over = match &opts.space {
+        Space::Zhat => String::new(),
+        Space::Z { theta } => {
+            let th: Vec<String> = theta.iter().map(|v| format!("{v:.3}")).collect();
+            format!(" over z at θ = ({})", th.join(", "))
+        }
+    };
     let mut t = format!(
-        "{}{piece}: {} regions, {} laws",
+        "{}{piece}{over}: {} regions, {} laws",
         opts.name,
         c.regions.len(),
         c.laws.len()
     );
     let fixed = opts.slice.fixed();
     if !fixed.is_empty() {
+        let sym = opts.space.symbol();
         let f: Vec<String> = fixed
             .iter()
-            .map(|(i, v)| format!("ẑ{} = {v}", i + 1))
+            .map(|(i, v)| format!("{sym}{} = {v}", i + 1))
             .collect();
         t.push_str(&format!(" (slice {}: {drawn} meet it)", f.join(", ")));
     }
     match &opts.colouring {
         Colouring::Law => {}
         Colouring::Value => t.push_str(", value"),
+        // Over z without pieces the law's θ is the one the title already names.
+        Colouring::Input { k, .. } if opts.piece.is_none() && opts.space != Space::Zhat => {
+            t.push_str(&format!(", u{}", k + 1));
+        }
         Colouring::Input { k, theta } => {
             let th: Vec<String> = theta.iter().map(|v| format!("{v:.3}")).collect();
             let var = if opts.piece.is_some() { "λ" } else { "θ" };
@@ -579,6 +638,7 @@ mod tests {
             grid: 20,
             trajectory: None,
             piece: None,
+            space: Space::Zhat,
         }
     }
 

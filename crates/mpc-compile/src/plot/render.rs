@@ -9,6 +9,10 @@ use super::{Format, PlotError, Scene};
 
 /// Image size without colour bar, in pixels.
 const SIZE: (u32, u32) = (820, 720);
+/// Size of one panel of [`render_grid`] without colour bar.
+const GRID_PANEL: (u32, u32) = (640, 580);
+/// Height of [`render_grid`]'s heading.
+const HEADING: u32 = 44;
 /// Extra width of the colour bar.
 const BAR_WIDTH: u32 = 150;
 
@@ -20,26 +24,85 @@ fn rgb(c: (u8, u8, u8)) -> RGBColor {
     RGBColor(c.0, c.1, c.2)
 }
 
+fn bar(scene: &Scene) -> u32 {
+    if scene.colour_bar.is_some() {
+        BAR_WIDTH
+    } else {
+        0
+    }
+}
+
 /// Draws `scene` in `format`; the bytes are the whole file.
 pub fn render(scene: &Scene, format: Format) -> Result<Vec<u8>, PlotError> {
+    let size = (SIZE.0 + bar(scene), SIZE.1);
+    render_with(size, format, &Job::One(scene))
+}
+
+/// What [`render_with`] paints.
+enum Job<'a> {
+    One(&'a Scene),
+    Grid {
+        scenes: &'a [Scene],
+        heading: &'a str,
+        grid: (usize, usize),
+    },
+}
+
+fn paint<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    job: &Job<'_>,
+) -> Result<(), PlotError> {
+    root.fill(&WHITE).map_err(draw_err)?;
+    match job {
+        Job::One(scene) => draw(root, scene, 18),
+        Job::Grid {
+            scenes,
+            heading,
+            grid,
+        } => {
+            let (top, body) = root.split_vertically(HEADING);
+            top.titled(heading, (FAMILY, 20)).map_err(draw_err)?;
+            for (area, scene) in body.split_evenly(*grid).iter().zip(scenes.iter()) {
+                draw(area, scene, 15)?;
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Draws `scenes` (one per scheduling piece) as a grid of panels, `columns` to a row, under
+/// the one-line `heading`; the bytes are the whole file.
+pub fn render_grid(
+    scenes: &[Scene],
+    heading: &str,
+    columns: usize,
+    format: Format,
+) -> Result<Vec<u8>, PlotError> {
+    let columns = columns.clamp(1, scenes.len().max(1));
+    let rows = scenes.len().div_ceil(columns).max(1);
+    let cell = (
+        GRID_PANEL.0 + scenes.iter().map(bar).max().unwrap_or(0),
+        GRID_PANEL.1,
+    );
+    let size = (cell.0 * columns as u32, HEADING + cell.1 * rows as u32);
+    let job = Job::Grid {
+        scenes,
+        heading,
+        grid: (rows, columns),
+    };
+    render_with(size, format, &job)
+}
+
+fn render_with(size: (u32, u32), format: Format, job: &Job<'_>) -> Result<Vec<u8>, PlotError> {
     if !ensure_registered() {
         return Err(PlotError::Draw("the built-in font was rejected".into()));
     }
-    let size = (
-        SIZE.0
-            + if scene.colour_bar.is_some() {
-                BAR_WIDTH
-            } else {
-                0
-            },
-        SIZE.1,
-    );
     match format {
         Format::Svg => {
             let mut text = String::new();
             {
                 let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
-                draw(&root, scene)?;
+                paint(&root, job)?;
                 root.present().map_err(draw_err)?;
             }
             Ok(text.into_bytes())
@@ -48,7 +111,7 @@ pub fn render(scene: &Scene, format: Format) -> Result<Vec<u8>, PlotError> {
             let mut pixels = vec![0u8; size.0 as usize * size.1 as usize * 3];
             {
                 let root = BitMapBackend::with_buffer(&mut pixels, size).into_drawing_area();
-                draw(&root, scene)?;
+                paint(&root, job)?;
                 root.present().map_err(draw_err)?;
             }
             encode_png(&pixels, size)
@@ -68,17 +131,22 @@ fn encode_png(rgb8: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, PlotError> {
     Ok(out)
 }
 
-fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, scene: &Scene) -> Result<(), PlotError> {
-    root.fill(&WHITE).map_err(draw_err)?;
+/// Draws `scene` on `root` (white already), its colour bar in the rightmost
+/// [`BAR_WIDTH`] pixels when it has one, the title at `title_px`.
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    scene: &Scene,
+    title_px: u32,
+) -> Result<(), PlotError> {
     let (main, bar) = if scene.colour_bar.is_some() {
-        let (a, b) = root.split_horizontally(SIZE.0);
+        let (a, b) = root.split_horizontally(root.dim_in_pixel().0.saturating_sub(BAR_WIDTH));
         (a, Some(b))
     } else {
         (root.clone(), None)
     };
     let v = &scene.view;
     let mut chart = ChartBuilder::on(&main)
-        .caption(&scene.title, (FAMILY, 18))
+        .caption(&scene.title, (FAMILY, title_px))
         .margin(14)
         .x_label_area_size(48)
         .y_label_area_size(if scene.y_label.is_some() { 70 } else { 12 })

@@ -1250,6 +1250,7 @@ fn plot(bytes: &[u8]) -> Result<usize, String> {
         grid: 40,
         trajectory: None,
         piece: (s.pieces.len() > 1).then_some((0, s.pieces.len())),
+        space: mpc_compile::plot::Space::Zhat,
     };
     let sc = scene(c, &opts).map_err(|e| e.to_string())?;
     let image = render(&sc, Format::Svg).map_err(|e| e.to_string())?;

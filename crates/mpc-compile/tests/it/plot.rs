@@ -6,8 +6,12 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use crate::common::{run, scratch};
-use mpc_compile::plot::{sample_grid, Colouring, PlotOptions, Slice};
-use mpc_compile::table::{read_back, write_table, AffineLaw, ExplicitController, Region};
+use mpc_compile::plot::clip::{clip_box, Bounds};
+use mpc_compile::plot::space::{in_z_space, zhat_map};
+use mpc_compile::plot::{sample_grid, scene, Colouring, PlotOptions, Slice, Space};
+use mpc_compile::table::{
+    read_back, read_back_scheduled, write_table, AffineLaw, ExplicitController, Region,
+};
 use mpc_runtime::{EvalError, Table};
 
 fn table(name: &str) -> PathBuf {
@@ -340,6 +344,7 @@ fn input_heat_map_matches_the_runtime() {
             grid: 60,
             trajectory: None,
             piece: None,
+            space: Space::Zhat,
         };
         let g = sample_grid(&c, &opts).unwrap().unwrap();
         let (mut inside, mut outside) = (0, 0);
@@ -362,5 +367,330 @@ fn input_heat_map_matches_the_runtime() {
             }
         }
         assert!(inside > 1000 && outside > 0, "{inside} {outside}");
+    }
+}
+
+fn law_options(name: &str, colouring: Colouring, space: Space) -> PlotOptions {
+    PlotOptions {
+        name: name.into(),
+        slice: Slice::default_for(2).unwrap(),
+        colouring,
+        grid: 60,
+        trajectory: None,
+        piece: None,
+        space,
+    }
+}
+
+/// The view of `c` is the regions' bounding box plus 4 % per side, and every region is drawn
+/// whole: the regions of the UR5 tables are small (ẑ1 within ±0.7, ẑ2 within ±10 for the slow
+/// table), far below the ±1e6 box that first clips every region.
+fn assert_view_holds_every_region(c: &ExplicitController, what: &str) {
+    let sc = scene(c, &law_options(what, Colouring::Law, Space::Zhat)).unwrap();
+    assert_eq!(
+        sc.polygons.len(),
+        c.regions.len(),
+        "{what}: every region drawn"
+    );
+    assert_eq!(sc.unbounded, 0, "{what}");
+    let slice = Slice::default_for(2).unwrap();
+    let v = sc.view;
+    // Each region clipped from a box three times the view's size: not cut by it, and equal
+    // to the drawn polygon (so the view did not cut it either).
+    let (w, h) = (v.x1 - v.x0, v.y1 - v.y0);
+    let wide = Bounds {
+        x0: v.x0 - w,
+        x1: v.x1 + w,
+        y0: v.y0 - h,
+        y1: v.y1 + h,
+    };
+    let (tx, ty) = (1e-9 * w, 1e-9 * h);
+    let mut all: Option<Bounds> = None;
+    for (r, drawn) in c.regions.iter().zip(&sc.polygons) {
+        let hp = slice.restrict(&r.h, &r.k, c.region_tolerance).unwrap();
+        let whole = clip_box(&wide, &hp).expect("a full-dimensional region");
+        let b = Bounds::of_points(&whole).unwrap();
+        let d = Bounds::of_points(&drawn.vertices).unwrap();
+        // Drawn = the region itself, not cut by the view.
+        for (x, y, t) in [
+            (b.x0, d.x0, tx),
+            (b.x1, d.x1, tx),
+            (b.y0, d.y0, ty),
+            (b.y1, d.y1, ty),
+        ] {
+            assert!((x - y).abs() <= t, "{what}: {b:?} drawn {d:?}");
+        }
+        all = Some(all.map_or(d, |a| a.union(&d)));
+    }
+    let all = all.unwrap();
+    let (mx, my) = (0.04 * (all.x1 - all.x0), 0.04 * (all.y1 - all.y0));
+    for (got, want, t) in [
+        (v.x0, all.x0 - mx, tx),
+        (v.x1, all.x1 + mx, tx),
+        (v.y0, all.y0 - my, ty),
+        (v.y1, all.y1 + my, ty),
+    ] {
+        assert!(
+            (got - want).abs() <= t,
+            "{what}: view {v:?}, regions {all:?}"
+        );
+    }
+}
+
+#[test]
+fn small_regions_fill_the_view() {
+    let slow = table("ur5_aux16_slow.bin");
+    let c = read_back(&std::fs::read(&slow).unwrap()).unwrap();
+    assert_view_holds_every_region(&c, "ur5_aux16_slow");
+    let n = regions_of(&slow);
+    let png = tmp("slow.png");
+    let msg = ok(&["plot", s(&slow), "-o", s(&png)]);
+    assert_eq!(
+        msg.trim(),
+        format!("{n} of {n} regions drawn -> {}", png.display())
+    );
+
+    // A pieced table: every piece's partition, each view holding all its regions; the CLI
+    // draws all pieces by default (one panel each) and one with --piece.
+    let fast = table("ur5_aux16_fast_case2.bin");
+    let sched = read_back_scheduled(&std::fs::read(&fast).unwrap()).unwrap();
+    assert_eq!(sched.pieces.len(), 5);
+    for (i, p) in sched.pieces.iter().enumerate() {
+        assert_view_holds_every_region(&p.controller, &format!("fast piece {i}"));
+    }
+    let total = regions_of(&fast);
+    let svg = tmp("fast.svg");
+    let msg = ok(&["plot", s(&fast), "-o", s(&svg)]);
+    assert_eq!(
+        msg.trim(),
+        format!(
+            "{total} of {total} regions drawn in 5 pieces -> {}",
+            svg.display()
+        )
+    );
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert_eq!(count(&text, "<polygon"), total);
+    for i in 0..5 {
+        assert!(text.contains(&format!("piece {i} of 5")), "panel {i}");
+    }
+    assert!(text.contains("5 scheduling pieces"));
+    let p3 = sched.pieces[3].controller.regions.len();
+    let msg = ok(&["plot", s(&fast), "--piece", "3", "-o", s(&svg)]);
+    assert!(
+        msg.starts_with(&format!("{p3} of {p3} regions drawn ->")),
+        "{msg}"
+    );
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert_eq!(count(&text, "<polygon"), p3);
+    assert!(text.contains("piece 3 of 5"));
+    one_line_error(&["plot", s(&fast), "--piece", "x", "-o", s(&svg)], "`all`");
+    one_line_error(
+        &[
+            "plot",
+            s(&fast),
+            "--law",
+            "1",
+            "--theta",
+            "0,0,0,0.5,0.5,0",
+            "-o",
+            s(&svg),
+        ],
+        "needs --piece I",
+    );
+}
+
+/// Regions unbounded in the plane: the view is set by the vertices where they meet, not by
+/// the far box (two half-planes x <= 0.5 and x >= 0.5 cut by y <= 2 - x and y >= x - 3).
+#[test]
+fn unbounded_regions_view_their_finite_vertices() {
+    let s2 = 1.0 / 2f64.sqrt();
+    let region = |h: Vec<f64>, k: Vec<f64>, law| Region {
+        h,
+        k,
+        law,
+        value: None,
+    };
+    let c = ExplicitController {
+        nz: 2,
+        nu: 1,
+        ntheta: 1,
+        degree: 0,
+        monomials: vec![vec![0]],
+        a_vertices: vec![vec![1.0, 0.0, 0.0, 1.0]],
+        f_vertices: vec![vec![0.0, 0.0]],
+        laws: vec![
+            AffineLaw {
+                f: vec![0.0, 0.0],
+                g: vec![0.0],
+            },
+            AffineLaw {
+                f: vec![0.0, 0.0],
+                g: vec![1.0],
+            },
+        ],
+        regions: vec![
+            // x <= 0.5, x + y <= 2, y - x >= -3 (unbounded to the left).
+            region(
+                vec![1.0, 0.0, s2, s2, s2, -s2],
+                vec![0.5, 2.0 * s2, 3.0 * s2],
+                0,
+            ),
+            // x >= 0.5, the same two rows (a bounded triangle).
+            region(
+                vec![-1.0, 0.0, s2, s2, s2, -s2],
+                vec![-0.5, 2.0 * s2, 3.0 * s2],
+                1,
+            ),
+        ],
+        region_tolerance: 1e-9,
+        spec_hash: [0; 32],
+    };
+    let sc = scene(&c, &law_options("u", Colouring::Law, Space::Zhat)).unwrap();
+    assert_eq!((sc.polygons.len(), sc.unbounded), (2, 1));
+    // Triangle (0.5, 1.5), (0.5, -2.5), (2.5, -0.5): the view is its box plus 4 %.
+    let v = sc.view;
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
+    assert!(
+        close(v.x0, 0.5 - 0.08)
+            && close(v.x1, 2.5 + 0.08)
+            && close(v.y0, -2.5 - 0.16)
+            && close(v.y1, 1.5 + 0.16),
+        "{v:?}"
+    );
+}
+
+/// `--space z`: the partition over z at a fixed θ. At every grid centre the plotted law and
+/// the runtime's `evaluate(z, θ)` agree (the same input, or both outside), for a table with a
+/// non-trivial ẑ map (besselmann_lpv) and for a pieced table (the piece θ selects, the law
+/// at its λ).
+#[test]
+fn partition_over_z_matches_the_runtime() {
+    for (name, thetas) in [
+        ("besselmann_lpv.bin", vec![vec![0.3, 0.7], vec![1.0, 0.0]]),
+        (
+            "ur5_aux16_fast_case2.bin",
+            vec![
+                vec![0.0, 0.0, 0.0, 0.4, 0.6, 0.0],
+                vec![0.5, 0.5, 0.0, 0.0, 0.0, 0.0],
+                vec![0.0, 0.0, 0.0, 0.0, 0.3, 0.7],
+            ],
+        ),
+    ] {
+        let bytes = std::fs::read(table(name)).unwrap();
+        let rt = Table::parse(&bytes).unwrap();
+        let sched = read_back_scheduled(&bytes).unwrap();
+        for theta in thetas {
+            let loc = rt.locate_piece(&theta).unwrap();
+            let piece = &sched.pieces[loc.piece];
+            let (a, f) = zhat_map(&sched.a_vertices, &sched.f_vertices, &theta);
+            let c = in_z_space(&piece.controller, &a, &f);
+            let opts = law_options(
+                name,
+                Colouring::Input {
+                    k: 0,
+                    theta: loc.lambda[..piece.vertices.len()].to_vec(),
+                },
+                Space::Z {
+                    theta: theta.clone(),
+                },
+            );
+            let g = sample_grid(&c, &opts).unwrap().unwrap();
+            let (mut inside, mut outside) = (0, 0);
+            for iy in 0..g.ny {
+                for ix in 0..g.nx {
+                    let p = g.centre(ix, iy);
+                    let mut u = [0.0];
+                    match (g.values[iy * g.nx + ix], rt.evaluate(&p, &theta, &mut u)) {
+                        (Some(v), Ok(_)) => {
+                            assert!(
+                                (v - u[0]).abs() <= 1e-9 * (1.0 + u[0].abs()),
+                                "{name} {theta:?} {p:?}: {v} vs {}",
+                                u[0]
+                            );
+                            inside += 1;
+                        }
+                        (None, Err(EvalError::Outside { .. })) => outside += 1,
+                        (mine, theirs) => {
+                            panic!("{name} {theta:?} {p:?}: plot {mine:?}, runtime {theirs:?}")
+                        }
+                    }
+                }
+            }
+            assert!(inside > 500 && outside > 0, "{name}: {inside} {outside}");
+            // The view holds every region of the piece over z.
+            let sc = scene(&c, &opts).unwrap();
+            assert_eq!(sc.polygons.len(), c.regions.len(), "{name}");
+            assert_eq!(
+                (sc.x_label.as_str(), sc.y_label.as_deref()),
+                ("z1", Some("z2"))
+            );
+        }
+    }
+}
+
+#[test]
+fn space_z_on_the_command_line() {
+    let t = table("besselmann_lpv.bin");
+    let n = regions_of(&t);
+    let svg = tmp("z.svg");
+    let msg = ok(&[
+        "plot",
+        s(&t),
+        "--space",
+        "z",
+        "--theta",
+        "0.3,0.7",
+        "-o",
+        s(&svg),
+    ]);
+    assert!(
+        msg.starts_with(&format!("{n} of {n} regions drawn")),
+        "{msg}"
+    );
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert_eq!(count(&text, "<polygon"), n);
+    assert!(text.contains("besselmann_lpv over z at θ = (0.300, 0.700): 55 regions"));
+    // Over z the picture differs from the one over ẑ (A(θ) is not the identity).
+    let zhat = tmp("zhat.svg");
+    ok(&["plot", s(&t), "-o", s(&zhat)]);
+    assert_ne!(std::fs::read(&zhat).unwrap(), text.as_bytes());
+    ok(&[
+        "plot",
+        s(&t),
+        "--space",
+        "z",
+        "--theta",
+        "0.3,0.7",
+        "--law",
+        "1",
+        "-o",
+        s(&svg),
+    ]);
+    // A pieced table: the piece θ selects.
+    let fast = table("ur5_aux16_fast_case2.bin");
+    let msg = ok(&[
+        "plot",
+        s(&fast),
+        "--space",
+        "z",
+        "--theta",
+        "0,0,0,0.4,0.6,0",
+        "-o",
+        s(&svg),
+    ]);
+    assert!(!msg.contains("pieces"), "{msg}");
+    for (args, needle) in [
+        (&["--space", "z"][..], "needs --theta"),
+        (&["--space", "z", "--theta", "0.5,0.6"], "--theta 0.5,0.6"),
+        (&["--space", "z", "--theta", "1"], "--theta 1"),
+        (
+            &["--space", "z", "--theta", "1,0", "--piece", "0"],
+            "leave out --piece",
+        ),
+        (&["--theta", "1,0"], "needs --law"),
+    ] {
+        let mut a = vec!["plot", s(&t), "-o", s(&svg)];
+        a.extend_from_slice(args);
+        one_line_error(&a, needle);
     }
 }
