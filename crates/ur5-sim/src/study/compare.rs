@@ -7,7 +7,9 @@ use crate::control::dcsv::{norm1, Dcsv, PChoice, PhysicalLimits};
 use crate::control::lpv::{LpvDesign, LpvModel};
 use crate::error::SimError;
 use crate::model::robot::Robot;
-use crate::study::figures::{write_figure_grid, Curve, Inset, Marker, Panel, Shape, Stroke};
+use crate::study::figures::{
+    palette, write_figure_grid, Curve, Inset, Marker, Panel, Shape, Stroke,
+};
 use crate::study::run::{
     check_fallbacks, run, spring_case, table_paths, timeseries_csv, ControllerKind, RunConfig,
     Sample, Summary, TableBytes,
@@ -309,7 +311,7 @@ pub fn compare(tables: &Path, out: &Path) -> Result<String, SimError> {
         ("fig5_time", fig5_time(&runs)?, 3),
         ("fig5_error", fig5_error(&runs)?, 2),
         ("fig6", fig6(&runs)?, 2),
-        ("dcsv", dcsv_figure(&runs, &dcsv), ControllerKind::ALL.len()),
+        ("dcsv", dcsv_figure(&runs, &dcsv), 2),
     ];
     for (stem, panels, columns) in figures {
         files.extend(write_figure_grid(&out.join(stem), &panels, columns)?);
@@ -389,6 +391,7 @@ fn per_controller(runs: &Runs, case: u8, f: &dyn Fn(&Sample) -> f64) -> Vec<Curv
             label: controller_label(*kind),
             xy: s.iter().map(|v| (v.t, f(v))).collect(),
             stroke: Stroke::Solid,
+            colour: Some(palette::controller(*kind)),
         })
         .collect()
 }
@@ -401,6 +404,7 @@ fn desired(runs: &Runs, case: u8, f: &dyn Fn(&Sample) -> (f64, f64)) -> Vec<Curv
             label: "desired".into(),
             xy: s.iter().map(f).collect(),
             stroke: Stroke::Dashed,
+            colour: Some(palette::DESIRED),
         })
         .into_iter()
         .collect()
@@ -415,7 +419,9 @@ const ZOOM_MIN_HALF: f64 = 0.2;
 /// desired end point (the CASE 2 error is mostly along world x, which the desired path does
 /// not use), desired dashed, start and end of the desired path marked, and an inset zoomed on
 /// the end point: the window holds every controller's position over the last 0.5 s and the
-/// end point, padded by 20 % (at least 0.2 mm each side).
+/// end point, padded by 20 % (at least 0.2 mm each side). The axes share their unit
+/// ([`Panel::same_unit`]): in CASE 1 the x spread (3e-5 mm) is drawn at the scale of the
+/// other axis instead of filling the panel.
 fn fig5_paths(runs: &Runs) -> Result<Vec<Panel>, SimError> {
     let mut panels = Vec::new();
     let names = ["x", "y", "z"];
@@ -443,6 +449,7 @@ fn fig5_paths(runs: &Runs) -> Result<Vec<Panel>, SimError> {
                     label: controller_label(*kind),
                     xy: s.iter().map(|v| mm(&v.p)).collect(),
                     stroke: Stroke::Solid,
+                    colour: Some(palette::controller(*kind)),
                 });
             }
             let window = |coord: &dyn Fn(&(f64, f64)) -> f64| {
@@ -476,6 +483,9 @@ fn fig5_paths(runs: &Runs) -> Result<Vec<Panel>, SimError> {
                     x: window(&|p| p.0),
                     y: window(&|p| p.1),
                 }),
+                // Both axes in mm: an axis whose spread is invisible at the other's scale is
+                // drawn at that scale, a stretched one says by how much.
+                same_unit: true,
                 ..Panel::default()
             });
         }
@@ -533,81 +543,199 @@ fn fig5_error(runs: &Runs) -> Result<Vec<Panel>, SimError> {
 /// Floor of fig. 6's log axes as a fraction of the panel's largest value.
 const FIG6_FLOOR: f64 = 1e-4;
 
+/// Numerical zero of fig. 6, relative to the scale of the arm's motion in the case (the
+/// largest speed of any joint for the violation, the largest travel of any joint for the
+/// torsion): a billionth of the motion has no effect at the figure's precision (CASE 1's
+/// spring, K = 1e11, keeps the violation at 1e-11 … 1e-15 rad/s against joint speeds near
+/// 1 rad/s).
+const NUMERICAL_ZERO: f64 = 1e-9;
+
+/// One fig. 6 panel: `curves` clipped below at [`FIG6_FLOOR`] of their largest value and at
+/// the numerical floor `zero` (a dashed reference line, `zero_label` naming it). A curve
+/// entirely below `zero` is labelled numerically zero; when every curve is, a note in the
+/// panel says so.
+fn fig6_panel(
+    title: String,
+    y_label: &str,
+    mut curves: Vec<Curve>,
+    zero: f64,
+    zero_label: &str,
+) -> Panel {
+    let largest = |c: &Curve| {
+        c.xy.iter()
+            .map(|p| p.1)
+            .filter(|y| y.is_finite())
+            .fold(0.0, f64::max)
+    };
+    let top = curves.iter().map(largest).fold(0.0, f64::max);
+    let mut panel = Panel {
+        title,
+        x_label: "t [s]".into(),
+        y_label: y_label.into(),
+        log_y: true,
+        ..Panel::default()
+    };
+    if top <= zero {
+        panel.note = vec![
+            format!("every run stays below the dashed floor {zero:.0e}"),
+            format!("({zero_label}): numerically zero,"),
+            "not dynamics".into(),
+        ];
+    }
+    for c in &mut curves {
+        if largest(c) <= zero {
+            c.label.push_str(": numerically zero");
+        }
+    }
+    // Values under the floor are drawn at it (unless everything is under it).
+    let below = if top > zero { zero / top } else { 0.0 };
+    clip_below(&mut curves, FIG6_FLOOR.max(below));
+    // The floor line only where it is inside the drawn range.
+    if zero >= FIG6_FLOOR * top {
+        if let Some((t0, t1)) = curves
+            .iter()
+            .flat_map(|c| c.xy.iter().map(|p| p.0))
+            .fold(None, |acc: Option<(f64, f64)>, t| {
+                Some(acc.map_or((t, t), |(a, b)| (a.min(t), b.max(t))))
+            })
+        {
+            curves.push(Curve {
+                label: format!("numerical floor {zero:.0e} ({zero_label})"),
+                xy: vec![(t0, zero), (t1, zero)],
+                stroke: Stroke::Dashed,
+                colour: Some(palette::REFERENCE),
+            });
+        }
+    }
+    panel.curves = curves;
+    panel
+}
+
 /// Fig. 6: the kinematic-constraint violation |q̇1 − q̇1,d| (top row) and the spring torsion
 /// |q1,ref − q1| (bottom row) against time, log scale, clipped below at [`FIG6_FLOOR`] of the
-/// panel's largest value so that near-zero first samples do not stretch the axis.
+/// panel's largest value so that near-zero first samples do not stretch the axis, and at the
+/// numerical floor [`NUMERICAL_ZERO`] of the case's largest joint speed (violation) or travel
+/// (torsion), drawn as a dashed line when it is in range; a panel whose runs all stay under
+/// it (CASE 1) says so in a note.
 fn fig6(runs: &Runs) -> Result<Vec<Panel>, SimError> {
     let mut top = Vec::new();
     let mut bottom = Vec::new();
     for case in [1u8, 2] {
         let tag = case_tag(case)?;
-        let mut viol = per_controller(runs, case, &|v| v.violation);
-        clip_below(&mut viol, FIG6_FLOOR);
-        top.push(Panel {
-            title: format!("{tag}: violation |dq1 - dq1,d| (floor 1e-4 of max)"),
-            x_label: "t [s]".into(),
-            y_label: "violation [rad/s]".into(),
-            log_y: true,
-            curves: viol,
-            ..Panel::default()
-        });
-        let mut tors = per_controller(runs, case, &|v| v.torsion.abs());
-        clip_below(&mut tors, FIG6_FLOOR);
-        bottom.push(Panel {
-            title: format!("{tag}: torsion |q1,ref - q1| (floor 1e-4 of max)"),
-            x_label: "t [s]".into(),
-            y_label: "torsion [rad]".into(),
-            log_y: true,
-            curves: tors,
-            ..Panel::default()
-        });
+        let of_case = || runs.iter().filter(|r| r.1 == case).flat_map(|r| r.2.iter());
+        let speed = of_case()
+            .flat_map(|v| v.qd.iter().map(|x| x.abs()))
+            .fold(0.0, f64::max);
+        let start = runs
+            .iter()
+            .find(|r| r.1 == case)
+            .and_then(|r| r.2.first())
+            .map(|v| v.q.clone())
+            .unwrap_or_default();
+        let travel = of_case()
+            .flat_map(|v| v.q.iter().zip(&start).map(|(x, x0)| (x - x0).abs()))
+            .fold(0.0, f64::max);
+        top.push(fig6_panel(
+            format!("{tag}: violation |dq1 - dq1,d|"),
+            "violation [rad/s]",
+            per_controller(runs, case, &|v| v.violation),
+            NUMERICAL_ZERO * speed,
+            "1e-9 of the largest joint speed",
+        ));
+        bottom.push(fig6_panel(
+            format!("{tag}: torsion |q1,ref - q1|"),
+            "torsion [rad]",
+            per_controller(runs, case, &|v| v.torsion.abs()),
+            NUMERICAL_ZERO * travel,
+            "1e-9 of the largest joint travel",
+        ));
     }
     top.extend(bottom);
     Ok(top)
 }
 
-/// The DCSV figure, CASE 2, one column per controller (`ControllerKind::ALL` order). Top: ρ3 = ‖V_b‖ against the two
-/// planes of (12) evaluated at the sample's (ρ1, ρ2) and against V* (a moving sample is in
-/// (12) when ρ3 lies between the planes and below V*). Bottom: (ρ1, ρ2) of the moving samples
-/// against the boundary a ρ1² + b ρ2² = V* of (13) (inside is below-left). Samples at rest
-/// (ρ3 ≤ `DCSV_MIN_SPEED`) are left out.
+/// The DCSV figure, CASE 2, 2 × 2 panels with one curve (or scatter) per controller, over
+/// the moving samples only (ρ3 = ‖V_b‖ > `DCSV_MIN_SPEED`; the others are at rest and left
+/// out). Top left: ρ3 over the lower plane g11 ρ1 + g12 ρ2 of (12), which needs ≥ 1. Top
+/// right: ρ3 over the smaller of the upper plane g21 ρ1 + g22 ρ2 and V*, which needs ≤ 1.
+/// Bottom left: (ρ1, ρ2) against the boundary a ρ1² + b ρ2² = V* of (13) (inside is
+/// below-left). Bottom right: ρ3 against time with the at-rest threshold. Legends and titles
+/// carry the counts ([`Dcsv::in_cone`], [`Dcsv::in_first_integral`]), so the figure states
+/// whether (12) and (13) are ever met.
 fn dcsv_figure(runs: &Runs, dcsv: &Dcsv) -> Vec<Panel> {
     let [g11, g12, g21, g22] = dcsv.gamma;
-    let mut top = Vec::new();
-    let mut bottom = Vec::new();
-    for (kind, _, s) in runs.iter().filter(|r| r.1 == 2) {
-        let moving = |v: &Sample, y: f64| {
-            if v.rho[2] > DCSV_MIN_SPEED {
-                y
-            } else {
-                f64::NAN
-            }
-        };
-        let series = |label: &str, stroke: Stroke, f: &dyn Fn(&Sample) -> f64| Curve {
-            label: label.into(),
-            xy: s.iter().map(|v| (v.t, moving(v, f(v)))).collect(),
-            stroke,
-        };
+    let moving = |v: &Sample| v.rho[2] > DCSV_MIN_SPEED && v.rho.iter().all(|x| x.is_finite());
+    let case2: Vec<_> = runs.iter().filter(|r| r.1 == 2).collect();
+    let (mut n_all, mut cone_all, mut fi_all) = (0usize, 0usize, 0usize);
+    let mut lower = Vec::new();
+    let mut upper = Vec::new();
+    let mut scatter = Vec::new();
+    let mut speed = Vec::new();
+    for (kind, _, s) in &case2 {
+        let m: Vec<&Sample> = s.iter().filter(|v| moving(v)).collect();
+        let cone = m.iter().filter(|v| dcsv.in_cone(&v.rho)).count();
+        let fi = m.iter().filter(|v| dcsv.in_first_integral(&v.rho)).count();
+        (n_all, cone_all, fi_all) = (n_all + m.len(), cone_all + cone, fi_all + fi);
         let name = controller_label(*kind);
-        top.push(Panel {
-            title: format!("CASE 2, {name}: rho3 against (12)"),
-            x_label: "t [s]".into(),
-            y_label: "rho3 = |V_b| [m/s, rad/s]".into(),
-            log_y: true,
-            curves: vec![
-                series("rho3", Stroke::Solid, &|v| v.rho[2]),
-                series("lower plane g11 rho1 + g12 rho2", Stroke::Dashed, &|v| {
-                    g11 * v.rho[0] + g12 * v.rho[1]
-                }),
-                series("upper plane g21 rho1 + g22 rho2", Stroke::Dashed, &|v| {
-                    g21 * v.rho[0] + g22 * v.rho[1]
-                }),
-                series("V*", Stroke::Dashed, &|_| dcsv.v_star),
-            ],
-            ..Panel::default()
+        let colour = Some(palette::controller(*kind));
+        let line = |label: String, xy: Vec<(f64, f64)>| Curve {
+            label,
+            xy,
+            stroke: Stroke::Solid,
+            colour,
+        };
+        // Samples at rest break the line (NaN), so the time axis holds moving samples only.
+        let over_time = |f: &dyn Fn(&Sample) -> f64| {
+            s.iter()
+                .map(|v| (v.t, if moving(v) { f(v) } else { f64::NAN }))
+                .collect::<Vec<_>>()
+        };
+        lower.push(line(
+            format!("{name}: {cone} of {} in (12)", m.len()),
+            over_time(&|v| v.rho[2] / (g11 * v.rho[0] + g12 * v.rho[1])),
+        ));
+        upper.push(line(
+            name.clone(),
+            over_time(&|v| v.rho[2] / (g21 * v.rho[0] + g22 * v.rho[1]).min(dcsv.v_star)),
+        ));
+        scatter.push(Curve {
+            label: format!("{name}: {fi} of {} in (13)", m.len()),
+            xy: m.iter().map(|v| (v.rho[0], v.rho[1])).collect(),
+            stroke: Stroke::Dots,
+            colour,
         });
-        // The quarter ellipse, its ends kept off the axes (the panel is log–log).
-        let ellipse = (1..200)
+        speed.push(line(name, s.iter().map(|v| (v.t, v.rho[2])).collect()));
+    }
+    let span = |curves: &[Curve]| {
+        curves
+            .iter()
+            .flat_map(|c| c.xy.iter().map(|p| p.0))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
+                (a.min(t), b.max(t))
+            })
+    };
+    let reference = |label: &str, y: f64, curves: &[Curve]| {
+        let (t0, t1) = span(curves);
+        Curve {
+            label: label.into(),
+            xy: vec![(t0, y), (t1, y)],
+            stroke: Stroke::Dashed,
+            colour: Some(palette::REFERENCE),
+        }
+    };
+    // The first sample is at rest (ρ3 = 0 or 1e-17): kept off the log axis's range.
+    clip_below(&mut speed, 1e-5);
+    lower.push(reference("(12) needs >= 1", 1.0, &lower));
+    upper.push(reference("(12) needs <= 1", 1.0, &upper));
+    speed.push(reference(
+        &format!("at rest below {DCSV_MIN_SPEED:.0e} (left out of the other panels)"),
+        DCSV_MIN_SPEED,
+        &speed,
+    ));
+    // The quarter ellipse, its ends kept off the axes (the panel is log–log).
+    scatter.push(Curve {
+        label: "(13) boundary a rho1^2 + b rho2^2 = V*".into(),
+        xy: (1..200)
             .map(|i| {
                 let phi = std::f64::consts::FRAC_PI_2 * i as f64 / 200.0;
                 (
@@ -615,32 +743,264 @@ fn dcsv_figure(runs: &Runs, dcsv: &Dcsv) -> Vec<Panel> {
                     (dcsv.v_star / dcsv.b).sqrt() * phi.sin(),
                 )
             })
-            .collect();
-        bottom.push(Panel {
-            title: format!("CASE 2, {name}: (rho1, rho2) against (13)"),
+            .collect(),
+        stroke: Stroke::Dashed,
+        colour: Some(palette::REFERENCE),
+    });
+    let verdict = |k: usize, what: &str| {
+        if k == 0 {
+            format!("{what} never met")
+        } else {
+            format!("{what} met by {k} of {n_all}")
+        }
+    };
+    let moving_only = format!("moving samples only (rho3 > {DCSV_MIN_SPEED:.0e})");
+    vec![
+        Panel {
+            title: format!(
+                "CASE 2, {}: rho3 over the lower plane",
+                verdict(cone_all, "(12)")
+            ),
+            x_label: format!("t [s], {moving_only}"),
+            y_label: "rho3 / (g11 rho1 + g12 rho2)".into(),
+            log_y: true,
+            curves: lower,
+            ..Panel::default()
+        },
+        Panel {
+            title: "CASE 2, (12): rho3 over min(upper plane, V*)".into(),
+            x_label: format!("t [s], {moving_only}"),
+            y_label: "rho3 / min(g21 rho1 + g22 rho2, V*)".into(),
+            log_y: true,
+            curves: upper,
+            ..Panel::default()
+        },
+        Panel {
+            title: format!("CASE 2, {}: (rho1, rho2)", verdict(fi_all, "(13)")),
             x_label: "rho1 = 1/|z2,F| [1/N]".into(),
             y_label: "rho2 = 1/|z2,tau| [1/(N m)]".into(),
             log_x: true,
             log_y: true,
-            curves: vec![
-                Curve {
-                    label: "moving samples".into(),
-                    xy: s
-                        .iter()
-                        .filter(|v| v.rho[2] > DCSV_MIN_SPEED)
-                        .map(|v| (v.rho[0], v.rho[1]))
-                        .collect(),
-                    stroke: Stroke::Dots,
-                },
-                Curve {
-                    label: "a rho1^2 + b rho2^2 = V*".into(),
-                    xy: ellipse,
-                    stroke: Stroke::Dashed,
-                },
-            ],
+            curves: scatter,
             ..Panel::default()
-        });
+        },
+        Panel {
+            title: "CASE 2: tool speed rho3 = |V_b|, every sample".into(),
+            x_label: "t [s]".into(),
+            y_label: "rho3 [m/s, rad/s]".into(),
+            log_y: true,
+            curves: speed,
+            ..Panel::default()
+        },
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A synthetic sample at time `t`: the tool moves along y (0.3 m over the run), joint
+    /// speeds near 1 rad/s; violation and torsion `small` (CASE 1-like) or 1e-3 (CASE 2-like).
+    fn sample(t: f64, small: bool) -> Sample {
+        let tiny = if small { 1e-12 } else { 1e-3 };
+        Sample {
+            t,
+            p: [tiny * t, 0.3 * t / 5.0, 0.1],
+            p_d: [0.0, 0.3 * t / 5.0, 0.1],
+            position_error: tiny * (1.0 + t),
+            violation: tiny * (1.0 + t.sin().abs()),
+            deflection: tiny,
+            spring_offset: tiny,
+            torsion: tiny * (1.0 + t),
+            q: vec![0.1 * t; 6],
+            qd: vec![0.9; 6],
+            z1: [[0.0; 2]; 6],
+            slow_input: [0.0; 6],
+            fast_input: 0.0,
+            spring_ref: 0.0,
+            slow_weight: 1.0,
+            tau: vec![0.0; 6],
+            phase: t / 5.0,
+            theta: [1.0 / crate::control::lpv::N_VERTICES as f64; crate::control::lpv::N_VERTICES],
+            // Moving from the second sample on, far outside the DCSV.
+            rho: [10.0, 20.0, if t > 0.0 { 0.1 } else { 0.0 }],
+            z2: [0.0; 2],
+        }
     }
-    top.extend(bottom);
-    top
+
+    fn runs() -> Vec<(ControllerKind, u8, Vec<Sample>)> {
+        let mut out = Vec::new();
+        for case in [1u8, 2] {
+            for kind in ControllerKind::ALL {
+                let s = (0..=50)
+                    .map(|k| sample(0.1 * k as f64, case == 1))
+                    .collect();
+                out.push((kind, case, s));
+            }
+        }
+        out
+    }
+
+    /// Every curve of every figure that names a controller is drawn in that controller's
+    /// colour, and the desired path in its own.
+    #[test]
+    fn one_colour_per_controller_in_every_figure() {
+        let runs = runs();
+        let dcsv = Dcsv::from_limits(
+            &PhysicalLimits {
+                joint1_torque: 150.0,
+                joint1_speed: 3.15,
+                power_resolution: 1.0,
+                twist_limit: 1.0,
+            },
+            2.0,
+        );
+        let figures = [
+            ("fig5", fig5_paths(&runs).unwrap()),
+            ("fig5_time", fig5_time(&runs).unwrap()),
+            ("fig5_error", fig5_error(&runs).unwrap()),
+            ("fig6", fig6(&runs).unwrap()),
+            ("dcsv", dcsv_figure(&runs, &dcsv)),
+        ];
+        for (name, panels) in &figures {
+            let mut seen = 0;
+            for panel in panels {
+                for curve in &panel.curves {
+                    if curve.label == "desired" {
+                        assert_eq!(curve.colour, Some(palette::DESIRED), "{name}");
+                        continue;
+                    }
+                    for kind in ControllerKind::ALL {
+                        if curve.label.starts_with(&format!("{} ", kind.label()))
+                            || curve.label.starts_with(&format!("{}:", kind.label()))
+                            || curve.label == kind.label()
+                        {
+                            assert_eq!(
+                                curve.colour,
+                                Some(palette::controller(kind)),
+                                "{name}: {}",
+                                curve.label
+                            );
+                            seen += 1;
+                        }
+                    }
+                }
+            }
+            assert!(
+                seen >= ControllerKind::ALL.len(),
+                "{name}: {seen} controller curves"
+            );
+        }
+        let colours: Vec<_> = ControllerKind::ALL
+            .iter()
+            .map(|k| palette::controller(*k))
+            .collect();
+        for (i, a) in colours.iter().enumerate() {
+            assert!(colours[i + 1..].iter().all(|b| b != a), "distinct colours");
+            assert_ne!(*a, palette::DESIRED);
+            assert_ne!(*a, palette::REFERENCE);
+        }
+    }
+
+    /// fig6: CASE 1's values (1e-12 against joint speeds of 0.9 rad/s) are under the
+    /// numerical floor: a dashed floor line, a note, every controller labelled numerically
+    /// zero. CASE 2's are far above it: no note, no floor line in range.
+    #[test]
+    fn fig6_marks_the_numerical_floor() {
+        let panels = fig6(&runs()).unwrap();
+        assert_eq!(panels.len(), 4);
+        for (i, p) in panels.iter().enumerate() {
+            let case1 = i % 2 == 0;
+            let floor = p
+                .curves
+                .iter()
+                .find(|c| c.label.starts_with("numerical floor"));
+            if case1 {
+                assert!(
+                    !p.note.is_empty() && p.note[0].contains("below the dashed floor"),
+                    "{:?}",
+                    p.note
+                );
+                let f = floor.expect("floor line");
+                assert_eq!(f.stroke, Stroke::Dashed);
+                // 1e-9 of 0.9 rad/s, or of the largest joint travel 0.5 rad.
+                let want = if i < 2 { 0.9e-9 } else { 0.5e-9 };
+                assert!((f.xy[0].1 - want).abs() < 1e-15, "{}", f.xy[0].1);
+                let zero = p
+                    .curves
+                    .iter()
+                    .filter(|c| c.label.ends_with("numerically zero"));
+                assert_eq!(zero.count(), ControllerKind::ALL.len());
+            } else {
+                assert!(p.note.is_empty() && floor.is_none(), "{}", p.title);
+                assert!(p
+                    .curves
+                    .iter()
+                    .all(|c| !c.label.contains("numerically zero")));
+            }
+        }
+    }
+
+    /// dcsv: four panels (2 × 2), the verdicts computed from the samples ("never met" here,
+    /// the synthetic ρ lies far outside (12) and (13)), moving samples only on the time axes.
+    #[test]
+    fn dcsv_figure_states_what_it_shows() {
+        let dcsv = Dcsv::from_limits(
+            &PhysicalLimits {
+                joint1_torque: 150.0,
+                joint1_speed: 3.15,
+                power_resolution: 1.0,
+                twist_limit: 1.0,
+            },
+            2.0,
+        );
+        let runs = runs();
+        let panels = dcsv_figure(&runs, &dcsv);
+        assert_eq!(panels.len(), 4);
+        assert!(
+            panels[0].title.contains("(12) never met"),
+            "{}",
+            panels[0].title
+        );
+        assert!(
+            panels[2].title.contains("(13) never met"),
+            "{}",
+            panels[2].title
+        );
+        assert!(panels[0].x_label.contains("moving samples only"));
+        // 50 of the 51 samples move; the first, at rest, is a gap (NaN) on the time axes.
+        assert!(
+            panels[0].curves[0].label.ends_with("0 of 50 in (12)"),
+            "{}",
+            panels[0].curves[0].label
+        );
+        assert!(panels[0].curves[0].xy[0].1.is_nan());
+        assert_eq!(panels[2].curves[0].xy.len(), 50);
+        // A sample inside both sets turns the verdict into a count.
+        let mut inside = runs.clone();
+        let v = &mut inside[4].2[10];
+        let (a, b) = ((dcsv.v_star / dcsv.a).sqrt(), (dcsv.v_star / dcsv.b).sqrt());
+        v.rho = [0.1 * a, 0.1 * b, 0.0];
+        let [g11, g12, g21, g22] = dcsv.gamma;
+        let lo = g11 * v.rho[0] + g12 * v.rho[1];
+        let hi = (g21 * v.rho[0] + g22 * v.rho[1]).min(dcsv.v_star);
+        v.rho[2] = 0.5 * (lo + hi);
+        assert!(
+            dcsv.in_cone(&v.rho) && dcsv.in_first_integral(&v.rho),
+            "{:?}",
+            v.rho
+        );
+        assert!(v.rho[2] > DCSV_MIN_SPEED);
+        let panels = dcsv_figure(&inside, &dcsv);
+        assert!(
+            panels[0].title.contains("(12) met by 1 of 200"),
+            "{}",
+            panels[0].title
+        );
+        assert!(
+            panels[2].title.contains("(13) met by 1 of 200"),
+            "{}",
+            panels[2].title
+        );
+    }
 }

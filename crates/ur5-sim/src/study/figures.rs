@@ -1,5 +1,6 @@
-//! Line figures for the UR5 comparison: panels side by side, each with its own legend,
-//! written as `<stem>.png` and `<stem>.svg`.
+//! Line figures for the UR5 comparison: panels in a grid, each with its own legend,
+//! written as `<stem>.png` and `<stem>.svg`. Colours come from one definition, [`palette`]:
+//! a controller has the same colour in every figure.
 //!
 //! Text is drawn with the DejaVu Sans font embedded from `assets/fonts/` at the workspace
 //! root (the same file `mpc-compile plot` uses; see `assets/fonts/README.md`), through
@@ -29,6 +30,54 @@ pub enum Stroke {
     Dots,
 }
 
+/// An sRGB colour.
+pub type Rgb = (u8, u8, u8);
+
+/// The one colour definition of every figure: a controller keeps its colour across fig5,
+/// fig5_time, fig5_error, fig6, dcsv and sweep; the desired path and reference lines have
+/// colours no controller uses.
+pub mod palette {
+    use super::Rgb;
+    use crate::study::run::ControllerKind;
+
+    /// The usual ten-colour categorical palette (curves without an explicit colour take
+    /// entry `i mod 10`).
+    pub const CATEGORICAL: [Rgb; 10] = [
+        (31, 119, 180),
+        (255, 127, 14),
+        (44, 160, 44),
+        (214, 39, 40),
+        (148, 103, 189),
+        (140, 86, 75),
+        (227, 119, 194),
+        (127, 127, 127),
+        (188, 189, 34),
+        (23, 190, 207),
+    ];
+
+    /// The desired path (dashed).
+    pub const DESIRED: Rgb = (0, 0, 0);
+
+    /// Bounds, planes and floors drawn for reference.
+    pub const REFERENCE: Rgb = (110, 110, 110);
+
+    /// A second reference line in the same panel.
+    pub const REFERENCE_2: Rgb = CATEGORICAL[5];
+
+    /// A third reference line in the same panel.
+    pub const REFERENCE_3: Rgb = CATEGORICAL[4];
+
+    /// The colour of a controller, in every figure.
+    pub fn controller(kind: ControllerKind) -> Rgb {
+        match kind {
+            ControllerKind::Aux02 => CATEGORICAL[0],
+            ControllerKind::Aux16 => CATEGORICAL[1],
+            ControllerKind::Aux16N => CATEGORICAL[2],
+            ControllerKind::Aux16W => CATEGORICAL[3],
+        }
+    }
+}
+
 /// One line of a panel.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Curve {
@@ -39,6 +88,18 @@ pub struct Curve {
     pub xy: Vec<(f64, f64)>,
     /// Line style.
     pub stroke: Stroke,
+    /// Colour; `None` takes entry `i` of [`palette::CATEGORICAL`] for curve `i`.
+    pub colour: Option<Rgb>,
+}
+
+impl Curve {
+    /// The colour curve `i` of its panel is drawn in.
+    pub fn colour_at(&self, i: usize) -> RGBColor {
+        let (r, g, b) = self
+            .colour
+            .unwrap_or(palette::CATEGORICAL[i % palette::CATEGORICAL.len()]);
+        RGBColor(r, g, b)
+    }
 }
 
 /// Shape of a [`Marker`].
@@ -85,30 +146,37 @@ pub struct Panel {
     pub log_x: bool,
     /// Logarithmic vertical axis.
     pub log_y: bool,
-    /// Lines; colour `i` of a fixed palette goes to curve `i`.
+    /// Lines (colours: [`Curve::colour`]).
     pub curves: Vec<Curve>,
     /// Labelled points drawn over the curves.
     pub markers: Vec<Marker>,
     /// Optional zoom inset (linear axes only; ignored on a log panel).
     pub inset: Option<Inset>,
+    /// Both axes measure one quantity in one unit (a path in space; linear axes): when the
+    /// data span of one axis would cover less than [`INVISIBLE_PX`] pixels at the other
+    /// axis's scale, that axis is widened to the same scale (its label says so); otherwise,
+    /// when the scales differ by more than [`STRETCH_NOTE`], the stretched axis's label
+    /// states the factor.
+    pub same_unit: bool,
+    /// Vertical data range, instead of the one fitted to the points.
+    pub y_range: Option<Range<f64>>,
+    /// Lines of text drawn in the top left of the plotting area (what the panel shows when
+    /// its curves alone would mislead, e.g. values below a numerical floor).
+    pub note: Vec<String>,
 }
+
+/// See [`Panel::same_unit`]: an axis whose data would cover fewer pixels than this at the
+/// other axis's scale is drawn at that scale.
+pub const INVISIBLE_PX: f64 = 3.0;
+/// See [`Panel::same_unit`]: scales differing by more than this factor are stated.
+pub const STRETCH_NOTE: f64 = 1.5;
+/// The inset window's outline is drawn at least this many pixels wide and high (centred on
+/// the window), so that a window far smaller than the plot still reads as a box.
+const MIN_OUTLINE_PX: i32 = 10;
 
 /// Pixel size of one panel.
 const PANEL: (u32, u32) = (640, 480);
 const FAMILY: &str = "sans-serif";
-/// Colour of curve `i` (cyclic), the usual ten-colour categorical palette.
-const PALETTE: [(u8, u8, u8); 10] = [
-    (31, 119, 180),
-    (255, 127, 14),
-    (44, 160, 44),
-    (214, 39, 40),
-    (148, 103, 189),
-    (140, 86, 75),
-    (227, 119, 194),
-    (127, 127, 127),
-    (188, 189, 34),
-    (23, 190, 207),
-];
 
 static DEJAVU_SANS: &[u8] = include_bytes!(concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -126,12 +194,6 @@ fn font_registered() -> bool {
 
 fn draw_err<E: std::fmt::Display>(e: E) -> FigureError {
     FigureError::Draw(e.to_string())
-}
-
-/// Colour of curve `i`.
-pub fn curve_colour(i: usize) -> RGBColor {
-    let (r, g, b) = PALETTE[i % PALETTE.len()];
-    RGBColor(r, g, b)
 }
 
 /// Writes `<stem>.png` and `<stem>.svg`: the panels side by side in one row. Returns the
@@ -254,7 +316,7 @@ fn range(values: impl Iterator<Item = f64>, log: bool) -> Range<f64> {
 
 /// Legend entries of a panel: (label, what to draw as its sample).
 enum Key {
-    Curve(usize, Stroke),
+    Curve(RGBColor, Stroke),
     Marker(Shape),
 }
 
@@ -264,7 +326,7 @@ fn legend_entries(panel: &Panel) -> Vec<(&str, Key)> {
         .iter()
         .enumerate()
         .filter(|(_, c)| !c.label.is_empty())
-        .map(|(i, c)| (c.label.as_str(), Key::Curve(i, c.stroke)));
+        .map(|(i, c)| (c.label.as_str(), Key::Curve(c.colour_at(i), c.stroke)));
     let markers = panel
         .markers
         .iter()
@@ -329,8 +391,8 @@ fn draw_legend<DB: DrawingBackend>(
     for ((label, key), (x, y)) in entries.iter().zip(legend_layout(entries, width)) {
         let mid = y + LEGEND_ROW / 2 + 2;
         match key {
-            Key::Curve(i, stroke) => {
-                let style = curve_colour(*i).stroke_width(2);
+            Key::Curve(colour, stroke) => {
+                let style = colour.stroke_width(2);
                 let segments: &[(i32, i32)] = match stroke {
                     Stroke::Solid => &[(0, 24)],
                     Stroke::Dashed => &[(0, 9), (15, 24)],
@@ -342,7 +404,7 @@ fn draw_legend<DB: DrawingBackend>(
                 }
                 if *stroke == Stroke::Dots {
                     for dx in [4, 12, 20] {
-                        area.draw(&Circle::new((x + dx, mid), 2, curve_colour(*i).filled()))
+                        area.draw(&Circle::new((x + dx, mid), 2, colour.filled()))
                             .map_err(draw_err)?;
                     }
                 }
@@ -378,8 +440,22 @@ fn draw_panel<DB: DrawingBackend>(
         .filter(|&p| drawable(panel, p))
         .collect();
     let all = || pts.iter().flatten().chain(&marks);
-    let xr = range(all().map(|p| p.0), panel.log_x);
-    let yr = range(all().map(|p| p.1), panel.log_y);
+    let mut xr = range(all().map(|p| p.0), panel.log_x);
+    let mut yr = panel
+        .y_range
+        .clone()
+        .unwrap_or_else(|| range(all().map(|p| p.1), panel.log_y));
+    let mut labels = (panel.x_label.clone(), panel.y_label.clone());
+    if panel.same_unit && !panel.log_x && !panel.log_y {
+        // The plotting area's size in pixels: the panel less the margins (12 each side),
+        // the label areas (72 left, 44 below) and the caption (about 30).
+        let (w, h) = plot.dim_in_pixel();
+        let px = (
+            (w as f64 - 24.0 - 72.0).max(1.0),
+            (h as f64 - 24.0 - 44.0 - 30.0).max(1.0),
+        );
+        (xr, yr, labels) = same_unit_ranges(xr, yr, px, labels);
+    }
     let mut b = ChartBuilder::on(&plot);
     b.caption(&panel.title, (FAMILY, 18))
         .margin(12)
@@ -389,6 +465,7 @@ fn draw_panel<DB: DrawingBackend>(
         outline: Some((xr.clone(), yr.clone())),
         ticks: (10, 10),
         snap: snap(&xr, panel.log_x, &yr, panel.log_y),
+        labels: labels.clone(),
     };
     let plot_px = match (panel.log_x, panel.log_y) {
         (false, false) => finish(&mut b, xr.clone(), yr.clone(), panel, &pts, &main)?,
@@ -503,6 +580,7 @@ fn draw_inset<DB: DrawingBackend>(
         outline: None,
         ticks: (4, 5),
         snap: snap(&inset.x, false, &inset.y, false),
+        labels: (String::new(), String::new()),
     };
     finish(
         &mut b,
@@ -524,6 +602,54 @@ struct Frame {
     /// Tick values below these magnitudes print as 0 (x, y): on a linear axis a tick at
     /// zero comes out of the tick arithmetic as ±1e-16 times the span.
     snap: (f64, f64),
+    /// Axis labels (x, y).
+    labels: (String, String),
+}
+
+/// [`Panel::same_unit`]: the ranges and labels for a plotting area of `px` pixels.
+fn same_unit_ranges(
+    xr: Range<f64>,
+    yr: Range<f64>,
+    px: (f64, f64),
+    (x_label, y_label): (String, String),
+) -> (Range<f64>, Range<f64>, (String, String)) {
+    let (sx, sy) = ((xr.end - xr.start) / px.0, (yr.end - yr.start) / px.1);
+    let widen = |r: &Range<f64>, units_per_px: f64, n: f64| {
+        let (mid, half) = (0.5 * (r.start + r.end), 0.5 * units_per_px * n);
+        mid - half..mid + half
+    };
+    // Pixels the narrow axis's data would cover at the other axis's scale.
+    if (xr.end - xr.start) / sy < INVISIBLE_PX {
+        let x = widen(&xr, sy, px.0);
+        let note = format!("{x_label}, same scale as y (spread below {INVISIBLE_PX} px)");
+        return (x, yr, (note, y_label));
+    }
+    if (yr.end - yr.start) / sx < INVISIBLE_PX {
+        let y = widen(&yr, sx, px.1);
+        let note = format!("{y_label}, same scale as x (spread below {INVISIBLE_PX} px)");
+        return (xr, y, (x_label, note));
+    }
+    let ratio = sx / sy;
+    if ratio > STRETCH_NOTE {
+        let note = format!("{y_label}, stretched {} against x", factor(ratio));
+        (xr, yr, (x_label, note))
+    } else if 1.0 / ratio > STRETCH_NOTE {
+        let note = format!("{x_label}, stretched {} against y", factor(1.0 / ratio));
+        (xr, yr, (note, y_label))
+    } else {
+        (xr, yr, (x_label, y_label))
+    }
+}
+
+/// "12×" or "3.4×" or "2e+03×" for a scale ratio.
+fn factor(r: f64) -> String {
+    if r >= 1e4 {
+        format!("{r:.0e}×")
+    } else if r >= 10.0 {
+        format!("{r:.0}×")
+    } else {
+        format!("{r:.1}×")
+    }
 }
 
 /// [`Frame::snap`] of linear axes (1e-9 of the span), 0 for log axes.
@@ -601,8 +727,8 @@ where
     let mut chart = b.build_cartesian_2d(xr, yr).map_err(draw_err)?;
     chart
         .configure_mesh()
-        .x_desc(panel.x_label.as_str())
-        .y_desc(panel.y_label.as_str())
+        .x_desc(frame.labels.0.as_str())
+        .y_desc(frame.labels.1.as_str())
         .label_style((FAMILY, 13))
         .axis_desc_style((FAMILY, 15))
         .light_line_style(RGBColor(235, 235, 235))
@@ -613,7 +739,7 @@ where
         .draw()
         .map_err(draw_err)?;
     for (i, (curve, p)) in panel.curves.iter().zip(pts).enumerate() {
-        let colour = curve_colour(i);
+        let colour = curve.colour_at(i);
         let style = colour.stroke_width(2);
         match curve.stroke {
             Stroke::Dashed => chart
@@ -641,15 +767,34 @@ where
     }
     if let (Some((xs, ys)), Some(inset)) = (&frame.outline, &panel.inset) {
         let clip = |v: f64, r: &Range<f64>| v.clamp(r.start, r.end);
-        chart
-            .draw_series(std::iter::once(Rectangle::new(
-                [
-                    (clip(inset.x.start, xs), clip(inset.y.start, ys)),
-                    (clip(inset.x.end, xs), clip(inset.y.end, ys)),
-                ],
-                BLACK.stroke_width(1),
-            )))
+        let a = chart.backend_coord(&(clip(inset.x.start, xs), clip(inset.y.start, ys)));
+        let b = chart.backend_coord(&(clip(inset.x.end, xs), clip(inset.y.end, ys)));
+        // At least MIN_OUTLINE_PX each way, centred on the window.
+        let grow = |lo: i32, hi: i32| {
+            let (lo, hi) = (lo.min(hi), lo.max(hi));
+            let short = (MIN_OUTLINE_PX - (hi - lo)).max(0);
+            (lo - short / 2, hi + short - short / 2)
+        };
+        let (x0, x1) = grow(a.0, b.0);
+        let (y0, y1) = grow(a.1, b.1);
+        let area = chart.plotting_area().strip_coord_spec();
+        let base = area.get_base_pixel();
+        area.draw(&Rectangle::new(
+            [(x0 - base.0, y0 - base.1), (x1 - base.0, y1 - base.1)],
+            BLACK.stroke_width(1),
+        ))
+        .map_err(draw_err)?;
+    }
+    if !panel.note.is_empty() {
+        let area = chart.plotting_area().strip_coord_spec();
+        for (k, line) in panel.note.iter().enumerate() {
+            area.draw(&Text::new(
+                line.clone(),
+                (10, 14 + 18 * k as i32),
+                (FAMILY, 14).into_font(),
+            ))
             .map_err(draw_err)?;
+        }
     }
     Ok(chart.plotting_area().get_pixel_range())
 }
@@ -676,11 +821,13 @@ mod tests {
                             .chain([(5.0, f64::NAN)])
                             .collect(),
                         stroke: Stroke::Solid,
+                        colour: None,
                     },
                     Curve {
                         label: "aux02".into(),
                         xy: t.iter().map(|&x| (x, 0.5 * (-0.5 * x).exp())).collect(),
                         stroke: Stroke::Dashed,
+                        colour: None,
                     },
                 ],
                 ..Panel::default()
@@ -694,6 +841,7 @@ mod tests {
                     label: "θ1".into(),
                     xy: t.iter().map(|&x| (x, x.sin())).collect(),
                     stroke: Stroke::Solid,
+                    colour: None,
                 }],
                 ..Panel::default()
             },
@@ -747,6 +895,7 @@ mod tests {
                 label: String::new(),
                 xy: vec![(0.0, -1.0), (1.0, 0.0), (f64::INFINITY, 1.0)],
                 stroke: Stroke::Solid,
+                colour: None,
             }],
             ..Panel::default()
         };
@@ -772,6 +921,7 @@ mod tests {
                 label: "aux16 (N 2, Np 2)".into(),
                 xy: path,
                 stroke: Stroke::Solid,
+                colour: None,
             }],
             markers: vec![
                 Marker {
@@ -800,6 +950,7 @@ mod tests {
                 // The zero point is skipped on the log axes.
                 xy: vec![(0.0, 1.0), (1e-3, 1e2), (1.0, 1.0), (1e3, 1e-2)],
                 stroke: Stroke::Dots,
+                colour: None,
             }],
             ..Panel::default()
         };
@@ -819,7 +970,12 @@ mod tests {
     #[test]
     fn legend_wraps_inside_the_panel() {
         let keys: Vec<(&str, Key)> = (0..6)
-            .map(|i| ("aux16n (N 3, Np 5)", Key::Curve(i, Stroke::Solid)))
+            .map(|i| {
+                (
+                    "aux16n (N 3, Np 5)",
+                    Key::Curve(Curve::default().colour_at(i), Stroke::Solid),
+                )
+            })
             .collect();
         let at = legend_layout(&keys, 600);
         assert!(at.iter().all(|&(x, _)| x + entry_width(keys[0].0) <= 600));
@@ -841,6 +997,45 @@ mod tests {
         assert_eq!(linear_tick(1e-5, 0.0), "1e-5");
         assert_eq!(linear_tick(2.5e-5, 4e-14), "2.5e-5");
         assert_eq!(linear_tick(2e-5, 4e-14), "2e-5");
+    }
+
+    #[test]
+    fn same_unit_axes_widen_an_invisible_spread_or_state_the_stretch() {
+        let labels = || ("x [mm]".to_string(), "y [mm]".to_string());
+        // x spreads 3e-5 mm against 310 mm of y on 500 × 300 px: widened to y's scale.
+        let (x, y, (xl, yl)) = same_unit_ranges(0.0..3e-5, 0.0..310.0, (500.0, 300.0), labels());
+        assert_eq!(y, 0.0..310.0);
+        let per_px = (x.end - x.start) / 500.0;
+        assert!((per_px - 310.0 / 300.0).abs() < 1e-12, "{x:?}");
+        assert!((0.5 * (x.start + x.end) - 1.5e-5).abs() < 1e-9);
+        assert!(xl.contains("same scale as y") && yl == "y [mm]", "{xl}");
+        // 6 mm against 310 mm: visible (about 6 px), kept, and the stretch is stated.
+        let (x, _, (xl, _)) = same_unit_ranges(0.0..6.0, 0.0..310.0, (500.0, 300.0), labels());
+        assert_eq!(x, 0.0..6.0);
+        // 1.033 mm/px on y against 0.012 mm/px on x.
+        assert!(xl.contains("stretched 86× against y"), "{xl}");
+        // Equal scales: nothing said.
+        let (_, _, l) = same_unit_ranges(0.0..5.0, 0.0..3.0, (500.0, 300.0), labels());
+        assert_eq!(l, labels());
+        // The other way round: y invisible.
+        let (_, y, (_, yl)) =
+            same_unit_ranges(0.0..310.0, 1.0..1.0 + 1e-6, (500.0, 300.0), labels());
+        assert!(
+            ((y.end - y.start) / 300.0 - 310.0 / 500.0).abs() < 1e-12
+                && yl.contains("same scale as x")
+        );
+    }
+
+    #[test]
+    fn curves_take_their_own_colour_or_the_palette() {
+        let c = Curve {
+            colour: Some((1, 2, 3)),
+            ..Curve::default()
+        };
+        assert_eq!(c.colour_at(5), RGBColor(1, 2, 3));
+        let d = Curve::default();
+        let (r, g, b) = palette::CATEGORICAL[2];
+        assert_eq!(d.colour_at(12), RGBColor(r, g, b));
     }
 
     #[test]

@@ -19,7 +19,7 @@ use mpc_runtime::Table;
 use crate::control::lpv::{fast_spec, LpvDesign, Variant};
 use crate::error::SimError;
 use crate::model::robot::Robot;
-use crate::study::figures::{write_figure, Curve, Panel, Stroke};
+use crate::study::figures::{palette, write_figure_grid, Curve, Panel, Stroke};
 use crate::study::run::{run, ControllerKind, RunConfig, TableBytes};
 
 /// The grid, in order: (N, Np) with a label per point (spec and table file stems).
@@ -246,7 +246,7 @@ pub fn sweep(compiler: &Path, tables: &Path, out: &Path) -> Result<String, SimEr
         serde_json::to_string_pretty(&points).map_err(|e| SimError::Output(e.to_string()))?;
     let path = out.join("sweep.json");
     crate::study::output::write_atomically(&path, json.as_bytes()).map_err(|e| io(&path, e))?;
-    let files = write_figure(&out.join("sweep"), &grid_panels(&points))?;
+    let files = write_figure_grid(&out.join("sweep"), &grid_panels(&points), SWEEP_COLUMNS)?;
     let mut text = sweep_table(&points);
     let _ = writeln!(text, "\nwritten: {}", path.display());
     for f in files {
@@ -255,7 +255,46 @@ pub fn sweep(compiler: &Path, tables: &Path, out: &Path) -> Result<String, SimEr
     Ok(text)
 }
 
-/// Panels of the grid figure: each metric against Np, one curve per N.
+/// Columns of the sweep figure (six panels: three rows of two, 1280 × 1440 pixels).
+pub const SWEEP_COLUMNS: usize = 2;
+
+/// A metric whose values change by less than this fraction of their magnitude along Np (for
+/// every N) is "flat in Np": its panel says so and is drawn on a range of ±[`FLAT_VIEW`] of
+/// the magnitude (log panels: a factor 1 ± that), so that rounding-level differences are
+/// not magnified to fill the panel.
+pub const FLAT: f64 = 1e-2;
+/// See [`FLAT`].
+pub const FLAT_VIEW: f64 = 0.25;
+
+/// Largest relative change along Np over the horizons: max over N of (max − min) / max |v|.
+fn spread_in_np(points: &[SweepPoint], f: fn(&SweepPoint) -> f64) -> f64 {
+    [2usize, 3]
+        .iter()
+        .map(|n| {
+            let v: Vec<f64> = points
+                .iter()
+                .filter(|p| p.horizon == *n)
+                .map(f)
+                .filter(|x| x.is_finite())
+                .collect();
+            let (lo, hi) = v
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                    (a.min(*x), b.max(*x))
+                });
+            let mag = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            if v.len() < 2 || mag == 0.0 {
+                0.0
+            } else {
+                (hi - lo) / mag
+            }
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Panels of the grid figure: each metric against Np, one curve per N (N = 2 in aux16's
+/// colour, N = 3 in aux16n's: the controllers of those horizons); a metric flat in Np
+/// ([`FLAT`]) says so in its title and keeps a range that shows it flat.
 pub fn grid_panels(points: &[SweepPoint]) -> Vec<Panel> {
     type Metric = (&'static str, &'static str, bool, fn(&SweepPoint) -> f64);
     let metrics: [Metric; 6] = [
@@ -281,24 +320,49 @@ pub fn grid_panels(points: &[SweepPoint]) -> Vec<Panel> {
     ];
     metrics
         .iter()
-        .map(|(title, unit, log_y, f)| Panel {
-            title: (*title).into(),
-            x_label: "Polya degree Np".into(),
-            y_label: (*unit).into(),
-            log_y: *log_y,
-            curves: [2usize, 3]
+        .map(|(title, unit, log_y, f)| {
+            let spread = spread_in_np(points, *f);
+            let values: Vec<f64> = points.iter().map(f).filter(|x| x.is_finite()).collect();
+            let (lo, hi) = values
                 .iter()
-                .map(|n| Curve {
-                    label: format!("N = {n}"),
-                    xy: points
-                        .iter()
-                        .filter(|p| p.horizon == *n)
-                        .map(|p| (f64::from(p.polya_degree), f(p)))
-                        .collect(),
-                    stroke: Stroke::Solid,
-                })
-                .collect(),
-            ..Panel::default()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                    (a.min(*x), b.max(*x))
+                });
+            let flat = spread < FLAT && lo <= hi;
+            let y_range = flat.then(|| {
+                let mag = lo.abs().max(hi.abs());
+                if *log_y {
+                    lo / (1.0 + FLAT_VIEW)..hi * (1.0 + FLAT_VIEW)
+                } else {
+                    lo - FLAT_VIEW * mag..hi + FLAT_VIEW * mag
+                }
+            });
+            let title = if flat {
+                format!("{title}: flat in Np ({:.2} %)", 100.0 * spread)
+            } else {
+                (*title).to_string()
+            };
+            Panel {
+                title,
+                x_label: "Polya degree Np".into(),
+                y_label: (*unit).into(),
+                log_y: *log_y,
+                y_range,
+                curves: [(2usize, ControllerKind::Aux16), (3, ControllerKind::Aux16N)]
+                    .iter()
+                    .map(|(n, kind)| Curve {
+                        label: format!("N = {n}"),
+                        xy: points
+                            .iter()
+                            .filter(|p| p.horizon == *n)
+                            .map(|p| (f64::from(p.polya_degree), f(p)))
+                            .collect(),
+                        stroke: Stroke::Solid,
+                        colour: Some(palette::controller(*kind)),
+                    })
+                    .collect(),
+                ..Panel::default()
+            }
         })
         .collect()
 }
@@ -425,5 +489,34 @@ mod tests {
         assert!(panels
             .iter()
             .all(|q| q.curves[0].xy.len() == 2 && q.curves[1].xy.len() == 1));
+        // Every metric is the same at every point: each panel says it is flat and keeps a
+        // range of ±25 % around it; the curves take aux16's and aux16n's colours.
+        for q in &panels {
+            assert!(q.title.ends_with("flat in Np (0.00 %)"), "{}", q.title);
+            let r = q.y_range.clone().unwrap();
+            let v = q.curves[0].xy[0].1;
+            assert!(
+                r.start < v && r.end > v && (r.end - r.start) > 0.3 * v,
+                "{r:?} {v}"
+            );
+            assert_eq!(
+                q.curves[0].colour,
+                Some(palette::controller(ControllerKind::Aux16))
+            );
+            assert_eq!(
+                q.curves[1].colour,
+                Some(palette::controller(ControllerKind::Aux16N))
+            );
+        }
+        // A metric changing by 10 % along Np is not flat.
+        let mut moved = p(2, 5);
+        moved.rms_position_error = 1.1e-4;
+        let panels = grid_panels(&[p(2, 0), moved, p(3, 0)]);
+        let rms = panels.iter().find(|q| q.title.contains("RMS")).unwrap();
+        assert!(
+            !rms.title.contains("flat") && rms.y_range.is_none(),
+            "{}",
+            rms.title
+        );
     }
 }
