@@ -3,6 +3,7 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::font::{ensure_registered, FAMILY};
 use super::{Format, PlotError, Scene};
@@ -61,7 +62,10 @@ fn paint<DB: DrawingBackend>(
             grid,
         } => {
             let (top, body) = root.split_vertically(HEADING);
-            top.titled(heading, (FAMILY, 20)).map_err(draw_err)?;
+            let style =
+                TextStyle::from((FAMILY, 20).into_font()).pos(Pos::new(HPos::Center, VPos::Center));
+            let at = ((top.dim_in_pixel().0 / 2) as i32, (HEADING / 2) as i32);
+            top.draw_text(heading, &style, at).map_err(draw_err)?;
             for (area, scene) in body.split_evenly(*grid).iter().zip(scenes.iter()) {
                 draw(area, scene, 15)?;
             }

@@ -298,8 +298,9 @@ fn spread_in_np(points: &[SweepPoint], f: fn(&SweepPoint) -> f64) -> f64 {
 pub fn grid_panels(points: &[SweepPoint]) -> Vec<Panel> {
     type Metric = (&'static str, &'static str, bool, fn(&SweepPoint) -> f64);
     let metrics: [Metric; 6] = [
-        ("compile time", "seconds", true, |p| p.compile_seconds),
-        ("regions (all pieces)", "regions", true, |p| {
+        // Linear axes: the values span one decade, where a log axis labels one tick.
+        ("compile time", "seconds", false, |p| p.compile_seconds),
+        ("regions (all pieces)", "regions", false, |p| {
             p.regions as f64
         }),
         (
