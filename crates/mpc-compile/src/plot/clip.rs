@@ -245,14 +245,13 @@ mod tests {
                 },
             ]
         };
+        // Vertices interpolated along the far box's 2e6-long edges carry rounding of
+        // about 2e6·ε = 4e-10 (why `scene` clips bounded regions again near themselves).
         for (x, y) in [(5e-4, 5e-4), (10.0, 5e-3)] {
             let p = clip_box(&far, &rect(x, y)).expect("kept");
             let b = Bounds::of_points(&p).unwrap();
-            assert!(
-                (b.x1 - x).abs() < 1e-12 && (b.y0 + y).abs() < 1e-12,
-                "{b:?}"
-            );
-            assert!((signed_area2(&p) / 2.0 - 4.0 * x * y).abs() < 1e-9 * x * y);
+            assert!((b.x1 - x).abs() < 1e-9 && (b.y0 + y).abs() < 1e-9, "{b:?}");
+            assert!((signed_area2(&p) / 2.0 - 4.0 * x * y).abs() < 1e-5 * x * y);
         }
     }
 

@@ -118,8 +118,9 @@ mod tests {
         let fv = vec![vec![0.1, 0.0], vec![0.0, -0.3]];
         let theta = [0.25, 0.75];
         let (a, f) = zhat_map(&av, &fv, &theta);
-        assert_eq!(a, vec![0.25, 0.875, -0.75, 0.5]);
-        assert_eq!(f, vec![0.025, -0.225]);
+        let near = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(p, q)| (p - q).abs() < 1e-15);
+        assert!(near(&a, &[0.25, 0.875, -0.75, 0.5]), "{a:?}");
+        assert!(near(&f, &[0.025, -0.225]), "{f:?}");
         let c = ExplicitController {
             nz: 2,
             nu: 1,
