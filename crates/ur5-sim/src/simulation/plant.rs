@@ -115,6 +115,34 @@ impl FlexiblePlant {
         self.spring
     }
 
+    /// The arm at rest (q̇ = 0) at configuration `q`, except that the spring joint's link is
+    /// turned back by `torsion` from its motor side `spring_ref`: q_j = spring_ref − torsion,
+    /// so that the spring is wound by q_j,ref − q_j = `torsion` at t = 0 (for the spring
+    /// reference `spring_ref`; its torque is K·torsion, positive `torsion` pulls the link
+    /// forward). `torsion` = 0 gives `q` with q_j = `spring_ref`.
+    pub fn state_with_torsion(
+        &self,
+        q: &[f64],
+        spring_ref: f64,
+        torsion: f64,
+    ) -> Result<PlantState, SimError> {
+        self.robot.check("q", q)?;
+        if !spring_ref.is_finite() {
+            return Err(SimError::NonFinite { what: "spring_ref" });
+        }
+        if !torsion.is_finite() {
+            return Err(SimError::Parameter(format!(
+                "initial torsion must be finite, got {torsion}"
+            )));
+        }
+        let mut q = q.to_vec();
+        q[self.joint] = spring_ref - torsion;
+        Ok(PlantState {
+            qd: vec![0.0; q.len()],
+            q,
+        })
+    }
+
     /// Torque the spring–damper exerts at the state.
     pub fn spring_torque(&self, state: &PlantState, spring_ref: f64) -> f64 {
         let j = self.joint;

@@ -22,9 +22,7 @@ use crate::control::lpv::{LpvDesign, LpvModel};
 use crate::error::SimError;
 use crate::model::robot::Robot;
 use crate::simulation::path::JointPath;
-use crate::simulation::plant::{
-    FlexiblePlant, PlantInput, PlantState, SpringDamper, CASE_1, CASE_2,
-};
+use crate::simulation::plant::{FlexiblePlant, PlantInput, SpringDamper, CASE_1, CASE_2};
 
 /// The four controllers of the comparison.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -106,6 +104,11 @@ pub struct RunConfig {
     /// aux16/aux16n/aux16w only: apply the fast (joint-1) law. `false` commands q1,ref = q1,d as
     /// aux02 does (an ablation that isolates what the slow law alone achieves).
     pub joint1_law: bool,
+    /// Initial joint-1 torsion [rad]: at t = 0 the link of joint 1 starts at
+    /// q1 = q1,d(0) − offset, at rest, so that the spring is wound by q1,ref − q1 = offset for
+    /// the path's spring reference q1,ref = q1,d(0) (`FlexiblePlant::state_with_torsion`).
+    /// 0 (the default) is the paper's start on the path.
+    pub torsion_offset: f64,
 }
 
 /// Control periods a run accepts [s] (docs/ur5.md §11): from 0.1 ms (50 001 samples of the
@@ -119,6 +122,9 @@ pub const PLANT_STEP_RANGE: (f64, f64) = (1e-5, 1e-3);
 pub const PATH_DURATION_RANGE: (f64, f64) = (0.5, 60.0);
 /// Holds at the end point a run accepts [s].
 pub const HOLD_RANGE: (f64, f64) = (0.0, 60.0);
+/// Initial joint-1 torsions a run accepts [rad]: beyond the CASE 2 fast table's state box
+/// (abs(q1 − q1,d) ≤ 4 δ_s = 0.8 rad) with some room; larger offsets only leave the tables.
+pub const TORSION_OFFSET_RANGE: (f64, f64) = (-1.0, 1.0);
 /// Largest number of control samples of one run (each recorded sample is about 0.5 kB).
 pub const MAX_SAMPLES: usize = 100_001;
 
@@ -158,6 +164,13 @@ impl RunConfig {
         for (what, value, range) in checks {
             check_range(what, value, range, "s").map_err(SimError::Parameter)?;
         }
+        check_range(
+            "torsion offset",
+            self.torsion_offset,
+            TORSION_OFFSET_RANGE,
+            "rad",
+        )
+        .map_err(SimError::Parameter)?;
         let samples = self.samples();
         if samples > MAX_SAMPLES {
             return Err(SimError::Parameter(format!(
@@ -184,6 +197,7 @@ impl RunConfig {
             path_duration: 3.0,
             hold: 2.0,
             joint1_law: true,
+            torsion_offset: 0.0,
         }
     }
 }
@@ -242,6 +256,10 @@ pub struct Summary {
     pub controller: String,
     /// Spring case.
     pub case: u8,
+    /// Initial joint-1 torsion of the run [rad] ([`RunConfig::torsion_offset`]; written to
+    /// `summary.json` only when it is not 0, so the default run's file is unchanged).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub torsion_offset: f64,
     /// RMS of ‖p − p_d‖ over all samples [m].
     pub rms_position_error: f64,
     /// ‖p − p_d‖ at the end [m].
@@ -275,6 +293,11 @@ pub struct Summary {
     pub dcsv: Option<crate::control::dcsv::Membership>,
     /// Wall-clock seconds of the run.
     pub seconds: f64,
+}
+
+/// `true` for ±0 (serde's skip test of [`Summary::torsion_offset`]).
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// Stored tables of an explicit controller: (slow, fast) bytes.
@@ -428,11 +451,10 @@ pub fn run(
     };
     let dt = config.control_period;
     let steps = config.samples() - 1;
-    let n = robot.dof();
-    let mut state = PlantState {
-        q: path.at(robot, 0.0)?.q,
-        qd: vec![0.0; n],
-    };
+    // At rest on the path's start, joint 1's link turned back by the offset from the path's
+    // spring reference q1,d(0) (offset 0: exactly the path's start).
+    let start = path.at(robot, 0.0)?.q;
+    let mut state = plant.state_with_torsion(&start, start[0], config.torsion_offset)?;
     let mut samples = Vec::with_capacity(steps + 1);
     let (mut slow_sat, mut fast_sat) = (0, 0);
     let scheduler = crate::control::lpv::Scheduler::paper();
@@ -546,6 +568,7 @@ pub fn run(
     let summary = Summary {
         controller: config.controller.label().to_string(),
         case: config.case,
+        torsion_offset: config.torsion_offset,
         rms_position_error: rms(&|s| s.position_error),
         final_position_error: samples.last().map_or(f64::NAN, |s| s.position_error),
         max_position_error: max(&|s| s.position_error),
