@@ -53,6 +53,38 @@ enum Command {
         /// aux16/aux16n: leave joint 1 at q1,ref = q1,d (no fast law), an ablation.
         #[arg(long)]
         no_joint1_law: bool,
+        /// Initial joint-1 torsion [rad], -1 ..= 1: the link of joint 1 starts at rest at
+        /// q1 = q1,d(0) - RAD, so the spring is wound by RAD at t = 0 (0: the path's start).
+        #[arg(
+            long,
+            default_value_t = 0.0,
+            value_name = "RAD",
+            allow_negative_numbers = true
+        )]
+        torsion_offset: f64,
+    },
+    /// Disturbance margin: bisection on the initial joint-1 torsion (both signs) for the
+    /// largest one from which the controller finishes the path with 0 fallbacks;
+    /// DIR/margin.json and a table on stdout.
+    Margin {
+        /// Controller: aux16, aux16n or aux16w.
+        #[arg(long)]
+        controller: String,
+        /// Joint-1 spring case: 1 or 2.
+        #[arg(long)]
+        case: u8,
+        /// Output directory (created).
+        #[arg(long)]
+        out: PathBuf,
+        /// Directory of the stored tables ur5_<controller>_{slow,fast_case<c>}.bin.
+        #[arg(long, default_value = "tables")]
+        tables: PathBuf,
+        /// Bisection steps per sign (precision: the bracket 4 δ_s over 2^STEPS), 1 ..= 30.
+        #[arg(long, default_value_t = ur5_sim::study::margin::DEFAULT_STEPS)]
+        steps: u32,
+        /// Offsets checked, evenly spaced, below each bisected value, 0 ..= 100.
+        #[arg(long, default_value_t = ur5_sim::study::margin::DEFAULT_CHECK_POINTS)]
+        check_points: u32,
     },
     /// The six runs (3 controllers × 2 cases): DIR/summary.json, fig5 and fig6 (.png,
     /// .svg), per-run time series, and a summary table on stdout.
@@ -89,19 +121,48 @@ enum Command {
 
 /// `run`'s numeric options against their documented ranges, before any work (usage errors:
 /// exit 2, naming the option and the valid values).
-fn check_run_options(case: u8, period: f64) -> Result<(), SimError> {
-    if ur5_sim::study::run::spring_case(case).is_err() {
-        return Err(SimError::Usage(format!(
-            "--case {case}: unknown spring case, the valid values are 1 and 2"
-        )));
-    }
+fn check_run_options(case: u8, period: f64, torsion_offset: f64) -> Result<(), SimError> {
+    check_case(case)?;
     ur5_sim::study::run::check_range(
         "--period",
         period,
         ur5_sim::study::run::CONTROL_PERIOD_RANGE,
         "s",
     )
+    .map_err(SimError::Usage)?;
+    ur5_sim::study::run::check_range(
+        "--torsion-offset",
+        torsion_offset,
+        ur5_sim::study::run::TORSION_OFFSET_RANGE,
+        "rad",
+    )
     .map_err(SimError::Usage)
+}
+
+fn check_case(case: u8) -> Result<(), SimError> {
+    if ur5_sim::study::run::spring_case(case).is_err() {
+        return Err(SimError::Usage(format!(
+            "--case {case}: unknown spring case, the valid values are 1 and 2"
+        )));
+    }
+    Ok(())
+}
+
+/// `margin`'s options against their ranges (usage errors, exit 2).
+fn check_margin_options(case: u8, steps: u32, check_points: u32) -> Result<(), SimError> {
+    use ur5_sim::study::margin::{MAX_CHECK_POINTS, MAX_STEPS};
+    check_case(case)?;
+    if !(1..=MAX_STEPS).contains(&steps) {
+        return Err(SimError::Usage(format!(
+            "--steps {steps}: the accepted range is 1 ..= {MAX_STEPS} (one closed-loop run per step)"
+        )));
+    }
+    if check_points > MAX_CHECK_POINTS {
+        return Err(SimError::Usage(format!(
+            "--check-points {check_points}: the accepted range is 0 ..= {MAX_CHECK_POINTS} (one closed-loop run per point)"
+        )));
+    }
+    Ok(())
 }
 
 /// Runs the subcommand; `Some(text)` is printed on stdout, `None` when the subcommand wrote its
@@ -128,16 +189,36 @@ fn run(args: Args) -> Result<Option<String>, SimError> {
             tables,
             period,
             no_joint1_law,
+            torsion_offset,
         } => {
             let kind = ur5_sim::study::run::ControllerKind::parse(&controller)?;
-            check_run_options(case, period)?;
+            check_run_options(case, period, torsion_offset)?;
             let config = ur5_sim::study::run::RunConfig {
                 control_period: period,
                 joint1_law: !no_joint1_law,
+                torsion_offset,
                 ..ur5_sim::study::run::RunConfig::new(kind, case)
             };
             let summary = compare::run_one(&config, &tables, &out)?;
             Ok(Some(compare::summary_table(std::slice::from_ref(&summary))))
+        }
+        Command::Margin {
+            controller,
+            case,
+            out,
+            tables,
+            steps,
+            check_points,
+        } => {
+            let controller = ur5_sim::study::run::ControllerKind::parse(&controller)?;
+            check_margin_options(case, steps, check_points)?;
+            let config = ur5_sim::study::margin::MarginConfig {
+                controller,
+                case,
+                steps,
+                check_points,
+            };
+            ur5_sim::study::margin::margin_command(&config, &tables, &out).map(Some)
         }
         Command::Compare { out, tables } => compare::compare(&tables, &out).map(Some),
         Command::Sweep {

@@ -7,6 +7,8 @@
 //! * [`figures`]: line figures (PNG and SVG) for the comparison.
 //! * [`compare`]: `ur5-sim run` / `ur5-sim compare` output files, figures 5 and 6, summary
 //!   table.
+//! * [`margin`]: `ur5-sim margin`, the largest initial joint-1 torsion an explicit controller
+//!   finishes the path from with every table evaluation inside a region.
 //! * [`sweep`]: `ur5-sim sweep`, the CASE 2 fast table over N × Np, compiled by the
 //!   `mpc-compile` binary.
 
@@ -21,3 +23,5 @@ pub mod figures;
 pub mod compare;
 
 pub mod sweep;
+
+pub mod margin;

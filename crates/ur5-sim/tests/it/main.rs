@@ -10,6 +10,7 @@ mod dynamics;
 mod explicit_loop;
 mod hostile_inputs;
 mod kinematics;
+mod margin;
 mod path;
 mod plant;
 mod refusals;
