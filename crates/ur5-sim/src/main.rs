@@ -62,6 +62,15 @@ enum Command {
             allow_negative_numbers = true
         )]
         torsion_offset: f64,
+        /// Extra coupling disturbance [N·m], -200 ..= 200: a constant torque on joint 1's link
+        /// over the whole run (0: none).
+        #[arg(
+            long,
+            default_value_t = 0.0,
+            value_name = "NM",
+            allow_negative_numbers = true
+        )]
+        coupling_disturbance: f64,
     },
     /// Disturbance margin: bisection on the initial joint-1 torsion (both signs) for the
     /// largest one from which the controller finishes the path with 0 fallbacks;
@@ -73,13 +82,18 @@ enum Command {
         /// Joint-1 spring case: 1 or 2.
         #[arg(long)]
         case: u8,
+        /// What to bisect on: torsion (initial joint-1 torsion, rad) or coupling (extra
+        /// constant torque on joint 1, N·m).
+        #[arg(long, default_value = "torsion")]
+        disturbance: String,
         /// Output directory (created).
         #[arg(long)]
         out: PathBuf,
         /// Directory of the stored tables ur5_<controller>_{slow,fast_case<c>}.bin.
         #[arg(long, default_value = "tables")]
         tables: PathBuf,
-        /// Bisection steps per sign (precision: the bracket 4 δ_s over 2^STEPS), 1 ..= 30.
+        /// Bisection steps per sign (precision: the bracket, 4 δ_s or K δ_s, over 2^STEPS),
+        /// 1 ..= 30.
         #[arg(long, default_value_t = ur5_sim::study::margin::DEFAULT_STEPS)]
         steps: u32,
         /// Offsets checked, evenly spaced, below each bisected value, 0 ..= 100.
@@ -121,7 +135,12 @@ enum Command {
 
 /// `run`'s numeric options against their documented ranges, before any work (usage errors:
 /// exit 2, naming the option and the valid values).
-fn check_run_options(case: u8, period: f64, torsion_offset: f64) -> Result<(), SimError> {
+fn check_run_options(
+    case: u8,
+    period: f64,
+    torsion_offset: f64,
+    coupling_disturbance: f64,
+) -> Result<(), SimError> {
     check_case(case)?;
     ur5_sim::study::run::check_range(
         "--period",
@@ -135,6 +154,13 @@ fn check_run_options(case: u8, period: f64, torsion_offset: f64) -> Result<(), S
         torsion_offset,
         ur5_sim::study::run::TORSION_OFFSET_RANGE,
         "rad",
+    )
+    .map_err(SimError::Usage)?;
+    ur5_sim::study::run::check_range(
+        "--coupling-disturbance",
+        coupling_disturbance,
+        ur5_sim::study::run::COUPLING_DISTURBANCE_RANGE,
+        "N·m",
     )
     .map_err(SimError::Usage)
 }
@@ -190,13 +216,15 @@ fn run(args: Args) -> Result<Option<String>, SimError> {
             period,
             no_joint1_law,
             torsion_offset,
+            coupling_disturbance,
         } => {
             let kind = ur5_sim::study::run::ControllerKind::parse(&controller)?;
-            check_run_options(case, period, torsion_offset)?;
+            check_run_options(case, period, torsion_offset, coupling_disturbance)?;
             let config = ur5_sim::study::run::RunConfig {
                 control_period: period,
                 joint1_law: !no_joint1_law,
                 torsion_offset,
+                coupling_disturbance,
                 ..ur5_sim::study::run::RunConfig::new(kind, case)
             };
             let summary = compare::run_one(&config, &tables, &out)?;
@@ -205,6 +233,7 @@ fn run(args: Args) -> Result<Option<String>, SimError> {
         Command::Margin {
             controller,
             case,
+            disturbance,
             out,
             tables,
             steps,
@@ -212,9 +241,11 @@ fn run(args: Args) -> Result<Option<String>, SimError> {
         } => {
             let controller = ur5_sim::study::run::ControllerKind::parse(&controller)?;
             check_margin_options(case, steps, check_points)?;
+            let disturbance = ur5_sim::study::margin::Disturbance::parse(&disturbance)?;
             let config = ur5_sim::study::margin::MarginConfig {
                 controller,
                 case,
+                disturbance,
                 steps,
                 check_points,
             };

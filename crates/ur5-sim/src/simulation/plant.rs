@@ -63,6 +63,7 @@ pub struct FlexiblePlant {
     joint: usize,
     spring: SpringDamper,
     max_step: f64,
+    disturbance: f64,
 }
 
 impl FlexiblePlant {
@@ -97,7 +98,27 @@ impl FlexiblePlant {
             joint,
             spring,
             max_step,
+            disturbance: 0.0,
         })
+    }
+
+    /// The same plant with a constant extra torque `torque` [N·m] acting on the spring
+    /// joint's link besides the spring–damper (an extra coupling disturbance: the model of
+    /// the explicit controllers bounds the coupling torque the moving arm exerts on joint 1,
+    /// docs/ur5.md §10). 0 (the default of [`FlexiblePlant::new`]) is the plant without it.
+    pub fn with_spring_joint_disturbance(mut self, torque: f64) -> Result<Self, SimError> {
+        if !torque.is_finite() {
+            return Err(SimError::Parameter(format!(
+                "spring-joint disturbance must be finite, got {torque}"
+            )));
+        }
+        self.disturbance = torque;
+        Ok(self)
+    }
+
+    /// The constant extra torque on the spring joint [N·m].
+    pub fn spring_joint_disturbance(&self) -> f64 {
+        self.disturbance
     }
 
     /// The rigid-body model.
@@ -161,10 +182,10 @@ impl FlexiblePlant {
     }
 
     /// Joint torques acting on the arm: commanded torques with the spring joint's entry
-    /// replaced by the spring–damper torque.
+    /// replaced by the spring–damper torque plus the spring-joint disturbance.
     pub fn applied_torques(&self, state: &PlantState, input: &PlantInput) -> Vec<f64> {
         let mut tau = input.tau.clone();
-        tau[self.joint] = self.spring_torque(state, input.spring_ref);
+        tau[self.joint] = self.spring_torque(state, input.spring_ref) + self.disturbance;
         tau
     }
 
@@ -217,7 +238,11 @@ impl FlexiblePlant {
         let mv = m.mul_vec(&state.qd);
         let mut rhs: Vec<f64> = (0..self.robot.dof())
             .map(|i| {
-                let tau = if i == j { 0.0 } else { input.tau[i] };
+                let tau = if i == j {
+                    self.disturbance
+                } else {
+                    input.tau[i]
+                };
                 mv[i] + h * (tau - bias[i])
             })
             .collect();

@@ -1,13 +1,15 @@
 //! `ur5-sim margin`: the disturbance margin of an explicit controller (docs/ur5.md,
 //! "Disturbance margin").
 //!
-//! The disturbance is an initial joint-1 torsion ([`RunConfig::torsion_offset`]): the link of
-//! joint 1 starts at rest at q1 = q1,d(0) − offset, so that the spring is wound by `offset` at
-//! t = 0. A run *passes* when it finishes the scenario (no error, no divergence) with every
-//! slow- and fast-table evaluation inside a region (0 fallbacks, 0 evaluation errors). For
-//! each sign the largest passing magnitude is bisected on `0 ..= upper` in a fixed number of
-//! steps (precision `upper / 2^steps`), then the passing value is checked at evenly spaced
-//! points below it, since nothing proves that the set of passing offsets is an interval.
+//! The disturbance ([`Disturbance`]) is an initial joint-1 torsion
+//! ([`RunConfig::torsion_offset`]: the link of joint 1 starts at rest at q1 = q1,d(0) − offset,
+//! so that the spring is wound by `offset` at t = 0) or an extra coupling disturbance
+//! ([`RunConfig::coupling_disturbance`]: a constant torque on joint 1's link over the run). A
+//! run *passes* when it finishes the scenario (no error, no divergence) with every slow- and
+//! fast-table evaluation inside a region (0 fallbacks, 0 evaluation errors). For each sign the
+//! largest passing magnitude is bisected on `0 ..= upper` in a fixed number of steps
+//! (precision `upper / 2^steps`), then the passing value is checked at evenly spaced points
+//! below it, since nothing proves that the set of passing values is an interval.
 
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -17,7 +19,8 @@ use crate::control::lpv::{LpvDesign, LpvModel, FAST_STATE_BOUND};
 use crate::error::SimError;
 use crate::model::robot::Robot;
 use crate::study::run::{
-    run, spring_case, ControllerKind, RunConfig, TableBytes, TORSION_OFFSET_RANGE,
+    run, spring_case, ControllerKind, RunConfig, TableBytes, COUPLING_DISTURBANCE_RANGE,
+    TORSION_OFFSET_RANGE,
 };
 
 /// Bisection steps `ur5-sim margin` takes by default (precision upper / 65 536: 12 µrad in CASE 2).
@@ -92,6 +95,58 @@ pub fn bisect<E>(
     })
 }
 
+/// What `ur5-sim margin` bisects on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Disturbance {
+    /// The initial joint-1 torsion [rad] ([`RunConfig::torsion_offset`]).
+    Torsion,
+    /// The extra coupling disturbance on joint 1 [N·m] ([`RunConfig::coupling_disturbance`]).
+    Coupling,
+}
+
+impl Disturbance {
+    /// Label (`--disturbance`, `margin.json`).
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Torsion => "torsion",
+            Self::Coupling => "coupling",
+        }
+    }
+
+    /// Unit of its values.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Self::Torsion => "rad",
+            Self::Coupling => "N·m",
+        }
+    }
+
+    /// Parses a label.
+    pub fn parse(s: &str) -> Result<Self, SimError> {
+        match s {
+            "torsion" => Ok(Self::Torsion),
+            "coupling" => Ok(Self::Coupling),
+            _ => Err(SimError::Usage(format!(
+                "--disturbance {s}: the valid values are torsion and coupling"
+            ))),
+        }
+    }
+
+    /// The run's settings with this disturbance at `value`.
+    fn apply(self, config: RunConfig, value: f64) -> RunConfig {
+        match self {
+            Self::Torsion => RunConfig {
+                torsion_offset: value,
+                ..config
+            },
+            Self::Coupling => RunConfig {
+                coupling_disturbance: value,
+                ..config
+            },
+        }
+    }
+}
+
 /// Settings of `ur5-sim margin`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MarginConfig {
@@ -99,6 +154,8 @@ pub struct MarginConfig {
     pub controller: ControllerKind,
     /// Spring case (1 or 2).
     pub case: u8,
+    /// What is bisected on.
+    pub disturbance: Disturbance,
     /// Bisection steps per sign.
     pub steps: u32,
     /// Points checked below each bisected value.
@@ -108,8 +165,8 @@ pub struct MarginConfig {
 /// One closed-loop run of the study.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Probe {
-    /// Initial torsion [rad].
-    pub offset: f64,
+    /// Value of the disturbance (torsion [rad] or torque [N·m]).
+    pub value: f64,
     /// Finished with 0 fallbacks and 0 evaluation errors.
     pub passes: bool,
     /// The run finished the scenario (no error, no divergence).
@@ -138,7 +195,7 @@ pub struct SignMargin {
     /// Magnitudes checked below the bisected passing value (evenly spaced, excluding 0 and
     /// the value itself) and whether each passed.
     pub checks: Vec<(f64, bool)>,
-    /// The margin [rad] (magnitude): the bisected passing value when every check passed, else
+    /// The margin (magnitude, in the disturbance's unit): the bisected passing value when every check passed, else
     /// the largest passing check point below the smallest failing one (or 0).
     pub margin: f64,
     /// `true` when a check point below the bisected value failed (the passing set is not an
@@ -153,20 +210,23 @@ pub struct MarginReport {
     pub controller: String,
     /// Spring case.
     pub case: u8,
+    /// `torsion` or `coupling`.
+    pub disturbance: String,
+    /// `rad` or `N·m`.
+    pub unit: String,
     /// Directory of the tables.
     pub tables: String,
-    /// Upper end of the bracket [rad] (the fast table's state bound abs(q1 − q1,d) ≤ 4 δ_s,
-    /// within the accepted offsets).
+    /// Upper end of the bracket ([`bracket`]).
     pub upper: f64,
     /// Bisection steps per sign.
     pub steps: u32,
     /// Check points per sign.
     pub check_points: u32,
-    /// Bisection precision upper / 2^steps [rad].
+    /// Bisection precision upper / 2^steps.
     pub precision: f64,
-    /// Positive then negative offsets.
+    /// Positive then negative values.
     pub signs: Vec<SignMargin>,
-    /// Closed-loop runs made (distinct offsets; 0 is run once for both signs).
+    /// Closed-loop runs made (distinct values; 0 is run once for both signs).
     pub runs: usize,
     /// Every run, in the order made.
     pub probes: Vec<Probe>,
@@ -180,32 +240,41 @@ fn aux02_refused() -> SimError {
     )
 }
 
-/// Upper end of the bisection bracket for a case [rad]: the fast table's state bound on
-/// abs(q1 − q1,d), 4 δ_s (0.8 rad in CASE 2), clipped to the accepted offsets. An initial
-/// offset beyond it puts the first fast state outside the table's state box.
-pub fn bracket(robot: &Robot, case: u8) -> Result<f64, SimError> {
-    let model = LpvModel::derive(robot, spring_case(case)?, &LpvDesign::default())?;
-    Ok((FAST_STATE_BOUND[0] * model.deflection_unit).min(TORSION_OFFSET_RANGE.1))
+/// Upper end of the bisection bracket for a case. Torsion [rad]: the fast table's state bound
+/// on abs(q1 − q1,d), 4 δ_s (0.8 rad in CASE 2), clipped to the accepted offsets; an initial
+/// offset beyond it puts the first fast state outside the table's state box. Coupling [N·m]:
+/// K δ_s (1.805 N·m in CASE 2), the torque of the spring wound by the fast input's full unit
+/// δ_s; a constant torque above K δ_s r_max (r_max ≤ 1) cannot be held with the link on its path.
+pub fn bracket(robot: &Robot, case: u8, disturbance: Disturbance) -> Result<f64, SimError> {
+    let spring = spring_case(case)?;
+    let model = LpvModel::derive(robot, spring, &LpvDesign::default())?;
+    Ok(match disturbance {
+        Disturbance::Torsion => {
+            (FAST_STATE_BOUND[0] * model.deflection_unit).min(TORSION_OFFSET_RANGE.1)
+        }
+        Disturbance::Coupling => {
+            (spring.stiffness * model.deflection_unit).min(COUPLING_DISTURBANCE_RANGE.1)
+        }
+    })
 }
 
-/// One closed-loop run at `offset` as a [`Probe`]; a run that fails (divergence, a
+/// One closed-loop run at `value` as a [`Probe`]; a run that fails (divergence, a
 /// non-finite state) is a probe that did not finish, any other error is returned.
 fn probe(
     robot: &Robot,
     config: &MarginConfig,
     tables: &TableBytes,
-    offset: f64,
+    value: f64,
 ) -> Result<Probe, SimError> {
-    let run_config = RunConfig {
-        torsion_offset: offset,
-        ..RunConfig::new(config.controller, config.case)
-    };
+    let run_config = config
+        .disturbance
+        .apply(RunConfig::new(config.controller, config.case), value);
     match run(robot, &run_config, Some(tables)) {
         Ok((_, s)) => {
             let errors = s.slow_table.error + s.fast_table.error;
             let (slow_fallbacks, fast_fallbacks) = (s.slow_table.fallback, s.fast_table.fallback);
             Ok(Probe {
-                offset,
+                value,
                 passes: slow_fallbacks + fast_fallbacks + errors == 0,
                 finished: true,
                 slow_fallbacks,
@@ -222,8 +291,8 @@ fn probe(
             | SimError::NonFinite { .. }
             | SimError::NotPositiveDefinite
             | SimError::Evaluation(_)),
-        ) if offset != 0.0 => Ok(Probe {
-            offset,
+        ) if value != 0.0 => Ok(Probe {
+            value,
             passes: false,
             finished: false,
             slow_fallbacks: 0,
@@ -249,17 +318,17 @@ pub fn margin(
     if config.controller == ControllerKind::Aux02 {
         return Err(aux02_refused());
     }
-    let upper = bracket(robot, config.case)?;
-    // Runs by offset (bit pattern): 0 is shared by both signs.
+    let upper = bracket(robot, config.case, config.disturbance)?;
+    // Runs by value (bit pattern): 0 is shared by both signs.
     let mut seen: HashMap<u64, bool> = HashMap::new();
     let mut probes = Vec::new();
-    let mut eval = |offset: f64| -> Result<bool, SimError> {
-        let offset = if offset == 0.0 { 0.0 } else { offset };
-        if let Some(&p) = seen.get(&offset.to_bits()) {
+    let mut eval = |value: f64| -> Result<bool, SimError> {
+        let value = if value == 0.0 { 0.0 } else { value };
+        if let Some(&p) = seen.get(&value.to_bits()) {
             return Ok(p);
         }
-        let p = probe(robot, config, tables, offset)?;
-        seen.insert(offset.to_bits(), p.passes);
+        let p = probe(robot, config, tables, value)?;
+        seen.insert(value.to_bits(), p.passes);
         let passes = p.passes;
         probes.push(p);
         Ok(passes)
@@ -296,6 +365,8 @@ pub fn margin(
     Ok(MarginReport {
         controller: config.controller.label().to_string(),
         case: config.case,
+        disturbance: config.disturbance.label().to_string(),
+        unit: config.disturbance.unit().to_string(),
         tables: tables_dir.display().to_string(),
         upper,
         steps: config.steps,
@@ -325,18 +396,35 @@ pub fn margin_table(r: &MarginReport) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{} CASE {}, tables {}: initial joint-1 torsion with 0 fallbacks and the path finished",
-        r.controller, r.case, r.tables
+        "{} CASE {}, tables {}: largest {} with 0 fallbacks and the path finished",
+        r.controller,
+        r.case,
+        r.tables,
+        if r.disturbance == "torsion" {
+            "initial joint-1 torsion"
+        } else {
+            "extra coupling disturbance on joint 1"
+        }
     );
     let _ = writeln!(
         s,
-        "bisection on 0 ..= {} rad in {} steps (precision {:.3e} rad), {} check points below; {} runs in {:.1} s",
-        r.upper, r.steps, r.precision, r.check_points, r.runs, r.seconds
+        "bisection on 0 ..= {} {u} in {} steps (precision {:.3e} {u}), {} check points below; {} runs in {:.1} s",
+        r.upper,
+        r.steps,
+        r.precision,
+        r.check_points,
+        r.runs,
+        r.seconds,
+        u = r.unit
     );
     let _ = writeln!(
         s,
         "{:<5} {:>14} {:>14} {:>14} {:>8}  the run that fails",
-        "sign", "margin [rad]", "passes [rad]", "fails [rad]", "checks"
+        "sign",
+        format!("margin [{}]", r.unit),
+        format!("passes [{}]", r.unit),
+        format!("fails [{}]", r.unit),
+        "checks"
     );
     let show = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.4e}"));
     for m in &r.signs {
@@ -344,7 +432,7 @@ pub fn margin_table(r: &MarginReport) -> String {
         let failure = m
             .bisection
             .failing
-            .and_then(|x| r.probes.iter().find(|p| p.offset == m.sign * x))
+            .and_then(|x| r.probes.iter().find(|p| p.value == m.sign * x))
             .map_or("-".to_string(), describe_failure);
         let _ = writeln!(
             s,
@@ -359,8 +447,8 @@ pub fn margin_table(r: &MarginReport) -> String {
     if r.signs.iter().any(|m| m.bisection.failing.is_none()) {
         let _ = writeln!(
             s,
-            "(fails \"-\": the bracket's end {} rad passes, the margin is at least that)",
-            r.upper
+            "(fails \"-\": the bracket's end {} {} passes, the margin is at least that)",
+            r.upper, r.unit
         );
     }
     s.pop();

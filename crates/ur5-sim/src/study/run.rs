@@ -109,6 +109,10 @@ pub struct RunConfig {
     /// the path's spring reference q1,ref = q1,d(0) (`FlexiblePlant::state_with_torsion`).
     /// 0 (the default) is the paper's start on the path.
     pub torsion_offset: f64,
+    /// Extra coupling disturbance [N·m]: a constant torque on joint 1's link over the whole
+    /// run, besides the spring–damper and the arm's own coupling
+    /// (`FlexiblePlant::with_spring_joint_disturbance`). 0 (the default): none.
+    pub coupling_disturbance: f64,
 }
 
 /// Control periods a run accepts [s] (docs/ur5.md §11): from 0.1 ms (50 001 samples of the
@@ -125,6 +129,9 @@ pub const HOLD_RANGE: (f64, f64) = (0.0, 60.0);
 /// Initial joint-1 torsions a run accepts [rad]: beyond the CASE 2 fast table's state box
 /// (abs(q1 − q1,d) ≤ 4 δ_s = 0.8 rad) with some room; larger offsets only leave the tables.
 pub const TORSION_OFFSET_RANGE: (f64, f64) = (-1.0, 1.0);
+/// Extra coupling disturbances a run accepts [N·m] (the CASE 1 fast input reaches
+/// K δ_s = 150 N·m; CASE 2 0.2 K = 1.8 N·m).
+pub const COUPLING_DISTURBANCE_RANGE: (f64, f64) = (-200.0, 200.0);
 /// Largest number of control samples of one run (each recorded sample is about 0.5 kB).
 pub const MAX_SAMPLES: usize = 100_001;
 
@@ -171,6 +178,13 @@ impl RunConfig {
             "rad",
         )
         .map_err(SimError::Parameter)?;
+        check_range(
+            "coupling disturbance",
+            self.coupling_disturbance,
+            COUPLING_DISTURBANCE_RANGE,
+            "N·m",
+        )
+        .map_err(SimError::Parameter)?;
         let samples = self.samples();
         if samples > MAX_SAMPLES {
             return Err(SimError::Parameter(format!(
@@ -198,6 +212,7 @@ impl RunConfig {
             hold: 2.0,
             joint1_law: true,
             torsion_offset: 0.0,
+            coupling_disturbance: 0.0,
         }
     }
 }
@@ -260,6 +275,10 @@ pub struct Summary {
     /// `summary.json` only when it is not 0, so the default run's file is unchanged).
     #[serde(skip_serializing_if = "is_zero")]
     pub torsion_offset: f64,
+    /// Extra coupling disturbance of the run [N·m] ([`RunConfig::coupling_disturbance`];
+    /// written only when it is not 0).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub coupling_disturbance: f64,
     /// RMS of ‖p − p_d‖ over all samples [m].
     pub rms_position_error: f64,
     /// ‖p − p_d‖ at the end [m].
@@ -390,7 +409,8 @@ pub fn run(
     let started = std::time::Instant::now();
     config.validate()?;
     let spring = spring_case(config.case)?;
-    let plant = FlexiblePlant::new(robot.clone(), 0, spring, config.plant_step)?;
+    let plant = FlexiblePlant::new(robot.clone(), 0, spring, config.plant_step)?
+        .with_spring_joint_disturbance(config.coupling_disturbance)?;
     let path = JointPath::paper(robot, config.path_duration)?;
     let world = path.world_base();
     let design = LpvDesign {
@@ -569,6 +589,7 @@ pub fn run(
         controller: config.controller.label().to_string(),
         case: config.case,
         torsion_offset: config.torsion_offset,
+        coupling_disturbance: config.coupling_disturbance,
         rms_position_error: rms(&|s| s.position_error),
         final_position_error: samples.last().map_or(f64::NAN, |s| s.position_error),
         max_position_error: max(&|s| s.position_error),

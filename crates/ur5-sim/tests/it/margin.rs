@@ -6,8 +6,8 @@ use std::process::Command;
 
 use crate::common::{scratch, ur5};
 use ur5_sim::simulation::path::JointPath;
-use ur5_sim::simulation::plant::{FlexiblePlant, CASE_2};
-use ur5_sim::study::margin::{bisect, Boundary};
+use ur5_sim::simulation::plant::{FlexiblePlant, PlantInput, CASE_2};
+use ur5_sim::study::margin::{bisect, bracket, Boundary, Disturbance};
 use ur5_sim::study::run::{run, timeseries_csv, ControllerKind, RunConfig, TableBytes};
 use ur5_sim::SimError;
 
@@ -103,6 +103,95 @@ fn offset_zero_is_the_default_run() {
     assert_ne!(timeseries_csv(&a), timeseries_csv(&c));
     let json = serde_json::to_string(&sc).unwrap_or_else(|e| panic!("{e}"));
     assert!(json.contains("\"torsion_offset\":0.001"), "{json}");
+}
+
+#[test]
+fn the_coupling_disturbance_is_a_constant_torque_on_the_link_of_joint_1() {
+    let robot = ur5();
+    let plant =
+        FlexiblePlant::new(robot.clone(), 0, CASE_2, 1e-3).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(plant.spring_joint_disturbance(), 0.0);
+    assert!(plant
+        .clone()
+        .with_spring_joint_disturbance(f64::NAN)
+        .is_err());
+    let pushed = plant
+        .clone()
+        .with_spring_joint_disturbance(0.05)
+        .unwrap_or_else(|e| panic!("{e}"));
+    // At rest with the spring unloaded and the other joints' torques holding gravity, the
+    // link of joint 1 accelerates by d / m11 (joint 1 has no gravity load).
+    let q = vec![0.0, -1.2, 1.0, -0.5, 1.5, 0.0];
+    let state = plant
+        .state_with_torsion(&q, 0.0, 0.0)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let g = robot
+        .inverse_dynamics(&q, &[0.0; 6], &[0.0; 6])
+        .unwrap_or_else(|e| panic!("{e}"));
+    let input = PlantInput {
+        tau: g,
+        spring_ref: 0.0,
+    };
+    let x: Vec<f64> = state.q.iter().chain(&state.qd).copied().collect();
+    let at_rest = plant
+        .state_derivative(&x, &input)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let accel = pushed
+        .state_derivative(&x, &input)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let minv_d = robot
+        .forward_dynamics(&q, &[0.0; 6], &[0.05, 0.0, 0.0, 0.0, 0.0, 0.0])
+        .unwrap_or_else(|e| panic!("{e}"));
+    let free = robot
+        .forward_dynamics(&q, &[0.0; 6], &[0.0; 6])
+        .unwrap_or_else(|e| panic!("{e}"));
+    for i in 0..6 {
+        assert!(at_rest[6 + i].abs() < 1e-9, "{at_rest:?}");
+        let expected = minv_d[i] - free[i];
+        assert!((accel[6 + i] - expected).abs() < 1e-9, "{i}: {accel:?}");
+    }
+    assert!(accel[6] > 0.0);
+    // The same in the integrator: one step moves joint 1 forward, 0 leaves the state alone.
+    let mut a = state.clone();
+    let mut b = state.clone();
+    plant
+        .advance(&mut a, &input, 0.01)
+        .unwrap_or_else(|e| panic!("{e}"));
+    pushed
+        .advance(&mut b, &input, 0.01)
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(a.qd[0].abs() < 1e-9, "{:?}", a.qd);
+    assert!(b.qd[0] > 1e-4, "{:?}", b.qd);
+
+    // A run with aux02 (q1,ref = q1,d): at the end of a long hold the spring holds the
+    // torque, so the link rests deflected by d / K.
+    let config = RunConfig {
+        coupling_disturbance: 0.05,
+        hold: 12.0,
+        ..RunConfig::new(ControllerKind::Aux02, 2)
+    };
+    let (samples, summary) = run(&robot, &config, None).unwrap_or_else(|e| panic!("{e}"));
+    let last = samples.last().unwrap_or_else(|| panic!("no samples"));
+    let steady = 0.05 / CASE_2.stiffness;
+    assert!(
+        (last.deflection - steady).abs() < 1e-3 * steady,
+        "{} vs {steady}",
+        last.deflection
+    );
+    assert_eq!(summary.coupling_disturbance, 0.05);
+    let json = serde_json::to_string(&summary).unwrap_or_else(|e| panic!("{e}"));
+    assert!(json.contains("\"coupling_disturbance\":0.05"), "{json}");
+    assert!(!json.contains("torsion_offset"), "{json}");
+}
+
+#[test]
+fn brackets_are_the_fast_tables_state_bound_and_full_input_torque() {
+    let robot = ur5();
+    let b = |case, d| bracket(&robot, case, d).unwrap_or_else(|e| panic!("{e}"));
+    assert!((b(2, Disturbance::Torsion) - 0.8).abs() < 1e-15);
+    assert!((b(2, Disturbance::Coupling) - 0.2 * CASE_2.stiffness).abs() < 1e-12);
+    assert!((b(1, Disturbance::Torsion) - 4.0 * 150.0 / 1e11).abs() < 1e-20);
+    assert!((b(1, Disturbance::Coupling) - 150.0).abs() < 1e-9);
 }
 
 fn threshold(t: f64) -> impl FnMut(f64) -> Result<bool, ()> {
@@ -205,7 +294,7 @@ fn margin_command_writes_its_runs_and_refuses_bad_options() {
     let probes = r["probes"].as_array().unwrap_or_else(|| panic!("{r}"));
     assert_eq!(r["runs"].as_u64(), Some(probes.len() as u64));
     assert_eq!(probes.len(), 5, "{r}");
-    assert_eq!(probes[0]["offset"], 0.0);
+    assert_eq!(probes[0]["value"], 0.0);
     assert_eq!(probes[0]["passes"], true);
     for p in probes {
         let clean = p["finished"] == true
@@ -228,7 +317,7 @@ fn margin_command_writes_its_runs_and_refuses_bad_options() {
                 assert!(
                     probes
                         .iter()
-                        .any(|p| p["offset"] == sign * x && p["passes"] == passes),
+                        .any(|p| p["value"] == sign * x && p["passes"] == passes),
                     "{end} {x}: {r}"
                 );
             }
@@ -240,6 +329,17 @@ fn margin_command_writes_its_runs_and_refuses_bad_options() {
             "it runs on no table",
         ),
         (vec!["--controller", "aux16", "--case", "3"], "--case 3"),
+        (
+            vec![
+                "--controller",
+                "aux16",
+                "--case",
+                "2",
+                "--disturbance",
+                "wind",
+            ],
+            "--disturbance wind: the valid values are torsion and coupling",
+        ),
         (
             vec!["--controller", "aux16", "--case", "2", "--steps", "0"],
             "--steps 0",
