@@ -92,7 +92,7 @@ enum Command {
         /// Directory of the stored tables ur5_<controller>_{slow,fast_case<c>}.bin.
         #[arg(long, default_value = "tables")]
         tables: PathBuf,
-        /// Bisection steps per sign (precision: the bracket, 4 δ_s or K δ_s, over 2^STEPS),
+        /// Bisection steps per sign (precision: the bracket, 4 δ_s or 5 K δ_s, over 2^STEPS),
         /// 1 ..= 30.
         #[arg(long, default_value_t = ur5_sim::study::margin::DEFAULT_STEPS)]
         steps: u32,

@@ -243,8 +243,10 @@ fn aux02_refused() -> SimError {
 /// Upper end of the bisection bracket for a case. Torsion [rad]: the fast table's state bound
 /// on abs(q1 − q1,d), 4 δ_s (0.8 rad in CASE 2), clipped to the accepted offsets; an initial
 /// offset beyond it puts the first fast state outside the table's state box. Coupling [N·m]:
-/// K δ_s (1.805 N·m in CASE 2), the torque of the spring wound by the fast input's full unit
-/// δ_s; a constant torque above K δ_s r_max (r_max ≤ 1) cannot be held with the link on its path.
+/// 5 K δ_s (9.025 N·m in CASE 2), clipped to the accepted torques: a constant torque d is held
+/// at rest by the spring with q1,ref − q1 = −d/K, and with the fast input at most r_max δ_s
+/// (r_max ≤ 1) the deflection abs(q1 − q1,d) then settles at or above (d/K − δ_s), beyond the
+/// fast table's state bound 4 δ_s when d > 5 K δ_s.
 pub fn bracket(robot: &Robot, case: u8, disturbance: Disturbance) -> Result<f64, SimError> {
     let spring = spring_case(case)?;
     let model = LpvModel::derive(robot, spring, &LpvDesign::default())?;
@@ -253,7 +255,8 @@ pub fn bracket(robot: &Robot, case: u8, disturbance: Disturbance) -> Result<f64,
             (FAST_STATE_BOUND[0] * model.deflection_unit).min(TORSION_OFFSET_RANGE.1)
         }
         Disturbance::Coupling => {
-            (spring.stiffness * model.deflection_unit).min(COUPLING_DISTURBANCE_RANGE.1)
+            ((FAST_STATE_BOUND[0] + 1.0) * spring.stiffness * model.deflection_unit)
+                .min(COUPLING_DISTURBANCE_RANGE.1)
         }
     })
 }
@@ -426,7 +429,7 @@ pub fn margin_table(r: &MarginReport) -> String {
         format!("fails [{}]", r.unit),
         "checks"
     );
-    let show = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.4e}"));
+    let show = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.6e}"));
     for m in &r.signs {
         let passed = m.checks.iter().filter(|c| c.1).count();
         let failure = m
@@ -436,7 +439,7 @@ pub fn margin_table(r: &MarginReport) -> String {
             .map_or("-".to_string(), describe_failure);
         let _ = writeln!(
             s,
-            "{:<5} {:>14.4e} {:>14} {:>14} {:>8}  {failure}",
+            "{:<5} {:>14.6e} {:>14} {:>14} {:>8}  {failure}",
             if m.sign > 0.0 { "+" } else { "-" },
             m.margin,
             show(m.bisection.passing),

@@ -130,7 +130,7 @@ pub const HOLD_RANGE: (f64, f64) = (0.0, 60.0);
 /// (abs(q1 − q1,d) ≤ 4 δ_s = 0.8 rad) with some room; larger offsets only leave the tables.
 pub const TORSION_OFFSET_RANGE: (f64, f64) = (-1.0, 1.0);
 /// Extra coupling disturbances a run accepts [N·m] (the CASE 1 fast input reaches
-/// K δ_s = 150 N·m; CASE 2 0.2 K = 1.8 N·m).
+/// K δ_s = 150 N·m, CASE 2 0.2 K = 1.805 N·m; a margin study brackets 5 K δ_s).
 pub const COUPLING_DISTURBANCE_RANGE: (f64, f64) = (-200.0, 200.0);
 /// Largest number of control samples of one run (each recorded sample is about 0.5 kB).
 pub const MAX_SAMPLES: usize = 100_001;

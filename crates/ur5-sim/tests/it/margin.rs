@@ -189,9 +189,10 @@ fn brackets_are_the_fast_tables_state_bound_and_full_input_torque() {
     let robot = ur5();
     let b = |case, d| bracket(&robot, case, d).unwrap_or_else(|e| panic!("{e}"));
     assert!((b(2, Disturbance::Torsion) - 0.8).abs() < 1e-15);
-    assert!((b(2, Disturbance::Coupling) - 0.2 * CASE_2.stiffness).abs() < 1e-12);
+    assert!((b(2, Disturbance::Coupling) - 5.0 * 0.2 * CASE_2.stiffness).abs() < 1e-12);
     assert!((b(1, Disturbance::Torsion) - 4.0 * 150.0 / 1e11).abs() < 1e-20);
-    assert!((b(1, Disturbance::Coupling) - 150.0).abs() < 1e-9);
+    // 5 K δ_s = 750 N·m, clipped to the accepted 200 N·m.
+    assert_eq!(b(1, Disturbance::Coupling), 200.0);
 }
 
 fn threshold(t: f64) -> impl FnMut(f64) -> Result<bool, ()> {
