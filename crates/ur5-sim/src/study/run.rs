@@ -22,9 +22,7 @@ use crate::control::lpv::{LpvDesign, LpvModel};
 use crate::error::SimError;
 use crate::model::robot::Robot;
 use crate::simulation::path::JointPath;
-use crate::simulation::plant::{
-    FlexiblePlant, PlantInput, PlantState, SpringDamper, CASE_1, CASE_2,
-};
+use crate::simulation::plant::{FlexiblePlant, PlantInput, SpringDamper, CASE_1, CASE_2};
 
 /// The four controllers of the comparison.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -110,6 +108,15 @@ pub struct RunConfig {
     /// is the stored one). `false` for tables compiled from other specs on purpose, as the
     /// sweep's fast tables over N × Np; their shape, model, pieces and tree are still checked.
     pub pinned_specs: bool,
+    /// Initial joint-1 torsion [rad]: at t = 0 the link of joint 1 starts at
+    /// q1 = q1,d(0) − offset, at rest, so that the spring is wound by q1,ref − q1 = offset for
+    /// the path's spring reference q1,ref = q1,d(0) (`FlexiblePlant::state_with_torsion`).
+    /// 0 (the default) is the paper's start on the path.
+    pub torsion_offset: f64,
+    /// Extra coupling disturbance [N·m]: a constant torque on joint 1's link over the whole
+    /// run, besides the spring–damper and the arm's own coupling
+    /// (`FlexiblePlant::with_spring_joint_disturbance`). 0 (the default): none.
+    pub coupling_disturbance: f64,
 }
 
 /// Control periods a run accepts [s] (docs/ur5.md §11): from 0.1 ms (50 001 samples of the
@@ -123,6 +130,12 @@ pub const PLANT_STEP_RANGE: (f64, f64) = (1e-5, 1e-3);
 pub const PATH_DURATION_RANGE: (f64, f64) = (0.5, 60.0);
 /// Holds at the end point a run accepts [s].
 pub const HOLD_RANGE: (f64, f64) = (0.0, 60.0);
+/// Initial joint-1 torsions a run accepts [rad]: beyond the CASE 2 fast table's state box
+/// (abs(q1 − q1,d) ≤ 4 δ_s = 0.8 rad) with some room; larger offsets only leave the tables.
+pub const TORSION_OFFSET_RANGE: (f64, f64) = (-1.0, 1.0);
+/// Extra coupling disturbances a run accepts [N·m] (the CASE 1 fast input reaches
+/// K δ_s = 150 N·m, CASE 2 0.2 K = 1.805 N·m; a margin study brackets 5 K δ_s).
+pub const COUPLING_DISTURBANCE_RANGE: (f64, f64) = (-200.0, 200.0);
 /// Largest number of control samples of one run (each recorded sample is about 0.5 kB).
 pub const MAX_SAMPLES: usize = 100_001;
 
@@ -162,6 +175,20 @@ impl RunConfig {
         for (what, value, range) in checks {
             check_range(what, value, range, "s").map_err(SimError::Parameter)?;
         }
+        check_range(
+            "torsion offset",
+            self.torsion_offset,
+            TORSION_OFFSET_RANGE,
+            "rad",
+        )
+        .map_err(SimError::Parameter)?;
+        check_range(
+            "coupling disturbance",
+            self.coupling_disturbance,
+            COUPLING_DISTURBANCE_RANGE,
+            "N·m",
+        )
+        .map_err(SimError::Parameter)?;
         let samples = self.samples();
         if samples > MAX_SAMPLES {
             return Err(SimError::Parameter(format!(
@@ -189,6 +216,8 @@ impl RunConfig {
             hold: 2.0,
             joint1_law: true,
             pinned_specs: true,
+            torsion_offset: 0.0,
+            coupling_disturbance: 0.0,
         }
     }
 }
@@ -247,6 +276,14 @@ pub struct Summary {
     pub controller: String,
     /// Spring case.
     pub case: u8,
+    /// Initial joint-1 torsion of the run [rad] ([`RunConfig::torsion_offset`]; written to
+    /// `summary.json` only when it is not 0, so the default run's file is unchanged).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub torsion_offset: f64,
+    /// Extra coupling disturbance of the run [N·m] ([`RunConfig::coupling_disturbance`];
+    /// written only when it is not 0).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub coupling_disturbance: f64,
     /// RMS of ‖p − p_d‖ over all samples [m].
     pub rms_position_error: f64,
     /// ‖p − p_d‖ at the end [m].
@@ -280,6 +317,11 @@ pub struct Summary {
     pub dcsv: Option<crate::control::dcsv::Membership>,
     /// Wall-clock seconds of the run.
     pub seconds: f64,
+}
+
+/// `true` for ±0 (serde's skip test of [`Summary::torsion_offset`]).
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// Stored tables of an explicit controller: (slow, fast) bytes.
@@ -372,7 +414,8 @@ pub fn run(
     let started = std::time::Instant::now();
     config.validate()?;
     let spring = spring_case(config.case)?;
-    let plant = FlexiblePlant::new(robot.clone(), 0, spring, config.plant_step)?;
+    let plant = FlexiblePlant::new(robot.clone(), 0, spring, config.plant_step)?
+        .with_spring_joint_disturbance(config.coupling_disturbance)?;
     let path = JointPath::paper(robot, config.path_duration)?;
     let world = path.world_base();
     let design = LpvDesign {
@@ -436,11 +479,10 @@ pub fn run(
     };
     let dt = config.control_period;
     let steps = config.samples() - 1;
-    let n = robot.dof();
-    let mut state = PlantState {
-        q: path.at(robot, 0.0)?.q,
-        qd: vec![0.0; n],
-    };
+    // At rest on the path's start, joint 1's link turned back by the offset from the path's
+    // spring reference q1,d(0) (offset 0: exactly the path's start).
+    let start = path.at(robot, 0.0)?.q;
+    let mut state = plant.state_with_torsion(&start, start[0], config.torsion_offset)?;
     let mut samples = Vec::with_capacity(steps + 1);
     let (mut slow_sat, mut fast_sat) = (0, 0);
     let scheduler = crate::control::lpv::Scheduler::paper();
@@ -554,6 +596,8 @@ pub fn run(
     let summary = Summary {
         controller: config.controller.label().to_string(),
         case: config.case,
+        torsion_offset: config.torsion_offset,
+        coupling_disturbance: config.coupling_disturbance,
         rms_position_error: rms(&|s| s.position_error),
         final_position_error: samples.last().map_or(f64::NAN, |s| s.position_error),
         max_position_error: max(&|s| s.position_error),
