@@ -582,11 +582,7 @@ impl<'a> Ctx<'a> {
             let hint = self.rewrite(
                 node,
                 |t| {
-                    let inner = if t.starts_with('[') {
-                        t.to_string()
-                    } else {
-                        format!("[{t}]")
-                    };
+                    let inner = bracketed(t);
                     format!("; each vector in its own brackets: {key} = [ {inner}, … ]")
                 },
                 "; each vector in its own brackets: [ [a, b], … ]",
@@ -635,14 +631,7 @@ impl<'a> Ctx<'a> {
         if let Some(found) = single {
             let hint = self.rewrite(
                 node,
-                |t| {
-                    let inner = if t.starts_with('[') {
-                        t.to_string()
-                    } else {
-                        format!("[{t}]")
-                    };
-                    format!("; one face is written [{inner}]")
-                },
+                |t| format!("; one face is written [{}]", bracketed(t)),
                 "; one face is written [[i, j, …]]",
             );
             return Err(self.err(
@@ -719,6 +708,15 @@ fn join(path: &str, key: &str) -> String {
         key.to_string()
     } else {
         format!("{path}.{key}")
+    }
+}
+
+/// The source text `t` of a value in brackets (as it is when it already starts with one).
+fn bracketed(t: &str) -> String {
+    if t.starts_with('[') {
+        t.to_string()
+    } else {
+        format!("[{t}]")
     }
 }
 
