@@ -196,6 +196,19 @@ pub const COVERAGE_GAP_ROUND_OFF: f64 = 1e-3;
 /// count as coplanar (no flip).
 pub const APPROXIMATE_FLIP_COPLANAR: f64 = 1e-10;
 
+/// Approximate first stage: vertices of the feasible polygon closer than this × its diameter
+/// are one vertex (support LPs in different directions that meet the same vertex return it
+/// up to round-off).
+pub const APPROXIMATE_DUPLICATE_VERTEX: f64 = 1e-9;
+
+/// Approximate first stage: an edge flip is made only when the quadrilateral is convex by at
+/// least this sine at both ends of the new edge. A flip of a quad that is convex by round-off
+/// only (three of its vertices collinear) creates a triangle of zero area, whose excess LP then
+/// measures the chord between its end vertices at its middle vertex: a gap no new sample can
+/// remove, so the refinement stalls (seen with the UR5 fast CASE 2 table, whose samples near
+/// the origin and at the far vertex of the feasible polygon are collinear).
+pub const APPROXIMATE_FLIP_MIN_SINE: f64 = 1e-9;
+
 /// Smallest positive `[approximation] tolerance_rel`: the relative accuracy of the LP values
 /// the refinement and its certificate compare (below it a triangle can fail with a gap of 0).
 pub const APPROXIMATION_MIN_REL: f64 = 1e-9;

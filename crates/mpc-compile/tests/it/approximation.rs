@@ -118,6 +118,28 @@ fn row_screening_does_not_change_the_approximate_table() {
 }
 
 #[test]
+fn the_ur5_fast_table_on_its_large_feasible_set_builds_and_verifies() {
+    // The UR5 fast CASE 2 spec (control-invariant terminal set: a feasible polygon reaching
+    // (−4, 20), values from 2 to 450): two support directions meet one polygon vertex up to
+    // round-off, and worst points fall 1e-13 beyond boundary edges. Kept twice, the vertex made
+    // a zero-area triangle, and a worst point outside every triangle was not inserted: both
+    // stalled the refinement at a gap of 9.6 whatever the tolerance.
+    let text = approx(
+        &spec_text("ur5_aux16_fast_case2.toml"),
+        "tolerance_rel = 0.01\ntolerance_abs = 0.01",
+    );
+    let (problem, compiled, bytes) = certified_build(&text);
+    for a in &compiled.approximation {
+        assert!(
+            a.bound_abs <= a.tolerance_abs && a.bound_rel <= a.tolerance_rel,
+            "{a:?}"
+        );
+    }
+    let report = verify(&problem, &bytes, 300, 4).unwrap();
+    assert!(report.passed, "{report:?}");
+}
+
+#[test]
 fn pieces_are_approximated_one_by_one() {
     let base = spec_text("besselmann_lpv.toml");
     let text = approx(

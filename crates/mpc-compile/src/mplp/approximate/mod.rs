@@ -38,9 +38,10 @@ use crate::dense::dot_sequential as dot;
 use crate::geometry::{convex_hull, cross, diameter, HPolytope};
 use crate::lp::simplex::{solve_box_free, InequalityLp, SimplexOptions, SimplexOutcome};
 use crate::tolerances::{
-    APPROXIMATE_BARYCENTRIC_INSIDE, APPROXIMATE_FLIP_COPLANAR, APPROXIMATE_LAW_EXTENSION,
-    APPROXIMATE_ON_EDGE, APPROXIMATE_PARALLEL_ROWS, APPROXIMATE_POLYGON_GROWTH,
-    APPROXIMATE_ROW_START, APPROXIMATE_SOLVER_SLACK, APPROXIMATE_VERTEX_PULL, LP_BOX_BINDING,
+    APPROXIMATE_BARYCENTRIC_INSIDE, APPROXIMATE_DUPLICATE_VERTEX, APPROXIMATE_FLIP_COPLANAR,
+    APPROXIMATE_FLIP_MIN_SINE, APPROXIMATE_LAW_EXTENSION, APPROXIMATE_ON_EDGE,
+    APPROXIMATE_PARALLEL_ROWS, APPROXIMATE_POLYGON_GROWTH, APPROXIMATE_ROW_START,
+    APPROXIMATE_SOLVER_SLACK, APPROXIMATE_VERTEX_PULL, LP_BOX_BINDING,
 };
 
 mod merge;
@@ -727,12 +728,16 @@ fn feasible_polygon(lp: &mut Lp<'_>) -> Result<Vec<[f64; 2]>, ApproximationError
         };
         pts.push([x[0], x[1]]);
     }
-    let mut poly = convex_hull(&pts);
+    let hull = convex_hull(&pts);
+    let scale = diameter(&hull).max(1e-12); // guard: a point-like set still has a scale
+                                            // Two support directions often meet the same vertex, up to round-off: kept twice, the
+                                            // pair would make a triangle of zero area in the triangulation, whose excess no sample
+                                            // can remove.
+    let mut poly = without_near_duplicates(hull, APPROXIMATE_DUPLICATE_VERTEX * scale);
     if poly.len() < 3 {
         return Err(ApproximationError::EmptyFeasibleSet);
     }
-    let scale = diameter(&poly).max(1e-12); // guard: a point-like set still has a scale
-                                            // Edge (p, q) of a CCW polygon has outward normal (q_y − p_y, p_x − q_x).
+    // Edge (p, q) of a CCW polygon has outward normal (q_y − p_y, p_x − q_x).
     let mut i = 0;
     while i < poly.len() {
         let (p, q) = (poly[i], poly[(i + 1) % poly.len()]);
@@ -742,13 +747,38 @@ fn feasible_polygon(lp: &mut Lp<'_>) -> Result<Vec<[f64; 2]>, ApproximationError
             .support(&n)?
             .ok_or(ApproximationError::EmptyFeasibleSet)?;
         let beyond = n[0] * x[0] + n[1] * x[1] - (n[0] * p[0] + n[1] * p[1]);
-        if beyond > APPROXIMATE_POLYGON_GROWTH * scale && poly.len() < 10_000 {
+        let new_vertex = [x[0], x[1]];
+        let apart = |a: [f64; 2]| {
+            (a[0] - new_vertex[0]).hypot(a[1] - new_vertex[1])
+                > APPROXIMATE_DUPLICATE_VERTEX * scale
+        };
+        if beyond > APPROXIMATE_POLYGON_GROWTH * scale
+            && apart(p)
+            && apart(q)
+            && poly.len() < 10_000
+        {
             poly.insert(i + 1, [x[0], x[1]]);
         } else {
             i += 1;
         }
     }
     Ok(poly)
+}
+
+/// The polygon without the vertices that lie within `tol` of the previous kept one (and of the
+/// first, for the last).
+fn without_near_duplicates(poly: Vec<[f64; 2]>, tol: f64) -> Vec<[f64; 2]> {
+    let near = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]) <= tol;
+    let mut out: Vec<[f64; 2]> = Vec::with_capacity(poly.len());
+    for q in poly {
+        if out.last().is_none_or(|&last| !near(last, q)) {
+            out.push(q);
+        }
+    }
+    while out.len() > 1 && near(out[0], out[out.len() - 1]) {
+        out.pop();
+    }
+    out
 }
 
 /// A triangulation of the samples (CCW triangles) with its directed-edge index.
@@ -813,8 +843,13 @@ impl Triangulation {
                 .find(|&&k| k != a && k != b)
                 .expect("third vertex");
             let (pa, pb, pc, pd) = (self.x[a], self.x[b], self.x[c], self.x[d]);
-            // The flip to (c, d) is possible only if the quad a, d, b, c is strictly convex.
-            if cross(pc, pd, pa) <= 0.0 || cross(pd, pc, pb) <= 0.0 {
+            // The flip to (c, d) is possible only if the quad a, d, b, c is strictly convex,
+            // by more than round-off (else a new triangle has zero area).
+            let convex = |o: [f64; 2], p: [f64; 2], q: [f64; 2]| {
+                let len = |u: [f64; 2]| (u[0] - o[0]).hypot(u[1] - o[1]);
+                cross(o, p, q) > APPROXIMATE_FLIP_MIN_SINE * len(p) * len(q)
+            };
+            if !convex(pc, pd, pa) || !convex(pd, pc, pb) {
                 continue;
             }
             let plane = self.plane_at(tri1, pd);
@@ -838,8 +873,13 @@ impl Triangulation {
     /// Inserts sample `k` (already pushed) into the triangle containing it.
     fn insert(&mut self, k: usize, scale: f64) -> bool {
         let p = self.x[k];
-        let Some((id, t, bary)) = self.tris.iter().enumerate().find_map(|(id, t)| {
-            let t = (*t)?;
+        // The triangle that contains p most clearly (largest smallest barycentric coordinate).
+        // A worst point on a boundary edge can lie outside by round-off (1e-13 beyond the
+        // edge, more than APPROXIMATE_BARYCENTRIC_INSIDE in a long thin triangle): within
+        // APPROXIMATE_ON_EDGE it is inserted on that edge.
+        let mut best: Option<(usize, [usize; 3], [f64; 3], f64)> = None;
+        for (id, t) in self.tris.iter().enumerate() {
+            let Some(t) = *t else { continue };
             let (a, b, c) = (self.x[t[0]], self.x[t[1]], self.x[t[2]]);
             let area = cross(a, b, c);
             let l = [
@@ -847,10 +887,16 @@ impl Triangulation {
                 cross(a, p, c) / area,
                 cross(a, b, p) / area,
             ];
-            l.iter()
-                .all(|&v| v >= -APPROXIMATE_BARYCENTRIC_INSIDE)
-                .then_some((id, t, l))
-        }) else {
+            let worst = l.iter().copied().fold(f64::INFINITY, f64::min);
+            if worst >= -APPROXIMATE_BARYCENTRIC_INSIDE {
+                best = Some((id, t, l, worst));
+                break;
+            }
+            if worst >= -APPROXIMATE_ON_EDGE && best.is_none_or(|b| worst > b.3) {
+                best = Some((id, t, l, worst));
+            }
+        }
+        let Some((id, t, bary, _)) = best else {
             return false;
         };
         let too_close = t.iter().any(|&v| {
