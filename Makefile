@@ -121,7 +121,7 @@ demo:
 	$(CARGO) build --release -p mpc-compile -p ur5-sim
 	bash scripts/demo.sh
 
-## N × Np sweep of the UR5 CASE 2 fast table (compiles 8 tables and runs each, 72 s as measured
+## N × Np sweep of the UR5 CASE 2 fast table (compiles 8 tables and runs each, 48 s as measured
 ## in docs/ur5.md §13; not in `test`).
 sweep:
 	$(CARGO) build --release -p mpc-compile -p ur5-sim
