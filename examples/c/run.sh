@@ -88,7 +88,7 @@ check() {
   # Exit 1 when a line is an error (theta off the simplex): those lines are compared too.
   "$MPC" eval "$table" --batch "$dir/points.jsonl" >"$dir/eval.jsonl" 2>/dev/null || true
   # Both answers as "ok REGION U…", "outside" or "error".
-  sed -E -e 's/^\{"status":"ok",("piece":[0-9]+,)?"region":([0-9]+),"law":[0-9]+,"u":\[([^]]*)\].*$/ok \2 \3/' \
+  sed -E -e 's/^\{"status":"ok",("piece":[0-9]+,)?"region":([0-9]+),"law":[0-9]+,("zhat":\[[^]]*\],)?"u":\[([^]]*)\].*$/ok \2 \4/' \
     -e 's/^\{"status":"outside".*$/outside/' -e 's/^\{"status":"error".*$/error/' \
     -e 's/,/ /g' "$dir/eval.jsonl" >"$dir/eval.txt"
   awk '{ if ($1 == 0) { $1 = "ok"; print } else if ($1 == 1) print "outside";
@@ -113,4 +113,4 @@ check() {
 }
 
 check besselmann_lpv -10 8 simplex 2000
-check ur5_aux16_fast_case2 -0.3 0.3 edges 2000
+check ur5_aux16_fast_case2 -2 2 edges 2000
