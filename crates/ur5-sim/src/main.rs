@@ -100,8 +100,8 @@ enum Command {
         #[arg(long, default_value_t = ur5_sim::study::margin::DEFAULT_CHECK_POINTS)]
         check_points: u32,
     },
-    /// The six runs (3 controllers × 2 cases): DIR/summary.json, fig5 and fig6 (.png,
-    /// .svg), per-run time series, and a summary table on stdout.
+    /// The eight runs (aux02, aux16, aux16n, aux16w × 2 cases): DIR/summary.json, fig5 and
+    /// fig6 (.png, .svg), per-run time series, and a summary table on stdout.
     Compare {
         /// Output directory (created).
         #[arg(long)]
@@ -112,7 +112,7 @@ enum Command {
     },
     /// CASE 2 fast table over N ∈ {2, 3} × Np ∈ {0, 1, 2, 5}: compiles each spec with
     /// mpc-compile, runs the aux16 loop with it; DIR/sweep.json, DIR/sweep.png/.svg and a
-    /// table on stdout (about a minute).
+    /// table on stdout (about 50 s).
     Sweep {
         /// Output directory (created).
         #[arg(long)]
