@@ -148,19 +148,29 @@ pub(crate) fn norm_of(norm: Norm, m: &[Vec<f64>], x: &[f64], x_ref: &[f64]) -> f
     }
 }
 
-/// `Σ_j θ_j (A_j z + B_j u + f_j)`.
-pub(crate) fn affine_successor(problem: &Problem, z: &[f64], u: &[f64], theta: &[f64]) -> Vec<f64> {
+/// `Σ_j θ_j (A_j z + B_j u + E_j v + f_j)`: the spec's model (`v` empty: no disturbance).
+pub fn successor(problem: &Problem, z: &[f64], u: &[f64], v: &[f64], theta: &[f64]) -> Vec<f64> {
     let mut out = vec![0.0; problem.nz];
     for (j, &t) in theta.iter().enumerate() {
         for (i, o) in out.iter_mut().enumerate() {
-            *o += t * (dot(&problem.a[j][i], z) + dot(&problem.b[j][i], u) + problem.f[j][i]);
+            let e = if v.is_empty() {
+                0.0
+            } else {
+                dot(&problem.e[j][i], v)
+            };
+            *o += t * (dot(&problem.a[j][i], z) + dot(&problem.b[j][i], u) + e + problem.f[j][i]);
         }
     }
     out
 }
 
+/// `Σ_j θ_j (A_j z + B_j u + f_j)`.
+pub(crate) fn affine_successor(problem: &Problem, z: &[f64], u: &[f64], theta: &[f64]) -> Vec<f64> {
+    successor(problem, z, u, &[], theta)
+}
+
 /// `max(0, max_i a_i·x − b_i)`.
-fn violation(a: &[Vec<f64>], b: &[f64], x: &[f64]) -> f64 {
+pub(crate) fn violation(a: &[Vec<f64>], b: &[f64], x: &[f64]) -> f64 {
     a.iter()
         .zip(b)
         .map(|(r, bi)| dot(r, x) - bi)

@@ -19,8 +19,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::closed_loop::{draw_sequence, norm_of, ThetaDistribution};
-use crate::dense::dot;
+pub use crate::closed_loop::successor;
+use crate::closed_loop::{draw_sequence, norm_of, violation, ThetaDistribution};
 use crate::lp::reference::{solve_lp, LpOutcome};
 use crate::spec::Problem;
 use crate::tolerances::VERIFY_VIOLATION;
@@ -195,35 +195,12 @@ pub enum SimulationError {
     },
 }
 
-/// `Σ_j θ_j (A_j z + B_j u + E_j v + f_j)` (`v` empty when nv = 0).
-pub fn successor(problem: &Problem, z: &[f64], u: &[f64], v: &[f64], theta: &[f64]) -> Vec<f64> {
-    let mut out = vec![0.0; problem.nz];
-    for (j, &t) in theta.iter().enumerate() {
-        for (i, o) in out.iter_mut().enumerate() {
-            let e = if problem.nv > 0 {
-                dot(&problem.e[j][i], v)
-            } else {
-                0.0
-            };
-            *o += t * (dot(&problem.a[j][i], z) + dot(&problem.b[j][i], u) + e + problem.f[j][i]);
-        }
-    }
-    out
-}
-
-fn violation_of(a: &[Vec<f64>], b: &[f64], x: &[f64]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(r, bi)| dot(r, x) - bi)
-        .fold(0.0, f64::max)
-}
-
 /// `u` projected onto the input set U of `problem`: for a box U (every row ±e_i) each entry
 /// clamped to its bounds (the Euclidean projection); otherwise the point of U nearest to `u`
 /// in the ∞-norm (one LP). A `u` in U is returned unchanged.
 pub fn project_onto_input_set(problem: &Problem, u: &[f64]) -> Result<Vec<f64>, String> {
     let set = &problem.input_set;
-    if violation_of(&set.a, &set.b, u) == 0.0 {
+    if violation(&set.a, &set.b, u) == 0.0 {
         return Ok(u.to_vec());
     }
     let nu = u.len();
@@ -510,7 +487,7 @@ pub fn simulate(
     let mut total_cost = 0.0;
     let mut ended = false;
     for (k, theta) in thetas.iter().enumerate() {
-        let state_violation = violation_of(&state.a, &state.b, &z);
+        let state_violation = violation(&state.a, &state.b, &z);
         let mut u = vec![0.0; problem.nu];
         let answer = if opts.fallback {
             table.evaluate_with_fallback(&z, theta, &mut u)
@@ -573,7 +550,7 @@ pub fn simulate(
         }
     }
     if !ended {
-        let state_violation = violation_of(&state.a, &state.b, &z);
+        let state_violation = violation(&state.a, &state.b, &z);
         steps.push(Step {
             k: thetas.len(),
             z: z.clone(),
@@ -601,7 +578,7 @@ pub fn simulate(
         outside: count(StepStatus::Outside),
         infeasible: count(StepStatus::Infeasible),
         fallback_used: steps.iter().filter(|r| r.fallback).count(),
-        terminal_violation: violation_of(&terminal.a, &terminal.b, last),
+        terminal_violation: violation(&terminal.a, &terminal.b, last),
         steps,
     })
 }
