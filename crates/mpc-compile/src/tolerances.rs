@@ -297,6 +297,18 @@ pub const TABLE_TREE_MARGIN_F32: f64 = 1e-5;
 /// point of a region is found in it by the `f32` evaluation.
 pub const TABLE_REGION_MEMBERSHIP_F32: f64 = 1e-5;
 
+/// A region row counts as active at a vertex when its residual there is at most this (rows
+/// of unit norm; the vertices are computed from the rows, so their residual is round-off).
+/// Also the pivot floor of the vertex's system of active rows, and the least norm of a
+/// sum of unit normals that gives a cap direction ([`crate::dp::caps`]).
+pub const TABLE_CAP_ACTIVE_ROW: f64 = 1e-9;
+
+/// A vertex of an `f32` table's region gets a cap ([`crate::dp::caps`]) when a unit slop on
+/// its active rows moves it by more than this (∞-norm; a right angle in two dimensions
+/// moves it by one, a 60° one by 1.7): below that the enlarged tip stays within twice the
+/// slop.
+pub const TABLE_CAP_AMPLIFICATION: f64 = 8.0;
+
 /// Scheduling tolerance stored in an `f32` table
 /// (`mpc_runtime::format::MIN_SCHEDULING_TOLERANCE_F32`): λ = L θ in `f32` errs by a few 1e-8.
 pub const TABLE_SCHEDULING_F32: f64 = 1e-6;

@@ -91,6 +91,16 @@ pub fn run(
                 r.measured_cost_excess,
                 r.certified.cost_excess
             );
+            outln!(
+                "f32 rounding, certified from the spec and the stored numbers (the table's own section says): violation {:.3e} ({:.3e}, limit {:.1e}), cost excess {:.3e} ({:.3e}), input {:.3e} ({:.3e})",
+                r.certified.violation,
+                r.claimed.violation,
+                r.limit,
+                r.certified.cost_excess,
+                r.claimed.cost_excess,
+                r.certified.input,
+                r.claimed.input
+            );
         }
         outln!(
             "cost of the applied law above the optimum: at most {:.3e} (absolute), {:.3e} (relative, where J* > 0)",

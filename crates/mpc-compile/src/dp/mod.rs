@@ -16,6 +16,7 @@
 //! `controller` (the first stage's solution as a controller); [`compile`] is here.
 
 mod backward;
+pub mod caps;
 pub mod checkpoint;
 mod controller;
 mod error;
@@ -174,12 +175,13 @@ pub fn compile(
     let (controller, rounding) = match problem.precision {
         mpc_runtime::Precision::F64 => (controller, Vec::new()),
         mpc_runtime::Precision::F32 => {
+            let controller = caps::with_vertex_caps(&controller).map_err(CompileError::Rounding)?;
             let rounded = controller.rounded_to_f32();
             let records = rounding::rounding_certificate(
                 problem,
                 &pass.next.feasible,
                 &pass.pieces,
-                &controller,
+                rounding::ExactLaw::Known(&controller),
                 &rounded,
             )
             .map_err(CompileError::Rounding)?;

@@ -6,24 +6,27 @@
 //! The bounds follow the standard model of floating-point arithmetic (every `f32` operation
 //! is exact times `1 + δ`, `|δ| ≤ u = 2⁻²⁴`; a sum of n products errs by at most
 //! `γ_n = n u / (1 − n u)` times the sum of magnitudes), with magnitudes bounded over each
-//! region's box. The runtime accepts ẑ in region r when every rounded row satisfies
-//! `H_i ẑ − k_i ≤ τ` in `f32`; the true ẑ then satisfies the exact rows within `τ''`
-//! (τ, the `f32` round-off of the test and the error of ẑ), so the law of r is applied up to a
-//! distance `ε_r` outside r: the largest ∞-distance from a vertex of the enlarged region to r
-//! (one LP per vertex; the distance is convex, so its maximum is at a vertex).
+//! region's enlarged box. The computed ẑ̃ is within `dz` of the true ẑ. The runtime accepts
+//! ẑ̃ in region r when every rounded row satisfies `H_i ẑ̃ − k_i ≤ τ` in `f32`; the exact rows
+//! then hold within the slop `τ + (u + γ_{nz+1})·|row magnitude|`, so the law of r is
+//! applied on the region enlarged by that slop (its sharp vertices capped,
+//! [`super::caps`]). Everything is convex in ẑ̃ on that polytope, so its vertices `v`, each
+//! with its ∞-nearest point `p` of r and `d = v − p`, bound it:
 //!
-//! * input: `δ_u = |u_f32 − u_r(ẑ, λ)|∞`, from the error of ẑ and λ and of the law's sums;
-//! * violation: the input rows and the successor rows `X_1` are affine in (ẑ, u), so the
-//!   rounded input violates them by at most `C_z ε_r + C_u (‖F‖ ε_r + δ_u)` beyond what the
-//!   exact law does inside r (`C` the rows' 1-norms, over the vertex systems);
-//! * cost: the first-stage cost with the inputs fixed, `V(ẑ, u)`, is convex polyhedral, so
-//!   `V(x + Δ) ≤ V(x) + V∞(Δ)` with `V∞` its recession function, whose maxima over unit boxes
-//!   `L_z`, `L_u` are LPs (over the cost rows: the constraint rows are bounded above). With
-//!   `L_J` the largest 1-norm of the stored value gradients (the Lipschitz constant of J* on
-//!   its domain for an exact table; for an approximate table that of the stored upper bound,
-//!   an assumption), the excess is at most `L_u (δ_α + ‖F‖ ε_r) + (L_z + L_J) ε_r`.
+//! * input: `|u_f32 − u_r(ẑ, λ)|∞` from the law's storage and sums, λ's error, and `‖F‖ dz`;
+//! * violation: per constraint row (input rows, successor rows of `X_1` over the vertex
+//!   systems and disturbance vertices), the smaller of its increment from `p` (where the
+//!   exact law is feasible for every λ) and its value at `v` over every convex combination
+//!   ([`beyond_region`]), plus the law's evaluation error and the row's ẑ term times `dz`;
+//! * cost: `V(p + d, u(p + d)) ≤ V(p, u(p)) + V∞(d, F d)` with `V∞` the recession function
+//!   of the first-stage cost with the inputs fixed (LPs over its cost rows at the unit
+//!   directions, combined by sublinearity), and `J(p) ≤ J(p + d) − a·d` with `a` the
+//!   region's value gradient, plus `L_u` times the law's error and `(L_z + L_J)·dz`, with
+//!   `L_J` the largest 1-norm of the stored value gradients (for an approximate table those
+//!   of the stored upper bound J̃: an assumption, not proven).
 
-use crate::controller::{ControllerPiece, ScheduledController};
+use crate::controller::{AffineLaw, ControllerPiece, ScheduledController};
+use crate::dense::dot;
 use crate::geometry::HPolytope;
 use crate::lp::simplex::{solve_boxed, SimplexOptions, SimplexOutcome};
 use crate::spec::Problem;
@@ -43,15 +46,37 @@ fn gamma(n: usize) -> f64 {
     nu / (1.0 - nu)
 }
 
-/// The rounding record of every piece; `exact` and `rounded` are the same controller before
-/// and after [`ScheduledController::rounded_to_f32`].
+/// What the certificate knows of the law before rounding.
+#[derive(Clone, Copy, Debug)]
+pub enum ExactLaw<'a> {
+    /// The controller before [`ScheduledController::rounded_to_f32`] (the build).
+    Known(&'a ScheduledController),
+    /// Only that each stored number is the nearest `f32` to the exact one, so within
+    /// `u/(1 − u)` of it relatively (`verify`, which has the stored table and the spec).
+    RoundedToNearest,
+}
+
+/// The rounding record of every piece of `rounded`, an `f32` controller whose first-stage
+/// LPs are `firsts`.
 pub fn rounding_certificate(
     problem: &Problem,
     x1: &HPolytope,
     firsts: &[FirstStage],
-    exact: &ScheduledController,
+    exact: ExactLaw<'_>,
     rounded: &ScheduledController,
 ) -> Result<Vec<RoundingRecord>, String> {
+    let known = matches!(exact, ExactLaw::Known(_));
+    let exact = match exact {
+        ExactLaw::Known(c) => c,
+        ExactLaw::RoundedToNearest => rounded,
+    };
+    if exact.pieces.len() != firsts.len() || rounded.pieces.len() != firsts.len() {
+        return Err(format!(
+            "{} pieces in the controller, {} first stages",
+            rounded.pieces.len(),
+            firsts.len()
+        ));
+    }
     let state = HPolytope::new(problem.state_set.a.clone(), problem.state_set.b.clone());
     let (lo, hi) = state
         .normalized()
@@ -90,6 +115,7 @@ pub fn rounding_certificate(
         }
     }
     let c_u = c_u_input.max(c_u_succ);
+    let rows = ConstraintRows::new(problem, x1);
     let mut records = Vec::with_capacity(firsts.len());
     for (p, first) in firsts.iter().enumerate() {
         let (ex, ro) = (&exact.pieces[p], &rounded.pieces[p]);
@@ -100,7 +126,9 @@ pub fn rounding_certificate(
             .fold(0.0, f64::max);
         let d = problem.input_degree;
         let dl = gamma(2 * nt + 4) * l_max.max(1.0) * 2.0;
-        let (l_z, l_u) = recession_constants(first)?;
+        let recession = Recession::of(first)?;
+        // The Lipschitz constant of the value on the piece (∞-norm steps): the largest
+        // 1-norm of a stored value gradient (of J̃ for an approximate table).
         let l_j = ex
             .controller
             .regions
@@ -108,17 +136,40 @@ pub fn rounding_certificate(
             .filter_map(|r| r.value.as_ref())
             .map(|(a, _)| a.iter().map(|x| x.abs()).sum::<f64>())
             .fold(0.0, f64::max);
-        let tau = rounded.region_tolerance;
+        let model = Model {
+            tau: rounded.region_tolerance,
+            dz,
+            dl,
+            degree: d,
+            known,
+        };
         let mut rec = RoundingRecord {
             zhat: dz,
             ..RoundingRecord::default()
         };
         for (r, region) in ex.controller.regions.iter().enumerate() {
-            let bound = region_bound(ex, ro, r, tau, dz, dl, d)?;
-            let input = bound.delta_alpha * 1.001 + bound.weighting;
-            let violation = (c_z + c_u * bound.f_norm) * bound.epsilon + c_u * input;
-            let cost = l_u * (bound.delta_alpha + bound.f_norm * bound.epsilon)
-                + (l_z + l_j) * bound.epsilon;
+            let bound = region_bound(ex, ro, r, &model)?;
+            // Against the exact law at the exact ẑ (what the record reports), and at the
+            // computed ẑ (what the regions and the law are evaluated at).
+            let input = (bound.delta_law + bound.f_norm * dz) * 1.001 + bound.weighting;
+            let input_at_computed = bound.delta_law * 1.001 + bound.weighting;
+            let law = &ex.controller.laws[region.law];
+            let Some((value_gradient, _)) = region.value.as_ref() else {
+                return Err(format!(
+                    "piece {p} region {r}: no stored value (the cost bound needs its gradient)"
+                ));
+            };
+            let mut violation: f64 = 0.0;
+            let mut cost: f64 = 0.0;
+            for (vertex, dir) in &bound.directions {
+                let (v, c) = beyond_region(vertex, dir, law, &rows, &recession, value_gradient);
+                violation = violation.max(v);
+                cost = cost.max(c);
+            }
+            // The true ẑ is within dz of the computed one: the successor moves with it, the
+            // cost by its recession function and the value by its Lipschitz constant.
+            let violation = violation + c_u * input_at_computed + c_z * dz;
+            let cost = cost + recession.l_u * bound.delta_law + (recession.l_z + l_j) * dz;
             if !(violation.is_finite() && cost.is_finite()) {
                 return Err(format!(
                     "piece {p} region {r}: the rounding bounds are not finite (rows {})",
@@ -134,14 +185,154 @@ pub fn rounding_certificate(
     Ok(records)
 }
 
+/// The constraint rows of the first step: the input rows `G u ≤ h` and the successor rows
+/// `H1 (ẑ + B(θ) u + E(θ) w) ≤ k1` of `X_1`, with `H1 B_j` per vertex system and the
+/// largest disturbance term `max_{j, w} H1 E_j w` over the vertex systems and the
+/// disturbance vertices.
+struct ConstraintRows {
+    input: Vec<(Vec<f64>, f64)>,
+    successor: Vec<SuccessorRow>,
+}
+
+struct SuccessorRow {
+    h: Vec<f64>,
+    k: f64,
+    hb: Vec<Vec<f64>>,
+    disturbance: f64,
+}
+
+impl ConstraintRows {
+    fn new(problem: &Problem, x1: &HPolytope) -> ConstraintRows {
+        let (nz, nu) = (problem.nz, problem.nu);
+        let input = problem
+            .input_set
+            .a
+            .iter()
+            .cloned()
+            .zip(problem.input_set.b.iter().copied())
+            .collect();
+        let successor =
+            x1.a.iter()
+                .zip(&x1.b)
+                .map(|(h, &k)| {
+                    let hb = problem
+                        .b
+                        .iter()
+                        .map(|b| {
+                            (0..nu)
+                                .map(|c| (0..nz).map(|i| h[i] * b[i][c]).sum())
+                                .collect()
+                        })
+                        .collect();
+                    let disturbance = if problem.nv == 0 {
+                        0.0
+                    } else {
+                        problem
+                            .e
+                            .iter()
+                            .flat_map(|e| {
+                                problem.disturbance_vertices.iter().map(move |w| {
+                                    (0..nz).map(|i| h[i] * dot(&e[i], w)).sum::<f64>()
+                                })
+                            })
+                            .fold(f64::NEG_INFINITY, f64::max)
+                            .max(0.0)
+                    };
+                    SuccessorRow {
+                        h: h.clone(),
+                        k,
+                        hb,
+                        disturbance,
+                    }
+                })
+                .collect();
+        ConstraintRows { input, successor }
+    }
+}
+
+/// What applying the exact law of a region at `vertex = p + dir` (`p` a point of the
+/// region) can do: the largest violation of a constraint row, and the first-stage cost
+/// beyond the region's value.
+///
+/// Each row is bounded twice, and the smaller bound is taken:
+/// * by its increment from `p`, where the law is feasible for every λ: `H d + H B Δu` with
+///   `|Δu_k| = |Σ_α λ^α (F_α d)_k| ≤ max_α |(F_α d)_k|` (the weights λ^α are nonnegative
+///   with sum at most one);
+/// * by its value at the vertex over every convex combination: `G u − h ≤ max(−h, max_α
+///   G u_α − h)`, `H B(θ) u ≤ max(0, max_{j, α} H B_j u_α)` (θ_j λ^α are such weights too).
+///
+/// The cost: `V(p + d, u(p + d)) − V(p, u(p)) ≤ V∞(d, F d)` and `J(p) − J(p + d) ≤ −a·d`
+/// for the value gradient `a` of the region, a subgradient of the convex J at its points.
+fn beyond_region(
+    vertex: &[f64],
+    dir: &[f64],
+    law: &AffineLaw,
+    rows: &ConstraintRows,
+    recession: &Recession,
+    value_gradient: &[f64],
+) -> (f64, f64) {
+    let nz = dir.len();
+    let n_u = law.g.len();
+    let nu = rows.input.first().map_or(1, |(g, _)| g.len()).max(1);
+    let m = n_u / nu;
+    let f_row = |j: usize| &law.f[j * nz..(j + 1) * nz];
+    let du: Vec<f64> = (0..n_u).map(|j| dot(f_row(j), dir)).collect();
+    let u_alpha: Vec<Vec<f64>> = (0..m)
+        .map(|a| {
+            (0..nu)
+                .map(|c| dot(f_row(a * nu + c), vertex) + law.g[a * nu + c])
+                .collect()
+        })
+        .collect();
+    let worst: Vec<f64> = (0..nu)
+        .map(|c| (0..m).fold(0.0, |w: f64, a| w.max(du[a * nu + c].abs())))
+        .collect();
+    let spread = |g: &[f64]| -> f64 { g.iter().zip(&worst).map(|(x, w)| x.abs() * w).sum() };
+    let input = rows.input.iter().map(|(g, h)| {
+        let at_vertex = u_alpha.iter().fold(-h, |v, u| v.max(dot(g, u) - h));
+        spread(g).min(at_vertex)
+    });
+    let successor = rows.successor.iter().map(|row| {
+        let increment = dot(&row.h, dir) + row.hb.iter().map(|g| spread(g)).fold(0.0, f64::max);
+        let pushed = row
+            .hb
+            .iter()
+            .flat_map(|g| u_alpha.iter().map(move |u| dot(g, u)))
+            .fold(0.0, f64::max);
+        let at_vertex = dot(&row.h, vertex) + pushed + row.disturbance - row.k;
+        increment.min(at_vertex)
+    });
+    let violation = input.chain(successor).fold(0.0, f64::max);
+    let cost = recession.along(dir, &du) - dot(value_gradient, dir);
+    (violation, cost.max(0.0))
+}
+
+/// The rounding model of a piece.
+#[derive(Clone, Copy)]
+struct Model {
+    /// Region tolerance of the table.
+    tau: f64,
+    /// Bound on the error of ẑ.
+    dz: f64,
+    /// Bound on the error of λ.
+    dl: f64,
+    /// Input degree.
+    degree: usize,
+    /// The law before rounding is known ([`ExactLaw::Known`]).
+    known: bool,
+}
+
 /// What one region contributes.
 struct RegionBound {
-    /// Largest distance from a point the runtime accepts into the region to the region.
-    epsilon: f64,
+    /// Every vertex `v` of the region enlarged by the membership slop, with `v − p` for `p`
+    /// its ∞-nearest point of the region: the runtime applies the region's law within the
+    /// hull of these vertices.
+    directions: Vec<(Vec<f64>, Vec<f64>)>,
     /// Largest `max_α ‖F_α‖∞` (row sums).
     f_norm: f64,
-    /// Largest error of one monomial's input `F_α ẑ + g_α` (ẑ error, storage, sums).
-    delta_alpha: f64,
+    /// Largest error of one monomial's input `F_α ẑ + g_α` at the computed ẑ (storage of
+    /// the law, its sums).
+    delta_law: f64,
     /// Error of the weighting `Σ_α λ^α (·)`: λ's error and the sum.
     weighting: f64,
 }
@@ -150,45 +341,60 @@ fn region_bound(
     exact: &ControllerPiece,
     rounded: &ControllerPiece,
     r: usize,
-    tau: f64,
-    dz: f64,
-    dl: f64,
-    degree: usize,
+    model: &Model,
 ) -> Result<RegionBound, String> {
+    let Model {
+        tau,
+        dz,
+        dl,
+        degree,
+        known,
+    } = *model;
     let c = &exact.controller;
     let region = &c.regions[r];
     let nz = c.nz;
     let rows: Vec<Vec<f64>> = region.h.chunks(nz).map(<[f64]>::to_vec).collect();
-    // The f32 membership test errs by the rounding of the row (u |h||ẑ| + u |k|) and by its
-    // sum (γ_{nz+1} on the same magnitudes); the true ẑ is dz from the computed one.
-    let probe = HPolytope::new(
-        rows.clone(),
-        region.k.iter().map(|k| k + 2.0 * tau).collect(),
-    );
-    let (plo, phi) = probe.bounding_box().ok_or("a region is unbounded")?;
-    let zabs: Vec<f64> = plo
-        .iter()
-        .zip(&phi)
-        .map(|(a, b)| a.abs().max(b.abs()) + dz)
-        .collect();
-    let slack: Vec<f64> = rows
-        .iter()
-        .zip(&region.k)
-        .map(|(h, k)| {
-            let mag: f64 = h.iter().zip(&zabs).map(|(a, z)| a.abs() * z).sum::<f64>() + k.abs();
-            let l1: f64 = h.iter().map(|x| x.abs()).sum();
-            tau + (U32 + gamma(nz + 1)) * mag + l1 * dz
-        })
-        .collect();
+    // The f32 membership test at the computed ẑ errs by the rounding of the row
+    // (u |h||ẑ| + u |k|) and by its sum (γ_{nz+1} on the same magnitudes), with |ẑ| bounded
+    // on the enlarged region itself: enlarge by a guess, and again until the slop fits it.
+    let slop = |offset: f64| -> Result<Vec<f64>, String> {
+        let probe = HPolytope::new(rows.clone(), region.k.iter().map(|k| k + offset).collect());
+        let (plo, phi) = probe.bounding_box().ok_or("a region is unbounded")?;
+        let zabs: Vec<f64> = plo
+            .iter()
+            .zip(&phi)
+            .map(|(a, b)| a.abs().max(b.abs()))
+            .collect();
+        Ok(rows
+            .iter()
+            .zip(&region.k)
+            .map(|(h, k)| {
+                let mag: f64 = h.iter().zip(&zabs).map(|(a, z)| a.abs() * z).sum::<f64>() + k.abs();
+                tau + (U32 + gamma(nz + 1)) * mag
+            })
+            .collect())
+    };
+    let mut offset = 2.0 * tau;
+    let mut slack = slop(offset)?;
+    while slack.iter().any(|&s| s > offset) {
+        offset = 2.0 * slack.iter().fold(offset, |m, &s| m.max(s));
+        slack = slop(offset)?;
+    }
     let enlarged = HPolytope::new(
         rows.clone(),
         region.k.iter().zip(&slack).map(|(k, s)| k + s).collect(),
     );
     let vertices = enlarged.vertices().map_err(|e| format!("{e:?}"))?;
-    let mut epsilon: f64 = 0.0;
-    for v in &vertices {
-        epsilon = epsilon.max(distance_to(&rows, &region.k, v)?);
-    }
+    let directions = vertices
+        .iter()
+        .map(|v| {
+            let nearest = nearest_point(&rows, &region.k, v)?;
+            Ok((
+                v.clone(),
+                v.iter().zip(&nearest).map(|(a, b)| a - b).collect(),
+            ))
+        })
+        .collect::<Result<Vec<_>, String>>()?;
     let (elo, ehi) = enlarged.bounding_box().ok_or("a region is unbounded")?;
     let zabs: Vec<f64> = elo
         .iter()
@@ -210,31 +416,39 @@ fn region_bound(
             f_norm = f_norm.max(f.iter().map(|x| x.abs()).sum());
             let mag: f64 = f.iter().zip(&zabs).map(|(x, z)| x.abs() * z).sum::<f64>() + g.abs();
             magnitude = magnitude.max(mag);
+            let error = |x: f64, y: f64| {
+                if known {
+                    (x - y).abs()
+                } else {
+                    gamma(1) * y.abs()
+                }
+            };
             let stored: f64 = f
                 .iter()
                 .zip(f32r)
                 .zip(&zabs)
-                .map(|((x, y), z)| (x - y).abs() * z)
+                .map(|((&x, &y), z)| error(x, y) * z)
                 .sum::<f64>()
-                + (g - g32).abs();
+                + error(g, g32);
             storage = storage.max(stored);
         }
     }
-    let delta_alpha = f_norm * dz + storage + gamma(nz + 1) * magnitude * (1.0 + U32);
+    let delta_law = storage + gamma(nz + 1) * magnitude * (1.0 + U32);
+    let delta_alpha = delta_law + f_norm * dz;
     // Σ_α λ^α ≤ 1; |λ̃^α − λ^α| ≤ d δ_λ (λ in [0, 1]); the products and the sum over m
     // monomials add γ_{d + m + 1}.
     let weighting =
         (degree as f64 * dl * m as f64 + gamma(degree + m + 2)) * (magnitude + delta_alpha);
     Ok(RegionBound {
-        epsilon,
+        directions,
         f_norm,
-        delta_alpha,
+        delta_law,
         weighting,
     })
 }
 
-/// ∞-distance from `v` to `{p : H p ≤ k}` by an LP in (p, t).
-fn distance_to(rows: &[Vec<f64>], k: &[f64], v: &[f64]) -> Result<f64, String> {
+/// An ∞-nearest point to `v` of `{p : H p ≤ k}`, by an LP in (p, t).
+fn nearest_point(rows: &[Vec<f64>], k: &[f64], v: &[f64]) -> Result<Vec<f64>, String> {
     let n = v.len();
     let mut g = Vec::with_capacity(rows.len() + 2 * n);
     let mut h = Vec::with_capacity(rows.len() + 2 * n);
@@ -256,82 +470,124 @@ fn distance_to(rows: &[Vec<f64>], k: &[f64], v: &[f64]) -> Result<f64, String> {
     let mut c = vec![0.0; n + 1];
     c[n] = 1.0;
     match solve_boxed(&c, &g, &h, LP_BOX, &SimplexOptions::default()) {
-        (SimplexOutcome::Optimal(opt), false) => Ok(opt.value.max(0.0)),
+        (SimplexOutcome::Optimal(opt), false) => Ok(opt.y[..n].to_vec()),
         _ => Err("the distance LP of a region failed".into()),
     }
 }
 
-/// `L_z = max_{s ∈ {±1}^nz} V∞(s, 0)` and `L_u = max_{s ∈ {±1}^{n_u}} V∞(0, s)` of the
-/// first-stage cost with the inputs fixed, over its cost rows (the lower bounds on its
-/// epigraph variables).
-fn recession_constants(first: &FirstStage) -> Result<(f64, f64), String> {
-    let lp = &first.mplp;
-    if !lp.aeq.is_empty() {
-        return Err("the first-stage LP has equality rows".into());
+/// The recession function `V∞` of the first-stage cost with the inputs fixed, over its cost
+/// rows (the lower bounds on its epigraph variables), at the unit directions: with the
+/// sublinearity of `V∞`, `V∞(Δz, Δu) ≤ Σ_i |Δz_i| V∞(±e_i, 0) + Σ_j |Δu_j| V∞(0, ±e_j)`.
+struct Recession {
+    /// `V∞(e_i, 0)` and `V∞(−e_i, 0)`.
+    z: Vec<(f64, f64)>,
+    /// `V∞(0, e_j)` and `V∞(0, −e_j)` over the inputs of every monomial.
+    u: Vec<(f64, f64)>,
+    /// `L_u = max_{s ∈ {±1}^{n_u}} V∞(0, s)`: the cost of input errors of at most one.
+    l_u: f64,
+    /// `L_z = Σ_i max(V∞(e_i, 0), V∞(−e_i, 0), 0)`: the cost of ẑ errors of at most one.
+    l_z: f64,
+}
+
+impl Recession {
+    fn along(&self, dz: &[f64], du: &[f64]) -> f64 {
+        let part = |pairs: &[(f64, f64)], d: &[f64]| -> f64 {
+            pairs
+                .iter()
+                .zip(d)
+                .map(|(&(pos, neg), &x)| if x >= 0.0 { x * pos } else { -x * neg })
+                .sum()
+        };
+        part(&self.z, dz) + part(&self.u, du)
     }
-    let layout = &first.layout;
-    let n_u = layout.nu * layout.monomials.len();
-    let n_dec = lp.c.len();
-    let nz = lp.s.first().map_or(0, Vec::len);
-    // Lower bounds on epigraph variables (a negative coefficient, none positive); the upper
-    // bound `w ≤ cost_bound` is a limit of the table, not part of the cost.
-    let cost_rows: Vec<usize> = (0..lp.g.len())
-        .filter(|&i| {
-            let e = &lp.g[i][n_u..];
-            e.iter().any(|x| *x < 0.0) && e.iter().all(|x| *x <= 0.0)
-        })
-        .collect();
-    let c_e: Vec<f64> = lp.c[n_u..].to_vec();
-    let g_e: Vec<Vec<f64>> = cost_rows.iter().map(|&i| lp.g[i][n_u..].to_vec()).collect();
-    // V∞(Δz, Δu) = c_u'Δu + d'Δz + min c_e'y s.t. G_e y ≤ S Δz − G_u Δu.
-    let recession = |dz: &[f64], du: &[f64]| -> Result<f64, String> {
-        let h: Vec<f64> = cost_rows
-            .iter()
-            .map(|&i| {
-                let s: f64 = lp.s[i].iter().zip(dz).map(|(a, b)| a * b).sum();
-                let g: f64 = lp.g[i][..n_u].iter().zip(du).map(|(a, b)| a * b).sum();
-                s - g
+
+    fn of(first: &FirstStage) -> Result<Recession, String> {
+        let lp = &first.mplp;
+        if !lp.aeq.is_empty() {
+            return Err("the first-stage LP has equality rows".into());
+        }
+        let layout = &first.layout;
+        let n_u = layout.nu * layout.monomials.len();
+        let n_dec = lp.c.len();
+        let nz = lp.s.first().map_or(0, Vec::len);
+        // Lower bounds on epigraph variables (a negative coefficient, none positive); the upper
+        // bound `w ≤ cost_bound` is a limit of the table, not part of the cost.
+        let cost_rows: Vec<usize> = (0..lp.g.len())
+            .filter(|&i| {
+                let e = &lp.g[i][n_u..];
+                e.iter().any(|x| *x < 0.0) && e.iter().all(|x| *x <= 0.0)
             })
             .collect();
-        let linear: f64 = lp.c[..n_u].iter().zip(du).map(|(a, b)| a * b).sum::<f64>()
-            + lp.d.iter().zip(dz).map(|(a, b)| a * b).sum::<f64>();
-        match solve_boxed(&c_e, &g_e, &h, LP_BOX, &SimplexOptions::default()) {
-            (SimplexOutcome::Optimal(opt), false) => Ok(linear + opt.value),
-            (SimplexOutcome::Optimal(opt), true) => Err(format!(
-                "a recession LP of the first-stage cost is unbounded (value {:e} on the box)",
-                opt.value
-            )),
-            (other, _) => Err(format!(
-                "a recession LP of the first-stage cost failed: {}",
-                match other {
-                    SimplexOutcome::Infeasible { .. } => "infeasible".to_string(),
-                    SimplexOutcome::Failed(m) => m,
-                    _ => "no start".to_string(),
-                }
-            )),
+        let c_e: Vec<f64> = lp.c[n_u..].to_vec();
+        let g_e: Vec<Vec<f64>> = cost_rows.iter().map(|&i| lp.g[i][n_u..].to_vec()).collect();
+        // V∞(Δz, Δu) = c_u'Δu + d'Δz + min c_e'y s.t. G_e y ≤ S Δz − G_u Δu.
+        let recession = |dz: &[f64], du: &[f64]| -> Result<f64, String> {
+            let h: Vec<f64> = cost_rows
+                .iter()
+                .map(|&i| {
+                    let s: f64 = lp.s[i].iter().zip(dz).map(|(a, b)| a * b).sum();
+                    let g: f64 = lp.g[i][..n_u].iter().zip(du).map(|(a, b)| a * b).sum();
+                    s - g
+                })
+                .collect();
+            let linear: f64 = lp.c[..n_u].iter().zip(du).map(|(a, b)| a * b).sum::<f64>()
+                + lp.d.iter().zip(dz).map(|(a, b)| a * b).sum::<f64>();
+            match solve_boxed(&c_e, &g_e, &h, LP_BOX, &SimplexOptions::default()) {
+                (SimplexOutcome::Optimal(opt), false) => Ok(linear + opt.value),
+                (SimplexOutcome::Optimal(opt), true) => Err(format!(
+                    "a recession LP of the first-stage cost is unbounded (value {:e} on the box)",
+                    opt.value
+                )),
+                (other, _) => Err(format!(
+                    "a recession LP of the first-stage cost failed: {}",
+                    match other {
+                        SimplexOutcome::Infeasible { .. } => "infeasible".to_string(),
+                        SimplexOutcome::Failed(m) => m,
+                        _ => "no start".to_string(),
+                    }
+                )),
+            }
+        };
+        let signs = |n: usize| -> Vec<Vec<f64>> {
+            (0..1usize << n)
+                .map(|mask| {
+                    (0..n)
+                        .map(|i| if mask >> i & 1 == 1 { 1.0 } else { -1.0 })
+                        .collect()
+                })
+                .collect()
+        };
+        if n_u > 12 || nz > 12 || n_dec < n_u {
+            return Err(format!(
+                "{n_u} inputs and {nz} states: the recession constants enumerate 2^n sign vectors"
+            ));
         }
-    };
-    let signs = |n: usize| -> Vec<Vec<f64>> {
-        (0..1usize << n)
-            .map(|mask| {
-                (0..n)
-                    .map(|i| if mask >> i & 1 == 1 { 1.0 } else { -1.0 })
-                    .collect()
+        let unit = |n: usize, i: usize, sign: f64| -> Vec<f64> {
+            let mut e = vec![0.0; n];
+            e[i] = sign;
+            e
+        };
+        let z = (0..nz)
+            .map(|i| {
+                Ok((
+                    recession(&unit(nz, i, 1.0), &vec![0.0; n_u])?,
+                    recession(&unit(nz, i, -1.0), &vec![0.0; n_u])?,
+                ))
             })
-            .collect()
-    };
-    if n_u > 12 || nz > 12 || n_dec < n_u {
-        return Err(format!(
-            "{n_u} inputs and {nz} states: the recession constants enumerate 2^n sign vectors"
-        ));
+            .collect::<Result<Vec<_>, String>>()?;
+        let u = (0..n_u)
+            .map(|j| {
+                Ok((
+                    recession(&vec![0.0; nz], &unit(n_u, j, 1.0))?,
+                    recession(&vec![0.0; nz], &unit(n_u, j, -1.0))?,
+                ))
+            })
+            .collect::<Result<Vec<_>, String>>()?;
+        let mut l_u: f64 = 0.0;
+        for s in signs(n_u) {
+            l_u = l_u.max(recession(&vec![0.0; nz], &s)?);
+        }
+        let l_z = z.iter().map(|&(pos, neg)| pos.max(neg).max(0.0)).sum();
+        Ok(Recession { z, u, l_u, l_z })
     }
-    let mut l_z: f64 = 0.0;
-    for s in signs(nz) {
-        l_z = l_z.max(recession(&s, &vec![0.0; n_u])?);
-    }
-    let mut l_u: f64 = 0.0;
-    for s in signs(n_u) {
-        l_u = l_u.max(recession(&vec![0.0; nz], &s)?);
-    }
-    Ok((l_z, l_u))
 }

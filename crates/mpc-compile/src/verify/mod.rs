@@ -26,6 +26,7 @@
 
 mod rebuild;
 mod regions;
+mod rounded;
 mod structure;
 
 pub use rebuild::rebuild_mismatches;
@@ -92,8 +93,15 @@ pub struct VerifyReport {
 /// Certified and measured rounding of an `f32` table.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct RoundingCheck {
-    /// The table's certificate (largest over the pieces).
+    /// The certificate recomputed from the spec and the stored numbers (largest over the
+    /// pieces; [`crate::dp::rounding::ExactLaw::RoundedToNearest`]: the stored region and law
+    /// taken as the exact ones up to rounding to nearest): what the measurements are held to.
     pub certified: crate::table::RoundingRecord,
+    /// What the table's own rounding section says (reported, not trusted).
+    pub claimed: crate::table::RoundingRecord,
+    /// The spec's `[table] max_rounding_violation`: the table's claimed violation must not
+    /// exceed it (the build refuses such a table).
+    pub limit: f64,
     /// Largest `|u_f32 − Σ_α λ^α (F_α ẑ + g_α)|∞` with the stored law in `f64` at the exact
     /// ẑ and λ of the `f32` inputs (at most twice the certified input error: the certificate
     /// is against the law before rounding).
@@ -280,21 +288,48 @@ pub fn verify_with(
         .bounding_box()
         .ok_or(VerifyError::Compile(CompileError::ExplorationBox))?;
     let f32_table = table.precision() == mpc_runtime::Precision::F32;
-    let mut rounding = f32_table.then(|| {
-        let mut certified = crate::table::RoundingRecord::default();
-        for p in 0..table.piece_count() {
-            if let Some(r) = table.rounding(p) {
-                certified.input = certified.input.max(r.input);
-                certified.violation = certified.violation.max(r.violation);
-                certified.cost_excess = certified.cost_excess.max(r.cost_excess);
-                certified.zhat = certified.zhat.max(r.zhat);
-            }
+    // The bounds the measurements are held to come from the spec, the stored numbers and
+    // the rounding model ([`crate::dp::rounding`]), never from the table's own section.
+    let mut rounding = match f32_table {
+        false => None,
+        true => {
+            let stored = crate::table::read_back_scheduled(table_bytes)
+                .map_err(|e| VerifyError::Table(format!("{e}")))?;
+            let records = crate::dp::rounding::rounding_certificate(
+                problem,
+                x1,
+                &pass.pieces,
+                crate::dp::rounding::ExactLaw::RoundedToNearest,
+                &stored,
+            )
+            .map_err(|e| VerifyError::Table(format!("the rounding certificate: {e}")))?;
+            let largest = |records: &mut dyn Iterator<Item = crate::table::RoundingRecord>| {
+                records.fold(crate::table::RoundingRecord::default(), |m, r| {
+                    crate::table::RoundingRecord {
+                        input: m.input.max(r.input),
+                        violation: m.violation.max(r.violation),
+                        cost_excess: m.cost_excess.max(r.cost_excess),
+                        zhat: m.zhat.max(r.zhat),
+                    }
+                })
+            };
+            Some(RoundingCheck {
+                certified: largest(&mut records.into_iter()),
+                claimed: largest(
+                    &mut (0..table.piece_count())
+                        .filter_map(|p| table.rounding(p))
+                        .map(|r| crate::table::RoundingRecord {
+                            input: r.input,
+                            violation: r.violation,
+                            cost_excess: r.cost_excess,
+                            zhat: r.zhat,
+                        }),
+                ),
+                limit: problem.max_rounding_violation,
+                ..RoundingCheck::default()
+            })
         }
-        RoundingCheck {
-            certified,
-            ..RoundingCheck::default()
-        }
-    });
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let nz = problem.nz;
     let nu = problem.nu;
@@ -395,7 +430,29 @@ pub fn verify_with(
                             rep.record_cost(fixed, *value, &beyond)
                         }
                     }
-                    LpOutcome::Infeasible => rep.max_value_gap = f64::INFINITY,
+                    LpOutcome::Infeasible => match rounding.as_mut() {
+                        // Rounded inputs may miss the feasible set by their rounding.
+                        Some(r) => {
+                            let fixed: Vec<usize> = (0..layout.n_mono())
+                                .flat_map(|a| (0..nu).map(move |i| layout.u(a, i)))
+                                .collect();
+                            match rounded::nearest_input(lp, &zhat, &fixed, &b_eq) {
+                                Some(near) => {
+                                    r.measured_input = r.measured_input.max(near.distance);
+                                    // (The reference LP's value leaves out d'ẑ.)
+                                    let d = if lp.d.is_empty() {
+                                        0.0
+                                    } else {
+                                        dot(&lp.d, &zhat)
+                                    };
+                                    let over = near.cost - d - value - allowed_excess(*value);
+                                    r.measured_cost_excess = r.measured_cost_excess.max(over);
+                                }
+                                None => rep.solver_failures += 1,
+                            }
+                        }
+                        None => rep.max_value_gap = f64::INFINITY,
+                    },
                     _ => rep.solver_failures += 1,
                 }
                 // True constraints at the sampled θ.
@@ -418,7 +475,20 @@ pub fn verify_with(
             _ => rep.solver_failures += 1,
         }
     }
-    let regions = regions::check_regions(&pass, &table, nu, &beyond);
+    let regions = regions::check_regions(
+        &pass,
+        &table,
+        nu,
+        &regions::Allowance {
+            beyond: &beyond,
+            allowed: &allowed_excess,
+            rounded: f32_table,
+        },
+    );
+    if let Some(r) = rounding.as_mut() {
+        r.measured_input = r.measured_input.max(regions.rounded_input);
+        r.measured_cost_excess = r.measured_cost_excess.max(regions.rounded_cost_excess);
+    }
     rep.regions_checked = regions.checked;
     rep.regions_empty = regions.empty;
     rep.region_failure_count = regions.failure_count;
@@ -426,7 +496,8 @@ pub fn verify_with(
     rep.solver_failures += regions.solver_failures;
     // Measured rounding within the certificate (beyond the tolerances of an f64 table).
     let rounding_ok = rounding.as_ref().is_none_or(|r| {
-        r.measured_input <= 2.0 * r.certified.input + VERIFY_INPUT_MISMATCH
+        r.claimed.violation <= r.limit
+            && r.measured_input <= 2.0 * r.certified.input + VERIFY_INPUT_MISMATCH
             && r.measured_violation <= r.certified.violation + VERIFY_VIOLATION
             && r.measured_cost_excess
                 <= r.certified.cost_excess + VERIFY_VALUE_GAP * (1.0 + r.certified.cost_excess)

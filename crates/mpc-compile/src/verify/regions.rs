@@ -20,6 +20,8 @@ use crate::geometry::HPolytope;
 use crate::mplp::{AtPoint, PointLp};
 use crate::tolerances::VERIFY_VALUE_GAP;
 
+use super::rounded;
+
 /// Failures listed by name (the rest are counted).
 const LISTED_FAILURES: usize = 10;
 
@@ -37,6 +39,23 @@ pub struct RegionCheck {
     pub failure_count: usize,
     /// The first failures, each naming the piece, the region and what is wrong.
     pub failures: Vec<String>,
+    /// An `f32` table: the largest distance of a region's rounded inputs to the feasible
+    /// inputs of the LP at its centre ([`super::rounded`]).
+    pub rounded_input: f64,
+    /// An `f32` table: the largest cost of the law at a centre (at the nearest feasible
+    /// inputs when its own are infeasible) beyond the optimum and the spec's allowance.
+    pub rounded_cost_excess: f64,
+}
+
+/// How the law's cost at a centre is judged.
+pub(super) struct Allowance<'a> {
+    /// `beyond(found, optimum)`: the relative excess not covered by the spec's allowance.
+    pub beyond: &'a (dyn Fn(f64, f64) -> f64 + Sync),
+    /// The spec's absolute allowance at an optimum.
+    pub allowed: &'a (dyn Fn(f64) -> f64 + Sync),
+    /// The table is `f32`: its law's cost and feasibility are measured against the
+    /// rounding certificate, not required exactly.
+    pub rounded: bool,
 }
 
 /// Check every region of `table` against the spec's first-stage LPs in `pass`;
@@ -45,12 +64,12 @@ pub(super) fn check_regions(
     pass: &BackwardPass,
     table: &Table<'_>,
     nu: usize,
-    beyond: &(dyn Fn(f64, f64) -> f64 + Sync),
+    allowance: &Allowance<'_>,
 ) -> RegionCheck {
     let options = CompileOptions::default();
     let per_piece: Vec<RegionCheck> = (0..pass.pieces.len())
         .into_par_iter()
-        .map(|p| check_piece(pass, table, p, nu, beyond, &options))
+        .map(|p| check_piece(pass, table, p, nu, allowance, &options))
         .collect();
     let mut all = RegionCheck::default();
     for c in per_piece {
@@ -58,6 +77,8 @@ pub(super) fn check_regions(
         all.empty += c.empty;
         all.solver_failures += c.solver_failures;
         all.failure_count += c.failure_count;
+        all.rounded_input = all.rounded_input.max(c.rounded_input);
+        all.rounded_cost_excess = all.rounded_cost_excess.max(c.rounded_cost_excess);
         for f in c.failures {
             if all.failures.len() < LISTED_FAILURES {
                 all.failures.push(f);
@@ -72,9 +93,12 @@ fn check_piece(
     table: &Table<'_>,
     p: usize,
     nu: usize,
-    beyond: &(dyn Fn(f64, f64) -> f64 + Sync),
+    allowance: &Allowance<'_>,
     options: &CompileOptions,
 ) -> RegionCheck {
+    let beyond = allowance.beyond;
+    let mut rounded_input: f64 = 0.0;
+    let mut rounded_cost_excess: f64 = 0.0;
     let mut failure_count = 0;
     let mut failures = Vec::new();
     let mut fail = |what: String| {
@@ -98,7 +122,7 @@ fn check_piece(
         .flat_map(|a| (0..nu).map(move |i| (a, i)))
         .map(|(a, i)| layout.u(a, i))
         .collect();
-    let mut lp = PointLp::new(mplp, fixed, &options.mplp);
+    let mut lp = PointLp::new(mplp, fixed.clone(), &options.mplp);
     let mut empty = 0;
     let mut solver_failures = 0;
     let mut checked = 0;
@@ -165,6 +189,24 @@ fn check_piece(
             continue;
         }
         match lp.at(&centre, Some(&values)) {
+            AtPoint::Optimal(v) if allowance.rounded => {
+                let over = v - optimum - (allowance.allowed)(optimum);
+                rounded_cost_excess =
+                    rounded_cost_excess.max(if over.is_nan() { f64::INFINITY } else { over });
+            }
+            AtPoint::Infeasible if allowance.rounded => {
+                match rounded::nearest_input(mplp, &centre, &fixed, &values) {
+                    Some(near) => {
+                        rounded_input = rounded_input.max(near.distance);
+                        let over = near.cost - optimum - (allowance.allowed)(optimum);
+                        rounded_cost_excess = rounded_cost_excess.max(over);
+                    }
+                    None => {
+                        solver_failures += 1;
+                        continue;
+                    }
+                }
+            }
             AtPoint::Optimal(v) => {
                 let gap = beyond(v, optimum);
                 // (NaN fails.)
@@ -212,5 +254,7 @@ fn check_piece(
         solver_failures,
         failure_count,
         failures,
+        rounded_input,
+        rounded_cost_excess,
     }
 }

@@ -293,3 +293,53 @@ fn rebuild_accepts_only_the_compiled_table() {
         );
     }
 }
+
+/// An `f32` table is held to the rounding bounds `verify` recomputes from the spec and the
+/// stored numbers, not to the table's own rounding section: a law moved by far more than
+/// its rounding, in a table whose section claims bounds of 1e9, is refused.
+#[test]
+fn an_f32_table_is_held_to_the_recomputed_rounding_certificate() {
+    let name = "besselmann_lpv_f32";
+    let problem = spec(&format!("{name}.toml"));
+    let genuine = std::fs::read(crate::common::table_path(&format!("{name}.bin"))).unwrap();
+    let rep = verify(&problem, &genuine, 200, 3).unwrap();
+    assert!(rep.passed, "{rep:?}");
+    let r = rep
+        .rounding
+        .as_ref()
+        .expect("an f32 table has a rounding check");
+    assert!(
+        r.certified.violation > 0.0 && r.certified.violation <= r.limit,
+        "{r:?}"
+    );
+
+    let mut forged = stored(&format!("{name}.bin"));
+    for piece in &mut forged.pieces {
+        for law in &mut piece.controller.laws {
+            // 50 times the certified input bound (1.8e-4), as an f32 number.
+            law.g
+                .iter_mut()
+                .for_each(|x| *x = f64::from((*x + 1e-2) as f32));
+        }
+    }
+    let claims = vec![
+        mpc_compile::table::RoundingRecord {
+            input: 1e9,
+            violation: 1e-3,
+            cost_excess: 1e9,
+            zhat: 1e9,
+        };
+        forged.pieces.len()
+    ];
+    let tail = TailSections {
+        precision: mpc_runtime::Precision::F32,
+        rounding: Some(&claims),
+        ..TailSections::default()
+    };
+    let bytes = write_scheduled_table_tail(&forged, &WriteOptions::default(), &tail).unwrap();
+    let rep = verify(&problem, &bytes, 200, 3).unwrap();
+    assert!(!rep.passed, "the moved law passed: {rep:?}");
+    let r = rep.rounding.as_ref().unwrap();
+    assert_eq!(r.claimed.input, 1e9);
+    assert!(r.certified.input < 1e-3, "{r:?}");
+}

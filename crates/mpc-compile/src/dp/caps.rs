@@ -1,0 +1,169 @@
+//! Caps on the sharp vertices of the regions of an `f32` table.
+//!
+//! The `f32` runtime accepts ẑ in a region when every stored row holds within the membership
+//! slop s (the region tolerance and the round-off of the test). At a vertex where the facets
+//! meet at a small angle φ, the rows enlarged by s meet about s / sin(φ/2) beyond the vertex,
+//! and the region's law is applied that far outside the region: the merged approximate
+//! partitions of the UR5 tables have tips of 0.05°, where s = 3e-5 becomes 0.09. A cap is
+//! the row `n·ẑ ≤ n·v` through such a vertex `v`, with `n` the normalised sum of the unit
+//! normals of the facets there: it holds on the whole region (`n` is in the normal cone at
+//! `v`), so exact membership is unchanged, and it cuts the enlarged tip at about √2·s from
+//! the vertex. Only `f32` tables get caps; the rounding certificate
+//! ([`super::rounding`]) measures the slop on the capped regions.
+
+use crate::controller::{ControllerPiece, Region, ScheduledController};
+use crate::dense::{dot, solve_square};
+use crate::geometry::HPolytope;
+use crate::tolerances::{TABLE_CAP_ACTIVE_ROW, TABLE_CAP_AMPLIFICATION};
+
+/// `controller` with a cap added to every region vertex where a unit slop on the active rows
+/// moves the vertex by more than [`TABLE_CAP_AMPLIFICATION`] (∞-norm); regions, laws and values
+/// are otherwise the same.
+pub fn with_vertex_caps(controller: &ScheduledController) -> Result<ScheduledController, String> {
+    let pieces = controller
+        .pieces
+        .iter()
+        .enumerate()
+        .map(|(p, piece)| {
+            let c = &piece.controller;
+            let regions = c
+                .regions
+                .iter()
+                .enumerate()
+                .map(|(r, region)| {
+                    capped(region, c.nz).map_err(|e| format!("piece {p} region {r}: {e}"))
+                })
+                .collect::<Result<Vec<Region>, String>>()?;
+            let mut capped = piece.controller.clone();
+            capped.regions = regions;
+            Ok(ControllerPiece {
+                vertices: piece.vertices.clone(),
+                controller: capped,
+            })
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    Ok(ScheduledController {
+        pieces,
+        ..controller.clone()
+    })
+}
+
+fn capped(region: &Region, nz: usize) -> Result<Region, String> {
+    let rows: Vec<Vec<f64>> = region.h.chunks(nz).map(<[f64]>::to_vec).collect();
+    let vertices = HPolytope::new(rows.clone(), region.k.clone())
+        .vertices()
+        .map_err(|e| format!("{e:?}"))?;
+    let mut out = region.clone();
+    for v in &vertices {
+        let active: Vec<usize> = (0..rows.len())
+            .filter(|&i| (dot(&rows[i], v) - region.k[i]).abs() <= TABLE_CAP_ACTIVE_ROW)
+            .collect();
+        if active.len() < nz {
+            continue;
+        }
+        if active.len() == nz && !sharp(&rows, &active, nz) {
+            continue;
+        }
+        let mut n = vec![0.0; nz];
+        for &i in &active {
+            let norm = dot(&rows[i], &rows[i]).sqrt();
+            for (x, a) in n.iter_mut().zip(&rows[i]) {
+                *x += a / norm;
+            }
+        }
+        let norm = dot(&n, &n).sqrt();
+        // Opposite facets through one vertex (a degenerate region): no direction caps it.
+        if norm.is_nan() || norm <= TABLE_CAP_ACTIVE_ROW {
+            continue;
+        }
+        n.iter_mut().for_each(|x| *x /= norm);
+        // Through the vertex: the largest `n·w` over the vertices is `n·v` up to round-off,
+        // and taking it keeps every vertex of the region inside the cap.
+        let k = vertices
+            .iter()
+            .map(|w| dot(&n, w))
+            .fold(f64::NEG_INFINITY, f64::max);
+        out.h.extend_from_slice(&n);
+        out.k.push(k);
+    }
+    Ok(out)
+}
+
+/// Whether a unit slop on the `nz` active rows moves the vertex by more than
+/// [`TABLE_CAP_AMPLIFICATION`] (a singular system counts as sharp).
+fn sharp(rows: &[Vec<f64>], active: &[usize], nz: usize) -> bool {
+    let m: Vec<f64> = active.iter().flat_map(|&i| rows[i].clone()).collect();
+    let ones: Vec<f64> = active
+        .iter()
+        .map(|&i| dot(&rows[i], &rows[i]).sqrt())
+        .collect();
+    match solve_square(m, ones, nz, TABLE_CAP_ACTIVE_ROW) {
+        Some(d) => d.iter().any(|x| x.abs() > TABLE_CAP_AMPLIFICATION),
+        None => true,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A sliver triangle (a 0.1° tip at the origin, pointing along −x) and a unit square.
+    fn sliver() -> Region {
+        let t = 0.1f64.to_radians() / 2.0;
+        // Rows of unit norm: the two long sides through the origin and the far side x ≤ 1.
+        Region {
+            h: vec![-t.sin(), t.cos(), -t.sin(), -t.cos(), 1.0, 0.0],
+            k: vec![0.0, 0.0, 1.0],
+            law: 0,
+            value: None,
+        }
+    }
+
+    fn farthest_enlarged_vertex(region: &Region, slop: f64) -> f64 {
+        let rows: Vec<Vec<f64>> = region.h.chunks(2).map(<[f64]>::to_vec).collect();
+        let enlarged = HPolytope::new(rows, region.k.iter().map(|k| k + slop).collect());
+        enlarged
+            .vertices()
+            .unwrap()
+            .iter()
+            .map(|v| (-v[0]).max(0.0))
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn the_tip_of_a_sliver_is_capped_and_the_region_kept() {
+        let region = sliver();
+        let capped = capped(&region, 2).unwrap();
+        // One cap (at the tip; the two right-hand corners are blunt), of unit norm, along
+        // the tip's bisector −x, through the tip.
+        assert_eq!(capped.k.len(), 4, "{capped:?}");
+        let cap = &capped.h[6..8];
+        assert!(
+            (cap[0] + 1.0).abs() < 1e-12 && cap[1].abs() < 1e-12,
+            "{cap:?}"
+        );
+        assert!(capped.k[3].abs() < 1e-12);
+        // The region is the same: every vertex of the original satisfies the cap.
+        let rows: Vec<Vec<f64>> = region.h.chunks(2).map(<[f64]>::to_vec).collect();
+        for v in HPolytope::new(rows, region.k.clone()).vertices().unwrap() {
+            assert!(dot(cap, &v) <= capped.k[3] + 1e-12);
+        }
+        // A slop of 1e-5 reaches 1e-5 / sin(0.05°) = 1.1e-2 beyond the tip without the cap,
+        // and the slop itself with it.
+        let before = farthest_enlarged_vertex(&region, 1e-5);
+        let after = farthest_enlarged_vertex(&capped, 1e-5);
+        assert!(before > 1e-2, "{before}");
+        assert!(after <= 1.0001e-5, "{after}");
+    }
+
+    #[test]
+    fn a_square_gets_no_cap() {
+        let square = Region {
+            h: vec![1.0, 0.0, -1.0, 0.0, 0.0, 1.0, 0.0, -1.0],
+            k: vec![1.0, 1.0, 1.0, 1.0],
+            law: 0,
+            value: None,
+        };
+        assert_eq!(capped(&square, 2).unwrap().k.len(), 4);
+    }
+}
