@@ -350,7 +350,7 @@ impl<'a> Table<'a> {
             .get(geometry_offset..geometry_offset.checked_add(geom_len)?)?;
         let mut sections: [&'a [u8]; PIECE_SECTIONS] = [&[]; PIECE_SECTIONS];
         for (s, slot) in sections.iter_mut().enumerate() {
-            *slot = dir_entry(self.bytes, sec2::piece_section(p, s)?)?;
+            *slot = dir_entry(self.bytes, sec2::piece_section(p, s)?)?.1;
         }
         Some(Partition {
             index: p,
@@ -412,6 +412,43 @@ impl<'a> Table<'a> {
     /// The whole table.
     pub fn as_bytes(&self) -> &'a [u8] {
         self.bytes
+    }
+
+    /// Number of entries of the section directory: [`SECTION_COUNT`] for version 1,
+    /// `4 + 11·P + 2` ([`sec2::section_count`]) for versions 2 and 3.
+    fn directory_len(&self) -> Option<usize> {
+        if self.version == format::FORMAT_VERSION {
+            Some(SECTION_COUNT)
+        } else {
+            sec2::section_count(self.dims.pieces)
+        }
+    }
+
+    /// Directory entry `index` (any format version): the section's offset in the file and
+    /// its bytes (empty for an empty section). `None` when `index` is past the directory
+    /// ([`Section`] for version 1, [`sec2`] for versions 2 and 3 name the indices).
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use mpc_runtime::format::sec2;
+    /// use mpc_runtime::Table;
+    ///
+    /// static TABLE: &[u8] = include_bytes!("../../../tables/besselmann_lpv.bin");
+    /// let table = Table::parse(TABLE).unwrap();
+    /// // Section 3 of piece 0 is its k (one number per H row).
+    /// let index = sec2::piece_section(0, 3).unwrap();
+    /// assert_eq!(sec2::name(index, 1), "k");
+    /// let (offset, k) = table.directory_entry(index).unwrap();
+    /// assert_eq!(k.len(), 8 * table.dims().rows);
+    /// assert_eq!(&TABLE[offset..offset + k.len()], k);
+    /// assert!(table.directory_entry(sec2::section_count(1).unwrap()).is_none());
+    /// ```
+    pub fn directory_entry(&self, index: usize) -> Option<(usize, &'a [u8])> {
+        if index >= self.directory_len()? {
+            return None;
+        }
+        dir_entry(self.bytes, index)
     }
 
     /// `true` when every region (of every piece) carries its value `a'ẑ + b`.
@@ -514,12 +551,13 @@ impl<'a> Table<'a> {
     }
 }
 
-/// Bytes of directory entry `index` (offset and length as stored; validated by `parse`).
-fn dir_entry(bytes: &[u8], index: usize) -> Option<&[u8]> {
+/// Offset and bytes of directory entry `index` (offset and length as stored; validated by
+/// `parse`; the directory starts at the same offset in every version).
+fn dir_entry(bytes: &[u8], index: usize) -> Option<(usize, &[u8])> {
     let entry = off2::DIRECTORY.checked_add(index.checked_mul(format::DIR_ENTRY_LEN)?)?;
     let o = usize::try_from(le_u64_at(bytes, entry)?).ok()?;
     let l = usize::try_from(le_u64_at(bytes, entry.checked_add(8)?)?).ok()?;
-    bytes.get(o..o.checked_add(l)?)
+    Some((o, bytes.get(o..o.checked_add(l)?)?))
 }
 
 /// Sequential reader of the canonical directory: each section at the next multiple of 8 after
@@ -1036,4 +1074,64 @@ fn expected_lengths(
         get(sec2::TREE_PLANES),
         get(sec2::TREE_LEAVES),
     ])
+}
+
+#[cfg(test)]
+#[allow(
+    clippy::unwrap_used,
+    clippy::indexing_slicing,
+    clippy::arithmetic_side_effects
+)]
+mod tests {
+    use super::*;
+
+    static V1: &[u8] = include_bytes!("../benches/data/besselmann_lpv.bin");
+    static PIECED: &[u8] = include_bytes!("../../../tables/ur5_aux16_fast_case2.bin");
+
+    /// The directory decoded independently: (offset, length) of entry `i`.
+    fn stored(bytes: &[u8], i: usize) -> (usize, usize) {
+        let at = 128 + 16 * i;
+        let word = |a: usize| u64::from_le_bytes(bytes[a..a + 8].try_into().unwrap()) as usize;
+        (word(at), word(at + 8))
+    }
+
+    #[test]
+    fn directory_entry_is_the_stored_directory_and_ends_with_it() {
+        for (bytes, count) in [(V1, SECTION_COUNT), (PIECED, 0)] {
+            let t = Table::parse(bytes).unwrap();
+            assert_eq!(t.format_version() == format::FORMAT_VERSION, count != 0);
+            let count = if count == 0 {
+                sec2::section_count(t.dims().pieces).unwrap()
+            } else {
+                count
+            };
+            for i in 0..count {
+                let (offset, section) = t.directory_entry(i).unwrap();
+                let (o, l) = stored(bytes, i);
+                assert_eq!((offset, section.len()), (o, l), "entry {i}");
+                assert_eq!(section, &bytes[o..o + l]);
+            }
+            for past in [count, count + 1, usize::MAX / 16, usize::MAX] {
+                assert!(t.directory_entry(past).is_none(), "entry {past}");
+            }
+        }
+    }
+
+    #[test]
+    fn directory_entry_names_the_sections_the_tables_use() {
+        let t = Table::parse(V1).unwrap();
+        let k = t.directory_entry(Section::K as usize).unwrap().1;
+        assert_eq!(k.len(), 8 * t.dims().rows);
+        assert_eq!(k, t.first.section(3));
+        let t = Table::parse(PIECED).unwrap();
+        for p in 0..t.dims().pieces {
+            let part = t.partition(p).unwrap();
+            for s in 0..PIECE_SECTIONS {
+                let (_, bytes) = t
+                    .directory_entry(sec2::piece_section(p, s).unwrap())
+                    .unwrap();
+                assert_eq!(bytes, part.section(s), "piece {p} section {s}");
+            }
+        }
+    }
 }
