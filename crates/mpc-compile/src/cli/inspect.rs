@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use mpc_compile::encoding::hex;
 use mpc_compile::table::{parse_table, read_table_bytes};
-use mpc_runtime::format::{off, Section, DIR_ENTRY_LEN};
+use mpc_runtime::format::Section;
 use mpc_runtime::Table;
 use serde::Serialize;
 
@@ -115,16 +115,10 @@ fn tree_info(
     }
 }
 
-/// Directory entry `i` as (offset, length).
-fn entry(bytes: &[u8], i: usize) -> (u64, u64) {
-    let u64_at = |at: usize| {
-        bytes
-            .get(at..at + 8)
-            .and_then(|b| b.try_into().ok())
-            .map_or(0, u64::from_le_bytes)
-    };
-    let at = off::DIRECTORY + i * DIR_ENTRY_LEN;
-    (u64_at(at), u64_at(at + 8))
+/// Directory entry `i` as (offset, length); (0, 0) past the directory.
+fn entry(t: &Table<'_>, i: usize) -> (u64, u64) {
+    t.directory_entry(i)
+        .map_or((0, 0), |(offset, b)| (offset as u64, b.len() as u64))
 }
 
 /// The figures of a table with scheduling pieces (format version 2).
@@ -146,7 +140,7 @@ fn info_pieces(t: &Table<'_>) -> Info {
         max_rows = max_rows.max(rows);
         let sections: u64 = (0..sec2::PIECE_COUNT)
             .filter_map(|s| sec2::piece_section(p, s))
-            .map(|i| entry(bytes, i).1)
+            .map(|i| entry(t, i).1)
             .sum();
         let geometry = (part.vertex_count() * 2 * d.ntheta * 8) as u64;
         pieces.push(PieceInfo {
@@ -172,7 +166,7 @@ fn info_pieces(t: &Table<'_>) -> Info {
     let count = sec2::section_count(d.pieces).unwrap_or(0);
     let sections = (0..count)
         .map(|i| {
-            let (offset, bytes) = entry(bytes, i);
+            let (offset, bytes) = entry(t, i);
             SectionInfo {
                 name: sec2::name(i, d.pieces),
                 offset,
@@ -217,20 +211,14 @@ fn info(t: &Table<'_>) -> Info {
         .unwrap_or(0);
     let tree = t.tree_stats().map(|s| tree_info(s, |n| t.tree_node(n)));
     let bytes = t.as_bytes();
-    let u64_at = |at: usize| {
-        bytes
-            .get(at..at + 8)
-            .and_then(|b| b.try_into().ok())
-            .map_or(0, u64::from_le_bytes)
-    };
     let sections = Section::ALL
         .iter()
         .map(|&s| {
-            let entry = off::DIRECTORY + s as usize * DIR_ENTRY_LEN;
+            let (offset, bytes) = entry(t, s as usize);
             SectionInfo {
                 name: s.name(),
-                offset: u64_at(entry),
-                bytes: u64_at(entry + 8),
+                offset,
+                bytes,
             }
         })
         .collect();
