@@ -52,6 +52,7 @@
 //! ```
 
 pub mod check;
+pub mod diff;
 mod encode;
 mod load;
 pub mod sign;
