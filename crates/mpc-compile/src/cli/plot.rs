@@ -9,7 +9,7 @@ use anyhow::{bail, Context};
 use mpc_compile::plot::space::{in_z_space, zhat_map};
 use mpc_compile::plot::trajectory::read_trajectory;
 use mpc_compile::plot::{render, render_grid, scene, Colouring, Format, PlotOptions, Slice, Space};
-use mpc_compile::table::{read_back_scheduled, read_left_inverses};
+use mpc_compile::table::read_back_scheduled;
 use mpc_runtime::Table;
 
 use super::files::Paths;
@@ -42,7 +42,7 @@ pub struct Args {
     #[arg(long, value_name = "K")]
     law: Option<usize>,
     /// Scheduling parameter, comma-separated: of --law (default: the barycentre of the
-    /// simplex, or of the plotted piece; with scheduling pieces it must lie in the piece), and
+    /// simplex, or of the plotted piece; with scheduling pieces it must select that piece), and
     /// of the ẑ map for --space z (required there).
     #[arg(long, value_name = "T1,T2,...")]
     theta: Option<String>,
@@ -81,35 +81,6 @@ fn parse_theta(text: &str) -> anyhow::Result<Vec<f64>> {
         .collect()
 }
 
-/// λ = L θ when θ (nθ entries, on the simplex) lies in the piece within `tol`, clamped at 0
-/// and renormalised (the runtime's rule); `None` otherwise.
-fn lambda_in_piece(
-    theta: &[f64],
-    vertices: &[Vec<f64>],
-    left: &[Vec<f64>],
-    tol: f64,
-) -> Option<Vec<f64>> {
-    if theta.len() != vertices.first()?.len() {
-        return None;
-    }
-    let lambda: Vec<f64> = left
-        .iter()
-        .map(|row| row.iter().zip(theta).map(|(a, b)| a * b).sum())
-        .collect();
-    let residual = (0..theta.len())
-        .map(|i| {
-            let back: f64 = vertices.iter().zip(&lambda).map(|(v, l)| l * v[i]).sum();
-            (back - theta[i]).abs()
-        })
-        .fold(0.0f64, f64::max);
-    if lambda.iter().any(|l| *l < -tol) || residual.is_nan() || residual > tol {
-        return None;
-    }
-    let clamped: Vec<f64> = lambda.iter().map(|l| l.max(0.0)).collect();
-    let sum: f64 = clamped.iter().sum();
-    Some(clamped.iter().map(|l| l / sum).collect())
-}
-
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let format = Format::from_path(&args.output)?;
     let mut paths = Paths::new().input("TABLE", &args.table);
@@ -137,8 +108,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             );
         }
     }
-    let left = read_left_inverses(&bytes).map_err(decode)?;
-    let tol = s.scheduling_tolerance;
+    let rt = Table::parse(&bytes)
+        .map_err(|e| anyhow::anyhow!("decoding '{}': {e}", args.table.display()))?;
     let nz = s.nz;
     let slice = match &args.slice {
         Some(text) => Slice::parse(text, nz)?,
@@ -176,8 +147,6 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 bail!("--space z draws the piece that --theta selects: leave out --piece");
             }
             let theta = parse_theta(text)?;
-            let rt = Table::parse(&bytes)
-                .map_err(|e| anyhow::anyhow!("decoding '{}': {e}", args.table.display()))?;
             let bad = |e: mpc_runtime::EvalError| anyhow::anyhow!("--theta {text}: {e}");
             let th = rt.normalise_theta(&theta).map_err(bad)?[..s.ntheta].to_vec();
             let loc = rt.locate_piece(&theta).map_err(bad)?;
@@ -215,14 +184,25 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                     Some(k) => Colouring::Input {
                         k,
                         theta: match &args.theta {
+                            // λ in the piece by the runtime's piece rule: θ must select
+                            // the plotted piece.
                             Some(t) if pieces > 1 => {
-                                lambda_in_piece(&parse_theta(t)?, &piece.vertices, &left[i], tol)
-                                    .ok_or_else(|| {
-                                        anyhow::anyhow!(
-                                            "--theta {t} is not in piece {i} (vertices {:?}): give θ in the plotted piece",
-                                            piece.vertices
-                                        )
-                                    })?
+                                let not_in = |why: String| {
+                                    anyhow::anyhow!(
+                                        "--theta {t} is not in piece {i} (vertices {:?}): {why}; give θ in the plotted piece",
+                                        piece.vertices
+                                    )
+                                };
+                                let loc = rt
+                                    .locate_piece(&parse_theta(t)?)
+                                    .map_err(|e| not_in(e.to_string()))?;
+                                if loc.piece != i {
+                                    return Err(not_in(format!(
+                                        "the runtime evaluates it in piece {}",
+                                        loc.piece
+                                    )));
+                                }
+                                loc.lambda[..piece.vertices.len()].to_vec()
                             }
                             Some(t) => parse_theta(t)?,
                             None => vec![1.0 / c.ntheta as f64; c.ntheta],

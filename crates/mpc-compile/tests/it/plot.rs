@@ -694,3 +694,93 @@ fn space_z_on_the_command_line() {
         one_line_error(&a, needle);
     }
 }
+
+/// `--piece I --law K --theta T` over ẑ: λ is the runtime's (`Table::locate_piece`), and a θ
+/// the runtime evaluates in another piece (or in none) is refused naming the plotted piece.
+#[test]
+fn law_in_a_piece_takes_lambda_from_the_runtime() {
+    let fast = table("ur5_aux16_fast_case2.bin");
+    let bytes = std::fs::read(&fast).unwrap();
+    let rt = Table::parse(&bytes).unwrap();
+    let sched = read_back_scheduled(&bytes).unwrap();
+    let svg = tmp("piece_law.svg");
+    for piece in [1, 3] {
+        let v = &sched.pieces[piece].vertices;
+        assert_eq!(v.len(), 2);
+        // θ = 0.3 v0 + 0.7 v1, interior to the edge: this piece and no other.
+        let theta: Vec<f64> = (0..v[0].len())
+            .map(|i| 0.3 * v[0][i] + 0.7 * v[1][i])
+            .collect();
+        let loc = rt.locate_piece(&theta).unwrap();
+        assert_eq!(loc.piece, piece);
+        let text: Vec<String> = theta.iter().map(|t| format!("{t:?}")).collect();
+        let text = text.join(",");
+        let p = piece.to_string();
+        ok(&[
+            "plot",
+            s(&fast),
+            "--piece",
+            &p,
+            "--law",
+            "1",
+            "--theta",
+            &text,
+            "-o",
+            s(&svg),
+        ]);
+        let lambda = format!("u1 at λ = ({:.3}, {:.3})", loc.lambda[0], loc.lambda[1]);
+        assert_eq!(lambda, "u1 at λ = (0.300, 0.700)");
+        let svg_text = std::fs::read_to_string(&svg).unwrap();
+        assert!(svg_text.contains(&lambda), "piece {piece}: no {lambda:?}");
+        // The same θ is not in the other piece: refused, naming the runtime's piece.
+        let other = if piece == 1 { "3" } else { "1" };
+        one_line_error(
+            &[
+                "plot",
+                s(&fast),
+                "--piece",
+                other,
+                "--law",
+                "1",
+                "--theta",
+                &text,
+                "-o",
+                s(&svg),
+            ],
+            &format!("is not in piece {other} (vertices"),
+        );
+        one_line_error(
+            &[
+                "plot",
+                s(&fast),
+                "--piece",
+                other,
+                "--law",
+                "1",
+                "--theta",
+                &text,
+                "-o",
+                s(&svg),
+            ],
+            &format!("the runtime evaluates it in piece {piece}"),
+        );
+    }
+    // Off the scheduling set (the pieces are edges; the barycentre of the simplex is on none).
+    let n = sched.ntheta;
+    let centre = vec![format!("{:?}", 1.0 / n as f64); n].join(",");
+    one_line_error(
+        &[
+            "plot",
+            s(&fast),
+            "--piece",
+            "0",
+            "--law",
+            "1",
+            "--theta",
+            &centre,
+            "-o",
+            s(&svg),
+        ],
+        "is not in piece 0",
+    );
+}
