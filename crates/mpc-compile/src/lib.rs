@@ -92,6 +92,8 @@ pub mod input; // bounded reading of every input file
 
 pub mod tolerances; // every tolerance, documented
 
+pub mod options; // the error of every options struct's validate()
+
 pub mod lp; // exact dual simplex, clarabel reference
 
 pub mod geometry; // polyhedra, double description, polygons

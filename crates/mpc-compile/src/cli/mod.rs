@@ -174,6 +174,10 @@ enum Command {
         /// optimal by LP duality (key "certificate"; exit 1 if it fails).
         #[arg(long)]
         certify: bool,
+        /// Print the solver's progress and a final consistency check of the exploration on
+        /// stderr (diagnostics; the solution is the same).
+        #[arg(long)]
+        verbose: bool,
     },
     /// Show a table's dimensions, region and law counts, tree figures, sizes and spec hash.
     Inspect(inspect::Args),
@@ -291,7 +295,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             input,
             output,
             certify,
-        } => solve_mplp::run(&input, &output, certify),
+            verbose,
+        } => solve_mplp::run(&input, &output, certify, verbose),
         Command::Verify {
             spec,
             table,

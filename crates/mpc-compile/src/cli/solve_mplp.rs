@@ -13,7 +13,7 @@ use mpc_compile::tolerances::CERTIFY_ACCEPT;
 /// few MB.
 pub const MAX_MPLP_FILE: u64 = 256 << 20;
 
-pub fn run(input: &Path, output: &Path, certify: bool) -> anyhow::Result<ExitCode> {
+pub fn run(input: &Path, output: &Path, certify: bool, verbose: bool) -> anyhow::Result<ExitCode> {
     Paths::new()
         .input("INPUT", input)
         .output("-o", output)
@@ -22,8 +22,12 @@ pub fn run(input: &Path, output: &Path, certify: bool) -> anyhow::Result<ExitCod
     let problem: Mplp = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a valid mpLP JSON object", input.display()))?;
     check_cost_length(&problem).with_context(|| format!("{}", input.display()))?;
-    let solution = mplp::solve(&problem, &MplpOptions::default())
-        .with_context(|| format!("{}", input.display()))?;
+    let options = MplpOptions {
+        verbose,
+        ..MplpOptions::default()
+    };
+    let solution =
+        mplp::solve(&problem, &options).with_context(|| format!("{}", input.display()))?;
     let mut json = serde_json::to_value(&solution)?;
     let certificate = certify.then(|| mplp::certify(&problem, &solution));
     if let (Some(c), Some(object)) = (&certificate, json.as_object_mut()) {

@@ -274,6 +274,7 @@ pub fn backward_pass(
     observer: &dyn BuildObserver,
 ) -> Result<BackwardPass, CompileError> {
     use rayon::prelude::*;
+    options.validate()?;
     check_box_corners(problem, options.max_box_corners)?;
     let subs = piece_problems(problem);
     let mut next = terminal_cost_to_go(problem)?;

@@ -7,6 +7,9 @@ use crate::polya::PolyaError;
 /// Errors of the dynamic program.
 #[derive(Debug, thiserror::Error)]
 pub enum CompileError {
+    /// An option outside its domain ([`CompileOptions::validate`](super::CompileOptions::validate)).
+    #[error("options: {0}")]
+    Options(#[from] crate::options::OptionsError),
     /// The rounding certificate of an `f32` table could not be computed.
     #[error("f32 table: the rounding certificate: {0}; no table written")]
     Rounding(String),

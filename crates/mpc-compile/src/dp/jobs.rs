@@ -190,6 +190,7 @@ pub fn run_part(
     part: usize,
     observer: &dyn BuildObserver,
 ) -> Result<PartOutcome, CompileError> {
+    options.validate()?;
     let pieces = piece_problems_count(problem);
     let units = Units::of(problem)?;
     if stage >= problem.horizon || part >= units.parts(stage) {

@@ -5,6 +5,7 @@ use super::limits::{
 };
 use super::Checkpoints;
 use crate::mplp::{self, MplpOptions};
+use crate::options::{at_least_one, positive, OptionsError};
 use crate::spec::Problem;
 
 /// Options of [`compile`](super::compile).
@@ -66,6 +67,34 @@ impl Default for CompileOptions {
             accept_bound: false,
             checkpoints: None,
         }
+    }
+}
+
+impl CompileOptions {
+    /// Checks every field: the mpLP options ([`MplpOptions::validate`]), the limits
+    /// `max_stage_rows`, `max_memory` and `max_box_corners` at least 1 and `max_work` finite
+    /// and > 0. Called first by [`compile`](super::compile) (through
+    /// [`backward_pass`](super::backward_pass)) and [`run_part`](super::jobs::run_part).
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use mpc_compile::dp::CompileOptions;
+    ///
+    /// assert!(CompileOptions::default().validate().is_ok());
+    /// let bad = CompileOptions { max_work: f64::NAN, ..CompileOptions::default() };
+    /// assert_eq!(
+    ///     bad.validate().unwrap_err().to_string(),
+    ///     "CompileOptions.max_work = NaN: a finite number > 0"
+    /// );
+    /// ```
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        const S: &str = "CompileOptions";
+        self.mplp.validate().map_err(|e| e.within(S, "mplp"))?;
+        at_least_one(S, "max_stage_rows", self.max_stage_rows as u64)?;
+        at_least_one(S, "max_memory", self.max_memory)?;
+        positive(S, "max_work", self.max_work)?;
+        at_least_one(S, "max_box_corners", self.max_box_corners)
     }
 }
 

@@ -28,6 +28,7 @@
 //! switch to Bland's smallest-index rule until the objective moves again.
 
 use crate::dense::{dot, invert};
+use crate::options::{at_least_one, positive, OptionsError};
 use crate::tolerances::{
     LP_BASIS_RESIDUAL, LP_BOX_BINDING, LP_PIVOT, LP_PRIMAL, LP_RATIO_TIE, LP_RAY_DESCENT,
     LP_START_DUAL,
@@ -57,6 +58,22 @@ impl Default for SimplexOptions {
             refactor_every: 40,
             bland_after: 25,
         }
+    }
+}
+
+impl SimplexOptions {
+    /// Checks every field: the tolerances finite and > 0, the iteration limit and the
+    /// refactorisation period at least 1 (`bland_after` may be 0: Bland's rule at once).
+    ///
+    /// The simplex's solve functions run millions of times per build and do not check their
+    /// options: they are checked where they enter the library, within the options that hold
+    /// them ([`MplpOptions::validate`](crate::mplp::MplpOptions::validate)).
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        const S: &str = "SimplexOptions";
+        positive(S, "primal_tol", self.primal_tol)?;
+        positive(S, "pivot_tol", self.pivot_tol)?;
+        at_least_one(S, "max_iter", self.max_iter as u64)?;
+        at_least_one(S, "refactor_every", self.refactor_every as u64)
     }
 }
 

@@ -64,6 +64,7 @@ pub(super) fn prepare(
     options: &MplpOptions,
     big: f64,
 ) -> Result<Prepared, MplpError> {
+    options.validate()?;
     problem.validate()?;
     if let Some(sc) = screening {
         sc.validate(problem.g.len(), problem.nz(), problem.nx())
@@ -393,7 +394,7 @@ fn explore(
     let start_polygon = pieces_2d.as_ref().map(|pp| pp.of(part));
     let mut stack = vec![(part.clone(), domain_box.clone(), start_polygon)];
     let prune_at = 2 * (nx + 1) + 10;
-    let debug = std::env::var_os("MPC_DEBUG_MPLP").is_some();
+    let debug = options.verbose;
     let mut next_debug_report = 5000;
     let tight = SimplexOptions {
         primal_tol: MPLP_RETRY_PRIMAL,

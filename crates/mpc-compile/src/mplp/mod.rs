@@ -139,4 +139,7 @@ pub enum MplpError {
     /// Numerical failure of the exact simplex.
     #[error("numerical failure: {0}")]
     Numerical(String),
+    /// An option outside its domain ([`MplpOptions::validate`]).
+    #[error("options: {0}")]
+    Options(#[from] crate::options::OptionsError),
 }

@@ -2,6 +2,7 @@
 
 use super::parts::PARALLEL_MIN_ROWS;
 use crate::lp::simplex::SimplexOptions;
+use crate::options::{at_least_one, non_negative, positive, OptionsError};
 use crate::tolerances::MPLP_MIN_RADIUS;
 
 /// Options of [`solve`].
@@ -27,6 +28,36 @@ pub struct MplpOptions {
     /// mpLPs with at least this many rows are explored in parts, in parallel
     /// (default [`PARALLEL_MIN_ROWS`]; `0` splits every problem, `usize::MAX` none).
     pub parallel_min_rows: usize,
+    /// Progress lines and a final consistency check of the exploration on stderr (for
+    /// diagnosing a slow or failing mpLP; `build --verbose`, `solve-mplp --verbose`).
+    /// Changes nothing that is computed. Default `false`.
+    pub verbose: bool,
+}
+
+impl MplpOptions {
+    /// Checks every field: `min_radius` finite and >= 0, `big` finite and > 0, `max_pieces`
+    /// at least 1, and the simplex options ([`SimplexOptions::validate`]).
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use mpc_compile::mplp::MplpOptions;
+    ///
+    /// assert!(MplpOptions::default().validate().is_ok());
+    /// let mut bad = MplpOptions::default();
+    /// bad.simplex.pivot_tol = 0.0;
+    /// assert_eq!(
+    ///     bad.validate().unwrap_err().to_string(),
+    ///     "MplpOptions.simplex.pivot_tol = 0.0: a finite number > 0"
+    /// );
+    /// ```
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        const S: &str = "MplpOptions";
+        non_negative(S, "min_radius", self.min_radius)?;
+        positive(S, "big", self.big)?;
+        at_least_one(S, "max_pieces", self.max_pieces as u64)?;
+        self.simplex.validate().map_err(|e| e.within(S, "simplex"))
+    }
 }
 
 impl Default for MplpOptions {
@@ -38,10 +69,13 @@ impl Default for MplpOptions {
             simplex: SimplexOptions::default(),
             max_pieces: 2_000_000,
             parallel_min_rows: PARALLEL_MIN_ROWS,
+            verbose: false,
         }
     }
 }
 
+// `verbose` is left out: the checkpoints' options hash is this text (dp/checkpoint.rs), and
+// verbosity changes nothing a unit computes.
 impl std::fmt::Debug for MplpOptions {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("MplpOptions")

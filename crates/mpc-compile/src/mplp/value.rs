@@ -111,7 +111,7 @@ fn explore_value(
         epi.add_vertical(a, *b);
     }
     let parallel = form.m_rows() >= options.parallel_min_rows;
-    let debug = std::env::var_os("MPC_DEBUG_MPLP").is_some();
+    let debug = options.verbose;
     let mut batches = 0usize;
     loop {
         batches += 1;
@@ -159,7 +159,7 @@ fn explore_value(
         }
         progress(epi.final_vertices, epi.queue.len());
     }
-    if std::env::var_os("MPC_DEBUG_MPLP").is_some() {
+    if options.verbose {
         debug_check(&epi, &oracle);
     }
     let (pieces, feasible_set) = epi.result();

@@ -85,6 +85,16 @@ pub struct WriteOptions {
     pub tree: Option<TreeOptions>,
 }
 
+impl WriteOptions {
+    /// Checks the tree options, when a tree is built ([`TreeOptions::validate`]).
+    pub fn validate(&self) -> Result<(), crate::options::OptionsError> {
+        match &self.tree {
+            Some(t) => t.validate().map_err(|e| e.within("WriteOptions", "tree")),
+            None => Ok(()),
+        }
+    }
+}
+
 impl Default for WriteOptions {
     fn default() -> Self {
         WriteOptions {
@@ -132,6 +142,9 @@ pub enum TableWriteError {
     /// The runtime rejected the written bytes (a writer bug; never expected).
     #[error("runtime rejects the written table: {0}")]
     SelfCheck(TableError),
+    /// An option outside its domain ([`WriteOptions::validate`], [`TreeOptions::validate`]).
+    #[error("options: {0}")]
+    Options(#[from] crate::options::OptionsError),
     /// File system error while writing.
     #[error("writing {path}: {source}")]
     Io {
@@ -342,6 +355,7 @@ pub fn write_table_with(
     c: &ExplicitController,
     opts: &WriteOptions,
 ) -> Result<Vec<u8>, TableWriteError> {
+    opts.validate()?;
     validate(c)?;
     let tree = match &opts.tree {
         Some(t) => Some(tree::build_tree(c, t)?),
@@ -374,6 +388,7 @@ pub fn write_scheduled_table_tail(
     opts: &WriteOptions,
     tail: &TailSections<'_>,
 ) -> Result<Vec<u8>, TableWriteError> {
+    opts.validate()?;
     c.validate()?;
     if tail.precision == mpc_runtime::Precision::F32 && !c.is_f32() {
         return Err(TableWriteError::Dimension(

@@ -18,6 +18,7 @@ use mpc_runtime::{Table, TableError, MAX_TREE_DEPTH};
 
 use super::{ExplicitController, TableWriteError};
 use crate::lp::simplex::{solve_boxed, SimplexOptions, SimplexOutcome};
+use crate::options::{at_least_one, positive, OptionsError};
 use crate::tolerances::{POLYTOPE_ROW_ZERO, TABLE_TREE_MARGIN, TABLE_TREE_MARGIN_F32};
 
 /// Box |ẑ_i| ≤ TREE_LP_BIG that starts the simplex (regions lie in the bounded exploration
@@ -46,6 +47,33 @@ pub struct TreeOptions {
 }
 
 impl TreeOptions {
+    /// Checks every field: `max_depth` at most the runtime's `MAX_TREE_DEPTH`, `margin` finite
+    /// and > 0, `max_candidate_planes` and `tries` at least 1 (`max_leaf` and `max_nodes` may
+    /// be 0: every node a leaf).
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use mpc_compile::table::TreeOptions;
+    ///
+    /// let bad = TreeOptions { max_depth: 1000, ..TreeOptions::default() };
+    /// assert!(bad.validate().unwrap_err().to_string().starts_with("TreeOptions.max_depth = 1000"));
+    /// ```
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        const S: &str = "TreeOptions";
+        if self.max_depth > MAX_TREE_DEPTH {
+            return Err(OptionsError::new(
+                S,
+                "max_depth",
+                self.max_depth,
+                "at most the runtime's MAX_TREE_DEPTH",
+            ));
+        }
+        positive(S, "margin", self.margin)?;
+        at_least_one(S, "max_candidate_planes", self.max_candidate_planes as u64)?;
+        at_least_one(S, "tries", self.tries as u64)
+    }
+
     /// The options for an `f32` table: planes rounded to `f32`, and the margin
     /// [`TABLE_TREE_MARGIN_F32`], above the `f32` round-off of the runtime's dot products.
     pub fn for_f32(&self) -> TreeOptions {
@@ -456,15 +484,7 @@ pub fn build_tree(
     c: &ExplicitController,
     opts: &TreeOptions,
 ) -> Result<PointLocationTree, TableWriteError> {
-    if opts.max_depth > MAX_TREE_DEPTH {
-        return Err(TableWriteError::Tree(format!(
-            "max_depth {} exceeds the runtime limit {MAX_TREE_DEPTH}",
-            opts.max_depth
-        )));
-    }
-    if !(opts.margin.is_finite() && opts.margin > 0.0) {
-        return Err(TableWriteError::Tree("margin must be positive".into()));
-    }
+    opts.validate()?;
     let mut b = Builder::new(c, opts);
     let nonempty = b.compute_boxes();
     let root: Vec<usize> = (0..c.regions.len()).filter(|&r| nonempty[r]).collect();

@@ -37,6 +37,7 @@ use super::{CriticalRegion, Mplp, MplpSolution, MplpStats, RowScreening};
 use crate::dense::dot_sequential as dot;
 use crate::geometry::{convex_hull, cross, diameter, HPolytope};
 use crate::lp::simplex::{solve_box_free, InequalityLp, SimplexOptions, SimplexOutcome};
+use crate::options::{non_negative, OptionsError};
 use crate::tolerances::{
     APPROXIMATE_BARYCENTRIC_INSIDE, APPROXIMATE_DUPLICATE_VERTEX, APPROXIMATE_FLIP_COPLANAR,
     APPROXIMATE_FLIP_MIN_SINE, APPROXIMATE_LAW_EXTENSION, APPROXIMATE_ON_EDGE,
@@ -59,6 +60,46 @@ pub struct ApproximationOptions {
     /// reference point of the problem: where the optimum is smallest, the envelope should
     /// touch it); points outside the feasible set are skipped.
     pub initial_points: Vec<[f64; 2]>,
+}
+
+impl ApproximationOptions {
+    /// Checks every field: both tolerances finite and >= 0, not both 0 (the first stage is
+    /// then exact: no approximation), `max_regions` at least 2, the initial points finite
+    /// (the rules of the spec's `[approximation]`, docs/spec.md).
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        const S: &str = "ApproximationOptions";
+        non_negative(S, "tolerance_abs", self.tolerance_abs)?;
+        non_negative(S, "tolerance_rel", self.tolerance_rel)?;
+        if self.tolerance_abs == 0.0 && self.tolerance_rel == 0.0 {
+            return Err(OptionsError::new(
+                S,
+                "tolerance_abs",
+                self.tolerance_abs,
+                "> 0 when tolerance_rel is 0",
+            ));
+        }
+        if self.max_regions < 2 {
+            return Err(OptionsError::new(
+                S,
+                "max_regions",
+                self.max_regions,
+                "at least 2",
+            ));
+        }
+        match self
+            .initial_points
+            .iter()
+            .position(|p| p.iter().any(|v| !v.is_finite()))
+        {
+            Some(i) => Err(OptionsError::new(
+                S,
+                &format!("initial_points[{i}]"),
+                self.initial_points[i],
+                "finite",
+            )),
+            None => Ok(()),
+        }
+    }
 }
 
 /// What the approximation reached.
@@ -121,6 +162,9 @@ pub enum ApproximationError {
     /// The row screening does not match the mpLP.
     #[error("row screening: {0}")]
     Screening(String),
+    /// An option outside its domain ([`ApproximationOptions::validate`]).
+    #[error("options: {0}")]
+    Options(#[from] OptionsError),
 }
 
 /// Starting bounding box of the LPs, enlarged where it binds without a ray
@@ -1036,6 +1080,7 @@ pub fn approximate_screened(
     options: &ApproximationOptions,
 ) -> Result<(MplpSolution, ApproximationReport), ApproximationError> {
     let started = std::time::Instant::now();
+    options.validate()?;
     if p.nx() != 2 {
         return Err(ApproximationError::Dimension(p.nx()));
     }
