@@ -1,17 +1,17 @@
 //! `mpc-compile build`.
 
 use std::io::IsTerminal;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::Context;
+use clap::ArgAction;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mpc_compile::dp::{
-    self, BuildObserver, CheckpointMode, Checkpoints, CompileOptions, Compiled, StageReport,
-    UnitKey,
+    self, BuildError, BuildObserver, BuiltTable, CheckpointMode, Checkpoints, CompileOptions,
+    StageReport, UnitKey,
 };
-use mpc_compile::table::{write_scheduled_table_tail, TreeOptions, WriteOptions};
-use mpc_compile::tolerances::CERTIFY_ACCEPT;
+use mpc_compile::mplp::MplpOptions;
+use mpc_compile::table::{TreeOptions, WriteOptions};
 
 use super::files::{create_output_dir, load_spec, write_output, Paths};
 
@@ -100,28 +100,92 @@ impl Bars {
     }
 }
 
-/// Switches of `build` beyond its paths.
-pub struct BuildFlags {
-    /// Build the point-location tree.
-    pub with_tree: bool,
-    /// Screen Pólya row groups by their coefficients.
-    pub row_screening: bool,
-    /// Largest stage LP accepted (Pólya rows before reduction).
-    pub max_stage_rows: usize,
-    /// Largest estimated memory of a stage LP (bytes).
-    pub max_memory: u64,
-    /// Largest work of one stage LP (rows × columns²).
-    pub max_work: f64,
-    /// Largest number of corners of the mpLP parameter box.
-    pub max_box_corners: u64,
-    /// Certify every first-stage region; refuse to write a table that fails.
-    pub certify: bool,
-    /// Write an approximate table that reached its region budget, with its bound.
-    pub accept_bound: bool,
-    /// Work directory of checkpoints.
-    pub work_dir: Option<std::path::PathBuf>,
-    /// Use the valid checkpoints of `work_dir` instead of computing their units.
-    pub resume: bool,
+/// Arguments of `build`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Problem specification (see docs/spec.md).
+    spec: PathBuf,
+    /// Output table (written atomically).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Also write a JSON report (per-stage rows, regions, value pieces, seconds).
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Write every stage's mpLP as DIR/stage_<j>.json (solve-mplp input format).
+    #[arg(long, value_name = "DIR")]
+    export_mplp: Option<PathBuf>,
+    /// Do not build the point-location tree (the runtime then searches sequentially).
+    #[arg(long = "no-tree", action = ArgAction::SetFalse)]
+    tree: bool,
+    /// Read every Pólya row in every LP instead of screening row groups by their
+    /// coefficients (same solution, slower; for cross-checks and benchmarks).
+    #[arg(long = "no-row-screening", action = ArgAction::SetFalse)]
+    row_screening: bool,
+    /// Refuse a stage whose LP would have more Pólya rows than this (before
+    /// reduction; about 1 GB of memory per million rows).
+    #[arg(long, default_value_t = mpc_compile::dp::DEFAULT_MAX_STAGE_ROWS)]
+    max_stage_rows: usize,
+    /// Refuse a stage whose LP is estimated to take more than this many GB (its Pólya
+    /// rows × their columns, twice; docs/spec.md "Work limits").
+    #[arg(long, value_name = "GB", default_value_t = mpc_compile::dp::DEFAULT_MAX_MEMORY as f64 / 1e9,
+          value_parser = super::parse_gigabytes)]
+    max_memory: f64,
+    /// Refuse a stage one of whose LPs is estimated to take more than this many
+    /// operations (Pólya rows × columns²; docs/spec.md "Work limits").
+    #[arg(long, default_value_t = mpc_compile::dp::DEFAULT_MAX_WORK, value_parser = super::parse_work)]
+    max_work: f64,
+    /// Refuse a problem whose mpLP parameter box has more corners than this (2^nz; the
+    /// region geometry lists them all).
+    #[arg(long, default_value_t = mpc_compile::dp::DEFAULT_MAX_BOX_CORNERS)]
+    max_box_corners: u64,
+    /// Certify every first-stage region (law feasible at the region's vertices,
+    /// optimal by LP duality; in the report); a failing table is not written.
+    #[arg(long)]
+    certify: bool,
+    /// With `[approximation]`: when `max_regions` is reached before the tolerance,
+    /// write the table with the bound it certifies instead of failing.
+    #[arg(long)]
+    accept_bound: bool,
+    /// Write a checkpoint of every finished stage (per scheduling piece) into DIR, so a
+    /// killed build can be resumed (docs/cluster.md).
+    #[arg(long, value_name = "DIR")]
+    work_dir: Option<PathBuf>,
+    /// With --work-dir: use the valid checkpoints there instead of computing their
+    /// stages again (an invalid one is recomputed, with a warning).
+    #[arg(long)]
+    resume: bool,
+    /// Print the mpLP solver's progress and a final consistency check of each exploration
+    /// on stderr (diagnostics; the table is the same).
+    #[arg(long)]
+    verbose: bool,
+}
+
+impl Args {
+    /// The compile options these arguments give (without the work directory's checkpoints).
+    fn compile_options(&self) -> CompileOptions {
+        CompileOptions {
+            mplp: MplpOptions {
+                verbose: self.verbose,
+                ..MplpOptions::default()
+            },
+            keep_stage_mplps: self.export_mplp.is_some(),
+            row_screening: self.row_screening,
+            max_stage_rows: self.max_stage_rows,
+            max_memory: (self.max_memory * 1e9) as u64,
+            max_work: self.max_work,
+            max_box_corners: self.max_box_corners,
+            certify: self.certify,
+            accept_bound: self.accept_bound,
+            ..CompileOptions::default()
+        }
+    }
+}
+
+/// The write options of `build` and `merge`: the tree unless `--no-tree`.
+pub(super) fn write_options(tree: bool) -> WriteOptions {
+    WriteOptions {
+        tree: tree.then(TreeOptions::default),
+    }
 }
 
 /// The work directory's checkpoints for `problem` under `options` in `mode`; the error
@@ -186,58 +250,32 @@ pub(super) fn paths(
     paths
 }
 
-pub fn run(
-    spec: &Path,
-    output: &Path,
-    report: Option<&Path>,
-    export_mplp: Option<&Path>,
-    flags: BuildFlags,
-) -> anyhow::Result<ExitCode> {
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let spec = args.spec.as_path();
     let problem = load_spec(spec)?;
+    let export_mplp = args.export_mplp.as_deref();
     paths(
         spec,
         &problem,
-        output,
-        report,
+        &args.output,
+        args.report.as_deref(),
         export_mplp,
-        flags.work_dir.as_deref(),
+        args.work_dir.as_deref(),
     )
     .check()?;
     if let Some(t) = &problem.terminal_ingredients {
         eprintln!("{}", t.summary());
     }
-    let BuildFlags {
-        with_tree,
-        row_screening,
-        max_stage_rows,
-        max_memory,
-        max_work,
-        max_box_corners,
-        certify,
-        accept_bound,
-        work_dir,
-        resume,
-    } = flags;
-    if resume && work_dir.is_none() {
+    if args.resume && args.work_dir.is_none() {
         anyhow::bail!("--resume needs --work-dir DIR (the directory of the build to resume)");
     }
-    if work_dir.is_some() && export_mplp.is_some() {
+    if args.work_dir.is_some() && export_mplp.is_some() {
         // A unit read from its checkpoint has no mpLP to export.
         anyhow::bail!("--export-mplp cannot be combined with --work-dir; give one of them");
     }
-    let mut options = CompileOptions {
-        keep_stage_mplps: export_mplp.is_some(),
-        no_row_screening: !row_screening,
-        max_stage_rows,
-        max_memory,
-        max_work,
-        max_box_corners,
-        certify,
-        accept_bound,
-        ..CompileOptions::default()
-    };
-    if let Some(dir) = &work_dir {
-        let mode = if resume {
+    let mut options = args.compile_options();
+    if let Some(dir) = &args.work_dir {
+        let mode = if args.resume {
             CheckpointMode::Resume
         } else {
             CheckpointMode::Write
@@ -245,28 +283,36 @@ pub fn run(
         options.checkpoints = Some(open_work_dir(dir, mode, &problem, &options)?);
     }
     let bars = Bars::new(problem.horizon, problem.scheduling.pieces.len());
-    let compiled =
-        dp::compile(&problem, &options, &bars).with_context(|| format!("{}", spec.display()))?;
+    let built = dp::build_table(&problem, &options, &write_options(args.tree), &bars);
     bars.finish();
-    write_compiled(spec, &compiled, output, report, export_mplp, with_tree)
+    write_built(
+        spec,
+        built,
+        &args.output,
+        args.report.as_deref(),
+        export_mplp,
+    )
 }
 
-/// Write the table of `compiled` (last, so a failure never leaves a new table), its
-/// report and exported mpLPs when asked; refuse a table whose certificate fails.
-pub(super) fn write_compiled(
+/// Write the outcome of [`dp::build_table`]: the exported mpLPs and the report when asked
+/// (also for a table refused by its certificate, whose report holds the certificate), then
+/// the table (last, so a failure never leaves a new table). A refused table is exit 1.
+pub(super) fn write_built(
     spec: &Path,
-    compiled: &Compiled,
+    built: Result<BuiltTable, BuildError>,
     output: &Path,
     report: Option<&Path>,
     export_mplp: Option<&Path>,
-    with_tree: bool,
 ) -> anyhow::Result<ExitCode> {
-    let write_options = WriteOptions {
-        tree: with_tree.then(TreeOptions::default),
+    let (compiled, table) = match built {
+        Ok(BuiltTable { compiled, bytes }) => (compiled, Ok(bytes)),
+        Err(BuildError::Certificate { failure, compiled }) => (*compiled, Err(failure)),
+        Err(BuildError::Compile(e)) => {
+            return Err(anyhow::Error::new(e).context(format!("{}", spec.display())))
+        }
+        Err(BuildError::Write(e)) => return Err(e.into()),
     };
-    let tail = compiled.tail();
-    let bytes = write_scheduled_table_tail(&compiled.controller, &write_options, &tail)?;
-    // The table is written last: a failed build (exit != 0) never leaves a new table.
+    let compiled = &compiled;
     if let Some(dir) = export_mplp {
         create_output_dir(dir, "--export-mplp")?;
         let pieced = compiled.controller.pieces.len() > 1;
@@ -280,24 +326,14 @@ pub(super) fn write_compiled(
     }
     if let Some(c) = &compiled.report.first_stage_certificate {
         eprintln!("{}", c.summary());
-        if !c.passed(CERTIFY_ACCEPT) {
-            let gap = c
-                .coverage
-                .as_ref()
-                .filter(|cov| !cov.passed())
-                .and_then(|cov| cov.gap_point.as_ref())
-                .map_or(String::new(), |x| format!(", uncovered ẑ {x:?}"));
-            eprintln!(
-                "error: {}: the first-stage regions fail their certificate (tolerance \
-                 {CERTIFY_ACCEPT:e}; worst region {:?}, regions without multipliers \
-                 {:?}{gap}); the table is not written",
-                spec.display(),
-                c.worst_primal_region,
-                c.dual_failures
-            );
+    }
+    let bytes = match table {
+        Ok(bytes) => bytes,
+        Err(failure) => {
+            eprintln!("error: {}: {failure}", spec.display());
             return Ok(ExitCode::from(1));
         }
-    }
+    };
     write_output(&bytes, output)?;
     for (p, a) in compiled.report.approximation.iter().enumerate() {
         eprintln!(
@@ -338,4 +374,64 @@ pub(super) fn write_compiled(
         output.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    use super::super::{Cli, Command};
+    use super::Args;
+
+    fn parse(extra: &[&str]) -> Args {
+        let mut argv = vec!["mpc-compile", "build", "p.toml", "-o", "t.bin"];
+        argv.extend_from_slice(extra);
+        match Cli::try_parse_from(argv).unwrap().command {
+            Command::Build(args) => args,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn flags_go_straight_to_the_compile_options() {
+        let defaults = mpc_compile::dp::CompileOptions::default();
+        let args = parse(&[]);
+        assert!(args.tree);
+        let o = args.compile_options();
+        assert!(o.row_screening && !o.certify && !o.accept_bound && !o.keep_stage_mplps);
+        assert!(!o.mplp.verbose);
+        assert_eq!(o.max_stage_rows, defaults.max_stage_rows);
+        assert_eq!(o.max_memory, defaults.max_memory);
+        assert_eq!(o.max_work, defaults.max_work);
+        assert_eq!(o.max_box_corners, defaults.max_box_corners);
+        o.validate().unwrap();
+
+        let args = parse(&[
+            "--no-tree",
+            "--no-row-screening",
+            "--certify",
+            "--accept-bound",
+            "--verbose",
+            "--max-stage-rows",
+            "12",
+            "--max-memory",
+            "0.5",
+            "--max-work",
+            "3e9",
+            "--max-box-corners",
+            "64",
+            "--export-mplp",
+            "dir",
+        ]);
+        assert!(!args.tree);
+        assert_eq!(super::write_options(args.tree).tree, None);
+        let o = args.compile_options();
+        assert!(!o.row_screening && o.certify && o.accept_bound && o.keep_stage_mplps);
+        assert!(o.mplp.verbose);
+        assert_eq!(o.max_stage_rows, 12);
+        assert_eq!(o.max_memory, 500_000_000);
+        assert_eq!(o.max_work, 3e9);
+        assert_eq!(o.max_box_corners, 64);
+        assert!(o.checkpoints.is_none());
+    }
 }

@@ -4,10 +4,9 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
 use mpc_compile::dp::{self, CheckpointMode};
 
-use super::build::{open_work_dir, paths, write_compiled, Bars};
+use super::build::{open_work_dir, paths, write_built, write_options, Bars};
 use super::files::load_spec;
 use super::run_part::PartOptions;
 
@@ -26,8 +25,8 @@ pub struct Args {
     #[arg(long)]
     report: Option<PathBuf>,
     /// Do not build the point-location tree (as `build --no-tree`).
-    #[arg(long)]
-    no_tree: bool,
+    #[arg(long = "no-tree", action = clap::ArgAction::SetFalse)]
+    tree: bool,
     /// Certify every first-stage region; a failing table is not written (as `build`).
     #[arg(long)]
     certify: bool,
@@ -59,15 +58,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         &options,
     )?);
     let bars = Bars::new(problem.horizon, problem.scheduling.pieces.len());
-    let compiled = dp::compile(&problem, &options, &bars)
-        .with_context(|| format!("{}", args.spec.display()))?;
+    let built = dp::build_table(&problem, &options, &write_options(args.tree), &bars);
     bars.finish();
-    write_compiled(
+    write_built(
         &args.spec,
-        &compiled,
+        built,
         &args.output,
         args.report.as_deref(),
         None,
-        !args.no_tree,
     )
 }

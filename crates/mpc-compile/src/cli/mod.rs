@@ -72,59 +72,7 @@ impl From<ReferenceArg> for mpc_compile::verify::Reference {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Compile a problem spec (TOML) into a runtime table.
-    Build {
-        /// Problem specification (see docs/spec.md).
-        spec: PathBuf,
-        /// Output table (written atomically).
-        #[arg(short, long)]
-        output: PathBuf,
-        /// Also write a JSON report (per-stage rows, regions, value pieces, seconds).
-        #[arg(long)]
-        report: Option<PathBuf>,
-        /// Write every stage's mpLP as DIR/stage_<j>.json (solve-mplp input format).
-        #[arg(long, value_name = "DIR")]
-        export_mplp: Option<PathBuf>,
-        /// Do not build the point-location tree (the runtime then searches sequentially).
-        #[arg(long)]
-        no_tree: bool,
-        /// Read every Pólya row in every LP instead of screening row groups by their
-        /// coefficients (same solution, slower; for cross-checks and benchmarks).
-        #[arg(long)]
-        no_row_screening: bool,
-        /// Refuse a stage whose LP would have more Pólya rows than this (before
-        /// reduction; about 1 GB of memory per million rows).
-        #[arg(long, default_value_t = mpc_compile::dp::DEFAULT_MAX_STAGE_ROWS)]
-        max_stage_rows: usize,
-        /// Refuse a stage whose LP is estimated to take more than this many GB (its Pólya
-        /// rows × their columns, twice; docs/spec.md "Work limits").
-        #[arg(long, value_name = "GB", default_value_t = mpc_compile::dp::DEFAULT_MAX_MEMORY as f64 / 1e9,
-              value_parser = parse_gigabytes)]
-        max_memory: f64,
-        /// Refuse a stage one of whose LPs is estimated to take more than this many
-        /// operations (Pólya rows × columns²; docs/spec.md "Work limits").
-        #[arg(long, default_value_t = mpc_compile::dp::DEFAULT_MAX_WORK, value_parser = parse_work)]
-        max_work: f64,
-        /// Refuse a problem whose mpLP parameter box has more corners than this (2^nz; the
-        /// region geometry lists them all).
-        #[arg(long, default_value_t = mpc_compile::dp::DEFAULT_MAX_BOX_CORNERS)]
-        max_box_corners: u64,
-        /// Certify every first-stage region (law feasible at the region's vertices,
-        /// optimal by LP duality; in the report); a failing table is not written.
-        #[arg(long)]
-        certify: bool,
-        /// With `[approximation]`: when `max_regions` is reached before the tolerance,
-        /// write the table with the bound it certifies instead of failing.
-        #[arg(long)]
-        accept_bound: bool,
-        /// Write a checkpoint of every finished stage (per scheduling piece) into DIR, so a
-        /// killed build can be resumed (docs/cluster.md).
-        #[arg(long, value_name = "DIR")]
-        work_dir: Option<PathBuf>,
-        /// With --work-dir: use the valid checkpoints there instead of computing their
-        /// stages again (an invalid one is recomputed, with a warning).
-        #[arg(long)]
-        resume: bool,
-    },
+    Build(build::Args),
     /// Print the units of work of a build as JSON: stages in order, the parts of each
     /// (docs/cluster.md).
     Plan(plan::Args),
@@ -253,39 +201,7 @@ pub fn error_line(e: &anyhow::Error) -> String {
 /// Run one parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
-        Command::Build {
-            spec,
-            output,
-            report,
-            export_mplp,
-            no_tree,
-            no_row_screening,
-            max_stage_rows,
-            max_memory,
-            max_work,
-            max_box_corners,
-            certify,
-            accept_bound,
-            work_dir,
-            resume,
-        } => build::run(
-            &spec,
-            &output,
-            report.as_deref(),
-            export_mplp.as_deref(),
-            build::BuildFlags {
-                with_tree: !no_tree,
-                row_screening: !no_row_screening,
-                max_stage_rows,
-                max_memory: (max_memory * 1e9) as u64,
-                max_work,
-                max_box_corners,
-                certify,
-                accept_bound,
-                work_dir,
-                resume,
-            },
-        ),
+        Command::Build(args) => build::run(args),
         Command::Plan(args) => plan::run(args),
         Command::RunPart(args) => run_part::run(args),
         Command::Merge(args) => merge::run(args),

@@ -15,8 +15,8 @@ use super::files::load_spec;
 #[derive(Debug, clap::Args)]
 pub(super) struct PartOptions {
     /// Read every Pólya row in every LP (as `build --no-row-screening`).
-    #[arg(long)]
-    no_row_screening: bool,
+    #[arg(long = "no-row-screening", action = clap::ArgAction::SetFalse)]
+    row_screening: bool,
     /// Refuse a stage whose LP would have more Pólya rows than this (as `build`).
     #[arg(long, default_value_t = mpc_compile::dp::DEFAULT_MAX_STAGE_ROWS)]
     max_stage_rows: usize,
@@ -25,7 +25,7 @@ pub(super) struct PartOptions {
 impl PartOptions {
     pub(super) fn compile_options(&self) -> CompileOptions {
         CompileOptions {
-            no_row_screening: self.no_row_screening,
+            row_screening: self.row_screening,
             max_stage_rows: self.max_stage_rows,
             ..CompileOptions::default()
         }

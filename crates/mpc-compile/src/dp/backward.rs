@@ -182,7 +182,7 @@ pub(super) fn piece_stage(
         .map_err(|source| CompileError::Polya { stage, source })?;
     let mplp_problem = stage_lp.mplp;
     let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
-    let screening = (!options.no_row_screening).then_some(&stage_lp.screening);
+    let screening = options.row_screening.then_some(&stage_lp.screening);
     let (mut report, cost_to_go) = if options.intermediate_partitions {
         let solution = solve_stage(stage, &mplp_problem, screening, &options.mplp, &progress)?;
         let mut report = stage_report(stage, stage_lp.polya, &mplp_problem, &solution, t0);

@@ -371,13 +371,11 @@ fn mismatch(found: &Header, expected: &Header) -> String {
 /// or report: row limit, certification, accepting a bound).
 fn options_hash(options: &CompileOptions) -> [u8; 32] {
     // Debug output of f64 is the shortest text that reads back to the same bits, so equal
-    // text means equal options.
+    // text means equal options. (The text names `no_row_screening`, the negation of
+    // `row_screening`, so that checkpoints written before that field's rename stay valid.)
     let text = format!(
         "{:?} {:?} no_row_screening={} intermediate_partitions={}",
-        options.mplp,
-        options.mplp.simplex,
-        options.no_row_screening,
-        options.intermediate_partitions
+        options.mplp, options.mplp.simplex, !options.row_screening, options.intermediate_partitions
     );
     Sha256::digest(text.as_bytes()).into()
 }

@@ -233,7 +233,7 @@ pub fn run_part(
                 return Ok(PartOutcome::AlreadyDone);
             }
             let t0 = std::time::Instant::now();
-            let screening = (!options.no_row_screening).then_some(&first.screening);
+            let screening = options.row_screening.then_some(&first.screening);
             let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
             let outcome = explore_cell(&first.mplp, screening, &options.mplp, cell, &progress)
                 .map_err(|source| CompileError::Mplp { stage: 0, source })?;

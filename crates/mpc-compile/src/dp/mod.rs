@@ -13,9 +13,11 @@
 //! Files by role: `error` (why a build stops), `limits` (sizes refused before a stage is
 //! built), `options`, `report` (reports and the build observer), `stage` (one stage's robust
 //! mpLP), `backward` (the backward pass), `units` (units of work through their checkpoints),
-//! `controller` (the first stage's solution as a controller); [`compile`] is here.
+//! `controller` (the first stage's solution as a controller), `build` ([`build_table`]: compile,
+//! certificate, table bytes); [`compile`] is here.
 
 mod backward;
+mod build;
 pub mod checkpoint;
 mod controller;
 mod error;
@@ -34,6 +36,7 @@ pub use backward::{
     backward_pass, exploration_box, piece_problems, terminal_cost_to_go, BackwardPass, FirstStage,
     StageMplp,
 };
+pub use build::{build_table, encode_certified, BuildError, BuiltTable, CertificateFailure};
 pub use checkpoint::{CheckpointError, CheckpointMode, Checkpoints, UnitKey};
 pub use controller::controller_from_first_stage;
 pub use error::CompileError;

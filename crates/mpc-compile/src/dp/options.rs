@@ -15,9 +15,10 @@ pub struct CompileOptions {
     pub mplp: MplpOptions,
     /// Keep each stage's mpLP in the result (for `--export-mplp`).
     pub keep_stage_mplps: bool,
-    /// Read every Pólya row in every LP (no [`RowScreening`](mplp::RowScreening)); the
-    /// solution is the same, found more slowly. For cross-checks and benchmarks.
-    pub no_row_screening: bool,
+    /// Screen the Pólya row groups by their coefficients ([`RowScreening`](mplp::RowScreening));
+    /// `false` reads every row in every LP: the solution is the same, found more slowly (for
+    /// cross-checks and benchmarks; `build --no-row-screening`). Default `true`.
+    pub row_screening: bool,
     /// Explore the critical regions of the intermediate stages (N−1 … 1) instead of
     /// their value functions ([`mplp::solve_value_function`]); the cost-to-go is
     /// the same function. For cross-checks.
@@ -57,7 +58,7 @@ impl Default for CompileOptions {
         Self {
             mplp: MplpOptions::default(),
             keep_stage_mplps: false,
-            no_row_screening: false,
+            row_screening: true,
             intermediate_partitions: false,
             max_stage_rows: DEFAULT_MAX_STAGE_ROWS,
             max_memory: DEFAULT_MAX_MEMORY,

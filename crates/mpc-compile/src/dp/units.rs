@@ -199,7 +199,7 @@ pub(super) fn first_stage_unit(
     }
     let t0 = Instant::now();
     let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
-    let screening = (!options.no_row_screening).then_some(&first.screening);
+    let screening = options.row_screening.then_some(&first.screening);
     let (solution, approximation) = match approximation {
         None => {
             let cells = mplp::grid_cells(first.mplp.nx());

@@ -106,9 +106,9 @@ fn row_screening_does_not_change_the_approximate_table() {
         "tolerance_rel = 0.01\ntolerance_abs = 1e-3",
     );
     let problem = Problem::from_toml_str(&text, "a.toml").unwrap();
-    let bytes = |no_row_screening: bool| {
+    let bytes = |row_screening: bool| {
         let options = CompileOptions {
-            no_row_screening,
+            row_screening,
             ..CompileOptions::default()
         };
         let (compiled, bytes) = build(&problem, &options);

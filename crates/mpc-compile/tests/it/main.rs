@@ -17,6 +17,7 @@ mod hostile_io;
 mod mplp_unbounded;
 mod mplp_vs_lp;
 mod mutation_campaign;
+mod options;
 mod plot;
 mod scheduling;
 mod screening;
