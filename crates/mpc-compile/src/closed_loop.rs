@@ -34,6 +34,7 @@ use serde::Serialize;
 
 use crate::dp::{backward_pass, CompileError, CompileOptions, CostToGo, Silent};
 use crate::geometry::sample_simplex;
+use crate::options::{at_least_one, count_in, OptionsError};
 use crate::spec::{Norm, Problem};
 use crate::tolerances::VERIFY_VIOLATION;
 use crate::tolerances::{CLOSED_LOOP_LOWER_BOUND, CLOSED_LOOP_ZERO_COST};
@@ -94,6 +95,18 @@ impl Default for StudyOptions {
             theta: ThetaDistribution::Simplex,
             theta_aware: false,
         }
+    }
+}
+
+impl StudyOptions {
+    /// Checks the fields that need no problem: `grid` and `sequences` at least 1, `steps` in
+    /// `1..=MAX_STEPS` (the number of initial states, grid^nz, is checked against the
+    /// problem by [`run_study`]).
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        const S: &str = "StudyOptions";
+        at_least_one(S, "grid", self.grid as u64)?;
+        at_least_one(S, "sequences", self.sequences as u64)?;
+        count_in(S, "steps", self.steps, MAX_STEPS)
     }
 }
 
@@ -434,12 +447,9 @@ fn check_options(
     options: &StudyOptions,
 ) -> Result<(), ClosedLoopError> {
     let bad = |m: String| Err(ClosedLoopError::Options(m));
-    if options.grid == 0 || options.sequences == 0 {
-        return bad("grid and sequences must be at least 1".into());
-    }
-    if options.steps == 0 || options.steps > MAX_STEPS {
-        return bad(format!("steps must be in 1..={MAX_STEPS}"));
-    }
+    options
+        .validate()
+        .map_err(|e| ClosedLoopError::Options(e.to_string()))?;
     let points = u32::try_from(problem.nz)
         .ok()
         .and_then(|nz| options.grid.checked_pow(nz));

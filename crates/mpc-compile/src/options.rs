@@ -16,7 +16,7 @@ pub struct OptionsError {
     /// The value given.
     pub value: String,
     /// What the field must be ("a finite number > 0", ...).
-    pub expected: &'static str,
+    pub expected: String,
 }
 
 impl OptionsError {
@@ -25,13 +25,13 @@ impl OptionsError {
         options: &'static str,
         field: &str,
         value: impl std::fmt::Debug,
-        expected: &'static str,
+        expected: impl Into<String>,
     ) -> Self {
         Self {
             options,
             field: field.to_string(),
             value: format!("{value:?}"),
-            expected,
+            expected: expected.into(),
         }
     }
 
@@ -60,6 +60,42 @@ pub(crate) fn non_negative(options: &'static str, field: &str, v: f64) -> Result
         Ok(())
     } else {
         Err(OptionsError::new(options, field, v, "a finite number >= 0"))
+    }
+}
+
+/// `Ok` when `v` is in `1..=max` (a count with a limit).
+pub(crate) fn count_in(
+    options: &'static str,
+    field: &str,
+    v: usize,
+    max: usize,
+) -> Result<(), OptionsError> {
+    if (1..=max).contains(&v) {
+        Ok(())
+    } else {
+        Err(OptionsError::new(
+            options,
+            field,
+            v,
+            format!("in 1..={max}"),
+        ))
+    }
+}
+
+/// `Ok` when every entry of `v` is finite.
+pub(crate) fn all_finite(
+    options: &'static str,
+    field: &str,
+    v: &[f64],
+) -> Result<(), OptionsError> {
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(i) => Err(OptionsError::new(
+            options,
+            &format!("{field}[{i}]"),
+            v[i],
+            "finite",
+        )),
+        None => Ok(()),
     }
 }
 
@@ -97,5 +133,16 @@ mod tests {
         assert!(non_negative("X", "f", -1e-300).is_err());
         assert!(at_least_one("X", "n", 0).is_err());
         assert!(at_least_one("X", "n", 1).is_ok());
+        assert_eq!(
+            count_in("X", "steps", 0, 9).unwrap_err().to_string(),
+            "X.steps = 0: in 1..=9"
+        );
+        assert!(count_in("X", "steps", 9, 9).is_ok() && count_in("X", "steps", 10, 9).is_err());
+        assert_eq!(
+            all_finite("X", "z0", &[1.0, f64::NAN])
+                .unwrap_err()
+                .to_string(),
+            "X.z0[1] = NaN: finite"
+        );
     }
 }

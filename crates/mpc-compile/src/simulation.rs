@@ -22,6 +22,7 @@ use serde::Serialize;
 pub use crate::closed_loop::successor;
 use crate::closed_loop::{draw_sequence, norm_of, violation, ThetaDistribution};
 use crate::lp::reference::{solve_lp, LpOutcome};
+use crate::options::{all_finite, count_in, OptionsError};
 use crate::spec::Problem;
 use crate::tolerances::VERIFY_VIOLATION;
 
@@ -74,6 +75,24 @@ pub struct SimulationOptions {
     /// Outside every region, apply the least-violated region's law, projected onto the input
     /// set U, instead of ending the run.
     pub fallback: bool,
+}
+
+impl SimulationOptions {
+    /// Checks the fields that need no problem or table: `z0` finite, `steps` in
+    /// `1..=MAX_SIMULATION_STEPS`, a constant θ or disturbance finite (their lengths, θ on the
+    /// scheduling set and the disturbance in V are checked against the spec by [`simulate`]).
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        const S: &str = "SimulationOptions";
+        all_finite(S, "z0", &self.z0)?;
+        count_in(S, "steps", self.steps, MAX_SIMULATION_STEPS)?;
+        if let ThetaSource::Constant(t) = &self.theta {
+            all_finite(S, "theta", t)?;
+        }
+        if let Disturbance::Constant(v) = &self.disturbance {
+            all_finite(S, "disturbance", v)?;
+        }
+        Ok(())
+    }
 }
 
 /// What happened at a step.
@@ -374,6 +393,8 @@ fn check_options(
     opts: &SimulationOptions,
 ) -> Result<(), SimulationError> {
     let bad = |m: String| Err(SimulationError::Options(m));
+    opts.validate()
+        .map_err(|e| SimulationError::Options(e.to_string()))?;
     let d = table.dims();
     if (d.nz, d.nu, d.ntheta) != (problem.nz, problem.nu, problem.ntheta) {
         return bad(format!(

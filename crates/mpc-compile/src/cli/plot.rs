@@ -55,7 +55,7 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = SpaceArg::Zhat)]
     space: SpaceArg,
     /// Heat-map cells per axis.
-    #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u32).range(1..=2000))]
+    #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u32).range(1..=mpc_compile::plot::MAX_GRID as i64))]
     grid: u32,
     /// Overlay this closed-loop trajectory (CSV or JSON, see below).
     #[arg(long, value_name = "FILE")]

@@ -16,6 +16,7 @@ pub mod trajectory;
 
 use std::path::Path;
 
+use crate::options::{all_finite, count_in, OptionsError};
 use crate::table::ExplicitController;
 use crate::tolerances::PLOT_SIMPLEX_SUM;
 use clip::{clip_box, Bounds, HalfPlane};
@@ -33,6 +34,9 @@ pub enum PlotError {
     /// A bad `--slice`.
     #[error("{0}")]
     Slice(String),
+    /// An option outside its domain ([`PlotOptions::validate`]).
+    #[error("options: {0}")]
+    Options(#[from] OptionsError),
     /// A bad colouring request (`--value` without values, `--law` out of range, bad θ).
     #[error("{0}")]
     Colouring(String),
@@ -108,6 +112,22 @@ pub struct PlotOptions {
     /// and the title.
     pub space: Space,
 }
+
+impl PlotOptions {
+    /// Checks the options that need no controller: `grid` in `1..=MAX_GRID`, the trajectory's
+    /// states finite.
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        const S: &str = "PlotOptions";
+        count_in(S, "grid", self.grid, MAX_GRID)?;
+        for (k, z) in self.trajectory.iter().flatten().enumerate() {
+            all_finite(S, &format!("trajectory[{k}]"), z)?;
+        }
+        Ok(())
+    }
+}
+
+/// Largest number of heat-map cells per axis ([`PlotOptions::grid`]).
+pub const MAX_GRID: usize = 2000;
 
 /// A heat-map rectangle with its colour.
 pub type Cell = (Bounds, Rgb);
@@ -269,6 +289,7 @@ fn scene_geometry(c: &ExplicitController, opts: &PlotOptions) -> Result<Geometry
 
 /// Builds the scene of `c` under `opts`.
 pub fn scene(c: &ExplicitController, opts: &PlotOptions) -> Result<Scene, PlotError> {
+    opts.validate()?;
     let g = scene_geometry(c, opts)?;
     let (fills, cells, colour_bar) = match &opts.colouring {
         Colouring::Law => (
@@ -483,6 +504,7 @@ impl Grid {
 /// The heat-map samples of `opts.colouring` over the scene's region box (`None` when
 /// colouring by law).
 pub fn sample_grid(c: &ExplicitController, opts: &PlotOptions) -> Result<Option<Grid>, PlotError> {
+    opts.validate()?;
     let s = scene_geometry(c, opts)?;
     Ok(match opts.colouring {
         Colouring::Law => None,

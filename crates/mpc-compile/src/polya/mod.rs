@@ -80,6 +80,9 @@ pub use reduce::{
 /// Errors of the Pólya module (bad sizes or inputs; nothing here panics).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PolyaError {
+    /// An option outside its domain ([`ReduceOptions::validate`](reduce::ReduceOptions::validate)).
+    #[error("options: {0}")]
+    Options(#[from] crate::options::OptionsError),
     /// nθ = 0: the simplex needs at least one parameter.
     #[error("the parameter simplex needs at least one variable (ntheta = 0)")]
     NoTheta,

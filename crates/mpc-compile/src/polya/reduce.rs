@@ -6,6 +6,7 @@ use std::hash::{DefaultHasher, Hash, Hasher};
 
 use super::poly::AffineForm;
 use super::PolyaError;
+use crate::options::{non_negative, positive, OptionsError};
 use crate::tolerances::{POLYA_HASH_GRID, POLYA_ROW_MERGE, POLYA_ROW_ZERO};
 
 /// Tolerances of [`reduce_rows_with`].
@@ -21,6 +22,17 @@ pub struct ReduceOptions {
     /// Grid of the quantisation used to hash normalised rows (≫ `merge_tol`, so that rows within
     /// `merge_tol` nearly always share a bucket).
     pub hash_grid: f64,
+}
+
+impl ReduceOptions {
+    /// Checks every field: `zero_tol` and `merge_tol` finite and >= 0, `hash_grid` finite and
+    /// > 0.
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        const S: &str = "ReduceOptions";
+        non_negative(S, "zero_tol", self.zero_tol)?;
+        non_negative(S, "merge_tol", self.merge_tol)?;
+        positive(S, "hash_grid", self.hash_grid)
+    }
 }
 
 impl Default for ReduceOptions {
@@ -122,6 +134,7 @@ fn reduce_tracked(
     groups: Option<&[Option<usize>]>,
     opts: &ReduceOptions,
 ) -> Result<GroupedRows, PolyaError> {
+    opts.validate()?;
     let group = |i: usize| groups.and_then(|g| g[i]);
     let mut owner: Vec<Option<usize>> = Vec::new();
     let mut stats = ReductionStats {

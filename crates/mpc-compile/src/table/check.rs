@@ -19,6 +19,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::geometry::HPolytope;
+use crate::options::{non_negative, positive, OptionsError};
 use crate::tolerances::{
     CHECK_MAX_REGION_TOLERANCE, CHECK_RAY_HIT, CHECK_VALUE_CONVEX, TABLE_LEFT_INVERSE,
     TABLE_REGION_MEMBERSHIP_F32, TABLE_ROW_UNIT_NORM, TABLE_ROW_UNIT_NORM_F32,
@@ -54,6 +55,17 @@ impl Default for CheckOptions {
             piece_samples: 50,
             seed: 1,
         }
+    }
+}
+
+impl CheckOptions {
+    /// Checks the thresholds: `max_input` and `max_model` finite and > 0, `max_tolerance`
+    /// finite and >= 0 (the sample counts may be 0: that check is skipped).
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        const S: &str = "CheckOptions";
+        positive(S, "max_input", self.max_input)?;
+        non_negative(S, "max_tolerance", self.max_tolerance)?;
+        positive(S, "max_model", self.max_model)
     }
 }
 
@@ -112,9 +124,14 @@ impl Failures {
     }
 }
 
-/// Checks a parsed table; the report lists every failure.
+/// Checks a parsed table; the report lists every failure (invalid options are the one
+/// failure, [`CheckOptions::validate`]).
 pub fn check_table(t: &Table<'_>, opts: &CheckOptions) -> CheckReport {
     let mut report = CheckReport::default();
+    if let Err(e) = opts.validate() {
+        report.failures.push(format!("options: {e}"));
+        return report;
+    }
     let tol = t.region_tolerance();
     // An f32 table carries the f32 membership tolerance (its certificate accounts for it).
     let max_tolerance = match t.precision() {

@@ -20,6 +20,7 @@
 
 use crate::dense::dot;
 use crate::geometry::HPolytope;
+use crate::options::{at_least_one, OptionsError};
 use crate::tolerances::{REGION_REDUNDANCY, TERMINAL_ROW_IMPLIED};
 
 /// Default `[terminal] max_iterations`.
@@ -57,6 +58,19 @@ impl Default for ControlInvariantOptions {
             max_iterations: DEFAULT_MAX_ITERATIONS,
             max_rows: DEFAULT_MAX_ROWS,
         }
+    }
+}
+
+impl ControlInvariantOptions {
+    /// Checks every field: a given `contraction` in (0, 1), `max_iterations` and `max_rows`
+    /// at least 1.
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        const S: &str = "ControlInvariantOptions";
+        if let Some(l) = self.contraction.filter(|l| !(*l > 0.0 && *l < 1.0)) {
+            return Err(OptionsError::new(S, "contraction", l, "in (0, 1)"));
+        }
+        at_least_one(S, "max_iterations", self.max_iterations as u64)?;
+        at_least_one(S, "max_rows", self.max_rows as u64)
     }
 }
 
@@ -185,6 +199,7 @@ pub fn control_invariant_set(
     pre: &mut PreSet<'_>,
     opts: &ControlInvariantOptions,
 ) -> Result<ControlInvariantSet, String> {
+    opts.validate().map_err(|e| e.to_string())?;
     let lambdas: Vec<f64> = match opts.contraction {
         Some(l) => vec![l],
         None => AUTO_CONTRACTIONS.to_vec(),

@@ -262,3 +262,168 @@ fn verbose_prints_diagnostics_and_changes_nothing() {
         std::fs::read(&loud).unwrap()
     );
 }
+
+/// The options of the tools and of the smaller steps: each `validate()` is called by its
+/// entry point, which refuses before any work, naming the struct and the field.
+#[test]
+fn tool_options_are_validated_by_their_entry_points() {
+    use mpc_compile::closed_loop::{run_study, ClosedLoopError, StudyOptions};
+    use mpc_compile::plot::{scene, Colouring, PlotError, PlotOptions, Slice, Space};
+    use mpc_compile::polya::{reduce_rows_with, AffineForm, PolyaError, ReduceOptions};
+    use mpc_compile::simulation::{
+        simulate, Disturbance, SimulationError, SimulationOptions, ThetaSource,
+    };
+    use mpc_compile::table::check::{check_table, CheckOptions};
+    use mpc_compile::terminal::control_invariant::{
+        control_invariant_set, ControlInvariantOptions,
+    };
+
+    let problem = lpv();
+    let bytes = std::fs::read(table_path("besselmann_lpv.bin")).unwrap();
+    let table = mpc_runtime::Table::parse(&bytes).unwrap();
+
+    // Study.
+    let study = |o: StudyOptions| match run_study(&problem, &[], &o) {
+        Err(ClosedLoopError::Options(m)) => m,
+        other => panic!("{:?}", other.err()),
+    };
+    StudyOptions::default().validate().unwrap();
+    assert_eq!(
+        study(StudyOptions {
+            sequences: 0,
+            ..StudyOptions::default()
+        }),
+        "StudyOptions.sequences = 0: at least 1"
+    );
+    assert_eq!(
+        study(StudyOptions {
+            steps: 0,
+            ..StudyOptions::default()
+        }),
+        format!(
+            "StudyOptions.steps = 0: in 1..={}",
+            mpc_compile::closed_loop::MAX_STEPS
+        )
+    );
+
+    // One simulated run.
+    let good = SimulationOptions {
+        z0: vec![0.5, -0.5],
+        steps: 5,
+        theta: ThetaSource::Constant(vec![0.5, 0.5]),
+        disturbance: Disturbance::None,
+        seed: 1,
+        fallback: false,
+    };
+    good.validate().unwrap();
+    assert!(simulate(&problem, &table, &good).is_ok());
+    let sim = |o: SimulationOptions| match simulate(&problem, &table, &o) {
+        Err(SimulationError::Options(m)) => m,
+        other => panic!("{:?}", other.err()),
+    };
+    assert_eq!(
+        sim(SimulationOptions {
+            z0: vec![0.5, f64::NAN],
+            ..good.clone()
+        }),
+        "SimulationOptions.z0[1] = NaN: finite"
+    );
+    assert!(sim(SimulationOptions {
+        theta: ThetaSource::Constant(vec![f64::INFINITY, 0.0]),
+        ..good.clone()
+    })
+    .starts_with("SimulationOptions.theta[0] = inf"));
+    assert!(sim(SimulationOptions {
+        steps: 0,
+        ..good.clone()
+    })
+    .starts_with("SimulationOptions.steps = 0: in 1..="));
+
+    // The control-invariant iteration (its pre-set operator is never called).
+    let state = mpc_compile::geometry::HPolytope::from_box(&[-1.0, -1.0], &[1.0, 1.0]);
+    let mut never = |_: &mpc_compile::geometry::HPolytope| -> Result<_, String> {
+        panic!("the iteration ran with invalid options")
+    };
+    for (o, field) in [
+        (
+            ControlInvariantOptions {
+                contraction: Some(1.0),
+                ..ControlInvariantOptions::default()
+            },
+            "ControlInvariantOptions.contraction = 1.0: in (0, 1)",
+        ),
+        (
+            ControlInvariantOptions {
+                max_rows: 0,
+                ..ControlInvariantOptions::default()
+            },
+            "ControlInvariantOptions.max_rows = 0: at least 1",
+        ),
+    ] {
+        let e = control_invariant_set(&state, &[0.0, 0.0], &mut never, &o).unwrap_err();
+        assert_eq!(e, field);
+    }
+    ControlInvariantOptions::default().validate().unwrap();
+
+    // `check`: invalid thresholds are the one failure.
+    let report = check_table(
+        &table,
+        &CheckOptions {
+            max_input: -1.0,
+            ..CheckOptions::default()
+        },
+    );
+    assert_eq!(
+        report.failures,
+        vec!["options: CheckOptions.max_input = -1.0: a finite number > 0".to_string()]
+    );
+    assert!(check_table(&table, &CheckOptions::default())
+        .failures
+        .is_empty());
+
+    // Pólya row reduction.
+    let rows = vec![AffineForm {
+        lin: vec![1.0, 0.0],
+        constant: 1.0,
+    }];
+    assert!(reduce_rows_with(rows.clone(), &ReduceOptions::default()).is_ok());
+    match reduce_rows_with(
+        rows,
+        &ReduceOptions {
+            hash_grid: 0.0,
+            ..ReduceOptions::default()
+        },
+    ) {
+        Err(PolyaError::Options(e)) => assert_eq!(e.field, "hash_grid"),
+        other => panic!("{:?}", other.err()),
+    }
+
+    // A plot.
+    let c = mpc_compile::table::read_back_scheduled(&bytes)
+        .unwrap()
+        .pieces
+        .remove(0)
+        .controller;
+    let plot = |grid: usize, trajectory: Option<Vec<Vec<f64>>>| PlotOptions {
+        name: "t".into(),
+        slice: Slice::default_for(2).unwrap(),
+        colouring: Colouring::Law,
+        grid,
+        trajectory,
+        piece: None,
+        space: Space::Zhat,
+    };
+    assert!(scene(&c, &plot(50, None)).is_ok());
+    for (o, field) in [
+        (plot(0, None), "grid"),
+        (
+            plot(50, Some(vec![vec![0.0, 0.0], vec![f64::NAN, 0.0]])),
+            "trajectory[1][0]",
+        ),
+    ] {
+        match scene(&c, &o) {
+            Err(PlotError::Options(e)) => assert_eq!(e.field, field),
+            other => panic!("{field}: {:?}", other.err()),
+        }
+    }
+}
