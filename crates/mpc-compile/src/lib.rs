@@ -12,7 +12,9 @@
 //! The whole offline path for a tiny scalar LPV system (nz = nu = 1, nθ = 2, N = 1,
 //! u(θ) affine in θ): spec text → [`spec::Problem`] → [`dp::compile`] → table bytes
 //! ([`table::write_scheduled_table`]) → evaluation with `mpc_runtime`, then a check of the table
-//! against the first-stage LP solved directly ([`verify::verify`]).
+//! against the first-stage LP solved directly ([`verify::verify`]). [`dp::build_table`] is the
+//! compile and the encoding in one call, with `build`'s rule that a table whose certificate
+//! fails (with [`dp::CompileOptions::certify`]) is not given.
 //!
 //! ```
 //! use mpc_compile::dp::{compile, CompileOptions, Silent};

@@ -372,12 +372,13 @@ pub fn sample(a: &Table<'_>, b: &Table<'_>, samples: usize, seed: u64) -> Sample
             // A piece of A or B in turn, then λ uniform in it.
             let t = if drawn % 2 == 0 { a } else { b };
             drawn += 1;
+            // (A parsed table has every piece below its count and every vertex of a piece.)
             let part = t.partition(rng.random_range(0..t.dims().pieces));
-            let part = part.expect("piece index below the count");
-            let lambda = sample_simplex(part.vertex_count(), &mut rng);
+            let lambda = sample_simplex(part.map_or(1, |q| q.vertex_count()), &mut rng);
             let mut theta = vec![0.0; d.ntheta];
             for (k, l) in lambda.iter().enumerate() {
-                for (x, v) in theta.iter_mut().zip(part.vertex(k).expect("vertex").iter()) {
+                let vertex = part.and_then(|q| q.vertex(k));
+                for (x, v) in theta.iter_mut().zip(vertex.iter().flat_map(|v| v.iter())) {
                     *x += l * v;
                 }
             }
