@@ -182,7 +182,7 @@ pub(super) fn piece_stage(
         .map_err(|source| CompileError::Polya { stage, source })?;
     let mplp_problem = stage_lp.mplp;
     let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
-    let screening = (!options.no_row_screening).then_some(&stage_lp.screening);
+    let screening = options.row_screening.then_some(&stage_lp.screening);
     let (mut report, cost_to_go) = if options.intermediate_partitions {
         let solution = solve_stage(stage, &mplp_problem, screening, &options.mplp, &progress)?;
         let mut report = stage_report(stage, stage_lp.polya, &mplp_problem, &solution, t0);
@@ -274,6 +274,7 @@ pub fn backward_pass(
     observer: &dyn BuildObserver,
 ) -> Result<BackwardPass, CompileError> {
     use rayon::prelude::*;
+    options.validate()?;
     check_box_corners(problem, options.max_box_corners)?;
     let subs = piece_problems(problem);
     let mut next = terminal_cost_to_go(problem)?;

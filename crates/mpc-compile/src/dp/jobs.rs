@@ -190,6 +190,7 @@ pub fn run_part(
     part: usize,
     observer: &dyn BuildObserver,
 ) -> Result<PartOutcome, CompileError> {
+    options.validate()?;
     let pieces = piece_problems_count(problem);
     let units = Units::of(problem)?;
     if stage >= problem.horizon || part >= units.parts(stage) {
@@ -232,7 +233,7 @@ pub fn run_part(
                 return Ok(PartOutcome::AlreadyDone);
             }
             let t0 = std::time::Instant::now();
-            let screening = (!options.no_row_screening).then_some(&first.screening);
+            let screening = options.row_screening.then_some(&first.screening);
             let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
             let outcome = explore_cell(&first.mplp, screening, &options.mplp, cell, &progress)
                 .map_err(|source| CompileError::Mplp { stage: 0, source })?;

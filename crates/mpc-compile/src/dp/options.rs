@@ -5,6 +5,7 @@ use super::limits::{
 };
 use super::Checkpoints;
 use crate::mplp::{self, MplpOptions};
+use crate::options::{at_least_one, positive, OptionsError};
 use crate::spec::Problem;
 
 /// Options of [`compile`](super::compile).
@@ -14,9 +15,10 @@ pub struct CompileOptions {
     pub mplp: MplpOptions,
     /// Keep each stage's mpLP in the result (for `--export-mplp`).
     pub keep_stage_mplps: bool,
-    /// Read every Pólya row in every LP (no [`RowScreening`](mplp::RowScreening)); the
-    /// solution is the same, found more slowly. For cross-checks and benchmarks.
-    pub no_row_screening: bool,
+    /// Screen the Pólya row groups by their coefficients ([`RowScreening`](mplp::RowScreening));
+    /// `false` reads every row in every LP: the solution is the same, found more slowly (for
+    /// cross-checks and benchmarks; `build --no-row-screening`). Default `true`.
+    pub row_screening: bool,
     /// Explore the critical regions of the intermediate stages (N−1 … 1) instead of
     /// their value functions ([`mplp::solve_value_function`]); the cost-to-go is
     /// the same function. For cross-checks.
@@ -56,7 +58,7 @@ impl Default for CompileOptions {
         Self {
             mplp: MplpOptions::default(),
             keep_stage_mplps: false,
-            no_row_screening: false,
+            row_screening: true,
             intermediate_partitions: false,
             max_stage_rows: DEFAULT_MAX_STAGE_ROWS,
             max_memory: DEFAULT_MAX_MEMORY,
@@ -66,6 +68,34 @@ impl Default for CompileOptions {
             accept_bound: false,
             checkpoints: None,
         }
+    }
+}
+
+impl CompileOptions {
+    /// Checks every field: the mpLP options ([`MplpOptions::validate`]), the limits
+    /// `max_stage_rows`, `max_memory` and `max_box_corners` at least 1 and `max_work` finite
+    /// and > 0. Called first by [`compile`](super::compile) (through
+    /// [`backward_pass`](super::backward_pass)) and [`run_part`](super::jobs::run_part).
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use mpc_compile::dp::CompileOptions;
+    ///
+    /// assert!(CompileOptions::default().validate().is_ok());
+    /// let bad = CompileOptions { max_work: f64::NAN, ..CompileOptions::default() };
+    /// assert_eq!(
+    ///     bad.validate().unwrap_err().to_string(),
+    ///     "CompileOptions.max_work = NaN: a finite number > 0"
+    /// );
+    /// ```
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        const S: &str = "CompileOptions";
+        self.mplp.validate().map_err(|e| e.within(S, "mplp"))?;
+        at_least_one(S, "max_stage_rows", self.max_stage_rows as u64)?;
+        at_least_one(S, "max_memory", self.max_memory)?;
+        positive(S, "max_work", self.max_work)?;
+        at_least_one(S, "max_box_corners", self.max_box_corners)
     }
 }
 
