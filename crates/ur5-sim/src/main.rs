@@ -272,15 +272,18 @@ fn run(args: Args) -> Result<Option<String>, SimError> {
                 ))
             })?;
             let mut written = Vec::new();
+            let mut all = Vec::new();
             for variant in lpv::VARIANTS {
-                for (stem, text) in lpv::specs(&robot, &design, variant)? {
-                    let path = out.join(format!("{stem}.toml"));
-                    // Whole or not at all; a symbolic link or special file is refused.
-                    ur5_sim::study::output::write_atomically(&path, text.as_bytes()).map_err(
-                        |e| SimError::Output(ur5_sim::study::output::write_error(&path, &e)),
-                    )?;
-                    written.push(path.display().to_string());
-                }
+                all.extend(lpv::specs(&robot, &design, variant)?);
+            }
+            all.extend(lpv::deployment_specs(&robot, &design)?);
+            for (stem, text) in all {
+                let path = out.join(format!("{stem}.toml"));
+                // Whole or not at all; a symbolic link or special file is refused.
+                ur5_sim::study::output::write_atomically(&path, text.as_bytes()).map_err(|e| {
+                    SimError::Output(ur5_sim::study::output::write_error(&path, &e))
+                })?;
+                written.push(path.display().to_string());
             }
             Ok(Some(written.join("\n")))
         }

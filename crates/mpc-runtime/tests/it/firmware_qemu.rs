@@ -39,6 +39,13 @@ const CASES: &[Case] = &[
     Case::f64("ur5_aux16_slow", "tables/ur5_aux16_slow.bin"),
     // Five pieces (edges of the 6-vertex simplex), nθ = 6: the pieced path on the chip.
     Case::f64("ur5_aux16_fast_case1", "tables/ur5_aux16_fast_case1.bin"),
+    // The paper's controller as shipped (docs/ur5.md, "Deployment"): the aux16N slow and
+    // fast CASE 2 tables, approximate and f32 (25 944 + 214 904 bytes).
+    Case::f32("ur5_aux16n_slow_f32", "tables/ur5_aux16n_slow_f32.bin"),
+    Case::f32(
+        "ur5_aux16n_fast_case2_f32",
+        "tables/ur5_aux16n_fast_case2_f32.bin",
+    ),
     // The firmware example's signed table under its demonstration key (feature signed-table).
     Case::signed(
         "firmware_signed",

@@ -19,7 +19,7 @@
 //! this project's reading of (16) (docs/ur5.md §13 "Law (16)"; §13 also lists every departure
 //! from the paper).
 
-use mpc_runtime::{EvalError, Table};
+use mpc_runtime::{EvalError, Evaluation, Precision, Table};
 
 use crate::control::aux02::{computed_torque, PAPER_GAINS};
 use crate::control::lpv::{
@@ -252,7 +252,7 @@ impl<'a> Aux16<'a> {
             let du = self.deflection_unit;
             let z = [(q[0] - reference.q[0]) / du, (qd[0] - reference.qd[0]) / du];
             let mut r = [0.0];
-            let res = self.fast.evaluate_with_fallback(&z, &theta, &mut r);
+            let res = evaluate(&self.fast, &z, &theta, &mut r);
             self.fast_counts.record(&res);
             if res.is_err() {
                 r[0] = 0.0;
@@ -267,7 +267,7 @@ impl<'a> Aux16<'a> {
                     let mut e = [0.0; N_VERTICES];
                     e[j] = 1.0;
                     let mut rj = [0.0];
-                    let res = self.fast.evaluate_with_fallback(&z, &e, &mut rj);
+                    let res = evaluate(&self.fast, &z, &e, &mut rj);
                     self.fast_counts.record(&res);
                     self.held_vertex_r[j] = if res.is_err() { 0.0 } else { rj[0] };
                 }
@@ -288,7 +288,7 @@ impl<'a> Aux16<'a> {
             let z = [err[i] / s, (cu[i] - vb[i]) / s];
             z1[i] = z;
             let mut a = [0.0];
-            let r = self.slow.evaluate_with_fallback(&z, &theta, &mut a);
+            let r = evaluate(&self.slow, &z, &theta, &mut a);
             self.slow_counts.record(&r);
             if r.is_err() {
                 a[0] = 0.0;
@@ -327,4 +327,32 @@ impl<'a> Aux16<'a> {
             fast_saturated,
         })
     }
+}
+
+/// One evaluation with the least-violated fallback, in the table's own precision: an `f32`
+/// table is evaluated in `f32` arithmetic, as the microcontroller it is built for does (z
+/// and θ rounded to `f32`, u widened back).
+fn evaluate(
+    table: &Table<'_>,
+    z: &[f64; 2],
+    theta: &[f64],
+    u: &mut [f64; 1],
+) -> Result<Evaluation, EvalError> {
+    if table.precision() != Precision::F32 {
+        return table.evaluate_with_fallback(z, theta, u);
+    }
+    let z32 = z.map(|x| x as f32);
+    let mut theta32 = [0.0f32; N_VERTICES];
+    let theta32 = theta32.get_mut(..theta.len()).ok_or(EvalError::Length {
+        what: "theta",
+        expected: N_VERTICES,
+        found: theta.len(),
+    })?;
+    for (t, &x) in theta32.iter_mut().zip(theta) {
+        *t = x as f32;
+    }
+    let mut u32s = [0.0f32];
+    let e = table.evaluate_f32_with_fallback(&z32, theta32, &mut u32s)?;
+    u[0] = f64::from(u32s[0]);
+    Ok(Evaluation::from_f32(&e))
 }

@@ -566,6 +566,44 @@ pub fn specs(
     Ok(out)
 }
 
+/// The paper's controller as shipped to a single-precision microcontroller (docs/ur5.md,
+/// "Deployment"): the aux16N slow and CASE 2 fast specs with an approximate first stage at
+/// (1 %, 1e-3) and `f32` tables, stems `ur5_aux16n_slow_f32` and `ur5_aux16n_fast_case2_f32`.
+/// The slow table's certified rounding violation, 0.13 in the units of u (|u| ≤ 400), is the
+/// membership slop of the f32 test times gains of 1e4 in its thin saturation bands, so its
+/// spec allows 0.25 (0.06 % of the bound); the fast one keeps the default 1e-2.
+pub fn deployment_specs(
+    robot: &Robot,
+    design: &LpvDesign,
+) -> Result<Vec<(String, String)>, SimError> {
+    let aux16n = VARIANTS[1];
+    let stored = specs(robot, design, aux16n)?;
+    let mut out = Vec::new();
+    for (stem, limit) in [
+        ("ur5_aux16n_slow", Some(0.25)),
+        ("ur5_aux16n_fast_case2", None),
+    ] {
+        let (_, text) = stored
+            .iter()
+            .find(|(s, _)| s == stem)
+            .ok_or_else(|| SimError::Parameter(format!("no spec {stem}")))?;
+        let name = format!("{stem}_f32");
+        let mut text = text.replacen(
+            &format!("name = \"{stem}\""),
+            &format!("name = \"{name}\""),
+            1,
+        );
+        text.push_str(
+            "\n[approximation]\ntolerance_rel = 0.01\ntolerance_abs = 0.001\nmax_regions = 20000\n\n[table]\nprecision = \"f32\"\n",
+        );
+        if let Some(limit) = limit {
+            let _ = writeln!(text, "max_rounding_violation = {limit}");
+        }
+        out.push((name, text));
+    }
+    Ok(out)
+}
+
 /// The fast (joint-1 torsion) spec of one variant and spring case (1 or 2): `(file stem,
 /// text)`, the stem `ur5_{label}_fast_case{case}`. `ur5-sim sweep` uses it for horizons and
 /// Pólya degrees other than the two stored variants.

@@ -8,7 +8,7 @@
 //! with the compiler, so a change to the specs fails it with the new values to paste here.
 
 /// `(file stem, spec hash in hex)` of every stored UR5 spec.
-pub const STORED_SPEC_HASHES: [(&str, &str); 6] = [
+pub const STORED_SPEC_HASHES: [(&str, &str); 8] = [
     (
         "ur5_aux16_slow",
         "299649849241324713ed983e29454862e0b4adbc26ec7cacfed0f3df9a1c3846",
@@ -32,6 +32,14 @@ pub const STORED_SPEC_HASHES: [(&str, &str); 6] = [
     (
         "ur5_aux16n_fast_case2",
         "94b4e693f8066ce41b018ee286aaa5dfb96f9b9d4c77a3102bf1ac618aa70e8d",
+    ),
+    (
+        "ur5_aux16n_slow_f32",
+        "33b6bcb7d52aa9d9cfc0272bb8afe19f1c86ed5ad08a1d7dfd95f026edbbca0d",
+    ),
+    (
+        "ur5_aux16n_fast_case2_f32",
+        "0768dec331dad1416a7e697e37278a3ccd6c2612872017b7545e4341ba29d793",
     ),
 ];
 

@@ -55,6 +55,10 @@ pub const TREE_GRID_POINTS: usize = 11;
 /// another platform).
 const MODEL_TOLERANCE: f64 = 1e-9;
 
+/// The same for an `f32` table, which stores each number rounded to the nearest `f32`
+/// (relative error at most 2⁻²⁴ = 6e-8).
+const MODEL_TOLERANCE_F32: f64 = 1.2e-7;
+
 /// Shape, model and tree of `table` against `expected`; `Err` is one line starting with the
 /// role.
 pub fn check_table(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), String> {
@@ -168,11 +172,15 @@ fn a_of(table: &Table<'_>, j: usize) -> Option<[[f64; 2]; 2]> {
     Some([[a.get(0)?, a.get(1)?], [a.get(2)?, a.get(3)?]])
 }
 
-fn matches(a: &[[f64; 2]; 2], e: &[[f64; 2]; 2]) -> bool {
+fn matches(a: &[[f64; 2]; 2], e: &[[f64; 2]; 2], precision: mpc_runtime::Precision) -> bool {
+    let tolerance = match precision {
+        mpc_runtime::Precision::F32 => MODEL_TOLERANCE_F32,
+        _ => MODEL_TOLERANCE,
+    };
     a.iter()
         .flatten()
         .zip(e.iter().flatten())
-        .all(|(x, y)| (x - y).abs() <= MODEL_TOLERANCE * y.abs().max(1.0))
+        .all(|(x, y)| (x - y).abs() <= tolerance * y.abs().max(1.0))
 }
 
 fn show(a: &[[f64; 2]; 2]) -> String {
@@ -186,11 +194,14 @@ fn check_model(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), String>
     let role = expected.role;
     for (j, v) in expected.vertices.iter().enumerate() {
         let a = a_of(table, j).ok_or_else(|| format!("{role} table has no vertex matrix A_{j}"))?;
-        if matches(&a, &v.a) {
+        if matches(&a, &v.a, table.precision()) {
             continue;
         }
         let (other, other_vertices) = expected.other_role;
-        let instead = if other_vertices.get(j).is_some_and(|o| matches(&a, &o.a)) {
+        let instead = if other_vertices
+            .get(j)
+            .is_some_and(|o| matches(&a, &o.a, table.precision()))
+        {
             format!("it is a {other} table")
         } else {
             "it was compiled for another model or spring case".to_string()

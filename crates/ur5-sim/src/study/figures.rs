@@ -72,7 +72,8 @@ pub mod palette {
         match kind {
             ControllerKind::Aux02 => CATEGORICAL[0],
             ControllerKind::Aux16 => CATEGORICAL[1],
-            ControllerKind::Aux16N => CATEGORICAL[2],
+            // The same controller on its deployment tables: the same colour.
+            ControllerKind::Aux16N | ControllerKind::Aux16NF32 => CATEGORICAL[2],
             ControllerKind::Aux16W => CATEGORICAL[3],
         }
     }

@@ -37,6 +37,9 @@ pub enum ControllerKind {
     /// Np = 2): law (2) with its PD plus the slow correction weighted by the fast table's
     /// vertex preloads ([`crate::control::aux16::SlowLaw::Weighted`]).
     Aux16W,
+    /// aux16n on the `f32` deployment tables (approximate first stage at (1 %, 1e-3),
+    /// evaluated in `f32` arithmetic as on the microcontroller; CASE 2 only).
+    Aux16NF32,
 }
 
 impl ControllerKind {
@@ -50,6 +53,7 @@ impl ControllerKind {
             Self::Aux16 => "aux16",
             Self::Aux16N => "aux16n",
             Self::Aux16W => "aux16w",
+            Self::Aux16NF32 => "aux16n-f32",
         }
     }
 
@@ -57,7 +61,16 @@ impl ControllerKind {
     pub fn table_label(self) -> &'static str {
         match self {
             Self::Aux16W => Self::Aux16.label(),
+            Self::Aux16NF32 => Self::Aux16N.label(),
             other => other.label(),
+        }
+    }
+
+    /// Suffix of the stored tables' file stems (`_f32` for the deployment tables).
+    pub fn table_suffix(self) -> &'static str {
+        match self {
+            Self::Aux16NF32 => "_f32",
+            _ => "",
         }
     }
 
@@ -68,8 +81,9 @@ impl ControllerKind {
             "aux16" => Ok(Self::Aux16),
             "aux16n" => Ok(Self::Aux16N),
             "aux16w" => Ok(Self::Aux16W),
+            "aux16n-f32" => Ok(Self::Aux16NF32),
             _ => Err(SimError::Parameter(format!(
-                "unknown controller '{s}': use aux02, aux16, aux16n or aux16w"
+                "unknown controller '{s}': use aux02, aux16, aux16n, aux16w or aux16n-f32"
             ))),
         }
     }
@@ -334,20 +348,28 @@ pub struct TableBytes {
     pub paths: [String; 2],
 }
 
-/// `DIR/ur5_<label>_slow.bin` and `DIR/ur5_<label>_fast_case<c>.bin`.
+/// `DIR/ur5_<label>_slow<suffix>.bin` and `DIR/ur5_<label>_fast_case<c><suffix>.bin`.
 pub fn table_paths(
     dir: &std::path::Path,
     kind: ControllerKind,
     case: u8,
 ) -> [std::path::PathBuf; 2] {
     [
-        dir.join(format!("ur5_{}_slow.bin", kind.table_label())),
-        dir.join(format!("ur5_{}_fast_case{case}.bin", kind.table_label())),
+        dir.join(format!(
+            "ur5_{}_slow{}.bin",
+            kind.table_label(),
+            kind.table_suffix()
+        )),
+        dir.join(format!(
+            "ur5_{}_fast_case{case}{}.bin",
+            kind.table_label(),
+            kind.table_suffix()
+        )),
     ]
 }
 
 impl TableBytes {
-    /// Reads `DIR/ur5_<label>_slow.bin` and `DIR/ur5_<label>_fast_case<c>.bin`.
+    /// Reads the two tables of [`table_paths`].
     pub fn load(dir: &std::path::Path, kind: ControllerKind, case: u8) -> Result<Self, SimError> {
         // An unknown case is a bad argument, not a missing file.
         spring_case(case)?;
