@@ -63,7 +63,7 @@ tables:
 	@for spec in $(SPECS); do \
 	  name=$$(basename $$spec .toml); \
 	  echo "build $$spec -> tables/$$name.bin"; \
-	  $(BIN)/mpc-compile build $$spec -o tables/$$name.bin --certify || exit 1; \
+	  bash scripts/build-table.sh $$spec tables/$$name.bin || exit 1; \
 	done
 
 ## Regenerate the UR5 specs from the robot model (ur5-sim lpv-specs).

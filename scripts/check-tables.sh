@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Rebuild every spec in tables/specs/ with the region certificate (every first-stage
+# Rebuild every spec in tables/specs/ (scripts/build-table.sh: signed when listed in
+# tables/keys/signed-tables.txt) with the region certificate (every first-stage
 # region's law feasible at its vertices and optimal by LP duality; a failing build
 # exits non-zero) and compare with the stored table byte for byte; then `mpc-compile check`
 # every stored table.
@@ -11,7 +12,7 @@ status=0
 for spec in tables/specs/*.toml; do
   name=$(basename "$spec" .toml)
   stored=tables/$name.bin
-  if ! log=$("$bin" build "$spec" -o "$tmp/$name.bin" --certify 2>&1); then
+  if ! log=$(bash scripts/build-table.sh "$spec" "$tmp/$name.bin" 2>&1); then
     echo "FAILED   $spec"; echo "$log"; status=1; continue
   fi
   if [[ ! -f "$stored" ]]; then

@@ -40,7 +40,7 @@ const CASES: &[Case] = &[
     // Five pieces (edges of the 6-vertex simplex), nθ = 6: the pieced path on the chip.
     Case::f64("ur5_aux16_fast_case1", "tables/ur5_aux16_fast_case1.bin"),
     // The paper's controller as shipped (docs/ur5.md, "Deployment"): the aux16N slow and
-    // fast CASE 2 tables, approximate and f32 (25 944 + 214 904 bytes).
+    // fast CASE 2 tables, approximate, f32 and signed (26 048 + 215 008 bytes).
     Case::f32("ur5_aux16n_slow_f32", "tables/ur5_aux16n_slow_f32.bin"),
     Case::f32(
         "ur5_aux16n_fast_case2_f32",
