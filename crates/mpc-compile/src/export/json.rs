@@ -172,6 +172,18 @@ pub struct ScheduledTableJson {
     pub spec_hash: String,
     /// Pieces in table order (the first piece containing θ wins).
     pub pieces: Vec<PieceJson>,
+    /// How the table stores its numbers: `"f64"` or `"f32"` (every number above is then an
+    /// `f32` value, and the table is meant to be evaluated with `evaluate_f32`).
+    #[serde(default = "f64_precision")]
+    pub precision: String,
+    /// An `f32` table's rounding certificate, one record per piece (docs/table-format.md,
+    /// "Rounding certificate"); empty for an `f64` table.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub rounding: Vec<crate::table::RoundingRecord>,
+}
+
+fn f64_precision() -> String {
+    "f64".to_string()
 }
 
 /// One scheduling piece: its simplex in Θ and its partition, laws in λ.
@@ -214,6 +226,8 @@ impl ScheduledTableJson {
                     monomials: p.controller.monomials.clone(),
                 })
                 .collect(),
+            precision: f64_precision(),
+            rounding: Vec::new(),
         }
     }
 
@@ -299,6 +313,18 @@ impl JsonExport {
         }
         let mut json = ScheduledTableJson::from_controller(&read_back_scheduled(bytes)?);
         json.format_version = t.format_version();
+        if t.precision() == mpc_runtime::Precision::F32 {
+            json.precision = "f32".to_string();
+            json.rounding = (0..t.piece_count())
+                .filter_map(|p| t.rounding(p))
+                .map(|r| crate::table::RoundingRecord {
+                    input: r.input,
+                    violation: r.violation,
+                    cost_excess: r.cost_excess,
+                    zhat: r.zhat,
+                })
+                .collect();
+        }
         Ok(JsonExport::Pieces(json))
     }
 

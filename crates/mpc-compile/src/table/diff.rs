@@ -158,6 +158,14 @@ fn header_fields_v1(t: &Table<'_>) -> Vec<(&'static str, String)> {
     let tree = t.tree_stats();
     vec![
         ("format_version", t.format_version().to_string()),
+        (
+            "precision",
+            match t.precision() {
+                mpc_runtime::Precision::F32 => "f32",
+                _ => "f64",
+            }
+            .to_string(),
+        ),
         ("nz", d.nz.to_string()),
         ("nu", d.nu.to_string()),
         ("ntheta", d.ntheta.to_string()),

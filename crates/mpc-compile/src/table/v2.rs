@@ -56,7 +56,7 @@ impl ApproximationRecord {
 /// One piece's rounding words of a version-3 certificate section (`f64[4]`, an `f32` table
 /// only): bounds over every region of the piece on what storing and evaluating in `f32` does
 /// (docs/table-format.md, "Rounding certificate"). All finite, ≥ 0.
-#[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct RoundingRecord {
     /// Largest `|u_f32 − u|∞` of the applied input.
     pub input: f64,

@@ -1264,3 +1264,48 @@ fn build_says_when_the_polya_degree_is_below_the_powers_reznick_bound() {
             .is_none_or(|r| r <= np)));
     assert!(!err.contains("Pólya degree"), "{err}");
 }
+
+/// An f32 table in export-json carries its precision and rounding certificate, and the
+/// controller it describes written back with them is the stored table byte for byte;
+/// diff-tables names the precision when it differs.
+#[test]
+fn export_json_and_diff_tables_know_the_precision() {
+    let stored = crate::common::table_path("besselmann_lpv_f32.bin");
+    let o = run(&["export-json", s(&stored)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let JsonExport::Pieces(sj) = JsonExport::from_json_str(&stdout(&o)).unwrap() else {
+        panic!("schema 1 for a table of format version 3")
+    };
+    assert_eq!(sj.precision, "f32");
+    let bytes = std::fs::read(&stored).unwrap();
+    let t = Table::parse(&bytes).unwrap();
+    assert_eq!(sj.rounding.len(), t.piece_count());
+    assert_eq!(sj.rounding[0].violation, t.rounding(0).unwrap().violation);
+    let back = JsonExport::Pieces(sj.clone()).to_controller().unwrap();
+    let tail = mpc_compile::table::TailSections {
+        precision: mpc_runtime::Precision::F32,
+        rounding: Some(&sj.rounding),
+        ..Default::default()
+    };
+    let again =
+        mpc_compile::table::write_scheduled_table_tail(&back, &WriteOptions::default(), &tail)
+            .unwrap();
+    assert_eq!(again, bytes);
+    // An f64 table: "f64" and no rounding key.
+    let o = run(&[
+        "export-json",
+        s(&crate::common::table_path("besselmann_lpv.bin")),
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["precision"], "f64");
+    assert!(v.get("rounding").is_none());
+    // diff-tables: the f64 and f32 builds of one controller differ in precision.
+    let o = run(&[
+        "diff-tables",
+        s(&crate::common::table_path("besselmann_lpv.bin")),
+        s(&stored),
+        "--samples",
+        "0",
+    ]);
+    assert!(stdout(&o).contains("precision"), "{}", stdout(&o));
+}
