@@ -3,7 +3,8 @@
 //! `count_eval TABLE.bin REPEAT`: picks 1000 points inside the table's partition
 //! (z uniform in [-10, 8]^nz, θ uniform on the simplex, fixed seed), then evaluates them
 //! REPEAT times. The difference of the instruction counts of REPEAT = k and REPEAT = 0,
-//! divided by 1000·k, is the cost of one `Table::evaluate`.
+//! divided by 1000·k, is the cost of one `Table::evaluate` (of one `Table::evaluate_f32` at
+//! the points rounded to `f32`, for an `f32` table).
 
 use mpc_runtime::Table;
 
@@ -69,10 +70,32 @@ fn main() {
         }
     }
     let mut acc = 0.0;
-    for _ in 0..repeat {
-        for (z, theta) in &pts {
-            if t.evaluate(std::hint::black_box(z), theta, &mut u).is_ok() {
-                acc += u[0];
+    if t.precision() == mpc_runtime::Precision::F32 {
+        let pts32: Vec<(Vec<f32>, Vec<f32>)> = pts
+            .iter()
+            .map(|(z, th)| {
+                (
+                    z.iter().map(|&x| x as f32).collect(),
+                    th.iter().map(|&x| x as f32).collect(),
+                )
+            })
+            .collect();
+        let mut u32s = vec![0.0f32; d.nu];
+        for _ in 0..repeat {
+            for (z, theta) in &pts32 {
+                if t.evaluate_f32(std::hint::black_box(z), theta, &mut u32s)
+                    .is_ok()
+                {
+                    acc += f64::from(u32s[0]);
+                }
+            }
+        }
+    } else {
+        for _ in 0..repeat {
+            for (z, theta) in &pts {
+                if t.evaluate(std::hint::black_box(z), theta, &mut u).is_ok() {
+                    acc += u[0];
+                }
             }
         }
     }
