@@ -1,0 +1,298 @@
+//! `compile(problem, **options)`: `mpc_compile::dp::compile` with the GIL released, progress
+//! forwarded to Python (a callback and the `lpvmpc` logger) and Ctrl-C polled while it runs;
+//! then the table bytes `mpc-compile build` writes (tree, certificate and approximation
+//! records, the certificate check).
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use mpc_compile::dp::{self, BuildObserver, CheckpointMode, Checkpoints, CompileOptions, StageReport, UnitKey};
+use mpc_compile::table::{write_scheduled_table_tail, TreeOptions, WriteOptions};
+use mpc_compile::tolerances::CERTIFY_ACCEPT;
+use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::arrays::json_to_py;
+use crate::errors::{value_error, CompileError};
+use crate::problem::Problem;
+use crate::table::Table;
+
+/// The options of `mpc-compile build` as Python keywords, in one place: the only function
+/// that maps them onto `CompileOptions` (a renamed field is fixed here).
+#[allow(clippy::too_many_arguments)]
+pub fn compile_options(
+    row_screening: bool,
+    max_stage_rows: usize,
+    max_memory_gb: f64,
+    max_work: f64,
+    max_box_corners: u64,
+    certify: bool,
+    accept_bound: bool,
+) -> PyResult<CompileOptions> {
+    if !(max_memory_gb.is_finite() && max_memory_gb > 0.0) {
+        return Err(value_error(format!(
+            "max_memory: expected a positive number of GB, found {max_memory_gb}"
+        )));
+    }
+    if !(max_work.is_finite() && max_work > 0.0) {
+        return Err(value_error(format!(
+            "max_work: expected a positive number, found {max_work}"
+        )));
+    }
+    Ok(CompileOptions {
+        no_row_screening: !row_screening,
+        max_stage_rows,
+        max_memory: (max_memory_gb * 1e9).round() as u64,
+        max_work,
+        max_box_corners,
+        certify,
+        accept_bound,
+        ..CompileOptions::default()
+    })
+}
+
+/// What the observer reports to the calling thread.
+enum Event {
+    StageStarted { stage: usize, horizon: usize },
+    Regions { regions: usize, pending: usize },
+    StageFinished(Box<StageReport>),
+    Resumed { stage: usize, piece: usize, path: String },
+    Warning(String),
+}
+
+/// Unwinding payload of a build stopped from Python (Ctrl-C or an exception of the callback).
+struct Cancelled;
+
+/// Sends the build's events to the calling thread; stops the build (by unwinding out of
+/// the observer call, without the panic hook) once `cancel` is set.
+struct Forward {
+    tx: mpsc::Sender<Event>,
+    cancel: AtomicBool,
+}
+
+impl Forward {
+    fn send(&self, e: Event) {
+        if self.cancel.load(Ordering::Relaxed) {
+            std::panic::resume_unwind(Box::new(Cancelled));
+        }
+        // The receiver lives until the build thread has been joined.
+        let _ = self.tx.send(e);
+    }
+}
+
+impl BuildObserver for Forward {
+    fn stage_started(&self, stage: usize, horizon: usize) {
+        self.send(Event::StageStarted { stage, horizon });
+    }
+    fn region_found(&self, regions: usize, pending: usize) {
+        self.send(Event::Regions { regions, pending });
+    }
+    fn stage_finished(&self, r: &StageReport) {
+        self.send(Event::StageFinished(Box::new(r.clone())));
+    }
+    fn unit_resumed(&self, unit: UnitKey, path: &std::path::Path) {
+        self.send(Event::Resumed { stage: unit.stage as usize, piece: unit.piece as usize, path: path.display().to_string() });
+    }
+    fn warning(&self, message: &str) {
+        self.send(Event::Warning(message.to_string()));
+    }
+}
+
+/// Hands one event to the callback (a dict) and to the `lpvmpc` logger.
+fn deliver(py: Python<'_>, progress: Option<&Bound<'_, PyAny>>, e: &Event) -> PyResult<()> {
+    let logger = py.import("logging")?.call_method1("getLogger", ("lpvmpc",))?;
+    let d = PyDict::new(py);
+    let (level, message) = match e {
+        Event::StageStarted { stage, horizon } => {
+            d.set_item("event", "stage_started")?;
+            d.set_item("stage", stage)?;
+            d.set_item("horizon", horizon)?;
+            (10, format!("stage {stage} started (horizon {horizon})"))
+        }
+        Event::Regions { regions, pending } => {
+            d.set_item("event", "regions")?;
+            d.set_item("regions", regions)?;
+            d.set_item("pending", pending)?;
+            (5, format!("{regions} regions found, {pending} pieces pending"))
+        }
+        Event::StageFinished(r) => {
+            d.set_item("event", "stage_finished")?;
+            d.set_item("stage", r.stage)?;
+            d.set_item("piece", r.piece)?;
+            d.set_item("regions", r.regions)?;
+            d.set_item("seconds", r.seconds)?;
+            let json = serde_json::to_value(r.as_ref()).map_err(|e| value_error(e.to_string()))?;
+            d.set_item("report", json_to_py(py, &json)?)?;
+            (
+                20,
+                format!(
+                    "stage {} piece {}: {} Pólya rows -> {} after reduction, {} regions, {} value pieces, {:.2} s",
+                    r.stage,
+                    r.piece,
+                    r.polya.rows_before_reduction,
+                    r.polya.rows_after_reduction,
+                    r.regions,
+                    r.value_pieces,
+                    r.seconds
+                ),
+            )
+        }
+        Event::Resumed { stage, piece, path } => {
+            d.set_item("event", "resumed")?;
+            d.set_item("stage", stage)?;
+            d.set_item("piece", piece)?;
+            d.set_item("path", path)?;
+            (20, format!("stage {stage} piece {piece}: from checkpoint {path}"))
+        }
+        Event::Warning(m) => {
+            d.set_item("event", "warning")?;
+            d.set_item("message", m)?;
+            (30, m.clone())
+        }
+    };
+    logger.call_method1("log", (level, message))?;
+    if let Some(cb) = progress {
+        cb.call1((d,))?;
+    }
+    Ok(())
+}
+
+/// Compile `problem` into a table, as `mpc-compile build` does (same options, same bytes).
+///
+/// Options (those of `build`): `tree` (point-location tree; `--no-tree` is `tree=False`),
+/// `row_screening`, `max_stage_rows`, `max_memory` (GB), `max_work`, `max_box_corners`,
+/// `certify`, `accept_bound`, `work_dir` and `resume` (checkpoints). `progress` is called with
+/// one dict per event (`event` = "stage_started", "regions", "stage_finished", "resumed",
+/// "warning"); the events also go to `logging.getLogger("lpvmpc")`. The GIL is released while
+/// compiling; Ctrl-C (or an exception raised by `progress`) stops the build at its next
+/// event and is raised here. The build report is `table.report` (a dict).
+#[pyfunction]
+#[pyo3(signature = (problem, *, tree = true, row_screening = true,
+    max_stage_rows = dp::DEFAULT_MAX_STAGE_ROWS,
+    max_memory = dp::DEFAULT_MAX_MEMORY as f64 / 1e9,
+    max_work = dp::DEFAULT_MAX_WORK,
+    max_box_corners = dp::DEFAULT_MAX_BOX_CORNERS,
+    certify = false, accept_bound = false, work_dir = None, resume = false, progress = None))]
+#[allow(clippy::too_many_arguments)]
+pub fn compile(
+    py: Python<'_>,
+    problem: &Problem,
+    tree: bool,
+    row_screening: bool,
+    max_stage_rows: usize,
+    max_memory: f64,
+    max_work: f64,
+    max_box_corners: u64,
+    certify: bool,
+    accept_bound: bool,
+    work_dir: Option<PathBuf>,
+    resume: bool,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Table> {
+    let mut options = compile_options(
+        row_screening,
+        max_stage_rows,
+        max_memory,
+        max_work,
+        max_box_corners,
+        certify,
+        accept_bound,
+    )?;
+    let p = &problem.inner;
+    if resume && work_dir.is_none() {
+        return Err(value_error("resume=True needs work_dir= (the directory of the build to resume)"));
+    }
+    if let Some(dir) = &work_dir {
+        if dir.exists() && !dir.is_dir() {
+            return Err(value_error(format!("work_dir '{}': a file of that name exists; give a directory", dir.display())));
+        }
+        let mode = if resume { CheckpointMode::Resume } else { CheckpointMode::Write };
+        options.checkpoints = Some(
+            Checkpoints::new(dir, mode, p, &options)
+                .map_err(|e| value_error(format!("work_dir '{}': cannot create: {e}", dir.display())))?,
+        );
+    }
+    let (tx, rx) = mpsc::channel();
+    let forward = Forward { tx, cancel: AtomicBool::new(false) };
+    let options = &options;
+    let (outcome, stop) = py.allow_threads(move || {
+        let mut stop: Option<PyErr> = None;
+        let forward = &forward;
+        let outcome = std::thread::scope(|s| {
+            let worker = s.spawn(|| dp::compile(p, options, forward));
+            loop {
+                let finished = worker.is_finished();
+                // Wait for an event (or 50 ms), then deliver everything queued in one GIL hold;
+                // only the latest region count is shown.
+                let first = rx.recv_timeout(Duration::from_millis(50)).ok();
+                let mut events: Vec<Event> = first.into_iter().chain(rx.try_iter()).collect();
+                let last_regions = events.iter().rposition(|e| matches!(e, Event::Regions { .. }));
+                let mut i = 0;
+                events.retain(|e| {
+                    let keep = !matches!(e, Event::Regions { .. }) || Some(i) == last_regions;
+                    i += 1;
+                    keep
+                });
+                if stop.is_none() {
+                    let r = Python::with_gil(|py| -> PyResult<()> {
+                        for e in &events {
+                            deliver(py, progress.as_ref().map(|b| b.bind(py)), e)?;
+                        }
+                        py.check_signals()
+                    });
+                    if let Err(e) = r {
+                        stop = Some(e);
+                        forward.cancel.store(true, Ordering::Relaxed);
+                    }
+                }
+                if finished {
+                    break;
+                }
+            }
+            worker.join()
+        });
+        (outcome, stop)
+    });
+    let compiled = match outcome {
+        Ok(Ok(c)) => c,
+        Ok(Err(e)) => {
+            if let Some(e) = stop {
+                return Err(e);
+            }
+            return Err(CompileError::new_err(format!("{}: {e}", problem.source)));
+        }
+        Err(payload) => {
+            if payload.is::<Cancelled>() {
+                return Err(stop.unwrap_or_else(|| PyKeyboardInterrupt::new_err("compile interrupted")));
+            }
+            let what = payload
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "unknown panic".into());
+            return Err(PyRuntimeError::new_err(format!("the compiler panicked (a bug): {what}")));
+        }
+    };
+    // As `mpc-compile build` writes it (cli/build.rs, write_compiled).
+    let write_options = WriteOptions { tree: tree.then(TreeOptions::default) };
+    let tail = compiled.tail();
+    let bytes = write_scheduled_table_tail(&compiled.controller, &write_options, &tail)
+        .map_err(|e| CompileError::new_err(format!("{}: writing the table: {e}", problem.source)))?;
+    if let Some(c) = &compiled.report.first_stage_certificate {
+        if !c.passed(CERTIFY_ACCEPT) {
+            return Err(CompileError::new_err(format!(
+                "{}: the first-stage regions fail their certificate (tolerance {CERTIFY_ACCEPT:e}; worst region {:?}, regions without multipliers {:?}): {}",
+                problem.source,
+                c.worst_primal_region,
+                c.dual_failures,
+                c.summary()
+            )));
+        }
+    }
+    let report = serde_json::to_value(&compiled.report).map_err(|e| value_error(e.to_string()))?;
+    let report = json_to_py(py, &report)?.unbind();
+    Table::new(bytes, "compile()".into(), Some(report))
+}
