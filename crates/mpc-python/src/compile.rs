@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use mpc_compile::dp::{self, BuildObserver, CheckpointMode, Checkpoints, CompileOptions, StageReport, UnitKey};
 use mpc_compile::table::{write_scheduled_table_tail, TreeOptions, WriteOptions};
@@ -223,19 +223,28 @@ pub fn compile(
         let forward = &forward;
         let outcome = std::thread::scope(|s| {
             let worker = s.spawn(|| dp::compile(p, options, forward));
+            let mut held: Option<Event> = None;
+            let mut last_regions = Instant::now();
             loop {
                 let finished = worker.is_finished();
-                // Wait for an event (or 50 ms), then deliver everything queued in one GIL hold;
-                // only the latest region count is shown.
+                // Wait for an event (or 50 ms), then deliver everything queued in one GIL
+                // hold; region counts at most every 200 ms (the latest one).
                 let first = rx.recv_timeout(Duration::from_millis(50)).ok();
-                let mut events: Vec<Event> = first.into_iter().chain(rx.try_iter()).collect();
-                let last_regions = events.iter().rposition(|e| matches!(e, Event::Regions { .. }));
-                let mut i = 0;
-                events.retain(|e| {
-                    let keep = !matches!(e, Event::Regions { .. }) || Some(i) == last_regions;
-                    i += 1;
-                    keep
-                });
+                let mut events: Vec<Event> = Vec::new();
+                for e in first.into_iter().chain(rx.try_iter()) {
+                    match e {
+                        Event::Regions { .. } => held = Some(e),
+                        Event::StageFinished(_) => {
+                            held = None;
+                            events.push(e);
+                        }
+                        other => events.push(other),
+                    }
+                }
+                if held.is_some() && (last_regions.elapsed() >= Duration::from_millis(200) || finished) {
+                    events.extend(held.take());
+                    last_regions = Instant::now();
+                }
                 if stop.is_none() {
                     let r = Python::with_gil(|py| -> PyResult<()> {
                         for e in &events {

@@ -331,38 +331,47 @@ impl Problem {
             .map_err(|e| pyo3::exceptions::PyOSError::new_err(format!("{}: {e}", path.display())))
     }
 
+    /// The problem name (`[problem] name`).
     #[getter]
     fn name(&self) -> &str {
         &self.inner.name
     }
+    /// State dimension nz.
     #[getter]
     fn nz(&self) -> usize {
         self.inner.nz
     }
+    /// Input dimension nu.
     #[getter]
     fn nu(&self) -> usize {
         self.inner.nu
     }
+    /// Number of vertices of the parameter simplex Θ.
     #[getter]
     fn ntheta(&self) -> usize {
         self.inner.ntheta
     }
+    /// Disturbance dimension nv (0 without `E`).
     #[getter]
     fn nv(&self) -> usize {
         self.inner.nv
     }
+    /// Horizon N.
     #[getter]
     fn horizon(&self) -> usize {
         self.inner.horizon
     }
+    /// Pólya degree Np.
     #[getter]
     fn polya_degree(&self) -> usize {
         self.inner.polya_degree
     }
+    /// Degree d of the input law in θ.
     #[getter]
     fn input_degree(&self) -> usize {
         self.inner.input_degree
     }
+    /// The cost norm: "1" or "inf".
     #[getter]
     fn norm(&self) -> &'static str {
         match self.inner.norm {
@@ -370,10 +379,12 @@ impl Problem {
             Norm::Inf => "inf",
         }
     }
+    /// The first-stage vertex penalty ε'.
     #[getter]
     fn vertex_penalty(&self) -> f64 {
         self.inner.vertex_penalty
     }
+    /// The epigraph bound (given, or the rule of docs/spec.md).
     #[getter]
     fn cost_bound(&self) -> f64 {
         self.inner.cost_bound
@@ -403,10 +414,12 @@ impl Problem {
     fn f<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, numpy::PyArray1<f64>>> {
         self.inner.f.iter().map(|v| np_vec(py, v)).collect()
     }
+    /// State weight Q.
     #[getter(Q)]
     fn q<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
         np_mat(py, &self.inner.q, self.inner.nz)
     }
+    /// Input weight R.
     #[getter(R)]
     fn r<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
         np_mat(py, &self.inner.r, self.inner.nu)
@@ -416,10 +429,12 @@ impl Problem {
     fn p<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
         np_mat(py, &self.inner.p, self.inner.nz)
     }
+    /// State reference z_ref.
     #[getter]
     fn z_ref<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
         np_vec(py, &self.inner.z_ref)
     }
+    /// Input reference u_ref.
     #[getter]
     fn u_ref<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
         np_vec(py, &self.inner.u_ref)

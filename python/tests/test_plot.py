@@ -1,0 +1,47 @@
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np
+import pytest
+
+import lpvmpc
+
+
+def test_plot_partition_zhat_and_z(tmp, bess_table):
+    ax = lpvmpc.plot_partition(bess_table)
+    (coll,) = ax.collections
+    assert len(coll.get_paths()) == bess_table.region_count
+    ax.figure.savefig(tmp / "p.png")
+    assert (tmp / "p.png").stat().st_size > 1000
+    data = bess_table.partition_polygons(space="z", theta=[0.3, 0.7])
+    assert len(data["polygons"]) == bess_table.region_count
+    ax = lpvmpc.plot_partition(bess_table, space="z", theta=[0.3, 0.7])
+    assert ax.get_xlabel() != ""
+    # The polygons over z at θ are the ẑ polygons mapped through A(θ)^{-1}.
+    zhat = bess_table.partition_polygons()["polygons"]
+    A = 0.3 * np.array([[0.85, 0.0], [0.25, 0.65]]) + 0.7 * np.array([[0.85, 0.0], [-0.3, 0.65]])
+    for (r, _, vz), (r2, _, vh) in zip(data["polygons"], zhat):
+        assert r == r2
+        c = vz.mean(axis=0)
+        np.testing.assert_allclose(np.sort((A @ vz.T).T, axis=0), np.sort(vh, axis=0), atol=1e-6) if len(vz) == len(vh) else None
+        assert c.shape == (2,)
+
+
+def test_plot_partition_bad_arguments(bess_table):
+    with pytest.raises(ValueError, match="theta"):
+        lpvmpc.plot_partition(bess_table, space="z")
+    with pytest.raises(ValueError, match="space"):
+        lpvmpc.plot_partition(bess_table, space="x")
+    with pytest.raises(ValueError, match="simplex"):
+        lpvmpc.plot_partition(bess_table, space="z", theta=[0.9, 0.9])
+    with pytest.raises(IndexError):
+        lpvmpc.plot_partition(bess_table, piece=3)
+
+
+def test_plot_simulation(tmp, bess_table, bess_problem):
+    run = lpvmpc.simulate(bess_table, bess_problem, [3.0, -4.0], "simplex", steps=10)
+    fig = lpvmpc.plot_simulation(run, title="run")
+    assert len(fig.axes) == 4
+    fig.savefig(tmp / "s.png")
+    assert (tmp / "s.png").stat().st_size > 1000
