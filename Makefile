@@ -5,7 +5,7 @@ export BIN := $(or $(CARGO_TARGET_DIR),target)/release
 SPECS := $(wildcard tables/specs/*.toml)
 TABLES := $(patsubst tables/specs/%.toml,tables/%.bin,$(SPECS))
 
-.PHONY: test check toolchain lint tables specs check-tables check-specs bench bench-compile demo sweep test-slurm fuzz mutation-test firmware-run c-example
+.PHONY: test check toolchain lint tables specs check-tables check-specs bench bench-compile demo sweep test-slurm fuzz mutation-test firmware-run c-example python python-test
 
 ## Everything CI runs (a fresh clone needs nothing else but rustup or a Rust toolchain).
 ## `cargo test` has built the binaries for the integration tests already; building them again
@@ -16,6 +16,7 @@ test: toolchain lint
 	$(CARGO) build -p mpc-runtime --target thumbv7em-none-eabihf --release --features signature
 	$(MAKE) firmware-run
 	$(MAKE) c-example BUILD_BIN=true
+	$(MAKE) python-test BUILD_BIN=true
 	$(MAKE) check-specs check-tables BUILD_BIN=true
 
 ## The runtime on an emulated Cortex-M4F (QEMU netduinoplus2; qemu-system-arm is installed if
@@ -31,6 +32,22 @@ firmware-run:
 c-example:
 	$(BUILD_BIN) mpc-compile
 	bash examples/c/run.sh
+
+## The Python package lpvmpc (docs/python.md). `python`: the wheel (maturin, abi3: one wheel for
+## every CPython >= 3.9) built in target/wheels and installed into $(PYTHON) with pip (numpy comes
+## with it). `python-test`: the wheel installed into target/python-venv (created with maturin,
+## pytest, numpy and matplotlib from the package index), then pytest on python/tests, which
+## compares with the mpc-compile binary. A missing python3, venv module or index fails in one line.
+PYTHON ?= python3
+python:
+	@wheel=$$(PYTHON=$(PYTHON) bash python/build.sh --wheel) && \
+	  $(PYTHON) -m pip install --force-reinstall --no-deps "$$wheel" && $(PYTHON) -m pip install "$$wheel" && \
+	  echo "installed $$wheel into $(PYTHON)"
+
+python-test:
+	$(BUILD_BIN) mpc-compile
+	PYTHON=$(PYTHON) bash python/build.sh >/dev/null
+	MPC_COMPILE=$(BIN)/mpc-compile $(or $(CARGO_TARGET_DIR),target)/python-venv/bin/python -m pytest -q python/tests
 
 ## The quick loop while editing: formatting, clippy on every target (tests included) and the
 ## unit tests of the three libraries, in the release profile `make test` uses (so nothing is

@@ -24,7 +24,12 @@ pub fn f64_array<'py>(
 }
 
 /// A vector of `n` finite numbers (`n = None`: any length); errors name `what`.
-pub fn vector(py: Python<'_>, obj: &Bound<'_, PyAny>, what: &str, n: Option<usize>) -> PyResult<Vec<f64>> {
+pub fn vector(
+    py: Python<'_>,
+    obj: &Bound<'_, PyAny>,
+    what: &str,
+    n: Option<usize>,
+) -> PyResult<Vec<f64>> {
     let arr = f64_array(py, obj, what)?;
     let shape = arr.shape().to_vec();
     if shape.len() != 1 || n.is_some_and(|n| shape[0] != n) {
@@ -49,13 +54,27 @@ pub fn np_vec<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
 }
 
 /// A numpy matrix from rows (all of one length; `cols` gives the width of an empty list).
-pub fn np_mat<'py>(py: Python<'py>, rows: &[Vec<f64>], cols: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    np_flat(py, rows.iter().flatten().copied().collect(), rows.len(), cols)
+pub fn np_mat<'py>(
+    py: Python<'py>,
+    rows: &[Vec<f64>],
+    cols: usize,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    np_flat(
+        py,
+        rows.iter().flatten().copied().collect(),
+        rows.len(),
+        cols,
+    )
 }
 
 /// A numpy matrix of `r × c` from row-major `data`.
-pub fn np_flat<'py>(py: Python<'py>, data: Vec<f64>, r: usize, c: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    Ok(PyArray1::from_vec(py, data).reshape([r, c])?)
+pub fn np_flat<'py>(
+    py: Python<'py>,
+    data: Vec<f64>,
+    r: usize,
+    c: usize,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    PyArray1::from_vec(py, data).reshape([r, c])
 }
 
 /// `serde_json` value → Python object (through the `json` module: dicts, lists, numbers).

@@ -8,7 +8,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use mpc_compile::dp::{self, BuildObserver, CheckpointMode, Checkpoints, CompileOptions, StageReport, UnitKey};
+use mpc_compile::dp::{
+    self, BuildObserver, CheckpointMode, Checkpoints, CompileOptions, StageReport, UnitKey,
+};
 use mpc_compile::table::{write_scheduled_table_tail, TreeOptions, WriteOptions};
 use mpc_compile::tolerances::CERTIFY_ACCEPT;
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError};
@@ -56,10 +58,20 @@ pub fn compile_options(
 
 /// What the observer reports to the calling thread.
 enum Event {
-    StageStarted { stage: usize, horizon: usize },
-    Regions { regions: usize, pending: usize },
+    StageStarted {
+        stage: usize,
+        horizon: usize,
+    },
+    Regions {
+        regions: usize,
+        pending: usize,
+    },
     StageFinished(Box<StageReport>),
-    Resumed { stage: usize, piece: usize, path: String },
+    Resumed {
+        stage: usize,
+        piece: usize,
+        path: String,
+    },
     Warning(String),
 }
 
@@ -94,7 +106,11 @@ impl BuildObserver for Forward {
         self.send(Event::StageFinished(Box::new(r.clone())));
     }
     fn unit_resumed(&self, unit: UnitKey, path: &std::path::Path) {
-        self.send(Event::Resumed { stage: unit.stage as usize, piece: unit.piece as usize, path: path.display().to_string() });
+        self.send(Event::Resumed {
+            stage: unit.stage as usize,
+            piece: unit.piece as usize,
+            path: path.display().to_string(),
+        });
     }
     fn warning(&self, message: &str) {
         self.send(Event::Warning(message.to_string()));
@@ -103,7 +119,9 @@ impl BuildObserver for Forward {
 
 /// Hands one event to the callback (a dict) and to the `lpvmpc` logger.
 fn deliver(py: Python<'_>, progress: Option<&Bound<'_, PyAny>>, e: &Event) -> PyResult<()> {
-    let logger = py.import("logging")?.call_method1("getLogger", ("lpvmpc",))?;
+    let logger = py
+        .import("logging")?
+        .call_method1("getLogger", ("lpvmpc",))?;
     let d = PyDict::new(py);
     let (level, message) = match e {
         Event::StageStarted { stage, horizon } => {
@@ -116,7 +134,10 @@ fn deliver(py: Python<'_>, progress: Option<&Bound<'_, PyAny>>, e: &Event) -> Py
             d.set_item("event", "regions")?;
             d.set_item("regions", regions)?;
             d.set_item("pending", pending)?;
-            (5, format!("{regions} regions found, {pending} pieces pending"))
+            (
+                5,
+                format!("{regions} regions found, {pending} pieces pending"),
+            )
         }
         Event::StageFinished(r) => {
             d.set_item("event", "stage_finished")?;
@@ -145,7 +166,10 @@ fn deliver(py: Python<'_>, progress: Option<&Bound<'_, PyAny>>, e: &Event) -> Py
             d.set_item("stage", stage)?;
             d.set_item("piece", piece)?;
             d.set_item("path", path)?;
-            (20, format!("stage {stage} piece {piece}: from checkpoint {path}"))
+            (
+                20,
+                format!("stage {stage} piece {piece}: from checkpoint {path}"),
+            )
         }
         Event::Warning(m) => {
             d.set_item("event", "warning")?;
@@ -203,20 +227,31 @@ pub fn compile(
     )?;
     let p = &problem.inner;
     if resume && work_dir.is_none() {
-        return Err(value_error("resume=True needs work_dir= (the directory of the build to resume)"));
+        return Err(value_error(
+            "resume=True needs work_dir= (the directory of the build to resume)",
+        ));
     }
     if let Some(dir) = &work_dir {
         if dir.exists() && !dir.is_dir() {
-            return Err(value_error(format!("work_dir '{}': a file of that name exists; give a directory", dir.display())));
+            return Err(value_error(format!(
+                "work_dir '{}': a file of that name exists; give a directory",
+                dir.display()
+            )));
         }
-        let mode = if resume { CheckpointMode::Resume } else { CheckpointMode::Write };
-        options.checkpoints = Some(
-            Checkpoints::new(dir, mode, p, &options)
-                .map_err(|e| value_error(format!("work_dir '{}': cannot create: {e}", dir.display())))?,
-        );
+        let mode = if resume {
+            CheckpointMode::Resume
+        } else {
+            CheckpointMode::Write
+        };
+        options.checkpoints = Some(Checkpoints::new(dir, mode, p, &options).map_err(|e| {
+            value_error(format!("work_dir '{}': cannot create: {e}", dir.display()))
+        })?);
     }
     let (tx, rx) = mpsc::channel();
-    let forward = Forward { tx, cancel: AtomicBool::new(false) };
+    let forward = Forward {
+        tx,
+        cancel: AtomicBool::new(false),
+    };
     let options = &options;
     let (outcome, stop) = py.allow_threads(move || {
         let mut stop: Option<PyErr> = None;
@@ -241,7 +276,9 @@ pub fn compile(
                         other => events.push(other),
                     }
                 }
-                if held.is_some() && (last_regions.elapsed() >= Duration::from_millis(200) || finished) {
+                if held.is_some()
+                    && (last_regions.elapsed() >= Duration::from_millis(200) || finished)
+                {
                     events.extend(held.take());
                     last_regions = Instant::now();
                 }
@@ -275,21 +312,29 @@ pub fn compile(
         }
         Err(payload) => {
             if payload.is::<Cancelled>() {
-                return Err(stop.unwrap_or_else(|| PyKeyboardInterrupt::new_err("compile interrupted")));
+                return Err(
+                    stop.unwrap_or_else(|| PyKeyboardInterrupt::new_err("compile interrupted"))
+                );
             }
             let what = payload
                 .downcast_ref::<String>()
                 .cloned()
                 .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
                 .unwrap_or_else(|| "unknown panic".into());
-            return Err(PyRuntimeError::new_err(format!("the compiler panicked (a bug): {what}")));
+            return Err(PyRuntimeError::new_err(format!(
+                "the compiler panicked (a bug): {what}"
+            )));
         }
     };
     // As `mpc-compile build` writes it (cli/build.rs, write_compiled).
-    let write_options = WriteOptions { tree: tree.then(TreeOptions::default) };
+    let write_options = WriteOptions {
+        tree: tree.then(TreeOptions::default),
+    };
     let tail = compiled.tail();
-    let bytes = write_scheduled_table_tail(&compiled.controller, &write_options, &tail)
-        .map_err(|e| CompileError::new_err(format!("{}: writing the table: {e}", problem.source)))?;
+    let bytes =
+        write_scheduled_table_tail(&compiled.controller, &write_options, &tail).map_err(|e| {
+            CompileError::new_err(format!("{}: writing the table: {e}", problem.source))
+        })?;
     if let Some(c) = &compiled.report.first_stage_certificate {
         if !c.passed(CERTIFY_ACCEPT) {
             return Err(CompileError::new_err(format!(

@@ -63,6 +63,12 @@ pub const KEYWORDS: &[(&str, &str, &str)] = &[
     ("max_rounding_violation", "table", "max_rounding_violation"),
 ];
 
+/// A set {x : A x <= b} as numpy (A, b).
+type HRep<'py> = (
+    Bound<'py, numpy::PyArray2<f64>>,
+    Bound<'py, numpy::PyArray1<f64>>,
+);
+
 /// Name given to a problem built from keywords without `name=`.
 const DEFAULT_NAME: &str = "problem";
 
@@ -117,16 +123,48 @@ fn keyword_of(path: &str) -> String {
     }
 }
 
+/// `text` with every spec field path (`state.upper[0]`) written as its keyword
+/// (`state_upper[0]`).
+fn keywords_in(text: &str) -> String {
+    let mut fields: Vec<(String, &str)> = KEYWORDS
+        .iter()
+        .map(|(kw, table, key)| (format!("{table}.{key}"), *kw))
+        .collect();
+    // Longest first, so that `system.A` does not rewrite a part of a longer path.
+    fields.sort_by_key(|(f, _)| std::cmp::Reverse(f.len()));
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    'outer: while !rest.is_empty() {
+        for (field, kw) in &fields {
+            if let Some(after) = rest.strip_prefix(field.as_str()) {
+                let boundary = !after.starts_with(|c: char| c.is_alphanumeric() || c == '_');
+                let start = out.is_empty()
+                    || !out.ends_with(|c: char| c.is_alphanumeric() || c == '_' || c == '.');
+                if boundary && start {
+                    out.push_str(kw);
+                    rest = after;
+                    continue 'outer;
+                }
+            }
+        }
+        let c = rest.chars().next().expect("not empty");
+        out.push(c);
+        rest = &rest[c.len_utf8()..];
+    }
+    out
+}
+
 /// The library's spec error as `SpecError`; with `keywords`, the field is named by its
 /// keyword (and the TOML position, which the user never wrote, is left out).
 pub fn spec_error(py: Python<'_>, e: &LibSpecError, keywords: bool) -> PyErr {
     let kind = format!("{:?}", e.kind).to_lowercase();
     let (field, message) = if keywords {
         let kw = keyword_of(&e.path);
+        let text = keywords_in(&e.message);
         let message = if kw == e.path {
-            format!("{}: {}", e.path, e.message)
+            format!("{}: {text}", e.path)
         } else {
-            format!("{kw} (spec field {}): {}", e.path, e.message)
+            format!("{kw} (spec field {}): {text}", e.path)
         };
         (kw, message)
     } else {
@@ -166,10 +204,18 @@ fn to_toml(v: &Bound<'_, PyAny>, kw: &str) -> PyResult<toml::Value> {
         return Ok(toml::Value::String(s.extract::<String>()?));
     }
     if let Ok(l) = v.downcast::<PyList>() {
-        return l.iter().map(|x| to_toml(&x, kw)).collect::<PyResult<Vec<_>>>().map(toml::Value::Array);
+        return l
+            .iter()
+            .map(|x| to_toml(&x, kw))
+            .collect::<PyResult<Vec<_>>>()
+            .map(toml::Value::Array);
     }
     if let Ok(t) = v.downcast::<PyTuple>() {
-        return t.iter().map(|x| to_toml(&x, kw)).collect::<PyResult<Vec<_>>>().map(toml::Value::Array);
+        return t
+            .iter()
+            .map(|x| to_toml(&x, kw))
+            .collect::<PyResult<Vec<_>>>()
+            .map(toml::Value::Array);
     }
     if let Ok(x) = v.extract::<f64>() {
         return Ok(toml::Value::Float(x));
@@ -219,7 +265,9 @@ fn toml_text(values: &[(&str, &str, toml::Value)]) -> String {
 
 /// `‖M x‖` in the spec's norm.
 fn norm(norm: Norm, m: &[Vec<f64>], x: &[f64]) -> f64 {
-    let rows = m.iter().map(|r| r.iter().zip(x).map(|(a, b)| a * b).sum::<f64>().abs());
+    let rows = m
+        .iter()
+        .map(|r| r.iter().zip(x).map(|(a, b)| a * b).sum::<f64>().abs());
     match norm {
         Norm::One => rows.sum(),
         Norm::Inf => rows.fold(0.0, f64::max),
@@ -251,7 +299,11 @@ impl Problem {
         let inner = py
             .allow_threads(|| spec::Problem::from_toml_str(&text, &source))
             .map_err(|e| spec_error(py, &e, keywords))?;
-        Ok(Self { inner, text, source })
+        Ok(Self {
+            inner,
+            text,
+            source,
+        })
     }
 }
 
@@ -280,11 +332,20 @@ impl Problem {
                 }
             }
         }
-        if !values.iter().any(|(t, k, _)| *t == "problem" && *k == "name") {
-            values.insert(0, ("problem", "name", toml::Value::String(DEFAULT_NAME.into())));
+        if !values
+            .iter()
+            .any(|(t, k, _)| *t == "problem" && *k == "name")
+        {
+            values.insert(
+                0,
+                ("problem", "name", toml::Value::String(DEFAULT_NAME.into())),
+            );
         }
         let source = KEYWORD_SOURCE.to_string();
-        if values.iter().any(|(t, k, _)| *t == "problem" && *k == "cost_bound") {
+        if values
+            .iter()
+            .any(|(t, k, _)| *t == "problem" && *k == "cost_bound")
+        {
             return Self::parse(py, toml_text(&values), source, true);
         }
         // No cost_bound: validate with the largest accepted one, then write the rule's value.
@@ -309,7 +370,11 @@ impl Problem {
         // from_file has read it as a small regular UTF-8 file.
         let text = mpc_compile::input::read_bounded_text(&path, spec::MAX_SPEC_BYTES as u64)
             .map_err(|e| SpecError::new_err(format!("{}: {e}", path.display())))?;
-        Ok(Self { inner, text, source: path.display().to_string() })
+        Ok(Self {
+            inner,
+            text,
+            source: path.display().to_string(),
+        })
     }
 
     /// Validate spec text; `name` is the file name errors give.
@@ -397,17 +462,29 @@ impl Problem {
     /// Vertex matrices A_j (list of nz × nz arrays).
     #[getter(A)]
     fn a<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, numpy::PyArray2<f64>>>> {
-        self.inner.a.iter().map(|m| np_mat(py, m, self.inner.nz)).collect()
+        self.inner
+            .a
+            .iter()
+            .map(|m| np_mat(py, m, self.inner.nz))
+            .collect()
     }
     /// Vertex matrices B_j (list of nz × nu arrays).
     #[getter(B)]
     fn b<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, numpy::PyArray2<f64>>>> {
-        self.inner.b.iter().map(|m| np_mat(py, m, self.inner.nu)).collect()
+        self.inner
+            .b
+            .iter()
+            .map(|m| np_mat(py, m, self.inner.nu))
+            .collect()
     }
     /// Vertex matrices E_j (list of nz × nv arrays; empty when nv = 0).
     #[getter(E)]
     fn e<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, numpy::PyArray2<f64>>>> {
-        self.inner.e.iter().map(|m| np_mat(py, m, self.inner.nv)).collect()
+        self.inner
+            .e
+            .iter()
+            .map(|m| np_mat(py, m, self.inner.nv))
+            .collect()
     }
     /// Vertex offsets f_j (list of nz vectors).
     #[getter(f)]
@@ -441,19 +518,19 @@ impl Problem {
     }
     /// The state set Z as (A, b) with Z = {z : A z <= b}.
     #[getter]
-    fn state_set<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray1<f64>>)> {
+    fn state_set<'py>(&self, py: Python<'py>) -> PyResult<HRep<'py>> {
         let s = &self.inner.state_set;
         Ok((np_mat(py, &s.a, self.inner.nz)?, np_vec(py, &s.b)))
     }
     /// The input set U as (A, b).
     #[getter]
-    fn input_set<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray1<f64>>)> {
+    fn input_set<'py>(&self, py: Python<'py>) -> PyResult<HRep<'py>> {
         let s = &self.inner.input_set;
         Ok((np_mat(py, &s.a, self.inner.nu)?, np_vec(py, &s.b)))
     }
     /// The terminal set Z_T as (A, b) (given, or computed for `terminal_method`).
     #[getter]
-    fn terminal_set<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray1<f64>>)> {
+    fn terminal_set<'py>(&self, py: Python<'py>) -> PyResult<HRep<'py>> {
         let s = &self.inner.terminal_set;
         Ok((np_mat(py, &s.a, self.inner.nz)?, np_vec(py, &s.b)))
     }

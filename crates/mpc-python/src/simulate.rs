@@ -50,7 +50,9 @@ fn theta_source(py: Python<'_>, obj: &Bound<'_, PyAny>, nt: usize) -> PyResult<T
 }
 
 fn disturbance_of(py: Python<'_>, obj: Option<&Bound<'_, PyAny>>) -> PyResult<Disturbance> {
-    let Some(obj) = obj else { return Ok(Disturbance::None) };
+    let Some(obj) = obj else {
+        return Ok(Disturbance::None);
+    };
     if obj.is_none() {
         return Ok(Disturbance::None);
     }
@@ -81,25 +83,61 @@ fn rows_or_nan(rows: impl Iterator<Item = Option<Vec<f64>>>, n: usize) -> (Vec<f
 }
 
 /// The dict of arrays of a run.
-fn result_dict<'py>(py: Python<'py>, p: &mpc_compile::spec::Problem, steps: &[Step], total: f64, terminal: f64) -> PyResult<Bound<'py, PyDict>> {
+fn result_dict<'py>(
+    py: Python<'py>,
+    p: &mpc_compile::spec::Problem,
+    steps: &[Step],
+    total: f64,
+    terminal: f64,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let n = steps.len();
     let (z, _) = rows_or_nan(steps.iter().map(|s| Some(s.z.clone())), p.nz);
     let (u, _) = rows_or_nan(steps.iter().map(|s| s.u.clone()), p.nu);
     let (th, _) = rows_or_nan(steps.iter().map(|s| s.theta.clone()), p.ntheta);
     let (v, _) = rows_or_nan(steps.iter().map(|s| s.v.clone()), p.nv);
-    d.set_item("k", PyArray1::from_vec(py, steps.iter().map(|s| s.k as i64).collect()))?;
+    d.set_item(
+        "k",
+        PyArray1::from_vec(py, steps.iter().map(|s| s.k as i64).collect()),
+    )?;
     d.set_item("states", np_flat(py, z, n, p.nz)?)?;
     d.set_item("inputs", np_flat(py, u, n, p.nu)?)?;
     d.set_item("theta", np_flat(py, th, n, p.ntheta)?)?;
     d.set_item("disturbance", np_flat(py, v, n, p.nv)?)?;
-    d.set_item("stage_cost", PyArray1::from_vec(py, steps.iter().map(|s| s.stage_cost.unwrap_or(f64::NAN)).collect()))?;
+    d.set_item(
+        "stage_cost",
+        PyArray1::from_vec(
+            py,
+            steps
+                .iter()
+                .map(|s| s.stage_cost.unwrap_or(f64::NAN))
+                .collect(),
+        ),
+    )?;
     let np = py.import("numpy")?;
     let status: Vec<&str> = steps.iter().map(|s| s.status.as_str()).collect();
     d.set_item("status", np.call_method1("array", (status,))?)?;
-    d.set_item("fallback", np.call_method1("array", (steps.iter().map(|s| s.fallback).collect::<Vec<_>>(),))?)?;
-    d.set_item("state_violation", PyArray1::from_vec(py, steps.iter().map(|s| s.state_violation).collect()))?;
-    d.set_item("region_violation", PyArray1::from_vec(py, steps.iter().map(|s| s.region_violation.unwrap_or(f64::NAN)).collect()))?;
+    d.set_item(
+        "fallback",
+        np.call_method1(
+            "array",
+            (steps.iter().map(|s| s.fallback).collect::<Vec<_>>(),),
+        )?,
+    )?;
+    d.set_item(
+        "state_violation",
+        PyArray1::from_vec(py, steps.iter().map(|s| s.state_violation).collect()),
+    )?;
+    d.set_item(
+        "region_violation",
+        PyArray1::from_vec(
+            py,
+            steps
+                .iter()
+                .map(|s| s.region_violation.unwrap_or(f64::NAN))
+                .collect(),
+        ),
+    )?;
     d.set_item("total_cost", total)?;
     d.set_item("terminal_violation", terminal)?;
     let count = |st: StepStatus| steps.iter().filter(|s| s.status == st).count();
@@ -107,7 +145,12 @@ fn result_dict<'py>(py: Python<'py>, p: &mpc_compile::spec::Problem, steps: &[St
     d.set_item("outside", count(StepStatus::Outside))?;
     d.set_item("infeasible", count(StepStatus::Infeasible))?;
     d.set_item("fallback_used", steps.iter().filter(|s| s.fallback).count())?;
-    d.set_item("clean", steps.iter().all(|s| !s.fallback && s.status != StepStatus::Outside && s.status != StepStatus::Infeasible))?;
+    d.set_item(
+        "clean",
+        steps.iter().all(|s| {
+            !s.fallback && s.status != StepStatus::Outside && s.status != StepStatus::Infeasible
+        }),
+    )?;
     Ok(d)
 }
 
@@ -151,7 +194,11 @@ pub fn simulate<'py>(
     let steps = match (&theta, steps) {
         (_, Some(s)) => s,
         (ThetaSource::Sequence(seq), None) => seq.len(),
-        _ => return Err(value_error("steps: give steps= (the θ given is not a sequence)")),
+        _ => {
+            return Err(value_error(
+                "steps: give steps= (the θ given is not a sequence)",
+            ))
+        }
     };
     if let ThetaSource::Sequence(seq) = &theta {
         if seq.len() < steps {
@@ -162,10 +209,19 @@ pub fn simulate<'py>(
         }
     }
     let disturbance = disturbance_of(py, disturbance)?;
-    let opts = SimulationOptions { z0, steps, theta, disturbance, seed, fallback };
+    let opts = SimulationOptions {
+        z0,
+        steps,
+        theta,
+        disturbance,
+        seed,
+        fallback,
+    };
     match plant {
         None => {
-            let r = py.allow_threads(|| run(p, t, &opts)).map_err(|e| value_error(format!("simulate: {e}")))?;
+            let r = py
+                .allow_threads(|| run(p, t, &opts))
+                .map_err(|e| value_error(format!("simulate: {e}")))?;
             result_dict(py, p, &r.steps, r.total_cost, r.terminal_violation)
         }
         Some(plant) => plant_run(py, t, p, &opts, plant),
@@ -182,10 +238,15 @@ fn plant_run<'py>(
     plant: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if opts.disturbance != Disturbance::None {
-        return Err(value_error("disturbance: not applied with plant= (the plant function makes its own)"));
+        return Err(value_error(
+            "disturbance: not applied with plant= (the plant function makes its own)",
+        ));
     }
     if opts.steps == 0 || opts.steps > MAX_SIMULATION_STEPS {
-        return Err(value_error(format!("steps must be in 1..={MAX_SIMULATION_STEPS}, found {}", opts.steps)));
+        return Err(value_error(format!(
+            "steps must be in 1..={MAX_SIMULATION_STEPS}, found {}",
+            opts.steps
+        )));
     }
     let thetas: Vec<Vec<f64>> = match &opts.theta {
         ThetaSource::Constant(th) => vec![th.clone(); opts.steps],
@@ -206,11 +267,26 @@ fn plant_run<'py>(
     for (k, th) in thetas.iter().enumerate() {
         let state_violation = viol(&z);
         let mut u = vec![0.0; p.nu];
-        let r = if opts.fallback { t.evaluate_with_fallback(&z, th, &mut u) } else { t.evaluate(&z, th, &mut u) };
+        let r = if opts.fallback {
+            t.evaluate_with_fallback(&z, th, &mut u)
+        } else {
+            t.evaluate(&z, th, &mut u)
+        };
         let e = match r {
             Ok(e) => e,
             Err(mpc_runtime::EvalError::Outside { max_violation }) => {
-                rows.push(Step { k, z: z.clone(), u: None, theta: Some(th.clone()), v: None, stage_cost: None, status: StepStatus::Outside, fallback: false, state_violation, region_violation: Some(max_violation) });
+                rows.push(Step {
+                    k,
+                    z: z.clone(),
+                    u: None,
+                    theta: Some(th.clone()),
+                    v: None,
+                    stage_cost: None,
+                    status: StepStatus::Outside,
+                    fallback: false,
+                    state_violation,
+                    region_violation: Some(max_violation),
+                });
                 ended = true;
                 break;
             }
@@ -235,12 +311,38 @@ fn plant_run<'py>(
             k,
         ))?;
         let next = vector(py, &next, &format!("plant(...) at step {k}"), Some(p.nz))?;
-        rows.push(Step { k, z: std::mem::replace(&mut z, next), u: Some(u), theta: Some(th.clone()), v: Some(Vec::new()), stage_cost: Some(cost), status, fallback: e.fallback, state_violation, region_violation: Some(e.violation) });
+        rows.push(Step {
+            k,
+            z: std::mem::replace(&mut z, next),
+            u: Some(u),
+            theta: Some(th.clone()),
+            v: Some(Vec::new()),
+            stage_cost: Some(cost),
+            status,
+            fallback: e.fallback,
+            state_violation,
+            region_violation: Some(e.violation),
+        });
     }
     if !ended {
         let state_violation = viol(&z);
-        let status = if state_violation > VERIFY_VIOLATION { StepStatus::Infeasible } else { StepStatus::End };
-        rows.push(Step { k: thetas.len(), z: z.clone(), u: None, theta: None, v: None, stage_cost: None, status, fallback: false, state_violation, region_violation: None });
+        let status = if state_violation > VERIFY_VIOLATION {
+            StepStatus::Infeasible
+        } else {
+            StepStatus::End
+        };
+        rows.push(Step {
+            k: thetas.len(),
+            z: z.clone(),
+            u: None,
+            theta: None,
+            v: None,
+            stage_cost: None,
+            status,
+            fallback: false,
+            state_violation,
+            region_violation: None,
+        });
     }
     let last = &rows.last().map(|s| s.z.clone()).unwrap_or_default();
     let terminal = p.terminal_set.max_violation(last).max(0.0);
@@ -255,31 +357,52 @@ pub fn polygons<'py>(
     space: &str,
     theta: Option<Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let s = read_back_scheduled(table.bytes()).map_err(|e| crate::errors::TableError::new_err(format!("decoding the table: {e}")))?;
+    let s = read_back_scheduled(table.bytes())
+        .map_err(|e| crate::errors::TableError::new_err(format!("decoding the table: {e}")))?;
     let pieces = s.pieces.len();
     let slice = Slice::default_for(s.nz).map_err(|e| value_error(e.to_string()))?;
     let (controller, space, piece) = match space {
         "zhat" => {
             if theta.as_ref().is_some_and(|t| !t.is_none()) {
-                return Err(value_error("theta: only with space=\"z\" (ẑ-space regions do not depend on θ)"));
+                return Err(value_error(
+                    "theta: only with space=\"z\" (ẑ-space regions do not depend on θ)",
+                ));
             }
             if piece >= pieces {
-                return Err(pyo3::exceptions::PyIndexError::new_err(format!("piece {piece}: the table has {pieces} scheduling piece(s)")));
+                return Err(pyo3::exceptions::PyIndexError::new_err(format!(
+                    "piece {piece}: the table has {pieces} scheduling piece(s)"
+                )));
             }
             (s.pieces[piece].controller.clone(), Space::Zhat, piece)
         }
         "z" => {
             let Some(theta) = theta.filter(|t| !t.is_none()) else {
-                return Err(value_error(format!("space=\"z\" needs theta= (nθ = {} numbers on the simplex)", s.ntheta)));
+                return Err(value_error(format!(
+                    "space=\"z\" needs theta= (nθ = {} numbers on the simplex)",
+                    s.ntheta
+                )));
             };
             let theta = vector(py, &theta, "theta", Some(s.ntheta))?;
             let t = table.view();
-            let th = t.normalise_theta(&theta).map_err(|e| value_error(format!("theta: {e}")))?[..s.ntheta].to_vec();
-            let loc = t.locate_piece(&theta).map_err(|e| value_error(format!("theta: {e}")))?;
+            let th = t
+                .normalise_theta(&theta)
+                .map_err(|e| value_error(format!("theta: {e}")))?[..s.ntheta]
+                .to_vec();
+            let loc = t
+                .locate_piece(&theta)
+                .map_err(|e| value_error(format!("theta: {e}")))?;
             let (a, f) = zhat_map(&s.a_vertices, &s.f_vertices, &th);
-            (in_z_space(&s.pieces[loc.piece].controller, &a, &f), Space::Z { theta: th }, loc.piece)
+            (
+                in_z_space(&s.pieces[loc.piece].controller, &a, &f),
+                Space::Z { theta: th },
+                loc.piece,
+            )
         }
-        other => return Err(value_error(format!("space: {other:?}; give \"z\" or \"zhat\""))),
+        other => {
+            return Err(value_error(format!(
+                "space: {other:?}; give \"z\" or \"zhat\""
+            )))
+        }
     };
     let opts = PlotOptions {
         name: "table".into(),
@@ -295,7 +418,11 @@ pub fn polygons<'py>(
     let polys = pyo3::types::PyList::empty(py);
     for poly in &sc.polygons {
         let flat: Vec<f64> = poly.vertices.iter().flat_map(|v| [v[0], v[1]]).collect();
-        polys.append((poly.region, poly.law, np_flat(py, flat, poly.vertices.len(), 2)?))?;
+        polys.append((
+            poly.region,
+            poly.law,
+            np_flat(py, flat, poly.vertices.len(), 2)?,
+        ))?;
     }
     d.set_item("polygons", polys)?;
     d.set_item("view", (sc.view.x0, sc.view.x1, sc.view.y0, sc.view.y1))?;

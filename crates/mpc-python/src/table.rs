@@ -30,7 +30,8 @@ impl Parsed {
         let bytes = bytes.into_boxed_slice();
         // SAFETY: the slice points into the boxed allocation owned by the same struct (see
         // `Parsed`); the 'static view is only handed out reborrowed for `&self`.
-        let slice: &'static [u8] = unsafe { std::slice::from_raw_parts(bytes.as_ptr(), bytes.len()) };
+        let slice: &'static [u8] =
+            unsafe { std::slice::from_raw_parts(bytes.as_ptr(), bytes.len()) };
         let view = mpc_runtime::Table::parse(slice)?;
         Ok(Self { view, bytes })
     }
@@ -65,7 +66,11 @@ fn load_error(e: TableLoadError) -> PyErr {
 impl Table {
     pub fn new(bytes: Vec<u8>, source: String, report: Option<Py<PyAny>>) -> PyResult<Self> {
         let parsed = Parsed::new(bytes).map_err(|e| table_error(&source, e))?;
-        Ok(Self { parsed, source, report })
+        Ok(Self {
+            parsed,
+            source,
+            report,
+        })
     }
     pub fn view(&self) -> &mpc_runtime::Table<'_> {
         self.parsed.view()
@@ -104,9 +109,12 @@ fn create_new(path: &Path, contents: &str, mode: u32) -> PyResult<()> {
     }
     #[cfg(not(unix))]
     let _ = mode;
-    let mut f = o
-        .open(path)
-        .map_err(|e| PyOSError::new_err(format!("'{}': {e} (keygen never replaces a key file)", path.display())))?;
+    let mut f = o.open(path).map_err(|e| {
+        PyOSError::new_err(format!(
+            "'{}': {e} (keygen never replaces a key file)",
+            path.display()
+        ))
+    })?;
     f.write_all(contents.as_bytes())
         .and_then(|_| f.sync_all())
         .map_err(|e| PyOSError::new_err(format!("'{}': {e}", path.display())))
@@ -138,7 +146,9 @@ impl Table {
     /// Read a table file (errors name the file; a corrupt file raises `TableError`).
     #[staticmethod]
     fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
-        let bytes = py.allow_threads(|| read_table_bytes(&path)).map_err(load_error)?;
+        let bytes = py
+            .allow_threads(|| read_table_bytes(&path))
+            .map_err(load_error)?;
         parse_table(&path, &bytes).map_err(load_error)?;
         Self::new(bytes, path.display().to_string(), None)
     }
@@ -274,7 +284,9 @@ impl Table {
     /// The SHA-256 id of the signing key (hex), or None when unsigned.
     #[getter]
     fn signature_key_id(&self) -> Option<String> {
-        self.view().signature().map(|s| mpc_compile::spec::hex(s.key_id))
+        self.view()
+            .signature()
+            .map(|s| mpc_compile::spec::hex(s.key_id))
     }
     /// The build report (dict) of a table made by `compile()`, else None.
     #[getter]
@@ -389,7 +401,9 @@ impl Table {
             dict.set_item("F", PyArray1::from_vec(py, f).reshape([nm, nu, nz])?)?;
             dict.set_item("g", np_flat(py, law.g_all().iter().collect(), nm, nu)?)?;
             match (rv.value_a(), rv.value_b()) {
-                (Some(a), Some(b)) => dict.set_item("value", (np_vec(py, &a.iter().collect::<Vec<_>>()), b))?,
+                (Some(a), Some(b)) => {
+                    dict.set_item("value", (np_vec(py, &a.iter().collect::<Vec<_>>()), b))?
+                }
                 _ => dict.set_item("value", py.None())?,
             }
             out.push(dict);
@@ -401,25 +415,41 @@ impl Table {
     #[pyo3(signature = (piece = 0))]
     fn monomials<'py>(&self, py: Python<'py>, piece: usize) -> PyResult<Bound<'py, PyArray2<i64>>> {
         let piece = self.piece_index(piece)?;
-        let part = self.view().partition(piece).ok_or_else(|| TableError::new_err("piece without a partition"))?;
+        let part = self
+            .view()
+            .partition(piece)
+            .ok_or_else(|| TableError::new_err("piece without a partition"))?;
         let nv = part.vertex_count();
         let mut data = Vec::new();
         for m in 0..part.monomial_count() {
-            let mono = part.monomial(m).ok_or_else(|| TableError::new_err("monomial missing"))?;
+            let mono = part
+                .monomial(m)
+                .ok_or_else(|| TableError::new_err("monomial missing"))?;
             data.extend(mono.iter().take(nv).map(i64::from));
         }
-        Ok(PyArray1::from_vec(py, data).reshape([part.monomial_count(), nv])?)
+        PyArray1::from_vec(py, data).reshape([part.monomial_count(), nv])
     }
 
     /// The vertices of scheduling piece `piece` in Θ (vertices × nθ).
     #[pyo3(signature = (piece = 0))]
-    fn piece_vertices<'py>(&self, py: Python<'py>, piece: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn piece_vertices<'py>(
+        &self,
+        py: Python<'py>,
+        piece: usize,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let piece = self.piece_index(piece)?;
-        let part = self.view().partition(piece).ok_or_else(|| TableError::new_err("piece without a partition"))?;
+        let part = self
+            .view()
+            .partition(piece)
+            .ok_or_else(|| TableError::new_err("piece without a partition"))?;
         let nt = self.view().dims().ntheta;
         let mut data = Vec::new();
         for k in 0..part.vertex_count() {
-            data.extend(part.vertex(k).ok_or_else(|| TableError::new_err("vertex missing"))?.iter());
+            data.extend(
+                part.vertex(k)
+                    .ok_or_else(|| TableError::new_err("vertex missing"))?
+                    .iter(),
+            );
         }
         np_flat(py, data, part.vertex_count(), nt)
     }
@@ -428,7 +458,13 @@ impl Table {
     /// `samples` random (z, θ) against the first-stage LP, then every region at its centre);
     /// returns the report as a dict (`passed` is the verdict).
     #[pyo3(signature = (problem, samples = 2000, seed = 1))]
-    fn verify<'py>(&self, py: Python<'py>, problem: &Problem, samples: usize, seed: u64) -> PyResult<Bound<'py, PyAny>> {
+    fn verify<'py>(
+        &self,
+        py: Python<'py>,
+        problem: &Problem,
+        samples: usize,
+        seed: u64,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let bytes = self.bytes();
         let r = py
             .allow_threads(|| mpc_compile::verify::verify(&problem.inner, bytes, samples, seed))
@@ -441,7 +477,8 @@ impl Table {
     /// export-c`; the directory is created). Returns the two paths.
     #[pyo3(signature = (directory, prefix = "mpc_table"))]
     fn export_c(&self, directory: PathBuf, prefix: &str) -> PyResult<(PathBuf, PathBuf)> {
-        let src = mpc_compile::export::export_c(self.bytes(), prefix).map_err(|e| value_error(format!("export_c: {e}")))?;
+        let src = mpc_compile::export::export_c(self.bytes(), prefix)
+            .map_err(|e| value_error(format!("export_c: {e}")))?;
         std::fs::create_dir_all(&directory)
             .map_err(|e| PyOSError::new_err(format!("'{}': {e}", directory.display())))?;
         let h = directory.join(format!("{prefix}.h"));
@@ -459,7 +496,8 @@ impl Table {
         let text = read_key(&key, "secret key")?;
         let signer = Ed25519Signer::from_secret_key_file(&text)
             .map_err(|e| SignatureError::new_err(format!("secret key '{}': {e}", key.display())))?;
-        let bytes = sign_table(self.bytes(), &signer).map_err(|e| SignatureError::new_err(format!("sign: {e}")))?;
+        let bytes = sign_table(self.bytes(), &signer)
+            .map_err(|e| SignatureError::new_err(format!("sign: {e}")))?;
         Table::new(bytes, format!("{} (signed)", self.source), None)
     }
 
@@ -467,8 +505,9 @@ impl Table {
     /// or raises `SignatureError` saying why not (unsigned, another key, changed bytes).
     fn verify_signature(&self, public_key: PathBuf) -> PyResult<bool> {
         let text = read_key(&public_key, "public key")?;
-        let key = parse_public_key_file(&text)
-            .map_err(|e| SignatureError::new_err(format!("public key '{}': {e}", public_key.display())))?;
+        let key = parse_public_key_file(&text).map_err(|e| {
+            SignatureError::new_err(format!("public key '{}': {e}", public_key.display()))
+        })?;
         self.view()
             .verify_signature(&key)
             .map_err(|e| SignatureError::new_err(format!("{}: {e}", self.source)))?;
@@ -512,7 +551,9 @@ fn vector_any(py: Python<'_>, obj: &Bound<'_, PyAny>, what: &str, n: usize) -> P
     let arr = f64_array(py, obj, what)?;
     let shape = arr.shape().to_vec();
     if shape != [n] {
-        return Err(value_error(format!("{what}: expected shape ({n},), found {shape:?}")));
+        return Err(value_error(format!(
+            "{what}: expected shape ({n},), found {shape:?}"
+        )));
     }
     Ok(arr.readonly().as_slice()?.to_vec())
 }
@@ -537,7 +578,11 @@ fn evaluate_batch(
     let mut ui = vec![0.0; nu];
     for i in 0..n {
         let zi = &z[i * nz..(i + 1) * nz];
-        let ti = if broadcast { theta } else { &theta[i * nt..(i + 1) * nt] };
+        let ti = if broadcast {
+            theta
+        } else {
+            &theta[i * nt..(i + 1) * nt]
+        };
         let r = table.evaluate(zi, ti, &mut ui);
         match &r {
             Ok(e) => {
