@@ -20,8 +20,17 @@ command -v "$python" >/dev/null 2>&1 || fail "no '$python' found: install CPytho
 "$python" -c 'import sys; sys.exit(sys.version_info < (3, 9))' ||
   fail "'$python' is $("$python" -c 'import sys; print(sys.version.split()[0])'), the package needs CPython >= 3.9 (set PYTHON=)"
 if [ ! -x "$venv/bin/python" ]; then
-  "$python" -m venv "$venv" >/dev/null 2>&1 ||
-    fail "'$python -m venv' failed: install the venv module (Debian/Ubuntu: apt-get install python3-venv)"
+  if ! "$python" -m venv "$venv" >/dev/null 2>&1; then
+    rm -rf "$venv"
+    # Debian/Ubuntu ship the venv module separately: install it when we can (as make test does
+    # for qemu and the C compiler), else say so.
+    if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+      ver="$("$python" -c 'import sys; print("%d.%d" % sys.version_info[:2])')"
+      apt-get install -y -qq "python$ver-venv" >/dev/null 2>&1 || apt-get install -y -qq python3-venv >/dev/null 2>&1 || true
+    fi
+    "$python" -m venv "$venv" >/dev/null 2>&1 ||
+      fail "'$python -m venv' failed: install the venv module (Debian/Ubuntu: apt-get install python3-venv)"
+  fi
 fi
 need=()
 for spec in "maturin>=1.5,<2:maturin" "pytest>=7:pytest" "numpy>=1.21:numpy" "matplotlib>=3.5:matplotlib"; do

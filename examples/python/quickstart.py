@@ -80,7 +80,7 @@ except ImportError:
 
 # --- Side by side with PPOPT on the robust (θ-free) problem --------------------------------
 try:
-    from ppopt.mplp_program import MPLP_Program
+    from ppopt.mpqp_program import MPQP_Program
     from ppopt.mp_solvers.solve_mpqp import mpqp_algorithm, solve_mpqp
 except ImportError:
     print("PPOPT is not installed: the side-by-side with PPOPT is skipped (pip install ppopt)")
@@ -96,15 +96,15 @@ t0 = time.perf_counter()
 robust_table = lpvmpc.compile(robust)
 t_rob = time.perf_counter() - t0
 
-# PPOPT: the open-loop robust mpLP built by hand, parameter z0. Decision x = (u_0..u_{N-1},
-# e_{s,k} per vertex sequence s and step k = 1..N, r_k, t); minimise t with
-# t >= Σ_k e_{s,k} + Σ_k r_k for every s, e_{s,k} >= ±(Q z_k(s))_i (P at k = N),
-# r_k >= ±R u_k, z_k(s) in Z, u_k in U.
+# PPOPT: the open-loop robust mpLP built by hand, parameter z0 (the usual linear-programming
+# form of min-max MPC with ∞-norms: one epigraph per step over every vertex sequence s).
+# Decision x = (u_0..u_{N-1}, e_1..e_N, r_0..r_{N-1}); minimise Σ e_k + Σ r_k with
+# e_k >= ±(Q z_k(s))_i for every s (P at k = N), r_k >= ±(R u_k), z_k(s) in Z, u_k in U.
 N, nz = 3, 2
 seqs = list(product(range(2), repeat=N))
 Bs = [B1, B2]
-nvar = N + len(seqs) * N + N + 1
-iu, ie, ir, it = 0, N, N + len(seqs) * N, nvar - 1
+nvar = 3 * N
+iu, ie, ir = 0, N, 2 * N
 rows, rhs, F = [], [], []
 
 
@@ -123,24 +123,19 @@ def add(coeffs, b, f):
     F.append(f)
 
 
-for si, s in enumerate(seqs):
-    total = np.zeros(nvar)
-    total[it] = -1.0
-    for k in range(1, N + 1):
+for k in range(1, N + 1):
+    # z_k depends on the first k vertices only: one row set per distinct prefix.
+    for s in sorted({q[:k] for q in seqs}):
         Mz, Mu = state_map(s, k)
-        W = np.eye(nz)  # Q = P = I
         for sign in (1.0, -1.0):
-            for i in range(nz):
-                c = np.zeros(nvar)
-                c[iu:iu + N] = sign * (W @ Mu)[i]
-                c[ie + si * N + k - 1] = -1.0
-                add(c, 0.0, -sign * (W @ Mz)[i])
+            for i in range(nz):  # Q = P = I
                 c = np.zeros(nvar)
                 c[iu:iu + N] = sign * Mu[i]
-                add(c, 5.0, -sign * Mz[i])  # |z_k,i| <= 5
-        total[ie + si * N + k - 1] = 1.0
-    total[ir:ir + N] = 1.0
-    add(total, 0.0, np.zeros(nz))
+                c[ie + k - 1] = -1.0
+                add(c, 0.0, -sign * Mz[i])
+                c = np.zeros(nvar)
+                c[iu:iu + N] = sign * Mu[i]
+                add(c, 5.0, -sign * Mz[i])  # |z_k,i| <= 5 (Z_T = Z)
 for k in range(N):
     for sign in (1.0, -1.0):
         c = np.zeros(nvar)
@@ -152,12 +147,14 @@ for k in range(N):
         add(c, 1.0, np.zeros(nz))  # |u_k| <= 1
 Aineq, b, Fm = np.array(rows), np.array(rhs).reshape(-1, 1), np.array(F)
 cost = np.zeros((nvar, 1))
-cost[it] = 1.0
+cost[ie:] = 1.0
 A_t = np.vstack([np.eye(nz), -np.eye(nz)])
 b_t = np.full((2 * nz, 1), 5.0)
 t0 = time.perf_counter()
-mplp = MPLP_Program(Aineq, b, cost, np.zeros((nvar, nz)), A_t, b_t, Fm)
-sol = solve_mpqp(mplp, mpqp_algorithm.graph)
+# PPOPT's mpLP path stalls or fails on this degenerate LP (graph: no end in 10 min; geometric:
+# an exception), so it gets the usual workaround: the mpQP with a small Hessian 1e-4 I.
+mpqp = MPQP_Program(Aineq, b, cost, np.zeros((nvar, nz)), 1e-4 * np.eye(nvar), A_t, b_t, Fm)
+sol = solve_mpqp(mpqp, mpqp_algorithm.combinatorial)
 t_ppopt = time.perf_counter() - t0
 
 # Coverage on the grid: states where the open-loop robust LP is feasible (solved directly),
@@ -171,7 +168,7 @@ ours_cov = sum(ours["status"][i] == 0 for i in feasible)
 print()
 print("robust (θ-free) problem, grid of", len(Z), "states,", len(feasible),
       "feasible for the open-loop robust LP:")
-print(f"  PPOPT (open-loop mpLP, {len(sol.critical_regions)} regions): {t_ppopt:.3f} s, "
+print(f"  PPOPT (open-loop mpQP, {len(sol.critical_regions)} regions): {t_ppopt:.3f} s, "
       f"covers {ppopt_cov} of {len(feasible)}")
 print(f"  lpvmpc (robust DP, {robust_table.region_count} regions): {t_rob:.3f} s, "
       f"covers {ours_cov} of {len(feasible)}, and "

@@ -182,7 +182,7 @@ def simulate(
     theta_sequence: Union[_Array, str],
     disturbance: Union[None, _Array, str] = None,
     steps: Optional[int] = None,
-    seed: int = 0,
+    seed: int = 1,
     fallback: bool = False,
     plant: Optional[Callable[[_F64, _F64, _F64, int], _Array]] = None,
 ) -> Dict[str, Any]: ...
