@@ -56,6 +56,14 @@ def test_callback_exception_stops_the_compile(di_problem):
     with pytest.raises(Stop, match="stage_started"):
         lpvmpc.compile(di_problem, progress=cb)
 
+    def at_the_end(e):
+        if e["event"] == "stage_finished" and e["stage"] == 0:
+            raise Stop("last")
+
+    # Raised even though the build has finished by then.
+    with pytest.raises(Stop, match="last"):
+        lpvmpc.compile(di_problem, progress=at_the_end)
+
 
 def test_ctrl_c_interrupts_cleanly():
     # A compile of about 35 s, interrupted by a real SIGINT after 0.5 s.

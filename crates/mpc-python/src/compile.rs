@@ -302,12 +302,13 @@ pub fn compile(
         });
         (outcome, stop)
     });
+    // Ctrl-C or an exception of the callback wins, even over a build that finished meanwhile.
+    if let Some(e) = stop {
+        return Err(e);
+    }
     let compiled = match outcome {
         Ok(Ok(c)) => c,
         Ok(Err(e)) => {
-            if let Some(e) = stop {
-                return Err(e);
-            }
             return Err(CompileError::new_err(format!("{}: {e}", problem.source)));
         }
         Err(payload) => {

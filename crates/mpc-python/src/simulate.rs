@@ -166,7 +166,7 @@ fn result_dict<'py>(
 /// applied), "status" ("inside", "fallback", "outside", "infeasible", "end"), "fallback",
 /// "state_violation", "region_violation", and "total_cost", counts and "clean".
 #[pyfunction]
-#[pyo3(signature = (table, problem, z0, theta_sequence, disturbance = None, steps = None, seed = 0, fallback = false, plant = None))]
+#[pyo3(signature = (table, problem, z0, theta_sequence, disturbance = None, steps = None, seed = 1, fallback = false, plant = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
