@@ -9,6 +9,8 @@ evaluated on a grid, simulated in closed loop and plotted. If PPOPT is installed
 """
 
 import logging
+import multiprocessing
+import os
 import pathlib
 import sys
 import time
@@ -150,26 +152,50 @@ cost = np.zeros((nvar, 1))
 cost[ie:] = 1.0
 A_t = np.vstack([np.eye(nz), -np.eye(nz)])
 b_t = np.full((2 * nz, 1), 5.0)
-t0 = time.perf_counter()
-# PPOPT's mpLP path stalls or fails on this degenerate LP (graph: no end in 10 min; geometric:
-# an exception), so it gets the usual workaround: the mpQP with a small Hessian 1e-4 I.
-mpqp = MPQP_Program(Aineq, b, cost, np.zeros((nvar, nz)), 1e-4 * np.eye(nvar), A_t, b_t, Fm)
-sol = solve_mpqp(mpqp, mpqp_algorithm.combinatorial)
-t_ppopt = time.perf_counter() - t0
+# PPOPT's mpLP path stalls or fails on this degenerate LP (graph: no end within 10 min;
+# geometric: an exception), so it gets the usual workaround: the mpQP with a small Hessian
+# 1e-4 I. It runs in a child process with a time budget (PPOPT_SECONDS, default 300 s).
+budget = float(os.environ.get("PPOPT_SECONDS", "300"))
 
 # Coverage on the grid: states where the open-loop robust LP is feasible (solved directly),
 # and which of them each explicit solution covers.
 feasible = [i for i, z0 in enumerate(Z)
             if linprog(cost.ravel(), A_ub=Aineq, b_ub=(b + Fm @ z0[:, None]).ravel(),
                        bounds=[(None, None)] * nvar, method="highs").status == 0]
-ppopt_cov = sum(sol.evaluate(Z[i].reshape(-1, 1)) is not None for i in feasible)
+
+
+def ppopt_run(queue):
+    t0 = time.perf_counter()
+    mpqp = MPQP_Program(Aineq, b, cost, np.zeros((nvar, nz)), 1e-4 * np.eye(nvar), A_t, b_t, Fm)
+    sol = solve_mpqp(mpqp, mpqp_algorithm.graph)
+    seconds = time.perf_counter() - t0
+    covered = sum(sol.evaluate(Z[i].reshape(-1, 1)) is not None for i in feasible)
+    queue.put((seconds, len(sol.critical_regions), covered))
+
+
+ctx = multiprocessing.get_context("fork")
+queue = ctx.Queue()
+child = ctx.Process(target=ppopt_run, args=(queue,))
+child.start()
+child.join(budget)
+if child.is_alive():
+    child.terminate()
+    child.join()
+    ppopt_line = f"  PPOPT (open-loop mpQP): no solution within {budget:.0f} s (stopped)"
+else:
+    try:
+        seconds, regions, covered = queue.get(timeout=5)
+        ppopt_line = (f"  PPOPT (open-loop mpQP, {regions} regions): {seconds:.3f} s, "
+                      f"covers {covered} of {len(feasible)}")
+    except Exception:
+        ppopt_line = f"  PPOPT (open-loop mpQP): failed (exit code {child.exitcode})"
+
 ours = robust_table.evaluate_batch(Z, [0.5, 0.5])  # θ-free: any θ gives the same law
 ours_cov = sum(ours["status"][i] == 0 for i in feasible)
 print()
 print("robust (θ-free) problem, grid of", len(Z), "states,", len(feasible),
       "feasible for the open-loop robust LP:")
-print(f"  PPOPT (open-loop mpQP, {len(sol.critical_regions)} regions): {t_ppopt:.3f} s, "
-      f"covers {ppopt_cov} of {len(feasible)}")
+print(ppopt_line)
 print(f"  lpvmpc (robust DP, {robust_table.region_count} regions): {t_rob:.3f} s, "
       f"covers {ours_cov} of {len(feasible)}, and "
       f"{np.count_nonzero(ours['status'] == 0)} of all {len(Z)} grid states")

@@ -18,14 +18,16 @@ def test_plot_partition_zhat_and_z(tmp, bess_table):
     assert len(data["polygons"]) == bess_table.region_count
     ax = lpvmpc.plot_partition(bess_table, space="z", theta=[0.3, 0.7])
     assert ax.get_xlabel() != ""
-    # The polygons over z at θ are the ẑ polygons mapped through A(θ)^{-1}.
-    zhat = bess_table.partition_polygons()["polygons"]
+    # Over z at θ, a region's polygon is where A(θ) z lies in the region's H ẑ <= k.
     A = 0.3 * np.array([[0.85, 0.0], [0.25, 0.65]]) + 0.7 * np.array([[0.85, 0.0], [-0.3, 0.65]])
-    for (r, _, vz), (r2, _, vh) in zip(data["polygons"], zhat):
-        assert r == r2
-        c = vz.mean(axis=0)
-        np.testing.assert_allclose(np.sort((A @ vz.T).T, axis=0), np.sort(vh, axis=0), atol=1e-6) if len(vz) == len(vh) else None
-        assert c.shape == (2,)
+    regions = bess_table.regions()
+    for r, law, vh in bess_table.partition_polygons()["polygons"]:
+        assert np.all(regions[r]["H"] @ vh.T <= regions[r]["k"][:, None] + 1e-7), r
+    for r, law, vz in data["polygons"]:
+        assert regions[r]["law"] == law
+        for z in (vz.mean(axis=0), *vz):
+            zhat = A @ z
+            assert np.all(regions[r]["H"] @ zhat <= regions[r]["k"] + 1e-7), (r, z)
 
 
 def test_plot_partition_bad_arguments(bess_table):
