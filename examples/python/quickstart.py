@@ -98,7 +98,7 @@ t0 = time.perf_counter()
 robust_table = lpvmpc.compile(robust)
 t_rob = time.perf_counter() - t0
 
-# PPOPT: the open-loop robust mpLP built by hand, parameter z0 (the usual linear-programming
+# PPOPT: the open-loop robust problem built by hand, parameter z0 (the usual linear-programming
 # form of min-max MPC with ∞-norms: one epigraph per step over every vertex sequence s).
 # Decision x = (u_0..u_{N-1}, e_1..e_N, r_0..r_{N-1}); minimise Σ e_k + Σ r_k with
 # e_k >= ±(Q z_k(s))_i for every s (P at k = N), r_k >= ±(R u_k), z_k(s) in Z, u_k in U.
