@@ -1,6 +1,6 @@
 //! `compile(problem, **options)`: `mpc_compile::dp::compile` with the GIL released, progress
 //! forwarded to Python (a callback and the `lpvmpc` logger) and Ctrl-C polled while it runs;
-//! then the table bytes `mpc-compile build` writes (tree, certificate and approximation
+//! then the table bytes `mpc-compile build` writes (`dp::encode_certified`: tree, tail
 //! records, the certificate check).
 
 use std::path::PathBuf;
@@ -11,8 +11,7 @@ use std::time::{Duration, Instant};
 use mpc_compile::dp::{
     self, BuildObserver, CheckpointMode, Checkpoints, CompileOptions, StageReport, UnitKey,
 };
-use mpc_compile::table::{write_scheduled_table_tail, TreeOptions, WriteOptions};
-use mpc_compile::tolerances::CERTIFY_ACCEPT;
+use mpc_compile::table::{TreeOptions, WriteOptions};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -45,7 +44,7 @@ pub fn compile_options(
         )));
     }
     Ok(CompileOptions {
-        no_row_screening: !row_screening,
+        row_screening,
         max_stage_rows,
         max_memory: (max_memory_gb * 1e9).round() as u64,
         max_work,
@@ -327,26 +326,14 @@ pub fn compile(
             )));
         }
     };
-    // As `mpc-compile build` writes it (cli/build.rs, write_compiled).
+    // As `mpc-compile build` writes it: the library's one encoding, which refuses a table
+    // whose first-stage certificate fails.
     let write_options = WriteOptions {
         tree: tree.then(TreeOptions::default),
     };
-    let tail = compiled.tail();
-    let bytes =
-        write_scheduled_table_tail(&compiled.controller, &write_options, &tail).map_err(|e| {
-            CompileError::new_err(format!("{}: writing the table: {e}", problem.source))
-        })?;
-    if let Some(c) = &compiled.report.first_stage_certificate {
-        if !c.passed(CERTIFY_ACCEPT) {
-            return Err(CompileError::new_err(format!(
-                "{}: the first-stage regions fail their certificate (tolerance {CERTIFY_ACCEPT:e}; worst region {:?}, regions without multipliers {:?}): {}",
-                problem.source,
-                c.worst_primal_region,
-                c.dual_failures,
-                c.summary()
-            )));
-        }
-    }
+    let built = dp::encode_certified(compiled, &write_options)
+        .map_err(|e| CompileError::new_err(format!("{}: {e}", problem.source)))?;
+    let (compiled, bytes) = (built.compiled, built.bytes);
     let report = serde_json::to_value(&compiled.report).map_err(|e| value_error(e.to_string()))?;
     let report = json_to_py(py, &report)?.unbind();
     Table::new(bytes, "compile()".into(), Some(report))
