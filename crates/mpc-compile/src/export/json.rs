@@ -317,12 +317,7 @@ impl JsonExport {
             json.precision = "f32".to_string();
             json.rounding = (0..t.piece_count())
                 .filter_map(|p| t.rounding(p))
-                .map(|r| crate::table::RoundingRecord {
-                    input: r.input,
-                    violation: r.violation,
-                    cost_excess: r.cost_excess,
-                    zhat: r.zhat,
-                })
+                .map(crate::table::RoundingRecord::from)
                 .collect();
         }
         Ok(JsonExport::Pieces(json))

@@ -68,6 +68,18 @@ pub struct RoundingRecord {
     pub zhat: f64,
 }
 
+impl From<mpc_runtime::RoundingBound> for RoundingRecord {
+    /// The record as the runtime reads it back from a table.
+    fn from(r: mpc_runtime::RoundingBound) -> Self {
+        RoundingRecord {
+            input: r.input,
+            violation: r.violation,
+            cost_excess: r.cost_excess,
+            zhat: r.zhat,
+        }
+    }
+}
+
 impl RoundingRecord {
     fn words(&self) -> [f64; ROUNDING_WORDS] {
         [self.input, self.violation, self.cost_excess, self.zhat]

@@ -318,12 +318,7 @@ pub fn verify_with(
                 claimed: largest(
                     &mut (0..table.piece_count())
                         .filter_map(|p| table.rounding(p))
-                        .map(|r| crate::table::RoundingRecord {
-                            input: r.input,
-                            violation: r.violation,
-                            cost_excess: r.cost_excess,
-                            zhat: r.zhat,
-                        }),
+                        .map(crate::table::RoundingRecord::from),
                 ),
                 limit: problem.max_rounding_violation,
                 ..RoundingCheck::default()
