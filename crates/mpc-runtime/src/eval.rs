@@ -85,11 +85,12 @@ fn barycentric<T: Real>(
     width: usize,
     ntheta: usize,
     theta: &[T],
-) -> Option<([T; MAX_NTHETA], T, T)> {
+    lambda: &mut [T; MAX_NTHETA],
+) -> Option<(T, T)> {
     let half = ntheta.checked_mul(width)?;
     let row = half.checked_mul(2)?;
     let th = theta.get(..ntheta)?;
-    let mut lambda = [T::ZERO; MAX_NTHETA];
+    lambda.fill(T::ZERO);
     let mut back = [T::ZERO; MAX_NTHETA];
     let mut min = T::INFINITY;
     for (l, r) in pair(lambda.iter_mut(), chunks(geometry, row)) {
@@ -104,7 +105,17 @@ fn barycentric<T: Real>(
     for (&b, &t) in pair(back.iter(), th) {
         residual = residual.larger((b - t).magnitude());
     }
-    (min.finite() && residual.finite()).then_some((lambda, min, residual))
+    (min.finite() && residual.finite()).then_some((min, residual))
+}
+
+/// The piece [`Table::piece_of`] found for θ.
+enum Piece<'a> {
+    /// A table on the whole simplex (version 1): λ = θ, the first partition.
+    Whole,
+    /// The first piece: its λ was written, the partition is the table's first.
+    First,
+    /// Another piece, its partition built from the table.
+    Other(Partition<'a>),
 }
 
 impl<'a> Partition<'a> {
@@ -151,18 +162,17 @@ impl<'a> Partition<'a> {
     fn locate_in<T: Real>(&self, zhat: &[T]) -> Result<usize, Option<(usize, T)>> {
         let candidates = self.tree_candidates(zhat);
         let tol = self.tolerance_in::<T>();
-        let mut least: Option<(usize, T)> = None;
         match candidates.filter(|c| !c.is_empty()) {
             Some(list) => {
+                // The membership tests stop at a region's first violated row; the violations
+                // (every row) are computed only when no candidate contains ẑ.
                 for r in list.iter() {
                     let r = usize::try_from(r).map_err(|_| None)?;
-                    let region = self.region(r).ok_or(None)?;
-                    if region.contains_in(zhat, tol) {
+                    if self.region_rows(r).ok_or(None)?.contains_in(zhat, tol) {
                         return Ok(r);
                     }
-                    least = better(least, r, region.violation_in(zhat));
                 }
-                Err(least)
+                Err(self.least_violated_in(zhat, Some(list)))
             }
             None if candidates.is_some() => Err(self.least_violated_in(zhat, None)),
             None => match self.locate_sequential_in(zhat) {
@@ -193,12 +203,12 @@ impl<'a> Partition<'a> {
             Some(list) => {
                 for r in list.iter() {
                     let r = usize::try_from(r).ok()?;
-                    best = better(best, r, self.region(r)?.violation_in(zhat));
+                    best = better(best, r, self.region_rows(r)?.violation_in(zhat));
                 }
             }
             None => {
                 for r in 0..self.counts.regions {
-                    best = better(best, r, self.region(r)?.violation_in(zhat));
+                    best = better(best, r, self.region_rows(r)?.violation_in(zhat));
                 }
             }
         }
@@ -263,12 +273,19 @@ fn outside<T: Real>(least: Option<(usize, T)>) -> EvalError {
 impl<'a> Table<'a> {
     /// Validates θ and returns it renormalised onto the simplex (first nθ entries used).
     pub fn normalise_theta(&self, theta: &[f64]) -> Result<[f64; MAX_NTHETA], EvalError> {
-        self.normalise_theta_in(theta)
+        let mut out = [0.0; MAX_NTHETA];
+        self.normalise_theta_into(theta, &mut out)?;
+        Ok(out)
     }
 
     // `T` is `f32` or `f64` (sealed): float arithmetic cannot panic; integers stay checked.
     #[allow(clippy::arithmetic_side_effects)]
-    fn normalise_theta_in<T: Real>(&self, theta: &[T]) -> Result<[T; MAX_NTHETA], EvalError> {
+    /// [`Table::normalise_theta`] into `out`, whose entries must be zero.
+    fn normalise_theta_into<T: Real>(
+        &self,
+        theta: &[T],
+        out: &mut [T; MAX_NTHETA],
+    ) -> Result<(), EvalError> {
         check_len("theta", self.dims.ntheta, theta.len())?;
         check_finite("theta", theta)?;
         let mut min = T::INFINITY;
@@ -283,7 +300,6 @@ impl<'a> Table<'a> {
                 sum: sum.widen(),
             });
         }
-        let mut out = [T::ZERO; MAX_NTHETA];
         let mut clamped_sum = T::ZERO;
         for (o, &t) in out.iter_mut().zip(theta) {
             *o = t.larger(T::ZERO);
@@ -294,7 +310,7 @@ impl<'a> Table<'a> {
         for o in out.iter_mut().take(theta.len()) {
             *o /= clamped_sum;
         }
-        Ok(out)
+        Ok(())
     }
 
     /// The piece of θ: θ is checked and renormalised as in [`Table::normalise_theta`]; the
@@ -319,23 +335,31 @@ impl<'a> Table<'a> {
     /// ```
     pub fn locate_piece(&self, theta: &[f64]) -> Result<PieceLocation, EvalError> {
         let th = self.normalise_theta(theta)?;
-        let (part, lambda) = self.piece_of(&th)?;
-        Ok(PieceLocation {
-            piece: part.index,
-            lambda,
-        })
+        let mut lambda = [0.0; MAX_NTHETA];
+        let piece = match self.piece_of(&th, &mut lambda)? {
+            Piece::Whole => {
+                lambda = th;
+                0
+            }
+            Piece::First => 0,
+            Piece::Other(part) => part.index,
+        };
+        Ok(PieceLocation { piece, lambda })
     }
 
     /// Piece rule on a renormalised θ.
     // `T` is `f32` or `f64` (sealed): float arithmetic cannot panic; integers stay checked.
     #[allow(clippy::arithmetic_side_effects)]
+    /// λ goes into `lambda` (not written for [`Piece::Whole`], where λ = θ); no partition is
+    /// copied for the first piece.
     fn piece_of<T: Real>(
         &self,
         th: &[T; MAX_NTHETA],
-    ) -> Result<(Partition<'a>, [T; MAX_NTHETA]), EvalError> {
+        lambda: &mut [T; MAX_NTHETA],
+    ) -> Result<Piece<'a>, EvalError> {
         if self.whole_simplex {
             // λ = L θ = θ exactly; skipping it keeps version 1's arithmetic.
-            return Ok((self.first, *th));
+            return Ok(Piece::Whole);
         }
         let nt = self.dims.ntheta;
         let width = self.precision.bytes();
@@ -346,7 +370,7 @@ impl<'a> Table<'a> {
             let len = self.geometry_bytes(p).ok_or(EvalError::Corrupt)?;
             let end = offset.checked_add(len).ok_or(EvalError::Corrupt)?;
             let geometry = self.geometry.get(offset..end).ok_or(EvalError::Corrupt)?;
-            if let Some((mut lambda, min, residual)) = barycentric(geometry, width, nt, th) {
+            if let Some((min, residual)) = barycentric(geometry, width, nt, th, lambda) {
                 distance = distance.smaller((-min).larger(residual));
                 if min >= -tol && residual <= tol {
                     // The entries past nθ are 0 and stay so: only the first nθ are visited.
@@ -359,12 +383,11 @@ impl<'a> Table<'a> {
                         for l in lambda.iter_mut().take(nt) {
                             *l /= sum;
                         }
-                        let part = if p == 0 {
-                            self.first
+                        return Ok(if p == 0 {
+                            Piece::First
                         } else {
-                            self.build_partition(p, offset).ok_or(EvalError::Corrupt)?
-                        };
-                        return Ok((part, lambda));
+                            Piece::Other(self.build_partition(p, offset).ok_or(EvalError::Corrupt)?)
+                        });
                     }
                 }
             }
@@ -378,10 +401,15 @@ impl<'a> Table<'a> {
     /// ẑ = Σ_j θ_j (A_j z + f_j) for a θ already normalised by [`Table::normalise_theta`].
     // `T` is `f32` or `f64` (sealed): float arithmetic cannot panic; integers stay checked.
     #[allow(clippy::arithmetic_side_effects)]
-    fn zhat_normalised<T: Real>(&self, z: &[T], theta: &[T]) -> Result<[T; MAX_NZ], EvalError> {
+    /// Into `zhat`, whose entries must be zero.
+    fn zhat_into<T: Real>(
+        &self,
+        z: &[T],
+        theta: &[T],
+        zhat: &mut [T; MAX_NZ],
+    ) -> Result<(), EvalError> {
         let nz = self.dims.nz;
         let w = self.precision.bytes();
-        let mut zhat = [T::ZERO; MAX_NZ];
         let mat_bytes = nz.checked_mul(nz).and_then(|v| v.checked_mul(w));
         let mat_bytes = mat_bytes.ok_or(EvalError::Corrupt)?;
         let vec_bytes = nz.checked_mul(w).ok_or(EvalError::Corrupt)?;
@@ -399,7 +427,7 @@ impl<'a> Table<'a> {
         if !zh.iter().all(|v| v.finite()) {
             return Err(EvalError::NonFiniteResult { what: "zhat" });
         }
-        Ok(zhat)
+        Ok(())
     }
 
     /// Computes ẑ = A(θ) z + f(θ) into `zhat_out` (nz entries), with θ checked and
@@ -415,7 +443,8 @@ impl<'a> Table<'a> {
         check_len("zhat", self.dims.nz, zhat_out.len())?;
         check_finite("z", z)?;
         let th = self.normalise_theta(theta)?;
-        let zhat = self.zhat_normalised(z, &th)?;
+        let mut zhat = [0.0; MAX_NZ];
+        self.zhat_into(z, &th, &mut zhat)?;
         for (o, v) in zhat_out.iter_mut().zip(zhat) {
             *o = v;
         }
@@ -640,9 +669,19 @@ impl<'a> Table<'a> {
         check_len("z", nz, z.len())?;
         check_len("u", self.dims.nu, u_out.len())?;
         check_finite("z", z)?;
-        let th = self.normalise_theta_in(theta)?;
-        let (part, lambda) = self.piece_of(&th)?;
-        let zhat_buf = self.zhat_normalised(z, &th)?;
+        // Buffers filled in place: the arrays of MAX_NTHETA and MAX_NZ numbers are not moved
+        // (on the Cortex-M4F a 256-byte copy costs about 240 instructions).
+        let mut th = [T::ZERO; MAX_NTHETA];
+        self.normalise_theta_into(theta, &mut th)?;
+        let mut lambda_buf = [T::ZERO; MAX_NTHETA];
+        let piece = self.piece_of(&th, &mut lambda_buf)?;
+        let (part, lambda) = match &piece {
+            Piece::Whole => (&self.first, &th),
+            Piece::First => (&self.first, &lambda_buf),
+            Piece::Other(p) => (p, &lambda_buf),
+        };
+        let mut zhat_buf = [T::ZERO; MAX_NZ];
+        self.zhat_into(z, &th, &mut zhat_buf)?;
         let zhat = zhat_buf.get(..nz).ok_or(EvalError::Corrupt)?;
         // Outside every region, the fallback is the least-violated candidate of ẑ's tree
         // leaf: its cost is the tree depth plus one leaf, not a scan of the partition.
@@ -654,7 +693,7 @@ impl<'a> Table<'a> {
         let view = part.region(region).ok_or(EvalError::Corrupt)?;
         let law = view.law();
         let mut u = [T::ZERO; MAX_NU];
-        part.apply_law(law, zhat, &lambda, &mut u)?;
+        part.apply_law(law, zhat, lambda, &mut u)?;
         let u = u.get(..self.dims.nu).ok_or(EvalError::Corrupt)?;
         if !u.iter().all(|v| v.finite()) {
             return Err(EvalError::NonFiniteResult { what: "u" });

@@ -6,7 +6,7 @@ use crate::error::TableError;
 use crate::format::{self, piece_record, sec2};
 use crate::real::{Precision, Real};
 use crate::table::{binomial, overflow, product, MAX_MONOMIALS, MAX_NTHETA, MAX_TREE_DEPTH};
-use crate::view::{chunks, le_u32_at, F64View, LawView, RegionView, U32View};
+use crate::view::{chunks, le_u32_at, F64View, LawView, RegionRows, RegionView, U32View};
 
 /// Sections of one partition (the version-2 per-piece order, [`sec2`]).
 pub(crate) const PIECE_SECTIONS: usize = sec2::PIECE_COUNT;
@@ -319,15 +319,7 @@ impl<'a> Partition<'a> {
 
     /// Region `r` (index local to this partition), `None` when out of range.
     pub fn region(&self, r: usize) -> Option<RegionView<'a>> {
-        let offsets = U32View::new(self.section(sec2::ROW_OFFSETS));
-        let a = usize::try_from(offsets.get(r)?).ok()?;
-        let b = usize::try_from(offsets.get(r.checked_add(1)?)?).ok()?;
-        let rows = b.checked_sub(a)?;
-        let nz = self.nz;
-        let h = self
-            .numbers(sec2::H)
-            .slice(a.checked_mul(nz)?, rows.checked_mul(nz)?)?;
-        let k = self.numbers(sec2::K).slice(a, rows)?;
+        let RegionRows { nz, h, k } = self.region_rows(r)?;
         let law = usize::try_from(U32View::new(self.section(sec2::REGION_LAW)).get(r)?).ok()?;
         let value = if self.has_values {
             let per = nz.checked_add(1)?;
@@ -342,6 +334,20 @@ impl<'a> Partition<'a> {
             law,
             value,
         })
+    }
+
+    /// The rows of region `r` only (what a membership test reads), `None` when out of range.
+    pub(crate) fn region_rows(&self, r: usize) -> Option<RegionRows<'a>> {
+        let offsets = U32View::new(self.section(sec2::ROW_OFFSETS));
+        let a = usize::try_from(offsets.get(r)?).ok()?;
+        let b = usize::try_from(offsets.get(r.checked_add(1)?)?).ok()?;
+        let rows = b.checked_sub(a)?;
+        let nz = self.nz;
+        let h = self
+            .numbers(sec2::H)
+            .slice(a.checked_mul(nz)?, rows.checked_mul(nz)?)?;
+        let k = self.numbers(sec2::K).slice(a, rows)?;
+        Some(RegionRows { nz, h, k })
     }
 
     /// Law `l` (index local to this partition), `None` when out of range.

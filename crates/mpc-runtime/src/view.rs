@@ -38,8 +38,24 @@ pub(crate) fn le_usize_at(b: &[u8], off: usize) -> Option<usize> {
 #[allow(clippy::arithmetic_side_effects)]
 pub(crate) fn dot<T: Real>(row: &[u8], width: usize, x: &[T]) -> T {
     let mut s = T::ZERO;
-    for (c, &xi) in pair(chunks(row, width), x) {
-        s += T::decode(c) * xi;
+    // One branch on the stored width per row, none per number: the same products and sums
+    // in the same order (the same bits) as decoding each chunk by its length.
+    match width {
+        8 => {
+            for (c, &xi) in pair(row.as_chunks::<8>().0, x) {
+                s += T::decode8(*c) * xi;
+            }
+        }
+        4 => {
+            for (c, &xi) in pair(row.as_chunks::<4>().0, x) {
+                s += T::decode4(*c) * xi;
+            }
+        }
+        _ => {
+            for (c, &xi) in pair(chunks(row, width), x) {
+                s += T::decode(c) * xi;
+            }
+        }
     }
     s
 }
@@ -206,6 +222,52 @@ impl<'a> RegionView<'a> {
     // `T` is `f32` or `f64` (sealed): float arithmetic cannot panic; integers stay checked.
     #[allow(clippy::arithmetic_side_effects)]
     pub(crate) fn violation_in<T: Real>(&self, zhat: &[T]) -> T {
+        self.rows_only().violation_in(zhat)
+    }
+
+    /// The rows of the region, without its law and value.
+    pub(crate) fn rows_only(&self) -> RegionRows<'a> {
+        RegionRows {
+            nz: self.nz,
+            h: self.h,
+            k: self.k,
+        }
+    }
+
+    /// Membership test used everywhere (sequential search, tree leaves, writer tests):
+    /// every row satisfies `H_i ẑ − k_i <= tol`.
+    pub fn contains(&self, zhat: &[f64], tol: f64) -> bool {
+        self.contains_in(zhat, tol)
+    }
+
+    /// [`RegionView::contains`] in the arithmetic of `T`.
+    // `T` is `f32` or `f64` (sealed): float arithmetic cannot panic; integers stay checked.
+    #[allow(clippy::arithmetic_side_effects)]
+    pub(crate) fn contains_in<T: Real>(&self, zhat: &[T], tol: T) -> bool {
+        self.rows_only().contains_in(zhat, tol)
+    }
+
+    /// Value `a'ẑ + b` at `zhat`, if the table stores values.
+    pub fn value_at(&self, zhat: &[f64]) -> Option<f64> {
+        let a = self.value_a()?;
+        Some(dot(a.raw(), a.width(), zhat) + self.value_b()?)
+    }
+}
+
+/// The rows `H ẑ <= k` of one region and nothing else: what point location reads of each
+/// candidate region (its law and value only once the region is found).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct RegionRows<'a> {
+    pub(crate) nz: usize,
+    pub(crate) h: F64View<'a>,
+    pub(crate) k: F64View<'a>,
+}
+
+impl RegionRows<'_> {
+    /// `max_i (H_i ẑ − k_i)` in the arithmetic of `T` (NaN counts as +∞).
+    // `T` is `f32` or `f64` (sealed): float arithmetic cannot panic; integers stay checked.
+    #[allow(clippy::arithmetic_side_effects)]
+    pub(crate) fn violation_in<T: Real>(&self, zhat: &[T]) -> T {
         let w = self.h.width();
         let mut worst = T::NEG_INFINITY;
         let rows = pair(
@@ -225,13 +287,7 @@ impl<'a> RegionView<'a> {
         worst
     }
 
-    /// Membership test used everywhere (sequential search, tree leaves, writer tests):
-    /// every row satisfies `H_i ẑ − k_i <= tol`.
-    pub fn contains(&self, zhat: &[f64], tol: f64) -> bool {
-        self.contains_in(zhat, tol)
-    }
-
-    /// [`RegionView::contains`] in the arithmetic of `T`.
+    /// Every row satisfies `H_i ẑ − k_i <= tol` in the arithmetic of `T` (NaN: not).
     // `T` is `f32` or `f64` (sealed): float arithmetic cannot panic; integers stay checked.
     #[allow(clippy::arithmetic_side_effects)]
     pub(crate) fn contains_in<T: Real>(&self, zhat: &[T], tol: T) -> bool {
@@ -248,12 +304,6 @@ impl<'a> RegionView<'a> {
             }
         }
         true
-    }
-
-    /// Value `a'ẑ + b` at `zhat`, if the table stores values.
-    pub fn value_at(&self, zhat: &[f64]) -> Option<f64> {
-        let a = self.value_a()?;
-        Some(dot(a.raw(), a.width(), zhat) + self.value_b()?)
     }
 }
 
