@@ -109,6 +109,8 @@ fn barycentric<T: Real>(
 }
 
 /// The piece [`Table::piece_of`] found for θ.
+// Held on the stack once per evaluation; the runtime has no allocator to box it with.
+#[allow(clippy::large_enum_variant)]
 enum Piece<'a> {
     /// A table on the whole simplex (version 1): λ = θ, the first partition.
     Whole,

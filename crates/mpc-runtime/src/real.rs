@@ -63,10 +63,6 @@ pub trait Real:
     /// (widened exactly by the `f64` arithmetic); any other length, and an `f64` read by the
     /// `f32` arithmetic (never asked: `f32` evaluation needs an `f32` table), give NaN.
     fn decode(chunk: &[u8]) -> Self;
-    /// [`Real::decode`] of an 8-byte number (an `f64`; NaN for the `f32` arithmetic).
-    fn decode8(bytes: [u8; 8]) -> Self;
-    /// [`Real::decode`] of a 4-byte number (an `f32`).
-    fn decode4(bytes: [u8; 4]) -> Self;
     /// `true` unless NaN or infinite.
     fn finite(self) -> bool;
     /// `true` for NaN.
@@ -130,14 +126,6 @@ impl Real for f64 {
         }
     }
     #[inline]
-    fn decode8(bytes: [u8; 8]) -> f64 {
-        f64::from_le_bytes(bytes)
-    }
-    #[inline]
-    fn decode4(bytes: [u8; 4]) -> f64 {
-        f64::from(f32::from_le_bytes(bytes))
-    }
-    #[inline]
     fn pick(wide: f64, _: f32) -> f64 {
         wide
     }
@@ -162,14 +150,6 @@ impl Real for f32 {
             Ok(c) => f32::from_le_bytes(c),
             Err(_) => f32::NAN,
         }
-    }
-    #[inline]
-    fn decode8(_: [u8; 8]) -> f32 {
-        f32::NAN
-    }
-    #[inline]
-    fn decode4(bytes: [u8; 4]) -> f32 {
-        f32::from_le_bytes(bytes)
     }
     #[inline]
     fn pick(_: f64, narrow: f32) -> f32 {

@@ -38,24 +38,8 @@ pub(crate) fn le_usize_at(b: &[u8], off: usize) -> Option<usize> {
 #[allow(clippy::arithmetic_side_effects)]
 pub(crate) fn dot<T: Real>(row: &[u8], width: usize, x: &[T]) -> T {
     let mut s = T::ZERO;
-    // One branch on the stored width per row, none per number: the same products and sums
-    // in the same order (the same bits) as decoding each chunk by its length.
-    match width {
-        8 => {
-            for (c, &xi) in pair(row.as_chunks::<8>().0, x) {
-                s += T::decode8(*c) * xi;
-            }
-        }
-        4 => {
-            for (c, &xi) in pair(row.as_chunks::<4>().0, x) {
-                s += T::decode4(*c) * xi;
-            }
-        }
-        _ => {
-            for (c, &xi) in pair(chunks(row, width), x) {
-                s += T::decode(c) * xi;
-            }
-        }
+    for (c, &xi) in pair(chunks(row, width), x) {
+        s += T::decode(c) * xi;
     }
     s
 }
