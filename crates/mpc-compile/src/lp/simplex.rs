@@ -246,11 +246,6 @@ impl InequalityLp {
         }
     }
 
-    /// Number of decision variables.
-    pub fn num_vars(&self) -> usize {
-        self.n
-    }
-
     /// Number of rows.
     pub fn num_rows(&self) -> usize {
         self.rows.len().checked_div(self.n).unwrap_or(0)

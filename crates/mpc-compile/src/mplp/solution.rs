@@ -115,12 +115,4 @@ impl MplpSolution {
     pub fn locate(&self, x: &[f64], tol: f64) -> Option<usize> {
         self.regions.iter().position(|r| r.violation(x) <= tol)
     }
-
-    /// Value function as the max of its affine pieces (valid on the feasible set).
-    pub fn value_max_of_pieces(&self, x: &[f64]) -> Option<f64> {
-        self.value_pieces
-            .iter()
-            .map(|(a, b)| a.iter().zip(x).map(|(p, q)| p * q).sum::<f64>() + b)
-            .reduce(f64::max)
-    }
 }

@@ -97,19 +97,6 @@ impl HomogeneousPoly {
         })
     }
 
-    /// Scalar polynomial (`nvar == 0`) from its coefficients in canonical order.
-    pub fn from_scalar(ntheta: usize, degree: u32, coeffs: &[f64]) -> Result<Self, PolyaError> {
-        let mut p = Self::zero(ntheta, degree, 0)?;
-        if coeffs.len() != p.len() {
-            return Err(PolyaError::LengthMismatch {
-                expected: p.len(),
-                got: coeffs.len(),
-            });
-        }
-        p.data.copy_from_slice(coeffs);
-        Ok(p)
-    }
-
     /// Polynomial from one affine form per monomial (canonical order), all with `nvar`
     /// variables.
     pub fn from_forms(

@@ -178,14 +178,3 @@ impl<'de, W: std::io::Write> serde::de::Visitor<'de> for CaseVisitor<'_, W> {
         }
     }
 }
-
-/// Parses a JSON array of cases and returns the JSON array of results (one line of errors
-/// naming the case on bad input).
-pub fn evaluate_json(robot: &Robot, input: &str) -> Result<String, SimError> {
-    let mut out = Vec::new();
-    evaluate_stream(robot, input.as_bytes(), &mut out)?;
-    let mut text = String::from_utf8(out)
-        .map_err(|e| SimError::Output(format!("cannot encode output: {e}")))?;
-    text.truncate(text.trim_end().len());
-    Ok(text)
-}
