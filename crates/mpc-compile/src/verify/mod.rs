@@ -478,11 +478,17 @@ pub fn verify_with(
             beyond: &beyond,
             allowed: &allowed_excess,
             rounded: f32_table,
+            constraints: f32_table.then_some(regions::Constraints {
+                problem,
+                x1,
+                disturbances: &vertices,
+            }),
         },
     );
     if let Some(r) = rounding.as_mut() {
         r.measured_input = r.measured_input.max(regions.rounded_input);
         r.measured_cost_excess = r.measured_cost_excess.max(regions.rounded_cost_excess);
+        r.measured_violation = r.measured_violation.max(regions.rounded_violation);
     }
     rep.regions_checked = regions.checked;
     rep.regions_empty = regions.empty;

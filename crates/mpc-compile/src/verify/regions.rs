@@ -45,6 +45,18 @@ pub struct RegionCheck {
     /// An `f32` table: the largest cost of the law at a centre (at the nearest feasible
     /// inputs when its own are infeasible) beyond the optimum and the spec's allowance.
     pub rounded_cost_excess: f64,
+    /// An `f32` table: the largest violation of U and of `successor ∈ X_1` by the rounded
+    /// law at a centre, at each vertex of the piece and its barycentre.
+    pub rounded_violation: f64,
+}
+
+/// The true constraints an `f32` table's laws are held to at the region centres.
+pub(super) struct Constraints<'a> {
+    pub problem: &'a crate::spec::Problem,
+    /// `X_1`, where every disturbed successor must lie.
+    pub x1: &'a HPolytope,
+    /// Disturbance vertices (one zero vector without a disturbance).
+    pub disturbances: &'a [Vec<f64>],
 }
 
 /// How the law's cost at a centre is judged.
@@ -56,6 +68,8 @@ pub(super) struct Allowance<'a> {
     /// The table is `f32`: its law's cost and feasibility are measured against the
     /// rounding certificate, not required exactly.
     pub rounded: bool,
+    /// For an `f32` table: the constraints whose violation is measured.
+    pub constraints: Option<Constraints<'a>>,
 }
 
 /// Check every region of `table` against the spec's first-stage LPs in `pass`;
@@ -79,6 +93,7 @@ pub(super) fn check_regions(
         all.failure_count += c.failure_count;
         all.rounded_input = all.rounded_input.max(c.rounded_input);
         all.rounded_cost_excess = all.rounded_cost_excess.max(c.rounded_cost_excess);
+        all.rounded_violation = all.rounded_violation.max(c.rounded_violation);
         for f in c.failures {
             if all.failures.len() < LISTED_FAILURES {
                 all.failures.push(f);
@@ -99,6 +114,7 @@ fn check_piece(
     let beyond = allowance.beyond;
     let mut rounded_input: f64 = 0.0;
     let mut rounded_cost_excess: f64 = 0.0;
+    let mut rounded_violation: f64 = 0.0;
     let mut failure_count = 0;
     let mut failures = Vec::new();
     let mut fail = |what: String| {
@@ -188,6 +204,16 @@ fn check_piece(
             fail(format!("{}: its law has missing blocks", name()));
             continue;
         }
+        if let Some(c) = &allowance.constraints {
+            rounded_violation = rounded_violation.max(violation_at_centre(
+                c,
+                &piece.vertices,
+                &layout.monomials,
+                &values,
+                &centre,
+                nu,
+            ));
+        }
         match lp.at(&centre, Some(&values)) {
             AtPoint::Optimal(v) if allowance.rounded => {
                 let over = v - optimum - (allowance.allowed)(optimum);
@@ -256,5 +282,42 @@ fn check_piece(
         failures,
         rounded_input,
         rounded_cost_excess,
+        rounded_violation,
     }
+}
+
+/// The largest violation of the true constraints by the inputs `Σ_α λ^α u_α` (`values`: the
+/// monomials' inputs at `zhat`) at each vertex of the piece and at its barycentre (NaN:
+/// infinite).
+fn violation_at_centre(
+    c: &Constraints<'_>,
+    vertices: &[Vec<f64>],
+    monomials: &[Vec<u32>],
+    values: &[f64],
+    zhat: &[f64],
+    nu: usize,
+) -> f64 {
+    let n = vertices.len();
+    let mut lambdas: Vec<Vec<f64>> = (0..n)
+        .map(|k| (0..n).map(|j| f64::from(u8::from(j == k))).collect())
+        .collect();
+    lambdas.push(vec![1.0 / n as f64; n]);
+    let mut worst: f64 = 0.0;
+    for lambda in &lambdas {
+        let mut u = vec![0.0; nu];
+        for (a, alpha) in monomials.iter().enumerate() {
+            let w: f64 = alpha
+                .iter()
+                .zip(lambda)
+                .map(|(&e, &l)| l.powi(e as i32))
+                .product();
+            for (i, ui) in u.iter_mut().enumerate() {
+                *ui += w * values[a * nu + i];
+            }
+        }
+        let theta = crate::geometry::point_of(vertices, lambda);
+        let v = super::constraint_violation(c.problem, c.x1, c.disturbances, zhat, &theta, &u);
+        worst = worst.max(if v.is_nan() { f64::INFINITY } else { v });
+    }
+    worst
 }

@@ -342,4 +342,6 @@ fn an_f32_table_is_held_to_the_recomputed_rounding_certificate() {
     let r = rep.rounding.as_ref().unwrap();
     assert_eq!(r.claimed.input, 1e9);
     assert!(r.certified.input < 1e-3, "{r:?}");
+    // The saturated regions' moved inputs leave U: measured at the region centres too.
+    assert!(r.measured_violation > r.certified.violation, "{r:?}");
 }
