@@ -610,6 +610,15 @@ fn spec_lambda(l: &[Vec<f64>], theta: &[f64]) -> Vec<f64> {
     lambda
 }
 
+/// `λ^α = Π_k λ_k^{α_k}`.
+fn monomial_weight(alpha: &[u32], lambda: &[f64]) -> f64 {
+    alpha
+        .iter()
+        .zip(lambda)
+        .map(|(&e, &l)| l.powi(e as i32))
+        .product()
+}
+
 /// `Σ_α λ^α (F_α ẑ + g_α)` of a stored law with the spec's monomials; `None` when a block
 /// is missing.
 fn input_of_law(
@@ -622,11 +631,7 @@ fn input_of_law(
     let nz = zhat.len();
     let mut u = vec![0.0; nu];
     for (a, alpha) in monomials.iter().enumerate() {
-        let w: f64 = alpha
-            .iter()
-            .zip(lambda)
-            .map(|(&e, &l)| l.powi(e as i32))
-            .product();
+        let w = monomial_weight(alpha, lambda);
         let f: Vec<f64> = law.f(a)?.iter().collect();
         let g = law.g(a)?;
         for (i, ui) in u.iter_mut().enumerate() {

@@ -306,11 +306,7 @@ fn violation_at_centre(
     for lambda in &lambdas {
         let mut u = vec![0.0; nu];
         for (a, alpha) in monomials.iter().enumerate() {
-            let w: f64 = alpha
-                .iter()
-                .zip(lambda)
-                .map(|(&e, &l)| l.powi(e as i32))
-                .product();
+            let w = super::monomial_weight(alpha, lambda);
             for (i, ui) in u.iter_mut().enumerate() {
                 *ui += w * values[a * nu + i];
             }
