@@ -898,6 +898,19 @@ fn report(cases: &[(&Case, Measured)]) -> String {
     for (case, m) in cases {
         let share = |k: usize| 100.0 * m.split[k] as f64 / m.split[4].max(1) as f64;
         let rest = 100.0 - (0..4).map(share).sum::<f64>();
+        // The steps are timed through the public f64 API only: an f32 image has no split.
+        let split = if m.split[..4].iter().all(|&c| c == 0) {
+            "–".to_string()
+        } else {
+            format!(
+                "{:.0} / {:.0} / {:.0} / {:.0} / {:.0} %",
+                share(0),
+                share(1),
+                share(2),
+                share(3),
+                rest
+            )
+        };
         let parse = match (m.parse, m.signature) {
             (Some(p), _) => p.to_string(),
             (None, Some(p)) => format!("{p} (parse_signed)"),
@@ -905,7 +918,7 @@ fn report(cases: &[(&Case, Measured)]) -> String {
         };
         writeln!(
             s,
-            "| {} | {} / {} / {} | {} | {} | {} | {:.0} / {:.0} / {:.0} / {:.0} / {:.0} % | {} | \
+            "| {} | {} / {} / {} | {} | {} | {} | {} | {} | \
              {} + {} + {} | {} + {} ({}) | {:.1} s |",
             case.name,
             m.inside.len(),
@@ -914,11 +927,7 @@ fn report(cases: &[(&Case, Measured)]) -> String {
             median_worst(&m.inside),
             median_worst(&m.outside),
             median_worst(&m.fallback),
-            share(0),
-            share(1),
-            share(2),
-            share(3),
-            rest,
+            split,
             parse,
             m.flash - m.table_bytes - m.points_bytes,
             m.table_bytes,
