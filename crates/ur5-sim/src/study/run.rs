@@ -373,6 +373,13 @@ impl TableBytes {
     pub fn load(dir: &std::path::Path, kind: ControllerKind, case: u8) -> Result<Self, SimError> {
         // An unknown case is a bad argument, not a missing file.
         spring_case(case)?;
+        if kind == ControllerKind::Aux16NF32 && case != 2 {
+            return Err(SimError::Parameter(format!(
+                "aux16n-f32 runs on the f32 deployment tables, which exist for CASE 2 only \
+                 (tables/ur5_aux16n_slow_f32.bin, ur5_aux16n_fast_case2_f32.bin): use --case 2, \
+                 or aux16n for case {case}"
+            )));
+        }
         // A regular file of at most MAX_TABLE_BYTES (a FIFO, /dev/zero or a huge file is
         // refused before it is read).
         let read = |p: &std::path::Path| {

@@ -42,6 +42,42 @@ fn explicit_controllers_track_the_path_with_every_table_evaluation_inside() {
     }
 }
 
+/// The f32 deployment controller on CASE 2: every evaluation inside, no fallback, and the
+/// tracking of the exact aux16n tables within 10 % (measured: +7.7 %, from the (1 %, 1e-3)
+/// approximation; docs/ur5.md "Deployment"). CASE 1 has no such tables: a clear refusal.
+#[test]
+fn aux16n_f32_tracks_case2_on_the_deployment_tables() {
+    let robot = Robot::ur5().unwrap_or_else(|e| panic!("{e}"));
+    let f32_tables = TableBytes::load(&tables_dir(), ControllerKind::Aux16NF32, 2)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let (_, s) = run(
+        &robot,
+        &RunConfig::new(ControllerKind::Aux16NF32, 2),
+        Some(&f32_tables),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.slow_table.error + s.fast_table.error, 0, "{s:?}");
+    assert_eq!(s.slow_table.fallback + s.fast_table.fallback, 0, "{s:?}");
+    let exact = TableBytes::load(&tables_dir(), ControllerKind::Aux16N, 2)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let (_, e) = run(
+        &robot,
+        &RunConfig::new(ControllerKind::Aux16N, 2),
+        Some(&exact),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let ratio = s.rms_position_error / e.rms_position_error;
+    assert!(
+        (0.9..1.1).contains(&ratio),
+        "RMS {ratio} of the exact tables'"
+    );
+    let refused = TableBytes::load(&tables_dir(), ControllerKind::Aux16NF32, 1)
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(refused.contains("CASE 2 only"), "{refused}");
+}
+
 #[test]
 fn aux02_case2_shows_the_flexibility_and_aux16_reduces_it() {
     let robot = Robot::ur5().unwrap_or_else(|e| panic!("{e}"));
