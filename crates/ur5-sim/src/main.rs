@@ -34,7 +34,7 @@ enum Command {
     /// One closed-loop run of the paper's scenario: writes DIR/timeseries.csv and
     /// DIR/summary.json.
     Run {
-        /// Controller: aux02, aux16, aux16n or aux16w.
+        /// Controller: aux02, aux16, aux16n, aux16w, or aux16n-f32 (the f32 deployment tables, CASE 2).
         #[arg(long)]
         controller: String,
         /// Joint-1 spring case: 1 (K = 1e11, C = 1e8) or 2 (K = 9.025, C = 6.650).
