@@ -82,6 +82,7 @@
 mod approximate;
 mod certify;
 mod coverage;
+pub mod envelope;
 pub mod examples;
 mod explore;
 mod form;

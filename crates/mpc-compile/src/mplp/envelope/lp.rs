@@ -1,0 +1,153 @@
+//! The three LPs of the envelope method on an mpLP `min c'v s.t. G v <= w + S z,
+//! A_th z <= b_th`, in any number of parameters: the optimum at a point, the support of the
+//! feasible parameter set in a direction, and the excess of an interpolated simplex over the
+//! optimum.
+//!
+//! Each is solved by the compiler's simplex; a run that ends failed or infeasible is solved
+//! again with stricter pivots, then by clarabel (an LP whose data are feasible by
+//! construction can be ended infeasible by ill-conditioned pivots).
+
+use super::EnvelopeError;
+use crate::dense::dot;
+use crate::lp::reference::{solve_lp, LpOutcome};
+use crate::lp::simplex::{solve_box_free, SimplexOptions, SimplexOutcome};
+use crate::mplp::Mplp;
+
+/// An optimal decision and its value.
+pub(super) type Sample = (Vec<f64>, f64);
+/// An excess over the tolerance and the barycentric coordinates of its maximiser.
+pub(super) type Excess = (f64, Vec<f64>);
+
+/// Starting bounding box of the simplex (grown where it binds without a ray).
+const BIG: f64 = 1e7;
+/// Stricter pivots and more frequent refactorisation for the second attempt.
+const RETRY_PIVOT_TOL: f64 = 1e-7;
+const RETRY_REFACTOR_EVERY: usize = 8;
+
+/// `min c'y s.t. rows·y <= h` (and `eq·y = 1` when given, as two rows for the simplex):
+/// the optimal y, or None when infeasible.
+fn solve(
+    c: &[f64],
+    rows: &[Vec<f64>],
+    h: &[f64],
+    eq: Option<&[f64]>,
+) -> Result<Option<Vec<f64>>, EnvelopeError> {
+    let mut all = rows.to_vec();
+    let mut rhs = h.to_vec();
+    if let Some(e) = eq {
+        all.push(e.to_vec());
+        rhs.push(1.0);
+        all.push(e.iter().map(|v| -v).collect());
+        rhs.push(-1.0);
+    }
+    let first = solve_box_free(c, &all, &rhs, BIG, &SimplexOptions::default());
+    if let Ok(SimplexOutcome::Optimal(o)) = first {
+        return Ok(Some(o.y));
+    }
+    let retry = SimplexOptions {
+        pivot_tol: RETRY_PIVOT_TOL,
+        refactor_every: RETRY_REFACTOR_EVERY,
+        ..SimplexOptions::default()
+    };
+    if let Ok(SimplexOutcome::Optimal(o)) = solve_box_free(c, &all, &rhs, BIG, &retry) {
+        return Ok(Some(o.y));
+    }
+    let (a_eq, b_eq): (Vec<Vec<f64>>, Vec<f64>) = match eq {
+        Some(e) => (vec![e.to_vec()], vec![1.0]),
+        None => (Vec::new(), Vec::new()),
+    };
+    match solve_lp(c, rows, h, &a_eq, &b_eq) {
+        LpOutcome::Optimal { x, .. } => Ok(Some(x)),
+        LpOutcome::Infeasible => Ok(None),
+        other => Err(EnvelopeError::Lp(format!("{other:?}"))),
+    }
+}
+
+/// `min c'v s.t. G v <= w + S z` at the point `z`: (v, c'v), None when infeasible.
+pub(super) fn at_point(p: &Mplp, z: &[f64]) -> Result<Option<Sample>, EnvelopeError> {
+    let h: Vec<f64> = p.w.iter().zip(&p.s).map(|(w, s)| w + dot(s, z)).collect();
+    Ok(solve(&p.c, &p.g, &h, None)?.map(|v| {
+        let value = dot(&p.c, &v);
+        (v, value)
+    }))
+}
+
+/// The point `z` of the feasible parameter set (`∃ v: G v <= w + S z`, `A_th z <= b_th`)
+/// that maximises `d'z`; None when the set is empty.
+pub(super) fn support(p: &Mplp, d: &[f64]) -> Result<Option<Vec<f64>>, EnvelopeError> {
+    let (nv, nz) = (p.c.len(), d.len());
+    let mut c = vec![0.0; nv];
+    c.extend(d.iter().map(|v| -v));
+    let mut rows: Vec<Vec<f64>> =
+        p.g.iter()
+            .zip(&p.s)
+            .map(|(g, s)| g.iter().copied().chain(s.iter().map(|v| -v)).collect())
+            .collect();
+    let mut h = p.w.clone();
+    for (a, b) in p.a_th.iter().zip(&p.b_th) {
+        rows.push(
+            std::iter::repeat_n(0.0, nv)
+                .chain(a.iter().copied())
+                .collect(),
+        );
+        h.push(*b);
+    }
+    Ok(solve(&c, &rows, &h, None)?.map(|y| y[nv..nv + nz].to_vec()))
+}
+
+/// The largest excess over the tolerance of the interpolation on the simplex with vertices
+/// `z` and values `j`: `max Σ λ_i J_i − c'v − max(a, r·c'v)` over λ in the unit simplex and
+/// v feasible at `Σ λ_i z_i`. The objective is concave in (λ, v), so with an epigraph
+/// variable `t ≥ a`, `t ≥ r·c'v` it is one LP in (λ, v, t); it decreases with c'v, so v is
+/// optimal at the maximiser. Returns (excess, λ); None if infeasible (the vertices are
+/// feasible samples, so only round-off gives that).
+pub(super) fn excess(
+    p: &Mplp,
+    z: &[Vec<f64>],
+    j: &[f64],
+    a: f64,
+    r: f64,
+) -> Result<Option<Excess>, EnvelopeError> {
+    let (k, nv) = (z.len(), p.c.len());
+    let width = k + nv + 1;
+    let mut c: Vec<f64> = j.iter().map(|v| -v).collect();
+    c.extend_from_slice(&p.c);
+    c.push(1.0);
+    let mut rows = Vec::with_capacity(p.g.len() + k + 2);
+    let mut h = Vec::with_capacity(p.g.len() + k + 2);
+    for ((g, s), w) in p.g.iter().zip(&p.s).zip(&p.w) {
+        let mut row: Vec<f64> = z.iter().map(|zi| -dot(s, zi)).collect();
+        row.extend_from_slice(g);
+        row.push(0.0);
+        rows.push(row);
+        h.push(*w);
+    }
+    for i in 0..k {
+        let mut row = vec![0.0; width];
+        row[i] = -1.0;
+        rows.push(row);
+        h.push(0.0);
+    }
+    let mut floor = vec![0.0; width];
+    floor[width - 1] = -1.0;
+    rows.push(floor);
+    h.push(-a);
+    let mut rel = vec![0.0; width];
+    for (q, ck) in p.c.iter().enumerate() {
+        rel[k + q] = r * ck;
+    }
+    rel[width - 1] = -1.0;
+    rows.push(rel);
+    h.push(0.0);
+    let mut sum = vec![0.0; width];
+    sum[..k].fill(1.0);
+    let Some(y) = solve(&c, &rows, &h, Some(&sum))? else {
+        return Ok(None);
+    };
+    let lambda: Vec<f64> = y[..k].iter().map(|l| l.max(0.0)).collect();
+    let total: f64 = lambda.iter().sum();
+    let lambda: Vec<f64> = lambda.iter().map(|l| l / total).collect();
+    let cost = dot(&p.c, &y[k..k + nv]);
+    let value = lambda.iter().zip(j).map(|(l, j)| l * j).sum::<f64>() - cost - a.max(r * cost);
+    Ok(Some((value, lambda)))
+}

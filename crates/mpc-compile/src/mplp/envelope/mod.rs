@@ -1,0 +1,533 @@
+//! A certified upper approximation of an mpLP's value function in any number of parameters:
+//! the lower convex envelope of exact samples (the approximate dynamic program past two
+//! states, docs/formulation.md §6).
+//!
+//! 1. The feasible parameter set X is approximated from inside by the convex hull of support
+//!    points, X̃ ⊆ X ([`set`]); with the facet budget not reached, X̃ = X.
+//! 2. The LP is solved at X̃'s vertices and its centroid; sample i keeps the optimal decision
+//!    v_i and the value J_i.
+//! 3. The simplices are the lower facets of the hull of the lifted samples (z_i, J_i)
+//!    ([`ConvexHull`] in one dimension more, with one point far above to close it). On a
+//!    simplex the interpolation of the vertices' decisions is feasible (the LP's feasible set
+//!    is convex jointly in (z, v)) and costs at most the interpolated value, which is ≥ J
+//!    (J is convex). So J̃ = the max of the simplices' affine interpolants is an upper bound
+//!    of J on X̃, with one affine piece per simplex.
+//! 4. A simplex is accepted when `max Σ λ_i J_i − J(Σ λ_i z_i) − max(a, r·J) ≤ 0` (one LP,
+//!    [`lp::excess`]); otherwise its maximiser becomes a sample and the hull grows by it,
+//!    until every simplex is accepted or the simplex budget is reached.
+//! 5. The certified absolute bound on J̃ − J over X̃ is the largest over the simplices of
+//!    `max(a, r·max_i J_i)` (accepted; J̃ ≤ J + max(a, r·J) there) or the plain gap (not
+//!    accepted), plus how far any interpolant rises above a sample (round-off of the
+//!    triangulation; J̃ is the max of all of them).
+//!
+//! For two parameters the first stage keeps its own method ([`super::approximate`]: the same
+//! envelope in the plane, with merging into polygons); this module serves nz ≥ 3, where the
+//! exact value functions of the intermediate stages have too many pieces.
+
+mod lp;
+mod set;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::{CriticalRegion, Mplp, MplpSolution, MplpStats};
+use crate::dense::{dot, solve_square};
+use crate::geometry::{ConvexHull, HPolytope, Insertion};
+use crate::options::{non_negative, OptionsError};
+
+/// Distance (relative to the lifted samples' scale) within which a lifted sample counts as
+/// on the envelope: round-off of the hull's planes, far below any tolerance of the value.
+const LIFT_ON_FACET: f64 = 1e-11;
+/// A lower facet's normal has its value component below minus this (the others are the
+/// vertical facets over X̃'s boundary and the cone to the point above).
+const LOWER_NORMAL: f64 = 1e-12;
+/// Each round inserts the worst points of the failing simplices whose excess is at least this
+/// fraction of the worst (as the two-parameter method does).
+const INSERT_FRACTION: f64 = 0.2;
+/// Pivot floor of the interpolation systems (relative to the simplex's scale): below it the
+/// simplex is degenerate and its affine law is not defined.
+const INTERPOLATION_PIVOT: f64 = 1e-13;
+
+/// A sample's point (pulled inwards if needed), optimal decision and value.
+type PlacedSample = (Vec<f64>, Vec<f64>, f64);
+
+/// Settings of [`envelope`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvelopeOptions {
+    /// Accept a simplex whose cost exceeds the optimum by at most this (absolute).
+    pub tolerance_abs: f64,
+    /// Accept a simplex whose cost is at most (1 + this) × the optimum everywhere on it.
+    pub tolerance_rel: f64,
+    /// Largest number of simplices of the envelope.
+    pub max_simplices: usize,
+    /// Largest number of simplicial facets of the inner feasible set.
+    pub max_set_facets: usize,
+}
+
+impl EnvelopeOptions {
+    /// Both tolerances finite and ≥ 0 and not both 0; budgets at least nz + 1 simplices and
+    /// 2 facets.
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        const S: &str = "EnvelopeOptions";
+        non_negative(S, "tolerance_abs", self.tolerance_abs)?;
+        non_negative(S, "tolerance_rel", self.tolerance_rel)?;
+        if self.tolerance_abs == 0.0 && self.tolerance_rel == 0.0 {
+            return Err(OptionsError::new(
+                S,
+                "tolerance_abs",
+                self.tolerance_abs,
+                "> 0 when tolerance_rel is 0",
+            ));
+        }
+        if self.max_simplices < 1 {
+            return Err(OptionsError::new(
+                S,
+                "max_simplices",
+                self.max_simplices,
+                "at least 1",
+            ));
+        }
+        if self.max_set_facets < 2 {
+            return Err(OptionsError::new(
+                S,
+                "max_set_facets",
+                self.max_set_facets,
+                "at least 2",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What the envelope reached.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct EnvelopeReport {
+    /// Simplices of the envelope (affine pieces of J̃ before duplicates are merged).
+    pub simplices: usize,
+    /// Distinct affine pieces of J̃.
+    pub pieces: usize,
+    /// Samples (exact LP solutions).
+    pub samples: usize,
+    /// Vertices of the inner feasible set.
+    pub set_vertices: usize,
+    /// Rows of the inner feasible set.
+    pub set_rows: usize,
+    /// Whether the inner feasible set is the feasible set (every facet supports it).
+    pub set_exact: bool,
+    /// Largest support gap of the inner set's facets (0 when exact).
+    pub set_gap: f64,
+    /// Refinement rounds.
+    pub rounds: usize,
+    /// LPs solved.
+    pub lps: usize,
+    /// Whether every simplex met the tolerance (false: the budget was reached, or the
+    /// refinement stalled).
+    pub within_tolerance: bool,
+    /// The refinement stopped because no failing simplex's worst point could be inserted.
+    pub stalled: bool,
+    /// Certified: `0 <= J̃ − J <= bound_abs` on X̃.
+    pub bound_abs: f64,
+    /// Largest rise of any affine piece above a sample (round-off of the triangulation;
+    /// part of `bound_abs`).
+    pub interpolation_slack: f64,
+    /// Seconds.
+    pub seconds: f64,
+}
+
+/// Why no envelope was computed.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvelopeError {
+    /// The feasible set is empty.
+    #[error("the feasible set is empty")]
+    EmptySet,
+    /// The feasible set has no interior.
+    #[error("the feasible set spans {rank} dimensions only (no interior)")]
+    FlatSet {
+        /// Dimensions spanned by the support points.
+        rank: usize,
+    },
+    /// An LP failed.
+    #[error("LP failure: {0}")]
+    Lp(String),
+    /// Equality rows or a parameter term in the cost (the DP's stages have neither).
+    #[error("the envelope method supports mpLPs without equality rows and without a parameter term d'x in the cost")]
+    Unsupported,
+    /// An option outside its domain.
+    #[error("options: {0}")]
+    Options(#[from] OptionsError),
+}
+
+/// The envelope: samples, simplices (sample indices, nz + 1 each), the inner feasible set
+/// and the report.
+#[derive(Clone, Debug)]
+pub struct Envelope {
+    /// Sample points z_i.
+    pub points: Vec<Vec<f64>>,
+    /// Optimal values J_i.
+    pub values: Vec<f64>,
+    /// Optimal decisions v_i.
+    pub decisions: Vec<Vec<f64>>,
+    /// Simplices of the envelope: nz + 1 sample indices each, ascending.
+    pub simplices: Vec<Vec<usize>>,
+    /// X̃, as rows.
+    pub set: HPolytope,
+    /// What was reached.
+    pub report: EnvelopeReport,
+}
+
+/// A simplex's interpolation: barycentric coordinates as an affine map of z, and the value.
+struct Interpolation {
+    /// `λ(z) = L [z; 1]`: (nz + 1) rows of nz + 1 entries.
+    lambda: Vec<Vec<f64>>,
+    /// `J̃(z) = a'z + b` on the simplex.
+    value_a: Vec<f64>,
+    value_b: f64,
+}
+
+impl Envelope {
+    fn interpolation(&self, s: &[usize]) -> Option<Interpolation> {
+        let n = self.points[0].len();
+        let k = n + 1;
+        // M = [z_0 … z_n; 1 … 1] (k × k), λ = M⁻¹ [z; 1]: solve M X = I column by column.
+        let mut m = vec![0.0; k * k];
+        for (col, &i) in s.iter().enumerate() {
+            for row in 0..n {
+                m[row * k + col] = self.points[i][row];
+            }
+            m[n * k + col] = 1.0;
+        }
+        let scale = m.iter().fold(1.0f64, |a, b| a.max(b.abs()));
+        let mut inverse = vec![vec![0.0; k]; k];
+        for e in 0..k {
+            let mut rhs = vec![0.0; k];
+            rhs[e] = 1.0;
+            let x = solve_square(m.clone(), rhs, k, INTERPOLATION_PIVOT * scale)?;
+            for (i, xi) in x.into_iter().enumerate() {
+                inverse[i][e] = xi;
+            }
+        }
+        let mut value_a = vec![0.0; n];
+        let mut value_b = 0.0;
+        for (row, &i) in inverse.iter().zip(s) {
+            for (a, l) in value_a.iter_mut().zip(row) {
+                *a += self.values[i] * l;
+            }
+            value_b += self.values[i] * row[n];
+        }
+        Some(Interpolation {
+            lambda: inverse,
+            value_a,
+            value_b,
+        })
+    }
+
+    /// J̃'s affine pieces `(a, b)`, one per simplex, exact duplicates once.
+    pub fn value_pieces(&self) -> Vec<(Vec<f64>, f64)> {
+        let mut pieces: Vec<(Vec<f64>, f64)> = Vec::new();
+        let mut seen = std::collections::BTreeSet::new();
+        for s in &self.simplices {
+            if let Some(i) = self.interpolation(s) {
+                let key: Vec<u64> = i
+                    .value_a
+                    .iter()
+                    .chain([&i.value_b])
+                    .map(|v| (v + 0.0).to_bits())
+                    .collect();
+                if seen.insert(key) {
+                    pieces.push((i.value_a, i.value_b));
+                }
+            }
+        }
+        pieces
+    }
+
+    /// The explicit solution on the simplices: each a region with the interpolated decision
+    /// as its law and the interpolated value as its value; X̃ as the feasible set.
+    pub fn solution(&self) -> MplpSolution {
+        let n = self.points[0].len();
+        let nv = self.decisions[0].len();
+        let mut regions = Vec::with_capacity(self.simplices.len());
+        let mut value_pieces = Vec::with_capacity(self.simplices.len());
+        for s in &self.simplices {
+            let Some(interp) = self.interpolation(s) else {
+                continue;
+            };
+            // λ_i(z) ≥ 0 ⇔ −L_i[..n]·z ≤ L_i[n]; normalised rows.
+            let (mut a, mut b) = (Vec::with_capacity(n + 1), Vec::with_capacity(n + 1));
+            for row in &interp.lambda {
+                let norm = dot(&row[..n], &row[..n]).sqrt();
+                a.push(row[..n].iter().map(|v| -v / norm).collect::<Vec<f64>>());
+                b.push(row[n] / norm);
+            }
+            let mut gain = vec![vec![0.0; n]; nv];
+            let mut offset = vec![0.0; nv];
+            for (row, &i) in interp.lambda.iter().zip(s) {
+                for (q, vq) in self.decisions[i].iter().enumerate() {
+                    for (g, l) in gain[q].iter_mut().zip(&row[..n]) {
+                        *g += vq * l;
+                    }
+                    offset[q] += vq * row[n];
+                }
+            }
+            value_pieces.push((interp.value_a.clone(), interp.value_b));
+            regions.push(CriticalRegion {
+                a,
+                b,
+                gain,
+                offset,
+                value_a: interp.value_a,
+                value_b: interp.value_b,
+                basis: Vec::new(),
+            });
+        }
+        MplpSolution {
+            regions,
+            feasible_set: self.set.clone(),
+            value_pieces,
+            stats: MplpStats::default(),
+        }
+    }
+}
+
+/// The certified envelope of `p`'s value function ([module docs](self)).
+pub fn envelope(p: &Mplp, options: &EnvelopeOptions) -> Result<Envelope, EnvelopeError> {
+    let started = std::time::Instant::now();
+    options.validate()?;
+    if !p.aeq.is_empty() || p.d.iter().any(|&v| v != 0.0) {
+        return Err(EnvelopeError::Unsupported);
+    }
+    let n = p.nx();
+    let inner = set::inner_set(p, options.max_set_facets)?;
+    let mut lps = inner.lps;
+    let mut vertices: Vec<usize> = inner
+        .hull
+        .facet_ids()
+        .flat_map(|f| inner.hull.facet(f).vertices.clone())
+        .collect();
+    vertices.sort_unstable();
+    vertices.dedup();
+    let corners: Vec<Vec<f64>> = vertices
+        .iter()
+        .map(|&i| inner.hull.points()[i].clone())
+        .collect();
+    let centroid: Vec<f64> = (0..n)
+        .map(|k| corners.iter().map(|c| c[k]).sum::<f64>() / corners.len() as f64)
+        .collect();
+    // The LP at every vertex and at the centroid; a vertex is feasible up to round-off, so
+    // pull it inwards when its LP says otherwise.
+    let solved: Vec<Result<PlacedSample, EnvelopeError>> = corners
+        .par_iter()
+        .chain([&centroid])
+        .map(|z| {
+            if let Some((v, j)) = lp::at_point(p, z)? {
+                return Ok((z.clone(), v, j));
+            }
+            let pulled: Vec<f64> = z
+                .iter()
+                .zip(&centroid)
+                .map(|(a, c)| a + 1e-9 * (c - a))
+                .collect();
+            let (v, j) = lp::at_point(p, &pulled)?.ok_or(EnvelopeError::EmptySet)?;
+            Ok((pulled, v, j))
+        })
+        .collect();
+    lps += solved.len();
+    let mut env = Envelope {
+        points: Vec::new(),
+        values: Vec::new(),
+        decisions: Vec::new(),
+        simplices: Vec::new(),
+        set: inner.polytope.clone(),
+        report: EnvelopeReport {
+            set_vertices: corners.len(),
+            set_rows: inner.polytope.len(),
+            set_exact: inner.exact,
+            set_gap: inner.gap,
+            ..Default::default()
+        },
+    };
+    for s in solved {
+        let (z, v, j) = s?;
+        env.points.push(z);
+        env.decisions.push(v);
+        env.values.push(j);
+    }
+    // The lifted hull: samples (z_i, J_i) and one point far above the centroid, so that the
+    // hull is the lower envelope plus a cone to that point.
+    let (lo, hi) = env
+        .values
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    let lift_scale = inner.scale.max(hi - lo).max(1.0);
+    let mut lifted: Vec<Vec<f64>> = env
+        .points
+        .iter()
+        .zip(&env.values)
+        .map(|(z, j)| z.iter().copied().chain([*j]).collect())
+        .collect();
+    let apex = env.points.len();
+    lifted.push(
+        centroid
+            .iter()
+            .copied()
+            .chain([hi + 10.0 * lift_scale])
+            .collect(),
+    );
+    let mut hull = ConvexHull::new(n + 1, &lifted, LIFT_ON_FACET * lift_scale)
+        .map_err(|e| EnvelopeError::Lp(format!("lifted hull: {e}")))?;
+    // The lower facets, as sample indices (the hull's indices past the apex are one more).
+    let lower = |hull: &ConvexHull| -> Vec<Vec<usize>> {
+        hull.facet_ids()
+            .filter(|&f| {
+                let facet = hull.facet(f);
+                !facet.vertices.contains(&apex) && facet.normal[n] < -LOWER_NORMAL
+            })
+            .map(|f| {
+                hull.facet(f)
+                    .vertices
+                    .iter()
+                    .map(|&h| if h < apex { h } else { h - 1 })
+                    .collect()
+            })
+            .collect()
+    };
+    // Excess of each simplex evaluated so far, by its vertex set.
+    let mut excess: std::collections::BTreeMap<Vec<usize>, (f64, Vec<f64>)> = Default::default();
+    let (a, r) = (options.tolerance_abs, options.tolerance_rel);
+    loop {
+        env.report.rounds += 1;
+        let live = lower(&hull);
+        let new: Vec<&Vec<usize>> = live.iter().filter(|s| !excess.contains_key(*s)).collect();
+        let solved: Vec<Result<(f64, Vec<f64>), EnvelopeError>> = new
+            .par_iter()
+            .map(|s| {
+                let z: Vec<Vec<f64>> = s.iter().map(|&i| env.points[i].clone()).collect();
+                let j: Vec<f64> = s.iter().map(|&i| env.values[i]).collect();
+                lp::excess(p, &z, &j, a, r)?.ok_or_else(|| {
+                    EnvelopeError::Lp("excess LP infeasible on a simplex of samples".into())
+                })
+            })
+            .collect();
+        lps += solved.len();
+        let new: Vec<Vec<usize>> = new.into_iter().cloned().collect();
+        for (s, e) in new.into_iter().zip(solved) {
+            excess.insert(s, e?);
+        }
+        let mut failing: Vec<(f64, Vec<usize>)> = live
+            .iter()
+            .filter_map(|s| {
+                let e = excess[s].0;
+                (e > 0.0).then(|| (e, s.clone()))
+            })
+            .collect();
+        if failing.is_empty() || live.len() >= options.max_simplices {
+            env.report.within_tolerance = failing.is_empty();
+            break;
+        }
+        failing.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
+        let worst = failing[0].0;
+        // The worst points: solved in parallel, inserted in order.
+        let chosen: Vec<&(f64, Vec<usize>)> = failing
+            .iter()
+            .take_while(|(e, _)| *e >= INSERT_FRACTION * worst)
+            .collect();
+        let points: Vec<Vec<f64>> = chosen
+            .iter()
+            .map(|(_, s)| {
+                let lambda = &excess[s].1;
+                (0..n)
+                    .map(|k| {
+                        s.iter()
+                            .zip(lambda)
+                            .map(|(&i, l)| l * env.points[i][k])
+                            .sum()
+                    })
+                    .collect()
+            })
+            .collect();
+        let samples: Vec<Result<Option<lp::Sample>, EnvelopeError>> =
+            points.par_iter().map(|z| lp::at_point(p, z)).collect();
+        lps += samples.len();
+        let mut inserted = 0;
+        for (z, sample) in points.into_iter().zip(samples) {
+            let Some((v, j)) = sample? else {
+                continue;
+            };
+            if lower(&hull).len() + n > options.max_simplices {
+                break;
+            }
+            let lifted: Vec<f64> = z.iter().copied().chain([j]).collect();
+            if let Insertion::Added { .. } = hull.insert(lifted) {
+                env.points.push(z);
+                env.values.push(j);
+                env.decisions.push(v);
+                inserted += 1;
+            } else {
+                // The hull keeps every point it is given: keep the indices aligned.
+                env.points.push(z);
+                env.values.push(j);
+                env.decisions.push(v);
+            }
+        }
+        if inserted == 0 {
+            env.report.within_tolerance = false;
+            env.report.stalled = lower(&hull).len() + n <= options.max_simplices;
+            break;
+        }
+    }
+    env.simplices = lower(&hull);
+    // The certified bound: per simplex max(a, r·max J_i) when accepted, its plain gap when not.
+    let mut bound = 0.0f64;
+    let failing: Vec<&Vec<usize>> = env
+        .simplices
+        .iter()
+        .filter(|s| excess[*s].0 > 0.0)
+        .collect();
+    let gaps: Vec<Result<Option<lp::Excess>, EnvelopeError>> = failing
+        .par_iter()
+        .map(|s| {
+            let z: Vec<Vec<f64>> = s.iter().map(|&i| env.points[i].clone()).collect();
+            let j: Vec<f64> = s.iter().map(|&i| env.values[i]).collect();
+            lp::excess(p, &z, &j, 0.0, 0.0)
+        })
+        .collect();
+    lps += gaps.len();
+    for g in gaps {
+        let (gap, _) = g?.ok_or_else(|| {
+            EnvelopeError::Lp("excess LP infeasible on a simplex of samples".into())
+        })?;
+        bound = bound.max(gap);
+    }
+    for s in env.simplices.iter().filter(|s| excess[*s].0 <= 0.0) {
+        let top = s
+            .iter()
+            .map(|&i| env.values[i])
+            .fold(f64::NEG_INFINITY, f64::max);
+        bound = bound.max(a.max(r * top));
+    }
+    // J̃ is the max of every simplex's interpolant: how far any rises above a sample.
+    let pieces = env.value_pieces();
+    let slack: f64 = pieces
+        .par_iter()
+        .map(|(ga, gb)| {
+            env.points
+                .iter()
+                .zip(&env.values)
+                .map(|(z, j)| dot(ga, z) + gb - j)
+                .fold(0.0f64, f64::max)
+        })
+        .reduce(|| 0.0, f64::max);
+    env.report.interpolation_slack = slack;
+    env.report.bound_abs = bound + slack;
+    env.report.simplices = env.simplices.len();
+    env.report.pieces = pieces.len();
+    env.report.samples = env.points.len();
+    env.report.lps = lps;
+    env.report.seconds = started.elapsed().as_secs_f64();
+    Ok(env)
+}
+
+#[cfg(test)]
+mod tests;

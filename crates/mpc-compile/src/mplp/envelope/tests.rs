@@ -1,0 +1,189 @@
+use super::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// `min Σ t_k + 0.5 Σ |z_k − v_k| …`: the mpLP `min Σ_k t_k  s.t.  t_k >= w_k·z` for a few
+/// gradients w_k per coordinate (so J(z) = Σ_k max_q w_kq z_k, convex with many pieces), on
+/// the box |z| <= 1 cut by `Σ z <= cut`.
+fn separable(n: usize, cut: f64) -> (Mplp, impl Fn(&[f64]) -> f64) {
+    let slopes = [-2.0, -0.5, 0.0, 0.7, 1.5];
+    let mut p = Mplp {
+        c: vec![1.0; n],
+        d: Vec::new(),
+        g: Vec::new(),
+        w: Vec::new(),
+        s: Vec::new(),
+        aeq: Vec::new(),
+        beq: Vec::new(),
+        seq: Vec::new(),
+        a_th: Vec::new(),
+        b_th: Vec::new(),
+    };
+    for k in 0..n {
+        for &q in &slopes {
+            // −t_k <= −q z_k
+            let mut g = vec![0.0; n];
+            g[k] = -1.0;
+            let mut s = vec![0.0; n];
+            s[k] = -q;
+            p.g.push(g);
+            p.w.push(0.0);
+            p.s.push(s);
+        }
+    }
+    // 0 <= cut − Σ z (a row without decision: shapes the feasible set).
+    p.g.push(vec![0.0; n]);
+    p.w.push(cut);
+    p.s.push(vec![-1.0; n]);
+    for k in 0..n {
+        for sign in [1.0, -1.0] {
+            let mut a = vec![0.0; n];
+            a[k] = sign;
+            p.a_th.push(a);
+            p.b_th.push(1.0);
+        }
+    }
+    let exact = move |z: &[f64]| {
+        z.iter()
+            .map(|zk| {
+                slopes
+                    .iter()
+                    .map(|q| q * zk)
+                    .fold(f64::NEG_INFINITY, f64::max)
+            })
+            .sum()
+    };
+    (p, exact)
+}
+
+fn options(a: f64, r: f64) -> EnvelopeOptions {
+    EnvelopeOptions {
+        tolerance_abs: a,
+        tolerance_rel: r,
+        max_simplices: 20_000,
+        max_set_facets: 2_000,
+    }
+}
+
+fn random_in(set: &HPolytope, n: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
+    loop {
+        let z: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+        if set.contains(&z, 0.0) {
+            return z;
+        }
+    }
+}
+
+#[test]
+fn the_envelope_bounds_the_value_from_above_within_its_certified_bound() {
+    for n in [3, 4] {
+        let (p, exact) = separable(n, 1.5);
+        let env = envelope(&p, &options(1e-2, 0.0)).unwrap();
+        let r = &env.report;
+        assert!(r.within_tolerance && r.set_exact, "{r:?}");
+        assert!(r.bound_abs <= 1e-2 + 1e-9, "{r:?}");
+        let pieces = env.value_pieces();
+        let mut rng = ChaCha8Rng::seed_from_u64(n as u64);
+        let mut worst = 0.0f64;
+        for _ in 0..500 {
+            let z = random_in(&env.set, n, &mut rng);
+            let jt = pieces
+                .iter()
+                .map(|(a, b)| dot(a, &z) + b)
+                .fold(f64::NEG_INFINITY, f64::max);
+            let j = exact(&z);
+            assert!(jt >= j - 1e-9, "J̃ {jt} below J {j} at {z:?}");
+            worst = worst.max(jt - j);
+        }
+        assert!(
+            worst <= r.bound_abs + 1e-9,
+            "measured {worst} > {}",
+            r.bound_abs
+        );
+    }
+}
+
+#[test]
+fn the_inner_set_is_the_feasible_set() {
+    let (p, _) = separable(3, 1.5);
+    let env = envelope(&p, &options(1e-2, 0.0)).unwrap();
+    // The box cut by Σ z <= 1.5: its 7 planes, and the cube's corner (1, 1, 1) is cut off.
+    assert_eq!(env.set.len(), 7, "{:?}", env.set);
+    assert!(!env.set.contains(&[0.9, 0.9, 0.9], 1e-12));
+    assert!(env.set.contains(&[1.0, 0.5, -1.0], 1e-9));
+}
+
+#[test]
+fn the_interpolated_laws_are_feasible_and_within_the_bound() {
+    let n = 3;
+    let (p, exact) = separable(n, 1.5);
+    let env = envelope(&p, &options(5e-3, 1e-2)).unwrap();
+    let sol = env.solution();
+    assert_eq!(sol.regions.len(), env.report.simplices);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut hits = 0;
+    for _ in 0..300 {
+        let z = random_in(&env.set, n, &mut rng);
+        let Some(region) = sol.regions.iter().find(|r| r.polytope().contains(&z, 1e-9)) else {
+            panic!("no region contains {z:?}");
+        };
+        hits += 1;
+        let v = region.optimiser(&z);
+        for ((g, w), s) in p.g.iter().zip(&p.w).zip(&p.s) {
+            assert!(
+                dot(g, &v) <= w + dot(s, &z) + 1e-8,
+                "law infeasible at {z:?}"
+            );
+        }
+        let cost = dot(&p.c, &v);
+        let j = exact(&z);
+        assert!(
+            cost <= j + env.report.bound_abs + 1e-8,
+            "cost {cost} vs J {j}"
+        );
+        assert!(cost >= j - 1e-8);
+    }
+    assert_eq!(hits, 300);
+}
+
+#[test]
+fn a_facet_budget_gives_a_smaller_inner_set_and_says_so() {
+    let (p, exact) = separable(3, 1.5);
+    let mut o = options(1e-2, 0.0);
+    o.max_set_facets = 4;
+    let env = envelope(&p, &o).unwrap();
+    let r = &env.report;
+    assert!(!r.set_exact && r.set_gap > 0.0, "{r:?}");
+    // Still an upper bound on the (smaller) set.
+    let pieces = env.value_pieces();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for _ in 0..200 {
+        let z = random_in(&env.set, 3, &mut rng);
+        let jt = pieces
+            .iter()
+            .map(|(a, b)| dot(a, &z) + b)
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!(jt >= exact(&z) - 1e-9 && jt <= exact(&z) + r.bound_abs + 1e-9);
+    }
+}
+
+#[test]
+fn a_simplex_budget_stops_with_the_plain_gap_as_the_bound() {
+    let (p, exact) = separable(3, 1.5);
+    let mut o = options(1e-6, 0.0);
+    o.max_simplices = 30;
+    let env = envelope(&p, &o).unwrap();
+    let r = &env.report;
+    assert!(!r.within_tolerance, "{r:?}");
+    assert!(r.bound_abs > 1e-6);
+    let pieces = env.value_pieces();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    for _ in 0..200 {
+        let z = random_in(&env.set, 3, &mut rng);
+        let jt = pieces
+            .iter()
+            .map(|(a, b)| dot(a, &z) + b)
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!(jt - exact(&z) <= r.bound_abs + 1e-9);
+    }
+}
