@@ -183,7 +183,17 @@ pub(super) fn piece_stage(
     let mplp_problem = stage_lp.mplp;
     let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
     let screening = options.row_screening.then_some(&stage_lp.screening);
-    let (mut report, cost_to_go) = if options.intermediate_partitions {
+    let (mut report, cost_to_go) = if let Some(envelope_options) =
+        super::options::stage_envelope_options(sub)
+    {
+        let parts = StageParts {
+            mplp: &mplp_problem,
+            screening: &stage_lp.screening,
+            polya: stage_lp.polya,
+            robust_polys: &stage_lp.robust_polys,
+        };
+        approximate_stage(sub, piece, stage, parts, &envelope_options, options, t0)?
+    } else if options.intermediate_partitions {
         let solution = solve_stage(stage, &mplp_problem, screening, &options.mplp, &progress)?;
         let mut report = stage_report(stage, stage_lp.polya, &mplp_problem, &solution, t0);
         report.powers_reznick = powers_reznick_report(
@@ -220,6 +230,8 @@ pub(super) fn piece_stage(
                 &stage_lp.robust_polys,
                 value.centre_optimiser.as_ref(),
             ),
+
+            approximation: None,
         };
         let next = CostToGo {
             pieces: value.pieces,
@@ -233,6 +245,95 @@ pub(super) fn piece_stage(
         cost_to_go,
         mplp: options.keep_stage_mplps.then_some(mplp_problem),
     })
+}
+
+/// What [`approximate_stage`] reads of a stage LP.
+struct StageParts<'a> {
+    mplp: &'a Mplp,
+    screening: &'a mplp::RowScreening,
+    polya: PolyaRowStats,
+    robust_polys: &'a [crate::polya::HomogeneousPoly],
+}
+
+/// Past two states: J̃_j and X̃_j of one piece's stage mpLP by the envelope method
+/// ([`mplp::envelope`]), refused when the budget is reached before the tolerance (unless the
+/// bound is accepted).
+fn approximate_stage(
+    sub: &Problem,
+    piece: usize,
+    stage: usize,
+    stage_lp: StageParts<'_>,
+    envelope_options: &mplp::envelope::EnvelopeOptions,
+    options: &CompileOptions,
+    t0: Instant,
+) -> Result<(StageReport, CostToGo), CompileError> {
+    let mplp_problem = stage_lp.mplp;
+    let envelope = mplp::envelope::envelope(
+        mplp_problem,
+        options.row_screening.then_some(stage_lp.screening),
+        envelope_options,
+    )
+    .map_err(|source| match source {
+        mplp::envelope::EnvelopeError::EmptySet => CompileError::EmptyFeasibleSet { stage },
+        source => CompileError::Envelope {
+            stage,
+            piece,
+            source,
+        },
+    })?;
+    let r = &envelope.report;
+    if !r.within_tolerance && !options.accept_bound {
+        return Err(CompileError::StageApproximationBudget {
+            stage,
+            piece,
+            max_pieces: envelope_options.max_simplices,
+            simplices: r.simplices,
+            stalled: if r.stalled { " (stalled)" } else { "" },
+            bound_abs: r.bound_abs,
+            tolerance_abs: envelope_options.tolerance_abs,
+            tolerance_rel: envelope_options.tolerance_rel,
+        });
+    }
+    let mut r = r.clone();
+    if options.certify {
+        let cert = mplp::envelope::certify_stage(mplp_problem, &envelope, envelope_options);
+        if !cert.passed() {
+            return Err(CompileError::StageCertificate {
+                stage,
+                piece,
+                failures: cert.failures,
+                simplices: cert.simplices,
+                max_excess: cert.max_excess,
+            });
+        }
+        r.certificate = Some(cert);
+    }
+    let pieces = envelope.value_pieces();
+    let report = StageReport {
+        stage,
+        piece,
+        polya: stage_lp.polya,
+        decision_variables: mplp_problem.nz(),
+        mplp_rows: mplp_problem.g.len(),
+        regions: r.simplices,
+        value_pieces: pieces.len(),
+        feasible_set_rows: envelope.set.len(),
+        mplp: mplp::MplpStats::default(),
+        seconds: t0.elapsed().as_secs_f64(),
+        powers_reznick: powers_reznick_report(
+            sub,
+            stage_lp.robust_polys,
+            Some(&envelope.centre_sample()),
+        ),
+        approximation: Some(r),
+    };
+    Ok((
+        report,
+        CostToGo {
+            pieces,
+            feasible: envelope.set,
+        },
+    ))
 }
 
 /// `J_j = max_P J_{j,P}` and `X_j = ∩_P X_{j,P}`: the pieces' affine pieces side by side

@@ -49,6 +49,60 @@ pub enum CompileError {
         /// Cause.
         source: MplpError,
     },
+    /// The envelope of a stage (nz ≥ 3) failed.
+    #[error("stage {stage}, piece {piece}: approximate value function: {source}")]
+    Envelope {
+        /// Stage index (0 = first stage).
+        stage: usize,
+        /// Scheduling piece.
+        piece: usize,
+        /// Cause.
+        source: mplp::envelope::EnvelopeError,
+    },
+    /// An intermediate stage's envelope reached its budget before the tolerance.
+    #[error(
+        "stage {stage}, piece {piece}: approximation.max_stage_pieces = {max_pieces} reached \
+         before the tolerance{stalled}: the {simplices} simplices certify J̃ − J <= {bound_abs:.3e} \
+         (tolerance_abs = {tolerance_abs:e}, tolerance_rel = {tolerance_rel:e}); raise \
+         max_stage_pieces or the tolerances, or accept this bound (build --accept-bound); no \
+         table written"
+    )]
+    StageApproximationBudget {
+        /// Stage index.
+        stage: usize,
+        /// Scheduling piece.
+        piece: usize,
+        /// The budget.
+        max_pieces: usize,
+        /// Simplices reached.
+        simplices: usize,
+        /// " (stalled)" when the refinement stalled instead.
+        stalled: &'static str,
+        /// Certified bound reached.
+        bound_abs: f64,
+        /// Requested absolute tolerance.
+        tolerance_abs: f64,
+        /// Requested relative tolerance.
+        tolerance_rel: f64,
+    },
+    /// An intermediate stage's envelope failed its independent check (`--certify`).
+    #[error(
+        "stage {stage}, piece {piece}: certificate: {failures} of {simplices} simplices of the \
+         approximate value function are not within the tolerance when solved again by the \
+         reference solver (largest excess {max_excess:.3e}); no table written"
+    )]
+    StageCertificate {
+        /// Stage index.
+        stage: usize,
+        /// Scheduling piece.
+        piece: usize,
+        /// Simplices failing.
+        failures: usize,
+        /// Simplices checked.
+        simplices: usize,
+        /// Largest excess found.
+        max_excess: f64,
+    },
     /// The approximate first stage failed.
     #[error("piece {piece}: approximate first stage: {source}")]
     Approximation {

@@ -221,7 +221,11 @@ pub fn compile(
                             ..a.clone()
                         },
                     );
-                    mplp::certify_approximation(&first.mplp, solution, &claimed)
+                    if first.mplp.nx() == 2 {
+                        mplp::certify_approximation(&first.mplp, solution, &claimed)
+                    } else {
+                        mplp::envelope::certify_solution(&first.mplp, solution, &claimed)
+                    }
                 }
             })
         })

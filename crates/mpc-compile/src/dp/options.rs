@@ -114,3 +114,33 @@ pub(super) fn approximation_options(problem: &Problem) -> Option<mplp::Approxima
             },
         })
 }
+
+/// The first stage's envelope settings past two states: the spec's tolerances, `max_regions`
+/// simplices, `max_set_facets` facets of its inner feasible set.
+pub(super) fn first_stage_envelope_options(
+    problem: &Problem,
+    first: &mplp::ApproximationOptions,
+) -> mplp::envelope::EnvelopeOptions {
+    mplp::envelope::EnvelopeOptions {
+        tolerance_abs: first.tolerance_abs,
+        tolerance_rel: first.tolerance_rel,
+        max_simplices: first.max_regions,
+        max_set_facets: problem
+            .approximation
+            .as_ref()
+            .map_or(crate::spec::DEFAULT_MAX_SET_FACETS, |a| a.max_set_facets),
+    }
+}
+
+/// The envelope settings of an intermediate stage, when the spec approximates them (nz ≥ 3).
+pub(super) fn stage_envelope_options(problem: &Problem) -> Option<mplp::envelope::EnvelopeOptions> {
+    let a = problem.approximation.as_ref()?;
+    crate::spec::Approximation::approximates_stages(problem.nz).then_some(
+        mplp::envelope::EnvelopeOptions {
+            tolerance_abs: a.tolerance_abs,
+            tolerance_rel: a.tolerance_rel,
+            max_simplices: a.max_stage_pieces,
+            max_set_facets: a.max_set_facets,
+        },
+    )
+}

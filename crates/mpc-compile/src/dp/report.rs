@@ -35,6 +35,10 @@ pub struct StageReport {
     /// Powers–Reznick diagnostic at the optimum of the Chebyshev centre of the
     /// feasible set (None when it could not be evaluated).
     pub powers_reznick: Option<PowersReznickReport>,
+    /// The envelope of an approximated intermediate stage (nz ≥ 3): its bound on J̃ − J,
+    /// its inner feasible set; None for an exact stage.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub approximation: Option<mplp::envelope::EnvelopeReport>,
 }
 
 /// Powers–Reznick diagnostic (paper Algorithm 1, step P3) of a stage: every robust
@@ -192,6 +196,7 @@ pub(super) fn stage_report(
         mplp: solution.stats.clone(),
         seconds: t0.elapsed().as_secs_f64(),
         powers_reznick: None,
+        approximation: None,
     }
 }
 

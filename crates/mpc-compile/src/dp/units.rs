@@ -227,10 +227,26 @@ pub(super) fn first_stage_unit(
             }
             (solved?, None)
         }
-        Some(a) => {
+        Some(a) if first.mplp.nx() == 2 => {
             let (solution, report) = mplp::approximate_screened(&first.mplp, screening, a)
                 .map_err(|source| CompileError::Approximation { piece: p, source })?;
             (solution, Some(report))
+        }
+        Some(a) => {
+            // Past two states: the envelope in n dimensions, one region per simplex.
+            let options = super::options::first_stage_envelope_options(&first.problem, a);
+            let envelope =
+                mplp::envelope::envelope(&first.mplp, screening, &options).map_err(|source| {
+                    CompileError::Envelope {
+                        stage: 0,
+                        piece: p,
+                        source,
+                    }
+                })?;
+            (
+                envelope.solution(),
+                Some(envelope.first_stage_report(&options)),
+            )
         }
     };
     let mut report = stage_report(0, first.polya, &first.mplp, &solution, t0);

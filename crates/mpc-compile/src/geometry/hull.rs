@@ -441,7 +441,7 @@ mod tests {
         for dim in 2..=6 {
             let mut h = ConvexHull::new(dim, &cube(dim), 1e-9).unwrap();
             for _ in 0..50 {
-                let x: Vec<f64> = (0..dim).map(|_| rng.gen_range(0.01..0.99)).collect();
+                let x: Vec<f64> = (0..dim).map(|_| rng.random_range(0.01..0.99)).collect();
                 assert_eq!(h.insert(x), Insertion::Inside);
             }
             let mut x: Vec<f64> = vec![0.5; dim];
@@ -464,7 +464,7 @@ mod tests {
         for dim in 3..=5 {
             let pts: Vec<Vec<f64>> = (0..60)
                 .map(|_| {
-                    let v: Vec<f64> = (0..dim).map(|_| rng.gen_range(-1.0..1.0)).collect();
+                    let v: Vec<f64> = (0..dim).map(|_| rng.random_range(-1.0..1.0)).collect();
                     let n = dot(&v, &v).sqrt();
                     v.iter().map(|a| a / n).collect()
                 })

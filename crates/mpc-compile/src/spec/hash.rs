@@ -17,7 +17,8 @@
 //!     `b"scheduling"`, the number of faces, each face as its length and its (ascending)
 //!     vertex indices, then `split`;
 //! 12. only with `[approximation]`: the bytes `b"approximation"`, `tolerance_abs`,
-//!     `tolerance_rel` (reals) and `max_regions`;
+//!     `tolerance_rel` (reals) and `max_regions`; past two states (nz >= 3) then the bytes
+//!     `b"approximate stages"`, `max_stage_pieces` and `max_set_facets`;
 //! 13. only with `[table] precision = "f32"`: the bytes `b"precision f32"` and
 //!     `max_rounding_violation` (real).
 //!
@@ -121,6 +122,12 @@ pub(crate) fn canonical_hash(p: &Problem) -> [u8; 32] {
         w.real(a.tolerance_abs);
         w.real(a.tolerance_rel);
         w.int(a.max_regions);
+        // Appended only past two states, so that two-state specs keep their hash.
+        if super::Approximation::approximates_stages(p.nz) {
+            w.0.update(b"approximate stages");
+            w.int(a.max_stage_pieces);
+            w.int(a.max_set_facets);
+        }
     }
     // Appended only for an f32 table, so that f64 specs keep their hash.
     if p.precision == mpc_runtime::Precision::F32 {

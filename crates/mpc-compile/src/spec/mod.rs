@@ -28,7 +28,10 @@ pub use polytope::{
 pub use scheduling::{subdivide, SchedulingSet, MAX_SCHEDULING_PIECES};
 pub use schema::DEFAULT_VERTEX_PENALTY;
 pub use tree::MAX_MAGNITUDE;
-pub use validate::{DEFAULT_MAX_REGIONS, MAX_HORIZON, MAX_INPUT_DEGREE, MAX_POLYA_DEGREE};
+pub use validate::{
+    DEFAULT_MAX_REGIONS, DEFAULT_MAX_SET_FACETS, DEFAULT_MAX_STAGE_PIECES, MAX_HORIZON,
+    MAX_INPUT_DEGREE, MAX_POLYA_DEGREE,
+};
 
 pub(crate) use error::{line_col, Ctx};
 pub(crate) use validate::Checked;
@@ -151,6 +154,19 @@ pub struct Approximation {
     /// Largest number of regions per piece; reaching it first fails the build (unless the
     /// reached bound is accepted with `build --accept-bound`).
     pub max_regions: usize,
+    /// nz ≥ 3 only (the intermediate stages are approximated too): the largest number of
+    /// simplices of an intermediate stage's value envelope.
+    pub max_stage_pieces: usize,
+    /// nz ≥ 3 only: the largest number of simplicial facets of a stage's inner feasible set.
+    pub max_set_facets: usize,
+}
+
+impl Approximation {
+    /// Whether the intermediate stages are approximated too (nz ≥ 3): their exact value
+    /// functions have too many affine pieces for the stage before.
+    pub fn approximates_stages(nz: usize) -> bool {
+        nz >= 3
+    }
 }
 
 /// Parse and check spec text into a problem and what it asks the terminal step to compute

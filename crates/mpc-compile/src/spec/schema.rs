@@ -34,7 +34,13 @@ const TERMINAL_KEYS: &[&str] = &[
 
 const DISTURBANCE_KEYS: &[&str] = &["lower", "upper", "A", "b", "vertices"];
 const SCHEDULING_KEYS: &[&str] = &["pieces", "split"];
-const APPROXIMATION_KEYS: &[&str] = &["tolerance_abs", "tolerance_rel", "max_regions"];
+const APPROXIMATION_KEYS: &[&str] = &[
+    "tolerance_abs",
+    "tolerance_rel",
+    "max_regions",
+    "max_stage_pieces",
+    "max_set_facets",
+];
 const TABLE_KEYS: &[&str] = &["precision", "max_rounding_violation"];
 const TOP_KEYS: &[&str] = &[
     "problem",
@@ -138,6 +144,8 @@ pub(crate) struct RawApproximation {
     pub tolerance_abs: Option<Located<f64>>,
     pub tolerance_rel: Option<Located<f64>>,
     pub max_regions: Option<Located<usize>>,
+    pub max_stage_pieces: Option<Located<usize>>,
+    pub max_set_facets: Option<Located<usize>>,
     /// Span of the table (its header).
     pub span: Range<usize>,
 }
@@ -243,13 +251,18 @@ fn read_approximation(ctx: Ctx<'_>, node: &Node) -> Result<RawApproximation, Spe
             Ok(ctx.at(ctx.number(n, &path)?, n, &path))
         })
     };
+    let count = |key: &str| {
+        optional(&t, key, |n| {
+            let path = t.field(key);
+            Ok(ctx.at(ctx.count(n, &path)?, n, &path))
+        })
+    };
     Ok(RawApproximation {
         tolerance_abs: number("tolerance_abs")?,
         tolerance_rel: number("tolerance_rel")?,
-        max_regions: optional(&t, "max_regions", |n| {
-            let path = t.field("max_regions");
-            Ok(ctx.at(ctx.count(n, &path)?, n, &path))
-        })?,
+        max_regions: count("max_regions")?,
+        max_stage_pieces: count("max_stage_pieces")?,
+        max_set_facets: count("max_set_facets")?,
         span: node.span.clone(),
     })
 }

@@ -575,6 +575,10 @@ fn table_section(
 
 /// Default of `[approximation].max_regions`.
 pub const DEFAULT_MAX_REGIONS: usize = 10_000;
+/// Default of `[approximation].max_stage_pieces` (nz >= 3).
+pub const DEFAULT_MAX_STAGE_PIECES: usize = 5_000;
+/// Default of `[approximation].max_set_facets` (nz >= 3).
+pub const DEFAULT_MAX_SET_FACETS: usize = 5_000;
 
 fn approximation(
     ctx: Ctx<'_>,
@@ -634,15 +638,37 @@ fn approximation(
             "give tolerance_abs > 0 or tolerance_rel > 0 (without [approximation] the first stage is exact)",
         ));
     }
-    if nz != 2 {
+    if nz < 2 {
         return Err(ctx.err(
             Value,
             &a.span,
             "approximation",
-            format!(
-                "the approximate first stage supports nz = 2 states; this problem has nz = {nz}"
-            ),
+            format!("the approximate DP needs nz >= 2 states; this problem has nz = {nz}"),
         ));
+    }
+    if nz == 2 {
+        if let Some(m) = a.max_stage_pieces.as_ref().or(a.max_set_facets.as_ref()) {
+            return Err(err_at(
+                ctx,
+                Value,
+                m,
+                "max_stage_pieces and max_set_facets apply to nz >= 3, where the intermediate \
+                 stages are approximated; with nz = 2 they are exact",
+            ));
+        }
+    }
+    for m in [&a.max_stage_pieces, &a.max_set_facets]
+        .into_iter()
+        .flatten()
+    {
+        if m.value < 4 {
+            return Err(err_at(
+                ctx,
+                Value,
+                m,
+                format!("a stage budget must be >= 4, found {}", m.value),
+            ));
+        }
     }
     let max_regions = a
         .max_regions
@@ -660,6 +686,14 @@ fn approximation(
         tolerance_abs,
         tolerance_rel,
         max_regions,
+        max_stage_pieces: a
+            .max_stage_pieces
+            .as_ref()
+            .map_or(DEFAULT_MAX_STAGE_PIECES, |m| m.value),
+        max_set_facets: a
+            .max_set_facets
+            .as_ref()
+            .map_or(DEFAULT_MAX_SET_FACETS, |m| m.value),
     })
 }
 

@@ -67,7 +67,7 @@ impl<'a> ScaledRows<'a> {
 
     /// Scaled residual of row i at (x, v): positive when violated.
     fn residual(&self, i: usize, v: &[f64], x: [f64; 2]) -> f64 {
-        self.rows.residual(i, v, x) / self.rows.scale[i]
+        self.rows.residual(i, v, &x) / self.rows.scale[i]
     }
 
     /// Calls `f(row, residual)` for the rows whose scaled residual at (v, x) exceeds
@@ -87,7 +87,7 @@ impl<'a> ScaledRows<'a> {
             return;
         };
         for (range, group) in &screen.runs {
-            let holds = group.is_some_and(|k| screen.holds(k, v, x));
+            let holds = group.is_some_and(|k| screen.holds(k, v, &x));
             if !holds && !rows(range.clone()) {
                 return;
             }

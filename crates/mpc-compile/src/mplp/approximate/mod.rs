@@ -257,21 +257,22 @@ impl GroupedRows {
     }
 
     /// Whether every generator of group `k` holds at (v, x).
-    fn holds(&self, k: usize, v: &[f64], x: [f64; 2]) -> bool {
-        let nz = v.len();
+    fn holds(&self, k: usize, v: &[f64], x: &[f64]) -> bool {
+        let (nz, nx) = (v.len(), x.len());
         self.generators[k].clone().all(|i| {
             dot(&self.gen_g[i * nz..(i + 1) * nz], v)
                 - self.gen_w[i]
-                - dot(&self.gen_s[2 * i..2 * i + 2], &x)
+                - dot(&self.gen_s[nx * i..nx * (i + 1)], x)
                 <= 0.0
         })
     }
 }
 
-/// The mpLP's rows `g v <= w + s x`, contiguous (g row-major; s, 2 columns), and their
+/// The mpLP's rows `g v <= w + s x`, contiguous (g row-major; s, nx columns), and their
 /// scales (largest coefficient, at least 1, as the certificate scales them).
 struct FlatRows {
     nz: usize,
+    nx: usize,
     g: Vec<f64>,
     w: Vec<f64>,
     s: Vec<f64>,
@@ -282,6 +283,7 @@ impl FlatRows {
     fn new(p: &Mplp) -> Self {
         Self {
             nz: p.c.len(),
+            nx: p.nx(),
             g: p.g.iter().flatten().copied().collect(),
             w: p.w.clone(),
             s: p.s.iter().flatten().copied().collect(),
@@ -298,12 +300,12 @@ impl FlatRows {
     }
 
     fn s(&self, i: usize) -> &[f64] {
-        &self.s[2 * i..2 * i + 2]
+        &self.s[self.nx * i..self.nx * (i + 1)]
     }
 
     /// `g v − w − s x` of row i (positive when violated).
-    fn residual(&self, i: usize, v: &[f64], x: [f64; 2]) -> f64 {
-        dot(self.g(i), v) - self.w[i] - dot(self.s(i), &x)
+    fn residual(&self, i: usize, v: &[f64], x: &[f64]) -> f64 {
+        dot(self.g(i), v) - self.w[i] - dot(self.s(i), x)
     }
 }
 
@@ -314,7 +316,7 @@ trait RowMap {
     fn rhs(&self, w: f64, s: &[f64]) -> f64;
     /// The (v, x) at which the LP's point `y` reads the mpLP's rows: its row of `g v <= w + s
     /// x` holds at y exactly when `g v <= w + s x` holds at (v, x).
-    fn point(&self, y: &[f64], nv: usize) -> (Vec<f64>, [f64; 2]);
+    fn point(&self, y: &[f64], nv: usize) -> (Vec<f64>, Vec<f64>);
 }
 
 /// `min c'v s.t. G v <= w + S x` at a fixed x.
@@ -326,8 +328,8 @@ impl RowMap for AtPoint<'_> {
     fn rhs(&self, w: f64, s: &[f64]) -> f64 {
         w + dot(s, self.0)
     }
-    fn point(&self, y: &[f64], nv: usize) -> (Vec<f64>, [f64; 2]) {
-        (y[..nv].to_vec(), [self.0[0], self.0[1]])
+    fn point(&self, y: &[f64], nv: usize) -> (Vec<f64>, Vec<f64>) {
+        (y[..nv].to_vec(), self.0.to_vec())
     }
 }
 
@@ -341,8 +343,8 @@ impl RowMap for Joint {
     fn rhs(&self, w: f64, _: &[f64]) -> f64 {
         w
     }
-    fn point(&self, y: &[f64], nv: usize) -> (Vec<f64>, [f64; 2]) {
-        (y[..nv].to_vec(), [y[nv], y[nv + 1]])
+    fn point(&self, y: &[f64], nv: usize) -> (Vec<f64>, Vec<f64>) {
+        (y[..nv].to_vec(), y[nv..].to_vec())
     }
 }
 
@@ -358,11 +360,33 @@ impl RowMap for OnPolygon<'_> {
     fn rhs(&self, w: f64, _: &[f64]) -> f64 {
         w
     }
-    fn point(&self, y: &[f64], nv: usize) -> (Vec<f64>, [f64; 2]) {
+    fn point(&self, y: &[f64], nv: usize) -> (Vec<f64>, Vec<f64>) {
         let k = self.0.len();
         let x = self.0.iter().zip(y).fold([0.0, 0.0], |a, (xi, l)| {
             [a[0] + l * xi[0], a[1] + l * xi[1]]
         });
+        (y[k..k + nv].to_vec(), x.to_vec())
+    }
+}
+
+/// Columns (λ_1..λ_k, v, t) of the excess LP on the simplex with vertices x_1..x_k in any
+/// dimension: `−Σ λ_i S x_i + G v <= w` ([`OnPolygon`] past two parameters).
+struct OnVertices<'a>(&'a [Vec<f64>]);
+impl RowMap for OnVertices<'_> {
+    fn row(&self, g: &[f64], s: &[f64], out: &mut Vec<f64>) {
+        out.extend(self.0.iter().map(|xi| -dot(s, xi)));
+        out.extend_from_slice(g);
+        out.push(0.0);
+    }
+    fn rhs(&self, w: f64, _: &[f64]) -> f64 {
+        w
+    }
+    fn point(&self, y: &[f64], nv: usize) -> (Vec<f64>, Vec<f64>) {
+        let k = self.0.len();
+        let mut x = vec![0.0; self.0[0].len()];
+        for (xi, l) in self.0.iter().zip(y) {
+            x.iter_mut().zip(xi).for_each(|(a, b)| *a += l * b);
+        }
         (y[k..k + nv].to_vec(), x)
     }
 }
@@ -380,11 +404,11 @@ impl RowMap for LawAt {
     fn rhs(&self, w: f64, s: &[f64]) -> f64 {
         w + dot(s, &self.0)
     }
-    fn point(&self, y: &[f64], nv: usize) -> (Vec<f64>, [f64; 2]) {
+    fn point(&self, y: &[f64], nv: usize) -> (Vec<f64>, Vec<f64>) {
         let v = (0..nv)
             .map(|i| y[3 * i] * self.0[0] + y[3 * i + 1] * self.0[1] + y[3 * i + 2])
             .collect();
-        (v, self.0)
+        (v, self.0.to_vec())
     }
 }
 
@@ -454,7 +478,7 @@ impl Lp<'_> {
             };
             let (v, x) = map.point(&o.y, nv);
             let mut violated: Vec<(f64, usize)> = Vec::new();
-            self.rows_violated(&v, x, |i, residual| {
+            self.rows_violated(&v, &x, |i, residual| {
                 if chosen.binary_search(&i).is_err() {
                     // The simplex's test: the slack over the norm of the row in its columns.
                     row.clear();
@@ -524,7 +548,7 @@ impl Lp<'_> {
     /// Calls `f(row, residual)` for every row of the mpLP with `g v − w − s x > 0` at
     /// (v, x), in order; the rows of a screening group whose generators all hold at (v, x)
     /// are skipped (each is a nonnegative combination of them with a looser constant).
-    fn rows_violated(&self, v: &[f64], x: [f64; 2], mut f: impl FnMut(usize, f64)) {
+    fn rows_violated(&self, v: &[f64], x: &[f64], mut f: impl FnMut(usize, f64)) {
         let flat = self.rows;
         let mut rows = |range: Range<usize>| {
             for i in range {
@@ -585,7 +609,7 @@ impl Lp<'_> {
     }
 
     /// The rows within [`APPROXIMATE_ROW_START`] of active at (v, x) (scaled residual).
-    fn near_active(&self, v: &[f64], x: [f64; 2]) -> Vec<usize> {
+    fn near_active(&self, v: &[f64], x: &[f64]) -> Vec<usize> {
         let rows = self.rows;
         (0..rows.len())
             .filter(|&i| rows.residual(i, v, x) / rows.scale[i] > -APPROXIMATE_ROW_START)
@@ -1064,6 +1088,100 @@ struct Bound {
     worst: ([f64; 2], Vec<f64>, f64),
 }
 
+/// This module's LPs by row generation, for the envelope method past two parameters
+/// ([`super::envelope`]): the mpLP's rows flattened once, with their screening groups.
+pub(in crate::mplp) struct RowGeneration<'a> {
+    p: &'a Mplp,
+    rows: FlatRows,
+    screen: Option<GroupedRows>,
+}
+
+impl<'a> RowGeneration<'a> {
+    /// The LPs of `p`, screened by `screening` when given (checked against `p`).
+    pub(in crate::mplp) fn new(
+        p: &'a Mplp,
+        screening: Option<&RowScreening>,
+    ) -> Result<Self, ApproximationError> {
+        let screen = match screening {
+            Some(sc) => {
+                sc.validate(p.g.len(), p.nz(), p.nx())
+                    .map_err(ApproximationError::Screening)?;
+                Some(GroupedRows::new(sc))
+            }
+            None => None,
+        };
+        Ok(Self {
+            p,
+            rows: FlatRows::new(p),
+            screen,
+        })
+    }
+
+    fn lp(&self) -> Lp<'_> {
+        Lp {
+            p: self.p,
+            rows: &self.rows,
+            screen: self.screen.as_ref(),
+            settings: SimplexOptions::default(),
+            count: 0,
+            failures: 0,
+        }
+    }
+
+    /// `min c'v s.t. G v <= w + S z`: (v, value), None when infeasible.
+    pub(in crate::mplp) fn at(
+        &self,
+        z: &[f64],
+    ) -> Result<Option<(Vec<f64>, f64)>, ApproximationError> {
+        self.lp().at(z)
+    }
+
+    /// The point of the feasible parameter set maximising `d'z`.
+    pub(in crate::mplp) fn support(
+        &self,
+        d: &[f64],
+    ) -> Result<Option<Vec<f64>>, ApproximationError> {
+        self.lp().support(d)
+    }
+
+    /// The rows near active at (v, z) (the hint of the excess LPs of the simplices at z).
+    pub(in crate::mplp) fn near_active(&self, v: &[f64], z: &[f64]) -> Vec<usize> {
+        self.lp().near_active(v, z)
+    }
+
+    /// `max Σ λ_i J_i − c'v − max(a, r·c'v)` over λ in the unit simplex and v feasible at
+    /// `Σ λ_i z_i` (vertices `z` in any dimension), by row generation from the rows `hint`:
+    /// (value, λ); None when the simplex ends it infeasible (the caller then solves the
+    /// whole LP another way).
+    pub(in crate::mplp) fn excess(
+        &self,
+        z: &[Vec<f64>],
+        j: &[f64],
+        a: f64,
+        r: f64,
+        hint: &[usize],
+    ) -> Result<Option<(f64, Vec<f64>)>, ApproximationError> {
+        let p = self.p;
+        let n = p.c.len();
+        let (c, mut rows, mut h, sum) = excess_extra_rows(p, j, a, r);
+        rows.push(sum.iter().map(|v| -v).collect());
+        h.push(-1.0);
+        rows.push(sum);
+        h.push(1.0);
+        let k = z.len();
+        let Some(y) = self
+            .lp()
+            .solve_mapped(&c, &OnVertices(z), &rows, &h, hint)?
+        else {
+            return Ok(None);
+        };
+        let lambda = y[..k].to_vec();
+        let cost = dot(&p.c, &y[k..k + n]);
+        let value = lambda.iter().zip(j).map(|(l, j)| l * j).sum::<f64>() - cost - a.max(r * cost);
+        Ok(Some((value, lambda)))
+    }
+}
+
 /// The approximate explicit solution of `p` (two parameters) and what it reached.
 pub fn approximate(
     p: &Mplp,
@@ -1130,7 +1248,7 @@ pub fn approximate_screened(
             sol = lp.at(&x)?;
         }
         let (v, j) = sol.ok_or(ApproximationError::EmptyFeasibleSet)?;
-        tri.active.push(lp.near_active(&v, x));
+        tri.active.push(lp.near_active(&v, &x));
         tri.x.push(x);
         tri.j.push(j);
         tri.v.push(v);
@@ -1143,7 +1261,7 @@ pub fn approximate_screened(
     tri.legalize(edges);
     for x in &options.initial_points {
         if let Some((v, j)) = lp.at(x)? {
-            tri.active.push(lp.near_active(&v, *x));
+            tri.active.push(lp.near_active(&v, x));
             tri.x.push(*x);
             tri.j.push(j);
             tri.v.push(v);
@@ -1218,7 +1336,7 @@ pub fn approximate_screened(
                 break;
             }
             let (x, v, j) = cache[&key].worst.clone();
-            tri.active.push(lp.near_active(&v, x));
+            tri.active.push(lp.near_active(&v, &x));
             tri.x.push(x);
             tri.j.push(j);
             tri.v.push(v);
@@ -1479,7 +1597,7 @@ fn relaxed_excess(
     };
     let mut chosen: Vec<usize> = x
         .iter()
-        .flat_map(|xi| lp.near_active(&region.optimiser(xi), *xi))
+        .flat_map(|xi| lp.near_active(&region.optimiser(xi), xi))
         .collect();
     chosen.sort_unstable();
     chosen.dedup();
@@ -1487,7 +1605,7 @@ fn relaxed_excess(
         let point = x.iter().zip(&lambda).fold([0.0, 0.0], |s, (xi, l)| {
             [s[0] + l * xi[0], s[1] + l * xi[1]]
         });
-        chosen.extend(lp.near_active(&v, point));
+        chosen.extend(lp.near_active(&v, &point));
         chosen.sort_unstable();
         chosen.dedup();
     }
@@ -1506,7 +1624,7 @@ fn relaxed_excess(
         let v = &y[k..k + nv];
         let mut violated: Vec<(f64, usize)> = (0..p.g.len())
             .filter(|i| chosen.binary_search(i).is_err())
-            .map(|i| (flat.residual(i, v, point) / flat.scale[i], i))
+            .map(|i| (flat.residual(i, v, &point) / flat.scale[i], i))
             .filter(|&(r, _)| r > APPROXIMATE_LAW_EXTENSION)
             .collect();
         if violated.is_empty() {

@@ -3,15 +3,18 @@
 //! feasible parameter set in a direction, and the excess of an interpolated simplex over the
 //! optimum.
 //!
-//! Each is solved by the compiler's simplex; a run that ends failed or infeasible is solved
-//! again with stricter pivots, then by clarabel (an LP whose data are feasible by
-//! construction can be ended infeasible by ill-conditioned pivots).
+//! Each is solved first by row generation over the mpLP's rows (screened by their Pólya
+//! groups: [`RowGeneration`], the two-parameter method's LPs); when that does not end at an
+//! optimum, the whole LP is solved by the compiler's simplex, again with stricter pivots, then
+//! by clarabel (an LP whose data are feasible by construction can be ended infeasible by
+//! ill-conditioned pivots).
 
 use super::EnvelopeError;
 use crate::dense::dot;
 use crate::lp::reference::{solve_lp, LpOutcome};
 use crate::lp::simplex::{solve_box_free, SimplexOptions, SimplexOutcome};
-use crate::mplp::Mplp;
+use crate::mplp::approximate::RowGeneration;
+use crate::mplp::{Mplp, RowScreening};
 
 /// An optimal decision and its value.
 pub(super) type Sample = (Vec<f64>, f64);
@@ -63,6 +66,63 @@ fn solve(
     }
 }
 
+/// The LPs of one mpLP.
+pub(super) struct Lps<'a> {
+    p: &'a Mplp,
+    generation: RowGeneration<'a>,
+}
+
+impl<'a> Lps<'a> {
+    pub(super) fn new(
+        p: &'a Mplp,
+        screening: Option<&RowScreening>,
+    ) -> Result<Self, EnvelopeError> {
+        let generation =
+            RowGeneration::new(p, screening).map_err(|e| EnvelopeError::Lp(e.to_string()))?;
+        Ok(Self { p, generation })
+    }
+
+    /// The optimum at `z` ([`at_point`]).
+    pub(super) fn at(&self, z: &[f64]) -> Result<Option<Sample>, EnvelopeError> {
+        match self.generation.at(z) {
+            Ok(Some(found)) => Ok(Some(found)),
+            _ => at_point(self.p, z),
+        }
+    }
+
+    /// The support point in direction `d` ([`support`]).
+    pub(super) fn support(&self, d: &[f64]) -> Result<Option<Vec<f64>>, EnvelopeError> {
+        match self.generation.support(d) {
+            Ok(Some(found)) => Ok(Some(found)),
+            _ => support(self.p, d),
+        }
+    }
+
+    /// The rows near active at the sample (v, z): where row generation starts.
+    pub(super) fn near_active(&self, v: &[f64], z: &[f64]) -> Vec<usize> {
+        self.generation.near_active(v, z)
+    }
+
+    /// The excess of a simplex ([`excess`]), from the rows `hint`.
+    pub(super) fn excess(
+        &self,
+        z: &[Vec<f64>],
+        j: &[f64],
+        a: f64,
+        r: f64,
+        hint: &[usize],
+    ) -> Result<Option<Excess>, EnvelopeError> {
+        match self.generation.excess(z, j, a, r, hint) {
+            Ok(Some((value, lambda))) => {
+                let lambda: Vec<f64> = lambda.iter().map(|l| l.max(0.0)).collect();
+                let total: f64 = lambda.iter().sum();
+                Ok(Some((value, lambda.iter().map(|l| l / total).collect())))
+            }
+            _ => excess(self.p, z, j, a, r),
+        }
+    }
+}
+
 /// `min c'v s.t. G v <= w + S z` at the point `z`: (v, c'v), None when infeasible.
 pub(super) fn at_point(p: &Mplp, z: &[f64]) -> Result<Option<Sample>, EnvelopeError> {
     let h: Vec<f64> = p.w.iter().zip(&p.s).map(|(w, s)| w + dot(s, z)).collect();
@@ -95,19 +155,17 @@ pub(super) fn support(p: &Mplp, d: &[f64]) -> Result<Option<Vec<f64>>, EnvelopeE
     Ok(solve(&c, &rows, &h, None)?.map(|y| y[nv..nv + nz].to_vec()))
 }
 
-/// The largest excess over the tolerance of the interpolation on the simplex with vertices
-/// `z` and values `j`: `max Σ λ_i J_i − c'v − max(a, r·c'v)` over λ in the unit simplex and
-/// v feasible at `Σ λ_i z_i`. The objective is concave in (λ, v), so with an epigraph
-/// variable `t ≥ a`, `t ≥ r·c'v` it is one LP in (λ, v, t); it decreases with c'v, so v is
-/// optimal at the maximiser. Returns (excess, λ); None if infeasible (the vertices are
-/// feasible samples, so only round-off gives that).
-pub(super) fn excess(
+/// The excess LP of the simplex with vertices `z` and values `j` in (λ, v, t): minimise
+/// `c'v + t − Σ λ_i J_i` subject to `G v − Σ λ_i S z_i <= w`, `λ >= 0`, `t >= a`,
+/// `t >= r·c'v`, `Σ λ_i = 1`: (objective, rows, right-hand sides, the row of Σ λ_i), for the
+/// construction's simplex and the certificate's clarabel alike.
+pub(super) fn excess_lp(
     p: &Mplp,
     z: &[Vec<f64>],
     j: &[f64],
     a: f64,
     r: f64,
-) -> Result<Option<Excess>, EnvelopeError> {
+) -> (Vec<f64>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>) {
     let (k, nv) = (z.len(), p.c.len());
     let width = k + nv + 1;
     let mut c: Vec<f64> = j.iter().map(|v| -v).collect();
@@ -141,6 +199,24 @@ pub(super) fn excess(
     h.push(0.0);
     let mut sum = vec![0.0; width];
     sum[..k].fill(1.0);
+    (c, rows, h, sum)
+}
+
+/// The largest excess over the tolerance of the interpolation on the simplex with vertices
+/// `z` and values `j`: `max Σ λ_i J_i − c'v − max(a, r·c'v)` over λ in the unit simplex and
+/// v feasible at `Σ λ_i z_i` ([`excess_lp`]). The objective is concave in (λ, v), so with an
+/// epigraph variable it is one LP; it decreases with c'v, so v is optimal at the maximiser.
+/// Returns (excess, λ); None if infeasible (the vertices are feasible samples, so only
+/// round-off gives that).
+pub(super) fn excess(
+    p: &Mplp,
+    z: &[Vec<f64>],
+    j: &[f64],
+    a: f64,
+    r: f64,
+) -> Result<Option<Excess>, EnvelopeError> {
+    let (k, nv) = (z.len(), p.c.len());
+    let (c, rows, h, sum) = excess_lp(p, z, j, a, r);
     let Some(y) = solve(&c, &rows, &h, Some(&sum))? else {
         return Ok(None);
     };

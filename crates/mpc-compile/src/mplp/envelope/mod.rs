@@ -24,13 +24,16 @@
 //! envelope in the plane, with merging into polygons); this module serves nz ≥ 3, where the
 //! exact value functions of the intermediate stages have too many pieces.
 
+mod certify;
 mod lp;
 mod set;
+
+pub use certify::{certify_solution, certify_stage, StageCertificate};
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{CriticalRegion, Mplp, MplpSolution, MplpStats};
+use super::{CriticalRegion, Mplp, MplpSolution, MplpStats, RowScreening};
 use crate::dense::{dot, solve_square};
 use crate::geometry::{ConvexHull, HPolytope, Insertion};
 use crate::options::{non_negative, OptionsError};
@@ -38,12 +41,16 @@ use crate::options::{non_negative, OptionsError};
 /// Distance (relative to the lifted samples' scale) within which a lifted sample counts as
 /// on the envelope: round-off of the hull's planes, far below any tolerance of the value.
 const LIFT_ON_FACET: f64 = 1e-11;
-/// A lower facet's normal has its value component below minus this (the others are the
-/// vertical facets over X̃'s boundary and the cone to the point above).
-const LOWER_NORMAL: f64 = 1e-12;
+/// A lower facet's unit normal has its value component below minus this, i.e. its value
+/// gradient is below 1e9 (the others are the cone to the point above and the vertical facets
+/// over X̃'s boundary; a sample on that boundary, below the lifted boundary, makes vertical
+/// facets whose computed normal has a value component of round-off size).
+const LOWER_NORMAL: f64 = 1e-9;
 /// Each round inserts the worst points of the failing simplices whose excess is at least this
 /// fraction of the worst (as the two-parameter method does).
 const INSERT_FRACTION: f64 = 0.2;
+/// Samples closer than this (relative to X̃'s diameter) are one sample.
+const MIN_SPACING: f64 = 1e-9;
 /// Pivot floor of the interpolation systems (relative to the simplex's scale): below it the
 /// simplex is degenerate and its affine law is not defined.
 const INTERPOLATION_PIVOT: f64 = 1e-13;
@@ -125,6 +132,8 @@ pub struct EnvelopeReport {
     pub within_tolerance: bool,
     /// The refinement stopped because no failing simplex's worst point could be inserted.
     pub stalled: bool,
+    /// Largest plain gap `max J̃ − J` over the simplices not within tolerance (0 if none).
+    pub worst_failing_gap: f64,
     /// Certified: `0 <= J̃ − J <= bound_abs` on X̃.
     pub bound_abs: f64,
     /// Largest rise of any affine piece above a sample (round-off of the triangulation;
@@ -132,6 +141,9 @@ pub struct EnvelopeReport {
     pub interpolation_slack: f64,
     /// Seconds.
     pub seconds: f64,
+    /// The independent check of every simplex (`build --certify`), when run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub certificate: Option<StageCertificate>,
 }
 
 /// Why no envelope was computed.
@@ -185,6 +197,36 @@ struct Interpolation {
 }
 
 impl Envelope {
+    /// What the first stage's approximation record says of this envelope used as an explicit
+    /// solution: the cost of each region's law exceeds the optimum by at most
+    /// `max(bound_abs, bound_rel · J*)`, with (a, r) when every simplex met the tolerance and
+    /// the absolute part raised to the worst plain gap otherwise.
+    pub fn first_stage_report(&self, options: &EnvelopeOptions) -> super::ApproximationReport {
+        let r = &self.report;
+        super::ApproximationReport {
+            regions: r.simplices,
+            triangles: r.simplices,
+            samples: r.samples,
+            polygon_vertices: r.set_vertices,
+            rounds: r.rounds,
+            lps: r.lps,
+            bound_abs: options.tolerance_abs.max(r.worst_failing_gap),
+            bound_rel: options.tolerance_rel,
+            worst_failing_gap: r.worst_failing_gap,
+            within_tolerance: r.within_tolerance,
+            stalled: r.stalled,
+            seconds: r.seconds,
+            merge_seconds: 0.0,
+            merge_lp_failures: 0,
+        }
+    }
+
+    /// The sample at the centroid of X̃'s vertices: (point, optimal decision).
+    pub fn centre_sample(&self) -> (Vec<f64>, Vec<f64>) {
+        let c = self.report.set_vertices;
+        (self.points[c].clone(), self.decisions[c].clone())
+    }
+
     fn interpolation(&self, s: &[usize]) -> Option<Interpolation> {
         let n = self.points[0].len();
         let k = n + 1;
@@ -290,15 +332,22 @@ impl Envelope {
 }
 
 /// The certified envelope of `p`'s value function ([module docs](self)).
-pub fn envelope(p: &Mplp, options: &EnvelopeOptions) -> Result<Envelope, EnvelopeError> {
+/// `screening`: the Pólya row groups of `p` (the LPs then skip the groups whose generators
+/// hold; the same answers).
+pub fn envelope(
+    p: &Mplp,
+    screening: Option<&RowScreening>,
+    options: &EnvelopeOptions,
+) -> Result<Envelope, EnvelopeError> {
     let started = std::time::Instant::now();
     options.validate()?;
+    let n = p.nx();
     if !p.aeq.is_empty() || p.d.iter().any(|&v| v != 0.0) {
         return Err(EnvelopeError::Unsupported);
     }
-    let n = p.nx();
-    let inner = set::inner_set(p, options.max_set_facets)?;
-    let mut lps = inner.lps;
+    let lps = lp::Lps::new(p, screening)?;
+    let inner = set::inner_set(&lps, n, options.max_set_facets)?;
+    let mut lp_count = inner.lps;
     let mut vertices: Vec<usize> = inner
         .hull
         .facet_ids()
@@ -319,7 +368,7 @@ pub fn envelope(p: &Mplp, options: &EnvelopeOptions) -> Result<Envelope, Envelop
         .par_iter()
         .chain([&centroid])
         .map(|z| {
-            if let Some((v, j)) = lp::at_point(p, z)? {
+            if let Some((v, j)) = lps.at(z)? {
                 return Ok((z.clone(), v, j));
             }
             let pulled: Vec<f64> = z
@@ -327,11 +376,11 @@ pub fn envelope(p: &Mplp, options: &EnvelopeOptions) -> Result<Envelope, Envelop
                 .zip(&centroid)
                 .map(|(a, c)| a + 1e-9 * (c - a))
                 .collect();
-            let (v, j) = lp::at_point(p, &pulled)?.ok_or(EnvelopeError::EmptySet)?;
+            let (v, j) = lps.at(&pulled)?.ok_or(EnvelopeError::EmptySet)?;
             Ok((pulled, v, j))
         })
         .collect();
-    lps += solved.len();
+    lp_count += solved.len();
     let mut env = Envelope {
         points: Vec::new(),
         values: Vec::new(),
@@ -346,8 +395,11 @@ pub fn envelope(p: &Mplp, options: &EnvelopeOptions) -> Result<Envelope, Envelop
             ..Default::default()
         },
     };
+    // The rows near active at each sample: where the excess LPs of its simplices start.
+    let mut active: Vec<Vec<usize>> = Vec::new();
     for s in solved {
         let (z, v, j) = s?;
+        active.push(lps.near_active(&v, &z));
         env.points.push(z);
         env.decisions.push(v);
         env.values.push(j);
@@ -393,6 +445,13 @@ pub fn envelope(p: &Mplp, options: &EnvelopeOptions) -> Result<Envelope, Envelop
             })
             .collect()
     };
+    // The union of the vertices' near-active rows.
+    let hint_of = |active: &[Vec<usize>], s: &[usize]| -> Vec<usize> {
+        let mut rows: Vec<usize> = s.iter().flat_map(|&i| active[i].iter().copied()).collect();
+        rows.sort_unstable();
+        rows.dedup();
+        rows
+    };
     // Excess of each simplex evaluated so far, by its vertex set.
     let mut excess: std::collections::BTreeMap<Vec<usize>, (f64, Vec<f64>)> = Default::default();
     let (a, r) = (options.tolerance_abs, options.tolerance_rel);
@@ -405,12 +464,13 @@ pub fn envelope(p: &Mplp, options: &EnvelopeOptions) -> Result<Envelope, Envelop
             .map(|s| {
                 let z: Vec<Vec<f64>> = s.iter().map(|&i| env.points[i].clone()).collect();
                 let j: Vec<f64> = s.iter().map(|&i| env.values[i]).collect();
-                lp::excess(p, &z, &j, a, r)?.ok_or_else(|| {
-                    EnvelopeError::Lp("excess LP infeasible on a simplex of samples".into())
-                })
+                lps.excess(&z, &j, a, r, &hint_of(&active, s))?
+                    .ok_or_else(|| {
+                        EnvelopeError::Lp("excess LP infeasible on a simplex of samples".into())
+                    })
             })
             .collect();
-        lps += solved.len();
+        lp_count += solved.len();
         let new: Vec<Vec<usize>> = new.into_iter().cloned().collect();
         for (s, e) in new.into_iter().zip(solved) {
             excess.insert(s, e?);
@@ -448,8 +508,8 @@ pub fn envelope(p: &Mplp, options: &EnvelopeOptions) -> Result<Envelope, Envelop
             })
             .collect();
         let samples: Vec<Result<Option<lp::Sample>, EnvelopeError>> =
-            points.par_iter().map(|z| lp::at_point(p, z)).collect();
-        lps += samples.len();
+            points.par_iter().map(|z| lps.at(z)).collect();
+        lp_count += samples.len();
         let mut inserted = 0;
         for (z, sample) in points.into_iter().zip(samples) {
             let Some((v, j)) = sample? else {
@@ -458,18 +518,27 @@ pub fn envelope(p: &Mplp, options: &EnvelopeOptions) -> Result<Envelope, Envelop
             if lower(&hull).len() + n > options.max_simplices {
                 break;
             }
+            // A worst point on an existing sample (up to round-off) is not a new sample.
+            let near = env.points.iter().any(|q| {
+                q.iter()
+                    .zip(&z)
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+                    <= MIN_SPACING * inner.scale
+            });
+            if near {
+                continue;
+            }
             let lifted: Vec<f64> = z.iter().copied().chain([j]).collect();
             if let Insertion::Added { .. } = hull.insert(lifted) {
-                env.points.push(z);
-                env.values.push(j);
-                env.decisions.push(v);
                 inserted += 1;
-            } else {
-                // The hull keeps every point it is given: keep the indices aligned.
-                env.points.push(z);
-                env.values.push(j);
-                env.decisions.push(v);
             }
+            // The hull keeps every point it is given: the samples keep its indices.
+            active.push(lps.near_active(&v, &z));
+            env.points.push(z);
+            env.values.push(j);
+            env.decisions.push(v);
         }
         if inserted == 0 {
             env.report.within_tolerance = false;
@@ -490,15 +559,16 @@ pub fn envelope(p: &Mplp, options: &EnvelopeOptions) -> Result<Envelope, Envelop
         .map(|s| {
             let z: Vec<Vec<f64>> = s.iter().map(|&i| env.points[i].clone()).collect();
             let j: Vec<f64> = s.iter().map(|&i| env.values[i]).collect();
-            lp::excess(p, &z, &j, 0.0, 0.0)
+            lps.excess(&z, &j, 0.0, 0.0, &hint_of(&active, s))
         })
         .collect();
-    lps += gaps.len();
+    lp_count += gaps.len();
     for g in gaps {
         let (gap, _) = g?.ok_or_else(|| {
             EnvelopeError::Lp("excess LP infeasible on a simplex of samples".into())
         })?;
         bound = bound.max(gap);
+        env.report.worst_failing_gap = env.report.worst_failing_gap.max(gap);
     }
     for s in env.simplices.iter().filter(|s| excess[*s].0 <= 0.0) {
         let top = s
@@ -524,7 +594,7 @@ pub fn envelope(p: &Mplp, options: &EnvelopeOptions) -> Result<Envelope, Envelop
     env.report.simplices = env.simplices.len();
     env.report.pieces = pieces.len();
     env.report.samples = env.points.len();
-    env.report.lps = lps;
+    env.report.lps = lp_count;
     env.report.seconds = started.elapsed().as_secs_f64();
     Ok(env)
 }

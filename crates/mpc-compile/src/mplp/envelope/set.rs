@@ -11,14 +11,15 @@ use rayon::prelude::*;
 
 use super::{lp, EnvelopeError};
 use crate::geometry::{ConvexHull, HPolytope, Insertion};
-use crate::mplp::Mplp;
 
 /// A support point beyond a facet by more than this (relative to the set's diameter) is
 /// inserted: far above the LPs' round-off (1e-9 on rows of order one), small enough that
 /// the hull is the set for any tolerance of the value approximation.
 const SET_GROWTH: f64 = 1e-7;
-/// Distance (relative to the diameter) within which a point counts as on a hull facet.
-const SET_ON_FACET: f64 = 1e-10;
+/// Distance (relative to the diameter) within which a point counts as on a hull facet: support
+/// LPs in different directions that meet one vertex return it up to round-off, and two such
+/// copies would make a sliver simplex in the envelope whose excess no sample can remove.
+const SET_ON_FACET: f64 = 1e-8;
 /// Planes of the hull whose normals and offsets agree within this (relative) are one row.
 const SET_SAME_PLANE: f64 = 1e-9;
 
@@ -40,8 +41,11 @@ pub(super) struct InnerSet {
 
 /// The inner approximation of the feasible parameter set of `p` with at most `max_facets`
 /// simplicial facets (the last round may pass it; the growth stops there).
-pub(super) fn inner_set(p: &Mplp, max_facets: usize) -> Result<InnerSet, EnvelopeError> {
-    let nz = p.nx();
+pub(super) fn inner_set(
+    p: &lp::Lps<'_>,
+    nz: usize,
+    max_facets: usize,
+) -> Result<InnerSet, EnvelopeError> {
     let mut directions: Vec<Vec<f64>> = Vec::new();
     for k in 0..nz {
         for sign in [1.0, -1.0] {
@@ -62,7 +66,7 @@ pub(super) fn inner_set(p: &Mplp, max_facets: usize) -> Result<InnerSet, Envelop
         }
     }
     let found: Vec<Result<Option<Vec<f64>>, EnvelopeError>> =
-        directions.par_iter().map(|d| lp::support(p, d)).collect();
+        directions.par_iter().map(|d| p.support(d)).collect();
     let mut lps = found.len();
     let mut points = Vec::with_capacity(found.len());
     for f in found {
@@ -87,7 +91,7 @@ pub(super) fn inner_set(p: &Mplp, max_facets: usize) -> Result<InnerSet, Envelop
                 .par_iter()
                 .map(|&f| {
                     let facet = hull.facet(f);
-                    let x = lp::support(p, &facet.normal)?.ok_or(EnvelopeError::EmptySet)?;
+                    let x = p.support(&facet.normal)?.ok_or(EnvelopeError::EmptySet)?;
                     Ok(facet.distance(&x).max(0.0))
                 })
                 .collect();
@@ -99,7 +103,10 @@ pub(super) fn inner_set(p: &Mplp, max_facets: usize) -> Result<InnerSet, Envelop
         }
         let supports: Vec<Result<Vec<f64>, EnvelopeError>> = open
             .par_iter()
-            .map(|&f| lp::support(p, &hull.facet(f).normal)?.ok_or(EnvelopeError::EmptySet))
+            .map(|&f| {
+                p.support(&hull.facet(f).normal)?
+                    .ok_or(EnvelopeError::EmptySet)
+            })
             .collect();
         lps += supports.len();
         for (&f, x) in open.iter().zip(supports) {

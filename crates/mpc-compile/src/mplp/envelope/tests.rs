@@ -78,7 +78,7 @@ fn random_in(set: &HPolytope, n: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
 fn the_envelope_bounds_the_value_from_above_within_its_certified_bound() {
     for n in [3, 4] {
         let (p, exact) = separable(n, 1.5);
-        let env = envelope(&p, &options(1e-2, 0.0)).unwrap();
+        let env = envelope(&p, None, &options(1e-2, 0.0)).unwrap();
         let r = &env.report;
         assert!(r.within_tolerance && r.set_exact, "{r:?}");
         assert!(r.bound_abs <= 1e-2 + 1e-9, "{r:?}");
@@ -106,7 +106,7 @@ fn the_envelope_bounds_the_value_from_above_within_its_certified_bound() {
 #[test]
 fn the_inner_set_is_the_feasible_set() {
     let (p, _) = separable(3, 1.5);
-    let env = envelope(&p, &options(1e-2, 0.0)).unwrap();
+    let env = envelope(&p, None, &options(1e-2, 0.0)).unwrap();
     // The box cut by Σ z <= 1.5: its 7 planes, and the cube's corner (1, 1, 1) is cut off.
     assert_eq!(env.set.len(), 7, "{:?}", env.set);
     assert!(!env.set.contains(&[0.9, 0.9, 0.9], 1e-12));
@@ -117,7 +117,7 @@ fn the_inner_set_is_the_feasible_set() {
 fn the_interpolated_laws_are_feasible_and_within_the_bound() {
     let n = 3;
     let (p, exact) = separable(n, 1.5);
-    let env = envelope(&p, &options(5e-3, 1e-2)).unwrap();
+    let env = envelope(&p, None, &options(5e-3, 1e-2)).unwrap();
     let sol = env.solution();
     assert_eq!(sol.regions.len(), env.report.simplices);
     let mut rng = ChaCha8Rng::seed_from_u64(11);
@@ -151,7 +151,7 @@ fn a_facet_budget_gives_a_smaller_inner_set_and_says_so() {
     let (p, exact) = separable(3, 1.5);
     let mut o = options(1e-2, 0.0);
     o.max_set_facets = 4;
-    let env = envelope(&p, &o).unwrap();
+    let env = envelope(&p, None, &o).unwrap();
     let r = &env.report;
     assert!(!r.set_exact && r.set_gap > 0.0, "{r:?}");
     // Still an upper bound on the (smaller) set.
@@ -172,7 +172,7 @@ fn a_simplex_budget_stops_with_the_plain_gap_as_the_bound() {
     let (p, exact) = separable(3, 1.5);
     let mut o = options(1e-6, 0.0);
     o.max_simplices = 30;
-    let env = envelope(&p, &o).unwrap();
+    let env = envelope(&p, None, &o).unwrap();
     let r = &env.report;
     assert!(!r.within_tolerance, "{r:?}");
     assert!(r.bound_abs > 1e-6);
