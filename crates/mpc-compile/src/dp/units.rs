@@ -244,7 +244,7 @@ pub(super) fn first_stage_unit(
                     }
                 })?;
             (
-                envelope.solution(),
+                envelope.solution(&first.mplp, &options),
                 Some(envelope.first_stage_report(&options)),
             )
         }

@@ -63,6 +63,9 @@ pub enum HullError {
 pub enum Insertion {
     /// The point lies inside the hull or within the tolerance of it: not a vertex.
     Inside,
+    /// The point is outside, but the facets it sees do not form a disk (round-off on nearly
+    /// coplanar facets): not added, the hull is unchanged.
+    Refused,
     /// The point is a new vertex (its index); these facets were removed and created.
     Added {
         /// Index of the point.
@@ -177,13 +180,32 @@ impl ConvexHull {
 
     fn insert_index(&mut self, p: usize) -> Insertion {
         let x = &self.points[p];
-        let visible: Vec<usize> = self
-            .facet_ids()
-            .filter(|&f| self.facets[f].distance(x) > self.tol)
-            .collect();
-        if visible.is_empty() {
-            return Insertion::Inside;
+        // The visible facets: those the point is beyond, reached from the farthest one
+        // through neighbours only, so that the region replaced is connected even where
+        // round-off makes a facet far from it look visible too.
+        let mut start: Option<(usize, f64)> = None;
+        for f in self.facet_ids() {
+            let d = self.facets[f].distance(x);
+            if d > self.tol && start.is_none_or(|(_, best)| d > best) {
+                start = Some((f, d));
+            }
         }
+        let Some((start, _)) = start else {
+            return Insertion::Inside;
+        };
+        let mut visible = vec![start];
+        let mut queue = vec![start];
+        while let Some(f) = queue.pop() {
+            for ridge in ridges_of(&self.facets[f].vertices) {
+                let pair = self.ridges[&ridge];
+                let other = if pair[0] == f { pair[1] } else { pair[0] };
+                if !visible.contains(&other) && self.facets[other].distance(x) > self.tol {
+                    visible.push(other);
+                    queue.push(other);
+                }
+            }
+        }
+        visible.sort_unstable();
         let is_visible = |f: usize| visible.binary_search(&f).is_ok();
         // The horizon: ridges of visible facets whose other facet is not visible.
         let mut horizon: Vec<(Vec<usize>, usize)> = Vec::new();
@@ -195,6 +217,19 @@ impl ConvexHull {
                     horizon.push((ridge, other));
                 }
             }
+        }
+        // The new facets close the hull only if the horizon is a closed manifold: every face
+        // of a horizon ridge without one vertex is on exactly two horizon ridges. Round-off on
+        // nearly coplanar facets can make the visible set pinched; such a point is refused and
+        // the hull stays as it was.
+        let mut faces: BTreeMap<Vec<usize>, usize> = BTreeMap::new();
+        for (ridge, _) in &horizon {
+            for face in ridges_of(ridge) {
+                *faces.entry(face).or_insert(0) += 1;
+            }
+        }
+        if faces.values().any(|&c| c != 2) {
+            return Insertion::Refused;
         }
         for &f in &visible {
             self.facets[f].alive = false;

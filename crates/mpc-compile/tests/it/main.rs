@@ -4,6 +4,7 @@
 
 mod common;
 
+mod approximate_dp;
 mod approximation;
 mod check_table;
 mod checkpoints;

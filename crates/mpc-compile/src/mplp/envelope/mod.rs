@@ -25,6 +25,7 @@
 //! exact value functions of the intermediate stages have too many pieces.
 
 mod certify;
+mod laws;
 mod lp;
 mod set;
 
@@ -45,7 +46,7 @@ const LIFT_ON_FACET: f64 = 1e-11;
 /// gradient is below 1e9 (the others are the cone to the point above and the vertical facets
 /// over X̃'s boundary; a sample on that boundary, below the lifted boundary, makes vertical
 /// facets whose computed normal has a value component of round-off size).
-const LOWER_NORMAL: f64 = 1e-9;
+const LOWER_NORMAL: f64 = 1e-6;
 /// Each round inserts the worst points of the failing simplices whose excess is at least this
 /// fraction of the worst (as the two-parameter method does).
 const INSERT_FRACTION: f64 = 0.2;
@@ -188,12 +189,12 @@ pub struct Envelope {
 }
 
 /// A simplex's interpolation: barycentric coordinates as an affine map of z, and the value.
-struct Interpolation {
+pub(super) struct Interpolation {
     /// `λ(z) = L [z; 1]`: (nz + 1) rows of nz + 1 entries.
-    lambda: Vec<Vec<f64>>,
+    pub(super) lambda: Vec<Vec<f64>>,
     /// `J̃(z) = a'z + b` on the simplex.
-    value_a: Vec<f64>,
-    value_b: f64,
+    pub(super) value_a: Vec<f64>,
+    pub(super) value_b: f64,
 }
 
 impl Envelope {
@@ -283,15 +284,21 @@ impl Envelope {
         pieces
     }
 
-    /// The explicit solution on the simplices: each a region with the interpolated decision
-    /// as its law and the interpolated value as its value; X̃ as the feasible set.
-    pub fn solution(&self) -> MplpSolution {
+    /// The explicit solution on the simplices: each a region with its rows and a law
+    /// ([`laws`]: the interpolated decision, or a neighbour's law on a thin simplex); X̃ as
+    /// the feasible set.
+    pub fn solution(&self, p: &Mplp, options: &EnvelopeOptions) -> MplpSolution {
         let n = self.points[0].len();
-        let nv = self.decisions[0].len();
+        let interpolations: Vec<Option<Interpolation>> = self
+            .simplices
+            .iter()
+            .map(|s| self.interpolation(s))
+            .collect();
+        let chosen = laws::choose(self, &interpolations, p, options);
         let mut regions = Vec::with_capacity(self.simplices.len());
         let mut value_pieces = Vec::with_capacity(self.simplices.len());
-        for s in &self.simplices {
-            let Some(interp) = self.interpolation(s) else {
+        for (interp, law) in interpolations.iter().zip(chosen) {
+            let (Some(interp), Some(law)) = (interp, law) else {
                 continue;
             };
             // λ_i(z) ≥ 0 ⇔ −L_i[..n]·z ≤ L_i[n]; normalised rows.
@@ -301,24 +308,14 @@ impl Envelope {
                 a.push(row[..n].iter().map(|v| -v / norm).collect::<Vec<f64>>());
                 b.push(row[n] / norm);
             }
-            let mut gain = vec![vec![0.0; n]; nv];
-            let mut offset = vec![0.0; nv];
-            for (row, &i) in interp.lambda.iter().zip(s) {
-                for (q, vq) in self.decisions[i].iter().enumerate() {
-                    for (g, l) in gain[q].iter_mut().zip(&row[..n]) {
-                        *g += vq * l;
-                    }
-                    offset[q] += vq * row[n];
-                }
-            }
-            value_pieces.push((interp.value_a.clone(), interp.value_b));
+            value_pieces.push((law.value_a.clone(), law.value_b));
             regions.push(CriticalRegion {
                 a,
                 b,
-                gain,
-                offset,
-                value_a: interp.value_a,
-                value_b: interp.value_b,
+                gain: law.gain,
+                offset: law.offset,
+                value_a: law.value_a,
+                value_b: law.value_b,
                 basis: Vec::new(),
             });
         }

@@ -118,9 +118,9 @@ pub(super) fn inner_set(
                 closed.insert(f);
                 continue;
             }
-            if let Insertion::Inside = hull.insert(x) {
-                // Beyond the facet by more than the growth threshold, yet inside the hull:
-                // only round-off of a nearly flat facet does this.
+            if !matches!(hull.insert(x), Insertion::Added { .. }) {
+                // Beyond the facet by more than the growth threshold, yet not added: only
+                // round-off of nearly flat facets does this.
                 closed.insert(f);
             }
         }

@@ -117,8 +117,9 @@ fn the_inner_set_is_the_feasible_set() {
 fn the_interpolated_laws_are_feasible_and_within_the_bound() {
     let n = 3;
     let (p, exact) = separable(n, 1.5);
-    let env = envelope(&p, None, &options(5e-3, 1e-2)).unwrap();
-    let sol = env.solution();
+    let o = options(5e-3, 1e-2);
+    let env = envelope(&p, None, &o).unwrap();
+    let sol = env.solution(&p, &o);
     assert_eq!(sol.regions.len(), env.report.simplices);
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let mut hits = 0;

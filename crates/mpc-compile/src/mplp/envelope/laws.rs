@@ -1,0 +1,182 @@
+//! The law of each first-stage region: the interpolation of its vertices' decisions, except on
+//! a thin simplex, which takes a neighbour's law when that law is feasible at its vertices and
+//! within the tolerance on it.
+//!
+//! Why: on a simplex of width w the barycentric coordinates change by 1/w per unit of ẑ, so the
+//! interpolated law's gain is of order |v_i − v_j| / w. Inside the simplex it is exact, but the
+//! runtime applies it wherever ẑ is within its membership tolerance of the rows, and the
+//! certificate reads the vertices back from the rows: both amplify round-off by 1/w. A fat
+//! neighbour's law, extended over the thin simplex, changes by its own small gain only.
+
+use super::{lp::excess, Envelope, EnvelopeOptions, Interpolation};
+use crate::dense::dot;
+use crate::mplp::Mplp;
+
+/// A simplex is thin when its smallest height is below this fraction of its longest edge.
+const THIN: f64 = 1e-3;
+/// A simplex is flat when its smallest height is below this fraction of its longest edge: its
+/// vertices are coplanar up to round-off, its rows nearly parallel, and it holds no point
+/// farther than that from its neighbours, which the runtime's membership tolerance covers.
+/// It gets no region.
+const FLAT: f64 = 1e-9;
+/// A neighbour's law holds at a vertex when no row (scaled by its largest coefficient, at
+/// least 1) is violated by more than this: the LP's own primal accuracy.
+const LAW_FEASIBLE: f64 = 1e-9;
+
+/// An affine law with its value function.
+#[derive(Clone, Debug)]
+pub(super) struct Law {
+    pub gain: Vec<Vec<f64>>,
+    pub offset: Vec<f64>,
+    pub value_a: Vec<f64>,
+    pub value_b: f64,
+}
+
+impl Law {
+    fn decision(&self, z: &[f64]) -> Vec<f64> {
+        self.gain
+            .iter()
+            .zip(&self.offset)
+            .map(|(g, o)| dot(g, z) + o)
+            .collect()
+    }
+}
+
+/// The interpolated law of simplex `s`.
+fn interpolated(env: &Envelope, s: &[usize], interp: &Interpolation) -> Law {
+    let n = env.points[0].len();
+    let nv = env.decisions[0].len();
+    let mut gain = vec![vec![0.0; n]; nv];
+    let mut offset = vec![0.0; nv];
+    for (row, &i) in interp.lambda.iter().zip(s) {
+        for (q, vq) in env.decisions[i].iter().enumerate() {
+            for (g, l) in gain[q].iter_mut().zip(&row[..n]) {
+                *g += vq * l;
+            }
+            offset[q] += vq * row[n];
+        }
+    }
+    Law {
+        gain,
+        offset,
+        value_a: interp.value_a.clone(),
+        value_b: interp.value_b,
+    }
+}
+
+/// Smallest height over longest edge of the simplex with barycentric rows `lambda`: the
+/// height opposite vertex k is 1/‖∇λ_k‖.
+fn thinness(env: &Envelope, s: &[usize], interp: &Interpolation) -> f64 {
+    let n = env.points[0].len();
+    let height = interp
+        .lambda
+        .iter()
+        .map(|row| 1.0 / dot(&row[..n], &row[..n]).sqrt())
+        .fold(f64::INFINITY, f64::min);
+    let mut edge = 0.0f64;
+    for (k, &i) in s.iter().enumerate() {
+        for &j in &s[k + 1..] {
+            let d: f64 = env.points[i]
+                .iter()
+                .zip(&env.points[j])
+                .map(|(a, b)| (a - b).powi(2))
+                .sum();
+            edge = edge.max(d.sqrt());
+        }
+    }
+    height / edge
+}
+
+/// Whether `law` is feasible at every vertex of `s` and its cost within the tolerance on `s`
+/// (the excess LP over the vertices with the law's values: the law is affine, so its cost is
+/// the interpolation of those values).
+fn holds(env: &Envelope, s: &[usize], law: &Law, p: &Mplp, options: &EnvelopeOptions) -> bool {
+    let mut values = Vec::with_capacity(s.len());
+    for &i in s {
+        let z = &env.points[i];
+        let v = law.decision(z);
+        let feasible = p.g.iter().zip(&p.w).zip(&p.s).all(|((g, w), sr)| {
+            let scale = 1.0f64.max(g.iter().chain(sr).fold(0.0f64, |a, b| a.max(b.abs())));
+            (dot(g, &v) - w - dot(sr, z)) / scale <= LAW_FEASIBLE
+        });
+        if !feasible {
+            return false;
+        }
+        values.push(dot(&p.c, &v));
+    }
+    let z: Vec<Vec<f64>> = s.iter().map(|&i| env.points[i].clone()).collect();
+    matches!(
+        excess(p, &z, &values, options.tolerance_abs, options.tolerance_rel),
+        Ok(Some((e, _))) if e <= 0.0
+    )
+}
+
+/// The law of every simplex (None for a degenerate or flat one): interpolated, or on a thin simplex
+/// the first neighbour's (across its facets in order) that is not thin and holds there.
+pub(super) fn choose(
+    env: &Envelope,
+    interpolations: &[Option<Interpolation>],
+    p: &Mplp,
+    options: &EnvelopeOptions,
+) -> Vec<Option<Law>> {
+    use rayon::prelude::*;
+    let mut by_facet: std::collections::BTreeMap<Vec<usize>, Vec<usize>> = Default::default();
+    for (k, s) in env.simplices.iter().enumerate() {
+        for skip in 0..s.len() {
+            let facet: Vec<usize> = s
+                .iter()
+                .enumerate()
+                .filter(|&(q, _)| q != skip)
+                .map(|(_, &v)| v)
+                .collect();
+            by_facet.entry(facet).or_default().push(k);
+        }
+    }
+    let thin: Vec<bool> = env
+        .simplices
+        .iter()
+        .zip(interpolations)
+        .map(|(s, i)| i.as_ref().is_some_and(|i| thinness(env, s, i) < THIN))
+        .collect();
+    let own: Vec<Option<Law>> = env
+        .simplices
+        .iter()
+        .zip(interpolations)
+        .map(|(s, i)| i.as_ref().map(|i| interpolated(env, s, i)))
+        .collect();
+    (0..env.simplices.len())
+        .into_par_iter()
+        .map(|k| {
+            let mine = own[k].clone()?;
+            let s = &env.simplices[k];
+            if interpolations[k]
+                .as_ref()
+                .is_some_and(|i| thinness(env, s, i) < FLAT)
+            {
+                return None;
+            }
+            if !thin[k] {
+                return Some(mine);
+            }
+            for skip in 0..s.len() {
+                let facet: Vec<usize> = s
+                    .iter()
+                    .enumerate()
+                    .filter(|&(q, _)| q != skip)
+                    .map(|(_, &v)| v)
+                    .collect();
+                for &other in &by_facet[&facet] {
+                    if other == k || thin[other] {
+                        continue;
+                    }
+                    if let Some(law) = &own[other] {
+                        if holds(env, s, law, p, options) {
+                            return Some(law.clone());
+                        }
+                    }
+                }
+            }
+            Some(mine)
+        })
+        .collect()
+}
