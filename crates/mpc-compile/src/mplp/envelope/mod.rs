@@ -50,6 +50,9 @@ const LOWER_NORMAL: f64 = 1e-6;
 /// Each round inserts the worst points of the failing simplices whose excess is at least this
 /// fraction of the worst (as the two-parameter method does).
 const INSERT_FRACTION: f64 = 0.2;
+/// Affine pieces of J̃ whose coefficients round to the same multiple of this are one piece
+/// (the interpolants of one affine part of J agree to round-off, ~1e-12 on the problems here).
+const PIECE_GRID: f64 = 1e-9;
 /// Samples closer than this (relative to X̃'s diameter) are one sample.
 const MIN_SPACING: f64 = 1e-9;
 /// Pivot floor of the interpolation systems (relative to the simplex's scale): below it the
@@ -266,17 +269,25 @@ impl Envelope {
 
     /// J̃'s affine pieces `(a, b)`, one per simplex, exact duplicates once.
     pub fn value_pieces(&self) -> Vec<(Vec<f64>, f64)> {
+        // Where J is affine the envelope cuts it into many simplices with one affine function
+        // up to round-off: their pieces are one, with the largest constant (so J̃ stays an
+        // upper bound; the rise over the samples is measured after this, in the bound).
+        let mut by_gradient: std::collections::BTreeMap<Vec<i64>, usize> = Default::default();
         let mut pieces: Vec<(Vec<f64>, f64)> = Vec::new();
-        let mut seen = std::collections::BTreeSet::new();
         for s in &self.simplices {
-            if let Some(i) = self.interpolation(s) {
-                let key: Vec<u64> = i
-                    .value_a
-                    .iter()
-                    .chain([&i.value_b])
-                    .map(|v| (v + 0.0).to_bits())
-                    .collect();
-                if seen.insert(key) {
+            let Some(i) = self.interpolation(s) else {
+                continue;
+            };
+            let key: Vec<i64> = i
+                .value_a
+                .iter()
+                .chain([&i.value_b])
+                .map(|v| (v / PIECE_GRID).round() as i64)
+                .collect();
+            match by_gradient.get(&key) {
+                Some(&k) => pieces[k].1 = pieces[k].1.max(i.value_b),
+                None => {
+                    by_gradient.insert(key, pieces.len());
                     pieces.push((i.value_a, i.value_b));
                 }
             }
