@@ -189,12 +189,13 @@ pub enum SimulationError {
     #[error("{0}")]
     Options(String),
     /// θ at a step is unusable (index of the step).
-    #[error("θ at step {step}: {message}")]
+    #[error("θ at step {step}: {error}")]
     Theta {
         /// Step k.
         step: usize,
         /// What is wrong.
-        message: String,
+        #[source]
+        error: ThetaError,
     },
     /// The runtime failed for a reason other than `Outside` (a bug or a damaged table).
     #[error("evaluation failed at step {step}: {error}")]
@@ -205,19 +206,71 @@ pub enum SimulationError {
         error: EvalError,
     },
     /// Projecting a fallback input onto U failed.
-    #[error("step {step}: {message}")]
+    #[error("step {step}: {error}")]
     Projection {
         /// Step k.
         step: usize,
         /// What failed.
-        message: String,
+        #[source]
+        error: ProjectionError,
     },
+}
+
+/// Why [`project_onto_input_set`] gave no point.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ProjectionError {
+    /// The LP of the nearest point of a non-box U did not end optimal.
+    #[error("projecting the fallback input onto the input set failed ({outcome:?})")]
+    Lp {
+        /// What the LP gave.
+        outcome: LpOutcome,
+    },
+}
+
+/// Why [`check_theta`] refuses a θ.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ThetaError {
+    /// Not nθ values.
+    #[error("{found} values, the table has nθ = {ntheta}: give {ntheta} numbers")]
+    Length {
+        /// How many were given.
+        found: usize,
+        /// The table's nθ.
+        ntheta: usize,
+    },
+    /// A NaN or an infinity.
+    #[error("not a finite number")]
+    NotFinite,
+    /// A negative component or a sum other than 1, beyond the runtime's [`THETA_TOL`].
+    #[error(
+        "off the unit simplex (smallest component {min}, sum {sum}): give {ntheta} numbers >= 0 that sum to 1 (tolerance {tol:e})",
+        tol = THETA_TOL
+    )]
+    OffSimplex {
+        /// The smallest component.
+        min: f64,
+        /// The sum of the components.
+        sum: f64,
+        /// The table's nθ.
+        ntheta: usize,
+    },
+    /// On the simplex but in none of the table's scheduling pieces.
+    #[error(
+        "off the table's scheduling set (distance {distance:e} from the nearest piece): give θ in one of the pieces (`mpc-compile inspect` lists them)"
+    )]
+    OffSchedulingSet {
+        /// The distance to the nearest piece.
+        distance: f64,
+    },
+    /// The runtime refused θ for another reason.
+    #[error(transparent)]
+    Runtime(EvalError),
 }
 
 /// `u` projected onto the input set U of `problem`: for a box U (every row ±e_i) each entry
 /// clamped to its bounds (the Euclidean projection); otherwise the point of U nearest to `u`
 /// in the ∞-norm (one LP). A `u` in U is returned unchanged.
-pub fn project_onto_input_set(problem: &Problem, u: &[f64]) -> Result<Vec<f64>, String> {
+pub fn project_onto_input_set(problem: &Problem, u: &[f64]) -> Result<Vec<f64>, ProjectionError> {
     let set = &problem.input_set;
     if violation(&set.a, &set.b, u) == 0.0 {
         return Ok(u.to_vec());
@@ -265,9 +318,7 @@ pub fn project_onto_input_set(problem: &Problem, u: &[f64]) -> Result<Vec<f64>, 
             x.truncate(nu);
             Ok(x)
         }
-        other => Err(format!(
-            "projecting the fallback input onto the input set failed ({other:?})"
-        )),
+        outcome => Err(ProjectionError::Lp { outcome }),
     }
 }
 
@@ -299,8 +350,9 @@ fn as_box(vertices: &[Vec<f64>]) -> Option<(Vec<f64>, Vec<f64>)> {
 }
 
 /// How far `v` is outside V, by the LP `min ‖v − Σ λ_j w_j‖∞` over the simplex of weights
-/// λ (0 when v is a convex combination of the vertices w_j).
-fn distance_to_hull(vertices: &[Vec<f64>], v: &[f64]) -> Result<f64, String> {
+/// λ (0 when v is a convex combination of the vertices w_j); the LP's outcome when it is not
+/// optimal.
+fn distance_to_hull(vertices: &[Vec<f64>], v: &[f64]) -> Result<f64, LpOutcome> {
     let (m, nv) = (vertices.len(), v.len());
     // variables (λ_1 … λ_m, t): min t s.t. ±(Σ λ_j w_j − v) ≤ t, λ ≥ 0, Σ λ = 1.
     let mut c = vec![0.0; m + 1];
@@ -324,7 +376,7 @@ fn distance_to_hull(vertices: &[Vec<f64>], v: &[f64]) -> Result<f64, String> {
     eq[m] = 0.0;
     match solve_lp(&c, &a_ub, &b_ub, &[eq], &[1.0]) {
         LpOutcome::Optimal { value, .. } => Ok(value.max(0.0)),
-        other => Err(format!("{other:?}")),
+        other => Err(other),
     }
 }
 
@@ -354,36 +406,34 @@ fn theta_sequence(
         }
     };
     for (k, theta) in seq.iter().enumerate() {
-        check_theta(table, theta).map_err(|message| SimulationError::Theta { step: k, message })?;
+        check_theta(table, theta).map_err(|error| SimulationError::Theta { step: k, error })?;
     }
     Ok(seq)
 }
 
-/// Why `theta` cannot be evaluated by `table`, in words (`Ok` when it can).
-pub fn check_theta(table: &Table<'_>, theta: &[f64]) -> Result<(), String> {
-    let nt = table.dims().ntheta;
-    if theta.len() != nt {
-        return Err(format!(
-            "{} values, the table has nθ = {nt}: give {nt} numbers",
-            theta.len()
-        ));
+/// Why `theta` cannot be evaluated by `table` (`Ok` when it can).
+pub fn check_theta(table: &Table<'_>, theta: &[f64]) -> Result<(), ThetaError> {
+    let ntheta = table.dims().ntheta;
+    if theta.len() != ntheta {
+        return Err(ThetaError::Length {
+            found: theta.len(),
+            ntheta,
+        });
     }
     if theta.iter().any(|t| !t.is_finite()) {
-        return Err("not a finite number".into());
+        return Err(ThetaError::NotFinite);
     }
     let min = theta.iter().copied().fold(f64::INFINITY, f64::min);
     let sum: f64 = theta.iter().sum();
     if min < -THETA_TOL || (sum - 1.0).abs() > THETA_TOL {
-        return Err(format!(
-            "off the unit simplex (smallest component {min}, sum {sum}): give {nt} numbers >= 0 that sum to 1 (tolerance {THETA_TOL:e})"
-        ));
+        return Err(ThetaError::OffSimplex { min, sum, ntheta });
     }
     match table.locate_piece(theta) {
         Ok(_) => Ok(()),
-        Err(EvalError::ThetaOffSchedulingSet { distance }) => Err(format!(
-            "off the table's scheduling set (distance {distance:e} from the nearest piece): give θ in one of the pieces (`mpc-compile inspect` lists them)"
-        )),
-        Err(e) => Err(e.to_string()),
+        Err(EvalError::ThetaOffSchedulingSet { distance }) => {
+            Err(ThetaError::OffSchedulingSet { distance })
+        }
+        Err(e) => Err(ThetaError::Runtime(e)),
     }
 }
 
@@ -438,7 +488,7 @@ fn check_options(
                 return bad("the disturbance contains NaN or infinity".into());
             }
             let dist = distance_to_hull(&problem.disturbance_vertices, v).map_err(|e| {
-                SimulationError::Options(format!("checking the disturbance against V: {e}"))
+                SimulationError::Options(format!("checking the disturbance against V: {e:?}"))
             })?;
             if dist > VERIFY_VIOLATION {
                 return bad(format!(
@@ -537,7 +587,7 @@ pub fn simulate(
         };
         if fallback {
             u = project_onto_input_set(problem, &u)
-                .map_err(|message| SimulationError::Projection { step: k, message })?;
+                .map_err(|error| SimulationError::Projection { step: k, error })?;
         }
         let v = disturbance(problem, opts, &mut rng, &v_box, &z, &u, theta);
         let stage_cost = norm_of(problem.norm, &problem.q, &z, &problem.z_ref)

@@ -202,10 +202,10 @@ fn outcome(
             let projected = match (e.fallback, spec) {
                 (true, Some(p)) => match project_onto_input_set(p, &u) {
                     Ok(w) => Some(w),
-                    Err(message) => {
+                    Err(error) => {
                         let message = match line {
-                            Some(n) => format!("line {n}: {message}"),
-                            None => message,
+                            Some(n) => format!("line {n}: {error}"),
+                            None => error.to_string(),
                         };
                         return Outcome::Error { line, message };
                     }

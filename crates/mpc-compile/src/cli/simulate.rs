@@ -386,13 +386,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             anyhow!("--disturbance: {m}")
         }
         SimulationError::Options(m) => anyhow!("{m}"),
-        SimulationError::Theta { step, message } => match file_lines.get(step) {
+        SimulationError::Theta { step, error } => match file_lines.get(step) {
             Some(line) => anyhow!(
-                "{}:{line}: θ {message}",
+                "{}:{line}: θ {error}",
                 args.theta_file.as_deref().unwrap_or(Path::new("")).display()
             ),
             None => anyhow!(
-                "θ drawn at step {step}: {message} (with [scheduling] pieces use --theta-random pieces)"
+                "θ drawn at step {step}: {error} (with [scheduling] pieces use --theta-random pieces)"
             ),
         },
         other => anyhow!("{}: {other}", args.table.display()),
