@@ -211,6 +211,12 @@ enum Failure {
     Weight(String),
 }
 
+impl Failure {
+    fn set(e: ci::ControlInvariantError) -> Self {
+        Failure::Set(e.to_string())
+    }
+}
+
 /// Relative tolerance within which a computed set counts as symmetric about z_ref (its rows
 /// come from LP solutions); the symmetrised set is what the invariance check then checks.
 const SYMMETRY: f64 = 1e-6;
@@ -231,7 +237,7 @@ fn control_invariant(
     let z_ref = &problem.z_ref;
     let mut pre = |s: &HPolytope| one_step.pre(s).map_err(|e| e.to_string());
     let mut found =
-        ci::control_invariant_set(&state, z_ref, &mut pre, opts).map_err(Failure::Set)?;
+        ci::control_invariant_set(&state, z_ref, &mut pre, opts).map_err(Failure::set)?;
     let p0 = if weight {
         let p0 = ci::symmetric_rows(&found.set, z_ref, SYMMETRY).ok_or_else(|| {
             Failure::Weight(
@@ -254,13 +260,13 @@ fn control_invariant(
     let mut cost =
         |z: &[f64], t: &HPolytope| one_step.stage_cost_at(z, t).map_err(|e| e.to_string());
     let vertices_checked =
-        ci::check_invariant(&found.set, &state, &vertices, &mut cost).map_err(Failure::Set)?;
+        ci::check_invariant(&found.set, &state, &vertices, &mut cost).map_err(Failure::set)?;
     let weight = p0
         .map(|p0| ci::gauge_weight(&p0, z_ref, &vertices, found.margin, &mut cost))
         .transpose()
-        .map_err(Failure::Weight)?;
+        .map_err(|e| Failure::Weight(e.to_string()))?;
     let outer =
-        ci::outer_estimate(&state, z_ref, &mut pre, opts.max_iterations).map_err(Failure::Set)?;
+        ci::outer_estimate(&state, z_ref, &mut pre, opts.max_iterations).map_err(Failure::set)?;
     let (lo, hi) = state
         .bounding_box()
         .ok_or_else(|| Failure::Set("the bounding box of the state set failed".into()))?;

@@ -54,10 +54,10 @@ fn support(set: &HPolytope, p: &[f64]) -> Result<f64, TerminalError> {
 /// Half-widths of the start box: the distance from z_ref to the bounds of Z's bounding box
 /// (the smaller side; the whole half-width when z_ref lies on a bound), so that the polytope
 /// has the units of the state set.
-pub fn start_box(state: &HPolytope, z_ref: &[f64]) -> Result<Vec<f64>, String> {
+pub fn start_box(state: &HPolytope, z_ref: &[f64]) -> Result<Vec<f64>, TerminalError> {
     let (lo, hi) = state
         .bounding_box()
-        .ok_or("the bounding box of the state set could not be computed")?;
+        .ok_or(TerminalError::StateBoundingBox)?;
     Ok((0..lo.len())
         .map(|i| {
             let s = (z_ref[i] - lo[i]).min(hi[i] - z_ref[i]);

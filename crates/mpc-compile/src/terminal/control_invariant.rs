@@ -40,6 +40,65 @@ pub const MAX_MARGIN: f64 = 1.0 - 1e-6;
 /// `Pre(S) ∩ Z` (`None` when it is empty), or why it could not be computed (an LP failed).
 pub type PreSet<'a> = dyn FnMut(&HPolytope) -> Result<Option<HPolytope>, String> + 'a;
 
+/// Why the control-invariant step gave no set, no outer estimate, no weight or a failed check.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControlInvariantError {
+    /// A field of [`ControlInvariantOptions`] is out of range.
+    #[error(transparent)]
+    Options(#[from] OptionsError),
+    /// The pre-set or stage-cost operator failed (its message).
+    #[error("{0}")]
+    Operator(String),
+    /// No contraction factor converged; why each failed, in the order tried.
+    #[error(
+        "no robust control-invariant set containing z_ref was found inside the state set: {}; \
+         the disturbance or the input bounds may admit none (check [state], [input], \
+         [disturbance] and z_ref), or raise max_iterations / max_rows",
+        .tried.join("; ")
+    )]
+    NotFound {
+        /// One line per λ tried.
+        tried: Vec<String>,
+    },
+    /// The outer iterate `K_step(Z)` is empty.
+    #[error("the {step}-step robust feasible set K_{step}(Z) is empty")]
+    OuterEmpty {
+        /// Its k.
+        step: usize,
+    },
+    /// A vertex of T has no decision with successors in μ T up to the largest μ tried.
+    #[error(
+        "the vertex {vertex:?} of the terminal set has no decision keeping its successors in μ T for \
+         μ up to {margin:.6}: the set is not contractive enough for a gauge weight; give P as a matrix"
+    )]
+    NoGaugeWeight {
+        /// The vertex.
+        vertex: Vec<f64>,
+        /// The largest μ tried.
+        margin: f64,
+    },
+    /// A support LP over T failed.
+    #[error("a support LP over the terminal set failed")]
+    SupportLp,
+    /// T reaches beyond a row of Z.
+    #[error("the terminal set leaves the state set: a row h z <= {bound} of Z reaches {support}")]
+    LeavesStateSet {
+        /// The row's right-hand side.
+        bound: f64,
+        /// max over T of the row.
+        support: f64,
+    },
+    /// A vertex of T has no decision keeping every successor in T.
+    #[error(
+        "the terminal set is not control invariant: from its vertex {vertex:?} no decision of \
+         the stage LP keeps every successor in it"
+    )]
+    NotInvariant {
+        /// The vertex.
+        vertex: Vec<f64>,
+    },
+}
+
 /// Budgets and the contraction factor of the iteration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControlInvariantOptions {
@@ -198,8 +257,8 @@ pub fn control_invariant_set(
     z_ref: &[f64],
     pre: &mut PreSet<'_>,
     opts: &ControlInvariantOptions,
-) -> Result<ControlInvariantSet, String> {
-    opts.validate().map_err(|e| e.to_string())?;
+) -> Result<ControlInvariantSet, ControlInvariantError> {
+    opts.validate()?;
     let lambdas: Vec<f64> = match opts.contraction {
         Some(l) => vec![l],
         None => AUTO_CONTRACTIONS.to_vec(),
@@ -218,17 +277,13 @@ pub fn control_invariant_set(
                     inradius,
                 });
             }
-            Err(Failure::Operator(m)) => return Err(m),
+            Err(Failure::Operator(m)) => return Err(ControlInvariantError::Operator(m)),
             Err(f) => rejected.push((lambda, f.describe(lambda, opts))),
         }
     }
-    let tried: Vec<&str> = rejected.iter().map(|(_, m)| m.as_str()).collect();
-    Err(format!(
-        "no robust control-invariant set containing z_ref was found inside the state set: {}; \
-         the disturbance or the input bounds may admit none (check [state], [input], \
-         [disturbance] and z_ref), or raise max_iterations / max_rows",
-        tried.join("; ")
-    ))
+    Err(ControlInvariantError::NotFound {
+        tried: rejected.into_iter().map(|(_, m)| m).collect(),
+    })
 }
 
 /// The outer iterates K_k(Z) = Pre^k(Z) (λ = 1) until two agree within the round-off of
@@ -239,13 +294,11 @@ pub fn outer_estimate(
     z_ref: &[f64],
     pre: &mut PreSet<'_>,
     max_iterations: usize,
-) -> Result<(HPolytope, usize), String> {
+) -> Result<(HPolytope, usize), ControlInvariantError> {
     let mut current = state.normalized().remove_redundant(REGION_REDUNDANCY);
     for step in 1..=max_iterations {
-        let Some(next) = pre(&current)? else {
-            return Err(format!(
-                "the {step}-step robust feasible set K_{step}(Z) is empty"
-            ));
+        let Some(next) = pre(&current).map_err(ControlInvariantError::Operator)? else {
+            return Err(ControlInvariantError::OuterEmpty { step });
         };
         let next = next.normalized().remove_redundant(REGION_REDUNDANCY);
         let done = containment_margin(&current, &next, z_ref)
@@ -387,7 +440,7 @@ pub fn gauge_weight(
     vertices: &[Vec<f64>],
     margin: f64,
     cost: &mut StageCost<'_>,
-) -> Result<GaugeWeight, String> {
+) -> Result<GaugeWeight, ControlInvariantError> {
     let set = pairs_set(p0, z_ref);
     let mut last_failed = None;
     for step in MARGIN_STEPS {
@@ -396,7 +449,7 @@ pub fn gauge_weight(
         let mut c = 0.0f64;
         let mut feasible = true;
         for v in vertices {
-            match cost(v, &target)? {
+            match cost(v, &target).map_err(ControlInvariantError::Operator)? {
                 Some(l) => c = c.max(l),
                 None => {
                     feasible = false;
@@ -417,12 +470,10 @@ pub fn gauge_weight(
             });
         }
     }
-    Err(format!(
-        "the vertex {:?} of the terminal set has no decision keeping its successors in μ T for \
-         μ up to {:.6}: the set is not contractive enough for a gauge weight; give P as a matrix",
-        last_failed.unwrap_or_default(),
-        margin + MARGIN_STEPS[MARGIN_STEPS.len() - 1] * (1.0 - margin)
-    ))
+    Err(ControlInvariantError::NoGaugeWeight {
+        vertex: last_failed.unwrap_or_default(),
+        margin: margin + MARGIN_STEPS[MARGIN_STEPS.len() - 1] * (1.0 - margin),
+    })
 }
 
 /// The check after the computation: T ⊆ Z (a support LP per row of Z) and T ⊆ Pre(T) (the
@@ -433,23 +484,19 @@ pub fn check_invariant(
     state: &HPolytope,
     vertices: &[Vec<f64>],
     cost: &mut StageCost<'_>,
-) -> Result<usize, String> {
-    for (h, g) in state.a.iter().zip(&state.b) {
-        let sup = set
-            .support(h)
-            .ok_or("a support LP over the terminal set failed")?;
-        if sup > g + TERMINAL_ROW_IMPLIED * (1.0 + g.abs()) {
-            return Err(format!(
-                "the terminal set leaves the state set: a row h z <= {g} of Z reaches {sup}"
-            ));
+) -> Result<usize, ControlInvariantError> {
+    for (h, &bound) in state.a.iter().zip(&state.b) {
+        let support = set.support(h).ok_or(ControlInvariantError::SupportLp)?;
+        if support > bound + TERMINAL_ROW_IMPLIED * (1.0 + bound.abs()) {
+            return Err(ControlInvariantError::LeavesStateSet { bound, support });
         }
     }
     for v in vertices {
-        if cost(v, set)?.is_none() {
-            return Err(format!(
-                "the terminal set is not control invariant: from its vertex {v:?} no decision of \
-                 the stage LP keeps every successor in it"
-            ));
+        if cost(v, set)
+            .map_err(ControlInvariantError::Operator)?
+            .is_none()
+        {
+            return Err(ControlInvariantError::NotInvariant { vertex: v.clone() });
         }
     }
     Ok(vertices.len())
@@ -529,6 +576,7 @@ mod tests {
         let z = HPolytope::from_box(&[-10.0], &[10.0]);
         let mut pre = scalar_pre(2.0, 1.5);
         let err = control_invariant_set(&z, &[0.0], &mut pre, &Default::default()).unwrap_err();
+        let err = err.to_string();
         assert!(err.contains("no longer contains z_ref"), "{err}");
     }
 
@@ -541,7 +589,9 @@ mod tests {
             max_iterations: 2,
             ..Default::default()
         };
-        let err = control_invariant_set(&z, &[0.0], &mut pre, &opts).unwrap_err();
+        let err = control_invariant_set(&z, &[0.0], &mut pre, &opts)
+            .unwrap_err()
+            .to_string();
         assert!(
             err.contains("max_iterations = 2") && err.contains("2 rows"),
             "{err}"

@@ -16,6 +16,32 @@ use crate::tolerances::TERMINAL_RICCATI_CONVERGED;
 /// Largest number of Riccati iterations.
 pub const MAX_RICCATI_ITERATIONS: usize = 100_000;
 
+/// Why [`lqr`] or [`spectral_radius`] gave no answer.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GainError {
+    /// `R + BᵀXB` has no inverse.
+    #[error("R + BᵀXB is singular (give R full column rank)")]
+    Singular,
+    /// The Riccati iterate left the finite numbers below `bound`.
+    #[error("the Riccati iterate grew past {bound:.1e}: the average system is not stabilisable")]
+    Diverged {
+        /// The largest entry allowed.
+        bound: f64,
+    },
+    /// No convergence within `iterations`.
+    #[error(
+        "the Riccati iteration did not converge in {iterations} iterations: the average system \
+         is not stabilisable (or an unstable mode is not weighted by Q)"
+    )]
+    NotConverged {
+        /// The iterations made ([`MAX_RICCATI_ITERATIONS`]).
+        iterations: usize,
+    },
+    /// faer's eigenvalue computation failed.
+    #[error("eigenvalue computation failed: {0:?}")]
+    Eigenvalues(faer::linalg::evd::EvdError),
+}
+
 /// The local gain and its check.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LocalGain {
@@ -55,7 +81,7 @@ pub fn lqr(
     b: &FMat<f64>,
     q: &FMat<f64>,
     r: &FMat<f64>,
-) -> Result<FMat<f64>, String> {
+) -> Result<FMat<f64>, GainError> {
     let mut x = q.clone();
     for _ in 0..MAX_RICCATI_ITERATIONS {
         let bt_x = b.transpose() * &x;
@@ -67,10 +93,7 @@ pub fn lqr(
         let next = q + k.transpose() * r * &k + acl.transpose() * &x * &acl;
         let scale = max_abs(&next);
         if !scale.is_finite() || scale > 1e100 {
-            return Err(format!(
-                "the Riccati iterate grew past {:.1e}: the average system is not stabilisable",
-                1e100
-            ));
+            return Err(GainError::Diverged { bound: 1e100 });
         }
         let change = max_abs(&(&next - &x));
         x = next;
@@ -79,23 +102,22 @@ pub fn lqr(
             let s = r + &bt_x * b;
             let k = -(s.partial_piv_lu().inverse() * (&bt_x * a));
             if (0..k.nrows()).any(|i| (0..k.ncols()).any(|j| !k[(i, j)].is_finite())) {
-                return Err("R + BᵀXB is singular (give R full column rank)".into());
+                return Err(GainError::Singular);
             }
             return Ok(k);
         }
     }
-    Err(format!(
-        "the Riccati iteration did not converge in {MAX_RICCATI_ITERATIONS} iterations: the \
-         average system is not stabilisable (or an unstable mode is not weighted by Q)"
-    ))
+    Err(GainError::NotConverged {
+        iterations: MAX_RICCATI_ITERATIONS,
+    })
 }
 
 /// Largest modulus of the eigenvalues of `m`.
-pub fn spectral_radius(m: &Mat) -> Result<f64, String> {
+pub fn spectral_radius(m: &Mat) -> Result<f64, GainError> {
     let n = m.len();
     let ev = to_faer(m, n, n)
         .eigenvalues()
-        .map_err(|e| format!("eigenvalue computation failed: {e:?}"))?;
+        .map_err(GainError::Eigenvalues)?;
     Ok(ev.iter().fold(0.0f64, |acc, z| acc.max(z.norm())))
 }
 
@@ -109,18 +131,14 @@ pub fn local_gain(sys: &VertexSystems<'_>) -> Result<LocalGain, TerminalError> {
     let rm = to_faer(sys.r, sys.r.len(), nu);
     let q = qm.transpose() * &qm;
     let r = rm.transpose() * &rm;
-    let k = lqr(&a, &b, &q, &r).map_err(|m| {
-        TerminalError::Gain(format!(
-            "no local gain: LQR of the average system with QᵀQ, RᵀR: {m}"
-        ))
-    })?;
+    let k = lqr(&a, &b, &q, &r).map_err(TerminalError::Lqr)?;
     let k: Mat = (0..nu)
         .map(|i| (0..nz).map(|j| k[(i, j)]).collect())
         .collect();
     let closed = super::closed_loops(sys, &k);
     let mut radius = 0.0f64;
     for (acl, &j) in closed.iter().zip(&sys.index) {
-        let rho = spectral_radius(acl).map_err(TerminalError::Gain)?;
+        let rho = spectral_radius(acl).map_err(TerminalError::SpectralRadius)?;
         if rho >= 1.0 || !rho.is_finite() {
             return Err(TerminalError::Gain(format!(
                 "the LQR gain K = {k:?} of the average system does not stabilise vertex \
@@ -162,12 +180,12 @@ mod tests {
     #[test]
     fn unstabilisable_system_is_refused() {
         let err = lqr(&m(&[&[2.0]]), &m(&[&[0.0]]), &m(&[&[1.0]]), &m(&[&[1.0]])).unwrap_err();
-        assert!(err.contains("not stabilisable"), "{err}");
+        assert!(err.to_string().contains("not stabilisable"), "{err}");
         // Two states, the second unstable and unreachable.
         let a = m(&[&[0.5, 0.0], &[0.0, 1.5]]);
         let b = m(&[&[1.0], &[0.0]]);
         let err = lqr(&a, &b, &m(&[&[1.0, 0.0], &[0.0, 1.0]]), &m(&[&[1.0]])).unwrap_err();
-        assert!(err.contains("not stabilisable"), "{err}");
+        assert!(err.to_string().contains("not stabilisable"), "{err}");
     }
 
     #[test]

@@ -140,6 +140,15 @@ pub enum TerminalError {
     /// Step 1 failed.
     #[error("{0}")]
     Gain(String),
+    /// Step 1: the LQR of the average system failed.
+    #[error("no local gain: LQR of the average system with QᵀQ, RᵀR: {0}")]
+    Lqr(#[source] gain::GainError),
+    /// Step 1: the spectral radius of a closed loop could not be computed.
+    #[error("{0}")]
+    SpectralRadius(#[source] gain::GainError),
+    /// Step 2: the bounding box of the state set (the start box's scale) failed.
+    #[error("the bounding box of the state set could not be computed")]
+    StateBoundingBox,
     /// Step 2 failed.
     #[error("{0}")]
     Contractive(String),
@@ -201,8 +210,7 @@ pub fn compute(
     let closed = closed_loops(sys, &local.k);
     let lyapunov = match lyapunov_contraction {
         Some(lambda) => {
-            let bounds =
-                contractive::start_box(sys.state, sys.z_ref).map_err(TerminalError::Contractive)?;
+            let bounds = contractive::start_box(sys.state, sys.z_ref)?;
             let set = contractive::contractive_polytope(&closed, &bounds, lambda).map_err(|e| {
                 // The spectral radius is a lower limit of any common contraction factor.
                 TerminalError::Contractive(format!(

@@ -275,7 +275,7 @@ fn tool_options_are_validated_by_their_entry_points() {
     };
     use mpc_compile::table::check::{check_table, CheckOptions};
     use mpc_compile::terminal::control_invariant::{
-        control_invariant_set, ControlInvariantOptions,
+        control_invariant_set, ControlInvariantError, ControlInvariantOptions,
     };
 
     let problem = lpv();
@@ -361,7 +361,8 @@ fn tool_options_are_validated_by_their_entry_points() {
         ),
     ] {
         let e = control_invariant_set(&state, &[0.0, 0.0], &mut never, &o).unwrap_err();
-        assert_eq!(e, field);
+        assert!(matches!(e, ControlInvariantError::Options(_)), "{e:?}");
+        assert_eq!(e.to_string(), field);
     }
     ControlInvariantOptions::default().validate().unwrap();
 
