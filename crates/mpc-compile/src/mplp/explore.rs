@@ -67,11 +67,7 @@ pub(super) fn prepare(
     options.validate()?;
     problem.validate()?;
     if let Some(sc) = screening {
-        sc.validate(problem.g.len(), problem.nz(), problem.nx())
-            .map_err(|msg| MplpError::Invalid {
-                field: "screening".into(),
-                msg,
-            })?;
+        sc.check_dimensions(problem.g.len(), problem.nz(), problem.nx())?;
     }
     let (form, param_rows) = InternalForm::new(problem, screening, big);
 

@@ -106,7 +106,7 @@ pub use options::MplpOptions;
 pub use parts::{grid_cells, CellOutcome, Partial, PARALLEL_MIN_ROWS, PARTS_PER_AXIS};
 pub use point::{AtPoint, PointLp};
 pub use problem::Mplp;
-pub use screening::{GeneratorRows, RowScreening};
+pub use screening::{GeneratorRows, RowScreening, ScreeningError};
 pub use solution::{CriticalRegion, MplpSolution, MplpStats};
 pub use value::{solve_value_function, ValueFunction};
 
@@ -142,4 +142,7 @@ pub enum MplpError {
     /// An option outside its domain ([`MplpOptions::validate`]).
     #[error("options: {0}")]
     Options(#[from] crate::options::OptionsError),
+    /// The row screening does not fit the mpLP.
+    #[error("screening: {0}")]
+    Screening(#[from] ScreeningError),
 }

@@ -36,7 +36,7 @@ pub struct GeneratorRows {
 /// looser constant arises when the rows of one constraint at several disturbance
 /// vertices are merged: the tightest constant is kept for the row and for each
 /// generator, and a minimum of sums is at least the sum of minima.) A screening that breaks the contract gives
-/// wrong regions; [`RowScreening::validate`] checks only dimensions.
+/// wrong regions; [`RowScreening::check_dimensions`] checks only dimensions.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RowScreening {
     /// Generator rows of every group.
@@ -45,23 +45,45 @@ pub struct RowScreening {
     pub row_group: Vec<Option<usize>>,
 }
 
+/// Why a [`RowScreening`] does not fit an mpLP ([`RowScreening::check_dimensions`]).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ScreeningError {
+    /// `row_group` does not have one entry per inequality row.
+    #[error("row_group has {found} entries for {rows} rows")]
+    RowGroupLength {
+        /// Entries of `row_group`.
+        found: usize,
+        /// Inequality rows of the mpLP.
+        rows: usize,
+    },
+    /// A row names a group past the end of `groups`.
+    #[error("row group {0} does not exist")]
+    MissingGroup(usize),
+    /// A group's `g`, `w` and `s` disagree in rows, or a row has the wrong length.
+    #[error("generator group {0} has inconsistent dimensions")]
+    Dimensions(usize),
+    /// A group has a NaN or an infinity.
+    #[error("generator group {0} has a non-finite entry")]
+    NotFinite(usize),
+}
+
 impl RowScreening {
     /// Check the dimensions against an mpLP with `m` inequality rows, `nz` decision
     /// variables and `nx` parameters.
-    pub fn validate(&self, m: usize, nz: usize, nx: usize) -> Result<(), String> {
+    pub fn check_dimensions(&self, m: usize, nz: usize, nx: usize) -> Result<(), ScreeningError> {
         if self.row_group.len() != m {
-            return Err(format!(
-                "row_group has {} entries for {m} rows",
-                self.row_group.len()
-            ));
+            return Err(ScreeningError::RowGroupLength {
+                found: self.row_group.len(),
+                rows: m,
+            });
         }
-        if let Some(k) = self
+        if let Some(&k) = self
             .row_group
             .iter()
             .flatten()
             .find(|&&k| k >= self.groups.len())
         {
-            return Err(format!("row group {k} does not exist"));
+            return Err(ScreeningError::MissingGroup(k));
         }
         for (k, gr) in self.groups.iter().enumerate() {
             let rows = gr.g.len();
@@ -70,14 +92,20 @@ impl RowScreening {
                 || gr.g.iter().any(|r| r.len() != nz)
                 || gr.s.iter().any(|r| r.len() != nx)
             {
-                return Err(format!("generator group {k} has inconsistent dimensions"));
+                return Err(ScreeningError::Dimensions(k));
             }
             let finite = gr.g.iter().chain(&gr.s).flatten().chain(&gr.w);
             if finite.into_iter().any(|v| !v.is_finite()) {
-                return Err(format!("generator group {k} has a non-finite entry"));
+                return Err(ScreeningError::NotFinite(k));
             }
         }
         Ok(())
+    }
+
+    /// The message of [`Self::check_dimensions`], the form
+    /// [`ApproximationError::Screening`](super::ApproximationError::Screening) holds.
+    pub(crate) fn validate(&self, m: usize, nz: usize, nx: usize) -> Result<(), String> {
+        self.check_dimensions(m, nz, nx).map_err(|e| e.to_string())
     }
 }
 
