@@ -13,13 +13,27 @@
 
 use crate::controller::{ControllerPiece, Region, ScheduledController};
 use crate::dense::{dot, solve_square};
-use crate::geometry::HPolytope;
+use crate::geometry::{GeometryError, HPolytope};
 use crate::tolerances::{TABLE_CAP_ACTIVE_ROW, TABLE_CAP_AMPLIFICATION};
+
+/// Why a region's caps could not be computed: its vertices could not be enumerated.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("piece {piece} region {region}: {error:?}")]
+pub struct CapsError {
+    /// The piece.
+    pub piece: usize,
+    /// The region in the piece.
+    pub region: usize,
+    /// What the vertex enumeration gave.
+    pub error: GeometryError,
+}
 
 /// `controller` with a cap added to every region vertex where a unit slop on the active rows
 /// moves the vertex by more than [`TABLE_CAP_AMPLIFICATION`] (∞-norm); regions, laws and values
 /// are otherwise the same.
-pub fn with_vertex_caps(controller: &ScheduledController) -> Result<ScheduledController, String> {
+pub fn with_vertex_caps(
+    controller: &ScheduledController,
+) -> Result<ScheduledController, CapsError> {
     let pieces = controller
         .pieces
         .iter()
@@ -31,9 +45,13 @@ pub fn with_vertex_caps(controller: &ScheduledController) -> Result<ScheduledCon
                 .iter()
                 .enumerate()
                 .map(|(r, region)| {
-                    capped(region, c.nz).map_err(|e| format!("piece {p} region {r}: {e}"))
+                    capped(region, c.nz).map_err(|error| CapsError {
+                        piece: p,
+                        region: r,
+                        error,
+                    })
                 })
-                .collect::<Result<Vec<Region>, String>>()?;
+                .collect::<Result<Vec<Region>, CapsError>>()?;
             let mut capped = piece.controller.clone();
             capped.regions = regions;
             Ok(ControllerPiece {
@@ -41,18 +59,16 @@ pub fn with_vertex_caps(controller: &ScheduledController) -> Result<ScheduledCon
                 controller: capped,
             })
         })
-        .collect::<Result<Vec<_>, String>>()?;
+        .collect::<Result<Vec<_>, CapsError>>()?;
     Ok(ScheduledController {
         pieces,
         ..controller.clone()
     })
 }
 
-fn capped(region: &Region, nz: usize) -> Result<Region, String> {
+fn capped(region: &Region, nz: usize) -> Result<Region, GeometryError> {
     let rows: Vec<Vec<f64>> = region.h.chunks(nz).map(<[f64]>::to_vec).collect();
-    let vertices = HPolytope::new(rows.clone(), region.k.clone())
-        .vertices()
-        .map_err(|e| format!("{e:?}"))?;
+    let vertices = HPolytope::new(rows.clone(), region.k.clone()).vertices()?;
     let mut out = region.clone();
     for v in &vertices {
         let active: Vec<usize> = (0..rows.len())

@@ -12,7 +12,10 @@ pub enum CompileError {
     Options(#[from] crate::options::OptionsError),
     /// The rounding certificate of an `f32` table could not be computed.
     #[error("f32 table: the rounding certificate: {0}; no table written")]
-    Rounding(String),
+    Rounding(#[source] super::rounding::RoundingError),
+    /// The vertex caps of an `f32` table could not be computed.
+    #[error("f32 table: the rounding certificate: {0}; no table written")]
+    Caps(#[source] super::caps::CapsError),
     /// The certified rounding violation of an `f32` table exceeds the spec's limit.
     #[error(
         "f32 table: piece {piece}: rounding to f32 may violate the input or successor \

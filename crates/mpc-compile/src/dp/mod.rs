@@ -178,7 +178,7 @@ pub fn compile(
     let (controller, rounding) = match problem.precision {
         mpc_runtime::Precision::F64 => (controller, Vec::new()),
         mpc_runtime::Precision::F32 => {
-            let controller = caps::with_vertex_caps(&controller).map_err(CompileError::Rounding)?;
+            let controller = caps::with_vertex_caps(&controller).map_err(CompileError::Caps)?;
             let rounded = controller.rounded_to_f32();
             let records = rounding::rounding_certificate(
                 problem,

@@ -27,10 +27,10 @@
 
 use crate::controller::{AffineLaw, ControllerPiece, ScheduledController};
 use crate::dense::dot;
-use crate::geometry::HPolytope;
+use crate::geometry::{GeometryError, HPolytope};
 use crate::lp::simplex::{solve_boxed, SimplexOptions, SimplexOutcome};
 use crate::spec::Problem;
-use crate::table::{left_inverse, RoundingRecord};
+use crate::table::{left_inverse, LeftInverseError, RoundingRecord};
 
 use super::backward::FirstStage;
 
@@ -44,6 +44,77 @@ const LP_BOX: f64 = 1e7;
 fn gamma(n: usize) -> f64 {
     let nu = n as f64 * U32;
     nu / (1.0 - nu)
+}
+
+/// Why the rounding certificate could not be computed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum RoundingError {
+    /// The controller and the first stages disagree in the number of pieces.
+    #[error("{controller} pieces in the controller, {first_stages} first stages")]
+    PieceCount {
+        /// Pieces of the rounded controller.
+        controller: usize,
+        /// First-stage LPs given.
+        first_stages: usize,
+    },
+    /// The state set has no bounding box.
+    #[error("the state set is unbounded")]
+    UnboundedStateSet,
+    /// A piece's vertices have no left inverse.
+    #[error(transparent)]
+    LeftInverse(#[from] LeftInverseError),
+    /// A region carries no value.
+    #[error("piece {piece} region {region}: no stored value (the cost bound needs its gradient)")]
+    NoStoredValue {
+        /// The piece.
+        piece: usize,
+        /// The region.
+        region: usize,
+    },
+    /// A bound came out infinite or NaN.
+    #[error("piece {piece} region {region}: the rounding bounds are not finite (rows {rows})")]
+    NotFinite {
+        /// The piece.
+        piece: usize,
+        /// The region.
+        region: usize,
+        /// Its rows.
+        rows: usize,
+    },
+    /// A region, enlarged by its membership slop, has no bounding box.
+    #[error("a region is unbounded")]
+    UnboundedRegion,
+    /// The vertices of an enlarged region could not be enumerated.
+    #[error("{0:?}")]
+    Vertices(GeometryError),
+    /// The LP of the nearest point of a region did not end optimal within its box.
+    #[error("the distance LP of a region failed")]
+    DistanceLp,
+    /// The first-stage LP has equality rows (its recession function is not computed for them).
+    #[error("the first-stage LP has equality rows")]
+    EqualityRows,
+    /// A recession LP reached its box.
+    #[error("a recession LP of the first-stage cost is unbounded (value {value:e} on the box)")]
+    RecessionUnbounded {
+        /// Its value on the box.
+        value: f64,
+    },
+    /// A recession LP ended without an optimum.
+    #[error("a recession LP of the first-stage cost failed: {reason}")]
+    RecessionFailed {
+        /// "infeasible", the simplex's message, or "no start".
+        reason: String,
+    },
+    /// Too many inputs or states for the enumeration of sign vectors.
+    #[error(
+        "{inputs} inputs and {states} states: the recession constants enumerate 2^n sign vectors"
+    )]
+    TooManySigns {
+        /// Inputs of every monomial.
+        inputs: usize,
+        /// States.
+        states: usize,
+    },
 }
 
 /// What the certificate knows of the law before rounding.
@@ -64,24 +135,23 @@ pub fn rounding_certificate(
     firsts: &[FirstStage],
     exact: ExactLaw<'_>,
     rounded: &ScheduledController,
-) -> Result<Vec<RoundingRecord>, String> {
+) -> Result<Vec<RoundingRecord>, RoundingError> {
     let known = matches!(exact, ExactLaw::Known(_));
     let exact = match exact {
         ExactLaw::Known(c) => c,
         ExactLaw::RoundedToNearest => rounded,
     };
     if exact.pieces.len() != firsts.len() || rounded.pieces.len() != firsts.len() {
-        return Err(format!(
-            "{} pieces in the controller, {} first stages",
-            rounded.pieces.len(),
-            firsts.len()
-        ));
+        return Err(RoundingError::PieceCount {
+            controller: rounded.pieces.len(),
+            first_stages: firsts.len(),
+        });
     }
     let state = HPolytope::new(problem.state_set.a.clone(), problem.state_set.b.clone());
     let (lo, hi) = state
         .normalized()
         .bounding_box()
-        .ok_or("the state set is unbounded")?;
+        .ok_or(RoundingError::UnboundedStateSet)?;
     let z_max: f64 = lo.iter().chain(&hi).fold(0.0, |m, x| m.max(x.abs()));
     let (nz, nt) = (problem.nz, problem.ntheta);
     // ẑ = Σ_j θ_j (A_j z + f_j): storage of A, f (u), the sums (nz + 1 then nθ terms) and
@@ -155,9 +225,10 @@ pub fn rounding_certificate(
             let input_at_computed = bound.delta_law * 1.001 + bound.weighting;
             let law = &ex.controller.laws[region.law];
             let Some((value_gradient, _)) = region.value.as_ref() else {
-                return Err(format!(
-                    "piece {p} region {r}: no stored value (the cost bound needs its gradient)"
-                ));
+                return Err(RoundingError::NoStoredValue {
+                    piece: p,
+                    region: r,
+                });
             };
             let mut violation: f64 = 0.0;
             let mut cost: f64 = 0.0;
@@ -171,10 +242,11 @@ pub fn rounding_certificate(
             let violation = violation + c_u * input_at_computed + c_z * dz;
             let cost = cost + recession.l_u * bound.delta_law + (recession.l_z + l_j) * dz;
             if !(violation.is_finite() && cost.is_finite()) {
-                return Err(format!(
-                    "piece {p} region {r}: the rounding bounds are not finite (rows {})",
-                    region.k.len()
-                ));
+                return Err(RoundingError::NotFinite {
+                    piece: p,
+                    region: r,
+                    rows: region.k.len(),
+                });
             }
             rec.input = rec.input.max(input);
             rec.violation = rec.violation.max(violation);
@@ -342,7 +414,7 @@ fn region_bound(
     rounded: &ControllerPiece,
     r: usize,
     model: &Model,
-) -> Result<RegionBound, String> {
+) -> Result<RegionBound, RoundingError> {
     let Model {
         tau,
         dz,
@@ -357,9 +429,9 @@ fn region_bound(
     // The f32 membership test at the computed ẑ errs by the rounding of the row
     // (u |h||ẑ| + u |k|) and by its sum (γ_{nz+1} on the same magnitudes), with |ẑ| bounded
     // on the enlarged region itself: enlarge by a guess, and again until the slop fits it.
-    let slop = |offset: f64| -> Result<Vec<f64>, String> {
+    let slop = |offset: f64| -> Result<Vec<f64>, RoundingError> {
         let probe = HPolytope::new(rows.clone(), region.k.iter().map(|k| k + offset).collect());
-        let (plo, phi) = probe.bounding_box().ok_or("a region is unbounded")?;
+        let (plo, phi) = probe.bounding_box().ok_or(RoundingError::UnboundedRegion)?;
         let zabs: Vec<f64> = plo
             .iter()
             .zip(&phi)
@@ -384,7 +456,7 @@ fn region_bound(
         rows.clone(),
         region.k.iter().zip(&slack).map(|(k, s)| k + s).collect(),
     );
-    let vertices = enlarged.vertices().map_err(|e| format!("{e:?}"))?;
+    let vertices = enlarged.vertices().map_err(RoundingError::Vertices)?;
     let directions = vertices
         .iter()
         .map(|v| {
@@ -394,8 +466,10 @@ fn region_bound(
                 v.iter().zip(&nearest).map(|(a, b)| a - b).collect(),
             ))
         })
-        .collect::<Result<Vec<_>, String>>()?;
-    let (elo, ehi) = enlarged.bounding_box().ok_or("a region is unbounded")?;
+        .collect::<Result<Vec<_>, RoundingError>>()?;
+    let (elo, ehi) = enlarged
+        .bounding_box()
+        .ok_or(RoundingError::UnboundedRegion)?;
     let zabs: Vec<f64> = elo
         .iter()
         .zip(&ehi)
@@ -448,7 +522,7 @@ fn region_bound(
 }
 
 /// An ∞-nearest point to `v` of `{p : H p ≤ k}`, by an LP in (p, t).
-fn nearest_point(rows: &[Vec<f64>], k: &[f64], v: &[f64]) -> Result<Vec<f64>, String> {
+fn nearest_point(rows: &[Vec<f64>], k: &[f64], v: &[f64]) -> Result<Vec<f64>, RoundingError> {
     let n = v.len();
     let mut g = Vec::with_capacity(rows.len() + 2 * n);
     let mut h = Vec::with_capacity(rows.len() + 2 * n);
@@ -471,7 +545,7 @@ fn nearest_point(rows: &[Vec<f64>], k: &[f64], v: &[f64]) -> Result<Vec<f64>, St
     c[n] = 1.0;
     match solve_boxed(&c, &g, &h, LP_BOX, &SimplexOptions::default()) {
         (SimplexOutcome::Optimal(opt), false) => Ok(opt.y[..n].to_vec()),
-        _ => Err("the distance LP of a region failed".into()),
+        _ => Err(RoundingError::DistanceLp),
     }
 }
 
@@ -501,10 +575,10 @@ impl Recession {
         part(&self.z, dz) + part(&self.u, du)
     }
 
-    fn of(first: &FirstStage) -> Result<Recession, String> {
+    fn of(first: &FirstStage) -> Result<Recession, RoundingError> {
         let lp = &first.mplp;
         if !lp.aeq.is_empty() {
-            return Err("the first-stage LP has equality rows".into());
+            return Err(RoundingError::EqualityRows);
         }
         let layout = &first.layout;
         let n_u = layout.nu * layout.monomials.len();
@@ -521,7 +595,7 @@ impl Recession {
         let c_e: Vec<f64> = lp.c[n_u..].to_vec();
         let g_e: Vec<Vec<f64>> = cost_rows.iter().map(|&i| lp.g[i][n_u..].to_vec()).collect();
         // V∞(Δz, Δu) = c_u'Δu + d'Δz + min c_e'y s.t. G_e y ≤ S Δz − G_u Δu.
-        let recession = |dz: &[f64], du: &[f64]| -> Result<f64, String> {
+        let recession = |dz: &[f64], du: &[f64]| -> Result<f64, RoundingError> {
             let h: Vec<f64> = cost_rows
                 .iter()
                 .map(|&i| {
@@ -534,18 +608,16 @@ impl Recession {
                 + lp.d.iter().zip(dz).map(|(a, b)| a * b).sum::<f64>();
             match solve_boxed(&c_e, &g_e, &h, LP_BOX, &SimplexOptions::default()) {
                 (SimplexOutcome::Optimal(opt), false) => Ok(linear + opt.value),
-                (SimplexOutcome::Optimal(opt), true) => Err(format!(
-                    "a recession LP of the first-stage cost is unbounded (value {:e} on the box)",
-                    opt.value
-                )),
-                (other, _) => Err(format!(
-                    "a recession LP of the first-stage cost failed: {}",
-                    match other {
+                (SimplexOutcome::Optimal(opt), true) => {
+                    Err(RoundingError::RecessionUnbounded { value: opt.value })
+                }
+                (other, _) => Err(RoundingError::RecessionFailed {
+                    reason: match other {
                         SimplexOutcome::Infeasible { .. } => "infeasible".to_string(),
                         SimplexOutcome::Failed(m) => m,
                         _ => "no start".to_string(),
-                    }
-                )),
+                    },
+                }),
             }
         };
         let signs = |n: usize| -> Vec<Vec<f64>> {
@@ -558,9 +630,10 @@ impl Recession {
                 .collect()
         };
         if n_u > 12 || nz > 12 || n_dec < n_u {
-            return Err(format!(
-                "{n_u} inputs and {nz} states: the recession constants enumerate 2^n sign vectors"
-            ));
+            return Err(RoundingError::TooManySigns {
+                inputs: n_u,
+                states: nz,
+            });
         }
         let unit = |n: usize, i: usize, sign: f64| -> Vec<f64> {
             let mut e = vec![0.0; n];
@@ -574,7 +647,7 @@ impl Recession {
                     recession(&unit(nz, i, -1.0), &vec![0.0; n_u])?,
                 ))
             })
-            .collect::<Result<Vec<_>, String>>()?;
+            .collect::<Result<Vec<_>, RoundingError>>()?;
         let u = (0..n_u)
             .map(|j| {
                 Ok((
@@ -582,7 +655,7 @@ impl Recession {
                     recession(&vec![0.0; nz], &unit(n_u, j, -1.0))?,
                 ))
             })
-            .collect::<Result<Vec<_>, String>>()?;
+            .collect::<Result<Vec<_>, RoundingError>>()?;
         let mut l_u: f64 = 0.0;
         for s in signs(n_u) {
             l_u = l_u.max(recession(&vec![0.0; nz], &s)?);

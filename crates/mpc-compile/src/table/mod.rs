@@ -73,8 +73,8 @@ pub use crate::geometry::unit_index;
 pub use load::{parse_table, read_table_bytes, TableLoadError, MAX_TABLE_FILE};
 pub use tree::{PointLocationTree, TreeNode, TreeOptions};
 pub use v2::{
-    left_inverse, left_inverse_error, signed_message, ApproximationRecord, RoundingRecord,
-    SignatureRecord, TableSigner, TailRecords, TailSections,
+    left_inverse, left_inverse_error, signed_message, ApproximationRecord, LeftInverseError,
+    RoundingRecord, SignatureRecord, TableSigner, TailRecords, TailSections,
 };
 
 /// Options of [`write_table_with`].
@@ -109,6 +109,14 @@ pub enum TableWriteError {
     /// A dimension is zero, too large for the runtime, or inconsistent with a vector length.
     #[error("inconsistent controller: {0}")]
     Dimension(String),
+    /// A piece's vertices have no left inverse.
+    #[error("inconsistent controller: piece {piece}: {source}")]
+    LeftInverse {
+        /// The piece.
+        piece: usize,
+        /// Why.
+        source: v2::LeftInverseError,
+    },
     /// A number is NaN or infinite.
     #[error("non-finite number in {what} at index {index}")]
     NonFinite {

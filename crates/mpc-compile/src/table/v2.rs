@@ -156,6 +156,31 @@ pub struct TailRecords {
     pub rounding: Option<Vec<RoundingRecord>>,
 }
 
+/// Why [`left_inverse`] refuses a piece's vertices.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum LeftInverseError {
+    /// No vertices, vertices of different lengths, or more vertices than coordinates.
+    #[error("{vertices} vertices of length {length}")]
+    Shape {
+        /// The number of vertices.
+        vertices: usize,
+        /// The length of the first.
+        length: usize,
+    },
+    /// A unit vertex given twice.
+    #[error("vertex e_{0} repeated")]
+    RepeatedUnitVertex(usize),
+    /// The Gram matrix has no pivot above [`TABLE_GRAM_PIVOT`].
+    #[error("the vertices are affinely dependent")]
+    SingularGram,
+    /// `‖L V − I‖_max` above [`TABLE_LEFT_INVERSE_WRITE`] after refinement.
+    #[error("the vertices are affinely dependent (|L V − I| = {error:e})")]
+    Inexact {
+        /// `‖L V − I‖_max`.
+        error: f64,
+    },
+}
+
 /// The left inverse L (n × nθ rows) of the vertex matrix V = [v_0 … v_{n−1}] (nθ × n): the
 /// Moore–Penrose pseudo-inverse (VᵀV)⁻¹Vᵀ, so that `L V = I` and `λ = L θ` are the barycentric
 /// coordinates of a θ in the piece's affine hull.
@@ -164,11 +189,14 @@ pub struct TailRecords {
 /// `L = Vᵀ`. Otherwise the normal equations are solved by Gaussian elimination with partial
 /// pivoting and refined by one Newton–Schulz step `L ← 2L − L V L`. Affinely dependent vertices
 /// (`‖L V − I‖_max >` [`TABLE_LEFT_INVERSE_WRITE`]) are an error.
-pub fn left_inverse(vertices: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, String> {
+pub fn left_inverse(vertices: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, LeftInverseError> {
     let n = vertices.len();
     let nt = vertices.first().map_or(0, Vec::len);
     if n == 0 || vertices.iter().any(|v| v.len() != nt) || n > nt {
-        return Err(format!("{n} vertices of length {nt}"));
+        return Err(LeftInverseError::Shape {
+            vertices: n,
+            length: nt,
+        });
     }
     let units: Vec<Option<usize>> = vertices.iter().map(|v| unit_index(v)).collect();
     if units.iter().all(Option::is_some) {
@@ -176,7 +204,7 @@ pub fn left_inverse(vertices: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, String> {
         let mut l = Vec::with_capacity(n);
         for j in units.into_iter().flatten() {
             if std::mem::replace(&mut seen[j], true) {
-                return Err(format!("vertex e_{j} repeated"));
+                return Err(LeftInverseError::RepeatedUnitVertex(j));
             }
             l.push((0..nt).map(|i| if i == j { 1.0 } else { 0.0 }).collect());
         }
@@ -191,7 +219,7 @@ pub fn left_inverse(vertices: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, String> {
         })
         .collect();
     let l = solve_gauss_jordan(aug, n, TABLE_GRAM_PIVOT, PivotTies::First)
-        .ok_or("the vertices are affinely dependent")?;
+        .ok_or(LeftInverseError::SingularGram)?;
     // One Newton–Schulz step: L ← 2L − (L V) L.
     let lv = product_lv(&l, vertices);
     let refined: Vec<Vec<f64>> = (0..n)
@@ -209,9 +237,7 @@ pub fn left_inverse(vertices: &[Vec<f64>]) -> Result<Vec<Vec<f64>>, String> {
         .collect();
     let err = left_inverse_error(&refined, vertices);
     if err.is_nan() || err > TABLE_LEFT_INVERSE_WRITE {
-        return Err(format!(
-            "the vertices are affinely dependent (|L V − I| = {err:e})"
-        ));
+        return Err(LeftInverseError::Inexact { error: err });
     }
     Ok(refined)
 }
@@ -330,7 +356,8 @@ pub(super) fn encode_v3(
     for (p, piece) in c.pieces.iter().enumerate() {
         let pc = &piece.controller;
         let tree = trees.get(p).and_then(Option::as_ref);
-        let l = left_inverse(&piece.vertices).map_err(|e| dim(format!("piece {p}: {e}")))?;
+        let l = left_inverse(&piece.vertices)
+            .map_err(|source| TableWriteError::LeftInverse { piece: p, source })?;
         for (v, lk) in piece.vertices.iter().zip(&l) {
             put_numbers(&mut secs[sec2::PIECE_GEOMETRY], v, precision);
             put_numbers(&mut secs[sec2::PIECE_GEOMETRY], lk, precision);

@@ -126,6 +126,12 @@ pub enum VerifyError {
         /// Hash of the spec.
         spec: String,
     },
+    /// A piece's vertices have no left inverse.
+    #[error("table: {0}")]
+    LeftInverse(#[source] crate::table::LeftInverseError),
+    /// The rounding certificate of an `f32` table could not be recomputed.
+    #[error("table: the rounding certificate: {0}")]
+    Rounding(#[source] crate::dp::rounding::RoundingError),
     /// Rebuilding the first-stage LP failed.
     #[error(transparent)]
     Compile(#[from] CompileError),
@@ -279,7 +285,7 @@ pub fn verify_with(
     let left_inverses: Vec<Vec<Vec<f64>>> = pass
         .pieces
         .iter()
-        .map(|p| left_inverse(&p.vertices).map_err(VerifyError::Table))
+        .map(|p| left_inverse(&p.vertices).map_err(VerifyError::LeftInverse))
         .collect::<Result<_, _>>()?;
     let x1 = &pass.next.feasible;
     let state = HPolytope::new(problem.state_set.a.clone(), problem.state_set.b.clone());
@@ -302,7 +308,7 @@ pub fn verify_with(
                 crate::dp::rounding::ExactLaw::RoundedToNearest,
                 &stored,
             )
-            .map_err(|e| VerifyError::Table(format!("the rounding certificate: {e}")))?;
+            .map_err(VerifyError::Rounding)?;
             let largest = |records: &mut dyn Iterator<Item = crate::table::RoundingRecord>| {
                 records.fold(crate::table::RoundingRecord::default(), |m, r| {
                     crate::table::RoundingRecord {
