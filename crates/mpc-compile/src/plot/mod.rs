@@ -40,9 +40,18 @@ pub enum PlotError {
     /// A bad colouring request (`--value` without values, `--law` out of range, bad θ).
     #[error("{0}")]
     Colouring(String),
-    /// A bad trajectory file.
+    /// A trajectory file that cannot be read.
     #[error("trajectory {0}")]
     Trajectory(String),
+    /// A trajectory file whose contents are not a trajectory of the table's states.
+    #[error("trajectory '{path}': {error}")]
+    TrajectoryFile {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        #[source]
+        error: trajectory::TrajectoryError,
+    },
     /// plotters or the PNG encoder failed.
     #[error("drawing failed: {0}")]
     Draw(String),

@@ -9,6 +9,41 @@ use std::path::Path;
 
 use super::PlotError;
 
+/// What is wrong with the contents of a trajectory file.
+#[derive(Debug, thiserror::Error)]
+pub enum TrajectoryError {
+    /// A CSV line past the first that is not a list of numbers.
+    #[error("line {line}: not a list of numbers: {text:?}")]
+    NotNumbers {
+        /// 1-based line number.
+        line: usize,
+        /// The line, trimmed.
+        text: String,
+    },
+    /// JSON of neither accepted form.
+    #[error("expected [[z1, z2, ...], ...] or {{\"states\": [...]}}: {0}")]
+    Json(#[source] serde_json::Error),
+    /// No state at all.
+    #[error("no state in the file")]
+    Empty,
+    /// A state of another dimension than the table's.
+    #[error("state {state} has {found} coordinates, the table has nz = {nz}")]
+    Dimension {
+        /// 1-based index of the state.
+        state: usize,
+        /// Its coordinates.
+        found: usize,
+        /// The table's nz.
+        nz: usize,
+    },
+    /// A NaN or an infinity.
+    #[error("state {state} has a non-finite coordinate")]
+    NotFinite {
+        /// 1-based index of the state.
+        state: usize,
+    },
+}
+
 /// Largest trajectory file read (bytes): `closed-loop --trajectory-out` writes about 50 bytes
 /// per state.
 pub const MAX_TRAJECTORY_FILE: u64 = 256 << 20;
@@ -32,32 +67,35 @@ pub fn read_trajectory(path: &Path, nz: usize) -> Result<Vec<Vec<f64>>, PlotErro
     } else {
         parse_csv(&text)
     }
-    .map_err(|e| PlotError::Trajectory(format!("'{}': {e}", path.display())))?;
-    check(&states, nz).map_err(|e| PlotError::Trajectory(format!("'{}': {e}", path.display())))?;
+    .and_then(|states| check(&states, nz).map(|()| states))
+    .map_err(|error| PlotError::TrajectoryFile {
+        path: path.display().to_string(),
+        error,
+    })?;
     Ok(states)
 }
 
-fn check(states: &[Vec<f64>], nz: usize) -> Result<(), String> {
+fn check(states: &[Vec<f64>], nz: usize) -> Result<(), TrajectoryError> {
     if states.is_empty() {
-        return Err("no state in the file".into());
+        return Err(TrajectoryError::Empty);
     }
     for (i, s) in states.iter().enumerate() {
         if s.len() != nz {
-            return Err(format!(
-                "state {} has {} coordinates, the table has nz = {nz}",
-                i + 1,
-                s.len()
-            ));
+            return Err(TrajectoryError::Dimension {
+                state: i + 1,
+                found: s.len(),
+                nz,
+            });
         }
         if s.iter().any(|v| !v.is_finite()) {
-            return Err(format!("state {} has a non-finite coordinate", i + 1));
+            return Err(TrajectoryError::NotFinite { state: i + 1 });
         }
     }
     Ok(())
 }
 
 /// Parses the CSV form (see the module docs).
-pub fn parse_csv(text: &str) -> Result<Vec<Vec<f64>>, String> {
+pub fn parse_csv(text: &str) -> Result<Vec<Vec<f64>>, TrajectoryError> {
     let mut states = Vec::new();
     let mut first = true;
     for (n, line) in text.lines().enumerate() {
@@ -69,7 +107,12 @@ pub fn parse_csv(text: &str) -> Result<Vec<Vec<f64>>, String> {
         match row {
             Ok(r) => states.push(r),
             Err(_) if first => {}
-            Err(_) => return Err(format!("line {}: not a list of numbers: {line:?}", n + 1)),
+            Err(_) => {
+                return Err(TrajectoryError::NotNumbers {
+                    line: n + 1,
+                    text: line.to_string(),
+                })
+            }
         }
         first = false;
     }
@@ -77,7 +120,7 @@ pub fn parse_csv(text: &str) -> Result<Vec<Vec<f64>>, String> {
 }
 
 /// Parses the JSON form (see the module docs).
-pub fn parse_json(text: &str) -> Result<Vec<Vec<f64>>, String> {
+pub fn parse_json(text: &str) -> Result<Vec<Vec<f64>>, TrajectoryError> {
     #[derive(serde::Deserialize)]
     #[serde(untagged)]
     enum Form {
@@ -86,9 +129,7 @@ pub fn parse_json(text: &str) -> Result<Vec<Vec<f64>>, String> {
     }
     match serde_json::from_str::<Form>(text) {
         Ok(Form::States(s)) | Ok(Form::Object { states: s }) => Ok(s),
-        Err(e) => Err(format!(
-            "expected [[z1, z2, ...], ...] or {{\"states\": [...]}}: {e}"
-        )),
+        Err(e) => Err(TrajectoryError::Json(e)),
     }
 }
 
