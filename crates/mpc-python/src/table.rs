@@ -135,7 +135,7 @@ pub fn keygen(path: PathBuf) -> PyResult<PathBuf> {
             )));
         }
     }
-    let signer = Ed25519Signer::generate().map_err(PyOSError::new_err)?;
+    let signer = Ed25519Signer::generate().map_err(|e| PyOSError::new_err(e.to_string()))?;
     create_new(&path, &signer.secret_key_file(), 0o600)?;
     create_new(&pub_path, &public_key_file(&signer.public_key()), 0o644)?;
     Ok(pub_path)

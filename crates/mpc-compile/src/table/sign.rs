@@ -38,6 +38,40 @@ pub fn key_file_kind(path: &std::path::Path) -> Option<&'static str> {
     }
 }
 
+/// Why a key could not be made or a key file not be read.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum KeyError {
+    /// The operating system gave no random bytes for a new key.
+    #[error("no random source: {0}")]
+    NoRandomSource(getrandom::Error),
+    /// A key file of the other kind (`found` and `expected` are "secret key" or "public key").
+    #[error("this is a {found} file, not a {expected} file")]
+    OtherKind {
+        /// The kind of the file given.
+        found: &'static str,
+        /// The kind asked for.
+        expected: &'static str,
+    },
+    /// The first non-blank line is not the header.
+    #[error("first line must be '{header}'")]
+    Header {
+        /// The header expected.
+        header: &'static str,
+    },
+    /// More than one non-blank line after the header.
+    #[error("more than one key line")]
+    ExtraLines,
+    /// The key line is not 64 hexadecimal digits.
+    #[error("key line must be 64 hexadecimal digits (got {length} characters)")]
+    KeyLine {
+        /// Its length in bytes.
+        length: usize,
+    },
+    /// A pair of digits did not parse as a byte.
+    #[error(transparent)]
+    Hex(#[from] std::num::ParseIntError),
+}
+
 /// An Ed25519 secret key that signs tables.
 pub struct Ed25519Signer {
     key: SigningKey,
@@ -52,9 +86,9 @@ impl Ed25519Signer {
     }
 
     /// A new key from the operating system's random source.
-    pub fn generate() -> Result<Self, String> {
+    pub fn generate() -> Result<Self, KeyError> {
         let mut seed = [0u8; 32];
-        getrandom::fill(&mut seed).map_err(|e| format!("no random source: {e}"))?;
+        getrandom::fill(&mut seed).map_err(KeyError::NoRandomSource)?;
         let s = Self::from_seed(&seed);
         seed.fill(0);
         Ok(s)
@@ -74,7 +108,7 @@ impl Ed25519Signer {
     }
 
     /// Parses a secret key file.
-    pub fn from_secret_key_file(text: &str) -> Result<Self, String> {
+    pub fn from_secret_key_file(text: &str) -> Result<Self, KeyError> {
         Ok(Self::from_seed(&parse_key_file(text, SECRET_KEY_HEADER)?))
     }
 }
@@ -97,11 +131,11 @@ pub fn public_key_file(key: &[u8; 32]) -> String {
 }
 
 /// Parses a public key file.
-pub fn parse_public_key_file(text: &str) -> Result<[u8; 32], String> {
+pub fn parse_public_key_file(text: &str) -> Result<[u8; 32], KeyError> {
     parse_key_file(text, PUBLIC_KEY_HEADER)
 }
 
-fn parse_key_file(text: &str, header: &str) -> Result<[u8; 32], String> {
+fn parse_key_file(text: &str, header: &'static str) -> Result<[u8; 32], KeyError> {
     let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
     let first = lines.next().unwrap_or("");
     if first != header {
@@ -110,29 +144,26 @@ fn parse_key_file(text: &str, header: &str) -> Result<[u8; 32], String> {
         } else {
             SECRET_KEY_HEADER
         };
+        // "mpc-compile ed25519 " is 20 bytes: the rest names the kind.
         return Err(if first == other {
-            format!(
-                "this is a {} file, not a {} file",
-                &other[20..],
-                &header[20..]
-            )
+            KeyError::OtherKind {
+                found: &other[20..],
+                expected: &header[20..],
+            }
         } else {
-            format!("first line must be '{header}'")
+            KeyError::Header { header }
         });
     }
     let body = lines.next().unwrap_or("");
     if lines.next().is_some() {
-        return Err("more than one key line".into());
+        return Err(KeyError::ExtraLines);
     }
     let mut out = [0u8; 32];
     if body.len() != 64 || !body.bytes().all(|b| b.is_ascii_hexdigit()) {
-        return Err(format!(
-            "key line must be 64 hexadecimal digits (got {} characters)",
-            body.len()
-        ));
+        return Err(KeyError::KeyLine { length: body.len() });
     }
     for (i, o) in out.iter_mut().enumerate() {
-        *o = u8::from_str_radix(&body[2 * i..2 * i + 2], 16).map_err(|e| e.to_string())?;
+        *o = u8::from_str_radix(&body[2 * i..2 * i + 2], 16)?;
     }
     Ok(out)
 }
