@@ -33,13 +33,22 @@ pub enum SimError {
     /// A parameter is out of its valid range.
     #[error("invalid parameter: {0}")]
     Parameter(String),
+    /// A setting outside its documented range.
+    #[error("invalid parameter: {0}")]
+    ParameterRange(#[source] crate::study::run::RangeError),
     /// A command-line option is out of its documented range (exit status 2, as clap's usage
     /// errors); the message names the option and the range.
     #[error("{0}")]
     Usage(String),
+    /// A command-line option outside its documented range (exit status 2, as [`Self::Usage`]).
+    #[error("{0}")]
+    UsageRange(#[source] crate::study::run::RangeError),
     /// A file (table, URDF) could not be read or was refused; the message names it and the fix.
     #[error("{0}")]
     Input(String),
+    /// A stored table is not the one its controller role expects.
+    #[error(transparent)]
+    Table(#[from] crate::control::table_check::TableCheckError),
     /// An output file or directory could not be written; the message names it and the fix.
     #[error("{0}")]
     Output(String),
@@ -56,7 +65,7 @@ impl SimError {
     /// everything else.
     pub fn exit_code(&self) -> u8 {
         match self {
-            SimError::Usage(_) => 2,
+            SimError::Usage(_) | SimError::UsageRange(_) => 2,
             _ => 1,
         }
     }

@@ -148,21 +148,21 @@ fn check_run_options(
         ur5_sim::study::run::CONTROL_PERIOD_RANGE,
         "s",
     )
-    .map_err(SimError::Usage)?;
+    .map_err(SimError::UsageRange)?;
     ur5_sim::study::run::check_range(
         "--torsion-offset",
         torsion_offset,
         ur5_sim::study::run::TORSION_OFFSET_RANGE,
         "rad",
     )
-    .map_err(SimError::Usage)?;
+    .map_err(SimError::UsageRange)?;
     ur5_sim::study::run::check_range(
         "--coupling-disturbance",
         coupling_disturbance,
         ur5_sim::study::run::COUPLING_DISTURBANCE_RANGE,
         "N·m",
     )
-    .map_err(SimError::Usage)
+    .map_err(SimError::UsageRange)
 }
 
 fn check_case(case: u8) -> Result<(), SimError> {

@@ -163,8 +163,8 @@ impl<'a> Aux16<'a> {
             spec_hash: expected_hashes.map(|h| h[1]),
             state_bound: FAST_STATE_BOUND,
         };
-        check_table(&slow, &slow_role).map_err(SimError::Input)?;
-        check_table(&fast, &fast_role).map_err(SimError::Input)?;
+        check_table(&slow, &slow_role)?;
+        check_table(&fast, &fast_role)?;
         let deflection_unit = model.deflection_unit;
         if (control_period - design.slow_period).abs() > 1e-12 {
             return Err(SimError::Parameter(format!(

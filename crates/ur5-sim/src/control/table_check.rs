@@ -59,33 +59,168 @@ const MODEL_TOLERANCE: f64 = 1e-9;
 /// (relative error at most 2⁻²⁴ = 6e-8).
 const MODEL_TOLERANCE_F32: f64 = 1.2e-7;
 
-/// Shape, model and tree of `table` against `expected`; `Err` is one line starting with the
-/// role.
-pub fn check_table(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), String> {
+/// Why a table is not the one a role expects ([`check_table`]); every message is one line
+/// starting with the role.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum TableCheckError {
+    /// Not nz = 2, nu = 1, nθ = [`N_VERTICES`].
+    #[error(
+        "{role} table must have nz = 2, nu = 1, nθ = {N_VERTICES}; found nz = {nz}, nu = {nu}, nθ = {ntheta}"
+    )]
+    Shape {
+        /// The role.
+        role: &'static str,
+        /// The table's nz.
+        nz: usize,
+        /// The table's nu.
+        nu: usize,
+        /// The table's nθ.
+        ntheta: usize,
+    },
+    /// Another number of scheduling pieces than the role's spec.
+    #[error("{role} table has {found} scheduling pieces, the {role} spec declares {declared}")]
+    PieceCount {
+        /// The role.
+        role: &'static str,
+        /// Pieces of the table.
+        found: usize,
+        /// Pieces of the spec.
+        declared: usize,
+    },
+    /// Another spec hash than the role's spec.
+    #[error(
+        "{role} table was compiled from another spec (spec hash {} in the table, {} for this controller's {role} spec): rebuild it with `make tables`, or give the tables of this controller",
+        hex(.found),
+        hex(.expected)
+    )]
+    SpecHash {
+        /// The role.
+        role: &'static str,
+        /// The table's hash.
+        found: [u8; 32],
+        /// The role's spec hash.
+        expected: [u8; 32],
+    },
+    /// A piece's partition cannot be read.
+    #[error("{role} table: piece {piece} cannot be read")]
+    UnreadablePiece {
+        /// The role.
+        role: &'static str,
+        /// The piece.
+        piece: usize,
+    },
+    /// A piece's vertices or left-inverse rows are not the unit vectors of the role's piece.
+    #[error(
+        "{role} table is not the {role} spec's: its piece {piece} has other {what} than the vertices {vertices:?} of Θ (pieces swapped or permuted)"
+    )]
+    PieceVertices {
+        /// The role.
+        role: &'static str,
+        /// The piece.
+        piece: usize,
+        /// "vertices" or "left-inverse rows".
+        what: &'static str,
+        /// The role's vertices of Θ for the piece.
+        vertices: Vec<usize>,
+    },
+    /// A piece's monomials are not the degree-d exponents in law order.
+    #[error(
+        "{role} table: the monomials of piece {piece} are not the degree-{degree} exponents in law order"
+    )]
+    Monomials {
+        /// The role.
+        role: &'static str,
+        /// The piece.
+        piece: usize,
+        /// The role's degree.
+        degree: u32,
+    },
+    /// A vertex matrix A_j is missing.
+    #[error("{role} table has no vertex matrix A_{vertex}")]
+    MissingVertexMatrix {
+        /// The role.
+        role: &'static str,
+        /// j.
+        vertex: usize,
+    },
+    /// A vertex matrix A_j is not the role's model's.
+    #[error(
+        "{role} table was not compiled from this controller's {role} model: its vertex A_{vertex} = {} but the {role} model has A_{vertex} = {} ({})",
+        show(.found),
+        show(.expected),
+        match .other_role { Some(other) => format!("it is a {other} table"), None => "it was compiled for another model or spring case".to_string() }
+    )]
+    Model {
+        /// The role.
+        role: &'static str,
+        /// j.
+        vertex: usize,
+        /// The table's A_j.
+        found: [[f64; 2]; 2],
+        /// The model's A_j.
+        expected: [[f64; 2]; 2],
+        /// The other role, when A_j is the other role's.
+        other_role: Option<&'static str>,
+    },
+    /// An offset f_j is not zero (or missing).
+    #[error("{role} table has a non-zero offset f_{vertex}; the {role} model has none")]
+    Offset {
+        /// The role.
+        role: &'static str,
+        /// j.
+        vertex: usize,
+    },
+    /// The point-location tree and the sequential search disagree.
+    #[error(
+        "{role} table is corrupt: in piece {piece} at ẑ = ({:.4}, {:.4}) its point-location tree gives {} but its regions give {}",
+        .zhat[0],
+        .zhat[1],
+        describe(.by_tree),
+        describe(.by_scan)
+    )]
+    Tree {
+        /// The role.
+        role: &'static str,
+        /// The piece.
+        piece: usize,
+        /// The point.
+        zhat: [f64; 2],
+        /// What the tree gives.
+        by_tree: Result<Option<usize>, EvalError>,
+        /// What the sequential search gives.
+        by_scan: Result<Option<usize>, EvalError>,
+    },
+}
+
+/// Shape, model and tree of `table` against `expected`.
+pub fn check_table(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), TableCheckError> {
     let role = expected.role;
     let d = table.dims();
     if d.nz != 2 || d.nu != 1 || d.ntheta != N_VERTICES {
-        return Err(format!(
-            "{role} table must have nz = 2, nu = 1, nθ = {N_VERTICES}; found nz = {}, nu = {}, nθ = {}",
-            d.nz, d.nu, d.ntheta
-        ));
+        return Err(TableCheckError::Shape {
+            role,
+            nz: d.nz,
+            nu: d.nu,
+            ntheta: d.ntheta,
+        });
     }
     check_model(table, expected)?;
     let pieces = expected.pieces.len().max(1);
     if d.pieces != pieces {
-        return Err(format!(
-            "{role} table has {} scheduling pieces, the {role} spec declares {pieces}",
-            d.pieces
-        ));
+        return Err(TableCheckError::PieceCount {
+            role,
+            found: d.pieces,
+            declared: pieces,
+        });
     }
     check_pieces(table, expected)?;
     if let Some(want) = expected.spec_hash {
         if table.spec_hash() != want {
-            return Err(format!(
-                "{role} table was compiled from another spec (spec hash {} in the table, {} for this controller's {role} spec): rebuild it with `make tables`, or give the tables of this controller",
-                hex(&table.spec_hash()),
-                hex(&want)
-            ));
+            return Err(TableCheckError::SpecHash {
+                role,
+                found: table.spec_hash(),
+                expected: want,
+            });
         }
     }
     check_tree(table, expected)
@@ -113,7 +248,7 @@ fn monomials(n: usize, d: u32) -> Vec<Vec<u32>> {
 
 /// Each piece's vertices, left-inverse rows and monomials are the role's (compared exactly:
 /// the compiler writes unit vectors and integer exponents).
-fn check_pieces(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), String> {
+fn check_pieces(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), TableCheckError> {
     let role = expected.role;
     let whole: Vec<usize> = (0..N_VERTICES).collect();
     let pieces: Vec<&[usize]> = if expected.pieces.is_empty() {
@@ -124,16 +259,17 @@ fn check_pieces(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), String
     for (p, want) in pieces.iter().enumerate() {
         let part = table
             .partition(p)
-            .ok_or_else(|| format!("{role} table: piece {p} cannot be read"))?;
+            .ok_or(TableCheckError::UnreadablePiece { role, piece: p })?;
         let unit = |j: usize| -> Vec<f64> {
             (0..N_VERTICES)
                 .map(|i| f64::from(u8::from(i == j)))
                 .collect()
         };
-        let mismatch = |what: &str| {
-            format!(
-                "{role} table is not the {role} spec's: its piece {p} has other {what} than the vertices {want:?} of Θ (pieces swapped or permuted)"
-            )
+        let mismatch = |what: &'static str| TableCheckError::PieceVertices {
+            role,
+            piece: p,
+            what,
+            vertices: want.to_vec(),
         };
         if part.vertex_count() != want.len() {
             return Err(mismatch("vertices"));
@@ -158,10 +294,11 @@ fn check_pieces(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), String
                 .zip(&alphas)
                 .any(|(f, a)| f.as_ref() != Some(a))
         {
-            return Err(format!(
-                "{role} table: the monomials of piece {p} are not the degree-{} exponents in law order",
-                expected.degree
-            ));
+            return Err(TableCheckError::Monomials {
+                role,
+                piece: p,
+                degree: expected.degree,
+            });
         }
     }
     Ok(())
@@ -190,34 +327,30 @@ fn show(a: &[[f64; 2]; 2]) -> String {
     )
 }
 
-fn check_model(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), String> {
+fn check_model(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), TableCheckError> {
     let role = expected.role;
     for (j, v) in expected.vertices.iter().enumerate() {
-        let a = a_of(table, j).ok_or_else(|| format!("{role} table has no vertex matrix A_{j}"))?;
+        let a = a_of(table, j).ok_or(TableCheckError::MissingVertexMatrix { role, vertex: j })?;
         if matches(&a, &v.a, table.precision()) {
             continue;
         }
         let (other, other_vertices) = expected.other_role;
-        let instead = if other_vertices
+        let other_role = other_vertices
             .get(j)
             .is_some_and(|o| matches(&a, &o.a, table.precision()))
-        {
-            format!("it is a {other} table")
-        } else {
-            "it was compiled for another model or spring case".to_string()
-        };
-        return Err(format!(
-            "{role} table was not compiled from this controller's {role} model: its vertex A_{j} = {} but the {role} model has A_{j} = {} ({instead})",
-            show(&a),
-            show(&v.a)
-        ));
+            .then_some(other);
+        return Err(TableCheckError::Model {
+            role,
+            vertex: j,
+            found: a,
+            expected: v.a,
+            other_role,
+        });
     }
     for j in 0..N_VERTICES {
         let f = table.f_vertex(j);
         if f.is_none_or(|f| f.iter().any(|x| x != 0.0)) {
-            return Err(format!(
-                "{role} table has a non-zero offset f_{j}; the {role} model has none"
-            ));
+            return Err(TableCheckError::Offset { role, vertex: j });
         }
     }
     Ok(())
@@ -290,14 +423,14 @@ fn interior_probes(part: &Partition<'_>, r: usize) -> Vec<[f64; 2]> {
 
 /// Tree and sequential search agree at every grid point of every piece and at the interior
 /// probes of every region ([`interior_probes`]).
-fn check_tree(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), String> {
+fn check_tree(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), TableCheckError> {
     let role = expected.role;
     let m = TREE_GRID_POINTS - 1;
     let axis = |k: usize, bound: f64| 1.25 * bound * (2.0 * k as f64 / m as f64 - 1.0);
     for p in 0..table.piece_count() {
         let part: Partition<'_> = table
             .partition(p)
-            .ok_or_else(|| format!("{role} table: piece {p} cannot be read"))?;
+            .ok_or(TableCheckError::UnreadablePiece { role, piece: p })?;
         if part.tree_stats().is_none() {
             continue;
         }
@@ -328,31 +461,31 @@ fn check_tree(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), String> 
 }
 
 fn disagreement(
-    role: &str,
-    p: usize,
+    role: &'static str,
+    piece: usize,
     zhat: &[f64; 2],
-    by_tree: Result<Option<usize>, String>,
-    by_scan: Result<Option<usize>, String>,
-) -> String {
-    format!(
-        "{role} table is corrupt: in piece {p} at ẑ = ({:.4}, {:.4}) its point-location tree gives {} but its regions give {}",
-        zhat[0],
-        zhat[1],
-        describe(by_tree),
-        describe(by_scan)
-    )
-}
-
-/// `Ok(Some(region))`, `Ok(None)` for outside every region, `Err` for anything else.
-fn region_or_outside(r: Result<usize, EvalError>) -> Result<Option<usize>, String> {
-    match r {
-        Ok(r) => Ok(Some(r)),
-        Err(EvalError::Outside { .. }) => Ok(None),
-        Err(e) => Err(e.to_string()),
+    by_tree: Result<Option<usize>, EvalError>,
+    by_scan: Result<Option<usize>, EvalError>,
+) -> TableCheckError {
+    TableCheckError::Tree {
+        role,
+        piece,
+        zhat: *zhat,
+        by_tree,
+        by_scan,
     }
 }
 
-fn describe(r: Result<Option<usize>, String>) -> String {
+/// `Ok(Some(region))`, `Ok(None)` for outside every region, `Err` for anything else.
+fn region_or_outside(r: Result<usize, EvalError>) -> Result<Option<usize>, EvalError> {
+    match r {
+        Ok(r) => Ok(Some(r)),
+        Err(EvalError::Outside { .. }) => Ok(None),
+        Err(e) => Err(e),
+    }
+}
+
+fn describe(r: &Result<Option<usize>, EvalError>) -> String {
     match r {
         Ok(Some(r)) => format!("region {r}"),
         Ok(None) => "no region".to_string(),

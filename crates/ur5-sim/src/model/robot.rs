@@ -99,7 +99,7 @@ impl Robot {
     pub fn from_urdf_file(path: &Path, tool_link: Option<&str>) -> Result<Robot, SimError> {
         let named = |e: String| format!("{}: {e}", path.display());
         let text = crate::model::urdf_limits::read_urdf_file(path)
-            .map_err(|e| SimError::UrdfParse(named(e)))?;
+            .map_err(|e| SimError::UrdfParse(named(e.to_string())))?;
         Self::from_urdf_str(&text, tool_link).map_err(|e| match e {
             SimError::UrdfParse(m) => SimError::UrdfParse(named(m)),
             SimError::Model(m) => SimError::Model(named(m)),
@@ -110,7 +110,8 @@ impl Robot {
     /// Parses URDF text; `tool_link` defaults to the single leaf link. Elements may nest at
     /// most [`MAX_XML_DEPTH`](crate::model::urdf_limits::MAX_XML_DEPTH) deep.
     pub fn from_urdf_str(text: &str, tool_link: Option<&str>) -> Result<Robot, SimError> {
-        crate::model::urdf_limits::check_xml_depth(text).map_err(SimError::UrdfParse)?;
+        crate::model::urdf_limits::check_xml_depth(text)
+            .map_err(|e| SimError::UrdfParse(e.to_string()))?;
         let urdf =
             urdf_rs::read_from_string(text).map_err(|e| SimError::UrdfParse(e.to_string()))?;
         build(&urdf, tool_link)

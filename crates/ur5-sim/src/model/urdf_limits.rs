@@ -25,10 +25,57 @@ pub const MAX_URDF_JOINTS: usize = 64;
 /// link more).
 pub const MAX_URDF_LINKS: usize = MAX_URDF_JOINTS + 1;
 
+/// Why a URDF text or file is refused before `urdf-rs` parses it.
+#[derive(Debug, thiserror::Error)]
+pub enum UrdfLimitError {
+    /// More `<joint>` or `<link>` children of the root than accepted.
+    #[error(
+        "the robot has {count} {what}, more than the {max} accepted (the shipped UR5 has 7 joints and 8 links)"
+    )]
+    TooMany {
+        /// How many there are.
+        count: usize,
+        /// "joints" or "links".
+        what: &'static str,
+        /// The limit.
+        max: usize,
+    },
+    /// Elements nested deeper than [`MAX_XML_DEPTH`].
+    #[error(
+        "XML elements nested {depth} deep at line {line} (element `{element}`), more than the {MAX_XML_DEPTH} accepted (a URDF needs 4)"
+    )]
+    TooDeep {
+        /// The depth reached.
+        depth: usize,
+        /// 1-based line of the element.
+        line: usize,
+        /// Its name.
+        element: String,
+    },
+    /// quick-xml's error.
+    #[error("not well-formed XML at line {line}: {error}")]
+    Xml {
+        /// 1-based line of the error.
+        line: usize,
+        /// The reader's error.
+        #[source]
+        error: quick_xml::Error,
+    },
+    /// The file could not be read or was refused.
+    #[error("cannot read the URDF: {0}")]
+    Read(#[source] crate::input::ReadError),
+    /// The file is not UTF-8.
+    #[error("not UTF-8 text at byte {valid_up_to} (a URDF is an XML text file)")]
+    NotUtf8 {
+        /// Length of the valid prefix.
+        valid_up_to: usize,
+    },
+}
+
 /// `Err` (one line with the line number) when elements nest deeper than [`MAX_XML_DEPTH`], the
 /// robot has more than [`MAX_URDF_JOINTS`] joints or [`MAX_URDF_LINKS`] links (children of the
 /// root element), or the text is not well-formed XML. Checked before `urdf-rs` parses it.
-pub fn check_xml_depth(text: &str) -> Result<(), String> {
+pub fn check_xml_depth(text: &str) -> Result<(), UrdfLimitError> {
     use quick_xml::events::Event;
     let mut reader = quick_xml::Reader::from_str(text);
     let line_at = |pos: u64| {
@@ -58,9 +105,11 @@ pub fn check_xml_depth(text: &str) -> Result<(), String> {
             (links, MAX_URDF_LINKS, "links"),
         ] {
             if n > max {
-                return Err(format!(
-                    "the robot has {n} {what}, more than the {max} accepted (the shipped UR5 has 7 joints and 8 links)"
-                ));
+                return Err(UrdfLimitError::TooMany {
+                    count: n,
+                    what,
+                    max,
+                });
             }
         }
         Ok(())
@@ -72,34 +121,30 @@ pub fn check_xml_depth(text: &str) -> Result<(), String> {
                 count(e.name().as_ref(), depth, &mut joints, &mut links);
                 depth += 1;
                 if depth > MAX_XML_DEPTH {
-                    return Err(format!(
-                        "XML elements nested {depth} deep at line {} (element `{}`), more than the {MAX_XML_DEPTH} accepted (a URDF needs 4)",
-                        line_at(reader.buffer_position()),
-                        String::from_utf8_lossy(e.name().as_ref())
-                    ));
+                    return Err(UrdfLimitError::TooDeep {
+                        depth,
+                        line: line_at(reader.buffer_position()),
+                        element: String::from_utf8_lossy(e.name().as_ref()).into_owned(),
+                    });
                 }
             }
             Ok(Event::End(_)) => depth = depth.saturating_sub(1),
             Ok(Event::Eof) => return counts(joints, links),
             Ok(_) => {}
-            Err(e) => {
-                return Err(format!(
-                    "not well-formed XML at line {}: {e}",
-                    line_at(reader.error_position())
-                ))
+            Err(error) => {
+                return Err(UrdfLimitError::Xml {
+                    line: line_at(reader.error_position()),
+                    error,
+                })
             }
         }
     }
 }
 
 /// Reads a URDF file: a regular file of at most [`MAX_URDF_BYTES`], UTF-8 text.
-pub fn read_urdf_file(path: &Path) -> Result<String, String> {
-    let bytes = crate::input::read_bounded(path, MAX_URDF_BYTES)
-        .map_err(|e| format!("cannot read the URDF: {e}"))?;
-    String::from_utf8(bytes).map_err(|e| {
-        format!(
-            "not UTF-8 text at byte {} (a URDF is an XML text file)",
-            e.utf8_error().valid_up_to()
-        )
+pub fn read_urdf_file(path: &Path) -> Result<String, UrdfLimitError> {
+    let bytes = crate::input::read_bounded(path, MAX_URDF_BYTES).map_err(UrdfLimitError::Read)?;
+    String::from_utf8(bytes).map_err(|e| UrdfLimitError::NotUtf8 {
+        valid_up_to: e.utf8_error().valid_up_to(),
     })
 }

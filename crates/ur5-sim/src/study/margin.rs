@@ -291,6 +291,7 @@ fn probe(
         // The loop left the arm's or the model's domain: the path was not finished.
         Err(
             e @ (SimError::Parameter(_)
+            | SimError::ParameterRange(_)
             | SimError::NonFinite { .. }
             | SimError::NotPositiveDefinite
             | SimError::Evaluation(_)),

@@ -153,25 +153,50 @@ pub const COUPLING_DISTURBANCE_RANGE: (f64, f64) = (-200.0, 200.0);
 /// Largest number of control samples of one run (each recorded sample is about 0.5 kB).
 pub const MAX_SAMPLES: usize = 100_001;
 
+/// A value outside its accepted range ([`check_range`]).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error(
+    "{what} {} {unit} is outside the accepted range {} ..= {} {unit} (docs/ur5.md §11)",
+    show_number(*.value),
+    show_number(.range.0),
+    show_number(.range.1)
+)]
+pub struct RangeError {
+    /// What the value is (a setting or an option).
+    pub what: String,
+    /// The value.
+    pub value: f64,
+    /// The accepted range, both ends included.
+    pub range: (f64, f64),
+    /// Its unit.
+    pub unit: String,
+}
+
+/// Plain digits for ordinary magnitudes, an exponent for the others (1e-9, 1e300).
+fn show_number(x: f64) -> String {
+    if x == 0.0 || (1e-4..1e6).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
 /// `Err` naming `what` and the range unless `lo <= value <= hi` (NaN is outside).
-pub fn check_range(what: &str, value: f64, range: (f64, f64), unit: &str) -> Result<(), String> {
-    // Plain digits for ordinary magnitudes, an exponent for the others (1e-9, 1e300).
-    let show = |x: f64| {
-        if x == 0.0 || (1e-4..1e6).contains(&x.abs()) {
-            format!("{x}")
-        } else {
-            format!("{x:e}")
-        }
-    };
+pub fn check_range(
+    what: &str,
+    value: f64,
+    range: (f64, f64),
+    unit: &str,
+) -> Result<(), RangeError> {
     if value >= range.0 && value <= range.1 {
         Ok(())
     } else {
-        Err(format!(
-            "{what} {} {unit} is outside the accepted range {} ..= {} {unit} (docs/ur5.md §11)",
-            show(value),
-            show(range.0),
-            show(range.1)
-        ))
+        Err(RangeError {
+            what: what.to_string(),
+            value,
+            range,
+            unit: unit.to_string(),
+        })
     }
 }
 
@@ -187,7 +212,7 @@ impl RunConfig {
             ("hold", self.hold, HOLD_RANGE),
         ];
         for (what, value, range) in checks {
-            check_range(what, value, range, "s").map_err(SimError::Parameter)?;
+            check_range(what, value, range, "s").map_err(SimError::ParameterRange)?;
         }
         check_range(
             "torsion offset",
@@ -195,14 +220,14 @@ impl RunConfig {
             TORSION_OFFSET_RANGE,
             "rad",
         )
-        .map_err(SimError::Parameter)?;
+        .map_err(SimError::ParameterRange)?;
         check_range(
             "coupling disturbance",
             self.coupling_disturbance,
             COUPLING_DISTURBANCE_RANGE,
             "N·m",
         )
-        .map_err(SimError::Parameter)?;
+        .map_err(SimError::ParameterRange)?;
         let samples = self.samples();
         if samples > MAX_SAMPLES {
             return Err(SimError::Parameter(format!(
