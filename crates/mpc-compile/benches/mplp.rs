@@ -1,7 +1,11 @@
 //! Complete explicit solution of the condensed double-integrator MPC LPs.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use mpc_compile::mplp::{examples::double_integrator_mpc, solve, MplpOptions};
+use mpc_compile::mplp::{solve, MplpOptions};
+
+#[path = "../tests/it/common/mplp_examples.rs"]
+mod mplp_examples;
+use mplp_examples::double_integrator_mpc;
 
 fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("mplp_double_integrator");

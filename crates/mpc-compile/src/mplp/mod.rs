@@ -82,7 +82,6 @@
 mod approximate;
 mod certify;
 mod coverage;
-pub mod examples;
 mod explore;
 mod form;
 mod found;

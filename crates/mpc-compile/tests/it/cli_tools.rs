@@ -877,7 +877,7 @@ fn solve_mplp_certify_adds_a_passed_certificate() {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli_certify");
     std::fs::create_dir_all(&dir).unwrap();
     let input = dir.join("di.json");
-    let problem = mpc_compile::mplp::examples::double_integrator_mpc(3, false);
+    let problem = crate::common::mplp_examples::double_integrator_mpc(3, false);
     std::fs::write(&input, serde_json::to_vec(&problem).unwrap()).unwrap();
     let out = dir.join("di_regions.json");
     let o = run(&["solve-mplp", s(&input), "-o", s(&out), "--certify"]);

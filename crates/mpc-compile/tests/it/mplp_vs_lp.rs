@@ -1,10 +1,9 @@
 //! The explicit mpLP solution against the LP solved directly (clarabel) at
 //! random parameters: no holes, equal values, feasible laws.
 
+use crate::common::mplp_examples::double_integrator_mpc;
 use mpc_compile::lp::reference::{solve_lp, LpOutcome};
-use mpc_compile::mplp::{
-    certify, examples::double_integrator_mpc, solve, Mplp, MplpOptions, RegionCertificate,
-};
+use mpc_compile::mplp::{certify, solve, Mplp, MplpOptions, RegionCertificate};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

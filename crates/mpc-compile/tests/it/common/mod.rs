@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 pub mod bytes;
+pub mod mplp_examples;
 
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};

@@ -1,6 +1,11 @@
-//! Reference mpLPs used by tests and benchmarks.
+//! Reference mpLPs of the integration tests and the benchmarks.
+//!
+//! A file of the tests, not a module of the library: the benchmarks include it with
+//! `#[path = "../tests/it/common/mplp_examples.rs"] mod mplp_examples;`, which builds it from
+//! the library's public `Mplp` alone (a cargo feature would put test data back into the
+//! library's sources and into the feature set `cargo test --workspace` unifies).
 
-use super::Mplp;
+use mpc_compile::mplp::Mplp;
 
 /// Condensed MPC LP of the double integrator `A = [1 1; 0 1]`, `B = [0; 1]`,
 /// `|x|∞ <= 5`, `|u| <= 1`, `Q = I`, `R = 1`, terminal weight `P = Q`, in epigraph
