@@ -267,6 +267,30 @@ pub const TERMINAL_ROW_IMPLIED: f64 = 1e-9;
 /// Relative change of the Riccati iterate at which the local gain's iteration has converged.
 pub const TERMINAL_RICCATI_CONVERGED: f64 = 1e-13;
 
+// ---- The dynamic program ------------------------------------------------------------
+
+/// A row of the spec's state set Z (normalised) counts as implied when it cuts off less than
+/// this before the stages intersect Z with their feasible sets: the value of
+/// [`REGION_REDUNDANCY`], as Z's rows meet the same regions; a part build (`run-part`) must
+/// reduce Z exactly as the whole build does to compute the same stages.
+pub const DP_STATE_SET_REDUNDANCY: f64 = 1e-9;
+
+/// The stage report takes the optimiser at the Chebyshev centre of a stage's feasible set
+/// from the first region whose rows the centre satisfies within this (normalised rows, the
+/// value of [`TABLE_REGION_MEMBERSHIP`]): the centre lies inside the set, so only round-off
+/// on a shared facet decides, and either region's optimiser is one of the stage LP.
+pub const DP_CENTRE_REGION_MEMBERSHIP: f64 = 1e-7;
+
+/// Powers–Reznick diagnostic of a stage report: a polynomial whose grid estimate of its
+/// minimum on Θ is at most this times `1 + its largest coefficient` counts as tight (zero
+/// somewhere on Θ within round-off) and gets no degree bound, which would be infinite.
+pub const DP_POLYA_TIGHT: f64 = 1e-9;
+
+/// The rounding certificate multiplies the law's error terms of its input bound by this
+/// (0.1 % above their sum): room for the `f64` round-off of computing the bound itself,
+/// whose terms are sums of magnitudes of relative size 2⁻²⁴.
+pub const DP_ROUNDING_MARGIN: f64 = 1.001;
+
 // ---- The stored table ---------------------------------------------------------------
 
 /// Membership tolerance stored in the table (distance in ẑ units; region rows have unit

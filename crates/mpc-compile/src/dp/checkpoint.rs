@@ -618,6 +618,7 @@ pub(super) fn check_stage_unit(unit: &StageUnit, ctx: &StageCheck) -> Result<(),
             .zip(&feasible.b)
             .filter_map(|(a, &b)| {
                 let along = dot(a, normal);
+                // A divide-by-zero guard: a row (nearly) parallel to the ray does not stop it.
                 (along > 1e-12).then(|| (b - dot(a, &centre)) / along)
             })
             .fold(f64::INFINITY, f64::min);

@@ -26,6 +26,7 @@ use super::{
 use crate::geometry::HPolytope;
 use crate::mplp::{explore_cell, CellOutcome};
 use crate::spec::Problem;
+use crate::tolerances::DP_STATE_SET_REDUNDANCY;
 
 /// The units of a build, in the order they must run (`mpc-compile plan`).
 #[derive(Clone, Debug, Serialize)]
@@ -259,7 +260,7 @@ pub fn run_part(
         return Ok(PartOutcome::Computed(Box::new(report)));
     }
     let state_set = HPolytope::new(problem.state_set.a.clone(), problem.state_set.b.clone())
-        .remove_redundant(1e-9);
+        .remove_redundant(DP_STATE_SET_REDUNDANCY);
     let check = StageCheck {
         problem: &sub,
         stage,
@@ -295,7 +296,7 @@ fn next_stage(
     let required = checkpoints.with_mode(CheckpointMode::Require);
     let subs = piece_problems(problem);
     let state_set = HPolytope::new(problem.state_set.a.clone(), problem.state_set.b.clone())
-        .remove_redundant(1e-9);
+        .remove_redundant(DP_STATE_SET_REDUNDANCY);
     for later in (stage + 1..problem.horizon).rev() {
         let parts = subs
             .par_iter()

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use super::{PolyaRowStats, UnitKey};
 use crate::mplp::{self, Mplp, MplpSolution};
 use crate::spec::Problem;
+use crate::tolerances::{DP_CENTRE_REGION_MEMBERSHIP, DP_POLYA_TIGHT};
 
 /// Per-stage numbers of the build report.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -199,7 +200,7 @@ pub(super) fn stage_report(
 /// optimiser of the region containing it.
 pub(super) fn centre_optimiser(solution: &MplpSolution) -> Option<(Vec<f64>, Vec<f64>)> {
     let (centre, _) = solution.feasible_set.chebyshev_ball()?;
-    let region = &solution.regions[solution.locate(&centre, 1e-7)?];
+    let region = &solution.regions[solution.locate(&centre, DP_CENTRE_REGION_MEMBERSHIP)?];
     let z = region.optimiser(&centre);
     Some((centre, z))
 }
@@ -229,7 +230,7 @@ pub(super) fn powers_reznick_report(
         let scale = 1.0 + coeffs.iter().fold(0.0f64, |a, c| a.max(c.abs()));
         let diag = crate::polya::powers_reznick_diagnostic(&coeffs, p.ntheta(), p.degree()).ok()?;
         rep.polynomials_checked += 1;
-        if diag.lambda_estimate <= 1e-9 * scale {
+        if diag.lambda_estimate <= DP_POLYA_TIGHT * scale {
             rep.tight += 1;
             continue;
         }

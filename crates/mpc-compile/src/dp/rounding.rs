@@ -31,6 +31,7 @@ use crate::geometry::{GeometryError, HPolytope};
 use crate::lp::simplex::{solve_boxed, SimplexOptions, SimplexOutcome};
 use crate::spec::Problem;
 use crate::table::{left_inverse, LeftInverseError, RoundingRecord};
+use crate::tolerances::DP_ROUNDING_MARGIN;
 
 use super::backward::FirstStage;
 
@@ -221,8 +222,9 @@ pub fn rounding_certificate(
             let bound = region_bound(ex, ro, r, &model)?;
             // Against the exact law at the exact ẑ (what the record reports), and at the
             // computed ẑ (what the regions and the law are evaluated at).
-            let input = (bound.delta_law + bound.f_norm * dz) * 1.001 + bound.weighting;
-            let input_at_computed = bound.delta_law * 1.001 + bound.weighting;
+            let input =
+                (bound.delta_law + bound.f_norm * dz) * DP_ROUNDING_MARGIN + bound.weighting;
+            let input_at_computed = bound.delta_law * DP_ROUNDING_MARGIN + bound.weighting;
             let law = &ex.controller.laws[region.law];
             let Some((value_gradient, _)) = region.value.as_ref() else {
                 return Err(RoundingError::NoStoredValue {
