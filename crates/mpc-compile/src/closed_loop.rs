@@ -39,10 +39,11 @@ use crate::spec::{Norm, Problem};
 use crate::tolerances::VERIFY_VIOLATION;
 use crate::tolerances::{CLOSED_LOOP_LOWER_BOUND, CLOSED_LOOP_ZERO_COST};
 
-pub use horizon_lp::{solve_known_theta, KnownThetaOutcome};
+pub(crate) use horizon_lp::{solve_known_theta, KnownThetaOutcome};
 pub use report::{ControllerSummary, DroppedState, RunOutcome, RunRecord, StudyReport};
-pub use stats::{ratio_of_means_percent, GapStats};
-pub use theta_aware::theta_aware_input;
+pub(crate) use stats::ratio_of_means_percent;
+pub use stats::GapStats;
+pub(crate) use theta_aware::theta_aware_input;
 
 /// Label of the clairvoyant receding-horizon MPC in reports (reserved: no table
 /// may use it).
@@ -162,7 +163,13 @@ pub(crate) fn norm_of(norm: Norm, m: &[Vec<f64>], x: &[f64], x_ref: &[f64]) -> f
 }
 
 /// `Σ_j θ_j (A_j z + B_j u + E_j v + f_j)`: the spec's model (`v` empty: no disturbance).
-pub fn successor(problem: &Problem, z: &[f64], u: &[f64], v: &[f64], theta: &[f64]) -> Vec<f64> {
+pub(crate) fn successor(
+    problem: &Problem,
+    z: &[f64],
+    u: &[f64],
+    v: &[f64],
+    theta: &[f64],
+) -> Vec<f64> {
     let mut out = vec![0.0; problem.nz];
     for (j, &t) in theta.iter().enumerate() {
         for (i, o) in out.iter_mut().enumerate() {
@@ -205,7 +212,7 @@ pub fn closed_loop_cost(problem: &Problem, states: &[Vec<f64>], inputs: &[Vec<f6
 
 /// Grid with `grid` points per coordinate from `lower` to `upper` (both included;
 /// the midpoint for `grid = 1`), in row-major order (last coordinate fastest).
-pub fn grid_points(lower: &[f64], upper: &[f64], grid: usize) -> Vec<Vec<f64>> {
+pub(crate) fn grid_points(lower: &[f64], upper: &[f64], grid: usize) -> Vec<Vec<f64>> {
     let coord = |i: usize, k: usize| {
         if grid == 1 {
             0.5 * (lower[i] + upper[i])
@@ -258,7 +265,7 @@ pub fn draw_sequence(
 /// `sequences` runs of `steps + N − 1` values. θ_0 … θ_{T−1} come from ChaCha8
 /// stream 0 of the seed and the look-ahead tail θ_T … θ_{T+N−2} (seen only by the
 /// clairvoyant MPC) from stream 1, so the closed-loop sequence does not depend on N.
-pub fn draw_all_sequences(
+pub(crate) fn draw_all_sequences(
     problem: &Problem,
     options: &StudyOptions,
     points: usize,

@@ -110,7 +110,7 @@ pub struct ControllerPiece {
 pub const SCHEDULING_TOLERANCE: f64 = mpc_runtime::THETA_TOL;
 
 /// [`vertex_system`] of `m` at every vertex of a piece.
-pub fn vertex_systems(m: &[Vec<f64>], vertices: &[Vec<f64>]) -> Vec<Vec<f64>> {
+pub(crate) fn vertex_systems(m: &[Vec<f64>], vertices: &[Vec<f64>]) -> Vec<Vec<f64>> {
     vertices.iter().map(|v| vertex_system(m, v)).collect()
 }
 
@@ -212,7 +212,7 @@ impl ScheduledController {
     }
 
     /// True when every stored number is an `f32` value (see [`Self::rounded_to_f32`]).
-    pub fn is_f32(&self) -> bool {
+    pub(crate) fn is_f32(&self) -> bool {
         let f32_values = |v: &[f64]| v.iter().all(|&x| f64::from(x as f32) == x);
         self.a_vertices.iter().all(|a| f32_values(a))
             && self.f_vertices.iter().all(|f| f32_values(f))
@@ -250,7 +250,7 @@ impl ScheduledController {
     }
 
     /// Total distinct laws over all pieces (laws are per piece).
-    pub fn law_count(&self) -> usize {
+    pub(crate) fn law_count(&self) -> usize {
         self.pieces.iter().map(|p| p.controller.laws.len()).sum()
     }
 }

@@ -13,7 +13,7 @@
 /// latency of each addition (the simplex pricing and the region rows are the
 /// hottest loops of a compile).
 #[inline]
-pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
     let mut acc = [0.0f64; 4];
@@ -40,13 +40,13 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// approximate first stage, whose results are stored in tables: [`dot`]'s four partial sums
 /// round differently, so those callers keep this order.
 #[inline]
-pub fn dot_sequential(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot_sequential(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// Which row wins when several candidates of a column have the same largest magnitude.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum PivotTies {
+pub(crate) enum PivotTies {
     /// The last such row (what `Iterator::max_by` gives).
     Last,
     /// The first such row.
@@ -75,7 +75,12 @@ fn pivot_row(col: usize, n: usize, ties: PivotTies, entry: impl Fn(usize) -> f64
 /// ([`crate::geometry::HPolytope::vertices`], floor
 /// [`crate::tolerances::POLYTOPE_VERTEX_PIVOT`]) and for `diff-tables`' pull-back (floor
 /// relative to the largest entry).
-pub fn solve_square(mut m: Vec<f64>, mut rhs: Vec<f64>, n: usize, floor: f64) -> Option<Vec<f64>> {
+pub(crate) fn solve_square(
+    mut m: Vec<f64>,
+    mut rhs: Vec<f64>,
+    n: usize,
+    floor: f64,
+) -> Option<Vec<f64>> {
     for col in 0..n {
         let piv = pivot_row(col, n, PivotTies::Last, |r| m[r * n + col]);
         let size = m[piv * n + col].abs();
@@ -115,7 +120,7 @@ pub fn solve_square(mut m: Vec<f64>, mut rhs: Vec<f64>, n: usize, floor: f64) ->
 /// [`crate::tolerances::CERTIFY_VERTEX_PIVOT`], ties: the last row) and for the table
 /// writer's left inverse ([`crate::table::v2::left_inverse`], floor
 /// [`crate::tolerances::TABLE_GRAM_PIVOT`], ties: the first row).
-pub fn solve_gauss_jordan(
+pub(crate) fn solve_gauss_jordan(
     mut aug: Vec<Vec<f64>>,
     n: usize,
     floor: f64,
@@ -151,7 +156,7 @@ pub fn solve_gauss_jordan(
 /// scaled to a unit pivot. False when a pivot is zero or not finite, or an entry of the
 /// inverse is not finite. The simplex's basis inverse
 /// ([`crate::lp::simplex`]), which checks the residual `‖G W − I‖` itself.
-pub fn invert(g: &[f64], n: usize, inv: &mut [f64]) -> bool {
+pub(crate) fn invert(g: &[f64], n: usize, inv: &mut [f64]) -> bool {
     // Augmented [G | I] kept row-major in a small local buffer.
     let w = 2 * n;
     let mut aug = vec![0.0; n * w];
@@ -200,7 +205,7 @@ pub fn invert(g: &[f64], n: usize, inv: &mut [f64]) -> bool {
 }
 
 /// Binomial coefficient C(n, k) computed exactly; `None` on overflow of `u128`.
-pub fn binomial(n: u64, k: u64) -> Option<u128> {
+pub(crate) fn binomial(n: u64, k: u64) -> Option<u128> {
     if k > n {
         return Some(0);
     }

@@ -74,7 +74,7 @@ fn kind_of(meta: &std::fs::Metadata) -> &'static str {
 }
 
 /// Opens `path` for reading after checking that it names a regular file (links followed).
-pub fn open_regular(path: &Path) -> Result<std::fs::File, InputError> {
+pub(crate) fn open_regular(path: &Path) -> Result<std::fs::File, InputError> {
     let meta = std::fs::metadata(path)?;
     if !meta.is_file() {
         return Err(InputError::NotRegular {
@@ -94,7 +94,7 @@ pub fn open_regular(path: &Path) -> Result<std::fs::File, InputError> {
 
 /// Reads the whole regular file `path`, refusing it before reading when it has more than
 /// `limit` bytes.
-pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, InputError> {
+pub(crate) fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, InputError> {
     let file = open_regular(path)?;
     let size = file.metadata()?.len();
     if size > limit {

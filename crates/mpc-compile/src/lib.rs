@@ -86,7 +86,7 @@
 // lines keep rustfmt from sorting them.
 
 // Foundations.
-pub mod dense; // dense kernels: dot, Gaussian elimination, binomial
+pub(crate) mod dense; // dense kernels: dot, Gaussian elimination, binomial
 
 pub mod encoding; // bytes printed for people (hex)
 
@@ -111,13 +111,13 @@ pub mod polya;
 
 pub mod mplp;
 
-pub mod controller; // what a compiled controller is: regions, laws, scheduling pieces
+pub(crate) mod controller; // what a compiled controller is: regions, laws, scheduling pieces
 
 pub mod table;
 
 pub mod dp;
 
-pub mod ingredients; // the terminal step that completes a read spec (uses the DP's stage LP)
+pub(crate) mod ingredients; // the terminal step that completes a read spec (uses the DP's stage LP)
 
 // Tools on tables.
 pub mod verify; // table against the implicit first-stage LP

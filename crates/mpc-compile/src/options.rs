@@ -21,7 +21,7 @@ pub struct OptionsError {
 
 impl OptionsError {
     /// The error for `field` of `options` with `value`, which must be `expected`.
-    pub fn new(
+    pub(crate) fn new(
         options: &'static str,
         field: &str,
         value: impl std::fmt::Debug,
@@ -36,7 +36,7 @@ impl OptionsError {
     }
 
     /// The same error seen from an enclosing options struct: `outer.prefix.field`.
-    pub fn within(self, options: &'static str, prefix: &str) -> Self {
+    pub(crate) fn within(self, options: &'static str, prefix: &str) -> Self {
         Self {
             options,
             field: format!("{prefix}.{}", self.field),

@@ -19,7 +19,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-pub use crate::closed_loop::successor;
+pub(crate) use crate::closed_loop::successor;
 use crate::closed_loop::{draw_sequence, norm_of, violation, ThetaDistribution};
 use crate::lp::reference::{solve_lp, LpOutcome};
 use crate::options::{all_finite, count_in, OptionsError};

@@ -18,7 +18,7 @@ use super::{affine_successor, dot, norm_of};
 
 /// Result of [`solve_known_theta`].
 #[derive(Debug, Clone, PartialEq)]
-pub enum KnownThetaOutcome {
+pub(crate) enum KnownThetaOutcome {
     /// Optimal inputs `u_0 … u_{H−1}` and the optimal cost, including the constant
     /// term `‖Q(z_0 − z_ref)‖`.
     Optimal {
@@ -124,7 +124,7 @@ pub(super) fn slack_count(norm: Norm, rows: usize) -> usize {
 
 /// Solve the known-θ LP over `thetas.len()` steps from `z0`; with `terminal_cost`
 /// the cost includes `‖P(z_H − z_ref)‖`.
-pub fn solve_known_theta(
+pub(crate) fn solve_known_theta(
     problem: &Problem,
     z0: &[f64],
     thetas: &[Vec<f64>],

@@ -21,7 +21,7 @@ pub struct GapStats {
 impl GapStats {
     /// Statistics of `values` (order irrelevant; NaN never occurs here because
     /// every gap is computed from finite costs with a positive denominator).
-    pub fn of(values: &[f64]) -> GapStats {
+    pub(crate) fn of(values: &[f64]) -> GapStats {
         if values.is_empty() {
             return GapStats::default();
         }
@@ -44,7 +44,7 @@ impl GapStats {
 }
 
 /// `(mean(a) / mean(b) − 1) · 100`, `None` when empty or `mean(b) <= 0`.
-pub fn ratio_of_means_percent(a: &[f64], b: &[f64]) -> Option<f64> {
+pub(crate) fn ratio_of_means_percent(a: &[f64], b: &[f64]) -> Option<f64> {
     if a.is_empty() || a.len() != b.len() {
         return None;
     }

@@ -19,7 +19,7 @@ use super::{affine_successor, dot, KnownThetaOutcome};
 
 /// Input of the θ-aware one-step LP at state `z` and measured `theta`; the
 /// outcome's cost is the LP value `‖R(u − u_ref)‖ + J_1(successor)`.
-pub fn theta_aware_input(
+pub(crate) fn theta_aware_input(
     problem: &Problem,
     next: &CostToGo,
     z: &[f64],

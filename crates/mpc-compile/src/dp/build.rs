@@ -68,7 +68,7 @@ pub struct CertificateFailure {
 
 impl CertificateFailure {
     /// `None` when `c` passes at `tolerance`, else what failed.
-    pub fn of(c: &RegionCertificate, tolerance: f64) -> Option<Self> {
+    pub(crate) fn of(c: &RegionCertificate, tolerance: f64) -> Option<Self> {
         (!c.passed(tolerance)).then(|| Self {
             tolerance,
             worst_region: c.worst_primal_region,

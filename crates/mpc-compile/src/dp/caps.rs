@@ -31,7 +31,7 @@ pub struct CapsError {
 /// `controller` with a cap added to every region vertex where a unit slop on the active rows
 /// moves the vertex by more than [`TABLE_CAP_AMPLIFICATION`] (∞-norm); regions, laws and values
 /// are otherwise the same.
-pub fn with_vertex_caps(
+pub(crate) fn with_vertex_caps(
     controller: &ScheduledController,
 ) -> Result<ScheduledController, CapsError> {
     let pieces = controller

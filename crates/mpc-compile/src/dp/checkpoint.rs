@@ -38,7 +38,7 @@ use crate::tolerances::{MPLP_ROW_ZERO, VERIFY_VALUE_GAP, VERIFY_VIOLATION};
 
 /// Version of the checkpoint layout; raise it whenever a payload type changes (2: the
 /// approximation report counts triangles and regions apart).
-pub const CHECKPOINT_FORMAT: u32 = 2;
+pub(crate) const CHECKPOINT_FORMAT: u32 = 2;
 /// First bytes of every checkpoint file.
 const MAGIC: &[u8; 8] = b"MPCCKPT\0";
 /// Length of the SHA-256 trailer.
@@ -72,7 +72,7 @@ pub struct Checkpoints {
 /// keeps the law of every decision variable and the basis of every region, not only the
 /// laws of `u` (measured: 1.7 times the table on besselmann_lpv, 2.2 times on
 /// ur5_aux16_slow).
-pub const FIRST_STAGE_CHECKPOINT_LIMIT: u64 = 4 * crate::table::MAX_TABLE_FILE;
+pub(crate) const FIRST_STAGE_CHECKPOINT_LIMIT: u64 = 4 * crate::table::MAX_TABLE_FILE;
 
 /// Bytes of the report, header and vector lengths of a stage checkpoint, beyond its rows.
 const STAGE_CHECKPOINT_ALLOWANCE: u64 = 1 << 20;
@@ -83,7 +83,7 @@ const STAGE_CHECKPOINT_ALLOWANCE: u64 = 1 << 20;
 /// stage `j − 1`, so a unit with more than `max_stage_rows` of them is refused by the next
 /// stage anyway ([`super::CompileError::TooManyRows`]). 400 MB for nz = 2 under the default
 /// 10⁷ rows.
-pub fn stage_checkpoint_limit(nz: usize, max_stage_rows: usize) -> u64 {
+pub(crate) fn stage_checkpoint_limit(nz: usize, max_stage_rows: usize) -> u64 {
     (max_stage_rows as u64)
         .saturating_mul(8 * (nz as u64 + 1) + 16)
         .saturating_add(STAGE_CHECKPOINT_ALLOWANCE)
@@ -122,7 +122,7 @@ pub struct StageUnit {
 
 /// One finished first stage of one piece: its explicit solution and report.
 #[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct FirstStageUnit {
+pub(crate) struct FirstStageUnit {
     /// Explicit solution of the piece's first-stage mpLP.
     pub solution: MplpSolution,
     /// The stage report.
@@ -182,7 +182,7 @@ impl Checkpoints {
 
     /// Largest file read as the checkpoint of `unit` (bytes): [`stage_checkpoint_limit`]
     /// for a stage `j ≥ 1`, [`FIRST_STAGE_CHECKPOINT_LIMIT`] for the first stage.
-    pub fn size_limit(&self, unit: UnitKey) -> u64 {
+    pub(crate) fn size_limit(&self, unit: UnitKey) -> u64 {
         if unit.stage == 0 {
             FIRST_STAGE_CHECKPOINT_LIMIT
         } else {
@@ -190,13 +190,8 @@ impl Checkpoints {
         }
     }
 
-    /// The work directory.
-    pub fn dir(&self) -> &Path {
-        &self.dir
-    }
-
     /// The same work directory in another mode.
-    pub fn with_mode(&self, mode: CheckpointMode) -> Self {
+    pub(crate) fn with_mode(&self, mode: CheckpointMode) -> Self {
         Self {
             mode,
             ..self.clone()
@@ -204,12 +199,12 @@ impl Checkpoints {
     }
 
     /// The mode in force.
-    pub fn mode(&self) -> CheckpointMode {
+    pub(crate) fn mode(&self) -> CheckpointMode {
         self.mode
     }
 
     /// The file of `unit`.
-    pub fn path(&self, unit: UnitKey) -> PathBuf {
+    pub(crate) fn path(&self, unit: UnitKey) -> PathBuf {
         let part = unit.part.map_or(String::new(), |c| format!("-part{c}"));
         self.dir.join(format!(
             "stage{}-piece{}{part}.ckpt",
@@ -229,7 +224,11 @@ impl Checkpoints {
 
     /// Write `value` as the checkpoint of `unit` (atomically: temporary file and rename
     /// in the same directory, so a killed writer never leaves a partial checkpoint).
-    pub fn store<T: Serialize>(&self, unit: UnitKey, value: &T) -> Result<(), CheckpointError> {
+    pub(crate) fn store<T: Serialize>(
+        &self,
+        unit: UnitKey,
+        value: &T,
+    ) -> Result<(), CheckpointError> {
         let path = self.path(unit);
         let config = bincode::config::standard();
         let encode_error = |e: bincode::error::EncodeError| CheckpointError::Invalid {
@@ -256,7 +255,10 @@ impl Checkpoints {
     ///
     /// Only the envelope is checked here (size, digest, header, a payload that decodes to
     /// `T` exactly); what the payload says is checked by [`Self::load_checked`].
-    pub fn load<T: DeserializeOwned>(&self, unit: UnitKey) -> Result<Option<T>, CheckpointError> {
+    pub(crate) fn load<T: DeserializeOwned>(
+        &self,
+        unit: UnitKey,
+    ) -> Result<Option<T>, CheckpointError> {
         let path = self.path(unit);
         let shown = path.display().to_string();
         // (A missing file or a dangling link is "no checkpoint"; a device, a FIFO or a file
@@ -320,7 +322,7 @@ impl Checkpoints {
 
     /// [`Self::load`], then `check` on the payload: a payload that `check` refuses is an
     /// [`CheckpointError::Invalid`] naming the file, the unit and what is wrong.
-    pub fn load_checked<T: DeserializeOwned>(
+    pub(crate) fn load_checked<T: DeserializeOwned>(
         &self,
         unit: UnitKey,
         check: impl FnOnce(&T) -> Result<(), String>,
@@ -685,7 +687,7 @@ pub(super) struct FirstStageCheck<'a> {
 impl<'a> FirstStageCheck<'a> {
     /// The check of piece `piece`'s first stage against `mplp`, its samples shared by `cells`
     /// units (1 for the whole first stage).
-    pub fn new(
+    pub(crate) fn new(
         piece: usize,
         mplp: &'a Mplp,
         approximation: Option<&'a ApproximationOptions>,

@@ -10,7 +10,7 @@ use crate::tolerances::TABLE_REGION_MEMBERSHIP;
 
 /// Regions of the first-stage solution with their `u_α` laws; identical laws are
 /// shared. Region order is the mpLP output order (the tie rule).
-pub fn controller_from_first_stage(
+pub(crate) fn controller_from_first_stage(
     problem: &Problem,
     layout: &StageLayout,
     solution: &MplpSolution,

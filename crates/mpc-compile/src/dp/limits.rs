@@ -30,12 +30,12 @@ fn corner_bytes(nz: usize) -> u64 {
 /// Most bytes the corner list of the box may take whatever `--max-box-corners` says: 16 GiB
 /// of the machines' 24 (a larger limit, up to 2^64 − 1, would otherwise abort in the
 /// allocator instead of being refused).
-pub const MAX_BOX_CORNER_BYTES: u64 = 16 << 30;
+pub(crate) const MAX_BOX_CORNER_BYTES: u64 = 16 << 30;
 
 /// Refuse a problem whose mpLP parameter box has more than `limit` corners, or whose corner
 /// list would exceed [`MAX_BOX_CORNER_BYTES`], before any stage is built: the region
 /// geometry of nz ≥ 3 lists every corner (2^nz).
-pub fn check_box_corners(problem: &Problem, limit: u64) -> Result<(), CompileError> {
+pub(crate) fn check_box_corners(problem: &Problem, limit: u64) -> Result<(), CompileError> {
     let nz = problem.nz;
     let corners = 1u64.checked_shl(nz as u32).unwrap_or(u64::MAX);
     let bytes = corners.saturating_mul(corner_bytes(nz));

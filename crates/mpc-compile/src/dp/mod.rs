@@ -33,23 +33,23 @@ mod units;
 
 use std::time::Instant;
 
+pub(crate) use backward::exploration_box;
 pub use backward::{
-    backward_pass, exploration_box, piece_problems, terminal_cost_to_go, BackwardPass, FirstStage,
-    StageMplp,
+    backward_pass, piece_problems, terminal_cost_to_go, BackwardPass, FirstStage, StageMplp,
 };
 pub use build::{build_table, encode_certified, BuildError, BuiltTable, CertificateFailure};
-pub use checkpoint::{CheckpointError, CheckpointMode, Checkpoints, UnitKey};
-pub use controller::controller_from_first_stage;
+pub(crate) use checkpoint::CheckpointError;
+pub use checkpoint::{CheckpointMode, Checkpoints, UnitKey};
+pub(crate) use controller::controller_from_first_stage;
 pub use error::CompileError;
 pub use limits::{
-    check_box_corners, DEFAULT_MAX_BOX_CORNERS, DEFAULT_MAX_MEMORY, DEFAULT_MAX_STAGE_ROWS,
-    DEFAULT_MAX_WORK, MAX_BOX_CORNER_BYTES,
+    DEFAULT_MAX_BOX_CORNERS, DEFAULT_MAX_MEMORY, DEFAULT_MAX_STAGE_ROWS, DEFAULT_MAX_WORK,
 };
 pub use options::CompileOptions;
-pub use preset::OneStep;
+pub(crate) use preset::OneStep;
 pub use report::{BuildObserver, BuildReport, PowersReznickReport, Silent, StageReport};
 pub use stage::{CostToGo, PolyaRowStats, StageBuilder, StageLayout, StageLp};
-pub use units::first_stage_cells;
+pub(crate) use units::first_stage_cells;
 
 use crate::controller::{ControllerPiece, ScheduledController, SCHEDULING_TOLERANCE};
 use crate::mplp::{self, MplpSolution};
@@ -79,7 +79,7 @@ pub struct Compiled {
 /// The explicit solution of one piece's first stage.
 impl Compiled {
     /// The table's precision and certificate sections (no signature).
-    pub fn tail(&self) -> crate::table::TailSections<'_> {
+    pub(crate) fn tail(&self) -> crate::table::TailSections<'_> {
         crate::table::TailSections {
             approximation: (!self.approximation.is_empty())
                 .then_some(self.approximation.as_slice()),

@@ -13,7 +13,7 @@ use crate::spec::Problem;
 use crate::tolerances::REGION_REDUNDANCY;
 
 /// A stage with cost-to-go 0 and a successor set given per call.
-pub struct OneStep {
+pub(crate) struct OneStep {
     pieces: Vec<Problem>,
     state_set: HPolytope,
     options: MplpOptions,
@@ -24,7 +24,7 @@ const STAGE: usize = 1;
 
 impl OneStep {
     /// The operator of `problem` (its pieces, its state set Z).
-    pub fn new(problem: &Problem) -> Self {
+    pub(crate) fn new(problem: &Problem) -> Self {
         Self {
             pieces: piece_problems(problem),
             state_set: HPolytope::new(problem.state_set.a.clone(), problem.state_set.b.clone())
@@ -48,7 +48,7 @@ impl OneStep {
 
     /// `Pre(target) ∩ Z` (the intersection over the pieces of their stages' feasible sets),
     /// `None` when it is empty.
-    pub fn pre(&self, target: &HPolytope) -> Result<Option<HPolytope>, CompileError> {
+    pub(crate) fn pre(&self, target: &HPolytope) -> Result<Option<HPolytope>, CompileError> {
         let (mut a, mut b) = (Vec::new(), Vec::new());
         for piece in &self.pieces {
             let lp = self.stage(piece, target)?;
@@ -81,7 +81,7 @@ impl OneStep {
     /// The largest over the pieces of the least stage cost ‖Q(z − z_ref)‖ + max_θ ‖R(u(θ) −
     /// u_ref)‖ with every successor in `target`, by the exact simplex reading every row of the
     /// stage LP at `z`; `None` when some piece has no such decision (or its LP gave no answer).
-    pub fn stage_cost_at(
+    pub(crate) fn stage_cost_at(
         &self,
         z: &[f64],
         target: &HPolytope,

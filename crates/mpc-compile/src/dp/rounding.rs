@@ -120,7 +120,7 @@ pub enum RoundingError {
 
 /// What the certificate knows of the law before rounding.
 #[derive(Clone, Copy, Debug)]
-pub enum ExactLaw<'a> {
+pub(crate) enum ExactLaw<'a> {
     /// The controller before [`ScheduledController::rounded_to_f32`] (the build).
     Known(&'a ScheduledController),
     /// Only that each stored number is the nearest `f32` to the exact one, so within
@@ -130,7 +130,7 @@ pub enum ExactLaw<'a> {
 
 /// The rounding record of every piece of `rounded`, an `f32` controller whose first-stage
 /// LPs are `firsts`.
-pub fn rounding_certificate(
+pub(crate) fn rounding_certificate(
     problem: &Problem,
     x1: &HPolytope,
     firsts: &[FirstStage],

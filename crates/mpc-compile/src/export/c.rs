@@ -16,7 +16,7 @@ use crate::table::{read_back, ExplicitController};
 
 /// Status codes returned by the generated `PREFIX_evaluate`, with their macro suffixes and
 /// meanings; the runtime's `EvalError` maps onto them one to one (see [`status_of`]).
-pub const STATUS_CODES: [(i32, &str, &str); 6] = [
+pub(crate) const STATUS_CODES: [(i32, &str, &str); 6] = [
     (0, "OK", "u and *region written"),
     (
         1,
@@ -42,7 +42,7 @@ pub const STATUS_CODES: [(i32, &str, &str); 6] = [
 ];
 
 /// The extra status code of tables with scheduling pieces (format version 2).
-pub const STATUS_OFF_SCHEDULING_SET: (i32, &str, &str) = (
+pub(crate) const STATUS_OFF_SCHEDULING_SET: (i32, &str, &str) = (
     6,
     "THETA_OFF_SCHEDULING_SET",
     "theta is on the simplex but in no scheduling piece of the table; u unchanged",
@@ -88,7 +88,7 @@ pub enum ExportCError {
 
 /// Checks that `prefix` can start C identifiers: `[A-Za-z_][A-Za-z0-9_]*`, at most 40
 /// characters, not reserved (`__…` or `_` followed by an upper-case letter).
-pub fn check_prefix(prefix: &str) -> Result<(), ExportCError> {
+pub(crate) fn check_prefix(prefix: &str) -> Result<(), ExportCError> {
     let bad = || ExportCError::BadPrefix(prefix.to_string());
     let mut chars = prefix.chars();
     let first = chars.next().ok_or_else(bad)?;

@@ -45,7 +45,7 @@ pub fn format_g17(x: f64) -> String {
 
 /// A C `double` literal of the finite value `x` that reads back to exactly `x`: the
 /// [`format_g17`] text, with `.0` appended when it would otherwise be an integer literal.
-pub fn c_double_literal(x: f64) -> String {
+pub(crate) fn c_double_literal(x: f64) -> String {
     let s = format_g17(x);
     if s.contains(['.', 'e', 'n', 'i']) {
         s

@@ -11,7 +11,7 @@ use crate::table::{
 use mpc_runtime::TableError;
 
 /// Version of the JSON schema below (independent of the binary format version).
-pub const JSON_SCHEMA_VERSION: u32 = 1;
+pub(crate) const JSON_SCHEMA_VERSION: u32 = 1;
 
 /// The whole controller as JSON.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -82,7 +82,7 @@ fn rows(flat: &[f64], width: usize) -> Vec<Vec<f64>> {
 
 impl TableJson {
     /// The JSON form of a controller.
-    pub fn from_controller(c: &ExplicitController) -> TableJson {
+    pub(crate) fn from_controller(c: &ExplicitController) -> TableJson {
         TableJson {
             schema_version: JSON_SCHEMA_VERSION,
             format_version: mpc_runtime::format::FORMAT_VERSION,
@@ -140,7 +140,7 @@ impl TableJson {
 }
 
 /// Version of the JSON schema of a table with scheduling pieces.
-pub const SCHEDULED_SCHEMA_VERSION: u32 = 2;
+pub(crate) const SCHEDULED_SCHEMA_VERSION: u32 = 2;
 
 /// A table with scheduling pieces (format version 2 or 3) as JSON: the global vertex systems
 /// and one partition per piece, in λ (the piece's barycentric coordinates).
@@ -203,7 +203,7 @@ pub struct PieceJson {
 impl ScheduledTableJson {
     /// The JSON form of a scheduled controller (`format_version` 3, the version it is
     /// written in).
-    pub fn from_controller(c: &ScheduledController) -> ScheduledTableJson {
+    pub(crate) fn from_controller(c: &ScheduledController) -> ScheduledTableJson {
         ScheduledTableJson {
             schema_version: SCHEDULED_SCHEMA_VERSION,
             format_version: mpc_runtime::format::FORMAT_VERSION_3,

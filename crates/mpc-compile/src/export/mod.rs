@@ -8,5 +8,5 @@ mod c_pieces;
 pub mod cfmt;
 pub mod json;
 
-pub use c::{export_c, CSource, ExportCError};
+pub use c::{export_c, ExportCError};
 pub use json::{JsonExport, PieceJson, ScheduledTableJson, TableJson};

@@ -15,7 +15,7 @@ use crate::tolerances::POLYTOPE_AFFINE_RANK;
 
 /// A vertex or an extreme ray.
 #[derive(Clone, Debug)]
-pub struct Generator {
+pub(crate) struct Generator {
     /// The point (vertex) or direction (ray).
     pub point: Vec<f64>,
     /// Whether this is a ray.
@@ -27,7 +27,7 @@ pub struct Generator {
 
 /// What adding an inequality did.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Cut {
+pub(crate) enum Cut {
     /// No generator violates it beyond the tolerance: not added.
     Redundant,
     /// Added with this id; `removed` generators were cut off.
@@ -36,7 +36,7 @@ pub enum Cut {
 
 /// The polyhedron as its generators and the inequalities added so far.
 #[derive(Clone, Debug)]
-pub struct DoubleDescription {
+pub(crate) struct DoubleDescription {
     dim: usize,
     /// Inequalities `a y <= b`.
     rows: Vec<(Vec<f64>, f64)>,
@@ -60,7 +60,7 @@ pub struct DoubleDescription {
 impl DoubleDescription {
     /// A polyhedron given by inequalities and its complete, correct generator list
     /// (vertices and rays, tight sets derived with tolerance `eps`).
-    pub fn new(
+    pub(crate) fn new(
         dim: usize,
         rows: Vec<(Vec<f64>, f64)>,
         generators: Vec<(Vec<f64>, bool)>,
@@ -92,7 +92,7 @@ impl DoubleDescription {
     }
 
     /// The box `lo <= y <= hi` (rows `y_i <= hi_i` then `−y_i <= −lo_i`).
-    pub fn from_box(lo: &[f64], hi: &[f64], eps: f64) -> Self {
+    pub(crate) fn from_box(lo: &[f64], hi: &[f64], eps: f64) -> Self {
         let dim = lo.len();
         let mut rows = Vec::new();
         for (sign, bound) in [(1.0, hi), (-1.0, lo)] {
@@ -113,43 +113,38 @@ impl DoubleDescription {
         Self::new(dim, rows, corners, eps)
     }
 
-    /// Space dimension.
-    pub fn dim(&self) -> usize {
-        self.dim
-    }
-
     /// Inequality `id`.
-    pub fn row(&self, id: u32) -> &(Vec<f64>, f64) {
+    pub(crate) fn row(&self, id: u32) -> &(Vec<f64>, f64) {
         &self.rows[id as usize]
     }
 
     /// Number of inequalities added (redundant ones included).
-    pub fn rows(&self) -> usize {
+    pub(crate) fn rows(&self) -> usize {
         self.rows.len()
     }
 
     /// Generator `id` (alive or not).
-    pub fn generator(&self, id: u32) -> &Generator {
+    pub(crate) fn generator(&self, id: u32) -> &Generator {
         &self.gens[id as usize]
     }
 
     /// Whether generator `id` is still part of the description.
-    pub fn is_alive(&self, id: u32) -> bool {
+    pub(crate) fn is_alive(&self, id: u32) -> bool {
         self.gens[id as usize].alive
     }
 
     /// Ids of the current generators, ascending (creation order).
-    pub fn alive(&self) -> impl Iterator<Item = u32> + '_ {
+    pub(crate) fn alive(&self) -> impl Iterator<Item = u32> + '_ {
         self.alive_ids.iter().copied()
     }
 
     /// Number of generator ids handed out so far (alive or not).
-    pub fn generators_created(&self) -> usize {
+    pub(crate) fn generators_created(&self) -> usize {
         self.gens.len()
     }
 
     /// Ids of the current generators tight on inequality `id`.
-    pub fn tight_on(&self, id: u32) -> impl Iterator<Item = u32> + '_ {
+    pub(crate) fn tight_on(&self, id: u32) -> impl Iterator<Item = u32> + '_ {
         self.incidence[id as usize]
             .iter()
             .copied()
@@ -169,7 +164,7 @@ impl DoubleDescription {
     ///   a facet with more generators); of rows with the same tight set, the first
     ///   counts. Exact for consistent tight sets, which round-off can break on tiny
     ///   polytopes.
-    pub fn is_facet(&self, id: u32) -> bool {
+    pub(crate) fn is_facet(&self, id: u32) -> bool {
         self.is_facet_by_incidence(id) || self.is_facet_by_rank(id)
     }
 
@@ -204,7 +199,7 @@ impl DoubleDescription {
     }
 
     /// Bounding box of the vertices, or None if there are none.
-    pub fn vertex_box(&self) -> Option<(Vec<f64>, Vec<f64>)> {
+    pub(crate) fn vertex_box(&self) -> Option<(Vec<f64>, Vec<f64>)> {
         let mut vertices = self.alive().filter(|&g| !self.gens[g as usize].is_ray);
         let first = vertices.next()?;
         let mut lo = self.gens[first as usize].point.clone();
@@ -256,7 +251,7 @@ impl DoubleDescription {
 
     /// Add `a y <= b` (`a` should be normalised). Deterministic: the result depends
     /// only on the sequence of inequalities.
-    pub fn add(&mut self, a: Vec<f64>, b: f64) -> Cut {
+    pub(crate) fn add(&mut self, a: Vec<f64>, b: f64) -> Cut {
         let id = self.rows.len() as u32;
         // Classify: slack > 0 violated, 0 tight (within the tolerance), < 0 inside.
         let mut slack = std::mem::take(&mut self.slack);
@@ -423,7 +418,7 @@ impl DoubleDescription {
 
 /// Dimension of the affine hull of `points` plus the span of `directions`
 /// (Gram–Schmidt, relative tolerance 1e-7).
-pub fn affine_rank(points: &[&[f64]], directions: &[&[f64]]) -> usize {
+pub(crate) fn affine_rank(points: &[&[f64]], directions: &[&[f64]]) -> usize {
     let Some(first) = points.first() else {
         return 0;
     };

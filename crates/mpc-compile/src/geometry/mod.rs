@@ -8,11 +8,11 @@ mod polygon;
 mod polytope;
 mod simplex;
 
-pub use double_description::{affine_rank, Cut, DoubleDescription, Generator};
-pub use polygon::{clip_half_plane, convex_hull, cross, diameter, EdgeSource, Polygon};
+pub(crate) use double_description::{affine_rank, Cut, DoubleDescription};
+pub(crate) use polygon::{clip_half_plane, convex_hull, cross, diameter, EdgeSource, Polygon};
 pub(crate) use polytope::next_subset;
-pub use polytope::{
-    box_vertices, Extent, GeometryError, HPolytope, GEOMETRY_BIG, MAX_BOX_VERTEX_DIM,
-    MAX_VERTEX_DIM, MAX_VERTEX_SUBSETS,
-};
-pub use simplex::{point_of, sample_simplex, unit_index};
+pub(crate) use polytope::{box_vertices, GEOMETRY_BIG, MAX_BOX_VERTEX_DIM, MAX_VERTEX_DIM};
+pub use polytope::{GeometryError, HPolytope};
+
+pub(crate) use simplex::unit_index;
+pub use simplex::{point_of, sample_simplex};

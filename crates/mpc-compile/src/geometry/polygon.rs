@@ -13,7 +13,7 @@ use super::HPolytope;
 
 /// Where an edge of a [`Polygon`] comes from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub enum EdgeSource {
+pub(crate) enum EdgeSource {
     /// Row `i` of the half-planes clipped with [`Polygon::clip`].
     Row(usize),
     /// Row `k` of the domain the polygon started from.
@@ -25,7 +25,7 @@ pub enum EdgeSource {
 /// A convex polygon as its vertices in counter-clockwise order; edge `i` runs from
 /// vertex `i` to vertex `i + 1` and carries the row that supports it.
 #[derive(Clone, Debug)]
-pub struct Polygon {
+pub(crate) struct Polygon {
     vertices: Vec<[f64; 2]>,
     sources: Vec<EdgeSource>,
     tol: f64,
@@ -35,7 +35,7 @@ impl Polygon {
     /// The polygon `{x : a_k x <= b_k}` of a two-dimensional H-polytope with
     /// normalised rows, starting from the square `|x_i| <= enclosure`.
     /// `tol` is the slack below which a vertex counts as on a line.
-    pub fn from_polytope(p: &HPolytope, enclosure: f64, tol: f64) -> Self {
+    pub(crate) fn from_polytope(p: &HPolytope, enclosure: f64, tol: f64) -> Self {
         let e = enclosure;
         let mut polygon = Self {
             vertices: vec![[-e, -e], [e, -e], [e, e], [-e, e]],
@@ -49,18 +49,18 @@ impl Polygon {
     }
 
     /// True when nothing is left.
-    pub fn is_empty(&self) -> bool {
+    pub(crate) fn is_empty(&self) -> bool {
         self.vertices.len() < 3
     }
 
     /// Vertices in counter-clockwise order.
-    pub fn vertices(&self) -> &[[f64; 2]] {
+    pub(crate) fn vertices(&self) -> &[[f64; 2]] {
         &self.vertices
     }
 
     /// Sources of the edges (one per vertex, same order), sorted and without
     /// duplicates: the facets of the polygon.
-    pub fn facets(&self) -> Vec<EdgeSource> {
+    pub(crate) fn facets(&self) -> Vec<EdgeSource> {
         let mut out = self.sources.clone();
         out.sort_unstable();
         out.dedup();
@@ -70,7 +70,7 @@ impl Polygon {
     /// An upper bound of the inscribed-circle radius: `2 area / perimeter` (a convex
     /// polygon is the union of the triangles from its incentre to its edges, each
     /// of height at least the inradius). 0 when empty.
-    pub fn inradius_bound(&self) -> f64 {
+    pub(crate) fn inradius_bound(&self) -> f64 {
         if self.is_empty() {
             return 0.0;
         }
@@ -90,7 +90,7 @@ impl Polygon {
 
     /// Intersect with `{x : a x <= b}` (`a` of unit length). Rows that cut nothing
     /// off (every vertex within `tol`) leave the polygon untouched.
-    pub fn clip(&mut self, a: [f64; 2], b: f64, source: EdgeSource) {
+    pub(crate) fn clip(&mut self, a: [f64; 2], b: f64, source: EdgeSource) {
         if self.is_empty() {
             return;
         }
@@ -168,7 +168,7 @@ impl Polygon {
 /// edge that ends exactly on the line, `p + 1·(q − p)`, which can differ from `q` by
 /// rounding and leave a near-duplicate vertex; the plot needs neither the edges' rows nor
 /// the merging of short edges.
-pub fn clip_half_plane(poly: &[[f64; 2]], a: [f64; 2], b: f64) -> Vec<[f64; 2]> {
+pub(crate) fn clip_half_plane(poly: &[[f64; 2]], a: [f64; 2], b: f64) -> Vec<[f64; 2]> {
     let side = |p: &[f64; 2]| a[0] * p[0] + a[1] * p[1] - b;
     let mut out = Vec::with_capacity(poly.len() + 1);
     for (i, p) in poly.iter().enumerate() {
@@ -188,12 +188,12 @@ pub fn clip_half_plane(poly: &[[f64; 2]], a: [f64; 2], b: f64) -> Vec<[f64; 2]> 
 
 /// `(a − o) × (b − o)`: twice the signed area of the triangle `o a b` (positive when
 /// counter-clockwise).
-pub fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+pub(crate) fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 }
 
 /// Largest distance between two of the points (all pairs).
-pub fn diameter(pts: &[[f64; 2]]) -> f64 {
+pub(crate) fn diameter(pts: &[[f64; 2]]) -> f64 {
     let mut d: f64 = 0.0;
     for a in pts {
         for b in pts {
@@ -204,7 +204,7 @@ pub fn diameter(pts: &[[f64; 2]]) -> f64 {
 }
 
 /// Convex hull, counter-clockwise (Andrew's monotone chain), collinear points dropped.
-pub fn convex_hull(pts: &[[f64; 2]]) -> Vec<[f64; 2]> {
+pub(crate) fn convex_hull(pts: &[[f64; 2]]) -> Vec<[f64; 2]> {
     let mut p = pts.to_vec();
     p.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
     p.dedup();

@@ -11,7 +11,7 @@ use crate::tolerances::{
 
 /// Starting bounding box of the small geometric LPs (a device of the simplex; see
 /// [`HPolytope::support`] for where it binds).
-pub const GEOMETRY_BIG: f64 = 1e7;
+pub(crate) const GEOMETRY_BIG: f64 = 1e7;
 
 /// An H-polytope `{x : a x <= b}` (rows dense, any number of them). The one polytope type
 /// of the crate: the validated spec's sets are this type too (validation uses the
@@ -50,7 +50,7 @@ impl HPolytope {
     }
 
     /// Dimension of the ambient space (0 for a polytope without rows).
-    pub fn dim(&self) -> usize {
+    pub(crate) fn dim(&self) -> usize {
         self.a.first().map_or(0, Vec::len)
     }
 
@@ -65,7 +65,7 @@ impl HPolytope {
     }
 
     /// Intersection (rows concatenated).
-    pub fn intersect(&self, other: &HPolytope) -> HPolytope {
+    pub(crate) fn intersect(&self, other: &HPolytope) -> HPolytope {
         let mut out = self.clone();
         out.a.extend(other.a.iter().cloned());
         out.b.extend(other.b.iter().copied());
@@ -79,7 +79,7 @@ impl HPolytope {
 
     /// Whether every row holds with slack above `margin` (`max_violation(x) < -margin`,
     /// stopping at the first row that fails).
-    pub fn contains_strictly(&self, x: &[f64], margin: f64) -> bool {
+    pub(crate) fn contains_strictly(&self, x: &[f64], margin: f64) -> bool {
         self.a
             .iter()
             .zip(&self.b)
@@ -204,7 +204,7 @@ impl HPolytope {
 
     /// [`Self::remove_redundant`] given a box `(lo, hi)` that contains the set (its
     /// bounding box when the caller already has it), saving the 2n LPs of computing it.
-    pub fn remove_redundant_in_box(
+    pub(crate) fn remove_redundant_in_box(
         &self,
         tol: f64,
         known_box: Option<&(Vec<f64>, Vec<f64>)>,
@@ -340,11 +340,11 @@ impl HPolytope {
 // ---- Emptiness, extent and vertices (the geometric tests of spec validation) ----------
 
 /// Largest dimension for which vertices are enumerated by brute force.
-pub const MAX_VERTEX_DIM: usize = 6;
+pub(crate) const MAX_VERTEX_DIM: usize = 6;
 /// Largest dimension of a box whose 2^n vertices are listed.
-pub const MAX_BOX_VERTEX_DIM: usize = 12;
+pub(crate) const MAX_BOX_VERTEX_DIM: usize = 12;
 /// Largest number of row subsets tried by vertex enumeration.
-pub const MAX_VERTEX_SUBSETS: u64 = 2_000_000;
+pub(crate) const MAX_VERTEX_SUBSETS: u64 = 2_000_000;
 
 /// Why a geometric test could not be completed.
 #[derive(Debug, Clone, PartialEq)]
@@ -360,7 +360,7 @@ pub enum GeometryError {
 
 /// Per-coordinate extent of a non-empty polytope; `None` where unbounded.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Extent {
+pub(crate) struct Extent {
     /// Minimum of each coordinate, `None` if unbounded below.
     pub lower: Vec<Option<f64>>,
     /// Maximum of each coordinate, `None` if unbounded above.
@@ -370,7 +370,7 @@ pub struct Extent {
 impl HPolytope {
     /// Whether no point satisfies all rows (decided by an LP feasibility problem with the
     /// reference solver; `HPolytope::is_empty` only says whether there are no rows).
-    pub fn is_empty_set(&self) -> Result<bool, GeometryError> {
+    pub(crate) fn is_empty_set(&self) -> Result<bool, GeometryError> {
         let c = vec![0.0; self.dim()];
         match solve_lp(&c, &self.a, &self.b, &[], &[]) {
             LpOutcome::Optimal { .. } => Ok(false),
@@ -384,7 +384,7 @@ impl HPolytope {
 
     /// Minimum and maximum of every coordinate (2·dim LPs). Call only on a
     /// non-empty polytope; an infeasible LP is reported as an error.
-    pub fn extent(&self) -> Result<Extent, GeometryError> {
+    pub(crate) fn extent(&self) -> Result<Extent, GeometryError> {
         let n = self.dim();
         let mut lower = Vec::with_capacity(n);
         let mut upper = Vec::with_capacity(n);
@@ -462,7 +462,7 @@ impl HPolytope {
 /// The 2^n vertices of a box: vertex k takes `upper[i]` where bit i of k is set,
 /// `lower[i]` otherwise. Exact duplicates (coordinates with `lower == upper`) are
 /// dropped, keeping the first occurrence. Refused above [`MAX_BOX_VERTEX_DIM`].
-pub fn box_vertices(lower: &[f64], upper: &[f64]) -> Result<Vec<Vec<f64>>, GeometryError> {
+pub(crate) fn box_vertices(lower: &[f64], upper: &[f64]) -> Result<Vec<Vec<f64>>, GeometryError> {
     let n = lower.len().min(upper.len());
     if n > MAX_BOX_VERTEX_DIM {
         return Err(GeometryError::DimensionTooLarge(n));

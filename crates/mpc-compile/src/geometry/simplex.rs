@@ -22,7 +22,7 @@ pub fn sample_simplex(n: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
 }
 
 /// `Some(j)` when `v` is the unit vector e_j.
-pub fn unit_index(v: &[f64]) -> Option<usize> {
+pub(crate) fn unit_index(v: &[f64]) -> Option<usize> {
     let j = v.iter().position(|&x| x == 1.0)?;
     v.iter()
         .enumerate()

@@ -68,7 +68,7 @@ impl SimplexOptions {
     /// The simplex's solve functions run millions of times per build and do not check their
     /// options: they are checked where they enter the library, within the options that hold
     /// them ([`MplpOptions::validate`](crate::mplp::MplpOptions::validate)).
-    pub fn validate(&self) -> Result<(), OptionsError> {
+    pub(crate) fn validate(&self) -> Result<(), OptionsError> {
         const S: &str = "SimplexOptions";
         positive(S, "primal_tol", self.primal_tol)?;
         positive(S, "pivot_tol", self.pivot_tol)?;
@@ -79,7 +79,7 @@ impl SimplexOptions {
 
 /// The right-hand side `h` of [`InequalityLp`], read one row at a time: the simplex
 /// only reads the rows it prices, so an mpLP passes `w + S x` without forming it.
-pub trait RowRhs {
+pub(crate) trait RowRhs {
     /// `h_row`.
     fn at(&self, row: usize) -> f64;
 }
@@ -93,7 +93,7 @@ impl RowRhs for [f64] {
 
 /// A parametric right-hand side `h_j = w_j + S_j x` (`S` row-major, `x.len()` columns).
 #[derive(Clone, Copy, Debug)]
-pub struct AffineRhs<'a> {
+pub(crate) struct AffineRhs<'a> {
     /// Constant part, one entry per row.
     pub w: &'a [f64],
     /// Parameter coefficients, row-major.
@@ -112,7 +112,7 @@ impl RowRhs for AffineRhs<'_> {
 
 /// Consecutive rows priced together, optionally under generator rows.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct ScreenSegment {
+pub(crate) struct ScreenSegment {
     /// The rows of the segment.
     pub rows: std::ops::Range<usize>,
     /// Generator rows certifying the segment (empty: the rows are always priced).
@@ -130,7 +130,7 @@ pub struct ScreenSegment {
 /// its few monomial coefficients; far from where the constraint binds the
 /// coefficients hold and its rows need not be read.
 #[derive(Clone, Copy, Debug)]
-pub struct RowScreen<'a> {
+pub(crate) struct RowScreen<'a> {
     /// Generator rows, row-major with the LP's `n` columns.
     pub gen_rows: &'a [f64],
     /// Right-hand sides of the generator rows.
@@ -142,7 +142,7 @@ pub struct RowScreen<'a> {
 impl RowScreen<'_> {
     /// True if every generator of `gens` holds at `y` (slack >= 0).
     #[inline]
-    pub fn holds(&self, gens: std::ops::Range<usize>, y: &[f64]) -> bool {
+    pub(crate) fn holds(&self, gens: std::ops::Range<usize>, y: &[f64]) -> bool {
         let n = y.len();
         gens.into_iter()
             .all(|g| self.gen_h[g] - dot(&self.gen_rows[g * n..(g + 1) * n], y) >= 0.0)
@@ -170,7 +170,7 @@ impl RowScreen<'_> {
 /// `G` and `c` are fixed; `h` is supplied per solve so that one problem serves
 /// every parameter value of an mpLP.
 #[derive(Clone, Debug)]
-pub struct InequalityLp {
+pub(crate) struct InequalityLp {
     n: usize,
     rows: Vec<f64>,
     c: Vec<f64>,
@@ -192,7 +192,7 @@ fn row_norms(rows: &[f64], n: usize) -> Vec<f64> {
 
 /// Result of one solve.
 #[derive(Clone, Debug)]
-pub enum SimplexOutcome {
+pub(crate) enum SimplexOutcome {
     /// Optimal vertex with its basis.
     Optimal(OptimalBasis),
     /// No `y` satisfies `G y <= h`; `ray >= 0` (length m) has `G'ray = 0`, `h'ray < 0`.
@@ -205,7 +205,7 @@ pub enum SimplexOutcome {
 
 /// An optimal basis of [`InequalityLp`].
 #[derive(Clone, Debug)]
-pub struct OptimalBasis {
+pub(crate) struct OptimalBasis {
     /// Active rows, in basis order (`basis[i]` is the i-th row of `G_A`).
     pub basis: Vec<usize>,
     /// Primal vertex `y = G_A^{-1} h_A`.
@@ -220,7 +220,7 @@ pub struct OptimalBasis {
 
 impl InequalityLp {
     /// Build from dense rows (each of length `c.len()`).
-    pub fn new(c: &[f64], rows: &[Vec<f64>]) -> Self {
+    pub(crate) fn new(c: &[f64], rows: &[Vec<f64>]) -> Self {
         let n = c.len();
         let mut flat = Vec::with_capacity(rows.len() * n);
         for r in rows {
@@ -236,7 +236,7 @@ impl InequalityLp {
     }
 
     /// Build from a flat row-major matrix with `c.len()` columns.
-    pub fn from_flat(c: &[f64], rows: Vec<f64>) -> Self {
+    pub(crate) fn from_flat(c: &[f64], rows: Vec<f64>) -> Self {
         debug_assert_eq!(rows.len() % c.len().max(1), 0);
         Self {
             n: c.len(),
@@ -247,24 +247,19 @@ impl InequalityLp {
     }
 
     /// Number of rows.
-    pub fn num_rows(&self) -> usize {
+    pub(crate) fn num_rows(&self) -> usize {
         self.rows.len().checked_div(self.n).unwrap_or(0)
     }
 
     /// Row `i` of `G`.
-    pub fn row(&self, i: usize) -> &[f64] {
+    pub(crate) fn row(&self, i: usize) -> &[f64] {
         &self.rows[i * self.n..(i + 1) * self.n]
-    }
-
-    /// Objective vector.
-    pub fn cost(&self) -> &[f64] {
-        &self.c
     }
 
     /// The rows `m..m+2n` that a bounding box `|y_i| <= big` would occupy when
     /// appended with [`Self::with_bounding_box`]; returns the start basis that is
     /// dual feasible for any `h`.
-    pub fn box_start_basis(&self, first_box_row: usize) -> Vec<usize> {
+    pub(crate) fn box_start_basis(&self, first_box_row: usize) -> Vec<usize> {
         // Row first_box_row + 2i is  y_i <= big, +2i+1 is -y_i <= big.
         (0..self.n)
             .map(|i| {
@@ -279,7 +274,7 @@ impl InequalityLp {
 
     /// Copy of the LP with the `2n` bounding-box rows `±y_i <= ·` appended
     /// (their right-hand side is part of `h`).
-    pub fn with_bounding_box(&self) -> Self {
+    pub(crate) fn with_bounding_box(&self) -> Self {
         let mut rows = self.rows.clone();
         for i in 0..self.n {
             for sign in [1.0, -1.0] {
@@ -301,7 +296,7 @@ impl InequalityLp {
     /// the LP is unbounded below wherever it is feasible, whatever `h`; None when there
     /// is none (the LP is then bounded below wherever it is feasible). Found by the LP
     /// `min c'd s.t. G_i d / ‖G_i‖ <= 0, |d_j| <= 1`, and verified row by row.
-    pub fn recession_ray(&self, rows: usize, settings: &SimplexOptions) -> Option<Vec<f64>> {
+    pub(crate) fn recession_ray(&self, rows: usize, settings: &SimplexOptions) -> Option<Vec<f64>> {
         let n = self.n;
         let mut flat = Vec::with_capacity((rows + 2 * n) * n);
         for i in 0..rows {
@@ -326,19 +321,25 @@ impl InequalityLp {
     /// How far from the origin the hyperplanes `G_i y = h_i` of the first `rows` rows
     /// lie at most (`max |h_i| / ‖G_i‖`): the scale of the problem's own data, which a
     /// bounding box must exceed.
-    pub fn reach<H: RowRhs + ?Sized>(&self, rows: usize, h: &H) -> f64 {
+    pub(crate) fn reach<H: RowRhs + ?Sized>(&self, rows: usize, h: &H) -> f64 {
         (0..rows).fold(0.0f64, |r, i| r.max(h.at(i).abs() / self.row_norms[i]))
     }
 
     /// Slack `h_j - G_j y` of every row.
-    pub fn slacks(&self, h: &[f64], y: &[f64]) -> Vec<f64> {
+    #[cfg(test)]
+    pub(crate) fn slacks(&self, h: &[f64], y: &[f64]) -> Vec<f64> {
         (0..self.num_rows())
             .map(|j| h[j] - dot(self.row(j), y))
             .collect()
     }
 
     /// Solve for right-hand side `h`, starting from a dual feasible `start` basis.
-    pub fn solve(&self, h: &[f64], start: &[usize], settings: &SimplexOptions) -> SimplexOutcome {
+    pub(crate) fn solve(
+        &self,
+        h: &[f64],
+        start: &[usize],
+        settings: &SimplexOptions,
+    ) -> SimplexOutcome {
         let all = [ScreenSegment {
             rows: 0..self.num_rows(),
             generators: 0..0,
@@ -353,7 +354,7 @@ impl InequalityLp {
 
     /// [`Self::solve`] with a right-hand side read row by row and pricing screened by
     /// `screen` (see [`RowScreen`]); the pivots are the same as without the screen.
-    pub fn solve_screened<H: RowRhs + ?Sized>(
+    pub(crate) fn solve_screened<H: RowRhs + ?Sized>(
         &self,
         h: &H,
         screen: RowScreen<'_>,
@@ -611,7 +612,7 @@ impl<'a, H: RowRhs + ?Sized> Solver<'a, H> {
 /// Convenience: solve `min c'y s.t. G y <= h` from scratch with a bounding box
 /// `|y_i| <= big`. Returns the outcome on the boxed problem together with a flag
 /// telling whether the box carries a positive multiplier (⇒ treat as unbounded).
-pub fn solve_boxed(
+pub(crate) fn solve_boxed(
     c: &[f64],
     rows: &[Vec<f64>],
     h: &[f64],
@@ -627,7 +628,7 @@ pub fn solve_boxed(
 
 /// [`solve_boxed`] with the rows given as one row-major buffer (no per-row
 /// allocation; the buffer is reused for the box rows).
-pub fn solve_boxed_flat(
+pub(crate) fn solve_boxed_flat(
     c: &[f64],
     mut flat: Vec<f64>,
     h: &[f64],
@@ -662,12 +663,12 @@ pub fn solve_boxed_flat(
 
 /// Times a binding box without a ray is enlarged before [`solve_box_free`] (and the
 /// mpLP exploration) give up.
-pub const MAX_BOX_GROWTHS: usize = 4;
+pub(crate) const MAX_BOX_GROWTHS: usize = 4;
 
 /// The box after `big` was found binding at an optimum of an LP without a ray (so
 /// its optimum lies outside): ten times the larger of `big` and the reach of the
 /// problem's rows ([`InequalityLp::reach`]).
-pub fn grown_box(big: f64, reach: f64) -> f64 {
+pub(crate) fn grown_box(big: f64, reach: f64) -> f64 {
     10.0 * big.max(reach)
 }
 
@@ -676,7 +677,7 @@ pub fn grown_box(big: f64, reach: f64) -> f64 {
 /// below (see [`InequalityLp::recession_ray`]), otherwise the box is enlarged
 /// ([`grown_box`]) and the LP solved again, at most [`MAX_BOX_GROWTHS`] times. An
 /// outcome that is `Optimal` has the box slack.
-pub fn solve_box_free(
+pub(crate) fn solve_box_free(
     c: &[f64],
     rows: &[Vec<f64>],
     h: &[f64],

@@ -71,7 +71,7 @@ pub struct RegionCertificate {
 
 impl RegionCertificate {
     /// A certificate of `regions` regions that has checked nothing yet.
-    pub fn empty(regions: usize) -> Self {
+    pub(crate) fn empty(regions: usize) -> Self {
         Self {
             regions,
             vertices: 0,
@@ -92,7 +92,7 @@ impl RegionCertificate {
     /// maxima are maxima, region ids are numbered across the pieces in order (`regions[p]`
     /// regions in piece `p`), and the coverage is the worst piece's (the first failing one,
     /// else the one with the longest gap). A single certificate is returned unchanged.
-    pub fn combine(each: &[RegionCertificate], regions: &[usize]) -> RegionCertificate {
+    pub(crate) fn combine(each: &[RegionCertificate], regions: &[usize]) -> RegionCertificate {
         if let [one] = each {
             return one.clone();
         }

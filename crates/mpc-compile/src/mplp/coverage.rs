@@ -53,7 +53,7 @@ impl CoverageCertificate {
 /// when it violates no row by more than `region_tol` (rows have unit norm: a
 /// distance; use the table's membership tolerance); None unless nx = 2 and the
 /// feasible set is bounded.
-pub fn check_coverage_2d(
+pub(crate) fn check_coverage_2d(
     solution: &MplpSolution,
     delta_rel: f64,
     region_tol: f64,

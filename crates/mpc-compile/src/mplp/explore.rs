@@ -37,7 +37,7 @@ pub fn solve(problem: &Mplp, options: &MplpOptions) -> Result<MplpSolution, Mplp
 /// (own seed, warm start and region list); the parts are concatenated in grid order
 /// and a basis found in several parts becomes one region over the whole domain. The
 /// grid does not depend on the number of threads, so the solution does not either.
-pub fn solve_with_progress(
+pub(crate) fn solve_with_progress(
     problem: &Mplp,
     options: &MplpOptions,
     progress: &(dyn Fn(usize, usize) + Sync),
@@ -153,7 +153,7 @@ pub fn solve_screened(
 /// are explored here and handed to `explored` as they finish (under that box only, the
 /// one a checkpoint of a cell is for). The combination of the cells is the one
 /// [`solve_screened`] makes, so the solution is the same bit for bit.
-pub fn solve_screened_cells(
+pub(crate) fn solve_screened_cells(
     problem: &Mplp,
     screening: Option<&RowScreening>,
     options: &MplpOptions,
@@ -173,7 +173,7 @@ pub fn solve_screened_cells(
 /// Explore grid cell `cell` of `problem` alone under the first box (`options.big`), as
 /// [`solve_screened`] explores it: one unit of work of a split mpLP. A cell beyond the
 /// mpLP's parts (an mpLP too small to be split has one) is [`CellOutcome::Outside`].
-pub fn explore_cell(
+pub(crate) fn explore_cell(
     problem: &Mplp,
     screening: Option<&RowScreening>,
     options: &MplpOptions,

@@ -13,7 +13,7 @@ use super::CriticalRegion;
 use crate::geometry::HPolytope;
 
 /// Regions found so far, in output order.
-pub struct FoundRegions {
+pub(crate) struct FoundRegions {
     /// The regions, in the order found (the output order).
     pub regions: Vec<CriticalRegion>,
     /// Their polytopes (rows normalised), same order.
@@ -27,7 +27,7 @@ pub struct FoundRegions {
 impl FoundRegions {
     /// Nothing found yet, over the parameter box `lo..hi`; regions whose inscribed
     /// ball is below `min_radius` are refused as lower-dimensional.
-    pub fn new(lo: &[f64], hi: &[f64], min_radius: f64) -> Self {
+    pub(crate) fn new(lo: &[f64], hi: &[f64], min_radius: f64) -> Self {
         Self {
             regions: Vec::new(),
             polys: Vec::new(),
@@ -38,7 +38,7 @@ impl FoundRegions {
     }
 
     /// First region (in output order) containing `x` with margin `min_radius`.
-    pub fn containing(&self, x: &[f64]) -> Option<usize> {
+    pub(crate) fn containing(&self, x: &[f64]) -> Option<usize> {
         // The stored (padded) bounding box first: a cell's candidates mostly only
         // overlap the cell, and two comparisons per coordinate reject them.
         self.index
@@ -51,7 +51,7 @@ impl FoundRegions {
 
     /// Add the region of the sorted basis `key`; None (nothing added) when it is
     /// lower-dimensional. `domain_box` bounds every region.
-    pub fn add(
+    pub(crate) fn add(
         &mut self,
         key: Vec<usize>,
         region: CriticalRegion,
@@ -99,7 +99,7 @@ pub(super) struct RegionIndex {
 
 impl RegionIndex {
     /// An empty index over the box `lo..hi`.
-    pub fn new(lo: &[f64], hi: &[f64]) -> Self {
+    pub(crate) fn new(lo: &[f64], hi: &[f64]) -> Self {
         let nx = lo.len().max(1);
         let resolution = (INITIAL_CELLS.powf(1.0 / nx as f64).floor() as usize).max(1);
         let mut index = Self {
@@ -138,7 +138,7 @@ impl RegionIndex {
 
     /// Register region `id` (ids must be inserted in increasing order) with its
     /// bounding box `lo..hi`.
-    pub fn insert(&mut self, id: u32, lo: &[f64], hi: &[f64]) {
+    pub(crate) fn insert(&mut self, id: u32, lo: &[f64], hi: &[f64]) {
         debug_assert_eq!(id as usize, self.boxes.len());
         self.boxes.push((lo.to_vec(), hi.to_vec()));
         let finer = self.cells.len() << self.lo.len();
@@ -157,7 +157,7 @@ impl RegionIndex {
 
     /// Add `id` to every cell the box `lo..hi` meets.
     /// Whether the box stored for `id` contains `x`.
-    pub fn box_contains(&self, id: usize, x: &[f64]) -> bool {
+    pub(crate) fn box_contains(&self, id: usize, x: &[f64]) -> bool {
         let (lo, hi) = &self.boxes[id];
         x.iter()
             .zip(lo.iter().zip(hi))
@@ -192,7 +192,7 @@ impl RegionIndex {
     }
 
     /// Regions whose bounding box may contain `x`, in insertion order.
-    pub fn candidates(&self, x: &[f64]) -> &[u32] {
+    pub(crate) fn candidates(&self, x: &[f64]) -> &[u32] {
         let cell = (0..self.lo.len()).rev().fold(0usize, |acc, k| {
             acc * self.resolution + self.coordinate(k, x[k])
         });

@@ -94,16 +94,19 @@ mod screening;
 mod solution;
 mod value;
 
+pub(crate) use approximate::approximate_screened;
 pub use approximate::{
-    approximate, approximate_screened, certify_approximation, ApproximationError,
-    ApproximationOptions, ApproximationReport,
+    approximate, certify_approximation, ApproximationError, ApproximationOptions,
+    ApproximationReport,
 };
 pub use certify::{certify, certify_screened, RegionCertificate};
-pub use coverage::{check_coverage_2d, CoverageCertificate};
-pub use explore::{explore_cell, solve, solve_screened, solve_screened_cells, solve_with_progress};
+pub(crate) use coverage::check_coverage_2d;
+pub use coverage::CoverageCertificate;
+pub(crate) use explore::{explore_cell, solve_screened_cells};
+pub use explore::{solve, solve_screened};
 pub use options::MplpOptions;
-pub use parts::{grid_cells, CellOutcome, Partial, PARALLEL_MIN_ROWS, PARTS_PER_AXIS};
-pub use point::{AtPoint, PointLp};
+pub(crate) use parts::{grid_cells, CellOutcome};
+pub(crate) use point::{AtPoint, PointLp};
 pub use problem::Mplp;
 pub use screening::{GeneratorRows, RowScreening, ScreeningError};
 pub use solution::{CriticalRegion, MplpSolution, MplpStats};

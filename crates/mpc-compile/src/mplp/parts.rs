@@ -19,9 +19,9 @@ use crate::geometry::HPolytope;
 /// part: splitting adds regions where a critical region crosses a part boundary under
 /// degeneracy (measured: 55 → 75 regions on besselmann_lpv, +0.1 % on the 13 600-region
 /// UR5 table), which small tables should not pay for.
-pub const PARALLEL_MIN_ROWS: usize = 5_000;
+pub(crate) const PARALLEL_MIN_ROWS: usize = 5_000;
 /// Boxes per axis of the fixed domain decomposition (2-D: 4 × 4 parts).
-pub const PARTS_PER_AXIS: usize = 4;
+pub(crate) const PARTS_PER_AXIS: usize = 4;
 /// At most this many parts in all (higher dimensions split fewer axes).
 const MAX_PARTS: usize = 16;
 
@@ -34,7 +34,7 @@ pub(super) struct Progress<'a> {
 
 impl Progress<'_> {
     /// Part `part` found a region and has `pending` pieces left.
-    pub fn region_found(&self, part: usize, pending: usize) {
+    pub(crate) fn region_found(&self, part: usize, pending: usize) {
         let found = self.found.fetch_add(1, Ordering::Relaxed) + 1;
         self.pending[part].store(pending, Ordering::Relaxed);
         let pending = self.pending.iter().map(|p| p.load(Ordering::Relaxed)).sum();
@@ -44,7 +44,7 @@ impl Progress<'_> {
 
 /// The regions one part of the domain contributed, with its cuts and statistics.
 #[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Partial {
+pub(crate) struct Partial {
     /// Critical regions found in the part, in the order found.
     pub regions: Vec<CriticalRegion>,
     /// Feasibility cuts found in the part.
@@ -56,7 +56,7 @@ pub struct Partial {
 /// What the exploration of one grid cell under the first bounding box gave: a cell
 /// explored as a unit of work of its own (`mpc-compile run-part`, docs/cluster.md).
 #[derive(Clone, Debug, Serialize, Deserialize)]
-pub enum CellOutcome {
+pub(crate) enum CellOutcome {
     /// The cell's partial.
     Explored(Partial),
     /// The box bound at an optimum: the whole mpLP is explored again under a larger one.
@@ -67,7 +67,7 @@ pub enum CellOutcome {
 
 /// Cells of the grid of an mpLP with `nx` parameters when it is split (see
 /// [`split_domain`]): the number of units of work a split first stage has per piece.
-pub fn grid_cells(nx: usize) -> usize {
+pub(crate) fn grid_cells(nx: usize) -> usize {
     PARTS_PER_AXIS.pow(grid_axes(nx) as u32)
 }
 

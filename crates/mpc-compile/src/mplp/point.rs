@@ -13,7 +13,7 @@ use super::{Mplp, MplpOptions};
 
 /// What [`PointLp::at`] found.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum AtPoint {
+pub(crate) enum AtPoint {
     /// The optimum `c'y + d'x`.
     Optimal(f64),
     /// No feasible `y`.
@@ -24,7 +24,7 @@ pub enum AtPoint {
 
 /// `min c'y + d'x  s.t.  G y <= w + S x,  A_eq y = b_eq + S_eq x`, and `y_k = v_k` for the
 /// fixed variables when values are given, in the bounding box `|y_i| <= big`.
-pub struct PointLp<'a> {
+pub(crate) struct PointLp<'a> {
     mplp: &'a Mplp,
     lp: InequalityLp,
     /// Decision variables that [`Self::at`] can fix, in the order of its values.
@@ -38,7 +38,7 @@ pub struct PointLp<'a> {
 impl<'a> PointLp<'a> {
     /// The LP of `mplp`, with rows that can fix the variables `fixed` (inactive unless
     /// [`Self::at`] is given values); box bound and simplex settings from `options`.
-    pub fn new(mplp: &'a Mplp, fixed: Vec<usize>, options: &'a MplpOptions) -> Self {
+    pub(crate) fn new(mplp: &'a Mplp, fixed: Vec<usize>, options: &'a MplpOptions) -> Self {
         let n = mplp.c.len();
         let m = mplp.g.len() + 2 * mplp.aeq.len() + 2 * fixed.len();
         let mut flat = Vec::with_capacity((m + 2 * n) * n);
@@ -76,7 +76,7 @@ impl<'a> PointLp<'a> {
 
     /// The optimum at parameter `x`, with the fixed variables at `values` when given
     /// (`values[k]` for `fixed[k]`).
-    pub fn at(&mut self, x: &[f64], values: Option<&[f64]>) -> AtPoint {
+    pub(crate) fn at(&mut self, x: &[f64], values: Option<&[f64]>) -> AtPoint {
         let p = self.mplp;
         let n = p.c.len();
         let big = self.options.big;

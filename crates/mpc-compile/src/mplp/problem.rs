@@ -57,7 +57,7 @@ impl Mplp {
     }
 
     /// Check dimensions and finiteness; errors name the offending field.
-    pub fn validate(&self) -> Result<(), MplpError> {
+    pub(crate) fn validate(&self) -> Result<(), MplpError> {
         let nz = self.nz();
         let nx = self.nx();
         let bad = |field: String, msg: String| Err(MplpError::Invalid { field, msg });

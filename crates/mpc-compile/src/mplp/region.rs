@@ -12,7 +12,7 @@ use crate::geometry::{DoubleDescription, EdgeSource, HPolytope, Polygon};
 use crate::tolerances::{MPLP_ROW_ZERO, REGION_REDUNDANCY, REGION_ROW_SLACK, REGION_VERTEX_TIGHT};
 
 /// Bounding box `(lo, hi)` of a polytope.
-pub type BoundingBox = (Vec<f64>, Vec<f64>);
+pub(crate) type BoundingBox = (Vec<f64>, Vec<f64>);
 
 /// The starting polygon of the 2-D region construction (None in other dimensions).
 pub(super) fn domain_polygon(domain: &HPolytope, lo: &[f64], hi: &[f64]) -> Option<Polygon> {

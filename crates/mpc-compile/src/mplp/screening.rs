@@ -70,7 +70,12 @@ pub enum ScreeningError {
 impl RowScreening {
     /// Check the dimensions against an mpLP with `m` inequality rows, `nz` decision
     /// variables and `nx` parameters.
-    pub fn check_dimensions(&self, m: usize, nz: usize, nx: usize) -> Result<(), ScreeningError> {
+    pub(crate) fn check_dimensions(
+        &self,
+        m: usize,
+        nz: usize,
+        nx: usize,
+    ) -> Result<(), ScreeningError> {
         if self.row_group.len() != m {
             return Err(ScreeningError::RowGroupLength {
                 found: self.row_group.len(),

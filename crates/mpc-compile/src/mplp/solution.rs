@@ -84,7 +84,7 @@ pub struct MplpStats {
 
 impl MplpStats {
     /// Accumulate the counts of another run (the wall time is not added).
-    pub fn add(&mut self, other: &MplpStats) {
+    pub(crate) fn add(&mut self, other: &MplpStats) {
         self.lps_solved += other.lps_solved;
         self.pivots += other.pivots;
         self.pieces += other.pieces;

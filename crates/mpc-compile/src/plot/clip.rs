@@ -31,7 +31,7 @@ pub struct Bounds {
 
 impl Bounds {
     /// The box's corners, counter-clockwise from `(x0, y0)`.
-    pub fn corners(&self) -> Vec<[f64; 2]> {
+    pub(crate) fn corners(&self) -> Vec<[f64; 2]> {
         vec![
             [self.x0, self.y0],
             [self.x1, self.y0],
@@ -71,7 +71,7 @@ impl Bounds {
 }
 
 /// Twice the signed area of a polygon (positive when counter-clockwise).
-pub fn signed_area2(poly: &[[f64; 2]]) -> f64 {
+pub(crate) fn signed_area2(poly: &[[f64; 2]]) -> f64 {
     (0..poly.len())
         .map(|i| {
             let (p, q) = (poly[i], poly[(i + 1) % poly.len()]);
@@ -104,7 +104,8 @@ pub fn clip_box(bounds: &Bounds, planes: &[HalfPlane]) -> Option<Vec<[f64; 2]>> 
 }
 
 /// Mean of the vertices (inside the polygon, as it is convex).
-pub fn vertex_mean(poly: &[[f64; 2]]) -> [f64; 2] {
+#[cfg(test)]
+pub(crate) fn vertex_mean(poly: &[[f64; 2]]) -> [f64; 2] {
     let n = poly.len() as f64;
     let (sx, sy) = poly
         .iter()

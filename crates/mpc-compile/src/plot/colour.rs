@@ -1,11 +1,11 @@
 //! Deterministic colours: one per law id, and a sequential map for scalar fields.
 
 /// An sRGB colour.
-pub type Rgb = (u8, u8, u8);
+pub(crate) type Rgb = (u8, u8, u8);
 
 /// Colour of law `id`: hues advance by the golden angle so that neighbouring ids differ
 /// strongly, with three lightness levels to separate ids whose hues come close again.
-pub fn law_colour(id: usize) -> Rgb {
+pub(crate) fn law_colour(id: usize) -> Rgb {
     const GOLDEN: f64 = 0.618_033_988_749_895;
     let hue = (id as f64 * GOLDEN).fract();
     let light = [0.62, 0.50, 0.74][id % 3];
@@ -44,7 +44,7 @@ const MAP: [Rgb; 9] = [
 ];
 
 /// Colour of `t` in `[0, 1]` (clamped) on the sequential map, linear between control points.
-pub fn map_colour(t: f64) -> Rgb {
+pub(crate) fn map_colour(t: f64) -> Rgb {
     let t = if t.is_finite() {
         t.clamp(0.0, 1.0)
     } else {

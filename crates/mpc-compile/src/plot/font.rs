@@ -7,7 +7,7 @@ use std::sync::OnceLock;
 use plotters::style::{register_font, FontStyle};
 
 /// Family name the renderer asks plotters for.
-pub const FAMILY: &str = "sans-serif";
+pub(crate) const FAMILY: &str = "sans-serif";
 
 static DEJAVU_SANS: &[u8] = include_bytes!(concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -15,7 +15,7 @@ static DEJAVU_SANS: &[u8] = include_bytes!(concat!(
 ));
 
 /// Registers the font with plotters once per process; `false` if the bytes were rejected.
-pub fn ensure_registered() -> bool {
+pub(crate) fn ensure_registered() -> bool {
     static DONE: OnceLock<bool> = OnceLock::new();
     *DONE.get_or_init(|| {
         [FontStyle::Normal, FontStyle::Bold]

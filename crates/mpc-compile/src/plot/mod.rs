@@ -6,10 +6,10 @@
 //! `assets/fonts/` (no system font lookup). Usage: docs/plots.md.
 
 pub mod clip;
-pub mod colour;
+pub(crate) mod colour;
 mod font;
 mod render;
-pub mod slice;
+pub(crate) mod slice;
 pub mod space;
 pub mod time_plot;
 pub mod trajectory;
@@ -125,7 +125,7 @@ pub struct PlotOptions {
 impl PlotOptions {
     /// Checks the options that need no controller: `grid` in `1..=MAX_GRID`, the trajectory's
     /// states finite.
-    pub fn validate(&self) -> Result<(), OptionsError> {
+    pub(crate) fn validate(&self) -> Result<(), OptionsError> {
         const S: &str = "PlotOptions";
         count_in(S, "grid", self.grid, MAX_GRID)?;
         for (k, z) in self.trajectory.iter().flatten().enumerate() {
@@ -139,7 +139,7 @@ impl PlotOptions {
 pub const MAX_GRID: usize = 2000;
 
 /// A heat-map rectangle with its colour.
-pub type Cell = (Bounds, Rgb);
+pub(crate) type Cell = (Bounds, Rgb);
 
 /// One region as drawn.
 #[derive(Clone, Debug, PartialEq)]

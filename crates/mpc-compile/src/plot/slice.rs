@@ -105,7 +105,7 @@ impl Slice {
     }
 
     /// The fixed coordinates with their values, for titles (empty for a full plane).
-    pub fn fixed(&self) -> Vec<(usize, f64)> {
+    pub(crate) fn fixed(&self) -> Vec<(usize, f64)> {
         (0..self.nz)
             .filter(|&i| i != self.x && Some(i) != self.y)
             .map(|i| (i, self.point[i]))
@@ -113,7 +113,7 @@ impl Slice {
     }
 
     /// The full ẑ of plane point `(x, y)`.
-    pub fn lift(&self, p: [f64; 2]) -> Vec<f64> {
+    pub(crate) fn lift(&self, p: [f64; 2]) -> Vec<f64> {
         let mut z = self.point.clone();
         z[self.x] = p[0];
         if let Some(y) = self.y {
@@ -123,7 +123,7 @@ impl Slice {
     }
 
     /// The plane coordinates of a full ẑ (its projection onto the two axes).
-    pub fn project(&self, z: &[f64]) -> [f64; 2] {
+    pub(crate) fn project(&self, z: &[f64]) -> [f64; 2] {
         [z[self.x], self.y.map_or(0.5, |y| z[y])]
     }
 

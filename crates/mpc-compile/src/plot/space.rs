@@ -21,7 +21,7 @@ pub enum Space {
 
 impl Space {
     /// The axis symbol: `ẑ` or `z`.
-    pub fn symbol(&self) -> &'static str {
+    pub(crate) fn symbol(&self) -> &'static str {
         match self {
             Space::Zhat => "ẑ",
             Space::Z { .. } => "z",

@@ -46,7 +46,7 @@ pub enum TrajectoryError {
 
 /// Largest trajectory file read (bytes): `closed-loop --trajectory-out` writes about 50 bytes
 /// per state.
-pub const MAX_TRAJECTORY_FILE: u64 = 256 << 20;
+pub(crate) const MAX_TRAJECTORY_FILE: u64 = 256 << 20;
 
 /// Reads a trajectory of states of dimension `nz` (the format follows the extension:
 /// `.json` is JSON, anything else CSV): a regular file of at most [`MAX_TRAJECTORY_FILE`]
@@ -95,7 +95,7 @@ fn check(states: &[Vec<f64>], nz: usize) -> Result<(), TrajectoryError> {
 }
 
 /// Parses the CSV form (see the module docs).
-pub fn parse_csv(text: &str) -> Result<Vec<Vec<f64>>, TrajectoryError> {
+pub(crate) fn parse_csv(text: &str) -> Result<Vec<Vec<f64>>, TrajectoryError> {
     let mut states = Vec::new();
     let mut first = true;
     for (n, line) in text.lines().enumerate() {
@@ -120,7 +120,7 @@ pub fn parse_csv(text: &str) -> Result<Vec<Vec<f64>>, TrajectoryError> {
 }
 
 /// Parses the JSON form (see the module docs).
-pub fn parse_json(text: &str) -> Result<Vec<Vec<f64>>, TrajectoryError> {
+pub(crate) fn parse_json(text: &str) -> Result<Vec<Vec<f64>>, TrajectoryError> {
     #[derive(serde::Deserialize)]
     #[serde(untagged)]
     enum Form {

@@ -33,7 +33,7 @@ fn factorial(k: u32) -> f64 {
 }
 
 /// L = max_α |c_α| · α!/D! for plain coefficients `p` in canonical order.
-pub fn powers_reznick_l(p: &[f64], ntheta: usize, degree: u32) -> Result<f64, PolyaError> {
+pub(crate) fn powers_reznick_l(p: &[f64], ntheta: usize, degree: u32) -> Result<f64, PolyaError> {
     check_len(p, ntheta, degree)?;
     let d_fact = factorial(degree);
     Ok(monomials(ntheta, degree)
@@ -48,7 +48,7 @@ pub fn powers_reznick_l(p: &[f64], ntheta: usize, degree: u32) -> Result<f64, Po
 /// `lambda` must be a positive lower bound of min_Θ p for the result to be the theorem's
 /// guarantee; with an estimate of the minimum it is only a diagnostic. Errors if `lambda` is
 /// not a positive finite number.
-pub fn powers_reznick_bound(
+pub(crate) fn powers_reznick_bound(
     p: &[f64],
     ntheta: usize,
     degree: u32,
@@ -64,7 +64,7 @@ pub fn powers_reznick_bound(
 
 /// Smallest integer Np ≥ 0 strictly above the threshold `bound` of [`powers_reznick_bound`];
 /// `None` if that does not fit in `u32`.
-pub fn min_np_from_bound(bound: f64) -> Option<u32> {
+pub(crate) fn min_np_from_bound(bound: f64) -> Option<u32> {
     if bound < 0.0 {
         return Some(0);
     }
@@ -78,7 +78,7 @@ pub fn min_np_from_bound(bound: f64) -> Option<u32> {
 /// This is an **upper** estimate of λ = min_Θ p (the true minimum may lie between grid
 /// points), so a bound computed from it can be too small: use it as a diagnostic, not as a
 /// certificate. The grid has C(m + nθ − 1, nθ − 1) points.
-pub fn estimate_simplex_min(
+pub(crate) fn estimate_simplex_min(
     p: &[f64],
     ntheta: usize,
     degree: u32,
@@ -102,7 +102,7 @@ pub fn estimate_simplex_min(
 }
 
 /// Largest grid resolution m ≤ 64 whose grid has at most `max_points` points (at least 1).
-pub fn grid_resolution(ntheta: usize, max_points: usize) -> u32 {
+pub(crate) fn grid_resolution(ntheta: usize, max_points: usize) -> u32 {
     (1..=64u32)
         .take_while(|&m| monomial_count(ntheta, m).is_some_and(|c| c <= max_points))
         .last()
@@ -111,7 +111,7 @@ pub fn grid_resolution(ntheta: usize, max_points: usize) -> u32 {
 
 /// Report of [`powers_reznick_diagnostic`].
 #[derive(Debug, Clone, PartialEq)]
-pub struct PolyaDiagnostic {
+pub(crate) struct PolyaDiagnostic {
     /// Grid estimate of min_Θ p (an upper estimate of the true minimum).
     pub lambda_estimate: f64,
     /// L of the Powers–Reznick theorem.
@@ -124,7 +124,7 @@ pub struct PolyaDiagnostic {
 }
 
 /// L, a grid estimate of λ (grid of at most 20 000 points) and the resulting threshold.
-pub fn powers_reznick_diagnostic(
+pub(crate) fn powers_reznick_diagnostic(
     p: &[f64],
     ntheta: usize,
     degree: u32,

@@ -92,24 +92,14 @@ impl PolyaOperator {
         })
     }
 
-    /// Number of θ variables.
-    pub fn ntheta(&self) -> usize {
-        self.ntheta
-    }
-
-    /// Input degree D.
-    pub fn degree(&self) -> u32 {
-        self.degree
-    }
-
     /// Number of output coefficients (rows per expanded polynomial),
     /// C(D + Np + nθ − 1, nθ − 1).
-    pub fn output_len(&self) -> usize {
+    pub(crate) fn output_len(&self) -> usize {
         self.row_ptr.len() - 1
     }
 
     /// Pólya exponent Np.
-    pub fn np(&self) -> u32 {
+    pub(crate) fn np(&self) -> u32 {
         self.np
     }
 
@@ -123,31 +113,17 @@ impl PolyaOperator {
         self.row_ptr.len() - 1
     }
 
-    /// Number of stored weights.
-    pub fn nnz(&self) -> usize {
-        self.weights.len()
-    }
-
     /// True if every weight is an integer ≤ 2^53, i.e. represented exactly in f64 (always the
     /// case for Np ≤ 18, since the weights are at most Np!).
-    pub fn weights_exact(&self) -> bool {
+    #[cfg(test)]
+    pub(crate) fn weights_exact(&self) -> bool {
         self.exact
     }
 
     /// Exponents of the output monomials, canonical order of degree D + Np.
-    pub fn output_monomials(&self) -> Vec<Vec<u32>> {
+    #[cfg(test)]
+    pub(crate) fn output_monomials(&self) -> Vec<Vec<u32>> {
         monomials(self.ntheta, self.degree + self.np)
-    }
-
-    /// The (input index, weight) pairs of output `o`, inputs increasing.
-    pub fn row(&self, o: usize) -> Option<impl Iterator<Item = (usize, f64)> + '_> {
-        let (s, e) = (*self.row_ptr.get(o)?, *self.row_ptr.get(o + 1)?);
-        Some(
-            self.cols[s..e]
-                .iter()
-                .zip(&self.weights[s..e])
-                .map(|(&c, &w)| (c as usize, w)),
-        )
     }
 
     fn check_input(&self, p: &HomogeneousPoly) -> Result<(), PolyaError> {

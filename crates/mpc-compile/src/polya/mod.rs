@@ -57,25 +57,23 @@
 //! }
 //! ```
 
-pub mod bound;
-pub mod expand;
-pub mod monomials;
-pub mod poly;
-pub mod reduce;
+pub(crate) mod bound;
+pub(crate) mod expand;
+pub(crate) mod monomials;
+pub(crate) mod poly;
+pub(crate) mod reduce;
 
 #[cfg(test)]
 mod tests;
 
-pub use bound::{
-    certified, estimate_simplex_min, grid_resolution, min_np_from_bound, powers_reznick_bound,
-    powers_reznick_diagnostic, powers_reznick_l, PolyaDiagnostic,
-};
+pub use bound::certified;
+pub(crate) use bound::powers_reznick_diagnostic;
 pub use expand::PolyaOperator;
-pub use monomials::{evaluate_monomial, monomial_count, monomial_index, monomials};
-pub use poly::{AffineForm, AffinePoly, HomogeneousPoly};
-pub use reduce::{
-    reduce_rows, reduce_rows_grouped, reduce_rows_with, ReduceOptions, ReductionStats,
-};
+pub use monomials::{monomial_count, monomials};
+pub(crate) use poly::AffinePoly;
+pub use poly::{AffineForm, HomogeneousPoly};
+pub(crate) use reduce::reduce_rows_grouped;
+pub use reduce::{reduce_rows_with, ReduceOptions, ReductionStats};
 
 /// Errors of the Pólya module (bad sizes or inputs; nothing here panics).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -67,7 +67,7 @@ fn fill(alpha: &mut [u32], pos: usize, remaining: u32, out: &mut Vec<Vec<u32>>) 
 /// Σ_{i=0}^{nθ−2} C(r_{i+1} + nθ − i − 2, nθ − i − 1), where r_{i+1} = α_{i+1} + … + α_{nθ−1}
 /// (0-based) is the degree left after position i (hockey-stick identity on the
 /// lexicographic count). Cost O(nθ²) integer operations, no allocation.
-pub fn monomial_index(alpha: &[u32]) -> Option<usize> {
+pub(crate) fn monomial_index(alpha: &[u32]) -> Option<usize> {
     let n = alpha.len();
     if n <= 1 {
         return Some(0);
@@ -83,7 +83,7 @@ pub fn monomial_index(alpha: &[u32]) -> Option<usize> {
 }
 
 /// θ^α = Π_i θ_i^{α_i}. Returns `None` if `alpha` and `theta` differ in length.
-pub fn evaluate_monomial(alpha: &[u32], theta: &[f64]) -> Option<f64> {
+pub(crate) fn evaluate_monomial(alpha: &[u32], theta: &[f64]) -> Option<f64> {
     if alpha.len() != theta.len() {
         return None;
     }

@@ -28,16 +28,8 @@ pub struct AffineForm {
 }
 
 impl AffineForm {
-    /// The zero form in `nvar` variables.
-    pub fn zero(nvar: usize) -> Self {
-        Self {
-            lin: vec![0.0; nvar],
-            constant: 0.0,
-        }
-    }
-
     /// The constant form `c` in `nvar` variables.
-    pub fn constant(nvar: usize, c: f64) -> Self {
+    pub(crate) fn constant(nvar: usize, c: f64) -> Self {
         Self {
             lin: vec![0.0; nvar],
             constant: c,
@@ -45,12 +37,13 @@ impl AffineForm {
     }
 
     /// Number of variables.
-    pub fn nvar(&self) -> usize {
+    pub(crate) fn nvar(&self) -> usize {
         self.lin.len()
     }
 
     /// `lin · xi + constant`; `None` if `xi` has the wrong length.
-    pub fn eval(&self, xi: &[f64]) -> Option<f64> {
+    #[cfg(test)]
+    pub(crate) fn eval(&self, xi: &[f64]) -> Option<f64> {
         if xi.len() != self.lin.len() {
             return None;
         }
@@ -58,7 +51,7 @@ impl AffineForm {
     }
 
     /// True if every entry is finite.
-    pub fn is_finite(&self) -> bool {
+    pub(crate) fn is_finite(&self) -> bool {
         self.constant.is_finite() && self.lin.iter().all(|v| v.is_finite())
     }
 }
@@ -80,7 +73,7 @@ pub struct HomogeneousPoly {
 impl HomogeneousPoly {
     /// The zero polynomial of the given degree in `ntheta ≥ 1` variables with coefficients in
     /// `nvar` variables.
-    pub fn zero(ntheta: usize, degree: u32, nvar: usize) -> Result<Self, PolyaError> {
+    pub(crate) fn zero(ntheta: usize, degree: u32, nvar: usize) -> Result<Self, PolyaError> {
         if ntheta == 0 {
             return Err(PolyaError::NoTheta);
         }
@@ -119,56 +112,37 @@ impl HomogeneousPoly {
     }
 
     /// Number of θ variables.
-    pub fn ntheta(&self) -> usize {
+    pub(crate) fn ntheta(&self) -> usize {
         self.ntheta
     }
 
     /// Degree in θ.
-    pub fn degree(&self) -> u32 {
+    pub(crate) fn degree(&self) -> u32 {
         self.degree
     }
 
     /// Number of ξ variables of each coefficient.
-    pub fn nvar(&self) -> usize {
+    pub(crate) fn nvar(&self) -> usize {
         self.nvar
     }
 
     /// Number of coefficients (monomials), C(degree + nθ − 1, nθ − 1).
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.data.len() / self.stride()
     }
 
-    /// Always false: a homogeneous polynomial has at least one monomial (nθ ≥ 1).
-    pub fn is_empty(&self) -> bool {
-        self.data.is_empty()
-    }
-
     /// Values per coefficient in the flat storage, `nvar + 1`.
-    pub fn stride(&self) -> usize {
+    pub(crate) fn stride(&self) -> usize {
         self.nvar + 1
     }
 
     /// The flat coefficient matrix (see the type documentation for the layout).
-    pub fn as_flat(&self) -> &[f64] {
+    pub(crate) fn as_flat(&self) -> &[f64] {
         &self.data
     }
 
-    /// Coefficient `i` as `[lin…, constant]`; `None` if out of range.
-    pub fn coeff_slice(&self, i: usize) -> Option<&[f64]> {
-        let s = self.stride();
-        self.data.get(i * s..(i + 1) * s)
-    }
-
-    /// Coefficient `i` as an owned [`AffineForm`]; `None` if out of range.
-    pub fn coeff(&self, i: usize) -> Option<AffineForm> {
-        self.coeff_slice(i).map(|c| AffineForm {
-            lin: c[..self.nvar].to_vec(),
-            constant: c[self.nvar],
-        })
-    }
-
     /// Canonical index of the monomial θ^α of this polynomial.
-    pub fn index_of(&self, alpha: &[u32]) -> Result<usize, PolyaError> {
+    pub(crate) fn index_of(&self, alpha: &[u32]) -> Result<usize, PolyaError> {
         if alpha.len() != self.ntheta {
             return Err(PolyaError::LengthMismatch {
                 expected: self.ntheta,
@@ -196,7 +170,8 @@ impl HomogeneousPoly {
     }
 
     /// c_α += `scale` · `form`.
-    pub fn add_term(
+    #[cfg(test)]
+    pub(crate) fn add_term(
         &mut self,
         alpha: &[u32],
         form: &AffineForm,
@@ -207,7 +182,7 @@ impl HomogeneousPoly {
     }
 
     /// Coefficient `index` += `scale` · `form`.
-    pub fn add_form_at(
+    pub(crate) fn add_form_at(
         &mut self,
         index: usize,
         form: &AffineForm,
@@ -230,13 +205,23 @@ impl HomogeneousPoly {
     }
 
     /// Adds `value` to the coefficient of ξ_`var` in c_α.
-    pub fn add_lin(&mut self, alpha: &[u32], var: usize, value: f64) -> Result<(), PolyaError> {
+    pub(crate) fn add_lin(
+        &mut self,
+        alpha: &[u32],
+        var: usize,
+        value: f64,
+    ) -> Result<(), PolyaError> {
         let i = self.index_of(alpha)?;
         self.add_lin_at(i, var, value)
     }
 
     /// Adds `value` to the coefficient of ξ_`var` in coefficient `index`.
-    pub fn add_lin_at(&mut self, index: usize, var: usize, value: f64) -> Result<(), PolyaError> {
+    pub(crate) fn add_lin_at(
+        &mut self,
+        index: usize,
+        var: usize,
+        value: f64,
+    ) -> Result<(), PolyaError> {
         self.check_index(index)?;
         if var >= self.nvar {
             return Err(PolyaError::IndexOutOfRange {
@@ -250,13 +235,13 @@ impl HomogeneousPoly {
     }
 
     /// Adds `value` to the constant of c_α.
-    pub fn add_constant(&mut self, alpha: &[u32], value: f64) -> Result<(), PolyaError> {
+    pub(crate) fn add_constant(&mut self, alpha: &[u32], value: f64) -> Result<(), PolyaError> {
         let i = self.index_of(alpha)?;
         self.add_constant_at(i, value)
     }
 
     /// Adds `value` to the constant of coefficient `index`.
-    pub fn add_constant_at(&mut self, index: usize, value: f64) -> Result<(), PolyaError> {
+    pub(crate) fn add_constant_at(&mut self, index: usize, value: f64) -> Result<(), PolyaError> {
         self.check_index(index)?;
         let s = self.stride();
         self.data[index * s + self.nvar] += value;
@@ -264,7 +249,7 @@ impl HomogeneousPoly {
     }
 
     /// Scalar coefficients c_α(ξ) obtained by plugging `xi` in (canonical order).
-    pub fn substitute(&self, xi: &[f64]) -> Result<Vec<f64>, PolyaError> {
+    pub(crate) fn substitute(&self, xi: &[f64]) -> Result<Vec<f64>, PolyaError> {
         if xi.len() != self.nvar {
             return Err(PolyaError::LengthMismatch {
                 expected: self.nvar,
@@ -279,7 +264,8 @@ impl HomogeneousPoly {
     }
 
     /// p(θ; ξ).
-    pub fn evaluate(&self, theta: &[f64], xi: &[f64]) -> Result<f64, PolyaError> {
+    #[cfg(test)]
+    pub(crate) fn evaluate(&self, theta: &[f64], xi: &[f64]) -> Result<f64, PolyaError> {
         if theta.len() != self.ntheta {
             return Err(PolyaError::LengthMismatch {
                 expected: self.ntheta,
@@ -292,7 +278,7 @@ impl HomogeneousPoly {
     }
 
     /// True if every stored value is exactly zero.
-    pub fn is_zero(&self) -> bool {
+    pub(crate) fn is_zero(&self) -> bool {
         self.data.iter().all(|&v| v == 0.0)
     }
 }
@@ -313,7 +299,7 @@ pub(crate) fn evaluate_scalar(monos: &[Vec<u32>], c: &[f64], theta: &[f64]) -> f
 /// Terms are accumulated into one dense [`HomogeneousPoly`] per degree (created on first use),
 /// so adding a term costs one index computation plus the addition itself.
 #[derive(Debug, Clone, PartialEq)]
-pub struct AffinePoly {
+pub(crate) struct AffinePoly {
     ntheta: usize,
     nvar: usize,
     parts: Vec<Option<HomogeneousPoly>>,
@@ -321,7 +307,7 @@ pub struct AffinePoly {
 
 impl AffinePoly {
     /// Empty polynomial in `ntheta ≥ 1` variables, terms of degree at most `max_degree`.
-    pub fn new(ntheta: usize, nvar: usize, max_degree: u32) -> Result<Self, PolyaError> {
+    pub(crate) fn new(ntheta: usize, nvar: usize, max_degree: u32) -> Result<Self, PolyaError> {
         if ntheta == 0 {
             return Err(PolyaError::NoTheta);
         }
@@ -336,33 +322,19 @@ impl AffinePoly {
         })
     }
 
-    /// Number of θ variables.
-    pub fn ntheta(&self) -> usize {
-        self.ntheta
-    }
-
-    /// Number of ξ variables.
-    pub fn nvar(&self) -> usize {
-        self.nvar
-    }
-
     /// Largest degree a term may have.
-    pub fn max_degree(&self) -> u32 {
+    pub(crate) fn max_degree(&self) -> u32 {
         // parts.len() = max_degree + 1 came from a u32.
         (self.parts.len() - 1) as u32
     }
 
     /// Highest degree with a non-zero coefficient; `None` for the zero polynomial.
-    pub fn degree(&self) -> Option<u32> {
+    #[cfg(test)]
+    pub(crate) fn degree(&self) -> Option<u32> {
         self.parts
             .iter()
             .rposition(|p| p.as_ref().is_some_and(|h| !h.is_zero()))
             .map(|d| d as u32)
-    }
-
-    /// The homogeneous part of degree `d`, if any term of that degree was added.
-    pub fn part(&self, d: u32) -> Option<&HomogeneousPoly> {
-        self.parts.get(d as usize).and_then(|p| p.as_ref())
     }
 
     fn part_mut(&mut self, alpha: &[u32]) -> Result<&mut HomogeneousPoly, PolyaError> {
@@ -389,7 +361,8 @@ impl AffinePoly {
     }
 
     /// Coefficient of θ^α += `scale` · `form` (|α| ≤ max_degree).
-    pub fn add_term(
+    #[cfg(test)]
+    pub(crate) fn add_term(
         &mut self,
         alpha: &[u32],
         form: &AffineForm,
@@ -399,17 +372,23 @@ impl AffinePoly {
     }
 
     /// Adds `value` to the coefficient of ξ_`var` in the coefficient of θ^α.
-    pub fn add_lin(&mut self, alpha: &[u32], var: usize, value: f64) -> Result<(), PolyaError> {
+    pub(crate) fn add_lin(
+        &mut self,
+        alpha: &[u32],
+        var: usize,
+        value: f64,
+    ) -> Result<(), PolyaError> {
         self.part_mut(alpha)?.add_lin(alpha, var, value)
     }
 
     /// Adds `value` to the constant of the coefficient of θ^α.
-    pub fn add_constant(&mut self, alpha: &[u32], value: f64) -> Result<(), PolyaError> {
+    pub(crate) fn add_constant(&mut self, alpha: &[u32], value: f64) -> Result<(), PolyaError> {
         self.part_mut(alpha)?.add_constant(alpha, value)
     }
 
     /// p(θ; ξ) evaluated term by term (no homogenisation).
-    pub fn evaluate(&self, theta: &[f64], xi: &[f64]) -> Result<f64, PolyaError> {
+    #[cfg(test)]
+    pub(crate) fn evaluate(&self, theta: &[f64], xi: &[f64]) -> Result<f64, PolyaError> {
         let mut acc = 0.0;
         for h in self.parts.iter().flatten() {
             acc += h.evaluate(theta, xi)?;
@@ -421,7 +400,7 @@ impl AffinePoly {
     /// degree k is multiplied by (Σθ)^(target − k), with exact integer multinomial weights.
     ///
     /// Fails if a non-zero part has degree above `target`.
-    pub fn homogenize(&self, target: u32) -> Result<HomogeneousPoly, PolyaError> {
+    pub(crate) fn homogenize(&self, target: u32) -> Result<HomogeneousPoly, PolyaError> {
         let mut out = HomogeneousPoly::zero(self.ntheta, target, self.nvar)?;
         for (k, part) in self.parts.iter().enumerate() {
             let Some(h) = part else { continue };

@@ -27,7 +27,7 @@ pub struct ReduceOptions {
 impl ReduceOptions {
     /// Checks every field: `zero_tol` and `merge_tol` finite and >= 0, `hash_grid` finite and
     /// > 0.
-    pub fn validate(&self) -> Result<(), OptionsError> {
+    pub(crate) fn validate(&self) -> Result<(), OptionsError> {
         const S: &str = "ReduceOptions";
         non_negative(S, "zero_tol", self.zero_tol)?;
         non_negative(S, "merge_tol", self.merge_tol)?;
@@ -64,13 +64,17 @@ pub struct ReductionStats {
 
 impl ReductionStats {
     /// True if some row was trivially infeasible.
-    pub fn is_infeasible(&self) -> bool {
+    #[cfg(test)]
+    pub(crate) fn is_infeasible(&self) -> bool {
         self.trivially_infeasible > 0
     }
 }
 
 /// [`reduce_rows_with`] with the default tolerances.
-pub fn reduce_rows(rows: Vec<AffineForm>) -> Result<(Vec<AffineForm>, ReductionStats), PolyaError> {
+#[cfg(test)]
+pub(crate) fn reduce_rows(
+    rows: Vec<AffineForm>,
+) -> Result<(Vec<AffineForm>, ReductionStats), PolyaError> {
     reduce_rows_with(rows, &ReduceOptions::default())
 }
 
@@ -105,7 +109,7 @@ pub fn reduce_rows_with(
 /// constant kept is then one of theirs). A merge across groups, or of rows equal only
 /// within `merge_tol`, leaves the output row untagged, so that a tagged output row is
 /// a positive multiple of an input row of its group.
-pub fn reduce_rows_grouped(
+pub(crate) fn reduce_rows_grouped(
     rows: Vec<AffineForm>,
     groups: &[Option<usize>],
 ) -> Result<GroupedRows, PolyaError> {
@@ -120,7 +124,7 @@ pub fn reduce_rows_grouped(
 
 /// Output of [`reduce_rows_grouped`].
 #[derive(Debug, Clone, PartialEq)]
-pub struct GroupedRows {
+pub(crate) struct GroupedRows {
     /// The reduced rows.
     pub rows: Vec<AffineForm>,
     /// Counters.

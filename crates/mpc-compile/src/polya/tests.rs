@@ -6,6 +6,11 @@ use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use super::bound::{
+    estimate_simplex_min, min_np_from_bound, powers_reznick_bound, powers_reznick_l,
+};
+use super::monomials::monomial_index;
+use super::reduce::reduce_rows;
 use super::*;
 
 // ---------- independent reference helpers ----------

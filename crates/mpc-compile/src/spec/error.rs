@@ -81,7 +81,7 @@ pub(crate) struct Ctx<'a> {
 
 impl Ctx<'_> {
     /// An error located at the start of `span`.
-    pub fn err(
+    pub(crate) fn err(
         &self,
         kind: SpecErrorKind,
         span: &Range<usize>,

@@ -21,14 +21,9 @@ use std::path::Path;
 
 pub use crate::encoding::hex;
 pub use error::{SpecError, SpecErrorKind};
-pub use polytope::{
-    box_vertices, Extent, GeometryError, HPolytope, MAX_BOX_VERTEX_DIM, MAX_VERTEX_DIM,
-    MAX_VERTEX_SUBSETS,
-};
-pub use scheduling::{subdivide, SchedulingSet, MAX_SCHEDULING_PIECES};
+pub(crate) use polytope::HPolytope;
+pub use scheduling::SchedulingSet;
 pub use schema::DEFAULT_VERTEX_PENALTY;
-pub use tree::MAX_MAGNITUDE;
-pub use validate::{DEFAULT_MAX_REGIONS, MAX_HORIZON, MAX_INPUT_DEGREE, MAX_POLYA_DEGREE};
 
 pub(crate) use error::{line_col, Ctx};
 pub(crate) use validate::Checked;
@@ -138,7 +133,7 @@ pub struct Problem {
 /// case: the `f32` membership tolerance, amplified by the sharpest angle of a region, times
 /// the law's gain, so it lies far above what rounding does at sampled points (`verify`
 /// reports both); 2.5e-3 is certified for the Besselmann example.
-pub const DEFAULT_MAX_ROUNDING_VIOLATION: f64 = 1e-2;
+pub(crate) const DEFAULT_MAX_ROUNDING_VIOLATION: f64 = 1e-2;
 
 /// Tolerances and budget of the approximate first stage (`[approximation]`).
 #[derive(Debug, Clone, PartialEq)]

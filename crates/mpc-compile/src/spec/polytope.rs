@@ -8,7 +8,6 @@
 //! `+e_i` and `-e_i`; H-form input rows `(a_i, b_i)` are divided by `|a_i|₂`. Rows are kept
 //! in input order and are not checked for redundancy.
 
-pub use crate::geometry::{
-    box_vertices, Extent, GeometryError, HPolytope, MAX_BOX_VERTEX_DIM, MAX_VERTEX_DIM,
-    MAX_VERTEX_SUBSETS,
+pub(crate) use crate::geometry::{
+    box_vertices, GeometryError, HPolytope, MAX_BOX_VERTEX_DIM, MAX_VERTEX_DIM,
 };

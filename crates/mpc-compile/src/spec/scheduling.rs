@@ -7,7 +7,7 @@ use super::schema::RawScheduling;
 use super::Problem;
 
 /// Largest number of pieces after subdivision (the runtime's `MAX_PIECES`).
-pub const MAX_SCHEDULING_PIECES: usize = 4096;
+pub(crate) const MAX_SCHEDULING_PIECES: usize = 4096;
 
 /// The set θ can take, as the compiler uses it.
 #[derive(Debug, Clone, PartialEq)]
@@ -24,7 +24,7 @@ pub struct SchedulingSet {
 
 impl SchedulingSet {
     /// Θ itself: one piece, the whole simplex (the default without `[scheduling]`).
-    pub fn whole(ntheta: usize) -> Self {
+    pub(crate) fn whole(ntheta: usize) -> Self {
         let face: Vec<usize> = (0..ntheta).collect();
         SchedulingSet {
             pieces: vec![subdivide(&face, ntheta, 1)
@@ -37,7 +37,7 @@ impl SchedulingSet {
 
     /// True when the set is Θ with a single piece (tables are then format version 1 and the
     /// spec hash is that of a spec without `[scheduling]`).
-    pub fn is_whole(&self, ntheta: usize) -> bool {
+    pub(crate) fn is_whole(&self, ntheta: usize) -> bool {
         self.split == 1 && self.faces.len() == 1 && self.faces[0].len() == ntheta
     }
 }
@@ -60,7 +60,7 @@ fn pieces_of(dim: usize, k: usize) -> Option<usize> {
 /// simplex", 2000). They are enumerated depth first (deterministic), keeping only paths that
 /// stay in the face, and mapped back by λ_0 = (k − x_1)/k, λ_i = (x_i − x_{i+1})/k,
 /// λ_dim = x_dim/k.
-pub fn subdivide(face: &[usize], ntheta: usize, k: usize) -> Vec<Vec<Vec<f64>>> {
+pub(crate) fn subdivide(face: &[usize], ntheta: usize, k: usize) -> Vec<Vec<Vec<f64>>> {
     let dim = face.len() - 1;
     let to_theta = |x: &[usize]| -> Vec<f64> {
         let mut theta = vec![0.0; ntheta];
@@ -268,7 +268,7 @@ impl Problem {
     /// piece's vertices (A(v_k), B(v_k), E(v_k), f(v_k)), so θ ∈ piece with barycentric
     /// coordinates λ is the restricted problem's "θ". Everything else is unchanged; the
     /// restricted problem's scheduling set is its whole simplex.
-    pub fn restricted_to(&self, vertices: &[Vec<f64>]) -> Problem {
+    pub(crate) fn restricted_to(&self, vertices: &[Vec<f64>]) -> Problem {
         let mut p = self.clone();
         p.ntheta = vertices.len();
         p.a = vertices

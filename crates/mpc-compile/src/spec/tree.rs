@@ -14,7 +14,7 @@ use super::error::{Ctx, SpecError, SpecErrorKind};
 /// Largest magnitude of a number in a spec: the stage LPs multiply a few of them (ε'·Q·z,
 /// A·z, the cost bound), and 1e12³ stays far from f64 overflow; at 1e308 one product
 /// is already infinite and the build failed late, naming no field.
-pub const MAX_MAGNITUDE: f64 = 1e12;
+pub(crate) const MAX_MAGNITUDE: f64 = 1e12;
 
 const DATETIME_KEY: &str = "$__toml_private_datetime";
 
@@ -216,12 +216,12 @@ pub(crate) struct Located<T> {
 
 impl<T> Located<T> {
     /// Span of part `i`, falling back to the whole value.
-    pub fn part(&self, i: usize) -> &Range<usize> {
+    pub(crate) fn part(&self, i: usize) -> &Range<usize> {
         self.parts.get(i).unwrap_or(&self.span)
     }
 
     /// Path of part `i`.
-    pub fn part_path(&self, i: usize) -> String {
+    pub(crate) fn part_path(&self, i: usize) -> String {
         format!("{}[{i}]", self.path)
     }
 }
@@ -260,7 +260,7 @@ impl<'a> Ctx<'a> {
     }
 
     /// Views `node` as a table whose keys must all be in `allowed`.
-    pub fn table<'n>(
+    pub(crate) fn table<'n>(
         &self,
         node: &'n Node,
         path: &str,
@@ -291,12 +291,12 @@ impl<'a> Ctx<'a> {
     }
 
     /// A required key of `t`; missing keys are reported at the table.
-    pub fn required<'n>(&self, t: &Table<'n>, key: &str) -> Result<&'n Node, SpecError> {
+    pub(crate) fn required<'n>(&self, t: &Table<'n>, key: &str) -> Result<&'n Node, SpecError> {
         self.required_with(t, key, "")
     }
 
     /// [`Self::required`] whose error adds `hint` (what to give, when it is not obvious).
-    pub fn required_with<'n>(
+    pub(crate) fn required_with<'n>(
         &self,
         t: &Table<'n>,
         key: &str,
@@ -317,7 +317,7 @@ impl<'a> Ctx<'a> {
 
     /// A finite number of magnitude at most [`MAX_MAGNITUDE`] (integers are accepted and
     /// converted).
-    pub fn number(&self, node: &Node, path: &str) -> Result<f64, SpecError> {
+    pub(crate) fn number(&self, node: &Node, path: &str) -> Result<f64, SpecError> {
         let v = match node.value {
             Value::Float(v) => v,
             Value::Int(i) => i as f64,
@@ -347,7 +347,7 @@ impl<'a> Ctx<'a> {
     }
 
     /// A non-negative integer.
-    pub fn count(&self, node: &Node, path: &str) -> Result<usize, SpecError> {
+    pub(crate) fn count(&self, node: &Node, path: &str) -> Result<usize, SpecError> {
         match node.value {
             Value::Int(i) => usize::try_from(i).map_err(|_| {
                 self.err(
@@ -373,7 +373,7 @@ impl<'a> Ctx<'a> {
     }
 
     /// A string.
-    pub fn string(&self, node: &Node, path: &str) -> Result<String, SpecError> {
+    pub(crate) fn string(&self, node: &Node, path: &str) -> Result<String, SpecError> {
         match &node.value {
             Value::Str(s) => Ok(s.clone()),
             _ => Err(self.type_error(node, path, "a string")),
@@ -388,7 +388,7 @@ impl<'a> Ctx<'a> {
     }
 
     /// A non-empty array of finite numbers.
-    pub fn vector(&self, node: &Node, path: &str) -> Result<Located<Vec<f64>>, SpecError> {
+    pub(crate) fn vector(&self, node: &Node, path: &str) -> Result<Located<Vec<f64>>, SpecError> {
         if is_number(&node.value) {
             let hint = self.rewrite(
                 node,
@@ -423,7 +423,7 @@ impl<'a> Ctx<'a> {
     }
 
     /// A non-empty array of equally long non-empty rows of finite numbers.
-    pub fn matrix(&self, node: &Node, path: &str) -> Result<Located<Mat>, SpecError> {
+    pub(crate) fn matrix(&self, node: &Node, path: &str) -> Result<Located<Mat>, SpecError> {
         if is_number(&node.value) {
             let hint = self.rewrite(
                 node,
@@ -491,7 +491,7 @@ impl<'a> Ctx<'a> {
 
     /// A non-empty array of matrices (one per vertex system). `ntheta` is the number of
     /// vertex systems when known (from `system.A`), for the message of a single matrix.
-    pub fn matrices(
+    pub(crate) fn matrices(
         &self,
         node: &Node,
         path: &str,
@@ -564,7 +564,7 @@ impl<'a> Ctx<'a> {
     /// A non-empty array of vectors (one per vertex system or per point); `each` says what
     /// one vector is ("one vector per vertex (nθ = 2)", "one point per vertex of V"), for
     /// the message of a single vector.
-    pub fn vectors(
+    pub(crate) fn vectors(
         &self,
         node: &Node,
         path: &str,
@@ -612,7 +612,7 @@ impl<'a> Ctx<'a> {
     }
 
     /// A non-empty array of non-empty arrays of non-negative integers (index lists).
-    pub fn index_lists(
+    pub(crate) fn index_lists(
         &self,
         node: &Node,
         path: &str,
@@ -673,19 +673,19 @@ impl<'a> Ctx<'a> {
     }
 
     /// A scalar with its location.
-    pub fn at<T>(&self, value: T, node: &Node, path: &str) -> Located<T> {
+    pub(crate) fn at<T>(&self, value: T, node: &Node, path: &str) -> Located<T> {
         located(value, node, path, &[])
     }
 }
 
 impl<'a> Table<'a> {
     /// The value of `key`, if present.
-    pub fn get(&self, key: &str) -> Option<&'a Node> {
+    pub(crate) fn get(&self, key: &str) -> Option<&'a Node> {
         self.entries.iter().find(|e| e.key == key).map(|e| &e.node)
     }
 
     /// The dotted path of `key` inside this table.
-    pub fn field(&self, key: &str) -> String {
+    pub(crate) fn field(&self, key: &str) -> String {
         join(&self.path, key)
     }
 }

@@ -14,11 +14,11 @@ use super::Approximation;
 use super::{Norm, Problem};
 
 /// Largest accepted horizon N.
-pub const MAX_HORIZON: usize = 20;
+pub(crate) const MAX_HORIZON: usize = 20;
 /// Largest accepted Pólya degree Np.
-pub const MAX_POLYA_DEGREE: usize = 8;
+pub(crate) const MAX_POLYA_DEGREE: usize = 8;
 /// Largest accepted input polynomial degree d.
-pub const MAX_INPUT_DEGREE: usize = 2;
+pub(crate) const MAX_INPUT_DEGREE: usize = 2;
 
 /// A set after its size checks, before its geometric checks.
 struct Shaped {
@@ -524,10 +524,10 @@ fn terminal_method_options(
 }
 
 /// Largest `[terminal] max_iterations` (each step is one stage LP per scheduling piece).
-pub const MAX_TERMINAL_ITERATIONS: usize = 10_000;
+pub(crate) const MAX_TERMINAL_ITERATIONS: usize = 10_000;
 
 /// Largest `[terminal] max_rows`.
-pub const MAX_TERMINAL_ROWS: usize = 10_000;
+pub(crate) const MAX_TERMINAL_ROWS: usize = 10_000;
 
 /// `[table]`: the precision (`"f64"`, the default, or `"f32"`) and the rounding limit.
 fn table_section(
@@ -574,7 +574,7 @@ fn table_section(
 }
 
 /// Default of `[approximation].max_regions`.
-pub const DEFAULT_MAX_REGIONS: usize = 10_000;
+pub(crate) const DEFAULT_MAX_REGIONS: usize = 10_000;
 
 fn approximation(
     ctx: Ctx<'_>,

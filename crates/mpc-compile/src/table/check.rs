@@ -61,7 +61,7 @@ impl Default for CheckOptions {
 impl CheckOptions {
     /// Checks the thresholds: `max_input` and `max_model` finite and > 0, `max_tolerance`
     /// finite and >= 0 (the sample counts may be 0: that check is skipped).
-    pub fn validate(&self) -> Result<(), OptionsError> {
+    pub(crate) fn validate(&self) -> Result<(), OptionsError> {
         const S: &str = "CheckOptions";
         positive(S, "max_input", self.max_input)?;
         non_negative(S, "max_tolerance", self.max_tolerance)?;

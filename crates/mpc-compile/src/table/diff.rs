@@ -18,10 +18,10 @@ use crate::geometry::{sample_simplex, HPolytope};
 use crate::tolerances::DIFF_PULL_BACK_PIVOT;
 
 /// Points listed where exactly one table contains the state.
-pub const MAX_LISTED: usize = 5;
+pub(crate) const MAX_LISTED: usize = 5;
 /// Relative enlargement of the sampling box on each side, so that the border of the feasible
 /// set is crossed.
-pub const BOX_MARGIN: f64 = 0.05;
+pub(crate) const BOX_MARGIN: f64 = 0.05;
 
 /// A header field whose value differs between the tables.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -213,7 +213,7 @@ fn region_box(t: &Table<'_>, p: usize, r: usize) -> Option<(Vec<f64>, Vec<f64>)>
 /// Bounding box of the union of the regions of all `tables` (all pieces), enlarged by
 /// [`BOX_MARGIN`] per side; a coordinate unbounded on one side (or on both, or in no region)
 /// gets a unit interval around what is known.
-pub fn sampling_box(tables: &[&Table<'_>], nz: usize) -> (Vec<f64>, Vec<f64>) {
+pub(crate) fn sampling_box(tables: &[&Table<'_>], nz: usize) -> (Vec<f64>, Vec<f64>) {
     let mut lo = vec![f64::INFINITY; nz];
     let mut hi = vec![f64::NEG_INFINITY; nz];
     let all = tables.iter().flat_map(|t| {
@@ -250,7 +250,7 @@ pub fn sampling_box(tables: &[&Table<'_>], nz: usize) -> (Vec<f64>, Vec<f64>) {
 
 /// z with A(θ) z + f(θ) = ẑ for table `t`, or `None` if A(θ) is singular (a pivot at most
 /// [`DIFF_PULL_BACK_PIVOT`] times its largest entry).
-pub fn pull_back(t: &Table<'_>, zhat: &[f64], theta: &[f64]) -> Option<Vec<f64>> {
+pub(crate) fn pull_back(t: &Table<'_>, zhat: &[f64], theta: &[f64]) -> Option<Vec<f64>> {
     let nz = t.dims().nz;
     let mut a = vec![0.0; nz * nz];
     let mut rhs = zhat.to_vec();
@@ -347,7 +347,7 @@ fn piece_section<'a>(t: &Table<'a>, p: usize, s: usize) -> &'a [u8] {
 
 /// Both tables evaluated at `samples` random points (see the module documentation); the
 /// tables must have the same nz, nu and nθ.
-pub fn sample(a: &Table<'_>, b: &Table<'_>, samples: usize, seed: u64) -> SampleReport {
+pub(crate) fn sample(a: &Table<'_>, b: &Table<'_>, samples: usize, seed: u64) -> SampleReport {
     let d = a.dims();
     let (lo, hi) = sampling_box(&[a, b], d.nz);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);

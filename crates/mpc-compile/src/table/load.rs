@@ -12,7 +12,7 @@ use mpc_runtime::{Table, TableError};
 use crate::input::InputError;
 
 /// Largest table file the tools read (1 GiB; the largest stored table is a few MB).
-pub const MAX_TABLE_FILE: u64 = 1 << 30;
+pub(crate) const MAX_TABLE_FILE: u64 = 1 << 30;
 
 /// Why a table file could not be loaded. The underlying error is part of the message
 /// (not a `source`), so that a printed error chain says it once.

@@ -69,9 +69,10 @@ pub use crate::controller::{
     vertex_system, AffineLaw, ControllerPiece, ExplicitController, Region, ScheduledController,
     SCHEDULING_TOLERANCE,
 };
-pub use crate::geometry::unit_index;
-pub use load::{parse_table, read_table_bytes, TableLoadError, MAX_TABLE_FILE};
-pub use tree::{PointLocationTree, TreeNode, TreeOptions};
+pub(crate) use load::MAX_TABLE_FILE;
+pub use load::{parse_table, read_table_bytes, TableLoadError};
+pub(crate) use tree::PointLocationTree;
+pub use tree::TreeOptions;
 pub use v2::{
     left_inverse, left_inverse_error, signed_message, ApproximationRecord, LeftInverseError,
     RoundingRecord, SignatureRecord, TableSigner, TailRecords, TailSections,
@@ -286,7 +287,7 @@ pub fn validate(c: &ExplicitController) -> Result<(), TableWriteError> {
 
 impl ScheduledController {
     /// Checks the piece geometry and every piece's controller against the global data.
-    pub fn validate(&self) -> Result<(), TableWriteError> {
+    pub(crate) fn validate(&self) -> Result<(), TableWriteError> {
         let dim = |m: String| TableWriteError::Dimension(m);
         if self.pieces.is_empty() {
             return Err(dim("a scheduled controller needs at least one piece".into()));
@@ -567,7 +568,7 @@ const MAX_HOST_ID: usize = 64;
 /// letters, digits and `-` replaced by `_`, at most 64 characters. A directory shared by the
 /// nodes of a cluster holds temp files of several hosts; a PID only means something on its own
 /// host.
-pub fn temp_host_id() -> String {
+pub(crate) fn temp_host_id() -> String {
     static ID: std::sync::OnceLock<String> = std::sync::OnceLock::new();
     ID.get_or_init(|| {
         let read = |p: &str| crate::input::read_bounded_text(Path::new(p), 4096).ok();
@@ -603,7 +604,7 @@ pub fn temp_host_id() -> String {
 /// cannot be told (no `/proc`, as outside Linux) nothing is removed; a PID reused by another
 /// process only keeps a stale file, never removes a live one. Errors are ignored: the cleanup
 /// must not fail the write.
-pub fn remove_stale_temp_files(dir: &Path, name: &std::ffi::OsStr) {
+pub(crate) fn remove_stale_temp_files(dir: &Path, name: &std::ffi::OsStr) {
     let proc_fs = Path::new("/proc");
     if !proc_fs.join("self").exists() {
         return;

@@ -16,9 +16,9 @@ use super::v2::{self, TableSigner, TailRecords, TailSections};
 use super::{read_back, tree, ScheduledController, TableWriteError};
 
 /// Header line of a secret key file.
-pub const SECRET_KEY_HEADER: &str = "mpc-compile ed25519 secret key";
+pub(crate) const SECRET_KEY_HEADER: &str = "mpc-compile ed25519 secret key";
 /// Header line of a public key file.
-pub const PUBLIC_KEY_HEADER: &str = "mpc-compile ed25519 public key";
+pub(crate) const PUBLIC_KEY_HEADER: &str = "mpc-compile ed25519 public key";
 
 /// Largest key file read (bytes): `keygen` writes 96, so a larger one is not a key file (and
 /// `--key /dev/zero` is never read without end).

@@ -76,7 +76,7 @@ impl TreeOptions {
 
     /// The options for an `f32` table: planes rounded to `f32`, and the margin
     /// [`TABLE_TREE_MARGIN_F32`], above the `f32` round-off of the runtime's dot products.
-    pub fn for_f32(&self) -> TreeOptions {
+    pub(crate) fn for_f32(&self) -> TreeOptions {
         TreeOptions {
             margin: self.margin.max(TABLE_TREE_MARGIN_F32),
             planes_f32: true,

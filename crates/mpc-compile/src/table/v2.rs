@@ -122,15 +122,7 @@ pub struct TailSections<'a> {
     pub rounding: Option<&'a [RoundingRecord]>,
 }
 
-impl TailSections<'_> {
-    /// True when no tail section is requested and the precision is `f64`.
-    pub fn is_empty(&self) -> bool {
-        self.approximation.is_none()
-            && self.signer.is_none()
-            && self.precision == Precision::F64
-            && self.rounding.is_none()
-    }
-}
+impl TailSections<'_> {}
 
 impl std::fmt::Debug for TailSections<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {

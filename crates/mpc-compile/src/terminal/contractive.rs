@@ -54,7 +54,7 @@ fn support(set: &HPolytope, p: &[f64]) -> Result<f64, TerminalError> {
 /// Half-widths of the start box: the distance from z_ref to the bounds of Z's bounding box
 /// (the smaller side; the whole half-width when z_ref lies on a bound), so that the polytope
 /// has the units of the state set.
-pub fn start_box(state: &HPolytope, z_ref: &[f64]) -> Result<Vec<f64>, TerminalError> {
+pub(crate) fn start_box(state: &HPolytope, z_ref: &[f64]) -> Result<Vec<f64>, TerminalError> {
     let (lo, hi) = state
         .bounding_box()
         .ok_or(TerminalError::StateBoundingBox)?;
@@ -94,7 +94,7 @@ fn remove_redundant_pairs(p0: &mut Mat) -> Result<(), TerminalError> {
 }
 
 /// The recursion from the box with half-widths `half_widths`.
-pub fn contractive_polytope(
+pub(crate) fn contractive_polytope(
     closed: &[Mat],
     half_widths: &[f64],
     lambda: f64,
@@ -148,7 +148,7 @@ pub fn contractive_polytope(
 }
 
 /// λ* = max_j max_{x ∈ C} ‖P0 A_cl,j x‖∞, by one support LP per row of P0 and vertex j.
-pub fn contraction_factor(p0: &Mat, closed: &[Mat]) -> Result<f64, TerminalError> {
+pub(crate) fn contraction_factor(p0: &Mat, closed: &[Mat]) -> Result<f64, TerminalError> {
     let set = pairs_polytope(p0);
     let mut out = 0.0f64;
     for acl in closed {

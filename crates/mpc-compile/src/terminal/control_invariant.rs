@@ -24,21 +24,21 @@ use crate::options::{at_least_one, OptionsError};
 use crate::tolerances::{REGION_REDUNDANCY, TERMINAL_ROW_IMPLIED};
 
 /// Default `[terminal] max_iterations`.
-pub const DEFAULT_MAX_ITERATIONS: usize = 100;
+pub(crate) const DEFAULT_MAX_ITERATIONS: usize = 100;
 
 /// Default `[terminal] max_rows`.
-pub const DEFAULT_MAX_ROWS: usize = 200;
+pub(crate) const DEFAULT_MAX_ROWS: usize = 200;
 
 /// Contraction factors tried, largest first, when `[terminal] contraction` is not given: the
 /// set grows with λ towards C∞, and the margin 1 − μ (hence the terminal weight c/(1 − μ))
 /// shrinks with it; 0.99 keeps the UR5 fast set within 7 % of C∞ (docs/ur5.md).
-pub const AUTO_CONTRACTIONS: [f64; 7] = [0.99, 0.98, 0.95, 0.9, 0.8, 0.6, 0.3];
+pub(crate) const AUTO_CONTRACTIONS: [f64; 7] = [0.99, 0.98, 0.95, 0.9, 0.8, 0.6, 0.3];
 
 /// Largest margin μ accepted as "strictly inside" (μ < 1 with room for round-off).
-pub const MAX_MARGIN: f64 = 1.0 - 1e-6;
+pub(crate) const MAX_MARGIN: f64 = 1.0 - 1e-6;
 
 /// `Pre(S) ∩ Z` (`None` when it is empty), or why it could not be computed (an LP failed).
-pub type PreSet<'a> = dyn FnMut(&HPolytope) -> Result<Option<HPolytope>, String> + 'a;
+pub(crate) type PreSet<'a> = dyn FnMut(&HPolytope) -> Result<Option<HPolytope>, String> + 'a;
 
 /// Why the control-invariant step gave no set, no outer estimate, no weight or a failed check.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -184,7 +184,7 @@ impl Failure {
 }
 
 /// `z_ref + s (S − z_ref)`.
-pub fn scaled(set: &HPolytope, z_ref: &[f64], s: f64) -> HPolytope {
+pub(crate) fn scaled(set: &HPolytope, z_ref: &[f64], s: f64) -> HPolytope {
     let b = set
         .a
         .iter()
@@ -199,7 +199,11 @@ pub fn scaled(set: &HPolytope, z_ref: &[f64], s: f64) -> HPolytope {
 
 /// Smallest μ with `z_ref + s(inner − z_ref) ⊆ z_ref + μ(outer − z_ref)`, one support LP per row
 /// of `outer`; `None` when z_ref is not in the interior of `outer` or an LP fails.
-pub fn containment_margin(inner: &HPolytope, outer: &HPolytope, z_ref: &[f64]) -> Option<f64> {
+pub(crate) fn containment_margin(
+    inner: &HPolytope,
+    outer: &HPolytope,
+    z_ref: &[f64],
+) -> Option<f64> {
     let mut mu = 0.0f64;
     for (h, g) in outer.a.iter().zip(&outer.b) {
         let room = g - dot(h, z_ref);
@@ -289,7 +293,7 @@ pub fn control_invariant_set(
 /// The outer iterates K_k(Z) = Pre^k(Z) (λ = 1) until two agree within the round-off of
 /// [`MAX_MARGIN`] or `max_iterations` is reached: every iterate contains C∞. Returns the last
 /// iterate and the number of steps.
-pub fn outer_estimate(
+pub(crate) fn outer_estimate(
     state: &HPolytope,
     z_ref: &[f64],
     pre: &mut PreSet<'_>,
@@ -314,7 +318,7 @@ pub fn outer_estimate(
 /// The set as row pairs |p_i (z − z_ref)| ≤ 1 when it is symmetric about z_ref (every row has
 /// its negation with the same distance to z_ref, relative tolerance `tol`): the rows P0 of its
 /// gauge ‖P0 (z − z_ref)‖∞, keeping the smaller distance of each pair. `None` otherwise.
-pub fn symmetric_rows(set: &HPolytope, z_ref: &[f64], tol: f64) -> Option<Vec<Vec<f64>>> {
+pub(crate) fn symmetric_rows(set: &HPolytope, z_ref: &[f64], tol: f64) -> Option<Vec<Vec<f64>>> {
     let rows: Vec<(&Vec<f64>, f64)> = set
         .a
         .iter()
@@ -346,7 +350,7 @@ pub fn symmetric_rows(set: &HPolytope, z_ref: &[f64], tol: f64) -> Option<Vec<Ve
 }
 
 /// {z : |p_i (z − z_ref)| ≤ 1}, rows normalised, +p before −p.
-pub fn pairs_set(p0: &[Vec<f64>], z_ref: &[f64]) -> HPolytope {
+pub(crate) fn pairs_set(p0: &[Vec<f64>], z_ref: &[f64]) -> HPolytope {
     let mut a = Vec::with_capacity(2 * p0.len());
     let mut b = Vec::with_capacity(2 * p0.len());
     for p in p0 {
@@ -379,7 +383,7 @@ pub struct ControlInvariantIngredients {
 
 impl ControlInvariantIngredients {
     /// One line for the build log.
-    pub fn summary(&self) -> String {
+    pub(crate) fn summary(&self) -> String {
         let s = &self.set;
         let mut out = format!(
             "terminal set: robust control invariant for the stage LP, λ = {} after {} steps \
@@ -410,7 +414,7 @@ impl ControlInvariantIngredients {
 
 /// The least stage cost at a state with every successor in a set (`None` when no decision
 /// reaches it), or why it could not be computed.
-pub type StageCost<'a> = dyn FnMut(&[f64], &HPolytope) -> Result<Option<f64>, String> + 'a;
+pub(crate) type StageCost<'a> = dyn FnMut(&[f64], &HPolytope) -> Result<Option<f64>, String> + 'a;
 
 /// The terminal weight that fits a symmetric control-invariant set T = {‖P0 (z − z_ref)‖∞ ≤ 1}:
 /// V_f(z) = ‖P (z − z_ref)‖∞ with P = c/(1 − μ)·P0, where every vertex of T has a decision
@@ -434,7 +438,7 @@ pub struct GaugeWeight {
 const MARGIN_STEPS: [f64; 4] = [0.1, 0.3, 0.6, 0.9];
 
 /// The weight of [`GaugeWeight`]; `vertices` are T's vertices.
-pub fn gauge_weight(
+pub(crate) fn gauge_weight(
     p0: &[Vec<f64>],
     z_ref: &[f64],
     vertices: &[Vec<f64>],
@@ -479,7 +483,7 @@ pub fn gauge_weight(
 /// The check after the computation: T ⊆ Z (a support LP per row of Z) and T ⊆ Pre(T) (the
 /// stage LP with successors in T feasible at every vertex of T; T is convex and so is the set
 /// of states with a feasible decision, so the vertices suffice). Returns the vertices checked.
-pub fn check_invariant(
+pub(crate) fn check_invariant(
     set: &HPolytope,
     state: &HPolytope,
     vertices: &[Vec<f64>],
@@ -504,7 +508,11 @@ pub fn check_invariant(
 
 /// Fraction of the points of a regular grid on `bbox` (at most `max_points`, cell centres) that
 /// lie in each of `sets`: the share of the state box a set covers, in any dimension.
-pub fn box_shares(bbox: (&[f64], &[f64]), sets: &[&HPolytope], max_points: usize) -> Vec<f64> {
+pub(crate) fn box_shares(
+    bbox: (&[f64], &[f64]),
+    sets: &[&HPolytope],
+    max_points: usize,
+) -> Vec<f64> {
     let (lo, hi) = bbox;
     let n = lo.len().max(1);
     let per_axis = ((max_points as f64).powf(1.0 / n as f64).floor() as usize).max(1);

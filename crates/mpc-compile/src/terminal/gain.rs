@@ -14,11 +14,11 @@ use super::{Mat, TerminalError, VertexSystems};
 use crate::tolerances::TERMINAL_RICCATI_CONVERGED;
 
 /// Largest number of Riccati iterations.
-pub const MAX_RICCATI_ITERATIONS: usize = 100_000;
+pub(crate) const MAX_RICCATI_ITERATIONS: usize = 100_000;
 
 /// Why [`lqr`] or [`spectral_radius`] gave no answer.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum GainError {
+pub(crate) enum GainError {
     /// `R + BᵀXB` has no inverse.
     #[error("R + BᵀXB is singular (give R full column rank)")]
     Singular,
@@ -44,7 +44,7 @@ pub enum GainError {
 
 /// The local gain and its check.
 #[derive(Debug, Clone, PartialEq)]
-pub struct LocalGain {
+pub(crate) struct LocalGain {
     /// K, nu × nz.
     pub k: Mat,
     /// max_j spectral radius of A_j + B_j K.
@@ -76,7 +76,7 @@ fn max_abs(m: &FMat<f64>) -> f64 {
 /// stabilising solution of the Riccati equation, by value iteration from X = Q.
 /// Errors when the iteration does not converge (A, B not stabilisable, or Q does not see an
 /// unstable mode) or meets a singular R + BᵀXB.
-pub fn lqr(
+pub(crate) fn lqr(
     a: &FMat<f64>,
     b: &FMat<f64>,
     q: &FMat<f64>,
@@ -113,7 +113,7 @@ pub fn lqr(
 }
 
 /// Largest modulus of the eigenvalues of `m`.
-pub fn spectral_radius(m: &Mat) -> Result<f64, GainError> {
+pub(crate) fn spectral_radius(m: &Mat) -> Result<f64, GainError> {
     let n = m.len();
     let ev = to_faer(m, n, n)
         .eigenvalues()
@@ -122,7 +122,7 @@ pub fn spectral_radius(m: &Mat) -> Result<f64, GainError> {
 }
 
 /// Step 1: K from the average system, checked at every vertex.
-pub fn local_gain(sys: &VertexSystems<'_>) -> Result<LocalGain, TerminalError> {
+pub(crate) fn local_gain(sys: &VertexSystems<'_>) -> Result<LocalGain, TerminalError> {
     let nz = sys.a[0].len();
     let nu = sys.b[0][0].len();
     let a = mean(&sys.a, nz, nz);

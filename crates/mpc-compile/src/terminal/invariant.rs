@@ -36,7 +36,7 @@ fn row_shift(h: &[f64], e: &Mat, disturbance: &[Vec<f64>], d: &[f64]) -> f64 {
 }
 
 /// The offsets d_j = A_j z_ref + B_j u_ref + f_j − z_ref.
-pub fn offsets(sys: &VertexSystems<'_>) -> Vec<Vec<f64>> {
+pub(crate) fn offsets(sys: &VertexSystems<'_>) -> Vec<Vec<f64>> {
     (0..sys.a.len())
         .map(|j| {
             let az = apply(sys.a[j], sys.z_ref);
@@ -64,7 +64,7 @@ fn admissible_set(sys: &VertexSystems<'_>, k: &Mat) -> HPolytope {
 }
 
 /// The recursion.
-pub fn robust_invariant_set(
+pub(crate) fn robust_invariant_set(
     sys: &VertexSystems<'_>,
     k: &Mat,
     closed: &[Mat],

@@ -26,7 +26,7 @@ pub struct LyapunovWeight {
 }
 
 /// Builds P from the contractive polytope.
-pub fn lyapunov_weight(
+pub(crate) fn lyapunov_weight(
     set: &ContractivePolytope,
     q: &Mat,
     r: &Mat,

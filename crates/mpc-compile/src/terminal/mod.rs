@@ -15,23 +15,23 @@
 
 pub mod contractive;
 pub mod control_invariant;
-pub mod gain;
+pub(crate) mod gain;
 pub mod invariant;
 pub mod lyapunov;
 
 use crate::geometry::HPolytope;
 
 /// Dense row-major matrix.
-pub type Mat = Vec<Vec<f64>>;
+pub(crate) type Mat = Vec<Vec<f64>>;
 
 /// Default target contraction factor λ of the contractive polytope (`[cost] contraction`).
-pub const DEFAULT_CONTRACTION: f64 = 0.9;
+pub(crate) const DEFAULT_CONTRACTION: f64 = 0.9;
 
 /// Largest number of iterations of each set recursion.
-pub const MAX_ITERATIONS: usize = 200;
+pub(crate) const MAX_ITERATIONS: usize = 200;
 
 /// Largest number of rows of a computed set (row pairs ±p for the contractive polytope).
-pub const MAX_ROWS: usize = 400;
+pub(crate) const MAX_ROWS: usize = 400;
 
 /// The data the terminal ingredients are computed from (validated spec data).
 #[derive(Debug, Clone)]
@@ -105,7 +105,7 @@ pub struct LocalGainIngredients {
 
 impl LocalGainIngredients {
     /// One line for the build log: K, the spectral radius, λ/λ*, c, P's rows, Z_T's rows.
-    pub fn summary(&self) -> String {
+    pub(crate) fn summary(&self) -> String {
         let mut out = format!(
             "terminal ingredients: K = {:?} (largest vertex spectral radius {:.4})",
             self.gain, self.spectral_radius
@@ -136,7 +136,7 @@ impl LocalGainIngredients {
 
 /// Why terminal ingredients could not be computed (one line, names the cause and the fix).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum TerminalError {
+pub(crate) enum TerminalError {
     /// Step 1 failed.
     #[error("{0}")]
     Gain(String),
@@ -196,12 +196,12 @@ pub fn row_times(p: &[f64], m: &Mat) -> Vec<f64> {
 }
 
 /// `‖x‖∞`.
-pub fn inf_norm(x: &[f64]) -> f64 {
+pub(crate) fn inf_norm(x: &[f64]) -> f64 {
     x.iter().fold(0.0f64, |m, v| m.max(v.abs()))
 }
 
 /// Computes the gain and the requested ingredients.
-pub fn compute(
+pub(crate) fn compute(
     sys: &VertexSystems<'_>,
     lyapunov_contraction: Option<f64>,
     robust_invariant: bool,

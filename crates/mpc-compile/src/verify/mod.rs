@@ -30,8 +30,7 @@ mod rounded;
 mod structure;
 
 pub use rebuild::rebuild_mismatches;
-pub use regions::RegionCheck;
-pub use structure::structure_mismatches;
+pub(crate) use structure::structure_mismatches;
 
 use crate::dense::dot;
 use mpc_runtime::{EvalError, Table};

@@ -27,7 +27,7 @@ const LISTED_FAILURES: usize = 10;
 
 /// What the region check found (part of [`super::VerifyReport`]).
 #[derive(Clone, Debug, Default)]
-pub struct RegionCheck {
+pub(crate) struct RegionCheck {
     /// Regions checked at their centre.
     pub checked: usize,
     /// Regions without an interior (no ball of positive radius): no point is evaluated in

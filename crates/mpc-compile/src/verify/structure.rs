@@ -18,7 +18,7 @@ use crate::tolerances::{
 
 /// Every difference between the table and what `problem` (and its backward pass `pass`)
 /// defines, one line each; empty when they agree.
-pub fn structure_mismatches(
+pub(crate) fn structure_mismatches(
     problem: &Problem,
     pass: &BackwardPass,
     table: &Table<'_>,
