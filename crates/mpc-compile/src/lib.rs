@@ -82,6 +82,10 @@
 //! assert!(err.to_string().starts_with("bad.toml:"), "{err}");
 //! ```
 
+// The docs explain the internals and link to crate-private items as well:
+// `cargo doc --document-private-items` renders every link.
+#![allow(rustdoc::private_intra_doc_links)]
+
 // Modules by layer, in dependency order (each uses only the modules above it); blank
 // lines keep rustfmt from sorting them.
 

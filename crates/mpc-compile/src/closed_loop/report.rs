@@ -118,7 +118,7 @@ pub struct ControllerSummary {
     pub max_violation: f64,
     /// Completed runs with `terminal_violation > VERIFY_VIOLATION`.
     pub terminal_misses: usize,
-    /// Completed runs cheaper than the whole-run LP beyond [`CLOSED_LOOP_LOWER_BOUND`]
+    /// Completed runs cheaper than the whole-run LP beyond [`CLOSED_LOOP_LOWER_BOUND`](crate::tolerances::CLOSED_LOOP_LOWER_BOUND)
     /// (impossible for a constraint-satisfying run: a failed self-check).
     pub lower_bound_violations: usize,
 }
@@ -145,7 +145,7 @@ impl ControllerSummary {
     }
 }
 
-/// Result of [`run_study`] (the JSON of `mpc-compile closed-loop --json`).
+/// Result of [`run_study`](super::run_study) (the JSON of `mpc-compile closed-loop --json`).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct StudyReport {
     /// Name of the plant's spec.

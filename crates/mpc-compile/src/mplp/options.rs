@@ -5,7 +5,7 @@ use crate::lp::simplex::SimplexOptions;
 use crate::options::{at_least_one, non_negative, positive, OptionsError};
 use crate::tolerances::MPLP_MIN_RADIUS;
 
-/// Options of [`solve`].
+/// Options of [`solve`](super::solve).
 #[derive(Clone)]
 pub struct MplpOptions {
     /// Pieces whose inscribed ball radius is below `min_radius × (parameter

@@ -11,7 +11,7 @@
 //! * [`poly`]: [`AffineForm`], [`HomogeneousPoly`], mixed-degree [`AffinePoly`] and
 //!   homogenisation.
 //! * [`expand`]: [`PolyaOperator`], the cached sparse integer map of the expansion.
-//! * [`reduce`]: [`reduce_rows`], cheap duplicate / trivial-row removal (no LP).
+//! * [`reduce`]: [`reduce_rows_with`], cheap duplicate / trivial-row removal (no LP).
 //! * [`bound`]: Powers–Reznick bound, grid estimate of the minimum, scalar certification.
 //!
 //! # Examples

@@ -83,7 +83,7 @@ pub struct Problem {
     /// Z_T, dimension `nz`, non-empty and bounded; equals `state_set` when absent.
     pub terminal_set: HPolytope,
     /// Vertices of V, each of length `nv`; empty without disturbance. Box: 2^nv
-    /// vertices in bit order (see [`box_vertices`]); H-form: enumerated and sorted
+    /// vertices in bit order (see [`box_vertices`](crate::geometry::box_vertices)); H-form: enumerated and sorted
     /// lexicographically; vertex form: as listed.
     pub disturbance_vertices: Vec<Vec<f64>>,
     /// Norm of all cost terms.

@@ -19,7 +19,7 @@
 //! * the applied input `u(θ)` must satisfy `U` and put every disturbed successor
 //!   in `X_1` at the sampled θ (`max_constraint_violation`).
 //!
-//! Then every region of every piece is checked at its Chebyshev centre ([`RegionCheck`]):
+//! Then every region of every piece is checked at its Chebyshev centre ([`RegionCheck`](regions::RegionCheck)):
 //! the LP feasible there, the region's law feasible and optimal (within the spec's
 //! allowance), its stored value the optimum. A change in a region that no sample reaches is
 //! found there.
@@ -66,7 +66,7 @@ pub struct VerifyReport {
     pub max_relative_suboptimality: f64,
     /// Largest violation of U and of `successor ∈ X_1` by the applied input.
     pub max_constraint_violation: f64,
-    /// Regions checked at their centre (see [`RegionCheck`]).
+    /// Regions checked at their centre (see [`RegionCheck`](regions::RegionCheck)).
     pub regions_checked: usize,
     /// Regions without interior (never evaluated), not checked.
     pub regions_empty: usize,
