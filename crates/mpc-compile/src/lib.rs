@@ -82,11 +82,15 @@
 //! assert!(err.to_string().starts_with("bad.toml:"), "{err}");
 //! ```
 
+// The docs explain the internals and link to crate-private items as well:
+// `cargo doc --document-private-items` renders every link.
+#![allow(rustdoc::private_intra_doc_links)]
+
 // Modules by layer, in dependency order (each uses only the modules above it); blank
 // lines keep rustfmt from sorting them.
 
 // Foundations.
-pub mod dense; // dense kernels: dot, Gaussian elimination, binomial
+pub(crate) mod dense; // dense kernels: dot, Gaussian elimination, binomial
 
 pub mod encoding; // bytes printed for people (hex)
 
@@ -111,13 +115,13 @@ pub mod polya;
 
 pub mod mplp;
 
-pub mod controller; // what a compiled controller is: regions, laws, scheduling pieces
+pub(crate) mod controller; // what a compiled controller is: regions, laws, scheduling pieces
 
 pub mod table;
 
 pub mod dp;
 
-pub mod ingredients; // the terminal step that completes a read spec (uses the DP's stage LP)
+pub(crate) mod ingredients; // the terminal step that completes a read spec (uses the DP's stage LP)
 
 // Tools on tables.
 pub mod verify; // table against the implicit first-stage LP

@@ -6,10 +6,10 @@
 //! `assets/fonts/` (no system font lookup). Usage: docs/plots.md.
 
 pub mod clip;
-pub mod colour;
+pub(crate) mod colour;
 mod font;
 mod render;
-pub mod slice;
+pub(crate) mod slice;
 pub mod space;
 pub mod time_plot;
 pub mod trajectory;
@@ -40,9 +40,18 @@ pub enum PlotError {
     /// A bad colouring request (`--value` without values, `--law` out of range, bad θ).
     #[error("{0}")]
     Colouring(String),
-    /// A bad trajectory file.
+    /// A trajectory file that cannot be read.
     #[error("trajectory {0}")]
     Trajectory(String),
+    /// A trajectory file whose contents are not a trajectory of the table's states.
+    #[error("trajectory '{path}': {error}")]
+    TrajectoryFile {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        #[source]
+        error: trajectory::TrajectoryError,
+    },
     /// plotters or the PNG encoder failed.
     #[error("drawing failed: {0}")]
     Draw(String),
@@ -116,7 +125,7 @@ pub struct PlotOptions {
 impl PlotOptions {
     /// Checks the options that need no controller: `grid` in `1..=MAX_GRID`, the trajectory's
     /// states finite.
-    pub fn validate(&self) -> Result<(), OptionsError> {
+    pub(crate) fn validate(&self) -> Result<(), OptionsError> {
         const S: &str = "PlotOptions";
         count_in(S, "grid", self.grid, MAX_GRID)?;
         for (k, z) in self.trajectory.iter().flatten().enumerate() {
@@ -130,7 +139,7 @@ impl PlotOptions {
 pub const MAX_GRID: usize = 2000;
 
 /// A heat-map rectangle with its colour.
-pub type Cell = (Bounds, Rgb);
+pub(crate) type Cell = (Bounds, Rgb);
 
 /// One region as drawn.
 #[derive(Clone, Debug, PartialEq)]

@@ -21,17 +21,10 @@ use std::path::Path;
 
 pub use crate::encoding::hex;
 pub use error::{SpecError, SpecErrorKind};
-pub use polytope::{
-    box_vertices, Extent, GeometryError, HPolytope, MAX_BOX_VERTEX_DIM, MAX_VERTEX_DIM,
-    MAX_VERTEX_SUBSETS,
-};
-pub use scheduling::{subdivide, SchedulingSet, MAX_SCHEDULING_PIECES};
+pub(crate) use polytope::HPolytope;
+pub use scheduling::SchedulingSet;
 pub use schema::DEFAULT_VERTEX_PENALTY;
-pub use tree::MAX_MAGNITUDE;
-pub use validate::{
-    DEFAULT_MAX_REGIONS, DEFAULT_MAX_SET_FACETS, DEFAULT_MAX_STAGE_PIECES, MAX_HORIZON,
-    MAX_INPUT_DEGREE, MAX_POLYA_DEGREE,
-};
+pub(crate) use validate::DEFAULT_MAX_SET_FACETS;
 
 pub(crate) use error::{line_col, Ctx};
 pub(crate) use validate::Checked;
@@ -91,7 +84,7 @@ pub struct Problem {
     /// Z_T, dimension `nz`, non-empty and bounded; equals `state_set` when absent.
     pub terminal_set: HPolytope,
     /// Vertices of V, each of length `nv`; empty without disturbance. Box: 2^nv
-    /// vertices in bit order (see [`box_vertices`]); H-form: enumerated and sorted
+    /// vertices in bit order (see [`box_vertices`](crate::geometry::box_vertices)); H-form: enumerated and sorted
     /// lexicographically; vertex form: as listed.
     pub disturbance_vertices: Vec<Vec<f64>>,
     /// Norm of all cost terms.
@@ -141,7 +134,7 @@ pub struct Problem {
 /// case: the `f32` membership tolerance, amplified by the sharpest angle of a region, times
 /// the law's gain, so it lies far above what rounding does at sampled points (`verify`
 /// reports both); 2.5e-3 is certified for the Besselmann example.
-pub const DEFAULT_MAX_ROUNDING_VIOLATION: f64 = 1e-2;
+pub(crate) const DEFAULT_MAX_ROUNDING_VIOLATION: f64 = 1e-2;
 
 /// Tolerances and budget of the approximate first stage (`[approximation]`).
 #[derive(Debug, Clone, PartialEq)]

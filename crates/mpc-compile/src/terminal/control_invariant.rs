@@ -24,21 +24,80 @@ use crate::options::{at_least_one, OptionsError};
 use crate::tolerances::{REGION_REDUNDANCY, TERMINAL_ROW_IMPLIED};
 
 /// Default `[terminal] max_iterations`.
-pub const DEFAULT_MAX_ITERATIONS: usize = 100;
+pub(crate) const DEFAULT_MAX_ITERATIONS: usize = 100;
 
 /// Default `[terminal] max_rows`.
-pub const DEFAULT_MAX_ROWS: usize = 200;
+pub(crate) const DEFAULT_MAX_ROWS: usize = 200;
 
 /// Contraction factors tried, largest first, when `[terminal] contraction` is not given: the
 /// set grows with λ towards C∞, and the margin 1 − μ (hence the terminal weight c/(1 − μ))
 /// shrinks with it; 0.99 keeps the UR5 fast set within 7 % of C∞ (docs/ur5.md).
-pub const AUTO_CONTRACTIONS: [f64; 7] = [0.99, 0.98, 0.95, 0.9, 0.8, 0.6, 0.3];
+pub(crate) const AUTO_CONTRACTIONS: [f64; 7] = [0.99, 0.98, 0.95, 0.9, 0.8, 0.6, 0.3];
 
 /// Largest margin μ accepted as "strictly inside" (μ < 1 with room for round-off).
-pub const MAX_MARGIN: f64 = 1.0 - 1e-6;
+pub(crate) const MAX_MARGIN: f64 = 1.0 - 1e-6;
 
 /// `Pre(S) ∩ Z` (`None` when it is empty), or why it could not be computed (an LP failed).
-pub type PreSet<'a> = dyn FnMut(&HPolytope) -> Result<Option<HPolytope>, String> + 'a;
+pub(crate) type PreSet<'a> = dyn FnMut(&HPolytope) -> Result<Option<HPolytope>, String> + 'a;
+
+/// Why the control-invariant step gave no set, no outer estimate, no weight or a failed check.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControlInvariantError {
+    /// A field of [`ControlInvariantOptions`] is out of range.
+    #[error(transparent)]
+    Options(#[from] OptionsError),
+    /// The pre-set or stage-cost operator failed (its message).
+    #[error("{0}")]
+    Operator(String),
+    /// No contraction factor converged; why each failed, in the order tried.
+    #[error(
+        "no robust control-invariant set containing z_ref was found inside the state set: {}; \
+         the disturbance or the input bounds may admit none (check [state], [input], \
+         [disturbance] and z_ref), or raise max_iterations / max_rows",
+        .tried.join("; ")
+    )]
+    NotFound {
+        /// One line per λ tried.
+        tried: Vec<String>,
+    },
+    /// The outer iterate `K_step(Z)` is empty.
+    #[error("the {step}-step robust feasible set K_{step}(Z) is empty")]
+    OuterEmpty {
+        /// Its k.
+        step: usize,
+    },
+    /// A vertex of T has no decision with successors in μ T up to the largest μ tried.
+    #[error(
+        "the vertex {vertex:?} of the terminal set has no decision keeping its successors in μ T for \
+         μ up to {margin:.6}: the set is not contractive enough for a gauge weight; give P as a matrix"
+    )]
+    NoGaugeWeight {
+        /// The vertex.
+        vertex: Vec<f64>,
+        /// The largest μ tried.
+        margin: f64,
+    },
+    /// A support LP over T failed.
+    #[error("a support LP over the terminal set failed")]
+    SupportLp,
+    /// T reaches beyond a row of Z.
+    #[error("the terminal set leaves the state set: a row h z <= {bound} of Z reaches {support}")]
+    LeavesStateSet {
+        /// The row's right-hand side.
+        bound: f64,
+        /// max over T of the row.
+        support: f64,
+    },
+    /// A vertex of T has no decision keeping every successor in T.
+    #[error(
+        "the terminal set is not control invariant: from its vertex {vertex:?} no decision of \
+         the stage LP keeps every successor in it"
+    )]
+    NotInvariant {
+        /// The vertex.
+        vertex: Vec<f64>,
+    },
+}
 
 /// Budgets and the contraction factor of the iteration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -125,7 +184,7 @@ impl Failure {
 }
 
 /// `z_ref + s (S − z_ref)`.
-pub fn scaled(set: &HPolytope, z_ref: &[f64], s: f64) -> HPolytope {
+pub(crate) fn scaled(set: &HPolytope, z_ref: &[f64], s: f64) -> HPolytope {
     let b = set
         .a
         .iter()
@@ -140,7 +199,11 @@ pub fn scaled(set: &HPolytope, z_ref: &[f64], s: f64) -> HPolytope {
 
 /// Smallest μ with `z_ref + s(inner − z_ref) ⊆ z_ref + μ(outer − z_ref)`, one support LP per row
 /// of `outer`; `None` when z_ref is not in the interior of `outer` or an LP fails.
-pub fn containment_margin(inner: &HPolytope, outer: &HPolytope, z_ref: &[f64]) -> Option<f64> {
+pub(crate) fn containment_margin(
+    inner: &HPolytope,
+    outer: &HPolytope,
+    z_ref: &[f64],
+) -> Option<f64> {
     let mut mu = 0.0f64;
     for (h, g) in outer.a.iter().zip(&outer.b) {
         let room = g - dot(h, z_ref);
@@ -198,8 +261,8 @@ pub fn control_invariant_set(
     z_ref: &[f64],
     pre: &mut PreSet<'_>,
     opts: &ControlInvariantOptions,
-) -> Result<ControlInvariantSet, String> {
-    opts.validate().map_err(|e| e.to_string())?;
+) -> Result<ControlInvariantSet, ControlInvariantError> {
+    opts.validate()?;
     let lambdas: Vec<f64> = match opts.contraction {
         Some(l) => vec![l],
         None => AUTO_CONTRACTIONS.to_vec(),
@@ -218,34 +281,28 @@ pub fn control_invariant_set(
                     inradius,
                 });
             }
-            Err(Failure::Operator(m)) => return Err(m),
+            Err(Failure::Operator(m)) => return Err(ControlInvariantError::Operator(m)),
             Err(f) => rejected.push((lambda, f.describe(lambda, opts))),
         }
     }
-    let tried: Vec<&str> = rejected.iter().map(|(_, m)| m.as_str()).collect();
-    Err(format!(
-        "no robust control-invariant set containing z_ref was found inside the state set: {}; \
-         the disturbance or the input bounds may admit none (check [state], [input], \
-         [disturbance] and z_ref), or raise max_iterations / max_rows",
-        tried.join("; ")
-    ))
+    Err(ControlInvariantError::NotFound {
+        tried: rejected.into_iter().map(|(_, m)| m).collect(),
+    })
 }
 
 /// The outer iterates K_k(Z) = Pre^k(Z) (λ = 1) until two agree within the round-off of
 /// [`MAX_MARGIN`] or `max_iterations` is reached: every iterate contains C∞. Returns the last
 /// iterate and the number of steps.
-pub fn outer_estimate(
+pub(crate) fn outer_estimate(
     state: &HPolytope,
     z_ref: &[f64],
     pre: &mut PreSet<'_>,
     max_iterations: usize,
-) -> Result<(HPolytope, usize), String> {
+) -> Result<(HPolytope, usize), ControlInvariantError> {
     let mut current = state.normalized().remove_redundant(REGION_REDUNDANCY);
     for step in 1..=max_iterations {
-        let Some(next) = pre(&current)? else {
-            return Err(format!(
-                "the {step}-step robust feasible set K_{step}(Z) is empty"
-            ));
+        let Some(next) = pre(&current).map_err(ControlInvariantError::Operator)? else {
+            return Err(ControlInvariantError::OuterEmpty { step });
         };
         let next = next.normalized().remove_redundant(REGION_REDUNDANCY);
         let done = containment_margin(&current, &next, z_ref)
@@ -261,7 +318,7 @@ pub fn outer_estimate(
 /// The set as row pairs |p_i (z − z_ref)| ≤ 1 when it is symmetric about z_ref (every row has
 /// its negation with the same distance to z_ref, relative tolerance `tol`): the rows P0 of its
 /// gauge ‖P0 (z − z_ref)‖∞, keeping the smaller distance of each pair. `None` otherwise.
-pub fn symmetric_rows(set: &HPolytope, z_ref: &[f64], tol: f64) -> Option<Vec<Vec<f64>>> {
+pub(crate) fn symmetric_rows(set: &HPolytope, z_ref: &[f64], tol: f64) -> Option<Vec<Vec<f64>>> {
     let rows: Vec<(&Vec<f64>, f64)> = set
         .a
         .iter()
@@ -293,7 +350,7 @@ pub fn symmetric_rows(set: &HPolytope, z_ref: &[f64], tol: f64) -> Option<Vec<Ve
 }
 
 /// {z : |p_i (z − z_ref)| ≤ 1}, rows normalised, +p before −p.
-pub fn pairs_set(p0: &[Vec<f64>], z_ref: &[f64]) -> HPolytope {
+pub(crate) fn pairs_set(p0: &[Vec<f64>], z_ref: &[f64]) -> HPolytope {
     let mut a = Vec::with_capacity(2 * p0.len());
     let mut b = Vec::with_capacity(2 * p0.len());
     for p in p0 {
@@ -326,7 +383,7 @@ pub struct ControlInvariantIngredients {
 
 impl ControlInvariantIngredients {
     /// One line for the build log.
-    pub fn summary(&self) -> String {
+    pub(crate) fn summary(&self) -> String {
         let s = &self.set;
         let mut out = format!(
             "terminal set: robust control invariant for the stage LP, λ = {} after {} steps \
@@ -357,7 +414,7 @@ impl ControlInvariantIngredients {
 
 /// The least stage cost at a state with every successor in a set (`None` when no decision
 /// reaches it), or why it could not be computed.
-pub type StageCost<'a> = dyn FnMut(&[f64], &HPolytope) -> Result<Option<f64>, String> + 'a;
+pub(crate) type StageCost<'a> = dyn FnMut(&[f64], &HPolytope) -> Result<Option<f64>, String> + 'a;
 
 /// The terminal weight that fits a symmetric control-invariant set T = {‖P0 (z − z_ref)‖∞ ≤ 1}:
 /// V_f(z) = ‖P (z − z_ref)‖∞ with P = c/(1 − μ)·P0, where every vertex of T has a decision
@@ -381,13 +438,13 @@ pub struct GaugeWeight {
 const MARGIN_STEPS: [f64; 4] = [0.1, 0.3, 0.6, 0.9];
 
 /// The weight of [`GaugeWeight`]; `vertices` are T's vertices.
-pub fn gauge_weight(
+pub(crate) fn gauge_weight(
     p0: &[Vec<f64>],
     z_ref: &[f64],
     vertices: &[Vec<f64>],
     margin: f64,
     cost: &mut StageCost<'_>,
-) -> Result<GaugeWeight, String> {
+) -> Result<GaugeWeight, ControlInvariantError> {
     let set = pairs_set(p0, z_ref);
     let mut last_failed = None;
     for step in MARGIN_STEPS {
@@ -396,7 +453,7 @@ pub fn gauge_weight(
         let mut c = 0.0f64;
         let mut feasible = true;
         for v in vertices {
-            match cost(v, &target)? {
+            match cost(v, &target).map_err(ControlInvariantError::Operator)? {
                 Some(l) => c = c.max(l),
                 None => {
                     feasible = false;
@@ -417,39 +474,33 @@ pub fn gauge_weight(
             });
         }
     }
-    Err(format!(
-        "the vertex {:?} of the terminal set has no decision keeping its successors in μ T for \
-         μ up to {:.6}: the set is not contractive enough for a gauge weight; give P as a matrix",
-        last_failed.unwrap_or_default(),
-        margin + MARGIN_STEPS[MARGIN_STEPS.len() - 1] * (1.0 - margin)
-    ))
+    Err(ControlInvariantError::NoGaugeWeight {
+        vertex: last_failed.unwrap_or_default(),
+        margin: margin + MARGIN_STEPS[MARGIN_STEPS.len() - 1] * (1.0 - margin),
+    })
 }
 
 /// The check after the computation: T ⊆ Z (a support LP per row of Z) and T ⊆ Pre(T) (the
 /// stage LP with successors in T feasible at every vertex of T; T is convex and so is the set
 /// of states with a feasible decision, so the vertices suffice). Returns the vertices checked.
-pub fn check_invariant(
+pub(crate) fn check_invariant(
     set: &HPolytope,
     state: &HPolytope,
     vertices: &[Vec<f64>],
     cost: &mut StageCost<'_>,
-) -> Result<usize, String> {
-    for (h, g) in state.a.iter().zip(&state.b) {
-        let sup = set
-            .support(h)
-            .ok_or("a support LP over the terminal set failed")?;
-        if sup > g + TERMINAL_ROW_IMPLIED * (1.0 + g.abs()) {
-            return Err(format!(
-                "the terminal set leaves the state set: a row h z <= {g} of Z reaches {sup}"
-            ));
+) -> Result<usize, ControlInvariantError> {
+    for (h, &bound) in state.a.iter().zip(&state.b) {
+        let support = set.support(h).ok_or(ControlInvariantError::SupportLp)?;
+        if support > bound + TERMINAL_ROW_IMPLIED * (1.0 + bound.abs()) {
+            return Err(ControlInvariantError::LeavesStateSet { bound, support });
         }
     }
     for v in vertices {
-        if cost(v, set)?.is_none() {
-            return Err(format!(
-                "the terminal set is not control invariant: from its vertex {v:?} no decision of \
-                 the stage LP keeps every successor in it"
-            ));
+        if cost(v, set)
+            .map_err(ControlInvariantError::Operator)?
+            .is_none()
+        {
+            return Err(ControlInvariantError::NotInvariant { vertex: v.clone() });
         }
     }
     Ok(vertices.len())
@@ -457,7 +508,11 @@ pub fn check_invariant(
 
 /// Fraction of the points of a regular grid on `bbox` (at most `max_points`, cell centres) that
 /// lie in each of `sets`: the share of the state box a set covers, in any dimension.
-pub fn box_shares(bbox: (&[f64], &[f64]), sets: &[&HPolytope], max_points: usize) -> Vec<f64> {
+pub(crate) fn box_shares(
+    bbox: (&[f64], &[f64]),
+    sets: &[&HPolytope],
+    max_points: usize,
+) -> Vec<f64> {
     let (lo, hi) = bbox;
     let n = lo.len().max(1);
     let per_axis = ((max_points as f64).powf(1.0 / n as f64).floor() as usize).max(1);
@@ -529,6 +584,7 @@ mod tests {
         let z = HPolytope::from_box(&[-10.0], &[10.0]);
         let mut pre = scalar_pre(2.0, 1.5);
         let err = control_invariant_set(&z, &[0.0], &mut pre, &Default::default()).unwrap_err();
+        let err = err.to_string();
         assert!(err.contains("no longer contains z_ref"), "{err}");
     }
 
@@ -541,7 +597,9 @@ mod tests {
             max_iterations: 2,
             ..Default::default()
         };
-        let err = control_invariant_set(&z, &[0.0], &mut pre, &opts).unwrap_err();
+        let err = control_invariant_set(&z, &[0.0], &mut pre, &opts)
+            .unwrap_err()
+            .to_string();
         assert!(
             err.contains("max_iterations = 2") && err.contains("2 rows"),
             "{err}"

@@ -19,7 +19,7 @@
 //! * the applied input `u(θ)` must satisfy `U` and put every disturbed successor
 //!   in `X_1` at the sampled θ (`max_constraint_violation`).
 //!
-//! Then every region of every piece is checked at its Chebyshev centre ([`RegionCheck`]):
+//! Then every region of every piece is checked at its Chebyshev centre ([`RegionCheck`](regions::RegionCheck)):
 //! the LP feasible there, the region's law feasible and optimal (within the spec's
 //! allowance), its stored value the optimum. A change in a region that no sample reaches is
 //! found there.
@@ -30,8 +30,7 @@ mod rounded;
 mod structure;
 
 pub use rebuild::rebuild_mismatches;
-pub use regions::RegionCheck;
-pub use structure::structure_mismatches;
+pub(crate) use structure::structure_mismatches;
 
 use crate::dense::dot;
 use mpc_runtime::{EvalError, Table};
@@ -67,7 +66,7 @@ pub struct VerifyReport {
     pub max_relative_suboptimality: f64,
     /// Largest violation of U and of `successor ∈ X_1` by the applied input.
     pub max_constraint_violation: f64,
-    /// Regions checked at their centre (see [`RegionCheck`]).
+    /// Regions checked at their centre (see [`RegionCheck`](regions::RegionCheck)).
     pub regions_checked: usize,
     /// Regions without interior (never evaluated), not checked.
     pub regions_empty: usize,
@@ -126,6 +125,12 @@ pub enum VerifyError {
         /// Hash of the spec.
         spec: String,
     },
+    /// A piece's vertices have no left inverse.
+    #[error("table: {0}")]
+    LeftInverse(#[source] crate::table::LeftInverseError),
+    /// The rounding certificate of an `f32` table could not be recomputed.
+    #[error("table: the rounding certificate: {0}")]
+    Rounding(#[source] crate::dp::rounding::RoundingError),
     /// Rebuilding the first-stage LP failed.
     #[error(transparent)]
     Compile(#[from] CompileError),
@@ -279,7 +284,7 @@ pub fn verify_with(
     let left_inverses: Vec<Vec<Vec<f64>>> = pass
         .pieces
         .iter()
-        .map(|p| left_inverse(&p.vertices).map_err(VerifyError::Table))
+        .map(|p| left_inverse(&p.vertices).map_err(VerifyError::LeftInverse))
         .collect::<Result<_, _>>()?;
     let x1 = &pass.next.feasible;
     let state = HPolytope::new(problem.state_set.a.clone(), problem.state_set.b.clone());
@@ -302,7 +307,7 @@ pub fn verify_with(
                 crate::dp::rounding::ExactLaw::RoundedToNearest,
                 &stored,
             )
-            .map_err(|e| VerifyError::Table(format!("the rounding certificate: {e}")))?;
+            .map_err(VerifyError::Rounding)?;
             let largest = |records: &mut dyn Iterator<Item = crate::table::RoundingRecord>| {
                 records.fold(crate::table::RoundingRecord::default(), |m, r| {
                     crate::table::RoundingRecord {
