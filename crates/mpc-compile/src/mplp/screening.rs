@@ -106,12 +106,6 @@ impl RowScreening {
         }
         Ok(())
     }
-
-    /// The message of [`Self::check_dimensions`], the form
-    /// [`ApproximationError::Screening`](super::ApproximationError::Screening) holds.
-    pub(crate) fn validate(&self, m: usize, nz: usize, nx: usize) -> Result<(), String> {
-        self.check_dimensions(m, nz, nx).map_err(|e| e.to_string())
-    }
 }
 
 /// The screening in the solver's internal row order: flat generator rows (scaled by

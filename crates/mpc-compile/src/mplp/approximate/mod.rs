@@ -161,7 +161,7 @@ pub enum ApproximationError {
     Unsupported,
     /// The row screening does not match the mpLP.
     #[error("row screening: {0}")]
-    Screening(String),
+    Screening(#[from] super::screening::ScreeningError),
     /// An option outside its domain ([`ApproximationOptions::validate`]).
     #[error("options: {0}")]
     Options(#[from] OptionsError),
@@ -1104,8 +1104,7 @@ impl<'a> RowGeneration<'a> {
     ) -> Result<Self, ApproximationError> {
         let screen = match screening {
             Some(sc) => {
-                sc.validate(p.g.len(), p.nz(), p.nx())
-                    .map_err(ApproximationError::Screening)?;
+                sc.check_dimensions(p.g.len(), p.nz(), p.nx())?;
                 Some(GroupedRows::new(sc))
             }
             None => None,
@@ -1207,8 +1206,7 @@ pub fn approximate_screened(
     }
     let grouped = match screening {
         Some(sc) => {
-            sc.validate(p.g.len(), p.nz(), p.nx())
-                .map_err(ApproximationError::Screening)?;
+            sc.check_dimensions(p.g.len(), p.nz(), p.nx())?;
             Some(GroupedRows::new(sc))
         }
         None => None,
