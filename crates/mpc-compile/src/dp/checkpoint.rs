@@ -37,8 +37,9 @@ use crate::spec::Problem;
 use crate::tolerances::{MPLP_ROW_ZERO, VERIFY_VALUE_GAP, VERIFY_VIOLATION};
 
 /// Version of the checkpoint layout; raise it whenever a payload type changes (2: the
-/// approximation report counts triangles and regions apart).
-pub(crate) const CHECKPOINT_FORMAT: u32 = 2;
+/// approximation report counts triangles and regions apart; 3: a stage report carries the
+/// envelope report of an approximated stage).
+pub(crate) const CHECKPOINT_FORMAT: u32 = 3;
 /// First bytes of every checkpoint file.
 const MAGIC: &[u8; 8] = b"MPCCKPT\0";
 /// Length of the SHA-256 trailer.

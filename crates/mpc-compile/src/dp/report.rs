@@ -38,7 +38,8 @@ pub struct StageReport {
     pub powers_reznick: Option<PowersReznickReport>,
     /// The envelope of an approximated intermediate stage (nz ≥ 3): its bound on J̃ − J,
     /// its inner feasible set; None for an exact stage.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    // Written always: the checkpoints' encoding (bincode) is not self-describing.
+    #[serde(default)]
     pub approximation: Option<mplp::envelope::EnvelopeReport>,
 }
 

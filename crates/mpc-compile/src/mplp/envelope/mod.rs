@@ -146,7 +146,8 @@ pub struct EnvelopeReport {
     /// Seconds.
     pub seconds: f64,
     /// The independent check of every simplex (`build --certify`), when run.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    // Written always: the checkpoints' encoding (bincode) is not self-describing.
+    #[serde(default)]
     pub certificate: Option<StageCertificate>,
 }
 
@@ -515,38 +516,63 @@ pub fn envelope(
                     .collect()
             })
             .collect();
-        let samples: Vec<Result<Option<lp::Sample>, EnvelopeError>> =
-            points.par_iter().map(|z| lps.at(z)).collect();
-        lp_count += samples.len();
+        // Centroids of the chosen simplices: when no worst point can be inserted (each on a
+        // face or an edge where round-off refuses it), the points halfway from each worst
+        // point to its simplex's centroid are tried, inside the simplex.
+        let centroids: Vec<Vec<f64>> = chosen
+            .iter()
+            .map(|(_, s)| {
+                (0..n)
+                    .map(|k| s.iter().map(|&i| env.points[i][k]).sum::<f64>() / s.len() as f64)
+                    .collect()
+            })
+            .collect();
         let mut inserted = 0;
-        for (z, sample) in points.into_iter().zip(samples) {
-            let Some((v, j)) = sample? else {
-                continue;
+        for attempt in 0..2 {
+            let tried: Vec<Vec<f64>> = if attempt == 0 {
+                points.clone()
+            } else {
+                points
+                    .iter()
+                    .zip(&centroids)
+                    .map(|(z, c)| z.iter().zip(c).map(|(a, b)| 0.5 * (a + b)).collect())
+                    .collect()
             };
-            if lower(&hull).len() + n > options.max_simplices {
+            let samples: Vec<Result<Option<lp::Sample>, EnvelopeError>> =
+                tried.par_iter().map(|z| lps.at(z)).collect();
+            lp_count += samples.len();
+            for (z, sample) in tried.into_iter().zip(samples) {
+                let Some((v, j)) = sample? else {
+                    continue;
+                };
+                if lower(&hull).len() + n > options.max_simplices {
+                    break;
+                }
+                // A point on an existing sample (up to round-off) is not a new sample.
+                let near = env.points.iter().any(|q| {
+                    q.iter()
+                        .zip(&z)
+                        .map(|(a, b)| (a - b).powi(2))
+                        .sum::<f64>()
+                        .sqrt()
+                        <= MIN_SPACING * inner.scale
+                });
+                if near {
+                    continue;
+                }
+                let lifted: Vec<f64> = z.iter().copied().chain([j]).collect();
+                if let Insertion::Added { .. } = hull.insert(lifted) {
+                    inserted += 1;
+                }
+                // The hull keeps every point it is given: the samples keep its indices.
+                active.push(lps.near_active(&v, &z));
+                env.points.push(z);
+                env.values.push(j);
+                env.decisions.push(v);
+            }
+            if inserted > 0 {
                 break;
             }
-            // A worst point on an existing sample (up to round-off) is not a new sample.
-            let near = env.points.iter().any(|q| {
-                q.iter()
-                    .zip(&z)
-                    .map(|(a, b)| (a - b).powi(2))
-                    .sum::<f64>()
-                    .sqrt()
-                    <= MIN_SPACING * inner.scale
-            });
-            if near {
-                continue;
-            }
-            let lifted: Vec<f64> = z.iter().copied().chain([j]).collect();
-            if let Insertion::Added { .. } = hull.insert(lifted) {
-                inserted += 1;
-            }
-            // The hull keeps every point it is given: the samples keep its indices.
-            active.push(lps.near_active(&v, &z));
-            env.points.push(z);
-            env.values.push(j);
-            env.decisions.push(v);
         }
         if inserted == 0 {
             env.report.within_tolerance = false;
