@@ -744,8 +744,9 @@ fn excess_lp(
 }
 
 /// [`excess_lp`] without the mpLP's rows: the objective, the rows `λ ≥ 0`, `t ≥ a`,
-/// `t ≥ r·c'v` with their right-hand sides, and the row of Σ λ_i.
-fn excess_extra_rows(
+/// `t ≥ r·c'v` with their right-hand sides, and the row of Σ λ_i (also the envelope's, in
+/// any dimension: the columns are λ over the vertices, whatever their number).
+pub(in crate::mplp) fn excess_extra_rows(
     p: &Mplp,
     j: &[f64],
     a: f64,

@@ -111,6 +111,17 @@ fn holds(env: &Envelope, s: &[usize], law: &Law, p: &Mplp, options: &EnvelopeOpt
     )
 }
 
+/// The facets of simplex `s` (its vertices without one, in the order of the vertex left out).
+fn facets_of(s: &[usize]) -> impl Iterator<Item = Vec<usize>> + '_ {
+    (0..s.len()).map(move |skip| {
+        s.iter()
+            .enumerate()
+            .filter(|&(q, _)| q != skip)
+            .map(|(_, &v)| v)
+            .collect()
+    })
+}
+
 /// The law of every simplex (None for a degenerate or flat one): interpolated, or on a thin simplex
 /// the first neighbour's (across its facets in order) that is not thin and holds there.
 pub(super) fn choose(
@@ -122,13 +133,7 @@ pub(super) fn choose(
     use rayon::prelude::*;
     let mut by_facet: std::collections::BTreeMap<Vec<usize>, Vec<usize>> = Default::default();
     for (k, s) in env.simplices.iter().enumerate() {
-        for skip in 0..s.len() {
-            let facet: Vec<usize> = s
-                .iter()
-                .enumerate()
-                .filter(|&(q, _)| q != skip)
-                .map(|(_, &v)| v)
-                .collect();
+        for facet in facets_of(s) {
             by_facet.entry(facet).or_default().push(k);
         }
     }
@@ -158,13 +163,7 @@ pub(super) fn choose(
             if !thin[k] {
                 return Some(mine);
             }
-            for skip in 0..s.len() {
-                let facet: Vec<usize> = s
-                    .iter()
-                    .enumerate()
-                    .filter(|&(q, _)| q != skip)
-                    .map(|(_, &v)| v)
-                    .collect();
+            for facet in facets_of(s) {
                 for &other in &by_facet[&facet] {
                     if other == k || thin[other] {
                         continue;

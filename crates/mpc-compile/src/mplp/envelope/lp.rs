@@ -13,7 +13,7 @@ use super::EnvelopeError;
 use crate::dense::dot;
 use crate::lp::reference::{solve_lp, LpOutcome};
 use crate::lp::simplex::{solve_box_free, SimplexOptions, SimplexOutcome};
-use crate::mplp::approximate::RowGeneration;
+use crate::mplp::approximate::{excess_extra_rows, RowGeneration};
 use crate::mplp::{Mplp, RowScreening};
 
 /// An optimal decision and its value.
@@ -166,13 +166,9 @@ pub(super) fn excess_lp(
     a: f64,
     r: f64,
 ) -> (Vec<f64>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>) {
-    let (k, nv) = (z.len(), p.c.len());
-    let width = k + nv + 1;
-    let mut c: Vec<f64> = j.iter().map(|v| -v).collect();
-    c.extend_from_slice(&p.c);
-    c.push(1.0);
-    let mut rows = Vec::with_capacity(p.g.len() + k + 2);
-    let mut h = Vec::with_capacity(p.g.len() + k + 2);
+    let (c, extra, extra_h, sum) = excess_extra_rows(p, j, a, r);
+    let mut rows = Vec::with_capacity(p.g.len() + extra.len());
+    let mut h = Vec::with_capacity(p.g.len() + extra.len());
     for ((g, s), w) in p.g.iter().zip(&p.s).zip(&p.w) {
         let mut row: Vec<f64> = z.iter().map(|zi| -dot(s, zi)).collect();
         row.extend_from_slice(g);
@@ -180,25 +176,8 @@ pub(super) fn excess_lp(
         rows.push(row);
         h.push(*w);
     }
-    for i in 0..k {
-        let mut row = vec![0.0; width];
-        row[i] = -1.0;
-        rows.push(row);
-        h.push(0.0);
-    }
-    let mut floor = vec![0.0; width];
-    floor[width - 1] = -1.0;
-    rows.push(floor);
-    h.push(-a);
-    let mut rel = vec![0.0; width];
-    for (q, ck) in p.c.iter().enumerate() {
-        rel[k + q] = r * ck;
-    }
-    rel[width - 1] = -1.0;
-    rows.push(rel);
-    h.push(0.0);
-    let mut sum = vec![0.0; width];
-    sum[..k].fill(1.0);
+    rows.extend(extra);
+    h.extend(extra_h);
     (c, rows, h, sum)
 }
 

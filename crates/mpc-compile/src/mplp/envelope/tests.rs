@@ -56,6 +56,14 @@ fn separable(n: usize, cut: f64) -> (Mplp, impl Fn(&[f64]) -> f64) {
     (p, exact)
 }
 
+/// J̃(z): the largest of the affine pieces at z.
+fn max_of(pieces: &[(Vec<f64>, f64)], z: &[f64]) -> f64 {
+    pieces
+        .iter()
+        .map(|(a, b)| dot(a, z) + b)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
 fn options(a: f64, r: f64) -> EnvelopeOptions {
     EnvelopeOptions {
         tolerance_abs: a,
@@ -160,10 +168,7 @@ fn a_facet_budget_gives_a_smaller_inner_set_and_says_so() {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     for _ in 0..200 {
         let z = random_in(&env.set, 3, &mut rng);
-        let jt = pieces
-            .iter()
-            .map(|(a, b)| dot(a, &z) + b)
-            .fold(f64::NEG_INFINITY, f64::max);
+        let jt = max_of(&pieces, &z);
         assert!(jt >= exact(&z) - 1e-9 && jt <= exact(&z) + r.bound_abs + 1e-9);
     }
 }
@@ -181,10 +186,7 @@ fn a_simplex_budget_stops_with_the_plain_gap_as_the_bound() {
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     for _ in 0..200 {
         let z = random_in(&env.set, 3, &mut rng);
-        let jt = pieces
-            .iter()
-            .map(|(a, b)| dot(a, &z) + b)
-            .fold(f64::NEG_INFINITY, f64::max);
+        let jt = max_of(&pieces, &z);
         assert!(jt - exact(&z) <= r.bound_abs + 1e-9);
     }
 }
