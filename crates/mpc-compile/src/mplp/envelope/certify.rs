@@ -3,7 +3,8 @@
 //! - an explicit solution (the first stage past two states): at every vertex of every region
 //!   (read from its rows) the law is feasible and its cost is the stored value, and the excess
 //!   LP over the region's vertices shows the cost within `max(a, r·J*)`;
-//! - an intermediate stage: every simplex's excess LP, solved again, is within the tolerance.
+//! - an intermediate stage: on every simplex some stored piece of J̃ dominates the samples,
+//!   and the plain gap, solved again, plus J̃'s rise over the samples is within the bound.
 
 use serde::{Deserialize, Serialize};
 
@@ -97,43 +98,66 @@ pub fn certify_solution(
 pub struct StageCertificate {
     /// Simplices checked.
     pub simplices: usize,
-    /// Simplices whose excess over the tolerance, solved again, exceeds the solvers' slack
-    /// (or that did not solve).
+    /// Simplices whose gap and rise exceed the bound by more than the solvers' slack, that
+    /// no stored piece dominates, or that did not solve.
     pub failures: usize,
-    /// Largest excess found over the tolerance, or over the bound for a simplex not within
-    /// the tolerance (≤ the solvers' slack when every simplex passes).
+    /// Largest `gap + rise − bound_abs` over the simplices (≤ the solvers' slack when every
+    /// simplex passes).
     pub max_excess: f64,
     /// Seconds.
     pub seconds: f64,
 }
 
 impl StageCertificate {
-    /// Whether every accepted simplex is within the tolerance.
+    /// Whether every simplex passes.
     pub fn passed(&self) -> bool {
         self.failures == 0
     }
 }
 
-/// Solve again, by clarabel, the excess LP of every simplex of `envelope`: within the
-/// tolerance, or (a simplex the construction did not accept) with a plain gap within the
-/// stage's certified bound.
-pub fn certify_stage(p: &Mplp, envelope: &Envelope, options: &EnvelopeOptions) -> StageCertificate {
+/// Check, by clarabel, that J̃ (the envelope's stored pieces) bounds J from above within the
+/// stage's certified bound on every simplex of `envelope`:
+/// - some piece is at least J_v at every vertex of the simplex (so it is ≥ the interpolant,
+///   hence ≥ J, on the simplex);
+/// - the plain gap `max (p_s − J)` of the simplex's interpolant p_s, solved again by clarabel,
+///   plus the largest `J̃(z_v) − J_v` at its vertices (`J̃ − p_s` is convex on the simplex,
+///   so that is its largest value there) is within the stage's `bound_abs`.
+pub fn certify_stage(
+    p: &Mplp,
+    envelope: &Envelope,
+    _options: &EnvelopeOptions,
+) -> StageCertificate {
     use rayon::prelude::*;
     let started = std::time::Instant::now();
+    let pieces = &envelope.pieces;
+    let bound = envelope.report.bound_abs;
     let results: Vec<Option<(f64, f64)>> = envelope
         .simplices
         .par_iter()
         .map(|s| {
             let z: Vec<Vec<f64>> = s.iter().map(|&i| envelope.points[i].clone()).collect();
             let j: Vec<f64> = s.iter().map(|&i| envelope.values[i]).collect();
-            let e = excess_by_reference(p, &z, &j, options.tolerance_abs, options.tolerance_rel)?;
-            if e <= slack(&j) {
-                return Some((e, slack(&j)));
+            let slack = slack(&j);
+            let at: Vec<Vec<f64>> = pieces
+                .iter()
+                .map(|(a, b)| z.iter().map(|zi| dot(a, zi) + b).collect())
+                .collect();
+            let dominated = at
+                .iter()
+                .any(|row| row.iter().zip(&j).all(|(p, jv)| *p >= jv - slack));
+            if !dominated {
+                return None;
             }
-            // Not within the tolerance (a build under --accept-bound): its plain gap must be
-            // within the stage's bound.
+            let rise = (0..z.len())
+                .map(|v| {
+                    at.iter()
+                        .map(|row| row[v])
+                        .fold(f64::NEG_INFINITY, f64::max)
+                        - j[v]
+                })
+                .fold(0.0f64, f64::max);
             let gap = excess_by_reference(p, &z, &j, 0.0, 0.0)?;
-            Some((gap - envelope.report.bound_abs, slack(&j)))
+            Some((gap + rise - bound, slack))
         })
         .collect();
     let mut cert = StageCertificate {

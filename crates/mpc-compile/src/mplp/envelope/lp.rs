@@ -12,7 +12,7 @@
 use super::EnvelopeError;
 use crate::dense::dot;
 use crate::lp::reference::{solve_lp, LpOutcome};
-use crate::lp::simplex::{solve_box_free, SimplexOptions, SimplexOutcome};
+use crate::lp::simplex::{solve_box_free, solve_boxed, SimplexOptions, SimplexOutcome};
 use crate::mplp::approximate::{excess_extra_rows, RowGeneration};
 use crate::mplp::{Mplp, RowScreening};
 
@@ -20,6 +20,16 @@ use crate::mplp::{Mplp, RowScreening};
 pub(super) type Sample = (Vec<f64>, f64);
 /// An excess over the tolerance and the barycentric coordinates of its maximiser.
 pub(super) type Excess = (f64, Vec<f64>);
+
+/// A lower bound of the value function everywhere: `J(z) >= g'z + c` (weak duality).
+pub(super) type Plane = (Vec<f64>, f64);
+
+/// Largest `‖c + G_A'λ‖₁ · BIG` (the dual residual's worst effect on a plane, with the
+/// decision inside the excess LP's own box) for which a plane is kept.
+const PLANE_RESIDUAL: f64 = 1e-7;
+/// Multipliers below minus this make a dual infeasible (smaller negative ones are round-off
+/// and count as zero, their effect is in the residual).
+const PLANE_NEGATIVE_MULTIPLIER: f64 = 1e-12;
 
 /// Starting bounding box of the simplex (grown where it binds without a ray).
 const BIG: f64 = 1e7;
@@ -103,6 +113,44 @@ impl<'a> Lps<'a> {
         self.generation.near_active(v, z)
     }
 
+    /// A lower plane of J that touches it at the sample (v, z): the multipliers of the LP
+    /// restricted to the rows `active` (those near active at v), which are dual feasible
+    /// for the whole LP, so that `J(y) >= −λ'(w_A + S_A y)` at every y by weak duality;
+    /// the residual of `c + G_A'λ = 0` is charged with the decision bounded by the
+    /// excess LP's box. None when the restricted LP does not end at an optimum with the box
+    /// slack, or the residual is too large.
+    pub(super) fn plane(&self, z: &[f64], active: &[usize]) -> Option<Plane> {
+        let p = self.p;
+        let rows: Vec<Vec<f64>> = active.iter().map(|&i| p.g[i].clone()).collect();
+        let h: Vec<f64> = active.iter().map(|&i| p.w[i] + dot(&p.s[i], z)).collect();
+        let (SimplexOutcome::Optimal(o), false) =
+            solve_boxed(&p.c, &rows, &h, BIG, &SimplexOptions::default())
+        else {
+            return None;
+        };
+        let mut residual = p.c.clone();
+        let mut g = vec![0.0; z.len()];
+        let mut c = 0.0;
+        for (&r, &l) in o.basis.iter().zip(&o.lambda) {
+            if r >= active.len() {
+                continue;
+            }
+            if l < -PLANE_NEGATIVE_MULTIPLIER {
+                return None;
+            }
+            let (l, i) = (l.max(0.0), active[r]);
+            for (res, gi) in residual.iter_mut().zip(&p.g[i]) {
+                *res += l * gi;
+            }
+            for (gk, sk) in g.iter_mut().zip(&p.s[i]) {
+                *gk -= l * sk;
+            }
+            c -= l * p.w[i];
+        }
+        let charge = residual.iter().map(|v| v.abs()).sum::<f64>() * BIG;
+        (charge <= PLANE_RESIDUAL).then_some((g, c - charge))
+    }
+
     /// The excess of a simplex ([`excess`]), from the rows `hint`.
     pub(super) fn excess(
         &self,
@@ -153,6 +201,54 @@ pub(super) fn support(p: &Mplp, d: &[f64]) -> Result<Option<Vec<f64>>, EnvelopeE
         h.push(*b);
     }
     Ok(solve(&c, &rows, &h, None)?.map(|y| y[nv..nv + nz].to_vec()))
+}
+
+/// An upper bound of the simplex's excess ([`excess`]) from lower planes of J: `max Σ λ_i J_i
+/// − t − max(a, r·t)` with `t >= max_k L_k(Σ λ_i z_i)` (≤ J), over λ in the unit simplex;
+/// the expression decreases in t, so with t below J it is at least the excess. A small LP
+/// (nz + 3 columns); None when it does not solve.
+pub(super) fn excess_by_planes(
+    z: &[Vec<f64>],
+    j: &[f64],
+    planes: &[&Plane],
+    a: f64,
+    r: f64,
+) -> Option<Excess> {
+    let k = z.len();
+    // Columns (λ_0 … λ_n, t, w); minimise −Σ λ_i J_i + t + w.
+    let mut c: Vec<f64> = j.iter().map(|v| -v).collect();
+    c.extend([1.0, 1.0]);
+    let mut rows = Vec::with_capacity(k + planes.len() + 2);
+    let mut h = Vec::with_capacity(rows.capacity());
+    for i in 0..k {
+        let mut row = vec![0.0; k + 2];
+        row[i] = -1.0;
+        rows.push(row);
+        h.push(0.0);
+    }
+    for (g, off) in planes {
+        // Σ λ_i (g'z_i + c) − t <= 0 (with Σ λ_i = 1).
+        let mut row: Vec<f64> = z.iter().map(|zi| dot(g, zi) + off).collect();
+        row.extend([-1.0, 0.0]);
+        rows.push(row);
+        h.push(0.0);
+    }
+    let mut row = vec![0.0; k + 2];
+    row[k + 1] = -1.0;
+    rows.push(row);
+    h.push(-a);
+    let mut row = vec![0.0; k + 2];
+    row[k] = r;
+    row[k + 1] = -1.0;
+    rows.push(row);
+    h.push(0.0);
+    let mut sum = vec![1.0; k];
+    sum.extend([0.0, 0.0]);
+    let y = solve(&c, &rows, &h, Some(&sum)).ok()??;
+    let value = -dot(&c, &y);
+    let lambda: Vec<f64> = y[..k].iter().map(|l| l.max(0.0)).collect();
+    let total: f64 = lambda.iter().sum();
+    Some((value, lambda.iter().map(|l| l / total).collect()))
 }
 
 /// The excess LP of the simplex with vertices `z` and values `j` in (λ, v, t): minimise

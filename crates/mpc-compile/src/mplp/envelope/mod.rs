@@ -25,6 +25,7 @@
 //! exact value functions of the intermediate stages have too many pieces.
 
 mod certify;
+mod cover;
 mod laws;
 mod lp;
 mod set;
@@ -50,6 +51,10 @@ const LOWER_NORMAL: f64 = 1e-6;
 /// Each round inserts the worst points of the failing simplices whose excess is at least this
 /// fraction of the worst (as the two-parameter method does).
 const INSERT_FRACTION: f64 = 0.2;
+/// With [`EnvelopeOptions::cover`], the refinement aims at this share of the tolerance and
+/// leaves the rest to the cover's raised pieces: on a three- and four-state stage a half
+/// gives about ten times fewer pieces than the envelope's own for 1.5 times the simplices.
+const COVER_REFINE_SHARE: f64 = 0.5;
 /// Affine pieces of J̃ whose coefficients round to the same multiple of this are one piece
 /// (the interpolants of one affine part of J agree to round-off, ~1e-12 on the problems here).
 const PIECE_GRID: f64 = 1e-9;
@@ -59,6 +64,8 @@ const MIN_SPACING: f64 = 1e-9;
 /// simplex is degenerate and its affine law is not defined.
 const INTERPOLATION_PIVOT: f64 = 1e-13;
 
+/// An affine piece `(a, b)` of J̃: `a'z + b`.
+type ValuePiece = (Vec<f64>, f64);
 /// A sample's point (pulled inwards if needed), optimal decision and value.
 type PlacedSample = (Vec<f64>, Vec<f64>, f64);
 
@@ -73,6 +80,10 @@ pub struct EnvelopeOptions {
     pub max_simplices: usize,
     /// Largest number of simplicial facets of the inner feasible set.
     pub max_set_facets: usize,
+    /// Replace J̃'s pieces by a greedy cover of raised pieces ([`cover`]): fewer epigraph
+    /// rows for the stage before, within what the simplices' gaps leave of the tolerance
+    /// (intermediate stages; the first stage keeps one law per simplex).
+    pub cover: bool,
 }
 
 impl EnvelopeOptions {
@@ -129,6 +140,10 @@ pub struct EnvelopeReport {
     pub set_gap: f64,
     /// Refinement rounds.
     pub rounds: usize,
+    /// Simplices accepted by the lower planes of J at their vertices, without their excess
+    /// LP over the mpLP's rows.
+    #[serde(default)]
+    pub by_planes: usize,
     /// LPs solved.
     pub lps: usize,
     /// Whether every simplex met the tolerance (false: the budget was reached, or the
@@ -188,6 +203,8 @@ pub struct Envelope {
     pub simplices: Vec<Vec<usize>>,
     /// X̃, as rows.
     pub set: HPolytope,
+    /// J̃'s affine pieces `(a, b)`: J̃(z) = max a'z + b.
+    pub pieces: Vec<(Vec<f64>, f64)>,
     /// What was reached.
     pub report: EnvelopeReport,
 }
@@ -268,15 +285,23 @@ impl Envelope {
         })
     }
 
-    /// J̃'s affine pieces `(a, b)`, one per simplex, exact duplicates once.
+    /// J̃'s affine pieces `(a, b)`.
     pub fn value_pieces(&self) -> Vec<(Vec<f64>, f64)> {
+        self.pieces.clone()
+    }
+
+    /// The simplices' interpolants, exact duplicates once, and for each simplex the index of
+    /// its interpolant (None for a degenerate simplex, which has no interior).
+    fn interpolants(&self) -> (Vec<ValuePiece>, Vec<Option<usize>>) {
         // Where J is affine the envelope cuts it into many simplices with one affine function
         // up to round-off: their pieces are one, with the largest constant (so J̃ stays an
         // upper bound; the rise over the samples is measured after this, in the bound).
         let mut by_gradient: std::collections::BTreeMap<Vec<i64>, usize> = Default::default();
         let mut pieces: Vec<(Vec<f64>, f64)> = Vec::new();
+        let mut piece_of = Vec::with_capacity(self.simplices.len());
         for s in &self.simplices {
             let Some(i) = self.interpolation(s) else {
+                piece_of.push(None);
                 continue;
             };
             let key: Vec<i64> = i
@@ -286,14 +311,18 @@ impl Envelope {
                 .map(|v| (v / PIECE_GRID).round() as i64)
                 .collect();
             match by_gradient.get(&key) {
-                Some(&k) => pieces[k].1 = pieces[k].1.max(i.value_b),
+                Some(&k) => {
+                    pieces[k].1 = pieces[k].1.max(i.value_b);
+                    piece_of.push(Some(k));
+                }
                 None => {
                     by_gradient.insert(key, pieces.len());
+                    piece_of.push(Some(pieces.len()));
                     pieces.push((i.value_a, i.value_b));
                 }
             }
         }
-        pieces
+        (pieces, piece_of)
     }
 
     /// The explicit solution on the simplices: each a region with its rows and a law
@@ -396,6 +425,7 @@ pub fn envelope(
         decisions: Vec::new(),
         simplices: Vec::new(),
         set: inner.polytope.clone(),
+        pieces: Vec::new(),
         report: EnvelopeReport {
             set_vertices: corners.len(),
             set_rows: inner.polytope.len(),
@@ -413,6 +443,14 @@ pub fn envelope(
         env.decisions.push(v);
         env.values.push(j);
     }
+    // A lower plane of J at each sample: a simplex whose excess over these planes is within
+    // the tolerance is accepted without its excess LP over the mpLP's rows.
+    let mut planes: Vec<Option<lp::Plane>> = env
+        .points
+        .par_iter()
+        .zip(&active)
+        .map(|(z, rows)| lps.plane(z, rows))
+        .collect();
     // The lifted hull: samples (z_i, J_i) and one point far above the centroid, so that the
     // hull is the lower envelope plus a cone to that point.
     let (lo, hi) = env
@@ -463,26 +501,59 @@ pub fn envelope(
     };
     // Excess of each simplex evaluated so far, by its vertex set.
     let mut excess: std::collections::BTreeMap<Vec<usize>, (f64, Vec<f64>)> = Default::default();
-    let (a, r) = (options.tolerance_abs, options.tolerance_rel);
+    let share = if options.cover {
+        COVER_REFINE_SHARE
+    } else {
+        1.0
+    };
+    let (a, r) = (options.tolerance_abs * share, options.tolerance_rel * share);
+    let (full_a, full_r) = (options.tolerance_abs, options.tolerance_rel);
     loop {
         env.report.rounds += 1;
         let live = lower(&hull);
         let new: Vec<&Vec<usize>> = live.iter().filter(|s| !excess.contains_key(*s)).collect();
-        let solved: Vec<Result<(f64, Vec<f64>), EnvelopeError>> = new
+        // The samples next to each sample (on a common simplex): their planes bound J on
+        // the simplices around it.
+        let mut next: Vec<Vec<usize>> = vec![Vec::new(); env.points.len()];
+        for s in &live {
+            for &i in s {
+                next[i].extend(s.iter().copied());
+            }
+        }
+        for n in &mut next {
+            n.sort_unstable();
+            n.dedup();
+        }
+        type Found = Result<((f64, Vec<f64>), bool), EnvelopeError>;
+        let solved: Vec<Found> = new
             .par_iter()
             .map(|s| {
                 let z: Vec<Vec<f64>> = s.iter().map(|&i| env.points[i].clone()).collect();
                 let j: Vec<f64> = s.iter().map(|&i| env.values[i]).collect();
-                lps.excess(&z, &j, a, r, &hint_of(&active, s))?
-                    .ok_or_else(|| {
-                        EnvelopeError::Lp("excess LP infeasible on a simplex of samples".into())
-                    })
+                let mut around: Vec<usize> =
+                    s.iter().flat_map(|&i| next[i].iter().copied()).collect();
+                around.sort_unstable();
+                around.dedup();
+                let near: Vec<&lp::Plane> =
+                    around.iter().filter_map(|&i| planes[i].as_ref()).collect();
+                if let Some(e) = lp::excess_by_planes(&z, &j, &near, a, r) {
+                    if e.0 <= 0.0 {
+                        return Ok((e, true));
+                    }
+                }
+                let e = exact_excess(&lps, &env, &active, s, a, r)?;
+                Ok((e, false))
             })
             .collect();
-        lp_count += solved.len();
         let new: Vec<Vec<usize>> = new.into_iter().cloned().collect();
         for (s, e) in new.into_iter().zip(solved) {
-            excess.insert(s, e?);
+            let (e, by_planes) = e?;
+            if by_planes {
+                env.report.by_planes += 1;
+            } else {
+                lp_count += 1;
+            }
+            excess.insert(s, e);
         }
         let mut failing: Vec<(f64, Vec<usize>)> = live
             .iter()
@@ -566,6 +637,7 @@ pub fn envelope(
                 }
                 // The hull keeps every point it is given: the samples keep its indices.
                 active.push(lps.near_active(&v, &z));
+                planes.push(lps.plane(&z, active.last().expect("pushed")));
                 env.points.push(z);
                 env.values.push(j);
                 env.decisions.push(v);
@@ -581,56 +653,110 @@ pub fn envelope(
         }
     }
     env.simplices = lower(&hull);
-    // The certified bound: per simplex max(a, r·max J_i) when accepted, its plain gap when not.
-    let mut bound = 0.0f64;
-    let failing: Vec<&Vec<usize>> = env
+    // Per simplex, the certified `max (p_s − J)`: from the excess over the tolerance when
+    // accepted (p_s − J <= max(a, r·J) + excess <= max(a, r·max J_i) + excess), its plain gap
+    // when not; and the bound it may reach, max(a, r·max J_i).
+    let target: Vec<f64> = env
         .simplices
         .iter()
-        .filter(|s| excess[*s].0 > 0.0)
+        .map(|s| {
+            let top = s
+                .iter()
+                .map(|&i| env.values[i])
+                .fold(f64::NEG_INFINITY, f64::max);
+            full_a.max(full_r * top)
+        })
+        .collect();
+    let failing: Vec<usize> = (0..env.simplices.len())
+        .filter(|&k| excess[&env.simplices[k]].0 > 0.0)
         .collect();
     let gaps: Vec<Result<Option<lp::Excess>, EnvelopeError>> = failing
         .par_iter()
-        .map(|s| {
+        .map(|&k| {
+            let s = &env.simplices[k];
             let z: Vec<Vec<f64>> = s.iter().map(|&i| env.points[i].clone()).collect();
             let j: Vec<f64> = s.iter().map(|&i| env.values[i]).collect();
             lps.excess(&z, &j, 0.0, 0.0, &hint_of(&active, s))
         })
         .collect();
     lp_count += gaps.len();
-    for g in gaps {
-        let (gap, _) = g?.ok_or_else(|| {
+    let mut gap: Vec<f64> = env
+        .simplices
+        .iter()
+        .zip(&target)
+        .map(|(s, t)| share * t + excess[s].0)
+        .collect();
+    for (&k, g) in failing.iter().zip(gaps) {
+        let (plain, _) = g?.ok_or_else(|| {
             EnvelopeError::Lp("excess LP infeasible on a simplex of samples".into())
         })?;
-        bound = bound.max(gap);
-        env.report.worst_failing_gap = env.report.worst_failing_gap.max(gap);
+        gap[k] = plain;
+        env.report.worst_failing_gap = env.report.worst_failing_gap.max(plain);
     }
-    for s in env.simplices.iter().filter(|s| excess[*s].0 <= 0.0) {
-        let top = s
+    let (candidates, piece_of) = env.interpolants();
+    if options.cover {
+        let kept: Vec<usize> = (0..env.simplices.len())
+            .filter(|&k| piece_of[k].is_some())
+            .collect();
+        let simplices: Vec<Vec<usize>> = kept.iter().map(|&k| env.simplices[k].clone()).collect();
+        let covered = cover::cover(&cover::Envelope {
+            points: &env.points,
+            values: &env.values,
+            simplices: &simplices,
+            pieces: &candidates,
+            piece_of: &kept.iter().filter_map(|&k| piece_of[k]).collect::<Vec<_>>(),
+            gap: &kept.iter().map(|&k| gap[k]).collect::<Vec<_>>(),
+            target: &kept.iter().map(|&k| target[k]).collect::<Vec<_>>(),
+        });
+        env.report.bound_abs = covered.bound;
+        env.pieces = covered.pieces;
+    } else {
+        // The bound: per simplex max(a, r·max J_i) when accepted, its plain gap when not.
+        let bound = env
+            .simplices
             .iter()
-            .map(|&i| env.values[i])
-            .fold(f64::NEG_INFINITY, f64::max);
-        bound = bound.max(a.max(r * top));
+            .zip(target.iter().zip(&gap))
+            .map(|(s, (t, g))| if excess[s].0 > 0.0 { *g } else { *t })
+            .fold(0.0f64, f64::max);
+        // J̃ is the max of every simplex's interpolant: how far any rises above a sample.
+        let slack: f64 = candidates
+            .par_iter()
+            .map(|(ga, gb)| {
+                env.points
+                    .iter()
+                    .zip(&env.values)
+                    .map(|(z, j)| dot(ga, z) + gb - j)
+                    .fold(0.0f64, f64::max)
+            })
+            .reduce(|| 0.0, f64::max);
+        env.report.interpolation_slack = slack;
+        env.report.bound_abs = bound + slack;
+        env.pieces = candidates;
     }
-    // J̃ is the max of every simplex's interpolant: how far any rises above a sample.
-    let pieces = env.value_pieces();
-    let slack: f64 = pieces
-        .par_iter()
-        .map(|(ga, gb)| {
-            env.points
-                .iter()
-                .zip(&env.values)
-                .map(|(z, j)| dot(ga, z) + gb - j)
-                .fold(0.0f64, f64::max)
-        })
-        .reduce(|| 0.0, f64::max);
-    env.report.interpolation_slack = slack;
-    env.report.bound_abs = bound + slack;
     env.report.simplices = env.simplices.len();
-    env.report.pieces = pieces.len();
+    env.report.pieces = env.pieces.len();
     env.report.samples = env.points.len();
     env.report.lps = lp_count;
     env.report.seconds = started.elapsed().as_secs_f64();
     Ok(env)
+}
+
+/// The excess LP of the simplex `s` of samples, started from its vertices' near-active rows.
+fn exact_excess(
+    lps: &lp::Lps<'_>,
+    env: &Envelope,
+    active: &[Vec<usize>],
+    s: &[usize],
+    a: f64,
+    r: f64,
+) -> Result<lp::Excess, EnvelopeError> {
+    let z: Vec<Vec<f64>> = s.iter().map(|&i| env.points[i].clone()).collect();
+    let j: Vec<f64> = s.iter().map(|&i| env.values[i]).collect();
+    let mut hint: Vec<usize> = s.iter().flat_map(|&i| active[i].iter().copied()).collect();
+    hint.sort_unstable();
+    hint.dedup();
+    lps.excess(&z, &j, a, r, &hint)?
+        .ok_or_else(|| EnvelopeError::Lp("excess LP infeasible on a simplex of samples".into()))
 }
 
 #[cfg(test)]

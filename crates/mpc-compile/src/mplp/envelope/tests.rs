@@ -6,7 +6,12 @@ use rand_chacha::ChaCha8Rng;
 /// gradients w_k per coordinate (so J(z) = Σ_k max_q w_kq z_k, convex with many pieces), on
 /// the box |z| <= 1 cut by `Σ z <= cut`.
 fn separable(n: usize, cut: f64) -> (Mplp, impl Fn(&[f64]) -> f64) {
-    let slopes = [-2.0, -0.5, 0.0, 0.7, 1.5];
+    let lines = [-2.0, -0.5, 0.0, 0.7, 1.5].map(|q| (q, 0.0));
+    separable_with(n, cut, lines.to_vec())
+}
+
+/// [`separable`] with the lines `q z − o` given as (q, o), per coordinate.
+fn separable_with(n: usize, cut: f64, lines: Vec<(f64, f64)>) -> (Mplp, impl Fn(&[f64]) -> f64) {
     let mut p = Mplp {
         c: vec![1.0; n],
         d: Vec::new(),
@@ -20,14 +25,14 @@ fn separable(n: usize, cut: f64) -> (Mplp, impl Fn(&[f64]) -> f64) {
         b_th: Vec::new(),
     };
     for k in 0..n {
-        for &q in &slopes {
-            // −t_k <= −q z_k
+        for &(q, o) in &lines {
+            // −t_k <= o − q z_k
             let mut g = vec![0.0; n];
             g[k] = -1.0;
             let mut s = vec![0.0; n];
             s[k] = -q;
             p.g.push(g);
-            p.w.push(0.0);
+            p.w.push(o);
             p.s.push(s);
         }
     }
@@ -46,9 +51,9 @@ fn separable(n: usize, cut: f64) -> (Mplp, impl Fn(&[f64]) -> f64) {
     let exact = move |z: &[f64]| {
         z.iter()
             .map(|zk| {
-                slopes
+                lines
                     .iter()
-                    .map(|q| q * zk)
+                    .map(|(q, o)| q * zk - o)
                     .fold(f64::NEG_INFINITY, f64::max)
             })
             .sum()
@@ -70,6 +75,7 @@ fn options(a: f64, r: f64) -> EnvelopeOptions {
         tolerance_rel: r,
         max_simplices: 20_000,
         max_set_facets: 2_000,
+        cover: false,
     }
 }
 
@@ -188,5 +194,50 @@ fn a_simplex_budget_stops_with_the_plain_gap_as_the_bound() {
         let z = random_in(&env.set, 3, &mut rng);
         let jt = max_of(&pieces, &z);
         assert!(jt - exact(&z) <= r.bound_abs + 1e-9);
+    }
+}
+
+#[test]
+fn the_cover_keeps_an_upper_bound_within_its_bound_with_fewer_pieces() {
+    for n in [2, 3] {
+        // Tangents of z² at nine slopes: J is close to |z|², with many kinks.
+        let lines: Vec<(f64, f64)> = (0..=8)
+            .map(|k| -2.0 + 0.5 * k as f64)
+            .map(|q| (q, q * q / 4.0))
+            .collect();
+        let (p, exact) = separable_with(n, 1.5, lines);
+        let plain = envelope(&p, None, &options(5e-2, 0.0)).unwrap();
+        let mut o = options(5e-2, 0.0);
+        o.cover = true;
+        let env = envelope(&p, None, &o).unwrap();
+        let r = &env.report;
+        assert!(r.within_tolerance && r.set_exact, "{r:?}");
+        assert!(r.bound_abs <= 5e-2 + 1e-9, "{r:?}");
+        assert!(
+            env.pieces.len() < plain.pieces.len(),
+            "{} pieces with the cover, {} without",
+            env.pieces.len(),
+            plain.pieces.len()
+        );
+        let mut rng = ChaCha8Rng::seed_from_u64(20 + n as u64);
+        let mut worst = 0.0f64;
+        for _ in 0..1000 {
+            let z = random_in(&env.set, n, &mut rng);
+            let jt = max_of(&env.pieces, &z);
+            let j = exact(&z);
+            assert!(jt >= j - 1e-9, "J̃ {jt} below J {j} at {z:?}");
+            worst = worst.max(jt - j);
+        }
+        assert!(
+            worst <= r.bound_abs + 1e-9,
+            "measured {worst} > {}",
+            r.bound_abs
+        );
+        let cert = certify_stage(&p, &env, &o);
+        assert!(cert.passed(), "{cert:?}");
+        // A bound below the true excess is caught.
+        let mut lying = env.clone();
+        lying.report.bound_abs = 0.5 * worst;
+        assert!(!certify_stage(&p, &lying, &o).passed());
     }
 }
