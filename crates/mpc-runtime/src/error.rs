@@ -195,6 +195,27 @@ pub enum TableError {
     },
     /// Version 2: the signature section has an unknown algorithm or a non-zero reserved word.
     BadSignature,
+    /// Version 3: the header's stage count is 0 or above `format::MAX_STAGES` with
+    /// `format::FLAG_STAGE_BOUNDS`, or not 0 without it.
+    BadStageCount {
+        /// Stage count in the header.
+        found: u32,
+    },
+    /// Version 3: a negative stage bound.
+    BadStageBound {
+        /// Piece index.
+        piece: usize,
+        /// Stage j (1 ..= S).
+        stage: usize,
+    },
+    /// Version 3: the stored total of the stage bounds is not `Σ_j max_P e_{j,P}` (within
+    /// `S · f64::EPSILON` of it, relative).
+    BadStageTotal {
+        /// Total in the table.
+        stored: f64,
+        /// The sum of the stored bounds.
+        sum: f64,
+    },
 }
 
 impl fmt::Display for TableError {
@@ -211,9 +232,9 @@ impl fmt::Display for TableError {
             }
             TableError::UnsupportedVersion { found } => write!(
                 f,
-                "unsupported table format version {found} (this runtime reads versions {} and {})",
+                "unsupported table format version {found} (this runtime reads versions {} to {})",
                 crate::format::FORMAT_VERSION,
-                crate::format::FORMAT_VERSION_2
+                crate::format::FORMAT_VERSION_3
             ),
             TableError::BadHeaderLength { found } => write!(f, "bad header length {found}"),
             TableError::LengthMismatch { declared, actual } => write!(
@@ -284,6 +305,18 @@ impl fmt::Display for TableError {
             TableError::BadSignature => {
                 write!(f, "signature section: unknown algorithm or non-zero reserved word")
             }
+            TableError::BadStageCount { found } => write!(
+                f,
+                "stage count {found}: 1 ..= {} with the stage-bounds flag, 0 without it",
+                crate::format::MAX_STAGES
+            ),
+            TableError::BadStageBound { piece, stage } => {
+                write!(f, "piece {piece}: negative bound of stage {stage}")
+            }
+            TableError::BadStageTotal { stored, sum } => write!(
+                f,
+                "stage bounds: stored total {stored:e} is not the sum of the stages' largest bounds {sum:e}"
+            ),
         }
     }
 }

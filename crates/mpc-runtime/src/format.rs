@@ -10,8 +10,10 @@
 //! [`MAX_PIECES`], [`FLAG_APPROXIMATION`], [`FLAG_SIGNATURE`]. Version 3 (what the writer
 //! emits): the layout of version 2, numbers stored as `f64` or, with [`FLAG_F32`], `f32`, and
 //! a certificate section of [`CERTIFICATE_WORDS_V3`] words per piece (the approximation words,
-//! then the [`ROUNDING_WORDS`] rounding bounds of an `f32` table). The magic, byte-order mark,
-//! checksum, alignment, [`FLAG_VALUES`] and the tree node encoding are common to all.
+//! then the [`ROUNDING_WORDS`] rounding bounds of an `f32` table), followed, with
+//! [`FLAG_STAGE_BOUNDS`], by the stage bounds of an approximate dynamic program
+//! ([`stage_bounds_len`], [`off2::STAGES`]). The magic, byte-order mark, checksum, alignment,
+//! [`FLAG_VALUES`] and the tree node encoding are common to all.
 
 /// The 8 bytes every table starts with.
 pub const MAGIC: [u8; 8] = *b"LPVMPCTB";
@@ -56,8 +58,18 @@ pub const FLAGS_V2: u32 = FLAG_VALUES | FLAG_APPROXIMATION | FLAG_SIGNATURE;
 /// `f32` (4 bytes) instead of an `f64`; the header tolerances and the certificate stay `f64`.
 /// The certificate section then carries the rounding bounds.
 pub const FLAG_F32: u32 = 8;
+/// Version-3 header flag: the certificate section ends with the stage bounds of an
+/// approximate dynamic program (every intermediate stage's value function replaced by a
+/// certified upper envelope): per piece the bounds e_1 … e_S, then the total
+/// `Σ_j max_P e_{j,P}` ([`stage_bounds_len`]; S in the header at [`off2::STAGES`]). The
+/// certificate section is then present with or without the other two flags; its per-piece
+/// words come first when either is set.
+pub const FLAG_STAGE_BOUNDS: u32 = 16;
 /// Every flag bit defined by version 3; other bits must be zero.
-pub const FLAGS_V3: u32 = FLAGS_V2 | FLAG_F32;
+pub const FLAGS_V3: u32 = FLAGS_V2 | FLAG_F32 | FLAG_STAGE_BOUNDS;
+/// Largest stage count S of the stage bounds ([`FLAG_STAGE_BOUNDS`]).
+pub const MAX_STAGES: usize = 64;
+
 /// `f64` rounding bounds per piece in a version-3 certificate section (zero unless
 /// [`FLAG_F32`]): the largest `|u_f32 − u|∞` of the applied input, the largest violation of
 /// the problem's constraints (input set and successor set, in their units), the largest cost
@@ -66,6 +78,19 @@ pub const ROUNDING_WORDS: usize = 4;
 /// `f64` words per piece of a version-3 certificate section: [`APPROXIMATION_WORDS`]
 /// (zero unless [`FLAG_APPROXIMATION`]) then [`ROUNDING_WORDS`]. Present when either flag is.
 pub const CERTIFICATE_WORDS_V3: usize = APPROXIMATION_WORDS + ROUNDING_WORDS;
+
+/// Bytes of the stage bounds at the end of a version-3 certificate section
+/// ([`FLAG_STAGE_BOUNDS`]): `f64[pieces][stages]` (piece by piece, stage 1 first) then one
+/// `f64` total, `8 · (pieces · stages + 1)`. `None` on overflow.
+pub const fn stage_bounds_len(pieces: usize, stages: usize) -> Option<usize> {
+    match pieces.checked_mul(stages) {
+        Some(n) => match n.checked_add(1) {
+            Some(words) => words.checked_mul(8),
+            None => None,
+        },
+        None => None,
+    }
+}
 /// Smallest scheduling tolerance of an `f32` table: λ = L θ computed in `f32` carries a
 /// round-off of a few 1e-8 (θ on the simplex, L of order one).
 pub const MIN_SCHEDULING_TOLERANCE_F32: f64 = 1e-6;
@@ -143,10 +168,13 @@ pub mod off2 {
     pub const SPEC_HASH: usize = 72;
     /// `u32` number of directory entries S = 4 + 11·P + 2.
     pub const SECTION_COUNT: usize = 104;
-    /// Reserved bytes `108 .. 128` (a `u32` and 16 bytes), all zero.
-    pub const RESERVED: usize = 108;
+    /// `u32` number of stages of the stage bounds (1 ..= [`super::MAX_STAGES`]) with
+    /// [`super::FLAG_STAGE_BOUNDS`], 0 otherwise (and always 0 in version 2).
+    pub const STAGES: usize = 108;
+    /// Reserved bytes `112 .. 128`, all zero.
+    pub const RESERVED: usize = 112;
     /// Length of the reserved bytes.
-    pub const RESERVED_LEN: usize = 20;
+    pub const RESERVED_LEN: usize = 16;
     /// Start of the section directory.
     pub const DIRECTORY: usize = 128;
 }
@@ -240,6 +268,8 @@ pub mod sec2 {
     pub const APPROXIMATION_NAME: &str = "approximation";
     /// Name of the signature section.
     pub const SIGNATURE_NAME: &str = "signature";
+    /// Name of the stage bounds at the end of the approximation section (in error messages).
+    pub const STAGE_BOUNDS_NAME: &str = "stage bounds";
 
     /// Directory index of section `s` (0 ..= 10) of piece `piece`: `4 + 11·piece + s`.
     pub const fn piece_section(piece: usize, s: usize) -> Option<usize> {

@@ -6,7 +6,8 @@
 //! scheduling piece P of θ and θ's barycentric coordinates λ in it, computes
 //! ẑ = A(θ)z + f(θ), locates the region of ẑ in P's partition and applies
 //! u = Σ_α λ^α (F_{P,α} ẑ + g_{P,α}). Format versions 1 (one piece, the whole simplex,
-//! λ = θ) and 2 (pieces, optional approximation and signature sections) are read.
+//! λ = θ), 2 (pieces, optional approximation and signature sections) and 3 (version 2 with
+//! `f32` numbers, the rounding certificate and the stage bounds as options) are read.
 //!
 //! # Contents
 //!
@@ -16,7 +17,9 @@
 //! - [`Partition`]: one scheduling piece (vertices, left inverse, monomials, regions, laws,
 //!   tree) and location in it.
 //! - [`Evaluation`], [`PieceLocation`]: results of evaluation and of piece location.
-//! - [`Dims`], [`TreeStats`], [`ApproximationBound`], [`SignatureView`]: read-only figures.
+//! - [`Dims`], [`TreeStats`], [`ApproximationBound`], [`RoundingBound`], [`StageBounds`],
+//!   [`SignatureView`]: read-only figures (the certificate section: [`Table::approximation`],
+//!   [`Table::rounding`], [`Table::stage_bounds`]).
 //! - [`TableError`], [`EvalError`]: why parsing or evaluation failed.
 //!
 //! Views into the table bytes: [`RegionView`], [`LawView`], [`F64View`], [`U32View`],
@@ -24,8 +27,9 @@
 //!
 //! Constants: [`THETA_TOL`], [`MAX_NZ`], [`MAX_NU`], [`MAX_NTHETA`], [`MAX_DEGREE`],
 //! [`MAX_MONOMIALS`], [`MAX_TREE_DEPTH`], [`MAX_PIECES`]; the byte layout shared with the
-//! writer is in [`format`] (version 1: [`format::off`], [`format::Section`]; version 2:
-//! [`format::off2`], [`format::sec2`], [`format::piece_record`]).
+//! writer is in [`format`] (version 1: [`format::off`], [`format::Section`]; versions 2 and 3:
+//! [`format::off2`], [`format::sec2`], [`format::piece_record`], the flags and
+//! [`format::stage_bounds_len`]).
 //!
 //! Signed tables (cargo feature `signature`, off by default): `Table::verify_signature` and
 //! `Table::parse_signed` check an Ed25519 signature against a public key compiled into the
@@ -105,8 +109,8 @@ pub use real::Precision;
 #[cfg(feature = "signature")]
 pub use signature::SignatureError;
 pub use table::{
-    ApproximationBound, Dims, RoundingBound, SignatureView, Table, TreeStats, MAX_DEGREE,
-    MAX_MONOMIALS, MAX_NTHETA, MAX_NU, MAX_NZ, MAX_TREE_DEPTH,
+    ApproximationBound, Dims, RoundingBound, SignatureView, StageBounds, Table, TreeStats,
+    MAX_DEGREE, MAX_MONOMIALS, MAX_NTHETA, MAX_NU, MAX_NZ, MAX_TREE_DEPTH,
 };
 pub use tree::TreeNode;
 pub use view::{F64View, LawView, RegionView, U32View};

@@ -101,6 +101,45 @@ pub struct RoundingBound {
     pub zhat: f64,
 }
 
+/// The stage bounds of one piece of a table whose dynamic program approximated its
+/// intermediate stages (format version 3, header flag [`format::FLAG_STAGE_BOUNDS`]): for
+/// stage j = 1 … S (S = N − 1), `0 ≤ J̃_j − W_j ≤ e_j` on the stage's inner feasible set, where
+/// J̃_j is the stored stage's certified upper envelope and W_j the value of stage j's LP built
+/// on J̃_{j+1}; and the total `Σ_j max_P e_{j,P}` over the stages (the same for every piece).
+/// The first stage built on J̃_1 then costs at most the total more than the one built on the
+/// exact J_1 (docs/table-format.md, "Stage bounds").
+///
+/// Validated by [`Table::parse`]: every bound finite and ≥ 0, the total the sum within
+/// round-off. A view into the table bytes.
+#[derive(Clone, Copy, Debug)]
+pub struct StageBounds<'a> {
+    bounds: F64View<'a>,
+    total: f64,
+}
+
+impl<'a> StageBounds<'a> {
+    /// Number of stages S.
+    pub fn stages(&self) -> usize {
+        self.bounds.len()
+    }
+
+    /// e_j of stage `j` (1 ..= S), `None` otherwise.
+    pub fn bound(&self, j: usize) -> Option<f64> {
+        self.bounds.get(j.checked_sub(1)?)
+    }
+
+    /// e_1 … e_S in stage order.
+    pub fn iter(&self) -> impl Iterator<Item = f64> + 'a {
+        self.bounds.iter()
+    }
+
+    /// `Σ_j max_P e_{j,P}`: what the first stage built on J̃_1 may cost beyond the one built
+    /// on the exact J_1, for every piece.
+    pub fn total(&self) -> f64 {
+        self.total
+    }
+}
+
 /// The signature section of a version-2 table (header flag [`format::FLAG_SIGNATURE`]).
 ///
 /// [`Table::parse`] checks only its layout (algorithm [`format::SIGNATURE_ED25519`], reserved
@@ -141,6 +180,11 @@ pub struct Table<'a> {
     /// The certificate section (approximation words, then for version 3 rounding words).
     pub(crate) approximation: &'a [u8],
     pub(crate) has_approximation: bool,
+    /// The stage bounds (`f64[P][S]`, then the total) after the certificate words; empty
+    /// without [`format::FLAG_STAGE_BOUNDS`].
+    pub(crate) stage_bounds: &'a [u8],
+    /// S (0 without stage bounds).
+    pub(crate) stages: usize,
     pub(crate) signature: &'a [u8],
     pub(crate) signature_offset: usize,
     /// Piece 0 (the only one of a version-1 table).
@@ -233,7 +277,8 @@ impl<'a> Table<'a> {
     /// flags, reserved bytes, the global sections of the directory, every piece record, the
     /// rest of the directory, finiteness of the global sections, each piece's geometry
     /// (vertices on the simplex, `L_P V_P = I`) and partition (as version 1), then the
-    /// approximation and signature sections (see `docs/table-format.md`).
+    /// approximation section (with its stage bounds in version 3) and the signature section
+    /// (see `docs/table-format.md`).
     /// All work is bounded by the runtime maxima and the table length; any failure is an
     /// `Err`; no input panics.
     ///
@@ -523,6 +568,38 @@ impl<'a> Table<'a> {
         })
     }
 
+    /// Number of stages S of the stage bounds (0 when the table has none).
+    pub fn stage_count(&self) -> usize {
+        self.stages
+    }
+
+    /// The stage bounds of piece `p`, `None` when the table has none (header flag
+    /// [`format::FLAG_STAGE_BOUNDS`] not set; always for versions 1 and 2) or `p` is out of
+    /// range.
+    ///
+    /// # Examples
+    ///
+    /// ```
+    /// use mpc_runtime::Table;
+    ///
+    /// static TABLE: &[u8] = include_bytes!("../../../tables/besselmann_lpv.bin");
+    /// // An exact table (and any table of two states) has no stage bounds.
+    /// let table = Table::parse(TABLE).unwrap();
+    /// assert_eq!(table.stage_count(), 0);
+    /// assert!(table.stage_bounds(0).is_none());
+    /// ```
+    pub fn stage_bounds(&self, p: usize) -> Option<StageBounds<'a>> {
+        if self.stages == 0 || p >= self.dims.pieces {
+            return None;
+        }
+        let all = F64View::new(self.stage_bounds, Precision::F64);
+        let per_table = self.dims.pieces.checked_mul(self.stages)?;
+        Some(StageBounds {
+            bounds: all.slice(p.checked_mul(self.stages)?, self.stages)?,
+            total: all.get(per_table)?,
+        })
+    }
+
     /// The certificate words of piece `p` (4 per piece in version 2, 8 in version 3).
     fn certificate_words(&self, p: usize) -> Option<F64View<'a>> {
         let per = certificate_words(self.version);
@@ -761,6 +838,8 @@ fn parse_v1(bytes: &[u8]) -> Result<Table<'_>, TableError> {
         geometry: &[],
         approximation: &[],
         has_approximation: false,
+        stage_bounds: &[],
+        stages: 0,
         signature: &[],
         signature_offset: len,
         first,
@@ -813,6 +892,7 @@ fn parse_v2(bytes: &[u8], version: u32) -> Result<Table<'_>, TableError> {
     }
     let has_values = flags & format::FLAG_VALUES != 0;
     let has_approximation = flags & format::FLAG_APPROXIMATION != 0;
+    let has_stage_bounds = flags & format::FLAG_STAGE_BOUNDS != 0;
     let precision = if flags & format::FLAG_F32 != 0 {
         Precision::F32
     } else {
@@ -829,6 +909,11 @@ fn parse_v2(bytes: &[u8], version: u32) -> Result<Table<'_>, TableError> {
             .contains(&scheduling_tolerance))
     {
         return Err(TableError::BadSchedulingTolerance);
+    }
+    let stage_word = h.u32(off2::STAGES)?;
+    let stages = usize::try_from(stage_word).unwrap_or(usize::MAX);
+    if has_stage_bounds != (stages != 0) || stages > format::MAX_STAGES {
+        return Err(TableError::BadStageCount { found: stage_word });
     }
     let reserved_end = overflow(off2::RESERVED.checked_add(off2::RESERVED_LEN))?;
     let reserved = bytes
@@ -896,15 +981,27 @@ fn parse_v2(bytes: &[u8], version: u32) -> Result<Table<'_>, TableError> {
     }
     let approx_index = overflow(sec2::approximation(pieces))?;
     let words = certificate_words(version);
-    let approximation = dir.next(
+    let certificate_len = if has_approximation || precision == Precision::F32 {
+        product(&[pieces, words, 8])?
+    } else {
+        0
+    };
+    let stage_bounds_len = overflow(format::stage_bounds_len(pieces, stages))?;
+    let certificate = dir.next(
         approx_index,
-        if has_approximation || precision == Precision::F32 {
-            product(&[pieces, words, 8])?
+        overflow(certificate_len.checked_add(if has_stage_bounds {
+            stage_bounds_len
         } else {
             0
-        },
+        }))?,
         name(approx_index),
     )?;
+    let (approximation, stage_bounds) =
+        certificate
+            .split_at_checked(certificate_len)
+            .ok_or(TableError::BadSection {
+                section: name(approx_index),
+            })?;
     let signature_offset = dir.cursor;
     let sig_index = overflow(sec2::signature(pieces))?;
     let signature = dir.next(
@@ -937,6 +1034,8 @@ fn parse_v2(bytes: &[u8], version: u32) -> Result<Table<'_>, TableError> {
         geometry,
         approximation,
         has_approximation,
+        stage_bounds,
+        stages,
         signature,
         signature_offset,
         first,
@@ -1001,6 +1100,7 @@ fn parse_v2(bytes: &[u8], version: u32) -> Result<Table<'_>, TableError> {
             piece: index.checked_div(words).unwrap_or(0),
         });
     }
+    check_stage_bounds(stage_bounds, pieces, stages)?;
     if !signature.is_empty()
         && (le_u32_at(signature, 0) != Some(format::SIGNATURE_ED25519)
             || le_u32_at(signature, 4) != Some(0))
@@ -1008,6 +1108,47 @@ fn parse_v2(bytes: &[u8], version: u32) -> Result<Table<'_>, TableError> {
         return Err(TableError::BadSignature);
     }
     Ok(table)
+}
+
+/// The stage bounds (`f64[pieces][stages]` then the total; empty without them): finite,
+/// ≥ 0, and the total `Σ_j max_P e_{j,P}` within `S · ε` of it, relative.
+fn check_stage_bounds(bytes: &[u8], pieces: usize, stages: usize) -> Result<(), TableError> {
+    if bytes.is_empty() {
+        return Ok(());
+    }
+    let v = F64View::new(bytes, Precision::F64);
+    if let Some(index) = v.iter().position(|x| !x.is_finite()) {
+        return Err(TableError::NonFinite {
+            section: sec2::STAGE_BOUNDS_NAME,
+            index,
+        });
+    }
+    let per_table = overflow(pieces.checked_mul(stages))?;
+    if let Some(index) = v.iter().take(per_table).position(|x| x < 0.0) {
+        return Err(TableError::BadStageBound {
+            piece: index.checked_div(stages).unwrap_or(0),
+            stage: index
+                .checked_rem(stages)
+                .and_then(|j| j.checked_add(1))
+                .unwrap_or(0),
+        });
+    }
+    let mut sum = 0.0f64;
+    for j in 0..stages {
+        let mut largest = 0.0f64;
+        for p in 0..pieces {
+            let at = overflow(p.checked_mul(stages).and_then(|i| i.checked_add(j)))?;
+            largest = largest.max(v.get(at).ok_or(TableError::Overflow)?);
+        }
+        sum += largest;
+    }
+    let stored = v.get(per_table).ok_or(TableError::Overflow)?;
+    #[allow(clippy::cast_precision_loss)] // stages <= MAX_STAGES
+    let roundoff = stages as f64 * f64::EPSILON * sum;
+    if (stored - sum).abs() > roundoff {
+        return Err(TableError::BadStageTotal { stored, sum });
+    }
+    Ok(())
 }
 
 fn read_dims(h: &Header<'_>) -> Result<(Dims, Counts), TableError> {

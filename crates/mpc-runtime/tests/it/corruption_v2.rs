@@ -152,7 +152,7 @@ fn structural_errors_are_named() {
     );
     assert_eq!(
         err(&patched(off2::RESERVED + 5, &[1])),
-        TableError::NonZeroReserved { offset: 113 }
+        TableError::NonZeroReserved { offset: 117 }
     );
     // Dropping the signature flag changes the expected signature length.
     assert_eq!(

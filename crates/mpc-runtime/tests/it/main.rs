@@ -11,4 +11,5 @@ mod evaluate;
 mod firmware_qemu;
 mod fuzz_mutation;
 mod golden;
+mod stage_bounds;
 mod v2;

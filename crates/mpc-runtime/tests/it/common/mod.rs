@@ -410,6 +410,9 @@ pub struct Ctl2 {
     pub approximation: Option<Vec<[f64; 4]>>,
     /// algorithm, key id, signature.
     pub signature: Option<(u32, [u8; 32], [u8; 64])>,
+    /// Per piece e_1 … e_S: the table is then written in version 3 with the stage bounds
+    /// (and their total, `Σ_j max_P e_{j,P}`) after the certificate words.
+    pub stage_bounds: Option<Vec<Vec<f64>>>,
 }
 
 /// Left inverse L = (VᵀV)⁻¹Vᵀ of V = [v_0 .. v_{n−1}] (nθ × n), as n rows of nθ entries.
@@ -538,10 +541,25 @@ pub fn encode2(c: &Ctl2) -> Vec<u8> {
     }
     sections.extend(per_piece);
     let mut approx = Vec::new();
+    // Version 3 (stage bounds): 8 certificate words per piece, the rounding half zero.
+    let v3 = c.stage_bounds.is_some();
     if let Some(a) = &c.approximation {
         for row in a {
             f64s(&mut approx, row);
+            if v3 {
+                f64s(&mut approx, &[0.0; 4]);
+            }
         }
+    }
+    let stages = c.stage_bounds.as_ref().map_or(0, |b| b[0].len());
+    if let Some(b) = &c.stage_bounds {
+        for piece in b {
+            f64s(&mut approx, piece);
+        }
+        let total: f64 = (0..stages)
+            .map(|j| b.iter().map(|p| p[j]).fold(0.0f64, f64::max))
+            .sum();
+        f64s(&mut approx, &[total]);
     }
     sections.push(approx);
     let mut sig = Vec::new();
@@ -568,7 +586,15 @@ pub fn encode2(c: &Ctl2) -> Vec<u8> {
         |o: &mut Vec<u8>, at: usize, v: u32| o[at..at + 4].copy_from_slice(&v.to_le_bytes());
     out[0..8].copy_from_slice(&format::MAGIC);
     put32(&mut out, off2::BYTE_ORDER, format::BYTE_ORDER_MARK);
-    put32(&mut out, off2::VERSION, format::FORMAT_VERSION_2);
+    put32(
+        &mut out,
+        off2::VERSION,
+        if v3 {
+            format::FORMAT_VERSION_3
+        } else {
+            format::FORMAT_VERSION_2
+        },
+    );
     put32(&mut out, off2::HEADER_LEN, header_len as u32);
     let len = out.len() as u64;
     out[off2::FILE_LEN..off2::FILE_LEN + 8].copy_from_slice(&len.to_le_bytes());
@@ -587,7 +613,11 @@ pub fn encode2(c: &Ctl2) -> Vec<u8> {
     if c.signature.is_some() {
         flags |= format::FLAG_SIGNATURE;
     }
+    if v3 {
+        flags |= format::FLAG_STAGE_BOUNDS;
+    }
     put32(&mut out, off2::FLAGS, flags);
+    put32(&mut out, off2::STAGES, stages as u32);
     out[off2::REGION_TOLERANCE..off2::REGION_TOLERANCE + 8].copy_from_slice(&c.tol.to_le_bytes());
     out[off2::SCHEDULING_TOLERANCE..off2::SCHEDULING_TOLERANCE + 8]
         .copy_from_slice(&c.sched_tol.to_le_bytes());
@@ -706,6 +736,7 @@ pub fn sample_v2(degree: usize, with_tree: bool) -> Ctl2 {
         hash: [9u8; 32],
         approximation: Some((0..5).map(|i| [1e-3, 1e-2, 1e-4 * i as f64, 0.0]).collect()),
         signature: Some((1, [0xAB; 32], [0xCD; 64])),
+        stage_bounds: None,
     }
 }
 
@@ -741,6 +772,7 @@ pub fn sample_v2_tetra(degree: usize) -> Ctl2 {
         hash: [3u8; 32],
         approximation: None,
         signature: None,
+        stage_bounds: None,
     }
 }
 
