@@ -360,6 +360,27 @@ pub(super) fn write_built(
             }
         );
     }
+    if let Some(b) = &compiled.stage_bounds {
+        let stages = compiled.report.stages.iter().filter(|s| s.stage >= 1);
+        let certified: Vec<f64> = stages
+            .filter_map(|s| s.approximation.as_ref()?.certificate.as_ref())
+            .map(|c| c.certified_bound)
+            .collect();
+        eprintln!(
+            "approximate stages: bounds e_j {:?} per piece (stage 1 first), total Σ_j max_P e_j \
+             {:.3e} stored in the table{}",
+            b.bounds,
+            b.total(),
+            if certified.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    "; certified excess at most {:.3e} per stage",
+                    certified.iter().fold(0.0f64, |a, &b| a.max(b))
+                )
+            }
+        );
+    }
     let r = &compiled.report;
     if let Some(note) = r.polya_degree_note() {
         eprintln!("mpc-compile: note: {note}");

@@ -59,6 +59,9 @@ struct PieceInfo {
     approximation: Option<[f64; 4]>,
     /// An f32 table's certified rounding bounds: input, violation, cost excess, ẑ.
     rounding: Option<[f64; 4]>,
+    /// An approximate dynamic program's certified stage bounds e_1 … e_S of the piece.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    stage_bounds: Option<Vec<f64>>,
 }
 
 /// Everything `inspect` reports.
@@ -90,6 +93,9 @@ struct Info {
     approximation: Option<bool>,
     #[serde(skip_serializing_if = "Option::is_none")]
     signature: Option<bool>,
+    /// The total `Σ_j max_P e_{j,P}` of the stage bounds, when the table has them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    stage_bound_total: Option<f64>,
     sections: Vec<SectionInfo>,
 }
 
@@ -161,6 +167,7 @@ fn info_pieces(t: &Table<'_>) -> Info {
             rounding: t
                 .rounding(p)
                 .map(|r| [r.input, r.violation, r.cost_excess, r.zhat]),
+            stage_bounds: t.stage_bounds(p).map(|b| b.iter().collect()),
         });
     }
     let count = sec2::section_count(d.pieces).unwrap_or(0);
@@ -196,6 +203,7 @@ fn info_pieces(t: &Table<'_>) -> Info {
         approximation: Some(t.approximation(0).is_some()),
         precision: precision_name(t),
         signature: Some(t.signature().is_some()),
+        stage_bound_total: t.stage_bounds(0).map(|b| b.total()),
         sections,
     }
 }
@@ -243,6 +251,7 @@ fn info(t: &Table<'_>) -> Info {
         pieces: None,
         approximation: None,
         signature: None,
+        stage_bound_total: None,
         precision: precision_name(t),
         sections,
     }
@@ -326,6 +335,17 @@ fn print_text(path: &Path, i: &Info) {
                      certified (tolerance max({ta:e}, {tr:e} × optimum))"
                 );
             }
+            if let Some(bounds) = &p.stage_bounds {
+                let e: Vec<String> = bounds
+                    .iter()
+                    .enumerate()
+                    .map(|(j, e)| format!("e_{} {e:.3e}", j + 1))
+                    .collect();
+                outln!(
+                    "                stage bounds certified (J̃_j − W_j <= e_j): {}",
+                    e.join(", ")
+                );
+            }
             if let Some([du, viol, cost, dz]) = p.rounding {
                 outln!(
                     "                f32 rounding certified: |u − u_exact| <= {du:.3e}, constraint \
@@ -334,11 +354,18 @@ fn print_text(path: &Path, i: &Info) {
             }
         }
         outln!(
-            "tail            approximation {}, signature {}",
+            "tail            approximation {}, stage bounds {}, signature {}",
             if i.approximation == Some(true) {
                 "stored"
             } else {
                 "none"
+            },
+            match i.stage_bound_total {
+                Some(total) => format!(
+                    "stored (total Σ_j max_P e_j {total:.3e}: the cost of the first stage built \
+                     on J̃_1 exceeds the one built on the exact J_1 by at most this)"
+                ),
+                None => "none".into(),
             },
             if i.signature == Some(true) {
                 "stored"

@@ -306,6 +306,18 @@ fn approximate_stage(
                 max_excess: cert.max_excess,
             });
         }
+        // The bound the table stores must be at least the certified excess: a table is
+        // refused rather than stored with a larger bound, so its bytes do not depend on
+        // `--certify`.
+        if !cert.bound_holds(r.bound_abs) {
+            return Err(CompileError::StageBoundNotCertified {
+                stage,
+                piece,
+                bound: r.bound_abs,
+                certified: cert.certified_bound,
+                slack: cert.bound_slack,
+            });
+        }
         r.certificate = Some(cert);
     }
     let pieces = envelope.value_pieces();

@@ -106,6 +106,25 @@ pub enum CompileError {
         /// Largest excess found.
         max_excess: f64,
     },
+    /// An intermediate stage's certified excess, solved again (`--certify`), is above the
+    /// bound e_j the table would store.
+    #[error(
+        "stage {stage}, piece {piece}: certificate: the approximate value function exceeds the \
+         stage's value by up to {certified:.6e} when solved again by the reference solver, above \
+         its bound e_{stage} = {bound:.6e} (solvers' slack {slack:.1e}); no table written"
+    )]
+    StageBoundNotCertified {
+        /// Stage index.
+        stage: usize,
+        /// Scheduling piece.
+        piece: usize,
+        /// The stage's bound (`bound_abs`, the table's e_j).
+        bound: f64,
+        /// The certified excess.
+        certified: f64,
+        /// The solvers' slack allowed.
+        slack: f64,
+    },
     /// The approximate first stage failed.
     #[error("piece {piece}: approximate first stage: {source}")]
     Approximation {

@@ -54,7 +54,7 @@ pub(crate) use units::first_stage_cells;
 use crate::controller::{ControllerPiece, ScheduledController, SCHEDULING_TOLERANCE};
 use crate::mplp::{self, MplpSolution};
 use crate::spec::{Norm, Problem};
-use crate::table::ApproximationRecord;
+use crate::table::{ApproximationRecord, StageBoundsRecord};
 use crate::tolerances::TABLE_REGION_MEMBERSHIP;
 use options::approximation_options;
 use units::first_stage_unit;
@@ -74,12 +74,17 @@ pub struct Compiled {
     pub approximation: Vec<ApproximationRecord>,
     /// The rounding certificate, one record per piece, of an `f32` table (empty for `f64`).
     pub rounding: Vec<crate::table::RoundingRecord>,
+    /// The certified bounds of the intermediate stages of an approximate dynamic program
+    /// (nz ≥ 3 with `[approximation]`, horizon ≥ 2): every piece's e_j of stages 1 … N − 1,
+    /// from the stage reports (the table's stage bounds).
+    pub stage_bounds: Option<StageBoundsRecord>,
 }
 
 /// The explicit solution of one piece's first stage.
 impl Compiled {
-    /// The table's precision and certificate sections (no signature).
-    pub(crate) fn tail(&self) -> crate::table::TailSections<'_> {
+    /// The table's precision and certificate sections (no signature): what `build` writes
+    /// with [`crate::table::write_scheduled_table_tail`].
+    pub fn tail(&self) -> crate::table::TailSections<'_> {
         crate::table::TailSections {
             approximation: (!self.approximation.is_empty())
                 .then_some(self.approximation.as_slice()),
@@ -90,8 +95,35 @@ impl Compiled {
                 mpc_runtime::Precision::F32
             },
             rounding: (!self.rounding.is_empty()).then_some(self.rounding.as_slice()),
+            stage_bounds: self.stage_bounds.as_ref(),
         }
     }
+}
+
+/// The stage bounds of an approximate dynamic program from its stage reports: per piece, the
+/// certified `bound_abs` of stages 1 … N − 1 (`None` when no stage was approximated).
+pub(crate) fn stage_bounds_of(
+    horizon: usize,
+    pieces: usize,
+    stages: &[StageReport],
+) -> Option<StageBoundsRecord> {
+    if horizon < 2 {
+        return None;
+    }
+    let bounds = (0..pieces)
+        .map(|p| {
+            (1..horizon)
+                .map(|j| {
+                    stages
+                        .iter()
+                        .find(|s| s.stage == j && s.piece == p)
+                        .and_then(|s| s.approximation.as_ref())
+                        .map(|a| a.bound_abs)
+                })
+                .collect::<Option<Vec<f64>>>()
+        })
+        .collect::<Option<Vec<Vec<f64>>>>()?;
+    Some(StageBoundsRecord { bounds })
 }
 
 pub struct CompiledPiece {
@@ -144,6 +176,7 @@ pub fn compile(
             Ok((unit.solution, unit.report, unit.approximation))
         })
         .collect::<Result<_, CompileError>>()?;
+    let stage_bounds = stage_bounds_of(problem.horizon, pass.pieces.len(), &pass.stages);
     let mut stages = pass.stages;
     let spec_hash = problem.canonical_hash();
     let mut controller_pieces = Vec::with_capacity(solved.len());
@@ -296,5 +329,6 @@ pub fn compile(
         stage_mplps: pass.stage_mplps,
         approximation: records,
         rounding,
+        stage_bounds,
     })
 }

@@ -75,7 +75,7 @@ pub(crate) use tree::PointLocationTree;
 pub use tree::TreeOptions;
 pub use v2::{
     left_inverse, left_inverse_error, signed_message, ApproximationRecord, LeftInverseError,
-    RoundingRecord, SignatureRecord, TableSigner, TailRecords, TailSections,
+    RoundingRecord, SignatureRecord, StageBoundsRecord, TableSigner, TailRecords, TailSections,
 };
 
 /// Options of [`write_table_with`].

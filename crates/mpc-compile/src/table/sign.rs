@@ -192,6 +192,7 @@ pub fn sign_table(bytes: &[u8], signer: &dyn TableSigner) -> Result<Vec<u8>, Tab
         signer: Some(signer),
         precision: records.precision,
         rounding: records.rounding.as_deref(),
+        stage_bounds: records.stage_bounds.as_ref(),
     };
     let signed = v2::encode_v3(&controller, &trees, &tail)?;
     Table::parse(&signed).map_err(TableWriteError::SelfCheck)?;

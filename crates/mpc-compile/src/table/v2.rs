@@ -11,9 +11,9 @@
 
 use mpc_runtime::format::{
     self, off2, piece_record, sec2, Section, APPROXIMATION_WORDS, CERTIFICATE_WORDS_V3,
-    FLAG_APPROXIMATION, FLAG_F32, FLAG_SIGNATURE, FLAG_VALUES, FORMAT_VERSION_2, FORMAT_VERSION_3,
-    MAX_PIECES, PIECE_RECORD_WORDS, ROUNDING_WORDS, SIGNATURE_BYTES_OFFSET,
-    SIGNATURE_KEY_ID_OFFSET, SIGNATURE_LEN,
+    FLAG_APPROXIMATION, FLAG_F32, FLAG_SIGNATURE, FLAG_STAGE_BOUNDS, FLAG_VALUES, FORMAT_VERSION_2,
+    FORMAT_VERSION_3, MAX_PIECES, MAX_STAGES, PIECE_RECORD_WORDS, ROUNDING_WORDS,
+    SIGNATURE_BYTES_OFFSET, SIGNATURE_KEY_ID_OFFSET, SIGNATURE_LEN,
 };
 use mpc_runtime::{Precision, Table, TableError};
 
@@ -86,6 +86,46 @@ impl RoundingRecord {
     }
 }
 
+/// The stage bounds of an approximate dynamic program (format version 3, flag bit 4, at the
+/// end of the certificate section): per piece, e_j of every intermediate stage j = 1 … S
+/// (S = N − 1), with `0 ≤ J̃_j − W_j ≤ e_j` on the stage's inner feasible set
+/// (docs/table-format.md, "Stage bounds"). The writer stores the total [`Self::total`] after
+/// them.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StageBoundsRecord {
+    /// `bounds[p][j − 1]` = e_j of piece p; every piece has the same number of stages.
+    pub bounds: Vec<Vec<f64>>,
+}
+
+impl StageBoundsRecord {
+    /// Number of stages S (that of the first piece).
+    pub fn stages(&self) -> usize {
+        self.bounds.first().map_or(0, Vec::len)
+    }
+
+    /// `Σ_j max_P e_{j,P}`, summed from stage 1: the stages' cost-to-go is the largest over
+    /// the pieces, so the excess of stage j over the value built on the next one is at most
+    /// the largest of the pieces' bounds, and these add up over the stages.
+    pub fn total(&self) -> f64 {
+        (0..self.stages())
+            .map(|j| {
+                self.bounds
+                    .iter()
+                    .map(|b| b.get(j).copied().unwrap_or(0.0))
+                    .fold(0.0f64, f64::max)
+            })
+            .sum()
+    }
+
+    /// Reads the stage bounds of a parsed table (`None` when it has none).
+    pub fn of_table(t: &Table<'_>) -> Option<Self> {
+        let bounds = (0..t.piece_count())
+            .map(|p| t.stage_bounds(p).map(|s| s.iter().collect()))
+            .collect::<Option<Vec<Vec<f64>>>>()?;
+        Some(StageBoundsRecord { bounds })
+    }
+}
+
 /// The 104-byte signature section as stored.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SignatureRecord {
@@ -120,9 +160,9 @@ pub struct TailSections<'a> {
     pub precision: Precision,
     /// One record per piece; required for an `f32` table, refused for an `f64` one.
     pub rounding: Option<&'a [RoundingRecord]>,
+    /// The stage bounds of an approximate dynamic program (flag bit 4).
+    pub stage_bounds: Option<&'a StageBoundsRecord>,
 }
-
-impl TailSections<'_> {}
 
 impl std::fmt::Debug for TailSections<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -131,6 +171,7 @@ impl std::fmt::Debug for TailSections<'_> {
             .field("signer", &self.signer.map(|s| s.algorithm()))
             .field("precision", &self.precision)
             .field("rounding", &self.rounding)
+            .field("stage_bounds", &self.stage_bounds)
             .finish()
     }
 }
@@ -146,6 +187,8 @@ pub struct TailRecords {
     pub precision: Precision,
     /// One record per piece, for an `f32` table.
     pub rounding: Option<Vec<RoundingRecord>>,
+    /// The stage bounds, when flag bit 4 is set.
+    pub stage_bounds: Option<StageBoundsRecord>,
 }
 
 /// Why [`left_inverse`] refuses a piece's vertices.
@@ -291,6 +334,32 @@ fn validate_v2(c: &ScheduledController, tail: &TailSections<'_>) -> Result<bool,
             }
         }
     }
+    if let Some(b) = tail.stage_bounds {
+        let stages = b.stages();
+        if b.bounds.len() != c.pieces.len() {
+            return Err(dim(format!(
+                "stage bounds of {} pieces for {} pieces",
+                b.bounds.len(),
+                c.pieces.len()
+            )));
+        }
+        if !(1..=MAX_STAGES).contains(&stages) || b.bounds.iter().any(|p| p.len() != stages) {
+            return Err(dim(format!(
+                "stage bounds: every piece needs the same number of stages, 1 ..= {MAX_STAGES} \
+                 ({:?} given)",
+                b.bounds.iter().map(Vec::len).collect::<Vec<_>>()
+            )));
+        }
+        for (p, bounds) in b.bounds.iter().enumerate() {
+            if let Some(j) = bounds.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
+                return Err(dim(format!(
+                    "stage bound of piece {p}, stage {}: {} (must be finite and >= 0)",
+                    j + 1,
+                    bounds[j]
+                )));
+            }
+        }
+    }
     let f32_table = tail.precision == Precision::F32;
     match tail.rounding {
         None if f32_table => {
@@ -413,6 +482,15 @@ pub(super) fn encode_v3(
             put_f64s(&mut secs[approx_index], &words);
         }
     }
+    // Then the stage bounds, piece by piece, and their total.
+    let stages = tail.stage_bounds.map_or(0, StageBoundsRecord::stages);
+    if let Some(b) = tail.stage_bounds {
+        flags |= FLAG_STAGE_BOUNDS;
+        for bounds in &b.bounds {
+            put_f64s(&mut secs[approx_index], bounds);
+        }
+        put_f64s(&mut secs[approx_index], &[b.total()]);
+    }
     if tail.signer.is_some() {
         flags |= FLAG_SIGNATURE;
         secs[sig_index] = vec![0u8; SIGNATURE_LEN];
@@ -458,6 +536,7 @@ pub(super) fn encode_v3(
         off2::SECTION_COUNT,
         u32_of("section count", count)?,
     );
+    put_u32(&mut out, off2::STAGES, u32_of("stages", stages)?);
     if let Some(signer) = tail.signer {
         let signature = signer
             .sign(&out[format::CHECKSUM_START..sig_offset])
@@ -726,8 +805,16 @@ pub(super) fn decode_v2(bytes: &[u8]) -> Result<DecodedV2, TableError> {
     } else {
         APPROXIMATION_WORDS
     };
-    let certificate =
-        f64s(raw.section(sec2::approximation(raw.pieces).ok_or(TableError::Overflow)?)?);
+    let section = f64s(raw.section(sec2::approximation(raw.pieces).ok_or(TableError::Overflow)?)?);
+    // The per-piece words, then (flag bit 4) the stage bounds.
+    let words = if raw.flags & FLAG_APPROXIMATION != 0 || raw.precision() == Precision::F32 {
+        raw.pieces * per_piece
+    } else {
+        0
+    };
+    let (certificate, after) = section
+        .split_at_checked(words)
+        .ok_or(TableError::Overflow)?;
     if raw.precision() == Precision::F32 {
         tail.rounding = Some(
             certificate
@@ -753,6 +840,16 @@ pub(super) fn decode_v2(bytes: &[u8]) -> Result<DecodedV2, TableError> {
                 })
                 .collect(),
         );
+    }
+    if raw.flags & FLAG_STAGE_BOUNDS != 0 {
+        let stages = raw.u32(off2::STAGES)?;
+        tail.stage_bounds = Some(StageBoundsRecord {
+            bounds: after
+                .chunks(stages.max(1))
+                .take(raw.pieces)
+                .map(<[f64]>::to_vec)
+                .collect(),
+        });
     }
     if raw.flags & FLAG_SIGNATURE != 0 {
         let s = raw.section(sec2::signature(raw.pieces).ok_or(TableError::Overflow)?)?;

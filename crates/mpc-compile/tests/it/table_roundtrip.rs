@@ -513,7 +513,7 @@ use mpc_compile::table::{
     left_inverse, left_inverse_error, read_back_scheduled, read_left_inverses,
     read_scheduled_trees, read_tail, signed_message, tree::build_tree, write_scheduled_table_file,
     write_scheduled_table_tail, write_scheduled_table_with, ApproximationRecord,
-    ScheduledController, TableSigner, TailSections,
+    ScheduledController, StageBoundsRecord, TableSigner, TailSections,
 };
 
 /// The per-piece formula, independent of the encoder: ẑ with the global vertices, then the
@@ -864,6 +864,109 @@ fn tail_sections_are_written_and_read_back() {
     assert_eq!(Table::parse(&bytes).unwrap().format_version(), 3);
     assert_eq!(read_back_scheduled(&bytes).unwrap(), whole);
     assert!(signed_message(&bytes).is_none());
+}
+
+#[test]
+fn stage_bounds_are_written_and_read_back_with_every_other_tail() {
+    let c = pieces::four_pieces(43, true);
+    // Stage 2's largest bound is piece 1's, stage 1's piece 3's.
+    let stage_bounds = StageBoundsRecord {
+        bounds: vec![
+            vec![0.01, 0.2],
+            vec![0.02, 0.7],
+            vec![0.0, 0.0],
+            vec![0.3, 0.1],
+        ],
+    };
+    assert_eq!(stage_bounds.stages(), 2);
+    assert_eq!(stage_bounds.total(), 0.3 + 0.7);
+    let records: Vec<ApproximationRecord> = (0..4)
+        .map(|p| ApproximationRecord {
+            tolerance_abs: 1e-2,
+            tolerance_rel: 1e-2,
+            bound_abs: 1e-3 * p as f64,
+            bound_rel: 1e-2,
+        })
+        .collect();
+    let signer = TestSigner {
+        seen: Default::default(),
+    };
+    let plain = write_scheduled_table_with(&c, &WriteOptions::default()).unwrap();
+    for (approximation, signed) in [
+        (None, false),
+        (Some(&records[..]), false),
+        (Some(&records[..]), true),
+    ] {
+        let tail = TailSections {
+            approximation,
+            signer: signed.then_some(&signer as &dyn TableSigner),
+            stage_bounds: Some(&stage_bounds),
+            ..TailSections::default()
+        };
+        let bytes = write_scheduled_table_tail(&c, &WriteOptions::default(), &tail).unwrap();
+        let t = Table::parse(&bytes).unwrap();
+        assert_eq!(t.stage_count(), 2);
+        for (p, want) in stage_bounds.bounds.iter().enumerate() {
+            let b = t.stage_bounds(p).unwrap();
+            assert_eq!(&b.iter().collect::<Vec<f64>>(), want);
+            assert_eq!(b.total(), stage_bounds.total());
+        }
+        let back = read_tail(&bytes).unwrap();
+        assert_eq!(back.stage_bounds.as_ref(), Some(&stage_bounds));
+        assert_eq!(back.approximation.as_deref(), approximation);
+        assert_eq!(
+            StageBoundsRecord::of_table(&t).as_ref(),
+            Some(&stage_bounds)
+        );
+        assert_eq!(read_back_scheduled(&bytes).unwrap(), c);
+        // The certificate words (when present), then 8 · (P · S + 1) bytes of stage bounds;
+        // the signature covers them.
+        let certificate = if approximation.is_some() {
+            4 * 8 * mpc_runtime::format::CERTIFICATE_WORDS_V3
+        } else {
+            0
+        };
+        let signature = if signed { 104 } else { 0 };
+        assert_eq!(
+            plain.len() + certificate + 8 * (4 * 2 + 1) + signature,
+            bytes.len()
+        );
+        if signed {
+            let msg = signed_message(&bytes).unwrap();
+            assert_eq!(msg.len() + 12 + 104, bytes.len());
+        }
+    }
+    // Without them the table is the same as before they existed: no flag, a zero count.
+    assert!(read_tail(&plain).unwrap().stage_bounds.is_none());
+    assert_eq!(Table::parse(&plain).unwrap().stage_count(), 0);
+
+    // The writer refuses stage bounds of another piece count, uneven stage counts, no stage,
+    // too many, NaN and negative bounds.
+    let refused = |b: StageBoundsRecord| {
+        let tail = TailSections {
+            stage_bounds: Some(&b),
+            ..TailSections::default()
+        };
+        write_scheduled_table_tail(&c, &WriteOptions::default(), &tail)
+            .unwrap_err()
+            .to_string()
+    };
+    let with = |edit: &dyn Fn(&mut Vec<Vec<f64>>)| {
+        let mut b = stage_bounds.clone();
+        edit(&mut b.bounds);
+        b
+    };
+    assert!(refused(with(&|b| {
+        b.pop();
+    }))
+    .contains("3 pieces for 4"));
+    assert!(refused(with(&|b| b[2].push(0.0))).contains("same number of stages"));
+    assert!(refused(with(&|b| b.iter_mut().for_each(Vec::clear))).contains("1 ..= 64"));
+    assert!(refused(with(&|b| b.iter_mut().for_each(|p| p.resize(65, 0.0)))).contains("1 ..= 64"));
+    let e = refused(with(&|b| b[1][1] = f64::NAN));
+    assert!(e.contains("piece 1, stage 2"), "{e}");
+    let e = refused(with(&|b| b[3][0] = -1e-9));
+    assert!(e.contains("piece 3, stage 1"), "{e}");
 }
 
 #[test]

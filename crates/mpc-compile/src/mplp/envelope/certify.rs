@@ -3,7 +3,10 @@
 //! - an explicit solution (the first stage past two states): at every vertex of every region
 //!   (read from its rows) the law is feasible and its cost is the stored value, and the excess
 //!   LP over the region's vertices shows the cost within `max(a, r·J*)`;
-//! - an intermediate stage: every simplex's excess LP, solved again, is within the tolerance.
+//! - an intermediate stage: every simplex's excess LP, solved again, is within the tolerance,
+//!   and the plain gap of every simplex, solved again, with how far J̃'s affine pieces rise
+//!   above the samples, gives the stage's certified excess `max (J̃ − W)` (the number its
+//!   stored bound e_j must reach).
 
 use serde::{Deserialize, Serialize};
 
@@ -103,6 +106,21 @@ pub struct StageCertificate {
     /// Largest excess found over the tolerance, or over the bound for a simplex not within
     /// the tolerance (≤ the solvers' slack when every simplex passes).
     pub max_excess: f64,
+    /// The certified excess of J̃ over the stage's value W on X̃: the largest plain gap
+    /// `max Σ λ_i J_i − W(Σ λ_i z_i)` over the simplices, by clarabel, plus
+    /// `interpolation_slack` (infinite when a gap LP did not solve). The stage's bound e_j
+    /// must be at least this, up to `bound_slack`.
+    #[serde(default)]
+    pub certified_bound: f64,
+    /// How far any affine piece of J̃ rises above a sample, recomputed from the pieces and
+    /// the samples (J̃ is their maximum; on a simplex it exceeds the simplex's interpolant by
+    /// at most this).
+    #[serde(default)]
+    pub interpolation_slack: f64,
+    /// The two solvers' round-off allowed between a bound and `certified_bound`:
+    /// [`APPROXIMATE_SOLVER_SLACK`] · (1 + the largest |J_i|).
+    #[serde(default)]
+    pub bound_slack: f64,
     /// Seconds.
     pub seconds: f64,
 }
@@ -112,37 +130,52 @@ impl StageCertificate {
     pub fn passed(&self) -> bool {
         self.failures == 0
     }
+
+    /// Whether `bound` is at least the certified excess, up to the solvers' slack.
+    pub fn bound_holds(&self, bound: f64) -> bool {
+        self.certified_bound <= bound + self.bound_slack
+    }
 }
+
+/// One simplex's check: the excess over the tolerance (or over the bound) and the slack it
+/// is held to, and its plain gap; `None` for an LP that did not solve.
+type SimplexCheck = (Option<(f64, f64)>, Option<f64>);
 
 /// Solve again, by clarabel, the excess LP of every simplex of `envelope`: within the
 /// tolerance, or (a simplex the construction did not accept) with a plain gap within the
-/// stage's certified bound.
+/// stage's certified bound; and the plain gap of every simplex, for the stage's certified
+/// excess ([`StageCertificate::certified_bound`]).
 pub fn certify_stage(p: &Mplp, envelope: &Envelope, options: &EnvelopeOptions) -> StageCertificate {
     use rayon::prelude::*;
     let started = std::time::Instant::now();
-    let results: Vec<Option<(f64, f64)>> = envelope
+    let results: Vec<SimplexCheck> = envelope
         .simplices
         .par_iter()
         .map(|s| {
             let z: Vec<Vec<f64>> = s.iter().map(|&i| envelope.points[i].clone()).collect();
             let j: Vec<f64> = s.iter().map(|&i| envelope.values[i]).collect();
-            let e = excess_by_reference(p, &z, &j, options.tolerance_abs, options.tolerance_rel)?;
+            let gap = excess_by_reference(p, &z, &j, 0.0, 0.0);
+            let Some(e) =
+                excess_by_reference(p, &z, &j, options.tolerance_abs, options.tolerance_rel)
+            else {
+                return (None, gap);
+            };
             if e <= slack(&j) {
-                return Some((e, slack(&j)));
+                return (Some((e, slack(&j))), gap);
             }
             // Not within the tolerance (a build under --accept-bound): its plain gap must be
             // within the stage's bound.
-            let gap = excess_by_reference(p, &z, &j, 0.0, 0.0)?;
-            Some((gap - envelope.report.bound_abs, slack(&j)))
+            (gap.map(|g| (g - envelope.report.bound_abs, slack(&j))), gap)
         })
         .collect();
     let mut cert = StageCertificate {
         simplices: results.len(),
         max_excess: f64::NEG_INFINITY,
+        certified_bound: f64::NEG_INFINITY,
         ..Default::default()
     };
-    for r in results {
-        match r {
+    for (check, gap) in results {
+        match check {
             Some((e, slack)) => {
                 cert.max_excess = cert.max_excess.max(e);
                 if e > slack {
@@ -151,7 +184,23 @@ pub fn certify_stage(p: &Mplp, envelope: &Envelope, options: &EnvelopeOptions) -
             }
             None => cert.failures += 1,
         }
+        cert.certified_bound = cert.certified_bound.max(gap.unwrap_or(f64::INFINITY));
     }
+    // J̃ is the maximum of its affine pieces: how far any rises above a sample.
+    let pieces = envelope.value_pieces();
+    cert.interpolation_slack = pieces
+        .par_iter()
+        .map(|(a, b)| {
+            envelope
+                .points
+                .iter()
+                .zip(&envelope.values)
+                .map(|(z, j)| dot(a, z) + b - j)
+                .fold(0.0f64, f64::max)
+        })
+        .reduce(|| 0.0, f64::max);
+    cert.certified_bound = cert.certified_bound.max(0.0) + cert.interpolation_slack;
+    cert.bound_slack = slack(&envelope.values);
     cert.seconds = started.elapsed().as_secs_f64();
     cert
 }
