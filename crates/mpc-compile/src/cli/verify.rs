@@ -102,6 +102,32 @@ pub fn run(
                 r.claimed.input
             );
         }
+        if let Some(b) = &report.stage_bounds {
+            outln!(
+                "stage bounds, stored in the table (certified again from the spec by the reference solver):"
+            );
+            for s in &b.stages {
+                outln!(
+                    "  stage {} piece {}: e_{} {:.6e} ({:.6e}; the spec's build bound {:.6e}; {} simplices, {:.2} s)",
+                    s.stage,
+                    s.piece,
+                    s.stage,
+                    s.stored,
+                    s.certified,
+                    s.rebuilt,
+                    s.simplices,
+                    s.seconds
+                );
+            }
+            outln!(
+                "  total Σ_j max_P e_j {:.6e} ({:.6e})",
+                b.stored_total,
+                b.certified_total
+            );
+            for line in &b.failures {
+                outln!("  {line}");
+            }
+        }
         outln!(
             "cost of the applied law above the optimum: at most {:.3e} (absolute), {:.3e} (relative, where J* > 0)",
             report.max_suboptimality, report.max_relative_suboptimality

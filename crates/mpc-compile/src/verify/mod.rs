@@ -1,6 +1,8 @@
 //! Verification of a table against its spec: first what the spec alone determines
 //! ([`structure_mismatches`]: dimensions, vertex systems, pieces, vertices, monomials,
-//! approximation section, compared exactly), then the implicit first-stage LP.
+//! approximation section, compared exactly), then the stage bounds of an approximate dynamic
+//! program ([`StageBoundsCheck`]: each stage rebuilt and its excess solved again), then the
+//! implicit first-stage LP.
 //!
 //! At random `(z, θ)` (z uniform in Z; θ on the scheduling set: a piece uniformly, then θ
 //! uniformly in it, which is uniform on S when its faces have one dimension) the first-stage
@@ -27,9 +29,11 @@
 mod rebuild;
 mod regions;
 mod rounded;
+mod stages;
 mod structure;
 
 pub use rebuild::rebuild_mismatches;
+pub use stages::{StageBoundCheck, StageBoundsCheck};
 pub(crate) use structure::structure_mismatches;
 
 use crate::dense::dot;
@@ -82,6 +86,9 @@ pub struct VerifyReport {
     /// An `f32` table: its certified rounding bounds (the largest over the pieces) and what
     /// the samples measured, evaluated with `Table::evaluate_f32` at `f32` inputs.
     pub rounding: Option<RoundingCheck>,
+    /// An approximate dynamic program (nz ≥ 3 with `[approximation]`): the table's stage
+    /// bounds against the excess of every stage rebuilt from the spec and solved again.
+    pub stage_bounds: Option<StageBoundsCheck>,
     /// Where the table differs from what the spec defines ([`structure_mismatches`]); the
     /// samples are not drawn when it is not empty.
     pub structure: Vec<String>,
@@ -245,7 +252,16 @@ pub fn verify_with(
             spec: crate::encoding::hex(&spec_hash),
         });
     }
-    let pass = backward_pass(problem, &CompileOptions::default(), &Quiet)?;
+    // An approximate dynamic program: every intermediate stage's envelope is certified again
+    // as it is rebuilt (its excess, the number the table's e_j must reach).
+    let stages_approximated = problem.approximation.is_some()
+        && crate::spec::Approximation::approximates_stages(problem.nz)
+        && problem.horizon >= 2;
+    let options = CompileOptions {
+        certify: stages_approximated,
+        ..CompileOptions::default()
+    };
+    let pass = backward_pass(problem, &options, &Quiet)?;
     if table.piece_count() != pass.pieces.len() {
         return Err(VerifyError::Table(format!(
             "the table has {} scheduling pieces, the spec {}",
@@ -263,6 +279,7 @@ pub fn verify_with(
         rep.passed = false;
         return Ok(rep);
     }
+    rep.stage_bounds = stages::check_stage_bounds(&pass, problem.horizon, &table);
     // The tolerance comes from the spec, never from the table's own section.
     let allowed_excess = |optimum: f64| {
         problem
@@ -510,6 +527,10 @@ pub fn verify_with(
     });
     rep.rounding = rounding;
     rep.passed = rounding_ok
+        && rep
+            .stage_bounds
+            .as_ref()
+            .is_none_or(StageBoundsCheck::passed)
         && rep.outside_but_feasible == 0
         && rep.region_failure_count == 0
         && rep.inside_but_infeasible == 0

@@ -12,14 +12,15 @@ use super::VerifyError;
 use crate::dp::{compile, CompileOptions};
 use crate::spec::Problem;
 use crate::table::{
-    read_back_scheduled, write_scheduled_table_tail, ScheduledController, WriteOptions,
+    read_back_scheduled, write_scheduled_table_tail, ScheduledController, StageBoundsRecord,
+    WriteOptions,
 };
 
 /// Differences listed by name (the rest are counted in the last line).
 const LISTED: usize = 10;
 
 /// How the table differs from the one `problem` compiles to (empty: the same pieces,
-/// regions, laws and values bit for bit, and the same approximation bound). The tree and a
+/// regions, laws and values bit for bit, and the same approximation bound and stage bounds). The tree and a
 /// signature are not compared (a tree only speeds up the search that every region already
 /// fixes; a signature is not part of what the spec defines).
 pub fn rebuild_mismatches(
@@ -52,6 +53,19 @@ pub fn rebuild_mismatches(
                 "piece {p}: approximation section {a:?}, the spec compiles to {b:?}"
             ));
         }
+    }
+    let (given_bounds, rebuilt_bounds) = (
+        StageBoundsRecord::of_table(&table),
+        StageBoundsRecord::of_table(&rebuilt_table),
+    );
+    if given_bounds != rebuilt_bounds {
+        out.push(format!(
+            "stage bounds {:?} (total {:?}), the spec compiles to {:?} (total {:?})",
+            given_bounds.as_ref().map(|b| &b.bounds),
+            given_bounds.as_ref().map(StageBoundsRecord::total),
+            rebuilt_bounds.as_ref().map(|b| &b.bounds),
+            rebuilt_bounds.as_ref().map(StageBoundsRecord::total),
+        ));
     }
     if out.len() > LISTED {
         let more = out.len() - LISTED;

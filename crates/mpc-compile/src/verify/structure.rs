@@ -1,6 +1,7 @@
 //! What a table must hold because its spec says so, compared exactly: the dimensions, the
 //! vertex systems (A_j, f_j), the tolerances the compiler writes, each scheduling piece's
-//! vertices, left inverse and monomials (in table order), and the approximation section.
+//! vertices, left inverse and monomials (in table order), the approximation section, and the
+//! presence and stage count of the stage bounds (their numbers: [`super::stages`]).
 //!
 //! These are all determined by the spec alone (the writer copies them or computes them
 //! deterministically), so none is taken from the table on trust: a table whose pieces,
@@ -169,6 +170,26 @@ pub(crate) fn structure_mismatches(
                 }
             }
         }
+    }
+    let stages = problem.horizon.saturating_sub(1);
+    match (
+        super::stages::approximates_stages(pass, problem.horizon),
+        table.stage_count(),
+    ) {
+        (true, 0) => out.push(format!(
+            "the spec's dynamic program approximates stages 1 … {stages} (nz >= 3 with \
+             [approximation]) but the table carries no stage bounds: its cost beyond the exact \
+             dynamic program's is not bounded"
+        )),
+        (false, found) if found != 0 => out.push(format!(
+            "the table carries bounds of {found} approximated stages but the spec's dynamic \
+             program approximates none"
+        )),
+        (true, found) if found != stages => out.push(format!(
+            "the table carries bounds of {found} stages, the spec's dynamic program has {stages} \
+             intermediate stages"
+        )),
+        _ => {}
     }
     out
 }

@@ -1,10 +1,14 @@
 //! The approximate dynamic program past two states (`[approximation]` with nz = 3): every
 //! stage approximated, the table against the exact DP's at random states, `verify` and
-//! `--certify`, budgets and spec rules.
+//! `--certify`, the stage bounds in the table (read back, and `verify` refusing a table that
+//! lowers or drops them), budgets and spec rules.
 
 use mpc_compile::dp::{compile, CompileError, CompileOptions, Silent};
 use mpc_compile::spec::Problem;
-use mpc_compile::table::{write_scheduled_table_tail, TailSections, WriteOptions};
+use mpc_compile::table::{
+    read_back_scheduled, read_tail, write_scheduled_table_tail, StageBoundsRecord, TailSections,
+    WriteOptions,
+};
 use mpc_compile::tolerances::CERTIFY_ACCEPT;
 use mpc_compile::verify::verify;
 use mpc_runtime::Table;
@@ -41,13 +45,14 @@ fn problem(approximation: &str) -> Problem {
     Problem::from_toml_str(&text, "three.toml").unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// The table `build` writes (certificate section with the stage bounds).
 fn bytes_of(compiled: &mpc_compile::dp::Compiled) -> Vec<u8> {
-    let tail = TailSections {
-        approximation: (!compiled.approximation.is_empty()).then_some(&compiled.approximation[..]),
-        signer: None,
-        ..TailSections::default()
-    };
-    write_scheduled_table_tail(&compiled.controller, &WriteOptions::default(), &tail).unwrap()
+    write_scheduled_table_tail(
+        &compiled.controller,
+        &WriteOptions::default(),
+        &compiled.tail(),
+    )
+    .unwrap()
 }
 
 /// The table's stored first-stage value at (z, θ), None outside every region.
@@ -122,8 +127,9 @@ fn the_approximate_table_is_above_the_exact_value_and_within_the_summed_bound() 
         let gap = va - ve;
         // Above the exact DP's value (J̃ is an upper bound and the laws cost at most J̃) …
         assert!(gap >= -1e-7, "approximate {va} below exact {ve} at {z:?}");
-        // … and within the first stage's tolerance plus stage 1's certified bound.
-        let allowed = 0.01f64.max(0.01 * ve) + envelope.bound_abs + 1e-7;
+        // … and within the first stage's tolerance plus stage 1's certified bound (the
+        // total the table stores).
+        let allowed = 0.01f64.max(0.01 * ve) + ta.stage_bounds(0).unwrap().total() + 1e-7;
         assert!(gap <= allowed, "gap {gap} above {allowed} at {z:?}");
         worst = worst.max(gap);
     }
@@ -132,9 +138,170 @@ fn the_approximate_table_is_above_the_exact_value_and_within_the_summed_bound() 
         worst > 1e-6,
         "an approximation somewhere above the optimum ({worst})"
     );
-    // `verify` against the first-stage LP built from J̃_1 and X̃_1.
+    // The table carries stage 1's bound, the build report's, and it covers the certified
+    // excess.
+    assert_eq!(ta.stage_count(), 1);
+    let stored = ta.stage_bounds(0).expect("stage bounds");
+    assert_eq!(stored.bound(1), Some(envelope.bound_abs));
+    assert_eq!((stored.bound(0), stored.bound(2)), (None, None));
+    assert_eq!(stored.total(), envelope.bound_abs);
+    assert!(cert.bound_holds(envelope.bound_abs), "{cert:?}");
+    assert!(
+        cert.certified_bound > 0.0 && cert.certified_bound <= envelope.bound_abs + cert.bound_slack,
+        "{cert:?}"
+    );
+    // `verify` against the first-stage LP built from J̃_1 and X̃_1, and stage 1's bound
+    // against its excess certified again.
     let report = verify(&approx_problem, &approx_bytes, 500, 5).unwrap();
     assert!(report.passed, "{report:?}");
+    let checked = report.stage_bounds.as_ref().expect("stage bounds checked");
+    assert_eq!(checked.stages.len(), 1);
+    let s = &checked.stages[0];
+    assert_eq!((s.stage, s.piece, s.stored), (1, 0, envelope.bound_abs));
+    // The rebuilt stage is the built one (the compiler is deterministic).
+    assert_eq!(s.rebuilt, envelope.bound_abs);
+    assert_eq!(s.certified, cert.certified_bound);
+}
+
+/// Horizon 3: stages 2 and 1 approximated, their bounds and total read back through the
+/// runtime equal to the build report, through the compiler's decoder and `sign` too.
+#[test]
+fn the_stage_bounds_of_every_stage_are_read_back_as_built() {
+    let text = format!("{THREE_STATES}\n{APPROXIMATION}\n").replace("horizon = 2", "horizon = 3");
+    let p = Problem::from_toml_str(&text, "three.toml").unwrap();
+    let compiled = compile(&p, &CompileOptions::default(), &Silent).unwrap();
+    let report_bound = |j: usize| {
+        compiled
+            .report
+            .stages
+            .iter()
+            .find(|s| s.stage == j)
+            .and_then(|s| s.approximation.as_ref())
+            .map(|a| a.bound_abs)
+            .expect("stage approximated")
+    };
+    let (e1, e2) = (report_bound(1), report_bound(2));
+    assert!(e1 > 0.0 && e2 > 0.0 && e1 != e2, "{e1} {e2}");
+    let bytes = bytes_of(&compiled);
+    let t = Table::parse(&bytes).unwrap();
+    assert_eq!(t.stage_count(), 2);
+    let b = t.stage_bounds(0).unwrap();
+    assert_eq!(b.iter().collect::<Vec<f64>>(), vec![e1, e2]);
+    assert_eq!(b.total(), e1 + e2);
+    assert!(t.stage_bounds(1).is_none());
+    let record = StageBoundsRecord {
+        bounds: vec![vec![e1, e2]],
+    };
+    assert_eq!(compiled.stage_bounds.as_ref(), Some(&record));
+    assert_eq!(
+        read_tail(&bytes).unwrap().stage_bounds,
+        Some(record.clone())
+    );
+    let signer = mpc_compile::table::sign::Ed25519Signer::from_seed(&[7; 32]);
+    let signed = mpc_compile::table::sign::sign_table(&bytes, &signer).unwrap();
+    assert_eq!(read_tail(&signed).unwrap().stage_bounds, Some(record));
+    // Two states keep no stage bounds (their stages are exact).
+    let two = crate::common::table_path("besselmann_lpv.bin");
+    let two = std::fs::read(two).unwrap();
+    assert_eq!(Table::parse(&two).unwrap().stage_count(), 0);
+}
+
+/// The bytes of `honest` with the stage bounds replaced (the writer recomputes the total and
+/// the checksum, as a forger would).
+fn with_stage_bounds(honest: &[u8], bounds: Option<&StageBoundsRecord>) -> Vec<u8> {
+    let controller = read_back_scheduled(honest).unwrap();
+    let tail = read_tail(honest).unwrap();
+    let sections = TailSections {
+        approximation: tail.approximation.as_deref(),
+        stage_bounds: bounds,
+        ..TailSections::default()
+    };
+    write_scheduled_table_tail(&controller, &WriteOptions::default(), &sections).unwrap()
+}
+
+#[test]
+fn verify_refuses_a_table_whose_stage_bound_is_lowered_or_missing() {
+    let p = problem(APPROXIMATION);
+    let compiled = compile(&p, &CompileOptions::default(), &Silent).unwrap();
+    let honest = bytes_of(&compiled);
+    let stored = compiled.stage_bounds.clone().expect("stage bounds");
+    assert_eq!(with_stage_bounds(&honest, Some(&stored)), honest);
+    let report = verify(&p, &honest, 50, 3).unwrap();
+    assert!(report.passed, "{report:?}");
+    let certified = report.stage_bounds.as_ref().unwrap().stages[0].certified;
+    let e1 = stored.bounds[0][0];
+    assert!(certified < e1, "{certified} {e1}");
+
+    // A smaller bound that still covers the certified excess is a true statement.
+    let mut between = stored.clone();
+    between.bounds[0][0] = 0.5 * (certified + e1);
+    let report = verify(&p, &with_stage_bounds(&honest, Some(&between)), 50, 3).unwrap();
+    assert!(report.passed, "{report:?}");
+
+    // Below it: refused, naming the stage, with the stored and certified numbers; the laws
+    // are the honest table's, so every other check passes.
+    let mut lowered = stored.clone();
+    lowered.bounds[0][0] = 0.5 * certified;
+    let lying = with_stage_bounds(&honest, Some(&lowered));
+    let report = verify(&p, &lying, 50, 3).unwrap();
+    assert!(!report.passed);
+    assert!(report.structure.is_empty() && report.region_failure_count == 0);
+    let checked = report.stage_bounds.as_ref().unwrap();
+    assert_eq!(checked.stages[0].stored, 0.5 * certified);
+    let text = checked.failures.join("\n");
+    assert!(
+        text.contains("stage 1, piece 0") && text.contains("e_1"),
+        "{text}"
+    );
+    assert!(text.contains("total"), "{text}");
+    // `verify --rebuild` finds it too.
+    let differences = mpc_compile::verify::rebuild_mismatches(&p, &lying).unwrap();
+    assert!(
+        differences.iter().any(|d| d.contains("stage bounds")),
+        "{differences:?}"
+    );
+
+    // e_1 lowered in place with the total left as it was: the runtime refuses the table.
+    let (o, _) = crate::common::bytes::section(
+        &honest,
+        mpc_runtime::format::sec2::approximation(1).unwrap(),
+    );
+    let at = o + 8 * mpc_runtime::format::CERTIFICATE_WORDS_V3;
+    let mut patched = honest.clone();
+    patched[at..at + 8].copy_from_slice(&(0.5 * certified).to_le_bytes());
+    crate::common::bytes::fix_crc(&mut patched);
+    assert!(matches!(
+        Table::parse(&patched),
+        Err(mpc_runtime::TableError::BadStageTotal { .. })
+    ));
+    assert!(verify(&p, &patched, 50, 3).is_err());
+
+    // The section stripped: the table no longer bounds its cost beyond the exact DP's.
+    let stripped = with_stage_bounds(&honest, None);
+    assert_eq!(Table::parse(&stripped).unwrap().stage_count(), 0);
+    let report = verify(&p, &stripped, 50, 3).unwrap();
+    assert!(!report.passed && report.samples == 0);
+    let text = report.structure.join("\n");
+    assert!(text.contains("no stage bounds"), "{text}");
+    // And an exact spec's table given stage bounds is refused as well.
+    let exact = problem("");
+    let exact_compiled = compile(&exact, &CompileOptions::default(), &Silent).unwrap();
+    assert!(exact_compiled.stage_bounds.is_none());
+    let exact_bytes = bytes_of(&exact_compiled);
+    let forged = write_scheduled_table_tail(
+        &exact_compiled.controller,
+        &WriteOptions::default(),
+        &TailSections {
+            stage_bounds: Some(&stored),
+            ..TailSections::default()
+        },
+    )
+    .unwrap();
+    assert_ne!(forged, exact_bytes);
+    let report = verify(&exact, &forged, 20, 3).unwrap();
+    assert!(!report.passed);
+    let text = report.structure.join("\n");
+    assert!(text.contains("approximates none"), "{text}");
 }
 
 #[test]

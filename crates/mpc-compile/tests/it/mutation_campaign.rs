@@ -470,6 +470,7 @@ fn fields_of(bytes: &[u8]) -> Vec<Field> {
         off2::SECTION_COUNT,
         Ty::U32,
     ));
+    out.push(scalar(counts, "header.stage count", off2::STAGES, Ty::U32));
     out.push(Field {
         group: other,
         class: "header.reserved".into(),
@@ -1216,6 +1217,9 @@ fn inspect_walk(t: &Table<'_>) -> f64 {
         }
         if let Some(a) = t.approximation(p) {
             acc += a.tolerance_abs + a.tolerance_rel + a.bound_abs + a.bound_rel;
+        }
+        if let Some(b) = t.stage_bounds(p) {
+            acc += b.iter().sum::<f64>() + b.total();
         }
     }
     acc
