@@ -238,6 +238,11 @@ fn the_cover_keeps_an_upper_bound_within_its_bound_with_fewer_pieces() {
         // A bound below the true excess is caught.
         let mut lying = env.clone();
         lying.report.bound_abs = 0.5 * worst;
-        assert!(!certify_stage(&p, &lying, &o).passed());
+        let cert = certify_stage(&p, &lying, &o);
+        assert!(!cert.bound_holds(lying.report.bound_abs), "{cert:?}");
+        // Pieces that no longer cover every simplex are caught.
+        let mut short = env.clone();
+        short.pieces.truncate(short.pieces.len() / 2);
+        assert!(!certify_stage(&p, &short, &o).passed());
     }
 }
