@@ -12,7 +12,7 @@ use rayon::prelude::*;
 
 use super::form::InternalForm;
 use super::found::FoundRegions;
-use super::parts::{merge_parts, split_domain, CellOutcome, Partial, Progress};
+use super::parts::{merge_parts, split_domain, CellOutcome, Partial, Progress, RegionBudget};
 use super::region::domain_polygon;
 use super::screening::RowScreening;
 use super::{CriticalRegion, Mplp, MplpError, MplpOptions, MplpSolution, MplpStats};
@@ -166,7 +166,34 @@ pub(crate) fn solve_screened_cells(
     let mut first_box = Some(known);
     under_sufficient_box(problem, screening, options, |prepared| {
         let cells = first_box.take().map(|known| (known, explored));
-        explore_all(prepared, options, progress, started, cells)
+        explore_all(prepared, options, progress, started, cells, None)
+    })
+}
+
+/// [`solve_screened`] with a region budget: the same solution when it has at most
+/// `max_regions` regions, else [`MplpError::RegionBudget`], returned as soon as the regions
+/// found (the distinct optimal bases of all parts, the regions of the merged solution) are
+/// more than `max_regions`, so the work is that of about `max_regions` regions. Whether the
+/// budget is exceeded does not depend on the thread count. The budget takes precedence over
+/// the errors of parts explored at the same time (the outcome is then the same whichever
+/// part stops first), and it applies under each bounding box tried.
+pub(crate) fn solve_screened_within(
+    problem: &Mplp,
+    screening: Option<&RowScreening>,
+    options: &MplpOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    max_regions: usize,
+) -> Result<MplpSolution, MplpError> {
+    let started = Instant::now();
+    under_sufficient_box(problem, screening, options, |prepared| {
+        explore_all(
+            prepared,
+            options,
+            progress,
+            started,
+            None,
+            Some(max_regions),
+        )
     })
 }
 
@@ -188,6 +215,7 @@ pub(crate) fn explore_cell(
         found: AtomicUsize::new(0),
         pending: prepared.parts.iter().map(|_| AtomicUsize::new(0)).collect(),
         report: progress,
+        budget: None,
     };
     let explored = explore(
         &prepared.form,
@@ -263,13 +291,14 @@ type Cells<'a> = (
 );
 
 /// The exploration of every part of a prepared mpLP (the known ones of `cells` taken as
-/// given), merged.
+/// given), merged; with `max_regions`, stopped as soon as the parts have found more.
 fn explore_all(
     prepared: Prepared,
     options: &MplpOptions,
     progress: &(dyn Fn(usize, usize) + Sync),
     started: Instant,
     cells: Option<Cells>,
+    max_regions: Option<usize>,
 ) -> Result<MplpSolution, Stop> {
     let Prepared {
         form,
@@ -283,6 +312,7 @@ fn explore_all(
         found: AtomicUsize::new(0),
         pending: parts.iter().map(|_| AtomicUsize::new(0)).collect(),
         report: progress,
+        budget: max_regions.map(RegionBudget::new),
     };
     let (mut known, explored_here) = match cells {
         Some((known, explored)) => (known, Some(explored)),
@@ -332,6 +362,12 @@ fn explore_all(
             .collect()
     };
 
+    // An exceeded budget decides before any part's error (see [`RegionBudget`]).
+    if let Some(budget) = progress.budget.as_ref().filter(|b| b.exceeded()) {
+        return Err(Stop::Error(MplpError::RegionBudget {
+            limit: budget.limit(),
+        }));
+    }
     let mut stats = MplpStats::default();
     let mut cuts = HPolytope::new(Vec::new(), Vec::new());
     let mut partials = Vec::with_capacity(explored.len());
@@ -397,7 +433,15 @@ fn explore(
         ..options.simplex
     };
 
+    let over_budget = || {
+        Stop::Error(MplpError::RegionBudget {
+            limit: progress.budget.as_ref().map_or(0, RegionBudget::limit),
+        })
+    };
     while let Some((mut piece, piece_box, mut piece_polygon)) = stack.pop() {
+        if !progress.within_budget() {
+            return Err(over_budget());
+        }
         stats.pieces += 1;
         if stats.pieces > options.max_pieces {
             return Err(Stop::from(MplpError::Numerical(format!(
@@ -484,10 +528,18 @@ fn explore(
                                     polygon.as_ref(),
                                 )
                                 .and_then(|(region, region_box)| {
+                                    let basis = progress.budget.is_some().then(|| key.clone());
                                     let id = found.add(key, region, region_box, &domain_box)?;
                                     progress.region_found(part_id, stack.len());
-                                    Some(id)
-                                }),
+                                    Some((id, basis))
+                                })
+                                .map(|(id, basis)| match basis {
+                                    Some(b) if !progress.within_budget_with(&b) => {
+                                        Err(over_budget())
+                                    }
+                                    _ => Ok(id),
+                                })
+                                .transpose()?,
                         };
                         let Some(i) = candidate else { continue };
                         if covers_part_of(&found.polys[i], &piece, &x0, min_r) {
@@ -856,6 +908,55 @@ mod tests {
         // Unsplit, the mpLP is all in cell 0; the other cells are outside its grid.
         let one = explore_cell(&problem, None, &MplpOptions::default(), 1, &|_, _| {});
         assert!(matches!(one, Ok(CellOutcome::Outside)));
+    }
+
+    #[test]
+    fn a_region_budget_gives_the_solution_within_it_and_stops_past_it() {
+        // max of 12 forms around the circle: 12 regions unsplit, more where the 4 × 4 grid
+        // cuts them (a basis found in several parts is one region again when merged).
+        let rows: Vec<Vec<f64>> = (0..12)
+            .map(|k| {
+                let t = 0.5 + k as f64 * std::f64::consts::TAU / 12.0;
+                vec![t.cos(), t.sin()]
+            })
+            .collect();
+        let problem = max_of_forms(&rows);
+        let split = MplpOptions {
+            parallel_min_rows: 0,
+            ..MplpOptions::default()
+        };
+        let values = |s: &MplpSolution| -> Vec<u64> {
+            s.regions
+                .iter()
+                .flat_map(|r| r.a.iter().flatten().chain(&r.b).chain(&r.value_a))
+                .map(|v| v.to_bits())
+                .collect()
+        };
+        for options in [MplpOptions::default(), split] {
+            let whole = solve(&problem, &options).unwrap();
+            let n = whole.regions.len();
+            assert_eq!(n, 12);
+            for limit in [n, n + 5] {
+                let within =
+                    solve_screened_within(&problem, None, &options, &|_, _| {}, limit).unwrap();
+                assert_eq!(values(&within), values(&whole));
+            }
+            for limit in [1, n / 2, n - 1] {
+                match solve_screened_within(&problem, None, &options, &|_, _| {}, limit) {
+                    Err(MplpError::RegionBudget { limit: l }) => assert_eq!(l, limit),
+                    other => panic!("limit {limit}: {:?}", other.map(|s| s.regions.len())),
+                }
+            }
+            // The same outcome on one thread.
+            let one = rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .build()
+                .unwrap();
+            let capped = one.install(|| {
+                solve_screened_within(&problem, None, &options, &|_, _| {}, n - 1).is_err()
+            });
+            assert!(capped);
+        }
     }
 
     #[test]

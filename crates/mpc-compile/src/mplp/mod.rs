@@ -103,7 +103,7 @@ pub use approximate::{
 pub use certify::{certify, certify_screened, RegionCertificate};
 pub(crate) use coverage::check_coverage_2d;
 pub use coverage::CoverageCertificate;
-pub(crate) use explore::{explore_cell, solve_screened_cells};
+pub(crate) use explore::{explore_cell, solve_screened_cells, solve_screened_within};
 pub use explore::{solve, solve_screened};
 pub use options::MplpOptions;
 pub(crate) use parts::{grid_cells, CellOutcome};
@@ -142,6 +142,13 @@ pub enum MplpError {
     /// Numerical failure of the exact simplex.
     #[error("numerical failure: {0}")]
     Numerical(String),
+    /// The solution has more regions than the exploration's budget (the region-capped
+    /// exploration of an exact first stage, against an approximate one's count).
+    #[error("the exploration found more than {limit} regions, its budget")]
+    RegionBudget {
+        /// The budget.
+        limit: usize,
+    },
     /// An option outside its domain ([`MplpOptions::validate`]).
     #[error("options: {0}")]
     Options(#[from] crate::options::OptionsError),

@@ -5,7 +5,8 @@
 //! is the same on every machine.
 
 use std::collections::{HashMap, HashSet};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 use serde::{Deserialize, Serialize};
 
@@ -25,11 +26,13 @@ pub(crate) const PARTS_PER_AXIS: usize = 4;
 /// At most this many parts in all (higher dimensions split fewer axes).
 const MAX_PARTS: usize = 16;
 
-/// Progress shared by the parts: regions found in all, pieces pending per part.
+/// Progress shared by the parts: regions found in all, pieces pending per part, and the
+/// region budget of the exploration when it has one.
 pub(super) struct Progress<'a> {
     pub found: AtomicUsize,
     pub pending: Vec<AtomicUsize>,
     pub report: &'a (dyn Fn(usize, usize) + Sync),
+    pub budget: Option<RegionBudget>,
 }
 
 impl Progress<'_> {
@@ -39,6 +42,65 @@ impl Progress<'_> {
         self.pending[part].store(pending, Ordering::Relaxed);
         let pending = self.pending.iter().map(|p| p.load(Ordering::Relaxed)).sum();
         (self.report)(found, pending);
+    }
+
+    /// A region of the sorted basis `key` was found: false once the distinct bases found
+    /// by all parts exceed the budget (always true without one).
+    pub(super) fn within_budget_with(&self, key: &[usize]) -> bool {
+        self.budget.as_ref().is_none_or(|b| b.add(key))
+    }
+
+    /// False once the budget was exceeded by any part (always true without one).
+    pub(super) fn within_budget(&self) -> bool {
+        self.budget.as_ref().is_none_or(|b| !b.exceeded())
+    }
+}
+
+/// The most regions an exploration may find: the distinct sorted optimal bases found by all
+/// parts together, which are the regions of the merged solution ([`merge_parts`] makes one
+/// region per distinct basis). Once they exceed `limit` every part stops.
+///
+/// Whether the budget is exceeded does not depend on the threads: each part's exploration
+/// is a deterministic sequence that stops only at its own end or when the budget is
+/// exceeded, so the budget is exceeded exactly when the bases of the parts' complete
+/// explorations together exceed it.
+pub(super) struct RegionBudget {
+    limit: usize,
+    bases: Mutex<HashSet<Vec<usize>>>,
+    over: AtomicBool,
+}
+
+impl RegionBudget {
+    /// At most `limit` regions.
+    pub(super) fn new(limit: usize) -> Self {
+        Self {
+            limit,
+            bases: Mutex::new(HashSet::new()),
+            over: AtomicBool::new(false),
+        }
+    }
+
+    /// Record the sorted basis `key`; false once more than `limit` distinct ones are known.
+    fn add(&self, key: &[usize]) -> bool {
+        // (A poisoned lock only means another part panicked; the set is still valid.)
+        let mut bases = self.bases.lock().unwrap_or_else(|e| e.into_inner());
+        if !bases.contains(key) {
+            bases.insert(key.to_vec());
+        }
+        if bases.len() > self.limit {
+            self.over.store(true, Ordering::Relaxed);
+        }
+        !self.exceeded()
+    }
+
+    /// Whether more than `limit` distinct bases were found.
+    pub(super) fn exceeded(&self) -> bool {
+        self.over.load(Ordering::Relaxed)
+    }
+
+    /// The limit.
+    pub(super) fn limit(&self) -> usize {
+        self.limit
     }
 }
 
