@@ -8,7 +8,7 @@ use clap::ArgAction;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use mpc_compile::dp::{
     self, BuildError, BuildObserver, BuiltTable, CheckpointMode, Checkpoints, CompileOptions,
-    StageReport, UnitKey,
+    FirstStageKind, StageReport, UnitKey,
 };
 use mpc_compile::mplp::MplpOptions;
 use mpc_compile::table::{TreeOptions, WriteOptions};
@@ -335,15 +335,25 @@ pub(super) fn write_built(
         }
     };
     write_output(&bytes, output)?;
-    for (p, a) in compiled.report.approximation.iter().enumerate() {
+    for (p, piece) in compiled.report.approximation.iter().enumerate() {
+        let which = if compiled.report.approximation.len() > 1 {
+            format!(" piece {p}")
+        } else {
+            String::new()
+        };
+        let (choice, a) = (&piece.choice, &piece.report);
+        if choice.first_stage == FirstStageKind::Exact {
+            eprintln!(
+                "first stage{which}: exact kept, {} regions, no more than the approximation's {} \
+                 ({:.2} s); cost = optimum (bound 0)",
+                a.regions, choice.approximate_regions, choice.exact_seconds
+            );
+            continue;
+        }
         eprintln!(
             "approximate first stage{}: {} regions ({} triangles of {} samples merged; {} rounds, {} LPs, {:.2} s of which merging {:.2} s); \
              certified: cost <= optimum + max({:.3e}, {:.3e} × optimum){}",
-            if compiled.report.approximation.len() > 1 {
-                format!(" piece {p}")
-            } else {
-                String::new()
-            },
+            which,
             a.regions,
             a.triangles,
             a.samples,

@@ -26,7 +26,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use super::{CompileOptions, CostToGo, StageReport};
+use super::{CompileOptions, CostToGo, FirstStageChoice, FirstStageKind, StageReport};
 use crate::dense::dot;
 use crate::geometry::HPolytope;
 use crate::mplp::{
@@ -38,8 +38,9 @@ use crate::tolerances::{MPLP_ROW_ZERO, VERIFY_VALUE_GAP, VERIFY_VIOLATION};
 
 /// Version of the checkpoint layout; raise it whenever a payload type changes (2: the
 /// approximation report counts triangles and regions apart; 3: a stage report carries the
-/// envelope report of an approximated stage).
-pub(crate) const CHECKPOINT_FORMAT: u32 = 3;
+/// envelope report of an approximated stage; 4: an approximate first stage records whether
+/// the exact one was kept).
+pub(crate) const CHECKPOINT_FORMAT: u32 = 4;
 /// First bytes of every checkpoint file.
 const MAGIC: &[u8; 8] = b"MPCCKPT\0";
 /// Length of the SHA-256 trailer.
@@ -130,6 +131,9 @@ pub(crate) struct FirstStageUnit {
     pub report: StageReport,
     /// What the approximate first stage reached (None when exact).
     pub approximation: Option<ApproximationReport>,
+    /// Of an approximate first stage: whether `solution` is the exact or the approximate one
+    /// (None when the spec's first stage is exact).
+    pub choice: Option<FirstStageChoice>,
 }
 
 /// Why a checkpoint file was not used.
@@ -854,8 +858,9 @@ fn sample_regions(
 /// Check the whole first stage of a piece read back: the report is of this piece and counts
 /// the solution; regions, feasible set and value pieces have the first-stage LP's dimensions
 /// and finite entries; the feasible set is not empty; an approximation report exactly when
-/// the spec asks for one, with the spec's tolerances and a bound not below them; and the
-/// sampled regions of [`sample_regions`]. (`--certify` checks every region.)
+/// the spec asks for one, with the spec's tolerances and a bound not below them, or, when the
+/// exact first stage was kept, a zero bound and counts that fit the choice; and the sampled
+/// regions of [`sample_regions`]. (`--certify` checks every region.)
 pub(super) fn check_first_stage_unit(
     unit: &FirstStageUnit,
     ctx: &FirstStageCheck,
@@ -892,9 +897,36 @@ pub(super) fn check_first_stage_unit(
     if interior_ball(&solution.feasible_set).is_none() {
         return Err("its feasible set is empty (it has no inscribed ball)".into());
     }
-    let bound = match (ctx.approximation, &unit.approximation) {
-        (None, None) => None,
-        (Some(a), Some(r)) => {
+    let bound = match (ctx.approximation, &unit.approximation, &unit.choice) {
+        (None, None, None) => None,
+        (Some(_), Some(r), Some(c)) if c.first_stage == FirstStageKind::Exact => {
+            let n = solution.regions.len();
+            if r.regions != n
+                || r.bound_abs != 0.0
+                || r.bound_rel != 0.0
+                || c.exact_regions != Some(n)
+                || n > c.approximate_regions
+                || c.exact_error.is_some()
+            {
+                return Err(format!(
+                    "it holds the exact first stage ({n} regions) in place of the approximate \
+                     one, but its reports (regions {}, bound max({:e}, {:e} × optimum); exact \
+                     {:?}, approximate {}) do not fit it",
+                    r.regions, r.bound_abs, r.bound_rel, c.exact_regions, c.approximate_regions
+                ));
+            }
+            None
+        }
+        (Some(a), Some(r), Some(c)) => {
+            if c.approximate_regions != solution.regions.len() || c.exact_regions.is_some() {
+                return Err(format!(
+                    "it holds the approximate first stage ({} regions), but its choice counts \
+                     {} approximate and {:?} exact regions",
+                    solution.regions.len(),
+                    c.approximate_regions,
+                    c.exact_regions
+                ));
+            }
             let bound_ok = r.bound_abs.is_finite()
                 && r.bound_abs >= a.tolerance_abs
                 && (!r.within_tolerance || r.bound_abs == a.tolerance_abs);
@@ -918,12 +950,17 @@ pub(super) fn check_first_stage_unit(
             }
             Some((r.bound_abs, r.bound_rel))
         }
-        (None, Some(_)) => {
+        (None, _, _) => {
             return Err("it holds an approximate first stage; the spec's is exact".into())
         }
-        (Some(_), None) => {
+        (Some(_), None, _) => {
             return Err(
                 "it holds an exact first stage; the spec asks for an approximate one".into(),
+            )
+        }
+        (Some(_), Some(_), None) => {
+            return Err(
+                "its approximate first stage does not record whether the exact one was kept".into(),
             )
         }
     };
@@ -1002,6 +1039,58 @@ mod tests {
         };
         assert_eq!(bits(&back), bits(&value));
         std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    /// The first stage of the Hénon spec keeps the exact partition: its unit survives bincode
+    /// with the choice and passes its check, and a unit whose choice, bound or counts do not
+    /// fit the solution is refused.
+    #[test]
+    fn a_first_stage_unit_is_checked_against_its_choice() {
+        let problem = Problem::from_toml_str(
+            include_str!("../../benches/specs/henon_lpv_approx.toml"),
+            "henon_lpv_approx.toml",
+        )
+        .unwrap();
+        let options = CompileOptions::default();
+        let pass = super::super::backward_pass(&problem, &options, &super::super::Silent).unwrap();
+        let first = &pass.pieces[0];
+        let approximation = super::super::options::approximation_options(&problem);
+        let unit = super::super::units::first_stage_unit(
+            first,
+            0,
+            approximation.as_ref(),
+            &options,
+            &super::super::Silent,
+        )
+        .unwrap();
+        let choice = unit.choice.clone().expect("a choice");
+        assert_eq!(choice.first_stage, FirstStageKind::Exact);
+        let config = bincode::config::standard();
+        let bytes = bincode::serde::encode_to_vec(&unit, config).unwrap();
+        let (back, _): (FirstStageUnit, usize) =
+            bincode::serde::decode_from_slice(&bytes, config).unwrap();
+        assert_eq!(back.choice, Some(choice));
+        let ctx = FirstStageCheck::new(0, &first.mplp, approximation.as_ref(), 1, &options);
+        check_first_stage_unit(&back, &ctx).unwrap();
+        let refused = |edit: &dyn Fn(&mut FirstStageUnit), reason: &str| {
+            let mut u = back.clone();
+            edit(&mut u);
+            let e = check_first_stage_unit(&u, &ctx).unwrap_err();
+            assert!(e.contains(reason), "{e}");
+        };
+        refused(
+            &|u| u.choice.as_mut().unwrap().first_stage = FirstStageKind::Approximate,
+            "choice counts",
+        );
+        refused(
+            &|u| u.approximation.as_mut().unwrap().bound_abs = 0.01,
+            "do not fit it",
+        );
+        refused(
+            &|u| u.choice.as_mut().unwrap().approximate_regions = 3,
+            "do not fit it",
+        );
+        refused(&|u| u.choice = None, "does not record whether");
     }
 
     #[test]

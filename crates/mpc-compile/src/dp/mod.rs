@@ -47,7 +47,10 @@ pub use limits::{
 };
 pub use options::CompileOptions;
 pub(crate) use preset::OneStep;
-pub use report::{BuildObserver, BuildReport, PowersReznickReport, Silent, StageReport};
+pub use report::{
+    BuildObserver, BuildReport, FirstStageChoice, FirstStageKind, PieceApproximation,
+    PowersReznickReport, Silent, StageReport,
+};
 pub use stage::{CostToGo, PolyaRowStats, StageBuilder, StageLayout, StageLp};
 pub(crate) use units::first_stage_cells;
 
@@ -58,6 +61,10 @@ use crate::table::ApproximationRecord;
 use crate::tolerances::TABLE_REGION_MEMBERSHIP;
 use options::approximation_options;
 use units::first_stage_unit;
+
+/// One piece's first stage as solved: its explicit solution, its stage report and, for an
+/// approximate spec, the approximation with the choice between it and the exact one.
+type SolvedPiece = (MplpSolution, StageReport, Option<PieceApproximation>);
 
 /// Result of [`compile`].
 pub struct Compiled {
@@ -114,13 +121,20 @@ pub fn compile(
     let pass = backward_pass(problem, options, observer)?;
     observer.stage_started(0, problem.horizon);
     let approximation = approximation_options(problem);
-    let solved: Vec<(MplpSolution, StageReport, Option<mplp::ApproximationReport>)> = pass
+    let solved: Vec<SolvedPiece> = pass
         .pieces
         .par_iter()
         .enumerate()
         .map(|(p, first)| {
             let unit = first_stage_unit(first, p, approximation.as_ref(), options, observer)?;
-            if let (Some(a), Some(report)) = (&approximation, &unit.approximation) {
+            // (An exact first stage kept in place of the approximation meets any tolerance.)
+            let approximate_kept = unit
+                .choice
+                .as_ref()
+                .is_some_and(|c| c.first_stage == FirstStageKind::Approximate);
+            if let (Some(a), Some(report), true) =
+                (&approximation, &unit.approximation, approximate_kept)
+            {
                 if !report.within_tolerance && !options.accept_bound {
                     if report.stalled {
                         return Err(CompileError::ApproximationStalled {
@@ -141,7 +155,11 @@ pub fn compile(
                     });
                 }
             }
-            Ok((unit.solution, unit.report, unit.approximation))
+            let approximation = unit
+                .approximation
+                .zip(unit.choice)
+                .map(|(report, choice)| PieceApproximation { choice, report });
+            Ok((unit.solution, unit.report, approximation))
         })
         .collect::<Result<_, CompileError>>()?;
     let mut stages = pass.stages;
@@ -208,16 +226,23 @@ pub fn compile(
         .par_iter()
         .zip(&pass.pieces)
         .map(|((solution, _, reached), first)| {
+            let exact_kept = reached
+                .as_ref()
+                .is_some_and(|r| r.choice.first_stage == FirstStageKind::Exact);
             options.certify.then(|| match &approximation {
+                // An exact first stage, or one kept in place of the approximation.
                 None => mplp::certify_screened(&first.mplp, Some(&first.screening), solution),
+                Some(_) if exact_kept => {
+                    mplp::certify_screened(&first.mplp, Some(&first.screening), solution)
+                }
                 // Against the bound the table will carry: the spec's tolerance, or the
                 // larger bound a build under `--accept-bound` reached.
                 Some(a) => {
                     let claimed = reached.as_ref().map_or_else(
                         || a.clone(),
                         |r| mplp::ApproximationOptions {
-                            tolerance_abs: a.tolerance_abs.max(r.bound_abs),
-                            tolerance_rel: a.tolerance_rel.max(r.bound_rel),
+                            tolerance_abs: a.tolerance_abs.max(r.report.bound_abs),
+                            tolerance_rel: a.tolerance_rel.max(r.report.bound_rel),
                             ..a.clone()
                         },
                     );
@@ -231,8 +256,10 @@ pub fn compile(
         })
         .collect();
     let region_counts: Vec<usize> = solved.iter().map(|(s, _, _)| s.regions.len()).collect();
-    let approximation_reports: Vec<mplp::ApproximationReport> =
+    let approximation_reports: Vec<PieceApproximation> =
         solved.iter().filter_map(|(_, _, a)| a.clone()).collect();
+    // The spec's tolerances and the piece's bound: the approximation's certified one, or 0
+    // and 0 where the exact first stage is kept (the report's bound says so already).
     let records: Vec<ApproximationRecord> = match &problem.approximation {
         None => Vec::new(),
         Some(a) => approximation_reports
@@ -240,8 +267,8 @@ pub fn compile(
             .map(|r| ApproximationRecord {
                 tolerance_abs: a.tolerance_abs,
                 tolerance_rel: a.tolerance_rel,
-                bound_abs: r.bound_abs,
-                bound_rel: r.bound_rel,
+                bound_abs: r.report.bound_abs,
+                bound_rel: r.report.bound_rel,
             })
             .collect(),
     };

@@ -104,9 +104,55 @@ pub struct BuildReport {
     /// Certificates per piece (only with more than one piece; the combined one above).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub piece_certificates: Vec<mplp::RegionCertificate>,
-    /// What the approximate first stage reached, one per piece (empty when exact).
+    /// What the approximate first stage reached and which first stage the table holds, one
+    /// per piece (empty when exact).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub approximation: Vec<mplp::ApproximationReport>,
+    pub approximation: Vec<PieceApproximation>,
+}
+
+/// One piece of an approximate first stage in the build report: which first stage the table
+/// holds, then the approximation computed (one JSON object).
+#[derive(Clone, Debug, Serialize)]
+pub struct PieceApproximation {
+    /// The choice between the exact and the approximate first stage.
+    #[serde(flatten)]
+    pub choice: FirstStageChoice,
+    /// The approximation computed. Its `regions`, `bound_abs` and `bound_rel` are those of
+    /// the piece of the table: the exact partition's count and 0, 0 when the exact first
+    /// stage is kept.
+    #[serde(flatten)]
+    pub report: mplp::ApproximationReport,
+}
+
+/// Which first stage a scheduling piece of an approximate build holds. An approximate first
+/// stage is never larger than the exact one: the exact mpLP is explored with a budget of the
+/// approximation's region count, and kept when it finishes within it (a tie goes to the
+/// exact one, whose bound is zero); docs/formulation.md, "Never larger than the exact first
+/// stage".
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FirstStageChoice {
+    /// The first stage the table holds for the piece.
+    pub first_stage: FirstStageKind,
+    /// Regions of the approximate first stage.
+    pub approximate_regions: usize,
+    /// Regions of the exact first stage when its exploration finished within the budget
+    /// (then at most `approximate_regions`, and it is kept); None when it passed the budget
+    /// and was stopped, or failed (`exact_error`).
+    pub exact_regions: Option<usize>,
+    /// Seconds of the exact exploration.
+    pub exact_seconds: f64,
+    /// Why the exact exploration failed, when it did (the approximation is kept).
+    pub exact_error: Option<String>,
+}
+
+/// The first stage a piece of the table holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FirstStageKind {
+    /// The exact mpLP's partition (cost = the optimum, bound 0).
+    Exact,
+    /// The approximation (cost within its certified bound).
+    Approximate,
 }
 
 impl BuildReport {

@@ -11,7 +11,7 @@ use super::checkpoint;
 use super::report::{centre_optimiser, powers_reznick_report, stage_report};
 use super::{
     exploration_box, BuildObserver, CheckpointMode, Checkpoints, CompileError, CompileOptions,
-    CostToGo, UnitKey,
+    CostToGo, FirstStageChoice, FirstStageKind, UnitKey,
 };
 use crate::geometry::HPolytope;
 use crate::mplp;
@@ -175,7 +175,8 @@ pub(super) fn stage_unit(
 }
 
 /// Solve the first stage of piece `p` explicitly (exact, or approximate when `approximation`
-/// is given), through the work directory.
+/// is given, then replaced by the exact one when that has no more regions:
+/// [`no_larger_than_exact`]), through the work directory.
 pub(super) fn first_stage_unit(
     first: &FirstStage,
     p: usize,
@@ -200,7 +201,7 @@ pub(super) fn first_stage_unit(
     let t0 = Instant::now();
     let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
     let screening = options.row_screening.then_some(&first.screening);
-    let (solution, approximation) = match approximation {
+    let (solution, approximation, choice) = match approximation {
         None => {
             let cells = mplp::grid_cells(first.mplp.nx());
             let cell_check = checkpoint::FirstStageCheck::new(p, &first.mplp, None, cells, options);
@@ -225,28 +226,30 @@ pub(super) fn first_stage_unit(
             if let Some(e) = write_error.into_inner().unwrap() {
                 return Err(e);
             }
-            (solved?, None)
-        }
-        Some(a) if first.mplp.nx() == 2 => {
-            let (solution, report) = mplp::approximate_screened(&first.mplp, screening, a)
-                .map_err(|source| CompileError::Approximation { piece: p, source })?;
-            (solution, Some(report))
+            (solved?, None, None)
         }
         Some(a) => {
-            // Past two states: the envelope in n dimensions, one region per simplex.
-            let options = super::options::first_stage_envelope_options(&first.problem, a);
-            let envelope =
-                mplp::envelope::envelope(&first.mplp, screening, &options).map_err(|source| {
-                    CompileError::Envelope {
+            let (approximate, mut report) = if first.mplp.nx() == 2 {
+                mplp::approximate_screened(&first.mplp, screening, a)
+                    .map_err(|source| CompileError::Approximation { piece: p, source })?
+            } else {
+                // Past two states: the envelope in n dimensions, one region per simplex.
+                let options = super::options::first_stage_envelope_options(&first.problem, a);
+                let envelope = mplp::envelope::envelope(&first.mplp, screening, &options).map_err(
+                    |source| CompileError::Envelope {
                         stage: 0,
                         piece: p,
                         source,
-                    }
-                })?;
-            (
-                envelope.solution(&first.mplp, &options),
-                Some(envelope.first_stage_report(&options)),
-            )
+                    },
+                )?;
+                (
+                    envelope.solution(&first.mplp, &options),
+                    envelope.first_stage_report(&options),
+                )
+            };
+            let (solution, choice) =
+                no_larger_than_exact(first, p, approximate, &mut report, options, observer);
+            (solution, Some(report), Some(choice))
         }
     };
     let mut report = stage_report(0, first.polya, &first.mplp, &solution, t0);
@@ -260,7 +263,67 @@ pub(super) fn first_stage_unit(
         solution,
         report,
         approximation,
+        choice,
     };
     store_checkpoint(options, key, &unit)?;
     Ok(unit)
+}
+
+/// The first stage of piece `p` that the table holds, given its approximation: the exact
+/// mpLP's partition when it has no more regions than `approximate` (a tie goes to the exact
+/// one: its cost is the optimum), else `approximate`. The exact mpLP is explored with a
+/// budget of `approximate`'s region count and stopped as soon as it passes it
+/// ([`mplp::solve_screened_within`]), so the extra work is that of at most as many regions
+/// as the approximation has. When the exact one is kept, `report` says so the table's way:
+/// its regions, bound 0 and 0. An exact exploration that fails keeps the approximation,
+/// with a warning and the error in the choice.
+fn no_larger_than_exact(
+    first: &FirstStage,
+    p: usize,
+    approximate: mplp::MplpSolution,
+    report: &mut mplp::ApproximationReport,
+    options: &CompileOptions,
+    observer: &dyn BuildObserver,
+) -> (mplp::MplpSolution, FirstStageChoice) {
+    let budget = approximate.regions.len();
+    // (The envelope's report counts simplices; a flat one has no region.)
+    report.regions = budget;
+    let t0 = Instant::now();
+    let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
+    let screening = options.row_screening.then_some(&first.screening);
+    // One part: the grid of a large mpLP's parts adds the regions that cross part boundaries
+    // (explored once per part), which a budget of a few hundred regions pays for many times
+    // over; the pieces are solved in parallel anyway.
+    let mplp_options = mplp::MplpOptions {
+        parallel_min_rows: usize::MAX,
+        ..options.mplp.clone()
+    };
+    let exact =
+        mplp::solve_screened_within(&first.mplp, screening, &mplp_options, &progress, budget);
+    let mut choice = FirstStageChoice {
+        first_stage: FirstStageKind::Approximate,
+        approximate_regions: budget,
+        exact_regions: None,
+        exact_seconds: t0.elapsed().as_secs_f64(),
+        exact_error: None,
+    };
+    match exact {
+        Ok(exact) => {
+            choice.first_stage = FirstStageKind::Exact;
+            choice.exact_regions = Some(exact.regions.len());
+            report.regions = exact.regions.len();
+            report.bound_abs = 0.0;
+            report.bound_rel = 0.0;
+            (exact, choice)
+        }
+        Err(mplp::MplpError::RegionBudget { .. }) => (approximate, choice),
+        Err(e) => {
+            observer.warning(&format!(
+                "piece {p}: the exact first stage, explored to compare its size with the \
+                 approximation's {budget} regions, failed ({e}); the approximation is kept"
+            ));
+            choice.exact_error = Some(e.to_string());
+            (approximate, choice)
+        }
+    }
 }

@@ -74,9 +74,9 @@ fn the_approximate_table_is_feasible_and_within_its_certified_bound_at_random_po
         // max(bound_abs, bound_rel · J*) (what `passed` checks).
         assert!(report.max_suboptimality > 1e-6, "{report:?}");
         let a = &compiled.report.approximation[0];
-        assert_eq!(compiled.controller.region_count(), a.regions);
+        assert_eq!(compiled.controller.region_count(), a.report.regions);
         // Triangles were merged into polygons (fewer regions, some with more than 3 rows).
-        assert!(a.regions < a.triangles, "{a:?}");
+        assert!(a.report.regions < a.report.triangles, "{a:?}");
         // `check` passes: laws bounded, rows unit, values finite (not required convex).
         let checked = check_table(&t, &CheckOptions::default());
         assert!(checked.failures.is_empty(), "{:?}", checked.failures);
@@ -112,7 +112,7 @@ fn row_screening_does_not_change_the_approximate_table() {
             ..CompileOptions::default()
         };
         let (compiled, bytes) = build(&problem, &options);
-        (bytes, compiled.report.approximation[0].lps)
+        (bytes, compiled.report.approximation[0].report.lps)
     };
     assert_eq!(bytes(false), bytes(true));
 }
