@@ -320,7 +320,13 @@ fn print_text(path: &Path, i: &Info) {
                 p.regions, p.laws, p.monomials, p.h_rows, p.max_rows_per_region, p.bytes
             );
             outln!("                tree {}", tree_text(&p.tree));
-            if let Some([ta, tr, ba, br]) = p.approximation {
+            if let Some([ta, tr, _, _]) = p.approximation.filter(|a| a[2] == 0.0 && a[3] == 0.0) {
+                // (Both tolerances cannot be 0: a zero bound is an exact piece.)
+                outln!(
+                    "                exact: cost = optimum, bound 0 (no larger than the \
+                     approximation; tolerance max({ta:e}, {tr:e} × optimum))"
+                );
+            } else if let Some([ta, tr, ba, br]) = p.approximation {
                 outln!(
                     "                approximate: cost <= optimum + max({ba:.3e}, {br:.3e} × optimum) \
                      certified (tolerance max({ta:e}, {tr:e} × optimum))"

@@ -357,9 +357,12 @@ fn check_piece(
     lambdas.push(vec![1.0 / n as f64; n]);
     // Points per region.
     // The values of an approximate piece (merged regions) are within a bound of a convex
-    // function, not convex themselves: only checked finite.
+    // function, not convex themselves: only checked finite. A piece whose approximation
+    // section says bound 0 is exact (the build kept the exact first stage): convex.
     let values = part.has_values();
-    let convex_values = values && t.approximation(p).is_none();
+    let convex_values = values
+        && t.approximation(p)
+            .is_none_or(|a| a.bound_abs == 0.0 && a.bound_rel == 0.0);
     let mut lo = vec![f64::INFINITY; nz];
     let mut hi = vec![f64::NEG_INFINITY; nz];
     let mut points: Vec<(usize, Vec<f64>)> = Vec::new();

@@ -263,16 +263,23 @@ pub fn verify_with(
         rep.passed = false;
         return Ok(rep);
     }
-    // The tolerance comes from the spec, never from the table's own section.
-    let allowed_excess = |optimum: f64| {
-        problem
-            .approximation
-            .as_ref()
-            .map_or(0.0, |a| a.tolerance_abs.max(a.tolerance_rel * optimum))
+    // The tolerance comes from the spec, never from the table's own section; but a piece
+    // whose section claims bound 0 (the exact first stage kept in place of the
+    // approximation) is held to that claim: exact.
+    let exact_piece: Vec<bool> = (0..table.piece_count())
+        .map(|p| {
+            table
+                .approximation(p)
+                .is_some_and(|b| b.bound_abs == 0.0 && b.bound_rel == 0.0)
+        })
+        .collect();
+    let allowed_excess = |piece: usize, optimum: f64| match &problem.approximation {
+        Some(a) if !exact_piece[piece] => a.tolerance_abs.max(a.tolerance_rel * optimum),
+        _ => 0.0,
     };
-    // The part of `found − optimum` not covered by the spec's tolerance, relative.
-    let beyond = |found: f64, optimum: f64| -> f64 {
-        let allowed = allowed_excess(optimum);
+    // The part of `found − optimum` not covered by the allowance, relative.
+    let beyond = |piece: usize, found: f64, optimum: f64| -> f64 {
+        let allowed = allowed_excess(piece, optimum);
         let excess = found - optimum;
         let out = if excess < 0.0 {
             -excess
@@ -398,7 +405,9 @@ pub fn verify_with(
                 // Stored value against the optimum.
                 if let (Some(a), Some(b)) = (region.value_a(), region.value_b()) {
                     let a: Vec<f64> = a.iter().collect();
-                    rep.record_cost(dot(&a, &zhat) + b, *value, &beyond);
+                    rep.record_cost(dot(&a, &zhat) + b, *value, &|f, o| {
+                        beyond(located.piece, f, o)
+                    });
                 }
                 // LP with the table's u_α fixed reaches the optimum.
                 let law = partition
@@ -424,10 +433,10 @@ pub fn verify_with(
                 match solve_reference(reference, &lp.c, &lp.g, &h, &a_eq, &b_eq) {
                     LpOutcome::Optimal { value: fixed, .. } => {
                         if let Some(r) = rounding.as_mut() {
-                            let over = fixed - value - allowed_excess(*value);
+                            let over = fixed - value - allowed_excess(located.piece, *value);
                             r.measured_cost_excess = r.measured_cost_excess.max(over);
                         } else {
-                            rep.record_cost(fixed, *value, &beyond)
+                            rep.record_cost(fixed, *value, &|f, o| beyond(located.piece, f, o))
                         }
                     }
                     LpOutcome::Infeasible => match rounding.as_mut() {
@@ -445,7 +454,10 @@ pub fn verify_with(
                                     } else {
                                         dot(&lp.d, &zhat)
                                     };
-                                    let over = near.cost - d - value - allowed_excess(*value);
+                                    let over = near.cost
+                                        - d
+                                        - value
+                                        - allowed_excess(located.piece, *value);
                                     r.measured_cost_excess = r.measured_cost_excess.max(over);
                                 }
                                 None => rep.solver_failures += 1,
@@ -522,7 +534,7 @@ pub fn verify_with(
 
 impl VerifyReport {
     /// Records the cost `found` of the table (a stored value, or the LP with its law fixed)
-    /// against the optimum; `beyond` is the relative excess beyond the spec's allowance.
+    /// against the optimum; `beyond` is the relative excess beyond the piece's allowance.
     fn record_cost(&mut self, found: f64, optimum: f64, beyond: &dyn Fn(f64, f64) -> f64) {
         self.max_value_gap = self.max_value_gap.max(beyond(found, optimum));
         self.max_suboptimality = self.max_suboptimality.max(found - optimum);

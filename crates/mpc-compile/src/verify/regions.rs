@@ -61,10 +61,11 @@ pub(super) struct Constraints<'a> {
 
 /// How the law's cost at a centre is judged.
 pub(super) struct Allowance<'a> {
-    /// `beyond(found, optimum)`: the relative excess not covered by the spec's allowance.
-    pub beyond: &'a (dyn Fn(f64, f64) -> f64 + Sync),
-    /// The spec's absolute allowance at an optimum.
-    pub allowed: &'a (dyn Fn(f64) -> f64 + Sync),
+    /// `beyond(piece, found, optimum)`: the relative excess not covered by the piece's
+    /// allowance (the spec's; zero for a piece whose table section claims bound 0).
+    pub beyond: &'a (dyn Fn(usize, f64, f64) -> f64 + Sync),
+    /// `allowed(piece, optimum)`: the piece's absolute allowance at an optimum.
+    pub allowed: &'a (dyn Fn(usize, f64) -> f64 + Sync),
     /// The table is `f32`: its law's cost and feasibility are measured against the
     /// rounding certificate, not required exactly.
     pub rounded: bool,
@@ -73,7 +74,7 @@ pub(super) struct Allowance<'a> {
 }
 
 /// Check every region of `table` against the spec's first-stage LPs in `pass`;
-/// `beyond(found, optimum)` is the relative excess not covered by the spec's allowance.
+/// `beyond(piece, found, optimum)` is the relative excess not covered by the allowance.
 pub(super) fn check_regions(
     pass: &BackwardPass,
     table: &Table<'_>,
@@ -216,7 +217,7 @@ fn check_piece(
         }
         match lp.at(&centre, Some(&values)) {
             AtPoint::Optimal(v) if allowance.rounded => {
-                let over = v - optimum - (allowance.allowed)(optimum);
+                let over = v - optimum - (allowance.allowed)(p, optimum);
                 rounded_cost_excess =
                     rounded_cost_excess.max(if over.is_nan() { f64::INFINITY } else { over });
             }
@@ -224,7 +225,7 @@ fn check_piece(
                 match rounded::nearest_input(mplp, &centre, &fixed, &values) {
                     Some(near) => {
                         rounded_input = rounded_input.max(near.distance);
-                        let over = near.cost - optimum - (allowance.allowed)(optimum);
+                        let over = near.cost - optimum - (allowance.allowed)(p, optimum);
                         rounded_cost_excess = rounded_cost_excess.max(over);
                     }
                     None => {
@@ -234,7 +235,7 @@ fn check_piece(
                 }
             }
             AtPoint::Optimal(v) => {
-                let gap = beyond(v, optimum);
+                let gap = beyond(p, v, optimum);
                 // (NaN fails.)
                 let within = gap <= VERIFY_VALUE_GAP;
                 if !within {
@@ -262,7 +263,7 @@ fn check_piece(
         if let (Some(va), Some(vb)) = (region.value_a(), region.value_b()) {
             let va: Vec<f64> = va.iter().collect();
             let stored = dot(&va, &centre) + vb;
-            let gap = beyond(stored, optimum);
+            let gap = beyond(p, stored, optimum);
             let within = gap <= VERIFY_VALUE_GAP;
             if !within {
                 fail(format!(
