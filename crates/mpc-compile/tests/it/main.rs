@@ -14,6 +14,7 @@ mod control_invariant;
 mod dp_build;
 mod error_experience;
 mod export_c;
+mod first_stage_choice;
 mod hostile_io;
 mod mplp_unbounded;
 mod mplp_vs_lp;
