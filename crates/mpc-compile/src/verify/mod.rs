@@ -12,7 +12,9 @@
 //!   `u_α` fixed must reach the same optimum (`max_value_gap`, relative); for a spec with
 //!   `[approximation]` both may exceed the optimum by the spec's
 //!   `max(tolerance_abs, tolerance_rel · J*)` (never by what the table claims) but never
-//!   fall below it, and `max_value_gap` measures what lies beyond that;
+//!   fall below it, and `max_value_gap` measures what lies beyond that; a piece whose
+//!   section claims bound 0 (the exact first stage kept in place of the approximation) is
+//!   held to that claim, the optimum itself;
 //! * the input the runtime applies must be `Σ_α λ^α (F_α ẑ + g_α)` with λ the barycentric
 //!   coordinates of θ in the spec's piece and α the spec's monomials
 //!   (`max_input_mismatch`), so the law the LP checked is the law that runs;
