@@ -291,9 +291,9 @@ fn no_larger_than_exact(
     let t0 = Instant::now();
     let progress = |regions: usize, pending: usize| observer.region_found(regions, pending);
     let screening = options.row_screening.then_some(&first.screening);
-    // One part: the grid of a large mpLP's parts adds the regions that cross part boundaries
-    // (explored once per part), which a budget of a few hundred regions pays for many times
-    // over; the pieces are solved in parallel anyway.
+    // One part: the grid of parts of a large mpLP explores a region that crosses part
+    // boundaries once in each part it meets, work a budgeted exploration need not do; the
+    // pieces are solved in parallel anyway.
     let mplp_options = mplp::MplpOptions {
         parallel_min_rows: usize::MAX,
         ..options.mplp.clone()

@@ -176,7 +176,8 @@ pub(crate) fn solve_screened_cells(
 /// more than `max_regions`, so the work is that of about `max_regions` regions. Whether the
 /// budget is exceeded does not depend on the thread count. The budget takes precedence over
 /// the errors of parts explored at the same time (the outcome is then the same whichever
-/// part stops first), and it applies under each bounding box tried.
+/// part stops first), including a box too small: an exploration past the budget under one
+/// bounding box is not repeated under a larger one.
 pub(crate) fn solve_screened_within(
     problem: &Mplp,
     screening: Option<&RowScreening>,
@@ -912,8 +913,8 @@ mod tests {
 
     #[test]
     fn a_region_budget_gives_the_solution_within_it_and_stops_past_it() {
-        // max of 12 forms around the circle: 12 regions unsplit, more where the 4 × 4 grid
-        // cuts them (a basis found in several parts is one region again when merged).
+        // max of 12 forms around the circle: 12 regions, split into the 4 × 4 grid of parts
+        // or not (a basis found in several parts is one region when merged, and counts once).
         let rows: Vec<Vec<f64>> = (0..12)
             .map(|k| {
                 let t = 0.5 + k as f64 * std::f64::consts::TAU / 12.0;

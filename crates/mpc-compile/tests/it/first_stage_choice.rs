@@ -335,3 +335,47 @@ fn the_choice_is_resumed_from_its_checkpoint() {
         std::fs::read(&second).unwrap()
     );
 }
+
+/// Collects the build's warnings.
+#[derive(Default)]
+struct Warnings(std::sync::Mutex<Vec<String>>);
+
+impl mpc_compile::dp::BuildObserver for Warnings {
+    fn warning(&self, message: &str) {
+        self.0.lock().unwrap().push(message.to_string());
+    }
+}
+
+/// An exact exploration that fails (here: a piece limit of 1) keeps the approximation, says
+/// why in the report and warns; the table is the approximate one, within its bound.
+#[test]
+fn a_failed_exact_exploration_keeps_the_approximation_and_says_why() {
+    // N = 1: no intermediate stage, so the piece limit reaches only the first stage's
+    // exploration (the approximation's LPs do not explore).
+    let text = bench_spec("henon_lpv_approx.toml").replace("horizon = 2", "horizon = 1");
+    let problem = parse(&text);
+    let mut options = CompileOptions::default();
+    options.mplp.max_pieces = 1;
+    let warnings = Warnings::default();
+    let compiled = compile(&problem, &options, &warnings).unwrap_or_else(|e| panic!("{e}"));
+    let a = &compiled.report.approximation[0];
+    assert_eq!(a.choice.first_stage, FirstStageKind::Approximate, "{a:?}");
+    assert_eq!(a.choice.exact_regions, None);
+    let error = a.choice.exact_error.as_deref().expect("the error");
+    assert!(error.contains("exceeded 1 pieces"), "{error}");
+    let warnings = warnings.0.into_inner().unwrap();
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.contains("piece 0") && w.contains("the approximation is kept")),
+        "{warnings:?}"
+    );
+    assert_eq!(
+        compiled.controller.region_count(),
+        a.choice.approximate_regions
+    );
+    let record = &compiled.approximation[0];
+    assert_eq!((record.bound_abs, record.bound_rel), (0.01, 0.01));
+    let report = verify(&problem, &bytes_of(&compiled), 500, 5).unwrap();
+    assert!(report.passed, "{report:?}");
+}
