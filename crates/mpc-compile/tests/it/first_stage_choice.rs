@@ -2,7 +2,8 @@
 //! build explores the exact first-stage mpLP with the approximation's region count as its
 //! budget and keeps it when it has no more regions (bound 0, the report says "exact"), the
 //! approximation otherwise. The Hénon spec of benches/specs (14 exact regions, 19
-//! approximate) and Besselmann's example (55 exact, 42 approximate) are the two cases.
+//! approximate) and Besselmann's example (55 exact, 40 approximate at (1 %, 0.01)) are the
+//! two cases.
 
 use std::path::{Path, PathBuf};
 
