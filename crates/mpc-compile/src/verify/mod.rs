@@ -14,7 +14,9 @@
 //!   `u_α` fixed must reach the same optimum (`max_value_gap`, relative); for a spec with
 //!   `[approximation]` both may exceed the optimum by the spec's
 //!   `max(tolerance_abs, tolerance_rel · J*)` (never by what the table claims) but never
-//!   fall below it, and `max_value_gap` measures what lies beyond that;
+//!   fall below it, and `max_value_gap` measures what lies beyond that; a piece whose
+//!   section claims bound 0 (the exact first stage kept in place of the approximation) is
+//!   held to that claim, the optimum itself;
 //! * the input the runtime applies must be `Σ_α λ^α (F_α ẑ + g_α)` with λ the barycentric
 //!   coordinates of θ in the spec's piece and α the spec's monomials
 //!   (`max_input_mismatch`), so the law the LP checked is the law that runs;
@@ -280,16 +282,23 @@ pub fn verify_with(
         return Ok(rep);
     }
     rep.stage_bounds = stages::check_stage_bounds(&pass, problem.horizon, &table);
-    // The tolerance comes from the spec, never from the table's own section.
-    let allowed_excess = |optimum: f64| {
-        problem
-            .approximation
-            .as_ref()
-            .map_or(0.0, |a| a.tolerance_abs.max(a.tolerance_rel * optimum))
+    // The tolerance comes from the spec, never from the table's own section; but a piece
+    // whose section claims bound 0 (the exact first stage kept in place of the
+    // approximation) is held to that claim: exact.
+    let exact_piece: Vec<bool> = (0..table.piece_count())
+        .map(|p| {
+            table
+                .approximation(p)
+                .is_some_and(|b| b.bound_abs == 0.0 && b.bound_rel == 0.0)
+        })
+        .collect();
+    let allowed_excess = |piece: usize, optimum: f64| match &problem.approximation {
+        Some(a) if !exact_piece[piece] => a.tolerance_abs.max(a.tolerance_rel * optimum),
+        _ => 0.0,
     };
-    // The part of `found − optimum` not covered by the spec's tolerance, relative.
-    let beyond = |found: f64, optimum: f64| -> f64 {
-        let allowed = allowed_excess(optimum);
+    // The part of `found − optimum` not covered by the allowance, relative.
+    let beyond = |piece: usize, found: f64, optimum: f64| -> f64 {
+        let allowed = allowed_excess(piece, optimum);
         let excess = found - optimum;
         let out = if excess < 0.0 {
             -excess
@@ -415,7 +424,9 @@ pub fn verify_with(
                 // Stored value against the optimum.
                 if let (Some(a), Some(b)) = (region.value_a(), region.value_b()) {
                     let a: Vec<f64> = a.iter().collect();
-                    rep.record_cost(dot(&a, &zhat) + b, *value, &beyond);
+                    rep.record_cost(dot(&a, &zhat) + b, *value, &|f, o| {
+                        beyond(located.piece, f, o)
+                    });
                 }
                 // LP with the table's u_α fixed reaches the optimum.
                 let law = partition
@@ -441,10 +452,10 @@ pub fn verify_with(
                 match solve_reference(reference, &lp.c, &lp.g, &h, &a_eq, &b_eq) {
                     LpOutcome::Optimal { value: fixed, .. } => {
                         if let Some(r) = rounding.as_mut() {
-                            let over = fixed - value - allowed_excess(*value);
+                            let over = fixed - value - allowed_excess(located.piece, *value);
                             r.measured_cost_excess = r.measured_cost_excess.max(over);
                         } else {
-                            rep.record_cost(fixed, *value, &beyond)
+                            rep.record_cost(fixed, *value, &|f, o| beyond(located.piece, f, o))
                         }
                     }
                     LpOutcome::Infeasible => match rounding.as_mut() {
@@ -462,7 +473,10 @@ pub fn verify_with(
                                     } else {
                                         dot(&lp.d, &zhat)
                                     };
-                                    let over = near.cost - d - value - allowed_excess(*value);
+                                    let over = near.cost
+                                        - d
+                                        - value
+                                        - allowed_excess(located.piece, *value);
                                     r.measured_cost_excess = r.measured_cost_excess.max(over);
                                 }
                                 None => rep.solver_failures += 1,
@@ -543,7 +557,7 @@ pub fn verify_with(
 
 impl VerifyReport {
     /// Records the cost `found` of the table (a stored value, or the LP with its law fixed)
-    /// against the optimum; `beyond` is the relative excess beyond the spec's allowance.
+    /// against the optimum; `beyond` is the relative excess beyond the piece's allowance.
     fn record_cost(&mut self, found: f64, optimum: f64, beyond: &dyn Fn(f64, f64) -> f64) {
         self.max_value_gap = self.max_value_gap.max(beyond(found, optimum));
         self.max_suboptimality = self.max_suboptimality.max(found - optimum);
