@@ -142,10 +142,7 @@ pub(super) fn stage_envelope_options(problem: &Problem) -> Option<mplp::envelope
             tolerance_rel: a.tolerance_rel,
             max_simplices: a.max_stage_pieces,
             max_set_facets: a.max_set_facets,
-            // Off: with the cover on, the three-state test problem's first stage gets a
-            // thin simplex whose own law fails `verify` at its centre (docs/benchmarks.md,
-            // "Approximate DP past two states").
-            cover: false,
+            cover: true,
         },
     )
 }

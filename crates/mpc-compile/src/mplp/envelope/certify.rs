@@ -106,10 +106,10 @@ pub struct StageCertificate {
     /// Largest excess found over the tolerance, or over the bound for a simplex not within
     /// the tolerance (≤ the solvers' slack when every simplex passes).
     pub max_excess: f64,
-    /// The certified excess of J̃ over the stage's value W on X̃: the largest plain gap
-    /// `max Σ λ_i J_i − W(Σ λ_i z_i)` over the simplices, by clarabel, plus
-    /// `interpolation_slack` (infinite when a gap LP did not solve). The stage's bound e_j
-    /// must be at least this, up to `bound_slack`.
+    /// The certified excess of J̃ over the stage's value W on X̃: the largest over the
+    /// simplices of the plain gap `max Σ λ_i J_i − W(Σ λ_i z_i)`, by clarabel, plus J̃'s rise
+    /// above the samples at the simplex's vertices (infinite when a gap LP did not solve).
+    /// The stage's bound e_j must be at least this, up to `bound_slack`.
     #[serde(default)]
     pub certified_bound: f64,
     /// How far any affine piece of J̃ rises above a sample, recomputed from the pieces and
@@ -154,7 +154,21 @@ pub fn certify_stage(p: &Mplp, envelope: &Envelope, options: &EnvelopeOptions) -
         .map(|s| {
             let z: Vec<Vec<f64>> = s.iter().map(|&i| envelope.points[i].clone()).collect();
             let j: Vec<f64> = s.iter().map(|&i| envelope.values[i]).collect();
-            let gap = excess_by_reference(p, &z, &j, 0.0, 0.0);
+            // The plain gap plus how far J̃ rises above the samples at the simplex's vertices:
+            // `J̃ − p_s` is convex on the simplex, so that bounds `J̃ − J` on it.
+            let rise = z
+                .iter()
+                .zip(&j)
+                .map(|(zi, jv)| {
+                    envelope
+                        .pieces
+                        .iter()
+                        .map(|(a, b)| dot(a, zi) + b)
+                        .fold(f64::NEG_INFINITY, f64::max)
+                        - jv
+                })
+                .fold(0.0f64, f64::max);
+            let gap = excess_by_reference(p, &z, &j, 0.0, 0.0).map(|g| g.max(0.0) + rise);
             // Some stored piece is ≥ J_v at every vertex, hence ≥ the interpolant ≥ J on the
             // simplex (with the cover, the pieces are raised pieces, not the interpolants).
             let dominated = envelope.pieces.iter().any(|(a, b)| {
@@ -173,8 +187,8 @@ pub fn certify_stage(p: &Mplp, envelope: &Envelope, options: &EnvelopeOptions) -
             if e <= slack(&j) {
                 return (Some((e, slack(&j))), gap);
             }
-            // Not within the tolerance (a build under --accept-bound): its plain gap must be
-            // within the stage's bound.
+            // Not within the tolerance (a build under --accept-bound): its plain gap and rise
+            // must be within the stage's bound.
             (gap.map(|g| (g - envelope.report.bound_abs, slack(&j))), gap)
         })
         .collect();
@@ -196,7 +210,8 @@ pub fn certify_stage(p: &Mplp, envelope: &Envelope, options: &EnvelopeOptions) -
         }
         cert.certified_bound = cert.certified_bound.max(gap.unwrap_or(f64::INFINITY));
     }
-    // J̃ is the maximum of its affine pieces: how far any rises above a sample.
+    // J̃ is the maximum of its affine pieces: how far any rises above a sample (reported;
+    // the certified bound has each simplex's own rise).
     let pieces = envelope.value_pieces();
     cert.interpolation_slack = pieces
         .par_iter()
@@ -209,7 +224,7 @@ pub fn certify_stage(p: &Mplp, envelope: &Envelope, options: &EnvelopeOptions) -
                 .fold(0.0f64, f64::max)
         })
         .reduce(|| 0.0, f64::max);
-    cert.certified_bound = cert.certified_bound.max(0.0) + cert.interpolation_slack;
+    cert.certified_bound = cert.certified_bound.max(0.0);
     cert.bound_slack = slack(&envelope.values);
     cert.seconds = started.elapsed().as_secs_f64();
     cert

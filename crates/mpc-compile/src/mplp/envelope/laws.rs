@@ -1,6 +1,6 @@
 //! The law of each first-stage region: the interpolation of its vertices' decisions, except on
-//! a thin simplex, which takes a neighbour's law when that law is feasible at its vertices and
-//! within the tolerance on it.
+//! a thin simplex, which takes a neighbour's law (across a facet, or around a vertex) when that
+//! law is feasible at its vertices and within the tolerance on it.
 //!
 //! Why: on a simplex of width w the barycentric coordinates change by 1/w per unit of ẑ, so the
 //! interpolated law's gain is of order |v_i − v_j| / w. Inside the simplex it is exact, but the
@@ -19,6 +19,8 @@ const THIN: f64 = 1e-3;
 /// farther than that from its neighbours, which the runtime's membership tolerance covers.
 /// It gets no region.
 const FLAT: f64 = 1e-9;
+/// Simplices whose law a thin simplex tries (facet neighbours first, with repeats).
+const STAR_CANDIDATES: usize = 24;
 /// A neighbour's law holds at a vertex when no row (scaled by its largest coefficient, at
 /// least 1) is violated by more than this: the LP's own primal accuracy.
 const LAW_FEASIBLE: f64 = 1e-9;
@@ -137,6 +139,12 @@ pub(super) fn choose(
             by_facet.entry(facet).or_default().push(k);
         }
     }
+    let mut by_vertex: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+    for (k, s) in env.simplices.iter().enumerate() {
+        for &v in s {
+            by_vertex.entry(v).or_default().push(k);
+        }
+    }
     let thin: Vec<bool> = env
         .simplices
         .iter()
@@ -163,15 +171,34 @@ pub(super) fn choose(
             if !thin[k] {
                 return Some(mine);
             }
+            // The neighbours across its facets first, then the other simplices around its
+            // vertices, most shared vertices first.
+            let mut candidates: Vec<(usize, usize)> = Vec::new();
             for facet in facets_of(s) {
                 for &other in &by_facet[&facet] {
-                    if other == k || thin[other] {
-                        continue;
-                    }
-                    if let Some(law) = &own[other] {
-                        if holds(env, s, law, p, options) {
-                            return Some(law.clone());
-                        }
+                    candidates.push((0, other));
+                }
+            }
+            let mut around: Vec<usize> = s
+                .iter()
+                .flat_map(|v| by_vertex[v].iter().copied())
+                .collect();
+            around.sort_unstable();
+            for group in around.chunk_by(|a, b| a == b) {
+                candidates.push((s.len() + 1 - group.len(), group[0]));
+            }
+            candidates.sort_unstable();
+            // Each test reads every row of the LP at the vertices (and may solve an excess
+            // LP): the facet neighbours and the few simplices sharing most vertices.
+            candidates.truncate(STAR_CANDIDATES);
+            let mut tried = std::collections::BTreeSet::new();
+            for (_, other) in candidates {
+                if other == k || thin[other] || !tried.insert(other) {
+                    continue;
+                }
+                if let Some(law) = &own[other] {
+                    if holds(env, s, law, p, options) {
+                        return Some(law.clone());
                     }
                 }
             }
