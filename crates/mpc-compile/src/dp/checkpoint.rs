@@ -39,8 +39,10 @@ use crate::tolerances::{MPLP_ROW_ZERO, VERIFY_VALUE_GAP, VERIFY_VIOLATION};
 /// Version of the checkpoint layout; raise it whenever a payload type changes (2: the
 /// approximation report counts triangles and regions apart; 3: a stage report carries the
 /// envelope report of an approximated stage; 4: a stage's envelope certificate carries its
-/// certified excess, an approximate first stage records whether the exact one was kept).
-pub(crate) const CHECKPOINT_FORMAT: u32 = 4;
+/// certified excess, an approximate first stage records whether the exact one was kept; 5: an
+/// approximate first stage past two states holds merged regions, where an older unit holds
+/// one region per simplex and would give another table than a fresh build).
+pub(crate) const CHECKPOINT_FORMAT: u32 = 5;
 /// First bytes of every checkpoint file.
 const MAGIC: &[u8; 8] = b"MPCCKPT\0";
 /// Length of the SHA-256 trailer.

@@ -233,7 +233,7 @@ pub(super) fn first_stage_unit(
                 mplp::approximate_screened(&first.mplp, screening, a)
                     .map_err(|source| CompileError::Approximation { piece: p, source })?
             } else {
-                // Past two states: the envelope in n dimensions, one region per simplex.
+                // Past two states: the envelope in n dimensions, its simplices merged into regions.
                 let options = super::options::first_stage_envelope_options(&first.problem, a);
                 let envelope = mplp::envelope::envelope(&first.mplp, screening, &options).map_err(
                     |source| CompileError::Envelope {
@@ -242,10 +242,17 @@ pub(super) fn first_stage_unit(
                         source,
                     },
                 )?;
-                (
-                    envelope.solution(&first.mplp, &options),
-                    envelope.first_stage_report(&options),
-                )
+                let merge_started = Instant::now();
+                let solution = envelope
+                    .solution(&first.mplp, screening, &options)
+                    .map_err(|source| CompileError::Envelope {
+                        stage: 0,
+                        piece: p,
+                        source,
+                    })?;
+                let mut report = envelope.first_stage_report(&options);
+                report.merge_seconds = merge_started.elapsed().as_secs_f64();
+                (solution, report)
             };
             let (solution, choice) =
                 no_larger_than_exact(first, p, approximate, &mut report, options, observer);

@@ -1149,6 +1149,19 @@ impl<'a> RowGeneration<'a> {
         self.lp().near_active(v, z)
     }
 
+    /// Whether every row holds at (v, z) within `tolerance`, each scaled by its largest
+    /// coefficient (at least 1); the rows of a screening group whose generators hold are not
+    /// read.
+    pub(in crate::mplp) fn feasible(&self, v: &[f64], z: &[f64], tolerance: f64) -> bool {
+        let mut holds = true;
+        self.lp().rows_violated(v, z, |i, residual| {
+            if residual / self.rows.scale[i] > tolerance {
+                holds = false;
+            }
+        });
+        holds
+    }
+
     /// `max Σ λ_i J_i − c'v − max(a, r·c'v)` over λ in the unit simplex and v feasible at
     /// `Σ λ_i z_i` (vertices `z` in any dimension), by row generation from the rows `hint`:
     /// (value, λ); None when the simplex ends it infeasible (the caller then solves the

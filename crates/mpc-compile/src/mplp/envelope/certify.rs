@@ -3,14 +3,19 @@
 //! - an explicit solution (the first stage past two states): at every vertex of every region
 //!   (read from its rows) the law is feasible and its cost is the stored value, and the excess
 //!   LP over the region's vertices shows the cost within `max(a, r·J*)`;
-//! - an intermediate stage: every simplex's excess LP, solved again, is within the tolerance,
-//!   and the plain gap of every simplex, solved again, with how far J̃'s affine pieces rise
-//!   above the samples, gives the stage's certified excess `max (J̃ − W)` (the number its
-//!   stored bound e_j must reach).
+//! - an intermediate stage: every sample's decision is feasible with its value as cost (so
+//!   `J_i >= W(z_i)`, and the interpolants lie above W); every simplex is within the
+//!   tolerance, and its plain gap, with how far J̃'s affine pieces rise above the samples,
+//!   gives the stage's certified excess `max (J̃ − W)` (the number its stored bound e_j must
+//!   reach). Both come first from the lower planes of W at the samples: each is recomputed
+//!   here from its multipliers and the mpLP's rows (weak duality, the dual residual charged),
+//!   and a small LP over the planes around a simplex bounds its excess from above. Only where
+//!   that bound is not enough is the simplex's excess LP over all the mpLP's rows solved.
 
 use serde::{Deserialize, Serialize};
 
-use super::{lp::excess_lp, Envelope, EnvelopeOptions};
+use super::lp::{excess_lp, plane_of, planes_lp};
+use super::{Envelope, EnvelopeOptions};
 use crate::dense::dot;
 use crate::lp::reference::{solve_lp, LpOutcome};
 use crate::mplp::{ApproximationOptions, Mplp, MplpSolution, RegionCertificate};
@@ -26,6 +31,23 @@ fn excess_by_reference(p: &Mplp, z: &[Vec<f64>], j: &[f64], a: f64, r: f64) -> O
     }
 }
 
+/// `max Σ λ_i J_i − t − max(a, r·t)`, `t >= L_k(Σ λ_i z_i)` for the planes `L_k` (≤ W), on the
+/// simplex with vertices `z`, by clarabel: an upper bound of the excess; None when it does
+/// not solve.
+fn excess_over_planes(
+    z: &[Vec<f64>],
+    j: &[f64],
+    planes: &[(&[f64], f64)],
+    a: f64,
+    r: f64,
+) -> Option<f64> {
+    let (c, rows, h, sum) = planes_lp(z, j, planes, a, r);
+    match solve_lp(&c, &rows, &h, &[sum], &[1.0]) {
+        LpOutcome::Optimal { value, .. } => Some(-value),
+        _ => None,
+    }
+}
+
 /// A slack for the two solvers' round-off (both report optima to about 1e-9).
 fn slack(j: &[f64]) -> f64 {
     APPROXIMATE_SOLVER_SLACK * (1.0 + j.iter().fold(0.0f64, |a, b| a.max(b.abs())))
@@ -33,7 +55,7 @@ fn slack(j: &[f64]) -> f64 {
 
 /// The check of an explicit solution in any number of parameters (see the module docs), as a
 /// [`RegionCertificate`]; the coverage check is the two-parameter one's and is absent here
-/// (the simplices are the lower facets of one hull: they tile X̃ by construction).
+/// (the regions are unions of the lower facets of one hull: they tile X̃ by construction).
 pub fn certify_solution(
     p: &Mplp,
     solution: &MplpSolution,
@@ -100,6 +122,13 @@ pub fn certify_solution(
 pub struct StageCertificate {
     /// Simplices checked.
     pub simplices: usize,
+    /// Samples whose decision is infeasible (beyond the solvers' round-off) or costs more than
+    /// their value: J̃ would not be above W there.
+    #[serde(default)]
+    pub infeasible_samples: usize,
+    /// Simplices that the lower planes certified, without an LP over the mpLP's rows.
+    #[serde(default)]
+    pub by_planes: usize,
     /// Simplices whose excess over the tolerance, solved again, exceeds the solvers' slack
     /// (or that did not solve).
     pub failures: usize,
@@ -126,9 +155,9 @@ pub struct StageCertificate {
 }
 
 impl StageCertificate {
-    /// Whether every accepted simplex is within the tolerance.
+    /// Whether every sample holds and every accepted simplex is within the tolerance.
     pub fn passed(&self) -> bool {
-        self.failures == 0
+        self.failures == 0 && self.infeasible_samples == 0
     }
 
     /// Whether `bound` is at least the certified excess, up to the solvers' slack.
@@ -138,8 +167,9 @@ impl StageCertificate {
 }
 
 /// One simplex's check: the excess over the tolerance (or over the bound) and the slack it
-/// is held to, and its plain gap; `None` for an LP that did not solve.
-type SimplexCheck = (Option<(f64, f64)>, Option<f64>);
+/// is held to, its plain gap (`None` for an LP that did not solve), and whether the planes
+/// decided both without an LP over the mpLP's rows.
+type SimplexCheck = (Option<(f64, f64)>, Option<f64>, bool);
 
 /// Solve again, by clarabel, the excess LP of every simplex of `envelope`: within the
 /// tolerance, or (a simplex the construction did not accept) with a plain gap within the
@@ -148,6 +178,47 @@ type SimplexCheck = (Option<(f64, f64)>, Option<f64>);
 pub fn certify_stage(p: &Mplp, envelope: &Envelope, options: &EnvelopeOptions) -> StageCertificate {
     use rayon::prelude::*;
     let started = std::time::Instant::now();
+    // Each sample's decision feasible, its cost its value: W(z_i) <= J_i.
+    let infeasible_samples = envelope
+        .points
+        .par_iter()
+        .zip(&envelope.decisions)
+        .zip(&envelope.values)
+        .filter(|((z, v), j)| {
+            let violation = p
+                .g
+                .iter()
+                .zip(&p.w)
+                .zip(&p.s)
+                .map(|((g, w), s)| {
+                    let scale = 1.0f64.max(g.iter().chain(s).fold(0.0f64, |a, b| a.max(b.abs())));
+                    (dot(g, v) - w - dot(s, z)) / scale
+                })
+                .fold(0.0f64, f64::max);
+            violation > APPROXIMATE_SOLVER_SLACK || dot(&p.c, v) > **j + slack(&[**j])
+        })
+        .count();
+    // The planes, read again from their multipliers.
+    let planes: Vec<Option<(Vec<f64>, f64)>> = envelope
+        .planes
+        .par_iter()
+        .map(|plane| {
+            let plane = plane.as_ref()?;
+            let (g, c, _) = plane_of(p, &plane.multipliers)?;
+            Some((g, c))
+        })
+        .collect();
+    let mut next: Vec<Vec<usize>> = vec![Vec::new(); envelope.points.len()];
+    for s in &envelope.simplices {
+        for &i in s {
+            next[i].extend(s.iter().copied());
+        }
+    }
+    for n in &mut next {
+        n.sort_unstable();
+        n.dedup();
+    }
+    let bound = envelope.report.bound_abs;
     let results: Vec<SimplexCheck> = envelope
         .simplices
         .par_iter()
@@ -168,7 +239,33 @@ pub fn certify_stage(p: &Mplp, envelope: &Envelope, options: &EnvelopeOptions) -
                         - jv
                 })
                 .fold(0.0f64, f64::max);
-            let gap = excess_by_reference(p, &z, &j, 0.0, 0.0).map(|g| g.max(0.0) + rise);
+            let mut around: Vec<usize> = s.iter().flat_map(|&i| next[i].iter().copied()).collect();
+            around.sort_unstable();
+            around.dedup();
+            let near: Vec<(&[f64], f64)> = around
+                .iter()
+                .filter_map(|&i| planes[i].as_ref().map(|(g, c)| (g.as_slice(), *c)))
+                .collect();
+            let over_planes = |a: f64, r: f64| {
+                (!near.is_empty())
+                    .then(|| excess_over_planes(&z, &j, &near, a, r))
+                    .flatten()
+            };
+            // The gap from the planes when it keeps the simplex within the stage's bound,
+            // else from the excess LP (the smaller: both bound it from above).
+            let planes_gap = over_planes(0.0, 0.0).map(|g| g.max(0.0) + rise);
+            let mut by_planes = true;
+            let gap = match planes_gap {
+                Some(g) if g <= bound => Some(g),
+                _ => {
+                    by_planes = false;
+                    let exact = excess_by_reference(p, &z, &j, 0.0, 0.0).map(|g| g.max(0.0) + rise);
+                    match (exact, planes_gap) {
+                        (Some(e), Some(g)) => Some(e.min(g)),
+                        (e, g) => e.or(g),
+                    }
+                }
+            };
             // Some stored piece is ≥ J_v at every vertex, hence ≥ the interpolant ≥ J on the
             // simplex (with the cover, the pieces are raised pieces, not the interpolants).
             let dominated = envelope.pieces.iter().any(|(a, b)| {
@@ -177,28 +274,36 @@ pub fn certify_stage(p: &Mplp, envelope: &Envelope, options: &EnvelopeOptions) -
                     .all(|(zi, jv)| dot(a, zi) + b >= jv - slack(&j))
             });
             if !dominated {
-                return (None, gap);
+                return (None, gap, false);
             }
-            let Some(e) =
-                excess_by_reference(p, &z, &j, options.tolerance_abs, options.tolerance_rel)
-            else {
-                return (None, gap);
+            let (a, r) = (options.tolerance_abs, options.tolerance_rel);
+            if let Some(e) = over_planes(a, r).filter(|&e| e <= slack(&j)) {
+                return (Some((e, slack(&j))), gap, by_planes);
+            }
+            let Some(e) = excess_by_reference(p, &z, &j, a, r) else {
+                return (None, gap, false);
             };
             if e <= slack(&j) {
-                return (Some((e, slack(&j))), gap);
+                return (Some((e, slack(&j))), gap, false);
             }
             // Not within the tolerance (a build under --accept-bound): its plain gap and rise
             // must be within the stage's bound.
-            (gap.map(|g| (g - envelope.report.bound_abs, slack(&j))), gap)
+            (
+                gap.map(|g| (g - envelope.report.bound_abs, slack(&j))),
+                gap,
+                false,
+            )
         })
         .collect();
     let mut cert = StageCertificate {
         simplices: results.len(),
+        infeasible_samples,
         max_excess: f64::NEG_INFINITY,
         certified_bound: f64::NEG_INFINITY,
         ..Default::default()
     };
-    for (check, gap) in results {
+    for (check, gap, by_planes) in results {
+        cert.by_planes += usize::from(by_planes);
         match check {
             Some((e, slack)) => {
                 cert.max_excess = cert.max_excess.max(e);

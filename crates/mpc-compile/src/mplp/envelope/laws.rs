@@ -8,9 +8,10 @@
 //! certificate reads the vertices back from the rows: both amplify round-off by 1/w. A fat
 //! neighbour's law, extended over the thin simplex, changes by its own small gain only.
 
-use super::{lp::excess, Envelope, EnvelopeOptions, Interpolation};
+use super::lp::{excess_by_planes, Lps, Plane};
+use super::{Envelope, EnvelopeError, EnvelopeOptions, Interpolation};
 use crate::dense::dot;
-use crate::mplp::Mplp;
+use crate::mplp::{Mplp, RowScreening};
 
 /// A simplex is thin when its smallest height is below this fraction of its longest edge.
 const THIN: f64 = 1e-3;
@@ -35,7 +36,7 @@ pub(super) struct Law {
 }
 
 impl Law {
-    fn decision(&self, z: &[f64]) -> Vec<f64> {
+    pub(super) fn decision(&self, z: &[f64]) -> Vec<f64> {
         self.gain
             .iter()
             .zip(&self.offset)
@@ -89,28 +90,91 @@ fn thinness(env: &Envelope, s: &[usize], interp: &Interpolation) -> f64 {
     height / edge
 }
 
-/// Whether `law` is feasible at every vertex of `s` and its cost within the tolerance on `s`
-/// (the excess LP over the vertices with the law's values: the law is affine, so its cost is
-/// the interpolation of those values).
-fn holds(env: &Envelope, s: &[usize], law: &Law, p: &Mplp, options: &EnvelopeOptions) -> bool {
-    let mut values = Vec::with_capacity(s.len());
-    for &i in s {
-        let z = &env.points[i];
-        let v = law.decision(z);
-        let feasible = p.g.iter().zip(&p.w).zip(&p.s).all(|((g, w), sr)| {
-            let scale = 1.0f64.max(g.iter().chain(sr).fold(0.0f64, |a, b| a.max(b.abs())));
-            (dot(g, &v) - w - dot(sr, z)) / scale <= LAW_FEASIBLE
-        });
-        if !feasible {
-            return false;
+/// How a law is tested on a simplex: against the samples' values, the mpLP's rows at the
+/// vertices, the lower planes of J around them, and last the excess LP by row generation.
+pub(super) struct LawTest<'a> {
+    env: &'a Envelope,
+    lps: Lps<'a>,
+    p: &'a Mplp,
+    tolerance: (f64, f64),
+    /// The samples on a common simplex with each sample (whose planes bound J around it).
+    next: Vec<Vec<usize>>,
+}
+
+impl<'a> LawTest<'a> {
+    pub(super) fn new(
+        env: &'a Envelope,
+        p: &'a Mplp,
+        screening: Option<&RowScreening>,
+        options: &EnvelopeOptions,
+    ) -> Result<Self, EnvelopeError> {
+        let mut next: Vec<Vec<usize>> = vec![Vec::new(); env.points.len()];
+        for s in &env.simplices {
+            for &i in s {
+                next[i].extend(s.iter().copied());
+            }
         }
-        values.push(dot(&p.c, &v));
+        for n in &mut next {
+            n.sort_unstable();
+            n.dedup();
+        }
+        Ok(Self {
+            env,
+            lps: Lps::new(p, screening)?,
+            p,
+            tolerance: (options.tolerance_abs, options.tolerance_rel),
+            next,
+        })
     }
-    let z: Vec<Vec<f64>> = s.iter().map(|&i| env.points[i].clone()).collect();
-    matches!(
-        excess(p, &z, &values, options.tolerance_abs, options.tolerance_rel),
-        Ok(Some((e, _))) if e <= 0.0
-    )
+
+    /// Whether `law` is feasible at every vertex of `s` and its cost within the tolerance on
+    /// `s`: the excess LP over the vertices with the law's values (the law is affine, so its
+    /// cost is the interpolation of those values). Cheap tests first: a vertex where the
+    /// law's cost is already beyond the tolerance refuses it (the excess is at least that),
+    /// an excess bound from the lower planes of J within the tolerance accepts it (it is at
+    /// least the excess).
+    pub(super) fn holds(&self, s: &[usize], law: &Law) -> bool {
+        let env = self.env;
+        let (a, r) = self.tolerance;
+        let mut values = Vec::with_capacity(s.len());
+        let mut decisions = Vec::with_capacity(s.len());
+        for &i in s {
+            let v = law.decision(&env.points[i]);
+            let cost = dot(&self.p.c, &v);
+            let j = env.values[i];
+            if cost - j - a.max(r * j) > 0.0 {
+                return false;
+            }
+            values.push(cost);
+            decisions.push(v);
+        }
+        for (&i, v) in s.iter().zip(&decisions) {
+            if !self.lps.feasible(v, &env.points[i], LAW_FEASIBLE) {
+                return false;
+            }
+        }
+        let z: Vec<Vec<f64>> = s.iter().map(|&i| env.points[i].clone()).collect();
+        let mut around: Vec<usize> = s
+            .iter()
+            .flat_map(|&i| self.next[i].iter().copied())
+            .collect();
+        around.sort_unstable();
+        around.dedup();
+        let planes: Vec<&Plane> = around
+            .iter()
+            .filter_map(|&i| env.planes[i].as_ref())
+            .collect();
+        if excess_by_planes(&z, &values, &planes, a, r).is_some_and(|(e, _)| e <= 0.0) {
+            return true;
+        }
+        let mut hint: Vec<usize> = s
+            .iter()
+            .flat_map(|&i| env.active[i].iter().copied())
+            .collect();
+        hint.sort_unstable();
+        hint.dedup();
+        matches!(self.lps.excess(&z, &values, a, r, &hint), Ok(Some((e, _))) if e <= 0.0)
+    }
 }
 
 /// The facets of simplex `s` (its vertices without one, in the order of the vertex left out).
@@ -129,8 +193,7 @@ fn facets_of(s: &[usize]) -> impl Iterator<Item = Vec<usize>> + '_ {
 pub(super) fn choose(
     env: &Envelope,
     interpolations: &[Option<Interpolation>],
-    p: &Mplp,
-    options: &EnvelopeOptions,
+    test: &LawTest<'_>,
 ) -> Vec<Option<Law>> {
     use rayon::prelude::*;
     let mut by_facet: std::collections::BTreeMap<Vec<usize>, Vec<usize>> = Default::default();
@@ -197,7 +260,7 @@ pub(super) fn choose(
                     continue;
                 }
                 if let Some(law) = &own[other] {
-                    if holds(env, s, law, p, options) {
+                    if test.holds(s, law) {
                         return Some(law.clone());
                     }
                 }

@@ -21,8 +21,39 @@ pub(super) type Sample = (Vec<f64>, f64);
 /// An excess over the tolerance and the barycentric coordinates of its maximiser.
 pub(super) type Excess = (f64, Vec<f64>);
 
-/// A lower bound of the value function everywhere: `J(z) >= g'z + c` (weak duality).
-pub(super) type Plane = (Vec<f64>, f64);
+/// A lower bound of the value function everywhere, `J(z) >= g'z + c` (weak duality), with the
+/// multipliers it is made of, from which a check recomputes it ([`plane_of`]).
+#[derive(Clone, Debug)]
+pub(super) struct Plane {
+    pub g: Vec<f64>,
+    pub c: f64,
+    /// (row of the mpLP, multiplier ≥ 0).
+    pub multipliers: Vec<(usize, f64)>,
+}
+
+/// The plane that multipliers `λ >= 0` on rows of `p` give by weak duality: for every z,
+/// `J(z) >= −λ'(w + S z) − ‖c + G'λ‖₁ · BIG` with the decision in the excess LP's box
+/// (|v| <= BIG): (g, c, the residual's charge). None for a negative or non-finite multiplier
+/// or a row out of range.
+pub(super) fn plane_of(p: &Mplp, multipliers: &[(usize, f64)]) -> Option<(Vec<f64>, f64, f64)> {
+    let mut residual = p.c.clone();
+    let mut g = vec![0.0; p.nx()];
+    let mut c = 0.0;
+    for &(i, l) in multipliers {
+        if !(l >= 0.0 && l.is_finite()) || i >= p.g.len() {
+            return None;
+        }
+        for (res, gi) in residual.iter_mut().zip(&p.g[i]) {
+            *res += l * gi;
+        }
+        for (gk, sk) in g.iter_mut().zip(&p.s[i]) {
+            *gk -= l * sk;
+        }
+        c -= l * p.w[i];
+    }
+    let charge = residual.iter().map(|v| v.abs()).sum::<f64>() * BIG;
+    Some((g, c - charge, charge))
+}
 
 /// Largest `‖c + G_A'λ‖₁ · BIG` (the dual residual's worst effect on a plane, with the
 /// decision inside the excess LP's own box) for which a plane is kept.
@@ -113,6 +144,12 @@ impl<'a> Lps<'a> {
         self.generation.near_active(v, z)
     }
 
+    /// Whether every row holds at (v, z) within `tolerance`, each scaled by its largest
+    /// coefficient (at least 1).
+    pub(super) fn feasible(&self, v: &[f64], z: &[f64], tolerance: f64) -> bool {
+        self.generation.feasible(v, z, tolerance)
+    }
+
     /// A lower plane of J that touches it at the sample (v, z): the multipliers of the LP
     /// restricted to the rows `active` (those near active at v), which are dual feasible
     /// for the whole LP, so that `J(y) >= −λ'(w_A + S_A y)` at every y by weak duality;
@@ -128,9 +165,7 @@ impl<'a> Lps<'a> {
         else {
             return None;
         };
-        let mut residual = p.c.clone();
-        let mut g = vec![0.0; z.len()];
-        let mut c = 0.0;
+        let mut multipliers = Vec::new();
         for (&r, &l) in o.basis.iter().zip(&o.lambda) {
             if r >= active.len() {
                 continue;
@@ -138,17 +173,10 @@ impl<'a> Lps<'a> {
             if l < -PLANE_NEGATIVE_MULTIPLIER {
                 return None;
             }
-            let (l, i) = (l.max(0.0), active[r]);
-            for (res, gi) in residual.iter_mut().zip(&p.g[i]) {
-                *res += l * gi;
-            }
-            for (gk, sk) in g.iter_mut().zip(&p.s[i]) {
-                *gk -= l * sk;
-            }
-            c -= l * p.w[i];
+            multipliers.push((active[r], l.max(0.0)));
         }
-        let charge = residual.iter().map(|v| v.abs()).sum::<f64>() * BIG;
-        (charge <= PLANE_RESIDUAL).then_some((g, c - charge))
+        let (g, c, charge) = plane_of(p, &multipliers)?;
+        (charge <= PLANE_RESIDUAL).then_some(Plane { g, c, multipliers })
     }
 
     /// The excess of a simplex ([`excess`]), from the rows `hint`.
@@ -203,19 +231,18 @@ pub(super) fn support(p: &Mplp, d: &[f64]) -> Result<Option<Vec<f64>>, EnvelopeE
     Ok(solve(&c, &rows, &h, None)?.map(|y| y[nv..nv + nz].to_vec()))
 }
 
-/// An upper bound of the simplex's excess ([`excess`]) from lower planes of J: `max Σ λ_i J_i
-/// − t − max(a, r·t)` with `t >= max_k L_k(Σ λ_i z_i)` (≤ J), over λ in the unit simplex;
-/// the expression decreases in t, so with t below J it is at least the excess. A small LP
-/// (nz + 3 columns); None when it does not solve.
-pub(super) fn excess_by_planes(
+/// The LP of [`excess_by_planes`] in (λ_0 … λ_n, t, w): minimise `−Σ λ_i J_i + t + w` subject
+/// to `λ >= 0`, `t >= L_k(Σ λ_i z_i)` for each plane, `w >= a`, `w >= r·t`, `Σ λ_i = 1`:
+/// (objective, rows, right-hand sides, the row of Σ λ_i), for the construction's simplex and
+/// the certificate's clarabel alike.
+pub(super) fn planes_lp(
     z: &[Vec<f64>],
     j: &[f64],
-    planes: &[&Plane],
+    planes: &[(&[f64], f64)],
     a: f64,
     r: f64,
-) -> Option<Excess> {
+) -> (Vec<f64>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>) {
     let k = z.len();
-    // Columns (λ_0 … λ_n, t, w); minimise −Σ λ_i J_i + t + w.
     let mut c: Vec<f64> = j.iter().map(|v| -v).collect();
     c.extend([1.0, 1.0]);
     let mut rows = Vec::with_capacity(k + planes.len() + 2);
@@ -244,6 +271,23 @@ pub(super) fn excess_by_planes(
     h.push(0.0);
     let mut sum = vec![1.0; k];
     sum.extend([0.0, 0.0]);
+    (c, rows, h, sum)
+}
+
+/// An upper bound of the simplex's excess ([`excess`]) from lower planes of J: `max Σ λ_i J_i
+/// − t − max(a, r·t)` with `t >= max_k L_k(Σ λ_i z_i)` (≤ J), over λ in the unit simplex;
+/// the expression decreases in t, so with t below J it is at least the excess. A small LP
+/// (nz + 3 columns, [`planes_lp`]); None when it does not solve.
+pub(super) fn excess_by_planes(
+    z: &[Vec<f64>],
+    j: &[f64],
+    planes: &[&Plane],
+    a: f64,
+    r: f64,
+) -> Option<Excess> {
+    let k = z.len();
+    let read: Vec<(&[f64], f64)> = planes.iter().map(|p| (p.g.as_slice(), p.c)).collect();
+    let (c, rows, h, sum) = planes_lp(z, j, &read, a, r);
     let y = solve(&c, &rows, &h, Some(&sum)).ok()??;
     let value = -dot(&c, &y);
     let lambda: Vec<f64> = y[..k].iter().map(|l| l.max(0.0)).collect();

@@ -28,6 +28,7 @@ mod certify;
 mod cover;
 mod laws;
 mod lp;
+mod merge;
 mod set;
 
 pub use certify::{certify_solution, certify_stage, StageCertificate};
@@ -207,6 +208,10 @@ pub struct Envelope {
     pub pieces: Vec<(Vec<f64>, f64)>,
     /// What was reached.
     pub report: EnvelopeReport,
+    /// The rows near active at each sample (where its simplices' excess LPs start).
+    active: Vec<Vec<usize>>,
+    /// A lower plane of J at each sample, when its multipliers give one.
+    planes: Vec<Option<lp::Plane>>,
 }
 
 /// A simplex's interpolation: barycentric coordinates as an affine map of z, and the value.
@@ -325,34 +330,37 @@ impl Envelope {
         (pieces, piece_of)
     }
 
-    /// The explicit solution on the simplices: each a region with its rows and a law
-    /// ([`laws`]: the interpolated decision, or a neighbour's law on a thin simplex); X̃ as
-    /// the feasible set.
-    pub fn solution(&self, p: &Mplp, options: &EnvelopeOptions) -> MplpSolution {
-        let n = self.points[0].len();
+    /// The explicit solution: the simplices with their laws ([`laws`]: the interpolated
+    /// decision, or a neighbour's law on a thin simplex), merged into convex regions that
+    /// share one law ([`merge`]); X̃ as the feasible set. `screening`: `p`'s Pólya row groups,
+    /// as for [`envelope`].
+    pub fn solution(
+        &self,
+        p: &Mplp,
+        screening: Option<&RowScreening>,
+        options: &EnvelopeOptions,
+    ) -> Result<MplpSolution, EnvelopeError> {
         let interpolations: Vec<Option<Interpolation>> = self
             .simplices
             .iter()
             .map(|s| self.interpolation(s))
             .collect();
-        let chosen = laws::choose(self, &interpolations, p, options);
-        let mut regions = Vec::with_capacity(self.simplices.len());
-        let mut value_pieces = Vec::with_capacity(self.simplices.len());
-        for (interp, law) in interpolations.iter().zip(chosen) {
-            let (Some(interp), Some(law)) = (interp, law) else {
-                continue;
-            };
-            // λ_i(z) ≥ 0 ⇔ −L_i[..n]·z ≤ L_i[n]; normalised rows.
-            let (mut a, mut b) = (Vec::with_capacity(n + 1), Vec::with_capacity(n + 1));
-            for row in &interp.lambda {
-                let norm = dot(&row[..n], &row[..n]).sqrt();
-                a.push(row[..n].iter().map(|v| -v / norm).collect::<Vec<f64>>());
-                b.push(row[n] / norm);
-            }
+        let test = laws::LawTest::new(self, p, screening, options)?;
+        let chosen = laws::choose(self, &interpolations, &test);
+        let scale = self
+            .points
+            .iter()
+            .flatten()
+            .fold(1.0f64, |m, v| m.max(v.abs()));
+        let merged = merge::merge(self, &interpolations, &chosen, &test, scale);
+        let mut regions = Vec::with_capacity(merged.len());
+        let mut value_pieces = Vec::with_capacity(merged.len());
+        for region in merged {
+            let law = region.law;
             value_pieces.push((law.value_a.clone(), law.value_b));
             regions.push(CriticalRegion {
-                a,
-                b,
+                a: region.a,
+                b: region.b,
                 gain: law.gain,
                 offset: law.offset,
                 value_a: law.value_a,
@@ -360,12 +368,12 @@ impl Envelope {
                 basis: Vec::new(),
             });
         }
-        MplpSolution {
+        Ok(MplpSolution {
             regions,
             feasible_set: self.set.clone(),
             value_pieces,
             stats: MplpStats::default(),
-        }
+        })
     }
 }
 
@@ -426,6 +434,8 @@ pub fn envelope(
         simplices: Vec::new(),
         set: inner.polytope.clone(),
         pieces: Vec::new(),
+        active: Vec::new(),
+        planes: Vec::new(),
         report: EnvelopeReport {
             set_vertices: corners.len(),
             set_rows: inner.polytope.len(),
@@ -738,6 +748,8 @@ pub fn envelope(
     env.report.samples = env.points.len();
     env.report.lps = lp_count;
     env.report.seconds = started.elapsed().as_secs_f64();
+    env.active = active;
+    env.planes = planes;
     Ok(env)
 }
 

@@ -133,12 +133,25 @@ fn the_interpolated_laws_are_feasible_and_within_the_bound() {
     let (p, exact) = separable(n, 1.5);
     let o = options(5e-3, 1e-2);
     let env = envelope(&p, None, &o).unwrap();
-    let sol = env.solution(&p, &o);
-    assert_eq!(sol.regions.len(), env.report.simplices);
+    let sol = env.solution(&p, None, &o).unwrap();
+    // J is affine on large parts of the set: the merge joins their simplices.
+    assert!(
+        sol.regions.len() < env.report.simplices,
+        "{} regions, {} simplices",
+        sol.regions.len(),
+        env.report.simplices
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let mut hits = 0;
     for _ in 0..300 {
         let z = random_in(&env.set, n, &mut rng);
+        // The regions tile X̃: one contains z, and no two overlap (interiors).
+        let inside = sol
+            .regions
+            .iter()
+            .filter(|r| r.polytope().contains(&z, -1e-9))
+            .count();
+        assert!(inside <= 1, "{inside} regions overlap at {z:?}");
         let Some(region) = sol.regions.iter().find(|r| r.polytope().contains(&z, 1e-9)) else {
             panic!("no region contains {z:?}");
         };
@@ -235,6 +248,18 @@ fn the_cover_keeps_an_upper_bound_within_its_bound_with_fewer_pieces() {
         );
         let cert = certify_stage(&p, &env, &o);
         assert!(cert.passed(), "{cert:?}");
+        assert!(cert.by_planes > 0, "the planes decide some simplices: {cert:?}");
+        // The planes are read from their multipliers: planes that claim more than those
+        // give change nothing.
+        let mut forged = env.clone();
+        for plane in forged.planes.iter_mut().flatten() {
+            plane.c += 1e3;
+        }
+        assert_eq!(certify_stage(&p, &forged, &o).certified_bound, cert.certified_bound);
+        // A sample value below what its decision costs is caught (J̃ would not be above J).
+        let mut low = env.clone();
+        low.values[0] -= 0.1;
+        assert!(certify_stage(&p, &low, &o).infeasible_samples > 0);
         // A bound below the true excess is caught.
         let mut lying = env.clone();
         lying.report.bound_abs = 0.5 * worst;
