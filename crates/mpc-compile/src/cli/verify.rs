@@ -104,11 +104,11 @@ pub fn run(
         }
         if let Some(b) = &report.stage_bounds {
             outln!(
-                "stage bounds, stored in the table (certified again from the spec by the reference solver):"
+                "stage bounds, stored in the table (certified again from the spec: lower planes from their multipliers, else the reference solver):"
             );
             for s in &b.stages {
                 outln!(
-                    "  stage {} piece {}: e_{} {:.6e} ({:.6e}; the spec's build bound {:.6e}; {} simplices, {:.2} s)",
+                    "  stage {} piece {}: e_{} {:.6e} ({:.6e}; the spec's build bound {:.6e}; {} simplices, {} by lower planes, {:.2} s)",
                     s.stage,
                     s.piece,
                     s.stage,
@@ -116,6 +116,7 @@ pub fn run(
                     s.certified,
                     s.rebuilt,
                     s.simplices,
+                    s.by_planes,
                     s.seconds
                 );
             }

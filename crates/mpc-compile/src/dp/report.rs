@@ -141,7 +141,8 @@ pub struct FirstStageChoice {
     pub exact_regions: Option<usize>,
     /// Seconds of the exact exploration.
     pub exact_seconds: f64,
-    /// Why the exact exploration failed, when it did (the approximation is kept).
+    /// Why the exact exploration failed or stopped short of its budget, when it did (the
+    /// approximation is kept).
     pub exact_error: Option<String>,
 }
 

@@ -276,6 +276,10 @@ pub(super) fn first_stage_unit(
     Ok(unit)
 }
 
+/// Pieces of the domain the exact first stage's exploration may process per region of the
+/// approximation it is compared with ([`no_larger_than_exact`]).
+const EXACT_PIECES_PER_REGION: usize = 500;
+
 /// The first stage of piece `p` that the table holds, given its approximation: the exact
 /// mpLP's partition when it has no more regions than `approximate` (a tie goes to the exact
 /// one: its cost is the optimum), else `approximate`. The exact mpLP is explored with a
@@ -301,8 +305,16 @@ fn no_larger_than_exact(
     // One part: the grid of parts of a large mpLP explores a region that crosses part
     // boundaries once in each part it meets, work a budgeted exploration need not do; the
     // pieces are solved in parallel anyway.
+    // At most EXACT_PIECES_PER_REGION pieces per region of the budget: an exploration that
+    // fragments past that (degenerate LPs split the domain into many pieces per region) is
+    // taken as past the budget instead of running to the general piece limit.
+    let attempt_pieces = options
+        .mplp
+        .max_pieces
+        .min(EXACT_PIECES_PER_REGION.saturating_mul(budget.max(1)));
     let mplp_options = mplp::MplpOptions {
         parallel_min_rows: usize::MAX,
+        max_pieces: attempt_pieces,
         ..options.mplp.clone()
     };
     let exact =
@@ -324,6 +336,13 @@ fn no_larger_than_exact(
             (exact, choice)
         }
         Err(mplp::MplpError::RegionBudget { .. }) => (approximate, choice),
+        Err(mplp::MplpError::PieceLimit { limit }) if limit < options.mplp.max_pieces => {
+            choice.exact_error = Some(format!(
+                "stopped after {limit} pieces ({EXACT_PIECES_PER_REGION} per region of the \
+                 approximation) without finishing: taken as larger"
+            ));
+            (approximate, choice)
+        }
         Err(e) => {
             observer.warning(&format!(
                 "piece {p}: the exact first stage, explored to compare its size with the \

@@ -445,10 +445,9 @@ fn explore(
         }
         stats.pieces += 1;
         if stats.pieces > options.max_pieces {
-            return Err(Stop::from(MplpError::Numerical(format!(
-                "exploration exceeded {} pieces",
-                options.max_pieces
-            ))));
+            return Err(Stop::from(MplpError::PieceLimit {
+                limit: options.max_pieces,
+            }));
         }
         if debug && stats.pieces >= next_debug_report {
             next_debug_report += 5000;

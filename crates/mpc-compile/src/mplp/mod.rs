@@ -149,6 +149,13 @@ pub enum MplpError {
         /// The budget.
         limit: usize,
     },
+    /// A part of the domain needed more pieces than `MplpOptions::max_pieces` (runaway
+    /// fragmentation, or a partition much larger than the limit allows).
+    #[error("exploration exceeded {limit} pieces")]
+    PieceLimit {
+        /// The limit.
+        limit: usize,
+    },
     /// An option outside its domain ([`MplpOptions::validate`]).
     #[error("options: {0}")]
     Options(#[from] crate::options::OptionsError),

@@ -203,6 +203,69 @@ fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
+/// Whether `ray` (multipliers of the rows `a x <= b`, then of the box rows `±x_i <= big`, as
+/// the simplex reports them) proves the system empty: with `ρ = Σ r_i a_i` (the box rows
+/// included), every x in the box has `Σ r_i (a_i x) = ρ'x >= −‖ρ‖₁·big`, so `r'b` below that
+/// contradicts `a x <= b`. The simplex's own claim of infeasibility is not enough: on
+/// ill-conditioned rows it has reported an empty intersection of a region with a cell that
+/// holds a point deep inside the region, and the tree then dropped the region there.
+fn farkas_proves_empty(a: &[Vec<f64>], b: &[f64], ray: &[f64], big: f64) -> bool {
+    let n = a.first().map_or(0, Vec::len);
+    if ray.len() != a.len() + 2 * n || ray.iter().any(|r| !(r.is_finite() && *r >= 0.0)) {
+        return false;
+    }
+    let mut rho = vec![0.0; n];
+    let mut rhs = 0.0;
+    for ((row, &bi), &r) in a.iter().zip(b).zip(ray) {
+        for (x, &ai) in rho.iter_mut().zip(row) {
+            *x += r * ai;
+        }
+        rhs += r * bi;
+    }
+    for (k, pair) in ray[a.len()..].chunks(2).enumerate() {
+        rho[k] += pair[0] - pair[1];
+        rhs += (pair[0] + pair[1]) * big;
+    }
+    let charge = rho.iter().map(|x| x.abs()).sum::<f64>() * big;
+    rhs < -charge
+}
+
+/// A lower bound of `min c'x s.t. a x <= b, |x_i| <= big` that the multipliers of `opt`'s
+/// basis prove: `λ >= 0` on the basis rows (the box rows past `a`), `ρ = c + Σ λ_r a_r`, and
+/// `c'x >= −λ'b − ‖ρ‖₁·big` for every x of the set. None for a negative multiplier. The
+/// simplex's own optimum is not used: on ill-conditioned rows it has reported a minimum of
+/// z_3 of 1.2e6 for a region whose vertices have z_3 <= 4, and the region's box then left it
+/// out of cells it meets.
+fn dual_lower_bound(
+    c: &[f64],
+    a: &[Vec<f64>],
+    b: &[f64],
+    opt: &crate::lp::simplex::OptimalBasis,
+    big: f64,
+) -> Option<f64> {
+    let mut rho = c.to_vec();
+    let mut bound = 0.0;
+    for (&r, &l) in opt.basis.iter().zip(&opt.lambda) {
+        if !(l.is_finite() && l >= -1e-12) {
+            return None;
+        }
+        let l = l.max(0.0);
+        if r < a.len() {
+            for (x, &ai) in rho.iter_mut().zip(&a[r]) {
+                *x += l * ai;
+            }
+            bound -= l * b[r];
+        } else {
+            let j = r - a.len();
+            let (k, sign) = (j / 2, if j % 2 == 0 { 1.0 } else { -1.0 });
+            rho[k] += l * sign;
+            bound -= l * big;
+        }
+    }
+    let charge = rho.iter().map(|x| x.abs()).sum::<f64>() * big;
+    Some(bound - charge)
+}
+
 /// Range of `a'x` over the box `[lo, hi]`.
 fn box_range(a: &[f64], lo: &[f64], hi: &[f64]) -> (f64, f64) {
     let mut min = 0.0;
@@ -275,7 +338,10 @@ impl<'c> Builder<'c> {
             TREE_LP_BIG,
             &SimplexOptions::default(),
         );
-        !matches!(outcome, SimplexOutcome::Infeasible { .. })
+        let SimplexOutcome::Infeasible { ray } = outcome else {
+            return true;
+        };
+        !farkas_proves_empty(&a, &b, &ray, TREE_LP_BIG)
     }
 
     /// Bounding boxes of the enlarged regions; `None` for regions proven empty.
@@ -294,15 +360,23 @@ impl<'c> Builder<'c> {
                     self.lp_count += 1;
                     match solve_boxed(&cost, h, k, TREE_LP_BIG, &SimplexOptions::default()) {
                         (SimplexOutcome::Optimal(opt), false) => {
-                            let value = opt.value;
-                            // Widen by δ: the box must contain the region despite LP error.
+                            // The simplex's optimum is not trusted: the bound is the one its
+                            // multipliers prove (weak duality), widened by δ.
+                            let Some(value) = dual_lower_bound(&cost, h, k, &opt, TREE_LP_BIG)
+                            else {
+                                continue;
+                            };
                             if sign > 0.0 {
                                 lo[i] = value - self.delta;
                             } else {
                                 hi[i] = -value + self.delta;
                             }
                         }
-                        (SimplexOutcome::Infeasible { .. }, _) => empty = true,
+                        (SimplexOutcome::Infeasible { ray }, _)
+                            if farkas_proves_empty(h, k, &ray, TREE_LP_BIG) =>
+                        {
+                            empty = true;
+                        }
                         // On the start box (unbounded direction) or failed: no bound.
                         _ => {}
                     }
@@ -525,4 +599,149 @@ pub fn read_tree(bytes: &[u8]) -> Result<Option<PointLocationTree>, TableError> 
         leaves,
         depth: stats.depth,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::{AffineLaw, Region};
+
+    /// A four-state simplex of a UR5 table (piece 2, region 721) whose z_3-maximum the simplex
+    /// once reported as −1.2e6 (its vertices have z_3 in [1.495, 4.0]), with the region's
+    /// rows as stored.
+    fn sliver_prone() -> (Vec<Vec<f64>>, Vec<f64>) {
+        let rows = vec![
+            vec![
+                0.665124614180646,
+                3.801259158247014e-18,
+                -0.7451261307930246,
+                0.04895198484702557,
+            ],
+            vec![
+                -0.43415106682737514,
+                7.769283707479397e-17,
+                -0.9002732214895895,
+                -0.03195274387918159,
+            ],
+            vec![
+                1.7421066256480098e-5,
+                -0.14523385762409594,
+                -0.9819081498293062,
+                0.12150519163772053,
+            ],
+            vec![
+                -1.754903218658561e-5,
+                0.1463006686562144,
+                0.9891207272812952,
+                0.015372082009211233,
+            ],
+            vec![
+                -1.6466615981912208e-8,
+                -7.599379997726487e-17,
+                0.996503267183032,
+                -0.08355380597879696,
+            ],
+        ];
+        let k = vec![
+            0.8151984547373888,
+            -2.6054145835461777,
+            -1.5209169510917568,
+            3.5898808453089446,
+            2.7379651940806244,
+        ];
+        (rows, k)
+    }
+
+    #[test]
+    fn the_boxes_contain_the_region_whatever_the_simplex_reports() {
+        let (rows, k) = sliver_prone();
+        let vertices = crate::geometry::HPolytope::new(rows.clone(), k.clone())
+            .vertices()
+            .expect("a simplex");
+        let c = ExplicitController {
+            nz: 4,
+            nu: 1,
+            ntheta: 1,
+            degree: 0,
+            monomials: vec![vec![0]],
+            a_vertices: Vec::new(),
+            f_vertices: Vec::new(),
+            laws: vec![AffineLaw {
+                f: vec![0.0; 4],
+                g: vec![0.0],
+            }],
+            regions: vec![Region {
+                h: rows.iter().flatten().copied().collect(),
+                k: k.clone(),
+                law: 0,
+                value: None,
+            }],
+            region_tolerance: 1e-9,
+            spec_hash: [0; 32],
+        };
+        let opts = TreeOptions::default();
+        let mut b = Builder::new(&c, &opts);
+        assert_eq!(b.compute_boxes(), vec![true]);
+        let (lo, hi) = &b.boxes[0];
+        for v in &vertices {
+            for i in 0..4 {
+                assert!(
+                    lo[i] <= v[i] && v[i] <= hi[i],
+                    "vertex {v:?} outside [{lo:?}, {hi:?}]"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_farkas_ray_proves_emptiness_only_when_it_does() {
+        // x <= 0 and −x <= −1 (x >= 1): empty; ray (1, 1) on the rows, 0 on the box.
+        let a = vec![vec![1.0], vec![-1.0]];
+        let b = vec![0.0, -1.0];
+        assert!(farkas_proves_empty(&a, &b, &[1.0, 1.0, 0.0, 0.0], 1e7));
+        // The same multipliers on x <= 1, x >= 0 prove nothing.
+        assert!(!farkas_proves_empty(
+            &a,
+            &[1.0, 0.0],
+            &[1.0, 1.0, 0.0, 0.0],
+            1e7
+        ));
+        // A ray with a residual: its charge at the box outweighs the gap.
+        assert!(!farkas_proves_empty(
+            &a,
+            &b,
+            &[1.0, 1.0 + 1e-6, 0.0, 0.0],
+            1e7
+        ));
+        // Negative or non-finite multipliers, or a wrong length, prove nothing.
+        assert!(!farkas_proves_empty(&a, &b, &[1.0, -1.0, 0.0, 0.0], 1e7));
+        assert!(!farkas_proves_empty(
+            &a,
+            &b,
+            &[f64::NAN, 1.0, 0.0, 0.0],
+            1e7
+        ));
+        assert!(!farkas_proves_empty(&a, &b, &[1.0, 1.0], 1e7));
+    }
+
+    #[test]
+    fn the_dual_bound_is_below_the_minimum() {
+        // min x over 1 <= x <= 3: the simplex's basis proves x >= 1.
+        let a = vec![vec![1.0], vec![-1.0]];
+        let b = vec![3.0, -1.0];
+        let (SimplexOutcome::Optimal(opt), false) =
+            solve_boxed(&[1.0], &a, &b, 1e7, &SimplexOptions::default())
+        else {
+            panic!("optimal");
+        };
+        let bound = dual_lower_bound(&[1.0], &a, &b, &opt, 1e7).unwrap();
+        assert!(
+            (bound - 1.0).abs() < 1e-9 && bound <= 1.0 + 1e-12,
+            "{bound}"
+        );
+        // A basis whose multipliers were tampered with gives a weaker bound, never a wrong one.
+        let mut wrong = opt.clone();
+        wrong.lambda.iter_mut().for_each(|l| *l *= 2.0);
+        assert!(dual_lower_bound(&[1.0], &a, &b, &wrong, 1e7).unwrap() <= 1.0);
+    }
 }

@@ -1,7 +1,8 @@
 //! The stage bounds of an approximate dynamic program (nz ≥ 3 with `[approximation]`), held to
 //! what the spec gives: every intermediate stage's J̃_j and X̃_j rebuilt from the spec (the
-//! backward pass verification runs anyway, for J̃_1 and X̃_1), each simplex's plain gap solved
-//! again with clarabel ([`certify_stage`](crate::mplp::envelope::certify_stage)), and the
+//! backward pass verification runs anyway, for J̃_1 and X̃_1), each simplex's plain gap bounded
+//! again by lower planes read from their multipliers or, where they are not enough, solved
+//! with clarabel ([`certify_stage`](crate::mplp::envelope::certify_stage)), and the
 //! table's stored e_j and total compared with those certified excesses. The table's own numbers
 //! are read, never believed: a table whose e_j is below the certified excess claims a bound
 //! its stage does not meet.
@@ -27,8 +28,10 @@ pub struct StageBoundCheck {
     pub certified: f64,
     /// The solvers' round-off allowed.
     pub slack: f64,
-    /// Simplices of the rebuilt envelope whose gap was solved again.
+    /// Simplices of the rebuilt envelope whose gap was bounded again.
     pub simplices: usize,
+    /// Of these, the simplices the lower planes certified without an LP over all rows.
+    pub by_planes: usize,
     /// Seconds of the independent check.
     pub seconds: f64,
 }
@@ -111,6 +114,7 @@ pub(crate) fn check_stage_bounds(
                 certified: cert.certified_bound,
                 slack: cert.bound_slack,
                 simplices: cert.simplices,
+                by_planes: cert.by_planes,
                 seconds: cert.seconds,
             };
             if !covers(stored, check.certified, check.slack) {

@@ -14,7 +14,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::lp::{excess_lp, plane_of, planes_lp};
+use super::lp::{excess_lp, plane_of, planes_lp, Lps};
 use super::{Envelope, EnvelopeOptions};
 use crate::dense::dot;
 use crate::lp::reference::{solve_lp, LpOutcome};
@@ -32,20 +32,63 @@ fn excess_by_reference(p: &Mplp, z: &[Vec<f64>], j: &[f64], a: f64, r: f64) -> O
 }
 
 /// `max Σ λ_i J_i − t − max(a, r·t)`, `t >= L_k(Σ λ_i z_i)` for the planes `L_k` (≤ W), on the
-/// simplex with vertices `z`, by clarabel: an upper bound of the excess; None when it does
-/// not solve.
+/// simplex with vertices `z`, by clarabel: an upper bound of the excess and its maximiser λ;
+/// None when it does not solve.
 fn excess_over_planes(
     z: &[Vec<f64>],
     j: &[f64],
-    planes: &[(&[f64], f64)],
+    planes: &[(Vec<f64>, f64)],
     a: f64,
     r: f64,
-) -> Option<f64> {
-    let (c, rows, h, sum) = planes_lp(z, j, planes, a, r);
+) -> Option<(f64, Vec<f64>)> {
+    let read: Vec<(&[f64], f64)> = planes.iter().map(|(g, c)| (g.as_slice(), *c)).collect();
+    let (c, rows, h, sum) = planes_lp(z, j, &read, a, r);
     match solve_lp(&c, &rows, &h, &[sum], &[1.0]) {
-        LpOutcome::Optimal { value, .. } => Some(-value),
+        LpOutcome::Optimal { x, value, .. } => Some((-value, x[..z.len()].to_vec())),
         _ => None,
     }
+}
+
+/// Planes added at most per simplex and check where the planes around it do not give a bound
+/// that is enough.
+const PLANE_ROUNDS: usize = 6;
+
+/// The excess over `planes` ([`excess_over_planes`]) made tighter where it is not `enough`:
+/// at the small LP's maximiser the stage LP is solved and the plane of its multipliers added
+/// (read again from them: whatever found them, weak duality makes it a lower plane), at most
+/// [`PLANE_ROUNDS`] times (a cutting-plane method). The last bound, None when no plane is
+/// found or the small LP does not solve.
+fn excess_by_plane_cuts(
+    p: &Mplp,
+    lps: &Lps<'_>,
+    z: &[Vec<f64>],
+    j: &[f64],
+    planes: &mut Vec<(Vec<f64>, f64)>,
+    (a, r): (f64, f64),
+    enough: impl Fn(f64) -> bool,
+) -> Option<f64> {
+    let n = z[0].len();
+    let add_at = |lambda: &[f64], planes: &mut Vec<(Vec<f64>, f64)>| -> Option<()> {
+        let at: Vec<f64> = (0..n)
+            .map(|k| lambda.iter().zip(z).map(|(l, zi)| l * zi[k]).sum())
+            .collect();
+        let (v, _) = lps.at(&at).ok()??;
+        let plane = lps.plane(&at, &lps.near_active(&v, &at))?;
+        let (g, c, _) = plane_of(p, &plane.multipliers)?;
+        planes.push((g, c));
+        Some(())
+    };
+    if planes.is_empty() {
+        let centre = vec![1.0 / z.len() as f64; z.len()];
+        add_at(&centre, planes)?;
+    }
+    for round in 0..=PLANE_ROUNDS {
+        let (e, lambda) = excess_over_planes(z, j, planes, a, r)?;
+        if enough(e) || round == PLANE_ROUNDS || add_at(&lambda, planes).is_none() {
+            return Some(e);
+        }
+    }
+    unreachable!("the last round returns")
 }
 
 /// A slack for the two solvers' round-off (both report optima to about 1e-9).
@@ -219,6 +262,9 @@ pub fn certify_stage(p: &Mplp, envelope: &Envelope, options: &EnvelopeOptions) -
         n.dedup();
     }
     let bound = envelope.report.bound_abs;
+    // The stage LP, for the planes the check adds (no screening: the planes' validity does
+    // not depend on how their multipliers were found).
+    let lps = Lps::new(p, None).ok();
     let results: Vec<SimplexCheck> = envelope
         .simplices
         .par_iter()
@@ -242,18 +288,16 @@ pub fn certify_stage(p: &Mplp, envelope: &Envelope, options: &EnvelopeOptions) -
             let mut around: Vec<usize> = s.iter().flat_map(|&i| next[i].iter().copied()).collect();
             around.sort_unstable();
             around.dedup();
-            let near: Vec<(&[f64], f64)> = around
-                .iter()
-                .filter_map(|&i| planes[i].as_ref().map(|(g, c)| (g.as_slice(), *c)))
-                .collect();
-            let over_planes = |a: f64, r: f64| {
-                (!near.is_empty())
-                    .then(|| excess_over_planes(&z, &j, &near, a, r))
-                    .flatten()
+            let mut near: Vec<(Vec<f64>, f64)> =
+                around.iter().filter_map(|&i| planes[i].clone()).collect();
+            let mut by_cuts = |tolerance: (f64, f64), enough: &dyn Fn(f64) -> bool| {
+                let lps = lps.as_ref()?;
+                excess_by_plane_cuts(p, lps, &z, &j, &mut near, tolerance, enough)
             };
             // The gap from the planes when it keeps the simplex within the stage's bound,
             // else from the excess LP (the smaller: both bound it from above).
-            let planes_gap = over_planes(0.0, 0.0).map(|g| g.max(0.0) + rise);
+            let planes_gap = by_cuts((0.0, 0.0), &|g: f64| g.max(0.0) + rise <= bound)
+                .map(|g| g.max(0.0) + rise);
             let mut by_planes = true;
             let gap = match planes_gap {
                 Some(g) if g <= bound => Some(g),
@@ -277,7 +321,8 @@ pub fn certify_stage(p: &Mplp, envelope: &Envelope, options: &EnvelopeOptions) -
                 return (None, gap, false);
             }
             let (a, r) = (options.tolerance_abs, options.tolerance_rel);
-            if let Some(e) = over_planes(a, r).filter(|&e| e <= slack(&j)) {
+            let within = |e: f64| e <= slack(&j);
+            if let Some(e) = by_cuts((a, r), &within).filter(|&e| within(e)) {
                 return (Some((e, slack(&j))), gap, by_planes);
             }
             let Some(e) = excess_by_reference(p, &z, &j, a, r) else {

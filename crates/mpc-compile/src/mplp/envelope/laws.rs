@@ -14,7 +14,7 @@ use crate::dense::dot;
 use crate::mplp::{Mplp, RowScreening};
 
 /// A simplex is thin when its smallest height is below this fraction of its longest edge.
-const THIN: f64 = 1e-3;
+pub(super) const THIN: f64 = 1e-3;
 /// A simplex is flat when its smallest height is below this fraction of its longest edge: its
 /// vertices are coplanar up to round-off, its rows nearly parallel, and it holds no point
 /// farther than that from its neighbours, which the runtime's membership tolerance covers.
@@ -69,7 +69,7 @@ fn interpolated(env: &Envelope, s: &[usize], interp: &Interpolation) -> Law {
 
 /// Smallest height over longest edge of the simplex with barycentric rows `lambda`: the
 /// height opposite vertex k is 1/‖∇λ_k‖.
-fn thinness(env: &Envelope, s: &[usize], interp: &Interpolation) -> f64 {
+pub(super) fn thinness(env: &Envelope, s: &[usize], interp: &Interpolation) -> f64 {
     let n = env.points[0].len();
     let height = interp
         .lambda

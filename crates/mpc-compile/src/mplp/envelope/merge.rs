@@ -6,7 +6,10 @@
 //! vertices, hence on them, and within the tolerance by their excess LP) and whose union with
 //! the region stays convex. Every region is thus a convex union of simplices, on each of
 //! which its law is feasible and within the tolerance: the first stage's certificate holds
-//! region by region, and the regions tile what the simplices tiled.
+//! region by region, and the regions tile what the simplices tiled. A thin seed (see
+//! [`super::laws`]) does not grow: its law's gain is of order 1/height, and extended over more
+//! simplices it would amplify the round-off of every vertex read back from the rows; a thin
+//! simplex may join a region grown from a fat seed, whose law it then takes.
 //!
 //! Convexity is tested on vertices only. A union of simplices joined through facets is
 //! convex when every vertex lies inside the hyperplane of every boundary facet (a facet of
@@ -20,7 +23,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use rayon::prelude::*;
 
-use super::laws::{Law, LawTest};
+use super::laws::{thinness, Law, LawTest, THIN};
 use super::{Envelope, Interpolation};
 use crate::dense::dot;
 
@@ -215,6 +218,14 @@ pub(super) fn merge(
             tolerance: CONVEX * scale,
         };
         region.add(seed);
+        let thin_seed = interpolations[seed]
+            .as_ref()
+            .is_some_and(|i| thinness(env, &env.simplices[seed], i) < THIN);
+        if thin_seed {
+            let (a, b) = region.rows();
+            regions.push(MergedRegion { a, b, law });
+            continue;
+        }
         // The law's test on each simplex met, for this region.
         let mut holds: BTreeMap<usize, bool> = BTreeMap::new();
         loop {

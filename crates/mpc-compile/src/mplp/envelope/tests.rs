@@ -248,14 +248,20 @@ fn the_cover_keeps_an_upper_bound_within_its_bound_with_fewer_pieces() {
         );
         let cert = certify_stage(&p, &env, &o);
         assert!(cert.passed(), "{cert:?}");
-        assert!(cert.by_planes > 0, "the planes decide some simplices: {cert:?}");
+        assert!(
+            cert.by_planes > 0,
+            "the planes decide some simplices: {cert:?}"
+        );
         // The planes are read from their multipliers: planes that claim more than those
         // give change nothing.
         let mut forged = env.clone();
         for plane in forged.planes.iter_mut().flatten() {
             plane.c += 1e3;
         }
-        assert_eq!(certify_stage(&p, &forged, &o).certified_bound, cert.certified_bound);
+        assert_eq!(
+            certify_stage(&p, &forged, &o).certified_bound,
+            cert.certified_bound
+        );
         // A sample value below what its decision costs is caught (J̃ would not be above J).
         let mut low = env.clone();
         low.values[0] -= 0.1;
