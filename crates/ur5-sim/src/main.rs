@@ -34,7 +34,8 @@ enum Command {
     /// One closed-loop run of the paper's scenario: writes DIR/timeseries.csv and
     /// DIR/summary.json.
     Run {
-        /// Controller: aux02, aux16, aux16n, aux16w, or aux16n-f32 (the f32 deployment tables, CASE 2).
+        /// Controller: aux02, aux16, aux16n, aux16w, aux16n-f32 (the f32 deployment tables,
+        /// CASE 2), or aux16n-flex4 (the four-state fast table on the motor plant, CASE 2).
         #[arg(long)]
         controller: String,
         /// Joint-1 spring case: 1 (K = 1e11, C = 1e8) or 2 (K = 9.025, C = 6.650).
@@ -71,6 +72,10 @@ enum Command {
             allow_negative_numbers = true
         )]
         coupling_disturbance: f64,
+        /// Joint 1 with its motor as a state (reflected inertia, position servo under the
+        /// spring reference; CASE 2 only; docs/ur5.md §16). aux16n-flex4 always runs on it.
+        #[arg(long)]
+        motor: bool,
     },
     /// Disturbance margin: bisection on the initial joint-1 torsion (both signs) for the
     /// largest one from which the controller finishes the path with 0 fallbacks;
@@ -217,6 +222,7 @@ fn run(args: Args) -> Result<Option<String>, SimError> {
             no_joint1_law,
             torsion_offset,
             coupling_disturbance,
+            motor,
         } => {
             let kind = ur5_sim::study::run::ControllerKind::parse(&controller)?;
             check_run_options(case, period, torsion_offset, coupling_disturbance)?;
@@ -225,6 +231,7 @@ fn run(args: Args) -> Result<Option<String>, SimError> {
                 joint1_law: !no_joint1_law,
                 torsion_offset,
                 coupling_disturbance,
+                motor,
                 ..ur5_sim::study::run::RunConfig::new(kind, case)
             };
             let summary = compare::run_one(&config, &tables, &out)?;
@@ -277,6 +284,8 @@ fn run(args: Args) -> Result<Option<String>, SimError> {
                 all.extend(lpv::specs(&robot, &design, variant)?);
             }
             all.extend(lpv::deployment_specs(&robot, &design)?);
+            let motor = ur5_sim::simulation::motor::Motor::ur5_base(&robot, 0)?;
+            all.push(lpv::flex4::flex4_spec(&robot, &design, motor, 2)?);
             for (stem, text) in all {
                 let path = out.join(format!("{stem}.toml"));
                 // Whole or not at all; a symbolic link or special file is refused.

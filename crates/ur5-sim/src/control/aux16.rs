@@ -13,6 +13,11 @@
 //! Step P5 (η* = η*_1 + η*_2): the fast law acts through joint 1's spring reference, the
 //! actuator of the torsion subsystem, instead of being added to η.
 //!
+//! With a four-state fast table (`aux16n-flex4`, [`Aux16::new_four_state`]; docs/ur5.md §16)
+//! the fast law reads z = (q_m − q1,d, q̇_m − q̇1,d, q1 − q1,d, q̇1 − q̇1,d)/δ_s, the motor
+//! state included, and commands the motor torque τ_m = τ_u u, held for the fast period; the
+//! slow law is unchanged.
+//!
 //! [`SlowLaw::Additive`] (`aux16`, `aux16n`) is not the paper's law (16): (16) weights the
 //! auxiliary law by Σ ρ_r⁻¹ and keeps the task-space PD; there the explicit laws act additively
 //! and replace the PD's feedback on the task-space error. [`SlowLaw::Weighted`] (`aux16w`) is
@@ -22,14 +27,16 @@
 use mpc_runtime::{EvalError, Evaluation, Precision, Table};
 
 use crate::control::aux02::{computed_torque, PAPER_GAINS};
+use crate::control::lpv::flex4::{Flex4Model, FLEX4_INPUT_DEGREE, FLEX4_STATE_BOUND};
 use crate::control::lpv::{
     LpvDesign, LpvModel, Scheduler, FAST_INPUT_DEGREE, FAST_PIECES, FAST_STATE_BOUND, N_VERTICES,
     SLOW_INPUT_DEGREE, SLOW_STATE_BOUND,
 };
-use crate::control::table_check::{check_table, Expected};
+use crate::control::table_check::{check_table, check_table4, Expected, ExpectedFour};
 use crate::error::SimError;
 use crate::model::robot::Robot;
 use crate::model::se3::{ad, log, Se3, Vec6};
+use crate::simulation::motor::MotorState;
 use crate::simulation::path::Reference;
 use crate::simulation::plant::SpringDamper;
 
@@ -58,6 +65,56 @@ pub struct EvalCounts {
     pub fallback: usize,
     /// Evaluation refused (non-finite input): zero correction used.
     pub error: usize,
+}
+
+/// Wall-clock time of the table evaluations of a run (the runtime calls alone, measured
+/// around each `evaluate` call with `std::time::Instant`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct EvalTiming {
+    /// Slow-table evaluations timed.
+    pub slow_evaluations: usize,
+    /// Their total [s].
+    pub slow_seconds: f64,
+    /// The longest one [s].
+    pub slow_max_seconds: f64,
+    /// Fast-table evaluations timed.
+    pub fast_evaluations: usize,
+    /// Their total [s].
+    pub fast_seconds: f64,
+    /// The longest one [s].
+    pub fast_max_seconds: f64,
+}
+
+impl EvalTiming {
+    fn add_slow(&mut self, seconds: f64) {
+        self.slow_evaluations += 1;
+        self.slow_seconds += seconds;
+        self.slow_max_seconds = self.slow_max_seconds.max(seconds);
+    }
+
+    fn add_fast(&mut self, seconds: f64) {
+        self.fast_evaluations += 1;
+        self.fast_seconds += seconds;
+        self.fast_max_seconds = self.fast_max_seconds.max(seconds);
+    }
+
+    /// Mean time of one fast-table evaluation [s] (0 without any).
+    pub fn fast_mean(&self) -> f64 {
+        if self.fast_evaluations == 0 {
+            0.0
+        } else {
+            self.fast_seconds / self.fast_evaluations as f64
+        }
+    }
+
+    /// Mean time of one slow-table evaluation [s] (0 without any).
+    pub fn slow_mean(&self) -> f64 {
+        if self.slow_evaluations == 0 {
+            0.0
+        } else {
+            self.slow_seconds / self.slow_evaluations as f64
+        }
+    }
 }
 
 impl EvalCounts {
@@ -93,6 +150,18 @@ pub struct Aux16Output {
     pub slow_saturated: usize,
     /// The fast input hit its bound on this sample.
     pub fast_saturated: bool,
+    /// Four-state fast law: the motor torque τ_m in force [N·m] (held between fast samples);
+    /// `None` for the two-state law, which commands `spring_ref`.
+    pub motor_torque: Option<f64>,
+}
+
+/// The four-state fast law's units ([`Aux16::new_four_state`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct FourState {
+    /// τ_u [N·m]: τ_m = τ_u u.
+    torque_unit: f64,
+    /// |u| ≤ bound.
+    input_bound: f64,
 }
 
 /// The controller: two parsed tables and the held fast input.
@@ -113,6 +182,10 @@ pub struct Aux16<'a> {
     held_vertex_r: [f64; N_VERTICES],
     fast_bound: f64,
     slow_bound: f64,
+    four_state: Option<FourState>,
+    held_torque: f64,
+    /// Time of the table evaluations.
+    pub timing: EvalTiming,
     /// Evaluation statuses of the slow table.
     pub slow_counts: EvalCounts,
     /// Evaluation statuses of the fast table.
@@ -141,6 +214,60 @@ impl<'a> Aux16<'a> {
         world_base: Se3,
         dls_damping: f64,
     ) -> Result<Self, SimError> {
+        Self::build(
+            slow,
+            fast,
+            expected_hashes,
+            design,
+            model,
+            None,
+            control_period,
+            world_base,
+            dls_damping,
+        )
+    }
+
+    /// As [`Aux16::new`] with a four-state fast table (motor and link, `four`'s model):
+    /// checked by [`check_table4`]; the fast law then commands the motor torque
+    /// ([`Aux16Output::motor_torque`]) and [`Aux16::compute_with_motor`] must be given the
+    /// motor state.
+    #[allow(clippy::too_many_arguments)] // the controller's inputs, each used once
+    pub fn new_four_state(
+        slow: &'a [u8],
+        fast: &'a [u8],
+        expected_hashes: Option<[[u8; 32]; 2]>,
+        design: LpvDesign,
+        model: &LpvModel,
+        four: &Flex4Model,
+        control_period: f64,
+        world_base: Se3,
+        dls_damping: f64,
+    ) -> Result<Self, SimError> {
+        Self::build(
+            slow,
+            fast,
+            expected_hashes,
+            design,
+            model,
+            Some(four),
+            control_period,
+            world_base,
+            dls_damping,
+        )
+    }
+
+    #[allow(clippy::too_many_arguments)] // the controller's inputs, each used once
+    fn build(
+        slow: &'a [u8],
+        fast: &'a [u8],
+        expected_hashes: Option<[[u8; 32]; 2]>,
+        design: LpvDesign,
+        model: &LpvModel,
+        four: Option<&Flex4Model>,
+        control_period: f64,
+        world_base: Se3,
+        dls_damping: f64,
+    ) -> Result<Self, SimError> {
         let slow =
             Table::parse(slow).map_err(|e| SimError::Input(format!("slow table refused: {e}")))?;
         let fast =
@@ -154,17 +281,38 @@ impl<'a> Aux16<'a> {
             spec_hash: expected_hashes.map(|h| h[0]),
             state_bound: SLOW_STATE_BOUND,
         };
-        let fast_role = Expected {
-            role: "fast",
-            vertices: &model.fast,
-            other_role: ("slow", &model.slow),
-            pieces: &FAST_PIECES,
-            degree: FAST_INPUT_DEGREE,
-            spec_hash: expected_hashes.map(|h| h[1]),
-            state_bound: FAST_STATE_BOUND,
-        };
         check_table(&slow, &slow_role)?;
-        check_table(&fast, &fast_role)?;
+        let four_state = match four {
+            None => {
+                let fast_role = Expected {
+                    role: "fast",
+                    vertices: &model.fast,
+                    other_role: ("slow", &model.slow),
+                    pieces: &FAST_PIECES,
+                    degree: FAST_INPUT_DEGREE,
+                    spec_hash: expected_hashes.map(|h| h[1]),
+                    state_bound: FAST_STATE_BOUND,
+                };
+                check_table(&fast, &fast_role)?;
+                None
+            }
+            Some(four) => {
+                let vertices: Vec<[[f64; 4]; 4]> = four.vertices.iter().map(|v| v.a).collect();
+                let fast_role = ExpectedFour {
+                    role: "fast",
+                    vertices: &vertices,
+                    pieces: &FAST_PIECES,
+                    degree: FLEX4_INPUT_DEGREE,
+                    spec_hash: expected_hashes.map(|h| h[1]),
+                    state_bound: FLEX4_STATE_BOUND,
+                };
+                check_table4(&fast, &fast_role)?;
+                Some(FourState {
+                    torque_unit: four.torque_unit,
+                    input_bound: four.input_bound,
+                })
+            }
+        };
         let deflection_unit = model.deflection_unit;
         if (control_period - design.slow_period).abs() > 1e-12 {
             return Err(SimError::Parameter(format!(
@@ -195,8 +343,11 @@ impl<'a> Aux16<'a> {
             held_input: 0.0,
             law: SlowLaw::Additive,
             held_vertex_r: [0.0; N_VERTICES],
-            fast_bound: 1.0,
+            fast_bound: four_state.map_or(1.0, |f| f.input_bound),
             slow_bound,
+            four_state,
+            held_torque: 0.0,
+            timing: EvalTiming::default(),
             slow_counts: EvalCounts::default(),
             fast_counts: EvalCounts::default(),
         })
@@ -229,12 +380,25 @@ impl<'a> Aux16<'a> {
             .sum()
     }
 
-    /// One control sample at state (q, q̇) against `reference`.
+    /// One control sample at state (q, q̇) against `reference` (two-state fast table).
     pub fn compute(
         &mut self,
         robot: &Robot,
         q: &[f64],
         qd: &[f64],
+        reference: &Reference,
+    ) -> Result<Aux16Output, SimError> {
+        self.compute_with_motor(robot, q, qd, None, reference)
+    }
+
+    /// One control sample; `motor` is the motor-side state, which the four-state fast table
+    /// reads (required with it, ignored by the two-state one).
+    pub fn compute_with_motor(
+        &mut self,
+        robot: &Robot,
+        q: &[f64],
+        qd: &[f64],
+        motor: Option<&MotorState>,
         reference: &Reference,
     ) -> Result<Aux16Output, SimError> {
         let theta = self.scheduler.theta(q);
@@ -250,15 +414,43 @@ impl<'a> Aux16<'a> {
         let mut fast_saturated = false;
         if self.samples % self.fast_every == 0 {
             let du = self.deflection_unit;
-            let z = [(q[0] - reference.q[0]) / du, (qd[0] - reference.qd[0]) / du];
             let mut r = [0.0];
-            let res = evaluate(&self.fast, &z, &theta, &mut r);
+            let res = match self.four_state {
+                None => {
+                    let z = [(q[0] - reference.q[0]) / du, (qd[0] - reference.qd[0]) / du];
+                    let started = std::time::Instant::now();
+                    let res = evaluate(&self.fast, &z, &theta, &mut r);
+                    self.timing.add_fast(started.elapsed().as_secs_f64());
+                    res
+                }
+                Some(_) => {
+                    let m = motor.ok_or_else(|| {
+                        SimError::Parameter(
+                            "the four-state fast law needs the motor state (compute_with_motor)"
+                                .into(),
+                        )
+                    })?;
+                    let z = [
+                        (m.q - reference.q[0]) / du,
+                        (m.qd - reference.qd[0]) / du,
+                        (q[0] - reference.q[0]) / du,
+                        (qd[0] - reference.qd[0]) / du,
+                    ];
+                    let started = std::time::Instant::now();
+                    let res = evaluate(&self.fast, &z, &theta, &mut r);
+                    self.timing.add_fast(started.elapsed().as_secs_f64());
+                    res
+                }
+            };
             self.fast_counts.record(&res);
             if res.is_err() {
                 r[0] = 0.0;
             }
             fast_saturated = r[0].abs() >= 0.999 * self.fast_bound;
-            self.held_r = du * r[0];
+            match self.four_state {
+                None => self.held_r = du * r[0],
+                Some(f) => self.held_torque = f.torque_unit * r[0],
+            }
             self.held_input = r[0];
             if let SlowLaw::Weighted(_) = self.law {
                 // The vertex laws u(e_j): the table evaluated at each vertex of Θ (the
@@ -267,6 +459,7 @@ impl<'a> Aux16<'a> {
                     let mut e = [0.0; N_VERTICES];
                     e[j] = 1.0;
                     let mut rj = [0.0];
+                    let z = [(q[0] - reference.q[0]) / du, (qd[0] - reference.qd[0]) / du];
                     let res = evaluate(&self.fast, &z, &e, &mut rj);
                     self.fast_counts.record(&res);
                     self.held_vertex_r[j] = if res.is_err() { 0.0 } else { rj[0] };
@@ -288,7 +481,9 @@ impl<'a> Aux16<'a> {
             let z = [err[i] / s, (cu[i] - vb[i]) / s];
             z1[i] = z;
             let mut a = [0.0];
+            let started = std::time::Instant::now();
             let r = evaluate(&self.slow, &z, &theta, &mut a);
+            self.timing.add_slow(started.elapsed().as_secs_f64());
             self.slow_counts.record(&r);
             if r.is_err() {
                 a[0] = 0.0;
@@ -325,6 +520,7 @@ impl<'a> Aux16<'a> {
             slow_weight,
             slow_saturated,
             fast_saturated,
+            motor_torque: self.four_state.map(|_| self.held_torque),
         })
     }
 }
@@ -334,14 +530,22 @@ impl<'a> Aux16<'a> {
 /// and θ rounded to `f32`, u widened back).
 fn evaluate(
     table: &Table<'_>,
-    z: &[f64; 2],
+    z: &[f64],
     theta: &[f64],
     u: &mut [f64; 1],
 ) -> Result<Evaluation, EvalError> {
     if table.precision() != Precision::F32 {
         return table.evaluate_with_fallback(z, theta, u);
     }
-    let z32 = z.map(|x| x as f32);
+    let mut z32 = [0.0f32; 4];
+    let z32 = z32.get_mut(..z.len()).ok_or(EvalError::Length {
+        what: "z",
+        expected: 4,
+        found: z.len(),
+    })?;
+    for (t, &x) in z32.iter_mut().zip(z) {
+        *t = x as f32;
+    }
     let mut theta32 = [0.0f32; N_VERTICES];
     let theta32 = theta32.get_mut(..theta.len()).ok_or(EvalError::Length {
         what: "theta",
@@ -352,7 +556,7 @@ fn evaluate(
         *t = x as f32;
     }
     let mut u32s = [0.0f32];
-    let e = table.evaluate_f32_with_fallback(&z32, theta32, &mut u32s)?;
+    let e = table.evaluate_f32_with_fallback(z32, theta32, &mut u32s)?;
     u[0] = f64::from(u32s[0]);
     Ok(Evaluation::from_f32(&e))
 }

@@ -16,6 +16,9 @@
 
 use std::fmt::Write as _;
 
+pub mod expm;
+pub mod flex4;
+
 use crate::error::SimError;
 use crate::model::robot::Robot;
 use crate::simulation::path::{JointPath, PAPER_Q_END, PAPER_Q_START};

@@ -170,6 +170,54 @@ pub enum TableCheckError {
         /// j.
         vertex: usize,
     },
+    /// Not the four-state table's shape: nz = 4, nu = 1, nθ = [`N_VERTICES`].
+    #[error(
+        "{role} table must have nz = 4, nu = 1, nθ = {N_VERTICES} (the four-state joint-1 model); found nz = {nz}, nu = {nu}, nθ = {ntheta}"
+    )]
+    ShapeFour {
+        /// The role.
+        role: &'static str,
+        /// The table's nz.
+        nz: usize,
+        /// The table's nu.
+        nu: usize,
+        /// The table's nθ.
+        ntheta: usize,
+    },
+    /// A four-state vertex matrix A_j is not the model's.
+    #[error(
+        "{role} table was not compiled from this controller's four-state model: its vertex A_{vertex} differs from the model's by {difference:e} in entry ({row}, {col}) (it was compiled for another motor, model or spring case)"
+    )]
+    ModelFour {
+        /// The role.
+        role: &'static str,
+        /// j.
+        vertex: usize,
+        /// Row of the largest difference.
+        row: usize,
+        /// Column of the largest difference.
+        col: usize,
+        /// The difference.
+        difference: f64,
+    },
+    /// The four-state table's point-location tree and sequential search disagree.
+    #[error(
+        "{role} table is corrupt: in piece {piece} at ẑ = {zhat:?} its point-location tree gives {} but its regions give {}",
+        describe(.by_tree),
+        describe(.by_scan)
+    )]
+    TreeFour {
+        /// The role.
+        role: &'static str,
+        /// The piece.
+        piece: usize,
+        /// The point.
+        zhat: [f64; 4],
+        /// What the tree gives.
+        by_tree: Result<Option<usize>, EvalError>,
+        /// What the sequential search gives.
+        by_scan: Result<Option<usize>, EvalError>,
+    },
     /// The point-location tree and the sequential search disagree.
     #[error(
         "{role} table is corrupt: in piece {piece} at ẑ = ({:.4}, {:.4}) its point-location tree gives {} but its regions give {}",
@@ -249,12 +297,21 @@ fn monomials(n: usize, d: u32) -> Vec<Vec<u32>> {
 /// Each piece's vertices, left-inverse rows and monomials are the role's (compared exactly:
 /// the compiler writes unit vectors and integer exponents).
 fn check_pieces(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), TableCheckError> {
-    let role = expected.role;
+    check_piece_layout(table, expected.role, expected.pieces, expected.degree)
+}
+
+/// [`check_pieces`] for a role given by its name, pieces and degree.
+fn check_piece_layout(
+    table: &Table<'_>,
+    role: &'static str,
+    role_pieces: &[[usize; 2]],
+    degree: u32,
+) -> Result<(), TableCheckError> {
     let whole: Vec<usize> = (0..N_VERTICES).collect();
-    let pieces: Vec<&[usize]> = if expected.pieces.is_empty() {
+    let pieces: Vec<&[usize]> = if role_pieces.is_empty() {
         vec![&whole]
     } else {
-        expected.pieces.iter().map(|p| p.as_slice()).collect()
+        role_pieces.iter().map(|p| p.as_slice()).collect()
     };
     for (p, want) in pieces.iter().enumerate() {
         let part = table
@@ -284,7 +341,7 @@ fn check_pieces(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), TableC
                 return Err(mismatch("left-inverse rows"));
             }
         }
-        let alphas = monomials(want.len(), expected.degree);
+        let alphas = monomials(want.len(), degree);
         let found: Vec<Option<Vec<u32>>> = (0..part.monomial_count())
             .map(|m| part.monomial(m).map(|e| e.iter().collect()))
             .collect();
@@ -297,7 +354,7 @@ fn check_pieces(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), TableC
             return Err(TableCheckError::Monomials {
                 role,
                 piece: p,
-                degree: expected.degree,
+                degree,
             });
         }
     }
@@ -491,4 +548,118 @@ fn describe(r: &Result<Option<usize>, EvalError>) -> String {
         Ok(None) => "no region".to_string(),
         Err(e) => format!("an error ({e})"),
     }
+}
+
+/// What the four-state fast role expects of its table ([`check_table4`]).
+pub struct ExpectedFour<'a> {
+    /// The role's name (the first word of every message).
+    pub role: &'static str,
+    /// The vertex matrices A_j of the four-state model.
+    pub vertices: &'a [[[f64; 4]; 4]],
+    /// Scheduling pieces of the spec.
+    pub pieces: &'a [[usize; 2]],
+    /// Degree d of the laws in λ.
+    pub degree: u32,
+    /// Hash of the spec the table must have been compiled from, when known.
+    pub spec_hash: Option<[u8; 32]>,
+    /// Half-widths of the spec's state box.
+    pub state_bound: [f64; 4],
+}
+
+/// Points per axis of the four-state tree check grid (7⁴ = 2 401 points per piece).
+pub const TREE_GRID_POINTS_FOUR: usize = 7;
+
+/// [`check_table`] for the four-state table: shape, vertex matrices A_j (4×4) and zero
+/// offsets, pieces and monomials, spec hash, and the tree against the sequential search on a
+/// grid over 1.25 times the state box (no interior probes: they need the regions' vertices,
+/// which in four dimensions ur5-sim, using the runtime only, does not compute).
+pub fn check_table4(table: &Table<'_>, expected: &ExpectedFour<'_>) -> Result<(), TableCheckError> {
+    let role = expected.role;
+    let d = table.dims();
+    if d.nz != 4 || d.nu != 1 || d.ntheta != N_VERTICES {
+        return Err(TableCheckError::ShapeFour {
+            role,
+            nz: d.nz,
+            nu: d.nu,
+            ntheta: d.ntheta,
+        });
+    }
+    let tolerance = match table.precision() {
+        mpc_runtime::Precision::F32 => MODEL_TOLERANCE_F32,
+        _ => MODEL_TOLERANCE,
+    };
+    for (j, want) in expected.vertices.iter().enumerate() {
+        let a = table
+            .a_vertex(j)
+            .ok_or(TableCheckError::MissingVertexMatrix { role, vertex: j })?;
+        for (r, row) in want.iter().enumerate() {
+            for (c, y) in row.iter().enumerate() {
+                let x = a.get(4 * r + c).unwrap_or(f64::NAN);
+                let difference = (x - y).abs();
+                if difference.is_nan() || difference > tolerance * y.abs().max(1.0) {
+                    return Err(TableCheckError::ModelFour {
+                        role,
+                        vertex: j,
+                        row: r,
+                        col: c,
+                        difference,
+                    });
+                }
+            }
+        }
+    }
+    for j in 0..N_VERTICES {
+        let f = table.f_vertex(j);
+        if f.is_none_or(|f| f.iter().any(|x| x != 0.0)) {
+            return Err(TableCheckError::Offset { role, vertex: j });
+        }
+    }
+    let pieces = expected.pieces.len().max(1);
+    if d.pieces != pieces {
+        return Err(TableCheckError::PieceCount {
+            role,
+            found: d.pieces,
+            declared: pieces,
+        });
+    }
+    check_piece_layout(table, role, expected.pieces, expected.degree)?;
+    if let Some(want) = expected.spec_hash {
+        if table.spec_hash() != want {
+            return Err(TableCheckError::SpecHash {
+                role,
+                found: table.spec_hash(),
+                expected: want,
+            });
+        }
+    }
+    let m = TREE_GRID_POINTS_FOUR - 1;
+    let axis = |k: usize, bound: f64| 1.25 * bound * (2.0 * k as f64 / m as f64 - 1.0);
+    for p in 0..table.piece_count() {
+        let part: Partition<'_> = table
+            .partition(p)
+            .ok_or(TableCheckError::UnreadablePiece { role, piece: p })?;
+        if part.tree_stats().is_none() {
+            continue;
+        }
+        for index in 0..TREE_GRID_POINTS_FOUR.pow(4) {
+            let mut rest = index;
+            let zhat: [f64; 4] = std::array::from_fn(|i| {
+                let k = rest % TREE_GRID_POINTS_FOUR;
+                rest /= TREE_GRID_POINTS_FOUR;
+                axis(k, expected.state_bound[i])
+            });
+            let by_tree = region_or_outside(part.locate(&zhat));
+            let by_scan = region_or_outside(part.locate_sequential(&zhat));
+            if by_tree != by_scan {
+                return Err(TableCheckError::TreeFour {
+                    role,
+                    piece: p,
+                    zhat,
+                    by_tree,
+                    by_scan,
+                });
+            }
+        }
+    }
+    Ok(())
 }

@@ -825,6 +825,7 @@ mod tests {
             // Moving from the second sample on, far outside the DCSV.
             rho: [10.0, 20.0, if t > 0.0 { 0.1 } else { 0.0 }],
             z2: [0.0; 2],
+            motor: None,
         }
     }
 

@@ -75,6 +75,8 @@ pub mod palette {
             // The same controller on its deployment tables: the same colour.
             ControllerKind::Aux16N | ControllerKind::Aux16NF32 => CATEGORICAL[2],
             ControllerKind::Aux16W => CATEGORICAL[3],
+            // Not in the compare figures; a colour of its own for any other plot.
+            ControllerKind::Aux16NFlex4 => CATEGORICAL[4],
         }
     }
 }

@@ -21,6 +21,7 @@ use crate::control::aux16::{Aux16, EvalCounts};
 use crate::control::lpv::{LpvDesign, LpvModel};
 use crate::error::SimError;
 use crate::model::robot::Robot;
+use crate::simulation::motor::{Motor, MotorCommand, MotorPlant, MotorState};
 use crate::simulation::path::JointPath;
 use crate::simulation::plant::{FlexiblePlant, PlantInput, SpringDamper, CASE_1, CASE_2};
 
@@ -40,6 +41,9 @@ pub enum ControllerKind {
     /// aux16n on the `f32` deployment tables (approximate first stage at (1 %, 1e-3),
     /// evaluated in `f32` arithmetic as on the microcontroller; CASE 2 only).
     Aux16NF32,
+    /// aux16n's slow table with the four-state fast table `ur5_flex4_case2` (motor and link,
+    /// the motor torque as input) on the plant with the motor (docs/ur5.md §16; CASE 2 only).
+    Aux16NFlex4,
 }
 
 impl ControllerKind {
@@ -54,6 +58,7 @@ impl ControllerKind {
             Self::Aux16N => "aux16n",
             Self::Aux16W => "aux16w",
             Self::Aux16NF32 => "aux16n-f32",
+            Self::Aux16NFlex4 => "aux16n-flex4",
         }
     }
 
@@ -61,7 +66,7 @@ impl ControllerKind {
     pub fn table_label(self) -> &'static str {
         match self {
             Self::Aux16W => Self::Aux16.label(),
-            Self::Aux16NF32 => Self::Aux16N.label(),
+            Self::Aux16NF32 | Self::Aux16NFlex4 => Self::Aux16N.label(),
             other => other.label(),
         }
     }
@@ -82,8 +87,9 @@ impl ControllerKind {
             "aux16n" => Ok(Self::Aux16N),
             "aux16w" => Ok(Self::Aux16W),
             "aux16n-f32" => Ok(Self::Aux16NF32),
+            "aux16n-flex4" => Ok(Self::Aux16NFlex4),
             _ => Err(SimError::Parameter(format!(
-                "unknown controller '{s}': use aux02, aux16, aux16n, aux16w or aux16n-f32"
+                "unknown controller '{s}': use aux02, aux16, aux16n, aux16w, aux16n-f32 or aux16n-flex4"
             ))),
         }
     }
@@ -131,6 +137,11 @@ pub struct RunConfig {
     /// run, besides the spring–damper and the arm's own coupling
     /// (`FlexiblePlant::with_spring_joint_disturbance`). 0 (the default): none.
     pub coupling_disturbance: f64,
+    /// The plant with the motor of joint 1 as a state ([`MotorPlant`], docs/ur5.md §16;
+    /// CASE 2 only): the two-state controllers' spring reference becomes the reference of the
+    /// motor's position servo. `false` (the default) is the ideal position-controlled motor of
+    /// the paper. `aux16n-flex4` always runs on the motor plant.
+    pub motor: bool,
 }
 
 /// Control periods a run accepts [s] (docs/ur5.md §11): from 0.1 ms (50 001 samples of the
@@ -228,6 +239,12 @@ impl RunConfig {
             "N·m",
         )
         .map_err(SimError::ParameterRange)?;
+        if self.has_motor() && self.case != 2 {
+            return Err(SimError::Parameter(format!(
+                "the plant with the joint-1 motor (--motor, aux16n-flex4) is modelled for CASE 2 only, not CASE {}: with CASE 1's spring (K = 1e11) motor and link move as one rigid body, the four-state table exists for CASE 2 only (docs/ur5.md §16)",
+                self.case
+            )));
+        }
         let samples = self.samples();
         if samples > MAX_SAMPLES {
             return Err(SimError::Parameter(format!(
@@ -236,6 +253,11 @@ impl RunConfig {
             )));
         }
         Ok(())
+    }
+
+    /// Whether the run's plant has the joint-1 motor ([`RunConfig::motor`], or `aux16n-flex4`).
+    pub fn has_motor(&self) -> bool {
+        self.motor || self.controller == ControllerKind::Aux16NFlex4
     }
 
     /// Control samples of the run (the first at t = 0 and one per period after it).
@@ -257,6 +279,7 @@ impl RunConfig {
             pinned_specs: true,
             torsion_offset: 0.0,
             coupling_disturbance: 0.0,
+            motor: false,
         }
     }
 }
@@ -306,6 +329,9 @@ pub struct Sample {
     pub rho: [f64; 3],
     /// Fast state z2 = (q1 − q1,d, q̇1 − q̇1,d)/δ_s (normalised as the fast table).
     pub z2: [f64; 2],
+    /// Motor plant only: (q_m, q̇_m, τ_m) at the sample (τ_m of the last substep before it)
+    /// [rad, rad/s, N·m].
+    pub motor: Option<[f64; 3]>,
 }
 
 /// Summary of a run (the `summary.json` object).
@@ -356,6 +382,32 @@ pub struct Summary {
     pub dcsv: Option<crate::control::dcsv::Membership>,
     /// Wall-clock seconds of the run.
     pub seconds: f64,
+    /// The motor plant's figures (runs with the joint-1 motor only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub motor: Option<MotorSummary>,
+    /// Time of the runtime's table evaluations (explicit controllers only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub eval_timing: Option<crate::control::aux16::EvalTiming>,
+}
+
+/// The joint-1 motor of a run on the motor plant ([`Summary::motor`]).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct MotorSummary {
+    /// Reflected inertia J_m [kg·m²].
+    pub inertia: f64,
+    /// Servo gains (K_p [N·m/rad], K_d [N·m·s/rad]); used by the two-state controllers only.
+    pub servo_gains: [f64; 2],
+    /// `"servo"` (the spring reference is the servo's reference) or `"torque"` (the fast law
+    /// commands τ_m).
+    pub command: String,
+    /// Largest |τ_m| over every substep [N·m].
+    pub max_torque: f64,
+    /// RMS of τ_m over the samples [N·m].
+    pub rms_torque: f64,
+    /// Plant substeps with τ_m at the torque limit.
+    pub saturated_substeps: usize,
+    /// Largest |q_m − q1| [rad] (the spring torsion of the motor plant).
+    pub max_torsion: f64,
 }
 
 /// `true` for ±0 (serde's skip test of [`Summary::torsion_offset`]).
@@ -373,12 +425,22 @@ pub struct TableBytes {
     pub paths: [String; 2],
 }
 
-/// `DIR/ur5_<label>_slow<suffix>.bin` and `DIR/ur5_<label>_fast_case<c><suffix>.bin`.
+/// `DIR/ur5_<label>_slow<suffix>.bin` and `DIR/ur5_<label>_fast_case<c><suffix>.bin`
+/// (`aux16n-flex4`: `DIR/ur5_aux16n_slow.bin` and the four-state `DIR/ur5_flex4_case<c>.bin`).
 pub fn table_paths(
     dir: &std::path::Path,
     kind: ControllerKind,
     case: u8,
 ) -> [std::path::PathBuf; 2] {
+    if kind == ControllerKind::Aux16NFlex4 {
+        return [
+            dir.join(format!("ur5_{}_slow.bin", kind.table_label())),
+            dir.join(format!(
+                "ur5_{}_case{case}.bin",
+                crate::control::lpv::flex4::FLEX4_VARIANT.label
+            )),
+        ];
+    }
     [
         dir.join(format!(
             "ur5_{}_slow{}.bin",
@@ -403,6 +465,11 @@ impl TableBytes {
                 "aux16n-f32 runs on the f32 deployment tables, which exist for CASE 2 only \
                  (tables/ur5_aux16n_slow_f32.bin, ur5_aux16n_fast_case2_f32.bin): use --case 2, \
                  or aux16n for case {case}"
+            )));
+        }
+        if kind == ControllerKind::Aux16NFlex4 && case != 2 {
+            return Err(SimError::Parameter(format!(
+                "aux16n-flex4 runs on the four-state table tables/ur5_flex4_case2.bin, which exists for CASE 2 only: use --case 2, or aux16n for case {case}"
             )));
         }
         // A regular file of at most MAX_TABLE_BYTES (a FIFO, /dev/zero or a huge file is
@@ -470,6 +537,15 @@ pub fn run(
     let spring = spring_case(config.case)?;
     let plant = FlexiblePlant::new(robot.clone(), 0, spring, config.plant_step)?
         .with_spring_joint_disturbance(config.coupling_disturbance)?;
+    let motor_plant = if config.has_motor() {
+        Some(MotorPlant::new(
+            plant.clone(),
+            Motor::ur5_base(robot, 0)?,
+            config.plant_step,
+        )?)
+    } else {
+        None
+    };
     let path = JointPath::paper(robot, config.path_duration)?;
     let world = path.world_base();
     let design = LpvDesign {
@@ -501,17 +577,38 @@ pub fn run(
                 }
                 _ => None,
             };
-            let aux16 = Aux16::new(
-                &t.slow,
-                &t.fast,
-                expected,
-                design.clone(),
-                &model,
-                config.control_period,
-                world,
-                DEFAULT_DLS_DAMPING,
-            )
-            .map_err(|e| {
+            let built = match &motor_plant {
+                Some(mp) if kind == ControllerKind::Aux16NFlex4 => {
+                    let four = crate::control::lpv::flex4::Flex4Model::derive(
+                        robot,
+                        spring,
+                        mp.motor(),
+                        &design,
+                    )?;
+                    Aux16::new_four_state(
+                        &t.slow,
+                        &t.fast,
+                        expected,
+                        design.clone(),
+                        &model,
+                        &four,
+                        config.control_period,
+                        world,
+                        DEFAULT_DLS_DAMPING,
+                    )
+                }
+                _ => Aux16::new(
+                    &t.slow,
+                    &t.fast,
+                    expected,
+                    design.clone(),
+                    &model,
+                    config.control_period,
+                    world,
+                    DEFAULT_DLS_DAMPING,
+                ),
+            };
+            let aux16 = built.map_err(|e| {
                 let e = e.to_string();
                 let which = if e.starts_with("fast") {
                     &t.paths[1]
@@ -522,7 +619,11 @@ pub fn run(
                     "{which}: {e} (rebuild the UR5 tables with `make tables`; `mpc-compile check TABLE` checks one in depth)"
                 ))
             })?;
-            let aux16 = aux16.with_fast_input_bound(fast_input_bound);
+            let aux16 = if kind == ControllerKind::Aux16NFlex4 {
+                aux16
+            } else {
+                aux16.with_fast_input_bound(fast_input_bound)
+            };
             let aux16 = if kind == ControllerKind::Aux16W {
                 aux16.with_slow_law(crate::control::aux16::SlowLaw::Weighted(spring))
             } else {
@@ -537,6 +638,14 @@ pub fn run(
     // spring reference q1,d(0) (offset 0: exactly the path's start).
     let start = path.at(robot, 0.0)?.q;
     let mut state = plant.state_with_torsion(&start, start[0], config.torsion_offset)?;
+    // The motor at rest on the path's spring reference q1,d(0) (the link turned back from it
+    // by the offset, as without the motor).
+    let mut motor_state = MotorState {
+        q: start[0],
+        qd: 0.0,
+    };
+    let (mut motor_max, mut motor_saturated, mut last_motor_torque) = (0.0f64, 0usize, 0.0f64);
+    let mut motor_command = "servo";
     let mut samples = Vec::with_capacity(steps + 1);
     let (mut slow_sat, mut fast_sat) = (0, 0);
     let scheduler = crate::control::lpv::Scheduler::paper();
@@ -548,6 +657,7 @@ pub fn run(
         let err: Vec<f64> = (0..3)
             .map(|i| x.trans[i] - reference.x_d.trans[i])
             .collect();
+        let mut commanded_torque = None;
         let (tau, spring_ref, phase, z1, slow_input, fast_input, slow_weight) =
             match &mut controller {
                 Controller::Aux02(c) => {
@@ -563,7 +673,10 @@ pub fn run(
                     )
                 }
                 Controller::Aux16(c) => {
-                    let out = c.compute(robot, &state.q, &state.qd, &reference)?;
+                    let motor = motor_plant.as_ref().map(|_| &motor_state);
+                    let out =
+                        c.compute_with_motor(robot, &state.q, &state.qd, motor, &reference)?;
+                    commanded_torque = out.motor_torque;
                     slow_sat += out.slow_saturated;
                     fast_sat += usize::from(out.fast_saturated);
                     let phase = out
@@ -596,7 +709,14 @@ pub fn run(
         let jac = robot.body_jacobian(&state.q)?;
         let lever = (0..3).map(|i| jac.get(i, 0).powi(2)).sum::<f64>().sqrt();
         let twist = jac.mul_vec(&state.qd);
-        let torque_preload = plant.spring_torque(&state, spring_ref);
+        // On the motor plant the spring's motor side is the motor's position, whatever was
+        // commanded (the servo's reference, or a torque).
+        let spring_side = if motor_plant.is_some() {
+            motor_state.q
+        } else {
+            spring_ref
+        };
+        let torque_preload = plant.spring_torque(&state, spring_side);
         let rho = crate::control::dcsv::rho(
             torque_preload / lever,
             torque_preload,
@@ -615,22 +735,40 @@ pub fn run(
             position_error: err.iter().map(|e| e * e).sum::<f64>().sqrt(),
             violation: (state.qd[0] - reference.qd[0]).abs(),
             deflection: state.q[0] - reference.q[0],
-            spring_offset: spring_ref - reference.q[0],
-            torsion: spring_ref - state.q[0],
+            spring_offset: spring_side - reference.q[0],
+            torsion: spring_side - state.q[0],
             q: state.q.clone(),
             qd: state.qd.clone(),
             z1,
             slow_input,
             fast_input,
-            spring_ref,
+            spring_ref: spring_side,
             slow_weight,
             tau: tau.clone(),
             phase,
+            motor: motor_plant
+                .as_ref()
+                .map(|_| [motor_state.q, motor_state.qd, last_motor_torque]),
         });
         if k == steps {
             break;
         }
-        plant.advance(&mut state, &PlantInput { tau, spring_ref }, dt)?;
+        match &motor_plant {
+            None => plant.advance(&mut state, &PlantInput { tau, spring_ref }, dt)?,
+            Some(mp) => {
+                let command = match commanded_torque {
+                    Some(t) => {
+                        motor_command = "torque";
+                        MotorCommand::Torque(t)
+                    }
+                    None => MotorCommand::Position(spring_ref),
+                };
+                let step = mp.advance(&mut state, &mut motor_state, &tau, command, dt)?;
+                motor_max = motor_max.max(step.max_torque);
+                motor_saturated += step.saturated_substeps;
+                last_motor_torque = step.last_torque;
+            }
+        }
         if state.q.iter().chain(&state.qd).any(|v| !v.is_finite()) {
             return Err(SimError::Parameter(format!(
                 "{} CASE {} diverged at t = {t} s",
@@ -639,9 +777,9 @@ pub fn run(
             )));
         }
     }
-    let (slow_table, fast_table) = match &controller {
-        Controller::Aux02(_) => (EvalCounts::default(), EvalCounts::default()),
-        Controller::Aux16(c) => (c.slow_counts, c.fast_counts),
+    let (slow_table, fast_table, eval_timing) = match &controller {
+        Controller::Aux02(_) => (EvalCounts::default(), EvalCounts::default(), None),
+        Controller::Aux16(c) => (c.slow_counts, c.fast_counts, Some(c.timing)),
     };
     let m = samples.len() as f64;
     let rms =
@@ -671,6 +809,19 @@ pub fn run(
         control_period: dt,
         dcsv: None,
         seconds: started.elapsed().as_secs_f64(),
+        motor: motor_plant.as_ref().map(|mp| {
+            let m = mp.motor();
+            MotorSummary {
+                inertia: m.inertia,
+                servo_gains: [m.kp, m.kd],
+                command: motor_command.to_string(),
+                max_torque: motor_max,
+                rms_torque: rms(&|s| s.motor.map_or(0.0, |x| x[2])),
+                saturated_substeps: motor_saturated,
+                max_torsion: max(&|s| s.torsion.abs()),
+            }
+        }),
+        eval_timing,
     };
     Ok((samples, summary))
 }
@@ -701,6 +852,10 @@ pub fn timeseries_csv(samples: &[Sample]) -> String {
         for j in 1..=n {
             let _ = write!(s, ",{name}{j}");
         }
+    }
+    let motor = samples.first().is_some_and(|s| s.motor.is_some());
+    if motor {
+        s.push_str(",q_m,qd_m,tau_m");
     }
     s.push('\n');
     for v in samples {
@@ -734,6 +889,11 @@ pub fn timeseries_csv(samples: &[Sample]) -> String {
             .chain(&v.tau)
         {
             let _ = write!(s, ",{x}");
+        }
+        if motor {
+            for x in v.motor.unwrap_or([f64::NAN; 3]) {
+                let _ = write!(s, ",{x}");
+            }
         }
         s.push('\n');
     }
