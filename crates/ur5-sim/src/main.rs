@@ -135,6 +135,10 @@ enum Command {
         /// Output directory.
         #[arg(long, default_value = "tables/specs")]
         out: PathBuf,
+        /// Also write the four-state joint-1 spec ur5_flex4_case2.toml (motor and link;
+        /// docs/ur5.md §16). Not a stored table: it is built with --accept-bound.
+        #[arg(long)]
+        four_state: bool,
     },
 }
 
@@ -269,7 +273,7 @@ fn run(args: Args) -> Result<Option<String>, SimError> {
             &out,
         )
         .map(Some),
-        Command::LpvSpecs { out } => {
+        Command::LpvSpecs { out, four_state } => {
             let robot = Robot::ur5()?;
             let design = lpv::LpvDesign::default();
             std::fs::create_dir_all(&out).map_err(|e| {
@@ -284,8 +288,10 @@ fn run(args: Args) -> Result<Option<String>, SimError> {
                 all.extend(lpv::specs(&robot, &design, variant)?);
             }
             all.extend(lpv::deployment_specs(&robot, &design)?);
-            let motor = ur5_sim::simulation::motor::Motor::ur5_base(&robot, 0)?;
-            all.push(lpv::flex4::flex4_spec(&robot, &design, motor, 2)?);
+            if four_state {
+                let motor = ur5_sim::simulation::motor::Motor::ur5_base(&robot, 0)?;
+                all.push(lpv::flex4::flex4_spec(&robot, &design, motor, 2)?);
+            }
             for (stem, text) in all {
                 let path = out.join(format!("{stem}.toml"));
                 // Whole or not at all; a symbolic link or special file is refused.

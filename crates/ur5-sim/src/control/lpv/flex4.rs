@@ -32,9 +32,11 @@ pub struct Vertex4 {
 }
 
 /// Half-widths of the four-state spec's state box (units δ_s): motor offset, motor rate,
-/// link deflection, link rate; the link's are the two-state spec's
-/// [`FAST_STATE_BOUND`](super::FAST_STATE_BOUND), the motor's the same.
-pub const FLEX4_STATE_BOUND: [f64; 4] = [4.0, 40.0, 4.0, 40.0];
+/// link deflection, link rate. The offsets are the two-state spec's 4 δ_s; the rates are
+/// 16 δ_s = 3.2 rad/s, the joint's speed limit (3.15 rad/s) rounded up, instead of the
+/// two-state spec's 40 δ_s (with 40 the approximate DP's first stage needs about 50 000
+/// simplices per piece at N = 1, docs/ur5.md §16).
+pub const FLEX4_STATE_BOUND: [f64; 4] = [4.0, 16.0, 4.0, 16.0];
 
 /// Stage weights of the four-state spec: Q = diag(…) on z, R on u (∞-norm). The link's
 /// deflection and rate carry the two-state spec's (1, 0.1); the motor offset carries the
@@ -52,13 +54,26 @@ pub const FLEX4_R: f64 = 0.01;
 /// control-invariant set's LPs fail numerically).
 pub const FLEX4_TORQUE_UNIT: f64 = 0.01;
 
-/// Label, horizon, Pólya degree and law degree d of the four-state table. Chosen by
-/// compile time (docs/ur5.md §16): the approximate DP for nz = 4 is measured there.
+/// Label, horizon and Pólya degree of the four-state table, chosen by compile time
+/// (docs/ur5.md §16 has the measurements): N = 2 did not finish in minutes at any terminal
+/// set tried, so the table is N = 1 (the first stage alone), Np = 0.
 pub const FLEX4_VARIANT: Variant = Variant {
     label: "flex4",
-    horizon: 2,
+    horizon: 1,
     polya_degree: 0,
 };
+
+/// Terminal weight of the four-state spec, P = 10 Q (∞-norm). The computed ingredients of the
+/// two-state specs do not carry over: the control-invariant set needs more than 200 rows and is
+/// not symmetric to the tolerance the gauge weight needs, and the local-gain weight has 122
+/// rows, each an epigraph row of the last stage (docs/ur5.md §16). No terminal set is given
+/// (Z_T = Z).
+pub const FLEX4_P_FACTOR: f64 = 10.0;
+
+/// Simplices per scheduling piece of the four-state first stage (`max_regions`): the
+/// tolerance (1 %, 0.01) is not reached within any budget measured, so the table is built with
+/// `--accept-bound` and records the bound it certifies.
+pub const FLEX4_MAX_REGIONS: usize = 2000;
 
 /// Degree d of the four-state law in the future θ.
 pub const FLEX4_INPUT_DEGREE: u32 = 1;
@@ -272,16 +287,30 @@ pub fn flex4_spec(
             format!("[{}]", e.join(", "))
         })
         .collect();
+    let p: Vec<String> = (0..4)
+        .map(|i| {
+            let e: Vec<String> = (0..4)
+                .map(|j| {
+                    if i == j {
+                        num(FLEX4_P_FACTOR * FLEX4_Q[i])
+                    } else {
+                        "0.0".to_string()
+                    }
+                })
+                .collect();
+            format!("[{}]", e.join(", "))
+        })
+        .collect();
     let _ = writeln!(
         s,
-        "[cost]\nQ = [{}]\nR = [[{}]]",
+        "[cost]\nQ = [{}]\nR = [[{}]]\nP = [{}]",
         q.join(", "),
-        num(FLEX4_R)
+        num(FLEX4_R),
+        p.join(", ")
     );
-    s.push_str(&super::terminal_ingredients_toml());
     let _ = writeln!(
         s,
-        "\n[approximation]\ntolerance_rel = 0.01\ntolerance_abs = 0.01"
+        "\n[approximation]\ntolerance_rel = 0.01\ntolerance_abs = 0.01\nmax_regions = {FLEX4_MAX_REGIONS}"
     );
     Ok((name, s))
 }
@@ -356,9 +385,9 @@ mod tests {
         for want in [
             "name = \"ur5_flex4_case2\"",
             "[scheduling]\npieces = [[0,1],[1,2],[2,3],[3,4],[4,5]]\n",
-            "[approximation]\ntolerance_rel = 0.01\ntolerance_abs = 0.01\n",
+            "[approximation]\ntolerance_rel = 0.01\ntolerance_abs = 0.01\nmax_regions = 2000\n",
             "[input]\nlower = [-1e2]\nupper = [1e2]\n",
-            "method = \"control_invariant\"",
+            "P = [[5e-1, 0.0, 0.0, 0.0], [0.0, 5e-2, 0.0, 0.0], [0.0, 0.0, 1e1, 0.0], [0.0, 0.0, 0.0, 1e0]]",
         ] {
             assert!(text.contains(want), "{want} not in\n{text}");
         }
