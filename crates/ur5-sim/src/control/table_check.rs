@@ -211,8 +211,8 @@ pub enum TableCheckError {
         role: &'static str,
         /// The piece.
         piece: usize,
-        /// The point.
-        zhat: [f64; 4],
+        /// The point (boxed: it keeps the error small).
+        zhat: Box<[f64; 4]>,
         /// What the tree gives.
         by_tree: Result<Option<usize>, EvalError>,
         /// What the sequential search gives.
@@ -654,7 +654,7 @@ pub fn check_table4(table: &Table<'_>, expected: &ExpectedFour<'_>) -> Result<()
                 return Err(TableCheckError::TreeFour {
                     role,
                     piece: p,
-                    zhat,
+                    zhat: Box::new(zhat),
                     by_tree,
                     by_scan,
                 });

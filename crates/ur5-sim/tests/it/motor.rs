@@ -17,7 +17,7 @@ fn plant(max_step: f64) -> MotorPlant {
 fn gravity(p: &MotorPlant, s: &PlantState) -> Vec<f64> {
     p.arm()
         .robot()
-        .bias(&s.q, &vec![0.0; 6])
+        .bias(&s.q, &[0.0; 6])
         .unwrap_or_else(|e| panic!("{e}"))
 }
 
@@ -132,7 +132,7 @@ fn the_servo_tracks_and_the_torque_is_limited() {
         .advance(
             &mut s,
             &mut m,
-            &vec![0.0; 6],
+            &[0.0; 6],
             MotorCommand::Position(10.0),
             0.01,
         )
@@ -141,13 +141,7 @@ fn the_servo_tracks_and_the_torque_is_limited() {
     assert_eq!(step.saturated_substeps, 10);
     // A commanded torque beyond the limit is held at it.
     let step = p
-        .advance(
-            &mut s,
-            &mut m,
-            &vec![0.0; 6],
-            MotorCommand::Torque(-1e4),
-            0.01,
-        )
+        .advance(&mut s, &mut m, &[0.0; 6], MotorCommand::Torque(-1e4), 0.01)
         .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(step.last_torque, -limit);
 }

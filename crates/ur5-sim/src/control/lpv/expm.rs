@@ -81,6 +81,7 @@ fn norm1<const N: usize>(a: &Mat<N>) -> f64 {
 
 /// X = D⁻¹ N by Gaussian elimination with partial pivoting; `None` when D is singular
 /// (it is not for ‖A‖₁ ≤ θ13: D = q13(A) is then well conditioned, Higham 2005 §2).
+#[allow(clippy::needless_range_loop)] // row operations on D and N side by side, by index
 fn solve<const N: usize>(mut d: Mat<N>, mut n: Mat<N>) -> Option<Mat<N>> {
     for col in 0..N {
         let pivot = (col..N).max_by(|&a, &b| d[a][col].abs().total_cmp(&d[b][col].abs()))?;
@@ -169,14 +170,13 @@ pub fn expm<const N: usize>(a: &Mat<N>) -> Option<Mat<N>> {
     }
 }
 
+/// (A_d, B_d) of [`zoh4`].
+pub type Zoh4 = ([[f64; 4]; 4], [[f64; 2]; 4]);
+
 /// Exact zero-order-hold discretisation of ẋ = A x + B w over `t` seconds, x ∈ ℝ⁴, w ∈ ℝ²
 /// held: (A_d, B_d) with A_d = e^{At}, B_d = ∫₀ᵗ e^{Aτ} dτ B, both read off e^{M t} of the
 /// augmented M = [[A, B], [0, 0]] (no inverse of A: it may be singular).
-pub fn zoh4(
-    a: &[[f64; 4]; 4],
-    b: &[[f64; 2]; 4],
-    t: f64,
-) -> Option<([[f64; 4]; 4], [[f64; 2]; 4])> {
+pub fn zoh4(a: &[[f64; 4]; 4], b: &[[f64; 2]; 4], t: f64) -> Option<Zoh4> {
     let mut m = [[0.0; 6]; 6];
     for i in 0..4 {
         for j in 0..4 {
@@ -212,7 +212,8 @@ mod tests {
     /// of `expm2` (real distinct, complex and repeated eigenvalues; a norm that needs squaring).
     #[test]
     fn block_diagonal_matches_the_two_by_two_closed_form() {
-        let blocks: [([[f64; 2]; 2], [[f64; 2]; 2]); 4] = [
+        type Block = [[f64; 2]; 2];
+        let blocks: [(Block, Block); 4] = [
             ([[0.0, 1.0], [-2.65, -1.95]], [[0.0, 1.0], [-22.1, -0.4]]),
             ([[-1.0, 3.0], [0.0, -1.0]], [[0.3, -0.7], [1.1, 0.2]]),
             // CASE 2 joint-1 models at T = 0.1 s and 1 s (norm 40: squarings).

@@ -354,10 +354,10 @@ mod tests {
                     z[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
                 }
             }
-            for i in 0..4 {
+            for (i, zi) in z.iter().enumerate() {
                 let pred: f64 =
                     (0..4).map(|l| v.a[i][l] * z0[l]).sum::<f64>() + v.b[i] * u + v.e[i] * w;
-                assert!((pred - z[i]).abs() < 1e-10, "{i}: {pred} vs {}", z[i]);
+                assert!((pred - zi).abs() < 1e-10, "{i}: {pred} vs {zi}");
             }
             // Rigid mode: (1, 0, 1, 0) is a fixed point.
             for i in 0..4 {
