@@ -33,8 +33,8 @@ const CASES: &[Case] = &[
     // The same controller stored in f32, evaluated with f32 arithmetic only.
     Case::f32("besselmann_lpv_f32", "tables/besselmann_lpv_f32.bin"),
     Case::f64("lpv6_np0", "tables/lpv6_np0.bin"),
-    // 595 368 bytes. The aux16N slow table (1 179 632) and the exact fast CASE 2 tables
-    // (1 172 456 and 2 597 272 bytes with the control-invariant terminal sets) exceed the
+    // 595 376 bytes. The aux16N slow table (1 179 704) and the exact fast CASE 2 tables
+    // (1 172 400 and 2 596 896 bytes with the control-invariant terminal sets) exceed the
     // 1 MiB flash of memory-check.x; what ships is their approximate f32 form (docs/runtime.md).
     Case::f64("ur5_aux16_slow", "tables/ur5_aux16_slow.bin"),
     // Five pieces (edges of the 6-vertex simplex), nθ = 6: the pieced path on the chip.
