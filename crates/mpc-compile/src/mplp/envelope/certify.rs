@@ -91,6 +91,19 @@ fn excess_by_plane_cuts(
     unreachable!("the last round returns")
 }
 
+/// The largest violation of `p`'s rows at (v, z), each scaled by its largest coefficient (at
+/// least 1); 0 when every row holds.
+fn worst_row(p: &Mplp, v: &[f64], z: &[f64]) -> f64 {
+    p.g.iter()
+        .zip(&p.w)
+        .zip(&p.s)
+        .map(|((g, w), s)| {
+            let scale = 1.0f64.max(g.iter().chain(s).fold(0.0f64, |a, b| a.max(b.abs())));
+            (dot(g, v) - w - dot(s, z)) / scale
+        })
+        .fold(0.0f64, f64::max)
+}
+
 /// A slack for the two solvers' round-off (both report optima to about 1e-9).
 fn slack(j: &[f64]) -> f64 {
     APPROXIMATE_SOLVER_SLACK * (1.0 + j.iter().fold(0.0f64, |a, b| a.max(b.abs())))
@@ -119,16 +132,7 @@ pub fn certify_solution(
         for z in &vertices {
             cert.vertices += 1;
             let v = region.optimiser(z);
-            let violation = p
-                .g
-                .iter()
-                .zip(&p.w)
-                .zip(&p.s)
-                .map(|((g, w), s)| {
-                    let scale = 1.0f64.max(g.iter().chain(s).fold(0.0f64, |a, b| a.max(b.abs())));
-                    (dot(g, &v) - w - dot(s, z)) / scale
-                })
-                .fold(0.0f64, f64::max);
+            let violation = worst_row(p, &v, z);
             if violation > cert.max_primal_violation {
                 cert.max_primal_violation = violation;
                 cert.worst_primal_region = Some(k);
@@ -228,16 +232,7 @@ pub fn certify_stage(p: &Mplp, envelope: &Envelope, options: &EnvelopeOptions) -
         .zip(&envelope.decisions)
         .zip(&envelope.values)
         .filter(|((z, v), j)| {
-            let violation = p
-                .g
-                .iter()
-                .zip(&p.w)
-                .zip(&p.s)
-                .map(|((g, w), s)| {
-                    let scale = 1.0f64.max(g.iter().chain(s).fold(0.0f64, |a, b| a.max(b.abs())));
-                    (dot(g, v) - w - dot(s, z)) / scale
-                })
-                .fold(0.0f64, f64::max);
+            let violation = worst_row(p, v, z);
             violation > APPROXIMATE_SOLVER_SLACK || dot(&p.c, v) > **j + slack(&[**j])
         })
         .count();
@@ -251,16 +246,7 @@ pub fn certify_stage(p: &Mplp, envelope: &Envelope, options: &EnvelopeOptions) -
             Some((g, c))
         })
         .collect();
-    let mut next: Vec<Vec<usize>> = vec![Vec::new(); envelope.points.len()];
-    for s in &envelope.simplices {
-        for &i in s {
-            next[i].extend(s.iter().copied());
-        }
-    }
-    for n in &mut next {
-        n.sort_unstable();
-        n.dedup();
-    }
+    let next = envelope.samples_around();
     let bound = envelope.report.bound_abs;
     // The stage LP, for the planes the check adds (no screening: the planes' validity does
     // not depend on how their multipliers were found).

@@ -1,6 +1,8 @@
 //! The law of each first-stage region: the interpolation of its vertices' decisions, except on
 //! a thin simplex, which takes a neighbour's law (across a facet, or around a vertex) when that
-//! law is feasible at its vertices and within the tolerance on it.
+//! law is feasible at its vertices and within the tolerance on it. A thin simplex on which no
+//! neighbour's law holds keeps its own law, unless its inradius is below half the runtime's
+//! membership tolerance: then it gets no region (see [`choose`]).
 //!
 //! Why: on a simplex of width w the barycentric coordinates change by 1/w per unit of ẑ, so the
 //! interpolated law's gain is of order |v_i − v_j| / w. Inside the simplex it is exact, but the
@@ -20,6 +22,9 @@ pub(super) const THIN: f64 = 1e-3;
 /// farther than that from its neighbours, which the runtime's membership tolerance covers.
 /// It gets no region.
 const FLAT: f64 = 1e-9;
+/// A thin simplex whose inradius is below this (half the runtime's membership tolerance, in
+/// ẑ units) and on which no neighbour's law holds gets no region.
+pub(super) const SLIVER_INRADIUS: f64 = 0.5 * crate::tolerances::TABLE_REGION_MEMBERSHIP;
 /// Simplices whose law a thin simplex tries (facet neighbours first, with repeats).
 const STAR_CANDIDATES: usize = 24;
 /// A neighbour's law holds at a vertex when no row (scaled by its largest coefficient, at
@@ -67,6 +72,15 @@ fn interpolated(env: &Envelope, s: &[usize], interp: &Interpolation) -> Law {
     }
 }
 
+/// The inradius of the simplex with barycentric rows `lambda`: 1 / Σ_k ‖∇λ_k‖.
+pub(super) fn inradius(interp: &Interpolation, n: usize) -> f64 {
+    1.0 / interp
+        .lambda
+        .iter()
+        .map(|row| dot(&row[..n], &row[..n]).sqrt())
+        .sum::<f64>()
+}
+
 /// Smallest height over longest edge of the simplex with barycentric rows `lambda`: the
 /// height opposite vertex k is 1/‖∇λ_k‖.
 pub(super) fn thinness(env: &Envelope, s: &[usize], interp: &Interpolation) -> f64 {
@@ -108,16 +122,7 @@ impl<'a> LawTest<'a> {
         screening: Option<&RowScreening>,
         options: &EnvelopeOptions,
     ) -> Result<Self, EnvelopeError> {
-        let mut next: Vec<Vec<usize>> = vec![Vec::new(); env.points.len()];
-        for s in &env.simplices {
-            for &i in s {
-                next[i].extend(s.iter().copied());
-            }
-        }
-        for n in &mut next {
-            n.sort_unstable();
-            n.dedup();
-        }
+        let next = env.samples_around();
         Ok(Self {
             env,
             lps: Lps::new(p, screening)?,
@@ -265,7 +270,16 @@ pub(super) fn choose(
                     }
                 }
             }
-            Some(mine)
+            // No neighbour's law holds. A sliver narrower than the runtime's membership
+            // tolerance gets no region: its own law's gain is of order 1/height, and the table's
+            // gain·ẑ + offset then loses about ε·|ẑ|/height to cancellation (its input was
+            // infeasible at its centre on the three-state target shape, inradius 3.4e-8); every
+            // point of it is within its inradius of a facet it shares with a neighbour, whose
+            // region the runtime extends that far.
+            let sliver = interpolations[k]
+                .as_ref()
+                .is_some_and(|i| inradius(i, s.len() - 1) < SLIVER_INRADIUS);
+            (!sliver).then_some(mine)
         })
         .collect()
 }

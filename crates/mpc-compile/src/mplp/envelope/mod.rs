@@ -290,6 +290,22 @@ impl Envelope {
         })
     }
 
+    /// For each sample, the samples on a simplex with it (itself included), ascending: whose
+    /// lower planes bound J around it.
+    fn samples_around(&self) -> Vec<Vec<usize>> {
+        let mut next: Vec<Vec<usize>> = vec![Vec::new(); self.points.len()];
+        for s in &self.simplices {
+            for &i in s {
+                next[i].extend(s.iter().copied());
+            }
+        }
+        for n in &mut next {
+            n.sort_unstable();
+            n.dedup();
+        }
+        next
+    }
+
     /// J̃'s affine pieces `(a, b)`.
     pub fn value_pieces(&self) -> Vec<(Vec<f64>, f64)> {
         self.pieces.clone()

@@ -277,3 +277,43 @@ fn the_cover_keeps_an_upper_bound_within_its_bound_with_fewer_pieces() {
         assert!(!certify_stage(&p, &short, &o).passed());
     }
 }
+
+/// The inradius that decides which slivers get no region: 1 / Σ‖∇λ_k‖, here for the corner
+/// tetrahedron (1/(3 + √3)) and a sliver of height 1e-8 (below the threshold, the corner far
+/// above it).
+#[test]
+fn the_inradius_of_a_simplex_is_read_from_its_barycentric_rows() {
+    let corner = vec![
+        vec![0.0, 0.0, 0.0],
+        vec![1.0, 0.0, 0.0],
+        vec![0.0, 1.0, 0.0],
+        vec![0.0, 0.0, 1.0],
+    ];
+    let sliver = vec![
+        vec![0.0, 0.0, 0.0],
+        vec![1.0, 0.0, 0.0],
+        vec![0.0, 1.0, 0.0],
+        vec![0.3, 0.3, 1e-8],
+    ];
+    for (points, expected) in [(corner, 1.0 / (3.0 + 3f64.sqrt())), (sliver, f64::NAN)] {
+        let env = Envelope {
+            values: vec![0.0; 4],
+            decisions: vec![vec![0.0]; 4],
+            simplices: vec![vec![0, 1, 2, 3]],
+            set: HPolytope::from_box(&[0.0; 3], &[1.0; 3]),
+            pieces: Vec::new(),
+            report: Default::default(),
+            active: Vec::new(),
+            planes: Vec::new(),
+            points,
+        };
+        let i = env.interpolation(&[0, 1, 2, 3]).expect("a proper simplex");
+        let r = laws::inradius(&i, 3);
+        if expected.is_nan() {
+            assert!(r < laws::SLIVER_INRADIUS && r > 0.0, "{r}");
+        } else {
+            assert!((r - expected).abs() < 1e-12, "{r} vs {expected}");
+            assert!(r > laws::SLIVER_INRADIUS);
+        }
+    }
+}
