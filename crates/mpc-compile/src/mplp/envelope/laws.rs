@@ -51,7 +51,7 @@ impl Law {
 }
 
 /// The interpolated law of simplex `s`.
-fn interpolated(env: &Envelope, s: &[usize], interp: &Interpolation) -> Law {
+pub(super) fn interpolated(env: &Envelope, s: &[usize], interp: &Interpolation) -> Law {
     let n = env.points[0].len();
     let nv = env.decisions[0].len();
     let mut gain = vec![vec![0.0; n]; nv];
@@ -63,6 +63,17 @@ fn interpolated(env: &Envelope, s: &[usize], interp: &Interpolation) -> Law {
             }
             offset[q] += vq * row[n];
         }
+    }
+    // The offsets are set at the vertices' barycentre, where the law is the mean of their
+    // decisions: through the barycentric inverse they carry its cancellation, of order
+    // ε·|ẑ|/height, and on a thin simplex whose vertices all sit on an input bound the
+    // interpolated input came out 1 + 1e-9, past the bound at the region's centre.
+    let centre: Vec<f64> = (0..n)
+        .map(|k| s.iter().map(|&i| env.points[i][k]).sum::<f64>() / s.len() as f64)
+        .collect();
+    for (q, (o, g)) in offset.iter_mut().zip(&gain).enumerate() {
+        let mean = s.iter().map(|&i| env.decisions[i][q]).sum::<f64>() / s.len() as f64;
+        *o = mean - dot(g, &centre);
     }
     Law {
         gain,

@@ -317,3 +317,41 @@ fn the_inradius_of_a_simplex_is_read_from_its_barycentric_rows() {
         }
     }
 }
+
+/// A thin simplex far from the origin whose vertices all have the decision 1 (an input on its
+/// bound): its interpolated law is 1 at its barycentre and its vertices to round-off, not
+/// 1 + ε·|ẑ|/height.
+#[test]
+fn a_thin_simplex_on_a_bound_interpolates_the_bound() {
+    let base = [4.5, -4.8, 4.7];
+    let offsets = [
+        [0.0, 0.0, 0.0],
+        [2.0, 0.0, 0.0],
+        [0.0, 2.0, 0.0],
+        [0.7, 0.6, 1e-8],
+    ];
+    let points: Vec<Vec<f64>> = offsets
+        .iter()
+        .map(|o| base.iter().zip(o).map(|(b, d)| b + d).collect())
+        .collect();
+    let env = Envelope {
+        values: vec![1.0; 4],
+        decisions: vec![vec![1.0]; 4],
+        simplices: vec![vec![0, 1, 2, 3]],
+        set: HPolytope::from_box(&[0.0; 3], &[1.0; 3]),
+        pieces: Vec::new(),
+        report: Default::default(),
+        active: Vec::new(),
+        planes: Vec::new(),
+        points,
+    };
+    let i = env.interpolation(&[0, 1, 2, 3]).expect("a proper simplex");
+    let law = laws::interpolated(&env, &[0, 1, 2, 3], &i);
+    let centre: Vec<f64> = (0..3)
+        .map(|k| env.points.iter().map(|p| p[k]).sum::<f64>() / 4.0)
+        .collect();
+    for z in env.points.iter().chain([&centre]) {
+        let u = law.decision(z)[0];
+        assert!((u - 1.0).abs() < 1e-13, "u = 1 {:+e} at {z:?}", u - 1.0);
+    }
+}
