@@ -308,10 +308,7 @@ fn no_larger_than_exact(
     // At most EXACT_PIECES_PER_REGION pieces per region of the budget: an exploration that
     // fragments past that (degenerate LPs split the domain into many pieces per region) is
     // taken as past the budget instead of running to the general piece limit.
-    let attempt_pieces = options
-        .mplp
-        .max_pieces
-        .min(EXACT_PIECES_PER_REGION.saturating_mul(budget.max(1)));
+    let attempt_pieces = exact_attempt_pieces(options.mplp.max_pieces, budget);
     let mplp_options = mplp::MplpOptions {
         parallel_min_rows: usize::MAX,
         max_pieces: attempt_pieces,
@@ -326,8 +323,8 @@ fn no_larger_than_exact(
         exact_seconds: t0.elapsed().as_secs_f64(),
         exact_error: None,
     };
-    match exact {
-        Ok(exact) => {
+    match classify_exact_attempt(exact, options.mplp.max_pieces) {
+        ExactAttempt::Kept(exact) => {
             choice.first_stage = FirstStageKind::Exact;
             choice.exact_regions = Some(exact.regions.len());
             report.regions = exact.regions.len();
@@ -335,15 +332,11 @@ fn no_larger_than_exact(
             report.bound_rel = 0.0;
             (exact, choice)
         }
-        Err(mplp::MplpError::RegionBudget { .. }) => (approximate, choice),
-        Err(mplp::MplpError::PieceLimit { limit }) if limit < options.mplp.max_pieces => {
-            choice.exact_error = Some(format!(
-                "stopped after {limit} pieces ({EXACT_PIECES_PER_REGION} per region of the \
-                 approximation) without finishing: taken as larger"
-            ));
+        ExactAttempt::Larger(why) => {
+            choice.exact_error = why;
             (approximate, choice)
         }
-        Err(e) => {
+        ExactAttempt::Failed(e) => {
             observer.warning(&format!(
                 "piece {p}: the exact first stage, explored to compare its size with the \
                  approximation's {budget} regions, failed ({e}); the approximation is kept"
@@ -351,5 +344,79 @@ fn no_larger_than_exact(
             choice.exact_error = Some(e.to_string());
             (approximate, choice)
         }
+    }
+}
+
+/// The piece limit of the exact attempt: the general one, or EXACT_PIECES_PER_REGION per
+/// region of the approximation's `budget`, whichever is smaller.
+fn exact_attempt_pieces(max_pieces: usize, budget: usize) -> usize {
+    max_pieces.min(EXACT_PIECES_PER_REGION.saturating_mul(budget.max(1)))
+}
+
+/// What the exact attempt of [`no_larger_than_exact`] ended with.
+#[derive(Debug)]
+enum ExactAttempt {
+    /// It finished within the budget: the table holds it.
+    Kept(mplp::MplpSolution),
+    /// It passed the region budget, or the attempt's own piece cap (with why): larger.
+    Larger(Option<String>),
+    /// It failed otherwise (the general piece limit included): the approximation is kept,
+    /// with a warning.
+    Failed(mplp::MplpError),
+}
+
+/// Classify the exact attempt's outcome; `max_pieces` is the general piece limit, which a
+/// [`mplp::MplpError::PieceLimit`] below it shows to be the attempt's own cap.
+fn classify_exact_attempt(
+    exact: Result<mplp::MplpSolution, mplp::MplpError>,
+    max_pieces: usize,
+) -> ExactAttempt {
+    match exact {
+        Ok(exact) => ExactAttempt::Kept(exact),
+        Err(mplp::MplpError::RegionBudget { .. }) => ExactAttempt::Larger(None),
+        Err(mplp::MplpError::PieceLimit { limit }) if limit < max_pieces => {
+            ExactAttempt::Larger(Some(format!(
+                "stopped after {limit} pieces ({EXACT_PIECES_PER_REGION} per region of the \
+                 approximation) without finishing: taken as larger"
+            )))
+        }
+        Err(e) => ExactAttempt::Failed(e),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_exact_attempt_is_capped_per_region_of_the_budget() {
+        assert_eq!(
+            exact_attempt_pieces(2_000_000, 10),
+            10 * EXACT_PIECES_PER_REGION
+        );
+        assert_eq!(exact_attempt_pieces(2_000_000, 0), EXACT_PIECES_PER_REGION);
+        assert_eq!(exact_attempt_pieces(1_000, 10), 1_000);
+        assert_eq!(exact_attempt_pieces(usize::MAX, usize::MAX), usize::MAX);
+    }
+
+    #[test]
+    fn the_attempt_cap_means_larger_and_the_general_limit_a_failure() {
+        let general = 2_000_000;
+        let capped = exact_attempt_pieces(general, 4);
+        match classify_exact_attempt(Err(mplp::MplpError::PieceLimit { limit: capped }), general) {
+            ExactAttempt::Larger(Some(why)) => {
+                assert!(why.contains(&format!("{capped} pieces")), "{why}");
+                assert!(why.contains("taken as larger"), "{why}");
+            }
+            other => panic!("the attempt's own cap is not a failure: {other:?}"),
+        }
+        assert!(matches!(
+            classify_exact_attempt(Err(mplp::MplpError::PieceLimit { limit: general }), general),
+            ExactAttempt::Failed(mplp::MplpError::PieceLimit { .. })
+        ));
+        assert!(matches!(
+            classify_exact_attempt(Err(mplp::MplpError::RegionBudget { limit: 4 }), general),
+            ExactAttempt::Larger(None)
+        ));
     }
 }
