@@ -243,35 +243,71 @@ pub enum TableCheckError {
 /// Shape, model and tree of `table` against `expected`.
 pub fn check_table(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), TableCheckError> {
     let role = expected.role;
-    let d = table.dims();
-    if d.nz != 2 || d.nu != 1 || d.ntheta != N_VERTICES {
-        return Err(TableCheckError::Shape {
-            role,
-            nz: d.nz,
-            nu: d.nu,
-            ntheta: d.ntheta,
-        });
-    }
+    check_shape(table, role, 2)?;
     check_model(table, expected)?;
-    let pieces = expected.pieces.len().max(1);
-    if d.pieces != pieces {
-        return Err(TableCheckError::PieceCount {
-            role,
-            found: d.pieces,
-            declared: pieces,
-        });
+    check_scheduling_pieces(table, role, expected.pieces, expected.degree)?;
+    check_spec_hash(table, role, expected.spec_hash)?;
+    check_tree(table, expected)
+}
+
+/// nz = `nz`, nu = 1 and nθ = [`N_VERTICES`], else [`TableCheckError::Shape`] (or
+/// [`TableCheckError::ShapeFour`] when the role has four states) with what the table has.
+fn check_shape(table: &Table<'_>, role: &'static str, nz: usize) -> Result<(), TableCheckError> {
+    let d = table.dims();
+    if d.nz == nz && d.nu == 1 && d.ntheta == N_VERTICES {
+        return Ok(());
     }
-    check_pieces(table, expected)?;
-    if let Some(want) = expected.spec_hash {
-        if table.spec_hash() != want {
-            return Err(TableCheckError::SpecHash {
-                role,
-                found: table.spec_hash(),
-                expected: want,
-            });
+    let (found, nu, ntheta) = (d.nz, d.nu, d.ntheta);
+    Err(if nz == 4 {
+        TableCheckError::ShapeFour {
+            role,
+            nz: found,
+            nu,
+            ntheta,
+        }
+    } else {
+        TableCheckError::Shape {
+            role,
+            nz: found,
+            nu,
+            ntheta,
+        }
+    })
+}
+
+/// The table was compiled from the spec of hash `want`, when the role knows it.
+fn check_spec_hash(
+    table: &Table<'_>,
+    role: &'static str,
+    want: Option<[u8; 32]>,
+) -> Result<(), TableCheckError> {
+    match want {
+        Some(want) if table.spec_hash() != want => Err(TableCheckError::SpecHash {
+            role,
+            found: table.spec_hash(),
+            expected: want,
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// Every offset f_j of the table is present and zero (the UR5 models have none).
+fn check_zero_offsets(table: &Table<'_>, role: &'static str) -> Result<(), TableCheckError> {
+    for j in 0..N_VERTICES {
+        let f = table.f_vertex(j);
+        if f.is_none_or(|f| f.iter().any(|x| x != 0.0)) {
+            return Err(TableCheckError::Offset { role, vertex: j });
         }
     }
-    check_tree(table, expected)
+    Ok(())
+}
+
+/// Relative tolerance of the A_j comparison for a table stored in `precision`.
+fn model_tolerance(precision: mpc_runtime::Precision) -> f64 {
+    match precision {
+        mpc_runtime::Precision::F32 => MODEL_TOLERANCE_F32,
+        _ => MODEL_TOLERANCE,
+    }
 }
 
 fn hex(h: &[u8; 32]) -> String {
@@ -294,19 +330,25 @@ fn monomials(n: usize, d: u32) -> Vec<Vec<u32>> {
     out
 }
 
-/// Each piece's vertices, left-inverse rows and monomials are the role's (compared exactly:
-/// the compiler writes unit vectors and integer exponents).
-fn check_pieces(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), TableCheckError> {
-    check_piece_layout(table, expected.role, expected.pieces, expected.degree)
-}
-
-/// [`check_pieces`] for a role given by its name, pieces and degree.
-fn check_piece_layout(
+/// The table has the role's number of scheduling pieces (`role_pieces`, `&[]` for one piece
+/// with every vertex), and each piece's vertices, left-inverse rows and monomials (of degree
+/// `degree`) are the role's (compared exactly: the compiler writes unit vectors and integer
+/// exponents).
+fn check_scheduling_pieces(
     table: &Table<'_>,
     role: &'static str,
     role_pieces: &[[usize; 2]],
     degree: u32,
 ) -> Result<(), TableCheckError> {
+    let declared = role_pieces.len().max(1);
+    let found = table.dims().pieces;
+    if found != declared {
+        return Err(TableCheckError::PieceCount {
+            role,
+            found,
+            declared,
+        });
+    }
     let whole: Vec<usize> = (0..N_VERTICES).collect();
     let pieces: Vec<&[usize]> = if role_pieces.is_empty() {
         vec![&whole]
@@ -367,10 +409,7 @@ fn a_of(table: &Table<'_>, j: usize) -> Option<[[f64; 2]; 2]> {
 }
 
 fn matches(a: &[[f64; 2]; 2], e: &[[f64; 2]; 2], precision: mpc_runtime::Precision) -> bool {
-    let tolerance = match precision {
-        mpc_runtime::Precision::F32 => MODEL_TOLERANCE_F32,
-        _ => MODEL_TOLERANCE,
-    };
+    let tolerance = model_tolerance(precision);
     a.iter()
         .flatten()
         .zip(e.iter().flatten())
@@ -404,13 +443,7 @@ fn check_model(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), TableCh
             other_role,
         });
     }
-    for j in 0..N_VERTICES {
-        let f = table.f_vertex(j);
-        if f.is_none_or(|f| f.iter().any(|x| x != 0.0)) {
-            return Err(TableCheckError::Offset { role, vertex: j });
-        }
-    }
-    Ok(())
+    check_zero_offsets(table, role)
 }
 
 /// Where a probe near a vertex sits on the segment from the region's vertex centroid to the
@@ -482,33 +515,24 @@ fn interior_probes(part: &Partition<'_>, r: usize) -> Vec<[f64; 2]> {
 /// probes of every region ([`interior_probes`]).
 fn check_tree(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), TableCheckError> {
     let role = expected.role;
-    let m = TREE_GRID_POINTS - 1;
-    let axis = |k: usize, bound: f64| 1.25 * bound * (2.0 * k as f64 / m as f64 - 1.0);
     for p in 0..table.piece_count() {
-        let part: Partition<'_> = table
-            .partition(p)
-            .ok_or(TableCheckError::UnreadablePiece { role, piece: p })?;
-        if part.tree_stats().is_none() {
+        let Some(part) = partition_with_tree(table, role, p)? else {
             continue;
-        }
-        for i in 0..=m {
-            for k in 0..=m {
+        };
+        for i in 0..TREE_GRID_POINTS {
+            for k in 0..TREE_GRID_POINTS {
                 let zhat = [
-                    axis(i, expected.state_bound[0]),
-                    axis(k, expected.state_bound[1]),
+                    grid_coordinate(i, TREE_GRID_POINTS, expected.state_bound[0]),
+                    grid_coordinate(k, TREE_GRID_POINTS, expected.state_bound[1]),
                 ];
-                let by_tree = region_or_outside(part.locate(&zhat));
-                let by_scan = region_or_outside(part.locate_sequential(&zhat));
-                if by_tree != by_scan {
+                if let Some((by_tree, by_scan)) = tree_disagreement(&part, &zhat) {
                     return Err(disagreement(role, p, &zhat, by_tree, by_scan));
                 }
             }
         }
         for r in 0..part.region_count() {
             for zhat in interior_probes(&part, r) {
-                let by_tree = region_or_outside(part.locate(&zhat));
-                let by_scan = region_or_outside(part.locate_sequential(&zhat));
-                if by_tree != by_scan {
+                if let Some((by_tree, by_scan)) = tree_disagreement(&part, &zhat) {
                     return Err(disagreement(role, p, &zhat, by_tree, by_scan));
                 }
             }
@@ -517,12 +541,41 @@ fn check_tree(table: &Table<'_>, expected: &Expected<'_>) -> Result<(), TableChe
     Ok(())
 }
 
+/// Piece `p`'s partition, `None` when it has no point-location tree (nothing to check).
+fn partition_with_tree<'t>(
+    table: &Table<'t>,
+    role: &'static str,
+    p: usize,
+) -> Result<Option<Partition<'t>>, TableCheckError> {
+    let part = table
+        .partition(p)
+        .ok_or(TableCheckError::UnreadablePiece { role, piece: p })?;
+    Ok(part.tree_stats().is_some().then_some(part))
+}
+
+/// Coordinate `k` of `points` evenly spaced from −1.25 `bound` to 1.25 `bound` (the tree
+/// check grid's axis: the state box and a margin around it).
+fn grid_coordinate(k: usize, points: usize, bound: f64) -> f64 {
+    let m = points - 1;
+    1.25 * bound * (2.0 * k as f64 / m as f64 - 1.0)
+}
+
+/// Where a point is: a region, outside every region (`None`), or an evaluation error.
+type Location = Result<Option<usize>, EvalError>;
+
+/// What the tree and the sequential search give at `zhat`, when they differ.
+fn tree_disagreement(part: &Partition<'_>, zhat: &[f64]) -> Option<(Location, Location)> {
+    let by_tree = region_or_outside(part.locate(zhat));
+    let by_scan = region_or_outside(part.locate_sequential(zhat));
+    (by_tree != by_scan).then_some((by_tree, by_scan))
+}
+
 fn disagreement(
     role: &'static str,
     piece: usize,
     zhat: &[f64; 2],
-    by_tree: Result<Option<usize>, EvalError>,
-    by_scan: Result<Option<usize>, EvalError>,
+    by_tree: Location,
+    by_scan: Location,
 ) -> TableCheckError {
     TableCheckError::Tree {
         role,
@@ -534,7 +587,7 @@ fn disagreement(
 }
 
 /// `Ok(Some(region))`, `Ok(None)` for outside every region, `Err` for anything else.
-fn region_or_outside(r: Result<usize, EvalError>) -> Result<Option<usize>, EvalError> {
+fn region_or_outside(r: Result<usize, EvalError>) -> Location {
     match r {
         Ok(r) => Ok(Some(r)),
         Err(EvalError::Outside { .. }) => Ok(None),
@@ -542,7 +595,7 @@ fn region_or_outside(r: Result<usize, EvalError>) -> Result<Option<usize>, EvalE
     }
 }
 
-fn describe(r: &Result<Option<usize>, EvalError>) -> String {
+fn describe(r: &Location) -> String {
     match r {
         Ok(Some(r)) => format!("region {r}"),
         Ok(None) => "no region".to_string(),
@@ -575,19 +628,8 @@ pub const TREE_GRID_POINTS_FOUR: usize = 7;
 /// which in four dimensions ur5-sim, using the runtime only, does not compute).
 pub fn check_table4(table: &Table<'_>, expected: &ExpectedFour<'_>) -> Result<(), TableCheckError> {
     let role = expected.role;
-    let d = table.dims();
-    if d.nz != 4 || d.nu != 1 || d.ntheta != N_VERTICES {
-        return Err(TableCheckError::ShapeFour {
-            role,
-            nz: d.nz,
-            nu: d.nu,
-            ntheta: d.ntheta,
-        });
-    }
-    let tolerance = match table.precision() {
-        mpc_runtime::Precision::F32 => MODEL_TOLERANCE_F32,
-        _ => MODEL_TOLERANCE,
-    };
+    check_shape(table, role, 4)?;
+    let tolerance = model_tolerance(table.precision());
     for (j, want) in expected.vertices.iter().enumerate() {
         let a = table
             .a_vertex(j)
@@ -608,49 +650,21 @@ pub fn check_table4(table: &Table<'_>, expected: &ExpectedFour<'_>) -> Result<()
             }
         }
     }
-    for j in 0..N_VERTICES {
-        let f = table.f_vertex(j);
-        if f.is_none_or(|f| f.iter().any(|x| x != 0.0)) {
-            return Err(TableCheckError::Offset { role, vertex: j });
-        }
-    }
-    let pieces = expected.pieces.len().max(1);
-    if d.pieces != pieces {
-        return Err(TableCheckError::PieceCount {
-            role,
-            found: d.pieces,
-            declared: pieces,
-        });
-    }
-    check_piece_layout(table, role, expected.pieces, expected.degree)?;
-    if let Some(want) = expected.spec_hash {
-        if table.spec_hash() != want {
-            return Err(TableCheckError::SpecHash {
-                role,
-                found: table.spec_hash(),
-                expected: want,
-            });
-        }
-    }
-    let m = TREE_GRID_POINTS_FOUR - 1;
-    let axis = |k: usize, bound: f64| 1.25 * bound * (2.0 * k as f64 / m as f64 - 1.0);
+    check_zero_offsets(table, role)?;
+    check_scheduling_pieces(table, role, expected.pieces, expected.degree)?;
+    check_spec_hash(table, role, expected.spec_hash)?;
     for p in 0..table.piece_count() {
-        let part: Partition<'_> = table
-            .partition(p)
-            .ok_or(TableCheckError::UnreadablePiece { role, piece: p })?;
-        if part.tree_stats().is_none() {
+        let Some(part) = partition_with_tree(table, role, p)? else {
             continue;
-        }
+        };
         for index in 0..TREE_GRID_POINTS_FOUR.pow(4) {
             let mut rest = index;
             let zhat: [f64; 4] = std::array::from_fn(|i| {
                 let k = rest % TREE_GRID_POINTS_FOUR;
                 rest /= TREE_GRID_POINTS_FOUR;
-                axis(k, expected.state_bound[i])
+                grid_coordinate(k, TREE_GRID_POINTS_FOUR, expected.state_bound[i])
             });
-            let by_tree = region_or_outside(part.locate(&zhat));
-            let by_scan = region_or_outside(part.locate_sequential(&zhat));
-            if by_tree != by_scan {
+            if let Some((by_tree, by_scan)) = tree_disagreement(&part, &zhat) {
                 return Err(TableCheckError::TreeFour {
                     role,
                     piece: p,
