@@ -13,7 +13,7 @@
 //! Step P5 (η* = η*_1 + η*_2): the fast law acts through joint 1's spring reference, the
 //! actuator of the torsion subsystem, instead of being added to η.
 //!
-//! With a four-state fast table (`aux16n-flex4`, [`Aux16::new_four_state`]; docs/ur5.md §16)
+//! With a four-state fast table (`aux16n-flex4`, [`Aux16::new`] given its model; docs/ur5.md §16)
 //! the fast law reads z = (q_m − q1,d, q̇_m − q̇1,d, q1 − q1,d, q̇1 − q̇1,d)/δ_s, the motor
 //! state included, and commands the motor torque τ_m = τ_u u, held for the fast period; the
 //! slow law is unchanged.
@@ -155,7 +155,7 @@ pub struct Aux16Output {
     pub motor_torque: Option<f64>,
 }
 
-/// The four-state fast law's units ([`Aux16::new_four_state`]).
+/// The four-state fast law's units ([`Aux16::new`] with a four-state model).
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct FourState {
     /// τ_u [N·m]: τ_m = τ_u u.
@@ -203,61 +203,13 @@ impl<'a> Aux16<'a> {
     /// Parses the slow and fast tables (bytes as stored in `tables/`) and checks each against
     /// its role in `model` (shape, vertex matrices, pieces, monomials, tree, and the spec
     /// hashes `[slow, fast]` when given: [`check_table`]).
-    #[allow(clippy::too_many_arguments)] // the controller's inputs, each used once
-    pub fn new(
-        slow: &'a [u8],
-        fast: &'a [u8],
-        expected_hashes: Option<[[u8; 32]; 2]>,
-        design: LpvDesign,
-        model: &LpvModel,
-        control_period: f64,
-        world_base: Se3,
-        dls_damping: f64,
-    ) -> Result<Self, SimError> {
-        Self::build(
-            slow,
-            fast,
-            expected_hashes,
-            design,
-            model,
-            None,
-            control_period,
-            world_base,
-            dls_damping,
-        )
-    }
-
-    /// As [`Aux16::new`] with a four-state fast table (motor and link, `four`'s model):
+    ///
+    /// With `four`, the fast table is a four-state one (motor and link, `four`'s model),
     /// checked by [`check_table4`]; the fast law then commands the motor torque
     /// ([`Aux16Output::motor_torque`]) and [`Aux16::compute_with_motor`] must be given the
     /// motor state.
     #[allow(clippy::too_many_arguments)] // the controller's inputs, each used once
-    pub fn new_four_state(
-        slow: &'a [u8],
-        fast: &'a [u8],
-        expected_hashes: Option<[[u8; 32]; 2]>,
-        design: LpvDesign,
-        model: &LpvModel,
-        four: &Flex4Model,
-        control_period: f64,
-        world_base: Se3,
-        dls_damping: f64,
-    ) -> Result<Self, SimError> {
-        Self::build(
-            slow,
-            fast,
-            expected_hashes,
-            design,
-            model,
-            Some(four),
-            control_period,
-            world_base,
-            dls_damping,
-        )
-    }
-
-    #[allow(clippy::too_many_arguments)] // the controller's inputs, each used once
-    fn build(
+    pub fn new(
         slow: &'a [u8],
         fast: &'a [u8],
         expected_hashes: Option<[[u8; 32]; 2]>,
@@ -414,15 +366,11 @@ impl<'a> Aux16<'a> {
         let mut fast_saturated = false;
         if self.samples % self.fast_every == 0 {
             let du = self.deflection_unit;
-            let mut r = [0.0];
-            let res = match self.four_state {
-                None => {
-                    let z = [(q[0] - reference.q[0]) / du, (qd[0] - reference.qd[0]) / du];
-                    let started = std::time::Instant::now();
-                    let res = evaluate(&self.fast, &z, &theta, &mut r);
-                    self.timing.add_fast(started.elapsed().as_secs_f64());
-                    res
-                }
+            // The link's offset and rate: the two-state z, and the four-state z's last two.
+            let link = [(q[0] - reference.q[0]) / du, (qd[0] - reference.qd[0]) / du];
+            let four_state_z;
+            let z: &[f64] = match self.four_state {
+                None => &link,
                 Some(_) => {
                     let m = motor.ok_or_else(|| {
                         SimError::Parameter(
@@ -430,18 +378,19 @@ impl<'a> Aux16<'a> {
                                 .into(),
                         )
                     })?;
-                    let z = [
+                    four_state_z = [
                         (m.q - reference.q[0]) / du,
                         (m.qd - reference.qd[0]) / du,
-                        (q[0] - reference.q[0]) / du,
-                        (qd[0] - reference.qd[0]) / du,
+                        link[0],
+                        link[1],
                     ];
-                    let started = std::time::Instant::now();
-                    let res = evaluate(&self.fast, &z, &theta, &mut r);
-                    self.timing.add_fast(started.elapsed().as_secs_f64());
-                    res
+                    &four_state_z
                 }
             };
+            let mut r = [0.0];
+            let started = std::time::Instant::now();
+            let res = evaluate(&self.fast, z, &theta, &mut r);
+            self.timing.add_fast(started.elapsed().as_secs_f64());
             self.fast_counts.record(&res);
             if res.is_err() {
                 r[0] = 0.0;
@@ -459,8 +408,7 @@ impl<'a> Aux16<'a> {
                     let mut e = [0.0; N_VERTICES];
                     e[j] = 1.0;
                     let mut rj = [0.0];
-                    let z = [(q[0] - reference.q[0]) / du, (qd[0] - reference.qd[0]) / du];
-                    let res = evaluate(&self.fast, &z, &e, &mut rj);
+                    let res = evaluate(&self.fast, &link, &e, &mut rj);
                     self.fast_counts.record(&res);
                     self.held_vertex_r[j] = if res.is_err() { 0.0 } else { rj[0] };
                 }

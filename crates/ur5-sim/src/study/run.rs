@@ -577,37 +577,28 @@ pub fn run(
                 }
                 _ => None,
             };
-            let built = match &motor_plant {
+            let four = match &motor_plant {
                 Some(mp) if kind == ControllerKind::Aux16NFlex4 => {
-                    let four = crate::control::lpv::flex4::Flex4Model::derive(
+                    Some(crate::control::lpv::flex4::Flex4Model::derive(
                         robot,
                         spring,
                         mp.motor(),
                         &design,
-                    )?;
-                    Aux16::new_four_state(
-                        &t.slow,
-                        &t.fast,
-                        expected,
-                        design.clone(),
-                        &model,
-                        &four,
-                        config.control_period,
-                        world,
-                        DEFAULT_DLS_DAMPING,
-                    )
+                    )?)
                 }
-                _ => Aux16::new(
-                    &t.slow,
-                    &t.fast,
-                    expected,
-                    design.clone(),
-                    &model,
-                    config.control_period,
-                    world,
-                    DEFAULT_DLS_DAMPING,
-                ),
+                _ => None,
             };
+            let built = Aux16::new(
+                &t.slow,
+                &t.fast,
+                expected,
+                design.clone(),
+                &model,
+                four.as_ref(),
+                config.control_period,
+                world,
+                DEFAULT_DLS_DAMPING,
+            );
             let aux16 = built.map_err(|e| {
                 let e = e.to_string();
                 let which = if e.starts_with("fast") {
