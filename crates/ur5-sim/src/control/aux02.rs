@@ -103,15 +103,14 @@ impl Aux02 {
                 "dt must be finite and ≥ 0, got {dt}"
             )));
         }
-        let x = self.world_base.mul(&robot.forward_kinematics(q)?);
-        let jac = robot.body_jacobian(q)?;
-        let vb: Vec<f64> = jac.mul_vec(qd);
-        let vb: Vec6 = std::array::from_fn(|k| vb[k]);
-        let e = x.inverse().mul(&reference.x_d);
-        let err = log(&e);
-        let cu = e.adjoint_twist(&reference.twist);
-        let cdu = e.adjoint_twist(&reference.twist_dot);
-        let ccu = ad(&vb, &cu);
+        let TaskSpaceError {
+            jac,
+            vb,
+            err,
+            cu,
+            cdu,
+            ccu,
+        } = task_space_error(robot, &self.world_base, q, qd, reference)?;
         let g = self.gains;
         let eta: Vec6 = std::array::from_fn(|k| {
             cdu[k] - ccu[k] + g.kp * err[k] + g.ki * self.integral[k] + g.kd * (cu[k] - vb[k])
@@ -137,6 +136,51 @@ impl Aux02 {
             tau,
         })
     }
+}
+
+/// The tool's configuration error against a reference and the twists of law (2), with
+/// E = X⁻¹X_d and C = Ad_E ([`task_space_error`]).
+pub(crate) struct TaskSpaceError {
+    /// Body Jacobian J_b(q).
+    pub jac: Matrix,
+    /// Body twist V_b = J_b q̇.
+    pub vb: Vec6,
+    /// Configuration error X̃ = log(E).
+    pub err: Vec6,
+    /// Cu: the reference twist in the tool frame.
+    pub cu: Vec6,
+    /// Cu̇: the reference twist's derivative in the tool frame.
+    pub cdu: Vec6,
+    /// ad_{V_b}(Cu), so that Ċu = −ad_{V_b}(Cu).
+    pub ccu: Vec6,
+}
+
+/// [`TaskSpaceError`] at state (q, q̇) against `reference`, for a tool pose
+/// X = `world_base` T_base_tool(q) in the reference's world frame.
+pub(crate) fn task_space_error(
+    robot: &Robot,
+    world_base: &Se3,
+    q: &[f64],
+    qd: &[f64],
+    reference: &Reference,
+) -> Result<TaskSpaceError, SimError> {
+    let x = world_base.mul(&robot.forward_kinematics(q)?);
+    let jac = robot.body_jacobian(q)?;
+    let vb: Vec<f64> = jac.mul_vec(qd);
+    let vb: Vec6 = std::array::from_fn(|k| vb[k]);
+    let e = x.inverse().mul(&reference.x_d);
+    let err = log(&e);
+    let cu = e.adjoint_twist(&reference.twist);
+    let cdu = e.adjoint_twist(&reference.twist_dot);
+    let ccu = ad(&vb, &cu);
+    Ok(TaskSpaceError {
+        jac,
+        vb,
+        err,
+        cu,
+        cdu,
+        ccu,
+    })
 }
 
 /// Computed torque (1): the joint acceleration realising V̇_b = η,

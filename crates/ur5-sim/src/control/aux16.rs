@@ -26,7 +26,7 @@
 
 use mpc_runtime::{EvalError, Evaluation, Precision, Table};
 
-use crate::control::aux02::{computed_torque, PAPER_GAINS};
+use crate::control::aux02::{computed_torque, task_space_error, TaskSpaceError, PAPER_GAINS};
 use crate::control::lpv::flex4::{Flex4Model, FLEX4_INPUT_DEGREE, FLEX4_STATE_BOUND};
 use crate::control::lpv::{
     LpvDesign, LpvModel, Scheduler, FAST_INPUT_DEGREE, FAST_PIECES, FAST_STATE_BOUND, N_VERTICES,
@@ -35,7 +35,7 @@ use crate::control::lpv::{
 use crate::control::table_check::{check_table, check_table4, Expected, ExpectedFour};
 use crate::error::SimError;
 use crate::model::robot::Robot;
-use crate::model::se3::{ad, log, Se3, Vec6};
+use crate::model::se3::{Se3, Vec6};
 use crate::simulation::motor::MotorState;
 use crate::simulation::path::Reference;
 use crate::simulation::plant::SpringDamper;
@@ -354,15 +354,14 @@ impl<'a> Aux16<'a> {
         reference: &Reference,
     ) -> Result<Aux16Output, SimError> {
         let theta = self.scheduler.theta(q);
-        let x = self.world_base.mul(&robot.forward_kinematics(q)?);
-        let jac = robot.body_jacobian(q)?;
-        let vb: Vec<f64> = jac.mul_vec(qd);
-        let vb: Vec6 = std::array::from_fn(|k| vb[k]);
-        let e = x.inverse().mul(&reference.x_d);
-        let err = log(&e);
-        let cu = e.adjoint_twist(&reference.twist);
-        let cdu = e.adjoint_twist(&reference.twist_dot);
-        let ccu = ad(&vb, &cu);
+        let TaskSpaceError {
+            jac,
+            vb,
+            err,
+            cu,
+            cdu,
+            ccu,
+        } = task_space_error(robot, &self.world_base, q, qd, reference)?;
         let mut fast_saturated = false;
         if self.samples % self.fast_every == 0 {
             let du = self.deflection_unit;
