@@ -472,27 +472,7 @@ fn spec_text(
             num(state_bound[1])
         );
     } else {
-        // H-form: the box rows in the compiler's own box order (+e_i, −e_i), then the extra rows.
-        let mut rows: Vec<([f64; 2], f64)> = Vec::new();
-        for (i, bound) in state_bound.iter().enumerate() {
-            let mut e = [0.0; 2];
-            e[i] = 1.0;
-            rows.push((e, *bound));
-            // + 0.0 writes −0 as 0 (the hash treats them alike; the text should too).
-            rows.push(([-e[0] + 0.0, -e[1] + 0.0], *bound));
-        }
-        rows.extend_from_slice(extra_state_rows);
-        let a: Vec<String> = rows
-            .iter()
-            .map(|(r, _)| format!("[{}, {}]", num(r[0]), num(r[1])))
-            .collect();
-        let b: Vec<String> = rows.iter().map(|(_, k)| num(*k)).collect();
-        let _ = writeln!(
-            s,
-            "[state]\nA = [{}]\nb = [{}]\n",
-            a.join(", "),
-            b.join(", ")
-        );
+        let _ = writeln!(s, "{}", state_h_form(&state_bound, extra_state_rows));
     }
     let _ = writeln!(
         s,
@@ -517,6 +497,29 @@ fn spec_text(
     );
     s.push_str(&terminal_ingredients_toml());
     s
+}
+
+/// The `[state]` section of a spec in H-form `A z ≤ b`: the box |z_i| ≤ `bound`_i as rows in
+/// the compiler's own box order (+e_i, −e_i), then `extra_rows` (row, right-hand side).
+fn state_h_form<const N: usize>(bound: &[f64; N], extra_rows: &[([f64; N], f64)]) -> String {
+    let mut rows: Vec<([f64; N], f64)> = Vec::new();
+    for (i, b) in bound.iter().enumerate() {
+        let mut e = [0.0; N];
+        e[i] = 1.0;
+        rows.push((e, *b));
+        // + 0.0 writes −0 as 0 (the hash treats them alike; the text should too).
+        rows.push((e.map(|x| -x + 0.0), *b));
+    }
+    rows.extend_from_slice(extra_rows);
+    let a: Vec<String> = rows
+        .iter()
+        .map(|(r, _)| {
+            let e: Vec<String> = r.iter().map(|x| num(*x)).collect();
+            format!("[{}]", e.join(", "))
+        })
+        .collect();
+    let b: Vec<String> = rows.iter().map(|(_, k)| num(*k)).collect();
+    format!("[state]\nA = [{}]\nb = [{}]\n", a.join(", "), b.join(", "))
 }
 
 /// The terminal weight and set of every UR5 spec: computed by the compiler from the spec's

@@ -14,7 +14,10 @@
 
 use std::fmt::Write as _;
 
-use super::{coupling_torque_bound, num, LpvDesign, Scheduler, Variant, FAST_PIECES, N_VERTICES};
+use super::{
+    coupling_torque_bound, num, state_h_form, LpvDesign, Scheduler, Variant, FAST_PIECES,
+    N_VERTICES,
+};
 use crate::error::SimError;
 use crate::model::robot::Robot;
 use crate::simulation::motor::Motor;
@@ -238,28 +241,11 @@ pub fn flex4_spec(
         list(&|v| col(&v.b)),
         list(&|v| col(&v.e))
     );
-    // H-form: the box rows in the compiler's box order (+e_i, −e_i), then the preload rows.
-    let mut rows: Vec<([f64; 4], f64)> = Vec::new();
-    for (i, bound) in FLEX4_STATE_BOUND.iter().enumerate() {
-        let mut e = [0.0; 4];
-        e[i] = 1.0;
-        rows.push((e, *bound));
-        rows.push((e.map(|x| -x + 0.0), *bound));
-    }
-    rows.extend(model.preload_rows(spring, beta));
-    let a: Vec<String> = rows
-        .iter()
-        .map(|(r, _)| {
-            let e: Vec<String> = r.iter().map(|x| num(*x)).collect();
-            format!("[{}]", e.join(", "))
-        })
-        .collect();
-    let b: Vec<String> = rows.iter().map(|(_, k)| num(*k)).collect();
+    // H-form: the box rows, then the preload rows.
     let _ = writeln!(
         s,
-        "[state]\nA = [{}]\nb = [{}]\n",
-        a.join(", "),
-        b.join(", ")
+        "{}",
+        state_h_form(&FLEX4_STATE_BOUND, &model.preload_rows(spring, beta))
     );
     let _ = writeln!(
         s,
