@@ -37,7 +37,7 @@
 use crate::error::SimError;
 use crate::model::linalg::Cholesky;
 use crate::model::robot::Robot;
-use crate::simulation::plant::{FlexiblePlant, PlantState};
+use crate::simulation::plant::{substeps, FlexiblePlant, PlantState};
 
 /// Gear ratio of the UR5 base joint assumed here (a harmonic drive of ratio 101; UR does not
 /// publish its gear ratios, docs/ur5.md §16).
@@ -218,24 +218,8 @@ impl MotorPlant {
                 what: "motor command or state",
             });
         }
-        if !duration.is_finite() || duration < 0.0 {
-            return Err(SimError::Parameter(format!(
-                "step duration must be finite and ≥ 0, got {duration}"
-            )));
-        }
+        let (n_sub, h) = substeps(duration, self.max_step)?;
         let mut step = MotorStep::default();
-        if duration == 0.0 {
-            return Ok(step);
-        }
-        let substeps = (duration / self.max_step).ceil().max(1.0);
-        if substeps > 1e9 {
-            return Err(SimError::Parameter(format!(
-                "{duration} s in substeps of {} s is too many",
-                self.max_step
-            )));
-        }
-        let n_sub = substeps as usize;
-        let h = duration / n_sub as f64;
         for _ in 0..n_sub {
             let (torque, saturated) = self.substep(state, motor, tau, command, h)?;
             step.max_torque = step.max_torque.max(torque.abs());

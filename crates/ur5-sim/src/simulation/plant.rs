@@ -17,6 +17,28 @@ use crate::error::SimError;
 use crate::model::linalg::Cholesky;
 use crate::model::robot::Robot;
 
+/// A call of `duration` seconds (finite and ≥ 0, else an error) split into n equal substeps
+/// of at most `max_step` seconds, at least one (at most 10⁹): (n, the substep's length); no
+/// substep, (0, 0), for 0 s.
+pub(crate) fn substeps(duration: f64, max_step: f64) -> Result<(usize, f64), SimError> {
+    if !duration.is_finite() || duration < 0.0 {
+        return Err(SimError::Parameter(format!(
+            "step duration must be finite and ≥ 0, got {duration}"
+        )));
+    }
+    if duration == 0.0 {
+        return Ok((0, 0.0));
+    }
+    let substeps = (duration / max_step).ceil().max(1.0);
+    if substeps > 1e9 {
+        return Err(SimError::Parameter(format!(
+            "{duration} s in substeps of {max_step} s is too many"
+        )));
+    }
+    let n_sub = substeps as usize;
+    Ok((n_sub, duration / n_sub as f64))
+}
+
 /// Spring–damper parameters: K in N·m/rad, C in N·m·s/rad.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SpringDamper {
@@ -207,23 +229,7 @@ impl FlexiblePlant {
         duration: f64,
     ) -> Result<(), SimError> {
         self.check(state, input)?;
-        if !duration.is_finite() || duration < 0.0 {
-            return Err(SimError::Parameter(format!(
-                "step duration must be finite and ≥ 0, got {duration}"
-            )));
-        }
-        if duration == 0.0 {
-            return Ok(());
-        }
-        let substeps = (duration / self.max_step).ceil().max(1.0);
-        if substeps > 1e9 {
-            return Err(SimError::Parameter(format!(
-                "{duration} s in substeps of {} s is too many",
-                self.max_step
-            )));
-        }
-        let n_sub = substeps as usize;
-        let h = duration / n_sub as f64;
+        let (n_sub, h) = substeps(duration, self.max_step)?;
         for _ in 0..n_sub {
             self.substep(state, input, h)?;
         }
@@ -278,5 +284,41 @@ impl FlexiblePlant {
         self.check(&state, input)?;
         let tau = self.applied_torques(&state, input);
         self.robot.state_derivative(x, &tau)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The split of a call into substeps: equal substeps no longer than `max_step`, one for
+    /// an infinite `max_step`, none for 0 s, and errors for a bad duration or too many.
+    #[test]
+    fn substeps_split_a_call_into_equal_steps_no_longer_than_max_step() {
+        for (duration, max_step, n) in [
+            (0.01, 0.001, 10),
+            (0.0105, 0.001, 11),
+            (0.01, 0.02, 1),
+            (3.0, f64::INFINITY, 1),
+        ] {
+            let (found, h) = substeps(duration, max_step).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(found, n, "{duration} s in steps of {max_step} s");
+            assert_eq!(h, duration / n as f64);
+            assert!(h <= max_step * (1.0 + 1e-15));
+        }
+        assert_eq!(substeps(0.0, 0.001).ok(), Some((0, 0.0)));
+        for duration in [-1.0, f64::NAN, f64::INFINITY] {
+            let e = substeps(duration, 0.001).err().map(|e| e.to_string());
+            assert!(
+                e.as_deref()
+                    .is_some_and(|e| e.contains("step duration must be finite and ≥ 0")),
+                "{e:?}"
+            );
+        }
+        let e = substeps(1.0, 1e-10).err().map(|e| e.to_string());
+        assert!(
+            e.as_deref().is_some_and(|e| e.contains("is too many")),
+            "{e:?}"
+        );
     }
 }
