@@ -5,10 +5,11 @@
 
 use crate::error::SimError;
 use crate::model::inertia::RigidInertia;
+use crate::model::kinematics::propagate_motion;
 use crate::model::linalg::{Cholesky, Matrix};
 use crate::model::math3::{dot, scale};
 use crate::model::robot::Robot;
-use crate::model::se3::{ad, ad_dual, dot6, join, Se3, Vec6};
+use crate::model::se3::{ad_dual, dot6, join, Se3, Vec6};
 
 impl Robot {
     /// Inverse dynamics τ = M(q) q̈ + C(q, q̇) q̇ + g(q) (recursive Newton–Euler).
@@ -123,18 +124,7 @@ impl Robot {
             [0.0; 6]
         };
         for (i, joint) in self.joints.iter().enumerate() {
-            let x = joint.transform(q[i]);
-            let s = joint.motion_axis();
-            let sqd = s.map(|c| c * qd[i]);
-            let vp = x.inverse_adjoint_twist(&v);
-            let ap = x.inverse_adjoint_twist(&a);
-            for k in 0..6 {
-                v[k] = vp[k] + sqd[k];
-            }
-            let bracket = ad(&v, &sqd);
-            for k in 0..6 {
-                a[k] = ap[k] + s[k] * qdd[i] + bracket[k];
-            }
+            let x = propagate_motion(joint, q[i], qd[i], qdd[i], &mut v, &mut a);
             let body = &self.bodies[i];
             let ga = body.apply(&a);
             let gyro = ad_dual(&v, &body.apply(&v));

@@ -2,7 +2,7 @@
 
 use crate::error::SimError;
 use crate::model::linalg::Matrix;
-use crate::model::robot::Robot;
+use crate::model::robot::{Joint, Robot};
 use crate::model::se3::{ad, Se3, Vec6};
 
 impl Robot {
@@ -55,22 +55,38 @@ impl Robot {
         let mut v = [0.0; 6];
         let mut a = [0.0; 6];
         for (i, joint) in self.joints.iter().enumerate() {
-            let x = joint.transform(q[i]);
-            let s = joint.motion_axis();
-            let sqd = s.map(|c| c * qd[i]);
-            let vp = x.inverse_adjoint_twist(&v);
-            let ap = x.inverse_adjoint_twist(&a);
-            for k in 0..6 {
-                v[k] = vp[k] + sqd[k];
-            }
-            let bracket = ad(&v, &sqd);
-            for k in 0..6 {
-                a[k] = ap[k] + s[k] * qdd[i] + bracket[k];
-            }
+            propagate_motion(joint, q[i], qd[i], qdd[i], &mut v, &mut a);
         }
         Ok((
             self.tool.inverse_adjoint_twist(&v),
             self.tool.inverse_adjoint_twist(&a),
         ))
     }
+}
+
+/// One step of the Newton–Euler forward recursion: the twist `v` and acceleration `a` of the
+/// parent body (in its frame) become those of `joint`'s body (in its own frame) for the joint
+/// at position `q`, rate `qd` and acceleration `qdd`, with X = `joint.transform(q)` and S its
+/// motion axis: v ← Ad_{X⁻¹} v + S q̇, a ← Ad_{X⁻¹} a + S q̈ + ad_v(S q̇). Returns X.
+pub(crate) fn propagate_motion(
+    joint: &Joint,
+    q: f64,
+    qd: f64,
+    qdd: f64,
+    v: &mut Vec6,
+    a: &mut Vec6,
+) -> Se3 {
+    let x = joint.transform(q);
+    let s = joint.motion_axis();
+    let sqd = s.map(|c| c * qd);
+    let vp = x.inverse_adjoint_twist(v);
+    let ap = x.inverse_adjoint_twist(a);
+    for k in 0..6 {
+        v[k] = vp[k] + sqd[k];
+    }
+    let bracket = ad(v, &sqd);
+    for k in 0..6 {
+        a[k] = ap[k] + s[k] * qdd + bracket[k];
+    }
+    x
 }
