@@ -130,6 +130,10 @@ pub(super) fn first_stage_envelope_options(
             .as_ref()
             .map_or(crate::spec::DEFAULT_MAX_SET_FACETS, |a| a.max_set_facets),
         cover: false,
+        fit_laws: problem
+            .approximation
+            .as_ref()
+            .is_some_and(|a| a.merge == crate::spec::FirstStageMerge::Fit),
     }
 }
 
@@ -143,6 +147,7 @@ pub(super) fn stage_envelope_options(problem: &Problem) -> Option<mplp::envelope
             max_simplices: a.max_stage_pieces,
             max_set_facets: a.max_set_facets,
             cover: true,
+            fit_laws: false,
         },
     )
 }

@@ -18,7 +18,8 @@
 //!     vertex indices, then `split`;
 //! 12. only with `[approximation]`: the bytes `b"approximation"`, `tolerance_abs`,
 //!     `tolerance_rel` (reals) and `max_regions`; past two states (nz >= 3) then the bytes
-//!     `b"approximate stages"`, `max_stage_pieces` and `max_set_facets`;
+//!     `b"approximate stages"`, `max_stage_pieces` and `max_set_facets` (and the bytes
+//!     `b"merge fit"` with `merge = "fit"`);
 //! 13. only with `[table] precision = "f32"`: the bytes `b"precision f32"` and
 //!     `max_rounding_violation` (real).
 //!
@@ -127,6 +128,10 @@ pub(crate) fn canonical_hash(p: &Problem) -> [u8; 32] {
             w.0.update(b"approximate stages");
             w.int(a.max_stage_pieces);
             w.int(a.max_set_facets);
+            // Appended only for "fit", so that the specs of before keep their hash.
+            if a.merge == super::FirstStageMerge::Fit {
+                w.0.update(b"merge fit");
+            }
         }
     }
     // Appended only for an f32 table, so that f64 specs keep their hash.

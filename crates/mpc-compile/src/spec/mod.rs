@@ -152,6 +152,21 @@ pub struct Approximation {
     pub max_stage_pieces: usize,
     /// nz ≥ 3 only: the largest number of simplicial facets of a stage's inner feasible set.
     pub max_set_facets: usize,
+    /// nz ≥ 3 only: how the first stage's simplices are merged into regions.
+    pub merge: FirstStageMerge,
+}
+
+/// How the first stage's simplices are merged into regions past two states
+/// (`[approximation] merge`; docs/formulation.md §6, step 5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FirstStageMerge {
+    /// A region grows with its seed simplex's law only (`"extend"`, the default).
+    #[default]
+    Extend,
+    /// When the law extends no further, a law fitted to the region and a neighbour (with the
+    /// simplices that keep their union convex) replaces it (`"fit"`): about half the regions,
+    /// for several times the merge's work.
+    Fit,
 }
 
 impl Approximation {

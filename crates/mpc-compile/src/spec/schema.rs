@@ -40,6 +40,7 @@ const APPROXIMATION_KEYS: &[&str] = &[
     "max_regions",
     "max_stage_pieces",
     "max_set_facets",
+    "merge",
 ];
 const TABLE_KEYS: &[&str] = &["precision", "max_rounding_violation"];
 const TOP_KEYS: &[&str] = &[
@@ -146,6 +147,7 @@ pub(crate) struct RawApproximation {
     pub max_regions: Option<Located<usize>>,
     pub max_stage_pieces: Option<Located<usize>>,
     pub max_set_facets: Option<Located<usize>>,
+    pub merge: Option<Located<String>>,
     /// Span of the table (its header).
     pub span: Range<usize>,
 }
@@ -263,6 +265,10 @@ fn read_approximation(ctx: Ctx<'_>, node: &Node) -> Result<RawApproximation, Spe
         max_regions: count("max_regions")?,
         max_stage_pieces: count("max_stage_pieces")?,
         max_set_facets: count("max_set_facets")?,
+        merge: optional(&t, "merge", |n| {
+            let path = t.field("merge");
+            Ok(ctx.at(ctx.string(n, &path)?, n, &path))
+        })?,
         span: node.span.clone(),
     })
 }

@@ -646,6 +646,30 @@ fn approximation(
             format!("the approximate DP needs nz >= 2 states; this problem has nz = {nz}"),
         ));
     }
+    let merge = match &a.merge {
+        None => super::FirstStageMerge::Extend,
+        Some(m) if nz == 2 => {
+            return Err(err_at(
+                ctx,
+                Value,
+                m,
+                "merge applies to nz >= 3; with nz = 2 the first stage's triangles are merged \
+                 with fitted laws always",
+            ))
+        }
+        Some(m) => match m.value.as_str() {
+            "extend" => super::FirstStageMerge::Extend,
+            "fit" => super::FirstStageMerge::Fit,
+            other => {
+                return Err(err_at(
+                    ctx,
+                    Value,
+                    m,
+                    format!("expected \"extend\" or \"fit\", found \"{other}\""),
+                ))
+            }
+        },
+    };
     if nz == 2 {
         if let Some(m) = a.max_stage_pieces.as_ref().or(a.max_set_facets.as_ref()) {
             return Err(err_at(
@@ -694,6 +718,7 @@ fn approximation(
             .max_set_facets
             .as_ref()
             .map_or(DEFAULT_MAX_SET_FACETS, |m| m.value),
+        merge,
     })
 }
 

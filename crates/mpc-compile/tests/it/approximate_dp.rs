@@ -3,7 +3,7 @@
 //! `--certify`, the stage bounds in the table (read back, and `verify` refusing a table that
 //! lowers or drops them), budgets and spec rules.
 
-use mpc_compile::dp::{compile, CompileError, CompileOptions, Silent};
+use mpc_compile::dp::{compile, CompileError, CompileOptions, FirstStageKind, Silent};
 use mpc_compile::spec::Problem;
 use mpc_compile::table::{
     read_back_scheduled, read_tail, write_scheduled_table_tail, StageBoundsRecord, TailSections,
@@ -68,9 +68,38 @@ const APPROXIMATION: &str = "[approximation]\ntolerance_abs = 0.01\ntolerance_re
 
 #[test]
 fn the_approximate_table_is_above_the_exact_value_and_within_the_summed_bound() {
+    check_against_exact(APPROXIMATION);
+}
+
+/// With `merge = "fit"` the first stage's regions take fitted laws: fewer regions than the
+/// exact first stage of the same LP (from J̃_1), so the approximation is kept, fewer than the
+/// plain merge's, and every check of the test above holds for its laws (above the exact DP's
+/// value at random states and within the bound, `verify`, `--certify`).
+#[test]
+fn fitted_laws_merge_the_first_stage_below_the_exact_count_within_the_bound() {
+    let (_, approx) = check_against_exact(&format!("{APPROXIMATION}\nmerge = \"fit\""));
+    let choice = &approx.report.approximation[0].choice;
+    assert_eq!(
+        choice.first_stage,
+        FirstStageKind::Approximate,
+        "{choice:?}"
+    );
+    // The plain merge has more regions than the fitted one.
+    let plain = compile(&problem(APPROXIMATION), &CompileOptions::default(), &Silent).unwrap();
+    let plain_regions = plain.report.approximation[0].choice.approximate_regions;
+    assert!(
+        choice.approximate_regions < plain_regions,
+        "fitted {} against plain {plain_regions}",
+        choice.approximate_regions
+    );
+}
+
+/// The exact DP's and the approximation's tables compared at random states, the stage-1
+/// certificate, the stored bounds and `verify`: (the exact table's regions, the approximation).
+fn check_against_exact(approximation: &str) -> (usize, mpc_compile::dp::Compiled) {
     let exact_problem = problem("");
     let exact = compile(&exact_problem, &CompileOptions::default(), &Silent).unwrap();
-    let approx_problem = problem(APPROXIMATION);
+    let approx_problem = problem(approximation);
     let options = CompileOptions {
         certify: true,
         ..CompileOptions::default()
@@ -161,6 +190,7 @@ fn the_approximate_table_is_above_the_exact_value_and_within_the_summed_bound() 
     // The rebuilt stage is the built one (the compiler is deterministic).
     assert_eq!(s.rebuilt, envelope.bound_abs);
     assert_eq!(s.certified, cert.certified_bound);
+    (exact.controller.region_count(), approx)
 }
 
 /// Horizon 3: stages 2 and 1 approximated, their bounds and total read back through the
@@ -366,4 +396,31 @@ fn stage_budgets_are_refused_for_two_states_and_below_four() {
         small.contains("max_set_facets") && small.contains(">= 4"),
         "{small}"
     );
+}
+
+#[test]
+fn merge_is_extend_or_fit_past_two_states_only_and_fit_changes_the_hash() {
+    let two = Problem::from_toml_str(
+        &format!(
+            "{}\n[approximation]\ntolerance_abs = 0.01\nmerge = \"fit\"\n",
+            crate::common::spec_text("besselmann_lpv.toml")
+        ),
+        "two.toml",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(two.contains("merge applies to nz >= 3"), "{two}");
+    let bad = Problem::from_toml_str(
+        &format!("{THREE_STATES}\n[approximation]\ntolerance_abs = 0.01\nmerge = \"all\"\n"),
+        "three.toml",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        bad.contains("merge") && bad.contains("expected \"extend\" or \"fit\""),
+        "{bad}"
+    );
+    let hash = |extra: &str| problem(&format!("{APPROXIMATION}\n{extra}")).canonical_hash();
+    assert_eq!(hash(""), hash("merge = \"extend\""));
+    assert_ne!(hash(""), hash("merge = \"fit\""));
 }

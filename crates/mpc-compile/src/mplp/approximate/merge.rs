@@ -55,19 +55,19 @@ fn sorted(t: [usize; 3]) -> [usize; 3] {
 /// The mpLP's rows `g v <= w + s x` with their scales (largest coefficient, at least 1, as
 /// the certificate scales them), computed once for every feasibility test of the merge, and
 /// the row groups of the screening when they are known.
-struct ScaledRows<'a> {
+pub(super) struct ScaledRows<'a> {
     rows: &'a FlatRows,
     screen: Option<&'a GroupedRows>,
 }
 
 impl<'a> ScaledRows<'a> {
-    fn new(rows: &'a FlatRows, screen: Option<&'a GroupedRows>) -> Self {
+    pub(super) fn new(rows: &'a FlatRows, screen: Option<&'a GroupedRows>) -> Self {
         Self { rows, screen }
     }
 
     /// Scaled residual of row i at (x, v): positive when violated.
-    fn residual(&self, i: usize, v: &[f64], x: [f64; 2]) -> f64 {
-        self.rows.residual(i, v, &x) / self.rows.scale[i]
+    fn residual(&self, i: usize, v: &[f64], x: &[f64]) -> f64 {
+        self.rows.residual(i, v, x) / self.rows.scale[i]
     }
 
     /// Calls `f(row, residual)` for the rows whose scaled residual at (v, x) exceeds
@@ -75,7 +75,7 @@ impl<'a> ScaledRows<'a> {
     /// all hold at (v, x) are not read: each is a nonnegative combination of them with a
     /// looser constant ([`RowScreening`](crate::mplp::RowScreening)), so it holds too (its
     /// residual is ≤ 0 up to round-off, far below any `above` used here).
-    fn violated(&self, v: &[f64], x: [f64; 2], above: f64, mut f: impl FnMut(usize, f64) -> bool) {
+    fn violated(&self, v: &[f64], x: &[f64], above: f64, mut f: impl FnMut(usize, f64) -> bool) {
         let mut rows = |range: std::ops::Range<usize>| {
             range.into_iter().all(|i| {
                 let r = self.residual(i, v, x);
@@ -87,7 +87,7 @@ impl<'a> ScaledRows<'a> {
             return;
         };
         for (range, group) in &screen.runs {
-            let holds = group.is_some_and(|k| screen.holds(k, v, &x));
+            let holds = group.is_some_and(|k| screen.holds(k, v, x));
             if !holds && !rows(range.clone()) {
                 return;
             }
@@ -95,7 +95,7 @@ impl<'a> ScaledRows<'a> {
     }
 
     /// Whether some row is violated by more than `above` (≥ 0) at (v, x).
-    fn violates(&self, v: &[f64], x: [f64; 2], above: f64) -> bool {
+    fn violates(&self, v: &[f64], x: &[f64], above: f64) -> bool {
         let mut found = false;
         self.violated(v, x, above, |_, _| {
             found = true;
@@ -321,7 +321,7 @@ fn law_holds(
 ) -> Result<bool, ApproximationError> {
     let infeasible = poly.ring.iter().filter(|k| !checked.contains(k)).any(|&k| {
         let c = tri.x[k];
-        rows.violates(&law.decision(c), c, APPROXIMATE_LAW_EXTENSION)
+        rows.violates(&law.decision(c), &c, APPROXIMATE_LAW_EXTENSION)
     });
     if infeasible {
         return Ok(false);
@@ -361,12 +361,7 @@ const FIT_ROWS_PER_ROUND: usize = 16;
 const FIT_MAX_ROUNDS: usize = 40;
 
 /// An affine law `v(x) = F x + g` feasible at every vertex of the ring `union` (hence on it)
-/// at the least total cost at those vertices: the LP in (F, g) with the mpLP's rows at every
-/// vertex, solved by row generation. It starts from the rows active at each vertex's
-/// sample decision (they hold its optimality certificate, so the relaxed LP is bounded),
-/// adds the most violated rows of the current law and solves again, until the law violates
-/// no row ([`APPROXIMATE_LAW_EXTENSION`]`/10`). A relaxed LP that is infeasible shows that
-/// no such law exists. None when there is none, or when the rounds run out.
+/// at the least total cost at those vertices, within the tolerance at each ([`fit_law_at`]).
 fn fit_law(
     lp: &mut Lp<'_>,
     scaled: &ScaledRows<'_>,
@@ -375,43 +370,90 @@ fn fit_law(
     options: &ApproximationOptions,
 ) -> Result<Option<AffineLaw>, ApproximationError> {
     let (tolerance_abs, tolerance_rel) = (options.tolerance_abs, options.tolerance_rel);
+    let vertices: Vec<FitVertex<'_>> = union
+        .iter()
+        .map(|&k| FitVertex {
+            x: &tri.x[k],
+            cost_bound: tri.j[k] + tolerance_abs.max(tolerance_rel * tri.j[k]),
+            active: &tri.active[k],
+        })
+        .collect();
+    Ok(fit_law_at(lp, scaled, &vertices)?.map(|fitted| AffineLaw {
+        gain: fitted.gain,
+        offset: fitted.offset,
+        value_a: fitted.value_a,
+        value_b: fitted.value_b,
+    }))
+}
+
+/// A vertex of a law's fit: its point, the largest cost the law may have there, and the rows
+/// near active at its sample's decision (where the row generation starts).
+pub(in crate::mplp) struct FitVertex<'a> {
+    pub x: &'a [f64],
+    pub cost_bound: f64,
+    pub active: &'a [usize],
+}
+
+/// A fitted law `v(x) = F x + g` (one row of F per decision) and its cost `q'x + q0`.
+pub(in crate::mplp) struct FittedLaw {
+    pub gain: Vec<Vec<f64>>,
+    pub offset: Vec<f64>,
+    pub value_a: Vec<f64>,
+    pub value_b: f64,
+}
+
+/// An affine law feasible at every vertex (hence on their convex hull), with cost at most
+/// each vertex's `cost_bound` there, at the least total cost at the vertices: the LP in
+/// (F, g) with the mpLP's rows at every vertex, solved by row generation, in any number of
+/// parameters. It starts from the rows active at each vertex's sample decision (they hold
+/// its optimality certificate, so the relaxed LP is bounded), adds the most violated rows of
+/// the current law and solves again, until the law violates no row
+/// ([`APPROXIMATE_LAW_EXTENSION`]`/10`). A relaxed LP that is infeasible shows that no such
+/// law exists. None when there is none, or when the rounds run out.
+pub(super) fn fit_law_at(
+    lp: &mut Lp<'_>,
+    scaled: &ScaledRows<'_>,
+    vertices: &[FitVertex<'_>],
+) -> Result<Option<FittedLaw>, ApproximationError> {
     let mp = lp.p;
     let nv = mp.c.len();
-    // Columns: F[k][0], F[k][1], g[k] for each decision k.
-    let mut c = vec![0.0; 3 * nv];
-    for &k in union {
-        let x = tri.x[k];
+    let n = vertices.first().map_or(0, |v| v.x.len());
+    let width = n + 1;
+    // Columns: F[k][0..n], g[k] for each decision k.
+    let mut c = vec![0.0; width * nv];
+    for vertex in vertices {
         for (i, ci) in mp.c.iter().enumerate() {
-            c[3 * i] += ci * x[0];
-            c[3 * i + 1] += ci * x[1];
-            c[3 * i + 2] += ci;
+            for (d, xd) in vertex.x.iter().enumerate() {
+                c[width * i + d] += ci * xd;
+            }
+            c[width * i + n] += ci;
         }
     }
     let mut chosen: BTreeSet<(usize, usize)> = BTreeSet::new();
-    for (b, &k) in union.iter().enumerate() {
-        chosen.extend(tri.active[k].iter().map(|&i| (b, i)));
+    for (b, vertex) in vertices.iter().enumerate() {
+        chosen.extend(vertex.active.iter().map(|&i| (b, i)));
     }
     let mut careful = false;
     for _ in 0..FIT_MAX_ROUNDS {
         let (mut rows, mut h): (Vec<Vec<f64>>, Vec<f64>) = chosen
             .iter()
             .map(|&(b, i)| {
-                let map = LawAt(tri.x[union[b]]);
-                let mut row = Vec::with_capacity(3 * nv);
+                let map = LawAt(vertices[b].x);
+                let mut row = Vec::with_capacity(width * nv);
                 map.row(&mp.g[i], &mp.s[i], &mut row);
                 (row, map.rhs(mp.w[i], &mp.s[i]))
             })
             .unzip();
-        // The tolerance at every vertex, c'v(x_k) <= J_k + max(a, r·J_k): necessary for the
-        // excess test that follows, so a law that cannot meet it is not fitted.
-        for &k in union {
-            let x = tri.x[k];
-            let row: Vec<f64> =
-                mp.c.iter()
-                    .flat_map(|&ci| [ci * x[0], ci * x[1], ci])
-                    .collect();
+        // The tolerance at every vertex, c'v(x_k) <= its bound: necessary for the excess test
+        // that follows, so a law that cannot meet it is not fitted.
+        for vertex in vertices {
+            let mut row = Vec::with_capacity(width * nv);
+            for &ci in &mp.c {
+                row.extend(vertex.x.iter().map(|&xd| ci * xd));
+                row.push(ci);
+            }
             rows.push(row);
-            h.push(tri.j[k] + tolerance_abs.max(tolerance_rel * tri.j[k]));
+            h.push(vertex.cost_bound);
         }
         // A numerical failure only means no merge here, not a failed build (counted).
         let normal = lp.settings;
@@ -432,14 +474,23 @@ fn fit_law(
                 return Ok(None);
             }
         };
-        let law = law_of(mp, &y);
+        let law = law_of(mp, &y, n);
         let mut added = false;
         let mut inaccurate = false;
-        for (b, &k) in union.iter().enumerate() {
-            let x = tri.x[k];
-            let v = law.decision(x);
+        for (b, vertex) in vertices.iter().enumerate() {
+            let v: Vec<f64> = law
+                .gain
+                .iter()
+                .zip(&law.offset)
+                .map(|(g, o)| {
+                    g.iter()
+                        .zip(vertex.x)
+                        .fold(0.0, |acc, (gd, xd)| acc + gd * xd)
+                        + o
+                })
+                .collect();
             let mut worst: Vec<(f64, usize)> = Vec::new();
-            scaled.violated(&v, x, APPROXIMATE_LAW_EXTENSION / 10.0, |i, r| {
+            scaled.violated(&v, vertex.x, APPROXIMATE_LAW_EXTENSION / 10.0, |i, r| {
                 if !chosen.contains(&(b, i)) {
                     worst.push((r, i));
                 } else if r > APPROXIMATE_LAW_EXTENSION {
@@ -478,17 +529,19 @@ fn fit_law(
     Ok(None)
 }
 
-/// The law of the fit's solution `y` (F[k][0], F[k][1], g[k] per decision k) and its cost.
-fn law_of(mp: &crate::mplp::Mplp, y: &[f64]) -> AffineLaw {
+/// The law of the fit's solution `y` (F[k][0..n], g[k] per decision k) and its cost.
+fn law_of(mp: &crate::mplp::Mplp, y: &[f64], n: usize) -> FittedLaw {
     let nv = mp.c.len();
-    let gain: Vec<Vec<f64>> = (0..nv).map(|i| vec![y[3 * i], y[3 * i + 1]]).collect();
-    let offset: Vec<f64> = (0..nv).map(|i| y[3 * i + 2]).collect();
-    let value_a = vec![
-        (0..nv).map(|i| mp.c[i] * gain[i][0]).sum(),
-        (0..nv).map(|i| mp.c[i] * gain[i][1]).sum(),
-    ];
+    let width = n + 1;
+    let gain: Vec<Vec<f64>> = (0..nv)
+        .map(|i| y[width * i..width * i + n].to_vec())
+        .collect();
+    let offset: Vec<f64> = (0..nv).map(|i| y[width * i + n]).collect();
+    let value_a = (0..n)
+        .map(|d| (0..nv).map(|i| mp.c[i] * gain[i][d]).sum())
+        .collect();
     let value_b = (0..nv).map(|i| mp.c[i] * offset[i]).sum();
-    AffineLaw {
+    FittedLaw {
         gain,
         offset,
         value_a,

@@ -46,6 +46,7 @@ use crate::tolerances::{
 };
 
 mod merge;
+pub(in crate::mplp) use merge::{FitVertex, FittedLaw};
 
 /// Settings of [`approximate`].
 #[derive(Clone, Debug, PartialEq)]
@@ -391,22 +392,26 @@ impl RowMap for OnVertices<'_> {
     }
 }
 
-/// Columns (F_k0, F_k1, g_k for each decision k) of a law `v = F x + g` read at the fixed
-/// point x: `G (F x + g) <= w + S x`.
-struct LawAt(pub [f64; 2]);
-impl RowMap for LawAt {
+/// Columns (F_k1 … F_kn, g_k for each decision k) of a law `v = F x + g` read at the fixed
+/// point x (any dimension): `G (F x + g) <= w + S x`.
+struct LawAt<'a>(pub &'a [f64]);
+impl RowMap for LawAt<'_> {
     fn row(&self, g: &[f64], _: &[f64], out: &mut Vec<f64>) {
-        out.extend(
-            g.iter()
-                .flat_map(|&gi| [gi * self.0[0], gi * self.0[1], gi]),
-        );
+        for &gi in g {
+            out.extend(self.0.iter().map(|&xd| gi * xd));
+            out.push(gi);
+        }
     }
     fn rhs(&self, w: f64, s: &[f64]) -> f64 {
-        w + dot(s, &self.0)
+        w + dot(s, self.0)
     }
     fn point(&self, y: &[f64], nv: usize) -> (Vec<f64>, Vec<f64>) {
+        let width = self.0.len() + 1;
         let v = (0..nv)
-            .map(|i| y[3 * i] * self.0[0] + y[3 * i + 1] * self.0[1] + y[3 * i + 2])
+            .map(|i| {
+                let law = &y[width * i..width * (i + 1)];
+                dot(&law[..width - 1], self.0) + law[width - 1]
+            })
             .collect();
         (v, self.0.to_vec())
     }
@@ -1160,6 +1165,16 @@ impl<'a> RowGeneration<'a> {
             }
         });
         holds
+    }
+
+    /// An affine law feasible at every vertex, within its cost bound there, at the least
+    /// total cost ([`merge::fit_law_at`], the two-parameter merge's fit in any dimension).
+    pub(in crate::mplp) fn fit_law(
+        &self,
+        vertices: &[FitVertex<'_>],
+    ) -> Result<Option<FittedLaw>, ApproximationError> {
+        let scaled = merge::ScaledRows::new(&self.rows, self.screen.as_ref());
+        merge::fit_law_at(&mut self.lp(), &scaled, vertices)
     }
 
     /// `max Σ λ_i J_i − c'v − max(a, r·c'v)` over λ in the unit simplex and v feasible at

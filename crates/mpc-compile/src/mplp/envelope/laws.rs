@@ -13,6 +13,7 @@
 use super::lp::{excess_by_planes, Lps, Plane};
 use super::{Envelope, EnvelopeError, EnvelopeOptions, Interpolation};
 use crate::dense::dot;
+use crate::mplp::approximate::FitVertex;
 use crate::mplp::{Mplp, RowScreening};
 
 /// A simplex is thin when its smallest height is below this fraction of its longest edge.
@@ -124,6 +125,23 @@ pub(super) struct LawTest<'a> {
     tolerance: (f64, f64),
     /// The samples on a common simplex with each sample (whose planes bound J around it).
     next: Vec<Vec<usize>>,
+    /// The rows a law's fit starts from at each sample ([`fit_start`]).
+    fit_start: Vec<Vec<usize>>,
+}
+
+/// Rows per decision variable a law's fit starts from at each vertex.
+const FIT_START_PER_DECISION: usize = 2;
+
+/// At most `most` of a sample's near-active rows, evenly spread over them: where a law's fit
+/// starts at that sample. A sample on a degenerate face has tens of thousands of rows near
+/// active (the Pólya rows of one constraint touch together), and the fit's LP over all of them
+/// took seconds; the row generation adds whichever rows the fitted law violates.
+fn fit_start(active: &[usize], most: usize) -> Vec<usize> {
+    if active.len() <= most {
+        return active.to_vec();
+    }
+    let step = active.len().div_ceil(most);
+    active.iter().copied().step_by(step).collect()
 }
 
 impl<'a> LawTest<'a> {
@@ -140,6 +158,11 @@ impl<'a> LawTest<'a> {
             p,
             tolerance: (options.tolerance_abs, options.tolerance_rel),
             next,
+            fit_start: env
+                .active
+                .iter()
+                .map(|a| fit_start(a, FIT_START_PER_DECISION * p.c.len()))
+                .collect(),
         })
     }
 
@@ -190,6 +213,31 @@ impl<'a> LawTest<'a> {
         hint.sort_unstable();
         hint.dedup();
         matches!(self.lps.excess(&z, &values, a, r, &hint), Ok(Some((e, _))) if e <= 0.0)
+    }
+}
+
+impl LawTest<'_> {
+    /// A law fitted to the samples `ids`: feasible at each, with its cost within the tolerance
+    /// of the sample's value there, at the least total cost ([`Lps::fit_law`]); whether it
+    /// holds on their hull is [`Self::holds`]'s to say.
+    pub(super) fn fit(&self, ids: &[usize]) -> Option<Law> {
+        let env = self.env;
+        let (a, r) = self.tolerance;
+        let vertices: Vec<FitVertex<'_>> = ids
+            .iter()
+            .map(|&i| FitVertex {
+                x: &env.points[i],
+                cost_bound: env.values[i] + a.max(r * env.values[i]),
+                active: &self.fit_start[i],
+            })
+            .collect();
+        let fitted = self.lps.fit_law(&vertices)?;
+        Some(Law {
+            gain: fitted.gain,
+            offset: fitted.offset,
+            value_a: fitted.value_a,
+            value_b: fitted.value_b,
+        })
     }
 }
 

@@ -13,7 +13,7 @@ use super::EnvelopeError;
 use crate::dense::dot;
 use crate::lp::reference::{solve_lp, LpOutcome};
 use crate::lp::simplex::{solve_box_free, solve_boxed, SimplexOptions, SimplexOutcome};
-use crate::mplp::approximate::{excess_extra_rows, RowGeneration};
+use crate::mplp::approximate::{excess_extra_rows, FitVertex, FittedLaw, RowGeneration};
 use crate::mplp::{Mplp, RowScreening};
 
 /// An optimal decision and its value.
@@ -177,6 +177,13 @@ impl<'a> Lps<'a> {
         }
         let (g, c, charge) = plane_of(p, &multipliers)?;
         (charge <= PLANE_RESIDUAL).then_some(Plane { g, c, multipliers })
+    }
+
+    /// An affine law feasible at every vertex and within its cost bound there, at the least
+    /// total cost at the vertices (the two-parameter merge's fit); None when the fit finds
+    /// none (or fails numerically).
+    pub(super) fn fit_law(&self, vertices: &[FitVertex<'_>]) -> Option<FittedLaw> {
+        self.generation.fit_law(vertices).ok().flatten()
     }
 
     /// The excess of a simplex ([`excess`]), from the rows `hint`.

@@ -30,6 +30,11 @@ use crate::dense::dot;
 /// A vertex counts as inside a hyperplane when it is at most this far outside it, relative
 /// to the set's scale: coplanar facets (round-off of the lifted hull's coordinates) join.
 const CONVEX: f64 = 1e-9;
+/// Fits of a region's law with its neighbours solved at a time (in parallel; the first that
+/// holds, in the frontier's order, is taken, so the result does not depend on the threads).
+const FIT_BATCH: usize = 2;
+/// Most simplices added at once to keep a region convex.
+const CLOSURE_MOST: usize = 12;
 /// Two boundary facets are one row when their unit normals differ by at most this (∞-norm)
 /// and their offsets by at most [`CONVEX`] times the scale.
 const COPLANAR_NORMAL: f64 = 1e-9;
@@ -100,6 +105,7 @@ fn facets(s: &[usize]) -> impl Iterator<Item = (Vec<usize>, usize)> + '_ {
 }
 
 /// One region while it grows.
+#[derive(Clone)]
 struct Growing<'a> {
     env: &'a Envelope,
     planes: &'a [FacetPlanes],
@@ -152,6 +158,55 @@ impl Growing<'_> {
         self.vertices.extend(s.iter().copied());
     }
 
+    /// Whether every vertex lies inside every boundary facet's hyperplane (the module docs'
+    /// test, for the whole region).
+    fn convex(&self) -> bool {
+        self.violated_facets().next().is_none()
+    }
+
+    /// The boundary facets with a vertex of the region outside their hyperplane.
+    fn violated_facets(&self) -> impl Iterator<Item = &Vec<usize>> + '_ {
+        self.boundary
+            .iter()
+            .filter(|(_, &at)| self.vertices.iter().any(|&z| self.outside(at, z)))
+            .map(|(f, _)| f)
+    }
+
+    /// The simplices to add with `t` for a convex union: `t`, then the free neighbours across
+    /// the boundary facets that a vertex lies outside of, round after round, until the union
+    /// is convex. None when a round finds no free neighbour for such a facet, or the set
+    /// passes `most` simplices.
+    fn convex_closure(
+        &self,
+        t: usize,
+        free: impl Fn(usize) -> bool,
+        by_facet: &BTreeMap<Vec<usize>, Vec<usize>>,
+        most: usize,
+    ) -> Option<(Vec<usize>, Self)> {
+        let mut trial = self.clone();
+        let mut set = vec![t];
+        trial.add(t);
+        while !trial.convex() {
+            let mut fill: BTreeSet<usize> = BTreeSet::new();
+            for f in trial.violated_facets() {
+                let (member, _) = trial.boundary[f];
+                let across = by_facet[f].iter().copied().find(|&k| k != member)?;
+                if !free(across) || set.contains(&across) {
+                    return None;
+                }
+                fill.insert(across);
+            }
+            if set.len() + fill.len() > most {
+                return None;
+            }
+            for k in fill {
+                trial.add(k);
+                set.push(k);
+            }
+        }
+        Some((set, trial))
+    }
+
     /// The region's rows: its boundary facets' hyperplanes, coplanar ones once (the loosest).
     fn rows(&self) -> (Vec<Vec<f64>>, Vec<f64>) {
         let mut rows: Vec<Hyperplane> = Vec::new();
@@ -180,6 +235,7 @@ pub(super) fn merge(
     laws: &[Option<Law>],
     test: &LawTest<'_>,
     scale: f64,
+    fit_laws: bool,
 ) -> Vec<MergedRegion> {
     let n = env.points[0].len();
     let planes: Vec<FacetPlanes> = interpolations
@@ -208,7 +264,7 @@ pub(super) fn merge(
         if assigned[seed] {
             continue;
         }
-        let law = laws[seed].clone().expect("seeds have laws");
+        let mut law = laws[seed].clone().expect("seeds have laws");
         assigned[seed] = true;
         let mut region = Growing {
             env,
@@ -226,15 +282,17 @@ pub(super) fn merge(
             regions.push(MergedRegion { a, b, law });
             continue;
         }
-        // The law's test on each simplex met, for this region.
+        // The law's test on each simplex met, for this region and its current law.
         let mut holds: BTreeMap<usize, bool> = BTreeMap::new();
+        // Simplices for which no law was fitted on their union with the region: none would
+        // be on its union with a larger region either (it would be feasible on the smaller).
+        let mut fit_refused: BTreeSet<usize> = BTreeSet::new();
         loop {
             let frontier: BTreeSet<usize> = region
                 .boundary
                 .keys()
                 .flat_map(|f| by_facet[f].iter().copied())
                 .filter(|&k| !assigned[k] && planes[k].is_some())
-                .filter(|k| holds.get(k) != Some(&false))
                 .collect();
             let untested: Vec<usize> = frontier
                 .iter()
@@ -247,16 +305,66 @@ pub(super) fn merge(
                 .collect();
             holds.extend(untested.into_iter().zip(results));
             let mut added = false;
-            for k in frontier {
+            for &k in &frontier {
                 if holds[&k] && !assigned[k] && region.convex_with(k) {
                     region.add(k);
                     assigned[k] = true;
                     added = true;
                 }
             }
-            if !added {
+            if added {
+                continue;
+            }
+            if !fit_laws {
                 break;
             }
+            // The law extends to no neighbour: a law fitted to the region and one neighbour
+            // (the two-parameter merge's second step), with the neighbours that make their
+            // union convex, tested on their hull, replaces it.
+            let free = |k: usize| !assigned[k] && planes[k].is_some();
+            let candidates: Vec<(usize, Vec<usize>, Growing<'_>)> = frontier
+                .iter()
+                .copied()
+                .filter(|k| !fit_refused.contains(k))
+                .filter_map(|k| {
+                    let (set, trial) = region.convex_closure(k, free, &by_facet, CLOSURE_MOST)?;
+                    Some((k, set, trial))
+                })
+                .collect();
+            let mut fitted = None;
+            for chunk in candidates.chunks(FIT_BATCH) {
+                let tries: Vec<Option<Law>> = chunk
+                    .par_iter()
+                    .map(|(_, _, trial)| {
+                        let ids: Vec<usize> = trial.vertices.iter().copied().collect();
+                        let law = test.fit(&ids)?;
+                        test.holds(&ids, &law).then_some(law)
+                    })
+                    .collect();
+                for ((k, set, trial), found) in chunk.iter().zip(tries) {
+                    match found {
+                        Some(found) if fitted.is_none() => {
+                            fitted = Some((set.clone(), trial.clone(), found))
+                        }
+                        Some(_) => {}
+                        None => {
+                            fit_refused.insert(*k);
+                        }
+                    }
+                }
+                if fitted.is_some() {
+                    break;
+                }
+            }
+            let Some((set, trial, fitted)) = fitted else {
+                break;
+            };
+            for k in set {
+                assigned[k] = true;
+            }
+            region = trial;
+            law = fitted;
+            holds.clear();
         }
         let (a, b) = region.rows();
         regions.push(MergedRegion { a, b, law });
@@ -340,6 +448,59 @@ mod tests {
         ] {
             assert_eq!(square.contains(&z, 0.0), inside, "{z:?}");
         }
+    }
+
+    /// A = (0,0) (1,0) (0,1), C = (1,0) (0,1) (2,−0.5) (reflex at (1,0) with A), and D =
+    /// (0,0) (1,0) (2,−0.5), across A's facet that C's far vertex lies outside of: the three
+    /// tile the triangle (0,0) (2,−0.5) (0,1).
+    fn notch() -> Envelope {
+        let mut env = plane();
+        env.points = vec![
+            vec![0.0, 0.0],
+            vec![1.0, 0.0],
+            vec![0.0, 1.0],
+            vec![2.0, -0.5],
+        ];
+        env.values = vec![0.0; 4];
+        env.decisions = vec![vec![0.0]; 4];
+        env.simplices = vec![vec![0, 1, 2], vec![1, 2, 3], vec![0, 1, 3]];
+        env
+    }
+
+    fn by_facet(env: &Envelope) -> BTreeMap<Vec<usize>, Vec<usize>> {
+        let mut map: BTreeMap<Vec<usize>, Vec<usize>> = BTreeMap::new();
+        for (k, s) in env.simplices.iter().enumerate() {
+            for (f, _) in facets(s) {
+                map.entry(f).or_default().push(k);
+            }
+        }
+        map
+    }
+
+    #[test]
+    fn a_reflex_union_is_closed_by_the_neighbour_across_the_facet_it_breaks() {
+        let env = notch();
+        let planes = facet_planes(&env);
+        let facets = by_facet(&env);
+        let region = growing(&env, &planes, 0);
+        assert!(!region.convex_with(1), "A ∪ C is reflex at (1, 0)");
+        let (set, closed) = region
+            .convex_closure(1, |_| true, &facets, 12)
+            .expect("D closes it");
+        assert_eq!(set, vec![1, 2]);
+        assert!(closed.convex());
+        let (a, b) = closed.rows();
+        assert_eq!(a.len(), 3, "the big triangle's three sides: {a:?} {b:?}");
+        // D taken, or a budget of one simplex: no convex closure.
+        assert!(region.convex_closure(1, |k| k != 2, &facets, 12).is_none());
+        assert!(region.convex_closure(1, |_| true, &facets, 1).is_none());
+        // A convex union needs nothing more.
+        let square = plane();
+        let planes = facet_planes(&square);
+        let (set, _) = growing(&square, &planes, 0)
+            .convex_closure(1, |_| true, &by_facet(&square), 12)
+            .expect("the square is convex");
+        assert_eq!(set, vec![1]);
     }
 
     #[test]

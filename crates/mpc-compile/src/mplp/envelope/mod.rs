@@ -85,6 +85,9 @@ pub struct EnvelopeOptions {
     /// rows for the stage before, within what the simplices' gaps leave of the tolerance
     /// (intermediate stages; the first stage keeps one law per simplex).
     pub cover: bool,
+    /// First stage: when a region's law extends to no neighbour, fit a law to the region and
+    /// a neighbour ([`merge`]).
+    pub fit_laws: bool,
 }
 
 impl EnvelopeOptions {
@@ -368,7 +371,14 @@ impl Envelope {
             .iter()
             .flatten()
             .fold(1.0f64, |m, v| m.max(v.abs()));
-        let merged = merge::merge(self, &interpolations, &chosen, &test, scale);
+        let merged = merge::merge(
+            self,
+            &interpolations,
+            &chosen,
+            &test,
+            scale,
+            options.fit_laws,
+        );
         let mut regions = Vec::with_capacity(merged.len());
         let mut value_pieces = Vec::with_capacity(merged.len());
         for region in merged {

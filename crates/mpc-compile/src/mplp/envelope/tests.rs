@@ -76,6 +76,7 @@ fn options(a: f64, r: f64) -> EnvelopeOptions {
         max_simplices: 20_000,
         max_set_facets: 2_000,
         cover: false,
+        fit_laws: false,
     }
 }
 
