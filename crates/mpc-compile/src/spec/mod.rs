@@ -157,7 +157,8 @@ pub struct Approximation {
 }
 
 /// How the first stage's simplices are merged into regions past two states
-/// (`[approximation] merge`; docs/formulation.md §6, step 5).
+/// (`[approximation] merge`; docs/formulation.md §5, "Approximate dynamic program past two
+/// states", step 5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum FirstStageMerge {
     /// A region grows with its seed simplex's law only (`"extend"`, the default).
