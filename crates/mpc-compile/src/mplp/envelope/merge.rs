@@ -284,8 +284,9 @@ pub(super) fn merge(
         }
         // The law's test on each simplex met, for this region and its current law.
         let mut holds: BTreeMap<usize, bool> = BTreeMap::new();
-        // Simplices for which no law was fitted on their union with the region: none would
-        // be on its union with a larger region either (it would be feasible on the smaller).
+        // Simplices whose fit with the region failed are not tried again for it: a law on a
+        // larger union would hold on the smaller one too (though the simplices that make the
+        // union convex may differ by then, so this saves fits rather than proves a refusal).
         let mut fit_refused: BTreeSet<usize> = BTreeSet::new();
         loop {
             let frontier: BTreeSet<usize> = region
