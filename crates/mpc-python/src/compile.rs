@@ -11,6 +11,7 @@ use std::time::{Duration, Instant};
 use mpc_compile::dp::{
     self, BuildObserver, CheckpointMode, Checkpoints, CompileOptions, StageReport, UnitKey,
 };
+use mpc_compile::mplp::envelope::EnvelopeProgress;
 use mpc_compile::table::{TreeOptions, WriteOptions};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError};
 use pyo3::prelude::*;
@@ -65,6 +66,11 @@ enum Event {
         regions: usize,
         pending: usize,
     },
+    /// Past two states: a refinement round, or a merged first-stage region.
+    Envelope {
+        stage: usize,
+        progress: EnvelopeProgress,
+    },
     StageFinished(Box<StageReport>),
     Resumed {
         stage: usize,
@@ -101,6 +107,12 @@ impl BuildObserver for Forward {
     fn region_found(&self, regions: usize, pending: usize) {
         self.send(Event::Regions { regions, pending });
     }
+    fn envelope_progress(&self, stage: usize, progress: &EnvelopeProgress) {
+        self.send(Event::Envelope {
+            stage,
+            progress: *progress,
+        });
+    }
     fn stage_finished(&self, r: &StageReport) {
         self.send(Event::StageFinished(Box::new(r.clone())));
     }
@@ -136,6 +148,55 @@ fn deliver(py: Python<'_>, progress: Option<&Bound<'_, PyAny>>, e: &Event) -> Py
             (
                 5,
                 format!("{regions} regions found, {pending} pieces pending"),
+            )
+        }
+        Event::Envelope {
+            stage,
+            progress:
+                EnvelopeProgress::Round {
+                    round,
+                    simplices,
+                    failing,
+                    worst_excess,
+                    samples,
+                    seconds,
+                },
+        } => {
+            d.set_item("event", "envelope_round")?;
+            d.set_item("stage", stage)?;
+            d.set_item("round", round)?;
+            d.set_item("simplices", simplices)?;
+            d.set_item("failing", failing)?;
+            d.set_item("worst_excess", worst_excess)?;
+            d.set_item("samples", samples)?;
+            d.set_item("seconds", seconds)?;
+            (
+                10,
+                format!(
+                    "stage {stage}: round {round}, {simplices} simplices, {failing} above the \
+                     tolerance (worst excess {worst_excess:.3e}), {samples} samples, {seconds:.1} s"
+                ),
+            )
+        }
+        Event::Envelope {
+            stage,
+            progress:
+                EnvelopeProgress::Merged {
+                    placed,
+                    simplices,
+                    regions,
+                },
+        } => {
+            d.set_item("event", "envelope_merged")?;
+            d.set_item("stage", stage)?;
+            d.set_item("placed", placed)?;
+            d.set_item("simplices", simplices)?;
+            d.set_item("regions", regions)?;
+            (
+                5,
+                format!(
+                    "stage {stage}: merged {placed}/{simplices} simplices into {regions} regions"
+                ),
             )
         }
         Event::StageFinished(r) => {
@@ -188,8 +249,8 @@ fn deliver(py: Python<'_>, progress: Option<&Bound<'_, PyAny>>, e: &Event) -> Py
 /// Options (those of `build`): `tree` (point-location tree; `--no-tree` is `tree=False`),
 /// `row_screening`, `max_stage_rows`, `max_memory` (GB), `max_work`, `max_box_corners`,
 /// `certify`, `accept_bound`, `work_dir` and `resume` (checkpoints). `progress` is called with
-/// one dict per event (`event` = "stage_started", "regions", "stage_finished", "resumed",
-/// "warning"); the events also go to `logging.getLogger("lpvmpc")`. The GIL is released while
+/// one dict per event (`event` = "stage_started", "regions", "envelope_round",
+/// "envelope_merged", "stage_finished", "resumed", "warning"); the events also go to `logging.getLogger("lpvmpc")`. The GIL is released while
 /// compiling; Ctrl-C (or an exception raised by `progress`) stops the build at its next
 /// event and is raised here. The build report is `table.report` (a dict).
 #[pyfunction]
@@ -257,28 +318,38 @@ pub fn compile(
         let forward = &forward;
         let outcome = std::thread::scope(|s| {
             let worker = s.spawn(|| dp::compile(p, options, forward));
-            let mut held: Option<Event> = None;
+            // The latest region count and the latest merge count, not yet delivered.
+            let mut held_regions: Option<Event> = None;
+            let mut held_merge: Option<Event> = None;
             let mut last_regions = Instant::now();
             loop {
                 let finished = worker.is_finished();
                 // Wait for an event (or 50 ms), then deliver everything queued in one GIL
-                // hold; region counts at most every 200 ms (the latest one).
+                // hold; region and merge counts at most every 200 ms (the latest ones).
                 let first = rx.recv_timeout(Duration::from_millis(50)).ok();
                 let mut events: Vec<Event> = Vec::new();
                 for e in first.into_iter().chain(rx.try_iter()) {
                     match e {
-                        Event::Regions { .. } => held = Some(e),
+                        Event::Regions { .. } => held_regions = Some(e),
+                        Event::Envelope {
+                            progress: EnvelopeProgress::Merged { .. },
+                            ..
+                        } => held_merge = Some(e),
                         Event::StageFinished(_) => {
-                            held = None;
+                            // A stale region count is dropped; the merge's last count is
+                            // delivered (it says how many regions the merge made).
+                            held_regions = None;
+                            events.extend(held_merge.take());
                             events.push(e);
                         }
                         other => events.push(other),
                     }
                 }
-                if held.is_some()
+                if (held_regions.is_some() || held_merge.is_some())
                     && (last_regions.elapsed() >= Duration::from_millis(200) || finished)
                 {
-                    events.extend(held.take());
+                    events.extend(held_merge.take());
+                    events.extend(held_regions.take());
                     last_regions = Instant::now();
                 }
                 if stop.is_none() {

@@ -10,6 +10,7 @@ use mpc_compile::dp::{
     self, BuildError, BuildObserver, BuiltTable, CheckpointMode, Checkpoints, CompileOptions,
     FirstStageKind, StageReport, UnitKey,
 };
+use mpc_compile::mplp::envelope::EnvelopeProgress;
 use mpc_compile::mplp::MplpOptions;
 use mpc_compile::table::{TreeOptions, WriteOptions};
 
@@ -20,6 +21,8 @@ pub(super) struct Bars {
     stages: ProgressBar,
     regions: ProgressBar,
     pieces: usize,
+    /// Also print the envelope's progress as lines (`--verbose`, with or without a terminal).
+    verbose: bool,
 }
 
 impl Bars {
@@ -43,7 +46,13 @@ impl Bars {
             stages,
             regions,
             pieces,
+            verbose: false,
         }
+    }
+
+    /// With `verbose`, the envelope's rounds and merge are also printed as lines.
+    pub(super) fn verbose(self, verbose: bool) -> Self {
+        Self { verbose, ..self }
     }
 }
 
@@ -55,6 +64,40 @@ impl BuildObserver for Bars {
     fn region_found(&self, regions: usize, pending: usize) {
         self.regions
             .set_message(format!("{regions} found, {pending} pieces pending"));
+        self.regions.tick();
+    }
+    fn envelope_progress(&self, stage: usize, event: &EnvelopeProgress) {
+        let (line, print) = match *event {
+            EnvelopeProgress::Round {
+                round,
+                simplices,
+                failing,
+                worst_excess,
+                samples,
+                seconds,
+            } => (
+                format!(
+                    "stage {stage}: round {round}, {simplices} simplices, {failing} above the \
+                     tolerance (worst excess {worst_excess:.3e}), {samples} samples, {seconds:.1} s"
+                ),
+                true,
+            ),
+            EnvelopeProgress::Merged {
+                placed,
+                simplices,
+                regions,
+            } => (
+                format!(
+                    "stage {stage}: merged {placed}/{simplices} simplices into {regions} regions"
+                ),
+                // Regions come by the thousand: a line every hundred, and the last.
+                regions % 100 == 0 || placed == simplices,
+            ),
+        };
+        if self.verbose && print {
+            self.stages.suspend(|| eprintln!("{line}"));
+        }
+        self.regions.set_message(line);
         self.regions.tick();
     }
     fn stage_finished(&self, r: &StageReport) {
@@ -155,7 +198,8 @@ pub struct Args {
     #[arg(long)]
     resume: bool,
     /// Print the mpLP solver's progress and a final consistency check of each exploration
-    /// on stderr (diagnostics; the table is the same).
+    /// on stderr, and past two states each refinement round and the merge of the envelope
+    /// (diagnostics; the table is the same).
     #[arg(long)]
     verbose: bool,
 }
@@ -282,7 +326,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         };
         options.checkpoints = Some(open_work_dir(dir, mode, &problem, &options)?);
     }
-    let bars = Bars::new(problem.horizon, problem.scheduling.pieces.len());
+    let bars = Bars::new(problem.horizon, problem.scheduling.pieces.len()).verbose(args.verbose);
     let built = dp::build_table(&problem, &options, &write_options(args.tree), &bars);
     bars.finish();
     write_built(

@@ -191,8 +191,17 @@ pub(super) fn piece_stage(
             screening: &stage_lp.screening,
             polya: stage_lp.polya,
             robust_polys: &stage_lp.robust_polys,
+            started: t0,
         };
-        approximate_stage(sub, piece, stage, parts, &envelope_options, options, t0)?
+        approximate_stage(
+            sub,
+            piece,
+            stage,
+            parts,
+            &envelope_options,
+            options,
+            observer,
+        )?
     } else if options.intermediate_partitions {
         let solution = solve_stage(stage, &mplp_problem, screening, &options.mplp, &progress)?;
         let mut report = stage_report(stage, stage_lp.polya, &mplp_problem, &solution, t0);
@@ -253,6 +262,8 @@ struct StageParts<'a> {
     screening: &'a mplp::RowScreening,
     polya: PolyaRowStats,
     robust_polys: &'a [crate::polya::HomogeneousPoly],
+    /// When the stage's work started (its report's seconds count from here).
+    started: Instant,
 }
 
 /// Past two states: J̃_j and X̃_j of one piece's stage mpLP by the envelope method
@@ -265,13 +276,14 @@ fn approximate_stage(
     stage_lp: StageParts<'_>,
     envelope_options: &mplp::envelope::EnvelopeOptions,
     options: &CompileOptions,
-    t0: Instant,
+    observer: &dyn BuildObserver,
 ) -> Result<(StageReport, CostToGo), CompileError> {
     let mplp_problem = stage_lp.mplp;
-    let envelope = mplp::envelope::envelope(
+    let envelope = mplp::envelope::envelope_with_progress(
         mplp_problem,
         options.row_screening.then_some(stage_lp.screening),
         envelope_options,
+        &|event| observer.envelope_progress(stage, &event),
     )
     .map_err(|source| match source {
         mplp::envelope::EnvelopeError::EmptySet => CompileError::EmptyFeasibleSet { stage },
@@ -331,7 +343,7 @@ fn approximate_stage(
         value_pieces: pieces.len(),
         feasible_set_rows: envelope.set.len(),
         mplp: mplp::MplpStats::default(),
-        seconds: t0.elapsed().as_secs_f64(),
+        seconds: stage_lp.started.elapsed().as_secs_f64(),
         powers_reznick: powers_reznick_report(
             sub,
             stage_lp.robust_polys,

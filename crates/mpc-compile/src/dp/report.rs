@@ -213,6 +213,9 @@ pub trait BuildObserver: Sync {
     fn stage_started(&self, _stage: usize, _horizon: usize) {}
     /// A region was found in the current stage.
     fn region_found(&self, _regions: usize, _pending: usize) {}
+    /// A stage computed by the envelope method (past two states) made progress: a
+    /// refinement round, or a merged first-stage region.
+    fn envelope_progress(&self, _stage: usize, _event: &mplp::envelope::EnvelopeProgress) {}
     /// A stage finished.
     fn stage_finished(&self, _report: &StageReport) {}
     /// A unit was read from its checkpoint instead of computed.

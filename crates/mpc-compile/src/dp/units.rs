@@ -235,16 +235,21 @@ pub(super) fn first_stage_unit(
             } else {
                 // Past two states: the envelope in n dimensions, its simplices merged into regions.
                 let options = super::options::first_stage_envelope_options(&first.problem, a);
-                let envelope = mplp::envelope::envelope(&first.mplp, screening, &options).map_err(
-                    |source| CompileError::Envelope {
-                        stage: 0,
-                        piece: p,
-                        source,
-                    },
-                )?;
+                let progress = |event| observer.envelope_progress(0, &event);
+                let envelope = mplp::envelope::envelope_with_progress(
+                    &first.mplp,
+                    screening,
+                    &options,
+                    &progress,
+                )
+                .map_err(|source| CompileError::Envelope {
+                    stage: 0,
+                    piece: p,
+                    source,
+                })?;
                 let merge_started = Instant::now();
                 let solution = envelope
-                    .solution(&first.mplp, screening, &options)
+                    .solution_with_progress(&first.mplp, screening, &options, &progress)
                     .map_err(|source| CompileError::Envelope {
                         stage: 0,
                         piece: p,

@@ -236,6 +236,7 @@ pub(super) fn merge(
     test: &LawTest<'_>,
     scale: f64,
     fit_laws: bool,
+    progress: super::Progress<'_>,
 ) -> Vec<MergedRegion> {
     let n = env.points[0].len();
     let planes: Vec<FacetPlanes> = interpolations
@@ -260,6 +261,14 @@ pub(super) fn merge(
     order.sort_by(|&a, &b| volumes[b].total_cmp(&volumes[a]).then(a.cmp(&b)));
     let mut assigned = vec![false; env.simplices.len()];
     let mut regions = Vec::new();
+    let to_place = order.len();
+    let report = |regions: &[MergedRegion], assigned: &[bool]| {
+        progress(super::EnvelopeProgress::Merged {
+            placed: assigned.iter().filter(|&&a| a).count(),
+            simplices: to_place,
+            regions: regions.len(),
+        })
+    };
     for seed in order {
         if assigned[seed] {
             continue;
@@ -280,6 +289,7 @@ pub(super) fn merge(
         if thin_seed {
             let (a, b) = region.rows();
             regions.push(MergedRegion { a, b, law });
+            report(&regions, &assigned);
             continue;
         }
         // The law's test on each simplex met, for this region and its current law.
@@ -369,6 +379,7 @@ pub(super) fn merge(
         }
         let (a, b) = region.rows();
         regions.push(MergedRegion { a, b, law });
+        report(&regions, &assigned);
     }
     regions
 }

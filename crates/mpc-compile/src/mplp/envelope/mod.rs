@@ -29,9 +29,11 @@ mod cover;
 mod laws;
 mod lp;
 mod merge;
+mod progress;
 mod set;
 
 pub use certify::{certify_solution, certify_stage, StageCertificate};
+pub use progress::{EnvelopeProgress, Progress};
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -359,6 +361,17 @@ impl Envelope {
         screening: Option<&RowScreening>,
         options: &EnvelopeOptions,
     ) -> Result<MplpSolution, EnvelopeError> {
+        self.solution_with_progress(p, screening, options, &|_| {})
+    }
+
+    /// [`Envelope::solution`], reporting each merged region to `progress`.
+    pub fn solution_with_progress(
+        &self,
+        p: &Mplp,
+        screening: Option<&RowScreening>,
+        options: &EnvelopeOptions,
+        progress: Progress<'_>,
+    ) -> Result<MplpSolution, EnvelopeError> {
         let interpolations: Vec<Option<Interpolation>> = self
             .simplices
             .iter()
@@ -378,6 +391,7 @@ impl Envelope {
             &test,
             scale,
             options.fit_laws,
+            progress,
         );
         let mut regions = Vec::with_capacity(merged.len());
         let mut value_pieces = Vec::with_capacity(merged.len());
@@ -410,6 +424,16 @@ pub fn envelope(
     p: &Mplp,
     screening: Option<&RowScreening>,
     options: &EnvelopeOptions,
+) -> Result<Envelope, EnvelopeError> {
+    envelope_with_progress(p, screening, options, &|_| {})
+}
+
+/// [`envelope`], reporting each refinement round to `progress`.
+pub fn envelope_with_progress(
+    p: &Mplp,
+    screening: Option<&RowScreening>,
+    options: &EnvelopeOptions,
+    progress: Progress<'_>,
 ) -> Result<Envelope, EnvelopeError> {
     let started = std::time::Instant::now();
     options.validate()?;
@@ -598,6 +622,14 @@ pub fn envelope(
                 (e > 0.0).then(|| (e, s.clone()))
             })
             .collect();
+        progress(EnvelopeProgress::Round {
+            round: env.report.rounds,
+            simplices: live.len(),
+            failing: failing.len(),
+            worst_excess: failing.iter().fold(0.0, |m: f64, (e, _)| m.max(*e)),
+            samples: env.points.len(),
+            seconds: started.elapsed().as_secs_f64(),
+        });
         if failing.is_empty() || live.len() >= options.max_simplices {
             env.report.within_tolerance = failing.is_empty();
             break;

@@ -119,6 +119,48 @@ fn the_envelope_bounds_the_value_from_above_within_its_certified_bound() {
 }
 
 #[test]
+fn the_progress_reports_every_round_and_every_merged_region_as_computed() {
+    let (p, _) = separable(3, 1.5);
+    let o = options(5e-3, 1e-2);
+    let events = std::sync::Mutex::new(Vec::new());
+    let record = |e: EnvelopeProgress| events.lock().unwrap().push(e);
+    let env = envelope_with_progress(&p, None, &o, &record).unwrap();
+    let sol = env.solution_with_progress(&p, None, &o, &record).unwrap();
+    let events = events.into_inner().unwrap();
+    let rounds: Vec<_> = events
+        .iter()
+        .filter_map(|e| match *e {
+            EnvelopeProgress::Round {
+                round,
+                simplices,
+                failing,
+                ..
+            } => Some((round, simplices, failing)),
+            EnvelopeProgress::Merged { .. } => None,
+        })
+        .collect();
+    assert_eq!(rounds.len(), env.report.rounds, "{events:?}");
+    assert!(rounds.iter().enumerate().all(|(i, r)| r.0 == i + 1));
+    let last = rounds.last().unwrap();
+    assert_eq!((last.1, last.2), (env.report.simplices, 0), "{events:?}");
+    let merged: Vec<_> = events
+        .iter()
+        .filter_map(|e| match *e {
+            EnvelopeProgress::Merged {
+                placed,
+                simplices,
+                regions,
+            } => Some((placed, simplices, regions)),
+            EnvelopeProgress::Round { .. } => None,
+        })
+        .collect();
+    assert_eq!(merged.len(), sol.regions.len());
+    assert!(merged.iter().enumerate().all(|(i, m)| m.2 == i + 1));
+    let (placed, simplices, _) = *merged.last().unwrap();
+    assert_eq!(placed, simplices, "every simplex with a law is in a region");
+}
+
+#[test]
 fn the_inner_set_is_the_feasible_set() {
     let (p, _) = separable(3, 1.5);
     let env = envelope(&p, None, &options(1e-2, 0.0)).unwrap();
