@@ -532,7 +532,10 @@ pub(super) struct StageCheck<'a> {
 ///   LP is infeasible: `X_j` is not smaller than the stage's feasible set); for every affine
 ///   piece, the centre of the part of `X_j` where it is the maximum (the LP's optimum is
 ///   that piece's value: a piece raised or lowered beyond the tolerance shows there). Values
-///   agree within [`VERIFY_VALUE_GAP`] relative to `1 + |J|`. A small stage is probed at
+///   agree within [`VERIFY_VALUE_GAP`] relative to `1 + |J|`. Past two states with
+///   `[approximation]` the stored J̃_j is an upper approximation on an inner set: it may
+///   exceed the LP's optimum by the spec's tolerance ([`approximation_allowance`]) but not
+///   fall below it, and the set is not probed from outside. A small stage is probed at
 ///   every row and piece, a large one at as many as [`SAMPLE_ROW_BUDGET`] allows.
 ///
 /// Not detected: a change below the tolerance, or a lowered piece that is nowhere the
@@ -589,16 +592,27 @@ pub(super) fn check_stage_unit(unit: &StageUnit, ctx: &StageCheck) -> Result<(),
         .map_err(|e| rebuild(e.to_string()))?;
     let mut lp = PointLp::new(&stage_lp.mplp, Vec::new(), &ctx.options.mplp);
     let samples = samples_for(stage_lp.mplp.g.len());
+    let allowance = approximation_allowance(unit, ctx, &feasible)?;
     let check_value = |lp: &mut PointLp, z: &[f64], what: &str| -> Result<(), String> {
         match lp.at(z, None) {
             AtPoint::Optimal(v) => {
                 let stored = max_of_pieces(&cost.pieces, z);
-                if close(v, stored) {
+                let agrees = match allowance {
+                    None => close(v, stored),
+                    Some(allowed) => {
+                        let slack = VERIFY_VALUE_GAP * (1.0 + v.abs());
+                        stored >= v - slack && stored - v <= allowed + slack
+                    }
+                };
+                if agrees {
                     Ok(())
                 } else {
+                    let claim = allowance.map_or(String::new(), |allowed| {
+                        format!(" (an upper approximation may exceed it by at most {allowed})")
+                    });
                     Err(format!(
                         "J_{j} is {stored} at {what} z = {z:?}, where the stage LP rebuilt from \
-                         stage {} gives {v}",
+                         stage {} gives {v}{claim}",
                         j + 1
                     ))
                 }
@@ -642,7 +656,9 @@ pub(super) fn check_stage_unit(unit: &StageUnit, ctx: &StageCheck) -> Result<(),
             &format!("the point inside its row {i}"),
         )?;
         let outside = at(exit + step);
-        if state_set.max_violation(&outside) < 0.0 {
+        // An approximate stage's set is an inner approximation: only the exact one must
+        // reach the stage's feasible set.
+        if allowance.is_none() && state_set.max_violation(&outside) < 0.0 {
             if let AtPoint::Optimal(v) = lp.at(&outside, None) {
                 return Err(format!(
                     "the stage LP rebuilt from stage {} is feasible (value {v}) at z = \
@@ -674,6 +690,37 @@ pub(super) fn check_stage_unit(unit: &StageUnit, ctx: &StageCheck) -> Result<(),
         }
     }
     Ok(())
+}
+
+/// Past two states with `[approximation]`, how far the stored J̃_j may exceed the stage LP's
+/// optimum W_j: max(a, r·max J̃_j over X̃_j) from the spec's tolerances (J̃_j ≥ W_j, so the
+/// max of J̃_j bounds W_j's), or the stored bound when the build accepts bounds beyond the
+/// tolerance (`--accept-bound`); None for an exact stage.
+fn approximation_allowance(
+    unit: &StageUnit,
+    ctx: &StageCheck,
+    feasible: &HPolytope,
+) -> Result<Option<f64>, String> {
+    let Some(envelope) = super::options::stage_envelope_options(ctx.problem) else {
+        return Ok(None);
+    };
+    let j = ctx.stage;
+    let mut highest = f64::NEG_INFINITY;
+    for (k, (g, c)) in unit.cost_to_go.pieces.iter().enumerate() {
+        let top = feasible
+            .support(g)
+            .ok_or_else(|| format!("X_{j}: the support LP of J_{j}'s piece {k} fails"))?;
+        highest = highest.max(top + c);
+    }
+    let mut allowed = envelope
+        .tolerance_abs
+        .max(envelope.tolerance_rel * highest.abs());
+    if ctx.options.accept_bound {
+        if let Some(r) = &unit.report.approximation {
+            allowed = allowed.max(r.bound_abs);
+        }
+    }
+    Ok(Some(allowed))
 }
 
 /// What a first-stage unit or cell read back is checked against ([`check_first_stage_unit`],

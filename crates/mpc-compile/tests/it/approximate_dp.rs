@@ -15,30 +15,7 @@ use mpc_runtime::Table;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// Three states, two vertices, N = 2, Np = 0: small enough that the exact DP runs in a test.
-const THREE_STATES: &str = r#"
-[problem]
-name = "three_states"
-norm = "inf"
-horizon = 2
-polya_degree = 0
-input_degree = 1
-vertex_penalty = 0.001
-cost_bound = 1e4
-[system]
-A = [[[0.9, 0.0, 0.0], [0.1, 0.85, 0.05], [0.0, 0.1, 0.8]],
-     [[0.79, -0.14, 0.0], [0.24, 0.85, 0.05], [0.0, 0.15, 0.8]]]
-B = [[[0.1], [1.0], [0.3]], [[0.2], [0.75], [0.5]]]
-[state]
-lower = [-5.0, -5.0, -5.0]
-upper = [5.0, 5.0, 5.0]
-[input]
-lower = [-1.0]
-upper = [1.0]
-[cost]
-Q = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
-R = [[0.1]]
-"#;
+use crate::common::THREE_STATES;
 
 fn problem(approximation: &str) -> Problem {
     let text = format!("{THREE_STATES}\n{approximation}\n");

@@ -703,3 +703,94 @@ fn checkpoint_payloads_with_a_recomputed_digest_are_checked_before_use() {
         );
     }
 }
+
+#[test]
+fn approximate_stages_resume_within_the_tolerance_and_not_below_the_stage_lp() {
+    use mpc_compile::dp::checkpoint::StageUnit;
+    // Past two states every intermediate stage is an upper approximation J̃_j on an inner
+    // set: its checkpoint is trusted when J̃_j is at most the spec's tolerance above the
+    // stage LP rebuilt from it, never below.
+    let dir = scratch("checkpoints/approximate");
+    let spec = dir.join("three.toml");
+    std::fs::write(
+        &spec,
+        format!(
+            "{}\n[approximation]\ntolerance_abs = 0.01\ntolerance_rel = 0.01\n",
+            crate::common::THREE_STATES
+        ),
+    )
+    .unwrap();
+    let good = dir.join("good");
+    let reference = dir.join("reference.bin");
+    ok(&[
+        "build",
+        s(&spec),
+        "-o",
+        s(&reference),
+        "--work-dir",
+        s(&good),
+    ]);
+    let resumed = dir.join("resumed.bin");
+    let log = ok(&[
+        "build",
+        s(&spec),
+        "-o",
+        s(&resumed),
+        "--work-dir",
+        s(&good),
+        "--resume",
+    ]);
+    assert!(
+        !log.contains("warning") && log.contains("stage 1 piece 0: from checkpoint"),
+        "{log}"
+    );
+    assert_eq!(
+        std::fs::read(&resumed).unwrap(),
+        std::fs::read(&reference).unwrap()
+    );
+    let file = "stage1-piece0.ckpt";
+    let (head, payload) = split_checkpoint(&std::fs::read(good.join(file)).unwrap());
+    let config = bincode::config::standard();
+    let (unit, _): (StageUnit, usize) =
+        bincode::serde::decode_from_slice(&payload, config).unwrap();
+    for (what, shift) in [("J lowered", -0.05), ("J raised", 1.0)] {
+        let mut u = unit.clone();
+        for p in &mut u.cost_to_go.pieces {
+            p.1 += shift;
+        }
+        let work = dir.join(what.replace(' ', "_"));
+        copy_dir(&good, &work);
+        let edited = bincode::serde::encode_to_vec(&u, config).unwrap();
+        std::fs::write(work.join(file), refixed_checkpoint(&head, &edited)).unwrap();
+        for e in std::fs::read_dir(&work).unwrap() {
+            let path = e.unwrap().path();
+            if path
+                .file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("stage0-")
+            {
+                std::fs::remove_file(path).unwrap();
+            }
+        }
+        let table = work.join("t.bin");
+        let log = ok(&[
+            "build",
+            s(&spec),
+            "-o",
+            s(&table),
+            "--work-dir",
+            s(&work),
+            "--resume",
+        ]);
+        assert!(
+            log.contains("warning") && log.contains(file) && log.contains("stage LP rebuilt"),
+            "{what}: {log}"
+        );
+        assert_eq!(
+            std::fs::read(&table).unwrap(),
+            std::fs::read(&reference).unwrap(),
+            "{what}"
+        );
+    }
+}

@@ -12,6 +12,32 @@ use std::process::{Command, Output};
 /// The `mpc-compile` binary of this build.
 pub const BIN: &str = env!("CARGO_BIN_EXE_mpc-compile");
 
+/// Three states, two vertices, N = 2, Np = 0: small enough that the exact DP runs in a test
+/// (append an `[approximation]` table for the approximate DP past two states).
+pub const THREE_STATES: &str = r#"
+[problem]
+name = "three_states"
+norm = "inf"
+horizon = 2
+polya_degree = 0
+input_degree = 1
+vertex_penalty = 0.001
+cost_bound = 1e4
+[system]
+A = [[[0.9, 0.0, 0.0], [0.1, 0.85, 0.05], [0.0, 0.1, 0.8]],
+     [[0.79, -0.14, 0.0], [0.24, 0.85, 0.05], [0.0, 0.15, 0.8]]]
+B = [[[0.1], [1.0], [0.3]], [[0.2], [0.75], [0.5]]]
+[state]
+lower = [-5.0, -5.0, -5.0]
+upper = [5.0, 5.0, 5.0]
+[input]
+lower = [-1.0]
+upper = [1.0]
+[cost]
+Q = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+R = [[0.1]]
+"#;
+
 /// Runs `mpc-compile ARGS` to completion and returns its exit status and output.
 /// `RUST_BACKTRACE=1` is set so that a panic cannot hide behind a short message: the tests
 /// that check stderr then see the backtrace too.
