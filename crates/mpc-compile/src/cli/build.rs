@@ -21,7 +21,8 @@ pub(super) struct Bars {
     stages: ProgressBar,
     regions: ProgressBar,
     pieces: usize,
-    /// Also print the envelope's progress as lines (`--verbose`, with or without a terminal).
+    /// Also print the stages and the envelope's progress as lines (`--verbose`, with or
+    /// without a terminal).
     verbose: bool,
 }
 
@@ -107,7 +108,7 @@ impl BuildObserver for Bars {
         } else {
             String::new()
         };
-        self.stages.println(format!(
+        let line = format!(
             "stage {}{piece}: {} Pólya rows -> {} after reduction, {} regions, {} value pieces, {:.2} s",
             r.stage,
             r.polya.rows_before_reduction,
@@ -115,7 +116,13 @@ impl BuildObserver for Bars {
             r.regions,
             r.value_pieces,
             r.seconds
-        ));
+        );
+        if self.verbose {
+            // Also without a terminal (a log of a long build).
+            self.stages.suspend(|| eprintln!("{line}"));
+        } else {
+            self.stages.println(line);
+        }
     }
     fn unit_resumed(&self, unit: UnitKey, path: &Path) {
         // Always shown (also without a terminal): which work was not redone.
