@@ -8,7 +8,8 @@
 //! the row `n·ẑ ≤ n·v` through such a vertex `v`, with `n` the normalised sum of the unit
 //! normals of the facets there: it holds on the whole region (`n` is in the normal cone at
 //! `v`), so exact membership is unchanged, and it cuts the enlarged tip at about √2·s from
-//! the vertex. Only `f32` tables get caps; the rounding certificate
+//! the vertex. Past two dimensions the ridges get the same treatment ([`ridge_caps`]).
+//! Only `f32` tables get caps; the rounding certificate
 //! ([`super::rounding`]) measures the slop on the capped regions.
 
 use crate::controller::{ControllerPiece, Region, ScheduledController};
@@ -102,7 +103,62 @@ fn capped(region: &Region, nz: usize) -> Result<Region, GeometryError> {
         out.h.extend_from_slice(&n);
         out.k.push(k);
     }
+    if nz >= 3 {
+        ridge_caps(&rows, &region.k, &vertices, &mut out);
+    }
     Ok(out)
+}
+
+/// Past two dimensions a region can also be sharp along a ridge (two facets at a small
+/// dihedral angle, a thin wedge or a flat sliver) away from any sharp vertex: the rows
+/// enlarged by s meet about s / sin(φ/2) beyond the ridge. A cap there is the row through the
+/// ridge along the normalised sum of the two unit normals (again in the normal cone, so it
+/// holds on the region).
+fn ridge_caps(rows: &[Vec<f64>], k: &[f64], vertices: &[Vec<f64>], out: &mut Region) {
+    let nz = rows[0].len();
+    let active: Vec<Vec<bool>> = vertices
+        .iter()
+        .map(|v| {
+            rows.iter()
+                .zip(k)
+                .map(|(r, &ki)| (dot(r, v) - ki).abs() <= TABLE_CAP_ACTIVE_ROW)
+                .collect()
+        })
+        .collect();
+    let unit: Vec<Vec<f64>> = rows
+        .iter()
+        .map(|r| {
+            let norm = dot(r, r).sqrt();
+            r.iter().map(|a| a / norm).collect()
+        })
+        .collect();
+    for i in 0..rows.len() {
+        for j in i + 1..rows.len() {
+            // A ridge: the two facets share at least nz − 1 vertices.
+            let shared = active.iter().filter(|a| a[i] && a[j]).count();
+            if shared + 1 < nz {
+                continue;
+            }
+            let sum: Vec<f64> = unit[i].iter().zip(&unit[j]).map(|(a, b)| a + b).collect();
+            let norm = dot(&sum, &sum).sqrt();
+            if norm.is_nan() || norm <= TABLE_CAP_ACTIVE_ROW {
+                continue;
+            }
+            // A unit slop on both rows moves the ridge by (n̂_i + n̂_j) / (1 + n̂_i·n̂_j).
+            let c = dot(&unit[i], &unit[j]);
+            let moved = sum.iter().fold(0.0f64, |m, x| m.max(x.abs())) / (1.0 + c);
+            if moved <= TABLE_CAP_AMPLIFICATION {
+                continue;
+            }
+            let n: Vec<f64> = sum.iter().map(|x| x / norm).collect();
+            let top = vertices
+                .iter()
+                .map(|w| dot(&n, w))
+                .fold(f64::NEG_INFINITY, f64::max);
+            out.h.extend_from_slice(&n);
+            out.k.push(top);
+        }
+    }
 }
 
 /// Whether a unit slop on the `nz` active rows moves the vertex by more than
@@ -170,6 +226,58 @@ mod tests {
         let after = farthest_enlarged_vertex(&capped, 1e-5);
         assert!(before > 1e-2, "{before}");
         assert!(after <= 1.0001e-5, "{after}");
+    }
+
+    #[test]
+    fn a_thin_wedge_in_three_dimensions_gets_a_cap_on_its_ridge() {
+        // The wedge 0 <= x <= 1, |y| <= x·tan(0.05°), |z| <= 1: its ridge is the z-axis
+        // segment, where two facets meet at 0.1°; its vertices are not sharp in z.
+        let t = 0.05f64.to_radians();
+        let region = Region {
+            h: vec![
+                -t.sin(),
+                t.cos(),
+                0.0,
+                -t.sin(),
+                -t.cos(),
+                0.0,
+                1.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                1.0,
+                0.0,
+                0.0,
+                -1.0,
+            ],
+            k: vec![0.0, 0.0, 1.0, 1.0, 1.0],
+            law: 0,
+            value: None,
+        };
+        let capped = capped(&region, 3).unwrap();
+        let rows = |r: &Region| -> Vec<Vec<f64>> { r.h.chunks(3).map(<[f64]>::to_vec).collect() };
+        // Every vertex of the region satisfies every cap: the region is the same.
+        for v in HPolytope::new(rows(&region), region.k.clone())
+            .vertices()
+            .unwrap()
+        {
+            for (cap, k) in rows(&capped).iter().zip(&capped.k).skip(region.k.len()) {
+                assert!(dot(cap, &v) <= k + 1e-12, "{cap:?} {k} at {v:?}");
+            }
+        }
+        // A slop of 1e-5 reaches 1e-5 / sin(0.05°) = 1.1e-2 behind the ridge (−x) without
+        // the cap, the slop itself (times √2 at most) with it.
+        let behind = |r: &Region| {
+            HPolytope::new(rows(r), r.k.iter().map(|k| k + 1e-5).collect())
+                .vertices()
+                .unwrap()
+                .iter()
+                .map(|v| (-v[0]).max(0.0))
+                .fold(0.0, f64::max)
+        };
+        assert!(behind(&region) > 1e-2, "{}", behind(&region));
+        assert!(behind(&capped) <= 1.5e-5, "{}", behind(&capped));
     }
 
     #[test]

@@ -9,7 +9,7 @@
 //! region's enlarged box. The computed ẑ̃ is within `dz` of the true ẑ. The runtime accepts
 //! ẑ̃ in region r when every rounded row satisfies `H_i ẑ̃ − k_i ≤ τ` in `f32`; the exact rows
 //! then hold within the slop `τ + (u + γ_{nz+1})·|row magnitude|`, so the law of r is
-//! applied on the region enlarged by that slop (its sharp vertices capped,
+//! applied on the region enlarged by that slop (its sharp vertices and ridges capped,
 //! [`super::caps`]). Everything is convex in ẑ̃ on that polytope, so its vertices `v`, each
 //! with its ∞-nearest point `p` of r and `d = v − p`, bound it:
 //!
@@ -210,6 +210,7 @@ pub(crate) fn rounding_certificate(
         let model = Model {
             tau: rounded.region_tolerance,
             dz,
+            zhat_abs: s_max + dz,
             dl,
             degree: d,
             known,
@@ -388,6 +389,9 @@ struct Model {
     tau: f64,
     /// Bound on the error of ẑ.
     dz: f64,
+    /// Bound on every |ẑ̃_i| of a state in the state set (`S + dz`, S the largest
+    /// `|A_j z + f_j|_i` over the state box).
+    zhat_abs: f64,
     /// Bound on the error of λ.
     dl: f64,
     /// Input degree.
@@ -420,6 +424,7 @@ fn region_bound(
     let Model {
         tau,
         dz,
+        zhat_abs,
         dl,
         degree,
         known,
@@ -431,13 +436,16 @@ fn region_bound(
     // The f32 membership test at the computed ẑ errs by the rounding of the row
     // (u |h||ẑ| + u |k|) and by its sum (γ_{nz+1} on the same magnitudes), with |ẑ| bounded
     // on the enlarged region itself: enlarge by a guess, and again until the slop fits it.
+    // |ẑ| is also at most `zhat_abs` (the ẑ of any state): without that cap, a sliver whose
+    // facets are nearly parallel grows a larger box with each enlargement, and the slop with
+    // it, without end.
     let slop = |offset: f64| -> Result<Vec<f64>, RoundingError> {
         let probe = HPolytope::new(rows.clone(), region.k.iter().map(|k| k + offset).collect());
         let (plo, phi) = probe.bounding_box().ok_or(RoundingError::UnboundedRegion)?;
         let zabs: Vec<f64> = plo
             .iter()
             .zip(&phi)
-            .map(|(a, b)| a.abs().max(b.abs()))
+            .map(|(a, b)| a.abs().max(b.abs()).min(zhat_abs))
             .collect();
         Ok(rows
             .iter()

@@ -401,3 +401,37 @@ fn merge_is_extend_or_fit_past_two_states_only_and_fit_changes_the_hash() {
     assert_eq!(hash(""), hash("merge = \"extend\""));
     assert_ne!(hash(""), hash("merge = \"fit\""));
 }
+
+#[test]
+fn an_f32_table_past_two_states_with_the_exact_first_stage_kept_is_certified_and_verified() {
+    use crate::common::{run, scratch};
+    // The exact first stage is kept (1 308 regions against the approximation's 2 044). Its
+    // slivers need caps on their ridges and the rounding certificate's bound on |ẑ|: without
+    // them the certificate found "a region is unbounded", then a violation of 16.9.
+    let dir = scratch("approximate_dp/f32");
+    let spec = dir.join("three32.toml");
+    std::fs::write(
+        &spec,
+        format!(
+            "{THREE_STATES}\n[approximation]\ntolerance_abs = 0.01\ntolerance_rel = 0.01\n\
+             [table]\nprecision = \"f32\"\n"
+        ),
+    )
+    .unwrap();
+    let out = dir.join("three32.bin");
+    let paths = [spec.to_str().unwrap(), out.to_str().unwrap()];
+    let o = run(&["build", paths[0], "-o", paths[1]]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    let bytes = std::fs::read(&out).unwrap();
+    let t = Table::parse(&bytes).unwrap();
+    assert_eq!(t.precision(), mpc_runtime::Precision::F32);
+    assert_eq!(t.dims().nz, 3);
+    let o = run(&["verify", paths[0], paths[1], "--samples", "300"]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && stdout.contains("PASSED"),
+        "{stdout}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
