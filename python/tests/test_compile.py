@@ -46,39 +46,21 @@ def test_progress_callback_and_logging(di_problem, caplog):
     assert sum("regions" in r.getMessage() and "stage 0" in r.getMessage() for r in caplog.records) == 1
 
 
-THREE_STATES = """
-[problem]
-name = "three_states"
-norm = "inf"
-horizon = 1
-polya_degree = 0
-input_degree = 1
-vertex_penalty = 0.001
-cost_bound = 1e4
-[system]
-A = [[[0.9, 0.0, 0.0], [0.1, 0.85, 0.05], [0.0, 0.1, 0.8]],
-     [[0.79, -0.14, 0.0], [0.24, 0.85, 0.05], [0.0, 0.15, 0.8]]]
-B = [[[0.1], [1.0], [0.3]], [[0.2], [0.75], [0.5]]]
-[state]
-lower = [-5.0, -5.0, -5.0]
-upper = [5.0, 5.0, 5.0]
-[input]
-lower = [-1.0]
-upper = [1.0]
-[cost]
-Q = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
-R = [[0.1]]
-[approximation]
-tolerance_abs = 0.01
-tolerance_rel = 0.01
-"""
+def three_states():
+    """Three states, two vertex systems, N = 1: the approximate DP past two states."""
+    return lpvmpc.Problem(
+        A=[np.array([[0.9, 0.0, 0.0], [0.1, 0.85, 0.05], [0.0, 0.1, 0.8]]),
+           np.array([[0.79, -0.14, 0.0], [0.24, 0.85, 0.05], [0.0, 0.15, 0.8]])],
+        B=[np.array([[0.1], [1.0], [0.3]]), np.array([[0.2], [0.75], [0.5]])],
+        state_lower=[-5] * 3, state_upper=[5] * 3, input_lower=[-1], input_upper=[1],
+        Q=np.eye(3), R=[[0.1]], norm="inf", horizon=1, polya_degree=0, input_degree=1,
+        vertex_penalty=0.001, cost_bound=1e4, tolerance_abs=0.01, tolerance_rel=0.01,
+    )
 
 
-def test_envelope_rounds_are_reported_past_two_states(tmp):
-    spec = tmp / "three.toml"
-    spec.write_text(THREE_STATES)
+def test_envelope_rounds_are_reported_past_two_states():
     events = []
-    table = lpvmpc.compile(lpvmpc.Problem.from_toml(spec), progress=events.append)
+    table = lpvmpc.compile(three_states(), progress=events.append)
     rounds = [e for e in events if e["event"] == "envelope_round"]
     assert [e["round"] for e in rounds] == list(range(1, len(rounds) + 1))
     assert all(e["stage"] == 0 for e in rounds)

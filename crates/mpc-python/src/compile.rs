@@ -150,9 +150,9 @@ fn deliver(py: Python<'_>, progress: Option<&Bound<'_, PyAny>>, e: &Event) -> Py
                 format!("{regions} regions found, {pending} pieces pending"),
             )
         }
-        Event::Envelope {
-            stage,
-            progress:
+        Event::Envelope { stage, progress } => {
+            d.set_item("stage", stage)?;
+            let level = match *progress {
                 EnvelopeProgress::Round {
                     round,
                     simplices,
@@ -160,44 +160,29 @@ fn deliver(py: Python<'_>, progress: Option<&Bound<'_, PyAny>>, e: &Event) -> Py
                     worst_excess,
                     samples,
                     seconds,
-                },
-        } => {
-            d.set_item("event", "envelope_round")?;
-            d.set_item("stage", stage)?;
-            d.set_item("round", round)?;
-            d.set_item("simplices", simplices)?;
-            d.set_item("failing", failing)?;
-            d.set_item("worst_excess", worst_excess)?;
-            d.set_item("samples", samples)?;
-            d.set_item("seconds", seconds)?;
-            (
-                10,
-                format!(
-                    "stage {stage}: round {round}, {simplices} simplices, {failing} above the \
-                     tolerance (worst excess {worst_excess:.3e}), {samples} samples, {seconds:.1} s"
-                ),
-            )
-        }
-        Event::Envelope {
-            stage,
-            progress:
+                } => {
+                    d.set_item("event", "envelope_round")?;
+                    d.set_item("round", round)?;
+                    d.set_item("simplices", simplices)?;
+                    d.set_item("failing", failing)?;
+                    d.set_item("worst_excess", worst_excess)?;
+                    d.set_item("samples", samples)?;
+                    d.set_item("seconds", seconds)?;
+                    10
+                }
                 EnvelopeProgress::Merged {
                     placed,
                     simplices,
                     regions,
-                },
-        } => {
-            d.set_item("event", "envelope_merged")?;
-            d.set_item("stage", stage)?;
-            d.set_item("placed", placed)?;
-            d.set_item("simplices", simplices)?;
-            d.set_item("regions", regions)?;
-            (
-                5,
-                format!(
-                    "stage {stage}: merged {placed}/{simplices} simplices into {regions} regions"
-                ),
-            )
+                } => {
+                    d.set_item("event", "envelope_merged")?;
+                    d.set_item("placed", placed)?;
+                    d.set_item("simplices", simplices)?;
+                    d.set_item("regions", regions)?;
+                    5
+                }
+            };
+            (level, format!("stage {stage}: {progress}"))
         }
         Event::StageFinished(r) => {
             d.set_item("event", "stage_finished")?;

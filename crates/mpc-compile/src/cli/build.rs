@@ -68,33 +68,16 @@ impl BuildObserver for Bars {
         self.regions.tick();
     }
     fn envelope_progress(&self, stage: usize, event: &EnvelopeProgress) {
-        let (line, print) = match *event {
-            EnvelopeProgress::Round {
-                round,
-                simplices,
-                failing,
-                worst_excess,
-                samples,
-                seconds,
-            } => (
-                format!(
-                    "stage {stage}: round {round}, {simplices} simplices, {failing} above the \
-                     tolerance (worst excess {worst_excess:.3e}), {samples} samples, {seconds:.1} s"
-                ),
-                true,
-            ),
+        let print = match *event {
+            EnvelopeProgress::Round { .. } => true,
+            // Regions come by the thousand: a line every hundred, and the last.
             EnvelopeProgress::Merged {
                 placed,
                 simplices,
                 regions,
-            } => (
-                format!(
-                    "stage {stage}: merged {placed}/{simplices} simplices into {regions} regions"
-                ),
-                // Regions come by the thousand: a line every hundred, and the last.
-                regions % 100 == 0 || placed == simplices,
-            ),
+            } => regions % 100 == 0 || placed == simplices,
         };
+        let line = format!("stage {stage}: {event}");
         if self.verbose && print {
             self.stages.suspend(|| eprintln!("{line}"));
         }

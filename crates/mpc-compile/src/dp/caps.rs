@@ -15,7 +15,9 @@
 use crate::controller::{ControllerPiece, Region, ScheduledController};
 use crate::dense::{dot, solve_square};
 use crate::geometry::{GeometryError, HPolytope};
-use crate::tolerances::{TABLE_CAP_ACTIVE_ROW, TABLE_CAP_AMPLIFICATION};
+use crate::tolerances::{
+    TABLE_CAP_ACTIVE_ROW, TABLE_CAP_AMPLIFICATION, TABLE_REGION_MEMBERSHIP_F32,
+};
 
 /// Why a region's caps could not be computed: its vertices could not be enumerated.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -105,8 +107,57 @@ fn capped(region: &Region, nz: usize) -> Result<Region, GeometryError> {
     }
     if nz >= 3 {
         ridge_caps(&rows, &region.k, &vertices, &mut out);
+        reach_caps(&vertices, &mut out)?;
     }
     Ok(out)
+}
+
+/// Passes of [`reach_caps`] at most.
+const REACH_PASSES: usize = 4;
+/// A vertex of the enlarged region farther than this many slops (∞-norm) from the region
+/// gets a cap in [`reach_caps`].
+const REACH_SLOPS: f64 = 4.0;
+
+/// Past two dimensions the vertex and ridge caps can leave a flat sliver's enlarged region
+/// reaching far out (where three or more nearly parallel facets meet). So, after them: every
+/// vertex e of the region enlarged by the `f32` membership tolerance that lies more than
+/// [`REACH_SLOPS`] slops beyond the region gets the row along e − p (p its ∞-nearest point of
+/// the region) through the region's farthest vertex in that direction, which holds on the
+/// region; again on the capped region, [`REACH_PASSES`] times at most.
+fn reach_caps(vertices: &[Vec<f64>], out: &mut Region) -> Result<(), GeometryError> {
+    let nz = vertices.first().map_or(0, Vec::len);
+    let slop = TABLE_REGION_MEMBERSHIP_F32;
+    let rows = |r: &Region| -> Vec<Vec<f64>> { r.h.chunks(nz).map(<[f64]>::to_vec).collect() };
+    for _ in 0..REACH_PASSES {
+        let (current, k) = (rows(out), out.k.clone());
+        let enlarged = HPolytope::new(current.clone(), k.iter().map(|k| k + slop).collect());
+        let mut added = false;
+        for e in enlarged.vertices()? {
+            let Ok(p) = super::rounding::nearest_point(&current, &k, &e) else {
+                continue;
+            };
+            let d: Vec<f64> = e.iter().zip(&p).map(|(a, b)| a - b).collect();
+            if d.iter().fold(0.0f64, |m, x| m.max(x.abs())) <= REACH_SLOPS * slop {
+                continue;
+            }
+            let norm = dot(&d, &d).sqrt();
+            let n: Vec<f64> = d.iter().map(|x| x / norm).collect();
+            let top = vertices
+                .iter()
+                .map(|w| dot(&n, w))
+                .fold(f64::NEG_INFINITY, f64::max);
+            // Only a row that cuts e off beyond the slop is worth its bytes.
+            if dot(&n, &e) > top + 2.0 * slop {
+                out.h.extend_from_slice(&n);
+                out.k.push(top);
+                added = true;
+            }
+        }
+        if !added {
+            break;
+        }
+    }
+    Ok(())
 }
 
 /// Past two dimensions a region can also be sharp along a ridge (two facets at a small

@@ -532,7 +532,11 @@ fn region_bound(
 }
 
 /// An ∞-nearest point to `v` of `{p : H p ≤ k}`, by an LP in (p, t).
-fn nearest_point(rows: &[Vec<f64>], k: &[f64], v: &[f64]) -> Result<Vec<f64>, RoundingError> {
+pub(super) fn nearest_point(
+    rows: &[Vec<f64>],
+    k: &[f64],
+    v: &[f64],
+) -> Result<Vec<f64>, RoundingError> {
     let n = v.len();
     let mut g = Vec::with_capacity(rows.len() + 2 * n);
     let mut h = Vec::with_capacity(rows.len() + 2 * n);

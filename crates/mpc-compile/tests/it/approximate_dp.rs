@@ -406,8 +406,9 @@ fn merge_is_extend_or_fit_past_two_states_only_and_fit_changes_the_hash() {
 fn an_f32_table_past_two_states_with_the_exact_first_stage_kept_is_certified_and_verified() {
     use crate::common::{run, scratch};
     // The exact first stage is kept (1 308 regions against the approximation's 2 044). Its
-    // slivers need caps on their ridges and the rounding certificate's bound on |ẑ|: without
-    // them the certificate found "a region is unbounded", then a violation of 16.9.
+    // slivers need caps on their ridges and far-reaching vertices, and the rounding
+    // certificate's bound on |ẑ|: without them the certificate found "a region is
+    // unbounded", then a violation of 16.9.
     let dir = scratch("approximate_dp/f32");
     let spec = dir.join("three32.toml");
     std::fs::write(
@@ -427,11 +428,21 @@ fn an_f32_table_past_two_states_with_the_exact_first_stage_kept_is_certified_and
     let t = Table::parse(&bytes).unwrap();
     assert_eq!(t.precision(), mpc_runtime::Precision::F32);
     assert_eq!(t.dims().nz, 3);
-    let o = run(&["verify", paths[0], paths[1], "--samples", "300"]);
+    let o = run(&["verify", paths[0], paths[1], "--samples", "300", "--json"]);
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
-        o.status.success() && stdout.contains("PASSED"),
+        o.status.success(),
         "{stdout}{}",
         String::from_utf8_lossy(&o.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(report["passed"], true, "{report}");
+    // verify certifies the rounding again from the spec and the stored numbers. Without the
+    // caps on far-reaching vertices of the slivers' enlarged regions its cost bound was 5.5.
+    let certified = &report["rounding"]["certified"];
+    assert!(certified["violation"].as_f64().unwrap() <= 1e-2, "{report}");
+    assert!(
+        certified["cost_excess"].as_f64().unwrap() <= 0.05,
+        "{report}"
     );
 }

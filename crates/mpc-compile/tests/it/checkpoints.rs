@@ -541,6 +541,22 @@ fn refixed_checkpoint(head: &[u8], payload: &[u8]) -> Vec<u8> {
     bytes
 }
 
+/// Deletes the first stage's checkpoints in `work`: a resumed build then computes the first
+/// stage from the stage units there (a payload used would show in the table).
+fn remove_first_stage_checkpoints(work: &Path) {
+    for e in std::fs::read_dir(work).unwrap() {
+        let path = e.unwrap().path();
+        if path
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .starts_with("stage0-")
+        {
+            std::fs::remove_file(path).unwrap();
+        }
+    }
+}
+
 /// besselmann_lpv reduced to one state (same horizon, inputs and options).
 const ONE_STATE_SPEC: &str = r#"
 [problem]
@@ -674,13 +690,7 @@ fn checkpoint_payloads_with_a_recomputed_digest_are_checked_before_use() {
         assert!(stderr(&o).contains(file), "{what}: {}", stderr(&o));
         // build --resume --certify warns, computes the unit again and writes the table (the
         // first stage computed from it, not resumed: a payload used would show in the table).
-        for e in std::fs::read_dir(&work).unwrap() {
-            let path = e.unwrap().path();
-            let name = path.file_name().unwrap().to_string_lossy().into_owned();
-            if name.starts_with("stage0-") {
-                std::fs::remove_file(path).unwrap();
-            }
-        }
+        remove_first_stage_checkpoints(&work);
         let table = work.join("t.bin");
         let log = ok(&[
             "build",
@@ -762,17 +772,7 @@ fn approximate_stages_resume_within_the_tolerance_and_not_below_the_stage_lp() {
         copy_dir(&good, &work);
         let edited = bincode::serde::encode_to_vec(&u, config).unwrap();
         std::fs::write(work.join(file), refixed_checkpoint(&head, &edited)).unwrap();
-        for e in std::fs::read_dir(&work).unwrap() {
-            let path = e.unwrap().path();
-            if path
-                .file_name()
-                .unwrap()
-                .to_string_lossy()
-                .starts_with("stage0-")
-            {
-                std::fs::remove_file(path).unwrap();
-            }
-        }
+        remove_first_stage_checkpoints(&work);
         let table = work.join("t.bin");
         let log = ok(&[
             "build",

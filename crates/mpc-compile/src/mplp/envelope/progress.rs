@@ -34,3 +34,32 @@ pub enum EnvelopeProgress {
 /// The receiver of [`EnvelopeProgress`] events (called from the thread that runs the
 /// envelope, between its parallel steps).
 pub type Progress<'a> = &'a (dyn Fn(EnvelopeProgress) + Sync);
+
+/// One line: "round 3, 350 simplices, 290 above the tolerance (worst excess 1.108e0), 82
+/// samples, 2.2 s" or "merged 117/2412 simplices into 100 regions".
+impl std::fmt::Display for EnvelopeProgress {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            EnvelopeProgress::Round {
+                round,
+                simplices,
+                failing,
+                worst_excess,
+                samples,
+                seconds,
+            } => write!(
+                f,
+                "round {round}, {simplices} simplices, {failing} above the tolerance (worst \
+                 excess {worst_excess:.3e}), {samples} samples, {seconds:.1} s"
+            ),
+            EnvelopeProgress::Merged {
+                placed,
+                simplices,
+                regions,
+            } => write!(
+                f,
+                "merged {placed}/{simplices} simplices into {regions} regions"
+            ),
+        }
+    }
+}
