@@ -134,6 +134,10 @@ pub(super) fn first_stage_envelope_options(
             .approximation
             .as_ref()
             .is_some_and(|a| a.merge == crate::spec::FirstStageMerge::Fit),
+        membership_tolerance: match problem.precision {
+            mpc_runtime::Precision::F64 => crate::tolerances::TABLE_REGION_MEMBERSHIP,
+            mpc_runtime::Precision::F32 => crate::tolerances::TABLE_REGION_MEMBERSHIP_F32,
+        },
     }
 }
 
@@ -148,6 +152,8 @@ pub(super) fn stage_envelope_options(problem: &Problem) -> Option<mplp::envelope
             max_set_facets: a.max_set_facets,
             cover: true,
             fit_laws: false,
+            // (Intermediate stages have no regions.)
+            membership_tolerance: crate::tolerances::TABLE_REGION_MEMBERSHIP,
         },
     )
 }

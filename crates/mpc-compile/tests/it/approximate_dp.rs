@@ -403,46 +403,78 @@ fn merge_is_extend_or_fit_past_two_states_only_and_fit_changes_the_hash() {
 }
 
 #[test]
-fn an_f32_table_past_two_states_with_the_exact_first_stage_kept_is_certified_and_verified() {
+fn f32_tables_past_two_states_are_certified_and_verified() {
     use crate::common::{run, scratch};
-    // The exact first stage is kept (1 308 regions against the approximation's 2 044). Its
-    // slivers need caps on their ridges and far-reaching vertices, and the rounding
-    // certificate's bound on |ẑ|: without them the certificate found "a region is
-    // unbounded", then a violation of 16.9.
+    // Extend: the exact first stage is kept (1 308 regions against the approximation's
+    // 2 044); its slivers need caps on their ridges and far-reaching vertices, and the
+    // rounding certificate's bound on |ẑ| (without them the certificate found "a region is
+    // unbounded", then a violation of 16.9). Fit: the approximation is kept; its slivers
+    // narrower than half the f32 membership tolerance with no neighbour's law get no region
+    // (without that, laws of gain 5.7e3 on them certified a violation of 0.21).
     let dir = scratch("approximate_dp/f32");
-    let spec = dir.join("three32.toml");
-    std::fs::write(
-        &spec,
-        format!(
-            "{THREE_STATES}\n[approximation]\ntolerance_abs = 0.01\ntolerance_rel = 0.01\n\
-             [table]\nprecision = \"f32\"\n"
-        ),
-    )
-    .unwrap();
-    let out = dir.join("three32.bin");
-    let paths = [spec.to_str().unwrap(), out.to_str().unwrap()];
-    let o = run(&["build", paths[0], "-o", paths[1]]);
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "{stderr}");
-    let bytes = std::fs::read(&out).unwrap();
-    let t = Table::parse(&bytes).unwrap();
-    assert_eq!(t.precision(), mpc_runtime::Precision::F32);
-    assert_eq!(t.dims().nz, 3);
-    let o = run(&["verify", paths[0], paths[1], "--samples", "300", "--json"]);
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{stdout}{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_str(&stdout).unwrap();
-    assert_eq!(report["passed"], true, "{report}");
-    // verify certifies the rounding again from the spec and the stored numbers. Without the
-    // caps on far-reaching vertices of the slivers' enlarged regions its cost bound was 5.5.
-    let certified = &report["rounding"]["certified"];
-    assert!(certified["violation"].as_f64().unwrap() <= 1e-2, "{report}");
-    assert!(
-        certified["cost_excess"].as_f64().unwrap() <= 0.05,
-        "{report}"
-    );
+    for (merge, kept) in [
+        ("extend", FirstStageKind::Exact),
+        ("fit", FirstStageKind::Approximate),
+    ] {
+        let spec = dir.join(format!("three32_{merge}.toml"));
+        std::fs::write(
+            &spec,
+            format!(
+                "{THREE_STATES}\n[approximation]\ntolerance_abs = 0.01\ntolerance_rel = 0.01\n\
+                 merge = \"{merge}\"\n[table]\nprecision = \"f32\"\n"
+            ),
+        )
+        .unwrap();
+        let out = dir.join(format!("three32_{merge}.bin"));
+        let report = dir.join(format!("three32_{merge}.json"));
+        let paths = [
+            spec.to_str().unwrap(),
+            out.to_str().unwrap(),
+            report.to_str().unwrap(),
+        ];
+        let o = run(&["build", paths[0], "-o", paths[1], "--report", paths[2]]);
+        assert!(
+            o.status.success(),
+            "{merge}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let built: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+        let first_stage = serde_json::to_value(kept).unwrap();
+        assert_eq!(
+            built["approximation"][0]["first_stage"], first_stage,
+            "{merge}"
+        );
+        let bytes = std::fs::read(&out).unwrap();
+        let t = Table::parse(&bytes).unwrap();
+        assert_eq!(t.precision(), mpc_runtime::Precision::F32);
+        assert_eq!(t.dims().nz, 3);
+        let o = run(&["verify", paths[0], paths[1], "--samples", "300", "--json"]);
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            o.status.success(),
+            "{merge}: {stdout}{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let checked: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        assert_eq!(checked["passed"], true, "{merge}: {checked}");
+        let rounding = &checked["rounding"];
+        assert!(
+            rounding["claimed"]["violation"].as_f64().unwrap() <= 1e-2,
+            "{checked}"
+        );
+        if kept == FirstStageKind::Exact {
+            // verify certifies the rounding again from the spec and the stored numbers.
+            // Without the caps on far-reaching vertices its cost bound was 5.5.
+            let certified = &rounding["certified"];
+            assert!(
+                certified["violation"].as_f64().unwrap() <= 1e-2,
+                "{checked}"
+            );
+            assert!(
+                certified["cost_excess"].as_f64().unwrap() <= 0.05,
+                "{checked}"
+            );
+        }
+    }
 }

@@ -23,9 +23,10 @@ pub(super) const THIN: f64 = 1e-3;
 /// farther than that from its neighbours, which the runtime's membership tolerance covers.
 /// It gets no region.
 const FLAT: f64 = 1e-9;
-/// A thin simplex whose inradius is below this (half the runtime's membership tolerance, in
-/// ẑ units) and on which no neighbour's law holds gets no region.
-pub(super) const SLIVER_INRADIUS: f64 = 0.5 * crate::tolerances::TABLE_REGION_MEMBERSHIP;
+/// A thin simplex whose inradius is below this fraction of the runtime's membership
+/// tolerance ([`EnvelopeOptions::membership_tolerance`], in ẑ units) and on which no
+/// neighbour's law holds gets no region.
+pub(super) const SLIVER_INRADIUS: f64 = 0.5;
 /// Simplices whose law a thin simplex tries (facet neighbours first, with repeats).
 const STAR_CANDIDATES: usize = 24;
 /// A neighbour's law holds at a vertex when no row (scaled by its largest coefficient, at
@@ -258,7 +259,9 @@ pub(super) fn choose(
     env: &Envelope,
     interpolations: &[Option<Interpolation>],
     test: &LawTest<'_>,
+    options: &EnvelopeOptions,
 ) -> Vec<Option<Law>> {
+    let sliver_inradius = SLIVER_INRADIUS * options.membership_tolerance;
     use rayon::prelude::*;
     let mut by_facet: std::collections::BTreeMap<Vec<usize>, Vec<usize>> = Default::default();
     for (k, s) in env.simplices.iter().enumerate() {
@@ -337,7 +340,7 @@ pub(super) fn choose(
             // region the runtime extends that far.
             let sliver = interpolations[k]
                 .as_ref()
-                .is_some_and(|i| inradius(i, s.len() - 1) < SLIVER_INRADIUS);
+                .is_some_and(|i| inradius(i, s.len() - 1) < sliver_inradius);
             (!sliver).then_some(mine)
         })
         .collect()

@@ -90,6 +90,11 @@ pub struct EnvelopeOptions {
     /// First stage: when a region's law extends to no neighbour, fit a law to the region and
     /// a neighbour ([`merge`]).
     pub fit_laws: bool,
+    /// First stage: the region membership tolerance of the table the runtime reads (a
+    /// distance in ẑ; f64 tables 1e-9, f32 tables 1e-5). A thin simplex narrower than half of
+    /// it on which no neighbour's law holds gets no region: the neighbours' regions, extended
+    /// by the tolerance, cover it ([`laws`]).
+    pub membership_tolerance: f64,
 }
 
 impl EnvelopeOptions {
@@ -113,6 +118,14 @@ impl EnvelopeOptions {
                 "max_simplices",
                 self.max_simplices,
                 "at least 1",
+            ));
+        }
+        if !(self.membership_tolerance > 0.0 && self.membership_tolerance.is_finite()) {
+            return Err(OptionsError::new(
+                S,
+                "membership_tolerance",
+                self.membership_tolerance,
+                "finite and > 0",
             ));
         }
         if self.max_set_facets < 2 {
@@ -378,7 +391,7 @@ impl Envelope {
             .map(|s| self.interpolation(s))
             .collect();
         let test = laws::LawTest::new(self, p, screening, options)?;
-        let chosen = laws::choose(self, &interpolations, &test);
+        let chosen = laws::choose(self, &interpolations, &test, options);
         let scale = self
             .points
             .iter()

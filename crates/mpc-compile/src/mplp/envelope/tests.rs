@@ -1,4 +1,5 @@
 use super::*;
+use crate::tolerances::TABLE_REGION_MEMBERSHIP;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -77,6 +78,7 @@ fn options(a: f64, r: f64) -> EnvelopeOptions {
         max_set_facets: 2_000,
         cover: false,
         fit_laws: false,
+        membership_tolerance: TABLE_REGION_MEMBERSHIP,
     }
 }
 
@@ -353,10 +355,13 @@ fn the_inradius_of_a_simplex_is_read_from_its_barycentric_rows() {
         let i = env.interpolation(&[0, 1, 2, 3]).expect("a proper simplex");
         let r = laws::inradius(&i, 3);
         if expected.is_nan() {
-            assert!(r < laws::SLIVER_INRADIUS && r > 0.0, "{r}");
+            assert!(
+                r < laws::SLIVER_INRADIUS * TABLE_REGION_MEMBERSHIP && r > 0.0,
+                "{r}"
+            );
         } else {
             assert!((r - expected).abs() < 1e-12, "{r} vs {expected}");
-            assert!(r > laws::SLIVER_INRADIUS);
+            assert!(r > laws::SLIVER_INRADIUS * TABLE_REGION_MEMBERSHIP);
         }
     }
 }
