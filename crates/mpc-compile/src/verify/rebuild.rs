@@ -20,7 +20,8 @@ use crate::table::{
 const LISTED: usize = 10;
 
 /// How the table differs from the one `problem` compiles to (empty: the same pieces,
-/// regions, laws and values bit for bit, and the same approximation bound and stage bounds). The tree and a
+/// regions, laws and values bit for bit, and the same approximation bound, rounding
+/// certificate and stage bounds). The tree and a
 /// signature are not compared (a tree only speeds up the search that every region already
 /// fixes; a signature is not part of what the spec defines).
 pub fn rebuild_mismatches(
@@ -51,6 +52,14 @@ pub fn rebuild_mismatches(
         if a != b {
             out.push(format!(
                 "piece {p}: approximation section {a:?}, the spec compiles to {b:?}"
+            ));
+        }
+        // An f32 table's rounding certificate: the build's, computed against the law before
+        // rounding, which only a rebuild knows (`verify` alone recomputes a looser one).
+        let (a, b) = (table.rounding(p), rebuilt_table.rounding(p));
+        if a != b {
+            out.push(format!(
+                "piece {p}: rounding section {a:?}, the spec compiles to {b:?}"
             ));
         }
     }

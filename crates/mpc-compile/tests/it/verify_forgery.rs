@@ -294,6 +294,45 @@ fn rebuild_accepts_only_the_compiled_table() {
     }
 }
 
+#[test]
+fn rebuild_holds_an_f32_table_to_the_rounding_certificate_of_its_build() {
+    use mpc_compile::verify::rebuild_mismatches;
+    // verify alone cannot know the law before rounding, so its own certificate is looser than
+    // the build's and the spec's limit is held against the table's claim; a rebuild computes
+    // the build's certificate, and a claim other than that one is a difference.
+    let name = "besselmann_lpv_f32";
+    let problem = spec(&format!("{name}.toml"));
+    let genuine = std::fs::read(crate::common::table_path(&format!("{name}.bin"))).unwrap();
+    assert_eq!(
+        rebuild_mismatches(&problem, &genuine).unwrap(),
+        Vec::<String>::new()
+    );
+    let table = mpc_runtime::Table::parse(&genuine).unwrap();
+    let claims: Vec<mpc_compile::table::RoundingRecord> = (0..table.piece_count())
+        .map(|p| {
+            let mut r = mpc_compile::table::RoundingRecord::from(table.rounding(p).unwrap());
+            r.violation *= 0.5;
+            r
+        })
+        .collect();
+    let tail = TailSections {
+        precision: mpc_runtime::Precision::F32,
+        rounding: Some(&claims),
+        ..TailSections::default()
+    };
+    let bytes = write_scheduled_table_tail(
+        &stored(&format!("{name}.bin")),
+        &WriteOptions::default(),
+        &tail,
+    )
+    .unwrap();
+    let found = rebuild_mismatches(&problem, &bytes).unwrap();
+    assert!(
+        !found.is_empty() && found.iter().all(|m| m.contains("rounding section")),
+        "{found:?}"
+    );
+}
+
 /// An `f32` table is held to the rounding bounds `verify` recomputes from the spec and the
 /// stored numbers, not to the table's own rounding section: a law moved by far more than
 /// its rounding, in a table whose section claims bounds of 1e9, is refused.
