@@ -8,8 +8,9 @@
 //! the row `n·ẑ ≤ n·v` through such a vertex `v`, with `n` the normalised sum of the unit
 //! normals of the facets there: it holds on the whole region (`n` is in the normal cone at
 //! `v`), so exact membership is unchanged, and it cuts the enlarged tip at about √2·s from
-//! the vertex. Past two dimensions the ridges get the same treatment ([`ridge_caps`]).
-//! Only `f32` tables get caps; the rounding certificate
+//! the vertex. Past two dimensions the ridges get the same treatment ([`ridge_caps`]), and
+//! every vertex of the enlarged region still far beyond the region gets a row that cuts it
+//! off ([`reach_caps`]). Only `f32` tables get caps; the rounding certificate
 //! ([`super::rounding`]) measures the slop on the capped regions.
 
 use crate::controller::{ControllerPiece, Region, ScheduledController};
