@@ -101,6 +101,13 @@ pub fn run(
                 r.certified.input,
                 r.claimed.input
             );
+            if r.certified.violation > r.limit && r.claimed.violation <= r.limit && !rebuild {
+                // verify cannot know the law before rounding, so its own bound is the looser
+                // one; the build's, which the table claims, is checked by a rebuild only.
+                outln!(
+                    "note: this bound on the violation is above the spec's limit; the table's claim is within it, which `verify --rebuild` confirms or refutes (the build knows the law before rounding)"
+                );
+            }
         }
         if let Some(b) = &report.stage_bounds {
             outln!(
@@ -150,7 +157,7 @@ pub fn run(
         }
         match &rebuilt {
             Some(d) if d.is_empty() => {
-                outln!("rebuilt from the spec: the same pieces, regions, laws, values and bound")
+                outln!("rebuilt from the spec: the same pieces, regions, laws, values and bounds (approximation, stage bounds, f32 rounding)")
             }
             Some(d) => {
                 outln!("rebuilt from the spec: not the table the spec compiles to:");

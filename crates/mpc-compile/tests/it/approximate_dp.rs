@@ -463,10 +463,10 @@ fn f32_tables_past_two_states_are_certified_and_verified() {
             rounding["claimed"]["violation"].as_f64().unwrap() <= 1e-2,
             "{checked}"
         );
+        let certified = &rounding["certified"];
         if kept == FirstStageKind::Exact {
             // verify certifies the rounding again from the spec and the stored numbers.
             // Without the caps on far-reaching vertices its cost bound was 5.5.
-            let certified = &rounding["certified"];
             assert!(
                 certified["violation"].as_f64().unwrap() <= 1e-2,
                 "{checked}"
@@ -474,6 +474,22 @@ fn f32_tables_past_two_states_are_certified_and_verified() {
             assert!(
                 certified["cost_excess"].as_f64().unwrap() <= 0.05,
                 "{checked}"
+            );
+        }
+        // Where verify's own bound (it cannot know the law before rounding) is above the
+        // limit (the fitted table here: 0.12), it says so; a rebuild confirms the claim.
+        let above = certified["violation"].as_f64().unwrap() > 1e-2;
+        let o = run(&["verify", paths[0], paths[1], "--samples", "20"]);
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success(), "{text}");
+        assert_eq!(text.contains("verify --rebuild` confirms"), above, "{text}");
+        if above {
+            let o = run(&["verify", paths[0], paths[1], "--samples", "20", "--rebuild"]);
+            let text = String::from_utf8_lossy(&o.stdout);
+            assert!(
+                o.status.success() && text.contains("rebuilt from the spec: the same"),
+                "{text}{}",
+                String::from_utf8_lossy(&o.stderr)
             );
         }
     }
